@@ -1,0 +1,419 @@
+//! Task files (TOML): serde structs with defaults, then validation that names the file, the key
+//! path and what is allowed. Every key is documented in `configs/pursuit_1v1.toml` and README.
+
+pub mod check;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, KeyError, Result};
+use crate::facl::Hyper;
+use crate::fuzzy::{InputGrid, MAX_INPUTS, RuleBase};
+use crate::games::{
+    ActionMode, Drive, Feature, Game, Pursuit, Role, Target, Territory, pursuit::PursuitParams,
+    territory::TerritoryParams,
+};
+
+/// Largest rule base of one controller: 2^28 rules (1 GiB of f32 per controller and trial).
+pub const MAX_RULES: usize = 1 << 28;
+
+/// `[run]`: how many trials of how many episodes, and the seed of the trials' random stream.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSection {
+    pub trials: u32,
+    pub episodes: u32,
+    /// Step cap of an episode; reaching it is the outcome `cap`, never an escape.
+    pub max_steps: u32,
+    /// Integration time step in seconds.
+    pub dt: f32,
+    pub seed: u64,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self {
+            trials: 10,
+            episodes: 1000,
+            max_steps: 1000,
+            dt: 0.1,
+            seed: 1,
+        }
+    }
+}
+
+/// `[game]`: which game (`kind`) and its parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum GameSection {
+    Pursuit(PursuitParams),
+    Territory(TerritoryParams),
+}
+
+/// Learning hyperparameters; any key left out takes the value of the enclosing level
+/// (`[learners.NAME.learning]` → `[learning]` → the paper's values).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningSection {
+    pub alpha0: Option<f32>,
+    pub beta0: Option<f32>,
+    pub gamma: Option<f32>,
+    pub sigma0: Option<f32>,
+    pub alpha_decay: Option<f32>,
+    pub beta_decay: Option<f32>,
+    pub sigma_decay: Option<f32>,
+}
+
+impl LearningSection {
+    fn over(&self, base: Hyper) -> Hyper {
+        Hyper {
+            alpha0: self.alpha0.unwrap_or(base.alpha0),
+            beta0: self.beta0.unwrap_or(base.beta0),
+            gamma: self.gamma.unwrap_or(base.gamma),
+            sigma0: self.sigma0.unwrap_or(base.sigma0),
+            alpha_decay: self.alpha_decay.unwrap_or(base.alpha_decay),
+            beta_decay: self.beta_decay.unwrap_or(base.beta_decay),
+            sigma_decay: self.sigma_decay.unwrap_or(base.sigma_decay),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureKind {
+    Dx,
+    Dy,
+    Distance,
+    Bearing,
+    Heading,
+}
+
+/// One input of a learner: what it measures, against which body or landmark, and its MF grid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputSection {
+    /// The variable's name; FRT matches variables between tasks by it.
+    pub name: String,
+    pub feature: FeatureKind,
+    /// The body or landmark measured against (not for `heading`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub of: Option<String>,
+    pub mfs: u32,
+    pub range: [f32; 2],
+}
+
+/// `[learners.NAME]`: one learning body's controllers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerSection {
+    pub action: ActionMode,
+    /// Limit on a turn-rate action, in rad/s; unlimited when left out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_turn_rate: Option<f32>,
+    pub inputs: Vec<InputSection>,
+    #[serde(default)]
+    pub learning: LearningSection,
+}
+
+/// A whole task file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskFile {
+    #[serde(default)]
+    pub run: RunSection,
+    pub game: GameSection,
+    #[serde(default)]
+    pub learning: LearningSection,
+    pub learners: BTreeMap<String, LearnerSection>,
+}
+
+/// The game of a task, dispatched statically by the engines.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GameInstance {
+    Pursuit(Pursuit),
+    Territory(Territory),
+}
+
+impl GameInstance {
+    pub fn as_game(&self) -> &dyn Game {
+        match self {
+            Self::Pursuit(g) => g,
+            Self::Territory(g) => g,
+        }
+    }
+
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Pursuit(_) => "pursuit",
+            Self::Territory(_) => "territory",
+        }
+    }
+}
+
+/// One learning body, resolved: its observation features, rule base and hyperparameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Learner {
+    pub name: String,
+    pub body: usize,
+    pub action: ActionMode,
+    pub features: Vec<Feature>,
+    pub rule_base: RuleBase,
+    pub hyper: Hyper,
+}
+
+/// A validated task, ready for an engine.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Task {
+    pub file: PathBuf,
+    pub spec: TaskFile,
+    pub game: GameInstance,
+    /// One per body, in body order.
+    pub drives: Vec<Drive>,
+    /// In body order.
+    pub learners: Vec<Learner>,
+}
+
+impl Task {
+    /// Reads, parses and validates a task file.
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::from_table(path, read_table(path)?)
+    }
+
+    /// Validates a parsed table (after any overrides were applied to it).
+    pub fn from_table(path: &Path, table: toml::Table) -> Result<Self> {
+        let spec: TaskFile = deserialize(path, table)?;
+        Self::from_spec(path, spec)
+    }
+
+    pub fn from_spec(path: &Path, spec: TaskFile) -> Result<Self> {
+        resolve(spec).map_err(|e| e.in_file(path)).map(|(game, drives, learners, spec)| Self {
+            file: path.to_path_buf(),
+            spec,
+            game,
+            drives,
+            learners,
+        })
+    }
+
+    pub fn run(&self) -> &RunSection {
+        &self.spec.run
+    }
+
+    pub fn learner(&self, name: &str) -> Option<&Learner> {
+        self.learners.iter().find(|l| l.name == name)
+    }
+}
+
+/// Reads a TOML file into a table, with syntax errors named by file, line and column.
+pub fn read_table(path: &Path) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    text.parse::<toml::Table>().map_err(|e| {
+        let key = match e.span() {
+            Some(span) => {
+                let line = text[..span.start].lines().count().max(1);
+                format!("line {line}")
+            }
+            None => "(syntax)".into(),
+        };
+        Error::bad_input(path, key, e.message().trim())
+    })
+}
+
+/// Deserializes a table, naming the key path of the first problem.
+pub fn deserialize<T: serde::de::DeserializeOwned>(path: &Path, table: toml::Table) -> Result<T> {
+    serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let key = e.path().to_string();
+        let key = if key == "." { "(top level)".to_string() } else { key };
+        Error::bad_input(path, key, e.into_inner().message().trim())
+    })
+}
+
+/// Sets `dotted.key = value` in a table, creating tables on the way (for CLI and sweep overrides).
+pub fn set_key(table: &mut toml::Table, dotted: &str, value: toml::Value) -> Result<(), KeyError> {
+    let mut parts = dotted.split('.').peekable();
+    let mut current = table;
+    while let Some(part) = parts.next() {
+        if parts.peek().is_none() {
+            current.insert(part.to_string(), value);
+            return Ok(());
+        }
+        let next = current
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        current = next
+            .as_table_mut()
+            .ok_or_else(|| KeyError::new(dotted, format!("`{part}` is not a table")))?;
+    }
+    Err(KeyError::new(dotted, "empty key"))
+}
+
+fn check_run(run: &RunSection) -> Result<(), KeyError> {
+    for (key, value) in [
+        ("run.trials", run.trials),
+        ("run.episodes", run.episodes),
+        ("run.max_steps", run.max_steps),
+    ] {
+        if value == 0 {
+            return Err(KeyError::new(key, "must be at least 1"));
+        }
+    }
+    check::positive("run.dt", run.dt)
+}
+
+fn check_hyper(prefix: &str, h: &Hyper) -> Result<(), KeyError> {
+    let key = |k: &str| format!("{prefix}.{k}");
+    check::non_negative(&key("alpha0"), h.alpha0)?;
+    check::non_negative(&key("beta0"), h.beta0)?;
+    check::non_negative(&key("sigma0"), h.sigma0)?;
+    check::discount(&key("gamma"), h.gamma)?;
+    check::unit_interval(&key("alpha_decay"), h.alpha_decay)?;
+    check::unit_interval(&key("beta_decay"), h.beta_decay)?;
+    check::unit_interval(&key("sigma_decay"), h.sigma_decay)
+}
+
+fn prefixed(prefix: &str) -> impl Fn(KeyError) -> KeyError + '_ {
+    move |e| KeyError::new(format!("{prefix}.{}", e.key), e.message)
+}
+
+type Resolved = (GameInstance, Vec<Drive>, Vec<Learner>, TaskFile);
+
+fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
+    check_run(&spec.run)?;
+    let game = match &spec.game {
+        GameSection::Pursuit(p) => GameInstance::Pursuit(Pursuit::new(p.clone())),
+        GameSection::Territory(p) => GameInstance::Territory(Territory::new(p.clone())),
+    };
+    let g = game.as_game();
+    g.validate().map_err(prefixed("game"))?;
+    let global = spec.learning.over(Hyper::default());
+    check_hyper("learning", &global)?;
+
+    let bodies = g.bodies();
+    let learner_bodies: Vec<&str> = bodies
+        .iter()
+        .filter(|b| b.role == Role::Learner)
+        .map(|b| b.name.as_str())
+        .collect();
+    for name in spec.learners.keys() {
+        if !learner_bodies.contains(&name.as_str()) {
+            return Err(KeyError::new(
+                format!("learners.{name}"),
+                format!("no learning body of that name; this game's learners are: {}", learner_bodies.join(", ")),
+            ));
+        }
+    }
+    let mut learners = Vec::new();
+    let mut drives = Vec::new();
+    for (b, body) in bodies.iter().enumerate() {
+        let Role::PurePursuit { target } = body.role else {
+            let section = spec.learners.get(&body.name).ok_or_else(|| {
+                KeyError::new("learners", format!("missing [learners.{}]: every learning body needs one", body.name))
+            })?;
+            let learner = resolve_learner(&body.name, b, section, global, g)?;
+            drives.push(match learner.action {
+                ActionMode::TurnRate => Drive::TurnRate {
+                    max_turn_rate: section.max_turn_rate.unwrap_or(f32::INFINITY),
+                },
+                ActionMode::Heading => Drive::Heading,
+            });
+            learners.push(learner);
+            continue;
+        };
+        drives.push(Drive::PurePursuit { target });
+    }
+    Ok((game, drives, learners, spec))
+}
+
+fn resolve_learner(name: &str, body: usize, section: &LearnerSection, global: Hyper, game: &dyn Game) -> Result<Learner, KeyError> {
+    let prefix = format!("learners.{name}");
+    let key = |k: &str| format!("{prefix}.{k}");
+    let hyper = section.learning.over(global);
+    check_hyper(&key("learning"), &hyper)?;
+    if let Some(limit) = section.max_turn_rate {
+        check::positive(&key("max_turn_rate"), limit)?;
+        if section.action != ActionMode::TurnRate {
+            return Err(KeyError::new(key("max_turn_rate"), "only applies to action = \"turn_rate\""));
+        }
+    }
+    if section.inputs.is_empty() || section.inputs.len() > MAX_INPUTS {
+        return Err(KeyError::new(
+            key("inputs"),
+            format!("needs 1 to {MAX_INPUTS} inputs, got {}", section.inputs.len()),
+        ));
+    }
+    let mut features = Vec::new();
+    let mut grids = Vec::new();
+    for (i, input) in section.inputs.iter().enumerate() {
+        let key = |k: &str| format!("{prefix}.inputs[{i}].{k}");
+        if section.inputs[..i].iter().any(|other| other.name == input.name) {
+            return Err(KeyError::new(key("name"), format!("duplicate input name `{}`", input.name)));
+        }
+        if input.mfs < 2 {
+            return Err(KeyError::new(key("mfs"), format!("needs at least 2 membership functions, got {}", input.mfs)));
+        }
+        let [lo, hi] = input.range;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(KeyError::new(key("range"), format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]")));
+        }
+        features.push(resolve_feature(input, body, game).map_err(|m| KeyError::new(key("of"), m))?);
+        grids.push(InputGrid {
+            name: input.name.clone(),
+            mfs: input.mfs,
+            lo,
+            hi,
+        });
+    }
+    let rules = grids.iter().try_fold(1usize, |acc, g| acc.checked_mul(g.mfs as usize));
+    match rules {
+        Some(rules) if rules <= MAX_RULES => {}
+        _ => {
+            return Err(KeyError::new(
+                key("inputs"),
+                format!("the rule base (product of the MF counts) exceeds the limit of {MAX_RULES} rules"),
+            ));
+        }
+    }
+    Ok(Learner {
+        name: name.to_string(),
+        body,
+        action: section.action,
+        features,
+        rule_base: RuleBase::new(grids),
+        hyper,
+    })
+}
+
+fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<Feature, String> {
+    let target = match (&input.of, input.feature) {
+        (None, FeatureKind::Heading) => return Ok(Feature::Heading),
+        (Some(_), FeatureKind::Heading) => return Err("`heading` is the learner's own; leave `of` out".into()),
+        (None, _) => return Err("this feature needs `of`: a body or landmark name".into()),
+        (Some(of), _) => {
+            let body = game.bodies().iter().position(|b| &b.name == of);
+            let landmark = game.landmarks().iter().position(|l| &l.name == of);
+            match (body, landmark) {
+                (Some(b), _) if b == me => return Err(format!("`{of}` is the learner itself")),
+                (Some(b), _) => Target::Body(b),
+                (None, Some(l)) => Target::Landmark(l),
+                (None, None) => {
+                    let names: Vec<&str> = game
+                        .bodies()
+                        .iter()
+                        .map(|b| b.name.as_str())
+                        .chain(game.landmarks().iter().map(|l| l.name.as_str()))
+                        .collect();
+                    return Err(format!("no body or landmark `{of}`; allowed: {}", names.join(", ")));
+                }
+            }
+        }
+    };
+    Ok(match input.feature {
+        FeatureKind::Dx => Feature::Dx(target),
+        FeatureKind::Dy => Feature::Dy(target),
+        FeatureKind::Distance => Feature::Distance(target),
+        FeatureKind::Bearing => Feature::Bearing(target),
+        FeatureKind::Heading => Feature::Heading,
+    })
+}

@@ -1,0 +1,72 @@
+//! What every engine takes and gives: jobs (one trial of a task each) and their results.
+//! `cpu` is the reference path; `gpu` runs the same algorithm in WGSL.
+
+pub mod cpu;
+
+use crate::config::Task;
+use crate::games::{Body, Outcome};
+
+/// The learned consequents of one learner: critic `ζ` and actor `w`, one value per rule.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LearnerWeights {
+    pub critic: Vec<f32>,
+    pub actor: Vec<f32>,
+}
+
+impl LearnerWeights {
+    pub fn zeros(rules: usize) -> Self {
+        Self {
+            critic: vec![0.0; rules],
+            actor: vec![0.0; rules],
+        }
+    }
+}
+
+/// One trial to train: `trial` keys the random stream (with the task's seed), so two jobs with the
+/// same task and trial index see the same starts and exploration noise.
+#[derive(Clone, Debug)]
+pub struct TrialJob<'a> {
+    pub task: &'a Task,
+    pub trial: u32,
+    /// Initial weights per learner (FRT or a file); zeros (Algorithm 1) when `None`.
+    pub initial: Option<&'a [LearnerWeights]>,
+    /// Episodes whose trajectories are recorded.
+    pub record: &'a [u32],
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeRecord {
+    pub episode: u32,
+    pub steps: u32,
+    pub outcome: Outcome,
+    /// Undiscounted return of each learner, in learner order.
+    pub returns: Vec<f32>,
+    /// The game's end-of-episode distances (`Game::distance_names`).
+    pub distances: Vec<f32>,
+    /// Every body at the end of the episode.
+    pub final_bodies: Vec<Body>,
+}
+
+/// Positions of every body at every step of one episode, start included.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    pub episode: u32,
+    pub steps: Vec<Vec<Body>>,
+}
+
+/// A trial stopped because a learner's values stopped being finite.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    pub learner: String,
+    pub episode: u32,
+    pub step: u32,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialResult {
+    pub trial: u32,
+    pub episodes: Vec<EpisodeRecord>,
+    pub weights: Vec<LearnerWeights>,
+    pub trajectories: Vec<Trajectory>,
+    pub diverged: Option<Divergence>,
+}

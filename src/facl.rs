@@ -1,0 +1,75 @@
+//! Fuzzy Actor-Critic Learning (paper Algorithm 1, eqs. 2, 8, 12) and the per-episode decay of
+//! the learning rates and exploration noise. Mirrored function for function by `shaders/facl.wgsl`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::fuzzy::FiredRules;
+
+/// The hyperparameters of one learning agent. `sigma0` is the standard deviation of the
+/// exploration noise (the paper calls it a variance, in rad/s).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hyper {
+    pub alpha0: f32,
+    pub beta0: f32,
+    pub gamma: f32,
+    pub sigma0: f32,
+    pub alpha_decay: f32,
+    pub beta_decay: f32,
+    pub sigma_decay: f32,
+}
+
+impl Default for Hyper {
+    /// The paper's values (§4.1.1).
+    fn default() -> Self {
+        Self {
+            alpha0: 0.1,
+            beta0: 0.05,
+            gamma: 0.25,
+            sigma0: 3.0,
+            alpha_decay: 0.999,
+            beta_decay: 0.995,
+            sigma_decay: 0.994,
+        }
+    }
+}
+
+/// Rates in force during one episode: `α_k = α0·decay^k` with `k` the episode index from 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rates {
+    pub alpha: f32,
+    pub beta: f32,
+    pub sigma: f32,
+}
+
+pub fn episode_rates(hyper: &Hyper, episode: u32) -> Rates {
+    let k = episode as i32;
+    Rates {
+        alpha: hyper.alpha0 * hyper.alpha_decay.powi(k),
+        beta: hyper.beta0 * hyper.beta_decay.powi(k),
+        sigma: hyper.sigma0 * hyper.sigma_decay.powi(k),
+    }
+}
+
+/// TD error (eq. 2). `next_value` is 0 on a terminal transition (escape, capture, reach); the
+/// step cap is a truncation and bootstraps from `V(x_{t+1})`.
+pub fn td_error(reward: f32, gamma: f32, next_value: f32, value: f32) -> f32 {
+    reward + gamma * next_value - value
+}
+
+/// Critic (eq. 12) and actor (eq. 8) updates on the fired rules of `x_t` only.
+/// `noise` is the exploration term `ε = a_t − u_t`.
+pub fn update(
+    fired: &FiredRules,
+    rates: &Rates,
+    delta: f32,
+    noise: f32,
+    critic: &mut [f32],
+    actor: &mut [f32],
+) {
+    let critic_step = rates.alpha * delta;
+    let actor_step = rates.beta * delta * noise;
+    for (&l, &phi) in fired.index.iter().zip(&fired.strength) {
+        critic[l as usize] += critic_step * phi;
+        actor[l as usize] += actor_step * phi;
+    }
+}

@@ -1,0 +1,176 @@
+//! Zero-order TSK fuzzy controller on a full grid of uniform triangular membership functions
+//! (paper §2.3, §3.2). Mirrored function for function by `shaders/fuzzy.wgsl`.
+//!
+//! Rules are the full grid, `L = Π h_i` (eq. 14), stored row-major: the last input varies fastest,
+//! so the index of a rule is the dot product of its MF-index vector with `strides`, and a NumPy
+//! user can `reshape(trials, *mf_counts)` a saved weight tensor. Because each input is clamped to
+//! its range and has two adjacent MFs whose degrees sum to 1, exactly `2^n` rules fire and their
+//! strengths sum to 1 (so eq. 4's normaliser is 1 and eq. 5 holds).
+
+use serde::{Deserialize, Serialize};
+
+/// Largest number of inputs a controller may have: `2^8 = 256` fired rules per state.
+pub const MAX_INPUTS: usize = 8;
+/// Largest number of fired rules of any controller.
+pub const MAX_FIRED: usize = 1 << MAX_INPUTS;
+
+/// One input variable: `mfs` uniform triangular MFs with centres `lo + k·(hi − lo)/(mfs − 1)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputGrid {
+    pub name: String,
+    pub mfs: u32,
+    pub lo: f32,
+    pub hi: f32,
+}
+
+impl InputGrid {
+    /// Distance between adjacent MF centres.
+    pub fn spacing(&self) -> f32 {
+        (self.hi - self.lo) / (self.mfs - 1) as f32
+    }
+
+    pub fn centres(&self) -> Vec<f32> {
+        (0..self.mfs).map(|k| self.lo + k as f32 * self.spacing()).collect()
+    }
+}
+
+/// The rule-base schema: inputs in order and the row-major strides. Saved with every weight file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RuleBase {
+    pub inputs: Vec<InputGrid>,
+    pub strides: Vec<u32>,
+    pub rules: usize,
+}
+
+impl RuleBase {
+    /// Builds the grid; the caller (config validation) guarantees `2 ≤ mfs`, `lo < hi` and at most
+    /// `MAX_INPUTS` inputs.
+    pub fn new(inputs: Vec<InputGrid>) -> Self {
+        let mut strides = vec![1u32; inputs.len()];
+        for i in (0..inputs.len().saturating_sub(1)).rev() {
+            strides[i] = strides[i + 1] * inputs[i + 1].mfs;
+        }
+        let rules = inputs.iter().map(|input| input.mfs as usize).product();
+        Self {
+            inputs,
+            strides,
+            rules,
+        }
+    }
+
+    pub fn fired_count(&self) -> usize {
+        1 << self.inputs.len()
+    }
+
+    /// Rule index of an MF-index vector (paper §3.2's vector form, zero-based).
+    pub fn rule_index(&self, mf_indices: &[u32]) -> usize {
+        mf_indices
+            .iter()
+            .zip(&self.strides)
+            .map(|(&m, &s)| (m * s) as usize)
+            .sum()
+    }
+
+    /// MF-index vector of a rule index.
+    pub fn mf_indices(&self, rule: usize) -> Vec<u32> {
+        self.inputs
+            .iter()
+            .zip(&self.strides)
+            .map(|(input, &s)| (rule as u32 / s) % input.mfs)
+            .collect()
+    }
+
+    pub fn input_position(&self, name: &str) -> Option<usize> {
+        self.inputs.iter().position(|input| input.name == name)
+    }
+}
+
+/// Lower MF index and the degree of the upper MF for one clamped input.
+/// Degrees: MF `lower` has `1 − upper_degree`, MF `lower + 1` has `upper_degree`.
+pub fn membership(input: &InputGrid, x: f32) -> (u32, f32) {
+    let t = (x.clamp(input.lo, input.hi) - input.lo) / input.spacing();
+    let lower = (t.floor() as u32).min(input.mfs - 2);
+    (lower, (t - lower as f32).clamp(0.0, 1.0))
+}
+
+/// The `2^n` fired rules of one state: rule indices and firing strengths (eq. 5).
+/// Allocated once per controller and refilled every step.
+#[derive(Clone, Debug)]
+pub struct FiredRules {
+    pub index: Vec<u32>,
+    pub strength: Vec<f32>,
+}
+
+impl FiredRules {
+    pub fn for_rule_base(rule_base: &RuleBase) -> Self {
+        let count = rule_base.fired_count();
+        Self {
+            index: vec![0; count],
+            strength: vec![0.0; count],
+        }
+    }
+}
+
+/// Fills `fired` for state `x`: corner `c` of the 2^n hypercube takes the upper MF of input `i`
+/// when bit `n − 1 − i` of `c` is set, so consecutive corners differ in the last (fastest) input.
+pub fn fire(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRules) {
+    let n = rule_base.inputs.len();
+    let mut lower = [0u32; MAX_INPUTS];
+    let mut upper_degree = [0f32; MAX_INPUTS];
+    for i in 0..n {
+        (lower[i], upper_degree[i]) = membership(&rule_base.inputs[i], x[i]);
+    }
+    for corner in 0..fired.index.len() {
+        let mut index = 0u32;
+        let mut strength = 1.0f32;
+        for i in 0..n {
+            let upper = (corner >> (n - 1 - i)) & 1 == 1;
+            index += (lower[i] + upper as u32) * rule_base.strides[i];
+            strength *= if upper {
+                upper_degree[i]
+            } else {
+                1.0 - upper_degree[i]
+            };
+        }
+        fired.index[corner] = index;
+        fired.strength[corner] = strength;
+    }
+}
+
+/// Controller output `Σ Φ_l k_l` over the fired rules (eq. 3 for the actor, eq. 9 for the critic).
+pub fn evaluate(fired: &FiredRules, consequents: &[f32]) -> f32 {
+    fired
+        .index
+        .iter()
+        .zip(&fired.strength)
+        .map(|(&l, &phi)| phi * consequents[l as usize])
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(name: &str, mfs: u32, lo: f32, hi: f32) -> InputGrid {
+        InputGrid {
+            name: name.into(),
+            mfs,
+            lo,
+            hi,
+        }
+    }
+
+    #[test]
+    fn strengths_match_hand_computed_values() {
+        // dx = 5 on 7 MFs over [-40, 40]: spacing 80/6, t = 45/(80/6) = 3.375 → MFs 3 and 4,
+        // degrees 0.625 and 0.375. heading 0 on 10 MFs over [-π, π]: t = 4.5 → MFs 4, 5 at 0.5.
+        let rb = RuleBase::new(vec![grid("dx", 7, -40.0, 40.0), grid("heading", 10, -3.14159265, 3.14159265)]);
+        let mut fired = FiredRules::for_rule_base(&rb);
+        fire(&rb, &[5.0, 0.0], &mut fired);
+        let expect = [(3 * 10 + 4, 0.3125), (3 * 10 + 5, 0.3125), (4 * 10 + 4, 0.1875), (4 * 10 + 5, 0.1875)];
+        for (corner, (index, strength)) in expect.into_iter().enumerate() {
+            assert_eq!(fired.index[corner], index);
+            assert!((fired.strength[corner] - strength).abs() < 1e-6, "{corner}: {}", fired.strength[corner]);
+        }
+    }
+}

@@ -1,0 +1,241 @@
+//! Differential games on the plane (paper §4): bodies with unicycle kinematics (eq. 33), the
+//! observation features learners see, and the `Game` trait each game implements.
+//!
+//! A game owns only its science: who the bodies are, where they start, how scripted bodies steer,
+//! the rewards and the end of an episode. Integration, observation and learning are shared, so a
+//! new game is a new module here, a shader in `shaders/games/` and a config.
+//! Mirrored function for function by `shaders/games/common.wgsl` and the per-game shaders.
+
+pub mod pursuit;
+pub mod territory;
+
+use serde::Serialize;
+
+use crate::error::KeyError;
+
+pub use pursuit::Pursuit;
+pub use territory::Territory;
+
+/// Position and heading of one body. Headings are wrapped to [−π, π].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Body {
+    pub x: f32,
+    pub y: f32,
+    pub heading: f32,
+}
+
+/// How an actor's output drives its body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// The output is a turn rate ω (rad/s), held over the step (§4.1).
+    TurnRate,
+    /// The output is the heading to run in (rad), set at the start of the step (§4.2).
+    Heading,
+}
+
+/// Who steers a body, as the game declares it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Role {
+    /// A FACL agent; its config gives its inputs and action mode.
+    Learner,
+    /// Pure pursuit of another body: heading set each step to the line of sight at its start.
+    PurePursuit { target: usize },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodySpec {
+    pub name: String,
+    pub speed: f32,
+    pub role: Role,
+}
+
+/// How a body's control is turned into motion, resolved from its role and its learner's config.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drive {
+    /// Turn rate from the actor, limited to `±max_turn_rate` (infinite when unlimited).
+    TurnRate { max_turn_rate: f32 },
+    /// Heading from the actor.
+    Heading,
+    PurePursuit { target: usize },
+}
+
+/// A fixed named point of the arena, e.g. the territory's centre.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Landmark {
+    pub name: String,
+    pub x: f32,
+    pub y: f32,
+}
+
+/// What an observation feature is measured against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    Body(usize),
+    Landmark(usize),
+}
+
+/// One input of a learner's controllers, measured from its own body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Feature {
+    /// `x_other − x_self` (the paper's "Manhattan distance w.r.t. x-axis").
+    Dx(Target),
+    /// `y_other − y_self`.
+    Dy(Target),
+    /// Euclidean distance to the target.
+    Distance(Target),
+    /// Angle of the line of sight to the target w.r.t. the x-axis (θ_T of §4.2).
+    Bearing(Target),
+    /// Own heading w.r.t. the x-axis (θ_hd of §4.1).
+    Heading,
+}
+
+/// How an episode ended. `Running` only while it goes on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u32)]
+pub enum Outcome {
+    Running = 0,
+    Escape = 1,
+    Capture = 2,
+    Reach = 3,
+    Cap = 4,
+}
+
+impl Outcome {
+    pub fn from_code(code: u32) -> Self {
+        match code {
+            1 => Self::Escape,
+            2 => Self::Capture,
+            3 => Self::Reach,
+            4 => Self::Cap,
+            _ => Self::Running,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Running => "running",
+            Self::Escape => "escape",
+            Self::Capture => "capture",
+            Self::Reach => "reach",
+            Self::Cap => "cap",
+        }
+    }
+
+    /// Terminal transitions do not bootstrap; the step cap is a truncation and does.
+    pub fn is_terminal(self) -> bool {
+        matches!(self, Self::Escape | Self::Capture | Self::Reach)
+    }
+}
+
+/// The science of one game. Bodies are indexed in `bodies()` order everywhere.
+pub trait Game: Send + Sync {
+    fn bodies(&self) -> &[BodySpec];
+
+    fn landmarks(&self) -> &[Landmark] {
+        &[]
+    }
+
+    /// Start state of an episode. `jitter(body)` gives two uniform draws in [−1, 1) from the
+    /// trial's stream for that body and episode.
+    fn start(&self, jitter: &mut dyn FnMut(usize) -> [f32; 2], bodies: &mut [Body]);
+
+    /// Checks the game's own parameters; the key is relative to the `[game]` table.
+    fn validate(&self) -> Result<(), KeyError>;
+
+    /// Rewards of the learners (learner index = rank among the learner bodies) for `before → after`.
+    fn rewards(&self, before: &[Body], after: &[Body], rewards: &mut [f32]);
+
+    /// `Running` or how the episode has just ended (the step cap is the engine's business).
+    fn outcome(&self, bodies: &[Body]) -> Outcome;
+
+    /// Names of the distances recorded at the end of each episode.
+    fn distance_names(&self) -> Vec<String>;
+
+    /// The distances named by `distance_names`, in that order.
+    fn distances(&self, bodies: &[Body], out: &mut Vec<f32>);
+}
+
+/// Wraps an angle to [−π, π].
+pub fn wrap_angle(angle: f32) -> f32 {
+    use std::f32::consts::{PI, TAU};
+    let wrapped = angle - TAU * ((angle + PI) / TAU).floor();
+    if wrapped > PI { wrapped - TAU } else { wrapped }
+}
+
+pub fn distance(a: &Body, b: &Body) -> f32 {
+    (b.x - a.x).hypot(b.y - a.y)
+}
+
+/// Heading of the line of sight from `from` to `(x, y)`.
+pub fn line_of_sight(from: &Body, x: f32, y: f32) -> f32 {
+    (y - from.y).atan2(x - from.x)
+}
+
+fn target_point(target: Target, bodies: &[Body], landmarks: &[Landmark]) -> (f32, f32) {
+    match target {
+        Target::Body(b) => (bodies[b].x, bodies[b].y),
+        Target::Landmark(l) => (landmarks[l].x, landmarks[l].y),
+    }
+}
+
+/// Value of one observation feature of body `me`.
+pub fn observe(feature: Feature, me: usize, bodies: &[Body], landmarks: &[Landmark]) -> f32 {
+    let own = &bodies[me];
+    match feature {
+        Feature::Dx(t) => target_point(t, bodies, landmarks).0 - own.x,
+        Feature::Dy(t) => target_point(t, bodies, landmarks).1 - own.y,
+        Feature::Distance(t) => {
+            let (x, y) = target_point(t, bodies, landmarks);
+            (x - own.x).hypot(y - own.y)
+        }
+        Feature::Bearing(t) => {
+            let (x, y) = target_point(t, bodies, landmarks);
+            line_of_sight(own, x, y)
+        }
+        Feature::Heading => own.heading,
+    }
+}
+
+/// One RK2 (midpoint) step of the unicycle for a turn-rate control held over the step.
+pub fn advance_turn_rate(body: &mut Body, speed: f32, turn_rate: f32, dt: f32) {
+    let mid_heading = body.heading + 0.5 * turn_rate * dt;
+    body.x += speed * mid_heading.cos() * dt;
+    body.y += speed * mid_heading.sin() * dt;
+    body.heading = wrap_angle(body.heading + turn_rate * dt);
+}
+
+/// A heading control: the heading is set, then the body moves along it (RK2 is exact here).
+pub fn advance_heading(body: &mut Body, speed: f32, heading: f32, dt: f32) {
+    body.heading = wrap_angle(heading);
+    body.x += speed * body.heading.cos() * dt;
+    body.y += speed * body.heading.sin() * dt;
+}
+
+/// Moves every body one step from `before` into `after`. `actions[b]` is the action of learner
+/// body `b` (ignored for scripted bodies, which aim at the state at the start of the step).
+pub fn advance_bodies(
+    specs: &[BodySpec],
+    drives: &[Drive],
+    actions: &[f32],
+    dt: f32,
+    before: &[Body],
+    after: &mut [Body],
+) {
+    for (b, (spec, drive)) in specs.iter().zip(drives).enumerate() {
+        let mut body = before[b];
+        match *drive {
+            Drive::TurnRate { max_turn_rate } => {
+                let omega = actions[b].clamp(-max_turn_rate, max_turn_rate);
+                advance_turn_rate(&mut body, spec.speed, omega, dt);
+            }
+            Drive::Heading => advance_heading(&mut body, spec.speed, actions[b], dt),
+            Drive::PurePursuit { target } => {
+                let aim = line_of_sight(&before[b], before[target].x, before[target].y);
+                advance_heading(&mut body, spec.speed, aim, dt);
+            }
+        }
+        after[b] = body;
+    }
+}

@@ -1,0 +1,235 @@
+//! Guarding a territory (paper §4.2): one invader and any number of guards, all learning.
+//! Mirrored by `shaders/games/territory.wgsl`.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use super::{Body, BodySpec, Game, Landmark, Outcome, Role, distance, line_of_sight};
+use crate::config::check;
+use crate::error::KeyError;
+
+/// The `[game]` table of a territory config; defaults are the paper's 1 vs 1 source task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerritoryParams {
+    pub invader_speed: f32,
+    pub guard_speed: f32,
+    pub territory_centre: [f32; 2],
+    /// The invader reaches the territory when inside this radius of its centre.
+    pub territory_radius: f32,
+    /// A guard captures the invader when within this distance.
+    pub capture_radius: f32,
+    pub invader_start: [f32; 2],
+    /// One `[x, y]` per guard; guards are named `guard1`, `guard2`, … in this order.
+    pub guard_starts: Vec<[f32; 2]>,
+    /// Weight `D` of the invader's approach to the territory (eqs. 39, 41).
+    pub invader_territory_weight: f32,
+    /// Weights `J1, J2, …` of the invader's distance to each guard (eqs. 39, 41), one per guard.
+    pub invader_guard_weights: Vec<f32>,
+    /// Weight `P` of a guard's approach to the invader (eq. 40).
+    pub guard_invader_weight: f32,
+    /// Weight `M` of a guard's approach to the territory (eq. 40).
+    pub guard_territory_weight: f32,
+    pub start_jitter: f32,
+}
+
+impl Default for TerritoryParams {
+    fn default() -> Self {
+        Self {
+            invader_speed: 1.3,
+            guard_speed: 1.0,
+            territory_centre: [0.0, 0.0],
+            territory_radius: 1.0,
+            capture_radius: 1.0,
+            invader_start: [-15.0, 10.0],
+            guard_starts: vec![[2.0, 0.0]],
+            invader_territory_weight: 3.0,
+            invader_guard_weights: vec![1.0],
+            guard_invader_weight: 1.1,
+            guard_territory_weight: 1.0,
+            start_jitter: 0.0,
+        }
+    }
+}
+
+pub const INVADER: usize = 0;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Territory {
+    pub params: TerritoryParams,
+    bodies: Vec<BodySpec>,
+    landmarks: Vec<Landmark>,
+}
+
+impl Territory {
+    pub fn new(params: TerritoryParams) -> Self {
+        let mut bodies = vec![BodySpec {
+            name: "invader".into(),
+            speed: params.invader_speed,
+            role: Role::Learner,
+        }];
+        bodies.extend((0..params.guard_starts.len()).map(|g| BodySpec {
+            name: format!("guard{}", g + 1),
+            speed: params.guard_speed,
+            role: Role::Learner,
+        }));
+        let landmarks = vec![Landmark {
+            name: "territory".into(),
+            x: params.territory_centre[0],
+            y: params.territory_centre[1],
+        }];
+        Self {
+            params,
+            bodies,
+            landmarks,
+        }
+    }
+
+    fn guards(&self) -> std::ops::Range<usize> {
+        1..self.bodies.len()
+    }
+
+    fn to_territory(&self, body: &Body) -> f32 {
+        let [cx, cy] = self.params.territory_centre;
+        (cx - body.x).hypot(cy - body.y)
+    }
+}
+
+impl Game for Territory {
+    fn bodies(&self) -> &[BodySpec] {
+        &self.bodies
+    }
+
+    fn landmarks(&self) -> &[Landmark] {
+        &self.landmarks
+    }
+
+    fn validate(&self) -> Result<(), KeyError> {
+        let p = &self.params;
+        check::positive("invader_speed", p.invader_speed)?;
+        check::positive("guard_speed", p.guard_speed)?;
+        check::positive("territory_radius", p.territory_radius)?;
+        check::positive("capture_radius", p.capture_radius)?;
+        check::all_finite("territory_centre", &p.territory_centre)?;
+        check::all_finite("invader_start", &p.invader_start)?;
+        check::non_negative("start_jitter", p.start_jitter)?;
+        for (key, value) in [
+            ("invader_territory_weight", p.invader_territory_weight),
+            ("guard_invader_weight", p.guard_invader_weight),
+            ("guard_territory_weight", p.guard_territory_weight),
+        ] {
+            check::finite(key, value)?;
+        }
+        if p.guard_starts.is_empty() {
+            return Err(KeyError::new("guard_starts", "needs at least one [x, y]"));
+        }
+        for (i, start) in p.guard_starts.iter().enumerate() {
+            check::all_finite(&format!("guard_starts[{i}]"), start)?;
+        }
+        if p.invader_guard_weights.len() != p.guard_starts.len() {
+            return Err(KeyError::new(
+                "invader_guard_weights",
+                format!(
+                    "needs one weight per guard ({} guards, {} weights)",
+                    p.guard_starts.len(),
+                    p.invader_guard_weights.len()
+                ),
+            ));
+        }
+        check::all_finite("invader_guard_weights", &p.invader_guard_weights)
+    }
+
+    /// Headings start toward the opponent: the invader toward guard 1, each guard toward the invader.
+    fn start(&self, jitter: &mut dyn FnMut(usize) -> [f32; 2], bodies: &mut [Body]) {
+        let p = &self.params;
+        let [jx, jy] = jitter(INVADER);
+        bodies[INVADER] = Body {
+            x: p.invader_start[0] + p.start_jitter * jx,
+            y: p.invader_start[1] + p.start_jitter * jy,
+            heading: 0.0,
+        };
+        for (b, start) in self.guards().zip(&p.guard_starts) {
+            let [jx, jy] = jitter(b);
+            bodies[b] = Body {
+                x: start[0] + p.start_jitter * jx,
+                y: start[1] + p.start_jitter * jy,
+                heading: 0.0,
+            };
+            bodies[b].heading = line_of_sight(&bodies[b], bodies[INVADER].x, bodies[INVADER].y);
+        }
+        bodies[INVADER].heading = line_of_sight(&bodies[INVADER], bodies[1].x, bodies[1].y);
+    }
+
+    /// Invader: eq. 39/41, `D·(approach to territory) − Σ J_g·(approach to guard g)`.
+    /// Guard g: eq. 40, `P·(approach to invader) + M·(approach to territory)`.
+    fn rewards(&self, before: &[Body], after: &[Body], rewards: &mut [f32]) {
+        let p = &self.params;
+        let territory_gain = self.to_territory(&before[INVADER]) - self.to_territory(&after[INVADER]);
+        let mut invader = p.invader_territory_weight * territory_gain;
+        for (g, weight) in self.guards().zip(&p.invader_guard_weights) {
+            let closing = distance(&before[INVADER], &before[g]) - distance(&after[INVADER], &after[g]);
+            invader -= weight * closing;
+            rewards[g] = p.guard_invader_weight * closing
+                + p.guard_territory_weight * (self.to_territory(&before[g]) - self.to_territory(&after[g]));
+        }
+        rewards[INVADER] = invader;
+    }
+
+    /// A capture wins over a reach in the same step: the guard got there first along the step.
+    fn outcome(&self, bodies: &[Body]) -> Outcome {
+        let captured = self
+            .guards()
+            .any(|g| distance(&bodies[INVADER], &bodies[g]) < self.params.capture_radius);
+        if captured {
+            Outcome::Capture
+        } else if self.to_territory(&bodies[INVADER]) < self.params.territory_radius {
+            Outcome::Reach
+        } else {
+            Outcome::Running
+        }
+    }
+
+    fn distance_names(&self) -> Vec<String> {
+        let mut names = vec!["distance_territory".to_string()];
+        names.extend(self.guards().map(|g| format!("distance_{}", self.bodies[g].name)));
+        names
+    }
+
+    fn distances(&self, bodies: &[Body], out: &mut Vec<f32>) {
+        out.clear();
+        out.push(self.to_territory(&bodies[INVADER]));
+        out.extend(self.guards().map(|g| distance(&bodies[INVADER], &bodies[g])));
+    }
+}
+
+/// The Apollonius circle of an evader at `e` (speed `v_e`) and a pursuer at `p` (speed `v_p`):
+/// the points both reach at the same time. Returns `(centre, radius)`; with `α = v_e / v_p < 1`
+/// it is centred at `(e − α²p)/(1 − α²)` with radius `α|e − p|/(1 − α²)`. For a faster evader
+/// (`α > 1`) the roles swap: the circle is that of the pursuer against the evader.
+pub fn apollonius_circle(e: Vector2<f64>, v_e: f64, p: Vector2<f64>, v_p: f64) -> (Vector2<f64>, f64) {
+    let (near, far, ratio) = if v_e < v_p { (e, p, v_e / v_p) } else { (p, e, v_p / v_e) };
+    let a2 = ratio * ratio;
+    let centre = (near - far * a2) / (1.0 - a2);
+    (centre, ratio * (near - far).norm() / (1.0 - a2))
+}
+
+/// Capture point of rational play for one guard: the point of the guard's Apollonius disc
+/// (the points it reaches before the invader) nearest the territory centre. When the territory
+/// lies outside that disc the invader reaches it first and `None` is returned.
+pub fn rational_capture_point(
+    invader: Vector2<f64>,
+    invader_speed: f64,
+    guard: Vector2<f64>,
+    guard_speed: f64,
+    territory: Vector2<f64>,
+) -> Option<Vector2<f64>> {
+    let (centre, radius) = apollonius_circle(invader, invader_speed, guard, guard_speed);
+    // The disc is the slower player's region: the guard's when the invader is faster.
+    let to_territory = territory - centre;
+    let inside = to_territory.norm() < radius;
+    let guard_holds_territory = if invader_speed > guard_speed { inside } else { !inside };
+    if !guard_holds_territory {
+        return None;
+    }
+    Some(centre + to_territory.normalize() * radius)
+}
