@@ -30,7 +30,9 @@ impl InputGrid {
     }
 
     pub fn centres(&self) -> Vec<f32> {
-        (0..self.mfs).map(|k| self.lo + k as f32 * self.spacing()).collect()
+        (0..self.mfs)
+            .map(|k| self.lo + k as f32 * self.spacing())
+            .collect()
     }
 }
 
@@ -164,13 +166,25 @@ mod tests {
     fn strengths_match_hand_computed_values() {
         // dx = 5 on 7 MFs over [-40, 40]: spacing 80/6, t = 45/(80/6) = 3.375 → MFs 3 and 4,
         // degrees 0.625 and 0.375. heading 0 on 10 MFs over [-π, π]: t = 4.5 → MFs 4, 5 at 0.5.
-        let rb = RuleBase::new(vec![grid("dx", 7, -40.0, 40.0), grid("heading", 10, -3.14159265, 3.14159265)]);
+        let rb = RuleBase::new(vec![
+            grid("dx", 7, -40.0, 40.0),
+            grid("heading", 10, -3.14159265, 3.14159265),
+        ]);
         let mut fired = FiredRules::for_rule_base(&rb);
         fire(&rb, &[5.0, 0.0], &mut fired);
-        let expect = [(3 * 10 + 4, 0.3125), (3 * 10 + 5, 0.3125), (4 * 10 + 4, 0.1875), (4 * 10 + 5, 0.1875)];
+        let expect = [
+            (3 * 10 + 4, 0.3125),
+            (3 * 10 + 5, 0.3125),
+            (4 * 10 + 4, 0.1875),
+            (4 * 10 + 5, 0.1875),
+        ];
         for (corner, (index, strength)) in expect.into_iter().enumerate() {
             assert_eq!(fired.index[corner], index);
-            assert!((fired.strength[corner] - strength).abs() < 1e-6, "{corner}: {}", fired.strength[corner]);
+            assert!(
+                (fired.strength[corner] - strength).abs() < 1e-6,
+                "{corner}: {}",
+                fired.strength[corner]
+            );
         }
     }
 }

@@ -1,7 +1,11 @@
-pub mod noise;
-pub mod fuzzy;
-pub mod facl;
+pub mod cli;
 pub mod config;
-pub mod error;
-pub mod games;
 pub mod engine;
+pub mod error;
+pub mod facl;
+pub mod fuzzy;
+pub mod games;
+pub mod noise;
+pub mod output;
+pub mod summary;
+pub mod train;

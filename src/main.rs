@@ -1,1 +1,9 @@
-fn main() {}
+use clap::Parser;
+
+fn main() {
+    let cli = facl::cli::Cli::parse();
+    if let Err(error) = facl::cli::dispatch(cli) {
+        eprintln!("facl: error: {error}");
+        std::process::exit(error.exit_code());
+    }
+}

@@ -45,7 +45,10 @@ fn philox_round(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
 pub fn philox4x32_10(mut ctr: [u32; 4], mut key: [u32; 2]) -> [u32; 4] {
     for round in 0..10 {
         if round > 0 {
-            key = [key[0].wrapping_add(PHILOX_W0), key[1].wrapping_add(PHILOX_W1)];
+            key = [
+                key[0].wrapping_add(PHILOX_W0),
+                key[1].wrapping_add(PHILOX_W1),
+            ];
         }
         ctr = philox_round(ctr, key);
     }
@@ -110,10 +113,23 @@ mod tests {
 
     #[test]
     fn mul_hi_matches_64_bit_product() {
-        let samples = [0u32, 1, 0xFFFF, 0x1_0000, 0xFFFF_FFFF, 0xD251_1F53, 0x8000_0001, 12345];
+        let samples = [
+            0u32,
+            1,
+            0xFFFF,
+            0x1_0000,
+            0xFFFF_FFFF,
+            0xD251_1F53,
+            0x8000_0001,
+            12345,
+        ];
         for &a in &samples {
             for &b in &samples {
-                assert_eq!(mul_hi(a, b), ((a as u64 * b as u64) >> 32) as u32, "{a} * {b}");
+                assert_eq!(
+                    mul_hi(a, b),
+                    ((a as u64 * b as u64) >> 32) as u32,
+                    "{a} * {b}"
+                );
             }
         }
     }

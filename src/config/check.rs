@@ -6,7 +6,10 @@ pub fn finite(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be a finite number, got {value}")))
+        Err(KeyError::new(
+            key,
+            format!("must be a finite number, got {value}"),
+        ))
     }
 }
 
@@ -18,7 +21,10 @@ pub fn positive(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be a finite number > 0, got {value}")))
+        Err(KeyError::new(
+            key,
+            format!("must be a finite number > 0, got {value}"),
+        ))
     }
 }
 
@@ -26,7 +32,10 @@ pub fn non_negative(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be a finite number ≥ 0, got {value}")))
+        Err(KeyError::new(
+            key,
+            format!("must be a finite number ≥ 0, got {value}"),
+        ))
     }
 }
 
@@ -35,7 +44,10 @@ pub fn unit_interval(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() && value > 0.0 && value <= 1.0 {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be in (0, 1], got {value}")))
+        Err(KeyError::new(
+            key,
+            format!("must be in (0, 1], got {value}"),
+        ))
     }
 }
 
@@ -44,6 +56,9 @@ pub fn discount(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() && (0.0..1.0).contains(&value) {
         Ok(())
     } else {
-        Err(KeyError::new(key, format!("must be in [0, 1), got {value}")))
+        Err(KeyError::new(
+            key,
+            format!("must be in [0, 1), got {value}"),
+        ))
     }
 }

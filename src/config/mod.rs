@@ -188,13 +188,15 @@ impl Task {
     }
 
     pub fn from_spec(path: &Path, spec: TaskFile) -> Result<Self> {
-        resolve(spec).map_err(|e| e.in_file(path)).map(|(game, drives, learners, spec)| Self {
-            file: path.to_path_buf(),
-            spec,
-            game,
-            drives,
-            learners,
-        })
+        resolve(spec)
+            .map_err(|e| e.in_file(path))
+            .map(|(game, drives, learners, spec)| Self {
+                file: path.to_path_buf(),
+                spec,
+                game,
+                drives,
+                learners,
+            })
     }
 
     pub fn run(&self) -> &RunSection {
@@ -225,7 +227,11 @@ pub fn read_table(path: &Path) -> Result<toml::Table> {
 pub fn deserialize<T: serde::de::DeserializeOwned>(path: &Path, table: toml::Table) -> Result<T> {
     serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let key = e.path().to_string();
-        let key = if key == "." { "(top level)".to_string() } else { key };
+        let key = if key == "." {
+            "(top level)".to_string()
+        } else {
+            key
+        };
         Error::bad_input(path, key, e.into_inner().message().trim())
     })
 }
@@ -300,7 +306,10 @@ fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
         if !learner_bodies.contains(&name.as_str()) {
             return Err(KeyError::new(
                 format!("learners.{name}"),
-                format!("no learning body of that name; this game's learners are: {}", learner_bodies.join(", ")),
+                format!(
+                    "no learning body of that name; this game's learners are: {}",
+                    learner_bodies.join(", ")
+                ),
             ));
         }
     }
@@ -309,7 +318,13 @@ fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
     for (b, body) in bodies.iter().enumerate() {
         let Role::PurePursuit { target } = body.role else {
             let section = spec.learners.get(&body.name).ok_or_else(|| {
-                KeyError::new("learners", format!("missing [learners.{}]: every learning body needs one", body.name))
+                KeyError::new(
+                    "learners",
+                    format!(
+                        "missing [learners.{}]: every learning body needs one",
+                        body.name
+                    ),
+                )
             })?;
             let learner = resolve_learner(&body.name, b, section, global, g)?;
             drives.push(match learner.action {
@@ -326,7 +341,13 @@ fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
     Ok((game, drives, learners, spec))
 }
 
-fn resolve_learner(name: &str, body: usize, section: &LearnerSection, global: Hyper, game: &dyn Game) -> Result<Learner, KeyError> {
+fn resolve_learner(
+    name: &str,
+    body: usize,
+    section: &LearnerSection,
+    global: Hyper,
+    game: &dyn Game,
+) -> Result<Learner, KeyError> {
     let prefix = format!("learners.{name}");
     let key = |k: &str| format!("{prefix}.{k}");
     let hyper = section.learning.over(global);
@@ -334,28 +355,46 @@ fn resolve_learner(name: &str, body: usize, section: &LearnerSection, global: Hy
     if let Some(limit) = section.max_turn_rate {
         check::positive(&key("max_turn_rate"), limit)?;
         if section.action != ActionMode::TurnRate {
-            return Err(KeyError::new(key("max_turn_rate"), "only applies to action = \"turn_rate\""));
+            return Err(KeyError::new(
+                key("max_turn_rate"),
+                "only applies to action = \"turn_rate\"",
+            ));
         }
     }
     if section.inputs.is_empty() || section.inputs.len() > MAX_INPUTS {
         return Err(KeyError::new(
             key("inputs"),
-            format!("needs 1 to {MAX_INPUTS} inputs, got {}", section.inputs.len()),
+            format!(
+                "needs 1 to {MAX_INPUTS} inputs, got {}",
+                section.inputs.len()
+            ),
         ));
     }
     let mut features = Vec::new();
     let mut grids = Vec::new();
     for (i, input) in section.inputs.iter().enumerate() {
         let key = |k: &str| format!("{prefix}.inputs[{i}].{k}");
-        if section.inputs[..i].iter().any(|other| other.name == input.name) {
-            return Err(KeyError::new(key("name"), format!("duplicate input name `{}`", input.name)));
+        if section.inputs[..i]
+            .iter()
+            .any(|other| other.name == input.name)
+        {
+            return Err(KeyError::new(
+                key("name"),
+                format!("duplicate input name `{}`", input.name),
+            ));
         }
         if input.mfs < 2 {
-            return Err(KeyError::new(key("mfs"), format!("needs at least 2 membership functions, got {}", input.mfs)));
+            return Err(KeyError::new(
+                key("mfs"),
+                format!("needs at least 2 membership functions, got {}", input.mfs),
+            ));
         }
         let [lo, hi] = input.range;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(KeyError::new(key("range"), format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]")));
+            return Err(KeyError::new(
+                key("range"),
+                format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]"),
+            ));
         }
         features.push(resolve_feature(input, body, game).map_err(|m| KeyError::new(key("of"), m))?);
         grids.push(InputGrid {
@@ -365,13 +404,17 @@ fn resolve_learner(name: &str, body: usize, section: &LearnerSection, global: Hy
             hi,
         });
     }
-    let rules = grids.iter().try_fold(1usize, |acc, g| acc.checked_mul(g.mfs as usize));
+    let rules = grids
+        .iter()
+        .try_fold(1usize, |acc, g| acc.checked_mul(g.mfs as usize));
     match rules {
         Some(rules) if rules <= MAX_RULES => {}
         _ => {
             return Err(KeyError::new(
                 key("inputs"),
-                format!("the rule base (product of the MF counts) exceeds the limit of {MAX_RULES} rules"),
+                format!(
+                    "the rule base (product of the MF counts) exceeds the limit of {MAX_RULES} rules"
+                ),
             ));
         }
     }
@@ -388,7 +431,9 @@ fn resolve_learner(name: &str, body: usize, section: &LearnerSection, global: Hy
 fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<Feature, String> {
     let target = match (&input.of, input.feature) {
         (None, FeatureKind::Heading) => return Ok(Feature::Heading),
-        (Some(_), FeatureKind::Heading) => return Err("`heading` is the learner's own; leave `of` out".into()),
+        (Some(_), FeatureKind::Heading) => {
+            return Err("`heading` is the learner's own; leave `of` out".into());
+        }
         (None, _) => return Err("this feature needs `of`: a body or landmark name".into()),
         (Some(of), _) => {
             let body = game.bodies().iter().position(|b| &b.name == of);
@@ -404,7 +449,10 @@ fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<F
                         .map(|b| b.name.as_str())
                         .chain(game.landmarks().iter().map(|l| l.name.as_str()))
                         .collect();
-                    return Err(format!("no body or landmark `{of}`; allowed: {}", names.join(", ")));
+                    return Err(format!(
+                        "no body or landmark `{of}`; allowed: {}",
+                        names.join(", ")
+                    ));
                 }
             }
         }

@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::{Divergence, EpisodeRecord, LearnerWeights, TrialJob, TrialResult, Trajectory};
+use super::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::config::Task;
 use crate::facl::{self, Rates};
 use crate::fuzzy::{self, FiredRules};
@@ -13,7 +13,9 @@ use crate::noise;
 
 /// Runs every job; `progress(episodes)` is called as episodes finish, from any thread.
 pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Vec<TrialResult> {
-    jobs.par_iter().map(|job| run_trial(job, progress)).collect()
+    jobs.par_iter()
+        .map(|job| run_trial(job, progress))
+        .collect()
 }
 
 /// Per-learner working state of a trial.
@@ -35,17 +37,39 @@ struct TrialStream {
 
 impl TrialStream {
     fn jitter(&self, body: usize, episode: u32) -> [f32; 2] {
-        let block = noise::stream_block(self.key, self.trial, body as u32, episode, noise::JITTER_STEP);
-        [noise::symmetric_unit(block[0]), noise::symmetric_unit(block[1])]
+        let block = noise::stream_block(
+            self.key,
+            self.trial,
+            body as u32,
+            episode,
+            noise::JITTER_STEP,
+        );
+        [
+            noise::symmetric_unit(block[0]),
+            noise::symmetric_unit(block[1]),
+        ]
     }
 
     fn exploration(&self, body: usize, episode: u32, step: u32) -> f32 {
-        noise::gaussian(noise::stream_block(self.key, self.trial, body as u32, episode, step))
+        noise::gaussian(noise::stream_block(
+            self.key,
+            self.trial,
+            body as u32,
+            episode,
+            step,
+        ))
     }
 }
 
 /// Observation of learner `l` from `bodies` into its input buffer, then its fired rules.
-fn observe_and_fire(task: &Task, game: &dyn Game, l: usize, bodies: &[Body], inputs: &mut [f32], fired: &mut FiredRules) {
+fn observe_and_fire(
+    task: &Task,
+    game: &dyn Game,
+    l: usize,
+    bodies: &[Body],
+    inputs: &mut [f32],
+    fired: &mut FiredRules,
+) {
     let learner = &task.learners[l];
     for (x, &feature) in inputs.iter_mut().zip(&learner.features) {
         *x = games::observe(feature, learner.body, bodies, game.landmarks());
@@ -101,10 +125,18 @@ pub fn run_trial(job: &TrialJob, progress: &(dyn Fn(u64) + Sync)) -> TrialResult
             for (l, state) in learners.iter_mut().enumerate() {
                 let u = fuzzy::evaluate(&state.fired, &state.weights.actor);
                 state.value = fuzzy::evaluate(&state.fired, &state.weights.critic);
-                state.noise = state.rates.sigma * stream.exploration(task.learners[l].body, episode, steps);
+                state.noise =
+                    state.rates.sigma * stream.exploration(task.learners[l].body, episode, steps);
                 actions[task.learners[l].body] = u + state.noise;
             }
-            games::advance_bodies(game.bodies(), &task.drives, &actions, run.dt, &bodies, &mut next);
+            games::advance_bodies(
+                game.bodies(),
+                &task.drives,
+                &actions,
+                run.dt,
+                &bodies,
+                &mut next,
+            );
             game.rewards(&bodies, &next, &mut rewards);
             outcome = game.outcome(&next);
             steps += 1;
@@ -112,14 +144,36 @@ pub fn run_trial(job: &TrialJob, progress: &(dyn Fn(u64) + Sync)) -> TrialResult
                 let next_value = if outcome.is_terminal() {
                     0.0
                 } else {
-                    observe_and_fire(task, game, l, &next, &mut state.inputs, &mut state.fired_next);
+                    observe_and_fire(
+                        task,
+                        game,
+                        l,
+                        &next,
+                        &mut state.inputs,
+                        &mut state.fired_next,
+                    );
                     fuzzy::evaluate(&state.fired_next, &state.weights.critic)
                 };
-                let delta = facl::td_error(rewards[l], task.learners[l].hyper.gamma, next_value, state.value);
-                facl::update(&state.fired, &state.rates, delta, state.noise, &mut state.weights.critic, &mut state.weights.actor);
+                let delta = facl::td_error(
+                    rewards[l],
+                    task.learners[l].hyper.gamma,
+                    next_value,
+                    state.value,
+                );
+                facl::update(
+                    &state.fired,
+                    &state.rates,
+                    delta,
+                    state.noise,
+                    &mut state.weights.critic,
+                    &mut state.weights.actor,
+                );
                 returns[l] += rewards[l];
                 std::mem::swap(&mut state.fired, &mut state.fired_next);
-                if !(delta.is_finite() && returns[l].is_finite() && actions[task.learners[l].body].is_finite()) {
+                if !(delta.is_finite()
+                    && returns[l].is_finite()
+                    && actions[task.learners[l].body].is_finite())
+                {
                     diverged = Some(Divergence {
                         learner: task.learners[l].name.clone(),
                         episode,

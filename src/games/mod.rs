@@ -54,10 +54,14 @@ pub struct BodySpec {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Drive {
     /// Turn rate from the actor, limited to `±max_turn_rate` (infinite when unlimited).
-    TurnRate { max_turn_rate: f32 },
+    TurnRate {
+        max_turn_rate: f32,
+    },
     /// Heading from the actor.
     Heading,
-    PurePursuit { target: usize },
+    PurePursuit {
+        target: usize,
+    },
 }
 
 /// A fixed named point of the arena, e.g. the territory's centre.

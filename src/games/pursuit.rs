@@ -89,7 +89,10 @@ impl Game for Pursuit {
             check::all_finite(&format!("pursuer_starts[{i}]"), start)?;
         }
         if p.capture_radius >= p.escape_radius {
-            return Err(KeyError::new("capture_radius", "must be less than escape_radius"));
+            return Err(KeyError::new(
+                "capture_radius",
+                "must be less than escape_radius",
+            ));
         }
         Ok(())
     }
@@ -148,6 +151,9 @@ impl Game for Pursuit {
 
     fn distances(&self, bodies: &[Body], out: &mut Vec<f32>) {
         out.clear();
-        out.extend(self.pursuers().map(|b| distance(&bodies[EVADER], &bodies[b])));
+        out.extend(
+            self.pursuers()
+                .map(|b| distance(&bodies[EVADER], &bodies[b])),
+        );
     }
 }

@@ -164,13 +164,16 @@ impl Game for Territory {
     /// Guard g: eq. 40, `P·(approach to invader) + M·(approach to territory)`.
     fn rewards(&self, before: &[Body], after: &[Body], rewards: &mut [f32]) {
         let p = &self.params;
-        let territory_gain = self.to_territory(&before[INVADER]) - self.to_territory(&after[INVADER]);
+        let territory_gain =
+            self.to_territory(&before[INVADER]) - self.to_territory(&after[INVADER]);
         let mut invader = p.invader_territory_weight * territory_gain;
         for (g, weight) in self.guards().zip(&p.invader_guard_weights) {
-            let closing = distance(&before[INVADER], &before[g]) - distance(&after[INVADER], &after[g]);
+            let closing =
+                distance(&before[INVADER], &before[g]) - distance(&after[INVADER], &after[g]);
             invader -= weight * closing;
             rewards[g] = p.guard_invader_weight * closing
-                + p.guard_territory_weight * (self.to_territory(&before[g]) - self.to_territory(&after[g]));
+                + p.guard_territory_weight
+                    * (self.to_territory(&before[g]) - self.to_territory(&after[g]));
         }
         rewards[INVADER] = invader;
     }
@@ -191,14 +194,20 @@ impl Game for Territory {
 
     fn distance_names(&self) -> Vec<String> {
         let mut names = vec!["distance_territory".to_string()];
-        names.extend(self.guards().map(|g| format!("distance_{}", self.bodies[g].name)));
+        names.extend(
+            self.guards()
+                .map(|g| format!("distance_{}", self.bodies[g].name)),
+        );
         names
     }
 
     fn distances(&self, bodies: &[Body], out: &mut Vec<f32>) {
         out.clear();
         out.push(self.to_territory(&bodies[INVADER]));
-        out.extend(self.guards().map(|g| distance(&bodies[INVADER], &bodies[g])));
+        out.extend(
+            self.guards()
+                .map(|g| distance(&bodies[INVADER], &bodies[g])),
+        );
     }
 }
 
@@ -206,8 +215,17 @@ impl Game for Territory {
 /// the points both reach at the same time. Returns `(centre, radius)`; with `α = v_e / v_p < 1`
 /// it is centred at `(e − α²p)/(1 − α²)` with radius `α|e − p|/(1 − α²)`. For a faster evader
 /// (`α > 1`) the roles swap: the circle is that of the pursuer against the evader.
-pub fn apollonius_circle(e: Vector2<f64>, v_e: f64, p: Vector2<f64>, v_p: f64) -> (Vector2<f64>, f64) {
-    let (near, far, ratio) = if v_e < v_p { (e, p, v_e / v_p) } else { (p, e, v_p / v_e) };
+pub fn apollonius_circle(
+    e: Vector2<f64>,
+    v_e: f64,
+    p: Vector2<f64>,
+    v_p: f64,
+) -> (Vector2<f64>, f64) {
+    let (near, far, ratio) = if v_e < v_p {
+        (e, p, v_e / v_p)
+    } else {
+        (p, e, v_p / v_e)
+    };
     let a2 = ratio * ratio;
     let centre = (near - far * a2) / (1.0 - a2);
     (centre, ratio * (near - far).norm() / (1.0 - a2))
@@ -227,7 +245,11 @@ pub fn rational_capture_point(
     // The disc is the slower player's region: the guard's when the invader is faster.
     let to_territory = territory - centre;
     let inside = to_territory.norm() < radius;
-    let guard_holds_territory = if invader_speed > guard_speed { inside } else { !inside };
+    let guard_holds_territory = if invader_speed > guard_speed {
+        inside
+    } else {
+        !inside
+    };
     if !guard_holds_territory {
         return None;
     }

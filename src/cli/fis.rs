@@ -1,0 +1,126 @@
+//! `facl fis CONFIG --agent NAME [--state x1,x2,...]...`: a controller's schema and fired rules.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use serde::Serialize;
+
+use super::json_error;
+use crate::config::Task;
+use crate::error::{Error, Result};
+use crate::fuzzy::{self, FiredRules, InputGrid};
+
+#[derive(Args, Debug)]
+pub struct FisArgs {
+    /// Task file.
+    pub config: PathBuf,
+    /// The learner whose controller to show.
+    #[arg(long)]
+    pub agent: String,
+    /// A state, one value per input in the config's order, comma-separated; may repeat.
+    #[arg(long, allow_hyphen_values = true)]
+    pub state: Vec<String>,
+}
+
+#[derive(Serialize)]
+struct FiredRule {
+    index: u32,
+    mf_indices: Vec<u32>,
+    strength: f32,
+}
+
+#[derive(Serialize)]
+struct StateReport {
+    state: Vec<f32>,
+    fired: Vec<FiredRule>,
+    strength_sum: f32,
+}
+
+#[derive(Serialize)]
+struct InputReport<'a> {
+    #[serde(flatten)]
+    grid: &'a InputGrid,
+    centres: Vec<f32>,
+}
+
+#[derive(Serialize)]
+struct FisReport<'a> {
+    agent: &'a str,
+    rules: usize,
+    fired_per_state: usize,
+    strides: &'a [u32],
+    inputs: Vec<InputReport<'a>>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    states: Vec<StateReport>,
+}
+
+pub fn main(args: FisArgs) -> Result<()> {
+    let task = Task::load(&args.config)?;
+    let learner = task.learner(&args.agent).ok_or_else(|| {
+        let names: Vec<&str> = task.learners.iter().map(|l| l.name.as_str()).collect();
+        Error::bad_input(
+            &args.config,
+            "--agent",
+            format!("no learner `{}`; allowed: {}", args.agent, names.join(", ")),
+        )
+    })?;
+    let rb = &learner.rule_base;
+    let mut fired = FiredRules::for_rule_base(rb);
+    let mut states = Vec::new();
+    for text in &args.state {
+        let state: Vec<f32> = text
+            .split(',')
+            .filter_map(|v| v.trim().parse().ok())
+            .collect();
+        if state.len() != rb.inputs.len()
+            || text.split(',').count() != state.len()
+            || state.iter().any(|x| !x.is_finite())
+        {
+            let names: Vec<&str> = rb.inputs.iter().map(|i| i.name.as_str()).collect();
+            return Err(Error::bad_input(
+                &args.config,
+                "--state",
+                format!(
+                    "needs {} comma-separated finite numbers ({}), got `{text}`",
+                    names.len(),
+                    names.join(",")
+                ),
+            ));
+        }
+        fuzzy::fire(rb, &state, &mut fired);
+        states.push(StateReport {
+            fired: fired
+                .index
+                .iter()
+                .zip(&fired.strength)
+                .map(|(&index, &strength)| FiredRule {
+                    index,
+                    mf_indices: rb.mf_indices(index as usize),
+                    strength,
+                })
+                .collect(),
+            strength_sum: fired.strength.iter().sum(),
+            state,
+        });
+    }
+    let report = FisReport {
+        agent: &learner.name,
+        rules: rb.rules,
+        fired_per_state: rb.fired_count(),
+        strides: &rb.strides,
+        inputs: rb
+            .inputs
+            .iter()
+            .map(|grid| InputReport {
+                grid,
+                centres: grid.centres(),
+            })
+            .collect(),
+        states,
+    };
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&report).map_err(json_error)?
+    );
+    Ok(())
+}

@@ -1,0 +1,116 @@
+//! The `facl` command line: one file per subcommand, parsing and printing only.
+
+mod fis;
+mod run;
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::config::{self, Task};
+use crate::error::{Error, Result};
+use crate::train::Backend;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "facl",
+    version,
+    about = "GPU-batched Fuzzy Actor-Critic Learning trials with Fuzzy Rule Transfer"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Train every trial of one task and write episodes.csv, weights.safetensors and run.json.
+    Run(run::RunArgs),
+    /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
+    Fis(fis::FisArgs),
+}
+
+pub fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run(args) => run::main(args),
+        Command::Fis(args) => fis::main(args),
+    }
+}
+
+/// Overrides shared by every command that trains.
+#[derive(Args, Debug, Clone)]
+pub struct TrainArgs {
+    /// Trials per condition (overrides run.trials).
+    #[arg(long)]
+    pub trials: Option<u32>,
+    /// Episodes per trial (overrides run.episodes).
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// Seed of the random stream (overrides run.seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
+}
+
+impl TrainArgs {
+    /// Applies the overrides to a parsed task table, before validation.
+    pub fn apply(&self, path: &Path, table: &mut toml::Table) -> Result<()> {
+        let overrides = [
+            ("run.trials", self.trials.map(i64::from)),
+            ("run.episodes", self.episodes.map(i64::from)),
+            ("run.seed", self.seed.map(|s| s as i64)),
+        ];
+        for (key, value) in overrides {
+            if let Some(v) = value {
+                config::set_key(table, key, toml::Value::Integer(v))
+                    .map_err(|e| e.in_file(path))?;
+            }
+        }
+        Ok(())
+    }
+
+    pub fn load_task(&self, path: &Path) -> Result<Task> {
+        let mut table = config::read_table(path)?;
+        self.apply(path, &mut table)?;
+        Task::from_table(path, table)
+    }
+}
+
+/// Output directory and whether existing files may be overwritten.
+#[derive(Args, Debug, Clone)]
+pub struct OutArgs {
+    /// Output directory (default: runs/<config name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite the files of an existing non-empty output directory.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl OutArgs {
+    pub fn dir(&self, config: &Path) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            let stem = config.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+            PathBuf::from("runs").join(stem)
+        })
+    }
+}
+
+/// A progress bar over `total` episodes on a terminal (hidden when stderr is not one).
+pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix} [{bar:40}] {pos}/{len} episodes  {per_sec}  eta {eta}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    bar
+}
+
+pub fn json_error(e: serde_json::Error) -> Error {
+    Error::Run(format!("JSON: {e}"))
+}

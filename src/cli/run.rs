@@ -1,0 +1,82 @@
+//! `facl run CONFIG`: train every trial of one task.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{OutArgs, TrainArgs, progress_bar};
+use crate::engine::TrialJob;
+use crate::error::Result;
+use crate::output::{self, episodes, run_info, weights::WeightFile};
+use crate::summary;
+use crate::train;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Task file (see configs/).
+    pub config: PathBuf,
+    #[command(flatten)]
+    pub train: TrainArgs,
+    #[command(flatten)]
+    pub out: OutArgs,
+}
+
+pub fn main(args: RunArgs) -> Result<()> {
+    let task = args.train.load_task(&args.config)?;
+    let dir = args.out.dir(&args.config);
+    output::prepare_dir(&dir, args.out.force)?;
+    let run = task.run();
+    let jobs: Vec<TrialJob> = (0..run.trials)
+        .map(|trial| TrialJob {
+            task: &task,
+            trial,
+            initial: None,
+            record: &[],
+        })
+        .collect();
+    let bar = progress_bar(run.trials as u64 * run.episodes as u64, "train");
+    let training = train::train(&jobs, args.train.backend, &|n| bar.inc(n))?;
+    bar.finish_and_clear();
+
+    let condition = episodes::Condition {
+        name: None,
+        task: &task,
+        results: &training.results,
+    };
+    episodes::write(&dir.join("episodes.csv"), &[condition])?;
+    let weights = training.results.iter().map(|r| r.weights.clone()).collect();
+    WeightFile::from_trials(&task, weights).save(&dir.join("weights.safetensors"))?;
+    let diverged = summary::diverged(None, &training.results);
+    let agent_steps = training.agent_steps(&jobs);
+    run_info::RunInfo {
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        config_file: args.config.display().to_string(),
+        config: &task.spec,
+        seed: run.seed,
+        backend: format!("{:?}", training.backend).to_lowercase(),
+        adapter: training.adapter.clone(),
+        crate_version: env!("CARGO_PKG_VERSION"),
+        wall_seconds: training.wall.as_secs_f64(),
+        agent_steps,
+        diverged: diverged.clone(),
+    }
+    .save(&dir.join("run.json"))?;
+
+    println!(
+        "{} trials × {} episodes on {:?} in {:.2} s ({:.2} M agent-steps/s) → {}",
+        run.trials,
+        run.episodes,
+        training.backend,
+        training.wall.as_secs_f64(),
+        agent_steps as f64 / training.wall.as_secs_f64() / 1e6,
+        dir.display()
+    );
+    print!("{}", summary::table(&task, &training.results));
+    for d in &diverged {
+        eprintln!(
+            "facl: warning: trial {} diverged (learner {}, episode {}, step {}); it was stopped",
+            d.trial, d.learner, d.episode, d.step
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,40 @@
+//! `run.json`: what produced a directory's results — the resolved configuration, seed, backend
+//! and adapter, crate version, wall time and any diverged trials.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::write_atomic;
+use crate::config::TaskFile;
+use crate::error::{Error, Result};
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DivergedTrial {
+    pub condition: Option<String>,
+    pub trial: u32,
+    pub learner: String,
+    pub episode: u32,
+    pub step: u32,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RunInfo<'a> {
+    pub command: String,
+    pub config_file: String,
+    pub config: &'a TaskFile,
+    pub seed: u64,
+    pub backend: String,
+    pub adapter: Option<serde_json::Value>,
+    pub crate_version: &'static str,
+    pub wall_seconds: f64,
+    pub agent_steps: u64,
+    pub diverged: Vec<DivergedTrial>,
+}
+
+impl RunInfo<'_> {
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
+        write_atomic(path, |out| out.write_all(&json))
+    }
+}
