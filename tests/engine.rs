@@ -1,0 +1,154 @@
+//! The CPU engine: Algorithm 1 on a hand-checked step, per-episode decay, determinism across
+//! thread counts, divergence handling, and learning judged against a no-learning control.
+
+use std::path::Path;
+
+use facl::config::Task;
+use facl::engine::{TrialJob, TrialResult, cpu};
+use facl::facl::{Hyper, episode_rates, td_error, update};
+use facl::fuzzy::{self, FiredRules};
+use facl::games::Outcome;
+use facl::summary;
+
+fn task(name: &str, trials: u32, episodes: u32) -> Task {
+    let mut spec = Task::load(&Path::new("configs").join(name)).expect("config").spec;
+    spec.run.trials = trials;
+    spec.run.episodes = episodes;
+    Task::from_spec(Path::new(name), spec).expect("valid")
+}
+
+fn train(task: &Task) -> Vec<TrialResult> {
+    let jobs: Vec<TrialJob> = (0..task.run().trials)
+        .map(|trial| TrialJob { task, trial, initial: None, record: &[] })
+        .collect();
+    cpu::run(&jobs, &|_| {})
+}
+
+#[test]
+fn rates_decay_per_episode_as_the_paper_states() {
+    let h = Hyper::default();
+    let r0 = episode_rates(&h, 0);
+    assert_eq!((r0.alpha, r0.beta, r0.sigma), (0.1, 0.05, 3.0));
+    let r = episode_rates(&h, 500);
+    assert!((r.alpha - 0.1 * 0.999f32.powi(500)).abs() < 1e-7);
+    assert!((r.beta - 0.05 * 0.995f32.powi(500)).abs() < 1e-8);
+    assert!((r.sigma - 3.0 * 0.994f32.powi(500)).abs() < 1e-6);
+}
+
+#[test]
+fn one_facl_step_by_hand() {
+    let t = task("pursuit_1v1.toml", 1, 1);
+    let rb = &t.learners[0].rule_base;
+    let mut fired = FiredRules::for_rule_base(rb);
+    fuzzy::fire(rb, &[10.0, -30.0, 1.0], &mut fired);
+    let mut critic = vec![0.0f32; rb.rules];
+    let mut actor = vec![0.0f32; rb.rules];
+    for (k, &l) in fired.index.iter().enumerate() {
+        critic[l as usize] = k as f32; // V_t = Σ Φ_l · k
+        actor[l as usize] = -(k as f32);
+    }
+    let value = fuzzy::evaluate(&fired, &critic);
+    let expected_value: f32 = fired.strength.iter().enumerate().map(|(k, s)| s * k as f32).sum();
+    assert!((value - expected_value).abs() < 1e-6);
+    // δ = r + γ V' − V with r = −0.2, γ = 0.25, V' = 2.
+    let delta = td_error(-0.2, 0.25, 2.0, value);
+    assert!((delta - (-0.2 + 0.5 - value)).abs() < 1e-6);
+    let rates = episode_rates(&Hyper::default(), 0);
+    let noise = 0.7;
+    let (critic_before, actor_before) = (critic.clone(), actor.clone());
+    update(&fired, &rates, delta, noise, &mut critic, &mut actor);
+    for l in 0..rb.rules {
+        match fired.index.iter().position(|&f| f as usize == l) {
+            Some(k) => {
+                let phi = fired.strength[k];
+                assert!((critic[l] - (critic_before[l] + 0.1 * delta * phi)).abs() < 1e-6); // eq. 12
+                assert!((actor[l] - (actor_before[l] + 0.05 * delta * noise * phi)).abs() < 1e-6); // eq. 8
+            }
+            None => assert_eq!((critic[l], actor[l]), (0.0, 0.0), "only fired rules change"),
+        }
+    }
+}
+
+/// One-step episodes from critic weights of 1: a capture (terminal) gives δ = r − 1, the step
+/// cap (truncation) gives δ = r + γ·V(x₁) − 1 with V(x₁) = 1. Since the fired strengths sum to 1,
+/// the critic's total change is α·δ.
+#[test]
+fn terminal_transitions_do_not_bootstrap_and_the_cap_does() {
+    use facl::engine::LearnerWeights;
+    let base = task("pursuit_1v1.toml", 1, 1);
+    let mut captured = base.spec.clone();
+    let facl::config::GameSection::Pursuit(p) = &mut captured.game else { unreachable!() };
+    p.capture_radius = 14.0; // the pursuer starts √50 ≈ 7.07 away: captured after one step
+    let mut capped = base.spec.clone();
+    capped.run.max_steps = 1;
+    for (spec, outcome, bootstrap) in [(captured, Outcome::Capture, 0.0), (capped, Outcome::Cap, 0.25)] {
+        let t = Task::from_spec(Path::new("x"), spec).unwrap();
+        let rules = t.learners[0].rule_base.rules;
+        let initial = [LearnerWeights { critic: vec![1.0; rules], actor: vec![0.0; rules] }];
+        let job = TrialJob { task: &t, trial: 0, initial: Some(&initial), record: &[] };
+        let result = cpu::run(&[job], &|_| {}).remove(0);
+        let episode = &result.episodes[0];
+        assert_eq!((episode.outcome, episode.steps), (outcome, 1));
+        let change: f32 = result.weights[0].critic.iter().map(|c| c - 1.0).sum();
+        let delta = episode.returns[0] + bootstrap - 1.0;
+        assert!((change - 0.1 * delta).abs() < 1e-5, "{outcome:?}: {change} vs {}", 0.1 * delta);
+    }
+}
+
+#[test]
+fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
+    let healthy = task("pursuit_1v1.toml", 1, 50);
+    let mut spec = healthy.spec.clone();
+    spec.learning.alpha0 = Some(1e30);
+    spec.learning.beta0 = Some(1e30);
+    let absurd = Task::from_spec(Path::new("x"), spec).unwrap();
+    let jobs = [
+        TrialJob { task: &absurd, trial: 0, initial: None, record: &[] },
+        TrialJob { task: &healthy, trial: 1, initial: None, record: &[] },
+    ];
+    let results = cpu::run(&jobs, &|_| {});
+    let d = results[0].diverged.as_ref().expect("absurd rates diverge");
+    assert_eq!(d.learner, "evader");
+    assert_eq!(results[0].episodes.len() as u32, d.episode, "stopped in the episode it diverged");
+    assert!(results[1].diverged.is_none());
+    assert_eq!(results[1].episodes.len(), 50);
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let t = task("territory_1v2.toml", 6, 20);
+    let many = train(&t);
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| train(&t));
+    assert_eq!(many, one);
+    // Same seed, same results; another seed, other results.
+    assert_eq!(train(&t), many);
+    let mut spec = t.spec.clone();
+    spec.run.seed = 99;
+    let other = train(&Task::from_spec(Path::new("x"), spec).unwrap());
+    assert_ne!(other, many);
+}
+
+/// SPEC §4: learning is judged against a no-learning control (β0 = 0) and the straight-line
+/// optimum (about 397 steps from the default start), not by escape rate alone.
+#[test]
+fn the_evader_learns_to_escape_faster_than_a_no_learning_control() {
+    let learner = task("pursuit_1v1.toml", 10, 1000);
+    let mut control_spec = learner.spec.clone();
+    control_spec.learning.beta0 = Some(0.0);
+    let control = Task::from_spec(Path::new("control"), control_spec).unwrap();
+    let (learned, controlled) = (train(&learner), train(&control));
+
+    let late_l = summary::window(&learned, 900..1000);
+    let late_c = summary::window(&controlled, 900..1000);
+    assert!(late_l.escape > 0.99 && late_c.escape > 0.99, "both escape once σ has decayed");
+    // Straight-line optimum: the gap grows 0.02 per step from √50 ≈ 7.07 to 15 → ≈ 397 steps.
+    let optimum = ((15.0 - 50f64.sqrt()) / 0.02).ceil();
+    assert!((late_l.steps_per_escape - optimum).abs() < 10.0, "learner {} vs optimum {optimum}", late_l.steps_per_escape);
+    assert!(late_c.steps_per_escape > optimum + 40.0, "control {}", late_c.steps_per_escape);
+    assert!(late_l.steps_per_escape < late_c.steps_per_escape - 40.0);
+
+    // It escapes earlier in training than the control does.
+    let early_l = summary::window(&learned, 0..100);
+    let early_c = summary::window(&controlled, 0..100);
+    assert!(early_l.escape > early_c.escape + 0.2, "first 100: learner {} vs control {}", early_l.escape, early_c.escape);
+}
