@@ -16,8 +16,9 @@ use crate::games::{
     territory::TerritoryParams,
 };
 
-/// Largest rule base of one controller: 2^28 rules (1 GiB of f32 per controller and trial).
-pub const MAX_RULES: usize = 1 << 28;
+/// Largest rule base of one controller: 2^24 rules (64 MiB of f32 per controller and trial,
+/// 14× the paper's largest).
+pub const MAX_RULES: usize = 1 << 24;
 
 /// `[run]`: how many trials of how many episodes, and the seed of the trials' random stream.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
