@@ -115,27 +115,27 @@ impl FiredRules {
 
 /// Fills `fired` for state `x`: corner `c` of the 2^n hypercube takes the upper MF of input `i`
 /// when bit `n − 1 − i` of `c` is set, so consecutive corners differ in the last (fastest) input.
+///
+/// The corners are built by doubling, one input at a time (2^(n+1) operations instead of
+/// n·2^n); each strength is still the product `1·μ_0·μ_1·…` in input order, so it equals the
+/// per-corner product of `shaders/fuzzy.wgsl` bit for bit.
 pub fn fire(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRules) {
-    let n = rule_base.inputs.len();
-    let mut lower = [0u32; MAX_INPUTS];
-    let mut upper_degree = [0f32; MAX_INPUTS];
-    for i in 0..n {
-        (lower[i], upper_degree[i]) = membership(&rule_base.inputs[i], x[i]);
-    }
-    for corner in 0..fired.index.len() {
-        let mut index = 0u32;
-        let mut strength = 1.0f32;
-        for i in 0..n {
-            let upper = (corner >> (n - 1 - i)) & 1 == 1;
-            index += (lower[i] + upper as u32) * rule_base.strides[i];
-            strength *= if upper {
-                upper_degree[i]
-            } else {
-                1.0 - upper_degree[i]
-            };
+    fired.index[0] = 0;
+    fired.strength[0] = 1.0;
+    let mut filled = 1;
+    for (i, input) in rule_base.inputs.iter().enumerate() {
+        let (lower, upper_degree) = membership(input, x[i]);
+        let stride = rule_base.strides[i];
+        let base = lower * stride;
+        // Walk backwards so that corner c is read before corners 2c and 2c + 1 overwrite it.
+        for c in (0..filled).rev() {
+            let (index, strength) = (fired.index[c], fired.strength[c]);
+            fired.index[2 * c] = index + base;
+            fired.strength[2 * c] = strength * (1.0 - upper_degree);
+            fired.index[2 * c + 1] = index + base + stride;
+            fired.strength[2 * c + 1] = strength * upper_degree;
         }
-        fired.index[corner] = index;
-        fired.strength[corner] = strength;
+        filled *= 2;
     }
 }
 

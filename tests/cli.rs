@@ -7,7 +7,10 @@ use std::process::{Command, Output};
 use facl::output::weights::WeightFile;
 
 fn facl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_facl")).args(args).output().expect("facl runs")
+    Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(args)
+        .output()
+        .expect("facl runs")
 }
 
 fn base_config() -> String {
@@ -28,30 +31,125 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
         base.replacen(from, to, 1)
     };
     vec![
-        ("syntax error", swap("trials = 10", "trials = = 10"), "line 6"),
-        ("unknown key", swap("trials = 10", "trials = 10\ntrails = 3"), "unknown field `trails`"),
-        ("wrong type", swap("trials = 10", "trials = \"ten\""), "run.trials"),
-        ("zero trials", swap("trials = 10", "trials = 0"), "run.trials: must be at least 1"),
-        ("zero episodes", swap("episodes = 1000", "episodes = 0"), "run.episodes"),
+        (
+            "syntax error",
+            swap("trials = 10", "trials = = 10"),
+            "line 6",
+        ),
+        (
+            "unknown key",
+            swap("trials = 10", "trials = 10\ntrails = 3"),
+            "unknown field `trails`",
+        ),
+        (
+            "wrong type",
+            swap("trials = 10", "trials = \"ten\""),
+            "run.trials",
+        ),
+        (
+            "zero trials",
+            swap("trials = 10", "trials = 0"),
+            "run.trials: must be at least 1",
+        ),
+        (
+            "zero episodes",
+            swap("episodes = 1000", "episodes = 0"),
+            "run.episodes",
+        ),
         ("negative dt", swap("dt = 0.1", "dt = -0.1"), "run.dt"),
-        ("nan rate", swap("alpha0 = 0.1", "alpha0 = nan"), "learning.alpha0"),
-        ("negative rate", swap("beta0 = 0.05", "beta0 = -0.05"), "learning.beta0"),
-        ("infinite sigma", swap("sigma0 = 3.0", "sigma0 = inf"), "learning.sigma0"),
-        ("gamma of one", swap("gamma = 0.25", "gamma = 1.0"), "learning.gamma: must be in [0, 1)"),
-        ("decay above one", swap("sigma_decay = 0.994", "sigma_decay = 1.5"), "learning.sigma_decay"),
-        ("one MF", swap("mfs = 10", "mfs = 1"), "learners.evader.inputs[2].mfs"),
-        ("zero MFs", swap("mfs = 10", "mfs = 0"), "learners.evader.inputs[2].mfs"),
-        ("reversed range", swap("range = [-40.0, 40.0] },\n  { name = \"dy", "range = [40.0, -40.0] },\n  { name = \"dy"), "learners.evader.inputs[0].range"),
-        ("unknown agent in input", swap("of = \"pursuer1\"", "of = \"pursuer7\""), "learners.evader.inputs[0].of: no body or landmark `pursuer7`"),
-        ("unknown learner", swap("[learners.evader]", "[learners.pursuer1]"), "learners.pursuer1"),
-        ("unknown game", swap("kind = \"pursuit\"", "kind = \"tag\""), "game"),
-        ("unknown action", swap("action = \"turn_rate\"", "action = \"throttle\""), "learners.evader.action"),
-        ("unknown feature", swap("feature = \"heading\"", "feature = \"speed\""), "learners.evader.inputs[2].feature"),
-        ("duplicate input", swap("name = \"dy_pursuer1\"", "name = \"dx_pursuer1\""), "duplicate input name"),
-        ("no inputs", swap("inputs = [", "inputs = []\nold_inputs = ["), "learners.evader"),
-        ("negative capture radius", swap("capture_radius = 0.5", "capture_radius = -0.5"), "game.capture_radius"),
-        ("no pursuers", swap("pursuer_starts = [[-5.0, 5.0]]", "pursuer_starts = []"), "game.pursuer_starts"),
-        ("rule base too large", swap("mfs = 10", "mfs = 4000000"), "exceeds the limit"),
+        (
+            "nan rate",
+            swap("alpha0 = 0.1", "alpha0 = nan"),
+            "learning.alpha0",
+        ),
+        (
+            "negative rate",
+            swap("beta0 = 0.05", "beta0 = -0.05"),
+            "learning.beta0",
+        ),
+        (
+            "infinite sigma",
+            swap("sigma0 = 3.0", "sigma0 = inf"),
+            "learning.sigma0",
+        ),
+        (
+            "gamma of one",
+            swap("gamma = 0.25", "gamma = 1.0"),
+            "learning.gamma: must be in [0, 1)",
+        ),
+        (
+            "decay above one",
+            swap("sigma_decay = 0.994", "sigma_decay = 1.5"),
+            "learning.sigma_decay",
+        ),
+        (
+            "one MF",
+            swap("mfs = 10", "mfs = 1"),
+            "learners.evader.inputs[2].mfs",
+        ),
+        (
+            "zero MFs",
+            swap("mfs = 10", "mfs = 0"),
+            "learners.evader.inputs[2].mfs",
+        ),
+        (
+            "reversed range",
+            swap(
+                "range = [-40.0, 40.0] },\n  { name = \"dy",
+                "range = [40.0, -40.0] },\n  { name = \"dy",
+            ),
+            "learners.evader.inputs[0].range",
+        ),
+        (
+            "unknown agent in input",
+            swap("of = \"pursuer1\"", "of = \"pursuer7\""),
+            "learners.evader.inputs[0].of: no body or landmark `pursuer7`",
+        ),
+        (
+            "unknown learner",
+            swap("[learners.evader]", "[learners.pursuer1]"),
+            "learners.pursuer1",
+        ),
+        (
+            "unknown game",
+            swap("kind = \"pursuit\"", "kind = \"tag\""),
+            "game",
+        ),
+        (
+            "unknown action",
+            swap("action = \"turn_rate\"", "action = \"throttle\""),
+            "learners.evader.action",
+        ),
+        (
+            "unknown feature",
+            swap("feature = \"heading\"", "feature = \"speed\""),
+            "learners.evader.inputs[2].feature",
+        ),
+        (
+            "duplicate input",
+            swap("name = \"dy_pursuer1\"", "name = \"dx_pursuer1\""),
+            "duplicate input name",
+        ),
+        (
+            "no inputs",
+            swap("inputs = [", "inputs = []\nold_inputs = ["),
+            "learners.evader",
+        ),
+        (
+            "negative capture radius",
+            swap("capture_radius = 0.5", "capture_radius = -0.5"),
+            "game.capture_radius",
+        ),
+        (
+            "no pursuers",
+            swap("pursuer_starts = [[-5.0, 5.0]]", "pursuer_starts = []"),
+            "game.pursuer_starts",
+        ),
+        (
+            "rule base too large",
+            swap("mfs = 10", "mfs = 4000000"),
+            "exceeds the limit",
+        ),
     ]
 }
 
@@ -60,13 +158,31 @@ fn bad_configs_are_rejected_in_one_line_with_file_and_key() {
     let dir = tempfile::tempdir().unwrap();
     for (what, text, expected) in bad_configs() {
         let path = write(dir.path(), "bad.toml", &text);
-        let out = facl(&["run", path.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap()]);
+        let out = facl(&[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            dir.path().join("out").to_str().unwrap(),
+        ]);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{what}: {stderr}");
-        assert_eq!(stderr.trim().lines().count(), 1, "{what}: one line: {stderr}");
-        assert!(stderr.contains("bad.toml"), "{what}: names the file: {stderr}");
-        assert!(stderr.contains(expected), "{what}: expected `{expected}` in: {stderr}");
-        assert!(!dir.path().join("out").join("episodes.csv").exists(), "{what}: nothing written");
+        assert_eq!(
+            stderr.trim().lines().count(),
+            1,
+            "{what}: one line: {stderr}"
+        );
+        assert!(
+            stderr.contains("bad.toml"),
+            "{what}: names the file: {stderr}"
+        );
+        assert!(
+            stderr.contains(expected),
+            "{what}: expected `{expected}` in: {stderr}"
+        );
+        assert!(
+            !dir.path().join("out").join("episodes.csv").exists(),
+            "{what}: nothing written"
+        );
     }
 }
 
@@ -82,36 +198,86 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("run");
     let out_s = out_dir.to_str().unwrap();
-    let ok = facl(&["run", "configs/territory_1v2.toml", "--out", out_s, "--trials", "3", "--episodes", "5"]);
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let ok = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--out",
+        out_s,
+        "--trials",
+        "3",
+        "--episodes",
+        "5",
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
 
     let csv = std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap();
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
-    assert!(header.starts_with("trial,episode,return,return_invader,return_guard1,return_guard2,steps,outcome,"), "{header}");
+    assert!(
+        header.starts_with(
+            "trial,episode,return,return_invader,return_guard1,return_guard2,steps,outcome,"
+        ),
+        "{header}"
+    );
     assert_eq!(lines.count(), 3 * 5);
 
     let weights = WeightFile::load(&out_dir.join("weights.safetensors")).unwrap();
     assert_eq!(weights.schema.trials, 3);
     assert_eq!(weights.schema.learners["invader"].rules, 24_010);
-    assert_eq!(weights.schema.learners["guard2"].inputs[2].name, "los_territory");
+    assert_eq!(
+        weights.schema.learners["guard2"].inputs[2].name,
+        "los_territory"
+    );
     let invader = weights.learner_index("invader").unwrap();
     assert_eq!(weights.per_trial[2][invader].actor.len(), 24_010);
 
-    let info: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("run.json")).unwrap()).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("run.json")).unwrap()).unwrap();
     assert_eq!(info["seed"], 1);
     assert_eq!(info["backend"], "cpu");
     assert_eq!(info["config"]["run"]["trials"], 3);
     assert_eq!(info["crate_version"], env!("CARGO_PKG_VERSION"));
 
     // A second run into the same directory is refused, and the first results stay as they were.
-    let again = facl(&["run", "configs/territory_1v2.toml", "--out", out_s, "--trials", "1", "--episodes", "1"]);
+    let again = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--out",
+        out_s,
+        "--trials",
+        "1",
+        "--episodes",
+        "1",
+    ]);
     assert_eq!(again.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
-    assert_eq!(std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap(), csv);
-    let forced = facl(&["run", "configs/territory_1v2.toml", "--out", out_s, "--trials", "1", "--episodes", "1", "--force"]);
+    assert_eq!(
+        std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap(),
+        csv
+    );
+    let forced = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--out",
+        out_s,
+        "--trials",
+        "1",
+        "--episodes",
+        "1",
+        "--force",
+    ]);
     assert!(forced.status.success());
-    assert_eq!(std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap().lines().count(), 2);
+    assert_eq!(
+        std::fs::read_to_string(out_dir.join("episodes.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        2
+    );
 }
 
 #[test]
@@ -121,7 +287,16 @@ fn episodes_csv_is_identical_on_one_thread_and_many() {
     for threads in ["1", "2"] {
         let out_dir = dir.path().join(threads);
         let out = Command::new(env!("CARGO_BIN_EXE_facl"))
-            .args(["run", "configs/pursuit_1v1.toml", "--trials", "5", "--episodes", "40", "--seed", "11"])
+            .args([
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--trials",
+                "5",
+                "--episodes",
+                "40",
+                "--seed",
+                "11",
+            ])
             .args(["--out", out_dir.to_str().unwrap()])
             .env("RAYON_NUM_THREADS", threads)
             .output()
@@ -134,8 +309,21 @@ fn episodes_csv_is_identical_on_one_thread_and_many() {
 
 #[test]
 fn fis_prints_schema_and_fired_rules() {
-    let out = facl(&["fis", "configs/pursuit_1v1.toml", "--agent", "evader", "--state", "10,-30,1.0", "--state", "100,100,4"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = facl(&[
+        "fis",
+        "configs/pursuit_1v1.toml",
+        "--agent",
+        "evader",
+        "--state",
+        "10,-30,1.0",
+        "--state",
+        "100,100,4",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(json["rules"], 490);
     assert_eq!(json["strides"], serde_json::json!([70, 10, 1]));
@@ -153,6 +341,13 @@ fn fis_prints_schema_and_fired_rules() {
     let bad = facl(&["fis", "configs/pursuit_1v1.toml", "--agent", "pursuer1"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("allowed: evader"));
-    let bad_state = facl(&["fis", "configs/pursuit_1v1.toml", "--agent", "evader", "--state", "1,2"]);
+    let bad_state = facl(&[
+        "fis",
+        "configs/pursuit_1v1.toml",
+        "--agent",
+        "evader",
+        "--state",
+        "1,2",
+    ]);
     assert_eq!(bad_state.status.code(), Some(2));
 }

@@ -11,7 +11,9 @@ use facl::games::Outcome;
 use facl::summary;
 
 fn task(name: &str, trials: u32, episodes: u32) -> Task {
-    let mut spec = Task::load(&Path::new("configs").join(name)).expect("config").spec;
+    let mut spec = Task::load(&Path::new("configs").join(name))
+        .expect("config")
+        .spec;
     spec.run.trials = trials;
     spec.run.episodes = episodes;
     Task::from_spec(Path::new(name), spec).expect("valid")
@@ -19,7 +21,12 @@ fn task(name: &str, trials: u32, episodes: u32) -> Task {
 
 fn train(task: &Task) -> Vec<TrialResult> {
     let jobs: Vec<TrialJob> = (0..task.run().trials)
-        .map(|trial| TrialJob { task, trial, initial: None, record: &[] })
+        .map(|trial| TrialJob {
+            task,
+            trial,
+            initial: None,
+            record: &[],
+        })
         .collect();
     cpu::run(&jobs, &|_| {})
 }
@@ -48,7 +55,12 @@ fn one_facl_step_by_hand() {
         actor[l as usize] = -(k as f32);
     }
     let value = fuzzy::evaluate(&fired, &critic);
-    let expected_value: f32 = fired.strength.iter().enumerate().map(|(k, s)| s * k as f32).sum();
+    let expected_value: f32 = fired
+        .strength
+        .iter()
+        .enumerate()
+        .map(|(k, s)| s * k as f32)
+        .sum();
     assert!((value - expected_value).abs() < 1e-6);
     // δ = r + γ V' − V with r = −0.2, γ = 0.25, V' = 2.
     let delta = td_error(-0.2, 0.25, 2.0, value);
@@ -77,21 +89,38 @@ fn terminal_transitions_do_not_bootstrap_and_the_cap_does() {
     use facl::engine::LearnerWeights;
     let base = task("pursuit_1v1.toml", 1, 1);
     let mut captured = base.spec.clone();
-    let facl::config::GameSection::Pursuit(p) = &mut captured.game else { unreachable!() };
+    let facl::config::GameSection::Pursuit(p) = &mut captured.game else {
+        unreachable!()
+    };
     p.capture_radius = 14.0; // the pursuer starts √50 ≈ 7.07 away: captured after one step
     let mut capped = base.spec.clone();
     capped.run.max_steps = 1;
-    for (spec, outcome, bootstrap) in [(captured, Outcome::Capture, 0.0), (capped, Outcome::Cap, 0.25)] {
+    for (spec, outcome, bootstrap) in [
+        (captured, Outcome::Capture, 0.0),
+        (capped, Outcome::Cap, 0.25),
+    ] {
         let t = Task::from_spec(Path::new("x"), spec).unwrap();
         let rules = t.learners[0].rule_base.rules;
-        let initial = [LearnerWeights { critic: vec![1.0; rules], actor: vec![0.0; rules] }];
-        let job = TrialJob { task: &t, trial: 0, initial: Some(&initial), record: &[] };
+        let initial = [LearnerWeights {
+            critic: vec![1.0; rules],
+            actor: vec![0.0; rules],
+        }];
+        let job = TrialJob {
+            task: &t,
+            trial: 0,
+            initial: Some(&initial),
+            record: &[],
+        };
         let result = cpu::run(&[job], &|_| {}).remove(0);
         let episode = &result.episodes[0];
         assert_eq!((episode.outcome, episode.steps), (outcome, 1));
         let change: f32 = result.weights[0].critic.iter().map(|c| c - 1.0).sum();
         let delta = episode.returns[0] + bootstrap - 1.0;
-        assert!((change - 0.1 * delta).abs() < 1e-5, "{outcome:?}: {change} vs {}", 0.1 * delta);
+        assert!(
+            (change - 0.1 * delta).abs() < 1e-5,
+            "{outcome:?}: {change} vs {}",
+            0.1 * delta
+        );
     }
 }
 
@@ -103,13 +132,27 @@ fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
     spec.learning.beta0 = Some(1e30);
     let absurd = Task::from_spec(Path::new("x"), spec).unwrap();
     let jobs = [
-        TrialJob { task: &absurd, trial: 0, initial: None, record: &[] },
-        TrialJob { task: &healthy, trial: 1, initial: None, record: &[] },
+        TrialJob {
+            task: &absurd,
+            trial: 0,
+            initial: None,
+            record: &[],
+        },
+        TrialJob {
+            task: &healthy,
+            trial: 1,
+            initial: None,
+            record: &[],
+        },
     ];
     let results = cpu::run(&jobs, &|_| {});
     let d = results[0].diverged.as_ref().expect("absurd rates diverge");
     assert_eq!(d.learner, "evader");
-    assert_eq!(results[0].episodes.len() as u32, d.episode, "stopped in the episode it diverged");
+    assert_eq!(
+        results[0].episodes.len() as u32,
+        d.episode,
+        "stopped in the episode it diverged"
+    );
     assert!(results[1].diverged.is_none());
     assert_eq!(results[1].episodes.len(), 50);
 }
@@ -118,7 +161,11 @@ fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
 fn results_do_not_depend_on_the_thread_count() {
     let t = task("territory_1v2.toml", 6, 20);
     let many = train(&t);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| train(&t));
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| train(&t));
     assert_eq!(many, one);
     // Same seed, same results; another seed, other results.
     assert_eq!(train(&t), many);
@@ -140,15 +187,31 @@ fn the_evader_learns_to_escape_faster_than_a_no_learning_control() {
 
     let late_l = summary::window(&learned, 900..1000);
     let late_c = summary::window(&controlled, 900..1000);
-    assert!(late_l.escape > 0.99 && late_c.escape > 0.99, "both escape once σ has decayed");
+    assert!(
+        late_l.escape > 0.99 && late_c.escape > 0.99,
+        "both escape once σ has decayed"
+    );
     // Straight-line optimum: the gap grows 0.02 per step from √50 ≈ 7.07 to 15 → ≈ 397 steps.
     let optimum = ((15.0 - 50f64.sqrt()) / 0.02).ceil();
-    assert!((late_l.steps_per_escape - optimum).abs() < 10.0, "learner {} vs optimum {optimum}", late_l.steps_per_escape);
-    assert!(late_c.steps_per_escape > optimum + 40.0, "control {}", late_c.steps_per_escape);
+    assert!(
+        (late_l.steps_per_escape - optimum).abs() < 10.0,
+        "learner {} vs optimum {optimum}",
+        late_l.steps_per_escape
+    );
+    assert!(
+        late_c.steps_per_escape > optimum + 40.0,
+        "control {}",
+        late_c.steps_per_escape
+    );
     assert!(late_l.steps_per_escape < late_c.steps_per_escape - 40.0);
 
     // It escapes earlier in training than the control does.
     let early_l = summary::window(&learned, 0..100);
     let early_c = summary::window(&controlled, 0..100);
-    assert!(early_l.escape > early_c.escape + 0.2, "first 100: learner {} vs control {}", early_l.escape, early_c.escape);
+    assert!(
+        early_l.escape > early_c.escape + 0.2,
+        "first 100: learner {} vs control {}",
+        early_l.escape,
+        early_c.escape
+    );
 }

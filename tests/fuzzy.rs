@@ -14,8 +14,22 @@ fn task(name: &str) -> Task {
 #[test]
 fn rule_counts_match_the_paper() {
     // Tables 3/5: 7·7·10 = 490; Table 4: 7^6·10 = 1,176,490; Table 6: 7^4·10 = 24,010.
-    assert_eq!(task("pursuit_1v1.toml").learner("evader").unwrap().rule_base.rules, 490);
-    assert_eq!(task("pursuit_1v3.toml").learner("evader").unwrap().rule_base.rules, 1_176_490);
+    assert_eq!(
+        task("pursuit_1v1.toml")
+            .learner("evader")
+            .unwrap()
+            .rule_base
+            .rules,
+        490
+    );
+    assert_eq!(
+        task("pursuit_1v3.toml")
+            .learner("evader")
+            .unwrap()
+            .rule_base
+            .rules,
+        1_176_490
+    );
     let t11 = task("territory_1v1.toml");
     assert_eq!(t11.learner("invader").unwrap().rule_base.rules, 490);
     assert_eq!(t11.learner("guard1").unwrap().rule_base.rules, 490);
@@ -27,7 +41,11 @@ fn rule_counts_match_the_paper() {
 
 #[test]
 fn fired_rules_are_two_to_the_n() {
-    for (config, fired) in [("pursuit_1v1.toml", 8), ("pursuit_1v3.toml", 128), ("territory_1v2.toml", 32)] {
+    for (config, fired) in [
+        ("pursuit_1v1.toml", 8),
+        ("pursuit_1v3.toml", 128),
+        ("territory_1v2.toml", 32),
+    ] {
         let t = task(config);
         assert_eq!(t.learners[0].rule_base.fired_count(), fired, "{config}");
     }
@@ -52,17 +70,34 @@ fn strengths_match_hand_computed_values_for_the_pursuit_evader() {
         let strength: f64 = (0..3).map(|i| degrees[i][bits[i]]).product();
         assert_eq!(fired.index[corner] as usize, rb.rule_index(&mf));
         assert_eq!(fired.index[corner], mf[0] * 70 + mf[1] * 10 + mf[2]);
-        assert!((fired.strength[corner] as f64 - strength).abs() < 1e-6, "corner {corner}");
+        assert!(
+            (fired.strength[corner] as f64 - strength).abs() < 1e-6,
+            "corner {corner}"
+        );
     }
 }
 
 #[test]
 fn outer_mfs_act_as_shoulders() {
-    let rb = RuleBase::new(vec![InputGrid { name: "x".into(), mfs: 7, lo: -40.0, hi: 40.0 }]);
+    let rb = RuleBase::new(vec![InputGrid {
+        name: "x".into(),
+        mfs: 7,
+        lo: -40.0,
+        hi: 40.0,
+    }]);
     let mut fired = FiredRules::for_rule_base(&rb);
-    for (x, rule, degree) in [(-1e6, 0, 1.0), (-40.0, 0, 1.0), (40.0, 6, 1.0), (1e6, 6, 1.0)] {
+    for (x, rule, degree) in [
+        (-1e6, 0, 1.0),
+        (-40.0, 0, 1.0),
+        (40.0, 6, 1.0),
+        (1e6, 6, 1.0),
+    ] {
         fuzzy::fire(&rb, &[x], &mut fired);
-        let at = fired.index.iter().position(|&i| i == rule).expect("shoulder MF fires");
+        let at = fired
+            .index
+            .iter()
+            .position(|&i| i == rule)
+            .expect("shoulder MF fires");
         assert_eq!(fired.strength[at], degree, "x = {x}");
         assert_eq!(fired.strength.iter().sum::<f32>(), 1.0);
     }
@@ -82,7 +117,12 @@ fn arb_rule_base() -> impl Strategy<Value = RuleBase> {
             inputs
                 .into_iter()
                 .enumerate()
-                .map(|(i, (mfs, lo, width))| InputGrid { name: format!("x{i}"), mfs, lo, hi: lo + width })
+                .map(|(i, (mfs, lo, width))| InputGrid {
+                    name: format!("x{i}"),
+                    mfs,
+                    lo,
+                    hi: lo + width,
+                })
                 .collect(),
         )
     })

@@ -28,11 +28,21 @@ fn evader_running_straight_away_from_pure_pursuit_gains_speed_difference_per_ste
     let mut next = bodies.clone();
     let d0 = games::distance(&bodies[0], &bodies[1]);
     for step in 1..=300 {
-        games::advance_bodies(game.bodies(), &t.drives, &[0.0, 0.0], 0.1, &bodies, &mut next);
+        games::advance_bodies(
+            game.bodies(),
+            &t.drives,
+            &[0.0, 0.0],
+            0.1,
+            &bodies,
+            &mut next,
+        );
         std::mem::swap(&mut bodies, &mut next);
         let d = games::distance(&bodies[0], &bodies[1]);
         let expected = d0 + step as f32 * (1.2 - 1.0) * 0.1;
-        assert!((d - expected).abs() < 1e-4 * expected, "step {step}: {d} vs {expected}");
+        assert!(
+            (d - expected).abs() < 1e-4 * expected,
+            "step {step}: {d} vs {expected}"
+        );
     }
 }
 
@@ -41,12 +51,20 @@ fn rk2_turn_rate_step_is_third_order_accurate() {
     // Constant ω from heading θ: exact displacement (2v/ω)·sin(ω·dt/2)·(cos, sin)(θ + ω·dt/2).
     let (v, omega, theta) = (1.2f32, 2.0f32, 0.3f32);
     for dt in [0.1f32, 0.05] {
-        let mut body = Body { x: 0.0, y: 0.0, heading: theta };
+        let mut body = Body {
+            x: 0.0,
+            y: 0.0,
+            heading: theta,
+        };
         games::advance_turn_rate(&mut body, v, omega, dt);
         let chord = 2.0 * v / omega * (omega * dt / 2.0).sin();
         let mid = theta + omega * dt / 2.0;
-        let err = ((body.x - chord * mid.cos()).powi(2) + (body.y - chord * mid.sin()).powi(2)).sqrt();
-        assert!(err < 0.05 * v * omega * omega * dt.powi(3), "dt {dt}: error {err}");
+        let err =
+            ((body.x - chord * mid.cos()).powi(2) + (body.y - chord * mid.sin()).powi(2)).sqrt();
+        assert!(
+            err < 0.05 * v * omega * omega * dt.powi(3),
+            "dt {dt}: error {err}"
+        );
         assert!((body.heading - (theta + omega * dt)).abs() < 1e-6);
     }
 }
@@ -54,9 +72,19 @@ fn rk2_turn_rate_step_is_third_order_accurate() {
 #[test]
 fn headings_wrap_to_plus_minus_pi() {
     use std::f32::consts::PI;
-    for (angle, wrapped) in [(0.0, 0.0), (PI + 0.5, -PI + 0.5), (-PI - 0.5, PI - 0.5), (7.0 * PI, PI), (2.0, 2.0)] {
+    for (angle, wrapped) in [
+        (0.0, 0.0),
+        (PI + 0.5, -PI + 0.5),
+        (-PI - 0.5, PI - 0.5),
+        (7.0 * PI, PI),
+        (2.0, 2.0),
+    ] {
         let w = games::wrap_angle(angle);
-        assert!((w - wrapped).abs() < 1e-5 || (w.abs() - PI).abs() < 1e-5 && (wrapped.abs() - PI).abs() < 1e-5, "{angle} → {w}");
+        assert!(
+            (w - wrapped).abs() < 1e-5
+                || (w.abs() - PI).abs() < 1e-5 && (wrapped.abs() - PI).abs() < 1e-5,
+            "{angle} → {w}"
+        );
         assert!((-PI..=PI).contains(&w));
     }
 }
@@ -68,7 +96,14 @@ fn turn_rate_limit_clamps_the_action() {
     let bodies = start(game);
     let mut next = bodies.clone();
     let drives = [Drive::TurnRate { max_turn_rate: 1.0 }, specs.drives[1]];
-    games::advance_bodies(game.bodies(), &drives, &[50.0, 0.0], 0.1, &bodies, &mut next);
+    games::advance_bodies(
+        game.bodies(),
+        &drives,
+        &[50.0, 0.0],
+        0.1,
+        &bodies,
+        &mut next,
+    );
     assert!((next[0].heading - 0.1).abs() < 1e-6);
 }
 
@@ -77,19 +112,42 @@ fn pursuit_rewards_follow_eqs_34_and_35() {
     let t = task("pursuit_1v3.toml");
     let game = t.game.as_game();
     let before = vec![
-        Body { x: 0.0, y: 0.0, heading: 0.0 },
-        Body { x: 3.0, y: 4.0, heading: 0.0 },  // 5 away
-        Body { x: -6.0, y: 8.0, heading: 0.0 }, // 10 away
-        Body { x: 0.0, y: -2.0, heading: 0.0 }, // 2 away
+        Body {
+            x: 0.0,
+            y: 0.0,
+            heading: 0.0,
+        },
+        Body {
+            x: 3.0,
+            y: 4.0,
+            heading: 0.0,
+        }, // 5 away
+        Body {
+            x: -6.0,
+            y: 8.0,
+            heading: 0.0,
+        }, // 10 away
+        Body {
+            x: 0.0,
+            y: -2.0,
+            heading: 0.0,
+        }, // 2 away
     ];
     let mut after = before.clone();
     after[0].x = -3.0; // now √52, √73, √13 away
     let mut r = [0.0];
     game.rewards(&before, &after, &mut r);
     let d = |a: &Body, b: &Body| ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
-    let expected: f32 = (1..4).map(|p| d(&after[0], &after[p]) - d(&before[0], &before[p])).sum::<f32>() - 0.6;
+    let expected: f32 = (1..4)
+        .map(|p| d(&after[0], &after[p]) - d(&before[0], &before[p]))
+        .sum::<f32>()
+        - 0.6;
     assert!((r[0] - expected).abs() < 1e-5);
-    assert!((r[0] - (52f32.sqrt() - 5.0 + 73f32.sqrt() - 10.0 + 13f32.sqrt() - 2.0 - 0.6)).abs() < 1e-4, "{}", r[0]);
+    assert!(
+        (r[0] - (52f32.sqrt() - 5.0 + 73f32.sqrt() - 10.0 + 13f32.sqrt() - 2.0 - 0.6)).abs() < 1e-4,
+        "{}",
+        r[0]
+    );
 
     let t1 = task("pursuit_1v1.toml");
     t1.game.as_game().rewards(&before[..2], &after[..2], &mut r);
@@ -101,9 +159,21 @@ fn territory_rewards_follow_eqs_39_to_41() {
     let t = task("territory_1v2.toml");
     let game = t.game.as_game();
     let before = vec![
-        Body { x: -10.0, y: 0.0, heading: 0.0 }, // invader: 10 from territory
-        Body { x: -4.0, y: 0.0, heading: 0.0 },  // guard1: 6 from invader, 4 from territory
-        Body { x: 0.0, y: 5.0, heading: 0.0 },   // guard2: 5 from territory
+        Body {
+            x: -10.0,
+            y: 0.0,
+            heading: 0.0,
+        }, // invader: 10 from territory
+        Body {
+            x: -4.0,
+            y: 0.0,
+            heading: 0.0,
+        }, // guard1: 6 from invader, 4 from territory
+        Body {
+            x: 0.0,
+            y: 5.0,
+            heading: 0.0,
+        }, // guard2: 5 from territory
     ];
     let mut after = before.clone();
     after[0].x = -9.0; // invader 1 closer to territory, 1 closer to guard1
@@ -128,10 +198,18 @@ fn outcomes_capture_escape_reach() {
     let game = t.game.as_game();
     let mut bodies = start(game);
     assert_eq!(game.outcome(&bodies), Outcome::Running);
-    bodies[2] = Body { x: 0.3, y: 0.3, heading: 0.0 };
+    bodies[2] = Body {
+        x: 0.3,
+        y: 0.3,
+        heading: 0.0,
+    };
     assert_eq!(game.outcome(&bodies), Outcome::Capture);
     for (p, b) in bodies.iter_mut().enumerate().skip(1) {
-        *b = Body { x: 15.5 + p as f32, y: 0.0, heading: 0.0 };
+        *b = Body {
+            x: 15.5 + p as f32,
+            y: 0.0,
+            heading: 0.0,
+        };
     }
     assert_eq!(game.outcome(&bodies), Outcome::Escape);
     bodies[3].x = 14.0; // one pursuer still within 15
@@ -141,9 +219,17 @@ fn outcomes_capture_escape_reach() {
     let game = t.game.as_game();
     let mut bodies = start(game);
     assert_eq!(game.outcome(&bodies), Outcome::Running);
-    bodies[0] = Body { x: 0.5, y: 0.0, heading: 0.0 };
+    bodies[0] = Body {
+        x: 0.5,
+        y: 0.0,
+        heading: 0.0,
+    };
     assert_eq!(game.outcome(&bodies), Outcome::Reach);
-    bodies[2] = Body { x: 0.5, y: 0.9, heading: 0.0 }; // capture wins over reach
+    bodies[2] = Body {
+        x: 0.5,
+        y: 0.9,
+        heading: 0.0,
+    }; // capture wins over reach
     assert_eq!(game.outcome(&bodies), Outcome::Capture);
 }
 
@@ -156,7 +242,9 @@ fn default_starts_are_the_spec_geometry() {
     assert_eq!((bodies[2].x, bodies[2].y), (0.0, 2.0));
     // Headings start toward the opponent.
     assert!((bodies[1].heading - (10.0f32).atan2(-17.0)).abs() < 1e-6);
-    let GameInstance::Territory(_) = t.game else { panic!("territory config") };
+    let GameInstance::Territory(_) = t.game else {
+        panic!("territory config")
+    };
 }
 
 #[test]
@@ -169,11 +257,24 @@ fn apollonius_capture_point_of_the_default_territory_game() {
     let expected_centre = (guard - invader * rho2) / (1.0 - rho2);
     assert!((centre - expected_centre).norm() < 1e-9);
     assert!((radius - (rho2.sqrt() * (guard - invader).norm() / (1.0 - rho2))).abs() < 1e-9);
-    let capture = rational_capture_point(invader, 1.3, guard, 1.0, Vector2::zeros()).expect("guard holds the territory");
-    assert!((capture.x - -5.99).abs() < 0.05 && (capture.y - 3.26).abs() < 0.05, "{capture:?}");
+    let capture = rational_capture_point(invader, 1.3, guard, 1.0, Vector2::zeros())
+        .expect("guard holds the territory");
+    assert!(
+        (capture.x - -5.99).abs() < 0.05 && (capture.y - 3.26).abs() < 0.05,
+        "{capture:?}"
+    );
     assert!((capture.norm() - 6.8).abs() < 0.05);
     // Both players reach the capture point at the same time.
     assert!(((capture - invader).norm() / 1.3 - (capture - guard).norm() / 1.0).abs() < 1e-9);
     // A guard far behind the invader cannot hold the territory.
-    assert!(rational_capture_point(invader, 1.3, Vector2::new(-40.0, 40.0), 1.0, Vector2::zeros()).is_none());
+    assert!(
+        rational_capture_point(
+            invader,
+            1.3,
+            Vector2::new(-40.0, 40.0),
+            1.0,
+            Vector2::zeros()
+        )
+        .is_none()
+    );
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use serde::Serialize;
 
-use super::json_error;
+use super::{json_error, print};
 use crate::config::Task;
 use crate::error::{Error, Result};
 use crate::fuzzy::{self, FiredRules, InputGrid};

@@ -114,3 +114,9 @@ pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
 pub fn json_error(e: serde_json::Error) -> Error {
     Error::Run(format!("JSON: {e}"))
 }
+
+/// Writes to stdout; a closed pipe (`facl … | head`) is not an error worth a panic.
+pub fn print(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().write_all(text.as_bytes());
+}

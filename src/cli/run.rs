@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{OutArgs, TrainArgs, progress_bar};
+use super::{OutArgs, TrainArgs, print, progress_bar};
 use crate::engine::TrialJob;
 use crate::error::Result;
 use crate::output::{self, episodes, run_info, weights::WeightFile};
@@ -62,16 +62,16 @@ pub fn main(args: RunArgs) -> Result<()> {
     }
     .save(&dir.join("run.json"))?;
 
-    println!(
-        "{} trials × {} episodes on {:?} in {:.2} s ({:.2} M agent-steps/s) → {}",
+    print(&format!(
+        "{} trials × {} episodes on {:?} in {:.2} s ({:.2} M agent-steps/s) → {}\n",
         run.trials,
         run.episodes,
         training.backend,
         training.wall.as_secs_f64(),
         agent_steps as f64 / training.wall.as_secs_f64() / 1e6,
         dir.display()
-    );
-    print!("{}", summary::table(&task, &training.results));
+    ));
+    print(&summary::table(&task, &training.results));
     for d in &diverged {
         eprintln!(
             "facl: warning: trial {} diverged (learner {}, episode {}, step {}); it was stopped",
