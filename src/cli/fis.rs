@@ -118,9 +118,6 @@ pub fn main(args: FisArgs) -> Result<()> {
             .collect(),
         states,
     };
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&report).map_err(json_error)?
-    );
+    print(&(serde_json::to_string_pretty(&report).map_err(json_error)? + "\n"));
     Ok(())
 }
