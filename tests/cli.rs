@@ -187,6 +187,49 @@ fn bad_configs_are_rejected_in_one_line_with_file_and_key() {
 }
 
 #[test]
+fn set_overrides_any_key_and_is_validated_like_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let control = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "1",
+        "--episodes",
+        "2",
+        "--set",
+        "learning.beta0=0",
+        "--out",
+        &out("a"),
+    ]);
+    assert!(control.status.success());
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("a/run.json")).unwrap()).unwrap();
+    assert_eq!(info["config"]["learning"]["beta0"], 0.0);
+    for (set, expected) in [
+        ("game.penalty=\"high\"", "game.penalty"),
+        ("game.nonsense=1", "unknown field `nonsense`"),
+        ("learning.gamma=2", "learning.gamma"),
+        ("no_equals_sign", "expected KEY=VALUE"),
+    ] {
+        let bad = facl(&[
+            "run",
+            "configs/pursuit_1v1.toml",
+            "--set",
+            set,
+            "--out",
+            &out("b"),
+        ]);
+        assert_eq!(bad.status.code(), Some(2), "{set}");
+        assert!(
+            String::from_utf8_lossy(&bad.stderr).contains(expected),
+            "{set}: {}",
+            String::from_utf8_lossy(&bad.stderr)
+        );
+    }
+}
+
+#[test]
 fn a_missing_config_file_is_an_error_not_a_panic() {
     let out = facl(&["run", "configs/does_not_exist.toml"]);
     assert_eq!(out.status.code(), Some(1));

@@ -1,5 +1,6 @@
 //! The `facl` command line: one file per subcommand, parsing and printing only.
 
+mod bench;
 mod fis;
 mod run;
 
@@ -28,12 +29,15 @@ enum Command {
     Run(run::RunArgs),
     /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
     Fis(fis::FisArgs),
+    /// Measure throughput (agent-steps per second) of every engine path.
+    Bench(bench::BenchArgs),
 }
 
 pub fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(args) => run::main(args),
         Command::Fis(args) => fis::main(args),
+        Command::Bench(args) => bench::main(args),
     }
 }
 
@@ -49,6 +53,9 @@ pub struct TrainArgs {
     /// Seed of the random stream (overrides run.seed).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Set any config key, e.g. `--set learning.beta0=0` or `--set game.penalty=0.4`; may repeat.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: Backend,
 }
@@ -66,6 +73,10 @@ impl TrainArgs {
                 config::set_key(table, key, toml::Value::Integer(v))
                     .map_err(|e| e.in_file(path))?;
             }
+        }
+        for assignment in &self.set {
+            let (key, value) = config::parse_assignment(assignment).map_err(|e| e.in_file(path))?;
+            config::set_key(table, &key, value).map_err(|e| e.in_file(path))?;
         }
         Ok(())
     }

@@ -256,6 +256,22 @@ pub fn set_key(table: &mut toml::Table, dotted: &str, value: toml::Value) -> Res
     Err(KeyError::new(dotted, "empty key"))
 }
 
+/// Parses `key=value` with a TOML value (`0.4`, `"heading"`, `[1.0, 2.0]`).
+pub fn parse_assignment(text: &str) -> Result<(String, toml::Value), KeyError> {
+    let (key, value) = text
+        .split_once('=')
+        .ok_or_else(|| KeyError::new("--set", format!("expected KEY=VALUE, got `{text}`")))?;
+    let key = key.trim().to_string();
+    let parsed: toml::Table = format!("value = {}", value.trim())
+        .parse()
+        .map_err(|_| KeyError::new(&key, format!("`{}` is not a TOML value", value.trim())))?;
+    let value = parsed
+        .get("value")
+        .cloned()
+        .expect("parsed table has the key");
+    Ok((key, value))
+}
+
 fn check_run(run: &RunSection) -> Result<(), KeyError> {
     for (key, value) in [
         ("run.trials", run.trials),

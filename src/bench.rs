@@ -1,0 +1,317 @@
+//! `facl bench`: agent-steps per second of every engine path over trial counts, the machine's
+//! measured memory bandwidth and arithmetic rate, and the roofline bound they put on each task.
+//!
+//! An agent-step is one FACL step of one learner (fire, evaluate actor and critic, step the game,
+//! evaluate the next state, update): a task with three learners makes three per game step.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::Task;
+use crate::engine::TrialJob;
+use crate::error::{Error, Result};
+use crate::train::{self, Backend};
+
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    pub tasks: Vec<PathBuf>,
+    /// Largest trial count measured (powers of 4 from 1).
+    pub max_trials: u32,
+    /// Timed repetitions per point, after one untimed warm-up.
+    pub repetitions: usize,
+    /// Agent-steps each repetition should run at least (episodes are chosen to reach it).
+    pub min_agent_steps: u64,
+    /// Bytes of weights all trials of one point may hold.
+    pub memory_budget: u64,
+}
+
+/// Fuzzy work of one agent-step at the least: every fired rule's critic and actor read once and
+/// written once (16 bytes), and 12 flops (strength, two evaluations, the next value, two updates).
+#[derive(Clone, Debug, Serialize)]
+pub struct Roofline {
+    pub fired_rules: usize,
+    pub bytes_per_agent_step: u64,
+    pub flops_per_agent_step: u64,
+    /// Bound from the measured all-core memory bandwidth (weights not cache-resident).
+    pub memory_bound: f64,
+    /// Bound from the measured all-core arithmetic rate.
+    pub compute_bound: f64,
+    /// Weights of one trial fit the last-level cache, so the memory bound does not bind.
+    pub cache_resident: bool,
+    pub bound: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Point {
+    pub path: String,
+    pub trials: u32,
+    pub episodes: u32,
+    pub agent_steps: u64,
+    /// Median over repetitions, with the slowest and fastest.
+    pub agent_steps_per_s: f64,
+    pub agent_steps_per_s_min: f64,
+    pub agent_steps_per_s_max: f64,
+    pub fired_rule_updates_per_s: f64,
+    pub fraction_of_bound: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TaskBench {
+    pub task: String,
+    pub learners: usize,
+    pub rules: Vec<usize>,
+    pub weight_bytes_per_trial: u64,
+    pub roofline: Roofline,
+    pub points: Vec<Point>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Machine {
+    pub cpu: String,
+    pub threads: usize,
+    /// STREAM-style triad over three 64 MiB arrays, GB/s.
+    pub bandwidth_one_thread_gbs: f64,
+    pub bandwidth_all_threads_gbs: f64,
+    /// Independent multiply-add chains in f32, GFLOP/s.
+    pub gflops_one_thread: f64,
+    pub gflops_all_threads: f64,
+    pub last_level_cache_bytes: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    pub machine: Machine,
+    pub tasks: Vec<TaskBench>,
+}
+
+fn cpu_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+fn last_level_cache() -> u64 {
+    (0..8)
+        .filter_map(|i| {
+            std::fs::read_to_string(format!("/sys/devices/system/cpu/cpu0/cache/index{i}/size"))
+                .ok()
+        })
+        .filter_map(|s| {
+            let s = s.trim();
+            let (num, mult) = match s.strip_suffix('K') {
+                Some(n) => (n, 1024),
+                None => match s.strip_suffix('M') {
+                    Some(n) => (n, 1024 * 1024),
+                    None => (s, 1),
+                },
+            };
+            num.parse::<u64>().ok().map(|n| n * mult)
+        })
+        .max()
+        .unwrap_or(32 << 20)
+}
+
+/// Triad `a = b + s·c` over 64 MiB arrays per worker: 12 bytes per element moved.
+fn triad_gbs(workers: usize) -> f64 {
+    const N: usize = 16 << 20;
+    let mut arrays: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = (0..workers)
+        .map(|_| (vec![0.0; N], vec![1.0; N], vec![2.0; N]))
+        .collect();
+    let mut best = 0.0f64;
+    for _ in 0..4 {
+        let start = Instant::now();
+        arrays.par_iter_mut().for_each(|(a, b, c)| {
+            for ((a, b), c) in a.iter_mut().zip(b.iter()).zip(c.iter()) {
+                *a = b + 0.5 * c;
+            }
+            std::hint::black_box(&a);
+        });
+        best = best.max((workers * N * 12) as f64 / start.elapsed().as_secs_f64() / 1e9);
+    }
+    best
+}
+
+/// 16 independent multiply-add lanes per worker, 2 flops each per iteration.
+fn gflops(workers: usize) -> f64 {
+    const ITERS: usize = 20_000_000;
+    let start = Instant::now();
+    let sums: f32 = (0..workers)
+        .into_par_iter()
+        .map(|w| {
+            let mut acc = [w as f32 * 1e-3; 16];
+            let (m, a) = std::hint::black_box((0.999_999f32, 1e-7f32));
+            for _ in 0..ITERS {
+                for x in &mut acc {
+                    *x = *x * m + a;
+                }
+            }
+            acc.iter().sum::<f32>()
+        })
+        .sum();
+    std::hint::black_box(sums);
+    (workers * ITERS * 16 * 2) as f64 / start.elapsed().as_secs_f64() / 1e9
+}
+
+pub fn measure_machine() -> Machine {
+    let threads = rayon::current_num_threads();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    Machine {
+        cpu: cpu_name(),
+        threads,
+        bandwidth_one_thread_gbs: one.install(|| triad_gbs(1)),
+        bandwidth_all_threads_gbs: triad_gbs(threads),
+        gflops_one_thread: one.install(|| gflops(1)),
+        gflops_all_threads: gflops(threads),
+        last_level_cache_bytes: last_level_cache(),
+    }
+}
+
+fn roofline(task: &Task, machine: &Machine) -> Roofline {
+    // The largest controller dominates; every learner's step is counted at its own 2^n.
+    let fired = task
+        .learners
+        .iter()
+        .map(|l| l.rule_base.fired_count())
+        .max()
+        .unwrap_or(1);
+    let bytes = 16 * fired as u64;
+    let flops = 12 * fired as u64;
+    let weight_bytes: u64 = task
+        .learners
+        .iter()
+        .map(|l| 8 * l.rule_base.rules as u64)
+        .sum();
+    let cache_resident = weight_bytes * machine.threads as u64 <= machine.last_level_cache_bytes;
+    let memory_bound = machine.bandwidth_all_threads_gbs * 1e9 / bytes as f64;
+    let compute_bound = machine.gflops_all_threads * 1e9 / flops as f64;
+    Roofline {
+        fired_rules: fired,
+        bytes_per_agent_step: bytes,
+        flops_per_agent_step: flops,
+        memory_bound,
+        compute_bound,
+        cache_resident,
+        bound: if cache_resident {
+            compute_bound
+        } else {
+            memory_bound.min(compute_bound)
+        },
+    }
+}
+
+/// A task with `trials` trials of `episodes` episodes, from its file.
+fn sized(path: &Path, trials: u32, episodes: u32) -> Result<Task> {
+    let mut spec = Task::load(path)?.spec;
+    spec.run.trials = trials;
+    spec.run.episodes = episodes;
+    Task::from_spec(path, spec)
+}
+
+/// The engine paths this machine offers, as (label, backend, worker threads).
+pub fn paths() -> Vec<(String, Backend, Option<usize>)> {
+    vec![
+        ("cpu-1-thread".to_string(), Backend::Cpu, Some(1)),
+        (
+            format!("cpu-{}-threads", rayon::current_num_threads()),
+            Backend::Cpu,
+            None,
+        ),
+    ]
+}
+
+fn time_point(
+    task: &Task,
+    backend: Backend,
+    threads: Option<usize>,
+    repetitions: usize,
+) -> Result<(u64, Vec<f64>)> {
+    let jobs: Vec<TrialJob> = (0..task.run().trials)
+        .map(|trial| TrialJob {
+            task,
+            trial,
+            initial: None,
+            record: &[],
+        })
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Run(format!("thread pool: {e}")))?;
+    let mut rates = Vec::new();
+    let mut steps = 0;
+    for rep in 0..=repetitions {
+        let training = pool.install(|| train::train(&jobs, backend, &|_| {}))?;
+        steps = training.agent_steps(&jobs);
+        if rep > 0 {
+            rates.push(steps as f64 / training.wall.as_secs_f64());
+        }
+    }
+    rates.sort_by(f64::total_cmp);
+    Ok((steps, rates))
+}
+
+pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
+    progress("measuring memory bandwidth and arithmetic rate");
+    let machine = measure_machine();
+    let mut tasks = Vec::new();
+    for path in &options.tasks {
+        let probe = sized(path, 1, 1)?;
+        let weight_bytes: u64 = probe
+            .learners
+            .iter()
+            .map(|l| 8 * l.rule_base.rules as u64)
+            .sum();
+        let learners = probe.learners.len();
+        let roof = roofline(&probe, &machine);
+        let mut points = Vec::new();
+        let mut trials = 1u32;
+        while trials <= options.max_trials && trials as u64 * weight_bytes <= options.memory_budget
+        {
+            // Early episodes run to the step cap often; size the run from the cap.
+            let per_episode = trials as u64 * learners as u64 * probe.run().max_steps as u64 / 2;
+            let episodes = options
+                .min_agent_steps
+                .div_ceil(per_episode.max(1))
+                .clamp(1, 1000) as u32;
+            let task = sized(path, trials, episodes)?;
+            for (label, backend, threads) in paths() {
+                progress(&format!("{} · {label} · {trials} trials", path.display()));
+                let (agent_steps, rates) =
+                    time_point(&task, backend, threads, options.repetitions)?;
+                let median = rates[rates.len() / 2];
+                points.push(Point {
+                    path: label,
+                    trials,
+                    episodes,
+                    agent_steps,
+                    agent_steps_per_s: median,
+                    agent_steps_per_s_min: rates[0],
+                    agent_steps_per_s_max: rates[rates.len() - 1],
+                    fired_rule_updates_per_s: median * roof.fired_rules as f64,
+                    fraction_of_bound: median / roof.bound,
+                });
+            }
+            trials *= 4;
+        }
+        tasks.push(TaskBench {
+            task: path.display().to_string(),
+            learners,
+            rules: probe.learners.iter().map(|l| l.rule_base.rules).collect(),
+            weight_bytes_per_trial: weight_bytes,
+            roofline: roof,
+            points,
+        });
+    }
+    Ok(BenchReport { machine, tasks })
+}

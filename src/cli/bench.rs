@@ -1,0 +1,106 @@
+//! `facl bench [--json]`: throughput of every engine path on this machine.
+
+use std::fmt::Write;
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{json_error, print};
+use crate::bench::{self, BenchOptions, BenchReport};
+use crate::error::Result;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Task files to measure.
+    #[arg(long, num_args = 1.., default_values = ["configs/pursuit_1v1.toml", "configs/pursuit_1v3.toml", "configs/territory_1v2.toml"])]
+    pub tasks: Vec<PathBuf>,
+    /// Largest trial count (powers of 4 from 1 up to this).
+    #[arg(long, default_value_t = 16_384)]
+    pub max_trials: u32,
+    /// Timed repetitions per point (after one warm-up).
+    #[arg(long, default_value_t = 3)]
+    pub repetitions: usize,
+    /// Agent-steps per repetition, at least.
+    #[arg(long, default_value_t = 2_000_000)]
+    pub min_agent_steps: u64,
+    /// GiB of weights one point may hold.
+    #[arg(long, default_value_t = 4.0)]
+    pub memory_gib: f64,
+    /// Print one JSON document instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn main(args: BenchArgs) -> Result<()> {
+    let options = BenchOptions {
+        tasks: args.tasks,
+        max_trials: args.max_trials,
+        repetitions: args.repetitions.max(1),
+        min_agent_steps: args.min_agent_steps,
+        memory_budget: (args.memory_gib * (1u64 << 30) as f64) as u64,
+    };
+    let report = bench::run(&options, &|what| eprintln!("bench: {what}"))?;
+    if args.json {
+        print(&(serde_json::to_string_pretty(&report).map_err(json_error)? + "\n"));
+    } else {
+        print(&tables(&report));
+    }
+    Ok(())
+}
+
+/// Markdown tables: the machine, then one table per task.
+pub fn tables(report: &BenchReport) -> String {
+    let m = &report.machine;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "machine: {} ({} threads); triad bandwidth {:.1} GB/s (1 thread) / {:.1} GB/s (all); \
+         multiply-add {:.1} / {:.1} GFLOP/s; last-level cache {} MiB\n",
+        m.cpu,
+        m.threads,
+        m.bandwidth_one_thread_gbs,
+        m.bandwidth_all_threads_gbs,
+        m.gflops_one_thread,
+        m.gflops_all_threads,
+        m.last_level_cache_bytes >> 20
+    );
+    for task in &report.tasks {
+        let r = &task.roofline;
+        let _ = writeln!(
+            out,
+            "### {} — rules {:?}, {} fired, {:.1} KiB of weights per trial\n\nroofline: {} B and {} flop per agent-step → bound {:.1} M agent-steps/s ({})\n",
+            task.task,
+            task.rules,
+            r.fired_rules,
+            task.weight_bytes_per_trial as f64 / 1024.0,
+            r.bytes_per_agent_step,
+            r.flops_per_agent_step,
+            r.bound / 1e6,
+            if r.cache_resident {
+                "weights cache-resident: compute bound"
+            } else {
+                "min of memory and compute bounds"
+            }
+        );
+        let _ = writeln!(
+            out,
+            "| path | trials | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"
+        );
+        let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|");
+        for p in &task.points {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {:.2} | {:.2}–{:.2} | {:.1} | {:.1}% |",
+                p.path,
+                p.trials,
+                p.agent_steps_per_s / 1e6,
+                p.agent_steps_per_s_min / 1e6,
+                p.agent_steps_per_s_max / 1e6,
+                p.fired_rule_updates_per_s / 1e6,
+                100.0 * p.fraction_of_bound
+            );
+        }
+        let _ = writeln!(out);
+    }
+    out
+}
