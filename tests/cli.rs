@@ -113,7 +113,7 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
         (
             "unknown game",
             swap("kind = \"pursuit\"", "kind = \"tag\""),
-            "game",
+            "game.kind: unknown game \"tag\"; allowed: pursuit, territory",
         ),
         (
             "unknown action",

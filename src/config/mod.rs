@@ -47,10 +47,49 @@ impl Default for RunSection {
 
 /// `[game]`: which game (`kind`) and its parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", try_from = "toml::Table")]
 pub enum GameSection {
     Pursuit(PursuitParams),
     Territory(TerritoryParams),
+}
+
+impl GameSection {
+    pub const KINDS: [&str; 2] = ["pursuit", "territory"];
+
+    /// Parses a `[game]` table by its `kind`, naming the full key path of any problem
+    /// (serde's tagged enums lose it).
+    pub fn parse(mut table: toml::Table) -> Result<Self, KeyError> {
+        fn typed<T: serde::de::DeserializeOwned>(rest: toml::Table) -> Result<T, KeyError> {
+            serde_path_to_error::deserialize(toml::Value::Table(rest)).map_err(|e| {
+                KeyError::new(
+                    format!("game.{}", e.path()),
+                    e.into_inner().message().trim().to_string(),
+                )
+            })
+        }
+        let allowed = format!("allowed: {}", Self::KINDS.join(", "));
+        match table.remove("kind") {
+            Some(toml::Value::String(kind)) if kind == "pursuit" => {
+                Ok(Self::Pursuit(typed(table)?))
+            }
+            Some(toml::Value::String(kind)) if kind == "territory" => {
+                Ok(Self::Territory(typed(table)?))
+            }
+            Some(other) => Err(KeyError::new(
+                "game.kind",
+                format!("unknown game {other}; {allowed}"),
+            )),
+            None => Err(KeyError::new("game.kind", format!("missing; {allowed}"))),
+        }
+    }
+}
+
+impl TryFrom<toml::Table> for GameSection {
+    type Error = String;
+
+    fn try_from(table: toml::Table) -> Result<Self, String> {
+        Self::parse(table).map_err(|e| format!("{}: {}", e.key, e.message))
+    }
 }
 
 /// Learning hyperparameters; any key left out takes the value of the enclosing level
@@ -184,6 +223,9 @@ impl Task {
 
     /// Validates a parsed table (after any overrides were applied to it).
     pub fn from_table(path: &Path, table: toml::Table) -> Result<Self> {
+        if let Some(toml::Value::Table(game)) = table.get("game") {
+            GameSection::parse(game.clone()).map_err(|e| e.in_file(path))?;
+        }
         let spec: TaskFile = deserialize(path, table)?;
         Self::from_spec(path, spec)
     }
