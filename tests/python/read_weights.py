@@ -1,20 +1,24 @@
-"""Reads a facl weights file the way a NumPy user would; prints what it found as JSON."""
+"""Reads a facl weights file the way a NumPy user would and prints what it found as JSON.
+
+usage: read_weights.py FILE LEARNER TRIAL MF_INDEX...
+"""
 import json
 import sys
 
 from safetensors import safe_open
 from safetensors.numpy import load_file
 
-path = sys.argv[1]
+path, learner, trial, mf = sys.argv[1], sys.argv[2], int(sys.argv[3]), [int(m) for m in sys.argv[4:]]
 tensors = load_file(path)
 with safe_open(path, "np") as f:
     schema = json.loads(f.metadata()["schema"])
-out = {"tensors": {k: [str(v.dtype), list(v.shape)] for k, v in tensors.items()}}
-for name, learner in schema["learners"].items():
-    shape = [schema["trials"]] + [i["mfs"] for i in learner["inputs"]]
-    actor = tensors[name + ".actor"].reshape(shape)
-    # The rule index is the dot product of the MF indices with the strides (row-major).
-    mf = [i["mfs"] - 1 for i in learner["inputs"]]
-    index = sum(m * s for m, s in zip(mf, learner["strides"]))
-    out[name] = {"last_rule": float(actor[(0, *mf)]), "flat": float(tensors[name + ".actor"][0, index])}
-print(json.dumps(out))
+inputs = schema["learners"][learner]["inputs"]
+strides = schema["learners"][learner]["strides"]
+actor = tensors[learner + ".actor"]
+grid = actor.reshape([schema["trials"]] + [i["mfs"] for i in inputs])
+index = sum(m * s for m, s in zip(mf, strides))
+print(json.dumps({
+    "tensors": {k: [str(v.dtype), list(v.shape)] for k, v in tensors.items()},
+    "by_mf_indices": float(grid[(trial, *mf)]),
+    "by_strides": float(actor[trial, index]),
+}))
