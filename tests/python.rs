@@ -69,13 +69,13 @@ fn numpy_reads_weights_with_their_schema() {
             serde_json::json!(["float32", [2, 490]])
         );
         assert_eq!(
-            json["by_mf_indices"].as_f64().unwrap(),
-            *value as f64,
+            json["by_mf_indices"].as_f64().unwrap() as f32,
+            *value,
             "{name}"
         );
         assert_eq!(
-            json["by_strides"].as_f64().unwrap(),
-            *value as f64,
+            json["by_strides"].as_f64().unwrap() as f32,
+            *value,
             "{name}"
         );
     }
