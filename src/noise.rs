@@ -2,9 +2,10 @@
 //! 1, 2, 3", SC 2011), keyed by the run's seed and counted by (trial, agent, episode, step).
 //!
 //! Why Philox: every draw is a pure function of its key and counter, so the CPU engine, the GPU
-//! kernel and any number of threads produce the same noise without sharing state. It uses only
-//! 32-bit integer multiplies, adds and xors, which WGSL has; the high half of a 32×32 product is
-//! built from 16-bit halves (`mul_hi`), written the same way in `shaders/noise.wgsl`.
+//! kernel and any number of threads produce the same noise without sharing state. It needs only
+//! 32-bit multiplies, adds and xors; WGSL has no 64-bit integers, so `shaders/noise.wgsl` builds
+//! the high half of a 32×32 product from 16-bit halves, where Rust uses one 64-bit multiply —
+//! the same function, checked bit for bit by the GPU tests.
 //!
 //! Gaussian draws use the Box–Muller transform on the first two words of a block:
 //! `u1 = (w0 >> 8 + 1) / 2^24 ∈ (0, 1]`, `u2 = (w1 >> 8) / 2^24 ∈ [0, 1)`,
@@ -20,24 +21,16 @@ const PHILOX_W1: u32 = 0xBB67_AE85;
 /// exploration draws of a real step.
 pub const JITTER_STEP: u32 = u32::MAX;
 
-/// High 32 bits of the 64-bit product `a·b`, from 16-bit halves (WGSL has no 64-bit integers).
-pub fn mul_hi(a: u32, b: u32) -> u32 {
-    let (a_lo, a_hi) = (a & 0xFFFF, a >> 16);
-    let (b_lo, b_hi) = (b & 0xFFFF, b >> 16);
-    let lo_lo = a_lo * b_lo;
-    let hi_lo = a_hi * b_lo;
-    let lo_hi = a_lo * b_hi;
-    let hi_hi = a_hi * b_hi;
-    let cross = (lo_lo >> 16) + (hi_lo & 0xFFFF) + (lo_hi & 0xFFFF);
-    hi_hi + (hi_lo >> 16) + (lo_hi >> 16) + (cross >> 16)
+/// High and low 32 bits of the 64-bit product `a·b`.
+fn mul_hi_lo(a: u32, b: u32) -> (u32, u32) {
+    let product = a as u64 * b as u64;
+    ((product >> 32) as u32, product as u32)
 }
 
 /// One Philox4x32 round.
 fn philox_round(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
-    let hi0 = mul_hi(PHILOX_M0, ctr[0]);
-    let lo0 = PHILOX_M0.wrapping_mul(ctr[0]);
-    let hi1 = mul_hi(PHILOX_M1, ctr[2]);
-    let lo1 = PHILOX_M1.wrapping_mul(ctr[2]);
+    let (hi0, lo0) = mul_hi_lo(PHILOX_M0, ctr[0]);
+    let (hi1, lo1) = mul_hi_lo(PHILOX_M1, ctr[2]);
     [hi1 ^ ctr[1] ^ key[0], lo1, hi0 ^ ctr[3] ^ key[1], lo0]
 }
 
@@ -109,28 +102,5 @@ mod tests {
             ),
             [0xd16c_fe09, 0x94fd_cceb, 0x5001_e420, 0x2412_6ea1]
         );
-    }
-
-    #[test]
-    fn mul_hi_matches_64_bit_product() {
-        let samples = [
-            0u32,
-            1,
-            0xFFFF,
-            0x1_0000,
-            0xFFFF_FFFF,
-            0xD251_1F53,
-            0x8000_0001,
-            12345,
-        ];
-        for &a in &samples {
-            for &b in &samples {
-                assert_eq!(
-                    mul_hi(a, b),
-                    ((a as u64 * b as u64) >> 32) as u32,
-                    "{a} * {b}"
-                );
-            }
-        }
     }
 }

@@ -3,7 +3,7 @@
 use std::time::{Duration, Instant};
 
 use crate::engine::{TrialJob, TrialResult, cpu};
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Which engine trains the trials.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -33,11 +33,56 @@ impl Training {
     }
 }
 
+/// Bytes of weights the jobs hold while they train (critic and actor, f32, every learner).
+pub fn weight_bytes(jobs: &[TrialJob]) -> u64 {
+    jobs.iter()
+        .map(|job| {
+            job.task
+                .learners
+                .iter()
+                .map(|l| 8 * l.rule_base.rules as u64)
+                .sum::<u64>()
+        })
+        .sum()
+}
+
+/// Memory the operating system says is available, when it says (Linux).
+fn available_memory() -> Option<u64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Refuses, before allocating, a set of jobs whose weights do not fit in memory.
+fn check_memory(jobs: &[TrialJob]) -> Result<()> {
+    let (Some(first), Some(available)) = (jobs.first(), available_memory()) else {
+        return Ok(());
+    };
+    let needed = weight_bytes(jobs);
+    if needed > available / 10 * 9 {
+        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        return Err(Error::bad_input(
+            &first.task.file,
+            "run.trials",
+            format!(
+                "{} trials need {:.1} GiB of weights ({:.1} MiB each) but {:.1} GiB of memory is available; run fewer trials",
+                jobs.len(),
+                gib(needed),
+                needed as f64 / jobs.len() as f64 / (1u64 << 20) as f64,
+                gib(available)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 pub fn train(
     jobs: &[TrialJob],
     backend: Backend,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Training> {
+    check_memory(jobs)?;
     let start = Instant::now();
     let results = match backend {
         Backend::Cpu => cpu::run(jobs, progress),
