@@ -5,3 +5,4 @@ pub mod config;
 pub mod error;
 pub mod games;
 pub mod engine;
+pub mod frt;
