@@ -19,7 +19,9 @@
 mod options;
 mod search;
 
-pub use options::{Distance, FrtOptions, LearnerTransfer, Search, Selection, TiePolicy, TransferSection, View};
+pub use options::{
+    Distance, FrtOptions, LearnerTransfer, Search, Selection, TiePolicy, TransferSection, View,
+};
 
 use crate::engine::LearnerWeights;
 use crate::error::KeyError;
@@ -40,7 +42,11 @@ pub struct Plan {
 impl Plan {
     /// Matches the variables of the views (by name when `options.views` is empty). Errors name the key
     /// within `options` and the allowed values.
-    pub fn new(source: &RuleBase, target: &RuleBase, options: &FrtOptions) -> Result<Self, KeyError> {
+    pub fn new(
+        source: &RuleBase,
+        target: &RuleBase,
+        options: &FrtOptions,
+    ) -> Result<Self, KeyError> {
         let views = options::correspondences(source, target, &options.views)?
             .into_iter()
             .map(|pairs| ViewPlan::new(source, target, pairs, options.distance))
@@ -70,7 +76,12 @@ impl Plan {
         self.views[view]
             .pairs
             .iter()
-            .map(|p| (self.target.inputs[p.target].name.as_str(), self.source.inputs[p.source].name.as_str()))
+            .map(|p| {
+                (
+                    self.target.inputs[p.target].name.as_str(),
+                    self.source.inputs[p.source].name.as_str(),
+                )
+            })
             .collect()
     }
 
@@ -94,7 +105,11 @@ impl Plan {
             if values.len() != self.source.rules {
                 return Err(KeyError::new(
                     key,
-                    format!("has {} values, the source rule base has {} rules", values.len(), self.source.rules),
+                    format!(
+                        "has {} values, the source rule base has {} rules",
+                        values.len(),
+                        self.source.rules
+                    ),
                 ));
             }
         }
@@ -110,35 +125,63 @@ impl Plan {
             candidates: &candidates,
             ties: self.options.ties,
         };
-        let consequents = match self.options.search {
-            Search::Naive => search::naive(&self.views, &self.target, &input),
-            Search::General | Search::Auto => {
-                let per_view: Vec<_> = self
-                    .views
-                    .iter()
-                    .map(|view| {
-                        if self.options.search == Search::Auto && view.identical {
-                            search::fast(view, &input)
-                        } else {
-                            search::general(view, &input)
-                        }
-                    })
-                    .collect();
-                (0..self.target.rules)
-                    .map(|t| {
-                        let mut mean = ViewMean::new();
-                        for (view, cells) in self.views.iter().zip(&per_view) {
-                            mean.add(cells[view.cell_of(&self.target, t)]);
-                        }
-                        mean.finish()
-                    })
-                    .collect()
-            }
+        if self.options.search == Search::Naive {
+            let consequents = search::naive(&self.views, &self.target, &input);
+            return Ok(LearnerWeights {
+                critic: consequents.iter().map(|c| c.critic).collect(),
+                actor: consequents.iter().map(|c| c.actor).collect(),
+            });
+        }
+        let per_view: Vec<_> = self
+            .views
+            .iter()
+            .map(|view| {
+                if self.options.search == Search::Auto && view.identical {
+                    search::fast(view, &input)
+                } else {
+                    search::general(view, &input)
+                }
+            })
+            .collect();
+        Ok(self.broadcast(&per_view))
+    }
+
+    /// Gives every target rule the mean over the views of its projection cell's match, walking the
+    /// target rules in row-major order with an odometer of MF indices so that each view's cell index
+    /// is updated by additions only.
+    fn broadcast(&self, per_view: &[Vec<Option<search::Consequent>>]) -> LearnerWeights {
+        let target = &self.target;
+        let steps: Vec<Vec<usize>> = self.views.iter().map(|v| v.cell_steps(target)).collect();
+        let mut mf = vec![0u32; target.inputs.len()];
+        let mut cells = vec![0usize; self.views.len()];
+        let mut out = LearnerWeights {
+            critic: Vec::with_capacity(target.rules),
+            actor: Vec::with_capacity(target.rules),
         };
-        Ok(LearnerWeights {
-            critic: consequents.iter().map(|c| c.critic).collect(),
-            actor: consequents.iter().map(|c| c.actor).collect(),
-        })
+        for _ in 0..target.rules {
+            let mut mean = ViewMean::new();
+            for (matches, &cell) in per_view.iter().zip(&cells) {
+                mean.add(matches[cell]);
+            }
+            let consequent = mean.finish();
+            out.critic.push(consequent.critic);
+            out.actor.push(consequent.actor);
+            for i in (0..mf.len()).rev() {
+                mf[i] += 1;
+                let wrapped = mf[i] == target.inputs[i].mfs;
+                for (cell, step) in cells.iter_mut().zip(&steps) {
+                    *cell += step[i];
+                    if wrapped {
+                        *cell -= step[i] * target.inputs[i].mfs as usize;
+                    }
+                }
+                if !wrapped {
+                    break;
+                }
+                mf[i] = 0;
+            }
+        }
+        out
     }
 }
 
@@ -158,12 +201,19 @@ fn join_names<'a>(names: impl Iterator<Item = &'a str>) -> String {
 impl TaskPlan {
     /// `sources` and `targets` are (learner name, rule base) in learner order. Errors name the key
     /// within `section` and the allowed values.
-    pub fn new(sources: &[(&str, &RuleBase)], targets: &[(&str, &RuleBase)], section: &TransferSection) -> Result<Self, KeyError> {
+    pub fn new(
+        sources: &[(&str, &RuleBase)],
+        targets: &[(&str, &RuleBase)],
+        section: &TransferSection,
+    ) -> Result<Self, KeyError> {
         for name in section.learners.keys() {
             if !targets.iter().any(|(t, _)| t == name) {
                 return Err(KeyError::new(
                     format!("learners.{name}"),
-                    format!("no target learner `{name}`; allowed: {}", join_names(targets.iter().map(|t| t.0))),
+                    format!(
+                        "no target learner `{name}`; allowed: {}",
+                        join_names(targets.iter().map(|t| t.0))
+                    ),
                 ));
             }
         }
@@ -171,15 +221,18 @@ impl TaskPlan {
             .iter()
             .map(|&(name, target)| {
                 let (source_name, options) = section.options_for(name);
-                let source = sources.iter().position(|(s, _)| *s == source_name).ok_or_else(|| {
-                    KeyError::new(
-                        format!("learners.{name}.source"),
-                        format!(
-                            "no source learner `{source_name}`; allowed: {}",
-                            join_names(sources.iter().map(|s| s.0))
-                        ),
-                    )
-                })?;
+                let source = sources
+                    .iter()
+                    .position(|(s, _)| *s == source_name)
+                    .ok_or_else(|| {
+                        KeyError::new(
+                            format!("learners.{name}.source"),
+                            format!(
+                                "no source learner `{source_name}`; allowed: {}",
+                                join_names(sources.iter().map(|s| s.0))
+                            ),
+                        )
+                    })?;
                 let plan = Plan::new(sources[source].1, target, &options)
                     .map_err(|e| KeyError::new(format!("learners.{name}.{}", e.key), e.message))?;
                 Ok((source, plan))
@@ -198,7 +251,10 @@ impl TaskPlan {
 
     /// The target's initial weights, in target learner order, from one trial's source weights in
     /// source learner order. Errors name the source tensor (`NAME.critic`, `NAME.actor`).
-    pub fn apply(&self, source_weights: &[LearnerWeights]) -> Result<Vec<LearnerWeights>, KeyError> {
+    pub fn apply(
+        &self,
+        source_weights: &[LearnerWeights],
+    ) -> Result<Vec<LearnerWeights>, KeyError> {
         if source_weights.len() != self.source_names.len() {
             return Err(KeyError::new(
                 "learners",
@@ -213,8 +269,9 @@ impl TaskPlan {
         self.learners
             .iter()
             .map(|(s, plan)| {
-                plan.apply(&source_weights[*s])
-                    .map_err(|e| KeyError::new(format!("{}.{}", self.source_names[*s], e.key), e.message))
+                plan.apply(&source_weights[*s]).map_err(|e| {
+                    KeyError::new(format!("{}.{}", self.source_names[*s], e.key), e.message)
+                })
             })
             .collect()
     }

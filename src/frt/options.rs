@@ -139,13 +139,18 @@ fn names(rule_base: &RuleBase) -> String {
 }
 
 /// The shared variables of every view, each in target input order (eq. 21's transformation).
-pub(crate) fn correspondences(source: &RuleBase, target: &RuleBase, views: &[View]) -> Result<Vec<Vec<Pair>>, KeyError> {
+pub(crate) fn correspondences(
+    source: &RuleBase,
+    target: &RuleBase,
+    views: &[View],
+) -> Result<Vec<Vec<Pair>>, KeyError> {
     if views.is_empty() {
         let pairs: Vec<Pair> = (0..target.inputs.len())
             .filter_map(|t| {
-                source
-                    .input_position(&target.inputs[t].name)
-                    .map(|s| Pair { target: t, source: s })
+                source.input_position(&target.inputs[t].name).map(|s| Pair {
+                    target: t,
+                    source: s,
+                })
             })
             .collect();
         if pairs.is_empty() {
@@ -168,7 +173,12 @@ pub(crate) fn correspondences(source: &RuleBase, target: &RuleBase, views: &[Vie
         .collect()
 }
 
-fn view_pairs(source: &RuleBase, target: &RuleBase, v: usize, view: &View) -> Result<Vec<Pair>, KeyError> {
+fn view_pairs(
+    source: &RuleBase,
+    target: &RuleBase,
+    v: usize,
+    view: &View,
+) -> Result<Vec<Pair>, KeyError> {
     if view.is_empty() {
         return Err(KeyError::new(
             format!("views[{v}]"),
@@ -179,10 +189,22 @@ fn view_pairs(source: &RuleBase, target: &RuleBase, v: usize, view: &View) -> Re
     for (target_name, source_name) in view {
         let key = format!("views[{v}].{target_name}");
         let t = target.input_position(target_name).ok_or_else(|| {
-            KeyError::new(&key, format!("no target variable `{target_name}`; allowed: {}", names(target)))
+            KeyError::new(
+                &key,
+                format!(
+                    "no target variable `{target_name}`; allowed: {}",
+                    names(target)
+                ),
+            )
         })?;
         let s = source.input_position(source_name).ok_or_else(|| {
-            KeyError::new(&key, format!("no source variable `{source_name}`; allowed: {}", names(source)))
+            KeyError::new(
+                &key,
+                format!(
+                    "no source variable `{source_name}`; allowed: {}",
+                    names(source)
+                ),
+            )
         })?;
         if let Some(other) = pairs.iter().find(|p: &&Pair| p.source == s) {
             return Err(KeyError::new(
@@ -194,7 +216,10 @@ fn view_pairs(source: &RuleBase, target: &RuleBase, v: usize, view: &View) -> Re
                 ),
             ));
         }
-        pairs.push(Pair { target: t, source: s });
+        pairs.push(Pair {
+            target: t,
+            source: s,
+        });
     }
     pairs.sort_by_key(|p| p.target);
     Ok(pairs)

@@ -31,7 +31,13 @@ pub(crate) struct ViewPlan {
 }
 
 /// Squared distance of target MF `i` and source MF `j` of one shared variable.
-fn squared_distance(distance: Distance, target: &InputGrid, source: &InputGrid, i: u32, j: u32) -> f64 {
+fn squared_distance(
+    distance: Distance,
+    target: &InputGrid,
+    source: &InputGrid,
+    i: u32,
+    j: u32,
+) -> f64 {
     let d = match distance {
         Distance::MfIndex => i as f64 - j as f64,
         Distance::Centre => {
@@ -58,8 +64,14 @@ impl ViewPlan {
                     .collect()
             })
             .collect();
-        let source_mfs = pairs.iter().map(|p| source.inputs[p.source].mfs as usize).collect();
-        let target_mfs: Vec<usize> = pairs.iter().map(|p| target.inputs[p.target].mfs as usize).collect();
+        let source_mfs = pairs
+            .iter()
+            .map(|p| source.inputs[p.source].mfs as usize)
+            .collect();
+        let target_mfs: Vec<usize> = pairs
+            .iter()
+            .map(|p| target.inputs[p.target].mfs as usize)
+            .collect();
         let mut cell_strides = vec![1usize; pairs.len()];
         for k in (0..pairs.len().saturating_sub(1)).rev() {
             cell_strides[k] = cell_strides[k + 1] * target_mfs[k + 1];
@@ -81,7 +93,12 @@ impl ViewPlan {
     }
 
     /// Projection `v'` of a rule onto the shared variables (eq. 21), for one side.
-    fn project(rule_base: &RuleBase, rule: usize, inputs: impl Iterator<Item = usize>, out: &mut Vec<u32>) {
+    fn project(
+        rule_base: &RuleBase,
+        rule: usize,
+        inputs: impl Iterator<Item = usize>,
+        out: &mut Vec<u32>,
+    ) {
         out.clear();
         out.extend(inputs.map(|i| (rule as u32 / rule_base.strides[i]) % rule_base.inputs[i].mfs));
     }
@@ -101,13 +118,14 @@ impl ViewPlan {
             .sum()
     }
 
-    /// Projection cell of a target rule.
-    pub fn cell_of(&self, target: &RuleBase, rule: usize) -> usize {
-        self.pairs
-            .iter()
-            .zip(&self.cell_strides)
-            .map(|(p, &stride)| ((rule as u32 / target.strides[p.target]) % target.inputs[p.target].mfs) as usize * stride)
-            .sum()
+    /// Per target input, how far one step of its MF index moves the projection cell (0 for the
+    /// inputs this view does not share).
+    pub fn cell_steps(&self, target: &RuleBase) -> Vec<usize> {
+        let mut steps = vec![0; target.inputs.len()];
+        for (p, &stride) in self.pairs.iter().zip(&self.cell_strides) {
+            steps[p.target] = stride;
+        }
+        steps
     }
 
     fn cell_projection(&self, cell: usize, out: &mut Vec<u32>) {
@@ -238,7 +256,12 @@ pub(crate) struct SearchInput<'a> {
     pub ties: TiePolicy,
 }
 
-fn best_of(view: &ViewPlan, input: &SearchInput, projections: &Projections, target: &[u32]) -> Option<Consequent> {
+fn best_of(
+    view: &ViewPlan,
+    input: &SearchInput,
+    projections: &Projections,
+    target: &[u32],
+) -> Option<Consequent> {
     let mut ties = Ties::new();
     for (c, &s) in input.candidates.iter().enumerate() {
         ties.offer(view.distance2(target, projections.get(c)), s, input.weights);
