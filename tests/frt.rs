@@ -249,6 +249,14 @@ fn territory_guards_are_copied_and_the_invader_transferred() {
     let section: TransferSection =
         toml::from_str("[learners.guard2]\nsource = \"guard1\"\n").unwrap();
     let plan = TaskPlan::new(&sources, &targets, &section).unwrap();
+    let source_index = |name: &str| sources.iter().position(|(n, _)| *n == name).unwrap();
+    let from: Vec<usize> = plan.learners().map(|(s, _)| s).collect();
+    let expected: Vec<usize> = targets
+        .iter()
+        .map(|(name, _)| source_index(if *name == "guard2" { "guard1" } else { name }))
+        .collect();
+    assert_eq!(from, expected);
+    assert!(plan.learners().all(|(_, p)| p.fast_path(0)));
 
     let source_weights: Vec<LearnerWeights> = sources
         .iter()
@@ -260,7 +268,6 @@ fn territory_guards_are_copied_and_the_invader_transferred() {
         })
         .collect();
     let transferred = plan.apply(&source_weights).unwrap();
-    let source_index = |name: &str| sources.iter().position(|(n, _)| *n == name).unwrap();
     for (t, &(name, rb)) in targets.iter().enumerate() {
         match name {
             "guard1" | "guard2" => assert_eq!(

@@ -59,14 +59,6 @@ impl Plan {
         })
     }
 
-    pub fn source(&self) -> &RuleBase {
-        &self.source
-    }
-
-    pub fn target(&self) -> &RuleBase {
-        &self.target
-    }
-
     pub fn view_count(&self) -> usize {
         self.views.len()
     }

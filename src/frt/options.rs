@@ -4,6 +4,26 @@
 //! `[transfer.learners.NAME]` table (`LearnerTransfer`) may name the learner's source and override
 //! them. Validation errors name the key relative to the table they came from (`learners.evader.
 //! views[1].dx_pursuer4`); the caller prefixes the table's own path and the file.
+//!
+//! ```toml
+//! [transfer]
+//! ties = "first"          # first | mean
+//! distance = "mf_index"   # mf_index | centre
+//! selection = "all"       # all | updated
+//! search = "auto"         # auto | general | naive
+//!
+//! # Multi-source: each of the target's pursuers in turn stands for the source's pursuer.
+//! [transfer.learners.evader]
+//! views = [
+//!   { dx_pursuer1 = "dx_pursuer1", dy_pursuer1 = "dy_pursuer1", heading = "heading" },
+//!   { dx_pursuer2 = "dx_pursuer1", dy_pursuer2 = "dy_pursuer1", heading = "heading" },
+//!   { dx_pursuer3 = "dx_pursuer1", dy_pursuer3 = "dy_pursuer1", heading = "heading" },
+//! ]
+//!
+//! # A learner the source task lacks names the one it starts from.
+//! [transfer.learners.guard2]
+//! source = "guard1"
+//! ```
 
 use std::collections::BTreeMap;
 
