@@ -69,7 +69,9 @@ pub enum Selection {
     /// Only source rules that were ever updated: non-zero critic or actor consequent. A target rule
     /// whose most similar source rules were never updated takes the most similar *updated* rules
     /// instead (eq. 23 over the updated rules only); plain FRT would copy their zeros. When no source
-    /// rule was updated at all the target keeps Algorithm 1's zeros.
+    /// rule was updated at all the target keeps Algorithm 1's zeros. A learner whose state space is
+    /// unchanged is then no longer a plain copy: its never-updated rules take their nearest updated
+    /// neighbours' consequents.
     Updated,
 }
 
