@@ -1,9 +1,13 @@
+//! facl: a batched trial engine for Fuzzy Actor-Critic Learning in differential games, with
+//! Fuzzy Rule Transfer. See README.md for the layout.
+
 pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod engine;
 pub mod error;
 pub mod facl;
+pub mod frt;
 pub mod fuzzy;
 pub mod games;
 pub mod noise;
