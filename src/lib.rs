@@ -5,3 +5,5 @@ pub mod config;
 pub mod error;
 pub mod games;
 pub mod engine;
+pub mod metrics;
+pub mod report;

@@ -1,0 +1,210 @@
+//! The metrics section of `report.md`: a table of every metric per condition with the paired
+//! FRT-vs-scratch effect, and the definitions a reader needs to interpret it.
+
+use std::fmt::Write;
+
+use crate::metrics::{Better, Effect, Estimate, MetricRow, Threshold, TransferReport};
+
+/// Four significant digits, without an exponent for the magnitudes a report holds.
+fn number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{x:.decimals$}")
+}
+
+fn estimate(e: Option<Estimate>, signed: bool) -> String {
+    match e {
+        None => "—".into(),
+        Some(e) => {
+            let mean = if signed && e.mean > 0.0 {
+                format!("+{}", number(e.mean))
+            } else {
+                number(e.mean)
+            };
+            format!("{mean} [{}, {}]", number(e.lo), number(e.hi))
+        }
+    }
+}
+
+fn better(b: Better) -> &'static str {
+    match b {
+        Better::Higher => "higher",
+        Better::Lower => "lower",
+        Better::Neither => "—",
+    }
+}
+
+fn row(out: &mut String, r: &MetricRow) {
+    let (effect, verdict) = match (r.effect_kind, r.effect) {
+        (_, None) => ("—".to_string(), "—"),
+        (kind, Some(e)) => (
+            match kind {
+                Effect::Difference => estimate(Some(e), true),
+                Effect::Ratio => format!("{} (ratio)", estimate(Some(e), false)),
+            },
+            if r.significant { "yes" } else { "no" },
+        ),
+    };
+    let n = |e: Option<Estimate>| e.map_or(0, |e| e.n);
+    let _ = writeln!(
+        out,
+        "| {} | {} | {} | {} | {} | {} | {}/{}/{} |",
+        r.name,
+        better(r.better),
+        estimate(r.transfer, false),
+        estimate(r.scratch, false),
+        effect,
+        verdict,
+        n(r.transfer),
+        n(r.scratch),
+        n(r.effect),
+    );
+}
+
+/// The metrics section: summary of the comparison, the table, then the definitions.
+pub fn render(report: &TransferReport) -> String {
+    let o = &report.options;
+    let percent = o.confidence * 100.0;
+    let w = o.window;
+    let mut out = String::new();
+    let _ = writeln!(out, "## Transfer metrics\n");
+    let _ = writeln!(
+        out,
+        "Learning curve: **{}** ({} is better). {} episodes per trial; {} trials with FRT, {} from scratch, \
+         {} pairs of the same trial index.",
+        report.curve.label,
+        better(report.curve.better),
+        report.episodes,
+        report.transfer_trials,
+        report.scratch_trials,
+        report.pairs
+    );
+    for (condition, diverged) in [
+        ("with FRT", &report.diverged_transfer),
+        ("from scratch", &report.diverged_scratch),
+    ] {
+        if !diverged.is_empty() {
+            let list: Vec<_> = diverged.iter().map(u32::to_string).collect();
+            let _ = writeln!(
+                out,
+                "Left out because they diverged ({condition}): trials {}.",
+                list.join(", ")
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "\nThreshold: {} ({}); reached by {} of {} trials with FRT and {} of {} from scratch.\n",
+        number(report.threshold),
+        match o.threshold {
+            Threshold::Fraction(f) => format!(
+                "{} of the way from the scratch initial to asymptotic level",
+                number(f)
+            ),
+            Threshold::Value(_) => "configured value".into(),
+        },
+        report.reached_transfer,
+        report.transfer_trials,
+        report.reached_scratch,
+        report.scratch_trials,
+    );
+    let _ = writeln!(
+        out,
+        "Each cell is the mean over trials [{percent}% percentile-bootstrap interval]. \
+         \"FRT vs scratch\" is the mean of the per-trial differences FRT − scratch (pairs by trial index), or for \
+         the transfer ratio the mean of the per-pair ratios; \"excludes\" says whether its interval excludes no effect \
+         (0 for a difference, 1 for a ratio). n counts trials with FRT / from scratch / pairs.\n"
+    );
+    let _ = writeln!(
+        out,
+        "| Metric | Better | With FRT | Without FRT | FRT vs scratch | Excludes no effect | n |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    for r in &report.rows {
+        row(&mut out, r);
+    }
+
+    let _ = writeln!(out, "\n### Definitions\n");
+    let label = &report.curve.label;
+    let mut definitions = vec![
+        format!(
+            "**Curve.** Every return-based metric reads the per-episode {label} of each trial, unsmoothed unless \
+             stated. {}",
+            match report.curve.better {
+                Better::Lower => "Fewer steps is better: the game ends sooner (for the territory game, the guards \
+                                  capture sooner, the paper's Figs. 13/14).",
+                _ => "Higher is better.",
+            }
+        ),
+        format!(
+            "**Jumpstart.** Initial performance is the mean of the curve over the first {w} episodes of a trial; \
+             the jumpstart is its FRT − scratch difference."
+        ),
+        format!(
+            "**Asymptotic performance.** The mean of the curve over the last {w} episodes of a trial; the \
+             asymptotic gain is its FRT − scratch difference."
+        ),
+        "**Total reward.** The area under the unsmoothed learning curve with unit episode width: the sum of the \
+         curve over all episodes of a trial."
+            .into(),
+        format!(
+            "**Transfer ratio.** For each pair of trials, the ratio of their areas measured above one common \
+             baseline, the worst value of the curve in any episode of either condition (here {}): \
+             Σ(y_FRT − b) / Σ(y_scratch − b), with the curve oriented so that larger is better. Returns here are \
+             negative (step penalties), so a plain ratio of total rewards would fall below 1 exactly when FRT does \
+             better; above the common worst level both areas are non-negative and a ratio above 1 means FRT \
+             accumulated more. The ratio depends on that baseline, so compare ratios only within one report.",
+            number(report.ratio_baseline)
+        ),
+        format!(
+            "**Time to threshold.** The number of episodes until the trailing moving average of the curve over {} \
+             episodes first reaches the threshold. {} A trial that never reaches it counts as {} episodes (the \
+             whole run, a lower bound), and the counts of trials that reached it are given above.",
+            o.smoothing,
+            match o.threshold {
+                Threshold::Fraction(f) => format!(
+                    "The threshold is I + {}·(F − I), where I and F are the initial and asymptotic performance of \
+                     the scratch condition averaged over its trials: a level learning from scratch demonstrably \
+                     reaches.",
+                    number(f)
+                ),
+                Threshold::Value(v) => format!("The threshold is the configured value {}.", number(v)),
+            },
+            report.episodes
+        ),
+        format!(
+            "**Outcome rates and steps per episode.** The fraction of the first (or last) {w} episodes of a trial \
+             that end in each outcome (a cap is the step limit, never an escape), and their mean steps. Returns \
+             alone mislead: with the paper's step penalties a quick capture can score higher than a slow escape."
+        ),
+        format!(
+            "**Intervals.** Percentile bootstrap over trials: {} resamples of the per-trial values (or per-pair \
+             differences) with replacement, the interval being the {}th and {}th percentiles of the resampled \
+             means; the generator (Xoshiro256++) is seeded with {} so a report is reproducible. With few trials \
+             the percentile bootstrap is narrower than a t interval would be.",
+            o.resamples,
+            number((1.0 - o.confidence) / 2.0 * 100.0),
+            number((1.0 + o.confidence) / 2.0 * 100.0),
+            o.seed
+        ),
+    ];
+    if let Some(p) = report.capture_point {
+        definitions.push(format!(
+            "**Capture position** (territory game). The mean distance of the invader's position at capture from \
+             the capture point of rational play, over the capture episodes among the last {w} of a trial (trials \
+             without a capture there have no value). That point, here ({}, {}), is the point of the invader's \
+             dominance region (where it arrives before every guard: outside each guard's Apollonius disc when the \
+             invader is faster) nearest the territory centre, for the configured starts, ignoring start jitter and \
+             the capture radius; with several guards it is found on the boundary of the union of their discs, not \
+             per guard.",
+            number(p[0]),
+            number(p[1])
+        ));
+    }
+    for d in definitions {
+        let _ = writeln!(out, "- {d}");
+    }
+    out
+}

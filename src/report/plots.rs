@@ -1,0 +1,423 @@
+//! PNG figures: mean learning curves with confidence bands (the paper's Figs. 7/8 and 13/14) and
+//! game trajectories of single episodes (Figs. 5, 6, 9–12, 15, 16).
+//!
+//! Text is drawn with the DejaVu Sans font compiled into the binary (`assets/fonts/`) through
+//! plotters' `ab_glyph` backend, so figures render identically on machines without system fonts.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::full_palette::{GREEN_800, GREY_500, ORANGE_800, PURPLE_600, TEAL_700};
+
+use crate::config::{GameInstance, Task};
+use crate::engine::Trajectory;
+use crate::error::{Error, Result};
+use crate::metrics::{self, CurveBand};
+
+const FONT: &str = "sans-serif";
+static REGISTER_FONT: Once = Once::new();
+
+/// Registers the embedded font under plotters' default family name, once per process.
+fn register_font() {
+    REGISTER_FONT.call_once(|| {
+        // The font is a file of this repository; failing to parse it is a build defect.
+        plotters::style::register_font(
+            FONT,
+            FontStyle::Normal,
+            include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
+        )
+        .unwrap_or_else(|_| panic!("assets/fonts/DejaVuSans.ttf is not a valid font"));
+    });
+}
+
+/// Turns a plotters error into a run error naming the file being drawn.
+fn drawing_error<E: std::error::Error + Send + Sync>(
+    path: &Path,
+) -> impl Fn(DrawingAreaErrorKind<E>) -> Error + '_ {
+    move |e| Error::Run(format!("{}: cannot draw the figure: {e}", path.display()))
+}
+
+fn canvas(path: &Path, size: (u32, u32)) -> Result<DrawingArea<BitMapBackend<'_>, Shift>> {
+    register_font();
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(drawing_error(path))?;
+    Ok(root)
+}
+
+/// The blue of the transfer condition and the orange of the scratch condition.
+pub const TRANSFER_COLOUR: RGBColor = RGBColor(31, 96, 180);
+pub const SCRATCH_COLOUR: RGBColor = ORANGE_800;
+
+/// One line of a learning-curve panel, with its band drawn when `shaded`.
+pub struct CurveSeries<'a> {
+    pub label: String,
+    pub band: &'a CurveBand,
+    pub colour: RGBColor,
+    pub shaded: bool,
+}
+
+pub struct CurvePanel<'a> {
+    pub title: String,
+    pub series: Vec<CurveSeries<'a>>,
+}
+
+/// Panels side by side under one title, sharing their x and y ranges.
+pub fn learning_curves(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    panels: &[CurvePanel],
+    size: (u32, u32),
+) -> Result<()> {
+    let root = canvas(path, size)?;
+    let error = drawing_error(path);
+    let body = root.titled(title, (FONT, 24)).map_err(&error)?;
+    let bands = || panels.iter().flat_map(|p| p.series.iter().map(|s| s.band));
+    let (mut y_lo, mut y_hi) = bands()
+        .flat_map(|b| b.lo.iter().chain(&b.hi))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !(y_lo.is_finite() && y_hi.is_finite()) {
+        return Err(Error::Run(format!(
+            "{}: no learning curve to draw",
+            path.display()
+        )));
+    }
+    let pad = ((y_hi - y_lo) * 0.05).max(1e-6);
+    (y_lo, y_hi) = (y_lo - pad, y_hi + pad);
+    let x_hi = bands()
+        .filter_map(|b| b.episode.last().copied())
+        .fold(1.0, f64::max);
+    // The legend goes where the curves are not: below a rising curve, above a falling one.
+    let rising = panels
+        .first()
+        .and_then(|p| p.series.first())
+        .is_some_and(|s| s.band.mean.last() > s.band.mean.first());
+
+    for (panel, area) in panels.iter().zip(body.split_evenly((1, panels.len()))) {
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&panel.title, (FONT, 18))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x_hi, y_lo..y_hi)
+            .map_err(&error)?;
+        chart
+            .configure_mesh()
+            .x_desc("episode")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_desc(y_label)
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 15))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(&error)?;
+        for series in &panel.series {
+            let band = series.band;
+            if series.shaded {
+                let outline: Vec<(f64, f64)> = band
+                    .episode
+                    .iter()
+                    .zip(&band.lo)
+                    .map(|(&x, &y)| (x, y))
+                    .chain(
+                        band.episode
+                            .iter()
+                            .zip(&band.hi)
+                            .rev()
+                            .map(|(&x, &y)| (x, y)),
+                    )
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        outline,
+                        series.colour.mix(0.25).filled(),
+                    )))
+                    .map_err(&error)?;
+            }
+            let width = if series.shaded { 2 } else { 1 };
+            let style = series.colour.stroke_width(width);
+            chart
+                .draw_series(LineSeries::new(
+                    band.episode.iter().copied().zip(band.mean.iter().copied()),
+                    style,
+                ))
+                .map_err(&error)?
+                .label(&series.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(if rising {
+                SeriesLabelPosition::LowerRight
+            } else {
+                SeriesLabelPosition::UpperRight
+            })
+            .draw()
+            .map_err(&error)?;
+    }
+    root.present().map_err(&error)
+}
+
+/// The paper's pair of figures in one: with FRT on the left, without on the right, each with its
+/// band, and the other condition's mean as a thin grey line for comparison.
+pub fn transfer_curves(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    transfer: &CurveBand,
+    scratch: &CurveBand,
+    size: (u32, u32),
+) -> Result<()> {
+    let band = |label: &str, band, colour| CurveSeries {
+        label: format!("{label}: mean, 95% CI band"),
+        band,
+        colour,
+        shaded: true,
+    };
+    let other = |label: &str, band| CurveSeries {
+        label: format!("{label}: mean (for comparison)"),
+        band,
+        colour: GREY_500,
+        shaded: false,
+    };
+    let panels = [
+        CurvePanel {
+            title: "with FRT".into(),
+            series: vec![
+                band("with FRT", transfer, TRANSFER_COLOUR),
+                other("without FRT", scratch),
+            ],
+        },
+        CurvePanel {
+            title: "without FRT (from scratch)".into(),
+            series: vec![
+                band("without FRT", scratch, SCRATCH_COLOUR),
+                other("with FRT", transfer),
+            ],
+        },
+    ];
+    learning_curves(path, title, y_label, &panels, size)
+}
+
+/// Which side of the game a body plays, for its colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// An evader or invader.
+    Runner,
+    /// A pursuer or guard.
+    Chaser,
+}
+
+pub struct BodyStyle {
+    pub name: String,
+    pub side: Side,
+}
+
+/// One episode's paths, with the arena's landmarks.
+pub struct TrajectoryFigure<'a> {
+    pub title: String,
+    pub bodies: Vec<BodyStyle>,
+    pub trajectory: &'a Trajectory,
+    /// Centre and radius of the territory disc (territory game).
+    pub territory: Option<([f64; 2], f64)>,
+    /// The capture point of rational play, drawn as a marker.
+    pub capture_point: Option<[f64; 2]>,
+}
+
+impl<'a> TrajectoryFigure<'a> {
+    /// Bodies, territory and rational capture point as the task's game declares them.
+    pub fn for_task(task: &Task, trajectory: &'a Trajectory, title: impl Into<String>) -> Self {
+        // Both games put the evader / invader first and the pursuers / guards after it.
+        let bodies = task
+            .game
+            .as_game()
+            .bodies()
+            .iter()
+            .enumerate()
+            .map(|(i, b)| BodyStyle {
+                name: b.name.clone(),
+                side: if i == 0 { Side::Runner } else { Side::Chaser },
+            })
+            .collect();
+        let (territory, capture_point) = match &task.game {
+            GameInstance::Territory(g) => {
+                let c = g.params.territory_centre;
+                let capture = metrics::rational_capture_point(&g.params).map(|p| [p.x, p.y]);
+                (
+                    Some((
+                        [f64::from(c[0]), f64::from(c[1])],
+                        f64::from(g.params.territory_radius),
+                    )),
+                    capture,
+                )
+            }
+            GameInstance::Pursuit(_) => (None, None),
+        };
+        Self {
+            title: title.into(),
+            bodies,
+            trajectory,
+            territory,
+            capture_point,
+        }
+    }
+}
+
+const CHASER_COLOURS: [RGBColor; 4] = [RGBColor(200, 30, 30), PURPLE_600, TEAL_700, ORANGE_800];
+
+/// The paths of every body, start (○) and end (×) marked, with equal scales on both axes.
+pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> Result<()> {
+    let root = canvas(path, size)?;
+    let error = drawing_error(path);
+    let steps = &figure.trajectory.steps;
+    if steps.is_empty() {
+        return Err(Error::Run(format!(
+            "{}: the trajectory has no steps",
+            path.display()
+        )));
+    }
+    let disc = |(c, r): ([f64; 2], f64)| -> Vec<(f64, f64)> {
+        (0..96)
+            .map(|k| {
+                let a = k as f64 / 96.0 * std::f64::consts::TAU;
+                (c[0] + r * a.cos(), c[1] + r * a.sin())
+            })
+            .collect()
+    };
+    let territory = figure.territory.map(disc);
+    let points = steps
+        .iter()
+        .flatten()
+        .map(|b| (f64::from(b.x), f64::from(b.y)))
+        .chain(territory.iter().flatten().copied())
+        .chain(figure.capture_point.map(|p| (p[0], p[1])));
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in points {
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+
+    let body = root.titled(&figure.title, (FONT, 20)).map_err(&error)?;
+    const MARGIN: u32 = 15;
+    const X_LABELS: u32 = 45;
+    const Y_LABELS: u32 = 55;
+    let (w, h) = body.dim_in_pixel();
+    let (plot_w, plot_h) = (
+        f64::from(w.saturating_sub(2 * MARGIN + Y_LABELS).max(1)),
+        f64::from(h.saturating_sub(2 * MARGIN + X_LABELS).max(1)),
+    );
+    // Equal aspect: one data unit per the same number of pixels on both axes, centred.
+    let per_pixel = ((x1 - x0) / plot_w).max((y1 - y0) / plot_h).max(1e-6) * 1.08;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (half_w, half_h) = (per_pixel * plot_w / 2.0, per_pixel * plot_h / 2.0);
+
+    let mut chart = ChartBuilder::on(&body)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABELS)
+        .y_label_area_size(Y_LABELS)
+        .build_cartesian_2d(cx - half_w..cx + half_w, cy - half_h..cy + half_h)
+        .map_err(&error)?;
+    chart
+        .configure_mesh()
+        .x_desc("x")
+        .y_desc("y")
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(&error)?;
+
+    if let Some(outline) = territory {
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline.clone(),
+                GREEN_800.mix(0.3).filled(),
+            )))
+            .map_err(&error)?
+            .label("territory")
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 24, y + 6)], GREEN_800.mix(0.3).filled())
+            });
+        let closed: Vec<(f64, f64)> = outline.iter().chain(outline.first()).copied().collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                closed,
+                GREEN_800.stroke_width(1),
+            )))
+            .map_err(&error)?;
+    }
+
+    let mut chasers = 0;
+    for (i, style) in figure.bodies.iter().enumerate() {
+        let colour = match style.side {
+            Side::Runner => TRANSFER_COLOUR,
+            Side::Chaser => {
+                chasers += 1;
+                CHASER_COLOURS[(chasers - 1) % CHASER_COLOURS.len()]
+            }
+        };
+        let path_points: Vec<(f64, f64)> = steps
+            .iter()
+            .map(|s| (f64::from(s[i].x), f64::from(s[i].y)))
+            .collect();
+        let line = colour.stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(path_points.iter().copied(), line))
+            .map_err(&error)?
+            .label(&style.name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], line));
+        let (start, end) = (path_points[0], path_points[path_points.len() - 1]);
+        chart
+            .draw_series([
+                Circle::new(start, 6, colour.stroke_width(2)).into_dyn(),
+                Cross::new(end, 7, colour.stroke_width(3)).into_dyn(),
+            ])
+            .map_err(&error)?;
+    }
+    // Legend entries for the markers: empty series, so only the legend shows them.
+    chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+        .map_err(&error)?
+        .label("start")
+        .legend(|(x, y)| Circle::new((x + 12, y), 6, BLACK.stroke_width(2)));
+    chart
+        .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())
+        .map_err(&error)?
+        .label(format!(
+            "end (episode {}, {} steps)",
+            figure.trajectory.episode,
+            steps.len() - 1
+        ))
+        .legend(|(x, y)| Cross::new((x + 12, y), 7, BLACK.stroke_width(3)));
+    if let Some(p) = figure.capture_point {
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new(
+                (p[0], p[1]),
+                8,
+                BLACK.filled(),
+            )))
+            .map_err(&error)?
+            .label("capture point of rational play")
+            .legend(|(x, y)| TriangleMarker::new((x + 12, y), 8, BLACK.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(&error)?;
+    root.present().map_err(&error)
+}

@@ -1,0 +1,400 @@
+//! Transfer metrics on hand-made curves with known answers, the bootstrap, the paired comparison
+//! on real CPU-engine trials, the rational capture point, the report and the figures.
+
+use std::path::Path;
+
+use facl::config::{GameInstance, Task, read_table, set_key};
+use facl::engine::{TrialJob, TrialResult, cpu};
+use facl::games::territory::{self, TerritoryParams, apollonius_circle};
+use facl::metrics::{self, Better, Curve, Effect, MetricsOptions, Threshold};
+use facl::report::{markdown, plots};
+use nalgebra::Vector2;
+
+fn task(path: &str, trials: i64, episodes: i64) -> Task {
+    let path = Path::new(path);
+    let mut table = read_table(path).unwrap();
+    set_key(&mut table, "run.trials", toml::Value::Integer(trials)).unwrap();
+    set_key(&mut table, "run.episodes", toml::Value::Integer(episodes)).unwrap();
+    Task::from_table(path, table).unwrap()
+}
+
+fn train(task: &Task, record: &[u32]) -> Vec<TrialResult> {
+    let jobs: Vec<_> = (0..task.run().trials)
+        .map(|trial| TrialJob {
+            task,
+            trial,
+            initial: None,
+            record,
+        })
+        .collect();
+    cpu::run(&jobs, &|_| {})
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn window_metrics_of_a_ramp() {
+    let ramp: Vec<f64> = (0..10).map(f64::from).collect();
+    assert!(close(metrics::initial_performance(&ramp, 3), 1.0));
+    assert!(close(metrics::asymptotic_performance(&ramp, 3), 8.0));
+    assert!(close(metrics::total_reward(&ramp), 45.0));
+    assert_eq!(metrics::moving_average(&ramp, 2)[..3], [0.5, 1.5, 2.5]);
+}
+
+#[test]
+fn time_to_threshold_counts_episodes_until_the_smoothed_curve_arrives() {
+    let ramp: Vec<f64> = (0..10).map(f64::from).collect();
+    // Moving average of 2 is i + 0.5 at window i; 4.5 ≥ 4 first at window 4, i.e. episode 6.
+    assert_eq!(
+        metrics::time_to_threshold(&ramp, 2, 4.0, Better::Higher),
+        Some(6)
+    );
+    assert_eq!(
+        metrics::time_to_threshold(&ramp, 1, 0.0, Better::Higher),
+        Some(1)
+    );
+    assert_eq!(
+        metrics::time_to_threshold(&ramp, 2, 9.0, Better::Higher),
+        None
+    );
+    // Steps falling from 10 to 1: fewer is better, 5 is first reached at episode 6.
+    let steps: Vec<f64> = (1..=10).rev().map(f64::from).collect();
+    assert_eq!(
+        metrics::time_to_threshold(&steps, 1, 5.0, Better::Lower),
+        Some(6)
+    );
+    assert_eq!(
+        metrics::time_to_threshold(&steps, 1, 0.5, Better::Lower),
+        None
+    );
+}
+
+#[test]
+fn transfer_ratio_measures_areas_above_the_common_worst_level() {
+    // Negative returns: areas above b = −3 are 2 + 2 and 0 + 2.
+    assert_eq!(
+        metrics::transfer_ratio(&[-1.0, -1.0], &[-3.0, -1.0], -3.0, Better::Higher),
+        Some(2.0)
+    );
+    // Steps: the worst level is the most steps, 10; areas below it are 5 + 5 and 0 + 4.
+    assert_eq!(
+        metrics::transfer_ratio(&[5.0, 5.0], &[10.0, 6.0], 10.0, Better::Lower),
+        Some(2.5)
+    );
+    // A scratch curve that stays at the baseline has no area to compare with.
+    assert_eq!(
+        metrics::transfer_ratio(&[-1.0], &[-3.0], -3.0, Better::Higher),
+        None
+    );
+}
+
+/// Deterministic values spread over [0, 1) (golden-ratio sequence).
+fn spread(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| (i as f64 * 0.618_033_988_75).fract())
+        .collect()
+}
+
+#[test]
+fn bootstrap_interval_holds_the_mean_shrinks_with_trials_and_repeats() {
+    let options = MetricsOptions::default();
+    let few = metrics::bootstrap_mean(&spread(10), &options).unwrap();
+    let many = metrics::bootstrap_mean(&spread(1000), &options).unwrap();
+    for e in [few, many] {
+        assert!(e.lo < e.mean && e.mean < e.hi, "{e:?}");
+    }
+    assert!(close(few.mean, spread(10).iter().sum::<f64>() / 10.0));
+    assert!(
+        many.hi - many.lo < (few.hi - few.lo) / 5.0,
+        "{few:?} {many:?}"
+    );
+    // Standard error of the mean of a uniform: 1/√(12·1000) ≈ 0.0091; a 95% interval ≈ ±0.018.
+    assert!(
+        (many.hi - many.lo - 2.0 * 1.96 * 0.00913).abs() < 0.006,
+        "{many:?}"
+    );
+    assert_eq!(metrics::bootstrap_mean(&spread(10), &options).unwrap(), few);
+    let one = metrics::bootstrap_mean(&[3.5], &options).unwrap();
+    assert_eq!((one.lo, one.mean, one.hi, one.n), (3.5, 3.5, 3.5, 1));
+    assert!(metrics::bootstrap_mean(&[], &options).is_none());
+}
+
+#[test]
+fn identical_conditions_have_no_effect() {
+    let task = task("configs/pursuit_1v1.toml", 3, 40);
+    let trials = train(&task, &[]);
+    let options = MetricsOptions {
+        window: 10,
+        smoothing: 5,
+        resamples: 500,
+        ..Default::default()
+    };
+    let report = metrics::compare(&task, &trials, &trials, &options).unwrap();
+    assert_eq!(
+        (report.transfer_trials, report.scratch_trials, report.pairs),
+        (3, 3, 3)
+    );
+    let curves: Vec<Vec<f64>> = trials
+        .iter()
+        .map(|t| t.episodes.iter().map(|e| f64::from(e.returns[0])).collect())
+        .collect();
+    let level = |f: fn(&[f64], usize) -> f64| curves.iter().map(|c| f(c, 10)).sum::<f64>() / 3.0;
+    let (initial, last) = (
+        level(metrics::initial_performance),
+        level(metrics::asymptotic_performance),
+    );
+    assert!(close(report.threshold, initial + 0.9 * (last - initial)));
+    for row in &report.rows {
+        let effect = row
+            .effect
+            .unwrap_or_else(|| panic!("{} has no effect", row.key));
+        let null = row.effect_kind.null();
+        assert_eq!(
+            (effect.mean, effect.lo, effect.hi),
+            (null, null, null),
+            "{}",
+            row.key
+        );
+        assert!(!row.significant, "{}", row.key);
+        assert_eq!(row.transfer, row.scratch, "{}", row.key);
+    }
+    let jumpstart = report.rows.iter().find(|r| r.key == "jumpstart").unwrap();
+    assert!(close(jumpstart.transfer.unwrap().mean, initial));
+    let ratio = report
+        .rows
+        .iter()
+        .find(|r| r.key == "transfer_ratio")
+        .unwrap();
+    assert_eq!(ratio.effect_kind, Effect::Ratio);
+    let rates: f64 = ["escape", "capture", "cap"]
+        .iter()
+        .map(|o| {
+            report
+                .rows
+                .iter()
+                .find(|r| r.key == format!("rate_{o}_last"))
+                .unwrap()
+                .transfer
+                .unwrap()
+                .mean
+        })
+        .sum();
+    assert!(close(rates, 1.0));
+}
+
+#[test]
+fn a_paired_improvement_is_significant() {
+    let task = task("configs/pursuit_1v1.toml", 3, 40);
+    let scratch = train(&task, &[]);
+    // The same trials, every return raised by 2 from episode 10 on: a known effect on each metric.
+    let mut transfer = scratch.clone();
+    for trial in &mut transfer {
+        for e in &mut trial.episodes[10..] {
+            e.returns[0] += 2.0;
+        }
+    }
+    let options = MetricsOptions {
+        window: 10,
+        smoothing: 5,
+        resamples: 500,
+        ..Default::default()
+    };
+    let report = metrics::compare(&task, &transfer, &scratch, &options).unwrap();
+    let effect = |key: &str| report.rows.iter().find(|r| r.key == key).unwrap();
+    assert!(close(effect("jumpstart").effect.unwrap().mean, 0.0));
+    let asymptotic = effect("asymptotic");
+    assert!((asymptotic.effect.unwrap().mean - 2.0).abs() < 1e-4 && asymptotic.significant);
+    let total = effect("total");
+    assert!((total.effect.unwrap().mean - 60.0).abs() < 1e-3 && total.significant);
+    assert!(effect("transfer_ratio").effect.unwrap().mean > 1.0);
+}
+
+#[test]
+fn default_territory_starts_give_the_spec_capture_point() {
+    let params = TerritoryParams::default();
+    let point = metrics::rational_capture_point(&params).unwrap();
+    assert!(
+        (point.x + 6.0).abs() < 0.1 && (point.y - 3.3).abs() < 0.1,
+        "{point}"
+    );
+    assert!((point.norm() - 6.8).abs() < 0.05, "{}", point.norm());
+    let one_guard = territory::rational_capture_point(
+        Vector2::new(-15.0, 10.0),
+        1.3,
+        Vector2::new(2.0, 0.0),
+        1.0,
+        Vector2::zeros(),
+    )
+    .unwrap();
+    // The config's speeds are f32 (1.3 is 1.29999995), hence the tolerance.
+    assert!((point - one_guard).norm() < 1e-5, "{point} vs {one_guard}");
+}
+
+#[test]
+fn two_guard_capture_point_is_the_nearest_point_the_invader_owns() {
+    let params = TerritoryParams {
+        guard_starts: vec![[2.0, 0.0], [0.0, 2.0]],
+        invader_guard_weights: vec![1.0, 1.0],
+        ..Default::default()
+    };
+    let point = metrics::rational_capture_point(&params).unwrap();
+    // Brute force: points on either Apollonius circle that lie outside both discs.
+    let invader = Vector2::new(-15.0, 10.0);
+    let circles: Vec<_> = params
+        .guard_starts
+        .iter()
+        .map(|g| {
+            apollonius_circle(
+                invader,
+                1.3,
+                Vector2::new(f64::from(g[0]), f64::from(g[1])),
+                1.0,
+            )
+        })
+        .collect();
+    let nearest = circles
+        .iter()
+        .flat_map(|&(c, r)| {
+            (0..200_000).map(move |k| {
+                let a = k as f64 / 200_000.0 * std::f64::consts::TAU;
+                c + Vector2::new(a.cos(), a.sin()) * r
+            })
+        })
+        .filter(|p| circles.iter().all(|(c, r)| (p - c).norm() >= r - 1e-9))
+        .map(|p| p.norm())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        (point.norm() - nearest).abs() < 1e-3,
+        "{} vs {nearest}",
+        point.norm()
+    );
+    // The second guard pushes the point beyond the first guard's own.
+    assert!(
+        point.norm()
+            > metrics::rational_capture_point(&TerritoryParams::default())
+                .unwrap()
+                .norm()
+    );
+}
+
+#[test]
+fn a_faster_guard_with_the_territory_outside_gives_no_capture_point() {
+    let params = TerritoryParams {
+        invader_start: [1.5, 0.0],
+        guard_starts: vec![[-30.0, 0.0]],
+        ..Default::default()
+    };
+    assert!(metrics::rational_capture_point(&params).is_none());
+}
+
+#[test]
+fn options_deserialize_with_defaults_and_reject_unknown_keys() {
+    let options: MetricsOptions = toml::from_str(
+        "window = 30\nthreshold = { value = -80.0 }\ncurve = { return = { learner = \"evader\" } }",
+    )
+    .unwrap();
+    assert_eq!(options.window, 30);
+    assert_eq!(options.threshold, Threshold::Value(-80.0));
+    assert_eq!(
+        options.curve,
+        Some(Curve::Return {
+            learner: "evader".into()
+        })
+    );
+    assert_eq!(options.resamples, MetricsOptions::default().resamples);
+    let steps: MetricsOptions = toml::from_str("curve = \"steps\"").unwrap();
+    assert_eq!(steps.curve, Some(Curve::Steps));
+    assert!(toml::from_str::<MetricsOptions>("windows = 3").is_err());
+
+    let task = task("configs/pursuit_1v1.toml", 1, 20);
+    let error = metrics::compare(&task, &[], &[], &MetricsOptions::default()).unwrap_err();
+    assert_eq!(error.key, "window");
+    let unknown = MetricsOptions {
+        curve: Some(Curve::Return {
+            learner: "guard1".into(),
+        }),
+        window: 5,
+        smoothing: 5,
+        ..Default::default()
+    };
+    let error = metrics::resolve_curve(&task, &unknown).unwrap_err();
+    assert!(
+        error.message.contains("allowed: evader"),
+        "{}",
+        error.message
+    );
+}
+
+/// Width and height from a PNG's IHDR chunk, after checking the signature.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(
+        &bytes[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is not a PNG",
+        path.display()
+    );
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (word(16), word(20))
+}
+
+#[test]
+fn territory_report_and_figures() {
+    let task = task("configs/territory_1v2.toml", 2, 30);
+    let trials = train(&task, &[0, 29]);
+    let options = MetricsOptions {
+        window: 10,
+        smoothing: 5,
+        resamples: 200,
+        ..Default::default()
+    };
+    let report = metrics::compare(&task, &trials, &trials, &options).unwrap();
+    assert_eq!(report.curve.better, Better::Lower);
+    let GameInstance::Territory(game) = &task.game else {
+        unreachable!()
+    };
+    let point = metrics::rational_capture_point(&game.params).unwrap();
+    assert_eq!(report.capture_point, Some([point.x, point.y]));
+
+    let text = markdown::render(&report);
+    assert!(text.contains("### Definitions"));
+    assert!(text.contains("| time to threshold (episodes) | lower |"));
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| Metric"))
+            .count(),
+        report.rows.len()
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let curve = metrics::resolve_curve(&task, &options).unwrap();
+    let band = metrics::learning_curve(&trials, &curve, &options);
+    assert_eq!(band.mean.len(), 30 - 5 + 1);
+    assert!(
+        band.lo
+            .iter()
+            .zip(&band.mean)
+            .zip(&band.hi)
+            .all(|((l, m), h)| l <= m && m <= h)
+    );
+    let curves = dir.path().join("curves.png");
+    plots::transfer_curves(
+        &curves,
+        "territory 1 vs 2",
+        "steps per episode",
+        &band,
+        &band,
+        (1200, 500),
+    )
+    .unwrap();
+    assert_eq!(png_size(&curves), (1200, 500));
+    let figure =
+        plots::TrajectoryFigure::for_task(&task, &trials[1].trajectories[1], "trial 1, episode 29");
+    assert_eq!(figure.bodies.len(), 3);
+    let path = dir.path().join("trajectory.png");
+    plots::trajectory(&path, &figure, (700, 700)).unwrap();
+    assert_eq!(png_size(&path), (700, 700));
+}
