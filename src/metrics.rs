@@ -28,6 +28,7 @@ use crate::games::territory::{INVADER, TerritoryParams, apollonius_circle};
 pub struct MetricsOptions {
     /// The learning curve; `None` takes the game's default: the first learner's return for
     /// pursuit, steps per episode for the territory game (as the paper plots them).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub curve: Option<Curve>,
     /// Episodes averaged for initial performance (the first `window`), asymptotic performance
     /// (the last `window`), and for outcome rates and steps per episode in those two windows.
@@ -757,6 +758,7 @@ pub struct CurveBand {
     pub hi: Vec<f64>,
 }
 
+/// The band of one condition's complete (non-diverged) trials; see [`CurveBand`].
 pub fn learning_curve(
     trials: &[TrialResult],
     curve: &CurveSpec,

@@ -182,6 +182,13 @@ fn identical_conditions_have_no_effect() {
         })
         .sum();
     assert!(close(rates, 1.0));
+
+    let text = markdown::render(&report);
+    assert!(text.contains("| 1 [1, 1] (ratio) | no |"), "{text}");
+    assert!(!text.contains("Capture position"));
+    let json: serde_json::Value = serde_json::to_value(&report).unwrap();
+    assert_eq!(json["rows"].as_array().unwrap().len(), report.rows.len());
+    assert_eq!(json["options"]["window"], 10);
 }
 
 #[test]

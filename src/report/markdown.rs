@@ -5,13 +5,19 @@ use std::fmt::Write;
 
 use crate::metrics::{Better, Effect, Estimate, MetricRow, Threshold, TransferReport};
 
-/// Four significant digits, without an exponent for the magnitudes a report holds.
+/// Four significant digits (trailing zeros dropped), without an exponent for the magnitudes a
+/// report holds.
 fn number(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x}");
     }
     let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
-    format!("{x:.decimals$}")
+    let text = format!("{x:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
 }
 
 fn estimate(e: Option<Estimate>, signed: bool) -> String {
