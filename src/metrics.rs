@@ -606,7 +606,15 @@ pub fn compare(
     );
     rows.push(
         "total".into(),
-        format!("total reward (area under the {} curve)", c.label),
+        format!(
+            "{} (area under the {} curve)",
+            if c.learner.is_some() {
+                "total reward"
+            } else {
+                "total steps"
+            },
+            c.label
+        ),
         c.better,
         |t| Some(total_reward(&c.values(t))),
     );
@@ -664,12 +672,30 @@ pub fn compare(
         );
     }
 
+    // Steps of the episodes that end in each terminal outcome, to judge learned play against the
+    // analytic optimum (e.g. the straight-line escape of pursuit 1 vs 1).
+    let last = episodes - w..episodes;
+    for &outcome in outcomes_of(&task.game).iter().filter(|o| o.is_terminal()) {
+        rows.push(
+            format!("steps_per_{}_last", outcome.name()),
+            format!("steps per {} episode, last {w} episodes", outcome.name()),
+            Better::Neither,
+            |t| {
+                let steps: Vec<f64> = t.episodes[last.clone()]
+                    .iter()
+                    .filter(|e| e.outcome == outcome)
+                    .map(|e| f64::from(e.steps))
+                    .collect();
+                (!steps.is_empty()).then(|| mean(&steps))
+            },
+        );
+    }
+
     let capture_point = match &task.game {
         GameInstance::Territory(g) => rational_capture_point(&g.params),
         GameInstance::Pursuit(_) => None,
     };
     if let Some(point) = capture_point {
-        let last = episodes - w..episodes;
         rows.push(
             "capture_distance_last".into(),
             format!("distance of captures from the rational capture point, last {w} episodes"),

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use facl::config::{GameInstance, Task, read_table, set_key};
 use facl::engine::{TrialJob, TrialResult, cpu};
+use facl::games::Outcome;
 use facl::games::territory::{self, TerritoryParams, apollonius_circle};
 use facl::metrics::{self, Better, Curve, Effect, MetricsOptions, Threshold};
 use facl::report::{markdown, plots};
@@ -182,6 +183,29 @@ fn identical_conditions_have_no_effect() {
         })
         .sum();
     assert!(close(rates, 1.0));
+
+    let per_escape: Vec<f64> = trials
+        .iter()
+        .filter_map(|t| {
+            let steps: Vec<f64> = t.episodes[30..]
+                .iter()
+                .filter(|e| e.outcome == Outcome::Escape)
+                .map(|e| f64::from(e.steps))
+                .collect();
+            (!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64)
+        })
+        .collect();
+    let row = report
+        .rows
+        .iter()
+        .find(|r| r.key == "steps_per_escape_last")
+        .unwrap();
+    let estimate = row.transfer.unwrap();
+    assert_eq!(estimate.n, per_escape.len());
+    assert!(close(
+        estimate.mean,
+        per_escape.iter().sum::<f64>() / per_escape.len() as f64
+    ));
 
     let text = markdown::render(&report);
     assert!(text.contains("| 1 [1, 1] (ratio) | no |"), "{text}");

@@ -136,8 +136,8 @@ pub fn render(report: &TransferReport) -> String {
     let label = &report.curve.label;
     let mut definitions = vec![
         format!(
-            "**Curve.** Every return-based metric reads the per-episode {label} of each trial, unsmoothed unless \
-             stated. {}",
+            "**Curve.** The five transfer metrics read the curve of each trial, one value per episode \
+             ({label}), unsmoothed unless stated. {}",
             match report.curve.better {
                 Better::Lower => "Fewer steps is better: the game ends sooner (for the territory game, the guards \
                                   capture sooner, the paper's Figs. 13/14).",
@@ -152,8 +152,8 @@ pub fn render(report: &TransferReport) -> String {
             "**Asymptotic performance.** The mean of the curve over the last {w} episodes of a trial; the \
              asymptotic gain is its FRT − scratch difference."
         ),
-        "**Total reward.** The area under the unsmoothed learning curve with unit episode width: the sum of the \
-         curve over all episodes of a trial."
+        "**Total reward** (total steps for a steps curve). The area under the unsmoothed learning curve with \
+         unit episode width: the sum of the curve over all episodes of a trial."
             .into(),
         format!(
             "**Transfer ratio.** For each pair of trials, the ratio of their areas measured above one common \
@@ -182,7 +182,9 @@ pub fn render(report: &TransferReport) -> String {
         ),
         format!(
             "**Outcome rates and steps per episode.** The fraction of the first (or last) {w} episodes of a trial \
-             that end in each outcome (a cap is the step limit, never an escape), and their mean steps. Returns \
+             that end in each outcome (a cap is the step limit, never an escape), and their mean steps; \
+             steps per escape (capture, reach) is the mean over the episodes among the last {w} that ended so \
+             (trials with none have no value). Returns \
              alone mislead: with the paper's step penalties a quick capture can score higher than a slow escape."
         ),
         format!(

@@ -39,6 +39,12 @@ fn drawing_error<E: std::error::Error + Send + Sync>(
     move |e| Error::Run(format!("{}: cannot draw the figure: {e}", path.display()))
 }
 
+/// Tick labels with as many decimals as an axis spanning `span` needs (none from 10 up).
+fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
+    let decimals = (1.0 - span.abs().max(1e-9).log10().floor()).clamp(0.0, 4.0) as usize;
+    move |v| format!("{v:.decimals$}")
+}
+
 fn canvas(path: &Path, size: (u32, u32)) -> Result<DrawingArea<BitMapBackend<'_>, Shift>> {
     register_font();
     let root = BitMapBackend::new(path, size).into_drawing_area();
@@ -97,6 +103,7 @@ pub fn learning_curves(
         .and_then(|p| p.series.first())
         .is_some_and(|s| s.band.mean.last() > s.band.mean.first());
 
+    let y_ticks = tick_formatter(y_hi - y_lo);
     for (panel, area) in panels.iter().zip(body.split_evenly((1, panels.len()))) {
         let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, (FONT, 18))
@@ -109,6 +116,7 @@ pub fn learning_curves(
             .configure_mesh()
             .x_desc("episode")
             .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&y_ticks)
             .y_desc(y_label)
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 15))
@@ -322,6 +330,7 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     let (half_w, half_h) = (per_pixel * plot_w / 2.0, per_pixel * plot_h / 2.0);
 
+    let ticks = tick_formatter(2.0 * half_w.min(half_h));
     let mut chart = ChartBuilder::on(&body)
         .margin(MARGIN)
         .x_label_area_size(X_LABELS)
@@ -332,6 +341,8 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
         .configure_mesh()
         .x_desc("x")
         .y_desc("y")
+        .x_label_formatter(&ticks)
+        .y_label_formatter(&ticks)
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 15))
         .light_line_style(WHITE.mix(0.0))
