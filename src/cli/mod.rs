@@ -1,6 +1,7 @@
 //! The `facl` command line: one file per subcommand, parsing and printing only.
 
 mod bench;
+mod experiment;
 mod fis;
 mod run;
 
@@ -29,6 +30,8 @@ enum Command {
     Run(run::RunArgs),
     /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
     Fis(fis::FisArgs),
+    /// Source → FRT → target with and without transfer; writes the metrics report and plots.
+    Experiment(experiment::ExperimentArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
 }
@@ -38,6 +41,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(args) => run::main(args),
         Command::Fis(args) => fis::main(args),
         Command::Bench(args) => bench::main(args),
+        Command::Experiment(args) => experiment::main(args),
     }
 }
 

@@ -6,7 +6,6 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::write_atomic;
-use crate::config::TaskFile;
 use crate::error::{Error, Result};
 
 #[derive(Clone, Debug, Serialize)]
@@ -22,7 +21,7 @@ pub struct DivergedTrial {
 pub struct RunInfo<'a> {
     pub command: String,
     pub config_file: String,
-    pub config: &'a TaskFile,
+    pub config: &'a serde_json::Value,
     pub seed: u64,
     pub backend: String,
     pub adapter: Option<serde_json::Value>,

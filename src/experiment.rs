@@ -1,0 +1,233 @@
+//! A transfer study from one file (paper §4): train the source task, apply FRT per trial (target
+//! trial k starts from source trial k), train the target with FRT and from scratch on the same
+//! seeds, then compute the five transfer metrics and draw the figures.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{self, Task};
+use crate::engine::{LearnerWeights, TrialJob, TrialResult};
+use crate::error::{Error, KeyError, Result};
+use crate::frt::{TaskPlan, TransferSection};
+use crate::metrics::{self, MetricsOptions, TransferReport};
+use crate::train::{self, Backend, Training};
+
+/// `[experiment]`: the two task files, relative to the experiment file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentSection {
+    pub source: PathBuf,
+    pub target: PathBuf,
+}
+
+/// `[plots]`: whose trajectories to draw.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlotsSection {
+    /// The trial whose episodes are drawn.
+    pub trial: u32,
+    /// Target episodes drawn for both conditions; empty: the first, the middle and the last.
+    pub episodes: Vec<u32>,
+}
+
+impl Default for PlotsSection {
+    fn default() -> Self {
+        Self {
+            trial: 0,
+            episodes: Vec::new(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    pub experiment: ExperimentSection,
+    #[serde(default)]
+    pub transfer: TransferSection,
+    #[serde(default)]
+    pub metrics: MetricsOptions,
+    #[serde(default)]
+    pub plots: PlotsSection,
+}
+
+/// A validated experiment: both tasks, the FRT plan and the settings.
+pub struct Experiment {
+    pub file: PathBuf,
+    pub spec: ExperimentFile,
+    pub source: Task,
+    pub target: Task,
+    pub plan: TaskPlan,
+    /// Target episodes whose trajectories are recorded for the plots.
+    pub plot_episodes: Vec<u32>,
+}
+
+/// (name, rule base) of every learner, in learner order, as FRT takes them.
+fn named(task: &Task) -> Vec<(&str, &crate::fuzzy::RuleBase)> {
+    task.learners
+        .iter()
+        .map(|l| (l.name.as_str(), &l.rule_base))
+        .collect()
+}
+
+fn prefixed(prefix: &str, e: KeyError) -> KeyError {
+    KeyError::new(format!("{prefix}.{}", e.key), e.message)
+}
+
+impl Experiment {
+    /// Loads the experiment and its two tasks; `edit` applies command-line overrides to each
+    /// task's table before validation.
+    pub fn load(path: &Path, edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>) -> Result<Self> {
+        let spec: ExperimentFile = config::deserialize(path, config::read_table(path)?)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let load_task = |relative: &Path| -> Result<Task> {
+            let task_path = base.join(relative);
+            let mut table = config::read_table(&task_path)?;
+            edit(&task_path, &mut table)?;
+            Task::from_table(&task_path, table)
+        };
+        let source = load_task(&spec.experiment.source)?;
+        let target = load_task(&spec.experiment.target)?;
+        let bad = |e: KeyError| e.in_file(path);
+        let plan = TaskPlan::new(&named(&source), &named(&target), &spec.transfer)
+            .map_err(|e| bad(prefixed("transfer", e)))?;
+        let episodes = target.run().episodes;
+        spec.metrics
+            .validate(episodes as usize)
+            .map_err(|e| bad(prefixed("metrics", e)))?;
+        metrics::resolve_curve(&target, &spec.metrics).map_err(|e| bad(prefixed("metrics", e)))?;
+        if source.run().trials != target.run().trials {
+            return Err(Error::bad_input(
+                path,
+                "experiment",
+                format!(
+                    "source and target must run the same number of trials (target trial k starts from source trial k); got {} and {}",
+                    source.run().trials,
+                    target.run().trials
+                ),
+            ));
+        }
+        if spec.plots.trial >= target.run().trials {
+            return Err(Error::bad_input(
+                path,
+                "plots.trial",
+                format!("must be below the {} trials", target.run().trials),
+            ));
+        }
+        let plot_episodes = if spec.plots.episodes.is_empty() {
+            let mut e = vec![0, episodes / 2, episodes - 1];
+            e.dedup();
+            e
+        } else {
+            spec.plots.episodes.clone()
+        };
+        if let Some(e) = plot_episodes.iter().find(|&&e| e >= episodes) {
+            return Err(Error::bad_input(
+                path,
+                "plots.episodes",
+                format!("episode {e} is not below the {episodes} target episodes"),
+            ));
+        }
+        Ok(Self {
+            file: path.to_path_buf(),
+            spec,
+            source,
+            target,
+            plan,
+            plot_episodes,
+        })
+    }
+}
+
+/// Everything an experiment produced.
+pub struct Outcome {
+    pub source: Training,
+    /// Target trials trained with FRT, then from scratch, each in trial order.
+    pub transfer: Vec<TrialResult>,
+    pub scratch: Vec<TrialResult>,
+    pub target_wall: std::time::Duration,
+    pub target_agent_steps: u64,
+    pub target_backend: Backend,
+    pub report: TransferReport,
+}
+
+/// Runs the study. `progress(stage, episodes)` reports finished episodes per stage.
+pub fn run(
+    experiment: &Experiment,
+    backend: Backend,
+    progress: &(dyn Fn(&str, u64) + Sync),
+) -> Result<Outcome> {
+    let trials = experiment.source.run().trials;
+    let source_last = [experiment.source.run().episodes - 1];
+    let source_jobs: Vec<TrialJob> = (0..trials)
+        .map(|trial| TrialJob {
+            task: &experiment.source,
+            trial,
+            initial: None,
+            record: if trial == experiment.spec.plots.trial {
+                &source_last
+            } else {
+                &[]
+            },
+        })
+        .collect();
+    let source = train::train(&source_jobs, backend, &|n| progress("source", n))?;
+
+    let initial: Vec<Vec<LearnerWeights>> = source
+        .results
+        .iter()
+        .map(|r| experiment.plan.apply(&r.weights))
+        .collect::<Result<_, KeyError>>()
+        .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))?;
+    let record = |trial: u32| -> &[u32] {
+        if trial == experiment.spec.plots.trial {
+            &experiment.plot_episodes
+        } else {
+            &[]
+        }
+    };
+    // Both target conditions train in one batch: the GPU steps them in the same dispatches.
+    let mut jobs = Vec::with_capacity(2 * trials as usize);
+    for (trial, weights) in (0..trials).zip(&initial) {
+        jobs.push(TrialJob {
+            task: &experiment.target,
+            trial,
+            initial: Some(weights),
+            record: record(trial),
+        });
+    }
+    for trial in 0..trials {
+        jobs.push(TrialJob {
+            task: &experiment.target,
+            trial,
+            initial: None,
+            record: record(trial),
+        });
+    }
+    let started = Instant::now();
+    let target = train::train(&jobs, backend, &|n| progress("target", n))?;
+    let target_wall = started.elapsed();
+    let target_agent_steps = target.agent_steps(&jobs);
+    let target_backend = target.backend;
+    let mut results = target.results;
+    let scratch = results.split_off(trials as usize);
+    let transfer = results;
+    let report = metrics::compare(
+        &experiment.target,
+        &transfer,
+        &scratch,
+        &experiment.spec.metrics,
+    )
+    .map_err(|e| prefixed("metrics", e).in_file(&experiment.file))?;
+    Ok(Outcome {
+        source,
+        transfer,
+        scratch,
+        target_wall,
+        target_agent_steps,
+        target_backend,
+        report,
+    })
+}
