@@ -151,7 +151,7 @@ fn draw_figures(
     let mut figures = Vec::new();
     let target_name = exp.spec.experiment.target.display().to_string();
     let title = format!(
-        "{target_name}: {} per episode, mean over trials (smoothed over {})",
+        "{target_name}: {}, mean over trials (moving average of {} episodes)",
         curve.label, options.smoothing
     );
     plots::transfer_curves(

@@ -4,6 +4,7 @@ mod bench;
 mod experiment;
 mod fis;
 mod run;
+mod transfer;
 
 use std::path::{Path, PathBuf};
 
@@ -30,6 +31,8 @@ enum Command {
     Run(run::RunArgs),
     /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
     Fis(fis::FisArgs),
+    /// Fuzzy Rule Transfer alone: map trained source weights onto a target task's rule bases.
+    Transfer(transfer::TransferArgs),
     /// Source → FRT → target with and without transfer; writes the metrics report and plots.
     Experiment(experiment::ExperimentArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
@@ -42,6 +45,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Fis(args) => fis::main(args),
         Command::Bench(args) => bench::main(args),
         Command::Experiment(args) => experiment::main(args),
+        Command::Transfer(args) => transfer::main(args),
     }
 }
 

@@ -19,6 +19,10 @@ pub struct RunArgs {
     pub train: TrainArgs,
     #[command(flatten)]
     pub out: OutArgs,
+    /// Start every trial from these weights (trial k from row k) instead of zeros: the output of
+    /// `facl transfer`, or a finished run to continue.
+    #[arg(long, value_name = "WEIGHTS")]
+    pub init: Option<PathBuf>,
 }
 
 pub fn main(args: RunArgs) -> Result<()> {
@@ -26,11 +30,15 @@ pub fn main(args: RunArgs) -> Result<()> {
     let dir = args.out.dir(&args.config);
     output::prepare_dir(&dir, args.out.force)?;
     let run = task.run();
+    let initial = match &args.init {
+        Some(path) => Some(WeightFile::load(path)?.initial_for(path, &task)?),
+        None => None,
+    };
     let jobs: Vec<TrialJob> = (0..run.trials)
         .map(|trial| TrialJob {
             task: &task,
             trial,
-            initial: None,
+            initial: initial.as_ref().map(|w| w[trial as usize].as_slice()),
             record: &[],
         })
         .collect();

@@ -112,6 +112,62 @@ impl WeightFile {
         self.schema.learners.keys().position(|n| n == name)
     }
 
+    /// The weights of each of `task`'s trials, in the task's learner order, for starting a run
+    /// from this file (`path` names it in errors). Every learner must match by name and schema.
+    pub fn initial_for(&self, path: &Path, task: &Task) -> Result<Vec<Vec<LearnerWeights>>> {
+        let trials = task.run().trials as usize;
+        if self.per_trial.len() < trials {
+            return Err(Error::bad_input(
+                path,
+                "schema.trials",
+                format!(
+                    "holds {} trials; the run needs {trials}",
+                    self.per_trial.len()
+                ),
+            ));
+        }
+        let mut columns = Vec::new();
+        for learner in &task.learners {
+            let Some(index) = self.learner_index(&learner.name) else {
+                return Err(Error::bad_input(
+                    path,
+                    "schema.learners",
+                    format!(
+                        "has no learner `{}` (holds: {})",
+                        learner.name,
+                        self.learner_names()
+                    ),
+                ));
+            };
+            let ours = &self.schema.learners[&learner.name].inputs;
+            if ours != &task.spec.learners[&learner.name].inputs {
+                return Err(Error::bad_input(
+                    path,
+                    format!("schema.learners.{}.inputs", learner.name),
+                    format!(
+                        "do not match the inputs of [learners.{}] in {}; use `facl transfer` to map between rule bases",
+                        learner.name,
+                        task.file.display()
+                    ),
+                ));
+            }
+            columns.push(index);
+        }
+        Ok(self.per_trial[..trials]
+            .iter()
+            .map(|trial| columns.iter().map(|&l| trial[l].clone()).collect())
+            .collect())
+    }
+
+    pub fn learner_names(&self) -> String {
+        self.schema
+            .learners
+            .keys()
+            .cloned()
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     pub fn save(&self, path: &Path) -> Result<()> {
         let mut buffers = Vec::new();
         for (l, (name, learner)) in self.schema.learners.iter().enumerate() {

@@ -1,0 +1,122 @@
+//! `facl transfer --source WEIGHTS --target CONFIG --out WEIGHTS`: Fuzzy Rule Transfer alone.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+
+use super::print;
+use crate::config::{self, Task};
+use crate::error::{Error, Result};
+use crate::frt::{TaskPlan, TransferSection};
+use crate::output::weights::WeightFile;
+
+#[derive(Args, Debug)]
+pub struct TransferArgs {
+    /// Trained source weights (`weights.safetensors` of a run).
+    #[arg(long)]
+    pub source: PathBuf,
+    /// The target task file.
+    #[arg(long)]
+    pub target: PathBuf,
+    /// Where to write the target's initial weights (for `facl run --init`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// A TOML file whose `[transfer]` table sets the FRT options (an experiment file will do).
+    #[arg(long)]
+    pub options: Option<PathBuf>,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn main(args: TransferArgs) -> Result<()> {
+    if args.out.exists() && !args.force {
+        return Err(Error::bad_input(
+            &args.out,
+            "--out",
+            "file exists; pass --force to overwrite it",
+        ));
+    }
+    let section: TransferSection = match &args.options {
+        Some(path) => {
+            let mut table = config::read_table(path)?;
+            let transfer = match table.remove("transfer") {
+                Some(toml::Value::Table(t)) => t,
+                Some(_) => return Err(Error::bad_input(path, "transfer", "must be a table")),
+                None => toml::Table::new(),
+            };
+            config::deserialize(path, transfer).map_err(|e| match e {
+                Error::BadInput { file, key, message } => Error::BadInput {
+                    file,
+                    key: format!("transfer.{key}"),
+                    message,
+                },
+                other => other,
+            })?
+        }
+        None => TransferSection::default(),
+    };
+    let source = WeightFile::load(&args.source)?;
+    let target = Task::load(&args.target)?;
+    let source_bases: Vec<(String, _)> = source
+        .schema
+        .learners
+        .iter()
+        .map(|(n, l)| (n.clone(), l.rule_base()))
+        .collect();
+    let sources: Vec<_> = source_bases
+        .iter()
+        .map(|(n, rb)| (n.as_str(), rb))
+        .collect();
+    let targets: Vec<_> = target
+        .learners
+        .iter()
+        .map(|l| (l.name.as_str(), &l.rule_base))
+        .collect();
+    let options_file = args.options.as_ref().unwrap_or(&args.target);
+    let plan = TaskPlan::new(&sources, &targets, &section)
+        .map_err(|e| Error::bad_input(options_file, format!("transfer.{}", e.key), e.message))?;
+    let started = Instant::now();
+    let mapped = source
+        .per_trial
+        .iter()
+        .map(|trial| plan.apply(trial))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Error::bad_input(&args.source, e.key, e.message))?;
+    let elapsed = started.elapsed();
+    let trials = mapped.len();
+    WeightFile::from_trials(&target, mapped).save(&args.out)?;
+    let mut lines = format!(
+        "FRT of {trials} trials in {:.3} s → {}\n",
+        elapsed.as_secs_f64(),
+        args.out.display()
+    );
+    for ((name, rb), (source_index, plan)) in targets.iter().zip(plan.learners()) {
+        let shared: Vec<String> = plan
+            .shared(0)
+            .iter()
+            .map(|(t, s)| {
+                if t == s {
+                    t.to_string()
+                } else {
+                    format!("{t}←{s}")
+                }
+            })
+            .collect();
+        lines += &format!(
+            "  {name}: {} → {} rules from {} (shared: {}; {})\n",
+            sources[source_index].1.rules,
+            rb.rules,
+            sources[source_index].0,
+            shared.join(", "),
+            if plan.fast_path(0) {
+                "grid fast path"
+            } else {
+                "general search"
+            }
+        );
+    }
+    print(&lines);
+    Ok(())
+}
