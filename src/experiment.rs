@@ -23,22 +23,13 @@ pub struct ExperimentSection {
 }
 
 /// `[plots]`: whose trajectories to draw.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlotsSection {
     /// The trial whose episodes are drawn.
     pub trial: u32,
     /// Target episodes drawn for both conditions; empty: the first, the middle and the last.
     pub episodes: Vec<u32>,
-}
-
-impl Default for PlotsSection {
-    fn default() -> Self {
-        Self {
-            trial: 0,
-            episodes: Vec::new(),
-        }
-    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

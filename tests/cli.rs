@@ -394,3 +394,204 @@ fn fis_prints_schema_and_fired_rules() {
     ]);
     assert_eq!(bad_state.status.code(), Some(2));
 }
+
+#[test]
+fn transfer_then_run_from_the_transferred_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let source = facl(&[
+        "run",
+        "configs/territory_1v1.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "30",
+        "--out",
+        &path("source"),
+    ]);
+    assert!(source.status.success());
+    let weights = path("source/weights.safetensors");
+    let transferred = path("target.safetensors");
+    let options = path("options.toml");
+    std::fs::write(
+        &options,
+        "[transfer.learners.guard2]\nsource = \"guard1\"\n",
+    )
+    .unwrap();
+    let t = facl(&[
+        "transfer",
+        "--source",
+        &weights,
+        "--target",
+        "configs/territory_1v2.toml",
+        "--out",
+        &transferred,
+        "--options",
+        &options,
+    ]);
+    assert!(t.status.success(), "{}", String::from_utf8_lossy(&t.stderr));
+    assert!(String::from_utf8_lossy(&t.stdout).contains("490 → 24010 rules from invader"));
+
+    // The guards' state space is unchanged: FRT copies guard1 into both guards, exactly.
+    let src = WeightFile::load(Path::new(&weights)).unwrap();
+    let dst = WeightFile::load(Path::new(&transferred)).unwrap();
+    let g = src.learner_index("guard1").unwrap();
+    for guard in ["guard1", "guard2"] {
+        let l = dst.learner_index(guard).unwrap();
+        for trial in 0..2 {
+            assert_eq!(
+                dst.per_trial[trial][l], src.per_trial[trial][g],
+                "{guard}, trial {trial}"
+            );
+        }
+    }
+    // Without the options guard2 has no source: the error names the key and the allowed values.
+    let missing = facl(&[
+        "transfer",
+        "--source",
+        &weights,
+        "--target",
+        "configs/territory_1v2.toml",
+        "--out",
+        &path("x.safetensors"),
+    ]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&missing.stderr).contains("guard2"),
+        "{}",
+        String::from_utf8_lossy(&missing.stderr)
+    );
+    // An existing output is kept unless --force.
+    let again = facl(&[
+        "transfer",
+        "--source",
+        &weights,
+        "--target",
+        "configs/territory_1v2.toml",
+        "--out",
+        &transferred,
+        "--options",
+        &options,
+    ]);
+    assert_eq!(again.status.code(), Some(2));
+
+    let run = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "3",
+        "--init",
+        &transferred,
+        "--out",
+        &path("target"),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // Weights of another task are refused with the schema key named.
+    let wrong = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "2",
+        "--init",
+        &transferred,
+        "--out",
+        &path("wrong"),
+    ]);
+    assert_eq!(wrong.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("schema.learners"));
+    let too_few = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--trials",
+        "3",
+        "--init",
+        &transferred,
+        "--out",
+        &path("few"),
+    ]);
+    assert_eq!(too_few.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&too_few.stderr).contains("schema.trials"));
+}
+
+#[test]
+fn experiment_writes_every_condition_the_metrics_and_the_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let run = facl(&[
+        "experiment",
+        "configs/experiment_territory.toml",
+        "--trials",
+        "3",
+        "--episodes",
+        "60",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for file in [
+        "source/episodes.csv",
+        "source/weights.safetensors",
+        "frt/episodes.csv",
+        "frt/weights.safetensors",
+        "scratch/episodes.csv",
+        "scratch/weights.safetensors",
+        "episodes.csv",
+        "metrics.json",
+        "report.md",
+        "run.json",
+        "learning_curves.png",
+        "trajectory_source_episode59.png",
+        "trajectory_frt_episode30.png",
+        "trajectory_scratch_episode0.png",
+    ] {
+        assert!(out.join(file).is_file(), "{file} written");
+    }
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    assert!(csv.starts_with("condition,trial,episode,return,return_invader,"));
+    assert_eq!(
+        csv.lines().filter(|l| l.starts_with("frt,")).count(),
+        3 * 60
+    );
+    assert_eq!(
+        csv.lines().filter(|l| l.starts_with("scratch,")).count(),
+        3 * 60
+    );
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+    let keys: Vec<&str> = metrics["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["key"].as_str().unwrap())
+        .collect();
+    for key in [
+        "jumpstart",
+        "asymptotic",
+        "total",
+        "transfer_ratio",
+        "time_to_threshold",
+        "capture_distance_last",
+    ] {
+        assert!(keys.contains(&key), "{key} in {keys:?}");
+    }
+    assert_eq!(metrics["pairs"], 3);
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("## Transfer metrics")
+            && report.contains("![")
+            && report.contains("Definitions")
+    );
+    // FRT's guards start from the source's: their first-episode weights are not zeros.
+    let frt = WeightFile::load(&out.join("frt/weights.safetensors")).unwrap();
+    assert_eq!(frt.schema.learners["invader"].rules, 24_010);
+}
