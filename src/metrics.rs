@@ -280,8 +280,11 @@ pub fn moving_average(curve: &[f64], width: usize) -> Vec<f64> {
     curve.windows(width).map(mean).collect()
 }
 
-/// Episodes needed until the moving average (width `smoothing`) first reaches `threshold` in the
-/// direction `better`: `Some(e + 1)` for the first such episode e, `None` if it never does.
+/// Episodes needed until the moving average (width `smoothing`) reaches `threshold` in the
+/// direction `better` and stays there to the end of the run: `Some(e + 1)` for the first episode
+/// e from which every later window is at the threshold, `None` if the last window is not. "Stays"
+/// matters where a curve starts on the good side and leaves it (early quick captures can score
+/// above a slow escape): crossing once on the way down is not learning.
 pub fn time_to_threshold(
     curve: &[f64],
     smoothing: usize,
@@ -289,10 +292,12 @@ pub fn time_to_threshold(
     better: Better,
 ) -> Option<usize> {
     let sign = better.sign();
-    moving_average(curve, smoothing)
-        .iter()
-        .position(|&v| sign * v >= sign * threshold)
-        .map(|i| i + smoothing)
+    let smoothed = moving_average(curve, smoothing);
+    match smoothed.iter().rposition(|&v| sign * v < sign * threshold) {
+        None => (!smoothed.is_empty()).then_some(smoothing),
+        Some(last_miss) if last_miss + 1 < smoothed.len() => Some(last_miss + 1 + smoothing),
+        Some(_) => None,
+    }
 }
 
 /// Transfer ratio of one trial pair: the ratio of the areas between each curve and a common

@@ -70,6 +70,18 @@ fn time_to_threshold_counts_episodes_until_the_smoothed_curve_arrives() {
         metrics::time_to_threshold(&steps, 1, 0.5, Better::Lower),
         None
     );
+    // It must stay: a curve that starts above the threshold and falls below never reaches it,
+    // and one that oscillates reaches it when it settles.
+    let falling = [5.0, 5.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        metrics::time_to_threshold(&falling, 1, 4.0, Better::Higher),
+        None
+    );
+    let settling = [0.0, 5.0, 0.0, 5.0, 5.0, 5.0];
+    assert_eq!(
+        metrics::time_to_threshold(&settling, 1, 4.0, Better::Higher),
+        Some(4)
+    );
 }
 
 #[test]

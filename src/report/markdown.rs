@@ -166,7 +166,8 @@ pub fn render(report: &TransferReport) -> String {
         ),
         format!(
             "**Time to threshold.** The number of episodes until the trailing moving average of the curve over {} \
-             episodes first reaches the threshold. {} A trial that never reaches it counts as {} episodes (the \
+             episodes reaches the threshold and stays there to the end of the run (a curve that starts on the \
+             good side and leaves it has not reached it). {} A trial that never reaches it counts as {} episodes (the \
              whole run, a lower bound), and the counts of trials that reached it are given above.",
             o.smoothing,
             match o.threshold {
