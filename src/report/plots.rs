@@ -45,6 +45,20 @@ fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
     move |v| format!("{v:.decimals$}")
 }
 
+/// Figures are drawn under a temporary name beside their final one and renamed into place, so a
+/// killed run leaves each PNG complete or absent.
+fn staging(path: &Path) -> std::path::PathBuf {
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("figure");
+    path.with_file_name(format!(".{stem}.tmp-{}.png", std::process::id()))
+}
+
+fn publish(staged: &Path, path: &Path) -> Result<()> {
+    std::fs::rename(staged, path).map_err(|e| Error::io(path, e))
+}
+
 fn canvas(path: &Path, size: (u32, u32)) -> Result<DrawingArea<BitMapBackend<'_>, Shift>> {
     register_font();
     let root = BitMapBackend::new(path, size).into_drawing_area();
@@ -77,7 +91,8 @@ pub fn learning_curves(
     panels: &[CurvePanel],
     size: (u32, u32),
 ) -> Result<()> {
-    let root = canvas(path, size)?;
+    let staged = staging(path);
+    let root = canvas(&staged, size)?;
     let error = drawing_error(path);
     let body = root.titled(title, (FONT, 24)).map_err(&error)?;
     let bands = || panels.iter().flat_map(|p| p.series.iter().map(|s| s.band));
@@ -170,7 +185,9 @@ pub fn learning_curves(
             .draw()
             .map_err(&error)?;
     }
-    root.present().map_err(&error)
+    root.present().map_err(&error)?;
+    drop(root);
+    publish(&staged, path)
 }
 
 /// The paper's pair of figures in one: with FRT on the left, without on the right, each with its
@@ -282,7 +299,8 @@ const CHASER_COLOURS: [RGBColor; 4] = [RGBColor(200, 30, 30), PURPLE_600, TEAL_7
 
 /// The paths of every body, start (○) and end (×) marked, with equal scales on both axes.
 pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> Result<()> {
-    let root = canvas(path, size)?;
+    let staged = staging(path);
+    let root = canvas(&staged, size)?;
     let error = drawing_error(path);
     let steps = &figure.trajectory.steps;
     if steps.is_empty() {
@@ -430,5 +448,7 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
         .position(SeriesLabelPosition::UpperRight)
         .draw()
         .map_err(&error)?;
-    root.present().map_err(&error)
+    root.present().map_err(&error)?;
+    drop(root);
+    publish(&staged, path)
 }
