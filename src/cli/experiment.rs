@@ -210,7 +210,7 @@ fn headline(report: &metrics::TransferReport) -> String {
                 .unwrap_or_default();
             let _ = writeln!(
                 out,
-                "{:<40} FRT {:>10.3}  scratch {:>10.3}  effect {}{}",
+                "{:<70} FRT {:>11.3}  scratch {:>11.3}  effect {}{}",
                 row.name,
                 t.mean,
                 s.mean,
