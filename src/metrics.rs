@@ -120,8 +120,10 @@ pub enum Curve {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Threshold {
-    /// `I + f·(F − I)`, with `I` and `F` the scratch condition's initial and asymptotic
-    /// performance averaged over its trials: a level scratch learning demonstrably reaches (f ≤ 1).
+    /// `W + f·(F − W)`, with `W` the worst level of the scratch condition's mean smoothed curve
+    /// and `F` its asymptotic performance averaged over its trials: a level learning from
+    /// scratch demonstrably reaches (f ≤ 1), measured from where it was worst (a curve with step
+    /// penalties can start high, with quick captures, and dip before it improves).
     Fraction(f64),
     /// A fixed level in the curve's units.
     Value(f64),
@@ -567,8 +569,20 @@ pub fn compare(
                         .collect::<Vec<_>>(),
                 )
             };
-            let (initial, last) = (level(initial_performance), level(asymptotic_performance));
-            initial + f * (last - initial)
+            // From the worst level of scratch's mean smoothed curve, not its first episodes: with
+            // step penalties a curve can start high (quick captures) and dip before it improves.
+            let sign = curve.better.sign();
+            let smoothed: Vec<Vec<f64>> = scratch_curves
+                .iter()
+                .map(|c| moving_average(c, options.smoothing))
+                .collect();
+            let length = smoothed.iter().map(Vec::len).min().unwrap_or(0);
+            let worst = (0..length)
+                .map(|e| sign * mean(&smoothed.iter().map(|c| c[e]).collect::<Vec<_>>()))
+                .fold(f64::INFINITY, f64::min)
+                * sign;
+            let last = level(asymptotic_performance);
+            worst + f * (last - worst)
         }
     };
     let sign = curve.better.sign();

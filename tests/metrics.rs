@@ -153,12 +153,20 @@ fn identical_conditions_have_no_effect() {
         .iter()
         .map(|t| t.episodes.iter().map(|e| f64::from(e.returns[0])).collect())
         .collect();
-    let level = |f: fn(&[f64], usize) -> f64| curves.iter().map(|c| f(c, 10)).sum::<f64>() / 3.0;
-    let (initial, last) = (
-        level(metrics::initial_performance),
-        level(metrics::asymptotic_performance),
-    );
-    assert!(close(report.threshold, initial + 0.9 * (last - initial)));
+    // Threshold W + 0.9·(F − W): W the worst point of the mean 5-episode moving average.
+    let last = curves
+        .iter()
+        .map(|c| metrics::asymptotic_performance(c, 10))
+        .sum::<f64>()
+        / 3.0;
+    let smoothed: Vec<Vec<f64>> = curves
+        .iter()
+        .map(|c| metrics::moving_average(c, 5))
+        .collect();
+    let worst = (0..smoothed[0].len())
+        .map(|e| smoothed.iter().map(|c| c[e]).sum::<f64>() / 3.0)
+        .fold(f64::INFINITY, f64::min);
+    assert!(close(report.threshold, worst + 0.9 * (last - worst)));
     for row in &report.rows {
         let effect = row
             .effect
@@ -174,6 +182,11 @@ fn identical_conditions_have_no_effect() {
         assert_eq!(row.transfer, row.scratch, "{}", row.key);
     }
     let jumpstart = report.rows.iter().find(|r| r.key == "jumpstart").unwrap();
+    let initial = curves
+        .iter()
+        .map(|c| metrics::initial_performance(c, 10))
+        .sum::<f64>()
+        / 3.0;
     assert!(close(jumpstart.transfer.unwrap().mean, initial));
     let ratio = report
         .rows

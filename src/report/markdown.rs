@@ -106,7 +106,7 @@ pub fn render(report: &TransferReport) -> String {
         number(report.threshold),
         match o.threshold {
             Threshold::Fraction(f) => format!(
-                "{} of the way from the scratch initial to asymptotic level",
+                "{} of the way from the worst level of the scratch mean curve to its asymptotic level",
                 number(f)
             ),
             Threshold::Value(_) => "configured value".into(),
@@ -172,9 +172,10 @@ pub fn render(report: &TransferReport) -> String {
             o.smoothing,
             match o.threshold {
                 Threshold::Fraction(f) => format!(
-                    "The threshold is I + {}·(F − I), where I and F are the initial and asymptotic performance of \
-                     the scratch condition averaged over its trials: a level learning from scratch demonstrably \
-                     reaches.",
+                    "The threshold is W + {}·(F − W), where W is the worst level of the scratch condition's mean \
+                     smoothed curve and F its asymptotic performance averaged over its trials: a level learning \
+                     from scratch demonstrably reaches, measured from where it was worst (with step penalties a \
+                     curve can start high, on quick captures, and dip before it improves).",
                     number(f)
                 ),
                 Threshold::Value(v) => format!("The threshold is the configured value {}.", number(v)),
