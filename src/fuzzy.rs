@@ -91,7 +91,8 @@ impl RuleBase {
 /// Degrees: MF `lower` has `1 − upper_degree`, MF `lower + 1` has `upper_degree`.
 pub fn membership(input: &InputGrid, x: f32) -> (u32, f32) {
     let t = (x.clamp(input.lo, input.hi) - input.lo) / input.spacing();
-    let lower = (t.floor() as u32).min(input.mfs - 2);
+    // t ≥ 0 after clamping, so truncation is the floor (and cheaper than `floorf` on x86-64).
+    let lower = (t as u32).min(input.mfs - 2);
     (lower, (t - lower as f32).clamp(0.0, 1.0))
 }
 
