@@ -420,23 +420,39 @@ fn resolve_learner(
             ));
         }
     }
-    if section.inputs.is_empty() || section.inputs.len() > MAX_INPUTS {
+    let rule_base = rule_base_of(&key("inputs"), &section.inputs)?;
+    let features = section
+        .inputs
+        .iter()
+        .enumerate()
+        .map(|(i, input)| {
+            resolve_feature(input, body, game)
+                .map_err(|m| KeyError::new(format!("{prefix}.inputs[{i}].of"), m))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Learner {
+        name: name.to_string(),
+        body,
+        action: section.action,
+        features,
+        rule_base,
+        hyper,
+    })
+}
+
+/// The rule base of a list of inputs, checked: 1 to `MAX_INPUTS` inputs with distinct names, at
+/// least 2 MFs each, finite `lo < hi`, at most `MAX_RULES` rules. `key` names the list.
+pub fn rule_base_of(key: &str, inputs: &[InputSection]) -> Result<RuleBase, KeyError> {
+    if inputs.is_empty() || inputs.len() > MAX_INPUTS {
         return Err(KeyError::new(
-            key("inputs"),
-            format!(
-                "needs 1 to {MAX_INPUTS} inputs, got {}",
-                section.inputs.len()
-            ),
+            key,
+            format!("needs 1 to {MAX_INPUTS} inputs, got {}", inputs.len()),
         ));
     }
-    let mut features = Vec::new();
     let mut grids = Vec::new();
-    for (i, input) in section.inputs.iter().enumerate() {
-        let key = |k: &str| format!("{prefix}.inputs[{i}].{k}");
-        if section.inputs[..i]
-            .iter()
-            .any(|other| other.name == input.name)
-        {
+    for (i, input) in inputs.iter().enumerate() {
+        let key = |k: &str| format!("{key}[{i}].{k}");
+        if inputs[..i].iter().any(|other| other.name == input.name) {
             return Err(KeyError::new(
                 key("name"),
                 format!("duplicate input name `{}`", input.name),
@@ -455,7 +471,6 @@ fn resolve_learner(
                 format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]"),
             ));
         }
-        features.push(resolve_feature(input, body, game).map_err(|m| KeyError::new(key("of"), m))?);
         grids.push(InputGrid {
             name: input.name.clone(),
             mfs: input.mfs,
@@ -466,25 +481,15 @@ fn resolve_learner(
     let rules = grids
         .iter()
         .try_fold(1usize, |acc, g| acc.checked_mul(g.mfs as usize));
-    match rules {
-        Some(rules) if rules <= MAX_RULES => {}
-        _ => {
-            return Err(KeyError::new(
-                key("inputs"),
-                format!(
-                    "the rule base (product of the MF counts) exceeds the limit of {MAX_RULES} rules"
-                ),
-            ));
-        }
+    if !rules.is_some_and(|r| r <= MAX_RULES) {
+        return Err(KeyError::new(
+            key,
+            format!(
+                "the rule base (product of the MF counts) exceeds the limit of {MAX_RULES} rules"
+            ),
+        ));
     }
-    Ok(Learner {
-        name: name.to_string(),
-        body,
-        action: section.action,
-        features,
-        rule_base: RuleBase::new(grids),
-        hyper,
-    })
+    Ok(RuleBase::new(grids))
 }
 
 fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<Feature, String> {

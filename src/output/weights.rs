@@ -10,7 +10,7 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 
 use super::write_atomic;
-use crate::config::{InputSection, Task};
+use crate::config::{self, InputSection, Task};
 use crate::engine::LearnerWeights;
 use crate::error::{Error, Result};
 use crate::fuzzy::{InputGrid, RuleBase};
@@ -227,20 +227,26 @@ impl WeightFile {
                 format!("expected `{FORMAT}`, got `{}`", schema.format),
             ));
         }
+        if schema.learners.is_empty() {
+            return Err(bad("schema.learners", "holds no learner".into()));
+        }
         for (name, learner) in &schema.learners {
-            let rule_base = learner.rule_base();
+            let key = format!("schema.learners.{name}");
+            let rule_base = config::rule_base_of(&format!("{key}.inputs"), &learner.inputs)
+                .map_err(|e| Error::bad_input(path, e.key, e.message))?;
             if rule_base.rules != learner.rules || rule_base.strides != learner.strides {
                 return Err(bad(
-                    &format!("schema.learners.{name}"),
+                    &key,
                     "rule count or strides disagree with the inputs' MF counts".into(),
                 ));
             }
         }
         let tensors = SafeTensors::deserialize(&bytes)
             .map_err(|e| bad("(file)", format!("not a readable safetensors file: {e}")))?;
-        let mut per_trial = vec![Vec::with_capacity(schema.learners.len()); schema.trials];
+        // Every tensor is checked against the schema before anything is allocated: safetensors has
+        // checked that each tensor's bytes lie in the file, so `trials` is bounded by its size.
+        let mut views = Vec::new();
         for (name, learner) in &schema.learners {
-            let mut parts = Vec::new();
             for part in ["actor", "critic"] {
                 let key = format!("{name}.{part}");
                 let view = tensors
@@ -263,15 +269,17 @@ impl WeightFile {
                         ),
                     ));
                 }
-                let values: Vec<f32> = view
-                    .data()
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                    .collect();
-                parts.push(values);
+                views.push(view);
             }
-            let critic = parts.pop().expect("critic");
-            let actor = parts.pop().expect("actor");
+        }
+        let floats = |data: &[u8]| -> Vec<f32> {
+            data.chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect()
+        };
+        let mut per_trial = vec![Vec::with_capacity(schema.learners.len()); schema.trials];
+        for (learner, pair) in schema.learners.values().zip(views.chunks_exact(2)) {
+            let (actor, critic) = (floats(pair[0].data()), floats(pair[1].data()));
             for (t, trial) in per_trial.iter_mut().enumerate() {
                 let rows = t * learner.rules..(t + 1) * learner.rules;
                 trial.push(LearnerWeights {
