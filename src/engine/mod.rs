@@ -2,6 +2,7 @@
 //! `cpu` is the reference path; `gpu` runs the same algorithm in WGSL.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::config::Task;
 use crate::games::{Body, Outcome};

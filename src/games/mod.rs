@@ -155,6 +155,14 @@ pub trait Game: Send + Sync {
 
     /// The distances named by `distance_names`, in that order.
     fn distances(&self, bodies: &[Body], out: &mut Vec<f32>);
+
+    /// The game's WGSL twin (`start`, `rewards`, `outcome`, `distances`), composed into the GPU
+    /// kernel after `shaders/games/common.wgsl`.
+    fn wgsl(&self) -> &'static str;
+
+    /// The numeric parameters the shader reads with `game_param(i)`, in the order it expects.
+    /// Body speeds, drives and landmarks are the engine's business and not repeated here.
+    fn gpu_params(&self) -> Vec<f32>;
 }
 
 /// Wraps an angle to [−π, π].

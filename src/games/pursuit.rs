@@ -150,4 +150,18 @@ impl Game for Pursuit {
         out.clear();
         out.extend(self.pursuers().map(|b| distance(&bodies[EVADER], &bodies[b])));
     }
+
+    fn wgsl(&self) -> &'static str {
+        include_str!("../../shaders/games/pursuit.wgsl")
+    }
+
+    /// `PURSUIT_*` offsets of `shaders/games/pursuit.wgsl`.
+    fn gpu_params(&self) -> Vec<f32> {
+        let p = &self.params;
+        let mut out = vec![p.capture_radius, p.escape_radius, p.penalty];
+        out.extend(p.evader_start);
+        out.push(p.start_jitter);
+        out.extend(p.pursuer_starts.iter().flatten());
+        out
+    }
 }

@@ -200,6 +200,27 @@ impl Game for Territory {
         out.push(self.to_territory(&bodies[INVADER]));
         out.extend(self.guards().map(|g| distance(&bodies[INVADER], &bodies[g])));
     }
+
+    fn wgsl(&self) -> &'static str {
+        include_str!("../../shaders/games/territory.wgsl")
+    }
+
+    /// `TERRITORY_*` offsets of `shaders/games/territory.wgsl`: guard starts, then one `J` per guard.
+    fn gpu_params(&self) -> Vec<f32> {
+        let p = &self.params;
+        let mut out = p.territory_centre.to_vec();
+        out.extend([p.territory_radius, p.capture_radius]);
+        out.extend(p.invader_start);
+        out.extend([
+            p.start_jitter,
+            p.invader_territory_weight,
+            p.guard_invader_weight,
+            p.guard_territory_weight,
+        ]);
+        out.extend(p.guard_starts.iter().flatten());
+        out.extend(&p.invader_guard_weights);
+        out
+    }
 }
 
 /// The Apollonius circle of an evader at `e` (speed `v_e`) and a pursuer at `p` (speed `v_p`):

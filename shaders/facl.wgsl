@@ -1,0 +1,57 @@
+// Fuzzy Actor-Critic Learning (Algorithm 1, eqs. 2, 8, 12) and the per-episode decay, the twin
+// of `src/facl.rs`. Each lane updates the one fired rule it holds.
+
+struct Hyper {
+    alpha0: f32,
+    beta0: f32,
+    gamma: f32,
+    sigma0: f32,
+    alpha_decay: f32,
+    beta_decay: f32,
+    sigma_decay: f32,
+}
+
+struct Rates {
+    alpha: f32,
+    beta: f32,
+    sigma: f32,
+}
+
+// `base^exponent` by binary powering, the product order of Rust's `f32::powi` (compiler-rt's
+// `__powisf2`), so that the decayed rates agree bit for bit. WGSL has no `powi`.
+fn powi(base: f32, exponent: u32) -> f32 {
+    var result = 1.0;
+    var factor = base;
+    var e = exponent;
+    loop {
+        if (e & 1u) == 1u {
+            result *= factor;
+        }
+        e /= 2u;
+        if e == 0u {
+            break;
+        }
+        factor *= factor;
+    }
+    return result;
+}
+
+fn episode_rates(hyper: Hyper, episode: u32) -> Rates {
+    return Rates(
+        hyper.alpha0 * powi(hyper.alpha_decay, episode),
+        hyper.beta0 * powi(hyper.beta_decay, episode),
+        hyper.sigma0 * powi(hyper.sigma_decay, episode),
+    );
+}
+
+fn td_error(reward: f32, gamma: f32, next_value: f32, value: f32) -> f32 {
+    return reward + gamma * next_value - value;
+}
+
+// The updated (actor, critic) consequents of one fired rule: w += β δ ε Φ (eq. 8),
+// ζ += α δ Φ (eq. 12). `noise` is ε = a_t − u_t.
+fn update(fired: FiredRule, rates: Rates, delta: f32, noise: f32, consequents: vec2<f32>) -> vec2<f32> {
+    let critic_step = rates.alpha * delta;
+    let actor_step = rates.beta * delta * noise;
+    return vec2<f32>(consequents.x + actor_step * fired.strength, consequents.y + critic_step * fired.strength);
+}

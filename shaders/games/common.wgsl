@@ -1,0 +1,123 @@
+// Bodies on the plane with unicycle kinematics (eq. 33) and the observation features, the twin of
+// `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS.
+
+const PI: f32 = 3.14159265358979323846;
+const TAU: f32 = 6.28318530717958647692;
+
+struct Body {
+    x: f32,
+    y: f32,
+    heading: f32,
+}
+
+// How a body is steered: kind DRIVE_*, the pursued body, the turn-rate limit.
+const DRIVE_TURN_RATE: u32 = 0u;
+const DRIVE_HEADING: u32 = 1u;
+const DRIVE_PURE_PURSUIT: u32 = 2u;
+
+struct Drive {
+    kind: u32,
+    subject: u32,
+    max_turn_rate: f32,
+}
+
+// One input feature: kind FEATURE_*, measured against a body or a landmark (TARGET_*).
+const FEATURE_DX: u32 = 0u;
+const FEATURE_DY: u32 = 1u;
+const FEATURE_DISTANCE: u32 = 2u;
+const FEATURE_BEARING: u32 = 3u;
+const FEATURE_HEADING: u32 = 4u;
+const TARGET_BODY: u32 = 0u;
+const TARGET_LANDMARK: u32 = 1u;
+
+struct Feature {
+    kind: u32,
+    subject_kind: u32,
+    subject: u32,
+}
+
+fn wrap_angle(angle: f32) -> f32 {
+    let wrapped = angle - TAU * floor((angle + PI) / TAU);
+    return select(wrapped, wrapped - TAU, wrapped > PI);
+}
+
+fn distance(a: Body, b: Body) -> f32 {
+    return length(vec2<f32>(b.x - a.x, b.y - a.y));
+}
+
+fn line_of_sight(viewer: Body, x: f32, y: f32) -> f32 {
+    return atan2(y - viewer.y, x - viewer.x);
+}
+
+fn target_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {
+    if feature.subject_kind == TARGET_BODY {
+        let body = (*bodies)[feature.subject];
+        return vec2<f32>(body.x, body.y);
+    }
+    return (*landmarks)[feature.subject];
+}
+
+fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> f32 {
+    let own = (*bodies)[me];
+    if feature.kind == FEATURE_HEADING {
+        return own.heading;
+    }
+    let point = target_point(feature, bodies, landmarks);
+    switch feature.kind {
+        case FEATURE_DX: {
+            return point.x - own.x;
+        }
+        case FEATURE_DY: {
+            return point.y - own.y;
+        }
+        case FEATURE_DISTANCE: {
+            return length(point - vec2<f32>(own.x, own.y));
+        }
+        default: {
+            return line_of_sight(own, point.x, point.y);
+        }
+    }
+}
+
+fn advance_turn_rate(body: ptr<function, Body>, speed: f32, turn_rate: f32, dt: f32) {
+    let mid_heading = (*body).heading + 0.5 * turn_rate * dt;
+    (*body).x += speed * cos(mid_heading) * dt;
+    (*body).y += speed * sin(mid_heading) * dt;
+    (*body).heading = wrap_angle((*body).heading + turn_rate * dt);
+}
+
+fn advance_heading(body: ptr<function, Body>, speed: f32, heading: f32, dt: f32) {
+    (*body).heading = wrap_angle(heading);
+    (*body).x += speed * cos((*body).heading) * dt;
+    (*body).y += speed * sin((*body).heading) * dt;
+}
+
+// Moves every body one step from `before` into `after`; scripted bodies aim at `before`.
+fn advance_bodies(
+    speeds: ptr<function, array<f32, BODIES>>,
+    drives: ptr<function, array<Drive, BODIES>>,
+    actions: ptr<function, array<f32, BODIES>>,
+    dt: f32,
+    before: ptr<function, array<Body, BODIES>>,
+    after: ptr<function, array<Body, BODIES>>,
+) {
+    for (var b = 0u; b < BODIES; b += 1u) {
+        var body = (*before)[b];
+        let drive = (*drives)[b];
+        switch drive.kind {
+            case DRIVE_TURN_RATE: {
+                let omega = clamp((*actions)[b], -drive.max_turn_rate, drive.max_turn_rate);
+                advance_turn_rate(&body, (*speeds)[b], omega, dt);
+            }
+            case DRIVE_HEADING: {
+                advance_heading(&body, (*speeds)[b], (*actions)[b], dt);
+            }
+            default: {
+                let pursued = (*before)[drive.subject];
+                let aim = line_of_sight((*before)[b], pursued.x, pursued.y);
+                advance_heading(&body, (*speeds)[b], aim, dt);
+            }
+        }
+        (*after)[b] = body;
+    }
+}

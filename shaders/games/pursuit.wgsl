@@ -1,0 +1,57 @@
+// Pursuit–evasion (§4.1), the twin of `src/games/pursuit.rs`: body 0 is the evader, bodies
+// 1.. are pure-pursuit pursuers. Parameters come from `game_param(i)` in the order of
+// `Pursuit::gpu_params`; `jitter` and `game_param` are the kernel's.
+
+const EVADER: u32 = 0u;
+const PURSUIT_CAPTURE_RADIUS: u32 = 0u;
+const PURSUIT_ESCAPE_RADIUS: u32 = 1u;
+const PURSUIT_PENALTY: u32 = 2u;
+const PURSUIT_EVADER_START: u32 = 3u;
+const PURSUIT_START_JITTER: u32 = 6u;
+const PURSUIT_PURSUER_STARTS: u32 = 7u;
+
+fn start(stream: TrialStream, episode: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    let spread = game_param(PURSUIT_START_JITTER);
+    let evader_jitter = jitter(stream, EVADER, episode);
+    (*bodies)[EVADER] = Body(
+        game_param(PURSUIT_EVADER_START) + spread * evader_jitter.x,
+        game_param(PURSUIT_EVADER_START + 1u) + spread * evader_jitter.y,
+        game_param(PURSUIT_EVADER_START + 2u),
+    );
+    let evader = (*bodies)[EVADER];
+    for (var b = 1u; b < BODIES; b += 1u) {
+        let j = jitter(stream, b, episode);
+        let at = PURSUIT_PURSUER_STARTS + 2u * (b - 1u);
+        var pursuer = Body(game_param(at) + spread * j.x, game_param(at + 1u) + spread * j.y, 0.0);
+        pursuer.heading = line_of_sight(pursuer, evader.x, evader.y);
+        (*bodies)[b] = pursuer;
+    }
+}
+
+fn rewards(before: ptr<function, array<Body, BODIES>>, after: ptr<function, array<Body, BODIES>>, out: ptr<function, array<f32, LEARNERS>>) {
+    var gained = 0.0;
+    for (var b = 1u; b < BODIES; b += 1u) {
+        gained += distance((*after)[EVADER], (*after)[b]) - distance((*before)[EVADER], (*before)[b]);
+    }
+    (*out)[0] = gained - game_param(PURSUIT_PENALTY);
+}
+
+fn outcome(bodies: ptr<function, array<Body, BODIES>>) -> u32 {
+    var nearest = 3.4028235e38;
+    for (var b = 1u; b < BODIES; b += 1u) {
+        nearest = min(nearest, distance((*bodies)[EVADER], (*bodies)[b]));
+    }
+    if nearest < game_param(PURSUIT_CAPTURE_RADIUS) {
+        return OUTCOME_CAPTURE;
+    }
+    if nearest > game_param(PURSUIT_ESCAPE_RADIUS) {
+        return OUTCOME_ESCAPE;
+    }
+    return OUTCOME_RUNNING;
+}
+
+fn distances(bodies: ptr<function, array<Body, BODIES>>, out: ptr<function, array<f32, DISTANCES>>) {
+    for (var b = 1u; b < BODIES; b += 1u) {
+        (*out)[b - 1u] = distance((*bodies)[EVADER], (*bodies)[b]);
+    }
+}

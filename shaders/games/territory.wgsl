@@ -1,0 +1,75 @@
+// Guarding a territory (§4.2), the twin of `src/games/territory.rs`: body 0 is the invader,
+// bodies 1.. are guards, all learners (learner index = body index). Parameters come from
+// `game_param(i)` in the order of `Territory::gpu_params`; `jitter` and `game_param` are the
+// kernel's.
+
+const INVADER: u32 = 0u;
+const TERRITORY_CENTRE: u32 = 0u;
+const TERRITORY_RADIUS: u32 = 2u;
+const TERRITORY_CAPTURE_RADIUS: u32 = 3u;
+const TERRITORY_INVADER_START: u32 = 4u;
+const TERRITORY_START_JITTER: u32 = 6u;
+const TERRITORY_INVADER_TERRITORY_WEIGHT: u32 = 7u;
+const TERRITORY_GUARD_INVADER_WEIGHT: u32 = 8u;
+const TERRITORY_GUARD_TERRITORY_WEIGHT: u32 = 9u;
+const TERRITORY_GUARD_STARTS: u32 = 10u;
+
+// Index of guard g's weight J_g: after the guard starts.
+fn invader_guard_weight(guard: u32) -> f32 {
+    return game_param(TERRITORY_GUARD_STARTS + 2u * (BODIES - 1u) + guard - 1u);
+}
+
+fn to_territory(body: Body) -> f32 {
+    return length(vec2<f32>(game_param(TERRITORY_CENTRE) - body.x, game_param(TERRITORY_CENTRE + 1u) - body.y));
+}
+
+fn start(stream: TrialStream, episode: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    let spread = game_param(TERRITORY_START_JITTER);
+    let invader_jitter = jitter(stream, INVADER, episode);
+    (*bodies)[INVADER] = Body(
+        game_param(TERRITORY_INVADER_START) + spread * invader_jitter.x,
+        game_param(TERRITORY_INVADER_START + 1u) + spread * invader_jitter.y,
+        0.0,
+    );
+    let invader = (*bodies)[INVADER];
+    for (var g = 1u; g < BODIES; g += 1u) {
+        let j = jitter(stream, g, episode);
+        let at = TERRITORY_GUARD_STARTS + 2u * (g - 1u);
+        var guard = Body(game_param(at) + spread * j.x, game_param(at + 1u) + spread * j.y, 0.0);
+        guard.heading = line_of_sight(guard, invader.x, invader.y);
+        (*bodies)[g] = guard;
+    }
+    let first_guard = (*bodies)[1];
+    (*bodies)[INVADER].heading = line_of_sight(invader, first_guard.x, first_guard.y);
+}
+
+fn rewards(before: ptr<function, array<Body, BODIES>>, after: ptr<function, array<Body, BODIES>>, out: ptr<function, array<f32, LEARNERS>>) {
+    let territory_gain = to_territory((*before)[INVADER]) - to_territory((*after)[INVADER]);
+    var invader = game_param(TERRITORY_INVADER_TERRITORY_WEIGHT) * territory_gain;
+    for (var g = 1u; g < BODIES; g += 1u) {
+        let closing = distance((*before)[INVADER], (*before)[g]) - distance((*after)[INVADER], (*after)[g]);
+        invader -= invader_guard_weight(g) * closing;
+        (*out)[g] = game_param(TERRITORY_GUARD_INVADER_WEIGHT) * closing
+            + game_param(TERRITORY_GUARD_TERRITORY_WEIGHT) * (to_territory((*before)[g]) - to_territory((*after)[g]));
+    }
+    (*out)[INVADER] = invader;
+}
+
+fn outcome(bodies: ptr<function, array<Body, BODIES>>) -> u32 {
+    for (var g = 1u; g < BODIES; g += 1u) {
+        if distance((*bodies)[INVADER], (*bodies)[g]) < game_param(TERRITORY_CAPTURE_RADIUS) {
+            return OUTCOME_CAPTURE;
+        }
+    }
+    if to_territory((*bodies)[INVADER]) < game_param(TERRITORY_RADIUS) {
+        return OUTCOME_REACH;
+    }
+    return OUTCOME_RUNNING;
+}
+
+fn distances(bodies: ptr<function, array<Body, BODIES>>, out: ptr<function, array<f32, DISTANCES>>) {
+    (*out)[0] = to_territory((*bodies)[INVADER]);
+    for (var g = 1u; g < BODIES; g += 1u) {
+        (*out)[g] = distance((*bodies)[INVADER], (*bodies)[g]);
+    }
+}

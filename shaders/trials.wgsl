@@ -1,0 +1,349 @@
+// The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
+// the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
+// fuzzy.wgsl, facl.wgsl, games/common.wgsl and one game's shader.
+//
+// A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each; lane `corner` of a
+// trial owns corner `corner` of every controller's fired-rule hypercube. Every lane of a trial
+// steps the same game state in its own registers (same inputs, same operations, same result),
+// so nothing but the u/V reductions goes through shared memory. One dispatch runs up to
+// `control.steps` steps; finished episodes start the next one in place and leave a record
+// for the host, which drains the records between dispatch batches. A trial pauses until the
+// next drain when its record slots are full or a recorded episode (trajectory) just ended.
+
+const OUTCOME_RUNNING: u32 = 0u;
+const OUTCOME_ESCAPE: u32 = 1u;
+const OUTCOME_CAPTURE: u32 = 2u;
+const OUTCOME_REACH: u32 = 3u;
+const OUTCOME_CAP: u32 = 4u;
+
+const STATUS_RUNNING: u32 = 0u;
+const STATUS_FINISHED: u32 = 1u;
+const STATUS_DIVERGED: u32 = 2u;
+
+struct Control {
+    steps: u32,
+    batch_trials: u32,
+    record_capacity: u32,
+    words_per_binding: u32,
+    trajectory_stride: u32,
+    records_base: u32,
+    padding0: u32,
+    padding1: u32,
+}
+
+@group(0) @binding(0) var<uniform> control: Control;
+@group(0) @binding(1) var<storage, read> params: array<u32>;
+@group(0) @binding(2) var<storage, read_write> states: array<u32>;
+@group(0) @binding(3) var<storage, read_write> records: array<u32>;
+@group(0) @binding(4) var<storage, read_write> trajectories: array<f32>;
+// A batch's weights, split over four bindings so that no binding exceeds the adapter's limit.
+@group(0) @binding(5) var<storage, read_write> weights0: array<f32>;
+@group(0) @binding(6) var<storage, read_write> weights1: array<f32>;
+@group(0) @binding(7) var<storage, read_write> weights2: array<f32>;
+@group(0) @binding(8) var<storage, read_write> weights3: array<f32>;
+
+fn weight_load(word: u32) -> f32 {
+    let binding = word / control.words_per_binding;
+    let offset = word - binding * control.words_per_binding;
+    switch binding {
+        case 0u: { return weights0[offset]; }
+        case 1u: { return weights1[offset]; }
+        case 2u: { return weights2[offset]; }
+        default: { return weights3[offset]; }
+    }
+}
+
+fn weight_store(word: u32, value: f32) {
+    let binding = word / control.words_per_binding;
+    let offset = word - binding * control.words_per_binding;
+    switch binding {
+        case 0u: { weights0[offset] = value; }
+        case 1u: { weights1[offset] = value; }
+        case 2u: { weights2[offset] = value; }
+        default: { weights3[offset] = value; }
+    }
+}
+
+// First word of the parameters of this lane's trial.
+var<private> trial_block: u32;
+
+fn trial_u32(i: u32) -> u32 {
+    return params[trial_block + i];
+}
+
+fn trial_f32(i: u32) -> f32 {
+    return bitcast<f32>(params[trial_block + i]);
+}
+
+fn game_param(i: u32) -> f32 {
+    return trial_f32(P_GAME + i);
+}
+
+// The stream draws of one trial (cpu.rs `TrialStream`).
+struct TrialStream {
+    key: vec2<u32>,
+    trial: u32,
+}
+
+fn jitter(stream: TrialStream, body: u32, episode: u32) -> vec2<f32> {
+    let block = stream_block(stream.key, stream.trial, body, episode, JITTER_STEP);
+    return vec2<f32>(symmetric_unit(block.x), symmetric_unit(block.y));
+}
+
+fn exploration(stream: TrialStream, body: u32, episode: u32, step: u32) -> f32 {
+    return gaussian(stream_block(stream.key, stream.trial, body, episode, step));
+}
+
+fn is_terminal(outcome: u32) -> bool {
+    return outcome == OUTCOME_ESCAPE || outcome == OUTCOME_CAPTURE || outcome == OUTCOME_REACH;
+}
+
+// WGSL has no isfinite: a float is finite unless its exponent bits are all set.
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7F800000u) != 0x7F800000u;
+}
+
+fn learner_layout(l: u32, field: u32) -> u32 {
+    return params[LAYOUT_LEARNERS + l * LEARNER_LAYOUT_STRIDE + field];
+}
+
+fn input_layout(l: u32, i: u32, field: u32) -> u32 {
+    return learner_layout(l, L_INPUTS + i * INPUT_LAYOUT_STRIDE + field);
+}
+
+fn learner_rule_base(l: u32) -> RuleBase {
+    var rule_base: RuleBase;
+    rule_base.inputs = learner_layout(l, L_INPUT_COUNT);
+    for (var i = 0u; i < MAX_INPUTS; i += 1u) {
+        let ranges = P_LEARNERS + l * P_LEARNER_STRIDE + P_RANGES + 2u * i;
+        rule_base.grids[i] = InputGrid(input_layout(l, i, I_MFS), trial_f32(ranges), trial_f32(ranges + 1u));
+        rule_base.strides[i] = input_layout(l, i, I_STRIDE);
+    }
+    return rule_base;
+}
+
+fn learner_hyper(l: u32) -> Hyper {
+    let at = P_LEARNERS + l * P_LEARNER_STRIDE;
+    return Hyper(trial_f32(at), trial_f32(at + 1u), trial_f32(at + 2u), trial_f32(at + 3u), trial_f32(at + 4u), trial_f32(at + 5u), trial_f32(at + 6u));
+}
+
+// Observation of learner `l` (cpu.rs `observe_and_fire`, before the firing).
+fn observe_inputs(l: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> array<f32, MAX_INPUTS> {
+    var x: array<f32, MAX_INPUTS>;
+    let me = learner_layout(l, L_BODY);
+    for (var i = 0u; i < learner_layout(l, L_INPUT_COUNT); i += 1u) {
+        let feature = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
+        x[i] = observe(feature, me, bodies, landmarks);
+    }
+    return x;
+}
+
+fn is_recorded(episode: u32) -> bool {
+    let first = trial_u32(P_RECORD_LIST);
+    for (var k = 0u; k < trial_u32(P_RECORD_COUNT); k += 1u) {
+        if params[first + k] == episode {
+            return true;
+        }
+    }
+    return false;
+}
+
+fn write_trajectory_point(step: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    let base = trial_u32(P_TRAJECTORY_SLOT) * control.trajectory_stride + step * 3u * BODIES;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        let body = (*bodies)[b];
+        trajectories[base + 3u * b] = body.x;
+        trajectories[base + 3u * b + 1u] = body.y;
+        trajectories[base + 3u * b + 2u] = body.heading;
+    }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main(
+    @builtin(local_invocation_index) lane: u32,
+    @builtin(workgroup_id) group: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let corner = lane % LANES_PER_TRIAL;
+    let local_trial = (group.x + group.y * groups.x) * TRIALS_PER_GROUP + lane / LANES_PER_TRIAL;
+    let in_batch = local_trial < control.batch_trials;
+    // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
+    // the barriers of `evaluate`.
+    let t = min(local_trial, control.batch_trials - 1u);
+    trial_block = TRIAL_PARAMS_BASE + t * TRIAL_PARAM_STRIDE;
+
+    let stream = TrialStream(vec2<u32>(trial_u32(P_SEED), trial_u32(P_SEED + 1u)), trial_u32(P_TRIAL));
+    let max_steps = trial_u32(P_MAX_STEPS);
+    let episodes = trial_u32(P_EPISODES);
+    let dt = trial_f32(P_DT);
+    var speeds: array<f32, BODIES>;
+    var drives: array<Drive, BODIES>;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        speeds[b] = trial_f32(P_BODIES + 2u * b);
+        drives[b] = Drive(params[LAYOUT_DRIVES + 2u * b], params[LAYOUT_DRIVES + 2u * b + 1u], trial_f32(P_BODIES + 2u * b + 1u));
+    }
+    var landmarks: array<vec2<f32>, LANDMARK_SLOTS>;
+    for (var k = 0u; k < LANDMARK_SLOTS; k += 1u) {
+        landmarks[k] = vec2<f32>(trial_f32(P_LANDMARKS + 2u * k), trial_f32(P_LANDMARKS + 2u * k + 1u));
+    }
+    var rule_bases: array<RuleBase, LEARNERS>;
+    var hypers: array<Hyper, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        rule_bases[l] = learner_rule_base(l);
+        hypers[l] = learner_hyper(l);
+    }
+
+    let state = t * STATE_STRIDE;
+    var episode = states[state + S_EPISODE];
+    var step = states[state + S_STEP];
+    var status = states[state + S_STATUS];
+    var bodies: array<Body, BODIES>;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        let at = state + S_BODIES + 3u * b;
+        bodies[b] = Body(bitcast<f32>(states[at]), bitcast<f32>(states[at + 1u]), bitcast<f32>(states[at + 2u]));
+    }
+    var returns: array<f32, LEARNERS>;
+    var rates: array<Rates, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        returns[l] = bitcast<f32>(states[state + S_RETURNS + l]);
+        rates[l] = episode_rates(hypers[l], episode);
+    }
+    var record_count = records[t];
+    var recorded = is_recorded(episode);
+    let weight_base = t * TRIAL_WEIGHT_WORDS;
+    var live = in_batch && status == STATUS_RUNNING && record_count < control.record_capacity;
+
+    for (var s = 0u; s < control.steps; s += 1u) {
+        if live && step == 0u {
+            start(stream, episode, &bodies);
+            recorded = is_recorded(episode);
+            for (var l = 0u; l < LEARNERS; l += 1u) {
+                rates[l] = episode_rates(hypers[l], episode);
+                returns[l] = 0.0;
+            }
+            if recorded && corner == 0u {
+                write_trajectory_point(0u, &bodies);
+            }
+        }
+
+        // Act: u and V with the current weights, exploration noise, all learners at once.
+        var fired: array<FiredRule, LEARNERS>;
+        var values: array<f32, LEARNERS>;
+        var noises: array<f32, LEARNERS>;
+        var actions: array<f32, BODIES>;
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
+            let rule_count = learner_layout(l, L_RULES);
+            var contribution = vec2<f32>(0.0);
+            if live && corner < (1u << rule_bases[l].inputs) {
+                fired[l] = fire(rule_bases[l], observe_inputs(l, &bodies, &landmarks), corner);
+                let consequents = vec2<f32>(weight_load(rules_at + rule_count + fired[l].index), weight_load(rules_at + fired[l].index));
+                contribution = fired[l].strength * consequents;
+            }
+            let output = evaluate(lane, contribution);
+            let body = learner_layout(l, L_BODY);
+            values[l] = output.y;
+            noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
+            actions[body] = output.x + noises[l];
+        }
+        var next: array<Body, BODIES>;
+        advance_bodies(&speeds, &drives, &actions, dt, &bodies, &next);
+        var reward: array<f32, LEARNERS>;
+        rewards(&bodies, &next, &reward);
+        let result = outcome(&next);
+        let terminal = is_terminal(result);
+        step += 1u;
+
+        // Learn: V(x_{t+1}) with the weights not yet updated, δ, then each lane its own rule.
+        var diverged = false;
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
+            let rule_count = learner_layout(l, L_RULES);
+            let has_rule = corner < (1u << rule_bases[l].inputs);
+            var contribution = vec2<f32>(0.0);
+            if live && !terminal && has_rule {
+                let fired_next = fire(rule_bases[l], observe_inputs(l, &next, &landmarks), corner);
+                contribution = vec2<f32>(0.0, fired_next.strength * weight_load(rules_at + fired_next.index));
+            }
+            let next_value = evaluate(lane, contribution).y;
+            if live && !diverged {
+                let delta = td_error(reward[l], hypers[l].gamma, select(next_value, 0.0, terminal), values[l]);
+                if has_rule {
+                    let actor_word = rules_at + rule_count + fired[l].index;
+                    let critic_word = rules_at + fired[l].index;
+                    let updated = update(fired[l], rates[l], delta, noises[l], vec2<f32>(weight_load(actor_word), weight_load(critic_word)));
+                    weight_store(actor_word, updated.x);
+                    weight_store(critic_word, updated.y);
+                }
+                returns[l] += reward[l];
+                let action = actions[learner_layout(l, L_BODY)];
+                if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
+                    diverged = true;
+                    if corner == 0u {
+                        states[state + S_DIVERGED_LEARNER] = l;
+                        states[state + S_DIVERGED_EPISODE] = episode;
+                        states[state + S_DIVERGED_STEP] = step;
+                    }
+                }
+            }
+        }
+        // The next step reads rules that other lanes of the trial have just written.
+        storageBarrier();
+
+        if live && diverged {
+            status = STATUS_DIVERGED;
+            live = false;
+        } else if live {
+            bodies = next;
+            if recorded && corner == 0u {
+                write_trajectory_point(step, &bodies);
+            }
+            if terminal || step >= max_steps {
+                if corner == 0u {
+                    let at = control.records_base + (t * control.record_capacity + record_count) * RECORD_STRIDE;
+                    records[at + R_EPISODE] = episode;
+                    records[at + R_STEPS] = step;
+                    records[at + R_OUTCOME] = select(OUTCOME_CAP, result, terminal);
+                    for (var l = 0u; l < LEARNERS; l += 1u) {
+                        records[at + R_RETURNS + l] = bitcast<u32>(returns[l]);
+                    }
+                    var ends: array<f32, DISTANCES>;
+                    distances(&bodies, &ends);
+                    for (var k = 0u; k < DISTANCES; k += 1u) {
+                        records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
+                    }
+                    for (var b = 0u; b < BODIES; b += 1u) {
+                        records[at + R_BODIES + 3u * b] = bitcast<u32>(bodies[b].x);
+                        records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>(bodies[b].y);
+                        records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>(bodies[b].heading);
+                    }
+                }
+                record_count += 1u;
+                episode += 1u;
+                step = 0u;
+                if episode >= episodes {
+                    status = STATUS_FINISHED;
+                    live = false;
+                } else if recorded || record_count >= control.record_capacity {
+                    live = false;
+                }
+            }
+        }
+    }
+
+    if in_batch && corner == 0u {
+        states[state + S_EPISODE] = episode;
+        states[state + S_STEP] = step;
+        states[state + S_STATUS] = status;
+        for (var b = 0u; b < BODIES; b += 1u) {
+            let at = state + S_BODIES + 3u * b;
+            states[at] = bitcast<u32>(bodies[b].x);
+            states[at + 1u] = bitcast<u32>(bodies[b].y);
+            states[at + 2u] = bitcast<u32>(bodies[b].heading);
+        }
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            states[state + S_RETURNS + l] = bitcast<u32>(returns[l]);
+        }
+        records[t] = record_count;
+    }
+}

@@ -1,0 +1,194 @@
+//! Adapter selection and device creation. Honours `WGPU_BACKEND` (which backends to look at,
+//! read by wgpu's `Backends::from_env`) and `WGPU_ADAPTER_NAME` (a case-insensitive part of the
+//! adapter's name); otherwise the engine prefers a discrete GPU, then integrated, virtual and
+//! finally software (CPU) adapters.
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+
+/// Storage buffers the kernel binds in one shader stage (see `shaders/trials.wgsl`).
+pub const STORAGE_BUFFERS: u32 = 8;
+
+/// The limits the engine plans with.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AdapterLimits {
+    pub max_storage_buffer_binding_size: u64,
+    pub max_buffer_size: u64,
+    pub max_storage_buffers_per_shader_stage: u32,
+    pub max_compute_invocations_per_workgroup: u32,
+    pub max_compute_workgroup_size_x: u32,
+    pub max_compute_workgroups_per_dimension: u32,
+    pub max_compute_workgroup_storage_size: u32,
+}
+
+impl AdapterLimits {
+    fn of(limits: &wgpu::Limits) -> Self {
+        Self {
+            max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
+            max_buffer_size: limits.max_buffer_size,
+            max_storage_buffers_per_shader_stage: limits.max_storage_buffers_per_shader_stage,
+            max_compute_invocations_per_workgroup: limits.max_compute_invocations_per_workgroup,
+            max_compute_workgroup_size_x: limits.max_compute_workgroup_size_x,
+            max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
+            max_compute_workgroup_storage_size: limits.max_compute_workgroup_storage_size,
+        }
+    }
+}
+
+/// What wgpu reports about one adapter and what the engine makes of it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AdapterReport {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub limits: AdapterLimits,
+    /// Why the engine cannot use it, if it cannot.
+    pub unusable: Option<String>,
+    /// Whether the engine would pick it (given WGPU_BACKEND and WGPU_ADAPTER_NAME).
+    pub selected: bool,
+}
+
+fn instance() -> wgpu::Instance {
+    let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle();
+    descriptor.backends = wgpu::Backends::all();
+    // `with_env` narrows the backends to WGPU_BACKEND when it is set.
+    wgpu::Instance::new(descriptor.with_env())
+}
+
+fn unusable(adapter: &wgpu::Adapter) -> Option<String> {
+    let limits = adapter.limits();
+    if !adapter
+        .get_downlevel_capabilities()
+        .flags
+        .contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+    {
+        return Some("no compute shaders".into());
+    }
+    if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS {
+        return Some(format!(
+            "binds {} storage buffers per stage, the kernel needs {STORAGE_BUFFERS}",
+            limits.max_storage_buffers_per_shader_stage
+        ));
+    }
+    None
+}
+
+/// Rank of a device type: lower is preferred.
+fn preference(device_type: wgpu::DeviceType) -> u8 {
+    match device_type {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Cpu => 3,
+        wgpu::DeviceType::Other => 4,
+    }
+}
+
+/// Index of the adapter the engine picks among `adapters`, or why none.
+fn choose(adapters: &[wgpu::Adapter]) -> std::result::Result<usize, String> {
+    let wanted = std::env::var("WGPU_ADAPTER_NAME").ok().map(|n| n.to_lowercase());
+    let candidates = adapters.iter().enumerate().filter(|(_, a)| unusable(a).is_none());
+    let chosen = match &wanted {
+        Some(name) => candidates
+            .filter(|(_, a)| a.get_info().name.to_lowercase().contains(name))
+            .min_by_key(|(_, a)| preference(a.get_info().device_type)),
+        None => candidates.min_by_key(|(_, a)| preference(a.get_info().device_type)),
+    };
+    chosen.map(|(i, _)| i).ok_or_else(|| {
+        let seen: Vec<String> = adapters
+            .iter()
+            .map(|a| {
+                let info = a.get_info();
+                format!("{} ({})", info.name, info.backend)
+            })
+            .collect();
+        let seen = if seen.is_empty() { "none".to_string() } else { seen.join(", ") };
+        match wanted {
+            Some(name) => format!("no usable GPU adapter matches WGPU_ADAPTER_NAME={name:?}; adapters seen: {seen}"),
+            None => format!("no usable GPU adapter; adapters seen: {seen}"),
+        }
+    })
+}
+
+fn enumerate() -> Vec<wgpu::Adapter> {
+    pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
+}
+
+/// Every adapter wgpu sees (within WGPU_BACKEND), and which one the engine would pick.
+pub fn list_adapters() -> Vec<AdapterReport> {
+    let adapters = enumerate();
+    let chosen = choose(&adapters).ok();
+    adapters
+        .iter()
+        .enumerate()
+        .map(|(i, adapter)| report(adapter, chosen == Some(i)))
+        .collect()
+}
+
+fn report(adapter: &wgpu::Adapter, selected: bool) -> AdapterReport {
+    let info = adapter.get_info();
+    AdapterReport {
+        name: info.name,
+        backend: info.backend.to_string(),
+        device_type: format!("{:?}", info.device_type),
+        driver: info.driver,
+        driver_info: info.driver_info,
+        limits: AdapterLimits::of(&adapter.limits()),
+        unusable: unusable(adapter),
+        selected,
+    }
+}
+
+/// An open device on the chosen adapter, with the adapter's full limits granted.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub limits: wgpu::Limits,
+    pub report: AdapterReport,
+}
+
+impl Gpu {
+    /// Opens the adapter the engine picks; `Error::Run` says why when there is none.
+    pub fn open() -> Result<Self> {
+        let adapters = enumerate();
+        let index = choose(&adapters).map_err(Error::Run)?;
+        let adapter = &adapters[index];
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("facl"),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::Run(format!("opening GPU device {}: {e}", adapter.get_info().name)))?;
+        Ok(Self {
+            device,
+            queue,
+            limits,
+            report: report(adapter, true),
+        })
+    }
+
+    /// Compiles a compute pipeline, turning WGSL and validation errors into `Error::Run`.
+    pub fn compute_pipeline(&self, label: &str, source: &str, entry_point: &str) -> Result<wgpu::ComputePipeline> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(label),
+            layout: None,
+            module: &module,
+            entry_point: Some(entry_point),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        match pollster::block_on(scope.pop()) {
+            Some(error) => Err(Error::Run(format!("compiling the {label} shader: {error}"))),
+            None => Ok(pipeline),
+        }
+    }
+}

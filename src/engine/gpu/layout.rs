@@ -1,0 +1,299 @@
+//! The kernel's shape and buffer layouts, and the WGSL it is composed from.
+//!
+//! Everything the kernel indexes by (sizes, word offsets into the parameter, state and record
+//! buffers) is computed here once and emitted as WGSL constants in a header that precedes the
+//! shader files, so the host and the kernel cannot disagree on a layout.
+
+use std::fmt::Write;
+
+use crate::config::Task;
+use crate::engine::TrialJob;
+use crate::fuzzy::MAX_INPUTS;
+use crate::games::{Drive, Feature, Target};
+use crate::noise;
+
+/// The shader files in composition order; the game's own shader follows them.
+const SHADERS: [&str; 4] = [
+    include_str!("../../../shaders/noise.wgsl"),
+    include_str!("../../../shaders/fuzzy.wgsl"),
+    include_str!("../../../shaders/facl.wgsl"),
+    include_str!("../../../shaders/games/common.wgsl"),
+];
+const KERNEL: &str = include_str!("../../../shaders/trials.wgsl");
+
+/// Words per learner of the structural layout: body, input count, rules, weight offset, inputs.
+const LEARNER_LAYOUT_STRIDE: usize = 4 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
+/// Words per input of the structural layout: MF count, stride, feature, target kind, target.
+const INPUT_LAYOUT_STRIDE: usize = 5;
+/// Words of a trial's parameter block before the per-body values.
+const TRIAL_HEADER_WORDS: usize = 9;
+/// Words per learner of a trial's parameters: seven hyperparameters, then (lo, hi) per input.
+const LEARNER_PARAM_STRIDE: usize = 7 + 2 * MAX_INPUTS;
+/// Words of a trial's state before its bodies: episode, step, status, divergence (3).
+const STATE_HEADER_WORDS: usize = 6;
+/// Words of an episode record before its returns: episode, steps, outcome.
+const RECORD_HEADER_WORDS: usize = 3;
+
+/// What a compiled kernel depends on. Jobs whose tasks give equal shapes share one kernel and
+/// one set of buffers; any numeric value (speeds, ranges, rates, rewards) may differ per trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    game_wgsl: &'static str,
+    game_params: usize,
+    distances: usize,
+    landmarks: usize,
+    /// The structural words: drives per body, then per learner its inputs and rule grid.
+    structure: Vec<u32>,
+    pub bodies: usize,
+    pub learners: usize,
+    /// Rules of each learner's controllers.
+    pub rules: Vec<usize>,
+    /// Fired rules of the largest controller: the lanes one trial needs.
+    pub lanes_per_trial: usize,
+}
+
+impl Shape {
+    pub fn of(task: &Task) -> Self {
+        let game = task.game.as_game();
+        let mut structure = Vec::new();
+        for drive in &task.drives {
+            structure.extend(match *drive {
+                Drive::TurnRate { .. } => [0, 0],
+                Drive::Heading => [1, 0],
+                Drive::PurePursuit { target } => [2, target as u32],
+            });
+        }
+        let mut weight_offset = 0u32;
+        for learner in &task.learners {
+            let rb = &learner.rule_base;
+            structure.extend([learner.body as u32, rb.inputs.len() as u32, rb.rules as u32, weight_offset]);
+            for i in 0..MAX_INPUTS {
+                match (rb.inputs.get(i), learner.features.get(i)) {
+                    (Some(input), Some(&feature)) => {
+                        let (kind, target) = feature_code(feature);
+                        let (target_kind, target) = target_code(target);
+                        structure.extend([input.mfs, rb.strides[i], kind, target_kind, target]);
+                    }
+                    _ => structure.extend([2, 0, 0, 0, 0]),
+                }
+            }
+            weight_offset += 2 * rb.rules as u32;
+        }
+        let lanes_per_trial = task.learners.iter().map(|l| l.rule_base.fired_count()).max().unwrap_or(1);
+        Self {
+            game_wgsl: game.wgsl(),
+            game_params: game.gpu_params().len(),
+            distances: game.distance_names().len(),
+            landmarks: game.landmarks().len(),
+            structure,
+            bodies: game.bodies().len(),
+            learners: task.learners.len(),
+            rules: task.learners.iter().map(|l| l.rule_base.rules).collect(),
+            lanes_per_trial,
+        }
+    }
+
+    /// f32 words of one trial's weights: critic then actor of every learner.
+    pub fn trial_weight_words(&self) -> u64 {
+        self.rules.iter().map(|&r| 2 * r as u64).sum()
+    }
+
+    /// Word offset of learner `l`'s critic inside a trial's weights (its actor follows).
+    pub fn weight_offset(&self, l: usize) -> usize {
+        self.rules[..l].iter().map(|&r| 2 * r).sum()
+    }
+
+    fn landmark_slots(&self) -> usize {
+        self.landmarks.max(1)
+    }
+
+    pub fn layout_words(&self) -> usize {
+        self.structure.len()
+    }
+
+    fn p_bodies(&self) -> usize {
+        TRIAL_HEADER_WORDS
+    }
+
+    fn p_landmarks(&self) -> usize {
+        self.p_bodies() + 2 * self.bodies
+    }
+
+    fn p_learners(&self) -> usize {
+        self.p_landmarks() + 2 * self.landmark_slots()
+    }
+
+    fn p_game(&self) -> usize {
+        self.p_learners() + self.learners * LEARNER_PARAM_STRIDE
+    }
+
+    pub fn trial_param_stride(&self) -> usize {
+        self.p_game() + self.game_params
+    }
+
+    pub fn state_stride(&self) -> usize {
+        STATE_HEADER_WORDS + 3 * self.bodies + self.learners
+    }
+
+    fn r_distances(&self) -> usize {
+        RECORD_HEADER_WORDS + self.learners
+    }
+
+    fn r_bodies(&self) -> usize {
+        self.r_distances() + self.distances
+    }
+
+    pub fn record_stride(&self) -> usize {
+        self.r_bodies() + 3 * self.bodies
+    }
+
+    pub fn trajectory_stride(&self, max_steps: u32) -> usize {
+        (max_steps as usize + 1) * 3 * self.bodies
+    }
+
+    /// The WGSL constants of this shape and workgroup packing.
+    fn header(&self, trials_per_group: usize) -> String {
+        let consts = [
+            ("WORKGROUP_SIZE", trials_per_group * self.lanes_per_trial),
+            ("LANES_PER_TRIAL", self.lanes_per_trial),
+            ("TRIALS_PER_GROUP", trials_per_group),
+            ("BODIES", self.bodies),
+            ("LEARNERS", self.learners),
+            ("LANDMARK_SLOTS", self.landmark_slots()),
+            ("DISTANCES", self.distances),
+            ("LAYOUT_DRIVES", 0),
+            ("LAYOUT_LEARNERS", 2 * self.bodies),
+            ("LEARNER_LAYOUT_STRIDE", LEARNER_LAYOUT_STRIDE),
+            ("L_BODY", 0),
+            ("L_INPUT_COUNT", 1),
+            ("L_RULES", 2),
+            ("L_WEIGHT_OFFSET", 3),
+            ("L_INPUTS", 4),
+            ("INPUT_LAYOUT_STRIDE", INPUT_LAYOUT_STRIDE),
+            ("I_MFS", 0),
+            ("I_STRIDE", 1),
+            ("I_FEATURE", 2),
+            ("I_TARGET_KIND", 3),
+            ("I_TARGET", 4),
+            ("TRIAL_PARAMS_BASE", self.layout_words()),
+            ("TRIAL_PARAM_STRIDE", self.trial_param_stride()),
+            ("P_TRIAL", 0),
+            ("P_SEED", 1),
+            ("P_MAX_STEPS", 3),
+            ("P_EPISODES", 4),
+            ("P_DT", 5),
+            ("P_RECORD_LIST", 6),
+            ("P_RECORD_COUNT", 7),
+            ("P_TRAJECTORY_SLOT", 8),
+            ("P_BODIES", self.p_bodies()),
+            ("P_LANDMARKS", self.p_landmarks()),
+            ("P_LEARNERS", self.p_learners()),
+            ("P_LEARNER_STRIDE", LEARNER_PARAM_STRIDE),
+            ("P_RANGES", 7),
+            ("P_GAME", self.p_game()),
+            ("TRIAL_WEIGHT_WORDS", self.trial_weight_words() as usize),
+            ("STATE_STRIDE", self.state_stride()),
+            ("S_EPISODE", 0),
+            ("S_STEP", 1),
+            ("S_STATUS", 2),
+            ("S_DIVERGED_LEARNER", 3),
+            ("S_DIVERGED_EPISODE", 4),
+            ("S_DIVERGED_STEP", 5),
+            ("S_BODIES", STATE_HEADER_WORDS),
+            ("S_RETURNS", STATE_HEADER_WORDS + 3 * self.bodies),
+            ("RECORD_STRIDE", self.record_stride()),
+            ("R_EPISODE", 0),
+            ("R_STEPS", 1),
+            ("R_OUTCOME", 2),
+            ("R_RETURNS", RECORD_HEADER_WORDS),
+            ("R_DISTANCES", self.r_distances()),
+            ("R_BODIES", self.r_bodies()),
+        ];
+        let mut header = String::from("// Generated by src/engine/gpu/layout.rs for one task shape.\n");
+        for (name, value) in consts {
+            writeln!(header, "const {name}: u32 = {value}u;").expect("writing to a String");
+        }
+        header
+    }
+
+    /// The whole kernel: header, the shared shader files, the game's shader, the kernel.
+    pub fn kernel_source(&self, trials_per_group: usize) -> String {
+        let mut source = self.header(trials_per_group);
+        for part in SHADERS.iter().chain([&self.game_wgsl, &KERNEL]) {
+            source.push('\n');
+            source.push_str(part);
+        }
+        source
+    }
+
+    /// The parameter buffer of a batch: structure, one block per trial, then the lists of
+    /// recorded episodes. `trajectory_slots[k]` is trial k's slot (`u32::MAX`: none).
+    pub fn params(&self, jobs: &[&TrialJob], trajectory_slots: &[u32]) -> Vec<u32> {
+        let stride = self.trial_param_stride();
+        let blocks_end = self.layout_words() + jobs.len() * stride;
+        let mut words = self.structure.clone();
+        let mut lists = Vec::new();
+        for (job, &slot) in jobs.iter().zip(trajectory_slots) {
+            let task = job.task;
+            let run = task.run();
+            let game = task.game.as_game();
+            let key = noise::seed_key(run.seed);
+            let list_start = (blocks_end + lists.len()) as u32;
+            lists.extend_from_slice(job.record);
+            let mut block = vec![
+                job.trial,
+                key[0],
+                key[1],
+                run.max_steps,
+                run.episodes,
+                run.dt.to_bits(),
+                list_start,
+                job.record.len() as u32,
+                slot,
+            ];
+            for (spec, drive) in game.bodies().iter().zip(&task.drives) {
+                let limit = match *drive {
+                    // f32::MAX rather than infinity: a clamp to it is the same for finite actions.
+                    Drive::TurnRate { max_turn_rate } => max_turn_rate.min(f32::MAX),
+                    _ => 0.0,
+                };
+                block.extend([spec.speed.to_bits(), limit.to_bits()]);
+            }
+            for k in 0..self.landmark_slots() {
+                let point = game.landmarks().get(k).map_or([0.0, 0.0], |l| [l.x, l.y]);
+                block.extend(point.map(f32::to_bits));
+            }
+            for learner in &task.learners {
+                let h = &learner.hyper;
+                let hyper = [h.alpha0, h.beta0, h.gamma, h.sigma0, h.alpha_decay, h.beta_decay, h.sigma_decay];
+                block.extend(hyper.map(f32::to_bits));
+                for i in 0..MAX_INPUTS {
+                    let range = learner.rule_base.inputs.get(i).map_or([0.0, 1.0], |g| [g.lo, g.hi]);
+                    block.extend(range.map(f32::to_bits));
+                }
+            }
+            block.extend(game.gpu_params().into_iter().map(f32::to_bits));
+            debug_assert_eq!(block.len(), stride);
+            words.extend(block);
+        }
+        words.extend(lists);
+        words
+    }
+}
+
+fn feature_code(feature: Feature) -> (u32, Target) {
+    match feature {
+        Feature::Dx(t) => (0, t),
+        Feature::Dy(t) => (1, t),
+        Feature::Distance(t) => (2, t),
+        Feature::Bearing(t) => (3, t),
+        Feature::Heading => (4, Target::Body(0)),
+    }
+}
+
+fn target_code(target: Target) -> (u32, u32) {
+    match target {
+        Target::Body(b) => (0, b as u32),
+        Target::Landmark(l) => (1, l as u32),
+    }
+}

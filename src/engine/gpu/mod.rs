@@ -1,0 +1,92 @@
+//! The GPU engine: the same algorithm as `engine::cpu`, in WGSL compute shaders (`shaders/`),
+//! on whatever adapter wgpu finds (software adapters included).
+//!
+//! Jobs are grouped by kernel shape (same game, bodies, drives, learner inputs and MF counts;
+//! numbers such as ranges, rates, speeds and rewards may differ per trial). Each group gets one
+//! kernel; its trials are split into batches that fit the adapter's binding limits
+//! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
+
+pub mod device;
+mod kernel;
+pub mod layout;
+pub mod plan;
+
+use std::time::Duration;
+
+pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
+use layout::Shape;
+
+use super::{TrialJob, TrialResult};
+use crate::error::Result;
+
+/// How the GPU engine runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GpuOptions {
+    /// Steps one dispatch runs at most. Bounds a dispatch's duration (desktop drivers reset a
+    /// GPU that is busy for seconds).
+    pub steps_per_dispatch: u32,
+    /// Dispatches submitted between two drains of the episode records.
+    pub dispatches_per_drain: u32,
+    /// Episode records each trial can hold between drains; a trial waits when its slots are full.
+    pub records_per_drain: u32,
+    /// Caps the bytes of one storage binding below the adapter's limit (forces splitting).
+    pub max_binding_bytes: Option<u64>,
+    /// Longest wait for the device at one drain.
+    pub poll_timeout: Duration,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self {
+            steps_per_dispatch: 250,
+            dispatches_per_drain: 4,
+            records_per_drain: 16,
+            max_binding_bytes: None,
+            poll_timeout: Duration::from_secs(600),
+        }
+    }
+}
+
+/// Results in job order, as `engine::cpu::run` gives them, and the adapter that produced them.
+#[derive(Clone, Debug)]
+pub struct GpuRun {
+    pub results: Vec<TrialResult>,
+    pub adapter: AdapterReport,
+}
+
+/// Trains every job on the adapter the engine picks; `progress(episodes)` is called as episode
+/// records are drained.
+pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync), options: &GpuOptions) -> Result<GpuRun> {
+    let gpu = Gpu::open()?;
+    let results = run_on(&gpu, jobs, progress, options)?;
+    Ok(GpuRun {
+        results,
+        adapter: gpu.report.clone(),
+    })
+}
+
+/// `run` on an open device.
+pub fn run_on(gpu: &Gpu, jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync), options: &GpuOptions) -> Result<Vec<TrialResult>> {
+    let mut groups: Vec<(Shape, Vec<usize>)> = Vec::new();
+    for (i, job) in jobs.iter().enumerate() {
+        let shape = Shape::of(job.task);
+        match groups.iter_mut().find(|(s, _)| *s == shape) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((shape, vec![i])),
+        }
+    }
+    let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
+    for (shape, members) in groups {
+        let kernel = kernel::Kernel::new(gpu, shape)?;
+        let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+        for (i, result) in members.into_iter().zip(kernel.run(gpu, &group_jobs, progress, options)?) {
+            results[i] = Some(result);
+        }
+    }
+    Ok(results.into_iter().map(|r| r.expect("every job belongs to one group")).collect())
+}
+
+/// The composed kernel source for a task, as the engine would compile it (for validation).
+pub fn kernel_source(job_task: &crate::config::Task, trials_per_group: usize) -> String {
+    Shape::of(job_task).kernel_source(trials_per_group)
+}

@@ -1,0 +1,117 @@
+//! Memory planning: how many trials go into one batch so that every buffer of the batch fits
+//! the adapter's binding and buffer limits, and how a batch's weights are spread over the
+//! kernel's weight bindings. A batch too large for one binding is split, never truncated.
+
+use std::ops::Range;
+
+use crate::error::{Error, Result};
+
+/// Weight bindings of the kernel (`weights0` … `weights3` in `shaders/trials.wgsl`).
+pub const WEIGHT_BINDINGS: u64 = 4;
+
+/// What one trial needs, in bytes, besides its weights.
+#[derive(Clone, Copy, Debug)]
+pub struct TrialFootprint {
+    pub weight_words: u64,
+    /// Bytes of the parameter buffer that every batch carries whatever its size.
+    pub shared_param_bytes: u64,
+    pub param_bytes: u64,
+    pub state_bytes: u64,
+    pub record_bytes: u64,
+    pub trajectory_bytes: u64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Trial ranges, in job order, one per batch.
+    pub batches: Vec<Range<usize>>,
+    /// f32 words per weight binding; a batch's weights fill binding 0 first, then 1, …
+    pub words_per_binding: u64,
+}
+
+/// Splits `trials` trials into batches. `binding_bytes` is the most one storage binding may
+/// hold (the adapter's limit, or less to force splitting); `max_trials_per_batch` is the most
+/// trials one dispatch can reach (workgroups per dimension² × trials per workgroup).
+pub fn plan(trials: usize, footprint: TrialFootprint, binding_bytes: u64, max_trials_per_batch: usize) -> Result<Plan> {
+    // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
+    let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS);
+    let weight_capacity = WEIGHT_BINDINGS * words_per_binding;
+    if footprint.weight_words > weight_capacity {
+        return Err(Error::Run(format!(
+            "one trial holds {} MiB of weights, more than the {} weight bindings of this adapter can hold ({} MiB each); \
+             use the CPU backend for this rule base",
+            footprint.weight_words * 4 >> 20,
+            WEIGHT_BINDINGS,
+            words_per_binding * 4 >> 20
+        )));
+    }
+    let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
+    let param_binding = binding_bytes.saturating_sub(footprint.shared_param_bytes);
+    if footprint.param_bytes > param_binding {
+        return Err(Error::Run(format!(
+            "one trial's parameters take {} bytes, more than one storage binding of this adapter holds",
+            footprint.param_bytes + footprint.shared_param_bytes
+        )));
+    }
+    per_batch = per_batch.min((param_binding / footprint.param_bytes.max(1)) as usize);
+    for (what, bytes) in [
+        ("state", footprint.state_bytes),
+        ("episode records", footprint.record_bytes),
+        ("trajectory", footprint.trajectory_bytes),
+    ] {
+        if bytes == 0 {
+            continue;
+        }
+        if bytes > binding_bytes {
+            return Err(Error::Run(format!(
+                "one trial's {what} take {bytes} bytes, more than one storage binding of this adapter ({binding_bytes} bytes)"
+            )));
+        }
+        per_batch = per_batch.min((binding_bytes / bytes) as usize);
+    }
+    let per_batch = per_batch.min(max_trials_per_batch).max(1);
+    let batches = (0..trials)
+        .step_by(per_batch)
+        .map(|start| start..(start + per_batch).min(trials))
+        .collect();
+    Ok(Plan {
+        batches,
+        words_per_binding,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn footprint(weight_words: u64) -> TrialFootprint {
+        TrialFootprint {
+            weight_words,
+            shared_param_bytes: 200,
+            param_bytes: 400,
+            state_bytes: 60,
+            record_bytes: 1_000,
+            trajectory_bytes: 0,
+        }
+    }
+
+    #[test]
+    fn pursuit_1v3_on_lavapipe_fits_fourteen_trials_per_binding() {
+        // 2 × 1,176,490 f32 per trial; 128 MiB per binding → 14 trials per binding, 57 in four.
+        let plan = plan(100, footprint(2 * 1_176_490), 128 << 20, usize::MAX).unwrap();
+        assert_eq!(plan.words_per_binding, 32 << 20);
+        assert_eq!(plan.batches, vec![0..57, 57..100]);
+    }
+
+    #[test]
+    fn small_bindings_split_into_more_batches_without_losing_trials() {
+        let plan = plan(20, footprint(980), 8_000, usize::MAX).unwrap();
+        // 2,000 words per binding, 8,000 in four: 8 trials by weights, 8 by records.
+        assert_eq!(plan.batches, vec![0..8, 8..16, 16..20]);
+    }
+
+    #[test]
+    fn a_trial_larger_than_all_weight_bindings_is_an_error() {
+        assert!(plan(1, footprint(10_000), 8_000, usize::MAX).is_err());
+    }
+}

@@ -1,0 +1,51 @@
+//! Every paper task composes into a valid kernel and trains end to end on the GPU path.
+
+mod common;
+
+use facl::engine::gpu::{self, GpuOptions};
+use facl::games::Outcome;
+
+const CONFIGS: [&str; 4] = ["pursuit_1v1.toml", "pursuit_1v3.toml", "territory_1v1.toml", "territory_1v2.toml"];
+
+/// naga parses and validates each composed kernel, so a broken shader fails here with the WGSL
+/// error and its location rather than at a user's first run.
+#[test]
+fn every_composed_kernel_is_valid_wgsl() {
+    for config in CONFIGS {
+        let task = common::task(config, 1, 1, 10);
+        for trials_per_group in [1, 8] {
+            let source = gpu::kernel_source(&task, trials_per_group);
+            let module = naga::front::wgsl::parse_str(&source)
+                .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
+            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+                .validate(&module)
+                .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
+        }
+    }
+}
+
+#[test]
+fn all_four_paper_tasks_train_on_the_gpu() {
+    let Some(gpu) = common::gpu() else { return };
+    for config in CONFIGS {
+        let task = common::task(config, 3, 4, 300);
+        let jobs = common::jobs(&task, &[]);
+        let results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+        assert_eq!(results.len(), 3, "{config}");
+        for (trial, result) in results.iter().enumerate() {
+            assert_eq!(result.trial, trial as u32);
+            assert_eq!(result.diverged, None, "{config}");
+            assert_eq!(result.episodes.len(), 4, "{config}");
+            for (k, episode) in result.episodes.iter().enumerate() {
+                assert_eq!(episode.episode, k as u32);
+                assert!(episode.steps >= 1 && episode.steps <= 300, "{config}: {episode:?}");
+                assert_ne!(episode.outcome, Outcome::Running);
+                assert!(episode.returns.iter().all(|r| r.is_finite()), "{config}: {episode:?}");
+            }
+            for (weights, learner) in result.weights.iter().zip(&task.learners) {
+                assert_eq!(weights.critic.len(), learner.rule_base.rules);
+                assert!(weights.critic.iter().any(|&w| w != 0.0), "{config}: {} learned nothing", learner.name);
+            }
+        }
+    }
+}
