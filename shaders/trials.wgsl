@@ -208,10 +208,13 @@ fn main(
         returns[l] = bitcast<f32>(states[state + S_RETURNS + l]);
         rates[l] = episode_rates(hypers[l], episode);
     }
+    // The head of `records`: each trial's record count, then its pause flag (set when a
+    // recorded episode ended, so that its trajectory survives until the host drains it).
     var record_count = records[t];
+    var paused = records[control.batch_trials + t] != 0u;
     var recorded = is_recorded(episode);
     let weight_base = t * TRIAL_WEIGHT_WORDS;
-    var live = in_batch && status == STATUS_RUNNING && record_count < control.record_capacity;
+    var live = in_batch && status == STATUS_RUNNING && !paused && record_count < control.record_capacity;
 
     for (var s = 0u; s < control.steps; s += 1u) {
         if live && step == 0u {
@@ -252,7 +255,9 @@ fn main(
         rewards(&bodies, &next, &reward);
         let result = outcome(&next);
         let terminal = is_terminal(result);
-        step += 1u;
+        if live {
+            step += 1u;
+        }
 
         // Learn: V(x_{t+1}) with the weights not yet updated, δ, then each lane its own rule.
         var diverged = false;
@@ -325,6 +330,7 @@ fn main(
                     status = STATUS_FINISHED;
                     live = false;
                 } else if recorded || record_count >= control.record_capacity {
+                    paused = recorded;
                     live = false;
                 }
             }
@@ -345,5 +351,6 @@ fn main(
             states[state + S_RETURNS + l] = bitcast<u32>(returns[l]);
         }
         records[t] = record_count;
+        records[control.batch_trials + t] = select(0u, 1u, paused);
     }
 }

@@ -103,7 +103,8 @@ impl Kernel {
         }
         let params = shape.params(jobs, &slots);
         let state_words = trials * shape.state_stride();
-        let records_base = trials.next_multiple_of(4);
+        // Record counts and pause flags precede the records (see `shaders/trials.wgsl`).
+        let records_base = (2 * trials).next_multiple_of(4);
         let record_words = records_base + trials * capacity * shape.record_stride();
         let trajectory_words = recorded_trials as usize * trajectory_stride;
         let control = Control {

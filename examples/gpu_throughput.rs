@@ -1,0 +1,59 @@
+//! Agent-steps per second of the CPU and GPU engines on the same jobs.
+//!
+//! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS]`
+//! An agent-step is one learner's act-and-learn step; a multi-agent game counts each learner.
+
+use std::path::Path;
+use std::time::Instant;
+
+use facl::config::Task;
+use facl::engine::gpu::{self, GpuOptions};
+use facl::engine::{TrialJob, TrialResult, cpu};
+
+fn agent_steps(task: &Task, results: &[TrialResult]) -> u64 {
+    let steps: u64 = results.iter().flat_map(|r| &r.episodes).map(|e| u64::from(e.steps)).sum();
+    steps * task.learners.len() as u64
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [config, trials, episodes, rest @ ..] = args.as_slice() else {
+        return Err("usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS]".into());
+    };
+    let path = Path::new(config);
+    let mut spec = Task::load(path)?.spec;
+    spec.run.trials = trials.parse()?;
+    spec.run.episodes = episodes.parse()?;
+    if let Some(max_steps) = rest.first() {
+        spec.run.max_steps = max_steps.parse()?;
+    }
+    let task = Task::from_spec(path, spec)?;
+    let jobs: Vec<TrialJob> = (0..task.run().trials)
+        .map(|trial| TrialJob {
+            task: &task,
+            trial,
+            initial: None,
+            record: &[],
+        })
+        .collect();
+
+    let started = Instant::now();
+    let cpu_results = cpu::run(&jobs, &|_| {});
+    let cpu_seconds = started.elapsed().as_secs_f64();
+    let cpu_steps = agent_steps(&task, &cpu_results);
+
+    let gpu = gpu::Gpu::open()?;
+    let started = Instant::now();
+    let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default())?;
+    let gpu_seconds = started.elapsed().as_secs_f64();
+    let gpu_steps = agent_steps(&task, &gpu_results);
+
+    println!(
+        "{config} trials={trials} episodes={episodes} adapter=\"{}\" ({}) | cpu: {cpu_steps} agent-steps in {cpu_seconds:.2} s = {:.3e}/s | gpu: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+        gpu.report.name,
+        gpu.report.backend,
+        cpu_steps as f64 / cpu_seconds,
+        gpu_steps as f64 / gpu_seconds,
+    );
+    Ok(())
+}
