@@ -11,7 +11,11 @@ use facl::engine::gpu::{self, GpuOptions};
 use facl::engine::{TrialJob, TrialResult, cpu};
 
 fn agent_steps(task: &Task, results: &[TrialResult]) -> u64 {
-    let steps: u64 = results.iter().flat_map(|r| &r.episodes).map(|e| u64::from(e.steps)).sum();
+    let steps: u64 = results
+        .iter()
+        .flat_map(|r| &r.episodes)
+        .map(|e| u64::from(e.steps))
+        .sum();
     steps * task.learners.len() as u64
 }
 

@@ -25,11 +25,19 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
             for (te, tg) in e.trajectories.iter().zip(&g.trajectories) {
                 assert_eq!(te.episode, tg.episode);
                 let horizon = te.steps.len().min(51);
-                assert!(tg.steps.len() >= horizon, "{config}: GPU episode ended early");
+                assert!(
+                    tg.steps.len() >= horizon,
+                    "{config}: GPU episode ended early"
+                );
                 for step in 0..horizon {
                     for (be, bg) in te.steps[step].iter().zip(&tg.steps[step]) {
                         let gap = (be.x - bg.x).abs().max((be.y - bg.y).abs());
-                        assert!(gap < 1e-3, "{config} trial {} episode {} step {step}: cpu {be:?} gpu {bg:?}", e.trial, te.episode);
+                        assert!(
+                            gap < 1e-3,
+                            "{config} trial {} episode {} step {step}: cpu {be:?} gpu {bg:?}",
+                            e.trial,
+                            te.episode
+                        );
                     }
                 }
             }

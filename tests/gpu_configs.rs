@@ -5,7 +5,12 @@ mod common;
 use facl::engine::gpu::{self, GpuOptions};
 use facl::games::Outcome;
 
-const CONFIGS: [&str; 4] = ["pursuit_1v1.toml", "pursuit_1v3.toml", "territory_1v1.toml", "territory_1v2.toml"];
+const CONFIGS: [&str; 4] = [
+    "pursuit_1v1.toml",
+    "pursuit_1v3.toml",
+    "territory_1v1.toml",
+    "territory_1v2.toml",
+];
 
 /// naga parses and validates each composed kernel, so a broken shader fails here with the WGSL
 /// error and its location rather than at a user's first run.
@@ -17,9 +22,12 @@ fn every_composed_kernel_is_valid_wgsl() {
             let source = gpu::kernel_source(&task, trials_per_group);
             let module = naga::front::wgsl::parse_str(&source)
                 .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
-            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-                .validate(&module)
-                .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::all(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
         }
     }
 }
@@ -38,13 +46,23 @@ fn all_four_paper_tasks_train_on_the_gpu() {
             assert_eq!(result.episodes.len(), 4, "{config}");
             for (k, episode) in result.episodes.iter().enumerate() {
                 assert_eq!(episode.episode, k as u32);
-                assert!(episode.steps >= 1 && episode.steps <= 300, "{config}: {episode:?}");
+                assert!(
+                    episode.steps >= 1 && episode.steps <= 300,
+                    "{config}: {episode:?}"
+                );
                 assert_ne!(episode.outcome, Outcome::Running);
-                assert!(episode.returns.iter().all(|r| r.is_finite()), "{config}: {episode:?}");
+                assert!(
+                    episode.returns.iter().all(|r| r.is_finite()),
+                    "{config}: {episode:?}"
+                );
             }
             for (weights, learner) in result.weights.iter().zip(&task.learners) {
                 assert_eq!(weights.critic.len(), learner.rule_base.rules);
-                assert!(weights.critic.iter().any(|&w| w != 0.0), "{config}: {} learned nothing", learner.name);
+                assert!(
+                    weights.critic.iter().any(|&w| w != 0.0),
+                    "{config}: {} learned nothing",
+                    learner.name
+                );
             }
         }
     }

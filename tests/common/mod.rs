@@ -1,4 +1,5 @@
 //! Shared helpers of the GPU tests.
+#![allow(dead_code)] // each test binary uses a different part of these helpers
 
 use std::path::Path;
 
@@ -11,7 +12,9 @@ pub fn gpu() -> Option<Gpu> {
     match Gpu::open() {
         Ok(gpu) => Some(gpu),
         Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
-            panic!("CI=true but no GPU adapter is usable (install mesa-vulkan-drivers for lavapipe): {e}")
+            panic!(
+                "CI=true but no GPU adapter is usable (install mesa-vulkan-drivers for lavapipe): {e}"
+            )
         }
         Err(e) => {
             eprintln!("skipping: no GPU adapter ({e})");
@@ -22,7 +25,9 @@ pub fn gpu() -> Option<Gpu> {
 
 /// A paper config with `[run]` overridden.
 pub fn task(config: &str, trials: u32, episodes: u32, max_steps: u32) -> Task {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(config);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(config);
     let mut spec = Task::load(&path).expect("config loads").spec;
     spec.run.trials = trials;
     spec.run.episodes = episodes;
@@ -39,5 +44,83 @@ pub fn jobs<'a>(task: &'a Task, record: &'a [u32]) -> Vec<facl::engine::TrialJob
             initial: None,
             record,
         })
+        .collect()
+}
+
+/// Runs a test probe: `inputs` are bound read-only at 0.., then `read_write` buffers after them
+/// (their contents updated in place), dispatched over `workgroups`. Returns the read-write
+/// buffers' final words.
+pub fn run_probe(
+    gpu: &Gpu,
+    source: &str,
+    inputs: &[&[u32]],
+    read_write: &[&[u32]],
+    workgroups: u32,
+) -> Vec<Vec<u32>> {
+    use wgpu::util::DeviceExt;
+    let device = &gpu.device;
+    let pipeline = gpu
+        .compute_pipeline("probe", source, "main")
+        .expect("probe compiles");
+    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+    let buffers: Vec<wgpu::Buffer> = inputs
+        .iter()
+        .chain(read_write)
+        .map(|words| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("probe"),
+                contents: bytemuck::cast_slice(words),
+                usage,
+            })
+        })
+        .collect();
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("probe"),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect::<Vec<_>>(),
+    });
+    let staging: Vec<wgpu::Buffer> = buffers[inputs.len()..]
+        .iter()
+        .map(|b| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("probe readback"),
+                size: b.size(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        })
+        .collect();
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind_group, &[]);
+        pass.dispatch_workgroups(workgroups, 1, 1);
+    }
+    for (source, target) in buffers[inputs.len()..].iter().zip(&staging) {
+        encoder.copy_buffer_to_buffer(source, 0, target, 0, Some(source.size()));
+    }
+    gpu.queue.submit([encoder.finish()]);
+    for buffer in &staging {
+        buffer.map_async(wgpu::MapMode::Read, .., |result| {
+            result.expect("probe readback maps")
+        });
+    }
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: Some(std::time::Duration::from_secs(120)),
+        })
+        .expect("probe finishes");
+    staging
+        .iter()
+        .map(|b| bytemuck::cast_slice(&b.get_mapped_range(..).expect("mapped")).to_vec())
         .collect()
 }

@@ -89,8 +89,13 @@ fn preference(device_type: wgpu::DeviceType) -> u8 {
 
 /// Index of the adapter the engine picks among `adapters`, or why none.
 fn choose(adapters: &[wgpu::Adapter]) -> std::result::Result<usize, String> {
-    let wanted = std::env::var("WGPU_ADAPTER_NAME").ok().map(|n| n.to_lowercase());
-    let candidates = adapters.iter().enumerate().filter(|(_, a)| unusable(a).is_none());
+    let wanted = std::env::var("WGPU_ADAPTER_NAME")
+        .ok()
+        .map(|n| n.to_lowercase());
+    let candidates = adapters
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| unusable(a).is_none());
     let chosen = match &wanted {
         Some(name) => candidates
             .filter(|(_, a)| a.get_info().name.to_lowercase().contains(name))
@@ -105,9 +110,15 @@ fn choose(adapters: &[wgpu::Adapter]) -> std::result::Result<usize, String> {
                 format!("{} ({})", info.name, info.backend)
             })
             .collect();
-        let seen = if seen.is_empty() { "none".to_string() } else { seen.join(", ") };
+        let seen = if seen.is_empty() {
+            "none".to_string()
+        } else {
+            seen.join(", ")
+        };
         match wanted {
-            Some(name) => format!("no usable GPU adapter matches WGPU_ADAPTER_NAME={name:?}; adapters seen: {seen}"),
+            Some(name) => format!(
+                "no usable GPU adapter matches WGPU_ADAPTER_NAME={name:?}; adapters seen: {seen}"
+            ),
             None => format!("no usable GPU adapter; adapters seen: {seen}"),
         }
     })
@@ -162,7 +173,12 @@ impl Gpu {
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .map_err(|e| Error::Run(format!("opening GPU device {}: {e}", adapter.get_info().name)))?;
+        .map_err(|e| {
+            Error::Run(format!(
+                "opening GPU device {}: {e}",
+                adapter.get_info().name
+            ))
+        })?;
         Ok(Self {
             device,
             queue,
@@ -172,20 +188,29 @@ impl Gpu {
     }
 
     /// Compiles a compute pipeline, turning WGSL and validation errors into `Error::Run`.
-    pub fn compute_pipeline(&self, label: &str, source: &str, entry_point: &str) -> Result<wgpu::ComputePipeline> {
+    pub fn compute_pipeline(
+        &self,
+        label: &str,
+        source: &str,
+        entry_point: &str,
+    ) -> Result<wgpu::ComputePipeline> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(label),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
-        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(label),
-            layout: None,
-            module: &module,
-            entry_point: Some(entry_point),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(label),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry_point),
+                compilation_options: Default::default(),
+                cache: None,
+            });
         match pollster::block_on(scope.pop()) {
             Some(error) => Err(Error::Run(format!("compiling the {label} shader: {error}"))),
             None => Ok(pipeline),

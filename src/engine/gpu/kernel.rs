@@ -13,7 +13,7 @@ use super::GpuOptions;
 use super::device::Gpu;
 use super::layout::Shape;
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
-use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, TrialJob, TrialResult, Trajectory};
+use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::games::{Body, Outcome};
 
@@ -44,7 +44,8 @@ pub struct Kernel {
 impl Kernel {
     pub fn new(gpu: &Gpu, shape: Shape) -> Result<Self> {
         let trials_per_group = trials_per_group(&shape, &gpu.limits)?;
-        let pipeline = gpu.compute_pipeline("trials", &shape.kernel_source(trials_per_group), "main")?;
+        let pipeline =
+            gpu.compute_pipeline("trials", &shape.kernel_source(trials_per_group), "main")?;
         Ok(Self {
             pipeline,
             shape,
@@ -53,7 +54,13 @@ impl Kernel {
     }
 
     /// Trains every job (all of this kernel's shape), batch by batch, results in job order.
-    pub fn run(&self, gpu: &Gpu, jobs: &[&TrialJob], progress: &(dyn Fn(u64) + Sync), options: &GpuOptions) -> Result<Vec<TrialResult>> {
+    pub fn run(
+        &self,
+        gpu: &Gpu,
+        jobs: &[&TrialJob],
+        progress: &(dyn Fn(u64) + Sync),
+        options: &GpuOptions,
+    ) -> Result<Vec<TrialResult>> {
         let plan = self.plan(gpu, jobs, options)?;
         let mut results = Vec::with_capacity(jobs.len());
         for batch in &plan.batches {
@@ -62,34 +69,27 @@ impl Kernel {
         Ok(results)
     }
 
-    fn plan(&self, gpu: &Gpu, jobs: &[&TrialJob], options: &GpuOptions) -> Result<Plan> {
-        let shape = &self.shape;
-        let max_steps = jobs.iter().map(|j| j.task.run().max_steps).max().unwrap_or(1);
-        let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
-        let any_recorded = jobs.iter().any(|j| !j.record.is_empty());
-        let footprint = TrialFootprint {
-            weight_words: shape.trial_weight_words(),
-            shared_param_bytes: 4 * shape.layout_words() as u64,
-            param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
-            state_bytes: 4 * shape.state_stride() as u64,
-            record_bytes: 4 * (1 + options.records_per_drain as usize * shape.record_stride()) as u64,
-            trajectory_bytes: if any_recorded { 4 * shape.trajectory_stride(max_steps) as u64 } else { 0 },
-        };
-        let mut binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
-        if let Some(forced) = options.max_binding_bytes {
-            binding = binding.min(forced);
-        }
-        let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
-        let max_trials = max_dim * max_dim * self.trials_per_group;
-        plan::plan(jobs.len(), footprint, binding, max_trials)
+    pub fn plan(&self, gpu: &Gpu, jobs: &[&TrialJob], options: &GpuOptions) -> Result<Plan> {
+        plan_batches(&self.shape, self.trials_per_group, gpu, jobs, options)
     }
 
-    fn run_batch(&self, gpu: &Gpu, jobs: &[&TrialJob], plan: &Plan, progress: &(dyn Fn(u64) + Sync), options: &GpuOptions) -> Result<Vec<TrialResult>> {
+    fn run_batch(
+        &self,
+        gpu: &Gpu,
+        jobs: &[&TrialJob],
+        plan: &Plan,
+        progress: &(dyn Fn(u64) + Sync),
+        options: &GpuOptions,
+    ) -> Result<Vec<TrialResult>> {
         let shape = &self.shape;
         let device = &gpu.device;
         let trials = jobs.len();
         let capacity = options.records_per_drain as usize;
-        let max_steps = jobs.iter().map(|j| j.task.run().max_steps).max().unwrap_or(1);
+        let max_steps = jobs
+            .iter()
+            .map(|j| j.task.run().max_steps)
+            .max()
+            .unwrap_or(1);
         let trajectory_stride = shape.trajectory_stride(max_steps);
         let mut slots = Vec::with_capacity(trials);
         let mut recorded_trials = 0u32;
@@ -117,29 +117,50 @@ impl Kernel {
             padding: [0; 2],
         };
 
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let control_buffer = buffer(device, "control", 16 * 2, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
-        gpu.queue.write_buffer(&control_buffer, 0, bytemuck::bytes_of(&control));
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let control_buffer = buffer(
+            device,
+            "control",
+            16 * 2,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        gpu.queue
+            .write_buffer(&control_buffer, 0, bytemuck::bytes_of(&control));
         let params_buffer = buffer(device, "params", 4 * params.len() as u64, storage);
-        gpu.queue.write_buffer(&params_buffer, 0, bytemuck::cast_slice(&params));
+        gpu.queue
+            .write_buffer(&params_buffer, 0, bytemuck::cast_slice(&params));
         let states = buffer(device, "states", 4 * state_words as u64, storage);
         let records = buffer(device, "records", 4 * record_words as u64, storage);
-        let trajectories = buffer(device, "trajectories", 4 * trajectory_words.max(1) as u64, storage);
+        let trajectories = buffer(
+            device,
+            "trajectories",
+            4 * trajectory_words.max(1) as u64,
+            storage,
+        );
 
         let initial = initial_weights(shape, jobs);
         let weight_buffers: Vec<wgpu::Buffer> = (0..WEIGHT_BINDINGS)
             .map(|b| {
                 let chunk = binding_chunk(&initial, plan.words_per_binding, b);
                 let buffer = buffer(device, "weights", 4 * chunk.len().max(1) as u64, storage);
-                gpu.queue.write_buffer(&buffer, 0, bytemuck::cast_slice(chunk));
+                gpu.queue
+                    .write_buffer(&buffer, 0, bytemuck::cast_slice(chunk));
                 buffer
             })
             .collect();
 
-        let bindings: Vec<&wgpu::Buffer> = [&control_buffer, &params_buffer, &states, &records, &trajectories]
-            .into_iter()
-            .chain(&weight_buffers)
-            .collect();
+        let bindings: Vec<&wgpu::Buffer> = [
+            &control_buffer,
+            &params_buffer,
+            &states,
+            &records,
+            &trajectories,
+        ]
+        .into_iter()
+        .chain(&weight_buffers)
+        .collect();
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("trials"),
             layout: &self.pipeline.get_bind_group_layout(0),
@@ -156,7 +177,14 @@ impl Kernel {
         let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
         let (groups_x, groups_y) = (groups.min(max_dim), groups.div_ceil(max_dim));
 
-        let readback = Readback::new(device, &[4 * state_words as u64, 4 * record_words as u64, 4 * trajectory_words.max(1) as u64]);
+        let readback = Readback::new(
+            device,
+            &[
+                4 * state_words as u64,
+                4 * record_words as u64,
+                4 * trajectory_words.max(1) as u64,
+            ],
+        );
         let mut results: Vec<TrialResult> = jobs
             .iter()
             .map(|job| TrialResult {
@@ -190,8 +218,10 @@ impl Kernel {
                     let record = self.episode_record(&record_words[at..at + shape.record_stride()]);
                     if job.record.contains(&record.episode) {
                         let base = slots[t] as usize * trajectory_stride;
-                        let points: &[f32] =
-                            bytemuck::cast_slice(&trajectory_words[base..base + (record.steps as usize + 1) * 3 * shape.bodies]);
+                        let points: &[f32] = bytemuck::cast_slice(
+                            &trajectory_words
+                                [base..base + (record.steps as usize + 1) * 3 * shape.bodies],
+                        );
                         result.trajectories.push(Trajectory {
                             episode: record.episode,
                             steps: points.chunks(3 * shape.bodies).map(bodies).collect(),
@@ -219,12 +249,16 @@ impl Kernel {
             }
         }
 
-        let weight_readback = Readback::new(device, &weight_buffers.iter().map(|b| b.size()).collect::<Vec<_>>());
+        let weight_readback = Readback::new(
+            device,
+            &weight_buffers.iter().map(|b| b.size()).collect::<Vec<_>>(),
+        );
         let mut encoder = device.create_command_encoder(&Default::default());
         weight_readback.copy(&mut encoder, &weight_buffers.iter().collect::<Vec<_>>());
         gpu.queue.submit([encoder.finish()]);
-        let chunks: [Vec<f32>; WEIGHT_BINDINGS as usize] =
-            weight_readback.read(gpu, options)?.map(|words| bytemuck::cast_slice(&words).to_vec());
+        let chunks: [Vec<f32>; WEIGHT_BINDINGS as usize] = weight_readback
+            .read(gpu, options)?
+            .map(|words| bytemuck::cast_slice(&words).to_vec());
         let flat: Vec<f32> = chunks.concat();
         let trial_words = shape.trial_weight_words() as usize;
         for (t, result) in results.iter_mut().enumerate() {
@@ -260,6 +294,45 @@ impl Kernel {
     }
 }
 
+/// The batches of `jobs` (all of `shape`) on this adapter.
+pub fn plan_batches(
+    shape: &Shape,
+    trials_per_group: usize,
+    gpu: &Gpu,
+    jobs: &[&TrialJob],
+    options: &GpuOptions,
+) -> Result<Plan> {
+    let max_steps = jobs
+        .iter()
+        .map(|j| j.task.run().max_steps)
+        .max()
+        .unwrap_or(1);
+    let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
+    let any_recorded = jobs.iter().any(|j| !j.record.is_empty());
+    let footprint = TrialFootprint {
+        weight_words: shape.trial_weight_words(),
+        shared_param_bytes: 4 * shape.layout_words() as u64,
+        param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
+        state_bytes: 4 * shape.state_stride() as u64,
+        record_bytes: 4 * (1 + options.records_per_drain as usize * shape.record_stride()) as u64,
+        trajectory_bytes: if any_recorded {
+            4 * shape.trajectory_stride(max_steps) as u64
+        } else {
+            0
+        },
+    };
+    let mut binding = gpu
+        .limits
+        .max_storage_buffer_binding_size
+        .min(gpu.limits.max_buffer_size);
+    if let Some(forced) = options.max_binding_bytes {
+        binding = binding.min(forced);
+    }
+    let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
+    let max_trials = max_dim * max_dim * trials_per_group;
+    plan::plan(jobs.len(), footprint, binding, max_trials)
+}
+
 fn bodies(words: &[f32]) -> Vec<Body> {
     words
         .chunks(3)
@@ -273,8 +346,10 @@ fn bodies(words: &[f32]) -> Vec<Body> {
 
 /// How many trials share a workgroup: as many as fit `TARGET_WORKGROUP` lanes and the
 /// adapter's limits, at least one.
-fn trials_per_group(shape: &Shape, limits: &wgpu::Limits) -> Result<usize> {
-    let max_lanes = (limits.max_compute_invocations_per_workgroup.min(limits.max_compute_workgroup_size_x) as usize)
+pub fn trials_per_group(shape: &Shape, limits: &wgpu::Limits) -> Result<usize> {
+    let max_lanes = (limits
+        .max_compute_invocations_per_workgroup
+        .min(limits.max_compute_workgroup_size_x) as usize)
         .min(limits.max_compute_workgroup_storage_size as usize / 8);
     if shape.lanes_per_trial > max_lanes {
         return Err(Error::Run(format!(
@@ -309,7 +384,12 @@ fn binding_chunk(flat: &[f32], words_per_binding: u64, b: u64) -> &[f32] {
     &flat[start..end]
 }
 
-fn buffer(device: &wgpu::Device, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+fn buffer(
+    device: &wgpu::Device,
+    label: &str,
+    size: u64,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: size.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT),
@@ -327,14 +407,25 @@ impl<const N: usize> Readback<N> {
     fn new(device: &wgpu::Device, sizes: &[u64]) -> Self {
         Self {
             buffers: std::array::from_fn(|i| {
-                buffer(device, "readback", sizes[i], wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST)
+                buffer(
+                    device,
+                    "readback",
+                    sizes[i],
+                    wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                )
             }),
         }
     }
 
     fn copy(&self, encoder: &mut wgpu::CommandEncoder, sources: &[&wgpu::Buffer]) {
         for (source, target) in sources.iter().zip(&self.buffers) {
-            encoder.copy_buffer_to_buffer(source, 0, target, 0, Some(source.size().min(target.size())));
+            encoder.copy_buffer_to_buffer(
+                source,
+                0,
+                target,
+                0,
+                Some(source.size().min(target.size())),
+            );
         }
     }
 
@@ -353,7 +444,12 @@ impl<const N: usize> Readback<N> {
                 submission_index: None,
                 timeout: Some(options.poll_timeout),
             })
-            .map_err(|e| Error::Run(format!("waiting for the GPU (timeout {:?}): {e}", options.poll_timeout)))?;
+            .map_err(|e| {
+                Error::Run(format!(
+                    "waiting for the GPU (timeout {:?}): {e}",
+                    options.poll_timeout
+                ))
+            })?;
         for _ in 0..N {
             let (i, result) = receiver
                 .recv_timeout(options.poll_timeout)

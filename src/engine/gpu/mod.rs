@@ -56,7 +56,11 @@ pub struct GpuRun {
 
 /// Trains every job on the adapter the engine picks; `progress(episodes)` is called as episode
 /// records are drained.
-pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync), options: &GpuOptions) -> Result<GpuRun> {
+pub fn run(
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<GpuRun> {
     let gpu = Gpu::open()?;
     let results = run_on(&gpu, jobs, progress, options)?;
     Ok(GpuRun {
@@ -66,7 +70,12 @@ pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync), options: &GpuOpti
 }
 
 /// `run` on an open device.
-pub fn run_on(gpu: &Gpu, jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync), options: &GpuOptions) -> Result<Vec<TrialResult>> {
+pub fn run_on(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<Vec<TrialResult>> {
     let mut groups: Vec<(Shape, Vec<usize>)> = Vec::new();
     for (i, job) in jobs.iter().enumerate() {
         let shape = Shape::of(job.task);
@@ -79,11 +88,18 @@ pub fn run_on(gpu: &Gpu, jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync), opt
     for (shape, members) in groups {
         let kernel = kernel::Kernel::new(gpu, shape)?;
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        for (i, result) in members.into_iter().zip(kernel.run(gpu, &group_jobs, progress, options)?) {
+        for (i, result) in
+            members
+                .into_iter()
+                .zip(kernel.run(gpu, &group_jobs, progress, options)?)
+        {
             results[i] = Some(result);
         }
     }
-    Ok(results.into_iter().map(|r| r.expect("every job belongs to one group")).collect())
+    Ok(results
+        .into_iter()
+        .map(|r| r.expect("every job belongs to one group"))
+        .collect())
 }
 
 /// The composed kernel source for a task, as the engine would compile it (for validation).

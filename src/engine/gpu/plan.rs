@@ -32,7 +32,12 @@ pub struct Plan {
 /// Splits `trials` trials into batches. `binding_bytes` is the most one storage binding may
 /// hold (the adapter's limit, or less to force splitting); `max_trials_per_batch` is the most
 /// trials one dispatch can reach (workgroups per dimension² × trials per workgroup).
-pub fn plan(trials: usize, footprint: TrialFootprint, binding_bytes: u64, max_trials_per_batch: usize) -> Result<Plan> {
+pub fn plan(
+    trials: usize,
+    footprint: TrialFootprint,
+    binding_bytes: u64,
+    max_trials_per_batch: usize,
+) -> Result<Plan> {
     // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
     let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS);
     let weight_capacity = WEIGHT_BINDINGS * words_per_binding;

@@ -1,0 +1,58 @@
+//! The WGSL random stream against the Rust one.
+
+mod common;
+
+use facl::noise;
+
+const DRAWS: usize = 100_000;
+
+/// Integers and uniforms are bit for bit equal on 100,000 blocks. Gaussians go through the GPU's
+/// `log`, `sqrt` and `cos`, which Vulkan does not require to be correctly rounded: they agree
+/// within 5e-5 absolute (|z| < 6); lavapipe's largest difference is about 1.1e-5.
+#[test]
+fn wgsl_stream_equals_rust_stream() {
+    let Some(gpu) = common::gpu() else { return };
+    let source = [
+        include_str!("../shaders/noise.wgsl"),
+        include_str!("shaders/noise_probe.wgsl"),
+    ]
+    .join("\n");
+    let key = noise::seed_key(0x9ABC_DEF0_1234_5678);
+    let out = common::run_probe(
+        &gpu,
+        &source,
+        &[&key],
+        &[&vec![0u32; 8 * DRAWS]],
+        DRAWS.div_ceil(64) as u32,
+    );
+    let out = &out[0];
+    let mut worst_gaussian = 0f32;
+    for i in 0..DRAWS {
+        let n = i as u32;
+        let block = noise::stream_block(key, n, n % 3, n / 7, n.wrapping_mul(13));
+        let got = &out[8 * i..8 * i + 8];
+        assert_eq!(got[..4], block, "block {i}");
+        assert_eq!(
+            f32::from_bits(got[4]),
+            noise::unit_open_closed(block[0]),
+            "unit_open_closed {i}"
+        );
+        assert_eq!(
+            f32::from_bits(got[5]),
+            noise::unit_closed_open(block[1]),
+            "unit_closed_open {i}"
+        );
+        assert_eq!(
+            f32::from_bits(got[6]),
+            noise::symmetric_unit(block[2]),
+            "symmetric_unit {i}"
+        );
+        worst_gaussian =
+            worst_gaussian.max((f32::from_bits(got[7]) - noise::gaussian(block)).abs());
+    }
+    eprintln!("largest gaussian difference: {worst_gaussian:e}");
+    assert!(
+        worst_gaussian < 5e-5,
+        "gaussians differ by up to {worst_gaussian}"
+    );
+}
