@@ -44,3 +44,138 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
         }
     }
 }
+
+/// Bindings capped at 8,000 bytes: a pursuit 1v1 trial's 980 weights (3,920 bytes) straddle
+/// the four weight bindings, and 20 trials need at least three batches. Trials are
+/// independent and the kernel's arithmetic per trial does not depend on where its weights
+/// live, so the results are identical, bit for bit, to an unsplit run.
+#[test]
+fn a_split_run_equals_an_unsplit_one() {
+    let Some(gpu) = common::gpu() else { return };
+    let task = common::task("pursuit_1v1.toml", 20, 6, 150);
+    let jobs = common::jobs(&task, &[]);
+    let split = GpuOptions {
+        max_binding_bytes: Some(8_000),
+        ..GpuOptions::default()
+    };
+    let plans = gpu::plans(&gpu, &jobs, &split).unwrap();
+    assert_eq!(plans.len(), 1);
+    assert!(plans[0].batches.len() >= 3, "{:?}", plans[0]);
+    // A batch's weights fill all four bindings, and trials straddle binding boundaries.
+    let trial_words = 2 * task.learners[0].rule_base.rules as u64;
+    let largest_batch = plans[0]
+        .batches
+        .iter()
+        .map(|b| b.len() as u64)
+        .max()
+        .unwrap();
+    assert!(largest_batch * trial_words > 3 * plans[0].words_per_binding);
+    assert_ne!(plans[0].words_per_binding % trial_words, 0);
+    let unsplit = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+    assert_eq!(
+        gpu::plans(&gpu, &jobs, &GpuOptions::default()).unwrap()[0]
+            .batches
+            .len(),
+        1
+    );
+    let split = gpu::run_on(&gpu, &jobs, &|_| {}, &split).unwrap();
+    assert_eq!(split, unsplit);
+}
+
+/// Mean return per block of 25 episodes over 64 trials, CPU against GPU: the difference of the
+/// two means stays inside the 95% confidence interval of that difference (1.96 standard
+/// errors from the trials' spread) in every block. Episodes are capped at 100 steps to keep
+/// the test short on a software adapter; the evader still learns within them.
+#[test]
+fn learning_curves_agree_statistically() {
+    let Some(gpu) = common::gpu() else { return };
+    let (trials, episodes, block) = (64, 200, 25);
+    let task = common::task("pursuit_1v1.toml", trials, episodes, 100);
+    let jobs = common::jobs(&task, &[]);
+    let cpu_results = cpu::run(&jobs, &|_| {});
+    let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+    let block_means = |results: &[facl::engine::TrialResult], b: usize| -> Vec<f64> {
+        results
+            .iter()
+            .map(|r| {
+                let episodes = &r.episodes[b * block..(b + 1) * block];
+                episodes
+                    .iter()
+                    .map(|e| f64::from(e.returns[0]))
+                    .sum::<f64>()
+                    / block as f64
+            })
+            .collect()
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let variance = |v: &[f64]| {
+        let m = mean(v);
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
+    };
+    let mut first_and_last = Vec::new();
+    for b in 0..episodes as usize / block {
+        let (c, g) = (block_means(&cpu_results, b), block_means(&gpu_results, b));
+        let half_width = 1.96 * ((variance(&c) + variance(&g)) / trials as f64).sqrt();
+        let gap = (mean(&c) - mean(&g)).abs();
+        assert!(
+            gap <= half_width,
+            "block {b}: cpu {} gpu {} (95% CI half-width {half_width})",
+            mean(&c),
+            mean(&g)
+        );
+        first_and_last.push(mean(&g));
+    }
+    // The curve is a learning curve: returns improve from the first block to the last.
+    assert!(
+        first_and_last.last() > first_and_last.first(),
+        "{first_and_last:?}"
+    );
+}
+
+/// Learning rates of 1e30 make the weights overflow within a few steps: both paths stop the
+/// trial at the same learner, episode and step, and keep the same finished episodes.
+#[test]
+fn divergence_stops_the_trial_like_the_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let mut task = common::task("territory_1v1.toml", 2, 5, 100);
+    let mut spec = task.spec.clone();
+    spec.learning.alpha0 = Some(1e30);
+    spec.learning.beta0 = Some(1e30);
+    task = facl::config::Task::from_spec(&task.file, spec).unwrap();
+    let jobs = common::jobs(&task, &[]);
+    let expected = cpu::run(&jobs, &|_| {});
+    let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+    for (e, g) in expected.iter().zip(&got) {
+        assert!(e.diverged.is_some(), "the CPU run should diverge");
+        assert_eq!(g.diverged, e.diverged);
+        assert_eq!(g.episodes.len(), e.episodes.len());
+    }
+}
+
+/// Jobs that bring their own initial weights (FRT, a file) start from them on the GPU too.
+#[test]
+fn initial_weights_are_used() {
+    let Some(gpu) = common::gpu() else { return };
+    let task = common::task("pursuit_1v1.toml", 2, 2, 80);
+    let rules = task.learners[0].rule_base.rules;
+    let initial = vec![facl::engine::LearnerWeights {
+        critic: (0..rules).map(|r| (r % 7) as f32 - 3.0).collect(),
+        actor: (0..rules).map(|r| ((r % 5) as f32 - 2.0) * 0.5).collect(),
+    }];
+    let mut jobs = common::jobs(&task, &[0]);
+    for job in &mut jobs {
+        job.initial = Some(&initial);
+    }
+    let expected = cpu::run(&jobs, &|_| {});
+    let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+    for (e, g) in expected.iter().zip(&got) {
+        // A turning evader: the first steps already differ from a zero-weight start.
+        let (te, tg) = (&e.trajectories[0].steps, &g.trajectories[0].steps);
+        for step in 0..20 {
+            let (be, bg) = (te[step][0], tg[step][0]);
+            assert!((be.x - bg.x).abs() < 1e-3 && (be.y - bg.y).abs() < 1e-3, "step {step}: {be:?} vs {bg:?}");
+        }
+        let untouched = (0..rules).filter(|&r| g.weights[0].critic[r] == initial[0].critic[r]).count();
+        assert!(untouched > rules / 2, "unvisited rules keep their initial weights");
+    }
+}

@@ -69,7 +69,7 @@ impl Kernel {
         Ok(results)
     }
 
-    pub fn plan(&self, gpu: &Gpu, jobs: &[&TrialJob], options: &GpuOptions) -> Result<Plan> {
+    fn plan(&self, gpu: &Gpu, jobs: &[&TrialJob], options: &GpuOptions) -> Result<Plan> {
         plan_batches(&self.shape, self.trials_per_group, gpu, jobs, options)
     }
 

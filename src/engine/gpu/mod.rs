@@ -69,13 +69,8 @@ pub fn run(
     })
 }
 
-/// `run` on an open device.
-pub fn run_on(
-    gpu: &Gpu,
-    jobs: &[TrialJob],
-    progress: &(dyn Fn(u64) + Sync),
-    options: &GpuOptions,
-) -> Result<Vec<TrialResult>> {
+/// Jobs grouped by kernel shape, in order of first appearance; members are job indices.
+fn group_by_shape(jobs: &[TrialJob]) -> Vec<(Shape, Vec<usize>)> {
     let mut groups: Vec<(Shape, Vec<usize>)> = Vec::new();
     for (i, job) in jobs.iter().enumerate() {
         let shape = Shape::of(job.task);
@@ -84,8 +79,30 @@ pub fn run_on(
             None => groups.push((shape, vec![i])),
         }
     }
+    groups
+}
+
+/// The batches `run_on` would use, one plan per shape group (for tests and benchmarks).
+pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<plan::Plan>> {
+    group_by_shape(jobs)
+        .into_iter()
+        .map(|(shape, members)| {
+            let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+            let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+            kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)
+        })
+        .collect()
+}
+
+/// `run` on an open device.
+pub fn run_on(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<Vec<TrialResult>> {
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
-    for (shape, members) in groups {
+    for (shape, members) in group_by_shape(jobs) {
         let kernel = kernel::Kernel::new(gpu, shape)?;
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
         for (i, result) in
