@@ -45,9 +45,9 @@ pub fn plan(
         return Err(Error::Run(format!(
             "one trial holds {} MiB of weights, more than the {} weight bindings of this adapter can hold ({} MiB each); \
              use the CPU backend for this rule base",
-            footprint.weight_words * 4 >> 20,
+            (footprint.weight_words * 4) >> 20,
             WEIGHT_BINDINGS,
-            words_per_binding * 4 >> 20
+            (words_per_binding * 4) >> 20
         )));
     }
     let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
