@@ -6,8 +6,8 @@ mod common;
 use facl::engine::cpu;
 use facl::engine::gpu::{self, GpuOptions};
 
-/// Positions agree within 1e-3 (absolute, in arena units of ±40) for the first 50 steps of
-/// recorded episodes. The two paths differ only in f32 rounding (the GPU's cos/sin/atan2/log,
+/// Positions agree within 1e-4 (absolute, in arena units of ±40; lavapipe gives about 4e-6)
+/// for the first 50 steps of recorded episodes. The two paths differ only in f32 rounding (the GPU's cos/sin/atan2/log,
 /// FMA contraction and the tree order of the u/V sums); the dynamics are chaotic, so the
 /// tolerance is stated for a bounded horizon.
 #[test]
@@ -19,6 +19,7 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
         let jobs = common::jobs(&task, &record);
         let expected = cpu::run(&jobs, &|_| {});
         let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+        let mut worst = 0f32;
         for (e, g) in expected.iter().zip(&got) {
             assert_eq!(e.trajectories.len(), 3);
             assert_eq!(g.trajectories.len(), 3, "{config} trial {}", g.trial);
@@ -32,8 +33,9 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
                 for step in 0..horizon {
                     for (be, bg) in te.steps[step].iter().zip(&tg.steps[step]) {
                         let gap = (be.x - bg.x).abs().max((be.y - bg.y).abs());
+                        worst = worst.max(gap);
                         assert!(
-                            gap < 1e-3,
+                            gap < 1e-4,
                             "{config} trial {} episode {} step {step}: cpu {be:?} gpu {bg:?}",
                             e.trial,
                             te.episode
@@ -42,6 +44,7 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
                 }
             }
         }
+        eprintln!("{config}: largest position gap over 50 steps: {worst:e}");
     }
 }
 
@@ -89,7 +92,7 @@ fn a_split_run_equals_an_unsplit_one() {
 #[test]
 fn learning_curves_agree_statistically() {
     let Some(gpu) = common::gpu() else { return };
-    let (trials, episodes, block) = (64, 200, 25);
+    let (trials, episodes, block) = (64, 300, 25);
     let task = common::task("pursuit_1v1.toml", trials, episodes, 100);
     let jobs = common::jobs(&task, &[]);
     let cpu_results = cpu::run(&jobs, &|_| {});
@@ -173,9 +176,17 @@ fn initial_weights_are_used() {
         let (te, tg) = (&e.trajectories[0].steps, &g.trajectories[0].steps);
         for step in 0..20 {
             let (be, bg) = (te[step][0], tg[step][0]);
-            assert!((be.x - bg.x).abs() < 1e-3 && (be.y - bg.y).abs() < 1e-3, "step {step}: {be:?} vs {bg:?}");
+            assert!(
+                (be.x - bg.x).abs() < 1e-3 && (be.y - bg.y).abs() < 1e-3,
+                "step {step}: {be:?} vs {bg:?}"
+            );
         }
-        let untouched = (0..rules).filter(|&r| g.weights[0].critic[r] == initial[0].critic[r]).count();
-        assert!(untouched > rules / 2, "unvisited rules keep their initial weights");
+        let untouched = (0..rules)
+            .filter(|&r| g.weights[0].critic[r] == initial[0].critic[r])
+            .count();
+        assert!(
+            untouched > rules / 2,
+            "unvisited rules keep their initial weights"
+        );
     }
 }
