@@ -163,7 +163,7 @@ fn initial_weights_are_used() {
     let rules = task.learners[0].rule_base.rules;
     let initial = vec![facl::engine::LearnerWeights {
         critic: (0..rules).map(|r| (r % 7) as f32 - 3.0).collect(),
-        actor: (0..rules).map(|r| ((r % 5) as f32 - 2.0) * 0.5).collect(),
+        actor: vec![2.0; rules],
     }];
     let mut jobs = common::jobs(&task, &[0]);
     for job in &mut jobs {
@@ -171,9 +171,12 @@ fn initial_weights_are_used() {
     }
     let expected = cpu::run(&jobs, &|_| {});
     let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-    for (e, g) in expected.iter().zip(&got) {
-        // A turning evader: the first steps already differ from a zero-weight start.
+    let from_zeros = cpu::run(&common::jobs(&task, &[0]), &|_| {});
+    for ((e, g), z) in expected.iter().zip(&got).zip(&from_zeros) {
         let (te, tg) = (&e.trajectories[0].steps, &g.trajectories[0].steps);
+        // The initial actor turns the evader at 2 rad/s: its path leaves the zero-weight one.
+        let (end, end_zero) = (te[20][0], z.trajectories[0].steps[20][0]);
+        assert!((end.x - end_zero.x).abs() + (end.y - end_zero.y).abs() > 0.1);
         for step in 0..20 {
             let (be, bg) = (te[step][0], tg[step][0]);
             assert!(

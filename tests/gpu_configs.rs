@@ -67,3 +67,23 @@ fn all_four_paper_tasks_train_on_the_gpu() {
         }
     }
 }
+
+/// `list_adapters` marks exactly the adapter that `Gpu::open` opens, and reports its limits.
+#[test]
+fn adapter_list_marks_the_engines_choice() {
+    let Some(gpu) = common::gpu() else { return };
+    let adapters = gpu::list_adapters();
+    let selected: Vec<_> = adapters.iter().filter(|a| a.selected).collect();
+    assert_eq!(selected.len(), 1, "{adapters:#?}");
+    assert_eq!(selected[0].name, gpu.report.name);
+    assert_eq!(selected[0].backend, gpu.report.backend);
+    assert!(selected[0].unusable.is_none());
+    assert_eq!(
+        selected[0].limits.max_storage_buffer_binding_size,
+        gpu.limits.max_storage_buffer_binding_size
+    );
+    eprintln!(
+        "engine picks {} ({}, {})",
+        gpu.report.name, gpu.report.backend, gpu.report.device_type
+    );
+}
