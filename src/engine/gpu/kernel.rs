@@ -2,7 +2,8 @@
 //!
 //! A batch runs to the end of all its trials' episodes: the host submits `dispatches_per_drain`
 //! dispatches of `steps_per_dispatch` steps, then copies the states and the episode records to
-//! mappable buffers, drains them (results, progress) and clears the record counts. There is no
+//! mappable buffers, drains them (results, progress) and clears the record counts and pause
+//! flags. There is no
 //! round trip per step; the kernel resets finished episodes itself.
 
 use std::sync::mpsc;
@@ -123,7 +124,7 @@ impl Kernel {
         let control_buffer = buffer(
             device,
             "control",
-            16 * 2,
+            size_of::<Control>() as u64,
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         gpu.queue
@@ -314,7 +315,8 @@ pub fn plan_batches(
         shared_param_bytes: 4 * shape.layout_words() as u64,
         param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
         state_bytes: 4 * shape.state_stride() as u64,
-        record_bytes: 4 * (1 + options.records_per_drain as usize * shape.record_stride()) as u64,
+        // Two head words per trial (record count, pause flag), then its record slots.
+        record_bytes: 4 * (2 + options.records_per_drain as usize * shape.record_stride()) as u64,
         trajectory_bytes: if any_recorded {
             4 * shape.trajectory_stride(max_steps) as u64
         } else {

@@ -5,6 +5,12 @@
 //! numbers such as ranges, rates, speeds and rewards may differ per trial). Each group gets one
 //! kernel; its trials are split into batches that fit the adapter's binding limits
 //! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
+//!
+//! Agreement with the CPU path (tests `gpu_*`, on lavapipe): the random stream is bit-exact
+//! (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
+//! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
+//! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
+//! divergence stops a trial at the same learner, episode and step.
 
 pub mod device;
 mod kernel;
@@ -17,7 +23,7 @@ pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
 use layout::Shape;
 
 use super::{TrialJob, TrialResult};
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// How the GPU engine runs.
 #[derive(Clone, Debug, PartialEq)]
@@ -101,6 +107,7 @@ pub fn run_on(
     progress: &(dyn Fn(u64) + Sync),
     options: &GpuOptions,
 ) -> Result<Vec<TrialResult>> {
+    options.check()?;
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let kernel = kernel::Kernel::new(gpu, shape)?;
@@ -120,6 +127,22 @@ pub fn run_on(
 }
 
 /// The composed kernel source for a task, as the engine would compile it (for validation).
-pub fn kernel_source(job_task: &crate::config::Task, trials_per_group: usize) -> String {
-    Shape::of(job_task).kernel_source(trials_per_group)
+pub fn kernel_source(task: &crate::config::Task, trials_per_group: usize) -> String {
+    Shape::of(task).kernel_source(trials_per_group)
+}
+
+impl GpuOptions {
+    /// Every count must be at least 1: a zero would never finish a batch.
+    fn check(&self) -> Result<()> {
+        for (name, value) in [
+            ("steps_per_dispatch", self.steps_per_dispatch),
+            ("dispatches_per_drain", self.dispatches_per_drain),
+            ("records_per_drain", self.records_per_drain),
+        ] {
+            if value == 0 {
+                return Err(Error::Run(format!("GPU option {name} must be at least 1")));
+            }
+        }
+        Ok(())
+    }
 }
