@@ -193,3 +193,51 @@ fn initial_weights_are_used() {
         );
     }
 }
+
+/// One run may mix tasks: jobs of one shape share a kernel even when their numbers differ (a
+/// penalty sweep), other shapes get their own, and results come back in job order.
+#[test]
+fn mixed_tasks_keep_their_parameters_and_order() {
+    let Some(gpu) = common::gpu() else { return };
+    let low = common::task("pursuit_1v1.toml", 1, 3, 120);
+    let mut spec = low.spec.clone();
+    if let facl::config::GameSection::Pursuit(p) = &mut spec.game {
+        p.penalty = 0.9;
+        p.evader_speed = 1.5;
+    }
+    let high = facl::config::Task::from_spec(&low.file, spec).unwrap();
+    let territory = common::task("territory_1v1.toml", 1, 3, 120);
+    let job = |task, trial| facl::engine::TrialJob {
+        task,
+        trial,
+        initial: None,
+        record: &[],
+    };
+    let jobs = [
+        job(&low, 0),
+        job(&territory, 5),
+        job(&high, 1),
+        job(&low, 2),
+    ];
+    let expected = cpu::run(&jobs, &|_| {});
+    let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
+    for (e, g) in expected.iter().zip(&got) {
+        assert_eq!(e.trial, g.trial);
+        assert_eq!(e.episodes.len(), g.episodes.len());
+        // The first episode: the same steps and outcome, returns within 1e-4 relative.
+        let (fe, fg) = (&e.episodes[0], &g.episodes[0]);
+        assert_eq!(
+            (fe.steps, fe.outcome),
+            (fg.steps, fg.outcome),
+            "trial {}",
+            e.trial
+        );
+        for (re, rg) in fe.returns.iter().zip(&fg.returns) {
+            assert!(
+                (re - rg).abs() <= 1e-4 * re.abs().max(1.0),
+                "trial {}: {re} vs {rg}",
+                e.trial
+            );
+        }
+    }
+}
