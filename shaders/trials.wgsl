@@ -1,6 +1,7 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
-// fuzzy.wgsl, facl.wgsl, games/common.wgsl and one game's shader.
+// fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader and one of weights/*.wgsl
+// (`weight_load`, `weight_store` and the weight bindings from binding 5 on).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each; lane `corner` of a
 // trial owns corner `corner` of every controller's fired-rule hypercube. Every lane of a trial
@@ -36,34 +37,6 @@ struct Control {
 @group(0) @binding(2) var<storage, read_write> states: array<u32>;
 @group(0) @binding(3) var<storage, read_write> records: array<u32>;
 @group(0) @binding(4) var<storage, read_write> trajectories: array<f32>;
-// A batch's weights, split over four bindings so that no binding exceeds the adapter's limit.
-@group(0) @binding(5) var<storage, read_write> weights0: array<f32>;
-@group(0) @binding(6) var<storage, read_write> weights1: array<f32>;
-@group(0) @binding(7) var<storage, read_write> weights2: array<f32>;
-@group(0) @binding(8) var<storage, read_write> weights3: array<f32>;
-
-fn weight_load(word: u32) -> f32 {
-    let binding = word / control.words_per_binding;
-    let offset = word - binding * control.words_per_binding;
-    switch binding {
-        case 0u: { return weights0[offset]; }
-        case 1u: { return weights1[offset]; }
-        case 2u: { return weights2[offset]; }
-        default: { return weights3[offset]; }
-    }
-}
-
-fn weight_store(word: u32, value: f32) {
-    let binding = word / control.words_per_binding;
-    let offset = word - binding * control.words_per_binding;
-    switch binding {
-        case 0u: { weights0[offset] = value; }
-        case 1u: { weights1[offset] = value; }
-        case 2u: { weights2[offset] = value; }
-        default: { weights3[offset] = value; }
-    }
-}
-
 // First word of the parameters of this lane's trial.
 var<private> trial_block: u32;
 

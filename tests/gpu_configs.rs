@@ -18,8 +18,8 @@ const CONFIGS: [&str; 4] = [
 fn every_composed_kernel_is_valid_wgsl() {
     for config in CONFIGS {
         let task = common::task(config, 1, 1, 10);
-        for trials_per_group in [1, 8] {
-            let source = gpu::kernel_source(&task, trials_per_group);
+        for (trials_per_group, split) in [(1, false), (8, false), (8, true)] {
+            let source = gpu::kernel_source(&task, trials_per_group, split);
             let module = naga::front::wgsl::parse_str(&source)
                 .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
             naga::valid::Validator::new(

@@ -40,38 +40,42 @@ pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
     shape: Shape,
     trials_per_group: usize,
+    /// Weight bindings the pipeline declares: 1, or `WEIGHT_BINDINGS` when split.
+    weight_bindings: u64,
 }
 
 impl Kernel {
-    pub fn new(gpu: &Gpu, shape: Shape) -> Result<Self> {
-        let trials_per_group = trials_per_group(&shape, &gpu.limits)?;
-        let pipeline =
-            gpu.compute_pipeline("trials", &shape.kernel_source(trials_per_group), "main")?;
+    pub fn new(
+        gpu: &Gpu,
+        shape: Shape,
+        trials_per_group: usize,
+        split_weights: bool,
+    ) -> Result<Self> {
+        let source = shape.kernel_source(trials_per_group, split_weights);
+        let pipeline = gpu.compute_pipeline("trials", &source, "main")?;
         Ok(Self {
             pipeline,
             shape,
             trials_per_group,
+            weight_bindings: if split_weights { WEIGHT_BINDINGS } else { 1 },
         })
     }
 
-    /// Trains every job (all of this kernel's shape), batch by batch, results in job order.
+    /// Trains every job (all of this kernel's shape) batch by batch as `plan` (from
+    /// `plan_batches`) says; results in job order.
     pub fn run(
         &self,
         gpu: &Gpu,
         jobs: &[&TrialJob],
+        plan: &Plan,
         progress: &(dyn Fn(u64) + Sync),
         options: &GpuOptions,
     ) -> Result<Vec<TrialResult>> {
-        let plan = self.plan(gpu, jobs, options)?;
         let mut results = Vec::with_capacity(jobs.len());
         for batch in &plan.batches {
-            results.extend(self.run_batch(gpu, &jobs[batch.clone()], &plan, progress, options)?);
+            results.extend(self.run_batch(gpu, &jobs[batch.clone()], plan, progress, options)?);
         }
         Ok(results)
-    }
-
-    fn plan(&self, gpu: &Gpu, jobs: &[&TrialJob], options: &GpuOptions) -> Result<Plan> {
-        plan_batches(&self.shape, self.trials_per_group, gpu, jobs, options)
     }
 
     fn run_batch(
@@ -142,7 +146,7 @@ impl Kernel {
         );
 
         let initial = initial_weights(shape, jobs);
-        let weight_buffers: Vec<wgpu::Buffer> = (0..WEIGHT_BINDINGS)
+        let weight_buffers: Vec<wgpu::Buffer> = (0..self.weight_bindings)
             .map(|b| {
                 let chunk = binding_chunk(&initial, plan.words_per_binding, b);
                 let buffer = buffer(device, "weights", 4 * chunk.len().max(1) as u64, storage);
@@ -209,7 +213,8 @@ impl Kernel {
             }
             readback.copy(&mut encoder, &[&states, &records, &trajectories]);
             gpu.queue.submit([encoder.finish()]);
-            let [state_words, record_words, trajectory_words] = readback.read(gpu, options)?;
+            let words = readback.read(gpu, options)?;
+            let (state_words, record_words, trajectory_words) = (&words[0], &words[1], &words[2]);
             let mut finished_episodes = 0u64;
             let mut running = false;
             for (t, (job, result)) in jobs.iter().zip(&mut results).enumerate() {
@@ -257,10 +262,9 @@ impl Kernel {
         let mut encoder = device.create_command_encoder(&Default::default());
         weight_readback.copy(&mut encoder, &weight_buffers.iter().collect::<Vec<_>>());
         gpu.queue.submit([encoder.finish()]);
-        let chunks: [Vec<f32>; WEIGHT_BINDINGS as usize] = weight_readback
-            .read(gpu, options)?
-            .map(|words| bytemuck::cast_slice(&words).to_vec());
-        let flat: Vec<f32> = chunks.concat();
+        // Bindings fill in order, so only the last used one may hold padding past the batch.
+        let flat: Vec<f32> =
+            bytemuck::cast_slice(&weight_readback.read(gpu, options)?.concat()).to_vec();
         let trial_words = shape.trial_weight_words() as usize;
         for (t, result) in results.iter_mut().enumerate() {
             let trial = &flat[t * trial_words..(t + 1) * trial_words];
@@ -400,22 +404,25 @@ fn buffer(
     })
 }
 
-/// Mappable copies of N storage buffers.
-struct Readback<const N: usize> {
-    buffers: [wgpu::Buffer; N],
+/// Mappable copies of storage buffers.
+struct Readback {
+    buffers: Vec<wgpu::Buffer>,
 }
 
-impl<const N: usize> Readback<N> {
+impl Readback {
     fn new(device: &wgpu::Device, sizes: &[u64]) -> Self {
         Self {
-            buffers: std::array::from_fn(|i| {
-                buffer(
-                    device,
-                    "readback",
-                    sizes[i],
-                    wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                )
-            }),
+            buffers: sizes
+                .iter()
+                .map(|&size| {
+                    buffer(
+                        device,
+                        "readback",
+                        size,
+                        wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    )
+                })
+                .collect(),
         }
     }
 
@@ -432,7 +439,7 @@ impl<const N: usize> Readback<N> {
     }
 
     /// Waits (with the configured timeout) for the last submission and returns the words.
-    fn read(&self, gpu: &Gpu, options: &GpuOptions) -> Result<[Vec<u32>; N]> {
+    fn read(&self, gpu: &Gpu, options: &GpuOptions) -> Result<Vec<Vec<u32>>> {
         let (sender, receiver) = mpsc::channel();
         for (i, buffer) in self.buffers.iter().enumerate() {
             let sender = sender.clone();
@@ -452,21 +459,24 @@ impl<const N: usize> Readback<N> {
                     options.poll_timeout
                 ))
             })?;
-        for _ in 0..N {
+        for _ in &self.buffers {
             let (i, result) = receiver
                 .recv_timeout(options.poll_timeout)
                 .map_err(|_| Error::Run("GPU readback did not complete".into()))?;
             result.map_err(|e| Error::Run(format!("mapping GPU readback buffer {i}: {e}")))?;
         }
-        let words = std::array::from_fn(|i| {
-            let buffer = &self.buffers[i];
-            let words = {
-                let view = buffer.get_mapped_range(..).expect("mapped above");
-                bytemuck::cast_slice(&view).to_vec()
-            };
-            buffer.unmap();
-            words
-        });
+        let words = self
+            .buffers
+            .iter()
+            .map(|buffer| {
+                let words = {
+                    let view = buffer.get_mapped_range(..).expect("mapped above");
+                    bytemuck::cast_slice(&view).to_vec()
+                };
+                buffer.unmap();
+                words
+            })
+            .collect();
         Ok(words)
     }
 }

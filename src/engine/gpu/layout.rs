@@ -20,6 +20,9 @@ const SHADERS: [&str; 4] = [
     include_str!("../../../shaders/games/common.wgsl"),
 ];
 const KERNEL: &str = include_str!("../../../shaders/trials.wgsl");
+/// The weight bindings and accessors: one binding, or split over four.
+const WEIGHTS_SINGLE: &str = include_str!("../../../shaders/weights/single.wgsl");
+const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 
 /// Words per learner of the structural layout: body, input count, rules, weight offset, inputs.
 const LEARNER_LAYOUT_STRIDE: usize = 4 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
@@ -227,10 +230,16 @@ impl Shape {
         header
     }
 
-    /// The whole kernel: header, the shared shader files, the game's shader, the kernel.
-    pub fn kernel_source(&self, trials_per_group: usize) -> String {
+    /// The whole kernel: header, the shared shader files, the game's shader, the kernel and
+    /// the weight accessors (split over four bindings when `split_weights`).
+    pub fn kernel_source(&self, trials_per_group: usize, split_weights: bool) -> String {
         let mut source = self.header(trials_per_group);
-        for part in SHADERS.iter().chain([&self.game_wgsl, &KERNEL]) {
+        let weights = if split_weights {
+            WEIGHTS_SPLIT
+        } else {
+            WEIGHTS_SINGLE
+        };
+        for part in SHADERS.iter().chain([&self.game_wgsl, &KERNEL, &weights]) {
             source.push('\n');
             source.push_str(part);
         }

@@ -110,13 +110,13 @@ pub fn run_on(
     options.check()?;
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
-        let kernel = kernel::Kernel::new(gpu, shape)?;
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        for (i, result) in
-            members
-                .into_iter()
-                .zip(kernel.run(gpu, &group_jobs, progress, options)?)
-        {
+        let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+        let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
+        let split_weights = plan.weight_bindings > 1;
+        let kernel = kernel::Kernel::new(gpu, shape, trials_per_group, split_weights)?;
+        let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
+        for (i, result) in members.into_iter().zip(group_results) {
             results[i] = Some(result);
         }
     }
@@ -127,8 +127,12 @@ pub fn run_on(
 }
 
 /// The composed kernel source for a task, as the engine would compile it (for validation).
-pub fn kernel_source(task: &crate::config::Task, trials_per_group: usize) -> String {
-    Shape::of(task).kernel_source(trials_per_group)
+pub fn kernel_source(
+    task: &crate::config::Task,
+    trials_per_group: usize,
+    split_weights: bool,
+) -> String {
+    Shape::of(task).kernel_source(trials_per_group, split_weights)
 }
 
 impl GpuOptions {

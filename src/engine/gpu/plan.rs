@@ -27,6 +27,8 @@ pub struct Plan {
     pub batches: Vec<Range<usize>>,
     /// f32 words per weight binding; a batch's weights fill binding 0 first, then 1, …
     pub words_per_binding: u64,
+    /// Weight bindings the largest batch fills (1 to `WEIGHT_BINDINGS`).
+    pub weight_bindings: u64,
 }
 
 /// Splits `trials` trials into batches. `binding_bytes` is the most one storage binding may
@@ -79,9 +81,11 @@ pub fn plan(
         .step_by(per_batch)
         .map(|start| start..(start + per_batch).min(trials))
         .collect();
+    let batch_words = per_batch.min(trials) as u64 * footprint.weight_words;
     Ok(Plan {
         batches,
         words_per_binding,
+        weight_bindings: batch_words.div_ceil(words_per_binding).max(1),
     })
 }
 
@@ -106,6 +110,7 @@ mod tests {
         let plan = plan(100, footprint(2 * 1_176_490), 128 << 20, usize::MAX).unwrap();
         assert_eq!(plan.words_per_binding, 32 << 20);
         assert_eq!(plan.batches, vec![0..57, 57..100]);
+        assert_eq!(plan.weight_bindings, 4);
     }
 
     #[test]
@@ -113,6 +118,13 @@ mod tests {
         let plan = plan(20, footprint(980), 8_000, usize::MAX).unwrap();
         // 2,000 words per binding, 8,000 in four: 8 trials by weights, 8 by records.
         assert_eq!(plan.batches, vec![0..8, 8..16, 16..20]);
+        assert_eq!(plan.weight_bindings, 4);
+        assert_eq!(
+            super::plan(8, footprint(980), 64_000, usize::MAX)
+                .unwrap()
+                .weight_bindings,
+            1
+        );
     }
 
     #[test]
