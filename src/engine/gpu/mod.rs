@@ -1,0 +1,152 @@
+//! The GPU engine: the same algorithm as `engine::cpu`, in WGSL compute shaders (`shaders/`),
+//! on whatever adapter wgpu finds (software adapters included).
+//!
+//! Jobs are grouped by kernel shape (same game, bodies, drives, learner inputs and MF counts;
+//! numbers such as ranges, rates, speeds and rewards may differ per trial). Each group gets one
+//! kernel; its trials are split into batches that fit the adapter's binding limits
+//! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
+//!
+//! Agreement with the CPU path (tests `gpu_*`, on lavapipe): the random stream is bit-exact
+//! (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
+//! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
+//! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
+//! divergence stops a trial at the same learner, episode and step.
+
+pub mod device;
+mod kernel;
+pub mod layout;
+pub mod plan;
+
+use std::time::Duration;
+
+pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
+use layout::Shape;
+
+use super::{TrialJob, TrialResult};
+use crate::error::{Error, Result};
+
+/// How the GPU engine runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GpuOptions {
+    /// Steps one dispatch runs at most. Bounds a dispatch's duration (desktop drivers reset a
+    /// GPU that is busy for seconds).
+    pub steps_per_dispatch: u32,
+    /// Dispatches submitted between two drains of the episode records.
+    pub dispatches_per_drain: u32,
+    /// Episode records each trial can hold between drains; a trial waits when its slots are full.
+    pub records_per_drain: u32,
+    /// Caps the bytes of one storage binding below the adapter's limit (forces splitting).
+    pub max_binding_bytes: Option<u64>,
+    /// Longest wait for the device at one drain.
+    pub poll_timeout: Duration,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self {
+            steps_per_dispatch: 250,
+            dispatches_per_drain: 4,
+            records_per_drain: 16,
+            max_binding_bytes: None,
+            poll_timeout: Duration::from_secs(600),
+        }
+    }
+}
+
+/// Results in job order, as `engine::cpu::run` gives them, and the adapter that produced them.
+#[derive(Clone, Debug)]
+pub struct GpuRun {
+    pub results: Vec<TrialResult>,
+    pub adapter: AdapterReport,
+}
+
+/// Trains every job on the adapter the engine picks; `progress(episodes)` is called as episode
+/// records are drained.
+pub fn run(
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<GpuRun> {
+    let gpu = Gpu::open()?;
+    let results = run_on(&gpu, jobs, progress, options)?;
+    Ok(GpuRun {
+        results,
+        adapter: gpu.report.clone(),
+    })
+}
+
+/// Jobs grouped by kernel shape, in order of first appearance; members are job indices.
+fn group_by_shape(jobs: &[TrialJob]) -> Vec<(Shape, Vec<usize>)> {
+    let mut groups: Vec<(Shape, Vec<usize>)> = Vec::new();
+    for (i, job) in jobs.iter().enumerate() {
+        let shape = Shape::of(job.task);
+        match groups.iter_mut().find(|(s, _)| *s == shape) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((shape, vec![i])),
+        }
+    }
+    groups
+}
+
+/// The batches `run_on` would use, one plan per shape group (for tests and benchmarks).
+pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<plan::Plan>> {
+    group_by_shape(jobs)
+        .into_iter()
+        .map(|(shape, members)| {
+            let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+            let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+            kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)
+        })
+        .collect()
+}
+
+/// `run` on an open device.
+pub fn run_on(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<Vec<TrialResult>> {
+    options.check()?;
+    let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
+    for (shape, members) in group_by_shape(jobs) {
+        let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+        let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+        let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
+        let split_weights = plan.weight_bindings > 1;
+        let kernel = kernel::Kernel::new(gpu, shape, trials_per_group, split_weights)?;
+        let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
+        for (i, result) in members.into_iter().zip(group_results) {
+            results[i] = Some(result);
+        }
+    }
+    Ok(results
+        .into_iter()
+        .map(|r| r.expect("every job belongs to one group"))
+        .collect())
+}
+
+/// The composed kernel source for a task, as the engine would compile it (for validation).
+pub fn kernel_source(
+    task: &crate::config::Task,
+    trials_per_group: usize,
+    split_weights: bool,
+) -> String {
+    Shape::of(task).kernel_source(trials_per_group, split_weights)
+}
+
+impl GpuOptions {
+    /// Every count must be at least 1: a zero would never finish a batch.
+    fn check(&self) -> Result<()> {
+        for (name, value) in [
+            ("steps_per_dispatch", self.steps_per_dispatch),
+            ("dispatches_per_drain", self.dispatches_per_drain),
+            ("records_per_drain", self.records_per_drain),
+        ] {
+            if value == 0 {
+                return Err(Error::Run(format!("GPU option {name} must be at least 1")));
+            }
+        }
+        Ok(())
+    }
+}
