@@ -2,6 +2,7 @@
 
 use std::time::{Duration, Instant};
 
+use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{TrialJob, TrialResult, cpu};
 use crate::error::{Error, Result};
 
@@ -9,13 +10,20 @@ use crate::error::{Error, Result};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
+    /// A hardware GPU when wgpu finds one, else the CPU path (saying why).
+    Auto,
     Cpu,
+    /// The GPU path on whatever adapter wgpu picks, software adapters included.
+    Gpu,
 }
 
 pub struct Training {
     pub results: Vec<TrialResult>,
+    /// The engine that ran: `Cpu` or `Gpu`, never `Auto`.
     pub backend: Backend,
-    pub adapter: Option<serde_json::Value>,
+    pub adapter: Option<AdapterReport>,
+    /// Why `Auto` chose or fell back to the CPU, for the user to see.
+    pub note: Option<String>,
     pub wall: Duration,
 }
 
@@ -82,15 +90,51 @@ pub fn train(
     backend: Backend,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Training> {
+    train_with(jobs, backend, &GpuOptions::default(), progress)
+}
+
+pub fn train_with(
+    jobs: &[TrialJob],
+    backend: Backend,
+    gpu_options: &GpuOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Training> {
     check_memory(jobs)?;
     let start = Instant::now();
-    let results = match backend {
-        Backend::Cpu => cpu::run(jobs, progress),
-    };
-    Ok(Training {
-        results,
-        backend,
+    let on_cpu = |note: Option<String>| Training {
+        results: cpu::run(jobs, progress),
+        backend: Backend::Cpu,
         adapter: None,
+        note,
         wall: start.elapsed(),
-    })
+    };
+    let on_gpu = |gpu: &Gpu| -> Result<Training> {
+        let results = gpu::run_on(gpu, jobs, progress, gpu_options)?;
+        Ok(Training {
+            results,
+            backend: Backend::Gpu,
+            adapter: Some(gpu.report.clone()),
+            note: None,
+            wall: start.elapsed(),
+        })
+    };
+    match backend {
+        Backend::Cpu => Ok(on_cpu(None)),
+        Backend::Gpu => on_gpu(&Gpu::open()?),
+        Backend::Auto => match Gpu::open() {
+            // A software adapter (lavapipe, llvmpipe) runs on the same cores, far slower.
+            Ok(gpu) if gpu.report.device_type == "Cpu" => Ok(on_cpu(Some(format!(
+                "the only adapter is the software one `{}`; trained on the CPU path (--backend gpu uses it)",
+                gpu.report.name
+            )))),
+            Ok(gpu) => on_gpu(&gpu).or_else(|e| {
+                Ok(on_cpu(Some(format!(
+                    "the GPU path failed ({e}); trained on the CPU path"
+                ))))
+            }),
+            Err(e) => Ok(on_cpu(Some(format!(
+                "no usable GPU ({e}); trained on the CPU path"
+            )))),
+        },
+    }
 }

@@ -58,6 +58,9 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         _ => target_bar.inc(n),
     })?;
     source_bar.finish_and_clear();
+    if let Some(note) = &outcome.source.note {
+        eprintln!("facl: note: {note}");
+    }
     target_bar.finish_and_clear();
 
     write_condition(&dir.join("source"), &exp.source, &outcome.source.results)?;
@@ -111,6 +114,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         seed: target_run.seed,
         backend: format!("{:?}", outcome.target_backend).to_lowercase(),
         adapter: outcome.source.adapter.clone(),
+        backend_note: outcome.source.note.clone(),
         crate_version: env!("CARGO_PKG_VERSION"),
         wall_seconds: wall.as_secs_f64(),
         agent_steps,

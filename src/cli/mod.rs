@@ -1,5 +1,6 @@
 //! The `facl` command line: one file per subcommand, parsing and printing only.
 
+mod adapters;
 mod bench;
 mod experiment;
 mod fis;
@@ -35,6 +36,8 @@ enum Command {
     Transfer(transfer::TransferArgs),
     /// Source → FRT → target with and without transfer; writes the metrics report and plots.
     Experiment(experiment::ExperimentArgs),
+    /// List the adapters wgpu sees, their limits, and which one the engine would pick.
+    Adapters(adapters::AdaptersArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
 }
@@ -44,6 +47,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(args) => run::main(args),
         Command::Fis(args) => fis::main(args),
         Command::Bench(args) => bench::main(args),
+        Command::Adapters(args) => adapters::main(args),
         Command::Experiment(args) => experiment::main(args),
         Command::Transfer(args) => transfer::main(args),
     }
@@ -64,7 +68,7 @@ pub struct TrainArgs {
     /// Set any config key, e.g. `--set learning.beta0=0` or `--set game.penalty=0.4`; may repeat.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
 }
 

@@ -45,6 +45,9 @@ pub fn main(args: RunArgs) -> Result<()> {
     let bar = progress_bar(run.trials as u64 * run.episodes as u64, "train");
     let training = train::train(&jobs, args.train.backend, &|n| bar.inc(n))?;
     bar.finish_and_clear();
+    if let Some(note) = &training.note {
+        eprintln!("facl: note: {note}");
+    }
 
     let condition = episodes::Condition {
         name: None,
@@ -63,6 +66,7 @@ pub fn main(args: RunArgs) -> Result<()> {
         seed: run.seed,
         backend: format!("{:?}", training.backend).to_lowercase(),
         adapter: training.adapter.clone(),
+        backend_note: training.note.clone(),
         crate_version: env!("CARGO_PKG_VERSION"),
         wall_seconds: training.wall.as_secs_f64(),
         agent_steps,

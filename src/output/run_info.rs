@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::write_atomic;
+use crate::engine::gpu::AdapterReport;
 use crate::error::{Error, Result};
 
 #[derive(Clone, Debug, Serialize)]
@@ -24,7 +25,9 @@ pub struct RunInfo<'a> {
     pub config: &'a serde_json::Value,
     pub seed: u64,
     pub backend: String,
-    pub adapter: Option<serde_json::Value>,
+    pub adapter: Option<AdapterReport>,
+    /// Why `--backend auto` chose or fell back to the CPU path.
+    pub backend_note: Option<String>,
     pub crate_version: &'static str,
     pub wall_seconds: f64,
     pub agent_steps: u64,

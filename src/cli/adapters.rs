@@ -1,0 +1,63 @@
+//! `facl adapters [--json]`: what wgpu sees, each adapter's limits, and what the engine would pick.
+
+use std::fmt::Write;
+
+use clap::Args;
+
+use super::{json_error, print};
+use crate::engine::gpu;
+use crate::error::Result;
+
+#[derive(Args, Debug)]
+pub struct AdaptersArgs {
+    /// Print the list as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn main(args: AdaptersArgs) -> Result<()> {
+    let adapters = gpu::list_adapters();
+    if args.json {
+        print(&(serde_json::to_string_pretty(&adapters).map_err(json_error)? + "\n"));
+        return Ok(());
+    }
+    let mut out = String::new();
+    if adapters.is_empty() {
+        out.push_str("wgpu sees no adapter: `--backend gpu` fails and `--backend auto` trains on the CPU path.\n");
+    }
+    for a in &adapters {
+        let mark = if a.selected { "→" } else { " " };
+        let _ = writeln!(
+            out,
+            "{mark} {} ({}, {}, driver {} {})",
+            a.name, a.backend, a.device_type, a.driver, a.driver_info
+        );
+        let l = &a.limits;
+        let _ = writeln!(
+            out,
+            "    max storage binding {} MiB, max buffer {} MiB, {} storage buffers per stage, {} invocations per workgroup, {} KiB workgroup memory",
+            l.max_storage_buffer_binding_size >> 20,
+            l.max_buffer_size >> 20,
+            l.max_storage_buffers_per_shader_stage,
+            l.max_compute_invocations_per_workgroup,
+            l.max_compute_workgroup_storage_size >> 10
+        );
+        if let Some(why) = &a.unusable {
+            let _ = writeln!(out, "    unusable: {why}");
+        }
+    }
+    if let Some(a) = adapters.iter().find(|a| a.selected) {
+        let auto = if a.device_type == "Cpu" {
+            "the CPU path (the adapter is a software one)"
+        } else {
+            "this adapter"
+        };
+        let _ = writeln!(
+            out,
+            "\n`--backend gpu` uses {}; `--backend auto` uses {auto}.",
+            a.name
+        );
+    }
+    print(&out);
+    Ok(())
+}
