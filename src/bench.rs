@@ -11,9 +11,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::Task;
-use crate::engine::TrialJob;
+use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
+use crate::engine::{LearnerWeights, TrialJob, cpu};
 use crate::error::{Error, Result};
-use crate::train::{self, Backend};
+use crate::frt::{FrtOptions, Plan, Search};
 
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
@@ -26,6 +27,43 @@ pub struct BenchOptions {
     pub min_agent_steps: u64,
     /// Bytes of weights all trials of one point may hold.
     pub memory_budget: u64,
+    /// Engines to measure.
+    pub paths: Vec<EnginePath>,
+    /// Time FRT from `frt_source` to `frt_target` (task files), fast path and, if set, naive.
+    pub frt: Option<(PathBuf, PathBuf, bool)>,
+}
+
+/// One engine configuration to measure.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnginePath {
+    /// The CPU path on this many threads (`None`: all).
+    Cpu(Option<usize>),
+    /// The GPU path on the adapter the engine picks (honouring WGPU_BACKEND / WGPU_ADAPTER_NAME).
+    Gpu,
+}
+
+impl EnginePath {
+    fn label(&self, adapter: Option<&AdapterReport>) -> String {
+        match self {
+            Self::Cpu(Some(1)) => "cpu-1-thread".into(),
+            Self::Cpu(Some(n)) => format!("cpu-{n}-threads"),
+            Self::Cpu(None) => format!("cpu-{}-threads", rayon::current_num_threads()),
+            Self::Gpu => format!(
+                "gpu ({})",
+                adapter.map_or("no adapter", |a| a.name.as_str())
+            ),
+        }
+    }
+}
+
+/// The paths this machine offers: the CPU on one and on all threads, and the GPU path when wgpu
+/// finds a usable adapter.
+pub fn default_paths() -> Vec<EnginePath> {
+    let mut paths = vec![EnginePath::Cpu(Some(1)), EnginePath::Cpu(None)];
+    if gpu::list_adapters().iter().any(|a| a.selected) {
+        paths.push(EnginePath::Gpu);
+    }
+    paths
 }
 
 /// Fuzzy work of one agent-step at the least: every fired rule's critic and actor read once and
@@ -81,10 +119,24 @@ pub struct Machine {
     pub last_level_cache_bytes: u64,
 }
 
+/// The FRT pass of the paper's largest transfer (pursuit evader, 490 → 1,176,490 rules).
+#[derive(Clone, Debug, Serialize)]
+pub struct FrtBench {
+    pub source_rules: usize,
+    pub target_rules: usize,
+    /// Median of five runs, seconds.
+    pub fast_path_s: f64,
+    /// One run of Algorithm 2's literal `L_source × L_target` loop, seconds (`None` if skipped).
+    pub naive_s: Option<f64>,
+    pub identical: Option<bool>,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
     pub machine: Machine,
+    pub adapters: Vec<AdapterReport>,
     pub tasks: Vec<TaskBench>,
+    pub frt: Option<FrtBench>,
 }
 
 fn cpu_name() -> String {
@@ -218,22 +270,10 @@ fn sized(path: &Path, trials: u32, episodes: u32) -> Result<Task> {
     Task::from_spec(path, spec)
 }
 
-/// The engine paths this machine offers, as (label, backend, worker threads).
-pub fn paths() -> Vec<(String, Backend, Option<usize>)> {
-    vec![
-        ("cpu-1-thread".to_string(), Backend::Cpu, Some(1)),
-        (
-            format!("cpu-{}-threads", rayon::current_num_threads()),
-            Backend::Cpu,
-            None,
-        ),
-    ]
-}
-
 fn time_point(
     task: &Task,
-    backend: Backend,
-    threads: Option<usize>,
+    path: &EnginePath,
+    gpu: Option<&Gpu>,
     repetitions: usize,
 ) -> Result<(u64, Vec<f64>)> {
     let jobs: Vec<TrialJob> = (0..task.run().trials)
@@ -244,6 +284,10 @@ fn time_point(
             record: &[],
         })
         .collect();
+    let threads = match path {
+        EnginePath::Cpu(threads) => *threads,
+        EnginePath::Gpu => None,
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()
@@ -251,19 +295,84 @@ fn time_point(
     let mut rates = Vec::new();
     let mut steps = 0;
     for rep in 0..=repetitions {
-        let training = pool.install(|| train::train(&jobs, backend, &|_| {}))?;
-        steps = training.agent_steps(&jobs);
+        let start = Instant::now();
+        let results = match (path, gpu) {
+            (EnginePath::Gpu, Some(gpu)) => {
+                gpu::run_on(gpu, &jobs, &|_| {}, &GpuOptions::default())?
+            }
+            (EnginePath::Gpu, None) => return Err(Error::Run("no GPU adapter".into())),
+            (EnginePath::Cpu(_), _) => pool.install(|| cpu::run(&jobs, &|_| {})),
+        };
+        let wall = start.elapsed().as_secs_f64();
+        steps = results
+            .iter()
+            .flat_map(|r| &r.episodes)
+            .map(|e| e.steps as u64 * task.learners.len() as u64)
+            .sum();
         if rep > 0 {
-            rates.push(steps as f64 / training.wall.as_secs_f64());
+            rates.push(steps as f64 / wall);
         }
     }
     rates.sort_by(f64::total_cmp);
     Ok((steps, rates))
 }
 
+/// Times FRT between the first learners of two task files.
+pub fn time_frt(source: &Path, target: &Path, naive: bool) -> Result<FrtBench> {
+    let (source, target) = (Task::load(source)?, Task::load(target)?);
+    let (s, t) = (&source.learners[0].rule_base, &target.learners[0].rule_base);
+    let weights = LearnerWeights {
+        critic: (0..s.rules).map(|r| r as f32).collect(),
+        actor: (0..s.rules).map(|r| -(r as f32)).collect(),
+    };
+    let plan = |search| {
+        let options = FrtOptions {
+            search,
+            ..FrtOptions::default()
+        };
+        Plan::new(s, t, &options).map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
+    };
+    let fast = plan(Search::Auto)?;
+    let apply = |p: &Plan| {
+        p.apply(&weights)
+            .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
+    };
+    let mut times = Vec::new();
+    let mut result = None;
+    for _ in 0..5 {
+        let start = Instant::now();
+        result = Some(apply(&fast)?);
+        times.push(start.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    let (naive_s, identical) = if naive {
+        let start = Instant::now();
+        let slow = apply(&plan(Search::Naive)?)?;
+        (
+            Some(start.elapsed().as_secs_f64()),
+            Some(Some(slow) == result),
+        )
+    } else {
+        (None, None)
+    };
+    Ok(FrtBench {
+        source_rules: s.rules,
+        target_rules: t.rules,
+        fast_path_s: times[2],
+        naive_s,
+        identical,
+    })
+}
+
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     progress("measuring memory bandwidth and arithmetic rate");
     let machine = measure_machine();
+    let gpu = if options.paths.contains(&EnginePath::Gpu) {
+        Some(Gpu::open()?)
+    } else {
+        None
+    };
+    let adapter = gpu.as_ref().map(|g| &g.report);
     let mut tasks = Vec::new();
     for path in &options.tasks {
         let probe = sized(path, 1, 1)?;
@@ -285,10 +394,11 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 .div_ceil(per_episode.max(1))
                 .clamp(1, 1000) as u32;
             let task = sized(path, trials, episodes)?;
-            for (label, backend, threads) in paths() {
+            for engine in &options.paths {
+                let label = engine.label(adapter);
                 progress(&format!("{} · {label} · {trials} trials", path.display()));
                 let (agent_steps, rates) =
-                    time_point(&task, backend, threads, options.repetitions)?;
+                    time_point(&task, engine, gpu.as_ref(), options.repetitions)?;
                 let median = rates[rates.len() / 2];
                 points.push(Point {
                     path: label,
@@ -313,5 +423,17 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             points,
         });
     }
-    Ok(BenchReport { machine, tasks })
+    let frt = match &options.frt {
+        Some((source, target, naive)) => {
+            progress("FRT pass: fast path and naive loop");
+            Some(time_frt(source, target, *naive)?)
+        }
+        None => None,
+    };
+    Ok(BenchReport {
+        machine,
+        adapters: gpu::list_adapters(),
+        tasks,
+        frt,
+    })
 }

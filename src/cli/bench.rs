@@ -29,6 +29,12 @@ pub struct BenchArgs {
     /// Print one JSON document instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// Measure only the CPU paths.
+    #[arg(long)]
+    pub cpu_only: bool,
+    /// Skip the naive FRT loop (it takes seconds).
+    #[arg(long)]
+    pub skip_naive_frt: bool,
 }
 
 pub fn main(args: BenchArgs) -> Result<()> {
@@ -38,6 +44,19 @@ pub fn main(args: BenchArgs) -> Result<()> {
         repetitions: args.repetitions.max(1),
         min_agent_steps: args.min_agent_steps,
         memory_budget: (args.memory_gib * (1u64 << 30) as f64) as u64,
+        paths: if args.cpu_only {
+            vec![
+                bench::EnginePath::Cpu(Some(1)),
+                bench::EnginePath::Cpu(None),
+            ]
+        } else {
+            bench::default_paths()
+        },
+        frt: Some((
+            PathBuf::from("configs/pursuit_1v1.toml"),
+            PathBuf::from("configs/pursuit_1v3.toml"),
+            !args.skip_naive_frt,
+        )),
     };
     let report = bench::run(&options, &|what| eprintln!("bench: {what}"))?;
     if args.json {
@@ -101,6 +120,23 @@ pub fn tables(report: &BenchReport) -> String {
             );
         }
         let _ = writeln!(out);
+    }
+    if let Some(f) = &report.frt {
+        let _ = writeln!(
+            out,
+            "FRT {} → {} rules: fast path {:.4} s{}",
+            f.source_rules,
+            f.target_rules,
+            f.fast_path_s,
+            match (f.naive_s, f.identical) {
+                (Some(n), Some(same)) => format!(
+                    ", naive L_source × L_target loop {n:.2} s ({:.0}× slower; results {})",
+                    n / f.fast_path_s,
+                    if same { "identical" } else { "DIFFER" }
+                ),
+                _ => String::new(),
+            }
+        );
     }
     out
 }
