@@ -481,7 +481,7 @@ pub fn rule_base_of(key: &str, inputs: &[InputSection]) -> Result<RuleBase, KeyE
     let rules = grids
         .iter()
         .try_fold(1usize, |acc, g| acc.checked_mul(g.mfs as usize));
-    if !rules.is_some_and(|r| r <= MAX_RULES) {
+    if rules.is_none_or(|r| r > MAX_RULES) {
         return Err(KeyError::new(
             key,
             format!(
