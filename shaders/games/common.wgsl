@@ -92,6 +92,20 @@ fn advance_heading(body: ptr<function, Body>, speed: f32, heading: f32, dt: f32)
     (*body).y += speed * sin((*body).heading) * dt;
 }
 
+// Pure pursuit: move straight at (x, y), the heading set to that line of sight; the unit vector
+// comes from the offset itself. A body already at the point keeps its heading.
+fn advance_toward(body: ptr<function, Body>, speed: f32, x: f32, y: f32, dt: f32) {
+    let offset = vec2<f32>(x - (*body).x, y - (*body).y);
+    let d = length(offset);
+    if d > 0.0 {
+        (*body).heading = atan2(offset.y, offset.x);
+        (*body).x += speed * (offset.x / d) * dt;
+        (*body).y += speed * (offset.y / d) * dt;
+    } else {
+        advance_heading(body, speed, (*body).heading, dt);
+    }
+}
+
 // Moves every body one step from `before` into `after`; scripted bodies aim at `before`.
 fn advance_bodies(
     speeds: ptr<function, array<f32, BODIES>>,
@@ -114,8 +128,7 @@ fn advance_bodies(
             }
             default: {
                 let pursued = (*before)[drive.subject];
-                let aim = line_of_sight((*before)[b], pursued.x, pursued.y);
-                advance_heading(&body, (*speeds)[b], aim, dt);
+                advance_toward(&body, (*speeds)[b], pursued.x, pursued.y, dt);
             }
         }
         (*after)[b] = body;

@@ -225,6 +225,21 @@ pub fn advance_heading(body: &mut Body, speed: f32, heading: f32, dt: f32) {
     body.y += speed * body.heading.sin() * dt;
 }
 
+/// Pure pursuit: move straight at the point `(x, y)`, the heading set to that line of sight.
+/// The unit vector comes from the offset itself (no cos/sin of the angle); a body already at the
+/// point keeps its heading and moves along it.
+pub fn advance_toward(body: &mut Body, speed: f32, x: f32, y: f32, dt: f32) {
+    let (dx, dy) = (x - body.x, y - body.y);
+    let d = dx.hypot(dy);
+    if d > 0.0 {
+        body.heading = dy.atan2(dx);
+        body.x += speed * (dx / d) * dt;
+        body.y += speed * (dy / d) * dt;
+    } else {
+        advance_heading(body, speed, body.heading, dt);
+    }
+}
+
 /// Moves every body one step from `before` into `after`. `actions[b]` is the action of learner
 /// body `b` (ignored for scripted bodies, which aim at the state at the start of the step).
 pub fn advance_bodies(
@@ -244,8 +259,13 @@ pub fn advance_bodies(
             }
             Drive::Heading => advance_heading(&mut body, spec.speed, actions[b], dt),
             Drive::PurePursuit { target } => {
-                let aim = line_of_sight(&before[b], before[target].x, before[target].y);
-                advance_heading(&mut body, spec.speed, aim, dt);
+                advance_toward(
+                    &mut body,
+                    spec.speed,
+                    before[target].x,
+                    before[target].y,
+                    dt,
+                );
             }
         }
         after[b] = body;
