@@ -150,6 +150,84 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
             swap("mfs = 10", "mfs = 4000000"),
             "exceeds the limit",
         ),
+        (
+            "duplicate learner table",
+            format!("{base}\n[learners.evader]\naction = \"heading\"\ninputs = []\n"),
+            "line",
+        ),
+        (
+            "missing learner",
+            swap("[learners.evader]", "[unused]"),
+            "unknown field `unused`",
+        ),
+        (
+            "turn limit on a heading action",
+            swap(
+                "action = \"turn_rate\"",
+                "action = \"heading\"\nmax_turn_rate = 2.0",
+            ),
+            "learners.evader.max_turn_rate: only applies to action = \"turn_rate\"",
+        ),
+        (
+            "negative turn limit",
+            swap(
+                "action = \"turn_rate\"",
+                "action = \"turn_rate\"\nmax_turn_rate = -2.0",
+            ),
+            "learners.evader.max_turn_rate",
+        ),
+        (
+            "heading of another body",
+            swap(
+                "feature = \"heading\"",
+                "feature = \"heading\", of = \"pursuer1\"",
+            ),
+            "learners.evader.inputs[2].of",
+        ),
+        (
+            "dx of nothing",
+            swap("feature = \"dx\", of = \"pursuer1\"", "feature = \"dx\""),
+            "learners.evader.inputs[0].of: this feature needs `of`",
+        ),
+        (
+            "dx of itself",
+            swap("of = \"pursuer1\"", "of = \"evader\""),
+            "is the learner itself",
+        ),
+        (
+            "capture radius beyond escape radius",
+            swap("capture_radius = 0.5", "capture_radius = 20.0"),
+            "game.capture_radius: must be less than escape_radius",
+        ),
+        (
+            "nan start",
+            swap(
+                "evader_start = [0.0, 0.0, 0.0]",
+                "evader_start = [nan, 0.0, 0.0]",
+            ),
+            "game.evader_start",
+        ),
+        (
+            "start of wrong length",
+            swap(
+                "evader_start = [0.0, 0.0, 0.0]",
+                "evader_start = [0.0, 0.0]",
+            ),
+            "game.evader_start",
+        ),
+        (
+            "negative jitter",
+            swap("start_jitter = 0.0", "start_jitter = -1.0"),
+            "game.start_jitter",
+        ),
+        (
+            "too many inputs",
+            swap(
+                "inputs = [",
+                "inputs = [\n  { name = \"a\", feature = \"heading\", mfs = 2, range = [0.0, 1.0] },\n  { name = \"b\", feature = \"heading\", mfs = 2, range = [0.0, 1.0] },\n  { name = \"c\", feature = \"heading\", mfs = 2, range = [0.0, 1.0] },\n  { name = \"d\", feature = \"heading\", mfs = 2, range = [0.0, 1.0] },\n  { name = \"e\", feature = \"heading\", mfs = 2, range = [0.0, 1.0] },\n  { name = \"f\", feature = \"heading\", mfs = 2, range = [0.0, 1.0] },",
+            ),
+            "needs 1 to 8 inputs, got 9",
+        ),
     ]
 }
 
@@ -227,6 +305,66 @@ fn set_overrides_any_key_and_is_validated_like_the_file() {
             String::from_utf8_lossy(&bad.stderr)
         );
     }
+}
+
+#[test]
+fn bad_experiments_and_runs_too_large_for_memory_are_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let configs = std::fs::canonicalize("configs").unwrap();
+    let experiment = |name: &str, target: &str, body: &str| {
+        let path = dir.path().join(name);
+        let text = format!(
+            "[experiment]\nsource = \"{0}/pursuit_1v1.toml\"\ntarget = \"{0}/{target}\"\n{body}",
+            configs.display()
+        );
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let out = dir.path().join("out");
+    for (what, path, expected) in [
+        (
+            "no shared variable",
+            experiment("a.toml", "territory_1v1.toml", ""),
+            "transfer.learners",
+        ),
+        (
+            "unknown transfer key",
+            experiment(
+                "b.toml",
+                "pursuit_1v3.toml",
+                "[transfer]\nties = \"random\"\n",
+            ),
+            "transfer.ties",
+        ),
+        (
+            "window beyond the episodes",
+            experiment("c.toml", "pursuit_1v3.toml", "[metrics]\nwindow = 5000\n"),
+            "metrics.window",
+        ),
+    ] {
+        let run = facl(&[
+            "experiment",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{what}: {stderr}");
+        assert!(
+            stderr.contains(".toml: ") && stderr.contains(expected),
+            "{what}: `{expected}` in {stderr}"
+        );
+    }
+    let huge = facl(&[
+        "run",
+        "configs/pursuit_1v3.toml",
+        "--trials",
+        "100000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(huge.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&huge.stderr).contains("run.trials: 100000 trials need"));
 }
 
 #[test]
