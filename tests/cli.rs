@@ -733,3 +733,89 @@ fn experiment_writes_every_condition_the_metrics_and_the_figures() {
     let frt = WeightFile::load(&out.join("frt/weights.safetensors")).unwrap();
     assert_eq!(frt.schema.learners["invader"].rules, 24_010);
 }
+
+#[test]
+fn without_a_usable_adapter_gpu_fails_clearly_and_auto_falls_back_to_the_same_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |backend: &str, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_facl"))
+            .args([
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--trials",
+                "2",
+                "--episodes",
+                "20",
+                "--backend",
+                backend,
+            ])
+            .args(["--out", dir.path().join(out).to_str().unwrap()])
+            .env("WGPU_ADAPTER_NAME", "no adapter has this name")
+            .output()
+            .unwrap()
+    };
+    let gpu = run("gpu", "gpu");
+    assert_eq!(gpu.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&gpu.stderr);
+    let last = stderr.trim().lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("facl: error:") && last.contains("WGPU_ADAPTER_NAME"),
+        "{stderr}"
+    );
+
+    let auto = run("auto", "auto");
+    assert!(auto.status.success());
+    assert!(String::from_utf8_lossy(&auto.stderr).contains("trained on the CPU path"));
+    let cpu = run("cpu", "cpu");
+    let csv = |name: &str| std::fs::read(dir.path().join(name).join("episodes.csv")).unwrap();
+    assert_eq!(csv("auto"), csv("cpu"));
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("auto/run.json")).unwrap()).unwrap();
+    assert_eq!(info["backend"], "cpu");
+    assert!(
+        info["backend_note"]
+            .as_str()
+            .unwrap()
+            .contains("WGPU_ADAPTER_NAME")
+    );
+    assert!(cpu.status.success());
+}
+
+#[test]
+fn a_killed_run_leaves_no_partial_file() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed");
+    for signal in ["-INT", "-KILL"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
+            .args([
+                "run",
+                "configs/pursuit_1v3.toml",
+                "--backend",
+                "cpu",
+                "--force",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        std::thread::sleep(Duration::from_millis(700));
+        Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        let status = child.wait().unwrap();
+        assert!(
+            !status.success(),
+            "{signal}: killed before it finished ({:?})",
+            start.elapsed()
+        );
+        for entry in std::fs::read_dir(&out).unwrap() {
+            let name = entry.unwrap().file_name().into_string().unwrap();
+            panic!("{signal}: a killed run left `{name}`");
+        }
+    }
+}
