@@ -8,6 +8,7 @@ use clap::Args;
 use super::{json_error, print};
 use crate::bench::{self, BenchOptions, BenchReport};
 use crate::error::Result;
+use crate::report::plots;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -35,6 +36,9 @@ pub struct BenchArgs {
     /// Skip the naive FRT loop (it takes seconds).
     #[arg(long)]
     pub skip_naive_frt: bool,
+    /// Also draw agent-steps per second against trials, per task and path, to this PNG.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 pub fn main(args: BenchArgs) -> Result<()> {
@@ -59,12 +63,47 @@ pub fn main(args: BenchArgs) -> Result<()> {
         )),
     };
     let report = bench::run(&options, &|what| eprintln!("bench: {what}"))?;
+    if let Some(path) = &args.plot {
+        plots::throughput(
+            path,
+            "facl bench: throughput against trials",
+            &series(&report),
+            (600 * report.tasks.len().max(1) as u32, 520),
+        )?;
+    }
     if args.json {
         print(&(serde_json::to_string_pretty(&report).map_err(json_error)? + "\n"));
     } else {
         print(&tables(&report));
     }
     Ok(())
+}
+
+/// Per task, one series per engine path.
+fn series(report: &BenchReport) -> Vec<(String, Vec<plots::ThroughputSeries>)> {
+    report
+        .tasks
+        .iter()
+        .map(|task| {
+            let mut series: Vec<plots::ThroughputSeries> = Vec::new();
+            for p in &task.points {
+                let point = (
+                    p.trials as f64,
+                    p.agent_steps_per_s,
+                    p.agent_steps_per_s_min,
+                    p.agent_steps_per_s_max,
+                );
+                match series.iter_mut().find(|s| s.label == p.path) {
+                    Some(s) => s.points.push(point),
+                    None => series.push(plots::ThroughputSeries {
+                        label: p.path.clone(),
+                        points: vec![point],
+                    }),
+                }
+            }
+            (task.task.clone(), series)
+        })
+        .collect()
 }
 
 /// Markdown tables: the machine, then one table per task.
