@@ -8,6 +8,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{self, Task};
+use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, Result};
 use crate::frt::{TaskPlan, TransferSection};
@@ -150,6 +151,16 @@ pub fn run(
     backend: Backend,
     progress: &(dyn Fn(&str, u64) + Sync),
 ) -> Result<Outcome> {
+    run_with(experiment, backend, &GpuOptions::default(), progress)
+}
+
+/// `run` with the GPU engine's settings given.
+pub fn run_with(
+    experiment: &Experiment,
+    backend: Backend,
+    gpu: &GpuOptions,
+    progress: &(dyn Fn(&str, u64) + Sync),
+) -> Result<Outcome> {
     let trials = experiment.source.run().trials;
     let source_last = [experiment.source.run().episodes - 1];
     let source_jobs: Vec<TrialJob> = (0..trials)
@@ -164,7 +175,7 @@ pub fn run(
             },
         })
         .collect();
-    let source = train::train(&source_jobs, backend, &|n| progress("source", n))?;
+    let source = train::train_with(&source_jobs, backend, gpu, &|n| progress("source", n))?;
 
     let initial: Vec<Vec<LearnerWeights>> = source
         .results
@@ -198,7 +209,7 @@ pub fn run(
         });
     }
     let started = Instant::now();
-    let target = train::train(&jobs, backend, &|n| progress("target", n))?;
+    let target = train::train_with(&jobs, backend, gpu, &|n| progress("target", n))?;
     let target_wall = started.elapsed();
     let target_agent_steps = target.agent_steps(&jobs);
     let target_backend = target.backend;

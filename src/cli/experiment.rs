@@ -53,10 +53,15 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         2 * target_run.trials as u64 * target_run.episodes as u64,
         "target",
     );
-    let outcome = experiment::run(&exp, args.train.backend, &|stage, n| match stage {
-        "source" => source_bar.inc(n),
-        _ => target_bar.inc(n),
-    })?;
+    let outcome = experiment::run_with(
+        &exp,
+        args.train.backend,
+        &args.train.gpu_options(),
+        &|stage, n| match stage {
+            "source" => source_bar.inc(n),
+            _ => target_bar.inc(n),
+        },
+    )?;
     source_bar.finish_and_clear();
     if let Some(note) = &outcome.source.note {
         eprintln!("facl: note: {note}");

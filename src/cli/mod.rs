@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{self, Task};
+use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
 use crate::train::Backend;
 
@@ -70,9 +71,19 @@ pub struct TrainArgs {
     pub set: Vec<String>,
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
+    /// GPU path: steps each dispatch runs (bounds a dispatch's duration).
+    #[arg(long, default_value_t = GpuOptions::default().steps_per_dispatch, value_parser = clap::value_parser!(u32).range(1..))]
+    pub steps_per_dispatch: u32,
 }
 
 impl TrainArgs {
+    pub fn gpu_options(&self) -> GpuOptions {
+        GpuOptions {
+            steps_per_dispatch: self.steps_per_dispatch,
+            ..GpuOptions::default()
+        }
+    }
+
     /// Applies the overrides to a parsed task table, before validation.
     pub fn apply(&self, path: &Path, table: &mut toml::Table) -> Result<()> {
         let overrides = [

@@ -43,7 +43,9 @@ pub fn main(args: RunArgs) -> Result<()> {
         })
         .collect();
     let bar = progress_bar(run.trials as u64 * run.episodes as u64, "train");
-    let training = train::train(&jobs, args.train.backend, &|n| bar.inc(n))?;
+    let training = train::train_with(&jobs, args.train.backend, &args.train.gpu_options(), &|n| {
+        bar.inc(n)
+    })?;
     bar.finish_and_clear();
     if let Some(note) = &training.note {
         eprintln!("facl: note: {note}");
