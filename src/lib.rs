@@ -16,4 +16,5 @@ pub mod noise;
 pub mod output;
 pub mod report;
 pub mod summary;
+pub mod sweep;
 pub mod train;

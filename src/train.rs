@@ -47,7 +47,7 @@ pub fn weight_bytes(jobs: &[TrialJob]) -> u64 {
 }
 
 /// Memory the operating system says is available, when it says (Linux).
-fn available_memory() -> Option<u64> {
+pub fn available_memory() -> Option<u64> {
     let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;

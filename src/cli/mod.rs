@@ -3,7 +3,9 @@
 mod bench;
 mod experiment;
 mod fis;
+mod merge;
 mod run;
+mod sweep;
 mod transfer;
 
 use std::path::{Path, PathBuf};
@@ -37,6 +39,10 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
+    /// A grid of task parameters × trials in resumable, shardable batches; sweep.csv and report.md.
+    Sweep(sweep::SweepArgs),
+    /// Combine the shard directories of one sweep.
+    Merge(merge::MergeArgs),
 }
 
 pub fn dispatch(cli: Cli) -> Result<()> {
@@ -46,6 +52,8 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench::main(args),
         Command::Experiment(args) => experiment::main(args),
         Command::Transfer(args) => transfer::main(args),
+        Command::Sweep(args) => sweep::main(args),
+        Command::Merge(args) => merge::main(args),
     }
 }
 

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use super::write_atomic;
 use crate::config::Task;
-use crate::engine::TrialResult;
+use crate::engine::{EpisodeRecord, TrialResult};
 use crate::error::Result;
 
 /// The rows of one condition's trials.
@@ -48,23 +48,32 @@ fn write_rows(
             if let Some(name) = condition.name {
                 row.push(name.to_string());
             }
-            row.push(trial.trial.to_string());
-            row.push(e.episode.to_string());
-            row.push(e.returns[0].to_string());
-            if multi {
-                row.extend(e.returns.iter().map(|r| r.to_string()));
-            }
-            row.push(e.steps.to_string());
-            row.push(e.outcome.name().to_string());
-            row.extend(e.distances.iter().map(|d| d.to_string()));
-            for b in &e.final_bodies {
-                row.push(b.x.to_string());
-                row.push(b.y.to_string());
-            }
+            row.extend(fields(multi, trial.trial, e));
             writer.write_record(&row)?;
         }
     }
     Ok(())
+}
+
+/// The fields of one episode's row from `trial` on (the columns of [`header`] after
+/// `condition`); `multi` when the task has several learners.
+pub fn fields(multi: bool, trial: u32, e: &EpisodeRecord) -> Vec<String> {
+    let mut row = vec![
+        trial.to_string(),
+        e.episode.to_string(),
+        e.returns[0].to_string(),
+    ];
+    if multi {
+        row.extend(e.returns.iter().map(|r| r.to_string()));
+    }
+    row.push(e.steps.to_string());
+    row.push(e.outcome.name().to_string());
+    row.extend(e.distances.iter().map(|d| d.to_string()));
+    for b in &e.final_bodies {
+        row.push(b.x.to_string());
+        row.push(b.y.to_string());
+    }
+    row
 }
 
 /// Writes the conditions (which must share a header) to one CSV file.

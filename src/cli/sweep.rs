@@ -1,0 +1,184 @@
+//! `facl sweep CONFIG`: a grid of task parameters × trials, in resumable, shardable batches.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use clap::Args;
+
+use super::{OutArgs, TrainArgs, print};
+use crate::error::Result;
+use crate::output::run_info;
+use crate::sweep::{self, Manifest, Shard, Start, Sweep};
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Sweep file (see configs/sweep_*.toml).
+    pub config: PathBuf,
+    #[command(flatten)]
+    pub train: TrainArgs,
+    #[command(flatten)]
+    pub out: OutArgs,
+    /// Run only chunks c with c % N == I (0 ≤ I < N), e.g. `$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`;
+    /// combine the shard directories with `facl merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    /// Continue the sweep in the output directory: finished chunks are kept, the rest are run.
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+}
+
+/// A bar over episodes with ETA; its message shows the measured agent-steps per second.
+fn sweep_bar(total: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "sweep [{bar:40}] {pos}/{len} episodes  eta {eta}  {msg}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+pub fn main(args: SweepArgs) -> Result<()> {
+    let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.apply(path, table);
+    let sweep = Sweep::load(&args.config, &edit)?;
+    let plan = sweep.plan()?;
+    let backend = args.train.backend;
+    let mine = plan.shard_chunks(args.shard);
+    if let Some(s) = args.shard
+        && s.count > plan.chunks.len()
+    {
+        return Err(crate::error::Error::bad_input(
+            &args.config,
+            "--shard",
+            format!(
+                "{} shards for {} chunks; use at most {} shards or a smaller sweep.chunk_trials",
+                s.count,
+                plan.chunks.len(),
+                plan.chunks.len()
+            ),
+        ));
+    }
+    let dir = args.out.dir(&args.config);
+    let manifest = Manifest::new(&sweep, backend, &plan, args.shard);
+    let start = if args.resume {
+        Start::Resume
+    } else {
+        Start::Fresh {
+            force: args.out.force,
+        }
+    };
+    sweep::open_dir(&dir, &manifest, start)?;
+    eprintln!("{}", plan.describe(&sweep, args.shard));
+    let done = sweep::finished_chunks(&dir, &plan);
+    let todo: Vec<usize> = mine.iter().copied().filter(|&c| !done[c]).collect();
+    if args.resume {
+        eprintln!(
+            "resume: {} of {} chunks already done, {} to run",
+            mine.len() - todo.len(),
+            mine.len(),
+            todo.len()
+        );
+    }
+    let episodes: u64 = todo
+        .iter()
+        .map(|&c| plan.chunks[c].len() as u64 * u64::from(sweep.episodes))
+        .sum();
+    let bar = sweep_bar(episodes);
+    let started = Instant::now();
+    let agent_steps = AtomicU64::new(0);
+    let mut diverged = Vec::new();
+    let mut finished = 0;
+    sweep::run_chunks(
+        &sweep,
+        &plan,
+        &dir,
+        backend,
+        &todo,
+        &|n| bar.inc(n),
+        &mut |run| {
+            finished += 1;
+            diverged.extend(run.diverged.iter().cloned());
+            let total = agent_steps.fetch_add(run.agent_steps, Ordering::Relaxed) + run.agent_steps;
+            bar.set_message(format!(
+                "chunk {finished}/{}  {:.2} M agent-steps/s",
+                todo.len(),
+                total as f64 / started.elapsed().as_secs_f64() / 1e6
+            ));
+        },
+    )?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let agent_steps = agent_steps.into_inner();
+    print(&format!(
+        "{} batches ({} trials) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
+        todo.len(),
+        todo.iter().map(|&c| plan.chunks[c].len()).sum::<usize>(),
+        backend,
+        wall,
+        agent_steps as f64 / wall.max(1e-9) / 1e6,
+        dir.display()
+    ));
+    for d in &diverged {
+        eprintln!(
+            "facl: warning: trial {} at {} diverged (learner {}, episode {}, step {}); it was stopped and sweep.csv leaves it out",
+            d.trial,
+            d.condition.as_deref().unwrap_or(""),
+            d.learner,
+            d.episode,
+            d.step
+        );
+    }
+    let complete = sweep::finished_chunks(&dir, &plan).iter().all(|&d| d);
+    if !complete {
+        print(&format!(
+            "shard {} done; combine all shards with `facl merge DIR...`\n",
+            args.shard.map_or("-".into(), |s| s.to_string())
+        ));
+        return Ok(());
+    }
+    let (stats, choice) = sweep::finish(&sweep, &plan, &dir)?;
+    let identity = sweep.identity(backend);
+    run_info::RunInfo {
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        config_file: args.config.display().to_string(),
+        config: &identity,
+        seed: sweep.points[0].task.run().seed,
+        backend: format!("{backend:?}").to_lowercase(),
+        adapter: None,
+        crate_version: env!("CARGO_PKG_VERSION"),
+        wall_seconds: wall,
+        agent_steps,
+        diverged,
+    }
+    .save(&dir.join("run.json"))?;
+    print(&best_line(&sweep, &stats, &choice));
+    Ok(())
+}
+
+/// The chosen point in one line, for the terminal.
+pub fn best_line(sweep: &Sweep, stats: &[sweep::PointStats], choice: &sweep::Choice) -> String {
+    let m = sweep::metric_index(sweep, &sweep.best.metric);
+    match choice.best {
+        None => "no point meets the best-point criterion (see report.md)\n".to_string(),
+        Some(b) => {
+            let e = stats[b].estimates[m].expect("best has a value");
+            let position = choice
+                .eligible
+                .iter()
+                .position(|&p| p == b)
+                .expect("eligible");
+            format!(
+                "best: {}  {} = {:.3} [{:.3}, {:.3}], best in {:.1}% of resamples\n",
+                sweep::describe_point(sweep, b),
+                sweep.best.metric,
+                e.mean,
+                e.lo,
+                e.hi,
+                100.0 * choice.probability[position]
+            )
+        }
+    }
+}
