@@ -1194,6 +1194,7 @@ pub fn open_dir(dir: &Path, manifest: &Manifest, start: Start) -> Result<()> {
             }
             let existing = Manifest::load(dir)?;
             check_same(&manifest_path, &existing, manifest)?;
+            remove_partial_chunks(&dir.join(CHUNKS))?;
             if existing.shard != manifest.shard {
                 let show = |s: Option<Shard>| s.map_or("none".to_string(), |s| s.to_string());
                 return Err(Error::bad_input(
@@ -1660,4 +1661,22 @@ fn same_dir(a: &Path, b: &Path) -> bool {
         (Ok(a), Ok(b)) => a == b,
         _ => a == b,
     }
+}
+
+/// Removes the temporary files of chunks a killed sweep was writing (never a finished chunk).
+fn remove_partial_chunks(chunks: &Path) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(chunks) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let partial = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("chunk-") && n.contains(".tmp-"));
+        if partial {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    Ok(())
 }

@@ -1,0 +1,447 @@
+//! `facl sweep` and `facl merge`: the grid, the plan, the statistics against hand computation,
+//! common random numbers against `facl run`, a killed and resumed sweep against an uninterrupted
+//! one, and merged shards against the whole sweep (byte for byte).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use facl::config::GameSection;
+use facl::sweep::{Shard, Sweep};
+
+fn facl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(args)
+        .output()
+        .expect("facl runs")
+}
+
+fn base() -> String {
+    std::env::current_dir()
+        .unwrap()
+        .join("configs/pursuit_1v1.toml")
+        .display()
+        .to_string()
+}
+
+/// A sweep file in `dir` over the shipped 1v1 task with the given `[sweep]` extras and grid.
+fn sweep_file(dir: &Path, name: &str, sweep_extra: &str, grid: &str) -> PathBuf {
+    let path = dir.join(name);
+    let text = format!(
+        "[sweep]\nbase = \"{}\"\ntrials = 2\n{sweep_extra}\n[grid]\n{grid}\n[metrics]\nwindow = 5\nsmoothing = 3\nresamples = 200\n",
+        base()
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn no_edit(_: &Path, _: &mut toml::Table) -> facl::error::Result<()> {
+    Ok(())
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn text(output: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+#[test]
+fn grid_is_the_cartesian_product_with_the_last_key_fastest() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sweep_file(
+        dir.path(),
+        "s.toml",
+        "",
+        "\"learning.sigma0\" = [1.0, 2.0, 3.0]\n\"game.penalty\" = [0.1, 0.7]",
+    );
+    let sweep = Sweep::load(&path, &no_edit).unwrap();
+    assert_eq!(sweep.keys, ["game.penalty", "learning.sigma0"]);
+    let seen: Vec<(f32, f32)> = sweep
+        .points
+        .iter()
+        .map(|p| {
+            let GameSection::Pursuit(game) = &p.task.spec.game else {
+                panic!("pursuit")
+            };
+            (game.penalty, p.task.learners[0].hyper.sigma0)
+        })
+        .collect();
+    assert_eq!(
+        seen,
+        [
+            (0.1, 1.0),
+            (0.1, 2.0),
+            (0.1, 3.0),
+            (0.7, 1.0),
+            (0.7, 2.0),
+            (0.7, 3.0)
+        ]
+    );
+    assert!(sweep.points.iter().all(|p| p.task.run().trials == 2));
+}
+
+#[test]
+fn plan_cuts_point_major_chunks_and_shards_take_every_nth() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sweep_file(
+        dir.path(),
+        "s.toml",
+        "chunk_trials = 3",
+        "\"game.penalty\" = [0.0, 0.5, 1.0, 1.5]",
+    );
+    let sweep = Sweep::load(&path, &no_edit).unwrap();
+    let plan = sweep.plan().unwrap();
+    assert_eq!(plan.jobs, 8);
+    assert_eq!(plan.chunks, [0..3, 3..6, 6..8]);
+    // 7·7·10 rules, critic and actor, 4 bytes each.
+    assert_eq!(plan.bytes_per_trial, 490 * 8);
+    let shard: Shard = "1/2".parse().unwrap();
+    assert_eq!(plan.shard_chunks(Some(shard)), [1]);
+    assert_eq!(plan.shard_chunks(None), [0, 1, 2]);
+    assert!("2/2".parse::<Shard>().is_err());
+}
+
+#[test]
+fn bad_sweep_files_name_file_key_and_allowed_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "trails = 3",
+            "\"game.penalty\" = [0.1]",
+            "unknown field `trails`",
+        ),
+        (
+            "",
+            "\"run.seed\" = [1, 2]",
+            "grid.\"run.seed\": cannot be swept",
+        ),
+        (
+            "",
+            "\"game.penalty\" = []",
+            "grid.\"game.penalty\": needs at least one value",
+        ),
+        (
+            "",
+            "\"game.penalty\" = [\"high\"]",
+            "grid.\"game.penalty\": at the point game.penalty = \"high\"",
+        ),
+        (
+            "",
+            "\"learning.gamma\" = [0.5, 1.0]",
+            "learning.gamma: must be in [0, 1)",
+        ),
+        (
+            "chunk_trials = 0",
+            "\"game.penalty\" = [0.1]",
+            "sweep.chunk_trials",
+        ),
+    ];
+    for (i, (extra, grid, expected)) in cases.iter().enumerate() {
+        let path = sweep_file(dir.path(), &format!("bad{i}.toml"), extra, grid);
+        let out = facl(&[
+            "sweep",
+            path.to_str().unwrap(),
+            "--out",
+            dir.path().join(format!("o{i}")).to_str().unwrap(),
+        ]);
+        let message = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{grid}: {message}");
+        assert!(message.contains(&format!("bad{i}.toml")), "{message}");
+        assert!(message.contains(expected), "{expected} not in {message}");
+    }
+    let path = dir.path().join("best.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[sweep]\nbase = \"{}\"\ntrials = 2\n[grid]\n\"game.penalty\" = [0.1]\n[best]\nmetric = \"speed\"\ngoal = \"min\"\n",
+            base()
+        ),
+    )
+    .unwrap();
+    let out = facl(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--episodes",
+        "60",
+        "--out",
+        dir.path().join("o_best").to_str().unwrap(),
+    ]);
+    let message = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{message}");
+    assert!(
+        message.contains("best.metric: unknown metric `speed`; allowed: rate_escape_last"),
+        "{message}"
+    );
+}
+
+/// Column `name` of a CSV file's rows.
+fn column(rows: &[csv::StringRecord], header: &csv::StringRecord, name: &str) -> Vec<String> {
+    let c = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("{name}"));
+    rows.iter().map(|r| r[c].to_string()).collect()
+}
+
+fn csv_file(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header = reader.headers().unwrap().clone();
+    (header, reader.records().map(Result::unwrap).collect())
+}
+
+#[test]
+fn points_are_plain_runs_on_common_random_numbers_and_statistics_match_the_episodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sweep_file(dir.path(), "s.toml", "", "\"game.penalty\" = [0.0, 0.6]");
+    let out_dir = dir.path().join("sweep");
+    let out = facl(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--episodes",
+        "20",
+        "--seed",
+        "7",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+
+    // Point 1 (p = 0.6) is exactly `facl run` of that task on the same seed: trial k of every
+    // point is trial k of the seed's stream.
+    let run_dir = dir.path().join("run");
+    let out = facl(&[
+        "run",
+        &base(),
+        "--trials",
+        "2",
+        "--episodes",
+        "20",
+        "--seed",
+        "7",
+        "--set",
+        "game.penalty=0.6",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let (sweep_header, sweep_rows) = csv_file(&out_dir.join("episodes.csv"));
+    let (run_header, run_rows) = csv_file(&run_dir.join("episodes.csv"));
+    assert_eq!(
+        &sweep_header.iter().skip(2).collect::<Vec<_>>(),
+        &run_header.iter().collect::<Vec<_>>()
+    );
+    let point1: Vec<Vec<String>> = sweep_rows
+        .iter()
+        .filter(|r| &r[0] == "1")
+        .map(|r| r.iter().skip(2).map(String::from).collect())
+        .collect();
+    let run: Vec<Vec<String>> = run_rows
+        .iter()
+        .map(|r| r.iter().map(String::from).collect())
+        .collect();
+    assert_eq!(point1, run);
+    assert!(
+        sweep_rows
+            .iter()
+            .filter(|r| &r[0] == "1")
+            .all(|r| &r[1] == "0.6")
+    );
+
+    // sweep.csv means against the episodes, by hand: last 5 episodes of each of the 2 trials.
+    let (stats_header, stats_rows) = csv_file(&out_dir.join("sweep.csv"));
+    let points = column(&sweep_rows, &sweep_header, "point");
+    let episodes = column(&sweep_rows, &sweep_header, "episode");
+    let steps = column(&sweep_rows, &sweep_header, "steps");
+    let outcomes = column(&sweep_rows, &sweep_header, "outcome");
+    for (p, row) in stats_rows.iter().enumerate() {
+        let last: Vec<usize> = (0..sweep_rows.len())
+            .filter(|&i| points[i] == p.to_string() && episodes[i].parse::<u32>().unwrap() >= 15)
+            .collect();
+        assert_eq!(last.len(), 10);
+        let escape_rate = last.iter().filter(|&&i| outcomes[i] == "escape").count() as f64 / 10.0;
+        let mean_steps = last
+            .iter()
+            .map(|&i| steps[i].parse::<f64>().unwrap())
+            .sum::<f64>()
+            / 10.0;
+        let get = |name: &str| -> f64 {
+            let c = stats_header.iter().position(|h| h == name).unwrap();
+            row[c].parse().unwrap()
+        };
+        assert!((get("rate_escape_last_mean") - escape_rate).abs() < 1e-12);
+        assert!((get("steps_last_mean") - mean_steps).abs() < 1e-9);
+        assert!(get("steps_last_lo") <= mean_steps && mean_steps <= get("steps_last_hi"));
+        assert_eq!(get("trials"), 2.0);
+    }
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(report.contains("Common random numbers"), "{report}");
+    assert!(report.contains("## Best point"), "{report}");
+    assert!(out_dir.join("sweep.png").is_file());
+}
+
+fn chunk_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("chunks"))
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|e| e == "csv"))
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    files
+}
+
+const OUTPUTS: [&str; 3] = ["sweep.csv", "episodes.csv", "report.md"];
+
+#[test]
+fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // 10 points × 2 trials in chunks of one trial: 20 batches.
+    let grid = "\"game.penalty\" = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]";
+    let path = sweep_file(dir.path(), "s.toml", "chunk_trials = 1", grid);
+    let config = path.to_str().unwrap();
+    let common = ["--episodes", "40", "--seed", "3"];
+    let whole = dir.path().join("whole");
+    let mut args = vec!["sweep", config, "--out", whole.to_str().unwrap()];
+    args.extend(common);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(chunk_files(&whole).len(), 20);
+
+    // Kill a sweep once a few chunks are written.
+    let killed = dir.path().join("killed");
+    let mut args = vec!["sweep", config, "--out", killed.to_str().unwrap()];
+    args.extend(common);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while chunk_files(&killed).len() < 3 {
+        assert!(Instant::now() < deadline, "no chunk written in time");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the sweep finished before it was killed");
+    let written = chunk_files(&killed);
+    assert!(written.len() < 20, "killed after the last chunk");
+    assert!(!killed.join("sweep.csv").exists());
+    // Every chunk present is complete: its header and 40 episodes of one trial.
+    for chunk in &written {
+        assert_eq!(
+            std::fs::read_to_string(chunk).unwrap().lines().count(),
+            41,
+            "{}",
+            chunk.display()
+        );
+    }
+    let before: Vec<_> = written
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+
+    // A different configuration is refused, naming the difference.
+    let out = facl(&[
+        "sweep",
+        config,
+        "--out",
+        killed.to_str().unwrap(),
+        "--resume",
+        "--episodes",
+        "40",
+        "--seed",
+        "4",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("base.run.seed: 3 vs 4"),
+        "{}",
+        text(&out)
+    );
+
+    let mut args = vec![
+        "sweep",
+        config,
+        "--out",
+        killed.to_str().unwrap(),
+        "--resume",
+    ];
+    args.extend(common);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains(&format!(
+            "resume: {} of 20 chunks already done",
+            written.len()
+        )),
+        "{}",
+        text(&out)
+    );
+    let after: Vec<_> = written
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+    assert_eq!(before, after, "finished chunks were redone");
+    for file in OUTPUTS {
+        assert!(
+            read(&killed.join(file)) == read(&whole.join(file)),
+            "{file} differs after resume"
+        );
+    }
+
+    // Three shards, then merge.
+    let shards: Vec<PathBuf> = (0..3)
+        .map(|i| dir.path().join(format!("shard{i}")))
+        .collect();
+    for (i, shard_dir) in shards.iter().enumerate() {
+        let shard = format!("{i}/3");
+        let mut args = vec![
+            "sweep",
+            config,
+            "--out",
+            shard_dir.to_str().unwrap(),
+            "--shard",
+            &shard,
+        ];
+        args.extend(common);
+        let out = facl(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        assert!(!shard_dir.join("sweep.csv").exists());
+    }
+    let merged = dir.path().join("merged");
+    let out = facl(&[
+        "merge",
+        shards[0].to_str().unwrap(),
+        shards[1].to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("lack chunks 2, 5, 8, 11, 14, 17 of 20"),
+        "{}",
+        text(&out)
+    );
+    let mut args = vec!["merge"];
+    args.extend(shards.iter().map(|s| s.to_str().unwrap()));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    for file in OUTPUTS {
+        assert!(
+            read(&merged.join(file)) == read(&whole.join(file)),
+            "{file} differs after merge"
+        );
+    }
+}
