@@ -622,25 +622,6 @@ impl Manifest {
             .map_err(|e| Error::bad_input(&path, "identity.base", e.to_string()))?;
         Sweep::build(&self.config_file, spec, &self.base_file, base)
     }
-
-    pub fn backend(&self) -> Option<Backend> {
-        self.identity
-            .get("backend")
-            .and_then(|b| serde_json::from_value::<BackendName>(b.clone()).ok())
-            .map(|b| b.0)
-    }
-}
-
-/// Reads a backend back from its serialised name.
-struct BackendName(Backend);
-
-impl<'de> Deserialize<'de> for BackendName {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        let name = String::deserialize(d)?;
-        <Backend as clap::ValueEnum>::from_str(&name, true)
-            .map(BackendName)
-            .map_err(serde::de::Error::custom)
-    }
 }
 
 /// The first place two JSON values differ, as `path: a vs b`.
@@ -925,7 +906,7 @@ pub fn statistics(sweep: &Sweep, collected: &Collected) -> Result<Vec<PointStats
             // how fast a point learns what it learns.
             let threshold = match options.threshold {
                 Threshold::Value(v) => v,
-                Threshold::Fraction(f) if curves.is_empty() => f,
+                Threshold::Fraction(_) if curves.is_empty() => f64::NAN,
                 Threshold::Fraction(f) => {
                     let level = |m: fn(&[f64], usize) -> f64| {
                         mean(&curves.iter().map(|c| m(c, w)).collect::<Vec<_>>())
@@ -1182,16 +1163,17 @@ pub enum Start {
 pub fn open_dir(dir: &Path, manifest: &Manifest, start: Start) -> Result<()> {
     let manifest_path = dir.join(MANIFEST);
     match start {
-        Start::Resume => {
-            if !manifest_path.is_file() {
-                return Err(Error::bad_input(
+        // Nothing to resume yet (e.g. a requeued job that never started): start fresh.
+        Start::Resume if !manifest_path.is_file() => {
+            crate::output::prepare_dir(dir, false).map_err(|_| {
+                Error::bad_input(
                     dir,
                     "--resume",
-                    format!(
-                        "no {MANIFEST} here: nothing to resume; start the sweep without --resume"
-                    ),
-                ));
-            }
+                    format!("holds files but no {MANIFEST}: not a sweep directory"),
+                )
+            })?;
+        }
+        Start::Resume => {
             let existing = Manifest::load(dir)?;
             check_same(&manifest_path, &existing, manifest)?;
             remove_partial_chunks(&dir.join(CHUNKS))?;

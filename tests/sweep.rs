@@ -413,6 +413,8 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
             shard_dir.to_str().unwrap(),
             "--shard",
             &shard,
+            // As the Slurm script does: nothing to resume on a first start, so it starts fresh.
+            "--resume",
         ];
         args.extend(common);
         let out = facl(&args);
