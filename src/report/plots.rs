@@ -495,7 +495,12 @@ pub fn metric_vs_parameter(
         let x_pad = ((x_hi - x_lo) * 0.05)
             .max(0.5 * f64::from(x_ticks.is_some() as u8))
             .max(1e-6);
-        let y_pad = ((y_hi - y_lo) * 0.08).max(1e-6);
+        // A metric equal at every point (e.g. a rate of 1) still gets a readable axis around it.
+        let y_pad = if y_hi - y_lo > 1e-9 {
+            (y_hi - y_lo) * 0.08
+        } else {
+            (y_hi.abs() * 0.05).max(0.05)
+        };
         let mut chart = ChartBuilder::on(&area)
             .margin(12)
             .x_label_area_size(45)
@@ -516,7 +521,7 @@ pub fn metric_vs_parameter(
             .y_desc(&panel.y_label)
             .x_labels(x_ticks.map_or(10, |t| t.len()))
             .x_label_formatter(&x_labels)
-            .y_label_formatter(&tick_formatter(y_hi - y_lo))
+            .y_label_formatter(&tick_formatter(y_hi - y_lo + 2.0 * y_pad))
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 15))
             .light_line_style(WHITE.mix(0.0))
