@@ -447,3 +447,60 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
         );
     }
 }
+
+/// Statistics of one point whose only values are the best metric's (per trial) and the escape rate.
+fn stats_of(sweep: &Sweep, best: &[Option<f64>], escape_rate: f64) -> facl::sweep::PointStats {
+    let m = facl::sweep::metric_index(sweep, "steps_per_escape_last");
+    let r = facl::sweep::metric_index(sweep, "rate_escape_last");
+    let options = &sweep.spec.metrics;
+    let mut per_trial = vec![vec![None; best.len()]; sweep.metrics.len()];
+    per_trial[m] = best.to_vec();
+    per_trial[r] = vec![Some(escape_rate); best.len()];
+    let estimates = per_trial
+        .iter()
+        .map(|v| {
+            facl::metrics::bootstrap_mean(&v.iter().flatten().copied().collect::<Vec<_>>(), options)
+        })
+        .collect();
+    facl::sweep::PointStats {
+        complete: best.len(),
+        diverged: 0,
+        threshold: 0.0,
+        reached: 0,
+        estimates,
+        per_trial,
+    }
+}
+
+#[test]
+fn best_point_probability_is_the_paired_bootstrap_share_of_wins() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[sweep]\nbase = \"{}\"\ntrials = 2\n[grid]\n\"game.penalty\" = [0.0, 0.5, 1.0]\n[metrics]\nresamples = 20000\n",
+            base()
+        ),
+    )
+    .unwrap();
+    let sweep = Sweep::load(&path, &no_edit).unwrap();
+    // Point 0 wins when both resampled trials are trial 0, and on the tie of a mixed pair (2.5
+    // each; the earlier point wins ties); point 1 only when both are trial 1: P = 3/4 and 1/4.
+    // Point 2 is fastest but escapes too rarely to be eligible.
+    let stats = [
+        stats_of(&sweep, &[Some(1.0), Some(4.0)], 1.0),
+        stats_of(&sweep, &[Some(3.0), Some(2.0)], 0.995),
+        stats_of(&sweep, &[Some(0.5), Some(0.5)], 0.9),
+    ];
+    let choice = facl::sweep::choose(&sweep, &stats);
+    assert_eq!(choice.eligible, [0, 1]);
+    assert_eq!(choice.best, Some(0));
+    assert!(
+        (choice.probability[0] - 0.75).abs() < 0.01,
+        "{:?}",
+        choice.probability
+    );
+    assert!((choice.probability[0] + choice.probability[1] - 1.0).abs() < 1e-12);
+    assert_eq!(choice.overlapping, [1]);
+}
