@@ -813,9 +813,10 @@ fn a_killed_run_leaves_no_partial_file() {
             "{signal}: killed before it finished ({:?})",
             start.elapsed()
         );
-        for entry in std::fs::read_dir(&out).unwrap() {
-            let name = entry.unwrap().file_name().into_string().unwrap();
-            panic!("{signal}: a killed run left `{name}`");
-        }
+        let left: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert!(left.is_empty(), "{signal}: a killed run left {left:?}");
     }
 }

@@ -4,7 +4,9 @@ mod adapters;
 mod bench;
 mod experiment;
 mod fis;
+mod merge;
 mod run;
+mod sweep;
 mod transfer;
 
 use std::path::{Path, PathBuf};
@@ -41,6 +43,10 @@ enum Command {
     Adapters(adapters::AdaptersArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
+    /// A grid of task parameters × trials in resumable, shardable batches; sweep.csv and report.md.
+    Sweep(sweep::SweepArgs),
+    /// Combine the shard directories of one sweep.
+    Merge(merge::MergeArgs),
 }
 
 pub fn dispatch(cli: Cli) -> Result<()> {
@@ -51,6 +57,8 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Adapters(args) => adapters::main(args),
         Command::Experiment(args) => experiment::main(args),
         Command::Transfer(args) => transfer::main(args),
+        Command::Sweep(args) => sweep::main(args),
+        Command::Merge(args) => merge::main(args),
     }
 }
 
