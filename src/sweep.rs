@@ -302,7 +302,7 @@ impl Sweep {
         self.points.len() * self.trials as usize
     }
 
-    fn job(&self, j: usize) -> TrialJob<'_> {
+    pub fn job(&self, j: usize) -> TrialJob<'_> {
         let t = self.trials as usize;
         TrialJob {
             task: &self.points[j / t].task,

@@ -7,9 +7,11 @@ use std::time::Instant;
 use clap::Args;
 
 use super::{OutArgs, TrainArgs, print};
+use crate::engine::gpu;
 use crate::error::Result;
 use crate::output::run_info;
 use crate::sweep::{self, Manifest, Shard, Start, Sweep};
+use crate::train::Backend;
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {
@@ -72,6 +74,9 @@ pub fn main(args: SweepArgs) -> Result<()> {
     };
     sweep::open_dir(&dir, &manifest, start)?;
     eprintln!("{}", plan.describe(&sweep, args.shard));
+    if let Some(line) = device_batches(&sweep, &plan, backend) {
+        eprintln!("{line}");
+    }
     let done = sweep::finished_chunks(&dir, &plan);
     let todo: Vec<usize> = mine.iter().copied().filter(|&c| !done[c]).collect();
     if args.resume {
@@ -163,6 +168,33 @@ pub fn main(args: SweepArgs) -> Result<()> {
     .save(&dir.join("run.json"))?;
     print(&best_line(&sweep, &stats, &choice));
     Ok(())
+}
+
+/// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
+/// path or without a usable adapter).
+fn device_batches(sweep: &Sweep, plan: &sweep::Plan, backend: Backend) -> Option<String> {
+    if backend == Backend::Cpu {
+        return None;
+    }
+    let gpu = gpu::Gpu::open().ok()?;
+    if backend == Backend::Auto && gpu.report.device_type == "Cpu" {
+        return None;
+    }
+    let first = plan.chunks.first()?;
+    let jobs: Vec<_> = first.clone().map(|j| sweep.job(j)).collect();
+    let plans = gpu::plans(&gpu, &jobs, &gpu::GpuOptions::default()).ok()?;
+    let batches: usize = plans.iter().map(|p| p.batches.len()).sum();
+    let largest = plans
+        .iter()
+        .flat_map(|p| p.batches.iter().map(|b| b.len()))
+        .max()
+        .unwrap_or(0);
+    Some(format!(
+        "device: {} binds {} MiB per storage buffer; a chunk of {} trials runs as {batches} device batch(es) of up to {largest} trials",
+        gpu.report.name,
+        gpu.report.limits.max_storage_buffer_binding_size >> 20,
+        jobs.len()
+    ))
 }
 
 /// The chosen point in one line, for the terminal.
