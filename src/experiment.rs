@@ -134,7 +134,7 @@ impl Experiment {
 }
 
 /// Everything an experiment produced.
-pub struct Outcome {
+pub struct ExperimentResults {
     pub source: Training,
     /// Target trials trained with FRT, then from scratch, each in trial order.
     pub transfer: Vec<TrialResult>,
@@ -150,7 +150,7 @@ pub fn run(
     experiment: &Experiment,
     backend: Backend,
     progress: &(dyn Fn(&str, u64) + Sync),
-) -> Result<Outcome> {
+) -> Result<ExperimentResults> {
     run_with(experiment, backend, &GpuOptions::default(), progress)
 }
 
@@ -160,7 +160,7 @@ pub fn run_with(
     backend: Backend,
     gpu: &GpuOptions,
     progress: &(dyn Fn(&str, u64) + Sync),
-) -> Result<Outcome> {
+) -> Result<ExperimentResults> {
     let trials = experiment.source.run().trials;
     let source_last = [experiment.source.run().episodes - 1];
     let source_jobs: Vec<TrialJob> = (0..trials)
@@ -223,7 +223,7 @@ pub fn run_with(
         &experiment.spec.metrics,
     )
     .map_err(|e| prefixed("metrics", e).in_file(&experiment.file))?;
-    Ok(Outcome {
+    Ok(ExperimentResults {
         source,
         transfer,
         scratch,

@@ -151,7 +151,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
 fn draw_figures(
     dir: &Path,
     exp: &Experiment,
-    outcome: &experiment::Outcome,
+    outcome: &experiment::ExperimentResults,
 ) -> Result<Vec<(String, String)>> {
     let options = &exp.spec.metrics;
     let curve = metrics::resolve_curve(&exp.target, options).map_err(|e| e.in_file(&exp.file))?;
@@ -233,7 +233,7 @@ fn headline(report: &metrics::TransferReport) -> String {
 
 fn report_markdown(
     exp: &Experiment,
-    outcome: &experiment::Outcome,
+    outcome: &experiment::ExperimentResults,
     figures: &[(String, String)],
 ) -> String {
     let mut out = String::new();
