@@ -21,6 +21,8 @@ pub struct BenchOptions {
     pub tasks: Vec<PathBuf>,
     /// Largest trial count measured (powers of 4 from 1).
     pub max_trials: u32,
+    /// Trial counts to measure instead of the powers of 4.
+    pub trial_counts: Option<Vec<u32>>,
     /// Timed repetitions per point, after one untimed warm-up.
     pub repetitions: usize,
     /// Agent-steps each repetition should run at least (episodes are chosen to reach it).
@@ -384,8 +386,14 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         let learners = probe.learners.len();
         let roof = roofline(&probe, &machine);
         let mut points = Vec::new();
-        let mut trials = 1u32;
-        while trials <= options.max_trials && trials as u64 * weight_bytes <= options.memory_budget
+        let counts = options.trial_counts.clone().unwrap_or_else(|| {
+            std::iter::successors(Some(1u32), |t| t.checked_mul(4))
+                .take_while(|&t| t <= options.max_trials)
+                .collect()
+        });
+        for trials in counts
+            .into_iter()
+            .filter(|&t| t as u64 * weight_bytes <= options.memory_budget)
         {
             // Early episodes run to the step cap often; size the run from the cap.
             let per_episode = trials as u64 * learners as u64 * probe.run().max_steps as u64 / 2;
@@ -412,7 +420,6 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                     fraction_of_bound: median / roof.bound,
                 });
             }
-            trials *= 4;
         }
         tasks.push(TaskBench {
             task: path.display().to_string(),

@@ -18,6 +18,9 @@ pub struct BenchArgs {
     /// Largest trial count (powers of 4 from 1 up to this).
     #[arg(long, default_value_t = 16_384)]
     pub max_trials: u32,
+    /// Trial counts to measure instead of the powers of 4 (e.g. `--trial-counts 1,10,100`).
+    #[arg(long, value_delimiter = ',')]
+    pub trial_counts: Option<Vec<u32>>,
     /// Timed repetitions per point (after one warm-up).
     #[arg(long, default_value_t = 3)]
     pub repetitions: usize,
@@ -45,6 +48,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
     let options = BenchOptions {
         tasks: args.tasks,
         max_trials: args.max_trials,
+        trial_counts: args.trial_counts,
         repetitions: args.repetitions.max(1),
         min_agent_steps: args.min_agent_steps,
         memory_budget: (args.memory_gib * (1u64 << 30) as f64) as u64,
