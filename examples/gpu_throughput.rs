@@ -1,4 +1,5 @@
-//! Agent-steps per second of the CPU and GPU engines on the same jobs.
+//! Agent-steps per second of the CPU engine and of the GPU engine in each kernel layout, on
+//! the same jobs.
 //!
 //! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS]`
 //! An agent-step is one learner's act-and-learn step; a multi-agent game counts each learner.
@@ -7,7 +8,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use facl::config::Task;
-use facl::engine::gpu::{self, GpuOptions};
+use facl::engine::gpu::{self, GpuOptions, Layout};
 use facl::engine::{TrialJob, TrialResult, cpu};
 
 fn agent_steps(task: &Task, results: &[TrialResult]) -> u64 {
@@ -47,17 +48,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cpu_steps = agent_steps(&task, &cpu_results);
 
     let gpu = gpu::Gpu::open()?;
-    let started = Instant::now();
-    let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default())?;
-    let gpu_seconds = started.elapsed().as_secs_f64();
-    let gpu_steps = agent_steps(&task, &gpu_results);
-
-    println!(
-        "{config} trials={trials} episodes={episodes} adapter=\"{}\" ({}) | cpu: {cpu_steps} agent-steps in {cpu_seconds:.2} s = {:.3e}/s | gpu: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+    print!(
+        "{config} trials={trials} episodes={episodes} adapter=\"{}\" ({}) | cpu: {cpu_steps} agent-steps in {cpu_seconds:.2} s = {:.3e}/s",
         gpu.report.name,
         gpu.report.backend,
         cpu_steps as f64 / cpu_seconds,
-        gpu_steps as f64 / gpu_seconds,
     );
+    for layout in [Layout::RulePerLane, Layout::TrialPerInvocation] {
+        let options = GpuOptions {
+            layout,
+            ..GpuOptions::default()
+        };
+        let started = Instant::now();
+        let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options)?;
+        let gpu_seconds = started.elapsed().as_secs_f64();
+        let gpu_steps = agent_steps(&task, &gpu_results);
+        print!(
+            " | gpu {layout:?}: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+            gpu_steps as f64 / gpu_seconds,
+        );
+    }
+    println!();
     Ok(())
 }

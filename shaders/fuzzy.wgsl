@@ -1,8 +1,11 @@
 // Zero-order TSK controller on a full grid of triangular MFs, the twin of `src/fuzzy.rs`.
-// On the GPU the 2^n fired rules of one state are spread over the lanes of a workgroup: lane
-// `corner` of a trial's segment computes one corner of the hypercube (`fire`), and `evaluate`
-// sums the lanes' contributions with a shared-memory tree reduction.
-// Needs from the composed header: WORKGROUP_SIZE and LANES_PER_TRIAL (a power of two).
+// Rust's `fire` fills all 2^n corners of the fired-rule hypercube at once; here a corner is
+// computed on its own (`corner_rule`, from the n memberships), so that the kernel layouts
+// (`shaders/layouts/`) can hand one corner to each lane or loop over the corners in one
+// invocation without holding 2^n rules in an array. `evaluate_lanes` sums the lanes'
+// contributions with a shared-memory tree reduction.
+// Needs from the composed header: INPUTS (the most inputs of the kernel's controllers),
+// WORKGROUP_SIZE and LANES_PER_TRIAL (a power of two).
 
 const MAX_INPUTS: u32 = 8u;
 
@@ -16,6 +19,10 @@ struct RuleBase {
     inputs: u32,
     grids: array<InputGrid, MAX_INPUTS>,
     strides: array<u32, MAX_INPUTS>,
+}
+
+fn fired_count(rule_base: RuleBase) -> u32 {
+    return 1u << rule_base.inputs;
 }
 
 fn spacing(input: InputGrid) -> f32 {
@@ -40,19 +47,39 @@ struct FiredRule {
     strength: f32,
 }
 
-// Corner `corner` of the 2^n hypercube of state `x`: it takes the upper MF of input i when bit
-// n − 1 − i is set, as in Rust.
-fn fire(rule_base: RuleBase, x: array<f32, MAX_INPUTS>, corner: u32) -> FiredRule {
+// The membership of every input of state `x`. Loops run to the header's INPUTS (the most
+// inputs of the kernel's controllers), not to the learner's own count: a constant trip count
+// lets the shader compiler unroll them and keep the arrays in registers (a software adapter
+// turns a dynamically indexed array into a chain of selects over all its elements).
+fn memberships(rule_base: RuleBase, x: array<f32, MAX_INPUTS>) -> array<Membership, MAX_INPUTS> {
+    var m: array<Membership, MAX_INPUTS>;
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        if i < rule_base.inputs {
+            m[i] = membership(rule_base.grids[i], x[i]);
+        }
+    }
+    return m;
+}
+
+// Corner `corner` of the 2^n hypercube of a state with memberships `m`: it takes the upper MF
+// of input i when bit n − 1 − i is set, as Rust's `fire` puts it at `corner`. The strength is
+// the product `1·μ_0·μ_1·…` in input order, as in Rust.
+fn corner_rule(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> FiredRule {
     let n = rule_base.inputs;
     var index = 0u;
     var strength = 1.0;
-    for (var i = 0u; i < n; i += 1u) {
-        let m = membership(rule_base.grids[i], x[i]);
-        let upper = ((corner >> (n - 1u - i)) & 1u) == 1u;
-        index += (m.lower + select(0u, 1u, upper)) * rule_base.strides[i];
-        strength *= select(1.0 - m.upper_degree, m.upper_degree, upper);
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        if i < n {
+            let upper = ((corner >> (n - 1u - i)) & 1u) == 1u;
+            index += (m[i].lower + select(0u, 1u, upper)) * rule_base.strides[i];
+            strength *= select(1.0 - m[i].upper_degree, m[i].upper_degree, upper);
+        }
     }
     return FiredRule(index, strength);
+}
+
+fn fire_corner(rule_base: RuleBase, x: array<f32, MAX_INPUTS>, corner: u32) -> FiredRule {
+    return corner_rule(rule_base, memberships(rule_base, x), corner);
 }
 
 var<workgroup> reduction: array<vec2<f32>, WORKGROUP_SIZE>;
@@ -61,7 +88,7 @@ var<workgroup> reduction: array<vec2<f32>, WORKGROUP_SIZE>;
 // (eq. 3 in .x, eq. 9 in .y). Every lane of the workgroup must call it (it holds barriers);
 // a lane without a fired rule passes `contribution = vec2(0)`. All lanes of the segment get
 // the sum.
-fn evaluate(lane: u32, contribution: vec2<f32>) -> vec2<f32> {
+fn evaluate_lanes(lane: u32, contribution: vec2<f32>) -> vec2<f32> {
     let base = lane - lane % LANES_PER_TRIAL;
     let corner = lane - base;
     reduction[lane] = contribution;

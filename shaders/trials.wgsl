@@ -1,15 +1,16 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
-// fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader and one of weights/*.wgsl
-// (`weight_load`, `weight_store` and the weight bindings from binding 5 on).
+// fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader, one kernel layout of
+// layouts/*.wgsl (`act`, `next_value`, `learn`, `end_step`: how a trial's fired rules are
+// spread over invocations) and one of weights/*.wgsl (`weight_load`, `weight_store` and the
+// weight bindings from binding 5 on).
 //
-// A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each; lane `corner` of a
-// trial owns corner `corner` of every controller's fired-rule hypercube. Every lane of a trial
-// steps the same game state in its own registers (same inputs, same operations, same result),
-// so nothing but the u/V reductions goes through shared memory. One dispatch runs up to
-// `control.steps` steps; finished episodes start the next one in place and leave a record
-// for the host, which drains the records between dispatch batches. A trial pauses until the
-// next drain when its record slots are full or a recorded episode (trajectory) just ended.
+// A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
+// layout says). Every lane of a trial steps the same game state in its own registers (same
+// inputs, same operations, same result). One dispatch runs up to `control.steps` steps;
+// finished episodes start the next one in place and leave a record for the host, which drains
+// the records between dispatch batches. A trial pauses until the next drain when its record
+// slots are full or a recorded episode (trajectory) just ended.
 
 const OUTCOME_RUNNING: u32 = 0u;
 const OUTCOME_ESCAPE: u32 = 1u;
@@ -104,9 +105,12 @@ fn learner_hyper(l: u32) -> Hyper {
 fn observe_inputs(l: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> array<f32, MAX_INPUTS> {
     var x: array<f32, MAX_INPUTS>;
     let me = learner_layout(l, L_BODY);
-    for (var i = 0u; i < learner_layout(l, L_INPUT_COUNT); i += 1u) {
-        let feature = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
-        x[i] = observe(feature, me, bodies, landmarks);
+    // To the constant INPUTS so that `x` stays in registers (see fuzzy.wgsl `memberships`).
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        if i < learner_layout(l, L_INPUT_COUNT) {
+            let feature = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
+            x[i] = observe(feature, me, bodies, landmarks);
+        }
     }
     return x;
 }
@@ -141,7 +145,7 @@ fn main(
     let local_trial = (group.x + group.y * groups.x) * TRIALS_PER_GROUP + lane / LANES_PER_TRIAL;
     let in_batch = local_trial < control.batch_trials;
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
-    // the barriers of `evaluate`.
+    // the barriers of the rule-per-lane layout.
     let t = min(local_trial, control.batch_trials - 1u);
     trial_block = TRIAL_PARAMS_BASE + t * TRIAL_PARAM_STRIDE;
 
@@ -203,20 +207,15 @@ fn main(
         }
 
         // Act: u and V with the current weights, exploration noise, all learners at once.
-        var fired: array<FiredRule, LEARNERS>;
         var values: array<f32, LEARNERS>;
         var noises: array<f32, LEARNERS>;
         var actions: array<f32, BODIES>;
         for (var l = 0u; l < LEARNERS; l += 1u) {
-            let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
-            let rule_count = learner_layout(l, L_RULES);
-            var contribution = vec2<f32>(0.0);
-            if live && corner < (1u << rule_bases[l].inputs) {
-                fired[l] = fire(rule_bases[l], observe_inputs(l, &bodies, &landmarks), corner);
-                let consequents = vec2<f32>(weight_load(rules_at + rule_count + fired[l].index), weight_load(rules_at + fired[l].index));
-                contribution = fired[l].strength * consequents;
+            var x: array<f32, MAX_INPUTS>;
+            if live {
+                x = observe_inputs(l, &bodies, &landmarks);
             }
-            let output = evaluate(lane, contribution);
+            let output = act(lane, corner, l, rule_bases[l], x, weight_base + learner_layout(l, L_WEIGHT_OFFSET), learner_layout(l, L_RULES), live);
             let body = learner_layout(l, L_BODY);
             values[l] = output.y;
             noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
@@ -232,27 +231,18 @@ fn main(
             step += 1u;
         }
 
-        // Learn: V(x_{t+1}) with the weights not yet updated, δ, then each lane its own rule.
+        // Learn: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules.
         var diverged = false;
         for (var l = 0u; l < LEARNERS; l += 1u) {
             let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
-            let rule_count = learner_layout(l, L_RULES);
-            let has_rule = corner < (1u << rule_bases[l].inputs);
-            var contribution = vec2<f32>(0.0);
-            if live && !terminal && has_rule {
-                let fired_next = fire(rule_bases[l], observe_inputs(l, &next, &landmarks), corner);
-                contribution = vec2<f32>(0.0, fired_next.strength * weight_load(rules_at + fired_next.index));
+            var x_next: array<f32, MAX_INPUTS>;
+            if live && !terminal {
+                x_next = observe_inputs(l, &next, &landmarks);
             }
-            let next_value = evaluate(lane, contribution).y;
+            let value_next = next_value(lane, corner, rule_bases[l], x_next, rules_at, live && !terminal);
             if live && !diverged {
-                let delta = td_error(reward[l], hypers[l].gamma, select(next_value, 0.0, terminal), values[l]);
-                if has_rule {
-                    let actor_word = rules_at + rule_count + fired[l].index;
-                    let critic_word = rules_at + fired[l].index;
-                    let updated = update(fired[l], rates[l], delta, noises[l], vec2<f32>(weight_load(actor_word), weight_load(critic_word)));
-                    weight_store(actor_word, updated.x);
-                    weight_store(critic_word, updated.y);
-                }
+                let delta = td_error(reward[l], hypers[l].gamma, value_next, values[l]);
+                learn(corner, l, rule_bases[l], rates[l], delta, noises[l], rules_at, learner_layout(l, L_RULES));
                 returns[l] += reward[l];
                 let action = actions[learner_layout(l, L_BODY)];
                 if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
@@ -265,8 +255,7 @@ fn main(
                 }
             }
         }
-        // The next step reads rules that other lanes of the trial have just written.
-        storageBarrier();
+        end_step();
 
         if live && diverged {
             status = STATUS_DIVERGED;

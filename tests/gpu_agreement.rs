@@ -13,38 +13,41 @@ use facl::engine::gpu::{self, GpuOptions};
 #[test]
 fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
     let Some(gpu) = common::gpu() else { return };
-    for config in ["pursuit_1v1.toml", "territory_1v2.toml"] {
-        let task = common::task(config, 4, 3, 60);
-        let record = [0, 1, 2];
-        let jobs = common::jobs(&task, &record);
-        let expected = cpu::run(&jobs, &|_| {});
-        let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-        let mut worst = 0f32;
-        for (e, g) in expected.iter().zip(&got) {
-            assert_eq!(e.trajectories.len(), 3);
-            assert_eq!(g.trajectories.len(), 3, "{config} trial {}", g.trial);
-            for (te, tg) in e.trajectories.iter().zip(&g.trajectories) {
-                assert_eq!(te.episode, tg.episode);
-                let horizon = te.steps.len().min(51);
-                assert!(
-                    tg.steps.len() >= horizon,
-                    "{config}: GPU episode ended early"
-                );
-                for step in 0..horizon {
-                    for (be, bg) in te.steps[step].iter().zip(&tg.steps[step]) {
-                        let gap = (be.x - bg.x).abs().max((be.y - bg.y).abs());
-                        worst = worst.max(gap);
-                        assert!(
-                            gap < 1e-4,
-                            "{config} trial {} episode {} step {step}: cpu {be:?} gpu {bg:?}",
-                            e.trial,
-                            te.episode
-                        );
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        for config in ["pursuit_1v1.toml", "territory_1v2.toml"] {
+            let task = common::task(config, 4, 3, 60);
+            let record = [0, 1, 2];
+            let jobs = common::jobs(&task, &record);
+            let expected = cpu::run(&jobs, &|_| {});
+            let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+            let mut worst = 0f32;
+            for (e, g) in expected.iter().zip(&got) {
+                assert_eq!(e.trajectories.len(), 3);
+                assert_eq!(g.trajectories.len(), 3, "{config} trial {}", g.trial);
+                for (te, tg) in e.trajectories.iter().zip(&g.trajectories) {
+                    assert_eq!(te.episode, tg.episode);
+                    let horizon = te.steps.len().min(51);
+                    assert!(
+                        tg.steps.len() >= horizon,
+                        "{config}: GPU episode ended early"
+                    );
+                    for step in 0..horizon {
+                        for (be, bg) in te.steps[step].iter().zip(&tg.steps[step]) {
+                            let gap = (be.x - bg.x).abs().max((be.y - bg.y).abs());
+                            worst = worst.max(gap);
+                            assert!(
+                                gap < 1e-4,
+                                "{config} trial {} episode {} step {step}: cpu {be:?} gpu {bg:?}",
+                                e.trial,
+                                te.episode
+                            );
+                        }
                     }
                 }
             }
+            eprintln!("{config}: largest position gap over 50 steps: {worst:e}");
         }
-        eprintln!("{config}: largest position gap over 50 steps: {worst:e}");
     }
 }
 
@@ -55,34 +58,35 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
 #[test]
 fn a_split_run_equals_an_unsplit_one() {
     let Some(gpu) = common::gpu() else { return };
-    let task = common::task("pursuit_1v1.toml", 20, 6, 150);
-    let jobs = common::jobs(&task, &[]);
-    let split = GpuOptions {
-        max_binding_bytes: Some(8_000),
-        ..GpuOptions::default()
-    };
-    let plans = gpu::plans(&gpu, &jobs, &split).unwrap();
-    assert_eq!(plans.len(), 1);
-    assert!(plans[0].batches.len() >= 3, "{:?}", plans[0]);
-    // A batch's weights fill all four bindings, and trials straddle binding boundaries.
-    let trial_words = 2 * task.learners[0].rule_base.rules as u64;
-    let largest_batch = plans[0]
-        .batches
-        .iter()
-        .map(|b| b.len() as u64)
-        .max()
-        .unwrap();
-    assert!(largest_batch * trial_words > 3 * plans[0].words_per_binding);
-    assert_ne!(plans[0].words_per_binding % trial_words, 0);
-    let unsplit = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-    assert_eq!(
-        gpu::plans(&gpu, &jobs, &GpuOptions::default()).unwrap()[0]
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        let task = common::task("pursuit_1v1.toml", 20, 6, 150);
+        let jobs = common::jobs(&task, &[]);
+        let split = GpuOptions {
+            max_binding_bytes: Some(8_000),
+            ..options.clone()
+        };
+        let plans = gpu::plans(&gpu, &jobs, &split).unwrap();
+        assert_eq!(plans.len(), 1);
+        assert!(plans[0].batches.len() >= 3, "{:?}", plans[0]);
+        // A batch's weights fill all four bindings, and trials straddle binding boundaries.
+        let trial_words = 2 * task.learners[0].rule_base.rules as u64;
+        let largest_batch = plans[0]
             .batches
-            .len(),
-        1
-    );
-    let split = gpu::run_on(&gpu, &jobs, &|_| {}, &split).unwrap();
-    assert_eq!(split, unsplit);
+            .iter()
+            .map(|b| b.len() as u64)
+            .max()
+            .unwrap();
+        assert!(largest_batch * trial_words > 3 * plans[0].words_per_binding);
+        assert_ne!(plans[0].words_per_binding % trial_words, 0);
+        let unsplit = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+        assert_eq!(
+            gpu::plans(&gpu, &jobs, &options).unwrap()[0].batches.len(),
+            1
+        );
+        let split = gpu::run_on(&gpu, &jobs, &|_| {}, &split).unwrap();
+        assert_eq!(split, unsplit);
+    }
 }
 
 /// Mean return per block of 25 episodes over 64 trials, CPU against GPU: the difference of the
@@ -92,47 +96,50 @@ fn a_split_run_equals_an_unsplit_one() {
 #[test]
 fn learning_curves_agree_statistically() {
     let Some(gpu) = common::gpu() else { return };
-    let (trials, episodes, block) = (64, 300, 25);
-    let task = common::task("pursuit_1v1.toml", trials, episodes, 100);
-    let jobs = common::jobs(&task, &[]);
-    let cpu_results = cpu::run(&jobs, &|_| {});
-    let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-    let block_means = |results: &[facl::engine::TrialResult], b: usize| -> Vec<f64> {
-        results
-            .iter()
-            .map(|r| {
-                let episodes = &r.episodes[b * block..(b + 1) * block];
-                episodes
-                    .iter()
-                    .map(|e| f64::from(e.returns[0]))
-                    .sum::<f64>()
-                    / block as f64
-            })
-            .collect()
-    };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let variance = |v: &[f64]| {
-        let m = mean(v);
-        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
-    };
-    let mut first_and_last = Vec::new();
-    for b in 0..episodes as usize / block {
-        let (c, g) = (block_means(&cpu_results, b), block_means(&gpu_results, b));
-        let half_width = 1.96 * ((variance(&c) + variance(&g)) / trials as f64).sqrt();
-        let gap = (mean(&c) - mean(&g)).abs();
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        let (trials, episodes, block) = (64, 300, 25);
+        let task = common::task("pursuit_1v1.toml", trials, episodes, 100);
+        let jobs = common::jobs(&task, &[]);
+        let cpu_results = cpu::run(&jobs, &|_| {});
+        let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+        let block_means = |results: &[facl::engine::TrialResult], b: usize| -> Vec<f64> {
+            results
+                .iter()
+                .map(|r| {
+                    let episodes = &r.episodes[b * block..(b + 1) * block];
+                    episodes
+                        .iter()
+                        .map(|e| f64::from(e.returns[0]))
+                        .sum::<f64>()
+                        / block as f64
+                })
+                .collect()
+        };
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let variance = |v: &[f64]| {
+            let m = mean(v);
+            v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
+        };
+        let mut first_and_last = Vec::new();
+        for b in 0..episodes as usize / block {
+            let (c, g) = (block_means(&cpu_results, b), block_means(&gpu_results, b));
+            let half_width = 1.96 * ((variance(&c) + variance(&g)) / trials as f64).sqrt();
+            let gap = (mean(&c) - mean(&g)).abs();
+            assert!(
+                gap <= half_width,
+                "block {b}: cpu {} gpu {} (95% CI half-width {half_width})",
+                mean(&c),
+                mean(&g)
+            );
+            first_and_last.push(mean(&g));
+        }
+        // The curve is a learning curve: returns improve from the first block to the last.
         assert!(
-            gap <= half_width,
-            "block {b}: cpu {} gpu {} (95% CI half-width {half_width})",
-            mean(&c),
-            mean(&g)
+            first_and_last.last() > first_and_last.first(),
+            "{first_and_last:?}"
         );
-        first_and_last.push(mean(&g));
     }
-    // The curve is a learning curve: returns improve from the first block to the last.
-    assert!(
-        first_and_last.last() > first_and_last.first(),
-        "{first_and_last:?}"
-    );
 }
 
 /// Learning rates of 1e30 make the weights overflow within a few steps: both paths stop the
@@ -140,18 +147,21 @@ fn learning_curves_agree_statistically() {
 #[test]
 fn divergence_stops_the_trial_like_the_cpu() {
     let Some(gpu) = common::gpu() else { return };
-    let mut task = common::task("territory_1v1.toml", 2, 5, 100);
-    let mut spec = task.spec.clone();
-    spec.learning.alpha0 = Some(1e30);
-    spec.learning.beta0 = Some(1e30);
-    task = facl::config::Task::from_spec(&task.file, spec).unwrap();
-    let jobs = common::jobs(&task, &[]);
-    let expected = cpu::run(&jobs, &|_| {});
-    let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-    for (e, g) in expected.iter().zip(&got) {
-        assert!(e.diverged.is_some(), "the CPU run should diverge");
-        assert_eq!(g.diverged, e.diverged);
-        assert_eq!(g.episodes.len(), e.episodes.len());
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        let mut task = common::task("territory_1v1.toml", 2, 5, 100);
+        let mut spec = task.spec.clone();
+        spec.learning.alpha0 = Some(1e30);
+        spec.learning.beta0 = Some(1e30);
+        task = facl::config::Task::from_spec(&task.file, spec).unwrap();
+        let jobs = common::jobs(&task, &[]);
+        let expected = cpu::run(&jobs, &|_| {});
+        let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+        for (e, g) in expected.iter().zip(&got) {
+            assert!(e.diverged.is_some(), "the CPU run should diverge");
+            assert_eq!(g.diverged, e.diverged);
+            assert_eq!(g.episodes.len(), e.episodes.len());
+        }
     }
 }
 
@@ -159,38 +169,41 @@ fn divergence_stops_the_trial_like_the_cpu() {
 #[test]
 fn initial_weights_are_used() {
     let Some(gpu) = common::gpu() else { return };
-    let task = common::task("pursuit_1v1.toml", 2, 2, 80);
-    let rules = task.learners[0].rule_base.rules;
-    let initial = vec![facl::engine::LearnerWeights {
-        critic: (0..rules).map(|r| (r % 7) as f32 - 3.0).collect(),
-        actor: vec![2.0; rules],
-    }];
-    let mut jobs = common::jobs(&task, &[0]);
-    for job in &mut jobs {
-        job.initial = Some(&initial);
-    }
-    let expected = cpu::run(&jobs, &|_| {});
-    let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-    let from_zeros = cpu::run(&common::jobs(&task, &[0]), &|_| {});
-    for ((e, g), z) in expected.iter().zip(&got).zip(&from_zeros) {
-        let (te, tg) = (&e.trajectories[0].steps, &g.trajectories[0].steps);
-        // The initial actor turns the evader at 2 rad/s: its path leaves the zero-weight one.
-        let (end, end_zero) = (te[20][0], z.trajectories[0].steps[20][0]);
-        assert!((end.x - end_zero.x).abs() + (end.y - end_zero.y).abs() > 0.1);
-        for step in 0..20 {
-            let (be, bg) = (te[step][0], tg[step][0]);
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        let task = common::task("pursuit_1v1.toml", 2, 2, 80);
+        let rules = task.learners[0].rule_base.rules;
+        let initial = vec![facl::engine::LearnerWeights {
+            critic: (0..rules).map(|r| (r % 7) as f32 - 3.0).collect(),
+            actor: vec![2.0; rules],
+        }];
+        let mut jobs = common::jobs(&task, &[0]);
+        for job in &mut jobs {
+            job.initial = Some(&initial);
+        }
+        let expected = cpu::run(&jobs, &|_| {});
+        let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+        let from_zeros = cpu::run(&common::jobs(&task, &[0]), &|_| {});
+        for ((e, g), z) in expected.iter().zip(&got).zip(&from_zeros) {
+            let (te, tg) = (&e.trajectories[0].steps, &g.trajectories[0].steps);
+            // The initial actor turns the evader at 2 rad/s: its path leaves the zero-weight one.
+            let (end, end_zero) = (te[20][0], z.trajectories[0].steps[20][0]);
+            assert!((end.x - end_zero.x).abs() + (end.y - end_zero.y).abs() > 0.1);
+            for step in 0..20 {
+                let (be, bg) = (te[step][0], tg[step][0]);
+                assert!(
+                    (be.x - bg.x).abs() < 1e-3 && (be.y - bg.y).abs() < 1e-3,
+                    "step {step}: {be:?} vs {bg:?}"
+                );
+            }
+            let untouched = (0..rules)
+                .filter(|&r| g.weights[0].critic[r] == initial[0].critic[r])
+                .count();
             assert!(
-                (be.x - bg.x).abs() < 1e-3 && (be.y - bg.y).abs() < 1e-3,
-                "step {step}: {be:?} vs {bg:?}"
+                untouched > rules / 2,
+                "unvisited rules keep their initial weights"
             );
         }
-        let untouched = (0..rules)
-            .filter(|&r| g.weights[0].critic[r] == initial[0].critic[r])
-            .count();
-        assert!(
-            untouched > rules / 2,
-            "unvisited rules keep their initial weights"
-        );
     }
 }
 
@@ -199,45 +212,48 @@ fn initial_weights_are_used() {
 #[test]
 fn mixed_tasks_keep_their_parameters_and_order() {
     let Some(gpu) = common::gpu() else { return };
-    let low = common::task("pursuit_1v1.toml", 1, 3, 120);
-    let mut spec = low.spec.clone();
-    if let facl::config::GameSection::Pursuit(p) = &mut spec.game {
-        p.penalty = 0.9;
-        p.evader_speed = 1.5;
-    }
-    let high = facl::config::Task::from_spec(&low.file, spec).unwrap();
-    let territory = common::task("territory_1v1.toml", 1, 3, 120);
-    let job = |task, trial| facl::engine::TrialJob {
-        task,
-        trial,
-        initial: None,
-        record: &[],
-    };
-    let jobs = [
-        job(&low, 0),
-        job(&territory, 5),
-        job(&high, 1),
-        job(&low, 2),
-    ];
-    let expected = cpu::run(&jobs, &|_| {});
-    let got = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-    for (e, g) in expected.iter().zip(&got) {
-        assert_eq!(e.trial, g.trial);
-        assert_eq!(e.episodes.len(), g.episodes.len());
-        // The first episode: the same steps and outcome, returns within 1e-4 relative.
-        let (fe, fg) = (&e.episodes[0], &g.episodes[0]);
-        assert_eq!(
-            (fe.steps, fe.outcome),
-            (fg.steps, fg.outcome),
-            "trial {}",
-            e.trial
-        );
-        for (re, rg) in fe.returns.iter().zip(&fg.returns) {
-            assert!(
-                (re - rg).abs() <= 1e-4 * re.abs().max(1.0),
-                "trial {}: {re} vs {rg}",
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        let low = common::task("pursuit_1v1.toml", 1, 3, 120);
+        let mut spec = low.spec.clone();
+        if let facl::config::GameSection::Pursuit(p) = &mut spec.game {
+            p.penalty = 0.9;
+            p.evader_speed = 1.5;
+        }
+        let high = facl::config::Task::from_spec(&low.file, spec).unwrap();
+        let territory = common::task("territory_1v1.toml", 1, 3, 120);
+        let job = |task, trial| facl::engine::TrialJob {
+            task,
+            trial,
+            initial: None,
+            record: &[],
+        };
+        let jobs = [
+            job(&low, 0),
+            job(&territory, 5),
+            job(&high, 1),
+            job(&low, 2),
+        ];
+        let expected = cpu::run(&jobs, &|_| {});
+        let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+        for (e, g) in expected.iter().zip(&got) {
+            assert_eq!(e.trial, g.trial);
+            assert_eq!(e.episodes.len(), g.episodes.len());
+            // The first episode: the same steps and outcome, returns within 1e-4 relative.
+            let (fe, fg) = (&e.episodes[0], &g.episodes[0]);
+            assert_eq!(
+                (fe.steps, fe.outcome),
+                (fg.steps, fg.outcome),
+                "trial {}",
                 e.trial
             );
+            for (re, rg) in fe.returns.iter().zip(&fg.returns) {
+                assert!(
+                    (re - rg).abs() <= 1e-4 * re.abs().max(1.0),
+                    "trial {}: {re} vs {rg}",
+                    e.trial
+                );
+            }
         }
     }
 }

@@ -2,7 +2,7 @@
 
 mod common;
 
-use facl::engine::gpu::{self, GpuOptions};
+use facl::engine::gpu::{self, KernelLayout};
 use facl::games::Outcome;
 
 const CONFIGS: [&str; 4] = [
@@ -18,8 +18,11 @@ const CONFIGS: [&str; 4] = [
 fn every_composed_kernel_is_valid_wgsl() {
     for config in CONFIGS {
         let task = common::task(config, 1, 1, 10);
-        for (trials_per_group, split) in [(1, false), (8, false), (8, true)] {
-            let source = gpu::kernel_source(&task, trials_per_group, split);
+        for (layout, trials_per_group, split) in KernelLayout::ALL
+            .into_iter()
+            .flat_map(|layout| [(layout, 1, false), (layout, 8, false), (layout, 8, true)])
+        {
+            let source = gpu::kernel_source(&task, layout, trials_per_group, split);
             let module = naga::front::wgsl::parse_str(&source)
                 .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
             naga::valid::Validator::new(
@@ -35,34 +38,37 @@ fn every_composed_kernel_is_valid_wgsl() {
 #[test]
 fn all_four_paper_tasks_train_on_the_gpu() {
     let Some(gpu) = common::gpu() else { return };
-    for config in CONFIGS {
-        let task = common::task(config, 3, 4, 300);
-        let jobs = common::jobs(&task, &[]);
-        let results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default()).unwrap();
-        assert_eq!(results.len(), 3, "{config}");
-        for (trial, result) in results.iter().enumerate() {
-            assert_eq!(result.trial, trial as u32);
-            assert_eq!(result.diverged, None, "{config}");
-            assert_eq!(result.episodes.len(), 4, "{config}");
-            for (k, episode) in result.episodes.iter().enumerate() {
-                assert_eq!(episode.episode, k as u32);
-                assert!(
-                    episode.steps >= 1 && episode.steps <= 300,
-                    "{config}: {episode:?}"
-                );
-                assert_ne!(episode.outcome, Outcome::Running);
-                assert!(
-                    episode.returns.iter().all(|r| r.is_finite()),
-                    "{config}: {episode:?}"
-                );
-            }
-            for (weights, learner) in result.weights.iter().zip(&task.learners) {
-                assert_eq!(weights.critic.len(), learner.rule_base.rules);
-                assert!(
-                    weights.critic.iter().any(|&w| w != 0.0),
-                    "{config}: {} learned nothing",
-                    learner.name
-                );
+    for (layout, options) in common::layouts() {
+        for file in CONFIGS {
+            let config = &format!("{file} ({layout:?})");
+            let task = common::task(file, 3, 4, 300);
+            let jobs = common::jobs(&task, &[]);
+            let results = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+            assert_eq!(results.len(), 3, "{config}");
+            for (trial, result) in results.iter().enumerate() {
+                assert_eq!(result.trial, trial as u32);
+                assert_eq!(result.diverged, None, "{config}");
+                assert_eq!(result.episodes.len(), 4, "{config}");
+                for (k, episode) in result.episodes.iter().enumerate() {
+                    assert_eq!(episode.episode, k as u32);
+                    assert!(
+                        episode.steps >= 1 && episode.steps <= 300,
+                        "{config}: {episode:?}"
+                    );
+                    assert_ne!(episode.outcome, Outcome::Running);
+                    assert!(
+                        episode.returns.iter().all(|r| r.is_finite()),
+                        "{config}: {episode:?}"
+                    );
+                }
+                for (weights, learner) in result.weights.iter().zip(&task.learners) {
+                    assert_eq!(weights.critic.len(), learner.rule_base.rules);
+                    assert!(
+                        weights.critic.iter().any(|&w| w != 0.0),
+                        "{config}: {} learned nothing",
+                        learner.name
+                    );
+                }
             }
         }
     }

@@ -1,7 +1,9 @@
-//! One FACL step on the GPU, with the kernel's own WGSL functions, against the CPU functions.
+//! One FACL step on the GPU, with the kernel's own WGSL functions in each kernel layout, against
+//! the CPU functions.
 
 mod common;
 
+use facl::engine::gpu::KernelLayout;
 use facl::facl::{self as learning, Rates};
 use facl::fuzzy::{self, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
 use facl::noise;
@@ -21,25 +23,36 @@ fn rule_base() -> RuleBase {
 }
 
 fn close(a: f32, b: f32, what: &str) {
-    // Relative 1e-5 of the larger magnitude (floor 1e-6): the GPU sums u and V as a tree and
-    // may fuse multiply-adds; everything else is the same f32 arithmetic.
+    // Relative 1e-5 of the larger magnitude (floor 1e-6): the rule-per-lane layout sums u and V
+    // as a tree, and the GPU may fuse multiply-adds; everything else is the same f32 arithmetic.
     let scale = a.abs().max(b.abs()).max(0.1);
     assert!((a - b).abs() <= 1e-5 * scale, "{what}: cpu {a} gpu {b}");
 }
 
-/// Fired rules (exact), strengths, u, V, V(x_{t+1}), δ and the updated weights agree.
+/// u, V, V(x_{t+1}), δ and the updated weights agree, and exactly the fired rules change, in
+/// both kernel layouts.
 #[test]
 fn one_step_matches_the_cpu() {
     let Some(gpu) = common::gpu() else { return };
+    for layout in KernelLayout::ALL {
+        one_step_matches_the_cpu_in(&gpu, layout);
+    }
+}
+
+fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayout) {
     let rb = rule_base();
     let n = rb.inputs.len();
-    let lanes = rb.fired_count();
-    let header =
-        format!("const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n");
+    let fired_count = rb.fired_count();
+    let lanes = layout.lanes_per_trial(fired_count);
+    let header = format!(
+        "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
+         const INPUTS: u32 = {n}u;\nconst LEARNERS: u32 = 1u;\n"
+    );
     let source = [
         header.as_str(),
         include_str!("../shaders/fuzzy.wgsl"),
         include_str!("../shaders/facl.wgsl"),
+        layout.wgsl(),
         include_str!("shaders/step_probe.wgsl"),
     ]
     .join("\n");
@@ -71,41 +84,24 @@ fn one_step_matches_the_cpu() {
         input.extend((0..MAX_INPUTS).map(|i| state.get(i).copied().unwrap_or(0.0).to_bits()));
     }
     input.extend([reward, gamma, rates.alpha, rates.beta, noise_term].map(f32::to_bits));
-    let weights: Vec<u32> = actor.iter().chain(&critic).map(|w| w.to_bits()).collect();
-    let out = common::run_probe(
-        &gpu,
-        &source,
-        &[&input],
-        &[&weights, &vec![0u32; 2 * lanes + 4]],
-        1,
-    );
+    let weights: Vec<u32> = critic.iter().chain(&actor).map(|w| w.to_bits()).collect();
+    let out = common::run_probe(gpu, &source, &[&input], &[&weights, &vec![0u32; 4]], 1);
     let (gpu_weights, gpu_out) = (&out[0], &out[1]);
 
     let mut fired = FiredRules::for_rule_base(&rb);
     let mut fired_next = FiredRules::for_rule_base(&rb);
     fuzzy::fire(&rb, &x, &mut fired);
     fuzzy::fire(&rb, &x_next, &mut fired_next);
-    for corner in 0..lanes {
-        assert_eq!(
-            gpu_out[2 * corner],
-            fired.index[corner],
-            "fired rule of corner {corner}"
-        );
-        close(
-            fired.strength[corner],
-            f32::from_bits(gpu_out[2 * corner + 1]),
-            "strength",
-        );
-    }
     let u = fuzzy::evaluate(&fired, &actor);
     let value = fuzzy::evaluate(&fired, &critic);
     let next_value = fuzzy::evaluate(&fired_next, &critic);
     let delta = learning::td_error(reward, gamma, next_value, value);
-    let scalars = &gpu_out[2 * lanes..];
-    close(u, f32::from_bits(scalars[0]), "u");
-    close(value, f32::from_bits(scalars[1]), "V");
-    close(next_value, f32::from_bits(scalars[2]), "V(x_t+1)");
-    close(delta, f32::from_bits(scalars[3]), "delta");
+    let what = |name: &str| format!("{name} ({layout:?})");
+    let scalars = gpu_out;
+    close(u, f32::from_bits(scalars[0]), &what("u"));
+    close(value, f32::from_bits(scalars[1]), &what("V"));
+    close(next_value, f32::from_bits(scalars[2]), &what("V(x_t+1)"));
+    close(delta, f32::from_bits(scalars[3]), &what("delta"));
 
     let (mut cpu_critic, mut cpu_actor) = (critic.clone(), actor.clone());
     learning::update(
@@ -119,13 +115,23 @@ fn one_step_matches_the_cpu() {
     let rules = rb.rules;
     let mut changed = 0;
     for r in 0..rules {
-        close(cpu_actor[r], f32::from_bits(gpu_weights[r]), "actor weight");
         close(
             cpu_critic[r],
-            f32::from_bits(gpu_weights[rules + r]),
-            "critic weight",
+            f32::from_bits(gpu_weights[r]),
+            &what("critic weight"),
         );
-        changed += usize::from(cpu_critic[r] != critic[r]);
+        close(
+            cpu_actor[r],
+            f32::from_bits(gpu_weights[rules + r]),
+            &what("actor weight"),
+        );
+        let gpu_changed = f32::from_bits(gpu_weights[r]) != critic[r];
+        assert_eq!(
+            gpu_changed,
+            fired.index.contains(&(r as u32)),
+            "rule {r} ({layout:?}): only the fired rules change"
+        );
+        changed += usize::from(gpu_changed);
     }
-    assert_eq!(changed, lanes, "only the fired rules change");
+    assert_eq!(changed, fired_count, "{layout:?}: every fired rule changes");
 }

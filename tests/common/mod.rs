@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use facl::config::Task;
-use facl::engine::gpu::Gpu;
+use facl::engine::gpu::{Gpu, GpuOptions, KernelLayout};
 
 /// The adapter the engine picks. Without one the test is skipped, except in CI (`CI=true`),
 /// where a missing adapter (lavapipe is installed there) is a failure.
@@ -21,6 +21,19 @@ pub fn gpu() -> Option<Gpu> {
             None
         }
     }
+}
+
+/// The default options with the kernel layout forced, for each layout in turn.
+pub fn layouts() -> impl Iterator<Item = (KernelLayout, GpuOptions)> {
+    KernelLayout::ALL.into_iter().map(|layout| {
+        (
+            layout,
+            GpuOptions {
+                layout: layout.into(),
+                ..GpuOptions::default()
+            },
+        )
+    })
 }
 
 /// A paper config with `[run]` overridden.

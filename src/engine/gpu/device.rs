@@ -166,7 +166,30 @@ impl Gpu {
     pub fn open() -> Result<Self> {
         let adapters = enumerate();
         let index = choose(&adapters).map_err(Error::Run)?;
-        let adapter = &adapters[index];
+        Self::open_adapter(&adapters[index], true)
+    }
+
+    /// Opens adapter `index` of `list_adapters()` (to measure every adapter, not only the
+    /// engine's pick); `Error::Run` when there is no such adapter or the engine cannot use it.
+    pub fn open_index(index: usize) -> Result<Self> {
+        let adapters = enumerate();
+        let chosen = choose(&adapters).ok();
+        let adapter = adapters.get(index).ok_or_else(|| {
+            Error::Run(format!(
+                "no GPU adapter {index}: wgpu sees {} (facl adapters lists them)",
+                adapters.len()
+            ))
+        })?;
+        if let Some(why) = unusable(adapter) {
+            return Err(Error::Run(format!(
+                "GPU adapter {index} ({}) is unusable: {why}",
+                adapter.get_info().name
+            )));
+        }
+        Self::open_adapter(adapter, chosen == Some(index))
+    }
+
+    fn open_adapter(adapter: &wgpu::Adapter, selected: bool) -> Result<Self> {
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("facl"),
@@ -183,7 +206,7 @@ impl Gpu {
             device,
             queue,
             limits,
-            report: report(adapter, true),
+            report: report(adapter, selected),
         })
     }
 

@@ -12,7 +12,7 @@ use bytemuck::{Pod, Zeroable};
 
 use super::GpuOptions;
 use super::device::Gpu;
-use super::layout::Shape;
+use super::layout::{KernelLayout, Shape};
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -48,10 +48,11 @@ impl Kernel {
     pub fn new(
         gpu: &Gpu,
         shape: Shape,
+        layout: KernelLayout,
         trials_per_group: usize,
         split_weights: bool,
     ) -> Result<Self> {
-        let source = shape.kernel_source(trials_per_group, split_weights);
+        let source = shape.kernel_source(layout, trials_per_group, split_weights);
         let pipeline = gpu.compute_pipeline("trials", &source, "main")?;
         Ok(Self {
             pipeline,
@@ -352,18 +353,22 @@ fn bodies(words: &[f32]) -> Vec<Body> {
 
 /// How many trials share a workgroup: as many as fit `TARGET_WORKGROUP` lanes and the
 /// adapter's limits, at least one.
-pub fn trials_per_group(shape: &Shape, limits: &wgpu::Limits) -> Result<usize> {
+pub fn trials_per_group(
+    shape: &Shape,
+    layout: KernelLayout,
+    limits: &wgpu::Limits,
+) -> Result<usize> {
+    let lanes_per_trial = layout.lanes_per_trial(shape.fired_rules);
     let max_lanes = (limits
         .max_compute_invocations_per_workgroup
         .min(limits.max_compute_workgroup_size_x) as usize)
         .min(limits.max_compute_workgroup_storage_size as usize / 8);
-    if shape.lanes_per_trial > max_lanes {
+    if lanes_per_trial > max_lanes {
         return Err(Error::Run(format!(
-            "a controller fires {} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
-            shape.lanes_per_trial
+            "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
         )));
     }
-    Ok((TARGET_WORKGROUP.min(max_lanes) / shape.lanes_per_trial).max(1))
+    Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }
 
 /// The batch's weights, trial after trial: zeros (Algorithm 1) unless a job brings its own.

@@ -20,6 +20,10 @@ const SHADERS: [&str; 4] = [
     include_str!("../../../shaders/games/common.wgsl"),
 ];
 const KERNEL: &str = include_str!("../../../shaders/trials.wgsl");
+/// How a trial's fired rules are spread over invocations (`KernelLayout`).
+const RULE_PER_LANE: &str = include_str!("../../../shaders/layouts/rule_per_lane.wgsl");
+const TRIAL_PER_INVOCATION: &str =
+    include_str!("../../../shaders/layouts/trial_per_invocation.wgsl");
 /// The weight bindings and accessors: one binding, or split over four.
 const WEIGHTS_SINGLE: &str = include_str!("../../../shaders/weights/single.wgsl");
 const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
@@ -37,6 +41,35 @@ const STATE_HEADER_WORDS: usize = 6;
 /// Words of an episode record before its returns: episode, steps, outcome.
 const RECORD_HEADER_WORDS: usize = 3;
 
+/// How the kernel spreads a trial over invocations (`shaders/layouts/*.wgsl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KernelLayout {
+    /// One lane per fired rule (2^n lanes a trial), u and V summed in shared memory.
+    RulePerLane,
+    /// One invocation steps its whole trial, looping over the fired rules.
+    TrialPerInvocation,
+}
+
+impl KernelLayout {
+    pub const ALL: [Self; 2] = [Self::RulePerLane, Self::TrialPerInvocation];
+
+    /// Invocations one trial occupies when its largest controller fires `fired_rules` rules.
+    pub fn lanes_per_trial(self, fired_rules: usize) -> usize {
+        match self {
+            Self::RulePerLane => fired_rules,
+            Self::TrialPerInvocation => 1,
+        }
+    }
+
+    /// The layout's shader (`act`, `next_value`, `learn`, `end_step`).
+    pub fn wgsl(self) -> &'static str {
+        match self {
+            Self::RulePerLane => RULE_PER_LANE,
+            Self::TrialPerInvocation => TRIAL_PER_INVOCATION,
+        }
+    }
+}
+
 /// What a compiled kernel depends on. Jobs whose tasks give equal shapes share one kernel and
 /// one set of buffers; any numeric value (speeds, ranges, rates, rewards) may differ per trial.
 #[derive(Clone, Debug, PartialEq)]
@@ -51,8 +84,8 @@ pub struct Shape {
     pub learners: usize,
     /// Rules of each learner's controllers.
     pub rules: Vec<usize>,
-    /// Fired rules of the largest controller: the lanes one trial needs.
-    pub lanes_per_trial: usize,
+    /// Fired rules of the largest controller.
+    pub fired_rules: usize,
 }
 
 impl Shape {
@@ -87,7 +120,7 @@ impl Shape {
             }
             weight_offset += 2 * rb.rules as u32;
         }
-        let lanes_per_trial = task
+        let fired_rules = task
             .learners
             .iter()
             .map(|l| l.rule_base.fired_count())
@@ -102,7 +135,7 @@ impl Shape {
             bodies: game.bodies().len(),
             learners: task.learners.len(),
             rules: task.learners.iter().map(|l| l.rule_base.rules).collect(),
-            lanes_per_trial,
+            fired_rules,
         }
     }
 
@@ -164,12 +197,14 @@ impl Shape {
         (max_steps as usize + 1) * 3 * self.bodies
     }
 
-    /// The WGSL constants of this shape and workgroup packing.
-    fn header(&self, trials_per_group: usize) -> String {
+    /// The WGSL constants of this shape, layout and workgroup packing.
+    fn header(&self, layout: KernelLayout, trials_per_group: usize) -> String {
+        let lanes_per_trial = layout.lanes_per_trial(self.fired_rules);
         let consts = [
-            ("WORKGROUP_SIZE", trials_per_group * self.lanes_per_trial),
-            ("LANES_PER_TRIAL", self.lanes_per_trial),
+            ("WORKGROUP_SIZE", trials_per_group * lanes_per_trial),
+            ("LANES_PER_TRIAL", lanes_per_trial),
             ("TRIALS_PER_GROUP", trials_per_group),
+            ("INPUTS", self.fired_rules.trailing_zeros() as usize),
             ("BODIES", self.bodies),
             ("LEARNERS", self.learners),
             ("LANDMARK_SLOTS", self.landmark_slots()),
@@ -230,16 +265,24 @@ impl Shape {
         header
     }
 
-    /// The whole kernel: header, the shared shader files, the game's shader, the kernel and
-    /// the weight accessors (split over four bindings when `split_weights`).
-    pub fn kernel_source(&self, trials_per_group: usize, split_weights: bool) -> String {
-        let mut source = self.header(trials_per_group);
+    /// The whole kernel: header, the shared shader files, the game's shader, the kernel, its
+    /// layout and the weight accessors (split over four bindings when `split_weights`).
+    pub fn kernel_source(
+        &self,
+        layout: KernelLayout,
+        trials_per_group: usize,
+        split_weights: bool,
+    ) -> String {
+        let mut source = self.header(layout, trials_per_group);
         let weights = if split_weights {
             WEIGHTS_SPLIT
         } else {
             WEIGHTS_SINGLE
         };
-        for part in SHADERS.iter().chain([&self.game_wgsl, &KERNEL, &weights]) {
+        for part in SHADERS
+            .iter()
+            .chain([&self.game_wgsl, &KERNEL, &layout.wgsl(), &weights])
+        {
             source.push('\n');
             source.push_str(part);
         }

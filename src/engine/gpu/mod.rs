@@ -20,14 +20,67 @@ pub mod plan;
 use std::time::Duration;
 
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
+pub use layout::KernelLayout;
 use layout::Shape;
 
 use super::{TrialJob, TrialResult};
 use crate::error::{Error, Result};
 
+/// Which kernel layout runs a group of trials (`layout::KernelLayout`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Layout {
+    /// One invocation per trial on a CPU adapter, or when one lane per fired rule would
+    /// need more lanes than a large GPU runs at once; one lane per fired rule otherwise.
+    #[default]
+    Auto,
+    RulePerLane,
+    TrialPerInvocation,
+}
+
+impl From<KernelLayout> for Layout {
+    fn from(layout: KernelLayout) -> Self {
+        match layout {
+            KernelLayout::RulePerLane => Self::RulePerLane,
+            KernelLayout::TrialPerInvocation => Self::TrialPerInvocation,
+        }
+    }
+}
+
+/// Lanes (trials × 2^n) past which the rule-per-lane layout overfills even a large GPU
+/// (an H100 keeps about 270,000 invocations resident, this kernel's register use a fraction of
+/// them): its lanes then queue, and its 2^n-fold game stepping and barriers cost more than
+/// one invocation's loop over the fired rules.
+const RULE_LANES_OF_A_LARGE_GPU: usize = 1 << 17;
+
+impl Layout {
+    /// The layout for `trials` trials of `shape` on `adapter`. A software adapter runs each
+    /// workgroup as SIMD loops and spills all lanes' state at every barrier, so the
+    /// rule-per-lane layout is 30–140× slower there than one invocation per trial.
+    pub fn resolve(
+        self,
+        adapter: &AdapterReport,
+        fired_rules: usize,
+        trials: usize,
+    ) -> KernelLayout {
+        match self {
+            Self::RulePerLane => KernelLayout::RulePerLane,
+            Self::TrialPerInvocation => KernelLayout::TrialPerInvocation,
+            Self::Auto
+                if adapter.device_type == "Cpu"
+                    || trials * fired_rules >= RULE_LANES_OF_A_LARGE_GPU =>
+            {
+                KernelLayout::TrialPerInvocation
+            }
+            Self::Auto => KernelLayout::RulePerLane,
+        }
+    }
+}
+
 /// How the GPU engine runs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GpuOptions {
+    /// How trials are spread over invocations.
+    pub layout: Layout,
     /// Steps one dispatch runs at most. Bounds a dispatch's duration (desktop drivers reset a
     /// GPU that is busy for seconds).
     pub steps_per_dispatch: u32,
@@ -44,6 +97,7 @@ pub struct GpuOptions {
 impl Default for GpuOptions {
     fn default() -> Self {
         Self {
+            layout: Layout::Auto,
             steps_per_dispatch: 250,
             dispatches_per_drain: 4,
             records_per_drain: 16,
@@ -94,7 +148,10 @@ pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<p
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+            let layout = options
+                .layout
+                .resolve(&gpu.report, shape.fired_rules, members.len());
+            let trials_per_group = kernel::trials_per_group(&shape, layout, &gpu.limits)?;
             kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)
         })
         .collect()
@@ -111,10 +168,13 @@ pub fn run_on(
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+        let layout = options
+            .layout
+            .resolve(&gpu.report, shape.fired_rules, members.len());
+        let trials_per_group = kernel::trials_per_group(&shape, layout, &gpu.limits)?;
         let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
         let split_weights = plan.weight_bindings > 1;
-        let kernel = kernel::Kernel::new(gpu, shape, trials_per_group, split_weights)?;
+        let kernel = kernel::Kernel::new(gpu, shape, layout, trials_per_group, split_weights)?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
         for (i, result) in members.into_iter().zip(group_results) {
             results[i] = Some(result);
@@ -129,10 +189,11 @@ pub fn run_on(
 /// The composed kernel source for a task, as the engine would compile it (for validation).
 pub fn kernel_source(
     task: &crate::config::Task,
+    layout: KernelLayout,
     trials_per_group: usize,
     split_weights: bool,
 ) -> String {
-    Shape::of(task).kernel_source(trials_per_group, split_weights)
+    Shape::of(task).kernel_source(layout, trials_per_group, split_weights)
 }
 
 impl GpuOptions {
