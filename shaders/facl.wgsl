@@ -1,7 +1,7 @@
 // Fuzzy Actor-Critic Learning (Algorithm 1, eqs. 2, 8, 12) and the per-episode decay, the twin
 // of `src/facl.rs`. `update_rule` is one rule of Rust's `update` loop; a kernel layout calls it
-// for each fired rule an invocation holds. Needs `weight_load` and `weight_store` from the
-// composition (shaders/weights/*.wgsl).
+// for each fired rule an invocation holds. Needs `consequents_load` and `consequents_store` from
+// the composition (shaders/weights/*.wgsl).
 
 struct Hyper {
     alpha0: f32,
@@ -58,12 +58,8 @@ fn update(fired: FiredRule, rates: Rates, delta: f32, noise: f32, consequents: v
     return vec2<f32>(consequents.x + actor_step * fired.strength, consequents.y + critic_step * fired.strength);
 }
 
-// Updates one fired rule of a controller whose critic starts at weight word `rules_at` and whose
-// actor follows it after `rule_count` words.
-fn update_rule(fired: FiredRule, rates: Rates, delta: f32, noise: f32, rules_at: u32, rule_count: u32) {
-    let actor_word = rules_at + rule_count + fired.index;
-    let critic_word = rules_at + fired.index;
-    let updated = update(fired, rates, delta, noise, vec2<f32>(weight_load(actor_word), weight_load(critic_word)));
-    weight_store(actor_word, updated.x);
-    weight_store(critic_word, updated.y);
+// Updates one fired rule of a controller whose rules start at weight slot `rules_at`.
+fn update_rule(fired: FiredRule, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+    let slot = rules_at + fired.index;
+    consequents_store(slot, update(fired, rates, delta, noise, consequents_load(slot)));
 }

@@ -2,8 +2,8 @@
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader, one kernel layout of
 // layouts/*.wgsl (`act`, `next_value`, `learn`, `end_step`: how a trial's fired rules are
-// spread over invocations) and one of weights/*.wgsl (`weight_load`, `weight_store` and the
-// weight bindings from binding 5 on).
+// spread over invocations) and one of weights/*.wgsl (`consequents_load`, `consequents_store`
+// and the weight bindings from binding 5 on).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
 // layout says). Every lane of a trial steps the same game state in its own registers (same
@@ -101,18 +101,40 @@ fn learner_hyper(l: u32) -> Hyper {
     return Hyper(trial_f32(at), trial_f32(at + 1u), trial_f32(at + 2u), trial_f32(at + 3u), trial_f32(at + 4u), trial_f32(at + 5u), trial_f32(at + 6u));
 }
 
-// Observation of learner `l` (cpu.rs `observe_and_fire`, before the firing).
-fn observe_inputs(l: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> array<f32, MAX_INPUTS> {
+// What learner `l` observes: its body and its input features. Read from the structure once per
+// dispatch, so that the step loop observes from registers.
+struct Observer {
+    me: u32,
+    inputs: u32,
+    features: array<Feature, MAX_INPUTS>,
+}
+
+fn learner_observer(l: u32) -> Observer {
+    var observer: Observer;
+    observer.me = learner_layout(l, L_BODY);
+    observer.inputs = learner_layout(l, L_INPUT_COUNT);
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        observer.features[i] = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
+    }
+    return observer;
+}
+
+// Observation of one learner (cpu.rs `observe_and_fire`, before the firing).
+fn observe_inputs(observer: Observer, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> array<f32, MAX_INPUTS> {
     var x: array<f32, MAX_INPUTS>;
-    let me = learner_layout(l, L_BODY);
     // To the constant INPUTS so that `x` stays in registers (see fuzzy.wgsl `memberships`).
     for (var i = 0u; i < INPUTS; i += 1u) {
-        if i < learner_layout(l, L_INPUT_COUNT) {
-            let feature = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
-            x[i] = observe(feature, me, bodies, landmarks);
+        if i < observer.inputs {
+            x[i] = observe(observer.features[i], observer.me, bodies, landmarks);
         }
     }
     return x;
+}
+
+// The weight slot (one rule's actor and critic, two words) of learner `l`'s first rule in the
+// trial whose weights start at word `weight_base`.
+fn rules_slot(weight_base: u32, l: u32) -> u32 {
+    return (weight_base + learner_layout(l, L_WEIGHT_OFFSET)) / 2u;
 }
 
 fn is_recorded(episode: u32) -> bool {
@@ -165,9 +187,11 @@ fn main(
     }
     var rule_bases: array<RuleBase, LEARNERS>;
     var hypers: array<Hyper, LEARNERS>;
+    var observers: array<Observer, LEARNERS>;
     for (var l = 0u; l < LEARNERS; l += 1u) {
         rule_bases[l] = learner_rule_base(l);
         hypers[l] = learner_hyper(l);
+        observers[l] = learner_observer(l);
     }
 
     let state = t * STATE_STRIDE;
@@ -190,7 +214,10 @@ fn main(
     var record_count = records[t];
     var paused = records[control.batch_trials + t] != 0u;
     var recorded = is_recorded(episode);
-    let weight_base = t * TRIAL_WEIGHT_WORDS;
+    var slots: array<u32, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
+    }
     var live = in_batch && status == STATUS_RUNNING && !paused && record_count < control.record_capacity;
 
     for (var s = 0u; s < control.steps; s += 1u) {
@@ -213,10 +240,10 @@ fn main(
         for (var l = 0u; l < LEARNERS; l += 1u) {
             var x: array<f32, MAX_INPUTS>;
             if live {
-                x = observe_inputs(l, &bodies, &landmarks);
+                x = observe_inputs(observers[l], &bodies, &landmarks);
             }
-            let output = act(lane, corner, l, rule_bases[l], x, weight_base + learner_layout(l, L_WEIGHT_OFFSET), learner_layout(l, L_RULES), live);
-            let body = learner_layout(l, L_BODY);
+            let output = act(lane, corner, l, rule_bases[l], x, slots[l], live);
+            let body = observers[l].me;
             values[l] = output.y;
             noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
             actions[body] = output.x + noises[l];
@@ -234,17 +261,16 @@ fn main(
         // Learn: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules.
         var diverged = false;
         for (var l = 0u; l < LEARNERS; l += 1u) {
-            let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
             var x_next: array<f32, MAX_INPUTS>;
             if live && !terminal {
-                x_next = observe_inputs(l, &next, &landmarks);
+                x_next = observe_inputs(observers[l], &next, &landmarks);
             }
-            let value_next = next_value(lane, corner, rule_bases[l], x_next, rules_at, live && !terminal);
+            let value_next = next_value(lane, corner, rule_bases[l], x_next, slots[l], live && !terminal);
             if live && !diverged {
                 let delta = td_error(reward[l], hypers[l].gamma, value_next, values[l]);
-                learn(corner, l, rule_bases[l], rates[l], delta, noises[l], rules_at, learner_layout(l, L_RULES));
+                learn(corner, l, rule_bases[l], rates[l], delta, noises[l], slots[l]);
                 returns[l] += reward[l];
-                let action = actions[learner_layout(l, L_BODY)];
+                let action = actions[observers[l].me];
                 if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
                     diverged = true;
                     if corner == 0u {

@@ -46,7 +46,7 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let lanes = layout.lanes_per_trial(fired_count);
     let header = format!(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
-         const INPUTS: u32 = {n}u;\nconst LEARNERS: u32 = 1u;\n"
+         const INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\nconst LEARNERS: u32 = 1u;\n"
     );
     let source = [
         header.as_str(),
@@ -84,8 +84,12 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
         input.extend((0..MAX_INPUTS).map(|i| state.get(i).copied().unwrap_or(0.0).to_bits()));
     }
     input.extend([reward, gamma, rates.alpha, rates.beta, noise_term].map(f32::to_bits));
-    let weights: Vec<u32> = critic.iter().chain(&actor).map(|w| w.to_bits()).collect();
-    let out = common::run_probe(gpu, &source, &[&input], &[&weights, &vec![0u32; 4]], 1);
+    let weights: Vec<u32> = actor
+        .iter()
+        .zip(&critic)
+        .flat_map(|(a, c)| [a.to_bits(), c.to_bits()])
+        .collect();
+    let out = common::run_probe(gpu, &source, &[&input], &[&weights, &[0u32; 4]], 1);
     let (gpu_weights, gpu_out) = (&out[0], &out[1]);
 
     let mut fired = FiredRules::for_rule_base(&rb);
@@ -115,17 +119,13 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let rules = rb.rules;
     let mut changed = 0;
     for r in 0..rules {
-        close(
-            cpu_critic[r],
-            f32::from_bits(gpu_weights[r]),
-            &what("critic weight"),
+        let (gpu_actor, gpu_critic) = (
+            f32::from_bits(gpu_weights[2 * r]),
+            f32::from_bits(gpu_weights[2 * r + 1]),
         );
-        close(
-            cpu_actor[r],
-            f32::from_bits(gpu_weights[rules + r]),
-            &what("actor weight"),
-        );
-        let gpu_changed = f32::from_bits(gpu_weights[r]) != critic[r];
+        close(cpu_actor[r], gpu_actor, &what("actor weight"));
+        close(cpu_critic[r], gpu_critic, &what("critic weight"));
+        let gpu_changed = gpu_critic != critic[r];
         assert_eq!(
             gpu_changed,
             fired.index.contains(&(r as u32)),

@@ -11,31 +11,31 @@ fn holds_rule(rule_base: RuleBase, corner: u32) -> bool {
     return corner < fired_count(rule_base);
 }
 
-// Fires learner `l`'s rules at `x` and returns (u, V) with the current weights.
-fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, rule_count: u32, live: bool) -> vec2<f32> {
+// Fires learner `l`'s rules (from weight slot `rules_at`) at `x` and returns (u, V) with the
+// current weights.
+fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
     var contribution = vec2<f32>(0.0);
     if live && holds_rule(rule_base, corner) {
         fired[l] = fire_corner(rule_base, x, corner);
-        let consequents = vec2<f32>(weight_load(rules_at + rule_count + fired[l].index), weight_load(rules_at + fired[l].index));
-        contribution = fired[l].strength * consequents;
+        contribution = fired[l].strength * consequents_load(rules_at + fired[l].index);
     }
     return evaluate_lanes(lane, contribution);
 }
 
-// V at `x` with the critic at `rules_at` (0 unless `wanted`).
+// V at `x` with the rules at slot `rules_at` (0 unless `wanted`).
 fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, wanted: bool) -> f32 {
     var contribution = vec2<f32>(0.0);
     if wanted && holds_rule(rule_base, corner) {
         let rule = fire_corner(rule_base, x, corner);
-        contribution = vec2<f32>(0.0, rule.strength * weight_load(rules_at + rule.index));
+        contribution = vec2<f32>(0.0, rule.strength * consequents_load(rules_at + rule.index).y);
     }
     return evaluate_lanes(lane, contribution).y;
 }
 
 // Updates the rule of learner `l` that `act` fired on this lane.
-fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32, rule_count: u32) {
+fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
     if holds_rule(rule_base, corner) {
-        update_rule(fired[l], rates, delta, noise, rules_at, rule_count);
+        update_rule(fired[l], rates, delta, noise, rules_at);
     }
 }
 

@@ -1,43 +1,58 @@
 // Kernel layout "one invocation per trial" (LANES_PER_TRIAL = 1): each invocation fires, sums
-// and updates all 2^n rules of its trial in loops, as the CPU engine does; no shared memory and
-// no barriers. A SIMD CPU adapter (llvmpipe) runs neighbouring trials in its vector lanes, and
-// a GPU gets its parallelism from many trials.
+// and updates all 2^n rules of its trial in loops, in the CPU engine's order; no shared memory
+// and no barriers. A SIMD CPU adapter (llvmpipe) runs neighbouring trials in its vector lanes,
+// and a GPU gets its parallelism from many trials.
+//
+// The fired rules are not kept in an array (a software adapter turns a dynamically indexed
+// array of 2^n entries into a chain of 2^n selects per access); each loop recomputes corner k
+// from the n memberships. The loops run to the header's constant FIRED_RULES (the most rules a
+// controller of the kernel fires) so that the compiler can unroll them.
 
 // The memberships of each learner's state x_t, whose rules `learn` updates.
 var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;
 
-// Fires learner `l`'s rules at `x` and returns (u, V) with the current weights.
-fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, rule_count: u32, live: bool) -> vec2<f32> {
+// Fires learner `l`'s rules (from weight slot `rules_at`) at `x` and returns (u, V) with the
+// current weights.
+fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
     if !live {
         return vec2<f32>(0.0);
     }
     held[l] = memberships(rule_base, x);
     var sum = vec2<f32>(0.0);
-    for (var k = 0u; k < fired_count(rule_base); k += 1u) {
+    for (var k = 0u; k < FIRED_RULES; k += 1u) {
+        if k >= fired_count(rule_base) {
+            break;
+        }
         let rule = corner_rule(rule_base, held[l], k);
-        sum += rule.strength * vec2<f32>(weight_load(rules_at + rule_count + rule.index), weight_load(rules_at + rule.index));
+        sum += rule.strength * consequents_load(rules_at + rule.index);
     }
     return sum;
 }
 
-// V at `x` with the critic at `rules_at` (0 unless `wanted`).
+// V at `x` with the rules at slot `rules_at` (0 unless `wanted`).
 fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, wanted: bool) -> f32 {
     if !wanted {
         return 0.0;
     }
     let m = memberships(rule_base, x);
     var sum = 0.0;
-    for (var k = 0u; k < fired_count(rule_base); k += 1u) {
+    for (var k = 0u; k < FIRED_RULES; k += 1u) {
+        if k >= fired_count(rule_base) {
+            break;
+        }
         let rule = corner_rule(rule_base, m, k);
-        sum += rule.strength * weight_load(rules_at + rule.index);
+        sum += rule.strength * consequents_load(rules_at + rule.index).y;
     }
     return sum;
 }
 
 // Updates every rule of learner `l` that `act` fired.
-fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32, rule_count: u32) {
-    for (var k = 0u; k < fired_count(rule_base); k += 1u) {
-        update_rule(corner_rule(rule_base, held[l], k), rates, delta, noise, rules_at, rule_count);
+fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+    for (var k = 0u; k < FIRED_RULES; k += 1u) {
+        if k >= fired_count(rule_base) {
+            break;
+        }
+        update_rule(corner_rule(rule_base, held[l], k), rates, delta, noise, rules_at);
     }
 }
 

@@ -1,11 +1,13 @@
 // A batch's weights in one binding (the common case: the batch fits the adapter's limit).
+// Rules are interleaved: slot s holds one rule's (actor, critic) consequents, so that one access
+// moves both.
 
-@group(0) @binding(5) var<storage, read_write> weights0: array<f32>;
+@group(0) @binding(5) var<storage, read_write> weights0: array<vec2<f32>>;
 
-fn weight_load(word: u32) -> f32 {
-    return weights0[word];
+fn consequents_load(slot: u32) -> vec2<f32> {
+    return weights0[slot];
 }
 
-fn weight_store(word: u32, value: f32) {
-    weights0[word] = value;
+fn consequents_store(slot: u32, value: vec2<f32>) {
+    weights0[slot] = value;
 }

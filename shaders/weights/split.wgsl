@@ -1,15 +1,17 @@
 // A batch's weights split over four bindings, so that no binding exceeds the adapter's limit:
-// word w lives in binding w / words_per_binding. Used only when a batch needs it (a switch
-// per access costs about a fifth of a step on lavapipe).
+// slot s (one rule's (actor, critic) pair, two words) lives in binding s / slots_per_binding,
+// with slots_per_binding = words_per_binding / 2 (the host keeps it even). Used only when a
+// batch needs it (a switch per access costs about a fifth of a step on lavapipe).
 
-@group(0) @binding(5) var<storage, read_write> weights0: array<f32>;
-@group(0) @binding(6) var<storage, read_write> weights1: array<f32>;
-@group(0) @binding(7) var<storage, read_write> weights2: array<f32>;
-@group(0) @binding(8) var<storage, read_write> weights3: array<f32>;
+@group(0) @binding(5) var<storage, read_write> weights0: array<vec2<f32>>;
+@group(0) @binding(6) var<storage, read_write> weights1: array<vec2<f32>>;
+@group(0) @binding(7) var<storage, read_write> weights2: array<vec2<f32>>;
+@group(0) @binding(8) var<storage, read_write> weights3: array<vec2<f32>>;
 
-fn weight_load(word: u32) -> f32 {
-    let binding = word / control.words_per_binding;
-    let offset = word - binding * control.words_per_binding;
+fn consequents_load(slot: u32) -> vec2<f32> {
+    let slots_per_binding = control.words_per_binding / 2u;
+    let binding = slot / slots_per_binding;
+    let offset = slot - binding * slots_per_binding;
     switch binding {
         case 0u: { return weights0[offset]; }
         case 1u: { return weights1[offset]; }
@@ -18,9 +20,10 @@ fn weight_load(word: u32) -> f32 {
     }
 }
 
-fn weight_store(word: u32, value: f32) {
-    let binding = word / control.words_per_binding;
-    let offset = word - binding * control.words_per_binding;
+fn consequents_store(slot: u32, value: vec2<f32>) {
+    let slots_per_binding = control.words_per_binding / 2u;
+    let binding = slot / slots_per_binding;
+    let offset = slot - binding * slots_per_binding;
     switch binding {
         case 0u: { weights0[offset] = value; }
         case 1u: { weights1[offset] = value; }

@@ -4,19 +4,19 @@
 // shaders/facl.wgsl and one of shaders/layouts/*.wgsl.
 //
 // input: n, then per input (mfs, stride, lo, hi), then x_t[8], x_{t+1}[8], reward, gamma,
-// alpha, beta, noise (floats as bits). weights: critic[rules] then actor[rules], updated in
-// place. out: u, V, V(x_{t+1}), δ.
+// alpha, beta, noise (floats as bits). weights: (actor, critic) of each rule, updated in place.
+// out: u, V, V(x_{t+1}), δ.
 
 @group(0) @binding(0) var<storage, read> input: array<u32>;
-@group(0) @binding(1) var<storage, read_write> weights: array<f32>;
+@group(0) @binding(1) var<storage, read_write> weights: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read_write> out: array<u32>;
 
-fn weight_load(word: u32) -> f32 {
-    return weights[word];
+fn consequents_load(slot: u32) -> vec2<f32> {
+    return weights[slot];
 }
 
-fn weight_store(word: u32, value: f32) {
-    weights[word] = value;
+fn consequents_store(slot: u32, value: vec2<f32>) {
+    weights[slot] = value;
 }
 
 fn input_f32(i: u32) -> f32 {
@@ -38,15 +38,14 @@ fn main(@builtin(local_invocation_index) lane: u32) {
         x_next[i] = input_f32(1u + 5u * MAX_INPUTS + i);
     }
     let scalars = 1u + 6u * MAX_INPUTS;
-    let rules = arrayLength(&weights) / 2u;
 
-    let output = act(lane, corner, 0u, rule_base, x, 0u, rules, true);
+    let output = act(lane, corner, 0u, rule_base, x, 0u, true);
     let next = next_value(lane, corner, rule_base, x_next, 0u, true);
     let delta = td_error(input_f32(scalars), input_f32(scalars + 1u), next, output.y);
     let rates = Rates(input_f32(scalars + 2u), input_f32(scalars + 3u), 0.0);
     // Every lane has read what it needs (the barriers of the rule-per-lane layout's sums)
     // before any lane writes.
-    learn(corner, 0u, rule_base, rates, delta, input_f32(scalars + 4u), 0u, rules);
+    learn(corner, 0u, rule_base, rates, delta, input_f32(scalars + 4u), 0u);
 
     if lane == 0u {
         out[0] = bitcast<u32>(output.x);

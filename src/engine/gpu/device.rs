@@ -210,6 +210,11 @@ impl Gpu {
         })
     }
 
+    /// Whether the adapter is a CPU-type (software) one, such as lavapipe or llvmpipe.
+    pub fn is_cpu(&self) -> bool {
+        self.report.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
+    }
+
     /// Compiles a compute pipeline, turning WGSL and validation errors into `Error::Run`.
     pub fn compute_pipeline(
         &self,

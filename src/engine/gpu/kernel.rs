@@ -150,7 +150,8 @@ impl Kernel {
         let weight_buffers: Vec<wgpu::Buffer> = (0..self.weight_bindings)
             .map(|b| {
                 let chunk = binding_chunk(&initial, plan.words_per_binding, b);
-                let buffer = buffer(device, "weights", 4 * chunk.len().max(1) as u64, storage);
+                // At least one (actor, critic) pair: a binding holds whole vec2s.
+                let buffer = buffer(device, "weights", 4 * chunk.len().max(2) as u64, storage);
                 gpu.queue
                     .write_buffer(&buffer, 0, bytemuck::cast_slice(chunk));
                 buffer
@@ -272,10 +273,10 @@ impl Kernel {
             result.weights = (0..shape.learners)
                 .map(|l| {
                     let at = shape.weight_offset(l);
-                    let rules = shape.rules[l];
+                    let pairs = &trial[at..at + 2 * shape.rules[l]];
                     LearnerWeights {
-                        critic: trial[at..at + rules].to_vec(),
-                        actor: trial[at + rules..at + 2 * rules].to_vec(),
+                        critic: pairs.iter().skip(1).step_by(2).copied().collect(),
+                        actor: pairs.iter().step_by(2).copied().collect(),
                     }
                 })
                 .collect();
@@ -371,15 +372,17 @@ pub fn trials_per_group(
     Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }
 
-/// The batch's weights, trial after trial: zeros (Algorithm 1) unless a job brings its own.
+/// The batch's weights, trial after trial, each rule's (actor, critic) side by side (one access
+/// in the kernel moves both): zeros (Algorithm 1) unless a job brings its own.
 fn initial_weights(shape: &Shape, jobs: &[&TrialJob]) -> Vec<f32> {
     let mut flat = Vec::with_capacity(jobs.len() * shape.trial_weight_words() as usize);
     for job in jobs {
         for (l, &rules) in shape.rules.iter().enumerate() {
             match job.initial {
                 Some(weights) => {
-                    flat.extend(&weights[l].critic);
-                    flat.extend(&weights[l].actor);
+                    for (&actor, &critic) in weights[l].actor.iter().zip(&weights[l].critic) {
+                        flat.extend([actor, critic]);
+                    }
                 }
                 None => flat.extend(std::iter::repeat_n(0.0, 2 * rules)),
             }

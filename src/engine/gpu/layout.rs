@@ -139,12 +139,12 @@ impl Shape {
         }
     }
 
-    /// f32 words of one trial's weights: critic then actor of every learner.
+    /// f32 words of one trial's weights: actor and critic of every rule of every learner.
     pub fn trial_weight_words(&self) -> u64 {
         self.rules.iter().map(|&r| 2 * r as u64).sum()
     }
 
-    /// Word offset of learner `l`'s critic inside a trial's weights (its actor follows).
+    /// Word offset of learner `l`'s weights inside a trial's: (actor, critic) of each rule.
     pub fn weight_offset(&self, l: usize) -> usize {
         self.rules[..l].iter().map(|&r| 2 * r).sum()
     }
@@ -205,6 +205,7 @@ impl Shape {
             ("LANES_PER_TRIAL", lanes_per_trial),
             ("TRIALS_PER_GROUP", trials_per_group),
             ("INPUTS", self.fired_rules.trailing_zeros() as usize),
+            ("FIRED_RULES", self.fired_rules),
             ("BODIES", self.bodies),
             ("LEARNERS", self.learners),
             ("LANDMARK_SLOTS", self.landmark_slots()),

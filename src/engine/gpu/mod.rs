@@ -53,22 +53,15 @@ impl From<KernelLayout> for Layout {
 const RULE_LANES_OF_A_LARGE_GPU: usize = 1 << 17;
 
 impl Layout {
-    /// The layout for `trials` trials of `shape` on `adapter`. A software adapter runs each
-    /// workgroup as SIMD loops and spills all lanes' state at every barrier, so the
-    /// rule-per-lane layout is 30–140× slower there than one invocation per trial.
-    pub fn resolve(
-        self,
-        adapter: &AdapterReport,
-        fired_rules: usize,
-        trials: usize,
-    ) -> KernelLayout {
+    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules, on a
+    /// CPU-type (software) adapter or not. A software adapter runs each workgroup as SIMD
+    /// loops and spills all lanes' state at every barrier, so the rule-per-lane layout is
+    /// several times slower there than one invocation per trial.
+    pub fn resolve(self, cpu_adapter: bool, fired_rules: usize, trials: usize) -> KernelLayout {
         match self {
             Self::RulePerLane => KernelLayout::RulePerLane,
             Self::TrialPerInvocation => KernelLayout::TrialPerInvocation,
-            Self::Auto
-                if adapter.device_type == "Cpu"
-                    || trials * fired_rules >= RULE_LANES_OF_A_LARGE_GPU =>
-            {
+            Self::Auto if cpu_adapter || trials * fired_rules >= RULE_LANES_OF_A_LARGE_GPU => {
                 KernelLayout::TrialPerInvocation
             }
             Self::Auto => KernelLayout::RulePerLane,
@@ -148,13 +141,26 @@ pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<p
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            let layout = options
-                .layout
-                .resolve(&gpu.report, shape.fired_rules, members.len());
-            let trials_per_group = kernel::trials_per_group(&shape, layout, &gpu.limits)?;
+            let (_, trials_per_group) = packing(gpu, options, &shape, members.len())?;
             kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)
         })
         .collect()
+}
+
+/// The kernel layout for `trials` trials of `shape` and how many trials share a workgroup.
+fn packing(
+    gpu: &Gpu,
+    options: &GpuOptions,
+    shape: &Shape,
+    trials: usize,
+) -> Result<(KernelLayout, usize)> {
+    let layout = options
+        .layout
+        .resolve(gpu.is_cpu(), shape.fired_rules, trials);
+    Ok((
+        layout,
+        kernel::trials_per_group(shape, layout, &gpu.limits)?,
+    ))
 }
 
 /// `run` on an open device.
@@ -168,10 +174,7 @@ pub fn run_on(
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let layout = options
-            .layout
-            .resolve(&gpu.report, shape.fired_rules, members.len());
-        let trials_per_group = kernel::trials_per_group(&shape, layout, &gpu.limits)?;
+        let (layout, trials_per_group) = packing(gpu, options, &shape, members.len())?;
         let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
         let split_weights = plan.weight_bindings > 1;
         let kernel = kernel::Kernel::new(gpu, shape, layout, trials_per_group, split_weights)?;
@@ -209,5 +212,24 @@ impl GpuOptions {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_layout_is_per_trial_on_cpu_adapters_and_for_many_trials() {
+        let per_trial = KernelLayout::TrialPerInvocation;
+        let per_rule = KernelLayout::RulePerLane;
+        assert_eq!(Layout::Auto.resolve(true, 8, 1), per_trial);
+        assert_eq!(Layout::Auto.resolve(false, 8, 64), per_rule);
+        // 16,384 trials × 8 fired rules = 2^17 lanes; pursuit 1v3 (128 rules) from 1,024.
+        assert_eq!(Layout::Auto.resolve(false, 8, 16_383), per_rule);
+        assert_eq!(Layout::Auto.resolve(false, 8, 16_384), per_trial);
+        assert_eq!(Layout::Auto.resolve(false, 128, 1_024), per_trial);
+        assert_eq!(Layout::RulePerLane.resolve(true, 8, 1 << 20), per_rule);
+        assert_eq!(Layout::TrialPerInvocation.resolve(false, 8, 1), per_trial);
     }
 }

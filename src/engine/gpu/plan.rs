@@ -41,7 +41,8 @@ pub fn plan(
     max_trials_per_batch: usize,
 ) -> Result<Plan> {
     // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
-    let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS);
+    // Even, so that no rule's (actor, critic) pair straddles two bindings.
+    let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS) & !1;
     let weight_capacity = WEIGHT_BINDINGS * words_per_binding;
     if footprint.weight_words > weight_capacity {
         return Err(Error::Run(format!(
