@@ -1,7 +1,8 @@
 //! Agent-steps per second of the CPU engine and of the GPU engine in each kernel layout, on
 //! the same jobs.
 //!
-//! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS]`
+//! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS [LAYOUT]]`
+//! LAYOUT (`rule-per-lane` or `trial-per-invocation`) measures one kernel layout; both by default.
 //! An agent-step is one learner's act-and-learn step; a multi-agent game counts each learner.
 
 use std::path::Path;
@@ -23,7 +24,10 @@ fn agent_steps(task: &Task, results: &[TrialResult]) -> u64 {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [config, trials, episodes, rest @ ..] = args.as_slice() else {
-        return Err("usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS]".into());
+        return Err(
+            "usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS [rule-per-lane|trial-per-invocation]]"
+                .into(),
+        );
     };
     let path = Path::new(config);
     let mut spec = Task::load(path)?.spec;
@@ -32,6 +36,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(max_steps) = rest.first() {
         spec.run.max_steps = max_steps.parse()?;
     }
+    let layouts = match rest.get(1).map(String::as_str) {
+        None => vec![Layout::RulePerLane, Layout::TrialPerInvocation],
+        Some("rule-per-lane") => vec![Layout::RulePerLane],
+        Some("trial-per-invocation") => vec![Layout::TrialPerInvocation],
+        Some(other) => return Err(format!("unknown layout {other:?}").into()),
+    };
     let task = Task::from_spec(path, spec)?;
     let jobs: Vec<TrialJob> = (0..task.run().trials)
         .map(|trial| TrialJob {
@@ -54,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         gpu.report.backend,
         cpu_steps as f64 / cpu_seconds,
     );
-    for layout in [Layout::RulePerLane, Layout::TrialPerInvocation] {
+    for layout in layouts {
         let options = GpuOptions {
             layout,
             ..GpuOptions::default()

@@ -221,6 +221,11 @@ fn main(
     var live = in_batch && status == STATUS_RUNNING && !paused && record_count < control.record_capacity;
 
     for (var s = 0u; s < control.steps; s += 1u) {
+        // A trial that stopped (finished, diverged, paused) stays stopped until the next
+        // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers.
+        if !live && !LANES_IN_LOCKSTEP {
+            break;
+        }
         if live && step == 0u {
             start(stream, episode, &bodies);
             recorded = is_recorded(episode);

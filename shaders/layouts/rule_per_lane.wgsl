@@ -4,6 +4,9 @@
 // lane steps the same game state in its own registers. For a big GPU with few trials of a
 // many-input task. `act` and `next_value` hold barriers: every lane of the workgroup calls them.
 
+// Every lane of a workgroup runs every step: `act`, `next_value` and `end_step` hold barriers.
+const LANES_IN_LOCKSTEP = true;
+
 // The rule this lane holds of each learner's current state.
 var<private> fired: array<FiredRule, LEARNERS>;
 

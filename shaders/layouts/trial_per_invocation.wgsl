@@ -8,6 +8,9 @@
 // from the n memberships. The loops run to the header's constant FIRED_RULES (the most rules a
 // controller of the kernel fires) so that the compiler can unroll them.
 
+// No barriers: an invocation whose trial stopped may leave the step loop.
+const LANES_IN_LOCKSTEP = false;
+
 // The memberships of each learner's state x_t, whose rules `learn` updates.
 var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;
 
