@@ -6,8 +6,12 @@
 //! kernel; its trials are split into batches that fit the adapter's binding limits
 //! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
 //!
-//! Agreement with the CPU path (tests `gpu_*`, on lavapipe): the random stream is bit-exact
-//! (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
+//! Two kernel layouts (`Layout`, `shaders/layouts/`): one lane per fired rule (u and V summed in
+//! shared memory), or one invocation per trial looping over its fired rules; both compose the
+//! same shader functions and share all host code.
+//!
+//! Agreement with the CPU path (tests `gpu_*`, on lavapipe, both layouts): the random stream is
+//! bit-exact (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
 //! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
 //! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
 //! divergence stops a trial at the same learner, episode and step.
@@ -56,7 +60,8 @@ impl Layout {
     /// The layout for `trials` trials whose largest controller fires `fired_rules` rules, on a
     /// CPU-type (software) adapter or not. A software adapter runs each workgroup as SIMD
     /// loops and spills all lanes' state at every barrier, so the rule-per-lane layout is
-    /// several times slower there than one invocation per trial.
+    /// 5–11× slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024
+    /// trials).
     pub fn resolve(self, cpu_adapter: bool, fired_rules: usize, trials: usize) -> KernelLayout {
         match self {
             Self::RulePerLane => KernelLayout::RulePerLane,
