@@ -1,13 +1,15 @@
-//! Agent-steps per second of the CPU and GPU engines on the same jobs.
+//! Agent-steps per second of the CPU engine and of the GPU engine in each kernel layout, on
+//! the same jobs.
 //!
-//! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS]`
+//! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS [LAYOUT]]`
+//! LAYOUT (`rule-per-lane` or `trial-per-invocation`) measures one kernel layout; both by default.
 //! An agent-step is one learner's act-and-learn step; a multi-agent game counts each learner.
 
 use std::path::Path;
 use std::time::Instant;
 
 use facl::config::Task;
-use facl::engine::gpu::{self, GpuOptions};
+use facl::engine::gpu::{self, GpuOptions, Layout};
 use facl::engine::{TrialJob, TrialResult, cpu};
 
 fn agent_steps(task: &Task, results: &[TrialResult]) -> u64 {
@@ -22,7 +24,10 @@ fn agent_steps(task: &Task, results: &[TrialResult]) -> u64 {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [config, trials, episodes, rest @ ..] = args.as_slice() else {
-        return Err("usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS]".into());
+        return Err(
+            "usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS [rule-per-lane|trial-per-invocation]]"
+                .into(),
+        );
     };
     let path = Path::new(config);
     let mut spec = Task::load(path)?.spec;
@@ -31,6 +36,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(max_steps) = rest.first() {
         spec.run.max_steps = max_steps.parse()?;
     }
+    let layouts = match rest.get(1).map(String::as_str) {
+        None => vec![Layout::RulePerLane, Layout::TrialPerInvocation],
+        Some("rule-per-lane") => vec![Layout::RulePerLane],
+        Some("trial-per-invocation") => vec![Layout::TrialPerInvocation],
+        Some(other) => return Err(format!("unknown layout {other:?}").into()),
+    };
     let task = Task::from_spec(path, spec)?;
     let jobs: Vec<TrialJob> = (0..task.run().trials)
         .map(|trial| TrialJob {
@@ -47,17 +58,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cpu_steps = agent_steps(&task, &cpu_results);
 
     let gpu = gpu::Gpu::open()?;
-    let started = Instant::now();
-    let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &GpuOptions::default())?;
-    let gpu_seconds = started.elapsed().as_secs_f64();
-    let gpu_steps = agent_steps(&task, &gpu_results);
-
-    println!(
-        "{config} trials={trials} episodes={episodes} adapter=\"{}\" ({}) | cpu: {cpu_steps} agent-steps in {cpu_seconds:.2} s = {:.3e}/s | gpu: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+    print!(
+        "{config} trials={trials} episodes={episodes} adapter=\"{}\" ({}) | cpu: {cpu_steps} agent-steps in {cpu_seconds:.2} s = {:.3e}/s",
         gpu.report.name,
         gpu.report.backend,
         cpu_steps as f64 / cpu_seconds,
-        gpu_steps as f64 / gpu_seconds,
     );
+    for layout in layouts {
+        let options = GpuOptions {
+            layout,
+            ..GpuOptions::default()
+        };
+        let started = Instant::now();
+        let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options)?;
+        let gpu_seconds = started.elapsed().as_secs_f64();
+        let gpu_steps = agent_steps(&task, &gpu_results);
+        print!(
+            " | gpu {layout:?}: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+            gpu_steps as f64 / gpu_seconds,
+        );
+    }
+    println!();
     Ok(())
 }

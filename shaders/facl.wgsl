@@ -1,5 +1,7 @@
 // Fuzzy Actor-Critic Learning (Algorithm 1, eqs. 2, 8, 12) and the per-episode decay, the twin
-// of `src/facl.rs`. Each lane updates the one fired rule it holds.
+// of `src/facl.rs`. `update_rule` is one rule of Rust's `update` loop; a kernel layout calls it
+// for each fired rule an invocation holds. Needs `consequents_load` and `consequents_store` from
+// the composition (shaders/weights/*.wgsl).
 
 struct Hyper {
     alpha0: f32,
@@ -54,4 +56,10 @@ fn update(fired: FiredRule, rates: Rates, delta: f32, noise: f32, consequents: v
     let critic_step = rates.alpha * delta;
     let actor_step = rates.beta * delta * noise;
     return vec2<f32>(consequents.x + actor_step * fired.strength, consequents.y + critic_step * fired.strength);
+}
+
+// Updates one fired rule of a controller whose rules start at weight slot `rules_at`.
+fn update_rule(fired: FiredRule, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+    let slot = rules_at + fired.index;
+    consequents_store(slot, update(fired, rates, delta, noise, consequents_load(slot)));
 }

@@ -1,15 +1,16 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
-// fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader and one of weights/*.wgsl
-// (`weight_load`, `weight_store` and the weight bindings from binding 5 on).
+// fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader, one kernel layout of
+// layouts/*.wgsl (`act`, `next_value`, `learn`, `end_step`: how a trial's fired rules are
+// spread over invocations) and one of weights/*.wgsl (`consequents_load`, `consequents_store`
+// and the weight bindings from binding 5 on).
 //
-// A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each; lane `corner` of a
-// trial owns corner `corner` of every controller's fired-rule hypercube. Every lane of a trial
-// steps the same game state in its own registers (same inputs, same operations, same result),
-// so nothing but the u/V reductions goes through shared memory. One dispatch runs up to
-// `control.steps` steps; finished episodes start the next one in place and leave a record
-// for the host, which drains the records between dispatch batches. A trial pauses until the
-// next drain when its record slots are full or a recorded episode (trajectory) just ended.
+// A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
+// layout says). Every lane of a trial steps the same game state in its own registers (same
+// inputs, same operations, same result). One dispatch runs up to `control.steps` steps;
+// finished episodes start the next one in place and leave a record for the host, which drains
+// the records between dispatch batches. A trial pauses until the next drain when its record
+// slots are full or a recorded episode (trajectory) just ended.
 
 const OUTCOME_RUNNING: u32 = 0u;
 const OUTCOME_ESCAPE: u32 = 1u;
@@ -100,15 +101,40 @@ fn learner_hyper(l: u32) -> Hyper {
     return Hyper(trial_f32(at), trial_f32(at + 1u), trial_f32(at + 2u), trial_f32(at + 3u), trial_f32(at + 4u), trial_f32(at + 5u), trial_f32(at + 6u));
 }
 
-// Observation of learner `l` (cpu.rs `observe_and_fire`, before the firing).
-fn observe_inputs(l: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> array<f32, MAX_INPUTS> {
+// What learner `l` observes: its body and its input features. Read from the structure once per
+// dispatch, so that the step loop observes from registers.
+struct Observer {
+    me: u32,
+    inputs: u32,
+    features: array<Feature, MAX_INPUTS>,
+}
+
+fn learner_observer(l: u32) -> Observer {
+    var observer: Observer;
+    observer.me = learner_layout(l, L_BODY);
+    observer.inputs = learner_layout(l, L_INPUT_COUNT);
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        observer.features[i] = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
+    }
+    return observer;
+}
+
+// Observation of one learner (cpu.rs `observe_and_fire`, before the firing).
+fn observe_inputs(observer: Observer, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> array<f32, MAX_INPUTS> {
     var x: array<f32, MAX_INPUTS>;
-    let me = learner_layout(l, L_BODY);
-    for (var i = 0u; i < learner_layout(l, L_INPUT_COUNT); i += 1u) {
-        let feature = Feature(input_layout(l, i, I_FEATURE), input_layout(l, i, I_TARGET_KIND), input_layout(l, i, I_TARGET));
-        x[i] = observe(feature, me, bodies, landmarks);
+    // To the constant INPUTS so that `x` stays in registers (see fuzzy.wgsl `memberships`).
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        if i < observer.inputs {
+            x[i] = observe(observer.features[i], observer.me, bodies, landmarks);
+        }
     }
     return x;
+}
+
+// The weight slot (one rule's actor and critic, two words) of learner `l`'s first rule in the
+// trial whose weights start at word `weight_base`.
+fn rules_slot(weight_base: u32, l: u32) -> u32 {
+    return (weight_base + learner_layout(l, L_WEIGHT_OFFSET)) / 2u;
 }
 
 fn is_recorded(episode: u32) -> bool {
@@ -141,7 +167,7 @@ fn main(
     let local_trial = (group.x + group.y * groups.x) * TRIALS_PER_GROUP + lane / LANES_PER_TRIAL;
     let in_batch = local_trial < control.batch_trials;
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
-    // the barriers of `evaluate`.
+    // the barriers of the rule-per-lane layout.
     let t = min(local_trial, control.batch_trials - 1u);
     trial_block = TRIAL_PARAMS_BASE + t * TRIAL_PARAM_STRIDE;
 
@@ -161,9 +187,11 @@ fn main(
     }
     var rule_bases: array<RuleBase, LEARNERS>;
     var hypers: array<Hyper, LEARNERS>;
+    var observers: array<Observer, LEARNERS>;
     for (var l = 0u; l < LEARNERS; l += 1u) {
         rule_bases[l] = learner_rule_base(l);
         hypers[l] = learner_hyper(l);
+        observers[l] = learner_observer(l);
     }
 
     let state = t * STATE_STRIDE;
@@ -186,10 +214,18 @@ fn main(
     var record_count = records[t];
     var paused = records[control.batch_trials + t] != 0u;
     var recorded = is_recorded(episode);
-    let weight_base = t * TRIAL_WEIGHT_WORDS;
+    var slots: array<u32, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
+    }
     var live = in_batch && status == STATUS_RUNNING && !paused && record_count < control.record_capacity;
 
     for (var s = 0u; s < control.steps; s += 1u) {
+        // A trial that stopped (finished, diverged, paused) stays stopped until the next
+        // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers.
+        if !live && !LANES_IN_LOCKSTEP {
+            break;
+        }
         if live && step == 0u {
             start(stream, episode, &bodies);
             recorded = is_recorded(episode);
@@ -203,21 +239,16 @@ fn main(
         }
 
         // Act: u and V with the current weights, exploration noise, all learners at once.
-        var fired: array<FiredRule, LEARNERS>;
         var values: array<f32, LEARNERS>;
         var noises: array<f32, LEARNERS>;
         var actions: array<f32, BODIES>;
         for (var l = 0u; l < LEARNERS; l += 1u) {
-            let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
-            let rule_count = learner_layout(l, L_RULES);
-            var contribution = vec2<f32>(0.0);
-            if live && corner < (1u << rule_bases[l].inputs) {
-                fired[l] = fire(rule_bases[l], observe_inputs(l, &bodies, &landmarks), corner);
-                let consequents = vec2<f32>(weight_load(rules_at + rule_count + fired[l].index), weight_load(rules_at + fired[l].index));
-                contribution = fired[l].strength * consequents;
+            var x: array<f32, MAX_INPUTS>;
+            if live {
+                x = observe_inputs(observers[l], &bodies, &landmarks);
             }
-            let output = evaluate(lane, contribution);
-            let body = learner_layout(l, L_BODY);
+            let output = act(lane, corner, l, rule_bases[l], x, slots[l], live);
+            let body = observers[l].me;
             values[l] = output.y;
             noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
             actions[body] = output.x + noises[l];
@@ -232,29 +263,19 @@ fn main(
             step += 1u;
         }
 
-        // Learn: V(x_{t+1}) with the weights not yet updated, δ, then each lane its own rule.
+        // Learn: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules.
         var diverged = false;
         for (var l = 0u; l < LEARNERS; l += 1u) {
-            let rules_at = weight_base + learner_layout(l, L_WEIGHT_OFFSET);
-            let rule_count = learner_layout(l, L_RULES);
-            let has_rule = corner < (1u << rule_bases[l].inputs);
-            var contribution = vec2<f32>(0.0);
-            if live && !terminal && has_rule {
-                let fired_next = fire(rule_bases[l], observe_inputs(l, &next, &landmarks), corner);
-                contribution = vec2<f32>(0.0, fired_next.strength * weight_load(rules_at + fired_next.index));
+            var x_next: array<f32, MAX_INPUTS>;
+            if live && !terminal {
+                x_next = observe_inputs(observers[l], &next, &landmarks);
             }
-            let next_value = evaluate(lane, contribution).y;
+            let value_next = next_value(lane, corner, rule_bases[l], x_next, slots[l], live && !terminal);
             if live && !diverged {
-                let delta = td_error(reward[l], hypers[l].gamma, select(next_value, 0.0, terminal), values[l]);
-                if has_rule {
-                    let actor_word = rules_at + rule_count + fired[l].index;
-                    let critic_word = rules_at + fired[l].index;
-                    let updated = update(fired[l], rates[l], delta, noises[l], vec2<f32>(weight_load(actor_word), weight_load(critic_word)));
-                    weight_store(actor_word, updated.x);
-                    weight_store(critic_word, updated.y);
-                }
+                let delta = td_error(reward[l], hypers[l].gamma, value_next, values[l]);
+                learn(corner, l, rule_bases[l], rates[l], delta, noises[l], slots[l]);
                 returns[l] += reward[l];
-                let action = actions[learner_layout(l, L_BODY)];
+                let action = actions[observers[l].me];
                 if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
                     diverged = true;
                     if corner == 0u {
@@ -265,8 +286,7 @@ fn main(
                 }
             }
         }
-        // The next step reads rules that other lanes of the trial have just written.
-        storageBarrier();
+        end_step();
 
         if live && diverged {
             status = STATUS_DIVERGED;

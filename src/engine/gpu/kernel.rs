@@ -12,7 +12,7 @@ use bytemuck::{Pod, Zeroable};
 
 use super::GpuOptions;
 use super::device::Gpu;
-use super::layout::Shape;
+use super::layout::{KernelLayout, Shape};
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -48,10 +48,11 @@ impl Kernel {
     pub fn new(
         gpu: &Gpu,
         shape: Shape,
+        layout: KernelLayout,
         trials_per_group: usize,
         split_weights: bool,
     ) -> Result<Self> {
-        let source = shape.kernel_source(trials_per_group, split_weights);
+        let source = shape.kernel_source(layout, trials_per_group, split_weights);
         let pipeline = gpu.compute_pipeline("trials", &source, "main")?;
         Ok(Self {
             pipeline,
@@ -149,7 +150,8 @@ impl Kernel {
         let weight_buffers: Vec<wgpu::Buffer> = (0..self.weight_bindings)
             .map(|b| {
                 let chunk = binding_chunk(&initial, plan.words_per_binding, b);
-                let buffer = buffer(device, "weights", 4 * chunk.len().max(1) as u64, storage);
+                // At least one (actor, critic) pair: a binding holds whole vec2s.
+                let buffer = buffer(device, "weights", 4 * chunk.len().max(2) as u64, storage);
                 gpu.queue
                     .write_buffer(&buffer, 0, bytemuck::cast_slice(chunk));
                 buffer
@@ -271,10 +273,10 @@ impl Kernel {
             result.weights = (0..shape.learners)
                 .map(|l| {
                     let at = shape.weight_offset(l);
-                    let rules = shape.rules[l];
+                    let pairs = &trial[at..at + 2 * shape.rules[l]];
                     LearnerWeights {
-                        critic: trial[at..at + rules].to_vec(),
-                        actor: trial[at + rules..at + 2 * rules].to_vec(),
+                        critic: pairs.iter().skip(1).step_by(2).copied().collect(),
+                        actor: pairs.iter().step_by(2).copied().collect(),
                     }
                 })
                 .collect();
@@ -352,29 +354,35 @@ fn bodies(words: &[f32]) -> Vec<Body> {
 
 /// How many trials share a workgroup: as many as fit `TARGET_WORKGROUP` lanes and the
 /// adapter's limits, at least one.
-pub fn trials_per_group(shape: &Shape, limits: &wgpu::Limits) -> Result<usize> {
+pub fn trials_per_group(
+    shape: &Shape,
+    layout: KernelLayout,
+    limits: &wgpu::Limits,
+) -> Result<usize> {
+    let lanes_per_trial = layout.lanes_per_trial(shape.fired_rules);
     let max_lanes = (limits
         .max_compute_invocations_per_workgroup
         .min(limits.max_compute_workgroup_size_x) as usize)
         .min(limits.max_compute_workgroup_storage_size as usize / 8);
-    if shape.lanes_per_trial > max_lanes {
+    if lanes_per_trial > max_lanes {
         return Err(Error::Run(format!(
-            "a controller fires {} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
-            shape.lanes_per_trial
+            "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
         )));
     }
-    Ok((TARGET_WORKGROUP.min(max_lanes) / shape.lanes_per_trial).max(1))
+    Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }
 
-/// The batch's weights, trial after trial: zeros (Algorithm 1) unless a job brings its own.
+/// The batch's weights, trial after trial, each rule's (actor, critic) side by side (one access
+/// in the kernel moves both): zeros (Algorithm 1) unless a job brings its own.
 fn initial_weights(shape: &Shape, jobs: &[&TrialJob]) -> Vec<f32> {
     let mut flat = Vec::with_capacity(jobs.len() * shape.trial_weight_words() as usize);
     for job in jobs {
         for (l, &rules) in shape.rules.iter().enumerate() {
             match job.initial {
                 Some(weights) => {
-                    flat.extend(&weights[l].critic);
-                    flat.extend(&weights[l].actor);
+                    for (&actor, &critic) in weights[l].actor.iter().zip(&weights[l].critic) {
+                        flat.extend([actor, critic]);
+                    }
                 }
                 None => flat.extend(std::iter::repeat_n(0.0, 2 * rules)),
             }

@@ -6,8 +6,12 @@
 //! kernel; its trials are split into batches that fit the adapter's binding limits
 //! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
 //!
-//! Agreement with the CPU path (tests `gpu_*`, on lavapipe): the random stream is bit-exact
-//! (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
+//! Two kernel layouts (`Layout`, `shaders/layouts/`): one lane per fired rule (u and V summed in
+//! shared memory), or one invocation per trial looping over its fired rules; both compose the
+//! same shader functions and share all host code.
+//!
+//! Agreement with the CPU path (tests `gpu_*`, on lavapipe, both layouts): the random stream is
+//! bit-exact (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
 //! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
 //! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
 //! divergence stops a trial at the same learner, episode and step.
@@ -20,14 +24,61 @@ pub mod plan;
 use std::time::Duration;
 
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
+pub use layout::KernelLayout;
 use layout::Shape;
 
 use super::{TrialJob, TrialResult};
 use crate::error::{Error, Result};
 
+/// Which kernel layout runs a group of trials (`layout::KernelLayout`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Layout {
+    /// One invocation per trial on a CPU adapter, or when one lane per fired rule would
+    /// need more lanes than a large GPU runs at once; one lane per fired rule otherwise.
+    #[default]
+    Auto,
+    RulePerLane,
+    TrialPerInvocation,
+}
+
+impl From<KernelLayout> for Layout {
+    fn from(layout: KernelLayout) -> Self {
+        match layout {
+            KernelLayout::RulePerLane => Self::RulePerLane,
+            KernelLayout::TrialPerInvocation => Self::TrialPerInvocation,
+        }
+    }
+}
+
+/// Lanes (trials × 2^n) past which the rule-per-lane layout overfills even a large GPU
+/// (an H100 keeps about 270,000 invocations resident, this kernel's register use a fraction of
+/// them): its lanes then queue, and its 2^n-fold game stepping and barriers cost more than
+/// one invocation's loop over the fired rules.
+const RULE_LANES_OF_A_LARGE_GPU: usize = 1 << 17;
+
+impl Layout {
+    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules, on a
+    /// CPU-type (software) adapter or not. A software adapter runs each workgroup as SIMD
+    /// loops and spills all lanes' state at every barrier, so the rule-per-lane layout is
+    /// 5–11× slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024
+    /// trials).
+    pub fn resolve(self, cpu_adapter: bool, fired_rules: usize, trials: usize) -> KernelLayout {
+        match self {
+            Self::RulePerLane => KernelLayout::RulePerLane,
+            Self::TrialPerInvocation => KernelLayout::TrialPerInvocation,
+            Self::Auto if cpu_adapter || trials * fired_rules >= RULE_LANES_OF_A_LARGE_GPU => {
+                KernelLayout::TrialPerInvocation
+            }
+            Self::Auto => KernelLayout::RulePerLane,
+        }
+    }
+}
+
 /// How the GPU engine runs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GpuOptions {
+    /// How trials are spread over invocations.
+    pub layout: Layout,
     /// Steps one dispatch runs at most. Bounds a dispatch's duration (desktop drivers reset a
     /// GPU that is busy for seconds).
     pub steps_per_dispatch: u32,
@@ -44,6 +95,7 @@ pub struct GpuOptions {
 impl Default for GpuOptions {
     fn default() -> Self {
         Self {
+            layout: Layout::Auto,
             steps_per_dispatch: 250,
             dispatches_per_drain: 4,
             records_per_drain: 16,
@@ -94,10 +146,26 @@ pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<p
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+            let (_, trials_per_group) = packing(gpu, options, &shape, members.len())?;
             kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)
         })
         .collect()
+}
+
+/// The kernel layout for `trials` trials of `shape` and how many trials share a workgroup.
+fn packing(
+    gpu: &Gpu,
+    options: &GpuOptions,
+    shape: &Shape,
+    trials: usize,
+) -> Result<(KernelLayout, usize)> {
+    let layout = options
+        .layout
+        .resolve(gpu.is_cpu(), shape.fired_rules, trials);
+    Ok((
+        layout,
+        kernel::trials_per_group(shape, layout, &gpu.limits)?,
+    ))
 }
 
 /// `run` on an open device.
@@ -111,10 +179,10 @@ pub fn run_on(
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let trials_per_group = kernel::trials_per_group(&shape, &gpu.limits)?;
+        let (layout, trials_per_group) = packing(gpu, options, &shape, members.len())?;
         let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
         let split_weights = plan.weight_bindings > 1;
-        let kernel = kernel::Kernel::new(gpu, shape, trials_per_group, split_weights)?;
+        let kernel = kernel::Kernel::new(gpu, shape, layout, trials_per_group, split_weights)?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
         for (i, result) in members.into_iter().zip(group_results) {
             results[i] = Some(result);
@@ -129,10 +197,11 @@ pub fn run_on(
 /// The composed kernel source for a task, as the engine would compile it (for validation).
 pub fn kernel_source(
     task: &crate::config::Task,
+    layout: KernelLayout,
     trials_per_group: usize,
     split_weights: bool,
 ) -> String {
-    Shape::of(task).kernel_source(trials_per_group, split_weights)
+    Shape::of(task).kernel_source(layout, trials_per_group, split_weights)
 }
 
 impl GpuOptions {
@@ -148,5 +217,24 @@ impl GpuOptions {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_layout_is_per_trial_on_cpu_adapters_and_for_many_trials() {
+        let per_trial = KernelLayout::TrialPerInvocation;
+        let per_rule = KernelLayout::RulePerLane;
+        assert_eq!(Layout::Auto.resolve(true, 8, 1), per_trial);
+        assert_eq!(Layout::Auto.resolve(false, 8, 64), per_rule);
+        // 16,384 trials × 8 fired rules = 2^17 lanes; pursuit 1v3 (128 rules) from 1,024.
+        assert_eq!(Layout::Auto.resolve(false, 8, 16_383), per_rule);
+        assert_eq!(Layout::Auto.resolve(false, 8, 16_384), per_trial);
+        assert_eq!(Layout::Auto.resolve(false, 128, 1_024), per_trial);
+        assert_eq!(Layout::RulePerLane.resolve(true, 8, 1 << 20), per_rule);
+        assert_eq!(Layout::TrialPerInvocation.resolve(false, 8, 1), per_trial);
     }
 }
