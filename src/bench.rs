@@ -40,8 +40,8 @@ pub struct BenchOptions {
 pub enum EnginePath {
     /// The CPU path on this many threads (`None`: all).
     Cpu(Option<usize>),
-    /// The GPU path on the adapter the engine picks (honouring WGPU_BACKEND / WGPU_ADAPTER_NAME).
-    Gpu,
+    /// The GPU path on adapter `i` of `gpu::list_adapters()`.
+    Gpu(usize),
 }
 
 impl EnginePath {
@@ -50,20 +50,22 @@ impl EnginePath {
             Self::Cpu(Some(1)) => "cpu-1-thread".into(),
             Self::Cpu(Some(n)) => format!("cpu-{n}-threads"),
             Self::Cpu(None) => format!("cpu-{}-threads", rayon::current_num_threads()),
-            Self::Gpu => format!(
-                "gpu ({})",
-                adapter.map_or("no adapter", |a| a.name.as_str())
-            ),
+            Self::Gpu(_) => match adapter {
+                Some(a) => format!("gpu {} ({})", a.name, a.backend),
+                None => "gpu (no adapter)".into(),
+            },
         }
     }
 }
 
-/// The paths this machine offers: the CPU on one and on all threads, and the GPU path when wgpu
-/// finds a usable adapter.
+/// The paths this machine offers: the CPU on one and on all threads, and the GPU path on every
+/// usable adapter wgpu offers.
 pub fn default_paths() -> Vec<EnginePath> {
     let mut paths = vec![EnginePath::Cpu(Some(1)), EnginePath::Cpu(None)];
-    if gpu::list_adapters().iter().any(|a| a.selected) {
-        paths.push(EnginePath::Gpu);
+    for (i, adapter) in gpu::list_adapters().iter().enumerate() {
+        if adapter.unusable.is_none() {
+            paths.push(EnginePath::Gpu(i));
+        }
     }
     paths
 }
@@ -288,7 +290,7 @@ fn time_point(
         .collect();
     let threads = match path {
         EnginePath::Cpu(threads) => *threads,
-        EnginePath::Gpu => None,
+        EnginePath::Gpu(_) => None,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
@@ -299,10 +301,10 @@ fn time_point(
     for rep in 0..=repetitions {
         let start = Instant::now();
         let results = match (path, gpu) {
-            (EnginePath::Gpu, Some(gpu)) => {
+            (EnginePath::Gpu(_), Some(gpu)) => {
                 gpu::run_on(gpu, &jobs, &|_| {}, &GpuOptions::default())?
             }
-            (EnginePath::Gpu, None) => return Err(Error::Run("no GPU adapter".into())),
+            (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
             (EnginePath::Cpu(_), _) => pool.install(|| cpu::run(&jobs, &|_| {})),
         };
         let wall = start.elapsed().as_secs_f64();
@@ -369,12 +371,16 @@ pub fn time_frt(source: &Path, target: &Path, naive: bool) -> Result<FrtBench> {
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     progress("measuring memory bandwidth and arithmetic rate");
     let machine = measure_machine();
-    let gpu = if options.paths.contains(&EnginePath::Gpu) {
-        Some(Gpu::open()?)
-    } else {
-        None
+    let mut devices = Vec::new();
+    for path in &options.paths {
+        if let EnginePath::Gpu(i) = path {
+            devices.push((*i, Gpu::open_index(*i)?));
+        }
+    }
+    let device = |path: &EnginePath| match path {
+        EnginePath::Gpu(i) => devices.iter().find(|(j, _)| j == i).map(|(_, g)| g),
+        EnginePath::Cpu(_) => None,
     };
-    let adapter = gpu.as_ref().map(|g| &g.report);
     let mut tasks = Vec::new();
     for path in &options.tasks {
         let probe = sized(path, 1, 1)?;
@@ -403,10 +409,10 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 .clamp(1, 1000) as u32;
             let task = sized(path, trials, episodes)?;
             for engine in &options.paths {
-                let label = engine.label(adapter);
+                let gpu = device(engine);
+                let label = engine.label(gpu.map(|g| &g.report));
                 progress(&format!("{} · {label} · {trials} trials", path.display()));
-                let (agent_steps, rates) =
-                    time_point(&task, engine, gpu.as_ref(), options.repetitions)?;
+                let (agent_steps, rates) = time_point(&task, engine, gpu, options.repetitions)?;
                 let median = rates[rates.len() / 2];
                 points.push(Point {
                     path: label,
