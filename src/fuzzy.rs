@@ -1,5 +1,7 @@
 //! Zero-order TSK fuzzy controller on a full grid of uniform triangular membership functions
-//! (paper §2.3, §3.2). Mirrored function for function by `shaders/fuzzy.wgsl`.
+//! (paper §2.3, §3.2). Twin: `shaders/fuzzy.wgsl`, with the same `membership`; there `fire` is
+//! split into `memberships` + `corner_rule` (one corner at a time, for one lane or one loop step,
+//! same indices and product order) and `evaluate` is a lane reduction (`evaluate_lanes`).
 //!
 //! Rules are the full grid, `L = Π h_i` (eq. 14), stored row-major: the last input varies fastest,
 //! so the index of a rule is the dot product of its MF-index vector with `strides`, and a NumPy
