@@ -34,6 +34,7 @@ use crate::error::{Error, Result};
 use crate::games::Outcome;
 use crate::metrics::{self, Better, CurveSpec, Estimate, MetricsOptions, Threshold};
 use crate::output::{episodes, write_atomic};
+use crate::report::markdown::number;
 use crate::train::{self, Backend};
 
 pub const FORMAT: &str = "facl-sweep/1";
@@ -1349,19 +1350,6 @@ pub fn figures(
         _ => {}
     }
     Ok(out)
-}
-
-fn number(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
-    let text = format!("{x:.decimals$}");
-    if text.contains('.') {
-        text.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        text
-    }
 }
 
 fn estimate_text(e: Option<Estimate>) -> String {

@@ -7,7 +7,7 @@ use crate::metrics::{Better, Effect, Estimate, MetricRow, Threshold, TransferRep
 
 /// Four significant digits (trailing zeros dropped), without an exponent for the magnitudes a
 /// report holds.
-fn number(x: f64) -> String {
+pub fn number(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x}");
     }
