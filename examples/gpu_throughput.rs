@@ -43,14 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(other) => return Err(format!("unknown layout {other:?}").into()),
     };
     let task = Task::from_spec(path, spec)?;
-    let jobs: Vec<TrialJob> = (0..task.run().trials)
-        .map(|trial| TrialJob {
-            task: &task,
-            trial,
-            initial: None,
-            record: &[],
-        })
-        .collect();
+    let jobs: Vec<TrialJob> = TrialJob::every_trial(&task);
 
     let started = Instant::now();
     let cpu_results = cpu::run(&jobs, &|_| {});

@@ -37,14 +37,7 @@ fn main() -> Result<(), facl::error::Error> {
     spec.run.trials = trials;
     spec.run.episodes = episodes;
     let task = Task::from_spec(Path::new(&config), spec)?;
-    let jobs: Vec<TrialJob> = (0..trials)
-        .map(|trial| TrialJob {
-            task: &task,
-            trial,
-            initial: None,
-            record: &[],
-        })
-        .collect();
+    let jobs: Vec<TrialJob> = TrialJob::every_trial(&task);
     let mut resident = Vec::new();
     for round in 0..rounds {
         let training = train::train(&jobs, backend, &|_| {})?;

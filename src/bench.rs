@@ -280,14 +280,7 @@ fn time_point(
     gpu: Option<&Gpu>,
     repetitions: usize,
 ) -> Result<(u64, Vec<f64>)> {
-    let jobs: Vec<TrialJob> = (0..task.run().trials)
-        .map(|trial| TrialJob {
-            task,
-            trial,
-            initial: None,
-            record: &[],
-        })
-        .collect();
+    let jobs: Vec<TrialJob> = TrialJob::every_trial(task);
     let threads = match path {
         EnginePath::Cpu(threads) => *threads,
         EnginePath::Gpu(_) => None,

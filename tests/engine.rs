@@ -20,14 +20,7 @@ fn task(name: &str, trials: u32, episodes: u32) -> Task {
 }
 
 fn train(task: &Task) -> Vec<TrialResult> {
-    let jobs: Vec<TrialJob> = (0..task.run().trials)
-        .map(|trial| TrialJob {
-            task,
-            trial,
-            initial: None,
-            record: &[],
-        })
-        .collect();
+    let jobs: Vec<TrialJob> = TrialJob::every_trial(task);
     cpu::run(&jobs, &|_| {})
 }
 

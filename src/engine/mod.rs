@@ -35,6 +35,20 @@ pub struct TrialJob<'a> {
     pub record: &'a [u32],
 }
 
+impl<'a> TrialJob<'a> {
+    /// Every trial of `task` (`run.trials` of them), from zero weights, recording nothing.
+    pub fn every_trial(task: &'a Task) -> Vec<Self> {
+        (0..task.run().trials)
+            .map(|trial| Self {
+                task,
+                trial,
+                initial: None,
+                record: &[],
+            })
+            .collect()
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct EpisodeRecord {
     pub episode: u32,

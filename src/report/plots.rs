@@ -7,6 +7,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::chart::SeriesLabelStyle;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::full_palette::{GREEN_800, GREY_500, ORANGE_800, PURPLE_600, TEAL_700};
@@ -57,6 +58,18 @@ fn staging(path: &Path) -> std::path::PathBuf {
 
 fn publish(staged: &Path, path: &Path) -> Result<()> {
     std::fs::rename(staged, path).map_err(|e| Error::io(path, e))
+}
+
+/// The legend box every figure uses; the caller places and draws it.
+fn legend<'a, 'b, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &'b mut ChartContext<'a, DB, CT>,
+) -> SeriesLabelStyle<'a, 'b, DB, CT> {
+    let mut labels = chart.configure_series_labels();
+    labels
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK);
+    labels
 }
 
 fn canvas(path: &Path, size: (u32, u32)) -> Result<DrawingArea<BitMapBackend<'_>, Shift>> {
@@ -172,11 +185,7 @@ pub fn learning_curves(
                 .label(&series.label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
+        legend(&mut chart)
             .position(if rising {
                 SeriesLabelPosition::LowerRight
             } else {
@@ -440,11 +449,7 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
             .label("capture point of rational play")
             .legend(|(x, y)| TriangleMarker::new((x + 12, y), 8, BLACK.filled()));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
+    legend(&mut chart)
         .position(SeriesLabelPosition::UpperRight)
         .draw()
         .map_err(&error)?;
@@ -522,11 +527,7 @@ pub fn throughput(
                 )
                 .map_err(&error)?;
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
+        legend(&mut chart)
             .position(SeriesLabelPosition::LowerRight)
             .draw()
             .map_err(&error)?;
