@@ -10,8 +10,9 @@ use std::path::Path;
 use criterion::{Criterion, criterion_group, criterion_main};
 use facl::config::Task;
 use facl::facl::{Hyper, episode_rates, update};
-use facl::fuzzy::{self, FiredRules};
+use facl::fuzzy::{self, Consequents, FiredRules};
 use facl::games::{self, Body};
+use facl::noise;
 
 fn task(name: &str) -> Task {
     Task::load(
@@ -30,27 +31,30 @@ fn kernels(c: &mut Criterion) {
         let t = task(&format!("{name}.toml"));
         let rb = &t.learners[0].rule_base;
         let mut fired = FiredRules::for_rule_base(rb);
-        let weights: Vec<f32> = (0..rb.rules).map(|r| (r % 97) as f32 * 0.01).collect();
-        let (mut critic, mut actor) = (weights.clone(), weights.clone());
+        let mut rules: Vec<Consequents> = (0..rb.rules)
+            .map(|r| Consequents {
+                actor: (r % 97) as f32 * 0.01,
+                critic: (r % 89) as f32 * 0.01,
+            })
+            .collect();
         let rates = episode_rates(&Hyper::default(), 10);
         c.bench_function(&format!("{name}/fire"), |b| {
             b.iter(|| fuzzy::fire(rb, black_box(&state), &mut fired))
         });
         fuzzy::fire(rb, &state, &mut fired);
+        let key = noise::seed_key(1);
+        c.bench_function(&format!("{name}/exploration_noise"), |b| {
+            let mut step = 0u32;
+            b.iter(|| {
+                step = step.wrapping_add(1);
+                noise::gaussian(noise::stream_block(key, 3, 0, 17, black_box(step)))
+            })
+        });
         c.bench_function(&format!("{name}/evaluate"), |b| {
-            b.iter(|| fuzzy::evaluate(black_box(&fired), &weights))
+            b.iter(|| fuzzy::evaluate(black_box(&fired), &rules))
         });
         c.bench_function(&format!("{name}/update"), |b| {
-            b.iter(|| {
-                update(
-                    black_box(&fired),
-                    &rates,
-                    1e-3,
-                    0.5,
-                    &mut critic,
-                    &mut actor,
-                )
-            })
+            b.iter(|| update(black_box(&fired), &rates, 1e-3, 0.5, &mut rules))
         });
         let game = t.game.as_game();
         let mut bodies = vec![Body::default(); game.bodies().len()];

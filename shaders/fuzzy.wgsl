@@ -25,10 +25,6 @@ fn fired_count(rule_base: RuleBase) -> u32 {
     return 1u << rule_base.inputs;
 }
 
-fn spacing(input: InputGrid) -> f32 {
-    return (input.hi - input.lo) / f32(input.mfs - 1u);
-}
-
 // Lower MF index and the degree of the upper MF of one clamped input.
 struct Membership {
     lower: u32,
@@ -36,7 +32,7 @@ struct Membership {
 }
 
 fn membership(input: InputGrid, x: f32) -> Membership {
-    let t = (clamp(x, input.lo, input.hi) - input.lo) / spacing(input);
+    let t = (clamp(x, input.lo, input.hi) - input.lo) * f32(input.mfs - 1u) / (input.hi - input.lo);
     let lower = min(u32(floor(t)), input.mfs - 2u);
     return Membership(lower, clamp(t - f32(lower), 0.0, 1.0));
 }
@@ -63,12 +59,13 @@ fn memberships(rule_base: RuleBase, x: array<f32, MAX_INPUTS>) -> array<Membersh
 
 // Corner `corner` of the 2^n hypercube of a state with memberships `m`: it takes the upper MF
 // of input i when bit n − 1 − i is set, as Rust's `fire` puts it at `corner`. The strength is
-// the product `1·μ_0·μ_1·…` in input order, as in Rust.
+// the product `1·μ_{n−1}·…·μ_1·μ_0`, last input first, Rust's order.
 fn corner_rule(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> FiredRule {
     let n = rule_base.inputs;
     var index = 0u;
     var strength = 1.0;
-    for (var i = 0u; i < INPUTS; i += 1u) {
+    for (var k = 1u; k <= INPUTS; k += 1u) {
+        let i = INPUTS - k;
         if i < n {
             let upper = ((corner >> (n - 1u - i)) & 1u) == 1u;
             index += (m[i].lower + select(0u, 1u, upper)) * rule_base.strides[i];

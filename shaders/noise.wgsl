@@ -64,5 +64,5 @@ fn symmetric_unit(word: u32) -> f32 {
 fn gaussian(block: vec4<u32>) -> f32 {
     let u1 = unit_open_closed(block.x);
     let u2 = unit_closed_open(block.y);
-    return sqrt(-2.0 * log(u1)) * cos(6.2831855 * u2);
+    return sqrt(-2.0 * ln(u1)) * sin_cos(TAU * u2).y;
 }

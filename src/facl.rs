@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::fuzzy::FiredRules;
+use crate::fuzzy::{Consequents, FiredRules};
 
 /// The hyperparameters of one learning agent. `sigma0` is the standard deviation of the
 /// exploration noise (the paper calls it a variance, in rad/s).
@@ -63,13 +63,13 @@ pub fn update(
     rates: &Rates,
     delta: f32,
     noise: f32,
-    critic: &mut [f32],
-    actor: &mut [f32],
+    rules: &mut [Consequents],
 ) {
     let critic_step = rates.alpha * delta;
     let actor_step = rates.beta * delta * noise;
     for (&l, &phi) in fired.index.iter().zip(&fired.strength) {
-        critic[l as usize] += critic_step * phi;
-        actor[l as usize] += actor_step * phi;
+        let k = &mut rules[l as usize];
+        k.actor += actor_step * phi;
+        k.critic += critic_step * phi;
     }
 }

@@ -92,7 +92,9 @@ impl RuleBase {
 /// Lower MF index and the degree of the upper MF for one clamped input.
 /// Degrees: MF `lower` has `1 − upper_degree`, MF `lower + 1` has `upper_degree`.
 pub fn membership(input: &InputGrid, x: f32) -> (u32, f32) {
-    let t = (x.clamp(input.lo, input.hi) - input.lo) / input.spacing();
+    // In units of the MF spacing, with one division (not two through `spacing`).
+    let t =
+        (x.clamp(input.lo, input.hi) - input.lo) * (input.mfs - 1) as f32 / (input.hi - input.lo);
     // t ≥ 0 after clamping, so truncation is the floor (and cheaper than `floorf` on x86-64).
     let lower = (t as u32).min(input.mfs - 2);
     (lower, (t - lower as f32).clamp(0.0, 1.0))
@@ -119,35 +121,63 @@ impl FiredRules {
 /// Fills `fired` for state `x`: corner `c` of the 2^n hypercube takes the upper MF of input `i`
 /// when bit `n − 1 − i` of `c` is set, so consecutive corners differ in the last (fastest) input.
 ///
-/// The corners are built by doubling, one input at a time (2^(n+1) operations instead of
-/// n·2^n); each strength is still the product `1·μ_0·μ_1·…` in input order, so it equals the
-/// per-corner product of `shaders/fuzzy.wgsl` bit for bit.
+/// The corners are built by doubling, last input first: the block filled so far is copied into
+/// the next block with the input's upper MF (2^(n+1) operations instead of n·2^n, and a loop
+/// without bounds checks that the compiler vectorises). Each strength is the product
+/// `1·μ_{n−1}·…·μ_1·μ_0`, the order of `corner_rule` in `shaders/fuzzy.wgsl`, so both engines
+/// agree bit for bit.
 pub fn fire(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRules) {
     fired.index[0] = 0;
     fired.strength[0] = 1.0;
     let mut filled = 1;
-    for (i, input) in rule_base.inputs.iter().enumerate() {
-        let (lower, upper_degree) = membership(input, x[i]);
-        let stride = rule_base.strides[i];
+    let inputs = rule_base.inputs.iter().zip(&rule_base.strides).zip(x);
+    for ((input, &stride), &x) in inputs.rev() {
+        let (lower, upper_degree) = membership(input, x);
         let base = lower * stride;
-        // Walk backwards so that corner c is read before corners 2c and 2c + 1 overwrite it.
-        for c in (0..filled).rev() {
-            let (index, strength) = (fired.index[c], fired.strength[c]);
-            fired.index[2 * c] = index + base;
-            fired.strength[2 * c] = strength * (1.0 - upper_degree);
-            fired.index[2 * c + 1] = index + base + stride;
-            fired.strength[2 * c + 1] = strength * upper_degree;
+        let (low_index, high_index) = fired.index[..2 * filled].split_at_mut(filled);
+        let (low_strength, high_strength) = fired.strength[..2 * filled].split_at_mut(filled);
+        let corners = low_index
+            .iter_mut()
+            .zip(high_index)
+            .zip(low_strength.iter_mut().zip(high_strength));
+        for ((low_i, high_i), (low_s, high_s)) in corners {
+            *high_i = *low_i + base + stride;
+            *low_i += base;
+            *high_s = *low_s * upper_degree;
+            *low_s *= 1.0 - upper_degree;
         }
         filled *= 2;
     }
 }
 
-/// Controller output `Σ Φ_l k_l` over the fired rules (eq. 3 for the actor, eq. 9 for the critic).
-pub fn evaluate(fired: &FiredRules, consequents: &[f32]) -> f32 {
+/// One rule's consequents in the two controllers that share the rule base: the actor's `w_l`
+/// and the critic's `ζ_l`, side by side as in the GPU kernel's `vec2` weight slots (x = actor,
+/// y = critic), so that one access moves both.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Consequents {
+    pub actor: f32,
+    pub critic: f32,
+}
+
+/// Outputs `Σ Φ_l k_l` of both controllers over the fired rules: the action `u` (eq. 3) in
+/// `.actor` and the value `V` (eq. 9) in `.critic`.
+pub fn evaluate(fired: &FiredRules, rules: &[Consequents]) -> Consequents {
+    let mut sum = Consequents::default();
+    for (&l, &phi) in fired.index.iter().zip(&fired.strength) {
+        let k = rules[l as usize];
+        sum.actor += phi * k.actor;
+        sum.critic += phi * k.critic;
+    }
+    sum
+}
+
+/// The critic's output alone (the value of the next state in the TD error).
+pub fn evaluate_critic(fired: &FiredRules, rules: &[Consequents]) -> f32 {
     fired
         .index
         .iter()
         .zip(&fired.strength)
-        .map(|(&l, &phi)| phi * consequents[l as usize])
+        .map(|(&l, &phi)| phi * rules[l as usize].critic)
         .sum()
 }

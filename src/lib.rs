@@ -11,6 +11,7 @@ pub mod facl;
 pub mod frt;
 pub mod fuzzy;
 pub mod games;
+pub mod math;
 pub mod metrics;
 pub mod noise;
 pub mod output;

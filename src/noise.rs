@@ -12,6 +12,8 @@
 //! `z = sqrt(-2 ln u1) · cos(2π u2)`.
 
 /// Philox round multipliers and Weyl key increments (Random123 defaults).
+use crate::math;
+
 const PHILOX_M0: u32 = 0xD251_1F53;
 const PHILOX_M1: u32 = 0xCD9E_8D57;
 const PHILOX_W0: u32 = 0x9E37_79B9;
@@ -77,7 +79,7 @@ pub fn symmetric_unit(word: u32) -> f32 {
 pub fn gaussian(block: [u32; 4]) -> f32 {
     let u1 = unit_open_closed(block[0]);
     let u2 = unit_closed_open(block[1]);
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    (-2.0 * math::ln(u1)).sqrt() * math::sin_cos(std::f32::consts::TAU * u2).1
 }
 
 #[cfg(test)]

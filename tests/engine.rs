@@ -6,7 +6,7 @@ use std::path::Path;
 use facl::config::Task;
 use facl::engine::{TrialJob, TrialResult, cpu};
 use facl::facl::{Hyper, episode_rates, td_error, update};
-use facl::fuzzy::{self, FiredRules};
+use facl::fuzzy::{self, Consequents, FiredRules};
 use facl::games::Outcome;
 use facl::summary;
 
@@ -41,35 +41,40 @@ fn one_facl_step_by_hand() {
     let rb = &t.learners[0].rule_base;
     let mut fired = FiredRules::for_rule_base(rb);
     fuzzy::fire(rb, &[10.0, -30.0, 1.0], &mut fired);
-    let mut critic = vec![0.0f32; rb.rules];
-    let mut actor = vec![0.0f32; rb.rules];
+    let mut rules = vec![Consequents::default(); rb.rules];
     for (k, &l) in fired.index.iter().enumerate() {
-        critic[l as usize] = k as f32; // V_t = Σ Φ_l · k
-        actor[l as usize] = -(k as f32);
+        rules[l as usize] = Consequents {
+            actor: -(k as f32),
+            critic: k as f32, // V_t = Σ Φ_l · k
+        };
     }
-    let value = fuzzy::evaluate(&fired, &critic);
+    let outputs = fuzzy::evaluate(&fired, &rules);
     let expected_value: f32 = fired
         .strength
         .iter()
         .enumerate()
         .map(|(k, s)| s * k as f32)
         .sum();
-    assert!((value - expected_value).abs() < 1e-6);
+    assert!((outputs.critic - expected_value).abs() < 1e-6);
+    assert!((outputs.actor + expected_value).abs() < 1e-6);
+    assert_eq!(fuzzy::evaluate_critic(&fired, &rules), outputs.critic);
+    let value = outputs.critic;
     // δ = r + γ V' − V with r = −0.2, γ = 0.25, V' = 2.
     let delta = td_error(-0.2, 0.25, 2.0, value);
     assert!((delta - (-0.2 + 0.5 - value)).abs() < 1e-6);
     let rates = episode_rates(&Hyper::default(), 0);
     let noise = 0.7;
-    let (critic_before, actor_before) = (critic.clone(), actor.clone());
-    update(&fired, &rates, delta, noise, &mut critic, &mut actor);
+    let before = rules.clone();
+    update(&fired, &rates, delta, noise, &mut rules);
     for l in 0..rb.rules {
+        let (k, k0) = (rules[l], before[l]);
         match fired.index.iter().position(|&f| f as usize == l) {
-            Some(k) => {
-                let phi = fired.strength[k];
-                assert!((critic[l] - (critic_before[l] + 0.1 * delta * phi)).abs() < 1e-6); // eq. 12
-                assert!((actor[l] - (actor_before[l] + 0.05 * delta * noise * phi)).abs() < 1e-6); // eq. 8
+            Some(c) => {
+                let phi = fired.strength[c];
+                assert!((k.critic - (k0.critic + 0.1 * delta * phi)).abs() < 1e-6); // eq. 12
+                assert!((k.actor - (k0.actor + 0.05 * delta * noise * phi)).abs() < 1e-6); // eq. 8
             }
-            None => assert_eq!((critic[l], actor[l]), (0.0, 0.0), "only fired rules change"),
+            None => assert_eq!(k, Consequents::default(), "only fired rules change"),
         }
     }
 }

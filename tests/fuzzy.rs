@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use facl::config::Task;
-use facl::fuzzy::{self, FiredRules, InputGrid, RuleBase};
+use facl::fuzzy::{self, Consequents, FiredRules, InputGrid, RuleBase};
 use proptest::prelude::*;
 
 fn task(name: &str) -> Task {
@@ -161,14 +161,21 @@ proptest! {
     fn evaluate_interpolates_linear_consequents(rb in arb_rule_base(), unit in prop::collection::vec(0.0f32..1.0, 7)) {
         prop_assume!(rb.rules <= 100_000);
         let centres: Vec<Vec<f32>> = rb.inputs.iter().map(|i| i.centres()).collect();
-        let consequents: Vec<f32> = (0..rb.rules)
-            .map(|r| rb.mf_indices(r).iter().enumerate().map(|(i, &m)| centres[i][m as usize]).sum())
+        // Actor: Σ of the rule's MF centres; critic: its negation.
+        let rules: Vec<Consequents> = (0..rb.rules)
+            .map(|r| {
+                let sum: f32 = rb.mf_indices(r).iter().enumerate().map(|(i, &m)| centres[i][m as usize]).sum();
+                Consequents { actor: sum, critic: -sum }
+            })
             .collect();
         let xs: Vec<f32> = rb.inputs.iter().zip(&unit).map(|(i, u)| i.lo + u * (i.hi - i.lo)).collect();
         let mut fired = FiredRules::for_rule_base(&rb);
         fuzzy::fire(&rb, &xs, &mut fired);
         let expected: f32 = xs.iter().sum();
         let scale = 1.0 + rb.inputs.iter().map(|i| i.lo.abs().max(i.hi.abs())).sum::<f32>();
-        prop_assert!((fuzzy::evaluate(&fired, &consequents) - expected).abs() < 1e-4 * scale);
+        let outputs = fuzzy::evaluate(&fired, &rules);
+        prop_assert!((outputs.actor - expected).abs() < 1e-4 * scale);
+        prop_assert!((outputs.critic + expected).abs() < 1e-4 * scale);
+        prop_assert_eq!(fuzzy::evaluate_critic(&fired, &rules), outputs.critic);
     }
 }

@@ -6,13 +6,16 @@ use facl::noise;
 
 const DRAWS: usize = 100_000;
 
-/// Integers and uniforms are bit for bit equal on 100,000 blocks. Gaussians go through the GPU's
-/// `log`, `sqrt` and `cos`, which Vulkan does not require to be correctly rounded: they agree
-/// within 5e-5 absolute (|z| < 6); lavapipe's largest difference is about 1.1e-5.
+/// Integers and uniforms are bit for bit equal on 100,000 blocks. Gaussians use the shared
+/// polynomials of `math.rs` / `math.wgsl`, but Vulkan lets a driver fuse multiply-adds and round
+/// division and square roots within 2.5 ulp, so they agree within a few ulp: 2e-6 absolute
+/// (|z| < 6); lavapipe's largest difference is about 4.8e-7 (1.1e-5 with the platforms' own
+/// log and cos).
 #[test]
 fn wgsl_stream_equals_rust_stream() {
     let Some(gpu) = common::gpu() else { return };
     let source = [
+        include_str!("../shaders/math.wgsl"),
         include_str!("../shaders/noise.wgsl"),
         include_str!("shaders/noise_probe.wgsl"),
     ]
@@ -52,7 +55,7 @@ fn wgsl_stream_equals_rust_stream() {
     }
     eprintln!("largest gaussian difference: {worst_gaussian:e}");
     assert!(
-        worst_gaussian < 5e-5,
+        worst_gaussian < 2e-6,
         "gaussians differ by up to {worst_gaussian}"
     );
 }

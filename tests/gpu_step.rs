@@ -5,7 +5,7 @@ mod common;
 
 use facl::engine::gpu::KernelLayout;
 use facl::facl::{self as learning, Rates};
-use facl::fuzzy::{self, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
+use facl::fuzzy::{self, Consequents, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
 use facl::noise;
 
 fn rule_base() -> RuleBase {
@@ -60,9 +60,11 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     // Weights and states from the stream, so that every fired rule has its own value.
     let key = noise::seed_key(7);
     let draw = |i: u32| noise::symmetric_unit(noise::stream_block(key, i, 0, 0, 0)[0]);
-    let actor: Vec<f32> = (0..rb.rules as u32).map(|i| 2.0 * draw(i)).collect();
-    let critic: Vec<f32> = (0..rb.rules as u32)
-        .map(|i| -5.0 * draw(i + 10_000))
+    let rules: Vec<Consequents> = (0..rb.rules as u32)
+        .map(|i| Consequents {
+            actor: 2.0 * draw(i),
+            critic: -5.0 * draw(i + 10_000),
+        })
         .collect();
     let x = [5.3f32, -12.25, 0.7];
     let x_next = [5.1f32, -12.0, 0.95];
@@ -84,11 +86,7 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
         input.extend((0..MAX_INPUTS).map(|i| state.get(i).copied().unwrap_or(0.0).to_bits()));
     }
     input.extend([reward, gamma, rates.alpha, rates.beta, noise_term].map(f32::to_bits));
-    let weights: Vec<u32> = actor
-        .iter()
-        .zip(&critic)
-        .flat_map(|(a, c)| [a.to_bits(), c.to_bits()])
-        .collect();
+    let weights: Vec<u32> = bytemuck::cast_slice(&rules).to_vec();
     let out = common::run_probe(gpu, &source, &[&input], &[&weights, &[0u32; 4]], 1);
     let (gpu_weights, gpu_out) = (&out[0], &out[1]);
 
@@ -96,9 +94,9 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let mut fired_next = FiredRules::for_rule_base(&rb);
     fuzzy::fire(&rb, &x, &mut fired);
     fuzzy::fire(&rb, &x_next, &mut fired_next);
-    let u = fuzzy::evaluate(&fired, &actor);
-    let value = fuzzy::evaluate(&fired, &critic);
-    let next_value = fuzzy::evaluate(&fired_next, &critic);
+    let outputs = fuzzy::evaluate(&fired, &rules);
+    let (u, value) = (outputs.actor, outputs.critic);
+    let next_value = fuzzy::evaluate_critic(&fired_next, &rules);
     let delta = learning::td_error(reward, gamma, next_value, value);
     let what = |name: &str| format!("{name} ({layout:?})");
     let scalars = gpu_out;
@@ -107,25 +105,17 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     close(next_value, f32::from_bits(scalars[2]), &what("V(x_t+1)"));
     close(delta, f32::from_bits(scalars[3]), &what("delta"));
 
-    let (mut cpu_critic, mut cpu_actor) = (critic.clone(), actor.clone());
-    learning::update(
-        &fired,
-        &rates,
-        delta,
-        noise_term,
-        &mut cpu_critic,
-        &mut cpu_actor,
-    );
-    let rules = rb.rules;
+    let mut cpu_rules = rules.clone();
+    learning::update(&fired, &rates, delta, noise_term, &mut cpu_rules);
     let mut changed = 0;
-    for r in 0..rules {
+    for r in 0..rb.rules {
         let (gpu_actor, gpu_critic) = (
             f32::from_bits(gpu_weights[2 * r]),
             f32::from_bits(gpu_weights[2 * r + 1]),
         );
-        close(cpu_actor[r], gpu_actor, &what("actor weight"));
-        close(cpu_critic[r], gpu_critic, &what("critic weight"));
-        let gpu_changed = gpu_critic != critic[r];
+        close(cpu_rules[r].actor, gpu_actor, &what("actor weight"));
+        close(cpu_rules[r].critic, gpu_critic, &what("critic weight"));
+        let gpu_changed = gpu_critic != rules[r].critic;
         assert_eq!(
             gpu_changed,
             fired.index.contains(&(r as u32)),

@@ -1,8 +1,6 @@
 // Bodies on the plane with unicycle kinematics (eq. 33) and the observation features, the twin of
 // `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS.
 
-const PI: f32 = 3.14159265358979323846;
-const TAU: f32 = 6.28318530717958647692;
 
 struct Body {
     x: f32,
@@ -46,7 +44,7 @@ fn distance(a: Body, b: Body) -> f32 {
 }
 
 fn line_of_sight(viewer: Body, x: f32, y: f32) -> f32 {
-    return atan2(y - viewer.y, x - viewer.x);
+    return polar_angle(x - viewer.x, y - viewer.y);
 }
 
 fn target_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {
@@ -80,16 +78,17 @@ fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>
 }
 
 fn advance_turn_rate(body: ptr<function, Body>, speed: f32, turn_rate: f32, dt: f32) {
-    let mid_heading = (*body).heading + 0.5 * turn_rate * dt;
-    (*body).x += speed * cos(mid_heading) * dt;
-    (*body).y += speed * sin(mid_heading) * dt;
+    let mid = sin_cos((*body).heading + 0.5 * turn_rate * dt);
+    (*body).x += speed * mid.y * dt;
+    (*body).y += speed * mid.x * dt;
     (*body).heading = wrap_angle((*body).heading + turn_rate * dt);
 }
 
 fn advance_heading(body: ptr<function, Body>, speed: f32, heading: f32, dt: f32) {
     (*body).heading = wrap_angle(heading);
-    (*body).x += speed * cos((*body).heading) * dt;
-    (*body).y += speed * sin((*body).heading) * dt;
+    let along = sin_cos((*body).heading);
+    (*body).x += speed * along.y * dt;
+    (*body).y += speed * along.x * dt;
 }
 
 // Pure pursuit: move straight at (x, y), the heading set to that line of sight; the unit vector
@@ -98,7 +97,7 @@ fn advance_toward(body: ptr<function, Body>, speed: f32, x: f32, y: f32, dt: f32
     let offset = vec2<f32>(x - (*body).x, y - (*body).y);
     let d = length(offset);
     if d > 0.0 {
-        (*body).heading = atan2(offset.y, offset.x);
+        (*body).heading = polar_angle(offset.x, offset.y);
         (*body).x += speed * (offset.x / d) * dt;
         (*body).y += speed * (offset.y / d) * dt;
     } else {

@@ -5,6 +5,7 @@ pub mod cpu;
 pub mod gpu;
 
 use crate::config::Task;
+use crate::fuzzy::Consequents;
 use crate::games::{Body, Outcome};
 
 /// The learned consequents of one learner: critic `ζ` and actor `w`, one value per rule.
@@ -19,6 +20,22 @@ impl LearnerWeights {
         Self {
             critic: vec![0.0; rules],
             actor: vec![0.0; rules],
+        }
+    }
+
+    /// The rules' (actor, critic) pairs, the layout both engines train in.
+    pub fn consequents(&self) -> Vec<Consequents> {
+        self.actor
+            .iter()
+            .zip(&self.critic)
+            .map(|(&actor, &critic)| Consequents { actor, critic })
+            .collect()
+    }
+
+    pub fn from_consequents(rules: &[Consequents]) -> Self {
+        Self {
+            critic: rules.iter().map(|k| k.critic).collect(),
+            actor: rules.iter().map(|k| k.actor).collect(),
         }
     }
 }

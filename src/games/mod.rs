@@ -12,6 +12,7 @@ pub mod territory;
 use serde::Serialize;
 
 use crate::error::KeyError;
+use crate::math;
 
 pub use pursuit::Pursuit;
 pub use territory::Territory;
@@ -172,17 +173,23 @@ pub trait Game: Send + Sync {
 /// Wraps an angle to [−π, π].
 pub fn wrap_angle(angle: f32) -> f32 {
     use std::f32::consts::{PI, TAU};
-    let wrapped = angle - TAU * ((angle + PI) / TAU).floor();
+    let wrapped = angle - TAU * math::floor((angle + PI) / TAU);
     if wrapped > PI { wrapped - TAU } else { wrapped }
 }
 
+/// Euclidean length of `(dx, dy)`, as WGSL's `length`. Offsets here are far from overflow, so
+/// the plain square root replaces `hypot`, which costs several times as much.
+pub fn length(dx: f32, dy: f32) -> f32 {
+    (dx * dx + dy * dy).sqrt()
+}
+
 pub fn distance(a: &Body, b: &Body) -> f32 {
-    (b.x - a.x).hypot(b.y - a.y)
+    length(b.x - a.x, b.y - a.y)
 }
 
 /// Heading of the line of sight from `from` to `(x, y)`.
 pub fn line_of_sight(from: &Body, x: f32, y: f32) -> f32 {
-    (y - from.y).atan2(x - from.x)
+    math::polar_angle(x - from.x, y - from.y)
 }
 
 fn target_point(target: Target, bodies: &[Body], landmarks: &[Landmark]) -> (f32, f32) {
@@ -200,7 +207,7 @@ pub fn observe(feature: Feature, me: usize, bodies: &[Body], landmarks: &[Landma
         Feature::Dy(t) => target_point(t, bodies, landmarks).1 - own.y,
         Feature::Distance(t) => {
             let (x, y) = target_point(t, bodies, landmarks);
-            (x - own.x).hypot(y - own.y)
+            length(x - own.x, y - own.y)
         }
         Feature::Bearing(t) => {
             let (x, y) = target_point(t, bodies, landmarks);
@@ -212,27 +219,28 @@ pub fn observe(feature: Feature, me: usize, bodies: &[Body], landmarks: &[Landma
 
 /// One RK2 (midpoint) step of the unicycle for a turn-rate control held over the step.
 pub fn advance_turn_rate(body: &mut Body, speed: f32, turn_rate: f32, dt: f32) {
-    let mid_heading = body.heading + 0.5 * turn_rate * dt;
-    body.x += speed * mid_heading.cos() * dt;
-    body.y += speed * mid_heading.sin() * dt;
+    let (sin, cos) = math::sin_cos(body.heading + 0.5 * turn_rate * dt);
+    body.x += speed * cos * dt;
+    body.y += speed * sin * dt;
     body.heading = wrap_angle(body.heading + turn_rate * dt);
 }
 
 /// A heading control: the heading is set, then the body moves along it (RK2 is exact here).
 pub fn advance_heading(body: &mut Body, speed: f32, heading: f32, dt: f32) {
     body.heading = wrap_angle(heading);
-    body.x += speed * body.heading.cos() * dt;
-    body.y += speed * body.heading.sin() * dt;
+    let (sin, cos) = math::sin_cos(body.heading);
+    body.x += speed * cos * dt;
+    body.y += speed * sin * dt;
 }
 
 /// Pure pursuit: move straight at the point `(x, y)`, the heading set to that line of sight.
-/// The unit vector comes from the offset itself (no cos/sin of the angle); a body already at the
+/// The unit vector comes from the offset itself (no sin/cos of the angle); a body already at the
 /// point keeps its heading and moves along it.
 pub fn advance_toward(body: &mut Body, speed: f32, x: f32, y: f32, dt: f32) {
     let (dx, dy) = (x - body.x, y - body.y);
-    let d = dx.hypot(dy);
+    let d = length(dx, dy);
     if d > 0.0 {
-        body.heading = dy.atan2(dx);
+        body.heading = math::polar_angle(dx, dy);
         body.x += speed * (dx / d) * dt;
         body.y += speed * (dy / d) * dt;
     } else {

@@ -91,7 +91,7 @@ impl Territory {
 
     fn to_territory(&self, body: &Body) -> f32 {
         let [cx, cy] = self.params.territory_centre;
-        (cx - body.x).hypot(cy - body.y)
+        super::length(cx - body.x, cy - body.y)
     }
 }
 

@@ -273,11 +273,9 @@ impl Kernel {
             result.weights = (0..shape.learners)
                 .map(|l| {
                     let at = shape.weight_offset(l);
-                    let pairs = &trial[at..at + 2 * shape.rules[l]];
-                    LearnerWeights {
-                        critic: pairs.iter().skip(1).step_by(2).copied().collect(),
-                        actor: pairs.iter().step_by(2).copied().collect(),
-                    }
+                    LearnerWeights::from_consequents(bytemuck::cast_slice(
+                        &trial[at..at + 2 * shape.rules[l]],
+                    ))
                 })
                 .collect();
         }
@@ -380,9 +378,7 @@ fn initial_weights(shape: &Shape, jobs: &[&TrialJob]) -> Vec<f32> {
         for (l, &rules) in shape.rules.iter().enumerate() {
             match job.initial {
                 Some(weights) => {
-                    for (&actor, &critic) in weights[l].actor.iter().zip(&weights[l].critic) {
-                        flat.extend([actor, critic]);
-                    }
+                    flat.extend_from_slice(bytemuck::cast_slice(&weights[l].consequents()))
                 }
                 None => flat.extend(std::iter::repeat_n(0.0, 2 * rules)),
             }

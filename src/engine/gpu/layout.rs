@@ -13,7 +13,8 @@ use crate::games::{Drive, Feature, Target};
 use crate::noise;
 
 /// The shader files in composition order; the game's own shader follows them.
-const SHADERS: [&str; 4] = [
+const SHADERS: [&str; 5] = [
+    include_str!("../../../shaders/math.wgsl"),
     include_str!("../../../shaders/noise.wgsl"),
     include_str!("../../../shaders/fuzzy.wgsl"),
     include_str!("../../../shaders/facl.wgsl"),
