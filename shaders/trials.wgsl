@@ -78,7 +78,7 @@ fn is_finite(x: f32) -> bool {
 }
 
 fn learner_layout(l: u32, field: u32) -> u32 {
-    return params[LAYOUT_LEARNERS + l * LEARNER_LAYOUT_STRIDE + field];
+    return STRUCTURE[LAYOUT_LEARNERS + l * LEARNER_LAYOUT_STRIDE + field];
 }
 
 fn input_layout(l: u32, i: u32, field: u32) -> u32 {
@@ -169,7 +169,7 @@ fn main(
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
     // the barriers of the rule-per-lane layout.
     let t = min(local_trial, control.batch_trials - 1u);
-    trial_block = TRIAL_PARAMS_BASE + t * TRIAL_PARAM_STRIDE;
+    trial_block = t * TRIAL_PARAM_STRIDE;
 
     let stream = TrialStream(vec2<u32>(trial_u32(P_SEED), trial_u32(P_SEED + 1u)), trial_u32(P_TRIAL));
     let max_steps = trial_u32(P_MAX_STEPS);
@@ -179,7 +179,7 @@ fn main(
     var drives: array<Drive, BODIES>;
     for (var b = 0u; b < BODIES; b += 1u) {
         speeds[b] = trial_f32(P_BODIES + 2u * b);
-        drives[b] = Drive(params[LAYOUT_DRIVES + 2u * b], params[LAYOUT_DRIVES + 2u * b + 1u], trial_f32(P_BODIES + 2u * b + 1u));
+        drives[b] = Drive(STRUCTURE[LAYOUT_DRIVES + 2u * b], STRUCTURE[LAYOUT_DRIVES + 2u * b + 1u], trial_f32(P_BODIES + 2u * b + 1u));
     }
     var landmarks: array<vec2<f32>, LANDMARK_SLOTS>;
     for (var k = 0u; k < LANDMARK_SLOTS; k += 1u) {

@@ -3,6 +3,9 @@
 //! adapter's name); otherwise the engine prefers a discrete GPU, then integrated, virtual and
 //! finally software (CPU) adapters.
 
+use std::collections::HashMap;
+use std::sync::Mutex;
+
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -159,6 +162,9 @@ pub struct Gpu {
     pub queue: wgpu::Queue,
     pub limits: wgpu::Limits,
     pub report: AdapterReport,
+    /// Pipelines compiled so far, by their WGSL source: a sweep's chunks and a benchmark's
+    /// repetitions compose the same kernel, and a software adapter takes seconds to compile it.
+    pipelines: Mutex<HashMap<String, wgpu::ComputePipeline>>,
 }
 
 impl Gpu {
@@ -207,6 +213,7 @@ impl Gpu {
             queue,
             limits,
             report: report(adapter, selected),
+            pipelines: Mutex::default(),
         })
     }
 
@@ -215,8 +222,25 @@ impl Gpu {
         self.report.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
     }
 
-    /// Compiles a compute pipeline, turning WGSL and validation errors into `Error::Run`.
+    /// The compute pipeline of `source` (compiled once per source and entry point), turning
+    /// WGSL and validation errors into `Error::Run`.
     pub fn compute_pipeline(
+        &self,
+        label: &str,
+        source: &str,
+        entry_point: &str,
+    ) -> Result<wgpu::ComputePipeline> {
+        let key = format!("{entry_point}\n{source}");
+        let mut pipelines = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(pipeline) = pipelines.get(&key) {
+            return Ok(pipeline.clone());
+        }
+        let pipeline = self.compile_pipeline(label, source, entry_point)?;
+        pipelines.insert(key, pipeline.clone());
+        Ok(pipeline)
+    }
+
+    fn compile_pipeline(
         &self,
         label: &str,
         source: &str,

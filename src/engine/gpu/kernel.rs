@@ -316,7 +316,6 @@ pub fn plan_batches(
     let any_recorded = jobs.iter().any(|j| !j.record.is_empty());
     let footprint = TrialFootprint {
         weight_words: shape.trial_weight_words(),
-        shared_param_bytes: 4 * shape.layout_words() as u64,
         param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
         state_bytes: 4 * shape.state_stride() as u64,
         // Two head words per trial (record count, pause flag), then its record slots.

@@ -79,7 +79,8 @@ pub struct Shape {
     game_params: usize,
     distances: usize,
     landmarks: usize,
-    /// The structural words: drives per body, then per learner its inputs and rule grid.
+    /// The structural words (the header's `STRUCTURE`): drives per body, then per learner its
+    /// inputs and rule grid.
     structure: Vec<u32>,
     pub bodies: usize,
     pub learners: usize,
@@ -154,10 +155,6 @@ impl Shape {
         self.landmarks.max(1)
     }
 
-    pub fn layout_words(&self) -> usize {
-        self.structure.len()
-    }
-
     fn p_bodies(&self) -> usize {
         TRIAL_HEADER_WORDS
     }
@@ -225,7 +222,6 @@ impl Shape {
             ("I_FEATURE", 2),
             ("I_TARGET_KIND", 3),
             ("I_TARGET", 4),
-            ("TRIAL_PARAMS_BASE", self.layout_words()),
             ("TRIAL_PARAM_STRIDE", self.trial_param_stride()),
             ("P_TRIAL", 0),
             ("P_SEED", 1),
@@ -264,6 +260,17 @@ impl Shape {
         for (name, value) in consts {
             writeln!(header, "const {name}: u32 = {value}u;").expect("writing to a String");
         }
+        // The structure is a constant, not a buffer: the shader compiler then folds every
+        // branch on a drive or a feature kind and every loop bound and stride. A software
+        // adapter, which cannot know that such a branch is uniform, otherwise runs all its arms.
+        let words: Vec<String> = self.structure.iter().map(|w| format!("{w}u")).collect();
+        writeln!(
+            header,
+            "const STRUCTURE = array<u32, {}>({});",
+            words.len(),
+            words.join(", ")
+        )
+        .expect("writing to a String");
         header
     }
 
@@ -291,12 +298,12 @@ impl Shape {
         source
     }
 
-    /// The parameter buffer of a batch: structure, one block per trial, then the lists of
+    /// The parameter buffer of a batch: one block per trial, then the lists of
     /// recorded episodes. `trajectory_slots[k]` is trial k's slot (`u32::MAX`: none).
     pub fn params(&self, jobs: &[&TrialJob], trajectory_slots: &[u32]) -> Vec<u32> {
         let stride = self.trial_param_stride();
-        let blocks_end = self.layout_words() + jobs.len() * stride;
-        let mut words = self.structure.clone();
+        let blocks_end = jobs.len() * stride;
+        let mut words = Vec::with_capacity(blocks_end);
         let mut lists = Vec::new();
         for (job, &slot) in jobs.iter().zip(trajectory_slots) {
             let task = job.task;

@@ -13,8 +13,6 @@ pub const WEIGHT_BINDINGS: u64 = 4;
 #[derive(Clone, Copy, Debug)]
 pub struct TrialFootprint {
     pub weight_words: u64,
-    /// Bytes of the parameter buffer that every batch carries whatever its size.
-    pub shared_param_bytes: u64,
     pub param_bytes: u64,
     pub state_bytes: u64,
     pub record_bytes: u64,
@@ -54,14 +52,13 @@ pub fn plan(
         )));
     }
     let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
-    let param_binding = binding_bytes.saturating_sub(footprint.shared_param_bytes);
-    if footprint.param_bytes > param_binding {
+    if footprint.param_bytes > binding_bytes {
         return Err(Error::Run(format!(
             "one trial's parameters take {} bytes, more than one storage binding of this adapter holds",
-            footprint.param_bytes + footprint.shared_param_bytes
+            footprint.param_bytes
         )));
     }
-    per_batch = per_batch.min((param_binding / footprint.param_bytes.max(1)) as usize);
+    per_batch = per_batch.min((binding_bytes / footprint.param_bytes.max(1)) as usize);
     for (what, bytes) in [
         ("state", footprint.state_bytes),
         ("episode records", footprint.record_bytes),
@@ -97,7 +94,6 @@ mod tests {
     fn footprint(weight_words: u64) -> TrialFootprint {
         TrialFootprint {
             weight_words,
-            shared_param_bytes: 200,
             param_bytes: 400,
             state_bytes: 60,
             record_bytes: 1_000,
