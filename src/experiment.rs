@@ -68,6 +68,53 @@ fn prefixed(prefix: &str, e: KeyError) -> KeyError {
     KeyError::new(format!("{prefix}.{}", e.key), e.message)
 }
 
+/// How a target trial starts: from its source trial's weights mapped by FRT, or from zeros.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Condition {
+    Frt,
+    Scratch,
+}
+
+impl Condition {
+    pub const BOTH: [Self; 2] = [Self::Frt, Self::Scratch];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Frt => "frt",
+            Self::Scratch => "scratch",
+        }
+    }
+}
+
+/// The FRT plan from `source` to `target` under `[transfer]` (error keys start with `transfer.`).
+pub fn transfer_plan(
+    source: &Task,
+    target: &Task,
+    transfer: &TransferSection,
+) -> Result<TaskPlan, KeyError> {
+    TaskPlan::new(&named(source), &named(target), transfer).map_err(|e| prefixed("transfer", e))
+}
+
+/// The target's initial weights from one source trial's final weights, mapped by FRT.
+pub fn transferred(plan: &TaskPlan, source: &[LearnerWeights]) -> Result<Vec<LearnerWeights>> {
+    plan.apply(source)
+        .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
+}
+
+/// The transfer metrics of `target` trained with FRT and from scratch; `file` (the experiment
+/// or sweep file) names the `metrics` table in errors.
+pub fn compare(
+    file: &Path,
+    target: &Task,
+    transfer: &[TrialResult],
+    scratch: &[TrialResult],
+    options: &MetricsOptions,
+) -> Result<TransferReport> {
+    metrics::compare(target, transfer, scratch, options)
+        .map_err(|e| prefixed("metrics", e).in_file(file))
+}
+
 impl Experiment {
     /// Loads the experiment and its two tasks; `edit` applies command-line overrides to each
     /// task's table before validation.
@@ -83,8 +130,7 @@ impl Experiment {
         let source = load_task(&spec.experiment.source)?;
         let target = load_task(&spec.experiment.target)?;
         let bad = |e: KeyError| e.in_file(path);
-        let plan = TaskPlan::new(&named(&source), &named(&target), &spec.transfer)
-            .map_err(|e| bad(prefixed("transfer", e)))?;
+        let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;
         spec.metrics
             .validate(episodes as usize)
@@ -180,9 +226,8 @@ pub fn run_with(
     let initial: Vec<Vec<LearnerWeights>> = source
         .results
         .iter()
-        .map(|r| experiment.plan.apply(&r.weights))
-        .collect::<Result<_, KeyError>>()
-        .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))?;
+        .map(|r| transferred(&experiment.plan, &r.weights))
+        .collect::<Result<_>>()?;
     let record = |trial: u32| -> &[u32] {
         if trial == experiment.spec.plots.trial {
             &experiment.plot_episodes
@@ -192,21 +237,15 @@ pub fn run_with(
     };
     // Both target conditions train in one batch: the GPU steps them in the same dispatches.
     let mut jobs = Vec::with_capacity(2 * trials as usize);
-    for (trial, weights) in (0..trials).zip(&initial) {
-        jobs.push(TrialJob {
-            task: &experiment.target,
-            trial,
-            initial: Some(weights),
-            record: record(trial),
-        });
-    }
-    for trial in 0..trials {
-        jobs.push(TrialJob {
-            task: &experiment.target,
-            trial,
-            initial: None,
-            record: record(trial),
-        });
+    for condition in Condition::BOTH {
+        for (trial, weights) in (0..trials).zip(&initial) {
+            jobs.push(TrialJob {
+                task: &experiment.target,
+                trial,
+                initial: (condition == Condition::Frt).then_some(weights.as_slice()),
+                record: record(trial),
+            });
+        }
     }
     let started = Instant::now();
     let target = train::train_with(&jobs, backend, gpu, &|n| progress("target", n))?;
@@ -216,13 +255,13 @@ pub fn run_with(
     let mut results = target.results;
     let scratch = results.split_off(trials as usize);
     let transfer = results;
-    let report = metrics::compare(
+    let report = compare(
+        &experiment.file,
         &experiment.target,
         &transfer,
         &scratch,
         &experiment.spec.metrics,
-    )
-    .map_err(|e| prefixed("metrics", e).in_file(&experiment.file))?;
+    )?;
     Ok(ExperimentResults {
         source,
         transfer,

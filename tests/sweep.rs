@@ -452,7 +452,7 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
 fn stats_of(sweep: &Sweep, best: &[Option<f64>], escape_rate: f64) -> facl::sweep::PointStats {
     let m = facl::sweep::metric_index(sweep, "steps_per_escape_last");
     let r = facl::sweep::metric_index(sweep, "rate_escape_last");
-    let options = &sweep.spec.metrics;
+    let options = &sweep.options;
     let mut per_trial = vec![vec![None; best.len()]; sweep.metrics.len()];
     per_trial[m] = best.to_vec();
     per_trial[r] = vec![Some(escape_rate); best.len()];
@@ -466,7 +466,7 @@ fn stats_of(sweep: &Sweep, best: &[Option<f64>], escape_rate: f64) -> facl::swee
         complete: best.len(),
         diverged: 0,
         threshold: 0.0,
-        reached: 0,
+        reached: vec![0],
         estimates,
         per_trial,
     }

@@ -10,7 +10,7 @@ use super::{OutArgs, TrainArgs, print};
 use crate::engine::gpu;
 use crate::error::Result;
 use crate::output::run_info;
-use crate::sweep::{self, Manifest, Shard, Start, Sweep};
+use crate::sweep::{self, Invocation, Manifest, Shard, Stage, Start, Sweep, Timing};
 use crate::train::Backend;
 
 #[derive(Args, Debug)]
@@ -87,16 +87,33 @@ pub fn main(args: SweepArgs) -> Result<()> {
             todo.len()
         );
     }
+    let source_jobs: Vec<usize> = sweep::chunks::sources_to_run(&sweep, &plan, &dir, &todo)
+        .into_iter()
+        .flat_map(|c| plan.source_chunks[c].clone())
+        .collect();
+    let source_episodes: u64 = source_jobs
+        .iter()
+        .map(|&i| u64::from(sweep.source_task(i).run().episodes))
+        .sum();
     let episodes: u64 = todo
         .iter()
         .map(|&c| plan.chunks[c].len() as u64 * u64::from(sweep.episodes))
-        .sum();
+        .sum::<u64>()
+        + source_episodes;
     let bar = sweep_bar(episodes);
     let started = Instant::now();
+    // Every invocation is kept, so a resumed sweep's run.json reports all of its work.
+    let mut timing = if args.resume {
+        Timing::load(&dir)?
+    } else {
+        Timing::default()
+    };
+    timing.invocations.push(Invocation::default());
     let agent_steps = AtomicU64::new(0);
     let mut diverged = Vec::new();
     let mut finished = 0;
     let mut ran_on = None;
+    let mut saved = Ok(());
     sweep::run_chunks(
         &sweep,
         &plan,
@@ -105,10 +122,21 @@ pub fn main(args: SweepArgs) -> Result<()> {
         &todo,
         &|n| bar.inc(n),
         &mut |run| {
-            finished += 1;
+            if run.stage == Stage::Target {
+                finished += 1;
+            }
             ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
             diverged.extend(run.diverged.iter().cloned());
             let total = agent_steps.fetch_add(run.agent_steps, Ordering::Relaxed) + run.agent_steps;
+            let this = timing.invocations.last_mut().expect("pushed above");
+            *this = Invocation {
+                wall_seconds: started.elapsed().as_secs_f64(),
+                agent_steps: total,
+                chunks: this.chunks + 1,
+            };
+            if saved.is_ok() {
+                saved = timing.save(&dir);
+            }
             bar.set_message(format!(
                 "chunk {finished}/{}  {:.2} M agent-steps/s",
                 todo.len(),
@@ -116,6 +144,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
             ));
         },
     )?;
+    saved?;
     bar.finish_and_clear();
     let (ran_backend, adapter, note) = ran_on.unwrap_or((backend, None, None));
     if let Some(note) = &note {
@@ -123,10 +152,21 @@ pub fn main(args: SweepArgs) -> Result<()> {
     }
     let wall = started.elapsed().as_secs_f64();
     let agent_steps = agent_steps.into_inner();
+    timing
+        .invocations
+        .last_mut()
+        .expect("pushed above")
+        .wall_seconds = wall;
+    timing.save(&dir)?;
     print(&format!(
-        "{} batches ({} trials) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
+        "{} batches ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
         todo.len(),
         todo.iter().map(|&c| plan.chunks[c].len()).sum::<usize>(),
+        if source_jobs.is_empty() {
+            String::new()
+        } else {
+            format!(", after {} source trials", source_jobs.len())
+        },
         ran_backend,
         wall,
         agent_steps as f64 / wall.max(1e-9) / 1e6,
@@ -161,8 +201,9 @@ pub fn main(args: SweepArgs) -> Result<()> {
         adapter,
         backend_note: note,
         crate_version: env!("CARGO_PKG_VERSION"),
-        wall_seconds: wall,
-        agent_steps,
+        // Summed over every invocation on the directory (resumes included; see timing.json).
+        wall_seconds: timing.wall_seconds(),
+        agent_steps: timing.agent_steps(),
         diverged,
     }
     .save(&dir.join("run.json"))?;

@@ -537,15 +537,24 @@ pub fn throughput(
     publish(&staged, path)
 }
 
-/// One panel of [`metric_vs_parameter`]: a metric's mean and interval at each parameter value.
-pub struct IntervalPanel {
-    pub y_label: String,
+/// One line of an [`IntervalPanel`]: a metric's mean and interval at each parameter value.
+pub struct IntervalSeries {
+    /// The legend entry; empty for a panel's only line.
+    pub label: String,
+    pub colour: RGBColor,
     /// (parameter value, estimate), in parameter order.
     pub points: Vec<(f64, metrics::Estimate)>,
 }
 
-/// Panels in a grid of `columns`, each a metric against one swept parameter: the means joined
-/// by a line, each with its interval as a vertical bar. `x_ticks` names the positions 0, 1, … of
+/// One panel of [`metric_vs_parameter`]: one line per series (e.g. per condition).
+pub struct IntervalPanel {
+    pub y_label: String,
+    pub series: Vec<IntervalSeries>,
+}
+
+/// Panels in a grid of `columns`, each a metric against one swept parameter: per series the
+/// means joined by a line, each with its interval as a vertical bar (series side by side, a
+/// little apart, so their bars do not hide each other). `x_ticks` names the positions 0, 1, … of
 /// a parameter that is not a number; `marked` is the x of the chosen point, drawn as a ring.
 pub fn metric_vs_parameter(
     path: &Path,
@@ -563,16 +572,13 @@ pub fn metric_vs_parameter(
     let error = drawing_error(path);
     let body = root.titled(title, (FONT, 22)).map_err(&error)?;
     for (panel, area) in panels.iter().zip(body.split_evenly((rows, columns))) {
-        let xs = || panel.points.iter().map(|(x, _)| *x);
-        let (x_lo, x_hi) = xs().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-            (lo.min(x), hi.max(x))
+        let all = || panel.series.iter().flat_map(|s| &s.points);
+        let (x_lo, x_hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (x, _)| {
+            (lo.min(*x), hi.max(*x))
         });
-        let (y_lo, y_hi) = panel
-            .points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, e)| {
-                (lo.min(e.lo), hi.max(e.hi))
-            });
+        let (y_lo, y_hi) = all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, e)| {
+            (lo.min(e.lo), hi.max(e.hi))
+        });
         if !(x_lo.is_finite() && y_lo.is_finite() && y_hi.is_finite()) {
             continue;
         }
@@ -611,39 +617,61 @@ pub fn metric_vs_parameter(
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(&error)?;
-        let line = TRANSFER_COLOUR.stroke_width(2);
-        chart
-            .draw_series(LineSeries::new(
-                panel.points.iter().map(|(x, e)| (*x, e.mean)),
-                line,
-            ))
-            .map_err(&error)?;
-        let cap = (x_hi - x_lo).max(1.0) * 0.01;
-        for (x, e) in &panel.points {
-            let bar = [
-                vec![(*x, e.lo), (*x, e.hi)],
-                vec![(x - cap, e.lo), (x + cap, e.lo)],
-                vec![(x - cap, e.hi), (x + cap, e.hi)],
-            ];
-            chart
-                .draw_series(bar.into_iter().map(|p| PathElement::new(p, line)))
+        let span = (x_hi - x_lo).max(if x_ticks.is_some() { 1.0 } else { 1e-9 });
+        let cap = span * 0.01;
+        let count = panel.series.len();
+        for (i, series) in panel.series.iter().enumerate() {
+            let offset = span * 0.012 * (i as f64 - (count as f64 - 1.0) / 2.0);
+            let points: Vec<(f64, metrics::Estimate)> = series
+                .points
+                .iter()
+                .map(|(x, e)| (x + offset, *e))
+                .collect();
+            let line = series.colour.stroke_width(2);
+            let drawn = chart
+                .draw_series(LineSeries::new(
+                    points.iter().map(|(x, e)| (*x, e.mean)),
+                    line,
+                ))
                 .map_err(&error)?;
-        }
-        chart
-            .draw_series(
-                panel
-                    .points
-                    .iter()
-                    .map(|(x, e)| Circle::new((*x, e.mean), 3, TRANSFER_COLOUR.filled())),
-            )
-            .map_err(&error)?;
-        if let Some((x, e)) = marked.and_then(|m| panel.points.iter().find(|(x, _)| *x == m)) {
+            if !series.label.is_empty() {
+                let colour = series.colour;
+                drawn.label(&series.label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+            }
+            for (x, e) in &points {
+                let bar = [
+                    vec![(*x, e.lo), (*x, e.hi)],
+                    vec![(x - cap, e.lo), (x + cap, e.lo)],
+                    vec![(x - cap, e.hi), (x + cap, e.hi)],
+                ];
+                chart
+                    .draw_series(bar.into_iter().map(|p| PathElement::new(p, line)))
+                    .map_err(&error)?;
+            }
             chart
-                .draw_series(std::iter::once(Circle::new(
-                    (*x, e.mean),
-                    8,
-                    SCRATCH_COLOUR.stroke_width(2),
-                )))
+                .draw_series(
+                    points
+                        .iter()
+                        .map(|(x, e)| Circle::new((*x, e.mean), 3, series.colour.filled())),
+                )
+                .map_err(&error)?;
+            if let Some((x, e)) = marked.and_then(|m| points.iter().find(|(x, _)| *x == m + offset))
+            {
+                chart
+                    .draw_series(std::iter::once(Circle::new(
+                        (*x, e.mean),
+                        8,
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(&error)?;
+            }
+        }
+        if panel.series.iter().any(|s| !s.label.is_empty()) {
+            legend(&mut chart)
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
                 .map_err(&error)?;
         }
     }

@@ -1,0 +1,470 @@
+//! Training chunks and reading them back: a chunk is one batched engine call whose episode rows
+//! (or, for a source chunk, final weights) are written atomically when it finishes.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::grid::{describe_point, value_text};
+use super::plan::Plan;
+use super::{CHUNKS, Sweep};
+use crate::engine::{EpisodeRecord, LearnerWeights, TrialJob, TrialResult};
+use crate::error::{Error, Result};
+use crate::experiment::{self, Condition};
+use crate::games::{Body, Outcome};
+use crate::output::run_info::DivergedTrial;
+use crate::output::weights::WeightFile;
+use crate::output::{episodes, write_atomic};
+use crate::train::{self, Backend};
+
+pub fn chunk_path(dir: &Path, chunk: usize) -> PathBuf {
+    dir.join(CHUNKS).join(format!("chunk-{chunk:05}.csv"))
+}
+
+/// The final weights of a source chunk's trials, in source job order.
+pub fn source_path(dir: &Path, chunk: usize) -> PathBuf {
+    dir.join(CHUNKS)
+        .join(format!("source-{chunk:05}.safetensors"))
+}
+
+/// Which chunks have their file in `dir`.
+pub fn finished_chunks(dir: &Path, plan: &Plan) -> Vec<bool> {
+    (0..plan.chunks.len())
+        .map(|c| chunk_path(dir, c).is_file())
+        .collect()
+}
+
+/// The source chunks that `chunks` start from and `dir` lacks, in order.
+pub fn sources_to_run(sweep: &Sweep, plan: &Plan, dir: &Path, chunks: &[usize]) -> Vec<usize> {
+    let mut needed: Vec<usize> = chunks
+        .iter()
+        .flat_map(|&c| plan.sources_needed(sweep, c))
+        .filter(|&s| !source_path(dir, s).is_file())
+        .collect();
+    needed.sort_unstable();
+    needed.dedup();
+    needed
+}
+
+/// The `episodes.csv` header of a sweep: `point`, the grid keys, then a run's columns (with
+/// `condition` first for an experiment sweep).
+pub fn sweep_header(sweep: &Sweep) -> Vec<String> {
+    let mut header = vec!["point".to_string()];
+    header.extend(sweep.keys.iter().cloned());
+    header.extend(episodes::header(&episodes::Condition {
+        name: sweep.experiment.as_ref().map(|_| "condition"),
+        task: &sweep.points[0].task,
+        results: &[],
+    }));
+    header
+}
+
+/// Which stage a chunk belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Source runs of an experiment sweep.
+    Source,
+    /// The sweep's own jobs: a task's trials, or an experiment's target trials.
+    Target,
+}
+
+/// What one chunk's training took.
+pub struct ChunkRun {
+    pub stage: Stage,
+    pub chunk: usize,
+    pub trials: usize,
+    pub agent_steps: u64,
+    pub wall: std::time::Duration,
+    /// Trials stopped because they diverged, each named by its point (or source).
+    pub diverged: Vec<DivergedTrial>,
+    /// The engine that ran the chunk (never `Auto`), its adapter, and why `Auto` chose it.
+    pub backend: Backend,
+    pub adapter: Option<crate::engine::gpu::AdapterReport>,
+    pub note: Option<String>,
+}
+
+impl ChunkRun {
+    fn new(
+        stage: Stage,
+        chunk: usize,
+        jobs: &[TrialJob],
+        training: &train::Training,
+        name: &dyn Fn(usize) -> String,
+    ) -> Self {
+        Self {
+            stage,
+            chunk,
+            trials: jobs.len(),
+            agent_steps: training.agent_steps(jobs),
+            wall: training.wall,
+            diverged: training
+                .results
+                .iter()
+                .enumerate()
+                .flat_map(|(i, r)| {
+                    crate::summary::diverged(Some(&name(i)), std::slice::from_ref(r))
+                })
+                .collect(),
+            backend: training.backend,
+            adapter: training.adapter.clone(),
+            note: training.note.clone(),
+        }
+    }
+}
+
+/// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
+fn run_source_chunk(
+    sweep: &Sweep,
+    plan: &Plan,
+    chunk: usize,
+    dir: &Path,
+    backend: Backend,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ChunkRun> {
+    let stage = sweep.experiment.as_ref().expect("source chunks exist");
+    let sources = stage.sources_trained();
+    let t = sweep.trials as usize;
+    let range = plan.source_chunks[chunk].clone();
+    let jobs: Vec<TrialJob> = range
+        .clone()
+        .map(|i| TrialJob {
+            task: &sources[i / t],
+            trial: (i % t) as u32,
+            initial: None,
+            record: &[],
+        })
+        .collect();
+    let training = train::train(&jobs, backend, progress)?;
+    let weights = training.results.iter().map(|r| r.weights.clone()).collect();
+    WeightFile::from_trials(jobs[0].task, weights).save(&source_path(dir, chunk))?;
+    Ok(ChunkRun::new(
+        Stage::Source,
+        chunk,
+        &jobs,
+        &training,
+        &|i| format!("source {}", (range.start + i) / t),
+    ))
+}
+
+/// The final weights of every source job of the source chunks `chunks`, by source job index,
+/// each in its source task's learner order.
+fn load_sources(
+    sweep: &Sweep,
+    plan: &Plan,
+    dir: &Path,
+    chunks: &[usize],
+) -> Result<BTreeMap<usize, Vec<LearnerWeights>>> {
+    let sources = sweep
+        .experiment
+        .as_ref()
+        .map_or(&[][..], |stage| stage.sources_trained());
+    let t = sweep.trials as usize;
+    let mut weights = BTreeMap::new();
+    for &chunk in chunks {
+        let path = source_path(dir, chunk);
+        let file = WeightFile::load(&path)?;
+        let range = plan.source_chunks[chunk].clone();
+        if file.per_trial.len() != range.len() {
+            return Err(Error::bad_input(
+                &path,
+                "schema.trials",
+                format!(
+                    "holds {} trials, the chunk has {}",
+                    file.per_trial.len(),
+                    range.len()
+                ),
+            ));
+        }
+        for (i, trial) in range.zip(&file.per_trial) {
+            let task = &sources[i / t];
+            let ordered = task
+                .learners
+                .iter()
+                .map(|l| {
+                    file.learner_index(&l.name)
+                        .map(|index| trial[index].clone())
+                        .ok_or_else(|| {
+                            Error::bad_input(
+                                &path,
+                                "schema.learners",
+                                format!("has no learner `{}`", l.name),
+                            )
+                        })
+                })
+                .collect::<Result<_>>()?;
+            weights.insert(i, ordered);
+        }
+    }
+    Ok(weights)
+}
+
+/// Trains one chunk in one `train::train` call and writes its rows atomically. An FRT job starts
+/// from its source trial's weights (read from the source chunk files) mapped by its point's plan.
+pub fn run_chunk(
+    sweep: &Sweep,
+    plan: &Plan,
+    chunk: usize,
+    dir: &Path,
+    backend: Backend,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ChunkRun> {
+    let range = plan.chunks[chunk].clone();
+    let t = sweep.trials as usize;
+    let sources = load_sources(sweep, plan, dir, &plan.sources_needed(sweep, chunk))?;
+    let initial: Vec<Option<Vec<LearnerWeights>>> = range
+        .clone()
+        .map(|j| {
+            let slot = sweep.slot(j);
+            match (&sweep.points[slot.point].transfer, slot.condition) {
+                (Some(transfer), Some(Condition::Frt)) => {
+                    let source = &sources[&(transfer.source * t + slot.trial as usize)];
+                    experiment::transferred(&transfer.plan, source).map(Some)
+                }
+                _ => Ok(None),
+            }
+        })
+        .collect::<Result<_>>()?;
+    let jobs: Vec<TrialJob> = range
+        .clone()
+        .zip(&initial)
+        .map(|(j, weights)| TrialJob {
+            initial: weights.as_deref(),
+            ..sweep.job(j)
+        })
+        .collect();
+    let training = train::train(&jobs, backend, progress)?;
+    let header = sweep_header(sweep);
+    write_atomic(&chunk_path(dir, chunk), |out| {
+        let mut writer = csv::Writer::from_writer(out);
+        writer.write_record(&header)?;
+        for (j, result) in range.clone().zip(&training.results) {
+            let slot = sweep.slot(j);
+            let point = &sweep.points[slot.point];
+            let multi = point.task.learners.len() > 1;
+            let mut prefix = vec![slot.point.to_string()];
+            prefix.extend(point.values.iter().map(value_text));
+            prefix.extend(slot.condition.map(|c| c.name().to_string()));
+            for e in &result.episodes {
+                let mut row = prefix.clone();
+                row.extend(episodes::fields(multi, result.trial, e));
+                writer.write_record(&row)?;
+            }
+        }
+        writer.flush()
+    })?;
+    Ok(ChunkRun::new(
+        Stage::Target,
+        chunk,
+        &jobs,
+        &training,
+        &|i| {
+            let slot = sweep.slot(range.start + i);
+            let point = describe_point(sweep, slot.point);
+            match slot.condition {
+                Some(c) => format!("{point} ({})", c.name()),
+                None => point,
+            }
+        },
+    ))
+}
+
+/// Runs `chunks` (skipping those already written) one batch each, each after the source chunks
+/// it starts from (skipping those already written); `finished` hears of each.
+pub fn run_chunks(
+    sweep: &Sweep,
+    plan: &Plan,
+    dir: &Path,
+    backend: Backend,
+    chunks: &[usize],
+    progress: &(dyn Fn(u64) + Sync),
+    finished: &mut dyn FnMut(&ChunkRun),
+) -> Result<()> {
+    for &chunk in chunks {
+        if chunk_path(dir, chunk).is_file() {
+            continue;
+        }
+        for source in sources_to_run(sweep, plan, dir, &[chunk]) {
+            let run = run_source_chunk(sweep, plan, source, dir, backend, progress)?;
+            finished(&run);
+        }
+        let run = run_chunk(sweep, plan, chunk, dir, backend, progress)?;
+        finished(&run);
+    }
+    Ok(())
+}
+
+/// Everything read back from the chunk files: the header, the rows' bytes (for `episodes.csv`)
+/// and the trials of each (point, condition).
+pub struct Collected {
+    pub header: String,
+    pub body: Vec<u8>,
+    /// `trials[point × conditions + condition][trial]`: the episodes in order (fewer than the
+    /// run's episodes where the trial diverged).
+    pub trials: Vec<Vec<TrialResult>>,
+}
+
+fn outcome_named(name: &str) -> Option<Outcome> {
+    [
+        Outcome::Escape,
+        Outcome::Capture,
+        Outcome::Reach,
+        Outcome::Cap,
+    ]
+    .into_iter()
+    .find(|o| o.name() == name)
+}
+
+/// Where an episode's fields are in a chunk row.
+struct Columns {
+    point: usize,
+    condition: Option<usize>,
+    trial: usize,
+    episode: usize,
+    returns: Vec<usize>,
+    steps: usize,
+    outcome: usize,
+    distances: Vec<usize>,
+    bodies: Vec<(usize, usize)>,
+}
+
+impl Columns {
+    fn new(sweep: &Sweep, header: &[String]) -> Result<Self> {
+        let column = |name: &str| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| Error::Run(format!("episodes.csv header lacks `{name}`")))
+        };
+        let task = &sweep.points[0].task;
+        let game = task.game.as_game();
+        let returns = if task.learners.len() > 1 {
+            task.learners
+                .iter()
+                .map(|l| column(&format!("return_{}", l.name)))
+                .collect::<Result<_>>()?
+        } else {
+            vec![column("return")?]
+        };
+        Ok(Self {
+            point: column("point")?,
+            condition: sweep
+                .experiment
+                .as_ref()
+                .map(|_| column("condition"))
+                .transpose()?,
+            trial: column("trial")?,
+            episode: column("episode")?,
+            returns,
+            steps: column("steps")?,
+            outcome: column("outcome")?,
+            distances: game
+                .distance_names()
+                .iter()
+                .map(|d| column(d))
+                .collect::<Result<_>>()?,
+            bodies: game
+                .bodies()
+                .iter()
+                .map(|b| {
+                    Ok((
+                        column(&format!("x_{}", b.name))?,
+                        column(&format!("y_{}", b.name))?,
+                    ))
+                })
+                .collect::<Result<_>>()?,
+        })
+    }
+}
+
+/// Reads every chunk file of `dir` (all must be present).
+pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
+    let header_fields = sweep_header(sweep);
+    let columns = Columns::new(sweep, &header_fields)?;
+    let conditions = sweep.conditions();
+    let mut header = String::new();
+    let mut body = Vec::new();
+    let empty = |trial: usize| TrialResult {
+        trial: trial as u32,
+        episodes: Vec::with_capacity(sweep.episodes as usize),
+        weights: Vec::new(),
+        trajectories: Vec::new(),
+        diverged: None,
+    };
+    let mut trials: Vec<Vec<TrialResult>> = (0..sweep.points.len() * conditions.len())
+        .map(|_| (0..sweep.trials as usize).map(empty).collect())
+        .collect();
+    for chunk in 0..plan.chunks.len() {
+        let path = chunk_path(dir, chunk);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let (first, rest) = text.split_once('\n').unwrap_or((&text, ""));
+        if header.is_empty() {
+            header = first.to_string();
+        } else if first != header {
+            return Err(Error::bad_input(
+                &path,
+                "(header)",
+                "columns differ from the other chunks",
+            ));
+        }
+        body.extend_from_slice(rest.as_bytes());
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(true)
+            .from_reader(text.as_bytes());
+        for record in reader.records() {
+            let record = record.map_err(|e| Error::bad_input(&path, "(row)", e.to_string()))?;
+            let field = |c: usize| record.get(c).unwrap_or("");
+            let bad = |c: usize| {
+                Error::bad_input(
+                    &path,
+                    header_fields[c].clone(),
+                    format!("unreadable value `{}`", field(c)),
+                )
+            };
+            let parse = |c: usize| field(c).parse::<f32>().map_err(|_| bad(c));
+            let integer = |c: usize| field(c).parse::<u32>().map_err(|_| bad(c));
+            let condition = match columns.condition {
+                Some(c) => conditions
+                    .iter()
+                    .position(|k| k.is_some_and(|k| k.name() == field(c)))
+                    .ok_or_else(|| bad(c))?,
+                None => 0,
+            };
+            let point = integer(columns.point)? as usize;
+            let slot = trials
+                .get_mut(point * conditions.len() + condition)
+                .and_then(|p| p.get_mut(integer(columns.trial).ok()? as usize))
+                .ok_or_else(|| bad(columns.point))?;
+            slot.episodes.push(EpisodeRecord {
+                episode: integer(columns.episode)?,
+                steps: integer(columns.steps)?,
+                outcome: outcome_named(field(columns.outcome))
+                    .ok_or_else(|| bad(columns.outcome))?,
+                returns: columns
+                    .returns
+                    .iter()
+                    .map(|&c| parse(c))
+                    .collect::<Result<_>>()?,
+                distances: columns
+                    .distances
+                    .iter()
+                    .map(|&c| parse(c))
+                    .collect::<Result<_>>()?,
+                final_bodies: columns
+                    .bodies
+                    .iter()
+                    .map(|&(x, y)| {
+                        Ok(Body {
+                            x: parse(x)?,
+                            y: parse(y)?,
+                            ..Body::default()
+                        })
+                    })
+                    .collect::<Result<_>>()?,
+            });
+        }
+    }
+    Ok(Collected {
+        header,
+        body,
+        trials,
+    })
+}

@@ -1,0 +1,54 @@
+//! Grid values: the cartesian product of the value lists and how a point is named.
+
+use super::Sweep;
+
+/// A grid value as a CSV field and report text: strings bare, anything else as TOML writes it.
+pub fn value_text(value: &toml::Value) -> String {
+    match value {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn value_number(value: &toml::Value) -> Option<f64> {
+    match value {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// The cartesian product of the value lists, the last list varying fastest.
+pub fn cartesian(lists: &[Vec<toml::Value>]) -> Vec<Vec<toml::Value>> {
+    lists.iter().fold(vec![Vec::new()], |points, values| {
+        points
+            .iter()
+            .flat_map(|prefix| {
+                values.iter().map(move |v| {
+                    let mut point = prefix.clone();
+                    point.push(v.clone());
+                    point
+                })
+            })
+            .collect()
+    })
+}
+
+/// `key = value, …` of a point.
+pub fn describe_point(sweep: &Sweep, p: usize) -> String {
+    sweep
+        .keys
+        .iter()
+        .zip(&sweep.points[p].values)
+        .map(|(k, v)| format!("{k} = {}", value_text(v)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A point's grid values as numbers, when every value of that key is a number.
+pub fn numeric_axis(sweep: &Sweep, key: usize) -> Option<Vec<f64>> {
+    sweep.spec.grid[&sweep.keys[key]]
+        .iter()
+        .map(value_number)
+        .collect()
+}

@@ -1,0 +1,266 @@
+//! How a sweep is cut into batches (chunks) and what memory they need; shards of the chunks.
+
+use std::fmt::Write as _;
+use std::ops::Range;
+
+use serde::{Deserialize, Serialize};
+
+use super::Sweep;
+use crate::config::Task;
+use crate::engine::TrialJob;
+use crate::error::{Error, Result};
+use crate::experiment::Condition;
+use crate::train;
+
+/// `I/N`: this process runs chunk c when `c % N == I` (I from 0, as Slurm's array task ids).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        let parse = |s: &str| s.trim().parse::<usize>().ok();
+        match text.split_once('/').map(|(i, n)| (parse(i), parse(n))) {
+            Some((Some(index), Some(count))) if count >= 1 && index < count => {
+                Ok(Self { index, count })
+            }
+            _ => Err(format!(
+                "expected I/N with 0 ≤ I < N (e.g. 0/4, as $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT), got `{text}`"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// How the sweep is cut into batches and what memory it needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub jobs: usize,
+    /// Bytes of weights of the largest trial (a transfer job's with its source weights).
+    pub bytes_per_trial: u64,
+    /// Source jobs of an experiment sweep (distinct source × trial; none without `frt`).
+    pub source_jobs: usize,
+    pub source_bytes_per_trial: u64,
+    pub available: Option<u64>,
+    /// Trials whose weights fit in the available memory at once.
+    pub fit: Option<u64>,
+    /// Most trials of one batch.
+    pub batch: usize,
+    /// Job ranges, in order.
+    pub chunks: Vec<Range<usize>>,
+    /// Source job ranges: source job `i` is trial `i % trials` of source task `i / trials`.
+    pub source_chunks: Vec<Range<usize>>,
+}
+
+/// Ranges of at most `batch` consecutive jobs, a new range wherever `shape` changes.
+fn cut<S: PartialEq>(jobs: usize, batch: usize, shape: impl Fn(usize) -> S) -> Vec<Range<usize>> {
+    let mut chunks = Vec::new();
+    let mut start = 0;
+    for j in 1..=jobs {
+        if j == jobs || j - start == batch || shape(j) != shape(start) {
+            chunks.push(start..j);
+            start = j;
+        }
+    }
+    chunks
+}
+
+impl Sweep {
+    /// Cuts the jobs into chunks of at most `chunk_trials` jobs (fewer if memory allows fewer),
+    /// a new chunk wherever the rule-base shapes change; the source jobs of an experiment sweep
+    /// likewise, a new source chunk wherever the source's inputs change (a weight file holds
+    /// one schema). Refuses a sweep of which not even one trial fits.
+    pub fn plan(&self) -> Result<Plan> {
+        let jobs = self.job_count();
+        let t = self.trials as usize;
+        let source_bytes = |task: &Task| train::weight_bytes(&TrialJob::every_trial(task)[..1]);
+        let sources: &[Task] = self
+            .experiment
+            .as_ref()
+            .map_or(&[], |stage| stage.sources_trained());
+        let source_jobs = sources.len() * t;
+        let source_bytes_per_trial = sources.iter().map(source_bytes).max().unwrap_or(0);
+        let bytes = |j: usize| {
+            let slot = self.slot(j);
+            let point = &self.points[slot.point];
+            let source = match (&point.transfer, slot.condition) {
+                (Some(transfer), Some(Condition::Frt)) => source_bytes(&sources[transfer.source]),
+                _ => 0,
+            };
+            train::weight_bytes(&[self.job(j)]) + source
+        };
+        let bytes_per_trial = (0..jobs)
+            .step_by(t)
+            .map(bytes)
+            .max()
+            .unwrap_or(0)
+            .max(source_bytes_per_trial);
+        let available = train::available_memory();
+        // The same margin as the memory check of `train::train`.
+        let fit = available.map(|a| (a / 10 * 9) / bytes_per_trial.max(1));
+        if fit == Some(0) {
+            return Err(Error::bad_input(
+                &self.file,
+                "grid",
+                format!(
+                    "one trial needs {:.1} MiB of weights but only {:.1} MiB of memory is available; \
+                     use fewer membership functions or inputs, or a machine with more memory",
+                    bytes_per_trial as f64 / (1u64 << 20) as f64,
+                    available.unwrap_or(0) as f64 / (1u64 << 20) as f64
+                ),
+            ));
+        }
+        let batch = fit.map_or(self.spec.sweep.chunk_trials as u64, |f| {
+            f.min(u64::from(self.spec.sweep.chunk_trials))
+        }) as usize;
+        let shape = |j: usize| -> Vec<usize> {
+            self.job(j)
+                .task
+                .learners
+                .iter()
+                .map(|l| l.rule_base.rules)
+                .collect()
+        };
+        let source_inputs = |i: usize| &sources[i / t].spec.learners;
+        Ok(Plan {
+            jobs,
+            bytes_per_trial,
+            source_jobs,
+            source_bytes_per_trial,
+            available,
+            fit,
+            batch,
+            chunks: cut(jobs, batch, shape),
+            source_chunks: cut(source_jobs, batch, source_inputs),
+        })
+    }
+}
+
+impl Plan {
+    /// The chunks a shard runs (all of them without one).
+    pub fn shard_chunks(&self, shard: Option<Shard>) -> Vec<usize> {
+        (0..self.chunks.len())
+            .filter(|c| shard.is_none_or(|s| c % s.count == s.index))
+            .collect()
+    }
+
+    /// The source chunks whose weights chunk `chunk`'s FRT jobs start from, in order.
+    pub fn sources_needed(&self, sweep: &Sweep, chunk: usize) -> Vec<usize> {
+        let t = sweep.trials as usize;
+        let mut needed: Vec<usize> = self.chunks[chunk]
+            .clone()
+            .filter_map(|j| {
+                let slot = sweep.slot(j);
+                let transfer = sweep.points[slot.point].transfer.as_ref()?;
+                (slot.condition == Some(Condition::Frt)).then(|| {
+                    let i = transfer.source * t + slot.trial as usize;
+                    self.source_chunks.partition_point(|r| r.end <= i)
+                })
+            })
+            .collect();
+        needed.sort_unstable();
+        needed.dedup();
+        needed
+    }
+
+    /// The plan in words, for the terminal before a sweep starts.
+    pub fn describe(&self, sweep: &Sweep, shard: Option<Shard>) -> String {
+        let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+        let mine = self.shard_chunks(shard);
+        let my_jobs: usize = mine.iter().map(|&c| self.chunks[c].len()).sum();
+        let conditions = match &sweep.experiment {
+            Some(stage) => format!(
+                " × {} conditions ({})",
+                stage.conditions.len(),
+                stage
+                    .conditions
+                    .iter()
+                    .map(|c| c.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            None => String::new(),
+        };
+        let mut out = format!(
+            "sweep: {} points{conditions} × {} trials = {} {}trials of {} episodes",
+            sweep.points.len(),
+            sweep.trials,
+            self.jobs,
+            if sweep.experiment.is_some() {
+                "target "
+            } else {
+                ""
+            },
+            sweep.episodes
+        );
+        if let Some(s) = shard {
+            let _ = write!(out, "; shard {s} runs {my_jobs} of them");
+        }
+        if let Some(stage) = &sweep.experiment {
+            let sources = stage.sources_trained();
+            let _ = write!(
+                out,
+                "\nsource: {} distinct source task(s) × {} trials = {} source trials of {} episodes \
+                 (points with the same source.* values share one source run)",
+                sources.len(),
+                sweep.trials,
+                self.source_jobs,
+                sources.first().map_or(0, |s| s.run().episodes)
+            );
+        }
+        let _ = write!(
+            out,
+            "\nmemory: {} bytes ({:.2} MiB) of weights per trial",
+            self.bytes_per_trial,
+            mib(self.bytes_per_trial)
+        );
+        if sweep.experiment.is_some() {
+            let _ = write!(
+                out,
+                " (an FRT target trial with its source weights; {} bytes per source trial)",
+                self.source_bytes_per_trial
+            );
+        }
+        out.push_str("; ");
+        match (self.fit, self.available) {
+            (Some(fit), Some(a)) => {
+                let _ = write!(
+                    out,
+                    "{fit} trials fit in the {:.1} GiB available",
+                    a as f64 / (1u64 << 30) as f64
+                );
+            }
+            _ => out.push_str("available memory unknown"),
+        }
+        let _ = write!(
+            out,
+            "\nbatches: at most {} trials each (sweep.chunk_trials = {}) → {} batches{}",
+            self.batch,
+            sweep.spec.sweep.chunk_trials,
+            self.chunks.len(),
+            if shard.is_some() {
+                format!(", {} in this shard", mine.len())
+            } else {
+                String::new()
+            }
+        );
+        if sweep.experiment.is_some() {
+            let _ = write!(
+                out,
+                " of target trials, {} source batches (a shard trains the source batches its \
+                 target batches start from)",
+                self.source_chunks.len()
+            );
+        }
+        out
+    }
+}

@@ -1,0 +1,413 @@
+//! What a complete sweep directory yields: `sweep.csv`, `episodes.csv`, the figures and
+//! `report.md`, all computed from the chunk files alone.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use plotters::style::full_palette::GREEN_800;
+
+use super::Sweep;
+use super::best::{Choice, choose, metric_index};
+use super::chunks::collect;
+use super::grid::{describe_point, numeric_axis, value_text};
+use super::metric::Kind;
+use super::plan::Plan;
+use super::spec::Goal;
+use super::stats::{PointStats, statistics, sweep_csv};
+use crate::error::Result;
+use crate::metrics::Estimate;
+use crate::output::write_atomic;
+use crate::report::markdown::number;
+use crate::report::plots;
+/// Writes `sweep.csv` and `episodes.csv` from the chunk files; returns the statistics and choice.
+pub fn write_results(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<(Vec<PointStats>, Choice)> {
+    let collected = collect(sweep, plan, dir)?;
+    let stats = statistics(sweep, &collected)?;
+    let table = sweep_csv(sweep, &stats)?;
+    write_atomic(&dir.join("sweep.csv"), |out| out.write_all(&table))?;
+    write_atomic(&dir.join("episodes.csv"), |out| {
+        out.write_all(collected.header.as_bytes())?;
+        out.write_all(b"\n")?;
+        out.write_all(&collected.body)
+    })?;
+    let choice = choose(sweep, &stats);
+    Ok((stats, choice))
+}
+
+/// The metrics the report's table shows, best and required first.
+fn shown_metrics(sweep: &Sweep) -> Vec<String> {
+    let mut shown = vec![sweep.best.metric.clone()];
+    shown.extend(sweep.best.require.iter().map(|r| r.metric.clone()));
+    let more: Vec<String> = match &sweep.experiment {
+        Some(stage) => stage
+            .conditions
+            .iter()
+            .flat_map(|c| {
+                ["time_to_threshold", "asymptotic"].map(|row| format!("{}_{row}", c.name()))
+            })
+            .chain(["effect_time_to_threshold", "effect_transfer_ratio"].map(String::from))
+            .collect(),
+        None => ["steps_last", "return_last"].map(String::from).to_vec(),
+    };
+    for key in more {
+        if !shown.contains(&key) && sweep.metrics.iter().any(|m| m.key == key) {
+            shown.push(key);
+        }
+    }
+    shown
+}
+
+/// The panels of the one-key figure, each (y label, [(series label, metric key)]): a task
+/// sweep's shown metrics one per panel; an experiment sweep's report rows with one line per
+/// condition, then the effects of the best metric's row and the transfer ratio.
+fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
+    let name = |key: &str| sweep.metrics[metric_index(sweep, key)].name.clone();
+    let Some(stage) = &sweep.experiment else {
+        return shown_metrics(sweep)
+            .into_iter()
+            .map(|key| (name(&key), vec![(String::new(), key)]))
+            .collect();
+    };
+    let row_of = |key: &str| match &sweep.metrics[metric_index(sweep, key)].kind {
+        Kind::Transfer { row, .. } => row.clone(),
+        _ => key.to_string(),
+    };
+    let best_row = row_of(&sweep.best.metric);
+    let mut rows = vec![best_row.clone()];
+    for row in ["time_to_threshold", "asymptotic", "jumpstart"] {
+        if !rows.iter().any(|r| r == row) {
+            rows.push(row.to_string());
+        }
+    }
+    let mut panels: Vec<(String, Vec<(String, String)>)> = rows
+        .iter()
+        .filter_map(|row| {
+            let series: Vec<(String, String)> = stage
+                .conditions
+                .iter()
+                .map(|c| (c.name().to_string(), format!("{}_{row}", c.name())))
+                .filter(|(_, key)| sweep.metrics.iter().any(|m| &m.key == key))
+                .collect();
+            let first = series.first()?.1.clone();
+            let label = name(&first);
+            let label = label
+                .rsplit_once(", ")
+                .map_or(label.clone(), |(l, _)| l.to_string());
+            Some((label, series))
+        })
+        .collect();
+    let mut effects = vec![format!("effect_{best_row}"), "effect_transfer_ratio".into()];
+    effects.dedup();
+    for key in effects {
+        if sweep.metrics.iter().any(|m| m.key == key) {
+            panels.push((name(&key), vec![("FRT − scratch".into(), key)]));
+        }
+    }
+    panels
+}
+
+/// Draws the figures: the main metrics against the parameter (one key; one line per condition
+/// for an experiment sweep), heatmaps of the best and required metrics (two keys); nothing for
+/// more keys. Returns (file, caption) pairs.
+pub fn figures(
+    sweep: &Sweep,
+    stats: &[PointStats],
+    choice: &Choice,
+    dir: &Path,
+) -> Result<Vec<(String, String)>> {
+    let name = |key: &str| sweep.metrics[metric_index(sweep, key)].name.clone();
+    let ticks = |k: usize| -> Vec<String> {
+        sweep.spec.grid[&sweep.keys[k]]
+            .iter()
+            .map(value_text)
+            .collect()
+    };
+    let colour = |label: &str| match label {
+        "scratch" => plots::SCRATCH_COLOUR,
+        "FRT − scratch" => GREEN_800,
+        _ => plots::TRANSFER_COLOUR,
+    };
+    let percent = sweep.options.confidence * 100.0;
+    let mut out = Vec::new();
+    match sweep.keys.len() {
+        1 => {
+            let numeric = numeric_axis(sweep, 0);
+            let x = |p: usize| numeric.as_ref().map_or(p as f64, |xs| xs[p]);
+            let panels: Vec<plots::IntervalPanel> = panel_metrics(sweep)
+                .into_iter()
+                .map(|(y_label, series)| plots::IntervalPanel {
+                    y_label,
+                    series: series
+                        .into_iter()
+                        .map(|(label, key)| {
+                            let m = metric_index(sweep, &key);
+                            plots::IntervalSeries {
+                                colour: colour(&label),
+                                label,
+                                points: (0..stats.len())
+                                    .filter_map(|p| stats[p].estimates[m].map(|e| (x(p), e)))
+                                    .collect(),
+                            }
+                        })
+                        .collect(),
+                })
+                .collect();
+            let tick_names = ticks(0);
+            let file = "sweep.png".to_string();
+            plots::metric_vs_parameter(
+                &dir.join(&file),
+                &format!(
+                    "{} trials per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
+                    sweep.trials
+                ),
+                &sweep.keys[0],
+                numeric.is_none().then_some(tick_names.as_slice()),
+                &panels,
+                choice.best.map(x),
+                if panels.len() > 4 { 3 } else { 2 },
+            )?;
+            out.push((
+                file,
+                format!(
+                    "Per-point metrics against {} with {percent:.0}% intervals",
+                    sweep.keys[0]
+                ),
+            ));
+        }
+        2 => {
+            let (xs, ys) = (ticks(1), ticks(0));
+            for key in shown_metrics(sweep).iter().take(2) {
+                let m = metric_index(sweep, key);
+                // Points are key-0-major: row r holds the points of the r-th value of key 0.
+                let values: Vec<Vec<Option<f64>>> = stats
+                    .chunks(xs.len())
+                    .map(|row| row.iter().map(|s| s.estimates[m].map(|e| e.mean)).collect())
+                    .collect();
+                let file = format!("heatmap_{key}.png");
+                plots::heatmap(
+                    &dir.join(&file),
+                    &format!("{}: mean over {} trials", name(key), sweep.trials),
+                    (&sweep.keys[1], &xs),
+                    (&sweep.keys[0], &ys),
+                    &values,
+                )?;
+                out.push((file, format!("Mean {} per point", name(key))));
+            }
+        }
+        _ => {}
+    }
+    Ok(out)
+}
+
+fn estimate_text(e: Option<Estimate>) -> String {
+    e.map_or("—".into(), |e| {
+        format!("{} [{}, {}]", number(e.mean), number(e.lo), number(e.hi))
+    })
+}
+
+/// `report.md`: the setup, the criterion, the best point and how sure it is, a table of the
+/// points and the figures. It holds no timings, so resumed, sharded and whole runs agree.
+pub fn report_markdown(
+    sweep: &Sweep,
+    stats: &[PointStats],
+    choice: &Choice,
+    figures: &[(String, String)],
+) -> String {
+    let options = &sweep.options;
+    let percent = options.confidence * 100.0;
+    let w = options.window;
+    let mut out = String::new();
+    let _ = writeln!(out, "# Sweep: {}\n", sweep.file.display());
+    let run = sweep.points[0].task.run();
+    let _ = writeln!(
+        out,
+        "Base {} `{}`; {} points ({}); {} trials per point, {} episodes each; seed {}.\n",
+        if sweep.experiment.is_some() {
+            "experiment"
+        } else {
+            "task"
+        },
+        sweep.spec.sweep.base.display(),
+        sweep.points.len(),
+        sweep
+            .keys
+            .iter()
+            .map(|k| format!(
+                "`{k}` ∈ {{{}}}",
+                sweep.spec.grid[k]
+                    .iter()
+                    .map(value_text)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+            .collect::<Vec<_>>()
+            .join(" × "),
+        sweep.trials,
+        sweep.episodes,
+        run.seed
+    );
+    let _ = writeln!(
+        out,
+        "Common random numbers: trial k of every point uses stream index k of seed {}, so all points \
+         see the same start jitter and exploration noise draws and differ only in their parameters.\n",
+        run.seed
+    );
+    if let Some(stage) = &sweep.experiment {
+        let _ = writeln!(
+            out,
+            "Every point is a transfer study, as `facl experiment` runs it: target trial k of \
+             condition `frt` starts from source trial k's final weights mapped by FRT, `scratch` \
+             from zeros, on the same seed. Conditions: {}. {} distinct source task(s) trained \
+             ({} episodes per trial); points with the same `source.*` values share one. Every \
+             number is `metrics::compare`'s: per-condition means and the paired FRT − scratch \
+             effect (`effect_*`; the transfer ratio is a mean of per-pair ratios), the threshold \
+             measured on the point's scratch condition.\n",
+            stage
+                .conditions
+                .iter()
+                .map(|c| format!("`{}`", c.name()))
+                .collect::<Vec<_>>()
+                .join(", "),
+            stage.sources.len(),
+            stage.sources[0].run().episodes
+        );
+    }
+    let _ = writeln!(
+        out,
+        "Intervals are {percent:.0}% percentile-bootstrap intervals of the mean over trials \
+         ({} resamples, seed {}); diverged trials are left out.\n",
+        options.resamples, options.seed
+    );
+    let best = &sweep.best;
+    let m = metric_index(sweep, &best.metric);
+    let metric_name = &sweep.metrics[m].name;
+    let requirement = best.require.as_ref().map_or(String::new(), |r| {
+        format!(
+            ", among points whose mean {} is at least {}",
+            sweep.metrics[metric_index(sweep, &r.metric)].name,
+            r.at_least
+        )
+    });
+    let _ = writeln!(out, "## Best point\n");
+    let _ = writeln!(
+        out,
+        "Criterion: {} `{}` ({metric_name}){requirement}.\n",
+        match best.goal {
+            Goal::Min => "lowest mean",
+            Goal::Max => "highest mean",
+        },
+        best.metric
+    );
+    match choice.best {
+        None => {
+            let _ = writeln!(out, "No point meets the criterion.\n");
+        }
+        Some(b) => {
+            let position = choice
+                .eligible
+                .iter()
+                .position(|&p| p == b)
+                .expect("eligible");
+            let _ = writeln!(
+                out,
+                "**{}**: {metric_name} {}.\n",
+                describe_point(sweep, b),
+                estimate_text(stats[b].estimates[m])
+            );
+            let _ = writeln!(
+                out,
+                "How sure: it is best in {:.1}% of {} paired bootstrap resamples (trial indices drawn \
+                 jointly for all points; {} of {} points eligible).",
+                100.0 * choice.probability[position],
+                options.resamples,
+                choice.eligible.len(),
+                sweep.points.len()
+            );
+            let mut rivals: Vec<(usize, f64)> = choice
+                .eligible
+                .iter()
+                .zip(&choice.probability)
+                .filter(|&(&p, &q)| p != b && q > 0.0)
+                .map(|(&p, &q)| (p, q))
+                .collect();
+            rivals.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            for (p, q) in rivals.iter().take(5) {
+                let _ = writeln!(
+                    out,
+                    "- {}: best in {:.1}%",
+                    describe_point(sweep, *p),
+                    100.0 * q
+                );
+            }
+            if choice.overlapping.is_empty() {
+                let _ = writeln!(
+                    out,
+                    "\nNo other eligible point's interval overlaps the best one's."
+                );
+            } else {
+                let _ = writeln!(
+                    out,
+                    "\nEligible points whose interval overlaps the best one's: {}.",
+                    choice
+                        .overlapping
+                        .iter()
+                        .map(|&p| format!(
+                            "{} ({})",
+                            describe_point(sweep, p),
+                            estimate_text(stats[p].estimates[m])
+                        ))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                );
+            }
+            let _ = writeln!(out);
+        }
+    }
+    let _ = writeln!(out, "## Points\n");
+    let shown: Vec<usize> = shown_metrics(sweep)
+        .iter()
+        .map(|key| metric_index(sweep, key))
+        .collect();
+    let mut header: Vec<String> = sweep.keys.iter().map(|k| format!("`{k}`")).collect();
+    header.extend(shown.iter().map(|&i| sweep.metrics[i].name.clone()));
+    header.push("trials (diverged)".into());
+    let _ = writeln!(out, "| {} |", header.join(" | "));
+    let _ = writeln!(out, "|{}", "---|".repeat(header.len()));
+    for (p, s) in stats.iter().enumerate() {
+        let mut cells: Vec<String> = sweep.points[p].values.iter().map(value_text).collect();
+        cells.extend(shown.iter().map(|&i| estimate_text(s.estimates[i])));
+        cells.push(format!("{} ({})", s.complete, s.diverged));
+        if Some(p) == choice.best {
+            cells[0] = format!("**{}**", cells[0]);
+        }
+        let _ = writeln!(out, "| {} |", cells.join(" | "));
+    }
+    let _ = writeln!(
+        out,
+        "\nEvery metric with its interval is in `sweep.csv` (windows: the last {w} episodes); \
+         every episode, with the point's parameters as columns, in `episodes.csv`."
+    );
+    if sweep.keys.len() > 2 {
+        let _ = writeln!(
+            out,
+            "\nNo figure: a sweep over {} keys has no single line or heatmap; plot `sweep.csv`.",
+            sweep.keys.len()
+        );
+    }
+    if !figures.is_empty() {
+        let _ = writeln!(out, "\n## Figures\n");
+        for (file, caption) in figures {
+            let _ = writeln!(out, "![{caption}]({file})\n\n*{caption}*\n");
+        }
+    }
+    out
+}
+
+/// Writes every result of a complete sweep directory: tables, figures and the report.
+pub fn finish(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<(Vec<PointStats>, Choice)> {
+    let (stats, choice) = write_results(sweep, plan, dir)?;
+    let drawn = figures(sweep, &stats, &choice, dir)?;
+    let text = report_markdown(sweep, &stats, &choice, &drawn);
+    write_atomic(&dir.join("report.md"), |out| out.write_all(text.as_bytes()))?;
+    Ok((stats, choice))
+}

@@ -1,0 +1,177 @@
+//! Per-point statistics: each metric's mean and interval, and the `sweep.csv` table.
+
+use super::Sweep;
+use super::chunks::Collected;
+use super::grid::value_text;
+use super::metric::Kind;
+use crate::engine::TrialResult;
+use crate::error::{Error, Result};
+use crate::games::Outcome;
+use crate::metrics::{self, Estimate, MetricsOptions, Threshold};
+
+/// One point's statistics: each metric's estimate, and its per-trial values (by trial index,
+/// `None` where a trial diverged or has no value) for the paired best-point bootstrap.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointStats {
+    /// Trials with every episode (for an experiment: trial indices complete in every condition).
+    pub complete: usize,
+    /// Trials stopped because they diverged (summed over conditions).
+    pub diverged: usize,
+    /// The time-to-threshold level, in the curve's units.
+    pub threshold: f64,
+    /// Trials whose curve reaches the threshold, per condition (one entry for a task sweep).
+    pub reached: Vec<usize>,
+    pub estimates: Vec<Option<Estimate>>,
+    pub per_trial: Vec<Vec<Option<f64>>>,
+}
+
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// The statistics of every point from the collected episodes.
+pub fn statistics(sweep: &Sweep, collected: &Collected) -> Result<Vec<PointStats>> {
+    let groups = sweep.conditions().len();
+    collected
+        .trials
+        .chunks(groups)
+        .enumerate()
+        .map(|(p, trials)| match &sweep.experiment {
+            Some(stage) => stage.point_stats(sweep, p, trials),
+            None => task_point_stats(sweep, &trials[0]),
+        })
+        .collect()
+}
+
+/// The statistics of a task sweep's point from its trials.
+fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> Result<PointStats> {
+    let options = &sweep.options;
+    let curve = metrics::resolve_curve(&sweep.points[0].task, options)
+        .map_err(|e| e.in_file(&sweep.file))?;
+    let (w, episodes) = (options.window, sweep.episodes as usize);
+    let last = episodes - w..episodes;
+    let complete: Vec<Option<&TrialResult>> = trials
+        .iter()
+        .map(|t| (t.episodes.len() == episodes).then_some(t))
+        .collect();
+    let curves: Vec<Vec<f64>> = complete.iter().flatten().map(|t| curve.values(t)).collect();
+    // A fraction threshold is the point's own way from its initial to its final level: how fast
+    // a point learns what it learns.
+    let threshold = match options.threshold {
+        Threshold::Value(v) => v,
+        Threshold::Fraction(_) if curves.is_empty() => f64::NAN,
+        Threshold::Fraction(f) => {
+            let level = |m: fn(&[f64], usize) -> f64| {
+                mean(&curves.iter().map(|c| m(c, w)).collect::<Vec<_>>())
+            };
+            let initial = level(metrics::initial_performance);
+            initial + f * (level(metrics::asymptotic_performance) - initial)
+        }
+    };
+    let reach =
+        |c: &[f64]| metrics::time_to_threshold(c, options.smoothing, threshold, curve.better);
+    let value = |kind: &Kind, t: &TrialResult| -> Option<f64> {
+        let window = &t.episodes[last.clone()];
+        let steps_of = |o: Option<Outcome>| -> Vec<f64> {
+            window
+                .iter()
+                .filter(|e| o.is_none_or(|o| e.outcome == o))
+                .map(|e| f64::from(e.steps))
+                .collect()
+        };
+        match kind {
+            Kind::Rate(o) => {
+                Some(window.iter().filter(|e| e.outcome == *o).count() as f64 / w as f64)
+            }
+            Kind::Steps => Some(mean(&steps_of(None))),
+            Kind::StepsPer(o) => {
+                let steps = steps_of(Some(*o));
+                (!steps.is_empty()).then(|| mean(&steps))
+            }
+            Kind::Return => Some(mean(
+                &window
+                    .iter()
+                    .map(|e| f64::from(e.returns[0]))
+                    .collect::<Vec<_>>(),
+            )),
+            Kind::Total => Some(metrics::total_reward(&curve.values(t))),
+            Kind::TimeToThreshold => Some(reach(&curve.values(t)).unwrap_or(episodes) as f64),
+            Kind::Transfer { .. } => None,
+        }
+    };
+    let per_trial: Vec<Vec<Option<f64>>> = sweep
+        .metrics
+        .iter()
+        .map(|m| {
+            complete
+                .iter()
+                .map(|t| t.and_then(|t| value(&m.kind, t)))
+                .collect()
+        })
+        .collect();
+    Ok(PointStats {
+        complete: curves.len(),
+        diverged: trials.len() - curves.len(),
+        threshold,
+        reached: vec![curves.iter().filter(|c| reach(c).is_some()).count()],
+        estimates: estimates(&per_trial, options),
+        per_trial,
+    })
+}
+
+/// Each metric's mean and interval over the trials that have a value.
+pub fn estimates(
+    per_trial: &[Vec<Option<f64>>],
+    options: &MetricsOptions,
+) -> Vec<Option<Estimate>> {
+    per_trial
+        .iter()
+        .map(|values| {
+            let present: Vec<f64> = values.iter().flatten().copied().collect();
+            metrics::bootstrap_mean(&present, options)
+        })
+        .collect()
+}
+
+/// `sweep.csv`: one row per point.
+pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    let mut header: Vec<String> = sweep.keys.clone();
+    header.extend(["trials", "diverged", "threshold"].map(String::from));
+    header.extend(sweep.conditions().iter().map(|c| match c {
+        Some(c) => format!("threshold_reached_{}", c.name()),
+        None => "threshold_reached".to_string(),
+    }));
+    for m in &sweep.metrics {
+        for part in ["mean", "lo", "hi"] {
+            header.push(format!("{}_{part}", m.key));
+        }
+        if m.partial() {
+            header.push(format!("{}_n", m.key));
+        }
+    }
+    let csv_error = |e: csv::Error| Error::Run(format!("sweep.csv: {e}"));
+    writer.write_record(&header).map_err(csv_error)?;
+    for (point, s) in sweep.points.iter().zip(stats) {
+        let mut row: Vec<String> = point.values.iter().map(value_text).collect();
+        row.extend([
+            s.complete.to_string(),
+            s.diverged.to_string(),
+            s.threshold.to_string(),
+        ]);
+        row.extend(s.reached.iter().map(usize::to_string));
+        for (m, e) in sweep.metrics.iter().zip(&s.estimates) {
+            match e {
+                Some(e) => row.extend([e.mean, e.lo, e.hi].map(|v| v.to_string())),
+                None => row.extend(["", "", ""].map(String::from)),
+            }
+            if m.partial() {
+                row.push(e.map_or(0, |e| e.n).to_string());
+            }
+        }
+        writer.write_record(&row).map_err(csv_error)?;
+    }
+    writer
+        .into_inner()
+        .map_err(|e| Error::Run(format!("sweep.csv: {e}")))
+}

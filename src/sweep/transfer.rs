@@ -1,0 +1,364 @@
+//! Sweeps whose base is an experiment: every point is a transfer study (source → FRT → target
+//! with and without transfer on the same seeds), its numbers those of `facl experiment`.
+//!
+//! The base table is the experiment file's table with its two task tables inlined as `source`
+//! and `target` (after the sweep's trials and the command-line overrides), so a grid key is a
+//! dotted key of that table: `source.KEY` and `target.KEY` set task keys, `transfer.KEY` sets FRT
+//! options. Points whose source tables are equal share one source task, trained once per trial.
+
+use std::path::Path;
+
+use super::metric::{Kind, MetricDef, Part};
+use super::spec::{BestSection, Goal, SweepFile};
+use super::stats::PointStats;
+use super::{Point, Sweep, point_error};
+use crate::config::{self, Task};
+use crate::engine::TrialResult;
+use crate::error::{Error, Result};
+use crate::experiment::{self, Condition, ExperimentFile};
+use crate::frt::TaskPlan;
+use crate::metrics::{self, Effect, MetricsOptions, Threshold};
+
+/// The prefixes of an experiment sweep's grid keys.
+const PREFIXES: [&str; 3] = ["source", "target", "transfer"];
+
+/// Keys the sweep sets itself: trials per point, one seed (common random numbers), and the
+/// target's episodes (every point's metrics use the same windows).
+const RESERVED_KEYS: [&str; 5] = [
+    "source.run.trials",
+    "source.run.seed",
+    "target.run.trials",
+    "target.run.seed",
+    "target.run.episodes",
+];
+
+/// An experiment file holds an `[experiment]` table; a task file never does.
+pub fn is_experiment(base: &toml::Table) -> bool {
+    base.contains_key("experiment")
+}
+
+/// The experiment settings of a base table (without its inlined task tables).
+fn experiment_file(base_file: &Path, base: &toml::Table) -> Result<ExperimentFile> {
+    let mut table = base.clone();
+    table.remove("source");
+    table.remove("target");
+    config::deserialize(base_file, table)
+}
+
+/// The path of one of the experiment's task files.
+fn task_path(base_file: &Path, relative: &Path) -> std::path::PathBuf {
+    base_file.parent().unwrap_or(Path::new(".")).join(relative)
+}
+
+/// Reads the experiment's two task files into `base` as `source` and `target`, each with the
+/// sweep's trials and then `edit` (the command-line overrides, as `facl experiment` applies
+/// them to both tasks).
+pub fn inline_tasks(
+    base_file: &Path,
+    base: &mut toml::Table,
+    trials: &toml::Value,
+    edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>,
+) -> Result<()> {
+    let spec = experiment_file(base_file, base)?;
+    for (name, relative) in [
+        ("source", &spec.experiment.source),
+        ("target", &spec.experiment.target),
+    ] {
+        let path = task_path(base_file, relative);
+        let mut table = config::read_table(&path)?;
+        config::set_key(&mut table, "run.trials", trials.clone()).map_err(|e| e.in_file(&path))?;
+        edit(&path, &mut table)?;
+        base.insert(name.into(), toml::Value::Table(table));
+    }
+    Ok(())
+}
+
+/// Refuses a grid key that is not `source.KEY`, `target.KEY` or `transfer.KEY`, or that the
+/// sweep sets itself.
+pub fn check_key(path: &Path, key: &str) -> Result<()> {
+    let grid_key = format!("grid.\"{key}\"");
+    let prefix = key.split_once('.').map(|(p, _)| p);
+    if !prefix.is_some_and(|p| PREFIXES.contains(&p)) {
+        return Err(Error::bad_input(
+            path,
+            grid_key,
+            format!(
+                "with an experiment base a key starts with one of {}, e.g. \"target.game.penalty\" \
+                 or \"transfer.ties\"",
+                PREFIXES.map(|p| format!("`{p}.`")).join(", ")
+            ),
+        ));
+    }
+    if RESERVED_KEYS.contains(&key) {
+        return Err(Error::bad_input(
+            path,
+            grid_key,
+            format!(
+                "cannot be swept: the sweep sets {} itself (trials per point: sweep.trials; one seed \
+                 gives every point common random numbers; one target length gives every point the \
+                 same metric windows)",
+                RESERVED_KEYS.join(", ")
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Where one point's FRT starts from.
+pub struct PointTransfer {
+    /// Index into the stage's distinct source tasks.
+    pub source: usize,
+    pub plan: TaskPlan,
+}
+
+/// The source stage and target conditions of an experiment sweep.
+pub struct Stage {
+    pub conditions: Vec<Condition>,
+    /// The distinct source tasks, in order of first use by the points.
+    pub sources: Vec<Task>,
+    source_tables: Vec<toml::Table>,
+    /// The experiment's `[metrics]`, used when the sweep file has none.
+    pub metrics: MetricsOptions,
+}
+
+impl Stage {
+    pub fn new(
+        path: &Path,
+        spec: &SweepFile,
+        base_file: &Path,
+        base: &toml::Table,
+    ) -> Result<Self> {
+        let conditions = spec
+            .sweep
+            .conditions
+            .clone()
+            .unwrap_or_else(|| Condition::BOTH.to_vec());
+        let distinct = Condition::BOTH
+            .iter()
+            .filter(|c| conditions.contains(c))
+            .count();
+        if conditions.is_empty() || distinct != conditions.len() {
+            return Err(Error::bad_input(
+                path,
+                "sweep.conditions",
+                "lists each of \"frt\" and \"scratch\" at most once, and at least one of them",
+            ));
+        }
+        Ok(Self {
+            conditions,
+            sources: Vec::new(),
+            source_tables: Vec::new(),
+            metrics: experiment_file(base_file, base)?.metrics,
+        })
+    }
+
+    /// The source tasks that are trained: all of them when `frt` runs, none otherwise.
+    pub fn sources_trained(&self) -> &[Task] {
+        if self.conditions.contains(&Condition::Frt) {
+            &self.sources
+        } else {
+            &[]
+        }
+    }
+
+    /// Validates one point from the base table with its values set.
+    pub fn point(
+        &mut self,
+        path: &Path,
+        base_file: &Path,
+        mut table: toml::Table,
+        keys: &[String],
+        values: &[toml::Value],
+    ) -> Result<Point> {
+        let at_point =
+            |prefix: &'static str| move |e: Error| point_error(path, keys, values, prefix, e);
+        let mut task_table = |name: &str| match table.remove(name) {
+            Some(toml::Value::Table(t)) => Ok(t),
+            _ => Err(Error::bad_input(
+                base_file,
+                name,
+                "missing task table (not an experiment sweep's base)",
+            )),
+        };
+        let (source_table, target_table) = (task_table("source")?, task_table("target")?);
+        let spec: ExperimentFile = config::deserialize(base_file, table).map_err(at_point(""))?;
+        let source = match self.source_tables.iter().position(|t| *t == source_table) {
+            Some(s) => s,
+            None => {
+                let task = Task::from_table(
+                    &task_path(base_file, &spec.experiment.source),
+                    source_table.clone(),
+                )
+                .map_err(at_point("source."))?;
+                self.sources.push(task);
+                self.source_tables.push(source_table);
+                self.sources.len() - 1
+            }
+        };
+        let task = Task::from_table(&task_path(base_file, &spec.experiment.target), target_table)
+            .map_err(at_point("target."))?;
+        let plan = experiment::transfer_plan(&self.sources[source], &task, &spec.transfer)
+            .map_err(|e| at_point("")(e.in_file(base_file)))?;
+        Ok(Point {
+            values: values.to_vec(),
+            task,
+            transfer: Some(PointTransfer { source, plan }),
+        })
+    }
+
+    /// A fraction threshold is measured on the scratch condition (as `facl experiment` does).
+    pub fn check_threshold(&self, path: &Path, options: &MetricsOptions) -> Result<()> {
+        if matches!(options.threshold, Threshold::Fraction(_))
+            && !self.conditions.contains(&Condition::Scratch)
+        {
+            return Err(Error::bad_input(
+                path,
+                "metrics.threshold",
+                "a fraction threshold is a fraction of the scratch condition's way; add \"scratch\" \
+                 to sweep.conditions or give a fixed level, threshold = { value = … }",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Point `p`'s statistics: `metrics::compare` of its conditions' trials (`trials[c]` in the
+    /// order of `conditions`), so every number is the one `facl experiment` reports.
+    pub fn point_stats(
+        &self,
+        sweep: &Sweep,
+        p: usize,
+        trials: &[Vec<TrialResult>],
+    ) -> Result<PointStats> {
+        let of = |condition: Condition| -> &[TrialResult] {
+            self.conditions
+                .iter()
+                .position(|&c| c == condition)
+                .map_or(&[], |i| &trials[i])
+        };
+        let report = experiment::compare(
+            &sweep.file,
+            &sweep.points[p].task,
+            of(Condition::Frt),
+            of(Condition::Scratch),
+            &sweep.options,
+        )?;
+        let count = sweep.trials as usize;
+        let by_trial = |values: &[metrics::TrialValue]| -> Vec<Option<f64>> {
+            let mut out = vec![None; count];
+            for v in values {
+                out[v.trial as usize] = Some(v.value);
+            }
+            out
+        };
+        let (estimates, per_trial): (Vec<_>, Vec<_>) = sweep
+            .metrics
+            .iter()
+            .map(|m| {
+                let Kind::Transfer { row, part } = &m.kind else {
+                    return (None, vec![None; count]);
+                };
+                let Some(row) = report.rows.iter().find(|r| &r.key == row) else {
+                    return (None, vec![None; count]);
+                };
+                match part {
+                    Part::Condition(Condition::Frt) => {
+                        (row.transfer, by_trial(&row.transfer_values))
+                    }
+                    Part::Condition(Condition::Scratch) => {
+                        (row.scratch, by_trial(&row.scratch_values))
+                    }
+                    Part::Effect if row.effect_kind == Effect::Ratio => {
+                        (row.effect, by_trial(&row.transfer_values))
+                    }
+                    Part::Effect => {
+                        let (t, s) = (
+                            by_trial(&row.transfer_values),
+                            by_trial(&row.scratch_values),
+                        );
+                        let differences =
+                            t.iter().zip(&s).map(|(t, s)| Some((*t)? - (*s)?)).collect();
+                        (row.effect, differences)
+                    }
+                }
+            })
+            .unzip();
+        let reached = self
+            .conditions
+            .iter()
+            .map(|c| match c {
+                Condition::Frt => report.reached_transfer,
+                Condition::Scratch => report.reached_scratch,
+            })
+            .collect();
+        let complete = match self.conditions.as_slice() {
+            [Condition::Frt] => report.transfer_trials,
+            [Condition::Scratch] => report.scratch_trials,
+            _ => report.pairs,
+        };
+        Ok(PointStats {
+            complete,
+            diverged: report.diverged_transfer.len() + report.diverged_scratch.len(),
+            threshold: report.threshold,
+            reached,
+            estimates,
+            per_trial,
+        })
+    }
+}
+
+/// Each row of the transfer report in each condition (`frt_KEY`, `scratch_KEY`), and with both
+/// conditions the paired effect (`effect_KEY`: FRT − scratch, or the transfer ratio).
+pub fn metric_defs(
+    target: &Task,
+    options: &MetricsOptions,
+    conditions: &[Condition],
+) -> Vec<MetricDef> {
+    // The rows depend on the task alone; a report of no trials lists them.
+    let Ok(report) = metrics::compare(target, &[], &[], options) else {
+        return Vec::new();
+    };
+    let both = conditions.len() == Condition::BOTH.len();
+    let mut defs = Vec::new();
+    for row in &report.rows {
+        if row.effect_kind == Effect::Difference {
+            for &c in conditions {
+                defs.push(MetricDef {
+                    key: format!("{}_{}", c.name(), row.key),
+                    name: format!("{}, {}", row.name, c.name()),
+                    kind: Kind::Transfer {
+                        row: row.key.clone(),
+                        part: Part::Condition(c),
+                    },
+                });
+            }
+        }
+        if both {
+            defs.push(MetricDef {
+                key: format!("effect_{}", row.key),
+                name: match row.effect_kind {
+                    Effect::Difference => format!("{}, FRT − scratch", row.name),
+                    Effect::Ratio => row.name.clone(),
+                },
+                kind: Kind::Transfer {
+                    row: row.key.clone(),
+                    part: Part::Effect,
+                },
+            });
+        }
+    }
+    defs
+}
+
+/// With both conditions: the largest time-to-threshold speed-up (most negative FRT − scratch
+/// difference); with one: its fastest time to threshold.
+pub fn default_best(conditions: &[Condition]) -> BestSection {
+    let metric = match conditions {
+        [only] => format!("{}_time_to_threshold", only.name()),
+        _ => "effect_time_to_threshold".to_string(),
+    };
+    BestSection {
+        metric,
+        goal: Goal::Min,
+        require: None,
+    }
+}
