@@ -123,8 +123,10 @@ fn point_error(
         Error::BadInput { key, .. } => keys
             .iter()
             .find(|k| {
+                // The invalid key lies under the grid key, or (an unknown field) the grid key
+                // under the table that holds it.
                 k.strip_prefix(key_prefix)
-                    .is_some_and(|rest| key.starts_with(rest))
+                    .is_some_and(|rest| key.starts_with(rest) || rest.starts_with(key.as_str()))
             })
             .map_or("grid".to_string(), |k| format!("grid.\"{k}\"")),
         _ => "grid".to_string(),

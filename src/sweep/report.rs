@@ -57,6 +57,12 @@ fn shown_metrics(sweep: &Sweep) -> Vec<String> {
     shown
 }
 
+/// A report row's name without its parenthesis and condition suffix, short enough for an axis.
+fn short(name: &str) -> String {
+    let row = name.rsplit_once(", ").map_or(name, |(row, _)| row);
+    row.split(" (").next().unwrap_or(row).to_string()
+}
+
 /// The panels of the one-key figure, each (y label, [(series label, metric key)]): a task
 /// sweep's shown metrics one per panel; an experiment sweep's report rows with one line per
 /// condition, then the effects of the best metric's row and the transfer ratio.
@@ -89,10 +95,7 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
                 .filter(|(_, key)| sweep.metrics.iter().any(|m| &m.key == key))
                 .collect();
             let first = series.first()?.1.clone();
-            let label = name(&first);
-            let label = label
-                .rsplit_once(", ")
-                .map_or(label.clone(), |(l, _)| l.to_string());
+            let label = short(&name(&first));
             Some((label, series))
         })
         .collect();
@@ -100,7 +103,11 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
     effects.dedup();
     for key in effects {
         if sweep.metrics.iter().any(|m| m.key == key) {
-            panels.push((name(&key), vec![("FRT − scratch".into(), key)]));
+            let label = match &sweep.metrics[metric_index(sweep, &key)].kind {
+                Kind::Transfer { row, .. } if row == "transfer_ratio" => short(&name(&key)),
+                _ => format!("{}, FRT − scratch", short(&name(&key))),
+            };
+            panels.push((label, vec![("FRT − scratch".into(), key)]));
         }
     }
     panels

@@ -1,0 +1,462 @@
+//! `facl sweep` over an experiment base: each point's numbers against `facl experiment` and
+//! `experiment::run` on the same seed, shared source runs, bad keys, and a killed and resumed
+//! sweep and merged shards against the uninterrupted sweep (byte for byte).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use facl::experiment::{self, Experiment};
+use facl::sweep::Sweep;
+use facl::train::Backend;
+
+fn facl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(args)
+        .output()
+        .expect("facl runs")
+}
+
+fn text(output: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+fn configs() -> PathBuf {
+    std::env::current_dir().unwrap().join("configs")
+}
+
+/// A sweep file in `dir` over the shipped pursuit experiment.
+fn sweep_file(dir: &Path, name: &str, sweep_extra: &str, rest: &str) -> PathBuf {
+    let path = dir.join(name);
+    let text = format!(
+        "[sweep]\nbase = \"{}\"\ntrials = 2\n{sweep_extra}\n{rest}\n",
+        configs().join("experiment_pursuit.toml").display()
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn no_edit(_: &Path, _: &mut toml::Table) -> facl::error::Result<()> {
+    Ok(())
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn csv_file(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header = reader.headers().unwrap().clone();
+    (header, reader.records().map(Result::unwrap).collect())
+}
+
+/// `sweep.csv`'s value of `column` at row `point` (empty: `None`).
+fn cell(
+    table: &(csv::StringRecord, Vec<csv::StringRecord>),
+    point: usize,
+    column: &str,
+) -> Option<f64> {
+    let c = table
+        .0
+        .iter()
+        .position(|h| h == column)
+        .unwrap_or_else(|| panic!("no column {column}"));
+    let field = &table.1[point][c];
+    (!field.is_empty()).then(|| field.parse().unwrap())
+}
+
+/// Every row of a transfer report against the point's `frt_`, `scratch_` and `effect_` columns:
+/// the same f64 values, not merely close ones.
+fn assert_point_is_report(
+    table: &(csv::StringRecord, Vec<csv::StringRecord>),
+    point: usize,
+    rows: &[(String, [Option<[f64; 3]>; 3])],
+) {
+    for (key, parts) in rows {
+        for (prefix, part) in ["frt", "scratch", "effect"].iter().zip(parts) {
+            let column = format!("{prefix}_{key}");
+            if !table.0.iter().any(|h| h == format!("{column}_mean")) {
+                assert!(part.is_none() || *prefix != "effect", "{column} missing");
+                continue;
+            }
+            let got = ["mean", "lo", "hi"].map(|s| cell(table, point, &format!("{column}_{s}")));
+            assert_eq!(got, part.map_or([None; 3], |p| p.map(Some)), "{column}");
+        }
+    }
+}
+
+#[test]
+fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sweep_file(
+        dir.path(),
+        "s.toml",
+        "",
+        "[grid]\n\"target.game.penalty\" = [0.2, 0.6]",
+    );
+    let common = ["--episodes", "60", "--seed", "5", "--backend", "cpu"];
+
+    // Both points share one source task: it is trained once per trial.
+    let edit = |_: &Path, table: &mut toml::Table| {
+        facl::config::set_key(table, "run.episodes", toml::Value::Integer(60)).unwrap();
+        facl::config::set_key(table, "run.seed", toml::Value::Integer(5)).unwrap();
+        Ok(())
+    };
+    let sweep = Sweep::load(&path, &edit).unwrap();
+    let plan = sweep.plan().unwrap();
+    assert_eq!(sweep.experiment.as_ref().unwrap().sources.len(), 1);
+    assert_eq!(plan.source_jobs, 2);
+    // 2 points × 2 conditions × 2 trials of 1,176,490 target rules, each FRT job also holding
+    // its 490-rule source: f32 critic and actor.
+    assert_eq!(plan.jobs, 8);
+    assert_eq!(plan.bytes_per_trial, 8 * (1_176_490 + 490));
+
+    let out_dir = dir.path().join("sweep");
+    let mut args = vec![
+        "sweep",
+        path.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ];
+    args.extend(common);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    let table = csv_file(&out_dir.join("sweep.csv"));
+    assert_eq!(table.1.len(), 2);
+
+    // Point 1 (p = 0.6) is the shipped experiment itself: `facl experiment` on the same seed.
+    let experiment_dir = dir.path().join("experiment");
+    let experiment_file = configs().join("experiment_pursuit.toml");
+    let mut args = vec![
+        "experiment",
+        experiment_file.to_str().unwrap(),
+        "--trials",
+        "2",
+        "--out",
+        experiment_dir.to_str().unwrap(),
+    ];
+    args.extend(common);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    // metrics.json holds the same numbers (serde_json's float parsing may differ from the exact
+    // value in the last bit, so this comparison allows that; the in-process one below is exact).
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&read(&experiment_dir.join("metrics.json"))).unwrap();
+    let mut compared = 0;
+    for row in metrics["rows"].as_array().unwrap() {
+        let key = row["key"].as_str().unwrap();
+        for (prefix, part) in [
+            ("frt", "transfer"),
+            ("scratch", "scratch"),
+            ("effect", "effect"),
+        ] {
+            for s in ["mean", "lo", "hi"] {
+                let Some(expected) = row[part][s].as_f64() else {
+                    continue;
+                };
+                let got = cell(&table, 1, &format!("{prefix}_{key}_{s}")).unwrap();
+                assert!(
+                    (got - expected).abs() <= 1e-12 * expected.abs().max(1.0),
+                    "{prefix}_{key}_{s}: {got} vs {expected}"
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 60, "{compared}");
+    // ... and its episodes are the experiment's, row for row.
+    let (_, sweep_rows) = csv_file(&out_dir.join("episodes.csv"));
+    let (_, experiment_rows) = csv_file(&experiment_dir.join("episodes.csv"));
+    let point1: Vec<Vec<&str>> = sweep_rows
+        .iter()
+        .filter(|r| &r[0] == "1")
+        .map(|r| r.iter().skip(2).collect())
+        .collect();
+    let experiment: Vec<Vec<&str>> = experiment_rows.iter().map(|r| r.iter().collect()).collect();
+    assert_eq!(point1, experiment);
+
+    // Both points are `experiment::run` (what `facl experiment` calls) with the point's target
+    // penalty, to the bit: p = 0.2 in the target only, and the shipped p = 0.6.
+    for (point, penalty) in [(0, 0.2), (1, 0.6)] {
+        let target_only = |path: &Path, table: &mut toml::Table| {
+            edit(path, table)?;
+            facl::config::set_key(table, "run.trials", toml::Value::Integer(2)).unwrap();
+            if path.ends_with("pursuit_1v3.toml") {
+                facl::config::set_key(table, "game.penalty", toml::Value::Float(penalty)).unwrap();
+            }
+            Ok(())
+        };
+        let experiment =
+            Experiment::load(&configs().join("experiment_pursuit.toml"), &target_only).unwrap();
+        let results = experiment::run(&experiment, Backend::Cpu, &|_, _| {}).unwrap();
+        let estimate = |e: Option<facl::metrics::Estimate>| e.map(|e| [e.mean, e.lo, e.hi]);
+        let rows: Vec<(String, [Option<[f64; 3]>; 3])> = results
+            .report
+            .rows
+            .iter()
+            .map(|r| {
+                (
+                    r.key.clone(),
+                    [
+                        estimate(r.transfer),
+                        estimate(r.scratch),
+                        estimate(r.effect),
+                    ],
+                )
+            })
+            .collect();
+        assert!(rows.len() > 10);
+        assert_point_is_report(&table, point, &rows);
+        assert_eq!(
+            cell(&table, point, "threshold"),
+            Some(results.report.threshold)
+        );
+    }
+    // The two target penalties give different numbers (the test compares something).
+    assert_ne!(
+        cell(&table, 0, "scratch_asymptotic_mean"),
+        cell(&table, 1, "scratch_asymptotic_mean")
+    );
+
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(report.contains("effect_time_to_threshold"), "{report}");
+    assert!(report.contains("## Best point"), "{report}");
+    assert!(out_dir.join("sweep.png").is_file());
+}
+
+#[test]
+fn bad_experiment_sweeps_name_file_key_and_allowed_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "",
+            "[grid]\n\"game.penalty\" = [0.1]",
+            "grid.\"game.penalty\": with an experiment base a key starts with one of `source.`, `target.`, `transfer.`",
+        ),
+        (
+            "",
+            "[grid]\n\"target.run.seed\" = [1, 2]",
+            "grid.\"target.run.seed\": cannot be swept",
+        ),
+        (
+            "",
+            "[grid]\n\"transfer.tiez\" = [\"first\"]",
+            "unknown field `tiez`",
+        ),
+        (
+            "",
+            "[grid]\n\"transfer.ties\" = [\"last\"]",
+            "grid.\"transfer.ties\": at the point transfer.ties = \"last\"",
+        ),
+        (
+            "",
+            "[grid]\n\"target.learning.gamma\" = [1.5]",
+            "grid.\"target.learning.gamma\": at the point",
+        ),
+        (
+            "conditions = [\"frt\", \"frt\"]",
+            "[grid]\n\"target.game.penalty\" = [0.1]",
+            "sweep.conditions",
+        ),
+        (
+            "conditions = [\"frt\"]",
+            "[grid]\n\"target.game.penalty\" = [0.1]",
+            "metrics.threshold: a fraction threshold",
+        ),
+        (
+            "",
+            "[grid]\n\"target.game.penalty\" = [0.1]\n[best]\nmetric = \"time_to_threshold\"\ngoal = \"min\"",
+            "best.metric: unknown metric `time_to_threshold`; allowed: frt_jumpstart, scratch_jumpstart, effect_jumpstart",
+        ),
+    ];
+    for (i, (extra, rest, expected)) in cases.iter().enumerate() {
+        let path = sweep_file(dir.path(), &format!("bad{i}.toml"), extra, rest);
+        let out = facl(&[
+            "sweep",
+            path.to_str().unwrap(),
+            "--out",
+            dir.path().join(format!("o{i}")).to_str().unwrap(),
+        ]);
+        let message = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{rest}: {message}");
+        assert!(message.contains(&format!("bad{i}.toml")), "{message}");
+        assert!(message.contains(expected), "{expected} not in {message}");
+    }
+    // Conditions belong to experiment bases.
+    let path = dir.path().join("task.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[sweep]\nbase = \"{}\"\ntrials = 2\nconditions = [\"scratch\"]\n[grid]\n\"game.penalty\" = [0.1]\n",
+            configs().join("pursuit_1v1.toml").display()
+        ),
+    )
+    .unwrap();
+    let err = Sweep::load(&path, &no_edit).err().expect("refused");
+    assert!(
+        err.to_string()
+            .contains("sweep.conditions: only a sweep whose base is an experiment"),
+        "{err}"
+    );
+}
+
+fn chunk_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("chunks"))
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("chunk-") && n.ends_with(".csv"))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    files
+}
+
+const OUTPUTS: [&str; 3] = ["sweep.csv", "episodes.csv", "report.md"];
+
+#[test]
+fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // 2 source penalties × 3 target penalties × 2 conditions × 2 trials in chunks of 2 jobs: 12
+    // target batches; 2 distinct sources × 2 trials in 2 source batches.
+    let path = sweep_file(
+        dir.path(),
+        "s.toml",
+        "chunk_trials = 2",
+        "[grid]\n\"source.game.penalty\" = [0.2, 0.4]\n\"target.game.penalty\" = [0.2, 0.6, 1.0]\n\
+         [metrics]\nwindow = 5\nsmoothing = 3\nresamples = 200\n",
+    );
+    let config = path.to_str().unwrap();
+    let common = ["--episodes", "30", "--seed", "3", "--backend", "cpu"];
+    let whole = dir.path().join("whole");
+    let mut args = vec!["sweep", config, "--out", whole.to_str().unwrap()];
+    args.extend(common);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("source: 2 distinct source task(s) × 2 trials = 4 source trials"),
+        "{}",
+        text(&out)
+    );
+    assert_eq!(chunk_files(&whole).len(), 12);
+    assert!(whole.join("chunks/source-00001.safetensors").is_file());
+    assert!(whole.join("heatmap_effect_time_to_threshold.png").is_file());
+
+    // Kill a sweep once a few target chunks are written.
+    let killed = dir.path().join("killed");
+    let mut args = vec!["sweep", config, "--out", killed.to_str().unwrap()];
+    args.extend(common);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while chunk_files(&killed).len() < 3 {
+        assert!(Instant::now() < deadline, "no chunk written in time");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the sweep finished before it was killed");
+    let written = chunk_files(&killed);
+    assert!(written.len() < 12, "killed after the last chunk");
+    assert!(!killed.join("sweep.csv").exists());
+    let before: Vec<_> = written
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+
+    let mut args = vec![
+        "sweep",
+        config,
+        "--out",
+        killed.to_str().unwrap(),
+        "--resume",
+    ];
+    args.extend(common);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains(&format!(
+            "resume: {} of 12 chunks already done",
+            written.len()
+        )),
+        "{}",
+        text(&out)
+    );
+    let after: Vec<_> = written
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+    assert_eq!(before, after, "finished chunks were redone");
+    for file in OUTPUTS {
+        assert!(
+            read(&killed.join(file)) == read(&whole.join(file)),
+            "{file} differs after resume"
+        );
+    }
+    // run.json's wall time and agent-steps are those of both invocations.
+    let timing = facl::sweep::Timing::load(&killed).unwrap();
+    assert_eq!(timing.invocations.len(), 2);
+    assert!(
+        timing
+            .invocations
+            .iter()
+            .all(|i| i.wall_seconds > 0.0 && i.agent_steps > 0)
+    );
+    let run: serde_json::Value = serde_json::from_slice(&read(&killed.join("run.json"))).unwrap();
+    assert_eq!(run["wall_seconds"].as_f64(), Some(timing.wall_seconds()));
+    assert_eq!(run["agent_steps"].as_u64(), Some(timing.agent_steps()));
+
+    // Three shards, each training the sources its chunks start from, then merge.
+    let shards: Vec<PathBuf> = (0..3)
+        .map(|i| dir.path().join(format!("shard{i}")))
+        .collect();
+    for (i, shard_dir) in shards.iter().enumerate() {
+        let shard = format!("{i}/3");
+        let mut args = vec![
+            "sweep",
+            config,
+            "--out",
+            shard_dir.to_str().unwrap(),
+            "--shard",
+            &shard,
+            "--resume",
+        ];
+        args.extend(common);
+        let out = facl(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        assert!(!shard_dir.join("sweep.csv").exists());
+    }
+    let merged = dir.path().join("merged");
+    let mut args = vec!["merge"];
+    args.extend(shards.iter().map(|s| s.to_str().unwrap()));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let out = facl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    for file in OUTPUTS {
+        assert!(
+            read(&merged.join(file)) == read(&whole.join(file)),
+            "{file} differs after merge"
+        );
+    }
+    assert_eq!(
+        facl::sweep::Timing::load(&merged)
+            .unwrap()
+            .invocations
+            .len(),
+        3
+    );
+}
