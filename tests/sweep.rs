@@ -2,19 +2,16 @@
 //! common random numbers against `facl run`, a killed and resumed sweep against an uninterrupted
 //! one, and merged shards against the whole sweep (byte for byte).
 
+mod sweep_support;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 use facl::config::GameSection;
 use facl::sweep::{Shard, Sweep};
-
-fn facl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_facl"))
-        .args(args)
-        .output()
-        .expect("facl runs")
-}
+use sweep_support::{
+    assert_refused, assert_same_outputs, chunk_files, csv_file, facl, kill_sweep, merge, no_edit,
+    resume_matches, run_shards, sweep, text,
+};
 
 fn base() -> String {
     std::env::current_dir()
@@ -33,22 +30,6 @@ fn sweep_file(dir: &Path, name: &str, sweep_extra: &str, grid: &str) -> PathBuf 
     );
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn no_edit(_: &Path, _: &mut toml::Table) -> facl::error::Result<()> {
-    Ok(())
-}
-
-fn read(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn text(output: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    )
 }
 
 #[test]
@@ -144,16 +125,7 @@ fn bad_sweep_files_name_file_key_and_allowed_values() {
     ];
     for (i, (extra, grid, expected)) in cases.iter().enumerate() {
         let path = sweep_file(dir.path(), &format!("bad{i}.toml"), extra, grid);
-        let out = facl(&[
-            "sweep",
-            path.to_str().unwrap(),
-            "--out",
-            dir.path().join(format!("o{i}")).to_str().unwrap(),
-        ]);
-        let message = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{grid}: {message}");
-        assert!(message.contains(&format!("bad{i}.toml")), "{message}");
-        assert!(message.contains(expected), "{expected} not in {message}");
+        assert_refused(&path, &dir.path().join(format!("o{i}")), expected);
     }
     let path = dir.path().join("best.toml");
     std::fs::write(
@@ -187,12 +159,6 @@ fn column(rows: &[csv::StringRecord], header: &csv::StringRecord, name: &str) ->
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("{name}"));
     rows.iter().map(|r| r[c].to_string()).collect()
-}
-
-fn csv_file(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header = reader.headers().unwrap().clone();
-    (header, reader.records().map(Result::unwrap).collect())
 }
 
 #[test]
@@ -285,22 +251,6 @@ fn points_are_plain_runs_on_common_random_numbers_and_statistics_match_the_episo
     assert!(out_dir.join("sweep.png").is_file());
 }
 
-fn chunk_files(dir: &Path) -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("chunks"))
-        .map(|entries| {
-            entries
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| p.extension().is_some_and(|e| e == "csv"))
-                .collect()
-        })
-        .unwrap_or_default();
-    files.sort();
-    files
-}
-
-const OUTPUTS: [&str; 3] = ["sweep.csv", "episodes.csv", "report.md"];
-
 #[test]
 fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -310,33 +260,12 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
     let config = path.to_str().unwrap();
     let common = ["--episodes", "40", "--seed", "3"];
     let whole = dir.path().join("whole");
-    let mut args = vec!["sweep", config, "--out", whole.to_str().unwrap()];
-    args.extend(common);
-    let out = facl(&args);
-    assert!(out.status.success(), "{}", text(&out));
+    sweep(config, &whole, &common);
     assert_eq!(chunk_files(&whole).len(), 20);
 
     // Kill a sweep once a few chunks are written.
     let killed = dir.path().join("killed");
-    let mut args = vec!["sweep", config, "--out", killed.to_str().unwrap()];
-    args.extend(common);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
-        .args(&args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while chunk_files(&killed).len() < 3 {
-        assert!(Instant::now() < deadline, "no chunk written in time");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    child.kill().unwrap();
-    let status = child.wait().unwrap();
-    assert!(!status.success(), "the sweep finished before it was killed");
-    let written = chunk_files(&killed);
-    assert!(written.len() < 20, "killed after the last chunk");
-    assert!(!killed.join("sweep.csv").exists());
+    let written = kill_sweep(config, &killed, &common, 3, 20);
     // Every chunk present is complete: its header and 40 episodes of one trial.
     for chunk in &written {
         assert_eq!(
@@ -346,10 +275,6 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
             chunk.display()
         );
     }
-    let before: Vec<_> = written
-        .iter()
-        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
-        .collect();
 
     // A different configuration is refused, naming the difference.
     let out = facl(&[
@@ -369,83 +294,21 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
         "{}",
         text(&out)
     );
-
-    let mut args = vec![
-        "sweep",
-        config,
-        "--out",
-        killed.to_str().unwrap(),
-        "--resume",
-    ];
-    args.extend(common);
-    let out = facl(&args);
-    assert!(out.status.success(), "{}", text(&out));
-    assert!(
-        text(&out).contains(&format!(
-            "resume: {} of 20 chunks already done",
-            written.len()
-        )),
-        "{}",
-        text(&out)
-    );
-    let after: Vec<_> = written
-        .iter()
-        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
-        .collect();
-    assert_eq!(before, after, "finished chunks were redone");
-    for file in OUTPUTS {
-        assert!(
-            read(&killed.join(file)) == read(&whole.join(file)),
-            "{file} differs after resume"
-        );
-    }
+    resume_matches(config, &killed, &common, &written, 20, &whole);
 
     // Three shards, then merge.
-    let shards: Vec<PathBuf> = (0..3)
-        .map(|i| dir.path().join(format!("shard{i}")))
-        .collect();
-    for (i, shard_dir) in shards.iter().enumerate() {
-        let shard = format!("{i}/3");
-        let mut args = vec![
-            "sweep",
-            config,
-            "--out",
-            shard_dir.to_str().unwrap(),
-            "--shard",
-            &shard,
-            // As the Slurm script does: nothing to resume on a first start, so it starts fresh.
-            "--resume",
-        ];
-        args.extend(common);
-        let out = facl(&args);
-        assert!(out.status.success(), "{}", text(&out));
-        assert!(!shard_dir.join("sweep.csv").exists());
-    }
+    let shards = run_shards(config, dir.path(), &common, 3);
     let merged = dir.path().join("merged");
-    let out = facl(&[
-        "merge",
-        shards[0].to_str().unwrap(),
-        shards[1].to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
+    let out = merge(&shards[..2], &merged);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(
         text(&out).contains("lack chunks 2, 5, 8, 11, 14, 17 of 20"),
         "{}",
         text(&out)
     );
-    let mut args = vec!["merge"];
-    args.extend(shards.iter().map(|s| s.to_str().unwrap()));
-    args.extend(["--out", merged.to_str().unwrap()]);
-    let out = facl(&args);
+    let out = merge(&shards, &merged);
     assert!(out.status.success(), "{}", text(&out));
-    for file in OUTPUTS {
-        assert!(
-            read(&merged.join(file)) == read(&whole.join(file)),
-            "{file} differs after merge"
-        );
-    }
+    assert_same_outputs(&merged, &whole, "after merge");
 }
 
 /// Statistics of one point whose only values are the best metric's (per trial) and the escape rate.

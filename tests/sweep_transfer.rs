@@ -2,28 +2,17 @@
 //! `experiment::run` on the same seed, shared source runs, bad keys, and a killed and resumed
 //! sweep and merged shards against the uninterrupted sweep (byte for byte).
 
+mod sweep_support;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 use facl::experiment::{self, Experiment};
 use facl::sweep::Sweep;
 use facl::train::Backend;
-
-fn facl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_facl"))
-        .args(args)
-        .output()
-        .expect("facl runs")
-}
-
-fn text(output: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    )
-}
+use sweep_support::{
+    assert_refused, assert_same_outputs, chunk_files, csv_file, facl, kill_sweep, merge, no_edit,
+    read, resume_matches, run_shards, sweep, text,
+};
 
 fn configs() -> PathBuf {
     std::env::current_dir().unwrap().join("configs")
@@ -38,20 +27,6 @@ fn sweep_file(dir: &Path, name: &str, sweep_extra: &str, rest: &str) -> PathBuf 
     );
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn no_edit(_: &Path, _: &mut toml::Table) -> facl::error::Result<()> {
-    Ok(())
-}
-
-fn read(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn csv_file(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header = reader.headers().unwrap().clone();
-    (header, reader.records().map(Result::unwrap).collect())
 }
 
 /// `sweep.csv`'s value of `column` at row `point` (empty: `None`).
@@ -275,16 +250,7 @@ fn bad_experiment_sweeps_name_file_key_and_allowed_values() {
     ];
     for (i, (extra, rest, expected)) in cases.iter().enumerate() {
         let path = sweep_file(dir.path(), &format!("bad{i}.toml"), extra, rest);
-        let out = facl(&[
-            "sweep",
-            path.to_str().unwrap(),
-            "--out",
-            dir.path().join(format!("o{i}")).to_str().unwrap(),
-        ]);
-        let message = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{rest}: {message}");
-        assert!(message.contains(&format!("bad{i}.toml")), "{message}");
-        assert!(message.contains(expected), "{expected} not in {message}");
+        assert_refused(&path, &dir.path().join(format!("o{i}")), expected);
     }
     // Conditions belong to experiment bases.
     let path = dir.path().join("task.toml");
@@ -304,26 +270,6 @@ fn bad_experiment_sweeps_name_file_key_and_allowed_values() {
     );
 }
 
-fn chunk_files(dir: &Path) -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("chunks"))
-        .map(|entries| {
-            entries
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| {
-                    p.file_name()
-                        .and_then(|n| n.to_str())
-                        .is_some_and(|n| n.starts_with("chunk-") && n.ends_with(".csv"))
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    files.sort();
-    files
-}
-
-const OUTPUTS: [&str; 3] = ["sweep.csv", "episodes.csv", "report.md"];
-
 #[test]
 fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -339,10 +285,7 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
     let config = path.to_str().unwrap();
     let common = ["--episodes", "30", "--seed", "3", "--backend", "cpu"];
     let whole = dir.path().join("whole");
-    let mut args = vec!["sweep", config, "--out", whole.to_str().unwrap()];
-    args.extend(common);
-    let out = facl(&args);
-    assert!(out.status.success(), "{}", text(&out));
+    let out = sweep(config, &whole, &common);
     assert!(
         text(&out).contains("source: 2 distinct source task(s) × 2 trials = 4 source trials"),
         "{}",
@@ -352,61 +295,10 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
     assert!(whole.join("chunks/source-00001.safetensors").is_file());
     assert!(whole.join("heatmap_effect_time_to_threshold.png").is_file());
 
-    // Kill a sweep once a few target chunks are written.
+    // Kill a sweep once a few target chunks are written, then resume it.
     let killed = dir.path().join("killed");
-    let mut args = vec!["sweep", config, "--out", killed.to_str().unwrap()];
-    args.extend(common);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
-        .args(&args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while chunk_files(&killed).len() < 3 {
-        assert!(Instant::now() < deadline, "no chunk written in time");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    child.kill().unwrap();
-    let status = child.wait().unwrap();
-    assert!(!status.success(), "the sweep finished before it was killed");
-    let written = chunk_files(&killed);
-    assert!(written.len() < 12, "killed after the last chunk");
-    assert!(!killed.join("sweep.csv").exists());
-    let before: Vec<_> = written
-        .iter()
-        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
-        .collect();
-
-    let mut args = vec![
-        "sweep",
-        config,
-        "--out",
-        killed.to_str().unwrap(),
-        "--resume",
-    ];
-    args.extend(common);
-    let out = facl(&args);
-    assert!(out.status.success(), "{}", text(&out));
-    assert!(
-        text(&out).contains(&format!(
-            "resume: {} of 12 chunks already done",
-            written.len()
-        )),
-        "{}",
-        text(&out)
-    );
-    let after: Vec<_> = written
-        .iter()
-        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
-        .collect();
-    assert_eq!(before, after, "finished chunks were redone");
-    for file in OUTPUTS {
-        assert!(
-            read(&killed.join(file)) == read(&whole.join(file)),
-            "{file} differs after resume"
-        );
-    }
+    let written = kill_sweep(config, &killed, &common, 3, 12);
+    resume_matches(config, &killed, &common, &written, 12, &whole);
     // run.json's wall time and agent-steps are those of both invocations.
     let timing = facl::sweep::Timing::load(&killed).unwrap();
     assert_eq!(timing.invocations.len(), 2);
@@ -420,38 +312,12 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
     assert_eq!(run["wall_seconds"].as_f64(), Some(timing.wall_seconds()));
     assert_eq!(run["agent_steps"].as_u64(), Some(timing.agent_steps()));
 
-    // Three shards, each training the sources its chunks start from, then merge.
-    let shards: Vec<PathBuf> = (0..3)
-        .map(|i| dir.path().join(format!("shard{i}")))
-        .collect();
-    for (i, shard_dir) in shards.iter().enumerate() {
-        let shard = format!("{i}/3");
-        let mut args = vec![
-            "sweep",
-            config,
-            "--out",
-            shard_dir.to_str().unwrap(),
-            "--shard",
-            &shard,
-            "--resume",
-        ];
-        args.extend(common);
-        let out = facl(&args);
-        assert!(out.status.success(), "{}", text(&out));
-        assert!(!shard_dir.join("sweep.csv").exists());
-    }
+    // Three shards, each training the source chunks its target chunks start from, then merge.
+    let shards = run_shards(config, dir.path(), &common, 3);
     let merged = dir.path().join("merged");
-    let mut args = vec!["merge"];
-    args.extend(shards.iter().map(|s| s.to_str().unwrap()));
-    args.extend(["--out", merged.to_str().unwrap()]);
-    let out = facl(&args);
+    let out = merge(&shards, &merged);
     assert!(out.status.success(), "{}", text(&out));
-    for file in OUTPUTS {
-        assert!(
-            read(&merged.join(file)) == read(&whole.join(file)),
-            "{file} differs after merge"
-        );
-    }
+    assert_same_outputs(&merged, &whole, "after merge");
     assert_eq!(
         facl::sweep::Timing::load(&merged)
             .unwrap()

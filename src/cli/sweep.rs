@@ -114,36 +114,34 @@ pub fn main(args: SweepArgs) -> Result<()> {
     let mut finished = 0;
     let mut ran_on = None;
     let mut saved = Ok(());
-    sweep::run_chunks(
-        &sweep,
-        &plan,
-        &dir,
+    let runner = sweep::Runner {
+        sweep: &sweep,
+        plan: &plan,
+        dir: &dir,
         backend,
-        &todo,
-        &|n| bar.inc(n),
-        &mut |run| {
-            if run.stage == Stage::Target {
-                finished += 1;
-            }
-            ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
-            diverged.extend(run.diverged.iter().cloned());
-            let total = agent_steps.fetch_add(run.agent_steps, Ordering::Relaxed) + run.agent_steps;
-            let this = timing.invocations.last_mut().expect("pushed above");
-            *this = Invocation {
-                wall_seconds: started.elapsed().as_secs_f64(),
-                agent_steps: total,
-                chunks: this.chunks + 1,
-            };
-            if saved.is_ok() {
-                saved = timing.save(&dir);
-            }
-            bar.set_message(format!(
-                "chunk {finished}/{}  {:.2} M agent-steps/s",
-                todo.len(),
-                total as f64 / started.elapsed().as_secs_f64() / 1e6
-            ));
-        },
-    )?;
+    };
+    runner.run(&todo, &|n| bar.inc(n), &mut |run| {
+        if run.stage == Stage::Target {
+            finished += 1;
+        }
+        ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
+        diverged.extend(run.diverged.iter().cloned());
+        let total = agent_steps.fetch_add(run.agent_steps, Ordering::Relaxed) + run.agent_steps;
+        let this = timing.invocations.last_mut().expect("pushed above");
+        *this = Invocation {
+            wall_seconds: started.elapsed().as_secs_f64(),
+            agent_steps: total,
+            chunks: this.chunks + 1,
+        };
+        if saved.is_ok() {
+            saved = timing.save(&dir);
+        }
+        bar.set_message(format!(
+            "chunk {finished}/{}  {:.2} M agent-steps/s",
+            todo.len(),
+            total as f64 / started.elapsed().as_secs_f64() / 1e6
+        ));
+    })?;
     saved?;
     bar.finish_and_clear();
     let (ran_backend, adapter, note) = ran_on.unwrap_or((backend, None, None));

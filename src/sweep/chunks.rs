@@ -111,185 +111,176 @@ impl ChunkRun {
     }
 }
 
-/// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
-fn run_source_chunk(
-    sweep: &Sweep,
-    plan: &Plan,
-    chunk: usize,
-    dir: &Path,
-    backend: Backend,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<ChunkRun> {
-    let stage = sweep.experiment.as_ref().expect("source chunks exist");
-    let sources = stage.sources_trained();
-    let t = sweep.trials as usize;
-    let range = plan.source_chunks[chunk].clone();
-    let jobs: Vec<TrialJob> = range
-        .clone()
-        .map(|i| TrialJob {
-            task: &sources[i / t],
-            trial: (i % t) as u32,
-            initial: None,
-            record: &[],
-        })
-        .collect();
-    let training = train::train(&jobs, backend, progress)?;
-    let weights = training.results.iter().map(|r| r.weights.clone()).collect();
-    WeightFile::from_trials(jobs[0].task, weights).save(&source_path(dir, chunk))?;
-    Ok(ChunkRun::new(
-        Stage::Source,
-        chunk,
-        &jobs,
-        &training,
-        &|i| format!("source {}", (range.start + i) / t),
-    ))
+/// Trains the chunks of one sweep directory on one backend.
+pub struct Runner<'a> {
+    pub sweep: &'a Sweep,
+    pub plan: &'a Plan,
+    pub dir: &'a Path,
+    pub backend: Backend,
 }
 
-/// The final weights of every source job of the source chunks `chunks`, by source job index,
-/// each in its source task's learner order.
-fn load_sources(
-    sweep: &Sweep,
-    plan: &Plan,
-    dir: &Path,
-    chunks: &[usize],
-) -> Result<BTreeMap<usize, Vec<LearnerWeights>>> {
-    let sources = sweep
-        .experiment
-        .as_ref()
-        .map_or(&[][..], |stage| stage.sources_trained());
-    let t = sweep.trials as usize;
-    let mut weights = BTreeMap::new();
-    for &chunk in chunks {
-        let path = source_path(dir, chunk);
-        let file = WeightFile::load(&path)?;
+impl Runner<'_> {
+    /// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
+    fn source_chunk(&self, chunk: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<ChunkRun> {
+        let (sweep, plan) = (self.sweep, self.plan);
+        let stage = sweep.experiment.as_ref().expect("source chunks exist");
+        let sources = stage.sources_trained();
+        let t = sweep.trials as usize;
         let range = plan.source_chunks[chunk].clone();
-        if file.per_trial.len() != range.len() {
-            return Err(Error::bad_input(
-                &path,
-                "schema.trials",
-                format!(
-                    "holds {} trials, the chunk has {}",
-                    file.per_trial.len(),
-                    range.len()
-                ),
-            ));
-        }
-        for (i, trial) in range.zip(&file.per_trial) {
-            let task = &sources[i / t];
-            let ordered = task
-                .learners
-                .iter()
-                .map(|l| {
-                    file.learner_index(&l.name)
-                        .map(|index| trial[index].clone())
-                        .ok_or_else(|| {
-                            Error::bad_input(
-                                &path,
-                                "schema.learners",
-                                format!("has no learner `{}`", l.name),
-                            )
-                        })
-                })
-                .collect::<Result<_>>()?;
-            weights.insert(i, ordered);
-        }
+        let jobs: Vec<TrialJob> = range
+            .clone()
+            .map(|i| TrialJob {
+                task: &sources[i / t],
+                trial: (i % t) as u32,
+                initial: None,
+                record: &[],
+            })
+            .collect();
+        let training = train::train(&jobs, self.backend, progress)?;
+        let weights = training.results.iter().map(|r| r.weights.clone()).collect();
+        WeightFile::from_trials(jobs[0].task, weights).save(&source_path(self.dir, chunk))?;
+        Ok(ChunkRun::new(
+            Stage::Source,
+            chunk,
+            &jobs,
+            &training,
+            &|i| format!("source {}", (range.start + i) / t),
+        ))
     }
-    Ok(weights)
-}
 
-/// Trains one chunk in one `train::train` call and writes its rows atomically. An FRT job starts
-/// from its source trial's weights (read from the source chunk files) mapped by its point's plan.
-pub fn run_chunk(
-    sweep: &Sweep,
-    plan: &Plan,
-    chunk: usize,
-    dir: &Path,
-    backend: Backend,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<ChunkRun> {
-    let range = plan.chunks[chunk].clone();
-    let t = sweep.trials as usize;
-    let sources = load_sources(sweep, plan, dir, &plan.sources_needed(sweep, chunk))?;
-    let initial: Vec<Option<Vec<LearnerWeights>>> = range
-        .clone()
-        .map(|j| {
-            let slot = sweep.slot(j);
-            match (&sweep.points[slot.point].transfer, slot.condition) {
-                (Some(transfer), Some(Condition::Frt)) => {
-                    let source = &sources[&(transfer.source * t + slot.trial as usize)];
-                    experiment::transferred(&transfer.plan, source).map(Some)
+    /// The final weights of every source job of the source chunks `chunks`, by source job index,
+    /// each in its source task's learner order.
+    fn load_sources(&self, chunks: &[usize]) -> Result<BTreeMap<usize, Vec<LearnerWeights>>> {
+        let Self {
+            sweep, plan, dir, ..
+        } = *self;
+        let sources = sweep
+            .experiment
+            .as_ref()
+            .map_or(&[][..], |stage| stage.sources_trained());
+        let t = sweep.trials as usize;
+        let mut weights = BTreeMap::new();
+        for &chunk in chunks {
+            let path = source_path(dir, chunk);
+            let file = WeightFile::load(&path)?;
+            let range = plan.source_chunks[chunk].clone();
+            if file.per_trial.len() != range.len() {
+                return Err(Error::bad_input(
+                    &path,
+                    "schema.trials",
+                    format!(
+                        "holds {} trials, the chunk has {}",
+                        file.per_trial.len(),
+                        range.len()
+                    ),
+                ));
+            }
+            for (i, trial) in range.zip(&file.per_trial) {
+                let task = &sources[i / t];
+                let ordered = task
+                    .learners
+                    .iter()
+                    .map(|l| {
+                        file.learner_index(&l.name)
+                            .map(|index| trial[index].clone())
+                            .ok_or_else(|| {
+                                Error::bad_input(
+                                    &path,
+                                    "schema.learners",
+                                    format!("has no learner `{}`", l.name),
+                                )
+                            })
+                    })
+                    .collect::<Result<_>>()?;
+                weights.insert(i, ordered);
+            }
+        }
+        Ok(weights)
+    }
+
+    /// Trains one chunk in one `train::train` call and writes its rows atomically. An FRT job starts
+    /// from its source trial's weights (read from the source chunk files) mapped by its point's plan.
+    pub fn target_chunk(&self, chunk: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<ChunkRun> {
+        let (sweep, plan, dir) = (self.sweep, self.plan, self.dir);
+        let range = plan.chunks[chunk].clone();
+        let t = sweep.trials as usize;
+        let sources = self.load_sources(&plan.sources_needed(sweep, chunk))?;
+        let initial: Vec<Option<Vec<LearnerWeights>>> = range
+            .clone()
+            .map(|j| {
+                let slot = sweep.slot(j);
+                match (&sweep.points[slot.point].transfer, slot.condition) {
+                    (Some(transfer), Some(Condition::Frt)) => {
+                        let source = &sources[&(transfer.source * t + slot.trial as usize)];
+                        experiment::transferred(&transfer.plan, source).map(Some)
+                    }
+                    _ => Ok(None),
                 }
-                _ => Ok(None),
+            })
+            .collect::<Result<_>>()?;
+        let jobs: Vec<TrialJob> = range
+            .clone()
+            .zip(&initial)
+            .map(|(j, weights)| TrialJob {
+                initial: weights.as_deref(),
+                ..sweep.job(j)
+            })
+            .collect();
+        let training = train::train(&jobs, self.backend, progress)?;
+        let header = sweep_header(sweep);
+        write_atomic(&chunk_path(dir, chunk), |out| {
+            let mut writer = csv::Writer::from_writer(out);
+            writer.write_record(&header)?;
+            for (j, result) in range.clone().zip(&training.results) {
+                let slot = sweep.slot(j);
+                let point = &sweep.points[slot.point];
+                let multi = point.task.learners.len() > 1;
+                let mut prefix = vec![slot.point.to_string()];
+                prefix.extend(point.values.iter().map(value_text));
+                prefix.extend(slot.condition.map(|c| c.name().to_string()));
+                for e in &result.episodes {
+                    let mut row = prefix.clone();
+                    row.extend(episodes::fields(multi, result.trial, e));
+                    writer.write_record(&row)?;
+                }
             }
-        })
-        .collect::<Result<_>>()?;
-    let jobs: Vec<TrialJob> = range
-        .clone()
-        .zip(&initial)
-        .map(|(j, weights)| TrialJob {
-            initial: weights.as_deref(),
-            ..sweep.job(j)
-        })
-        .collect();
-    let training = train::train(&jobs, backend, progress)?;
-    let header = sweep_header(sweep);
-    write_atomic(&chunk_path(dir, chunk), |out| {
-        let mut writer = csv::Writer::from_writer(out);
-        writer.write_record(&header)?;
-        for (j, result) in range.clone().zip(&training.results) {
-            let slot = sweep.slot(j);
-            let point = &sweep.points[slot.point];
-            let multi = point.task.learners.len() > 1;
-            let mut prefix = vec![slot.point.to_string()];
-            prefix.extend(point.values.iter().map(value_text));
-            prefix.extend(slot.condition.map(|c| c.name().to_string()));
-            for e in &result.episodes {
-                let mut row = prefix.clone();
-                row.extend(episodes::fields(multi, result.trial, e));
-                writer.write_record(&row)?;
-            }
-        }
-        writer.flush()
-    })?;
-    Ok(ChunkRun::new(
-        Stage::Target,
-        chunk,
-        &jobs,
-        &training,
-        &|i| {
-            let slot = sweep.slot(range.start + i);
-            let point = describe_point(sweep, slot.point);
-            match slot.condition {
-                Some(c) => format!("{point} ({})", c.name()),
-                None => point,
-            }
-        },
-    ))
-}
-
-/// Runs `chunks` (skipping those already written) one batch each, each after the source chunks
-/// it starts from (skipping those already written); `finished` hears of each.
-pub fn run_chunks(
-    sweep: &Sweep,
-    plan: &Plan,
-    dir: &Path,
-    backend: Backend,
-    chunks: &[usize],
-    progress: &(dyn Fn(u64) + Sync),
-    finished: &mut dyn FnMut(&ChunkRun),
-) -> Result<()> {
-    for &chunk in chunks {
-        if chunk_path(dir, chunk).is_file() {
-            continue;
-        }
-        for source in sources_to_run(sweep, plan, dir, &[chunk]) {
-            let run = run_source_chunk(sweep, plan, source, dir, backend, progress)?;
-            finished(&run);
-        }
-        let run = run_chunk(sweep, plan, chunk, dir, backend, progress)?;
-        finished(&run);
+            writer.flush()
+        })?;
+        Ok(ChunkRun::new(
+            Stage::Target,
+            chunk,
+            &jobs,
+            &training,
+            &|i| {
+                let slot = sweep.slot(range.start + i);
+                let point = describe_point(sweep, slot.point);
+                match slot.condition {
+                    Some(c) => format!("{point} ({})", c.name()),
+                    None => point,
+                }
+            },
+        ))
     }
-    Ok(())
+
+    /// Runs `chunks` (skipping those already written) one batch each, each after the source chunks
+    /// it starts from (skipping those already written); `finished` hears of each.
+    pub fn run(
+        &self,
+        chunks: &[usize],
+        progress: &(dyn Fn(u64) + Sync),
+        finished: &mut dyn FnMut(&ChunkRun),
+    ) -> Result<()> {
+        for &chunk in chunks {
+            if chunk_path(self.dir, chunk).is_file() {
+                continue;
+            }
+            for source in sources_to_run(self.sweep, self.plan, self.dir, &[chunk]) {
+                finished(&self.source_chunk(source, progress)?);
+            }
+            finished(&self.target_chunk(chunk, progress)?);
+        }
+        Ok(())
+    }
 }
 
 /// Everything read back from the chunk files: the header, the rows' bytes (for `episodes.csv`)

@@ -40,7 +40,7 @@ pub mod transfer;
 use std::path::{Path, PathBuf};
 
 pub use best::{Choice, choose, metric_index};
-pub use chunks::{ChunkRun, Stage, chunk_path, finished_chunks, run_chunks};
+pub use chunks::{ChunkRun, Runner, Stage, chunk_path, finished_chunks};
 pub use grid::{cartesian, describe_point, numeric_axis, value_text};
 pub use manifest::{
     Invocation, Manifest, Start, Timing, check_same, first_difference, merge, open_dir,
