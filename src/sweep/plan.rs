@@ -205,7 +205,7 @@ impl Plan {
         if let Some(s) = shard {
             let _ = write!(out, "; shard {s} runs {my_jobs} of them");
         }
-        if let Some(stage) = &sweep.experiment {
+        if let Some(stage) = sweep.experiment.as_ref().filter(|_| self.source_jobs > 0) {
             let sources = stage.sources_trained();
             let _ = write!(
                 out,
@@ -223,7 +223,7 @@ impl Plan {
             self.bytes_per_trial,
             mib(self.bytes_per_trial)
         );
-        if sweep.experiment.is_some() {
+        if self.source_jobs > 0 {
             let _ = write!(
                 out,
                 " (an FRT target trial with its source weights; {} bytes per source trial)",
@@ -253,7 +253,7 @@ impl Plan {
                 String::new()
             }
         );
-        if sweep.experiment.is_some() {
+        if self.source_jobs > 0 {
             let _ = write!(
                 out,
                 " of target trials, {} source batches (a shard trains the source batches its \

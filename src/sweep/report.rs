@@ -275,7 +275,7 @@ pub fn report_markdown(
                 .map(|c| format!("`{}`", c.name()))
                 .collect::<Vec<_>>()
                 .join(", "),
-            stage.sources.len(),
+            stage.sources_trained().len(),
             stage.sources[0].run().episodes
         );
     }
