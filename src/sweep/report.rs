@@ -63,6 +63,19 @@ fn short(name: &str) -> String {
     row.split(" (").next().unwrap_or(row).to_string()
 }
 
+/// A metric's name for a figure title: an experiment metric's row without its parenthesis,
+/// with its condition (or "FRT − scratch"); a task metric's full name.
+fn title_name(sweep: &Sweep, key: &str) -> String {
+    let metric = &sweep.metrics[metric_index(sweep, key)];
+    match &metric.kind {
+        Kind::Transfer { .. } => match metric.name.rsplit_once(", ") {
+            Some((_, suffix)) => format!("{}, {suffix}", short(&metric.name)),
+            None => short(&metric.name),
+        },
+        _ => metric.name.clone(),
+    }
+}
+
 /// The panels of the one-key figure, each (y label, [(series label, metric key)]): a task
 /// sweep's shown metrics one per panel; an experiment sweep's report rows with one line per
 /// condition, then the effects of the best metric's row and the transfer ratio.
@@ -193,7 +206,11 @@ pub fn figures(
                 let file = format!("heatmap_{key}.png");
                 plots::heatmap(
                     &dir.join(&file),
-                    &format!("{}: mean over {} trials", name(key), sweep.trials),
+                    &format!(
+                        "{}: mean over {} trials",
+                        title_name(sweep, key),
+                        sweep.trials
+                    ),
                     (&sweep.keys[1], &xs),
                     (&sweep.keys[0], &ys),
                     &values,
