@@ -324,10 +324,13 @@ impl Sweep {
 
     pub fn slot(&self, j: usize) -> Slot {
         let t = self.trials as usize;
-        let conditions = self.conditions();
+        let count = self.experiment.as_ref().map_or(1, |s| s.conditions.len());
         Slot {
-            point: j / (t * conditions.len()),
-            condition: conditions[(j / t) % conditions.len()],
+            point: j / (t * count),
+            condition: self
+                .experiment
+                .as_ref()
+                .map(|s| s.conditions[(j / t) % count]),
             trial: (j % t) as u32,
         }
     }
