@@ -273,17 +273,18 @@ fn bad_experiment_sweeps_name_file_key_and_allowed_values() {
 #[test]
 fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
     let dir = tempfile::tempdir().unwrap();
-    // 2 source penalties × 3 target penalties × 2 conditions × 2 trials in chunks of 2 jobs: 12
-    // target batches; 2 distinct sources × 2 trials in 2 source batches.
+    // 2 source penalties × 3 target penalties × 2 conditions × 2 trials in chunks of one job:
+    // 24 target batches; 2 distinct sources × 2 trials in 4 source batches. Batches this small
+    // leave the kill below time to land mid-run.
     let path = sweep_file(
         dir.path(),
         "s.toml",
-        "chunk_trials = 2",
+        "chunk_trials = 1",
         "[grid]\n\"source.game.penalty\" = [0.2, 0.4]\n\"target.game.penalty\" = [0.2, 0.6, 1.0]\n\
          [metrics]\nwindow = 5\nsmoothing = 3\nresamples = 200\n",
     );
     let config = path.to_str().unwrap();
-    let common = ["--episodes", "30", "--seed", "3", "--backend", "cpu"];
+    let common = ["--episodes", "40", "--seed", "3", "--backend", "cpu"];
     let whole = dir.path().join("whole");
     let out = sweep(config, &whole, &common);
     assert!(
@@ -291,14 +292,14 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
         "{}",
         text(&out)
     );
-    assert_eq!(chunk_files(&whole).len(), 12);
-    assert!(whole.join("chunks/source-00001.safetensors").is_file());
+    assert_eq!(chunk_files(&whole).len(), 24);
+    assert!(whole.join("chunks/source-00003.safetensors").is_file());
     assert!(whole.join("heatmap_effect_time_to_threshold.png").is_file());
 
     // Kill a sweep once a few target chunks are written, then resume it.
     let killed = dir.path().join("killed");
-    let written = kill_sweep(config, &killed, &common, 3, 12);
-    resume_matches(config, &killed, &common, &written, 12, &whole);
+    let written = kill_sweep(config, &killed, &common, 3, 24);
+    resume_matches(config, &killed, &common, &written, 24, &whole);
     // run.json's wall time and agent-steps are those of both invocations.
     let timing = facl::sweep::Timing::load(&killed).unwrap();
     assert_eq!(timing.invocations.len(), 2);
@@ -309,7 +310,9 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
             .all(|i| i.wall_seconds > 0.0 && i.agent_steps > 0)
     );
     let run: serde_json::Value = serde_json::from_slice(&read(&killed.join("run.json"))).unwrap();
-    assert_eq!(run["wall_seconds"].as_f64(), Some(timing.wall_seconds()));
+    // (serde_json's float parsing may be off in the last bit.)
+    let wall = run["wall_seconds"].as_f64().unwrap();
+    assert!((wall - timing.wall_seconds()).abs() < 1e-9, "{wall}");
     assert_eq!(run["agent_steps"].as_u64(), Some(timing.agent_steps()));
 
     // Three shards, each training the source chunks its target chunks start from, then merge.
