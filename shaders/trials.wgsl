@@ -220,7 +220,14 @@ fn main(
     }
     var live = in_batch && status == STATUS_RUNNING && !paused && record_count < control.record_capacity;
 
-    for (var s = 0u; s < control.steps; s += 1u) {
+    // Steps run in bursts of STEPS_PER_BURST with only the hot path inside; starting an
+    // episode and recording the end of one happen between bursts. A SIMD adapter (lavapipe,
+    // and a GPU within a warp) executes every arm of a divergent branch, so rare work inside
+    // the step loop would cost every step; a trial whose episode ended waits for the burst's
+    // end instead (half a burst per episode on average).
+    var ended = false;
+    var end_outcome = OUTCOME_CAP;
+    for (var s = 0u; s < control.steps; s += STEPS_PER_BURST) {
         // A trial that stopped (finished, diverged, paused) stays stopped until the next
         // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers.
         if !live && !LANES_IN_LOCKSTEP {
@@ -237,95 +244,110 @@ fn main(
                 write_trajectory_point(0u, &bodies);
             }
         }
-
-        // Act: u and V with the current weights, exploration noise, all learners at once.
-        var values: array<f32, LEARNERS>;
-        var noises: array<f32, LEARNERS>;
-        var actions: array<f32, BODIES>;
-        for (var l = 0u; l < LEARNERS; l += 1u) {
-            var x: array<f32, MAX_INPUTS>;
-            if live {
-                x = observe_inputs(observers[l], &bodies, &landmarks);
+        var stepping = live;
+        for (var k = 0u; k < STEPS_PER_BURST; k += 1u) {
+            if (!stepping || s + k >= control.steps) && !LANES_IN_LOCKSTEP {
+                break;
             }
-            let output = act(lane, corner, l, rule_bases[l], x, slots[l], live);
-            let body = observers[l].me;
-            values[l] = output.y;
-            noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
-            actions[body] = output.x + noises[l];
-        }
-        var next: array<Body, BODIES>;
-        advance_bodies(&speeds, &drives, &actions, dt, &bodies, &next);
-        var reward: array<f32, LEARNERS>;
-        rewards(&bodies, &next, &reward);
-        let result = outcome(&next);
-        let terminal = is_terminal(result);
-        if live {
-            step += 1u;
-        }
+            stepping = stepping && s + k < control.steps;
 
-        // Learn: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules.
-        var diverged = false;
-        for (var l = 0u; l < LEARNERS; l += 1u) {
-            var x_next: array<f32, MAX_INPUTS>;
-            if live && !terminal {
-                x_next = observe_inputs(observers[l], &next, &landmarks);
+            // Act: u and V with the current weights, exploration noise, all learners at once.
+            var values: array<f32, LEARNERS>;
+            var noises: array<f32, LEARNERS>;
+            var actions: array<f32, BODIES>;
+            for (var l = 0u; l < LEARNERS; l += 1u) {
+                var x: array<f32, MAX_INPUTS>;
+                if stepping {
+                    x = observe_inputs(observers[l], &bodies, &landmarks);
+                }
+                let output = act(lane, corner, l, rule_bases[l], x, slots[l], stepping);
+                let body = observers[l].me;
+                values[l] = output.y;
+                noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
+                actions[body] = output.x + noises[l];
             }
-            let value_next = next_value(lane, corner, rule_bases[l], x_next, slots[l], live && !terminal);
-            if live && !diverged {
-                let delta = td_error(reward[l], hypers[l].gamma, value_next, values[l]);
-                learn(corner, l, rule_bases[l], rates[l], delta, noises[l], slots[l]);
-                returns[l] += reward[l];
-                let action = actions[observers[l].me];
-                if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
-                    diverged = true;
-                    if corner == 0u {
-                        states[state + S_DIVERGED_LEARNER] = l;
-                        states[state + S_DIVERGED_EPISODE] = episode;
-                        states[state + S_DIVERGED_STEP] = step;
+            var next: array<Body, BODIES>;
+            advance_bodies(&speeds, &drives, &actions, dt, &bodies, &next);
+            var reward: array<f32, LEARNERS>;
+            rewards(&bodies, &next, &reward);
+            let result = outcome(&next);
+            let terminal = is_terminal(result);
+            if stepping {
+                step += 1u;
+            }
+
+            // Learn: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules.
+            var diverged = false;
+            for (var l = 0u; l < LEARNERS; l += 1u) {
+                var x_next: array<f32, MAX_INPUTS>;
+                if stepping && !terminal {
+                    x_next = observe_inputs(observers[l], &next, &landmarks);
+                }
+                let value_next = next_value(lane, corner, rule_bases[l], x_next, slots[l], stepping && !terminal);
+                if stepping && !diverged {
+                    let delta = td_error(reward[l], hypers[l].gamma, value_next, values[l]);
+                    learn(corner, l, rule_bases[l], rates[l], delta, noises[l], slots[l]);
+                    returns[l] += reward[l];
+                    let action = actions[observers[l].me];
+                    if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
+                        diverged = true;
+                        if corner == 0u {
+                            states[state + S_DIVERGED_LEARNER] = l;
+                            states[state + S_DIVERGED_EPISODE] = episode;
+                            states[state + S_DIVERGED_STEP] = step;
+                        }
                     }
                 }
             }
-        }
-        end_step();
+            end_step();
 
-        if live && diverged {
-            status = STATUS_DIVERGED;
-            live = false;
-        } else if live {
-            bodies = next;
-            if recorded && corner == 0u {
-                write_trajectory_point(step, &bodies);
+            if stepping && diverged {
+                status = STATUS_DIVERGED;
+                live = false;
+                stepping = false;
+            } else if stepping {
+                bodies = next;
+                if recorded && corner == 0u {
+                    write_trajectory_point(step, &bodies);
+                }
+                if terminal || step >= max_steps {
+                    ended = true;
+                    end_outcome = select(OUTCOME_CAP, result, terminal);
+                    stepping = false;
+                }
             }
-            if terminal || step >= max_steps {
-                if corner == 0u {
-                    let at = control.records_base + (t * control.record_capacity + record_count) * RECORD_STRIDE;
-                    records[at + R_EPISODE] = episode;
-                    records[at + R_STEPS] = step;
-                    records[at + R_OUTCOME] = select(OUTCOME_CAP, result, terminal);
-                    for (var l = 0u; l < LEARNERS; l += 1u) {
-                        records[at + R_RETURNS + l] = bitcast<u32>(returns[l]);
-                    }
-                    var ends: array<f32, DISTANCES>;
-                    distances(&bodies, &ends);
-                    for (var k = 0u; k < DISTANCES; k += 1u) {
-                        records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
-                    }
-                    for (var b = 0u; b < BODIES; b += 1u) {
-                        records[at + R_BODIES + 3u * b] = bitcast<u32>(bodies[b].x);
-                        records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>(bodies[b].y);
-                        records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>(bodies[b].heading);
-                    }
+        }
+
+        if live && ended {
+            ended = false;
+            if corner == 0u {
+                let at = control.records_base + (t * control.record_capacity + record_count) * RECORD_STRIDE;
+                records[at + R_EPISODE] = episode;
+                records[at + R_STEPS] = step;
+                records[at + R_OUTCOME] = end_outcome;
+                for (var l = 0u; l < LEARNERS; l += 1u) {
+                    records[at + R_RETURNS + l] = bitcast<u32>(returns[l]);
                 }
-                record_count += 1u;
-                episode += 1u;
-                step = 0u;
-                if episode >= episodes {
-                    status = STATUS_FINISHED;
-                    live = false;
-                } else if recorded || record_count >= control.record_capacity {
-                    paused = recorded;
-                    live = false;
+                var ends: array<f32, DISTANCES>;
+                distances(&bodies, &ends);
+                for (var k = 0u; k < DISTANCES; k += 1u) {
+                    records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
                 }
+                for (var b = 0u; b < BODIES; b += 1u) {
+                    records[at + R_BODIES + 3u * b] = bitcast<u32>(bodies[b].x);
+                    records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>(bodies[b].y);
+                    records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>(bodies[b].heading);
+                }
+            }
+            record_count += 1u;
+            episode += 1u;
+            step = 0u;
+            if episode >= episodes {
+                status = STATUS_FINISHED;
+                live = false;
+            } else if recorded || record_count >= control.record_capacity {
+                paused = recorded;
+                live = false;
             }
         }
     }

@@ -29,6 +29,10 @@ const TRIAL_PER_INVOCATION: &str =
 const WEIGHTS_SINGLE: &str = include_str!("../../../shaders/weights/single.wgsl");
 const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 
+/// Steps between the kernel's episode bookkeeping (see `shaders/trials.wgsl`): a trial whose
+/// episode ends waits for the burst's end, so short bursts waste little; the bookkeeping runs
+/// once per burst, so long bursts cost little. Measured on lavapipe (README, Performance).
+const STEPS_PER_BURST: usize = 32;
 /// Words per learner of the structural layout: body, input count, rules, weight offset, inputs.
 const LEARNER_LAYOUT_STRIDE: usize = 4 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
 /// Words per input of the structural layout: MF count, stride, feature, target kind, target.
@@ -204,6 +208,7 @@ impl Shape {
             ("TRIALS_PER_GROUP", trials_per_group),
             ("INPUTS", self.fired_rules.trailing_zeros() as usize),
             ("FIRED_RULES", self.fired_rules),
+            ("STEPS_PER_BURST", STEPS_PER_BURST),
             ("BODIES", self.bodies),
             ("LEARNERS", self.learners),
             ("LANDMARK_SLOTS", self.landmark_slots()),
