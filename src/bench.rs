@@ -16,6 +16,9 @@ use crate::engine::{LearnerWeights, TrialJob, cpu};
 use crate::error::{Error, Result};
 use crate::frt::{FrtOptions, Plan, Search};
 
+/// Fewest episodes per trial of a benchmark point.
+const MIN_EPISODES: u64 = 10;
+
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
     pub tasks: Vec<PathBuf>,
@@ -394,12 +397,14 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             .into_iter()
             .filter(|&t| t as u64 * weight_bytes <= options.memory_budget)
         {
-            // Early episodes run to the step cap often; size the run from the cap.
+            // Early episodes run to the step cap often; size the run from the cap. At least
+            // MIN_EPISODES per trial, so that a point with many trials measures training, not
+            // the first episode's start and its slowest trial's tail.
             let per_episode = trials as u64 * learners as u64 * probe.run().max_steps as u64 / 2;
             let episodes = options
                 .min_agent_steps
                 .div_ceil(per_episode.max(1))
-                .clamp(1, 1000) as u32;
+                .clamp(MIN_EPISODES, 1000) as u32;
             let task = sized(path, trials, episodes)?;
             for engine in &options.paths {
                 let gpu = device(engine);

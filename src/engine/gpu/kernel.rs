@@ -335,7 +335,7 @@ pub fn plan_batches(
     }
     let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
     let max_trials = max_dim * max_dim * trials_per_group;
-    plan::plan(jobs.len(), footprint, binding, max_trials)
+    plan::plan(jobs.len(), footprint, binding, max_trials, gpu.is_cpu())
 }
 
 fn bodies(words: &[f32]) -> Vec<Body> {

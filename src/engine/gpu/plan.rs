@@ -31,12 +31,16 @@ pub struct Plan {
 
 /// Splits `trials` trials into batches. `binding_bytes` is the most one storage binding may
 /// hold (the adapter's limit, or less to force splitting); `max_trials_per_batch` is the most
-/// trials one dispatch can reach (workgroups per dimension² × trials per workgroup).
+/// trials one dispatch can reach (workgroups per dimension² × trials per workgroup). With
+/// `one_weight_binding`, a batch's weights stay in one binding whenever a trial fits one: more
+/// batches instead of the split accessor, whose switch a SIMD software adapter executes in
+/// full (all four bindings' loads) at every access.
 pub fn plan(
     trials: usize,
     footprint: TrialFootprint,
     binding_bytes: u64,
     max_trials_per_batch: usize,
+    one_weight_binding: bool,
 ) -> Result<Plan> {
     // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
     // Even, so that no rule's (actor, critic) pair straddles two bindings.
@@ -52,6 +56,9 @@ pub fn plan(
         )));
     }
     let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
+    if one_weight_binding && footprint.weight_words <= words_per_binding {
+        per_batch = per_batch.min((words_per_binding / footprint.weight_words.max(1)) as usize);
+    }
     if footprint.param_bytes > binding_bytes {
         return Err(Error::Run(format!(
             "one trial's parameters take {} bytes, more than one storage binding of this adapter holds",
@@ -104,7 +111,7 @@ mod tests {
     #[test]
     fn pursuit_1v3_on_lavapipe_fits_fourteen_trials_per_binding() {
         // 2 × 1,176,490 f32 per trial; 128 MiB per binding → 14 trials per binding, 57 in four.
-        let plan = plan(100, footprint(2 * 1_176_490), 128 << 20, usize::MAX).unwrap();
+        let plan = plan(100, footprint(2 * 1_176_490), 128 << 20, usize::MAX, false).unwrap();
         assert_eq!(plan.words_per_binding, 32 << 20);
         assert_eq!(plan.batches, vec![0..57, 57..100]);
         assert_eq!(plan.weight_bindings, 4);
@@ -112,12 +119,12 @@ mod tests {
 
     #[test]
     fn small_bindings_split_into_more_batches_without_losing_trials() {
-        let plan = plan(20, footprint(980), 8_000, usize::MAX).unwrap();
+        let plan = plan(20, footprint(980), 8_000, usize::MAX, false).unwrap();
         // 2,000 words per binding, 8,000 in four: 8 trials by weights, 8 by records.
         assert_eq!(plan.batches, vec![0..8, 8..16, 16..20]);
         assert_eq!(plan.weight_bindings, 4);
         assert_eq!(
-            super::plan(8, footprint(980), 64_000, usize::MAX)
+            super::plan(8, footprint(980), 64_000, usize::MAX, false)
                 .unwrap()
                 .weight_bindings,
             1
@@ -125,7 +132,21 @@ mod tests {
     }
 
     #[test]
+    fn software_adapters_keep_each_batch_in_one_weight_binding() {
+        // Territory 1v2: 2 × 25,000 f32 per trial; 128 MiB per binding → 671 trials per
+        // binding: 1,024 trials run as two single-binding batches instead of one split batch.
+        let split = plan(1024, footprint(50_000), 128 << 20, usize::MAX, false).unwrap();
+        assert_eq!((split.batches.len(), split.weight_bindings), (1, 2));
+        let one = plan(1024, footprint(50_000), 128 << 20, usize::MAX, true).unwrap();
+        assert_eq!(one.batches, vec![0..671, 671..1024]);
+        assert_eq!(one.weight_bindings, 1);
+        // A trial larger than one binding still splits.
+        let big = plan(100, footprint(2 * 1_176_490), 8 << 20, usize::MAX, true).unwrap();
+        assert_eq!(big.weight_bindings, 4);
+    }
+
+    #[test]
     fn a_trial_larger_than_all_weight_bindings_is_an_error() {
-        assert!(plan(1, footprint(10_000), 8_000, usize::MAX).is_err());
+        assert!(plan(1, footprint(10_000), 8_000, usize::MAX, false).is_err());
     }
 }
