@@ -227,6 +227,9 @@ fn main(
     // end instead (half a burst per episode on average).
     var ended = false;
     var end_outcome = OUTCOME_CAP;
+    // Learner, episode and step of a divergence in this dispatch, stored once at its end.
+    var divergence = vec3<u32>(0u);
+    var diverged_now = false;
     for (var s = 0u; s < control.steps; s += STEPS_PER_BURST) {
         // A trial that stopped (finished, diverged, paused) stays stopped until the next
         // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers.
@@ -240,7 +243,7 @@ fn main(
                 rates[l] = episode_rates(hypers[l], episode);
                 returns[l] = 0.0;
             }
-            if recorded && corner == 0u {
+            if TRAJECTORIES && recorded && corner == 0u {
                 write_trajectory_point(0u, &bodies);
             }
         }
@@ -291,11 +294,7 @@ fn main(
                     let action = actions[observers[l].me];
                     if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
                         diverged = true;
-                        if corner == 0u {
-                            states[state + S_DIVERGED_LEARNER] = l;
-                            states[state + S_DIVERGED_EPISODE] = episode;
-                            states[state + S_DIVERGED_STEP] = step;
-                        }
+                        divergence = vec3<u32>(l, episode, step);
                     }
                 }
             }
@@ -303,11 +302,12 @@ fn main(
 
             if stepping && diverged {
                 status = STATUS_DIVERGED;
+                diverged_now = true;
                 live = false;
                 stepping = false;
             } else if stepping {
                 bodies = next;
-                if recorded && corner == 0u {
+                if TRAJECTORIES && recorded && corner == 0u {
                     write_trajectory_point(step, &bodies);
                 }
                 if terminal || step >= max_steps {
@@ -353,6 +353,11 @@ fn main(
     }
 
     if in_batch && corner == 0u {
+        if diverged_now {
+            states[state + S_DIVERGED_LEARNER] = divergence.x;
+            states[state + S_DIVERGED_EPISODE] = divergence.y;
+            states[state + S_DIVERGED_STEP] = divergence.z;
+        }
         states[state + S_EPISODE] = episode;
         states[state + S_STEP] = step;
         states[state + S_STATUS] = status;

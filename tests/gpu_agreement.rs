@@ -64,6 +64,7 @@ fn a_split_run_equals_an_unsplit_one() {
         let jobs = common::jobs(&task, &[]);
         let split = GpuOptions {
             max_binding_bytes: Some(8_000),
+            one_weight_binding: Some(false),
             ..options.clone()
         };
         let plans = gpu::plans(&gpu, &jobs, &split).unwrap();

@@ -2,7 +2,7 @@
 
 mod common;
 
-use facl::engine::gpu::{self, KernelLayout};
+use facl::engine::gpu::{self, KernelLayout, Variant};
 use facl::games::Outcome;
 
 const CONFIGS: [&str; 4] = [
@@ -18,11 +18,22 @@ const CONFIGS: [&str; 4] = [
 fn every_composed_kernel_is_valid_wgsl() {
     for config in CONFIGS {
         let task = common::task(config, 1, 1, 10);
-        for (layout, trials_per_group, split) in KernelLayout::ALL
-            .into_iter()
-            .flat_map(|layout| [(layout, 1, false), (layout, 8, false), (layout, 8, true)])
+        for (layout, trials_per_group, split_weights, trajectories) in
+            KernelLayout::ALL.into_iter().flat_map(|layout| {
+                [
+                    (layout, 1, false, true),
+                    (layout, 8, false, false),
+                    (layout, 8, true, true),
+                ]
+            })
         {
-            let source = gpu::kernel_source(&task, layout, trials_per_group, split);
+            let variant = Variant {
+                layout,
+                trials_per_group,
+                split_weights,
+                trajectories,
+            };
+            let source = gpu::kernel_source(&task, variant);
             let module = naga::front::wgsl::parse_str(&source)
                 .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
             naga::valid::Validator::new(

@@ -12,7 +12,7 @@ use bytemuck::{Pod, Zeroable};
 
 use super::GpuOptions;
 use super::device::Gpu;
-use super::layout::{KernelLayout, Shape};
+use super::layout::{KernelLayout, Shape, Variant};
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -45,20 +45,18 @@ pub struct Kernel {
 }
 
 impl Kernel {
-    pub fn new(
-        gpu: &Gpu,
-        shape: Shape,
-        layout: KernelLayout,
-        trials_per_group: usize,
-        split_weights: bool,
-    ) -> Result<Self> {
-        let source = shape.kernel_source(layout, trials_per_group, split_weights);
+    pub fn new(gpu: &Gpu, shape: Shape, variant: Variant) -> Result<Self> {
+        let source = shape.kernel_source(variant);
         let pipeline = gpu.compute_pipeline("trials", &source, "main")?;
         Ok(Self {
             pipeline,
             shape,
-            trials_per_group,
-            weight_bindings: if split_weights { WEIGHT_BINDINGS } else { 1 },
+            trials_per_group: variant.trials_per_group,
+            weight_bindings: if variant.split_weights {
+                WEIGHT_BINDINGS
+            } else {
+                1
+            },
         })
     }
 
@@ -335,7 +333,14 @@ pub fn plan_batches(
     }
     let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
     let max_trials = max_dim * max_dim * trials_per_group;
-    plan::plan(jobs.len(), footprint, binding, max_trials, gpu.is_cpu())
+    let one_weight_binding = options.one_weight_binding.unwrap_or(gpu.is_cpu());
+    plan::plan(
+        jobs.len(),
+        footprint,
+        binding,
+        max_trials,
+        one_weight_binding,
+    )
 }
 
 fn bodies(words: &[f32]) -> Vec<Body> {

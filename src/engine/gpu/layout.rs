@@ -75,6 +75,18 @@ impl KernelLayout {
     }
 }
 
+/// How one kernel of a shape is compiled: its layout and packing, its weight accessors, and
+/// whether any of its trials records trajectories (without, the per-step trajectory writes are
+/// compiled out; a SIMD software adapter would otherwise execute them, masked, every step).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variant {
+    pub layout: KernelLayout,
+    pub trials_per_group: usize,
+    /// Weights split over four bindings (`shaders/weights/split.wgsl`).
+    pub split_weights: bool,
+    pub trajectories: bool,
+}
+
 /// What a compiled kernel depends on. Jobs whose tasks give equal shapes share one kernel and
 /// one set of buffers; any numeric value (speeds, ranges, rates, rewards) may differ per trial.
 #[derive(Clone, Debug, PartialEq)]
@@ -199,8 +211,13 @@ impl Shape {
         (max_steps as usize + 1) * 3 * self.bodies
     }
 
-    /// The WGSL constants of this shape, layout and workgroup packing.
-    fn header(&self, layout: KernelLayout, trials_per_group: usize) -> String {
+    /// The WGSL constants of this shape and kernel variant.
+    fn header(&self, variant: Variant) -> String {
+        let Variant {
+            layout,
+            trials_per_group,
+            ..
+        } = variant;
         let lanes_per_trial = layout.lanes_per_trial(self.fired_rules);
         let consts = [
             ("WORKGROUP_SIZE", trials_per_group * lanes_per_trial),
@@ -268,6 +285,8 @@ impl Shape {
         // The structure is a constant, not a buffer: the shader compiler then folds every
         // branch on a drive or a feature kind and every loop bound and stride. A software
         // adapter, which cannot know that such a branch is uniform, otherwise runs all its arms.
+        writeln!(header, "const TRAJECTORIES = {};", variant.trajectories)
+            .expect("writing to a String");
         let words: Vec<String> = self.structure.iter().map(|w| format!("{w}u")).collect();
         writeln!(
             header,
@@ -281,21 +300,17 @@ impl Shape {
 
     /// The whole kernel: header, the shared shader files, the game's shader, the kernel, its
     /// layout and the weight accessors (split over four bindings when `split_weights`).
-    pub fn kernel_source(
-        &self,
-        layout: KernelLayout,
-        trials_per_group: usize,
-        split_weights: bool,
-    ) -> String {
-        let mut source = self.header(layout, trials_per_group);
-        let weights = if split_weights {
+    pub fn kernel_source(&self, variant: Variant) -> String {
+        let mut source = self.header(variant);
+        let weights = if variant.split_weights {
             WEIGHTS_SPLIT
         } else {
             WEIGHTS_SINGLE
         };
-        for part in SHADERS
-            .iter()
-            .chain([&self.game_wgsl, &KERNEL, &layout.wgsl(), &weights])
+        for part in
+            SHADERS
+                .iter()
+                .chain([&self.game_wgsl, &KERNEL, &variant.layout.wgsl(), &weights])
         {
             source.push('\n');
             source.push_str(part);

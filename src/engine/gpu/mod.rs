@@ -24,8 +24,8 @@ pub mod plan;
 use std::time::Duration;
 
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
-pub use layout::KernelLayout;
 use layout::Shape;
+pub use layout::{KernelLayout, Variant};
 
 use super::{TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -88,6 +88,10 @@ pub struct GpuOptions {
     pub records_per_drain: u32,
     /// Caps the bytes of one storage binding below the adapter's limit (forces splitting).
     pub max_binding_bytes: Option<u64>,
+    /// Keep each batch's weights in one binding when a trial fits one (more batches instead
+    /// of the split accessor). `None`: on software adapters only, where the split accessor's
+    /// switch runs in full at every access.
+    pub one_weight_binding: Option<bool>,
     /// Longest wait for the device at one drain.
     pub poll_timeout: Duration,
 }
@@ -100,6 +104,7 @@ impl Default for GpuOptions {
             dispatches_per_drain: 4,
             records_per_drain: 16,
             max_binding_bytes: None,
+            one_weight_binding: None,
             poll_timeout: Duration::from_secs(600),
         }
     }
@@ -181,8 +186,13 @@ pub fn run_on(
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
         let (layout, trials_per_group) = packing(gpu, options, &shape, members.len())?;
         let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
-        let split_weights = plan.weight_bindings > 1;
-        let kernel = kernel::Kernel::new(gpu, shape, layout, trials_per_group, split_weights)?;
+        let variant = Variant {
+            layout,
+            trials_per_group,
+            split_weights: plan.weight_bindings > 1,
+            trajectories: group_jobs.iter().any(|job| !job.record.is_empty()),
+        };
+        let kernel = kernel::Kernel::new(gpu, shape, variant)?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
         for (i, result) in members.into_iter().zip(group_results) {
             results[i] = Some(result);
@@ -195,13 +205,8 @@ pub fn run_on(
 }
 
 /// The composed kernel source for a task, as the engine would compile it (for validation).
-pub fn kernel_source(
-    task: &crate::config::Task,
-    layout: KernelLayout,
-    trials_per_group: usize,
-    split_weights: bool,
-) -> String {
-    Shape::of(task).kernel_source(layout, trials_per_group, split_weights)
+pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
+    Shape::of(task).kernel_source(variant)
 }
 
 impl GpuOptions {
