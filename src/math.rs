@@ -1,12 +1,13 @@
 //! The transcendental functions of the game step and the noise, as short polynomials that the
 //! CPU engine and the GPU kernel evaluate identically. Twin: `shaders/math.wgsl`.
 //!
-//! Why not the platform's: `libm` and each GPU driver round differently (so a trial's result
-//! would depend on the machine) and a `libm` call costs several times these inlined
-//! polynomials, which made sin/cos, atan2 and ln a fifth of a CPU step. The polynomials are
-//! Cephes' single-precision minimax fits (Moshier, "Methods and Programs for Mathematical
-//! Functions", 1989), within 1e-7 (3e-7 for angles near ±π, one unit in the last place) on the ranges used here; the tests bound their
-//! error against the f64 functions.
+//! Why not the platform's: each `libm` and each GPU driver rounds differently, so a trial's
+//! result would depend on the machine and the two engines would drift apart; with these, they
+//! compute the same values (up to a driver's fused multiply-adds). They cost about what glibc's
+//! do on the CPU (`cargo bench`, game step). The polynomials are Cephes' single-precision
+//! minimax fits (Moshier, "Methods and Programs for Mathematical Functions", 1989), within 1e-7
+//! (3e-7, one unit in the last place, for angles near ±π) on the ranges used here; the tests
+//! bound their error against the f64 functions.
 
 use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 

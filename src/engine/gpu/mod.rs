@@ -11,7 +11,7 @@
 //! same shader functions and share all host code.
 //!
 //! Agreement with the CPU path (tests `gpu_*`, on lavapipe, both layouts): the random stream is
-//! bit-exact (Gaussians within 5e-5, through the GPU's log/cos); one step's fired rules are exact and its
+//! bit-exact (Gaussians within 2e-6: shared polynomials, a driver may fuse multiply-adds); one step's fired rules are exact and its
 //! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
 //! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
 //! divergence stops a trial at the same learner, episode and step.
