@@ -53,9 +53,10 @@ fn polar_angle(x: f32, y: f32) -> f32 {
 // in m − 1.
 fn ln(x: f32) -> f32 {
     let bits = bitcast<u32>(x);
-    let below = bitcast<f32>((bits & 0x807fffffu) | 0x3f000000u) < 0.70710677;
-    let e = i32((bits >> 23u) & 0xffu) - select(126, 127, below);
+    let exponent = i32((bits >> 23u) & 0xffu) - 126;
     let mantissa = bitcast<f32>((bits & 0x807fffffu) | 0x3f000000u);
+    let below = mantissa < 0.70710677;
+    let e = select(exponent, exponent - 1, below);
     let m = select(mantissa - 1.0, mantissa + mantissa - 1.0, below);
     let z = m * m;
     let y = ((((((((7.0376836e-2 * m - 1.151461e-1) * m + 1.1676999e-1) * m - 1.2420141e-1) * m + 1.4249323e-1) * m - 1.6668058e-1) * m + 2.0000714e-1) * m - 2.4999994e-1) * m + 3.333333e-1) * m * z;

@@ -1,7 +1,6 @@
 // Bodies on the plane with unicycle kinematics (eq. 33) and the observation features, the twin of
 // `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS.
 
-
 struct Body {
     x: f32,
     y: f32,
@@ -45,6 +44,18 @@ fn distance(a: Body, b: Body) -> f32 {
 
 fn line_of_sight(viewer: Body, x: f32, y: f32) -> f32 {
     return polar_angle(x - viewer.x, y - viewer.y);
+}
+
+// A body at `start` displaced by `spread` times the episode's start jitter, with `heading`.
+fn jittered_start(start: vec2<f32>, heading: f32, spread: f32, jitter: vec2<f32>) -> Body {
+    return Body(start.x + spread * jitter.x, start.y + spread * jitter.y, heading);
+}
+
+// A jittered start whose heading points at `target`.
+fn start_facing(start: vec2<f32>, spread: f32, jitter: vec2<f32>, target: Body) -> Body {
+    var body = jittered_start(start, 0.0, spread, jitter);
+    body.heading = line_of_sight(body, target.x, target.y);
+    return body;
 }
 
 fn target_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {

@@ -12,19 +12,12 @@ const PURSUIT_PURSUER_STARTS: u32 = 7u;
 
 fn start(stream: TrialStream, episode: u32, bodies: ptr<function, array<Body, BODIES>>) {
     let spread = game_param(PURSUIT_START_JITTER);
-    let evader_jitter = jitter(stream, EVADER, episode);
-    (*bodies)[EVADER] = Body(
-        game_param(PURSUIT_EVADER_START) + spread * evader_jitter.x,
-        game_param(PURSUIT_EVADER_START + 1u) + spread * evader_jitter.y,
-        game_param(PURSUIT_EVADER_START + 2u),
-    );
-    let evader = (*bodies)[EVADER];
+    let at = PURSUIT_EVADER_START;
+    let evader = jittered_start(vec2<f32>(game_param(at), game_param(at + 1u)), game_param(at + 2u), spread, jitter(stream, EVADER, episode));
+    (*bodies)[EVADER] = evader;
     for (var b = 1u; b < BODIES; b += 1u) {
-        let j = jitter(stream, b, episode);
-        let at = PURSUIT_PURSUER_STARTS + 2u * (b - 1u);
-        var pursuer = Body(game_param(at) + spread * j.x, game_param(at + 1u) + spread * j.y, 0.0);
-        pursuer.heading = line_of_sight(pursuer, evader.x, evader.y);
-        (*bodies)[b] = pursuer;
+        let start = PURSUIT_PURSUER_STARTS + 2u * (b - 1u);
+        (*bodies)[b] = start_facing(vec2<f32>(game_param(start), game_param(start + 1u)), spread, jitter(stream, b, episode), evader);
     }
 }
 

@@ -25,20 +25,13 @@ fn to_territory(body: Body) -> f32 {
 
 fn start(stream: TrialStream, episode: u32, bodies: ptr<function, array<Body, BODIES>>) {
     let spread = game_param(TERRITORY_START_JITTER);
-    let invader_jitter = jitter(stream, INVADER, episode);
-    (*bodies)[INVADER] = Body(
-        game_param(TERRITORY_INVADER_START) + spread * invader_jitter.x,
-        game_param(TERRITORY_INVADER_START + 1u) + spread * invader_jitter.y,
-        0.0,
-    );
-    let invader = (*bodies)[INVADER];
+    let at = TERRITORY_INVADER_START;
+    let invader = jittered_start(vec2<f32>(game_param(at), game_param(at + 1u)), 0.0, spread, jitter(stream, INVADER, episode));
     for (var g = 1u; g < BODIES; g += 1u) {
-        let j = jitter(stream, g, episode);
-        let at = TERRITORY_GUARD_STARTS + 2u * (g - 1u);
-        var guard = Body(game_param(at) + spread * j.x, game_param(at + 1u) + spread * j.y, 0.0);
-        guard.heading = line_of_sight(guard, invader.x, invader.y);
-        (*bodies)[g] = guard;
+        let start = TERRITORY_GUARD_STARTS + 2u * (g - 1u);
+        (*bodies)[g] = start_facing(vec2<f32>(game_param(start), game_param(start + 1u)), spread, jitter(stream, g, episode), invader);
     }
+    (*bodies)[INVADER] = invader;
     let first_guard = (*bodies)[1];
     (*bodies)[INVADER].heading = line_of_sight(invader, first_guard.x, first_guard.y);
 }

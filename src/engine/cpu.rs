@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 
 use super::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
-use crate::config::{RunSection, Task};
+use crate::config::Task;
 use crate::facl::{self, Rates};
 use crate::fuzzy::{self, Consequents, FiredRules};
 use crate::games::{self, Body, Game, Outcome};
@@ -89,7 +89,6 @@ struct Trial<'a> {
     job: &'a TrialJob<'a>,
     task: &'a Task,
     game: &'a dyn Game,
-    run: &'a RunSection,
     stream: TrialStream,
     learners: Vec<LearnerState>,
     bodies: Vec<Body>,
@@ -133,7 +132,6 @@ impl<'a> Trial<'a> {
             job,
             task,
             game,
-            run,
             stream: TrialStream {
                 key: noise::seed_key(run.seed),
                 trial: job.trial,
@@ -208,7 +206,7 @@ impl<'a> Trial<'a> {
             self.game.bodies(),
             &self.task.drives,
             &self.actions,
-            self.run.dt,
+            self.task.run().dt,
             &self.bodies,
             &mut self.next,
         );
@@ -272,13 +270,13 @@ impl<'a> Trial<'a> {
         if let Some(t) = self.trajectory.as_mut() {
             t.push(self.bodies.clone());
         }
-        if self.outcome == Outcome::Running && self.steps < self.run.max_steps {
+        if self.outcome == Outcome::Running && self.steps < self.task.run().max_steps {
             return true;
         }
         self.record_episode();
         progress(1);
         self.episode += 1;
-        if self.episode == self.run.episodes {
+        if self.episode == self.task.run().episodes {
             return false;
         }
         self.start_episode();

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Body, BodySpec, Game, Outcome, Role, distance, line_of_sight};
+use super::{Body, BodySpec, Game, Outcome, Role, distance, jittered_start, start_facing};
 use crate::config::check;
 use crate::error::KeyError;
 
@@ -100,21 +100,10 @@ impl Game for Pursuit {
     fn start(&self, jitter: &mut dyn FnMut(usize) -> [f32; 2], bodies: &mut [Body]) {
         let p = &self.params;
         let [x, y, heading] = p.evader_start;
-        let [jx, jy] = jitter(EVADER);
-        bodies[EVADER] = Body {
-            x: x + p.start_jitter * jx,
-            y: y + p.start_jitter * jy,
-            heading,
-        };
-        for (b, start) in self.pursuers().zip(&p.pursuer_starts) {
-            let [jx, jy] = jitter(b);
-            let mut pursuer = Body {
-                x: start[0] + p.start_jitter * jx,
-                y: start[1] + p.start_jitter * jy,
-                heading: 0.0,
-            };
-            pursuer.heading = line_of_sight(&pursuer, bodies[EVADER].x, bodies[EVADER].y);
-            bodies[b] = pursuer;
+        let evader = jittered_start([x, y], heading, p.start_jitter, jitter(EVADER));
+        bodies[EVADER] = evader;
+        for (b, &start) in self.pursuers().zip(&p.pursuer_starts) {
+            bodies[b] = start_facing(start, p.start_jitter, jitter(b), &evader);
         }
     }
 

@@ -4,7 +4,10 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use super::{Body, BodySpec, Game, Landmark, Outcome, Role, distance, line_of_sight};
+use super::{
+    Body, BodySpec, Game, Landmark, Outcome, Role, distance, jittered_start, line_of_sight,
+    start_facing,
+};
 use crate::config::check;
 use crate::error::KeyError;
 
@@ -142,21 +145,11 @@ impl Game for Territory {
     /// Headings start toward the opponent: the invader toward guard 1, each guard toward the invader.
     fn start(&self, jitter: &mut dyn FnMut(usize) -> [f32; 2], bodies: &mut [Body]) {
         let p = &self.params;
-        let [jx, jy] = jitter(INVADER);
-        bodies[INVADER] = Body {
-            x: p.invader_start[0] + p.start_jitter * jx,
-            y: p.invader_start[1] + p.start_jitter * jy,
-            heading: 0.0,
-        };
-        for (b, start) in self.guards().zip(&p.guard_starts) {
-            let [jx, jy] = jitter(b);
-            bodies[b] = Body {
-                x: start[0] + p.start_jitter * jx,
-                y: start[1] + p.start_jitter * jy,
-                heading: 0.0,
-            };
-            bodies[b].heading = line_of_sight(&bodies[b], bodies[INVADER].x, bodies[INVADER].y);
+        let invader = jittered_start(p.invader_start, 0.0, p.start_jitter, jitter(INVADER));
+        for (b, &start) in self.guards().zip(&p.guard_starts) {
+            bodies[b] = start_facing(start, p.start_jitter, jitter(b), &invader);
         }
+        bodies[INVADER] = invader;
         bodies[INVADER].heading = line_of_sight(&bodies[INVADER], bodies[1].x, bodies[1].y);
     }
 

@@ -87,18 +87,7 @@ pub fn run_probe(
             })
         })
         .collect();
-    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("probe"),
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect::<Vec<_>>(),
-    });
+    let bind_group = gpu.bind_buffers("probe", &pipeline, &buffers.iter().collect::<Vec<_>>());
     let staging: Vec<wgpu::Buffer> = buffers[inputs.len()..]
         .iter()
         .map(|b| {

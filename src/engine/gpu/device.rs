@@ -222,6 +222,28 @@ impl Gpu {
         self.report.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
     }
 
+    /// A bind group for group 0 of `pipeline`: `buffers` at bindings 0, 1, … in order.
+    pub fn bind_buffers(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        })
+    }
+
     /// The compute pipeline of `source` (compiled once per source and entry point), turning
     /// WGSL and validation errors into `Error::Run`.
     pub fn compute_pipeline(

@@ -166,18 +166,7 @@ impl Kernel {
         .into_iter()
         .chain(&weight_buffers)
         .collect();
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("trials"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &bindings
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect::<Vec<_>>(),
-        });
+        let bind_group = gpu.bind_buffers("trials", &self.pipeline, &bindings);
         let groups = trials.div_ceil(self.trials_per_group);
         let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
         let (groups_x, groups_y) = (groups.min(max_dim), groups.div_ceil(max_dim));
