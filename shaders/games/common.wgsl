@@ -47,14 +47,14 @@ fn line_of_sight(viewer: Body, x: f32, y: f32) -> f32 {
 }
 
 // A body at `start` displaced by `spread` times the episode's start jitter, with `heading`.
-fn jittered_start(start: vec2<f32>, heading: f32, spread: f32, jitter: vec2<f32>) -> Body {
-    return Body(start.x + spread * jitter.x, start.y + spread * jitter.y, heading);
+fn jittered_start(start: vec2<f32>, heading: f32, spread: f32, draws: vec2<f32>) -> Body {
+    return Body(start.x + spread * draws.x, start.y + spread * draws.y, heading);
 }
 
-// A jittered start whose heading points at `target`.
-fn start_facing(start: vec2<f32>, spread: f32, jitter: vec2<f32>, target: Body) -> Body {
-    var body = jittered_start(start, 0.0, spread, jitter);
-    body.heading = line_of_sight(body, target.x, target.y);
+// A jittered start whose heading points at `toward`.
+fn start_facing(start: vec2<f32>, spread: f32, draws: vec2<f32>, toward: Body) -> Body {
+    var body = jittered_start(start, 0.0, spread, draws);
+    body.heading = line_of_sight(body, toward.x, toward.y);
     return body;
 }
 

@@ -192,20 +192,20 @@ pub fn line_of_sight(from: &Body, x: f32, y: f32) -> f32 {
     math::polar_angle(x - from.x, y - from.y)
 }
 
-/// A body at `start` displaced by `spread` times the episode's start jitter (two uniform draws in
-/// [−1, 1)), with `heading`.
-pub fn jittered_start(start: [f32; 2], heading: f32, spread: f32, jitter: [f32; 2]) -> Body {
+/// A body at `start` displaced by `spread` times the episode's start jitter `draws` (two uniform
+/// draws in [−1, 1)), with `heading`.
+pub fn jittered_start(start: [f32; 2], heading: f32, spread: f32, draws: [f32; 2]) -> Body {
     Body {
-        x: start[0] + spread * jitter[0],
-        y: start[1] + spread * jitter[1],
+        x: start[0] + spread * draws[0],
+        y: start[1] + spread * draws[1],
         heading,
     }
 }
 
-/// A jittered start whose heading points at `target`.
-pub fn start_facing(start: [f32; 2], spread: f32, jitter: [f32; 2], target: &Body) -> Body {
-    let mut body = jittered_start(start, 0.0, spread, jitter);
-    body.heading = line_of_sight(&body, target.x, target.y);
+/// A jittered start whose heading points at `toward`.
+pub fn start_facing(start: [f32; 2], spread: f32, draws: [f32; 2], toward: &Body) -> Body {
+    let mut body = jittered_start(start, 0.0, spread, draws);
+    body.heading = line_of_sight(&body, toward.x, toward.y);
     body
 }
 
