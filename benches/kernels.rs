@@ -9,7 +9,7 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use facl::config::Task;
-use facl::facl::{Hyper, episode_rates, update};
+use facl::facl::{Hyper, episode_rates, td_steps, update};
 use facl::fuzzy::{self, Consequents, FiredRules};
 use facl::games::{self, Body};
 use facl::noise;
@@ -54,11 +54,19 @@ fn kernels(c: &mut Criterion) {
             b.iter(|| fuzzy::evaluate(black_box(&fired), &rules))
         });
         c.bench_function(&format!("{name}/update"), |b| {
-            b.iter(|| update(black_box(&fired), &rates, 1e-3, 0.5, &mut rules))
+            b.iter(|| {
+                update(
+                    black_box(&fired),
+                    &[td_steps(&rates, 1e-3, 0.5)],
+                    &mut rules,
+                )
+            })
         });
         let game = t.game.as_game();
         let mut bodies = vec![Body::default(); game.bodies().len()];
         game.start(&mut |_| [0.0, 0.0], &mut bodies);
+        let lanes = games::single_lane(&bodies);
+        let mut next_lanes = lanes.clone();
         let mut next = bodies.clone();
         let actions = vec![0.3; bodies.len()];
         let mut rewards = vec![0.0; t.learners.len()];
@@ -69,9 +77,10 @@ fn kernels(c: &mut Criterion) {
                     &t.drives,
                     black_box(&actions),
                     0.1,
-                    &bodies,
-                    &mut next,
+                    &lanes,
+                    &mut next_lanes,
                 );
+                games::lane_bodies(&next_lanes, 0, &mut next);
                 game.rewards(&bodies, &next, &mut rewards);
                 game.outcome(&next)
             })

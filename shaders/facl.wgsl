@@ -1,7 +1,7 @@
 // Fuzzy Actor-Critic Learning (Algorithm 1, eqs. 2, 8, 12) and the per-episode decay, the twin
-// of `src/facl.rs`. `update_rule` is one rule of Rust's `update` loop; a kernel layout calls it
-// for each fired rule an invocation holds. Needs `consequents_load` and `consequents_store` from
-// the composition (shaders/weights/*.wgsl).
+// of `src/facl.rs`. `update_rule` is one rule of one lane of Rust's `update` loop; a kernel layout
+// calls it for each fired rule an invocation holds. Needs `consequents_load` and `consequents_store`
+// from the composition (shaders/weights/*.wgsl).
 
 struct Hyper {
     alpha0: f32,
@@ -50,16 +50,19 @@ fn td_error(reward: f32, gamma: f32, next_value: f32, value: f32) -> f32 {
     return reward + gamma * next_value - value;
 }
 
-// The updated (actor, critic) consequents of one fired rule: w += β δ ε Φ (eq. 8),
-// ζ += α δ Φ (eq. 12). `noise` is ε = a_t − u_t.
-fn update(fired: FiredRule, rates: Rates, delta: f32, noise: f32, consequents: vec2<f32>) -> vec2<f32> {
-    let critic_step = rates.alpha * delta;
-    let actor_step = rates.beta * delta * noise;
-    return vec2<f32>(consequents.x + actor_step * fired.strength, consequents.y + critic_step * fired.strength);
+// The steps of the actor (eq. 8) and critic (eq. 12) updates before the firing strength:
+// (β δ ε, α δ), with `noise` the exploration term ε = a_t − u_t.
+fn td_steps(rates: Rates, delta: f32, noise: f32) -> vec2<f32> {
+    return vec2<f32>(rates.beta * delta * noise, rates.alpha * delta);
+}
+
+// The updated (actor, critic) consequents of one fired rule: k += steps · Φ.
+fn update(fired: FiredRule, steps: vec2<f32>, consequents: vec2<f32>) -> vec2<f32> {
+    return consequents + steps * fired.strength;
 }
 
 // Updates one fired rule of a controller whose rules start at weight slot `rules_at`.
-fn update_rule(fired: FiredRule, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+fn update_rule(fired: FiredRule, steps: vec2<f32>, rules_at: u32) {
     let slot = rules_at + fired.index;
-    consequents_store(slot, update(fired, rates, delta, noise, consequents_load(slot)));
+    consequents_store(slot, update(fired, steps, consequents_load(slot)));
 }

@@ -52,24 +52,38 @@ pub fn episode_rates(hyper: &Hyper, episode: u32) -> Rates {
 
 /// TD error (eq. 2). `next_value` is 0 on a terminal transition (escape, capture, reach); the
 /// step cap is a truncation and bootstraps from `V(x_{t+1})`.
+#[inline]
 pub fn td_error(reward: f32, gamma: f32, next_value: f32, value: f32) -> f32 {
     reward + gamma * next_value - value
 }
 
-/// Critic (eq. 12) and actor (eq. 8) updates on the fired rules of `x_t` only.
-/// `noise` is the exploration term `ε = a_t − u_t`.
-pub fn update(
-    fired: &FiredRules,
-    rates: &Rates,
-    delta: f32,
-    noise: f32,
+/// The steps of the critic (eq. 12) and actor (eq. 8) updates before the firing strength:
+/// `α δ` and `β δ ε`, with `noise` the exploration term `ε = a_t − u_t`.
+#[inline]
+pub fn td_steps(rates: &Rates, delta: f32, noise: f32) -> Consequents {
+    Consequents {
+        actor: rates.beta * delta * noise,
+        critic: rates.alpha * delta,
+    }
+}
+
+/// Critic and actor updates on the fired rules of `x_t` only, in each lane: rule `k` moves by
+/// `steps · Φ_k`. `rules` holds the lanes' rule tables one after another
+/// (`fuzzy::lane_rules`); the fired rules of one lane are distinct, so no update is lost.
+#[inline]
+pub fn update<const W: usize>(
+    fired: &FiredRules<W>,
+    steps: &[Consequents; W],
     rules: &mut [Consequents],
 ) {
-    let critic_step = rates.alpha * delta;
-    let actor_step = rates.beta * delta * noise;
-    for (&l, &phi) in fired.index.iter().zip(&fired.strength) {
-        let k = &mut rules[l as usize];
-        k.actor += actor_step * phi;
-        k.critic += critic_step * phi;
+    let per_lane = rules.len() / W;
+    let (index, _) = fired.index.as_chunks::<W>();
+    let (strength, _) = fired.strength.as_chunks::<W>();
+    for (index, strength) in index.iter().zip(strength) {
+        for l in 0..W {
+            let k = &mut rules[l * per_lane + index[l] as usize];
+            k.actor += steps[l].actor * strength[l];
+            k.critic += steps[l].critic * strength[l];
+        }
     }
 }

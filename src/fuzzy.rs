@@ -91,6 +91,7 @@ impl RuleBase {
 
 /// Lower MF index and the degree of the upper MF for one clamped input.
 /// Degrees: MF `lower` has `1 − upper_degree`, MF `lower + 1` has `upper_degree`.
+#[inline]
 pub fn membership(input: &InputGrid, x: f32) -> (u32, f32) {
     // In units of the MF spacing, with one division (not two through `spacing`).
     let t =
@@ -100,17 +101,27 @@ pub fn membership(input: &InputGrid, x: f32) -> (u32, f32) {
     (lower, (t - lower as f32).clamp(0.0, 1.0))
 }
 
-/// The `2^n` fired rules of one state: rule indices and firing strengths (eq. 5).
+/// The `2^n` fired rules of one state in each of `W` lanes (trials stepped together by the CPU
+/// engine): rule indices and firing strengths (eq. 5), corner-major and lane-minor, so corner
+/// `c` of lane `l` is at `c·W + l` and with one lane (`FiredRules` alone) at `c`.
 /// Allocated once per controller and refilled every step.
 #[derive(Clone, Debug)]
-pub struct FiredRules {
+pub struct FiredRules<const W: usize = 1> {
     pub index: Vec<u32>,
     pub strength: Vec<f32>,
 }
 
 impl FiredRules {
+    /// The fired rules of one state.
     pub fn for_rule_base(rule_base: &RuleBase) -> Self {
-        let count = rule_base.fired_count();
+        Self::for_lanes(rule_base)
+    }
+}
+
+impl<const W: usize> FiredRules<W> {
+    /// The fired rules of `W` states, one per lane.
+    pub fn for_lanes(rule_base: &RuleBase) -> Self {
+        let count = rule_base.fired_count() * W;
         Self {
             index: vec![0; count],
             strength: vec![0.0; count],
@@ -118,33 +129,49 @@ impl FiredRules {
     }
 }
 
-/// Fills `fired` for state `x`: corner `c` of the 2^n hypercube takes the upper MF of input `i`
-/// when bit `n − 1 − i` of `c` is set, so consecutive corners differ in the last (fastest) input.
+/// Fills `fired` for the states `x` (input `i` of lane `l` at `x[i·W + l]`): corner `c` of the
+/// 2^n hypercube takes the upper MF of input `i` when bit `n − 1 − i` of `c` is set, so
+/// consecutive corners differ in the last (fastest) input.
 ///
 /// The corners are built by doubling, last input first: the block filled so far is copied into
-/// the next block with the input's upper MF (2^(n+1) operations instead of n·2^n, and a loop
-/// without bounds checks that the compiler vectorises). Each strength is the product
-/// `1·μ_{n−1}·…·μ_1·μ_0`, the order of `corner_rule` in `shaders/fuzzy.wgsl`, so both engines
-/// agree bit for bit.
-pub fn fire(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRules) {
-    fired.index[0] = 0;
-    fired.strength[0] = 1.0;
+/// the next block with the input's upper MF (2^(n+1) operations instead of n·2^n). Each strength
+/// is the product `1·μ_{n−1}·…·μ_1·μ_0`, the order of `corner_rule` in `shaders/fuzzy.wgsl`, so
+/// both engines agree bit for bit. Every loop runs over the lanes innermost, on local copies,
+/// which the compiler turns into SIMD.
+#[inline]
+pub fn fire<const W: usize>(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRules<W>) {
+    let (x, _) = x.as_chunks::<W>();
+    let (index, _) = fired.index.as_chunks_mut::<W>();
+    let (strength, _) = fired.strength.as_chunks_mut::<W>();
+    index[0] = [0; W];
+    strength[0] = [1.0; W];
     let mut filled = 1;
     let inputs = rule_base.inputs.iter().zip(&rule_base.strides).zip(x);
-    for ((input, &stride), &x) in inputs.rev() {
-        let (lower, upper_degree) = membership(input, x);
-        let base = lower * stride;
-        let (low_index, high_index) = fired.index[..2 * filled].split_at_mut(filled);
-        let (low_strength, high_strength) = fired.strength[..2 * filled].split_at_mut(filled);
+    for ((input, &stride), x) in inputs.rev() {
+        let mut base = [0u32; W];
+        let mut upper_degree = [0f32; W];
+        for l in 0..W {
+            let (lower, degree) = membership(input, x[l]);
+            base[l] = lower * stride;
+            upper_degree[l] = degree;
+        }
+        let (low_index, high_index) = index[..2 * filled].split_at_mut(filled);
+        let (low_strength, high_strength) = strength[..2 * filled].split_at_mut(filled);
         let corners = low_index
             .iter_mut()
             .zip(high_index)
             .zip(low_strength.iter_mut().zip(high_strength));
         for ((low_i, high_i), (low_s, high_s)) in corners {
-            *high_i = *low_i + base + stride;
-            *low_i += base;
-            *high_s = *low_s * upper_degree;
-            *low_s *= 1.0 - upper_degree;
+            let (i, s) = (*low_i, *low_s);
+            let (mut low, mut high) = ([0u32; W], [0u32; W]);
+            let (mut low_mu, mut high_mu) = ([0f32; W], [0f32; W]);
+            for l in 0..W {
+                low[l] = i[l] + base[l];
+                high[l] = low[l] + stride;
+                low_mu[l] = s[l] * (1.0 - upper_degree[l]);
+                high_mu[l] = s[l] * upper_degree[l];
+            }
+            (*low_i, *high_i, *low_s, *high_s) = (low, high, low_mu, high_mu);
         }
         filled *= 2;
     }
@@ -160,24 +187,57 @@ pub struct Consequents {
     pub critic: f32,
 }
 
-/// Outputs `Σ Φ_l k_l` of both controllers over the fired rules: the action `u` (eq. 3) in
-/// `.actor` and the value `V` (eq. 9) in `.critic`.
-pub fn evaluate(fired: &FiredRules, rules: &[Consequents]) -> Consequents {
-    let mut sum = Consequents::default();
-    for (&l, &phi) in fired.index.iter().zip(&fired.strength) {
-        let k = rules[l as usize];
-        sum.actor += phi * k.actor;
-        sum.critic += phi * k.critic;
+/// The rule table of lane `l` of `W` lanes whose tables lie one after another in `rules`.
+#[inline]
+pub fn lane_rules<const W: usize>(rules: &[Consequents], l: usize) -> &[Consequents] {
+    let per_lane = rules.len() / W;
+    &rules[l * per_lane..(l + 1) * per_lane]
+}
+
+/// The consequents of each lane's fired rule, gathered from the lanes' tables in `rules` (one
+/// after another, `lane_rules`).
+#[inline]
+fn gather<const W: usize>(rules: &[Consequents], index: &[u32; W]) -> [Consequents; W] {
+    let per_lane = rules.len() / W;
+    let mut k = [Consequents::default(); W];
+    for l in 0..W {
+        k[l] = rules[l * per_lane + index[l] as usize];
     }
-    sum
+    k
+}
+
+/// Outputs `Σ Φ_l k_l` of both controllers over the fired rules of each lane: the action `u`
+/// (eq. 3) in `.actor` and the value `V` (eq. 9) in `.critic`. `rules` holds the lanes' rule
+/// tables one after another (`lane_rules`).
+#[inline]
+pub fn evaluate<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [Consequents; W] {
+    let (index, _) = fired.index.as_chunks::<W>();
+    let (strength, _) = fired.strength.as_chunks::<W>();
+    let (mut actor, mut critic) = ([0f32; W], [0f32; W]);
+    for (index, strength) in index.iter().zip(strength) {
+        let k = gather(rules, index);
+        for l in 0..W {
+            actor[l] += strength[l] * k[l].actor;
+            critic[l] += strength[l] * k[l].critic;
+        }
+    }
+    std::array::from_fn(|l| Consequents {
+        actor: actor[l],
+        critic: critic[l],
+    })
 }
 
 /// The critic's output alone (the value of the next state in the TD error).
-pub fn evaluate_critic(fired: &FiredRules, rules: &[Consequents]) -> f32 {
-    fired
-        .index
-        .iter()
-        .zip(&fired.strength)
-        .map(|(&l, &phi)| phi * rules[l as usize].critic)
-        .sum()
+#[inline]
+pub fn evaluate_critic<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [f32; W] {
+    let (index, _) = fired.index.as_chunks::<W>();
+    let (strength, _) = fired.strength.as_chunks::<W>();
+    let mut critic = [0f32; W];
+    for (index, strength) in index.iter().zip(strength) {
+        let k = gather(rules, index);
+        for l in 0..W {
+            critic[l] += strength[l] * k[l].critic;
+        }
+    }
+    critic
 }

@@ -16,12 +16,14 @@ const TAN_PI_8: f32 = 0.414_213_57;
 
 /// Rounds to the nearest integer, halves away from zero, by truncation (a plain conversion on
 /// every target; `f32::round` is a library call without SSE4.1).
+#[inline]
 fn round_to_int(x: f32) -> i32 {
     (x + 0.5f32.copysign(x)) as i32
 }
 
 /// The largest integer not above `x` (WGSL's `floor`; `f32::floor` is a library call without
 /// SSE4.1). From 2^23 on every f32 is an integer; NaN and ±∞ pass through, as in `floor`.
+#[inline]
 pub fn floor(x: f32) -> f32 {
     if x.is_nan() || x.abs() >= 8_388_608.0 {
         return x;
@@ -36,6 +38,7 @@ pub fn floor(x: f32) -> f32 {
 
 /// `(sin x, cos x)`. The argument is reduced by the nearest multiple of π/2 in three parts
 /// (Cody–Waite; exact for |x| up to a few hundred), then both polynomials on [−π/4, π/4].
+#[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
     let quadrant = round_to_int(x * std::f32::consts::FRAC_2_PI);
     let q = quadrant as f32;
@@ -57,6 +60,7 @@ pub fn sin_cos(x: f32) -> (f32, f32) {
 
 /// The angle of the vector `(x, y)` from the x-axis, in [−π, π] (`atan2(y, x)`; 0 for the zero
 /// vector).
+#[inline]
 pub fn polar_angle(x: f32, y: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
     let (small, large) = if ay > ax { (ax, ay) } else { (ay, ax) };
@@ -83,6 +87,7 @@ pub fn polar_angle(x: f32, y: f32) -> f32 {
 
 /// Natural logarithm of a positive normal `x`: `x = m·2^e` with m in [√½, √2), then a
 /// polynomial in `m − 1`.
+#[inline]
 pub fn ln(x: f32) -> f32 {
     let bits = x.to_bits();
     let e = ((bits >> 23) & 0xff) as i32 - 126;

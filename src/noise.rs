@@ -24,12 +24,14 @@ const PHILOX_W1: u32 = 0xBB67_AE85;
 pub const JITTER_STEP: u32 = u32::MAX;
 
 /// High and low 32 bits of the 64-bit product `a·b`.
+#[inline]
 fn mul_hi_lo(a: u32, b: u32) -> (u32, u32) {
     let product = a as u64 * b as u64;
     ((product >> 32) as u32, product as u32)
 }
 
 /// One Philox4x32 round.
+#[inline]
 fn philox_round(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     let (hi0, lo0) = mul_hi_lo(PHILOX_M0, ctr[0]);
     let (hi1, lo1) = mul_hi_lo(PHILOX_M1, ctr[2]);
@@ -37,6 +39,7 @@ fn philox_round(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
 }
 
 /// Philox4x32 with 10 rounds: four random words for one (key, counter).
+#[inline]
 pub fn philox4x32_10(mut ctr: [u32; 4], mut key: [u32; 2]) -> [u32; 4] {
     for round in 0..10 {
         if round > 0 {
@@ -51,31 +54,37 @@ pub fn philox4x32_10(mut ctr: [u32; 4], mut key: [u32; 2]) -> [u32; 4] {
 }
 
 /// The key words of a run seed.
+#[inline]
 pub fn seed_key(seed: u64) -> [u32; 2] {
     [seed as u32, (seed >> 32) as u32]
 }
 
 /// The four random words of one (trial, agent, episode, step) cell of a run's stream.
+#[inline]
 pub fn stream_block(key: [u32; 2], trial: u32, agent: u32, episode: u32, step: u32) -> [u32; 4] {
     philox4x32_10([trial, agent, episode, step], key)
 }
 
 /// Uniform in (0, 1]: the top 24 bits, shifted off zero so that `ln` is finite.
+#[inline]
 pub fn unit_open_closed(word: u32) -> f32 {
     ((word >> 8) + 1) as f32 * (1.0 / 16_777_216.0)
 }
 
 /// Uniform in [0, 1): the top 24 bits.
+#[inline]
 pub fn unit_closed_open(word: u32) -> f32 {
     (word >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
 /// Uniform in [-1, 1).
+#[inline]
 pub fn symmetric_unit(word: u32) -> f32 {
     2.0 * unit_closed_open(word) - 1.0
 }
 
 /// A standard normal draw from the first two words of a block (Box–Muller, cosine branch).
+#[inline]
 pub fn gaussian(block: [u32; 4]) -> f32 {
     let u1 = unit_open_closed(block[0]);
     let u2 = unit_closed_open(block[1]);

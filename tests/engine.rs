@@ -5,7 +5,7 @@ use std::path::Path;
 
 use facl::config::Task;
 use facl::engine::{TrialJob, TrialResult, cpu};
-use facl::facl::{Hyper, episode_rates, td_error, update};
+use facl::facl::{Hyper, episode_rates, td_error, td_steps, update};
 use facl::fuzzy::{self, Consequents, FiredRules};
 use facl::games::Outcome;
 use facl::summary;
@@ -48,7 +48,7 @@ fn one_facl_step_by_hand() {
             critic: k as f32, // V_t = Σ Φ_l · k
         };
     }
-    let outputs = fuzzy::evaluate(&fired, &rules);
+    let [outputs] = fuzzy::evaluate(&fired, &rules);
     let expected_value: f32 = fired
         .strength
         .iter()
@@ -57,7 +57,7 @@ fn one_facl_step_by_hand() {
         .sum();
     assert!((outputs.critic - expected_value).abs() < 1e-6);
     assert!((outputs.actor + expected_value).abs() < 1e-6);
-    assert_eq!(fuzzy::evaluate_critic(&fired, &rules), outputs.critic);
+    assert_eq!(fuzzy::evaluate_critic(&fired, &rules), [outputs.critic]);
     let value = outputs.critic;
     // δ = r + γ V' − V with r = −0.2, γ = 0.25, V' = 2.
     let delta = td_error(-0.2, 0.25, 2.0, value);
@@ -65,7 +65,7 @@ fn one_facl_step_by_hand() {
     let rates = episode_rates(&Hyper::default(), 0);
     let noise = 0.7;
     let before = rules.clone();
-    update(&fired, &rates, delta, noise, &mut rules);
+    update(&fired, &[td_steps(&rates, delta, noise)], &mut rules);
     for l in 0..rb.rules {
         let (k, k0) = (rules[l], before[l]);
         match fired.index.iter().position(|&f| f as usize == l) {

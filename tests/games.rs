@@ -25,18 +25,20 @@ fn evader_running_straight_away_from_pure_pursuit_gains_speed_difference_per_ste
     let mut bodies = start(game);
     // Face straight away from the pursuer at (-5, 5): heading -π/4, then hold it (ω = 0).
     bodies[0].heading = -std::f32::consts::FRAC_PI_4;
-    let mut next = bodies.clone();
     let d0 = games::distance(&bodies[0], &bodies[1]);
+    let mut lanes = games::single_lane(&bodies);
+    let mut next = lanes.clone();
     for step in 1..=300 {
         games::advance_bodies(
             game.bodies(),
             &t.drives,
             &[0.0, 0.0],
             0.1,
-            &bodies,
+            &lanes,
             &mut next,
         );
-        std::mem::swap(&mut bodies, &mut next);
+        std::mem::swap(&mut lanes, &mut next);
+        games::lane_bodies(&lanes, 0, &mut bodies);
         let d = games::distance(&bodies[0], &bodies[1]);
         let expected = d0 + step as f32 * (1.2 - 1.0) * 0.1;
         assert!(
@@ -93,7 +95,7 @@ fn headings_wrap_to_plus_minus_pi() {
 fn turn_rate_limit_clamps_the_action() {
     let specs = task("pursuit_1v1.toml");
     let game = specs.game.as_game();
-    let bodies = start(game);
+    let bodies = games::single_lane(&start(game));
     let mut next = bodies.clone();
     let drives = [Drive::TurnRate { max_turn_rate: 1.0 }, specs.drives[1]];
     games::advance_bodies(
@@ -104,7 +106,7 @@ fn turn_rate_limit_clamps_the_action() {
         &bodies,
         &mut next,
     );
-    assert!((next[0].heading - 0.1).abs() < 1e-6);
+    assert!((next[0].heading[0] - 0.1).abs() < 1e-6);
 }
 
 #[test]

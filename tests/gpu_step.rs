@@ -94,9 +94,9 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let mut fired_next = FiredRules::for_rule_base(&rb);
     fuzzy::fire(&rb, &x, &mut fired);
     fuzzy::fire(&rb, &x_next, &mut fired_next);
-    let outputs = fuzzy::evaluate(&fired, &rules);
+    let [outputs] = fuzzy::evaluate(&fired, &rules);
     let (u, value) = (outputs.actor, outputs.critic);
-    let next_value = fuzzy::evaluate_critic(&fired_next, &rules);
+    let [next_value] = fuzzy::evaluate_critic(&fired_next, &rules);
     let delta = learning::td_error(reward, gamma, next_value, value);
     let what = |name: &str| format!("{name} ({layout:?})");
     let scalars = gpu_out;
@@ -106,7 +106,11 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     close(delta, f32::from_bits(scalars[3]), &what("delta"));
 
     let mut cpu_rules = rules.clone();
-    learning::update(&fired, &rates, delta, noise_term, &mut cpu_rules);
+    learning::update(
+        &fired,
+        &[learning::td_steps(&rates, delta, noise_term)],
+        &mut cpu_rules,
+    );
     let mut changed = 0;
     for r in 0..rb.rules {
         let (gpu_actor, gpu_critic) = (

@@ -78,10 +78,10 @@ proptest! {
     #[test]
     fn mutated_task_files_never_panic(which in 0usize..4, edits in prop::collection::vec((0usize..4, 0usize..4000, 0usize..64), 1..6)) {
         let text = mutate(&config_text(which), &edits);
-        if let Ok(table) = text.parse::<toml::Table>() {
-            if let Ok(task) = Task::from_table(Path::new("fuzz.toml"), table) {
-                prop_assert!(task.learners.iter().all(|l| l.rule_base.rules >= 2));
-            }
+        if let Ok(table) = text.parse::<toml::Table>()
+            && let Ok(task) = Task::from_table(Path::new("fuzz.toml"), table)
+        {
+            prop_assert!(task.learners.iter().all(|l| l.rule_base.rules >= 2));
         }
     }
 }

@@ -38,7 +38,7 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
 // Updates the rule of learner `l` that `act` fired on this lane.
 fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
     if holds_rule(rule_base, corner) {
-        update_rule(fired[l], rates, delta, noise, rules_at);
+        update_rule(fired[l], td_steps(rates, delta, noise), rules_at);
     }
 }
 

@@ -51,11 +51,12 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
 
 // Updates every rule of learner `l` that `act` fired.
 fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+    let steps = td_steps(rates, delta, noise);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {
         if k >= fired_count(rule_base) {
             break;
         }
-        update_rule(corner_rule(rule_base, held[l], k), rates, delta, noise, rules_at);
+        update_rule(corner_rule(rule_base, held[l], k), steps, rules_at);
     }
 }
 

@@ -1,6 +1,15 @@
-//! The CPU reference engine: trials in parallel on all cores (rayon), each trial stepped by the
-//! same algorithm as `shaders/trials.wgsl`. Results depend only on the seed and trial index,
-//! never on the thread count. Nothing is allocated per step.
+//! The CPU reference engine, the twin of `shaders/trials.wgsl`: trials are stepped up to `LANES`
+//! at a time in lockstep, as a GPU steps the invocations of a subgroup, so that every step of the
+//! algorithm is a loop over the lanes that the compiler turns into SIMD instructions. Each lane
+//! computes exactly what a trial stepped alone would: results depend only on the seed and the
+//! trial index, never on the lane, the batch or the thread count. Nothing is allocated per step.
+//!
+//! A lane whose trial ends takes the next trial of the same task from a shared queue; batches run
+//! in parallel on all cores (rayon). The game's own science (start, rewards, outcome) runs per
+//! lane on scalar bodies; integration, observation, firing, evaluation, noise and the update run
+//! across the lanes.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
@@ -8,164 +17,269 @@ use super::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, Tri
 use crate::config::Task;
 use crate::facl::{self, Rates};
 use crate::fuzzy::{self, Consequents, FiredRules};
-use crate::games::{self, Body, Game, Outcome};
+use crate::games::{self, Body, BodyLanes, Game, Outcome};
 use crate::noise;
 
-/// Runs every job; `progress(episodes)` is called as episodes finish, from any thread.
+/// The most trials one worker steps together: 8 f32 lanes fill an AVX2 register (two SSE ones).
+/// Fewer trials per thread take a narrower batch (1, 2 or 4 lanes), whose step costs less.
+pub const LANES: usize = 8;
+
+/// Runs every job; `progress(episodes)` is called as episodes finish, from any thread. Results
+/// come back in the order of `jobs`.
 pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Vec<TrialResult> {
-    jobs.par_iter()
-        .map(|job| {
-            let mut trial = Trial::new(job);
-            while trial.step(progress) {}
-            trial.finish()
+    let threads = rayon::current_num_threads();
+    let queues = task_queues(jobs);
+    // As many batches per task as there are threads, each with an equal share of the lanes, so
+    // that a few trials still spread over every core.
+    let batches: Vec<(&TaskQueue, usize)> = queues
+        .iter()
+        .flat_map(|queue| {
+            let count = threads.min(queue.order.len());
+            let lanes = queue.order.len().div_ceil(count).min(LANES);
+            std::iter::repeat_n((queue, lanes), count)
         })
-        .collect()
+        .collect();
+    let mut results: Vec<(usize, TrialResult)> = batches
+        .into_par_iter()
+        .flat_map_iter(|(queue, lanes)| match lanes {
+            1 => Batch::<1>::new(jobs, queue).run(progress),
+            2 => Batch::<2>::new(jobs, queue).run(progress),
+            3 | 4 => Batch::<4>::new(jobs, queue).run(progress),
+            _ => Batch::<LANES>::new(jobs, queue).run(progress),
+        })
+        .collect();
+    results.sort_unstable_by_key(|&(job, _)| job);
+    results.into_iter().map(|(_, result)| result).collect()
 }
 
-/// Per-learner working state of a trial. `rules` holds each rule's (actor, critic) pair, the
-/// layout of the GPU kernel's weight slots.
-struct LearnerState {
+/// The jobs of one task (lanes share the task's structure), handed out one at a time.
+struct TaskQueue<'a> {
+    task: &'a Task,
+    order: Vec<usize>,
+    next: AtomicUsize,
+}
+
+impl TaskQueue<'_> {
+    fn take(&self) -> Option<usize> {
+        self.order
+            .get(self.next.fetch_add(1, Ordering::Relaxed))
+            .copied()
+    }
+}
+
+fn task_queues<'a>(jobs: &[TrialJob<'a>]) -> Vec<TaskQueue<'a>> {
+    let mut queues: Vec<TaskQueue> = Vec::new();
+    for (j, job) in jobs.iter().enumerate() {
+        match queues.iter_mut().find(|q| std::ptr::eq(q.task, job.task)) {
+            Some(queue) => queue.order.push(j),
+            None => queues.push(TaskQueue {
+                task: job.task,
+                order: vec![j],
+                next: AtomicUsize::new(0),
+            }),
+        }
+    }
+    queues
+}
+
+/// Per-learner working state of a batch, lane-minor (`[k·W + lane]`). `rules` holds the
+/// lanes' (actor, critic) tables one after another (`fuzzy::lane_rules`), the layout of the GPU
+/// kernel's weight slots within a trial.
+struct LearnerLanes<const W: usize> {
     rules: Vec<Consequents>,
     inputs: Vec<f32>,
-    fired: FiredRules,
-    fired_next: FiredRules,
-    rates: Rates,
-    value: f32,
-    noise: f32,
-    episode_return: f32,
+    fired: FiredRules<W>,
+    fired_next: FiredRules<W>,
+    rates: [Rates; W],
+    value: [f32; W],
+    noise: [f32; W],
+    episode_return: [f32; W],
 }
 
-/// The stream draws of one trial.
-struct TrialStream {
-    key: [u32; 2],
-    trial: u32,
-}
-
-impl TrialStream {
-    fn jitter(&self, body: usize, episode: u32) -> [f32; 2] {
-        let block = noise::stream_block(
-            self.key,
-            self.trial,
-            body as u32,
-            episode,
-            noise::JITTER_STEP,
-        );
-        [
-            noise::symmetric_unit(block[0]),
-            noise::symmetric_unit(block[1]),
-        ]
-    }
-
-    fn exploration(&self, body: usize, episode: u32, step: u32) -> f32 {
-        noise::gaussian(noise::stream_block(
-            self.key,
-            self.trial,
-            body as u32,
-            episode,
-            step,
-        ))
-    }
-}
-
-/// Observation of learner `l` from `bodies` into its input buffer, then its fired rules.
-fn observe_and_fire(
-    task: &Task,
-    game: &dyn Game,
-    l: usize,
-    bodies: &[Body],
-    inputs: &mut [f32],
-    fired: &mut FiredRules,
-) {
-    let learner = &task.learners[l];
-    for (x, &feature) in inputs.iter_mut().zip(&learner.features) {
-        *x = games::observe(feature, learner.body, bodies, game.landmarks());
-    }
-    fuzzy::fire(&learner.rule_base, inputs, fired);
-}
-
-/// One trial in flight: its learners, the bodies, the episode and step it is at, and what it
-/// has produced so far.
-struct Trial<'a> {
-    job: &'a TrialJob<'a>,
-    task: &'a Task,
-    game: &'a dyn Game,
-    stream: TrialStream,
-    learners: Vec<LearnerState>,
-    bodies: Vec<Body>,
-    next: Vec<Body>,
-    actions: Vec<f32>,
-    rewards: Vec<f32>,
-    episode: u32,
-    steps: u32,
-    outcome: Outcome,
+/// What one lane's trial has produced so far.
+struct Slot<'a> {
+    job: usize,
+    trial: &'a TrialJob<'a>,
     trajectory: Option<Vec<Vec<Body>>>,
     episodes: Vec<EpisodeRecord>,
     trajectories: Vec<Trajectory>,
     diverged: Option<Divergence>,
 }
 
-impl<'a> Trial<'a> {
-    fn new(job: &'a TrialJob<'a>) -> Self {
-        let task = job.task;
+/// `W` trials of one task in flight.
+struct Batch<'a, const W: usize> {
+    jobs: &'a [TrialJob<'a>],
+    queue: &'a TaskQueue<'a>,
+    task: &'a Task,
+    game: &'a dyn Game,
+    key: [u32; 2],
+    slots: [Option<Slot<'a>>; W],
+    learners: Vec<LearnerLanes<W>>,
+    bodies: Vec<BodyLanes<W>>,
+    next: Vec<BodyLanes<W>>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    trial: [u32; W],
+    episode: [u32; W],
+    steps: [u32; W],
+    outcome: [Outcome; W],
+    /// Lanes that learn this step: a trial is loaded and has not diverged.
+    learning: [bool; W],
+    /// Some lane started an episode, so the fired rules of the present state are stale.
+    refire: bool,
+    /// One lane's bodies before and after the step, and its rewards, for the game's scalar code.
+    lane_before: Vec<Body>,
+    lane_after: Vec<Body>,
+    lane_rewards: Vec<f32>,
+    results: Vec<(usize, TrialResult)>,
+}
+
+impl<'a, const W: usize> Batch<'a, W> {
+    fn new(jobs: &'a [TrialJob<'a>], queue: &'a TaskQueue<'a>) -> Self {
+        let task = queue.task;
         let game = task.game.as_game();
-        let run = task.run();
         let learners = task
             .learners
             .iter()
-            .enumerate()
-            .map(|(l, learner)| LearnerState {
-                rules: job.initial.map_or_else(
-                    || vec![Consequents::default(); learner.rule_base.rules],
-                    |w| w[l].consequents(),
-                ),
-                inputs: vec![0.0; learner.features.len()],
-                fired: FiredRules::for_rule_base(&learner.rule_base),
-                fired_next: FiredRules::for_rule_base(&learner.rule_base),
-                rates: facl::episode_rates(&learner.hyper, 0),
-                value: 0.0,
-                noise: 0.0,
-                episode_return: 0.0,
+            .map(|learner| LearnerLanes {
+                rules: vec![Consequents::default(); W * learner.rule_base.rules],
+                inputs: vec![0.0; W * learner.features.len()],
+                fired: FiredRules::for_lanes(&learner.rule_base),
+                fired_next: FiredRules::for_lanes(&learner.rule_base),
+                rates: [facl::episode_rates(&learner.hyper, 0); W],
+                value: [0.0; W],
+                noise: [0.0; W],
+                episode_return: [0.0; W],
             })
             .collect();
         let body_count = game.bodies().len();
-        let mut trial = Self {
-            job,
+        Self {
+            jobs,
+            queue,
             task,
             game,
-            stream: TrialStream {
-                key: noise::seed_key(run.seed),
-                trial: job.trial,
-            },
+            key: noise::seed_key(task.run().seed),
+            slots: std::array::from_fn(|_| None),
             learners,
-            bodies: vec![Body::default(); body_count],
-            next: vec![Body::default(); body_count],
-            actions: vec![0.0; body_count],
-            rewards: vec![0.0; task.learners.len()],
-            episode: 0,
-            steps: 0,
-            outcome: Outcome::Running,
-            trajectory: None,
-            episodes: Vec::with_capacity(run.episodes as usize),
-            trajectories: Vec::new(),
-            diverged: None,
-        };
-        trial.start_episode();
-        trial
+            bodies: vec![BodyLanes::default(); body_count],
+            next: vec![BodyLanes::default(); body_count],
+            actions: vec![0.0; W * body_count],
+            rewards: vec![0.0; W * task.learners.len()],
+            trial: [0; W],
+            episode: [0; W],
+            steps: [0; W],
+            outcome: [Outcome::Running; W],
+            learning: [false; W],
+            refire: false,
+            lane_before: vec![Body::default(); body_count],
+            lane_after: vec![Body::default(); body_count],
+            lane_rewards: vec![0.0; task.learners.len()],
+            results: Vec::new(),
+        }
     }
 
-    /// Start state of `self.episode`, the episode's rates and each learner's fired rules.
-    fn start_episode(&mut self) {
-        let (stream, episode) = (&self.stream, self.episode);
-        self.game
-            .start(&mut |body| stream.jitter(body, episode), &mut self.bodies);
-        self.trajectory = self
-            .job
-            .record
-            .contains(&episode)
-            .then(|| vec![self.bodies.clone()]);
+    /// Steps the trials of the queue until the queue is empty and every lane has finished; the
+    /// results with their job indices.
+    fn run(mut self, progress: &(dyn Fn(u64) + Sync)) -> Vec<(usize, TrialResult)> {
+        for lane in 0..W {
+            self.load(lane);
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { self.step_all_avx2(progress) };
+            return self.results;
+        }
+        self.step_all(progress);
+        self.results
+    }
+
+    /// `step_all` compiled for AVX2: every lane loop becomes one 8-wide instruction, not two
+    /// 4-wide SSE ones. The same code and the same IEEE arithmetic (no fused multiply-adds), so
+    /// the results are bit for bit those of `step_all`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn step_all_avx2(&mut self, progress: &(dyn Fn(u64) + Sync)) {
+        self.step_all(progress);
+    }
+
+    /// Steps until the queue is empty and every lane has finished.
+    #[inline(always)]
+    fn step_all(&mut self, progress: &(dyn Fn(u64) + Sync)) {
+        while self.learning.contains(&true) {
+            if std::mem::take(&mut self.refire) {
+                self.fire_present();
+            }
+            self.act();
+            self.advance();
+            self.learn();
+            self.end_step(progress);
+        }
+    }
+
+    /// Loads the next trial of the queue into `lane`, or leaves the lane idle.
+    fn load(&mut self, lane: usize) {
+        let Some(job) = self.queue.take() else {
+            self.learning[lane] = false;
+            return;
+        };
+        let trial = &self.jobs[job];
         for (l, state) in self.learners.iter_mut().enumerate() {
-            state.rates = facl::episode_rates(&self.task.learners[l].hyper, episode);
-            state.episode_return = 0.0;
+            let per_lane = state.rules.len() / W;
+            let rules = &mut state.rules[lane * per_lane..(lane + 1) * per_lane];
+            match trial.initial {
+                Some(initial) => rules.copy_from_slice(&initial[l].consequents()),
+                None => rules.fill(Consequents::default()),
+            }
+        }
+        self.slots[lane] = Some(Slot {
+            job,
+            trial,
+            trajectory: None,
+            episodes: Vec::with_capacity(self.task.run().episodes as usize),
+            trajectories: Vec::new(),
+            diverged: None,
+        });
+        self.trial[lane] = trial.trial;
+        self.episode[lane] = 0;
+        self.learning[lane] = true;
+        self.start_episode(lane);
+    }
+
+    /// Start state of the lane's episode and its rates; its fired rules follow in `fire_present`.
+    fn start_episode(&mut self, lane: usize) {
+        let (key, trial, episode) = (self.key, self.trial[lane], self.episode[lane]);
+        let jitter = &mut |body: usize| {
+            let block = noise::stream_block(key, trial, body as u32, episode, noise::JITTER_STEP);
+            [
+                noise::symmetric_unit(block[0]),
+                noise::symmetric_unit(block[1]),
+            ]
+        };
+        self.game.start(jitter, &mut self.lane_after);
+        for (lanes, &body) in self.bodies.iter_mut().zip(&self.lane_after) {
+            lanes.set_lane(lane, body);
+        }
+        if let Some(slot) = self.slots[lane].as_mut() {
+            slot.trajectory = slot
+                .trial
+                .record
+                .contains(&episode)
+                .then(|| vec![self.lane_after.clone()]);
+        }
+        for (state, learner) in self.learners.iter_mut().zip(&self.task.learners) {
+            state.rates[lane] = facl::episode_rates(&learner.hyper, episode);
+            state.episode_return[lane] = 0.0;
+        }
+        self.steps[lane] = 0;
+        self.outcome[lane] = Outcome::Running;
+        self.refire = true;
+    }
+
+    /// Fired rules of the present state in every lane (after some lane started an episode).
+    #[inline(always)]
+    fn fire_present(&mut self) {
+        for (l, state) in self.learners.iter_mut().enumerate() {
             observe_and_fire(
                 self.task,
                 self.game,
@@ -175,32 +289,33 @@ impl<'a> Trial<'a> {
                 &mut state.fired,
             );
         }
-        self.steps = 0;
-        self.outcome = Outcome::Running;
-    }
-
-    /// One step of every learner; false once the trial has run all its episodes or diverged.
-    fn step(&mut self, progress: &(dyn Fn(u64) + Sync)) -> bool {
-        self.act();
-        self.advance();
-        self.learn();
-        self.end_step(progress)
     }
 
     /// u and V with the current weights and the exploration noise: the actions of the step.
+    #[inline(always)]
     fn act(&mut self) {
+        let (actions, _) = self.actions.as_chunks_mut::<W>();
         for (state, learner) in self.learners.iter_mut().zip(&self.task.learners) {
             let outputs = fuzzy::evaluate(&state.fired, &state.rules);
-            state.value = outputs.critic;
-            state.noise = state.rates.sigma
-                * self
-                    .stream
-                    .exploration(learner.body, self.episode, self.steps);
-            self.actions[learner.body] = outputs.actor + state.noise;
+            let draws = exploration(
+                self.key,
+                &self.trial,
+                learner.body,
+                &self.episode,
+                &self.steps,
+            );
+            let (mut value, mut noise, mut action) = ([0f32; W], [0f32; W], [0f32; W]);
+            for lane in 0..W {
+                value[lane] = outputs[lane].critic;
+                noise[lane] = state.rates[lane].sigma * draws[lane];
+                action[lane] = outputs[lane].actor + noise[lane];
+            }
+            (state.value, state.noise, actions[learner.body]) = (value, noise, action);
         }
     }
 
-    /// Moves the bodies; the rewards and the outcome of the transition.
+    /// Moves the bodies; the rewards and the outcome of each lane's transition.
+    #[inline(always)]
     fn advance(&mut self) {
         games::advance_bodies(
             self.game.bodies(),
@@ -210,113 +325,200 @@ impl<'a> Trial<'a> {
             &self.bodies,
             &mut self.next,
         );
-        self.game
-            .rewards(&self.bodies, &self.next, &mut self.rewards);
-        self.outcome = self.game.outcome(&self.next);
-        self.steps += 1;
+        for lane in 0..W {
+            if !self.learning[lane] {
+                continue;
+            }
+            games::lane_bodies(&self.bodies, lane, &mut self.lane_before);
+            games::lane_bodies(&self.next, lane, &mut self.lane_after);
+            self.game
+                .rewards(&self.lane_before, &self.lane_after, &mut self.lane_rewards);
+            for (l, &reward) in self.lane_rewards.iter().enumerate() {
+                self.rewards[l * W + lane] = reward;
+            }
+            self.outcome[lane] = self.game.outcome(&self.lane_after);
+        }
+        for steps in &mut self.steps {
+            *steps += 1;
+        }
     }
 
-    /// V(x_{t+1}) with the weights not yet updated, δ, then the fired rules of x_t; stops the
-    /// trial at the first non-finite δ, return or action.
+    /// V(x_{t+1}) with the weights not yet updated, δ, then the fired rules of x_t. A lane stops
+    /// at its first non-finite δ, return or action; its later learners keep their weights.
+    #[inline(always)]
     fn learn(&mut self) {
-        let terminal = self.outcome.is_terminal();
+        let (rewards, _) = self.rewards.as_chunks::<W>();
+        let (actions, _) = self.actions.as_chunks::<W>();
         for (l, state) in self.learners.iter_mut().enumerate() {
             let learner = &self.task.learners[l];
-            let next_value = if terminal {
-                0.0
-            } else {
-                observe_and_fire(
-                    self.task,
-                    self.game,
-                    l,
-                    &self.next,
-                    &mut state.inputs,
-                    &mut state.fired_next,
-                );
-                fuzzy::evaluate_critic(&state.fired_next, &state.rules)
-            };
-            let reward = self.rewards[l];
-            let delta = facl::td_error(reward, learner.hyper.gamma, next_value, state.value);
-            facl::update(
-                &state.fired,
-                &state.rates,
-                delta,
-                state.noise,
-                &mut state.rules,
+            observe_and_fire(
+                self.task,
+                self.game,
+                l,
+                &self.next,
+                &mut state.inputs,
+                &mut state.fired_next,
             );
-            state.episode_return += reward;
+            let next_value = fuzzy::evaluate_critic(&state.fired_next, &state.rules);
+            let (rewards, actions, learning) = (rewards[l], actions[learner.body], self.learning);
+            let mut delta = [0f32; W];
+            let mut steps = [Consequents::default(); W];
+            let mut episode_return = state.episode_return;
+            for lane in 0..W {
+                // Terminal transitions do not bootstrap.
+                let next = if self.outcome[lane].is_terminal() {
+                    0.0
+                } else {
+                    next_value[lane]
+                };
+                delta[lane] =
+                    facl::td_error(rewards[lane], learner.hyper.gamma, next, state.value[lane]);
+                let step = facl::td_steps(&state.rates[lane], delta[lane], state.noise[lane]);
+                steps[lane] = if learning[lane] {
+                    step
+                } else {
+                    Consequents::default()
+                };
+                episode_return[lane] += rewards[lane];
+            }
+            state.episode_return = episode_return;
+            facl::update(&state.fired, &steps, &mut state.rules);
             std::mem::swap(&mut state.fired, &mut state.fired_next);
-            if !(delta.is_finite()
-                && state.episode_return.is_finite()
-                && self.actions[learner.body].is_finite())
-            {
-                self.diverged = Some(Divergence {
-                    learner: learner.name.clone(),
-                    episode: self.episode,
-                    step: self.steps,
-                });
-                return;
+            for lane in 0..W {
+                let finite = delta[lane].is_finite()
+                    && episode_return[lane].is_finite()
+                    && actions[lane].is_finite();
+                if learning[lane] && !finite {
+                    self.learning[lane] = false;
+                    if let Some(slot) = self.slots[lane].as_mut() {
+                        slot.diverged = Some(Divergence {
+                            learner: learner.name.clone(),
+                            episode: self.episode[lane],
+                            step: self.steps[lane],
+                        });
+                    }
+                }
             }
         }
     }
 
-    /// Takes the step; at the end of an episode records it and starts the next. False once the
-    /// trial has run all its episodes or diverged.
-    fn end_step(&mut self, progress: &(dyn Fn(u64) + Sync)) -> bool {
-        if self.diverged.is_some() {
-            return false;
-        }
+    /// Takes the step; a lane at the end of an episode records it and starts the next, and a lane
+    /// whose trial has ended hands in its result and loads the next trial.
+    fn end_step(&mut self, progress: &(dyn Fn(u64) + Sync)) {
         std::mem::swap(&mut self.bodies, &mut self.next);
-        if let Some(t) = self.trajectory.as_mut() {
-            t.push(self.bodies.clone());
+        let run = self.task.run();
+        for lane in 0..W {
+            let Some(slot) = self.slots[lane].as_mut() else {
+                continue;
+            };
+            if slot.diverged.is_some() {
+                self.finish(lane);
+                continue;
+            }
+            if let Some(t) = slot.trajectory.as_mut() {
+                games::lane_bodies(&self.bodies, lane, &mut self.lane_after);
+                t.push(self.lane_after.clone());
+            }
+            if self.outcome[lane] == Outcome::Running && self.steps[lane] < run.max_steps {
+                continue;
+            }
+            self.record_episode(lane);
+            progress(1);
+            self.episode[lane] += 1;
+            if self.episode[lane] == run.episodes {
+                self.finish(lane);
+            } else {
+                self.start_episode(lane);
+            }
         }
-        if self.outcome == Outcome::Running && self.steps < self.task.run().max_steps {
-            return true;
-        }
-        self.record_episode();
-        progress(1);
-        self.episode += 1;
-        if self.episode == self.task.run().episodes {
-            return false;
-        }
-        self.start_episode();
-        true
     }
 
-    fn record_episode(&mut self) {
-        let outcome = match self.outcome {
+    fn record_episode(&mut self, lane: usize) {
+        let outcome = match self.outcome[lane] {
             Outcome::Running => Outcome::Cap,
             ended => ended,
         };
+        games::lane_bodies(&self.bodies, lane, &mut self.lane_after);
         let mut distances = Vec::new();
-        self.game.distances(&self.bodies, &mut distances);
-        self.episodes.push(EpisodeRecord {
-            episode: self.episode,
-            steps: self.steps,
+        self.game.distances(&self.lane_after, &mut distances);
+        let record = EpisodeRecord {
+            episode: self.episode[lane],
+            steps: self.steps[lane],
             outcome,
-            returns: self.learners.iter().map(|s| s.episode_return).collect(),
+            returns: self
+                .learners
+                .iter()
+                .map(|s| s.episode_return[lane])
+                .collect(),
             distances,
-            final_bodies: self.bodies.clone(),
-        });
-        if let Some(steps) = self.trajectory.take() {
-            self.trajectories.push(Trajectory {
-                episode: self.episode,
+            final_bodies: self.lane_after.clone(),
+        };
+        let slot = self.slots[lane]
+            .as_mut()
+            .expect("a recording lane has a trial");
+        slot.episodes.push(record);
+        if let Some(steps) = slot.trajectory.take() {
+            slot.trajectories.push(Trajectory {
+                episode: self.episode[lane],
                 steps,
             });
         }
     }
 
-    fn finish(self) -> TrialResult {
-        TrialResult {
-            trial: self.job.trial,
-            episodes: self.episodes,
-            weights: self
-                .learners
-                .iter()
-                .map(|s| LearnerWeights::from_consequents(&s.rules))
-                .collect(),
-            trajectories: self.trajectories,
-            diverged: self.diverged,
-        }
+    /// Hands in the lane's result and loads the next trial into it.
+    fn finish(&mut self, lane: usize) {
+        let slot = self.slots[lane]
+            .take()
+            .expect("a finishing lane has a trial");
+        let weights = self
+            .learners
+            .iter()
+            .map(|s| LearnerWeights::from_consequents(fuzzy::lane_rules::<W>(&s.rules, lane)))
+            .collect();
+        self.results.push((
+            slot.job,
+            TrialResult {
+                trial: slot.trial.trial,
+                episodes: slot.episodes,
+                weights,
+                trajectories: slot.trajectories,
+                diverged: slot.diverged,
+            },
+        ));
+        self.load(lane);
     }
+}
+
+/// The exploration draw of `body` in each lane (one trial, episode and step per lane).
+#[inline]
+fn exploration<const W: usize>(
+    key: [u32; 2],
+    trial: &[u32; W],
+    body: usize,
+    episode: &[u32; W],
+    step: &[u32; W],
+) -> [f32; W] {
+    let mut draws = [0f32; W];
+    for lane in 0..W {
+        let block = noise::stream_block(key, trial[lane], body as u32, episode[lane], step[lane]);
+        draws[lane] = noise::gaussian(block);
+    }
+    draws
+}
+
+/// Observation of learner `l` from `bodies` into its input buffer, then its fired rules.
+fn observe_and_fire<const W: usize>(
+    task: &Task,
+    game: &dyn Game,
+    l: usize,
+    bodies: &[BodyLanes<W>],
+    inputs: &mut [f32],
+    fired: &mut FiredRules<W>,
+) {
+    let learner = &task.learners[l];
+    let (features, _) = inputs.as_chunks_mut::<W>();
+    for (x, &feature) in features.iter_mut().zip(&learner.features) {
+        *x = games::observe(feature, learner.body, bodies, game.landmarks());
+    }
+    fuzzy::fire(&learner.rule_base, inputs, fired);
 }

@@ -25,6 +25,62 @@ pub struct Body {
     pub heading: f32,
 }
 
+/// One body in each of `W` lanes (trials stepped together by the CPU engine), one array per
+/// coordinate so that a loop over the lanes is a SIMD operation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyLanes<const W: usize> {
+    pub x: [f32; W],
+    pub y: [f32; W],
+    pub heading: [f32; W],
+}
+
+impl<const W: usize> Default for BodyLanes<W> {
+    fn default() -> Self {
+        Self {
+            x: [0.0; W],
+            y: [0.0; W],
+            heading: [0.0; W],
+        }
+    }
+}
+
+impl<const W: usize> BodyLanes<W> {
+    #[inline]
+    pub fn lane(&self, l: usize) -> Body {
+        Body {
+            x: self.x[l],
+            y: self.y[l],
+            heading: self.heading[l],
+        }
+    }
+
+    #[inline]
+    pub fn set_lane(&mut self, l: usize, body: Body) {
+        self.x[l] = body.x;
+        self.y[l] = body.y;
+        self.heading[l] = body.heading;
+    }
+}
+
+/// The bodies of one lane out of `lanes`, into `out`.
+pub fn lane_bodies<const W: usize>(lanes: &[BodyLanes<W>], l: usize, out: &mut [Body]) {
+    for (body, lane) in out.iter_mut().zip(lanes) {
+        *body = lane.lane(l);
+    }
+}
+
+/// Lanes of one body each: `bodies` as lane 0 of a one-lane batch.
+pub fn single_lane(bodies: &[Body]) -> Vec<BodyLanes<1>> {
+    bodies
+        .iter()
+        .map(|b| BodyLanes {
+            x: [b.x],
+            y: [b.y],
+            heading: [b.heading],
+        })
+        .collect()
+}
+
 /// How an actor's output drives its body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -171,6 +227,7 @@ pub trait Game: Send + Sync {
 }
 
 /// Wraps an angle to [−π, π].
+#[inline]
 pub fn wrap_angle(angle: f32) -> f32 {
     use std::f32::consts::{PI, TAU};
     let wrapped = angle - TAU * math::floor((angle + PI) / TAU);
@@ -179,15 +236,18 @@ pub fn wrap_angle(angle: f32) -> f32 {
 
 /// Euclidean length of `(dx, dy)`, as WGSL's `length`. Offsets here are far from overflow, so
 /// the plain square root replaces `hypot`, which costs several times as much.
+#[inline]
 pub fn length(dx: f32, dy: f32) -> f32 {
     (dx * dx + dy * dy).sqrt()
 }
 
+#[inline]
 pub fn distance(a: &Body, b: &Body) -> f32 {
     length(b.x - a.x, b.y - a.y)
 }
 
 /// Heading of the line of sight from `from` to `(x, y)`.
+#[inline]
 pub fn line_of_sight(from: &Body, x: f32, y: f32) -> f32 {
     math::polar_angle(x - from.x, y - from.y)
 }
@@ -209,32 +269,50 @@ pub fn start_facing(start: [f32; 2], spread: f32, draws: [f32; 2], toward: &Body
     body
 }
 
-fn target_point(target: Target, bodies: &[Body], landmarks: &[Landmark]) -> (f32, f32) {
-    match target {
-        Target::Body(b) => (bodies[b].x, bodies[b].y),
-        Target::Landmark(l) => (landmarks[l].x, landmarks[l].y),
-    }
-}
-
-/// Value of one observation feature of body `me`.
-pub fn observe(feature: Feature, me: usize, bodies: &[Body], landmarks: &[Landmark]) -> f32 {
-    let own = &bodies[me];
+/// Value of one observation feature of body `me` in each lane.
+#[inline]
+pub fn observe<const W: usize>(
+    feature: Feature,
+    me: usize,
+    bodies: &[BodyLanes<W>],
+    landmarks: &[Landmark],
+) -> [f32; W] {
+    let own = bodies[me];
+    // The offsets (other minus self) in local arrays, so the lane loops vectorise.
+    let offsets = |target: Target| {
+        let (x, y) = match target {
+            Target::Body(b) => (bodies[b].x, bodies[b].y),
+            Target::Landmark(m) => ([landmarks[m].x; W], [landmarks[m].y; W]),
+        };
+        let (mut dx, mut dy) = ([0f32; W], [0f32; W]);
+        for l in 0..W {
+            (dx[l], dy[l]) = (x[l] - own.x[l], y[l] - own.y[l]);
+        }
+        (dx, dy)
+    };
+    let mut out = [0f32; W];
     match feature {
-        Feature::Dx(t) => target_point(t, bodies, landmarks).0 - own.x,
-        Feature::Dy(t) => target_point(t, bodies, landmarks).1 - own.y,
+        Feature::Heading => return own.heading,
+        Feature::Dx(t) => return offsets(t).0,
+        Feature::Dy(t) => return offsets(t).1,
         Feature::Distance(t) => {
-            let (x, y) = target_point(t, bodies, landmarks);
-            length(x - own.x, y - own.y)
+            let (dx, dy) = offsets(t);
+            for l in 0..W {
+                out[l] = length(dx[l], dy[l]);
+            }
         }
         Feature::Bearing(t) => {
-            let (x, y) = target_point(t, bodies, landmarks);
-            line_of_sight(own, x, y)
+            let (dx, dy) = offsets(t);
+            for l in 0..W {
+                out[l] = math::polar_angle(dx[l], dy[l]);
+            }
         }
-        Feature::Heading => own.heading,
     }
+    out
 }
 
 /// One RK2 (midpoint) step of the unicycle for a turn-rate control held over the step.
+#[inline]
 pub fn advance_turn_rate(body: &mut Body, speed: f32, turn_rate: f32, dt: f32) {
     let (sin, cos) = math::sin_cos(body.heading + 0.5 * turn_rate * dt);
     body.x += speed * cos * dt;
@@ -243,6 +321,7 @@ pub fn advance_turn_rate(body: &mut Body, speed: f32, turn_rate: f32, dt: f32) {
 }
 
 /// A heading control: the heading is set, then the body moves along it (RK2 is exact here).
+#[inline]
 pub fn advance_heading(body: &mut Body, speed: f32, heading: f32, dt: f32) {
     body.heading = wrap_angle(heading);
     let (sin, cos) = math::sin_cos(body.heading);
@@ -253,6 +332,7 @@ pub fn advance_heading(body: &mut Body, speed: f32, heading: f32, dt: f32) {
 /// Pure pursuit: move straight at the point `(x, y)`, the heading set to that line of sight.
 /// The unit vector comes from the offset itself (no sin/cos of the angle); a body already at the
 /// point keeps its heading and moves along it.
+#[inline]
 pub fn advance_toward(body: &mut Body, speed: f32, x: f32, y: f32, dt: f32) {
     let (dx, dy) = (x - body.x, y - body.y);
     let d = length(dx, dy);
@@ -265,32 +345,46 @@ pub fn advance_toward(body: &mut Body, speed: f32, x: f32, y: f32, dt: f32) {
     }
 }
 
-/// Moves every body one step from `before` into `after`. `actions[b]` is the action of learner
-/// body `b` (ignored for scripted bodies, which aim at the state at the start of the step).
-pub fn advance_bodies(
+/// Moves every body one step from `before` into `after`, in each lane. `actions[b·W + l]` is
+/// the action of learner body `b` in lane `l` (ignored for scripted bodies, which aim at the
+/// state at the start of the step). The drive is the same in every lane, so each lane loop is
+/// one straight-line SIMD loop.
+#[inline]
+pub fn advance_bodies<const W: usize>(
     specs: &[BodySpec],
     drives: &[Drive],
     actions: &[f32],
     dt: f32,
-    before: &[Body],
-    after: &mut [Body],
+    before: &[BodyLanes<W>],
+    after: &mut [BodyLanes<W>],
 ) {
+    let (actions, _) = actions.as_chunks::<W>();
     for (b, (spec, drive)) in specs.iter().zip(drives).enumerate() {
-        let mut body = before[b];
+        // Local copies: the lane loops then touch no memory the compiler must assume aliased.
+        let (mut body, actions) = (before[b], actions[b]);
         match *drive {
             Drive::TurnRate { max_turn_rate } => {
-                let omega = actions[b].clamp(-max_turn_rate, max_turn_rate);
-                advance_turn_rate(&mut body, spec.speed, omega, dt);
+                for (l, action) in actions.into_iter().enumerate() {
+                    let mut one = body.lane(l);
+                    let omega = action.clamp(-max_turn_rate, max_turn_rate);
+                    advance_turn_rate(&mut one, spec.speed, omega, dt);
+                    body.set_lane(l, one);
+                }
             }
-            Drive::Heading => advance_heading(&mut body, spec.speed, actions[b], dt),
+            Drive::Heading => {
+                for (l, action) in actions.into_iter().enumerate() {
+                    let mut one = body.lane(l);
+                    advance_heading(&mut one, spec.speed, action, dt);
+                    body.set_lane(l, one);
+                }
+            }
             Drive::PurePursuit { target } => {
-                advance_toward(
-                    &mut body,
-                    spec.speed,
-                    before[target].x,
-                    before[target].y,
-                    dt,
-                );
+                let aim = before[target];
+                for l in 0..W {
+                    let mut one = body.lane(l);
+                    advance_toward(&mut one, spec.speed, aim.x[l], aim.y[l], dt);
+                    body.set_lane(l, one);
+                }
             }
         }
         after[b] = body;
