@@ -173,6 +173,30 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_ne!(other, many);
 }
 
+/// The engine steps up to `cpu::LANES` trials in lockstep lanes (narrower batches for fewer
+/// trials) and refills a lane from the queue when its trial ends: a trial's result is the same
+/// whether it runs alone (one lane), among 3 (a 4-lane batch) or among 21 (8-lane batches, each
+/// lane running several trials in turn), on one thread or on all.
+#[test]
+fn a_trial_is_the_same_in_any_lane_and_batch() {
+    let t = task("territory_1v2.toml", 21, 12);
+    let jobs = TrialJob::every_trial(&t);
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let all = single.install(|| cpu::run(&jobs, &|_| {}));
+    assert_eq!(all, cpu::run(&jobs, &|_| {}));
+    for picked in [vec![13], vec![0, 20, 7]] {
+        let some: Vec<TrialJob> = picked.iter().map(|&k| jobs[k].clone()).collect();
+        let alone = single.install(|| cpu::run(&some, &|_| {}));
+        for (result, &k) in alone.iter().zip(&picked) {
+            assert_eq!(result, &all[k], "trial {k} among {picked:?}");
+        }
+    }
+    assert!(all.iter().all(|r| r.episodes.len() == 12));
+}
+
 /// SPEC §4: learning is judged against a no-learning control (β0 = 0) and the straight-line
 /// optimum (about 397 steps from the default start), not by escape rate alone.
 #[test]
