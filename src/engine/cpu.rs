@@ -21,7 +21,7 @@ use crate::games::{self, Body, BodyLanes, Game, Outcome};
 use crate::noise;
 
 /// The most trials one worker steps together: 8 f32 lanes fill an AVX2 register (two SSE ones).
-/// Fewer trials per thread take a narrower batch (1, 2 or 4 lanes), whose step costs less.
+/// Fewer trials per thread take a narrower batch (`batch_width`), whose step costs less.
 pub const LANES: usize = 8;
 
 /// Runs every job; `progress(episodes)` is called as episodes finish, from any thread. Results
@@ -35,21 +35,36 @@ pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Vec<TrialResul
         .iter()
         .flat_map(|queue| {
             let count = threads.min(queue.order.len());
-            let lanes = queue.order.len().div_ceil(count).min(LANES);
-            std::iter::repeat_n((queue, lanes), count)
+            let width = batch_width(queue.order.len().div_ceil(count));
+            std::iter::repeat_n((queue, width), count)
         })
         .collect();
     let mut results: Vec<(usize, TrialResult)> = batches
         .into_par_iter()
-        .flat_map_iter(|(queue, lanes)| match lanes {
+        .flat_map_iter(|(queue, width)| match width {
             1 => Batch::<1>::new(jobs, queue).run(progress),
             2 => Batch::<2>::new(jobs, queue).run(progress),
-            3 | 4 => Batch::<4>::new(jobs, queue).run(progress),
+            4 => Batch::<4>::new(jobs, queue).run(progress),
             _ => Batch::<LANES>::new(jobs, queue).run(progress),
         })
         .collect();
     results.sort_unstable_by_key(|&(job, _)| job);
     results.into_iter().map(|(_, result)| result).collect()
+}
+
+/// The lane count (1, 2, 4 or `LANES`) of a batch that runs `trials` trials: the one that takes
+/// the least time when its lanes run the trials in waves, `⌈trials / width⌉ · cost(width)`, an
+/// idle lane costing as much as a busy one. The relative cost of one step of 1, 2, 4 and 8
+/// lanes, 1 : 1.9 : 2.5 : 4, is measured on pursuit 1v1 (`facl bench`, 1 thread, AVX2): 10
+/// trials take two 4-lane waves and a half rather than two 8-lane ones, of which one is mostly
+/// idle.
+fn batch_width(trials: usize) -> usize {
+    const STEP_COST: [(usize, f64); 4] = [(LANES, 4.0), (4, 2.5), (2, 1.9), (1, 1.0)];
+    let time = |&(width, cost): &(usize, f64)| trials.div_ceil(width) as f64 * cost;
+    STEP_COST
+        .iter()
+        .min_by(|a, b| time(a).total_cmp(&time(b)))
+        .map_or(1, |&(width, _)| width)
 }
 
 /// The jobs of one task (lanes share the task's structure), handed out one at a time.
@@ -521,4 +536,18 @@ fn observe_and_fire<const W: usize>(
         *x = games::observe(feature, learner.body, bodies, game.landmarks());
     }
     fuzzy::fire(&learner.rule_base, inputs, fired);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batch_width_fills_its_lanes() {
+        let widths: Vec<usize> = [1, 2, 3, 4, 5, 8, 10, 12, 16, 17, 32, 1000]
+            .into_iter()
+            .map(batch_width)
+            .collect();
+        assert_eq!(widths, [1, 2, 4, 4, 8, 8, 4, 4, 8, 8, 8, 8]);
+    }
 }
