@@ -70,7 +70,7 @@ pub fn td_steps(rates: &Rates, delta: f32, noise: f32) -> Consequents {
 /// Critic and actor updates on the fired rules of `x_t` only, in each lane: rule `k` moves by
 /// `steps · Φ_k`. `rules` holds the lanes' rule tables one after another
 /// (`fuzzy::lane_rules`); the fired rules of one lane are distinct, so no update is lost.
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn update<const W: usize>(
     fired: &FiredRules<W>,
     steps: &[Consequents; W],

@@ -138,7 +138,7 @@ impl<const W: usize> FiredRules<W> {
 /// is the product `1·μ_{n−1}·…·μ_1·μ_0`, the order of `corner_rule` in `shaders/fuzzy.wgsl`, so
 /// both engines agree bit for bit. Every loop runs over the lanes innermost, on local copies,
 /// which the compiler turns into SIMD.
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn fire<const W: usize>(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRules<W>) {
     let (x, _) = x.as_chunks::<W>();
     let (index, _) = fired.index.as_chunks_mut::<W>();
@@ -196,7 +196,7 @@ pub fn lane_rules<const W: usize>(rules: &[Consequents], l: usize) -> &[Conseque
 
 /// The consequents of each lane's fired rule, gathered from the lanes' tables in `rules` (one
 /// after another, `lane_rules`).
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 fn gather<const W: usize>(rules: &[Consequents], index: &[u32; W]) -> [Consequents; W] {
     let per_lane = rules.len() / W;
     let mut k = [Consequents::default(); W];
@@ -209,7 +209,7 @@ fn gather<const W: usize>(rules: &[Consequents], index: &[u32; W]) -> [Consequen
 /// Outputs `Σ Φ_l k_l` of both controllers over the fired rules of each lane: the action `u`
 /// (eq. 3) in `.actor` and the value `V` (eq. 9) in `.critic`. `rules` holds the lanes' rule
 /// tables one after another (`lane_rules`).
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn evaluate<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [Consequents; W] {
     let (index, _) = fired.index.as_chunks::<W>();
     let (strength, _) = fired.strength.as_chunks::<W>();
@@ -228,7 +228,7 @@ pub fn evaluate<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) ->
 }
 
 /// The critic's output alone (the value of the next state in the TD error).
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn evaluate_critic<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [f32; W] {
     let (index, _) = fired.index.as_chunks::<W>();
     let (strength, _) = fired.strength.as_chunks::<W>();

@@ -219,6 +219,8 @@ impl<'a, const W: usize> Batch<'a, W> {
     }
 
     /// Steps until the queue is empty and every lane has finished.
+    /// Everything a step calls is `#[inline(always)]`: a `#[target_feature]` function compiles
+    /// for AVX2 only the code inlined into it.
     #[inline(always)]
     fn step_all(&mut self, progress: &(dyn Fn(u64) + Sync)) {
         while self.learning.contains(&true) {
@@ -505,7 +507,7 @@ impl<'a, const W: usize> Batch<'a, W> {
 }
 
 /// The exploration draw of `body` in each lane (one trial, episode and step per lane).
-#[inline]
+#[inline(always)]
 fn exploration<const W: usize>(
     key: [u32; 2],
     trial: &[u32; W],
@@ -522,6 +524,7 @@ fn exploration<const W: usize>(
 }
 
 /// Observation of learner `l` from `bodies` into its input buffer, then its fired rules.
+#[inline(always)]
 fn observe_and_fire<const W: usize>(
     task: &Task,
     game: &dyn Game,

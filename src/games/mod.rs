@@ -270,7 +270,7 @@ pub fn start_facing(start: [f32; 2], spread: f32, draws: [f32; 2], toward: &Body
 }
 
 /// Value of one observation feature of body `me` in each lane.
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn observe<const W: usize>(
     feature: Feature,
     me: usize,
@@ -349,7 +349,7 @@ pub fn advance_toward(body: &mut Body, speed: f32, x: f32, y: f32, dt: f32) {
 /// the action of learner body `b` in lane `l` (ignored for scripted bodies, which aim at the
 /// state at the start of the step). The drive is the same in every lane, so each lane loop is
 /// one straight-line SIMD loop.
-#[inline]
+#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn advance_bodies<const W: usize>(
     specs: &[BodySpec],
     drives: &[Drive],
