@@ -155,6 +155,41 @@ fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
     assert_eq!(results[1].episodes.len(), 50);
 }
 
+/// A trial that diverges in a lane stops there, with its divergence reported, and its lane takes
+/// the next trial of the queue; its neighbours in the batch are not disturbed.
+#[test]
+fn a_diverging_lane_leaves_its_batch_undisturbed() {
+    use facl::engine::LearnerWeights;
+    let t = task("pursuit_1v1.toml", 9, 30);
+    let rules = t.learners[0].rule_base.rules;
+    let mut absurd = LearnerWeights::zeros(rules);
+    absurd.actor.fill(f32::MAX);
+    let absurd = [absurd];
+    let mut jobs = TrialJob::every_trial(&t);
+    jobs[2].initial = Some(&absurd);
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    // Nine trials on one thread: one 8-lane batch, trial 8 waits for a lane.
+    let results = single.install(|| cpu::run(&jobs, &|_| {}));
+    let d = results[2]
+        .diverged
+        .as_ref()
+        .expect("an infinite action diverges");
+    assert_eq!((d.learner.as_str(), d.episode, d.step), ("evader", 0, 1));
+    assert!(results[2].episodes.is_empty());
+    let healthy: Vec<TrialJob> = TrialJob::every_trial(&t)
+        .into_iter()
+        .filter(|job| job.trial != 2)
+        .collect();
+    let alone = single.install(|| cpu::run(&healthy, &|_| {}));
+    for (result, expected) in results.iter().filter(|r| r.trial != 2).zip(&alone) {
+        assert!(result.diverged.is_none());
+        assert_eq!(result, expected, "trial {}", result.trial);
+    }
+}
+
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     let t = task("territory_1v2.toml", 6, 20);
