@@ -53,7 +53,7 @@ fn game_param(i: u32) -> f32 {
     return trial_f32(P_GAME + i);
 }
 
-// The stream draws of one trial (cpu.rs `TrialStream`).
+// The stream draws of one trial (cpu.rs `jitter` and `exploration`, the latter over its lanes).
 struct TrialStream {
     key: vec2<u32>,
     trial: u32,

@@ -266,14 +266,10 @@ impl<'a, const W: usize> Batch<'a, W> {
     /// Start state of the lane's episode and its rates; its fired rules follow in `fire_present`.
     fn start_episode(&mut self, lane: usize) {
         let (key, trial, episode) = (self.key, self.trial[lane], self.episode[lane]);
-        let jitter = &mut |body: usize| {
-            let block = noise::stream_block(key, trial, body as u32, episode, noise::JITTER_STEP);
-            [
-                noise::symmetric_unit(block[0]),
-                noise::symmetric_unit(block[1]),
-            ]
-        };
-        self.game.start(jitter, &mut self.lane_after);
+        self.game.start(
+            &mut |body| jitter(key, trial, body, episode),
+            &mut self.lane_after,
+        );
         for (lanes, &body) in self.bodies.iter_mut().zip(&self.lane_after) {
             lanes.set_lane(lane, body);
         }
@@ -504,6 +500,15 @@ impl<'a, const W: usize> Batch<'a, W> {
         ));
         self.load(lane);
     }
+}
+
+/// The start jitter of `body` in one trial's episode: two uniform draws in [−1, 1).
+fn jitter(key: [u32; 2], trial: u32, body: usize, episode: u32) -> [f32; 2] {
+    let block = noise::stream_block(key, trial, body as u32, episode, noise::JITTER_STEP);
+    [
+        noise::symmetric_unit(block[0]),
+        noise::symmetric_unit(block[1]),
+    ]
 }
 
 /// The exploration draw of `body` in each lane (one trial, episode and step per lane).
