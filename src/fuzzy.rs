@@ -3,6 +3,10 @@
 //! split into `memberships` + `corner_rule` (one corner at a time, for one lane or one loop step,
 //! same indices and product order) and `evaluate` is a lane reduction (`evaluate_lanes`).
 //!
+//! Here every function works on `W` states at once, one per lane of the CPU engine's batch
+//! (trials stepped in lockstep), lane-minor so that the loops over lanes become SIMD; `W = 1` is
+//! a single state (`FiredRules::for_rule_base`).
+//!
 //! Rules are the full grid, `L = Π h_i` (eq. 14), stored row-major: the last input varies fastest,
 //! so the index of a rule is the dot product of its MF-index vector with `strides`, and a NumPy
 //! user can `reshape(trials, *mf_counts)` a saved weight tensor. Because each input is clamped to
