@@ -122,7 +122,7 @@ impl TrainArgs {
 /// Output directory and whether existing files may be overwritten.
 #[derive(Args, Debug, Clone)]
 pub struct OutArgs {
-    /// Output directory (default: runs/<config name>).
+    /// Output directory (default: `runs/<config name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Overwrite the files of an existing non-empty output directory.
