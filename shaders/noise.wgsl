@@ -2,7 +2,8 @@
 // order). Every draw is a pure function of (key, counter), so the GPU kernel and the CPU engine
 // see the same noise. WGSL has no 64-bit integers: the high half of a 32×32 product is built
 // from 16-bit halves (`mul_hi`), exactly as in Rust. `seed_key` has no twin here: the host splits
-// the 64-bit seed into the two key words.
+// the 64-bit seed into the two key words. Composed after `shaders/math.wgsl` (`ln`, `sin_cos`,
+// `TAU` for the Gaussian).
 
 const PHILOX_M0: u32 = 0xD2511F53u;
 const PHILOX_M1: u32 = 0xCD9E8D57u;

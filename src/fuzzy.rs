@@ -198,6 +198,13 @@ pub fn lane_rules<const W: usize>(rules: &[Consequents], l: usize) -> &[Conseque
     &rules[l * per_lane..(l + 1) * per_lane]
 }
 
+/// `lane_rules`, to write.
+#[inline]
+pub fn lane_rules_mut<const W: usize>(rules: &mut [Consequents], l: usize) -> &mut [Consequents] {
+    let per_lane = rules.len() / W;
+    &mut rules[l * per_lane..(l + 1) * per_lane]
+}
+
 /// The consequents of each lane's fired rule, gathered from the lanes' tables in `rules` (one
 /// after another, `lane_rules`).
 #[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)

@@ -11,9 +11,9 @@
 //! `u1 = (w0 >> 8 + 1) / 2^24 ∈ (0, 1]`, `u2 = (w1 >> 8) / 2^24 ∈ [0, 1)`,
 //! `z = sqrt(-2 ln u1) · cos(2π u2)`.
 
-/// Philox round multipliers and Weyl key increments (Random123 defaults).
 use crate::math;
 
+/// Philox round multipliers and Weyl key increments (Random123 defaults).
 const PHILOX_M0: u32 = 0xD251_1F53;
 const PHILOX_M1: u32 = 0xCD9E_8D57;
 const PHILOX_W0: u32 = 0x9E37_79B9;

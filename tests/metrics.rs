@@ -20,13 +20,9 @@ fn task(path: &str, trials: i64, episodes: i64) -> Task {
 }
 
 fn train(task: &Task, record: &[u32]) -> Vec<TrialResult> {
-    let jobs: Vec<_> = (0..task.run().trials)
-        .map(|trial| TrialJob {
-            task,
-            trial,
-            initial: None,
-            record,
-        })
+    let jobs: Vec<_> = TrialJob::every_trial(task)
+        .into_iter()
+        .map(|job| TrialJob { record, ..job })
         .collect();
     cpu::run(&jobs, &|_| {})
 }
@@ -453,4 +449,19 @@ fn territory_report_and_figures() {
     let path = dir.path().join("trajectory.png");
     plots::trajectory(&path, &figure, (700, 700)).unwrap();
     assert_eq!(png_size(&path), (700, 700));
+
+    // A figure that cannot be drawn is an error and leaves no file, staged or final, behind.
+    let empty = facl::engine::Trajectory {
+        episode: 0,
+        steps: Vec::new(),
+    };
+    let failed = dir.path().join("empty.png");
+    let figure = plots::TrajectoryFigure::for_task(&task, &empty, "no steps");
+    assert!(plots::trajectory(&failed, &figure, (300, 300)).is_err());
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|name| name.contains("empty"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
 }

@@ -1,5 +1,6 @@
 // Bodies on the plane with unicycle kinematics (eq. 33) and the observation features, the twin of
-// `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS.
+// `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS; composed after
+// `shaders/math.wgsl` (`sin_cos`, `polar_angle`, `PI`, `TAU`).
 
 struct Body {
     x: f32,

@@ -242,8 +242,7 @@ impl<'a, const W: usize> Batch<'a, W> {
         };
         let trial = &self.jobs[job];
         for (l, state) in self.learners.iter_mut().enumerate() {
-            let per_lane = state.rules.len() / W;
-            let rules = &mut state.rules[lane * per_lane..(lane + 1) * per_lane];
+            let rules = fuzzy::lane_rules_mut::<W>(&mut state.rules, lane);
             match trial.initial {
                 Some(initial) => rules.copy_from_slice(&initial[l].consequents()),
                 None => rules.fill(Consequents::default()),

@@ -60,6 +60,16 @@ impl<const W: usize> BodyLanes<W> {
         self.y[l] = body.y;
         self.heading[l] = body.heading;
     }
+
+    /// Applies `step(lane, body)` to the body of every lane: a scalar step as one SIMD loop.
+    #[inline(always)]
+    fn each_lane(&mut self, step: impl Fn(usize, &mut Body)) {
+        for l in 0..W {
+            let mut body = self.lane(l);
+            step(l, &mut body);
+            self.set_lane(l, body);
+        }
+    }
 }
 
 /// The bodies of one lane out of `lanes`, into `out`.
@@ -362,29 +372,16 @@ pub fn advance_bodies<const W: usize>(
     for (b, (spec, drive)) in specs.iter().zip(drives).enumerate() {
         // Local copies: the lane loops then touch no memory the compiler must assume aliased.
         let (mut body, actions) = (before[b], actions[b]);
+        let speed = spec.speed;
         match *drive {
-            Drive::TurnRate { max_turn_rate } => {
-                for (l, action) in actions.into_iter().enumerate() {
-                    let mut one = body.lane(l);
-                    let omega = action.clamp(-max_turn_rate, max_turn_rate);
-                    advance_turn_rate(&mut one, spec.speed, omega, dt);
-                    body.set_lane(l, one);
-                }
-            }
-            Drive::Heading => {
-                for (l, action) in actions.into_iter().enumerate() {
-                    let mut one = body.lane(l);
-                    advance_heading(&mut one, spec.speed, action, dt);
-                    body.set_lane(l, one);
-                }
-            }
+            Drive::TurnRate { max_turn_rate } => body.each_lane(|l, one| {
+                let omega = actions[l].clamp(-max_turn_rate, max_turn_rate);
+                advance_turn_rate(one, speed, omega, dt);
+            }),
+            Drive::Heading => body.each_lane(|l, one| advance_heading(one, speed, actions[l], dt)),
             Drive::PurePursuit { target } => {
                 let aim = before[target];
-                for l in 0..W {
-                    let mut one = body.lane(l);
-                    advance_toward(&mut one, spec.speed, aim.x[l], aim.y[l], dt);
-                    body.set_lane(l, one);
-                }
+                body.each_lane(|l, one| advance_toward(one, speed, aim.x[l], aim.y[l], dt));
             }
         }
         after[b] = body;

@@ -79,10 +79,17 @@ fn write_figure(
     let staged = staging(path);
     let error = drawing_error(path);
     let root = BitMapBackend::new(&staged, size).into_drawing_area();
-    root.fill(&WHITE).map_err(&error)?;
-    draw(&root)?;
-    root.present().map_err(&error)?;
+    let drawn = root
+        .fill(&WHITE)
+        .map_err(&error)
+        .and_then(|()| draw(&root))
+        .and_then(|()| root.present().map_err(&error));
+    // The backend writes what it has when dropped, so a failed figure leaves its staged file.
     drop(root);
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&staged); // best effort: the drawing error is the news
+        return Err(e);
+    }
     std::fs::rename(&staged, path).map_err(|e| Error::io(path, e))
 }
 

@@ -50,13 +50,9 @@ pub fn task(config: &str, trials: u32, episodes: u32, max_steps: u32) -> Task {
 
 /// One job per trial of `task`.
 pub fn jobs<'a>(task: &'a Task, record: &'a [u32]) -> Vec<facl::engine::TrialJob<'a>> {
-    (0..task.run().trials)
-        .map(|trial| facl::engine::TrialJob {
-            task,
-            trial,
-            initial: None,
-            record,
-        })
+    facl::engine::TrialJob::every_trial(task)
+        .into_iter()
+        .map(|job| facl::engine::TrialJob { record, ..job })
         .collect()
 }
 

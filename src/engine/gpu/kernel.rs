@@ -286,6 +286,12 @@ impl Kernel {
     }
 }
 
+/// Whether any of `jobs` records a trajectory: the kernel then has trajectory writes and a
+/// trajectory buffer.
+pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
+    jobs.iter().any(|job| !job.record.is_empty())
+}
+
 /// The batches of `jobs` (all of `shape`) on this adapter.
 pub fn plan_batches(
     shape: &Shape,
@@ -300,7 +306,7 @@ pub fn plan_batches(
         .max()
         .unwrap_or(1);
     let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
-    let any_recorded = jobs.iter().any(|j| !j.record.is_empty());
+    let any_recorded = records_trajectories(jobs);
     let footprint = TrialFootprint {
         weight_words: shape.trial_weight_words(),
         param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,

@@ -190,7 +190,7 @@ pub fn run_on(
             layout,
             trials_per_group,
             split_weights: plan.weight_bindings > 1,
-            trajectories: group_jobs.iter().any(|job| !job.record.is_empty()),
+            trajectories: kernel::records_trajectories(&group_jobs),
         };
         let kernel = kernel::Kernel::new(gpu, shape, variant)?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
