@@ -122,6 +122,12 @@ fn bad_sweep_files_name_file_key_and_allowed_values() {
             "\"game.penalty\" = [0.1]",
             "sweep.chunk_trials",
         ),
+        // Conditions belong to experiment bases.
+        (
+            "conditions = [\"scratch\"]",
+            "\"game.penalty\" = [0.1]",
+            "sweep.conditions: only a sweep whose base is an experiment",
+        ),
     ];
     for (i, (extra, grid, expected)) in cases.iter().enumerate() {
         let path = sweep_file(dir.path(), &format!("bad{i}.toml"), extra, grid);

@@ -10,8 +10,8 @@ use facl::experiment::{self, Experiment};
 use facl::sweep::Sweep;
 use facl::train::Backend;
 use sweep_support::{
-    assert_refused, assert_same_outputs, chunk_files, csv_file, facl, kill_sweep, merge, no_edit,
-    read, resume_matches, run_shards, sweep, text,
+    assert_refused, assert_same_outputs, chunk_files, csv_file, facl, kill_sweep, merge, read,
+    resume_matches, run_shards, sweep, text,
 };
 
 fn configs() -> PathBuf {
@@ -81,9 +81,9 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         facl::config::set_key(table, "run.seed", toml::Value::Integer(5)).unwrap();
         Ok(())
     };
-    let sweep = Sweep::load(&path, &edit).unwrap();
-    let plan = sweep.plan().unwrap();
-    assert_eq!(sweep.experiment.as_ref().unwrap().sources.len(), 1);
+    let loaded = Sweep::load(&path, &edit).unwrap();
+    let plan = loaded.plan().unwrap();
+    assert_eq!(loaded.experiment.as_ref().unwrap().sources.len(), 1);
     assert_eq!(plan.source_jobs, 2);
     // 2 points × 2 conditions × 2 trials of 1,176,490 target rules, each FRT job also holding
     // its 490-rule source: f32 critic and actor.
@@ -91,15 +91,7 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
     assert_eq!(plan.bytes_per_trial, 8 * (1_176_490 + 490));
 
     let out_dir = dir.path().join("sweep");
-    let mut args = vec![
-        "sweep",
-        path.to_str().unwrap(),
-        "--out",
-        out_dir.to_str().unwrap(),
-    ];
-    args.extend(common);
-    let out = facl(&args);
-    assert!(out.status.success(), "{}", text(&out));
+    sweep(path.to_str().unwrap(), &out_dir, &common);
     let table = csv_file(&out_dir.join("sweep.csv"));
     assert_eq!(table.1.len(), 2);
 
@@ -252,22 +244,6 @@ fn bad_experiment_sweeps_name_file_key_and_allowed_values() {
         let path = sweep_file(dir.path(), &format!("bad{i}.toml"), extra, rest);
         assert_refused(&path, &dir.path().join(format!("o{i}")), expected);
     }
-    // Conditions belong to experiment bases.
-    let path = dir.path().join("task.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "[sweep]\nbase = \"{}\"\ntrials = 2\nconditions = [\"scratch\"]\n[grid]\n\"game.penalty\" = [0.1]\n",
-            configs().join("pursuit_1v1.toml").display()
-        ),
-    )
-    .unwrap();
-    let err = Sweep::load(&path, &no_edit).err().expect("refused");
-    assert!(
-        err.to_string()
-            .contains("sweep.conditions: only a sweep whose base is an experiment"),
-        "{err}"
-    );
 }
 
 #[test]

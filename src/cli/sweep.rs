@@ -1,7 +1,6 @@
 //! `facl sweep CONFIG`: a grid of task parameters × trials, in resumable, shardable batches.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use clap::Args;
@@ -109,11 +108,9 @@ pub fn main(args: SweepArgs) -> Result<()> {
         Timing::default()
     };
     timing.invocations.push(Invocation::default());
-    let agent_steps = AtomicU64::new(0);
     let mut diverged = Vec::new();
     let mut finished = 0;
     let mut ran_on = None;
-    let mut saved = Ok(());
     let runner = sweep::Runner {
         sweep: &sweep,
         plan: &plan,
@@ -126,35 +123,30 @@ pub fn main(args: SweepArgs) -> Result<()> {
         }
         ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
         diverged.extend(run.diverged.iter().cloned());
-        let total = agent_steps.fetch_add(run.agent_steps, Ordering::Relaxed) + run.agent_steps;
         let this = timing.invocations.last_mut().expect("pushed above");
         *this = Invocation {
             wall_seconds: started.elapsed().as_secs_f64(),
-            agent_steps: total,
+            agent_steps: this.agent_steps + run.agent_steps,
             chunks: this.chunks + 1,
         };
-        if saved.is_ok() {
-            saved = timing.save(&dir);
-        }
+        let total = this.agent_steps;
+        timing.save(&dir)?;
         bar.set_message(format!(
             "chunk {finished}/{}  {:.2} M agent-steps/s",
             todo.len(),
             total as f64 / started.elapsed().as_secs_f64() / 1e6
         ));
+        Ok(())
     })?;
-    saved?;
     bar.finish_and_clear();
     let (ran_backend, adapter, note) = ran_on.unwrap_or((backend, None, None));
     if let Some(note) = &note {
         eprintln!("facl: note: {note}");
     }
     let wall = started.elapsed().as_secs_f64();
-    let agent_steps = agent_steps.into_inner();
-    timing
-        .invocations
-        .last_mut()
-        .expect("pushed above")
-        .wall_seconds = wall;
+    let this = timing.invocations.last_mut().expect("pushed above");
+    this.wall_seconds = wall;
+    let agent_steps = this.agent_steps;
     timing.save(&dir)?;
     print(&format!(
         "{} batches ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",

@@ -126,6 +126,16 @@ impl WeightFile {
                 ),
             ));
         }
+        let columns = self.columns_for(path, task)?;
+        Ok(self.per_trial[..trials]
+            .iter()
+            .map(|trial| columns.iter().map(|&l| trial[l].clone()).collect())
+            .collect())
+    }
+
+    /// Where each of `task`'s learners is in this file's learner order (`path` names the file in
+    /// errors). Every learner must match by name and schema.
+    pub fn columns_for(&self, path: &Path, task: &Task) -> Result<Vec<usize>> {
         let mut columns = Vec::new();
         for learner in &task.learners {
             let Some(index) = self.learner_index(&learner.name) else {
@@ -153,10 +163,7 @@ impl WeightFile {
             }
             columns.push(index);
         }
-        Ok(self.per_trial[..trials]
-            .iter()
-            .map(|trial| columns.iter().map(|&l| trial[l].clone()).collect())
-            .collect())
+        Ok(columns)
     }
 
     pub fn learner_names(&self) -> String {

@@ -9,7 +9,7 @@ use super::plan::Plan;
 use super::{CHUNKS, Sweep};
 use crate::engine::{EpisodeRecord, LearnerWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
-use crate::experiment::{self, Condition};
+use crate::experiment;
 use crate::games::{Body, Outcome};
 use crate::output::run_info::DivergedTrial;
 use crate::output::weights::WeightFile;
@@ -70,10 +70,7 @@ pub enum Stage {
 /// What one chunk's training took.
 pub struct ChunkRun {
     pub stage: Stage,
-    pub chunk: usize,
-    pub trials: usize,
     pub agent_steps: u64,
-    pub wall: std::time::Duration,
     /// Trials stopped because they diverged, each named by its point (or source).
     pub diverged: Vec<DivergedTrial>,
     /// The engine that ran the chunk (never `Auto`), its adapter, and why `Auto` chose it.
@@ -85,17 +82,13 @@ pub struct ChunkRun {
 impl ChunkRun {
     fn new(
         stage: Stage,
-        chunk: usize,
         jobs: &[TrialJob],
         training: &train::Training,
         name: &dyn Fn(usize) -> String,
     ) -> Self {
         Self {
             stage,
-            chunk,
-            trials: jobs.len(),
             agent_steps: training.agent_steps(jobs),
-            wall: training.wall,
             diverged: training
                 .results
                 .iter()
@@ -123,14 +116,12 @@ impl Runner<'_> {
     /// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
     fn source_chunk(&self, chunk: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<ChunkRun> {
         let (sweep, plan) = (self.sweep, self.plan);
-        let stage = sweep.experiment.as_ref().expect("source chunks exist");
-        let sources = stage.sources_trained();
         let t = sweep.trials as usize;
         let range = plan.source_chunks[chunk].clone();
         let jobs: Vec<TrialJob> = range
             .clone()
             .map(|i| TrialJob {
-                task: &sources[i / t],
+                task: sweep.source_task(i),
                 trial: (i % t) as u32,
                 initial: None,
                 record: &[],
@@ -139,13 +130,9 @@ impl Runner<'_> {
         let training = train::train(&jobs, self.backend, progress)?;
         let weights = training.results.iter().map(|r| r.weights.clone()).collect();
         WeightFile::from_trials(jobs[0].task, weights).save(&source_path(self.dir, chunk))?;
-        Ok(ChunkRun::new(
-            Stage::Source,
-            chunk,
-            &jobs,
-            &training,
-            &|i| format!("source {}", (range.start + i) / t),
-        ))
+        Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
+            format!("source {}", (range.start + i) / t)
+        }))
     }
 
     /// The final weights of every source job of the source chunks `chunks`, by source job index,
@@ -154,10 +141,6 @@ impl Runner<'_> {
         let Self {
             sweep, plan, dir, ..
         } = *self;
-        let sources = sweep
-            .experiment
-            .as_ref()
-            .map_or(&[][..], |stage| stage.sources_trained());
         let t = sweep.trials as usize;
         let mut weights = BTreeMap::new();
         for &chunk in chunks {
@@ -175,24 +158,16 @@ impl Runner<'_> {
                     ),
                 ));
             }
+            // The file's learner columns in each source task's learner order, looked up once
+            // per source task of the chunk (a chunk spans sources of the same inputs).
+            let mut columns: Option<(usize, Vec<usize>)> = None;
             for (i, trial) in range.zip(&file.per_trial) {
-                let task = &sources[i / t];
-                let ordered = task
-                    .learners
-                    .iter()
-                    .map(|l| {
-                        file.learner_index(&l.name)
-                            .map(|index| trial[index].clone())
-                            .ok_or_else(|| {
-                                Error::bad_input(
-                                    &path,
-                                    "schema.learners",
-                                    format!("has no learner `{}`", l.name),
-                                )
-                            })
-                    })
-                    .collect::<Result<_>>()?;
-                weights.insert(i, ordered);
+                let source = i / t;
+                if columns.as_ref().is_none_or(|(s, _)| *s != source) {
+                    columns = Some((source, file.columns_for(&path, sweep.source_task(i))?));
+                }
+                let (_, order) = columns.as_ref().expect("set above");
+                weights.insert(i, order.iter().map(|&l| trial[l].clone()).collect());
             }
         }
         Ok(weights)
@@ -203,19 +178,14 @@ impl Runner<'_> {
     pub fn target_chunk(&self, chunk: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<ChunkRun> {
         let (sweep, plan, dir) = (self.sweep, self.plan, self.dir);
         let range = plan.chunks[chunk].clone();
-        let t = sweep.trials as usize;
         let sources = self.load_sources(&plan.sources_needed(sweep, chunk))?;
         let initial: Vec<Option<Vec<LearnerWeights>>> = range
             .clone()
             .map(|j| {
-                let slot = sweep.slot(j);
-                match (&sweep.points[slot.point].transfer, slot.condition) {
-                    (Some(transfer), Some(Condition::Frt)) => {
-                        let source = &sources[&(transfer.source * t + slot.trial as usize)];
-                        experiment::transferred(&transfer.plan, source).map(Some)
-                    }
-                    _ => Ok(None),
-                }
+                sweep
+                    .frt_source(j)
+                    .map(|(i, transfer)| experiment::transferred(&transfer.plan, &sources[&i]))
+                    .transpose()
             })
             .collect::<Result<_>>()?;
         let jobs: Vec<TrialJob> = range
@@ -246,20 +216,14 @@ impl Runner<'_> {
             }
             writer.flush()
         })?;
-        Ok(ChunkRun::new(
-            Stage::Target,
-            chunk,
-            &jobs,
-            &training,
-            &|i| {
-                let slot = sweep.slot(range.start + i);
-                let point = describe_point(sweep, slot.point);
-                match slot.condition {
-                    Some(c) => format!("{point} ({})", c.name()),
-                    None => point,
-                }
-            },
-        ))
+        Ok(ChunkRun::new(Stage::Target, &jobs, &training, &|i| {
+            let slot = sweep.slot(range.start + i);
+            let point = describe_point(sweep, slot.point);
+            match slot.condition {
+                Some(c) => format!("{point} ({})", c.name()),
+                None => point,
+            }
+        }))
     }
 
     /// Runs `chunks` (skipping those already written) one batch each, each after the source chunks
@@ -268,16 +232,16 @@ impl Runner<'_> {
         &self,
         chunks: &[usize],
         progress: &(dyn Fn(u64) + Sync),
-        finished: &mut dyn FnMut(&ChunkRun),
+        finished: &mut dyn FnMut(&ChunkRun) -> Result<()>,
     ) -> Result<()> {
         for &chunk in chunks {
             if chunk_path(self.dir, chunk).is_file() {
                 continue;
             }
             for source in sources_to_run(self.sweep, self.plan, self.dir, &[chunk]) {
-                finished(&self.source_chunk(source, progress)?);
+                finished(&self.source_chunk(source, progress)?)?;
             }
-            finished(&self.target_chunk(chunk, progress)?);
+            finished(&self.target_chunk(chunk, progress)?)?;
         }
         Ok(())
     }

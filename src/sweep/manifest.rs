@@ -227,24 +227,14 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
     let manifest = Manifest::load(first)?;
     let sweep = manifest.sweep(first)?;
     let plan = sweep.plan()?;
+    // The chunks as this machine cuts them: every directory (the first one included, checked
+    // first in the loop below) must hold the same.
     let merged = Manifest {
         shard: None,
-        ..manifest.clone()
+        chunks: plan.chunks.len(),
+        source_chunks: plan.source_chunks.len(),
+        ..manifest
     };
-    if (plan.chunks.len(), plan.source_chunks.len()) != (manifest.chunks, manifest.source_chunks) {
-        return Err(Error::bad_input(
-            &first.join(MANIFEST),
-            "chunks",
-            format!(
-                "{} (+{} source) chunks there, {} (+{}) on this machine (available memory changed \
-                 the batch size); lower sweep.chunk_trials",
-                manifest.chunks,
-                manifest.source_chunks,
-                plan.chunks.len(),
-                plan.source_chunks.len()
-            ),
-        ));
-    }
     let files: Vec<PathBuf> = (0..plan.chunks.len())
         .map(|c| chunk_path(Path::new(""), c))
         .chain((0..plan.source_chunks.len()).map(|c| source_path(Path::new(""), c)))
@@ -253,7 +243,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
     let mut timing = Timing::default();
     for dir in dirs {
         let theirs = Manifest::load(dir)?;
-        check_same(&dir.join(MANIFEST), &theirs, &manifest)?;
+        check_same(&dir.join(MANIFEST), &theirs, &merged)?;
         timing.invocations.extend(Timing::load(dir)?.invocations);
         for (file, source) in files.iter().zip(found.iter_mut()) {
             let path = dir.join(file);
@@ -289,7 +279,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
             format!(
                 "the directories lack chunks {} of {}; run the missing shards (or --resume them) first",
                 missing.join(", "),
-                manifest.chunks
+                merged.chunks
             ),
         ));
     }

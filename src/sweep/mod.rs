@@ -48,7 +48,7 @@ pub use manifest::{
 pub use metric::MetricDef;
 pub use plan::{Plan, Shard};
 pub use report::{figures, finish, report_markdown, write_results};
-pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection, goal_better};
+pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
 
 use crate::config::{self, Task};
@@ -89,10 +89,12 @@ pub struct Sweep {
     pub trials: u32,
     pub episodes: u32,
     pub options: MetricsOptions,
+    /// The learning curve the metrics read, resolved against the first point's task.
+    pub curve: metrics::CurveSpec,
     pub best: BestSection,
     pub metrics: Vec<MetricDef>,
     /// With an experiment base: the distinct source tasks and the target conditions.
-    pub experiment: Option<transfer::Stage>,
+    pub experiment: Option<transfer::TransferSetup>,
 }
 
 /// Which target job a job index is.
@@ -204,7 +206,7 @@ impl Sweep {
         let keys: Vec<String> = spec.grid.keys().cloned().collect();
         let lists: Vec<Vec<toml::Value>> = spec.grid.values().cloned().collect();
         let mut stage = experiment
-            .then(|| transfer::Stage::new(path, &spec, base_file, &base))
+            .then(|| transfer::TransferSetup::new(path, &spec, base_file, &base))
             .transpose()?;
         let mut points = Vec::new();
         for values in cartesian(&lists) {
@@ -297,6 +299,7 @@ impl Sweep {
             trials,
             episodes,
             options,
+            curve,
             best,
             metrics: metric_defs,
             experiment: stage,
@@ -311,20 +314,38 @@ impl Sweep {
         }
     }
 
+    /// How many target conditions each point has: 1 for a task sweep.
+    pub fn condition_count(&self) -> usize {
+        self.experiment.as_ref().map_or(1, |s| s.conditions.len())
+    }
+
     /// The task of source job `i` (trial `i % trials` of the `i / trials`-th trained source).
     pub fn source_task(&self, i: usize) -> &Task {
         let stage = self.experiment.as_ref().expect("an experiment sweep");
         &stage.sources_trained()[i / self.trials as usize]
     }
 
+    /// The source job that target job `j` starts from, with its point's transfer: `None` unless
+    /// `j` is an FRT job of an experiment sweep.
+    pub fn frt_source(&self, j: usize) -> Option<(usize, &transfer::PointTransfer)> {
+        let slot = self.slot(j);
+        let transfer = self.points[slot.point].transfer.as_ref()?;
+        (slot.condition == Some(Condition::Frt)).then(|| {
+            (
+                transfer.source * self.trials as usize + slot.trial as usize,
+                transfer,
+            )
+        })
+    }
+
     /// The jobs, point-major, then condition, then trial.
     pub fn job_count(&self) -> usize {
-        self.points.len() * self.conditions().len() * self.trials as usize
+        self.points.len() * self.condition_count() * self.trials as usize
     }
 
     pub fn slot(&self, j: usize) -> Slot {
         let t = self.trials as usize;
-        let count = self.experiment.as_ref().map_or(1, |s| s.conditions.len());
+        let count = self.condition_count();
         Slot {
             point: j / (t * count),
             condition: self

@@ -9,7 +9,6 @@ use super::Sweep;
 use crate::config::Task;
 use crate::engine::TrialJob;
 use crate::error::{Error, Result};
-use crate::experiment::Condition;
 use crate::train;
 
 /// `I/N`: this process runs chunk c when `c % N == I` (I from 0, as Slurm's array task ids).
@@ -90,12 +89,9 @@ impl Sweep {
         let source_jobs = sources.len() * t;
         let source_bytes_per_trial = sources.iter().map(source_bytes).max().unwrap_or(0);
         let bytes = |j: usize| {
-            let slot = self.slot(j);
-            let point = &self.points[slot.point];
-            let source = match (&point.transfer, slot.condition) {
-                (Some(transfer), Some(Condition::Frt)) => source_bytes(&sources[transfer.source]),
-                _ => 0,
-            };
+            let source = self
+                .frt_source(j)
+                .map_or(0, |(i, _)| source_bytes(self.source_task(i)));
             train::weight_bytes(&[self.job(j)]) + source
         };
         let bytes_per_trial = (0..jobs)
@@ -130,7 +126,7 @@ impl Sweep {
                 .map(|l| l.rule_base.rules)
                 .collect()
         };
-        let source_inputs = |i: usize| &sources[i / t].spec.learners;
+        let source_inputs = |i: usize| &self.source_task(i).spec.learners;
         Ok(Plan {
             jobs,
             bytes_per_trial,
@@ -155,16 +151,11 @@ impl Plan {
 
     /// The source chunks whose weights chunk `chunk`'s FRT jobs start from, in order.
     pub fn sources_needed(&self, sweep: &Sweep, chunk: usize) -> Vec<usize> {
-        let t = sweep.trials as usize;
         let mut needed: Vec<usize> = self.chunks[chunk]
             .clone()
             .filter_map(|j| {
-                let slot = sweep.slot(j);
-                let transfer = sweep.points[slot.point].transfer.as_ref()?;
-                (slot.condition == Some(Condition::Frt)).then(|| {
-                    let i = transfer.source * t + slot.trial as usize;
-                    self.source_chunks.partition_point(|r| r.end <= i)
-                })
+                let (i, _) = sweep.frt_source(j)?;
+                Some(self.source_chunks.partition_point(|r| r.end <= i))
             })
             .collect();
         needed.sort_unstable();
@@ -214,7 +205,7 @@ impl Plan {
                 sources.len(),
                 sweep.trials,
                 self.source_jobs,
-                sources.first().map_or(0, |s| s.run().episodes)
+                super::transfer::episodes_text(sources)
             );
         }
         let _ = write!(

@@ -293,7 +293,7 @@ pub fn report_markdown(
                 .collect::<Vec<_>>()
                 .join(", "),
             stage.sources_trained().len(),
-            stage.sources[0].run().episodes
+            super::transfer::episodes_text(&stage.sources)
         );
     }
     let _ = writeln!(

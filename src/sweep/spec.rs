@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::Condition;
-use crate::metrics::{Better, MetricsOptions};
+use crate::metrics::MetricsOptions;
 
 fn default_chunk_trials() -> u32 {
     256
@@ -34,14 +34,6 @@ pub struct SweepSection {
 pub enum Goal {
     Min,
     Max,
-}
-
-/// The orientation of a best metric, for readers of the report.
-pub fn goal_better(goal: Goal) -> Better {
-    match goal {
-        Goal::Min => Better::Lower,
-        Goal::Max => Better::Higher,
-    }
 }
 
 /// Only points whose `metric` mean is at least `at_least` compete for best.

@@ -31,30 +31,28 @@ fn mean(values: &[f64]) -> f64 {
 
 /// The statistics of every point from the collected episodes.
 pub fn statistics(sweep: &Sweep, collected: &Collected) -> Result<Vec<PointStats>> {
-    let groups = sweep.conditions().len();
     collected
         .trials
-        .chunks(groups)
+        .chunks(sweep.condition_count())
         .enumerate()
         .map(|(p, trials)| match &sweep.experiment {
             Some(stage) => stage.point_stats(sweep, p, trials),
-            None => task_point_stats(sweep, &trials[0]),
+            None => Ok(task_point_stats(sweep, &trials[0])),
         })
         .collect()
 }
 
 /// The statistics of a task sweep's point from its trials.
-fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> Result<PointStats> {
-    let options = &sweep.options;
-    let curve = metrics::resolve_curve(&sweep.points[0].task, options)
-        .map_err(|e| e.in_file(&sweep.file))?;
+fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
+    let (options, curve) = (&sweep.options, &sweep.curve);
     let (w, episodes) = (options.window, sweep.episodes as usize);
     let last = episodes - w..episodes;
-    let complete: Vec<Option<&TrialResult>> = trials
+    // Each complete trial with its curve (`None` where the trial diverged).
+    let complete: Vec<Option<(&TrialResult, Vec<f64>)>> = trials
         .iter()
-        .map(|t| (t.episodes.len() == episodes).then_some(t))
+        .map(|t| (t.episodes.len() == episodes).then(|| (t, curve.values(t))))
         .collect();
-    let curves: Vec<Vec<f64>> = complete.iter().flatten().map(|t| curve.values(t)).collect();
+    let curves: Vec<&[f64]> = complete.iter().flatten().map(|(_, c)| &c[..]).collect();
     // A fraction threshold is the point's own way from its initial to its final level: how fast
     // a point learns what it learns.
     let threshold = match options.threshold {
@@ -68,9 +66,16 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> Result<PointStats>
             initial + f * (level(metrics::asymptotic_performance) - initial)
         }
     };
-    let reach =
-        |c: &[f64]| metrics::time_to_threshold(c, options.smoothing, threshold, curve.better);
-    let value = |kind: &Kind, t: &TrialResult| -> Option<f64> {
+    // Each complete trial's episode of reaching the threshold (inner `None`: never reached).
+    let reach: Vec<Option<Option<usize>>> = complete
+        .iter()
+        .map(|t| {
+            t.as_ref().map(|(_, c)| {
+                metrics::time_to_threshold(c, options.smoothing, threshold, curve.better)
+            })
+        })
+        .collect();
+    let value = |kind: &Kind, t: &TrialResult, c: &[f64], reach: Option<usize>| -> Option<f64> {
         let window = &t.episodes[last.clone()];
         let steps_of = |o: Option<Outcome>| -> Vec<f64> {
             window
@@ -94,8 +99,8 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> Result<PointStats>
                     .map(|e| f64::from(e.returns[0]))
                     .collect::<Vec<_>>(),
             )),
-            Kind::Total => Some(metrics::total_reward(&curve.values(t))),
-            Kind::TimeToThreshold => Some(reach(&curve.values(t)).unwrap_or(episodes) as f64),
+            Kind::Total => Some(metrics::total_reward(c)),
+            Kind::TimeToThreshold => Some(reach.unwrap_or(episodes) as f64),
             Kind::Transfer { .. } => None,
         }
     };
@@ -105,18 +110,22 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> Result<PointStats>
         .map(|m| {
             complete
                 .iter()
-                .map(|t| t.and_then(|t| value(&m.kind, t)))
+                .zip(&reach)
+                .map(|(t, r)| {
+                    let (t, c) = t.as_ref()?;
+                    value(&m.kind, t, c, r.flatten())
+                })
                 .collect()
         })
         .collect();
-    Ok(PointStats {
+    PointStats {
         complete: curves.len(),
         diverged: trials.len() - curves.len(),
         threshold,
-        reached: vec![curves.iter().filter(|c| reach(c).is_some()).count()],
+        reached: vec![reach.iter().flatten().filter(|r| r.is_some()).count()],
         estimates: estimates(&per_trial, options),
         per_trial,
-    })
+    }
 }
 
 /// Each metric's mean and interval over the trials that have a value.

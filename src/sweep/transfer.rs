@@ -112,7 +112,7 @@ pub struct PointTransfer {
 }
 
 /// The source stage and target conditions of an experiment sweep.
-pub struct Stage {
+pub struct TransferSetup {
     pub conditions: Vec<Condition>,
     /// The distinct source tasks, in order of first use by the points.
     pub sources: Vec<Task>,
@@ -121,7 +121,7 @@ pub struct Stage {
     pub metrics: MetricsOptions,
 }
 
-impl Stage {
+impl TransferSetup {
     pub fn new(
         path: &Path,
         spec: &SweepFile,
@@ -306,6 +306,16 @@ impl Stage {
     }
 }
 
+/// The episodes per trial of `sources`, for the terminal and the report: one number, or the
+/// range `min–max` where a grid key sets them differently.
+pub fn episodes_text(sources: &[Task]) -> String {
+    let episodes = sources.iter().map(|s| s.run().episodes);
+    match (episodes.clone().min(), episodes.max()) {
+        (Some(lo), Some(hi)) if lo != hi => format!("{lo}–{hi}"),
+        (lo, _) => lo.unwrap_or(0).to_string(),
+    }
+}
+
 /// Each row of the transfer report in each condition (`frt_KEY`, `scratch_KEY`), and with both
 /// conditions the paired effect (`effect_KEY`: FRT − scratch, or the transfer ratio).
 pub fn metric_defs(
@@ -313,10 +323,10 @@ pub fn metric_defs(
     options: &MetricsOptions,
     conditions: &[Condition],
 ) -> Vec<MetricDef> {
-    // The rows depend on the task alone; a report of no trials lists them.
-    let Ok(report) = metrics::compare(target, &[], &[], options) else {
-        return Vec::new();
-    };
+    // The rows depend on the task alone; a report of no trials lists them. It fails only on
+    // options `Sweep::build` validated against this task before asking for the rows.
+    let report = metrics::compare(target, &[], &[], options)
+        .expect("options validated and curve resolved in Sweep::build");
     let both = conditions.len() == Condition::BOTH.len();
     let mut defs = Vec::new();
     for row in &report.rows {
