@@ -58,21 +58,53 @@ fn memberships(rule_base: RuleBase, x: array<f32, MAX_INPUTS>) -> array<Membersh
 }
 
 // Corner `corner` of the 2^n hypercube of a state with memberships `m`: it takes the upper MF
-// of input i when bit n − 1 − i is set, as Rust's `fire` puts it at `corner`. The strength is
-// the product `1·μ_{n−1}·…·μ_1·μ_0`, last input first, Rust's order.
-fn corner_rule(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> FiredRule {
+// of input i when bit n − 1 − i is set, as Rust's `fire` puts it at `corner`.
+fn corner_index(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> u32 {
     let n = rule_base.inputs;
     var index = 0u;
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        if i < n {
+            let upper = ((corner >> (n - 1u - i)) & 1u) == 1u;
+            index += (m[i].lower + select(0u, 1u, upper)) * rule_base.strides[i];
+        }
+    }
+    return index;
+}
+
+// The rule index of corner `corner + 1` from corner `corner`'s: the inputs whose bit flips
+// move one MF up or down. A loop over the corners carries the index this way instead of
+// recomputing it: a software adapter computes the address of every per-lane access once per
+// SIMD lane, so an index computed from the n memberships there costs n multiplies per lane.
+fn next_corner_index(rule_base: RuleBase, index: u32, corner: u32) -> u32 {
+    let n = rule_base.inputs;
+    let flipped = corner ^ (corner + 1u);
+    var next = index;
+    for (var i = 0u; i < INPUTS; i += 1u) {
+        let bit = 1u << (n - 1u - i);
+        if i < n && (flipped & bit) != 0u {
+            next = select(next - rule_base.strides[i], next + rule_base.strides[i], ((corner + 1u) & bit) != 0u);
+        }
+    }
+    return next;
+}
+
+// The firing strength (eq. 5) of corner `corner`: the product `1·μ_{n−1}·…·μ_1·μ_0`, last
+// input first, Rust's order.
+fn corner_strength(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> f32 {
+    let n = rule_base.inputs;
     var strength = 1.0;
     for (var k = 1u; k <= INPUTS; k += 1u) {
         let i = INPUTS - k;
         if i < n {
             let upper = ((corner >> (n - 1u - i)) & 1u) == 1u;
-            index += (m[i].lower + select(0u, 1u, upper)) * rule_base.strides[i];
             strength *= select(1.0 - m[i].upper_degree, m[i].upper_degree, upper);
         }
     }
-    return FiredRule(index, strength);
+    return strength;
+}
+
+fn corner_rule(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> FiredRule {
+    return FiredRule(corner_index(rule_base, m, corner), corner_strength(rule_base, m, corner));
 }
 
 fn fire_corner(rule_base: RuleBase, x: array<f32, MAX_INPUTS>, corner: u32) -> FiredRule {

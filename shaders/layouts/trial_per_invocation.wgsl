@@ -4,9 +4,10 @@
 // and a GPU gets its parallelism from many trials.
 //
 // The fired rules are not kept in an array (a software adapter turns a dynamically indexed
-// array of 2^n entries into a chain of 2^n selects per access); each loop recomputes corner k
-// from the n memberships. The loops run to the header's constant FIRED_RULES (the most rules a
-// controller of the kernel fires) so that the compiler can unroll them.
+// array of 2^n entries into a chain of 2^n selects per access); each loop walks the corners in
+// order, carrying the rule index from one to the next (fuzzy.wgsl `next_corner_index`) and
+// computing the strength of each. The loops run to the header's constant FIRED_RULES (the most
+// rules a controller of the kernel fires) so that the compiler can unroll them.
 
 // No barriers: an invocation whose trial stopped may leave the step loop.
 const LANES_IN_LOCKSTEP = false;
@@ -22,12 +23,13 @@ fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_IN
     }
     held[l] = memberships(rule_base, x);
     var sum = vec2<f32>(0.0);
+    var index = corner_index(rule_base, held[l], 0u);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {
         if k >= fired_count(rule_base) {
             break;
         }
-        let rule = corner_rule(rule_base, held[l], k);
-        sum += rule.strength * consequents_load(rules_at + rule.index);
+        sum += corner_strength(rule_base, held[l], k) * consequents_load(rules_at + index);
+        index = next_corner_index(rule_base, index, k);
     }
     return sum;
 }
@@ -39,12 +41,13 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
     }
     let m = memberships(rule_base, x);
     var sum = 0.0;
+    var index = corner_index(rule_base, m, 0u);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {
         if k >= fired_count(rule_base) {
             break;
         }
-        let rule = corner_rule(rule_base, m, k);
-        sum += rule.strength * consequents_load(rules_at + rule.index).y;
+        sum += corner_strength(rule_base, m, k) * consequents_load(rules_at + index).y;
+        index = next_corner_index(rule_base, index, k);
     }
     return sum;
 }
@@ -52,11 +55,13 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
 // Updates every rule of learner `l` that `act` fired.
 fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
     let steps = td_steps(rates, delta, noise);
+    var index = corner_index(rule_base, held[l], 0u);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {
         if k >= fired_count(rule_base) {
             break;
         }
-        update_rule(corner_rule(rule_base, held[l], k), steps, rules_at);
+        update_rule(FiredRule(index, corner_strength(rule_base, held[l], k)), steps, rules_at);
+        index = next_corner_index(rule_base, index, k);
     }
 }
 
