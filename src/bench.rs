@@ -3,6 +3,10 @@
 //!
 //! An agent-step is one FACL step of one learner (fire, evaluate actor and critic, step the game,
 //! evaluate the next state, update): a task with three learners makes three per game step.
+//!
+//! Scaling is measured three ways: against trials (every path, the trial counts asked for),
+//! against steps per dispatch (GPU paths, at one trial count), and against the inputs n of the
+//! controllers, across tasks (`pursuit_1v1`, `pursuit_1v2`, `pursuit_1v3`: n = 3, 5, 7).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -34,6 +38,10 @@ pub struct BenchOptions {
     pub memory_budget: u64,
     /// Engines to measure.
     pub paths: Vec<EnginePath>,
+    /// Steps per dispatch to measure the GPU paths at, with `dispatch_trials` trials (empty:
+    /// none; the trial sweep runs at the engine's default).
+    pub dispatch_steps: Vec<u32>,
+    pub dispatch_trials: u32,
     /// Time FRT from `frt_source` to `frt_target` (task files), fast path and, if set, naive.
     pub frt: Option<(PathBuf, PathBuf, bool)>,
 }
@@ -77,9 +85,10 @@ pub fn default_paths() -> Vec<EnginePath> {
 /// written once (16 bytes), and 12 flops (strength, two evaluations, the next value, two updates).
 #[derive(Clone, Debug, Serialize)]
 pub struct Roofline {
-    pub fired_rules: usize,
-    pub bytes_per_agent_step: u64,
-    pub flops_per_agent_step: u64,
+    /// Mean over the task's learners (each makes one agent-step per game step) of 2^n.
+    pub fired_rules_per_agent_step: f64,
+    pub bytes_per_agent_step: f64,
+    pub flops_per_agent_step: f64,
     /// Bound from the measured all-core memory bandwidth (weights not cache-resident).
     pub memory_bound: f64,
     /// Bound from the measured all-core arithmetic rate.
@@ -93,6 +102,8 @@ pub struct Roofline {
 pub struct Point {
     pub path: String,
     pub trials: u32,
+    /// GPU paths only.
+    pub steps_per_dispatch: Option<u32>,
     pub episodes: u32,
     pub agent_steps: u64,
     /// Median over repetitions, with the slowest and fastest.
@@ -107,10 +118,15 @@ pub struct Point {
 pub struct TaskBench {
     pub task: String,
     pub learners: usize,
+    /// Per learner: inputs n and rules.
+    pub inputs: Vec<usize>,
     pub rules: Vec<usize>,
     pub weight_bytes_per_trial: u64,
     pub roofline: Roofline,
+    /// Against trials, every path.
     pub points: Vec<Point>,
+    /// Against steps per dispatch, GPU paths.
+    pub dispatch_points: Vec<Point>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -236,26 +252,30 @@ pub fn measure_machine() -> Machine {
     }
 }
 
+/// Bytes of weights one trial of `task` holds: (actor, critic) per rule.
+fn weight_bytes_per_trial(task: &Task) -> u64 {
+    task.learners
+        .iter()
+        .map(|l| 8 * l.rule_base.rules as u64)
+        .sum()
+}
+
 fn roofline(task: &Task, machine: &Machine) -> Roofline {
-    // The largest controller dominates; every learner's step is counted at its own 2^n.
+    // Each learner makes one agent-step per game step, at its own 2^n fired rules.
     let fired = task
         .learners
         .iter()
-        .map(|l| l.rule_base.fired_count())
-        .max()
-        .unwrap_or(1);
-    let bytes = 16 * fired as u64;
-    let flops = 12 * fired as u64;
-    let weight_bytes: u64 = task
-        .learners
-        .iter()
-        .map(|l| 8 * l.rule_base.rules as u64)
-        .sum();
-    let cache_resident = weight_bytes * machine.threads as u64 <= machine.last_level_cache_bytes;
-    let memory_bound = machine.bandwidth_all_threads_gbs * 1e9 / bytes as f64;
-    let compute_bound = machine.gflops_all_threads * 1e9 / flops as f64;
+        .map(|l| l.rule_base.fired_count() as f64)
+        .sum::<f64>()
+        / task.learners.len().max(1) as f64;
+    let bytes = 16.0 * fired;
+    let flops = 12.0 * fired;
+    let cache_resident =
+        weight_bytes_per_trial(task) * machine.threads as u64 <= machine.last_level_cache_bytes;
+    let memory_bound = machine.bandwidth_all_threads_gbs * 1e9 / bytes;
+    let compute_bound = machine.gflops_all_threads * 1e9 / flops;
     Roofline {
-        fired_rules: fired,
+        fired_rules_per_agent_step: fired,
         bytes_per_agent_step: bytes,
         flops_per_agent_step: flops,
         memory_bound,
@@ -281,6 +301,7 @@ fn time_point(
     task: &Task,
     path: &EnginePath,
     gpu: Option<&Gpu>,
+    gpu_options: &GpuOptions,
     repetitions: usize,
 ) -> Result<(u64, Vec<f64>)> {
     let jobs: Vec<TrialJob> = TrialJob::every_trial(task);
@@ -297,9 +318,7 @@ fn time_point(
     for rep in 0..=repetitions {
         let start = Instant::now();
         let results = match (path, gpu) {
-            (EnginePath::Gpu(_), Some(gpu)) => {
-                gpu::run_on(gpu, &jobs, &|_| {}, &GpuOptions::default())?
-            }
+            (EnginePath::Gpu(_), Some(gpu)) => gpu::run_on(gpu, &jobs, &|_| {}, gpu_options)?,
             (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
             (EnginePath::Cpu(_), _) => pool.install(|| cpu::run(&jobs, &|_| {})),
         };
@@ -364,6 +383,18 @@ pub fn time_frt(source: &Path, target: &Path, naive: bool) -> Result<FrtBench> {
     })
 }
 
+/// Episodes per trial for a point of `trials` trials to run at least `min_agent_steps`.
+fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
+    // Early episodes run to the step cap often; size the run from the cap. At least
+    // MIN_EPISODES per trial, so that a point with many trials measures training, not the
+    // first episode's start and its slowest trial's tail.
+    let per_episode =
+        trials as u64 * probe.learners.len() as u64 * probe.run().max_steps as u64 / 2;
+    min_agent_steps
+        .div_ceil(per_episode.max(1))
+        .clamp(MIN_EPISODES, 1000) as u32
+}
+
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     progress("measuring memory bandwidth and arithmetic rate");
     let machine = measure_machine();
@@ -380,58 +411,78 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
     let mut tasks = Vec::new();
     for path in &options.tasks {
         let probe = sized(path, 1, 1)?;
-        let weight_bytes: u64 = probe
-            .learners
-            .iter()
-            .map(|l| 8 * l.rule_base.rules as u64)
-            .sum();
-        let learners = probe.learners.len();
+        let weight_bytes = weight_bytes_per_trial(&probe);
+        let fits = |trials: u32| trials as u64 * weight_bytes <= options.memory_budget;
         let roof = roofline(&probe, &machine);
-        let mut points = Vec::new();
+        let timed = |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions| {
+            let episodes = episodes_for(&probe, trials, options.min_agent_steps);
+            let task = sized(path, trials, episodes)?;
+            let gpu = device(engine);
+            let steps_per_dispatch = gpu.map(|_| gpu_options.steps_per_dispatch);
+            let label = engine.label(gpu.map(|g| &g.report));
+            progress(&match steps_per_dispatch {
+                Some(steps) => format!(
+                    "{} · {label} · {trials} trials · {steps} steps per dispatch",
+                    path.display()
+                ),
+                None => format!("{} · {label} · {trials} trials", path.display()),
+            });
+            let (agent_steps, rates) =
+                time_point(&task, engine, gpu, gpu_options, options.repetitions)?;
+            let median = rates[rates.len() / 2];
+            Ok::<_, Error>(Point {
+                path: label,
+                trials,
+                steps_per_dispatch,
+                episodes,
+                agent_steps,
+                agent_steps_per_s: median,
+                agent_steps_per_s_min: rates[0],
+                agent_steps_per_s_max: rates[rates.len() - 1],
+                fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
+                fraction_of_bound: median / roof.bound,
+            })
+        };
         let counts = options.trial_counts.clone().unwrap_or_else(|| {
             std::iter::successors(Some(1u32), |t| t.checked_mul(4))
                 .take_while(|&t| t <= options.max_trials)
                 .collect()
         });
-        for trials in counts
-            .into_iter()
-            .filter(|&t| t as u64 * weight_bytes <= options.memory_budget)
-        {
-            // Early episodes run to the step cap often; size the run from the cap. At least
-            // MIN_EPISODES per trial, so that a point with many trials measures training, not
-            // the first episode's start and its slowest trial's tail.
-            let per_episode = trials as u64 * learners as u64 * probe.run().max_steps as u64 / 2;
-            let episodes = options
-                .min_agent_steps
-                .div_ceil(per_episode.max(1))
-                .clamp(MIN_EPISODES, 1000) as u32;
-            let task = sized(path, trials, episodes)?;
+        let mut points = Vec::new();
+        for trials in counts.into_iter().filter(|&t| fits(t)) {
             for engine in &options.paths {
-                let gpu = device(engine);
-                let label = engine.label(gpu.map(|g| &g.report));
-                progress(&format!("{} · {label} · {trials} trials", path.display()));
-                let (agent_steps, rates) = time_point(&task, engine, gpu, options.repetitions)?;
-                let median = rates[rates.len() / 2];
-                points.push(Point {
-                    path: label,
-                    trials,
-                    episodes,
-                    agent_steps,
-                    agent_steps_per_s: median,
-                    agent_steps_per_s_min: rates[0],
-                    agent_steps_per_s_max: rates[rates.len() - 1],
-                    fired_rule_updates_per_s: median * roof.fired_rules as f64,
-                    fraction_of_bound: median / roof.bound,
-                });
+                points.push(timed(trials, engine, &GpuOptions::default())?);
+            }
+        }
+        let mut dispatch_points = Vec::new();
+        if fits(options.dispatch_trials) {
+            for engine in options
+                .paths
+                .iter()
+                .filter(|e| matches!(e, EnginePath::Gpu(_)))
+            {
+                for &steps_per_dispatch in &options.dispatch_steps {
+                    let gpu_options = GpuOptions {
+                        steps_per_dispatch,
+                        ..GpuOptions::default()
+                    };
+                    dispatch_points.push(timed(options.dispatch_trials, engine, &gpu_options)?);
+                }
             }
         }
         tasks.push(TaskBench {
             task: path.display().to_string(),
-            learners,
+            learners: probe.learners.len(),
+            inputs: probe
+                .learners
+                .iter()
+                .map(|l| l.rule_base.inputs.len())
+                .collect(),
             rules: probe.learners.iter().map(|l| l.rule_base.rules).collect(),
             weight_bytes_per_trial: weight_bytes,
             roofline: roof,
             points,
+            dispatch_points,
         });
     }
     let frt = match &options.frt {

@@ -13,7 +13,7 @@ use crate::report::plots;
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Task files to measure.
-    #[arg(long, num_args = 1.., default_values = ["configs/pursuit_1v1.toml", "configs/pursuit_1v3.toml", "configs/territory_1v2.toml"])]
+    #[arg(long, num_args = 1.., default_values = ["configs/pursuit_1v1.toml", "configs/pursuit_1v2.toml", "configs/pursuit_1v3.toml", "configs/territory_1v2.toml"])]
     pub tasks: Vec<PathBuf>,
     /// Largest trial count (powers of 4 from 1 up to this).
     #[arg(long, default_value_t = 16_384)]
@@ -39,6 +39,15 @@ pub struct BenchArgs {
     /// Skip the naive FRT loop (it takes seconds).
     #[arg(long)]
     pub skip_naive_frt: bool,
+    /// GPU paths: steps per dispatch to measure, at `--dispatch-trials` trials.
+    #[arg(long, value_delimiter = ',', default_values_t = [10, 50, 250, 1000], value_parser = clap::value_parser!(u32).range(1..))]
+    pub dispatch_steps: Vec<u32>,
+    /// GPU paths: trials of the steps-per-dispatch points.
+    #[arg(long, default_value_t = 1024)]
+    pub dispatch_trials: u32,
+    /// Skip the steps-per-dispatch points.
+    #[arg(long)]
+    pub skip_dispatch_scaling: bool,
     /// Also draw agent-steps per second against trials, per task and path, to this PNG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
@@ -60,6 +69,12 @@ pub fn main(args: BenchArgs) -> Result<()> {
         } else {
             bench::default_paths()
         },
+        dispatch_steps: if args.skip_dispatch_scaling {
+            Vec::new()
+        } else {
+            args.dispatch_steps
+        },
+        dispatch_trials: args.dispatch_trials,
         frt: Some((
             PathBuf::from("configs/pursuit_1v1.toml"),
             PathBuf::from("configs/pursuit_1v3.toml"),
@@ -130,10 +145,11 @@ pub fn tables(report: &BenchReport) -> String {
         let r = &task.roofline;
         let _ = writeln!(
             out,
-            "### {} — rules {:?}, {} fired, {:.1} KiB of weights per trial\n\nroofline: {} B and {} flop per agent-step → bound {:.1} M agent-steps/s ({})\n",
+            "### {} — inputs {:?}, rules {:?}, {} fired per agent-step, {:.1} KiB of weights per trial\n\nroofline: {} B and {} flop per agent-step → bound {:.1} M agent-steps/s ({})\n",
             task.task,
+            task.inputs,
             task.rules,
-            r.fired_rules,
+            r.fired_rules_per_agent_step,
             task.weight_bytes_per_trial as f64 / 1024.0,
             r.bytes_per_agent_step,
             r.flops_per_agent_step,
@@ -146,15 +162,16 @@ pub fn tables(report: &BenchReport) -> String {
         );
         let _ = writeln!(
             out,
-            "| path | trials | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"
+            "| path | trials | steps per dispatch | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"
         );
-        let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|");
-        for p in &task.points {
+        let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
+        for p in task.points.iter().chain(&task.dispatch_points) {
             let _ = writeln!(
                 out,
-                "| {} | {} | {:.2} | {:.2}–{:.2} | {:.1} | {:.1}% |",
+                "| {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.1} | {:.1}% |",
                 p.path,
                 p.trials,
+                p.steps_per_dispatch.map_or("—".into(), |s| s.to_string()),
                 p.agent_steps_per_s / 1e6,
                 p.agent_steps_per_s_min / 1e6,
                 p.agent_steps_per_s_max / 1e6,
@@ -164,6 +181,7 @@ pub fn tables(report: &BenchReport) -> String {
         }
         let _ = writeln!(out);
     }
+    let _ = write!(out, "{}", inputs_table(report));
     if let Some(f) = &report.frt {
         let _ = writeln!(
             out,
@@ -181,5 +199,50 @@ pub fn tables(report: &BenchReport) -> String {
             }
         );
     }
+    out
+}
+
+/// Scaling with the controllers' inputs: each path's peak over trial counts, task by task in
+/// order of fired rules per agent-step.
+fn inputs_table(report: &BenchReport) -> String {
+    let mut tasks: Vec<_> = report.tasks.iter().collect();
+    tasks.sort_by(|a, b| {
+        a.roofline
+            .fired_rules_per_agent_step
+            .total_cmp(&b.roofline.fired_rules_per_agent_step)
+    });
+    let mut out = String::from(
+        "### scaling with inputs n (peak over trial counts)\n\n\
+         | task | inputs n | fired per agent-step | path | trials | M agent-steps/s | M fired-rule updates/s |\n\
+         |---|---|---:|---|---:|---:|---:|\n",
+    );
+    for task in tasks {
+        let mut paths: Vec<&str> = Vec::new();
+        for p in &task.points {
+            if !paths.contains(&p.path.as_str()) {
+                paths.push(&p.path);
+            }
+        }
+        for path in paths {
+            let peak = task
+                .points
+                .iter()
+                .filter(|p| p.path == path)
+                .max_by(|a, b| a.agent_steps_per_s.total_cmp(&b.agent_steps_per_s))
+                .expect("a path has points");
+            let _ = writeln!(
+                out,
+                "| {} | {:?} | {} | {} | {} | {:.2} | {:.1} |",
+                task.task,
+                task.inputs,
+                task.roofline.fired_rules_per_agent_step,
+                path,
+                peak.trials,
+                peak.agent_steps_per_s / 1e6,
+                peak.fired_rule_updates_per_s / 1e6
+            );
+        }
+    }
+    out.push('\n');
     out
 }
