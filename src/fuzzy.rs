@@ -1,7 +1,8 @@
 //! Zero-order TSK fuzzy controller on a full grid of uniform triangular membership functions
 //! (paper §2.3, §3.2). Twin: `shaders/fuzzy.wgsl`, with the same `membership`; there `fire` is
-//! split into `memberships` + `corner_rule` (one corner at a time, for one lane or one loop step,
-//! same indices and product order) and `evaluate` is a lane reduction (`evaluate_lanes`).
+//! split into `memberships` + `corner_rule` (one corner at a time, for one lane; a loop over the
+//! corners carries the index with `next_corner_index` and computes `corner_strength`; same
+//! indices and product order) and `evaluate` is a lane reduction (`evaluate_lanes`).
 //!
 //! Here every function works on `W` states at once, one per lane of the CPU engine's batch
 //! (trials stepped in lockstep), lane-minor so that the loops over lanes become SIMD; `W = 1` is
@@ -139,7 +140,7 @@ impl<const W: usize> FiredRules<W> {
 ///
 /// The corners are built by doubling, last input first: the block filled so far is copied into
 /// the next block with the input's upper MF (2^(n+1) operations instead of n·2^n). Each strength
-/// is the product `1·μ_{n−1}·…·μ_1·μ_0`, the order of `corner_rule` in `shaders/fuzzy.wgsl`, so
+/// is the product `1·μ_{n−1}·…·μ_1·μ_0`, the order of `corner_strength` in `shaders/fuzzy.wgsl`, so
 /// both engines agree bit for bit. Every loop runs over the lanes innermost, on local copies,
 /// which the compiler turns into SIMD.
 #[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
