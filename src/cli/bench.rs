@@ -27,7 +27,8 @@ pub struct BenchArgs {
     /// Agent-steps per repetition, at least.
     #[arg(long, default_value_t = 2_000_000)]
     pub min_agent_steps: u64,
-    /// GiB of weights one point may hold.
+    /// GiB of weights one point may hold; points above it (trial counts and steps-per-dispatch
+    /// points alike) are left out.
     #[arg(long, default_value_t = 4.0)]
     pub memory_gib: f64,
     /// Print one JSON document instead of tables.
