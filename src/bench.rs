@@ -383,6 +383,16 @@ pub fn time_frt(source: &Path, target: &Path, naive: bool) -> Result<FrtBench> {
     })
 }
 
+/// The median of ascending `sorted` (the mean of the middle two for an even count).
+fn median(sorted: &[f64]) -> f64 {
+    let half = sorted.len() / 2;
+    if sorted.len() % 2 == 0 {
+        (sorted[half - 1] + sorted[half]) / 2.0
+    } else {
+        sorted[half]
+    }
+}
+
 /// Episodes per trial for a point of `trials` trials to run at least `min_agent_steps`.
 fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
     // Early episodes run to the step cap often; size the run from the cap. At least
@@ -429,7 +439,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             });
             let (agent_steps, rates) =
                 time_point(&task, engine, gpu, gpu_options, options.repetitions)?;
-            let median = rates[rates.len() / 2];
+            let median = median(&rates);
             Ok::<_, Error>(Point {
                 path: label,
                 trials,
@@ -498,4 +508,17 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         tasks,
         frt,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn median_of_even_and_odd_counts() {
+        assert_eq!(median(&[4.0]), 4.0);
+        assert_eq!(median(&[1.0, 2.0]), 1.5);
+        assert_eq!(median(&[1.0, 2.0, 7.0]), 2.0);
+        assert_eq!(median(&[1.0, 2.0, 4.0, 7.0]), 3.0);
+    }
 }
