@@ -386,7 +386,7 @@ pub fn time_frt(source: &Path, target: &Path, naive: bool) -> Result<FrtBench> {
 /// The median of ascending `sorted` (the mean of the middle two for an even count).
 fn median(sorted: &[f64]) -> f64 {
     let half = sorted.len() / 2;
-    if sorted.len() % 2 == 0 {
+    if sorted.len().is_multiple_of(2) {
         (sorted[half - 1] + sorted[half]) / 2.0
     } else {
         sorted[half]
