@@ -80,9 +80,11 @@ fn next_corner_index(rule_base: RuleBase, index: u32, corner: u32) -> u32 {
     let flipped = corner ^ (corner + 1u);
     var next = index;
     for (var i = 0u; i < INPUTS; i += 1u) {
-        let bit = 1u << (n - 1u - i);
-        if i < n && (flipped & bit) != 0u {
-            next = select(next - rule_base.strides[i], next + rule_base.strides[i], ((corner + 1u) & bit) != 0u);
+        if i < n {
+            let bit = 1u << (n - 1u - i);
+            if (flipped & bit) != 0u {
+                next = select(next - rule_base.strides[i], next + rule_base.strides[i], ((corner + 1u) & bit) != 0u);
+            }
         }
     }
     return next;

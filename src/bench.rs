@@ -19,6 +19,7 @@ use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{LearnerWeights, TrialJob, cpu};
 use crate::error::{Error, Result};
 use crate::frt::{FrtOptions, Plan, Search};
+use crate::train::trial_weight_bytes;
 
 /// Fewest episodes per trial of a benchmark point.
 const MIN_EPISODES: u64 = 10;
@@ -252,14 +253,6 @@ pub fn measure_machine() -> Machine {
     }
 }
 
-/// Bytes of weights one trial of `task` holds: (actor, critic) per rule.
-fn weight_bytes_per_trial(task: &Task) -> u64 {
-    task.learners
-        .iter()
-        .map(|l| 8 * l.rule_base.rules as u64)
-        .sum()
-}
-
 fn roofline(task: &Task, machine: &Machine) -> Roofline {
     // Each learner makes one agent-step per game step, at its own 2^n fired rules.
     let fired = task
@@ -271,7 +264,7 @@ fn roofline(task: &Task, machine: &Machine) -> Roofline {
     let bytes = 16.0 * fired;
     let flops = 12.0 * fired;
     let cache_resident =
-        weight_bytes_per_trial(task) * machine.threads as u64 <= machine.last_level_cache_bytes;
+        trial_weight_bytes(task) * machine.threads as u64 <= machine.last_level_cache_bytes;
     let memory_bound = machine.bandwidth_all_threads_gbs * 1e9 / bytes;
     let compute_bound = machine.gflops_all_threads * 1e9 / flops;
     Roofline {
@@ -421,7 +414,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
     let mut tasks = Vec::new();
     for path in &options.tasks {
         let probe = sized(path, 1, 1)?;
-        let weight_bytes = weight_bytes_per_trial(&probe);
+        let weight_bytes = trial_weight_bytes(&probe);
         let fits = |trials: u32| trials as u64 * weight_bytes <= options.memory_budget;
         let roof = roofline(&probe, &machine);
         let timed = |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions| {

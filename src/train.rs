@@ -2,6 +2,7 @@
 
 use std::time::{Duration, Instant};
 
+use crate::config::Task;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{TrialJob, TrialResult, cpu};
 use crate::error::{Error, Result};
@@ -43,14 +44,14 @@ impl Training {
 
 /// Bytes of weights the jobs hold while they train (critic and actor, f32, every learner).
 pub fn weight_bytes(jobs: &[TrialJob]) -> u64 {
-    jobs.iter()
-        .map(|job| {
-            job.task
-                .learners
-                .iter()
-                .map(|l| 8 * l.rule_base.rules as u64)
-                .sum::<u64>()
-        })
+    jobs.iter().map(|job| trial_weight_bytes(job.task)).sum()
+}
+
+/// Bytes of weights one trial of `task` holds: (actor, critic) per rule of every learner.
+pub fn trial_weight_bytes(task: &Task) -> u64 {
+    task.learners
+        .iter()
+        .map(|l| 8 * l.rule_base.rules as u64)
         .sum()
 }
 

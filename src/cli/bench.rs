@@ -206,8 +206,8 @@ pub fn tables(report: &BenchReport) -> String {
 /// Scaling with the controllers' inputs: each path's peak over trial counts, task by task in
 /// order of fired rules per agent-step.
 fn inputs_table(report: &BenchReport) -> String {
-    let mut tasks: Vec<_> = report.tasks.iter().collect();
-    tasks.sort_by(|a, b| {
+    let mut tasks: Vec<_> = report.tasks.iter().zip(series(report)).collect();
+    tasks.sort_by(|(a, _), (b, _)| {
         a.roofline
             .fired_rules_per_agent_step
             .total_cmp(&b.roofline.fired_rules_per_agent_step)
@@ -217,30 +217,23 @@ fn inputs_table(report: &BenchReport) -> String {
          | task | inputs n | fired per agent-step | path | trials | M agent-steps/s | M fired-rule updates/s |\n\
          |---|---|---:|---|---:|---:|---:|\n",
     );
-    for task in tasks {
-        let mut paths: Vec<&str> = Vec::new();
-        for p in &task.points {
-            if !paths.contains(&p.path.as_str()) {
-                paths.push(&p.path);
-            }
-        }
+    for (task, (_, paths)) in tasks {
+        let fired = task.roofline.fired_rules_per_agent_step;
         for path in paths {
-            let peak = task
-                .points
-                .iter()
-                .filter(|p| p.path == path)
-                .max_by(|a, b| a.agent_steps_per_s.total_cmp(&b.agent_steps_per_s))
-                .expect("a path has points");
+            let Some(&(trials, rate, _, _)) = path.points.iter().max_by(|a, b| a.1.total_cmp(&b.1))
+            else {
+                continue;
+            };
             let _ = writeln!(
                 out,
                 "| {} | {:?} | {} | {} | {} | {:.2} | {:.1} |",
                 task.task,
                 task.inputs,
-                task.roofline.fired_rules_per_agent_step,
-                path,
-                peak.trials,
-                peak.agent_steps_per_s / 1e6,
-                peak.fired_rule_updates_per_s / 1e6
+                fired,
+                path.label,
+                trials,
+                rate / 1e6,
+                rate * fired / 1e6
             );
         }
     }

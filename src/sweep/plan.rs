@@ -7,7 +7,6 @@ use serde::{Deserialize, Serialize};
 
 use super::Sweep;
 use crate::config::Task;
-use crate::engine::TrialJob;
 use crate::error::{Error, Result};
 use crate::train;
 
@@ -81,17 +80,20 @@ impl Sweep {
     pub fn plan(&self) -> Result<Plan> {
         let jobs = self.job_count();
         let t = self.trials as usize;
-        let source_bytes = |task: &Task| train::weight_bytes(&TrialJob::every_trial(task)[..1]);
         let sources: &[Task] = self
             .experiment
             .as_ref()
             .map_or(&[], |stage| stage.sources_trained());
         let source_jobs = sources.len() * t;
-        let source_bytes_per_trial = sources.iter().map(source_bytes).max().unwrap_or(0);
+        let source_bytes_per_trial = sources
+            .iter()
+            .map(train::trial_weight_bytes)
+            .max()
+            .unwrap_or(0);
         let bytes = |j: usize| {
             let source = self
                 .frt_source(j)
-                .map_or(0, |(i, _)| source_bytes(self.source_task(i)));
+                .map_or(0, |(i, _)| train::trial_weight_bytes(self.source_task(i)));
             train::weight_bytes(&[self.job(j)]) + source
         };
         let bytes_per_trial = (0..jobs)
