@@ -1,5 +1,6 @@
-//! `facl bench`'s numbers: the roofline from the rule bases, each point's agent-steps counted
-//! from the episodes it trained, and GPU results that do not depend on steps per dispatch.
+//! `facl bench`'s numbers: the roofline from the rule bases and each path's measured limits,
+//! each point's agent-steps counted from the episodes it trained, and GPU results that do not
+//! depend on steps per dispatch.
 
 mod common;
 
@@ -67,6 +68,9 @@ fn the_roofline_counts_each_learners_fired_rules() {
     }
     assert!(report.machine.bandwidth_all_threads_gbs > 0.1);
     assert!(report.machine.gflops_all_threads > 0.1);
+    // No GPU path asked for: no adapter measured, no GPU bound.
+    assert!(report.machine.gpus.is_empty());
+    assert!(report.tasks.iter().all(|t| t.gpu_rooflines.is_empty()));
 }
 
 #[test]
@@ -141,4 +145,41 @@ fn gpu_points_train_the_same_episodes_at_any_steps_per_dispatch() {
         .find(|p| p.trials == 4 && p.path == *gpu_label)
         .unwrap();
     assert_eq!(four_trials.agent_steps, steps[0]);
+
+    // The GPU path is bounded by its own adapter's measured limits (lavapipe in CI), the CPU
+    // path by the CPU's: 1v1 fires 8 rules per agent-step, 128 B and 96 flop.
+    let [measured] = report.machine.gpus.as_slice() else {
+        panic!(
+            "one GPU path, one adapter measured: {:?}",
+            report.machine.gpus
+        );
+    };
+    assert_eq!(&measured.path, gpu_label);
+    assert!(
+        measured.bandwidth_gbs > 0.1 && measured.gflops > 0.1,
+        "{measured:?}"
+    );
+    assert!(measured.triad_array_bytes >= 1 << 20);
+    let [gpu_roof] = task.gpu_rooflines.as_slice() else {
+        panic!("one GPU roofline: {:?}", task.gpu_rooflines);
+    };
+    assert_eq!(&gpu_roof.path, gpu_label);
+    let r = &gpu_roof.roofline;
+    assert_eq!(r.memory_bound, measured.bandwidth_gbs * 1e9 / 128.0);
+    assert_eq!(r.compute_bound, measured.gflops * 1e9 / 96.0);
+    assert!(!r.cache_resident, "wgpu reports no cache size");
+    assert_eq!(r.bound, r.memory_bound.min(r.compute_bound));
+    for point in task.points.iter().chain(&task.dispatch_points) {
+        let bound = if point.path == *gpu_label {
+            r.bound
+        } else {
+            task.roofline.bound
+        };
+        assert_eq!(
+            point.fraction_of_bound,
+            point.agent_steps_per_s / bound,
+            "{}",
+            point.path
+        );
+    }
 }

@@ -820,3 +820,60 @@ fn a_killed_run_leaves_no_partial_file() {
         assert!(left.is_empty(), "{signal}: a killed run left {left:?}");
     }
 }
+
+#[test]
+fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("bench.json");
+    let small = [
+        "bench",
+        "--tasks",
+        "configs/pursuit_1v1.toml",
+        "--trial-counts",
+        "1,4",
+        "--repetitions",
+        "1",
+        "--min-agent-steps",
+        "1",
+        "--skip-dispatch-scaling",
+        "--skip-naive-frt",
+    ];
+    let out = facl(
+        &[
+            &small[..],
+            &["--cpu-only", "--json-out", json.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let tables = String::from_utf8_lossy(&out.stdout);
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let points = report["tasks"][0]["points"].as_array().unwrap();
+    // Two trial counts × the two CPU paths, each a row of the printed table.
+    assert_eq!(points.len(), 4);
+    for point in points {
+        let path = point["path"].as_str().unwrap();
+        assert!(path.starts_with("cpu-"), "{path}");
+        let row = format!("| {path} | {} | — |", point["trials"]);
+        assert!(tables.contains(&row), "{row} not in\n{tables}");
+    }
+    assert_eq!(report["machine"]["gpus"].as_array().unwrap().len(), 0);
+
+    let no_adapter = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args([&small[..], &["--gpu-only"]].concat())
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .unwrap();
+    assert_eq!(no_adapter.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&no_adapter.stderr);
+    assert_eq!(
+        stderr.trim(),
+        "facl: error: --gpu-only: no usable GPU adapter (facl adapters lists what wgpu sees)"
+    );
+    let both = facl(&[&small[..], &["--gpu-only", "--cpu-only"]].concat());
+    assert_eq!(both.status.code(), Some(2));
+}

@@ -7,7 +7,8 @@ use clap::Args;
 
 use super::{json_error, print};
 use crate::bench::{self, BenchOptions, BenchReport};
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::output::write_atomic;
 use crate::report::plots;
 
 #[derive(Args, Debug)]
@@ -34,9 +35,15 @@ pub struct BenchArgs {
     /// Print one JSON document instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// Also write the JSON document to this file (the tables still print).
+    #[arg(long)]
+    pub json_out: Option<PathBuf>,
     /// Measure only the CPU paths.
     #[arg(long)]
     pub cpu_only: bool,
+    /// Measure only the GPU paths (every usable adapter).
+    #[arg(long, conflicts_with = "cpu_only")]
+    pub gpu_only: bool,
     /// Skip the naive FRT loop (it takes seconds).
     #[arg(long)]
     pub skip_naive_frt: bool,
@@ -62,14 +69,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
         repetitions: args.repetitions.max(1),
         min_agent_steps: args.min_agent_steps,
         memory_budget: (args.memory_gib * (1u64 << 30) as f64) as u64,
-        paths: if args.cpu_only {
-            vec![
-                bench::EnginePath::Cpu(Some(1)),
-                bench::EnginePath::Cpu(None),
-            ]
-        } else {
-            bench::default_paths()
-        },
+        paths: paths(args.cpu_only, args.gpu_only)?,
         dispatch_steps: if args.skip_dispatch_scaling {
             Vec::new()
         } else {
@@ -91,12 +91,35 @@ pub fn main(args: BenchArgs) -> Result<()> {
             (600 * report.tasks.len().max(1) as u32, 520),
         )?;
     }
+    let json = serde_json::to_string_pretty(&report).map_err(json_error)? + "\n";
+    if let Some(path) = &args.json_out {
+        write_atomic(path, |w| w.write_all(json.as_bytes()))?;
+    }
     if args.json {
-        print(&(serde_json::to_string_pretty(&report).map_err(json_error)? + "\n"));
+        print(&json);
     } else {
         print(&tables(&report));
     }
     Ok(())
+}
+
+/// The engine paths asked for: the CPU's, the GPU's, or all this machine offers.
+fn paths(cpu_only: bool, gpu_only: bool) -> Result<Vec<bench::EnginePath>> {
+    let all = bench::default_paths();
+    let is_gpu = |p: &bench::EnginePath| matches!(p, bench::EnginePath::Gpu(_));
+    if cpu_only {
+        return Ok(all.into_iter().filter(|p| !is_gpu(p)).collect());
+    }
+    if !gpu_only {
+        return Ok(all);
+    }
+    let gpus: Vec<_> = all.into_iter().filter(is_gpu).collect();
+    if gpus.is_empty() {
+        return Err(Error::Run(
+            "--gpu-only: no usable GPU adapter (facl adapters lists what wgpu sees)".into(),
+        ));
+    }
+    Ok(gpus)
 }
 
 /// Per task, one series per engine path.
@@ -142,11 +165,21 @@ pub fn tables(report: &BenchReport) -> String {
         m.gflops_all_threads,
         m.last_level_cache_bytes >> 20
     );
+    for g in &m.gpus {
+        let _ = writeln!(
+            out,
+            "{}: triad bandwidth {:.1} GB/s ({} MiB arrays); multiply-add {:.1} GFLOP/s\n",
+            g.path,
+            g.bandwidth_gbs,
+            g.triad_array_bytes >> 20,
+            g.gflops
+        );
+    }
     for task in &report.tasks {
         let r = &task.roofline;
         let _ = writeln!(
             out,
-            "### {} — inputs {:?}, rules {:?}, {} fired per agent-step, {:.1} KiB of weights per trial\n\nroofline: {} B and {} flop per agent-step → bound {:.1} M agent-steps/s ({})\n",
+            "### {} — inputs {:?}, rules {:?}, {} fired per agent-step, {:.1} KiB of weights per trial\n\nroofline: {} B and {} flop per agent-step → CPU bound {:.1} M agent-steps/s ({})\n",
             task.task,
             task.inputs,
             task.rules,
@@ -161,6 +194,16 @@ pub fn tables(report: &BenchReport) -> String {
                 "min of memory and compute bounds"
             }
         );
+        for g in &task.gpu_rooflines {
+            let _ = writeln!(
+                out,
+                "roofline of {}: bound {:.1} M agent-steps/s (memory {:.1}, compute {:.1})\n",
+                g.path,
+                g.roofline.bound / 1e6,
+                g.roofline.memory_bound / 1e6,
+                g.roofline.compute_bound / 1e6
+            );
+        }
         let _ = writeln!(
             out,
             "| path | trials | steps per dispatch | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"

@@ -156,6 +156,21 @@ fn report(adapter: &wgpu::Adapter, selected: bool) -> AdapterReport {
     }
 }
 
+/// A buffer of `size` bytes (rounded up to wgpu's copy alignment).
+pub fn buffer(
+    device: &wgpu::Device,
+    label: &str,
+    size: u64,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT),
+        usage,
+        mapped_at_creation: false,
+    })
+}
+
 /// An open device on the chosen adapter, with the adapter's full limits granted.
 pub struct Gpu {
     pub device: wgpu::Device,

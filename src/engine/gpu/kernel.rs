@@ -11,7 +11,7 @@ use std::sync::mpsc;
 use bytemuck::{Pod, Zeroable};
 
 use super::GpuOptions;
-use super::device::Gpu;
+use super::device::{Gpu, buffer};
 use super::layout::{KernelLayout, Shape, Variant};
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
@@ -391,20 +391,6 @@ fn binding_chunk(flat: &[f32], words_per_binding: u64, b: u64) -> &[f32] {
     let start = ((b * words_per_binding) as usize).min(flat.len());
     let end = (((b + 1) * words_per_binding) as usize).min(flat.len());
     &flat[start..end]
-}
-
-fn buffer(
-    device: &wgpu::Device,
-    label: &str,
-    size: u64,
-    usage: wgpu::BufferUsages,
-) -> wgpu::Buffer {
-    device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size: size.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT),
-        usage,
-        mapped_at_creation: false,
-    })
 }
 
 /// Mappable copies of storage buffers.

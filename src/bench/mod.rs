@@ -7,12 +7,18 @@
 //! Scaling is measured three ways: against trials (every path, the trial counts asked for),
 //! against steps per dispatch (GPU paths, at one trial count), and against the inputs n of the
 //! controllers, across tasks (`pursuit_1v1`, `pursuit_1v2`, `pursuit_1v3`: n = 3, 5, 7).
+//!
+//! Each path's points are divided by that path's own roofline: the CPU's for the CPU paths, the
+//! adapter's (measured by `machine::measure_gpu`) for a GPU path.
+
+mod machine;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rayon::prelude::*;
 use serde::Serialize;
+
+pub use machine::{GpuMachine, Machine, measure_gpu, measure_machine};
 
 use crate::config::Task;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
@@ -123,7 +129,10 @@ pub struct TaskBench {
     pub inputs: Vec<usize>,
     pub rules: Vec<usize>,
     pub weight_bytes_per_trial: u64,
+    /// The CPU paths' bound.
     pub roofline: Roofline,
+    /// Each GPU path's bound, from its adapter's measured limits.
+    pub gpu_rooflines: Vec<PathRoofline>,
     /// Against trials, every path.
     pub points: Vec<Point>,
     /// Against steps per dispatch, GPU paths.
@@ -131,16 +140,9 @@ pub struct TaskBench {
 }
 
 #[derive(Clone, Debug, Serialize)]
-pub struct Machine {
-    pub cpu: String,
-    pub threads: usize,
-    /// STREAM-style triad over three 64 MiB arrays, GB/s.
-    pub bandwidth_one_thread_gbs: f64,
-    pub bandwidth_all_threads_gbs: f64,
-    /// Independent multiply-add chains in f32, GFLOP/s.
-    pub gflops_one_thread: f64,
-    pub gflops_all_threads: f64,
-    pub last_level_cache_bytes: u64,
+pub struct PathRoofline {
+    pub path: String,
+    pub roofline: Roofline,
 }
 
 /// The FRT pass of the paper's largest transfer (pursuit evader, 490 → 1,176,490 rules).
@@ -163,110 +165,24 @@ pub struct BenchReport {
     pub frt: Option<FrtBench>,
 }
 
-fn cpu_name() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
-}
-
-fn last_level_cache() -> u64 {
-    (0..8)
-        .filter_map(|i| {
-            std::fs::read_to_string(format!("/sys/devices/system/cpu/cpu0/cache/index{i}/size"))
-                .ok()
-        })
-        .filter_map(|s| {
-            let s = s.trim();
-            let (num, mult) = match s.strip_suffix('K') {
-                Some(n) => (n, 1024),
-                None => match s.strip_suffix('M') {
-                    Some(n) => (n, 1024 * 1024),
-                    None => (s, 1),
-                },
-            };
-            num.parse::<u64>().ok().map(|n| n * mult)
-        })
-        .max()
-        .unwrap_or(32 << 20)
-}
-
-/// Triad `a = b + s·c` over 64 MiB arrays per worker: 12 bytes per element moved.
-fn triad_gbs(workers: usize) -> f64 {
-    const N: usize = 16 << 20;
-    let mut arrays: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = (0..workers)
-        .map(|_| (vec![0.0; N], vec![1.0; N], vec![2.0; N]))
-        .collect();
-    let mut best = 0.0f64;
-    for _ in 0..4 {
-        let start = Instant::now();
-        arrays.par_iter_mut().for_each(|(a, b, c)| {
-            for ((a, b), c) in a.iter_mut().zip(b.iter()).zip(c.iter()) {
-                *a = b + 0.5 * c;
-            }
-            std::hint::black_box(&a);
-        });
-        best = best.max((workers * N * 12) as f64 / start.elapsed().as_secs_f64() / 1e9);
-    }
-    best
-}
-
-/// 16 independent multiply-add lanes per worker, 2 flops each per iteration.
-fn gflops(workers: usize) -> f64 {
-    const ITERS: usize = 20_000_000;
-    let start = Instant::now();
-    let sums: f32 = (0..workers)
-        .into_par_iter()
-        .map(|w| {
-            let mut acc = [w as f32 * 1e-3; 16];
-            let (m, a) = std::hint::black_box((0.999_999f32, 1e-7f32));
-            for _ in 0..ITERS {
-                for x in &mut acc {
-                    *x = *x * m + a;
-                }
-            }
-            acc.iter().sum::<f32>()
-        })
-        .sum();
-    std::hint::black_box(sums);
-    (workers * ITERS * 16 * 2) as f64 / start.elapsed().as_secs_f64() / 1e9
-}
-
-pub fn measure_machine() -> Machine {
-    let threads = rayon::current_num_threads();
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("thread pool");
-    Machine {
-        cpu: cpu_name(),
-        threads,
-        bandwidth_one_thread_gbs: one.install(|| triad_gbs(1)),
-        bandwidth_all_threads_gbs: triad_gbs(threads),
-        gflops_one_thread: one.install(|| gflops(1)),
-        gflops_all_threads: gflops(threads),
-        last_level_cache_bytes: last_level_cache(),
-    }
-}
-
-fn roofline(task: &Task, machine: &Machine) -> Roofline {
-    // Each learner makes one agent-step per game step, at its own 2^n fired rules.
-    let fired = task
-        .learners
+/// Mean over the task's learners of 2^n: each learner makes one agent-step per game step, at
+/// its own fired-rule count.
+fn fired_rules_per_agent_step(task: &Task) -> f64 {
+    task.learners
         .iter()
         .map(|l| l.rule_base.fired_count() as f64)
         .sum::<f64>()
-        / task.learners.len().max(1) as f64;
+        / task.learners.len().max(1) as f64
+}
+
+/// The bound that `bandwidth_gbs` and `gflops` put on `task`; with `cache_resident` weights the
+/// memory bound does not bind.
+fn roofline(task: &Task, bandwidth_gbs: f64, gflops: f64, cache_resident: bool) -> Roofline {
+    let fired = fired_rules_per_agent_step(task);
     let bytes = 16.0 * fired;
     let flops = 12.0 * fired;
-    let cache_resident =
-        trial_weight_bytes(task) * machine.threads as u64 <= machine.last_level_cache_bytes;
-    let memory_bound = machine.bandwidth_all_threads_gbs * 1e9 / bytes;
-    let compute_bound = machine.gflops_all_threads * 1e9 / flops;
+    let memory_bound = bandwidth_gbs * 1e9 / bytes;
+    let compute_bound = gflops * 1e9 / flops;
     Roofline {
         fired_rules_per_agent_step: fired,
         bytes_per_agent_step: bytes,
@@ -280,6 +196,25 @@ fn roofline(task: &Task, machine: &Machine) -> Roofline {
             memory_bound.min(compute_bound)
         },
     }
+}
+
+/// The CPU's roofline for `task`: all threads; weights cache-resident when every thread's
+/// trial fits the last-level cache together.
+fn cpu_roofline(task: &Task, machine: &Machine) -> Roofline {
+    let cache_resident =
+        trial_weight_bytes(task) * machine.threads as u64 <= machine.last_level_cache_bytes;
+    roofline(
+        task,
+        machine.bandwidth_all_threads_gbs,
+        machine.gflops_all_threads,
+        cache_resident,
+    )
+}
+
+/// A GPU adapter's roofline for `task`. wgpu does not report an adapter's cache sizes, so the
+/// memory bound always applies.
+fn gpu_roofline(task: &Task, gpu: &GpuMachine) -> Roofline {
+    roofline(task, gpu.bandwidth_gbs, gpu.gflops, false)
 }
 
 /// A task with `trials` trials of `episodes` episodes, from its file.
@@ -400,11 +335,15 @@ fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
 
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     progress("measuring memory bandwidth and arithmetic rate");
-    let machine = measure_machine();
+    let mut machine = measure_machine();
     let mut devices = Vec::new();
     for path in &options.paths {
         if let EnginePath::Gpu(i) = path {
-            devices.push((*i, Gpu::open_index(*i)?));
+            let gpu = Gpu::open_index(*i)?;
+            let label = path.label(Some(&gpu.report));
+            progress(&format!("measuring {label}: bandwidth and arithmetic rate"));
+            machine.gpus.push(measure_gpu(&gpu, label)?);
+            devices.push((*i, gpu));
         }
     }
     let device = |path: &EnginePath| match path {
@@ -416,7 +355,21 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         let probe = sized(path, 1, 1)?;
         let weight_bytes = trial_weight_bytes(&probe);
         let fits = |trials: u32| trials as u64 * weight_bytes <= options.memory_budget;
-        let roof = roofline(&probe, &machine);
+        let roof = cpu_roofline(&probe, &machine);
+        let gpu_rooflines: Vec<PathRoofline> = machine
+            .gpus
+            .iter()
+            .map(|g| PathRoofline {
+                path: g.path.clone(),
+                roofline: gpu_roofline(&probe, g),
+            })
+            .collect();
+        let bound_of = |label: &str| {
+            gpu_rooflines
+                .iter()
+                .find(|r| r.path == label)
+                .map_or(roof.bound, |r| r.roofline.bound)
+        };
         let timed = |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions| {
             let episodes = episodes_for(&probe, trials, options.min_agent_steps);
             let task = sized(path, trials, episodes)?;
@@ -434,7 +387,6 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 time_point(&task, engine, gpu, gpu_options, options.repetitions)?;
             let median = median(&rates);
             Ok::<_, Error>(Point {
-                path: label,
                 trials,
                 steps_per_dispatch,
                 episodes,
@@ -443,7 +395,8 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 agent_steps_per_s_min: rates[0],
                 agent_steps_per_s_max: rates[rates.len() - 1],
                 fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
-                fraction_of_bound: median / roof.bound,
+                fraction_of_bound: median / bound_of(&label),
+                path: label,
             })
         };
         let counts = options.trial_counts.clone().unwrap_or_else(|| {
@@ -484,6 +437,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             rules: probe.learners.iter().map(|l| l.rule_base.rules).collect(),
             weight_bytes_per_trial: weight_bytes,
             roofline: roof,
+            gpu_rooflines,
             points,
             dispatch_points,
         });
