@@ -50,9 +50,7 @@ fn options(ties: TiePolicy, selection: Selection, search: Search) -> FrtOptions 
 const SEARCHES: [Search; 3] = [Search::Auto, Search::General, Search::Naive];
 
 fn config(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("configs")
-        .join(name)
+    Path::new("configs").join(name)
 }
 
 fn learner_rule_base(file: &str, learner: &str) -> RuleBase {

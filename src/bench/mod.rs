@@ -444,7 +444,11 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
     }
     let frt = match &options.frt {
         Some((source, target, naive)) => {
-            progress("FRT pass: fast path and naive loop");
+            progress(if *naive {
+                "FRT pass: fast path and naive loop"
+            } else {
+                "FRT pass: fast path"
+            });
             Some(time_frt(source, target, *naive)?)
         }
         None => None,

@@ -38,9 +38,9 @@ pub fn layouts() -> impl Iterator<Item = (KernelLayout, GpuOptions)> {
 
 /// A paper config with `[run]` overridden.
 pub fn task(config: &str, trials: u32, episodes: u32, max_steps: u32) -> Task {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("configs")
-        .join(config);
+    // Relative to the package root, where cargo runs tests (and where a test binary carried to
+    // another machine is run: scripts/gpu-bench).
+    let path = Path::new("configs").join(config);
     let mut spec = Task::load(&path).expect("config loads").spec;
     spec.run.trials = trials;
     spec.run.episodes = episodes;
