@@ -142,10 +142,15 @@ struct Batch<'a, const W: usize> {
     learning: [bool; W],
     /// Some lane started an episode, so the fired rules of the present state are stale.
     refire: bool,
-    /// One lane's bodies before and after the step, and its rewards, for the game's scalar code.
-    lane_before: Vec<Body>,
-    lane_after: Vec<Body>,
+    /// Every lane's bodies before and after the step, lane-major (`[lane · bodies + b]`), and one
+    /// lane's rewards, for the game's scalar code. All lanes are copied out before the game reads
+    /// any: a body read back right after its copy (x and y in one 8-byte load from two 4-byte
+    /// stores) waits for the stores to complete, about a sixth of a 1v1 step on 2 threads.
+    before_lanes: Vec<Body>,
+    after_lanes: Vec<Body>,
     lane_rewards: Vec<f32>,
+    /// One lane's bodies: its start, a trajectory point, its final state.
+    one_lane: Vec<Body>,
     results: Vec<(usize, TrialResult)>,
 }
 
@@ -186,9 +191,10 @@ impl<'a, const W: usize> Batch<'a, W> {
             outcome: [Outcome::Running; W],
             learning: [false; W],
             refire: false,
-            lane_before: vec![Body::default(); body_count],
-            lane_after: vec![Body::default(); body_count],
+            before_lanes: vec![Body::default(); W * body_count],
+            after_lanes: vec![Body::default(); W * body_count],
             lane_rewards: vec![0.0; task.learners.len()],
+            one_lane: vec![Body::default(); body_count],
             results: Vec::new(),
         }
     }
@@ -267,9 +273,9 @@ impl<'a, const W: usize> Batch<'a, W> {
         let (key, trial, episode) = (self.key, self.trial[lane], self.episode[lane]);
         self.game.start(
             &mut |body| jitter(key, trial, body, episode),
-            &mut self.lane_after,
+            &mut self.one_lane,
         );
-        for (lanes, &body) in self.bodies.iter_mut().zip(&self.lane_after) {
+        for (lanes, &body) in self.bodies.iter_mut().zip(&self.one_lane) {
             lanes.set_lane(lane, body);
         }
         if let Some(slot) = self.slots[lane].as_mut() {
@@ -277,7 +283,7 @@ impl<'a, const W: usize> Batch<'a, W> {
                 .trial
                 .record
                 .contains(&episode)
-                .then(|| vec![self.lane_after.clone()]);
+                .then(|| vec![self.one_lane.clone()]);
         }
         for (state, learner) in self.learners.iter_mut().zip(&self.task.learners) {
             state.rates[lane] = facl::episode_rates(&learner.hyper, episode);
@@ -337,18 +343,23 @@ impl<'a, const W: usize> Batch<'a, W> {
             &self.bodies,
             &mut self.next,
         );
+        let count = self.one_lane.len();
+        for lane in 0..W {
+            let at = lane * count..(lane + 1) * count;
+            games::lane_bodies(&self.bodies, lane, &mut self.before_lanes[at.clone()]);
+            games::lane_bodies(&self.next, lane, &mut self.after_lanes[at]);
+        }
         for lane in 0..W {
             if !self.learning[lane] {
                 continue;
             }
-            games::lane_bodies(&self.bodies, lane, &mut self.lane_before);
-            games::lane_bodies(&self.next, lane, &mut self.lane_after);
-            self.game
-                .rewards(&self.lane_before, &self.lane_after, &mut self.lane_rewards);
+            let at = lane * count..(lane + 1) * count;
+            let (before, after) = (&self.before_lanes[at.clone()], &self.after_lanes[at]);
+            self.game.rewards(before, after, &mut self.lane_rewards);
             for (l, &reward) in self.lane_rewards.iter().enumerate() {
                 self.rewards[l * W + lane] = reward;
             }
-            self.outcome[lane] = self.game.outcome(&self.lane_after);
+            self.outcome[lane] = self.game.outcome(after);
         }
         for steps in &mut self.steps {
             *steps += 1;
@@ -428,8 +439,8 @@ impl<'a, const W: usize> Batch<'a, W> {
                 continue;
             }
             if let Some(t) = slot.trajectory.as_mut() {
-                games::lane_bodies(&self.bodies, lane, &mut self.lane_after);
-                t.push(self.lane_after.clone());
+                games::lane_bodies(&self.bodies, lane, &mut self.one_lane);
+                t.push(self.one_lane.clone());
             }
             if self.outcome[lane] == Outcome::Running && self.steps[lane] < run.max_steps {
                 continue;
@@ -450,9 +461,9 @@ impl<'a, const W: usize> Batch<'a, W> {
             Outcome::Running => Outcome::Cap,
             ended => ended,
         };
-        games::lane_bodies(&self.bodies, lane, &mut self.lane_after);
+        games::lane_bodies(&self.bodies, lane, &mut self.one_lane);
         let mut distances = Vec::new();
-        self.game.distances(&self.lane_after, &mut distances);
+        self.game.distances(&self.one_lane, &mut distances);
         let record = EpisodeRecord {
             episode: self.episode[lane],
             steps: self.steps[lane],
@@ -463,7 +474,7 @@ impl<'a, const W: usize> Batch<'a, W> {
                 .map(|s| s.episode_return[lane])
                 .collect(),
             distances,
-            final_bodies: self.lane_after.clone(),
+            final_bodies: self.one_lane.clone(),
         };
         let slot = self.slots[lane]
             .as_mut()
