@@ -145,7 +145,7 @@ struct Batch<'a, const W: usize> {
     /// Every lane's bodies before and after the step, lane-major (`[lane · bodies + b]`), and one
     /// lane's rewards, for the game's scalar code. All lanes are copied out before the game reads
     /// any: a body read back right after its copy (x and y in one 8-byte load from two 4-byte
-    /// stores) waits for the stores to complete, about a sixth of a 1v1 step on 2 threads.
+    /// stores) waits for the stores to complete, 10–15% of a 1v1 step on 2 threads.
     before_lanes: Vec<Body>,
     after_lanes: Vec<Body>,
     lane_rewards: Vec<f32>,
