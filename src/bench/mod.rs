@@ -96,11 +96,12 @@ pub struct Roofline {
     pub fired_rules_per_agent_step: f64,
     pub bytes_per_agent_step: f64,
     pub flops_per_agent_step: f64,
-    /// Bound from the measured all-core memory bandwidth (weights not cache-resident).
+    /// Bound from the path's measured memory bandwidth (all CPU cores, or the adapter's).
     pub memory_bound: f64,
-    /// Bound from the measured all-core arithmetic rate.
+    /// Bound from the path's measured arithmetic rate.
     pub compute_bound: f64,
-    /// Weights of one trial fit the last-level cache, so the memory bound does not bind.
+    /// The CPU path's weights fit its last-level cache, so the memory bound does not bind
+    /// (never set for a GPU path: wgpu reports no cache sizes).
     pub cache_resident: bool,
     pub bound: f64,
 }

@@ -105,21 +105,19 @@ pub fn main(args: BenchArgs) -> Result<()> {
 
 /// The engine paths asked for: the CPU's, the GPU's, or all this machine offers.
 fn paths(cpu_only: bool, gpu_only: bool) -> Result<Vec<bench::EnginePath>> {
-    let all = bench::default_paths();
-    let is_gpu = |p: &bench::EnginePath| matches!(p, bench::EnginePath::Gpu(_));
-    if cpu_only {
-        return Ok(all.into_iter().filter(|p| !is_gpu(p)).collect());
-    }
-    if !gpu_only {
-        return Ok(all);
-    }
-    let gpus: Vec<_> = all.into_iter().filter(is_gpu).collect();
-    if gpus.is_empty() {
+    let paths: Vec<_> = bench::default_paths()
+        .into_iter()
+        .filter(|p| match p {
+            bench::EnginePath::Cpu(_) => !gpu_only,
+            bench::EnginePath::Gpu(_) => !cpu_only,
+        })
+        .collect();
+    if paths.is_empty() {
         return Err(Error::Run(
             "--gpu-only: no usable GPU adapter (facl adapters lists what wgpu sees)".into(),
         ));
     }
-    Ok(gpus)
+    Ok(paths)
 }
 
 /// Per task, one series per engine path.
