@@ -365,12 +365,6 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 roofline: gpu_roofline(&probe, g),
             })
             .collect();
-        let bound_of = |label: &str| {
-            gpu_rooflines
-                .iter()
-                .find(|r| r.path == label)
-                .map_or(roof.bound, |r| r.roofline.bound)
-        };
         let timed = |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions| {
             let episodes = episodes_for(&probe, trials, options.min_agent_steps);
             let task = sized(path, trials, episodes)?;
@@ -387,6 +381,17 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             let (agent_steps, rates) =
                 time_point(&task, engine, gpu, gpu_options, options.repetitions)?;
             let median = median(&rates);
+            let bound = match engine {
+                EnginePath::Cpu(_) => roof.bound,
+                EnginePath::Gpu(_) => {
+                    gpu_rooflines
+                        .iter()
+                        .find(|r| r.path == label)
+                        .expect("every GPU path's adapter is measured before the tasks")
+                        .roofline
+                        .bound
+                }
+            };
             Ok::<_, Error>(Point {
                 trials,
                 steps_per_dispatch,
@@ -396,7 +401,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 agent_steps_per_s_min: rates[0],
                 agent_steps_per_s_max: rates[rates.len() - 1],
                 fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
-                fraction_of_bound: median / bound_of(&label),
+                fraction_of_bound: median / bound,
                 path: label,
             })
         };
