@@ -4,8 +4,9 @@ use std::time::{Duration, Instant};
 
 use crate::config::Task;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
-use crate::engine::{TrialJob, TrialResult, cpu};
+use crate::engine::{EpisodeRecord, TrialJob, TrialResult, cpu};
 use crate::error::{Error, Result};
+use crate::games::Body;
 
 /// Which engine trains the trials.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -63,22 +64,40 @@ pub fn available_memory() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Refuses, before allocating, a set of jobs whose weights do not fit in memory.
+/// Bytes one trial's episode records hold once it has run every episode: the record and its
+/// returns, distances and final bodies.
+pub fn trial_record_bytes(task: &Task) -> u64 {
+    let game = task.game.as_game();
+    let per_episode = size_of::<EpisodeRecord>()
+        + size_of::<f32>() * (task.learners.len() + game.distance_names().len())
+        + size_of::<Body>() * game.bodies().len();
+    per_episode as u64 * task.run().episodes as u64
+}
+
+/// Refuses, before allocating, a set of jobs whose weights and episode records do not fit in
+/// memory.
 fn check_memory(jobs: &[TrialJob]) -> Result<()> {
     let (Some(first), Some(available)) = (jobs.first(), available_memory()) else {
         return Ok(());
     };
-    let needed = weight_bytes(jobs);
-    if needed > available / 10 * 9 {
+    let weights = weight_bytes(jobs);
+    let records: u64 = jobs.iter().map(|job| trial_record_bytes(job.task)).sum();
+    if weights + records > available / 10 * 9 {
         let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
         return Err(Error::bad_input(
             &first.task.file,
-            "run.trials",
+            if records > weights {
+                "run.episodes"
+            } else {
+                "run.trials"
+            },
             format!(
-                "{} trials need {:.1} GiB of weights ({:.1} MiB each) but {:.1} GiB of memory is available; run fewer trials",
+                "{} trials of {} episodes need {:.1} GiB ({:.1} GiB of weights, {:.1} GiB of episode records) but {:.1} GiB of memory is available; run fewer trials or episodes",
                 jobs.len(),
-                gib(needed),
-                needed as f64 / jobs.len() as f64 / (1u64 << 20) as f64,
+                first.task.run().episodes,
+                gib(weights + records),
+                gib(weights),
+                gib(records),
                 gib(available)
             ),
         ));

@@ -364,7 +364,26 @@ fn bad_experiments_and_runs_too_large_for_memory_are_rejected() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(huge.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&huge.stderr).contains("run.trials: 100000 trials need"));
+    assert!(
+        String::from_utf8_lossy(&huge.stderr)
+            .contains("run.trials: 100000 trials of 1000 episodes need")
+    );
+    // Episode records count too: a trial's 4e9 records do not fit where its weights would.
+    let endless = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "1",
+        "--episodes",
+        "4000000000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(endless.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&endless.stderr)
+            .contains("run.episodes: 1 trials of 4000000000 episodes need")
+    );
 }
 
 #[test]
