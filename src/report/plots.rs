@@ -704,8 +704,13 @@ pub fn heatmap(
 ) -> Result<()> {
     let (x_label, x_ticks) = x;
     let (y_label, y_ticks) = y;
+    register_font();
+    // A small grid must not clip its title: the figure is at least as wide as the title.
+    let title_width = (FONT, 20).into_font().box_size(title).map_or(0, |(w, _)| w);
     let size = (
-        (160 + 90 * x_ticks.len() as u32).max(500),
+        (160 + 90 * x_ticks.len() as u32)
+            .max(500)
+            .max(title_width + 40),
         (140 + 60 * y_ticks.len() as u32).max(400),
     );
     write_figure(path, size, |root| {
