@@ -115,7 +115,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
     run_info::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         config_file: args.config.display().to_string(),
-        config: &serde_json::to_value(&configs).map_err(json_error)?,
+        config: &configs,
         seed: target_run.seed,
         backend: format!("{:?}", outcome.target_backend).to_lowercase(),
         adapter: outcome.source.adapter.clone(),

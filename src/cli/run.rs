@@ -64,7 +64,7 @@ pub fn main(args: RunArgs) -> Result<()> {
     run_info::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         config_file: args.config.display().to_string(),
-        config: &serde_json::to_value(&task.spec).map_err(super::json_error)?,
+        config: &task.spec,
         seed: run.seed,
         backend: format!("{:?}", training.backend).to_lowercase(),
         adapter: training.adapter.clone(),

@@ -19,10 +19,12 @@ pub struct DivergedTrial {
 }
 
 #[derive(Clone, Debug, Serialize)]
-pub struct RunInfo<'a> {
+pub struct RunInfo<'a, C: Serialize> {
     pub command: String,
     pub config_file: String,
-    pub config: &'a serde_json::Value,
+    /// The configuration as parsed, serialized directly: through a `serde_json::Value` an f32
+    /// would be widened to f64 (`0.2` written as `0.20000000298023224`).
+    pub config: &'a C,
     pub seed: u64,
     pub backend: String,
     pub adapter: Option<AdapterReport>,
@@ -34,7 +36,7 @@ pub struct RunInfo<'a> {
     pub diverged: Vec<DivergedTrial>,
 }
 
-impl RunInfo<'_> {
+impl<C: Serialize> RunInfo<'_, C> {
     pub fn save(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
         write_atomic(path, |out| out.write_all(&json))
