@@ -440,6 +440,8 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
         std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap(),
         csv
     );
+    // --force starts over: nothing of the earlier run is left beside the new files.
+    std::fs::write(out_dir.join("trajectory_old.png"), "stale").unwrap();
     let forced = facl(&[
         "run",
         "configs/territory_1v2.toml",
@@ -459,6 +461,34 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
             .count(),
         2
     );
+    assert!(!out_dir.join("trajectory_old.png").exists());
+
+    // --force never empties a directory facl did not write.
+    let foreign = dir.path().join("foreign");
+    std::fs::create_dir(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "mine").unwrap();
+    let refused = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--out",
+        foreign.to_str().unwrap(),
+        "--trials",
+        "1",
+        "--episodes",
+        "1",
+        "--force",
+    ]);
+    assert_eq!(refused.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("foreign") && stderr.contains("facl did not write it"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(foreign.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(!foreign.join("episodes.csv").exists());
 }
 
 #[test]

@@ -125,7 +125,8 @@ pub struct OutArgs {
     /// Output directory (default: `runs/<config name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite the files of an existing non-empty output directory.
+    /// Start over in an existing non-empty output directory: empty it first. Refused for a
+    /// directory facl did not write (one without run.json or sweep.json).
     #[arg(long)]
     pub force: bool,
 }

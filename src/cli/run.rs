@@ -27,13 +27,15 @@ pub struct RunArgs {
 
 pub fn main(args: RunArgs) -> Result<()> {
     let task = args.train.load_task(&args.config)?;
-    let dir = args.out.dir(&args.config);
-    output::prepare_dir(&dir, args.out.force)?;
-    let run = task.run();
+    // Read before the output directory is prepared: `--force` empties it, and `--init` may
+    // name the weights of the run being continued there.
     let initial = match &args.init {
         Some(path) => Some(WeightFile::load(path)?.initial_for(path, &task)?),
         None => None,
     };
+    let dir = args.out.dir(&args.config);
+    output::prepare_dir(&dir, args.out.force)?;
+    let run = task.run();
     let jobs: Vec<TrialJob> = (0..run.trials)
         .map(|trial| TrialJob {
             task: &task,

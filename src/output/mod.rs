@@ -1,7 +1,7 @@
 //! What a run writes: `episodes.csv`, `weights.safetensors`, `run.json`. Every file is written
 //! to a temporary name in the same directory and renamed into place, so a killed run leaves a
 //! file either complete or absent; an existing non-empty output directory is kept unless the
-//! user asks to overwrite it.
+//! user asks to start over (`--force`), which empties it only when facl wrote it.
 
 pub mod episodes;
 pub mod run_info;
@@ -12,20 +12,57 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+/// The files by which a directory is known to be facl's: every run and experiment ends with
+/// `run.json`; a sweep (and a merge) writes `sweep.json` before anything else.
+pub const MARKERS: [&str; 2] = ["run.json", crate::sweep::MANIFEST];
+
 /// Makes `dir` ready for a run's files: created if missing; refused if it holds anything and
-/// `force` is not set.
+/// `force` is not set. `force` starts over: a directory facl wrote (it holds one of
+/// [`MARKERS`]) is emptied, so no file of an earlier run is left beside the new ones; any other
+/// non-empty directory is refused, so `--force` never deletes files facl did not write.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     if dir.exists() {
         let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-        if entries.next().is_some() && !force {
-            return Err(Error::bad_input(
-                dir,
-                "--out",
-                "directory exists and is not empty; pass --force to overwrite its files",
-            ));
+        if entries.next().is_some() {
+            if !force {
+                return Err(Error::bad_input(
+                    dir,
+                    "--out",
+                    "directory exists and is not empty; pass --force to replace its contents",
+                ));
+            }
+            if !MARKERS.iter().any(|m| dir.join(m).is_file()) {
+                return Err(Error::bad_input(
+                    dir,
+                    "--force",
+                    format!(
+                        "directory is not empty and holds no {}, so facl did not write it; \
+                         --force only empties facl's own output directories: choose another \
+                         --out or empty it yourself",
+                        MARKERS.join(" or ")
+                    ),
+                ));
+            }
+            empty_dir(dir)?;
         }
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// Removes everything inside `dir` (a link is removed, never followed), keeping `dir` itself.
+fn empty_dir(dir: &Path) -> Result<()> {
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let path = entry.path();
+        let is_dir = entry.file_type().map_err(|e| Error::io(&path, e))?.is_dir();
+        let removed = if is_dir {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        removed.map_err(|e| Error::io(&path, e))?;
+    }
+    Ok(())
 }
 
 /// Writes `path` atomically: the bytes go to `path.tmp-<pid>` first and are renamed into place.

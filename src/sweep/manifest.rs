@@ -168,11 +168,8 @@ pub fn open_dir(dir: &Path, manifest: &Manifest, start: Start) -> Result<()> {
                     "holds a sweep already: pass --resume to continue it or --force to start over",
                 ));
             }
+            // With --force this empties the directory, the chunks of an earlier sweep included.
             crate::output::prepare_dir(dir, force)?;
-            let chunks = dir.join(CHUNKS);
-            if chunks.exists() {
-                std::fs::remove_dir_all(&chunks).map_err(|e| Error::io(&chunks, e))?;
-            }
         }
     }
     let chunks = dir.join(CHUNKS);
@@ -217,11 +214,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
             "name at least one directory",
         ));
     };
-    if dirs.iter().any(|d| same_dir(d, out)) {
+    // --force empties the output directory: it must not be, or hold, a directory being merged.
+    if dirs.iter().any(|d| lies_within(d, out)) {
         return Err(Error::bad_input(
             out,
             "--out",
-            "is one of the directories being merged; name a new directory",
+            "is, or holds, one of the directories being merged; name a new directory",
         ));
     }
     let manifest = Manifest::load(first)?;
@@ -294,10 +292,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
     Ok((sweep, plan))
 }
 
-fn same_dir(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => a == b,
+/// Whether `inner` is `outer` or lies inside it.
+fn lies_within(inner: &Path, outer: &Path) -> bool {
+    match (inner.canonicalize(), outer.canonicalize()) {
+        (Ok(inner), Ok(outer)) => inner.starts_with(outer),
+        _ => inner.starts_with(outer),
     }
 }
 
