@@ -284,8 +284,39 @@ fn set_overrides_any_key_and_is_validated_like_the_file() {
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("a/run.json")).unwrap()).unwrap();
     assert_eq!(info["config"]["learning"]["beta0"], 0.0);
+    // f32 fields read as written in the config, not widened to f64 (0.20000000298023224).
+    assert_eq!(info["config"]["game"]["penalty"], 0.2);
+    assert_eq!(info["config"]["game"]["evader_speed"], 1.2);
+
+    // A bare word that is no TOML value is a string: no nested quotes needed.
+    let bare = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "1",
+        "--episodes",
+        "2",
+        "--set",
+        "learners.evader.action=heading",
+        "--out",
+        &out("bare"),
+    ]);
+    assert!(
+        bare.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bare.stderr)
+    );
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("bare/run.json")).unwrap()).unwrap();
+    assert_eq!(info["config"]["learners"]["evader"]["action"], "heading");
     for (set, expected) in [
         ("game.penalty=\"high\"", "game.penalty"),
+        ("game.penalty=high", "game.penalty"),
+        (
+            "game.kind=foo",
+            "unknown game \"foo\"; allowed: pursuit, territory",
+        ),
+        ("game.penalty=[1,", "is not a TOML value"),
         ("game.nonsense=1", "unknown field `nonsense`"),
         ("learning.gamma=2", "learning.gamma"),
         ("no_equals_sign", "expected KEY=VALUE"),

@@ -298,20 +298,33 @@ pub fn set_key(table: &mut toml::Table, dotted: &str, value: toml::Value) -> Res
     Err(KeyError::new(dotted, "empty key"))
 }
 
-/// Parses `key=value` with a TOML value (`0.4`, `"heading"`, `[1.0, 2.0]`).
+/// Parses `key=value` with a TOML value (`0.4`, `"heading"`, `[1.0, 2.0]`); a bare word that is
+/// no TOML value (`heading`) is the string it spells, so a shell user needs no nested quotes.
 pub fn parse_assignment(text: &str) -> Result<(String, toml::Value), KeyError> {
     let (key, value) = text
         .split_once('=')
         .ok_or_else(|| KeyError::new("--set", format!("expected KEY=VALUE, got `{text}`")))?;
     let key = key.trim().to_string();
-    let parsed: toml::Table = format!("value = {}", value.trim())
-        .parse()
-        .map_err(|_| KeyError::new(&key, format!("`{}` is not a TOML value", value.trim())))?;
-    let value = parsed
-        .get("value")
-        .cloned()
-        .expect("parsed table has the key");
-    Ok((key, value))
+    let value = value.trim();
+    let parsed = format!("value = {value}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("value"));
+    let bare_word = !value.is_empty()
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    match parsed {
+        Some(value) => Ok((key, value)),
+        None if bare_word => Ok((key, toml::Value::String(value.to_string()))),
+        None => Err(KeyError::new(
+            &key,
+            format!(
+                "`{value}` is not a TOML value (a number, true/false, a \"quoted string\" or a \
+                 [list]) nor a bare word"
+            ),
+        )),
+    }
 }
 
 fn check_run(run: &RunSection) -> Result<(), KeyError> {
