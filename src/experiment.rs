@@ -115,20 +115,84 @@ pub fn compare(
         .map_err(|e| prefixed("metrics", e).in_file(file))
 }
 
+/// The tables `--set` reaches in an experiment: one task each (`source`, `target`) and the
+/// experiment file's own (its `[experiment]` names the task files, read before any override).
+pub const SETTABLE: [&str; 5] = ["source", "target", "transfer", "metrics", "plots"];
+
+/// An experiment file holds an `[experiment]` table; a task file never does.
+pub fn is_experiment(table: &toml::Table) -> bool {
+    table.contains_key("experiment")
+}
+
+/// The path of one of an experiment's task files, which are relative to the experiment file.
+pub fn task_path(experiment_file: &Path, relative: &Path) -> PathBuf {
+    experiment_file
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(relative)
+}
+
+/// An experiment file as one table: its own tables with its two task files' tables inlined as
+/// `source` and `target`, the key space of `--set` and of a sweep grid over an experiment.
+pub fn read_inlined(path: &Path) -> Result<toml::Table> {
+    let mut table = config::read_table(path)?;
+    let spec: ExperimentFile = config::deserialize(path, table.clone())?;
+    for (name, relative) in [
+        ("source", &spec.experiment.source),
+        ("target", &spec.experiment.target),
+    ] {
+        let task = config::read_table(&task_path(path, relative))?;
+        table.insert(name.into(), toml::Value::Table(task));
+    }
+    Ok(table)
+}
+
+/// Refuses a `--set` key of an experiment that is not under one of [`SETTABLE`]; a task key
+/// must say which task it sets, as a sweep grid over an experiment does.
+pub fn check_set_key(path: &Path, key: &str) -> Result<()> {
+    let table = key.split('.').next().unwrap_or_default();
+    if key.contains('.') && SETTABLE.contains(&table) {
+        return Ok(());
+    }
+    Err(Error::bad_input(
+        path,
+        key,
+        format!(
+            "with an experiment a --set key starts with `source.` or `target.` (one task, e.g. \
+             target.game.penalty; give both to set both) or names a table of the experiment \
+             file: {}",
+            SETTABLE[2..]
+                .iter()
+                .map(|t| format!("`{t}.`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    ))
+}
+
+/// Takes the inlined task table `name` out of an experiment table from [`read_inlined`].
+pub fn take_task_table(path: &Path, table: &mut toml::Table, name: &str) -> Result<toml::Table> {
+    match table.remove(name) {
+        Some(toml::Value::Table(t)) => Ok(t),
+        _ => Err(Error::bad_input(
+            path,
+            name,
+            "missing task table (not an experiment with its tasks inlined)",
+        )),
+    }
+}
+
 impl Experiment {
-    /// Loads the experiment and its two tasks; `edit` applies command-line overrides to each
-    /// task's table before validation.
+    /// Loads the experiment and its two tasks; `edit` applies command-line overrides to the
+    /// experiment table with its tasks inlined ([`read_inlined`]), before validation.
     pub fn load(path: &Path, edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>) -> Result<Self> {
-        let spec: ExperimentFile = config::deserialize(path, config::read_table(path)?)?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        let load_task = |relative: &Path| -> Result<Task> {
-            let task_path = base.join(relative);
-            let mut table = config::read_table(&task_path)?;
-            edit(&task_path, &mut table)?;
-            Task::from_table(&task_path, table)
-        };
-        let source = load_task(&spec.experiment.source)?;
-        let target = load_task(&spec.experiment.target)?;
+        let mut table = read_inlined(path)?;
+        edit(path, &mut table)?;
+        let source_table = take_task_table(path, &mut table, "source")?;
+        let target_table = take_task_table(path, &mut table, "target")?;
+        let spec: ExperimentFile = config::deserialize(path, table)?;
+        let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)?;
+        let target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)?;
         let bad = |e: KeyError| e.in_file(path);
         let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;

@@ -523,6 +523,77 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
 }
 
 #[test]
+fn set_in_an_experiment_names_its_task_or_the_experiment_file_and_never_a_grid_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let ok = facl(&[
+        "experiment",
+        "configs/experiment_pursuit.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "20",
+        "--backend",
+        "cpu",
+        "--set",
+        "target.game.penalty=0.4",
+        "--set",
+        "metrics.window=5",
+        "--set",
+        "transfer.ties=mean",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    let config = &info["config"];
+    assert_eq!(config["source"]["game"]["penalty"], 0.2);
+    assert_eq!(config["target"]["game"]["penalty"], 0.4);
+    assert_eq!(config["source"]["run"]["episodes"], 20);
+    assert_eq!(config["target"]["run"]["episodes"], 20);
+    assert_eq!(config["experiment"]["metrics"]["window"], 5);
+    assert_eq!(config["experiment"]["transfer"]["ties"], "mean");
+
+    // An unprefixed task key is refused, as in a sweep grid over an experiment.
+    let unprefixed = facl(&[
+        "experiment",
+        "configs/experiment_pursuit.toml",
+        "--set",
+        "game.penalty=0.4",
+        "--out",
+        dir.path().join("unprefixed").to_str().unwrap(),
+    ]);
+    assert_eq!(unprefixed.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&unprefixed.stderr);
+    assert!(
+        stderr.contains("game.penalty: with an experiment") && stderr.contains("target."),
+        "{stderr}"
+    );
+
+    // A sweep refuses a --set of a key its grid sets, naming both.
+    let clash = facl(&[
+        "sweep",
+        "configs/sweep_penalty.toml",
+        "--set",
+        "game.penalty=0.4",
+        "--out",
+        dir.path().join("sweep").to_str().unwrap(),
+    ]);
+    assert_eq!(clash.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&clash.stderr);
+    assert!(
+        stderr.contains("grid.\"game.penalty\"") && stderr.contains("--set game.penalty=0.4"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("sweep").exists());
+}
+
+#[test]
 fn episodes_csv_is_identical_on_one_thread_and_many() {
     let dir = tempfile::tempdir().unwrap();
     let mut outputs = Vec::new();

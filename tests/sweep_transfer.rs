@@ -76,9 +76,13 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
     let common = ["--episodes", "60", "--seed", "5", "--backend", "cpu"];
 
     // Both points share one source task: it is trained once per trial.
+    // Overrides reach the experiment table with both tasks inlined, as `--episodes`/`--seed` do.
     let edit = |_: &Path, table: &mut toml::Table| {
-        facl::config::set_key(table, "run.episodes", toml::Value::Integer(60)).unwrap();
-        facl::config::set_key(table, "run.seed", toml::Value::Integer(5)).unwrap();
+        for task in ["source", "target"] {
+            let key = |k: &str| format!("{task}.run.{k}");
+            facl::config::set_key(table, &key("episodes"), toml::Value::Integer(60)).unwrap();
+            facl::config::set_key(table, &key("seed"), toml::Value::Integer(5)).unwrap();
+        }
         Ok(())
     };
     let loaded = Sweep::load(&path, &edit).unwrap();
@@ -151,10 +155,12 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
     for (point, penalty) in [(0, 0.2), (1, 0.6)] {
         let target_only = |path: &Path, table: &mut toml::Table| {
             edit(path, table)?;
-            facl::config::set_key(table, "run.trials", toml::Value::Integer(2)).unwrap();
-            if path.ends_with("pursuit_1v3.toml") {
-                facl::config::set_key(table, "game.penalty", toml::Value::Float(penalty)).unwrap();
+            for task in ["source", "target"] {
+                let trials = format!("{task}.run.trials");
+                facl::config::set_key(table, &trials, toml::Value::Integer(2)).unwrap();
             }
+            let penalty = toml::Value::Float(penalty);
+            facl::config::set_key(table, "target.game.penalty", penalty).unwrap();
             Ok(())
         };
         let experiment =

@@ -75,6 +75,11 @@ pub struct TrainArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Set any config key, e.g. `--set learning.beta0=0` or `--set game.penalty=0.4`; may repeat.
+    /// VALUE is TOML (`0.4`, `true`, `"text"`, `[1.0, 2.0]`); a bare word that is none of these
+    /// is a string (`--set learners.evader.action=heading`). With an experiment (or a sweep over
+    /// one) a task key names its task, `source.KEY` or `target.KEY` (give both to set both), and
+    /// `transfer.`, `metrics.`, `plots.` keys set the experiment file. A key the sweep's grid also
+    /// sets is refused.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     #[arg(long, value_enum, default_value = "auto")]
@@ -92,24 +97,46 @@ impl TrainArgs {
         }
     }
 
-    /// Applies the overrides to a parsed task table, before validation.
+    /// Applies the overrides to a parsed task table, or to an experiment table with its tasks
+    /// inlined (`--trials`, `--episodes`, `--seed` then set both tasks), before validation.
     pub fn apply(&self, path: &Path, table: &mut toml::Table) -> Result<()> {
+        let over_experiment = crate::experiment::is_experiment(table);
+        let task_prefixes: &[&str] = if over_experiment {
+            &["source.", "target."]
+        } else {
+            &[""]
+        };
         let overrides = [
             ("run.trials", self.trials.map(i64::from)),
             ("run.episodes", self.episodes.map(i64::from)),
             ("run.seed", self.seed.map(|s| s as i64)),
         ];
         for (key, value) in overrides {
-            if let Some(v) = value {
-                config::set_key(table, key, toml::Value::Integer(v))
-                    .map_err(|e| e.in_file(path))?;
+            let Some(value) = value else { continue };
+            for prefix in task_prefixes {
+                config::set_key(
+                    table,
+                    &format!("{prefix}{key}"),
+                    toml::Value::Integer(value),
+                )
+                .map_err(|e| e.in_file(path))?;
             }
         }
-        for assignment in &self.set {
-            let (key, value) = config::parse_assignment(assignment).map_err(|e| e.in_file(path))?;
+        for (key, value) in self.assignments(path)? {
+            if over_experiment {
+                crate::experiment::check_set_key(path, &key)?;
+            }
             config::set_key(table, &key, value).map_err(|e| e.in_file(path))?;
         }
         Ok(())
+    }
+
+    /// The `--set` assignments as (key, value); `path` names the config in errors.
+    pub fn assignments(&self, path: &Path) -> Result<Vec<(String, toml::Value)>> {
+        self.set
+            .iter()
+            .map(|a| config::parse_assignment(a).map_err(|e| e.in_file(path)))
+            .collect()
     }
 
     pub fn load_task(&self, path: &Path) -> Result<Task> {

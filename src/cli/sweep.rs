@@ -45,6 +45,7 @@ fn sweep_bar(total: u64) -> indicatif::ProgressBar {
 pub fn main(args: SweepArgs) -> Result<()> {
     let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.apply(path, table);
     let sweep = Sweep::load(&args.config, &edit)?;
+    refuse_set_of_grid_keys(&sweep, &args.train)?;
     let plan = sweep.plan()?;
     let backend = args.train.backend;
     let mine = plan.shard_chunks(args.shard);
@@ -198,6 +199,33 @@ pub fn main(args: SweepArgs) -> Result<()> {
     }
     .save(&dir.join("run.json"))?;
     print(&best_line(&sweep, &stats, &choice));
+    Ok(())
+}
+
+/// Refuses a `--set` of a key the grid sets (or of a table holding one, or a key inside one):
+/// every point's value would override it without a word.
+fn refuse_set_of_grid_keys(sweep: &Sweep, train: &super::TrainArgs) -> Result<()> {
+    let nested = |outer: &str, inner: &str| {
+        inner
+            .strip_prefix(outer)
+            .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+    };
+    for (key, value) in train.assignments(&sweep.file)? {
+        if let Some(grid_key) = sweep
+            .keys
+            .iter()
+            .find(|g| nested(g, &key) || nested(&key, g))
+        {
+            return Err(crate::error::Error::bad_input(
+                &sweep.file,
+                format!("grid.\"{grid_key}\""),
+                format!(
+                    "is also set by --set {key}={value}; the grid's values would override it at \
+                     every point: drop the --set or the grid key"
+                ),
+            ));
+        }
+    }
     Ok(())
 }
 

@@ -54,7 +54,7 @@ pub use stats::{PointStats, statistics, sweep_csv};
 use crate::config::{self, Task};
 use crate::engine::TrialJob;
 use crate::error::{Error, Result};
-use crate::experiment::Condition;
+use crate::experiment::{self, Condition};
 use crate::metrics::{self, MetricsOptions};
 use crate::output::episodes;
 use crate::train::Backend;
@@ -138,7 +138,8 @@ fn point_error(
 
 impl Sweep {
     /// Reads a sweep file and its base task or experiment; `edit` applies command-line overrides
-    /// to each task table before the points are made from it.
+    /// to the base table (an experiment's with its tasks inlined, the grid's key space) before
+    /// the points are made from it.
     pub fn load(path: &Path, edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>) -> Result<Self> {
         let spec: SweepFile = config::deserialize(path, config::read_table(path)?)?;
         let base_file = path
@@ -147,12 +148,12 @@ impl Sweep {
             .join(&spec.sweep.base);
         let mut base = config::read_table(&base_file)?;
         let trials = toml::Value::Integer(i64::from(spec.sweep.trials));
-        if transfer::is_experiment(&base) {
-            transfer::inline_tasks(&base_file, &mut base, &trials, edit)?;
+        if experiment::is_experiment(&base) {
+            base = transfer::read_base(&base_file, &trials)?;
         } else {
             config::set_key(&mut base, "run.trials", trials).map_err(|e| e.in_file(&base_file))?;
-            edit(&base_file, &mut base)?;
         }
+        edit(&base_file, &mut base)?;
         Self::build(path, spec, &base_file, base)
     }
 
@@ -176,15 +177,15 @@ impl Sweep {
                 "needs at least one key, e.g. \"game.penalty\" = [0.0, 0.5, 1.0]".into(),
             ));
         }
-        let experiment = transfer::is_experiment(&base);
-        if spec.sweep.conditions.is_some() && !experiment {
+        let over_experiment = experiment::is_experiment(&base);
+        if spec.sweep.conditions.is_some() && !over_experiment {
             return Err(bad(
                 "sweep.conditions",
                 "only a sweep whose base is an experiment has target conditions".into(),
             ));
         }
         for (key, values) in &spec.grid {
-            if experiment {
+            if over_experiment {
                 transfer::check_key(path, key)?;
             } else if RESERVED_KEYS.contains(&key.as_str()) {
                 return Err(bad(
@@ -205,7 +206,7 @@ impl Sweep {
         }
         let keys: Vec<String> = spec.grid.keys().cloned().collect();
         let lists: Vec<Vec<toml::Value>> = spec.grid.values().cloned().collect();
-        let mut stage = experiment
+        let mut stage = over_experiment
             .then(|| transfer::TransferSetup::new(path, &spec, base_file, &base))
             .transpose()?;
         let mut points = Vec::new();

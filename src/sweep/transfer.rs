@@ -32,11 +32,6 @@ const RESERVED_KEYS: [&str; 5] = [
     "target.run.episodes",
 ];
 
-/// An experiment file holds an `[experiment]` table; a task file never does.
-pub fn is_experiment(base: &toml::Table) -> bool {
-    base.contains_key("experiment")
-}
-
 /// The experiment settings of a base table (without its inlined task tables).
 fn experiment_file(base_file: &Path, base: &toml::Table) -> Result<ExperimentFile> {
     let mut table = base.clone();
@@ -45,32 +40,15 @@ fn experiment_file(base_file: &Path, base: &toml::Table) -> Result<ExperimentFil
     config::deserialize(base_file, table)
 }
 
-/// The path of one of the experiment's task files.
-fn task_path(base_file: &Path, relative: &Path) -> std::path::PathBuf {
-    base_file.parent().unwrap_or(Path::new(".")).join(relative)
-}
-
-/// Reads the experiment's two task files into `base` as `source` and `target`, each with the
-/// sweep's trials and then `edit` (the command-line overrides, as `facl experiment` applies
-/// them to both tasks).
-pub fn inline_tasks(
-    base_file: &Path,
-    base: &mut toml::Table,
-    trials: &toml::Value,
-    edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>,
-) -> Result<()> {
-    let spec = experiment_file(base_file, base)?;
-    for (name, relative) in [
-        ("source", &spec.experiment.source),
-        ("target", &spec.experiment.target),
-    ] {
-        let path = task_path(base_file, relative);
-        let mut table = config::read_table(&path)?;
-        config::set_key(&mut table, "run.trials", trials.clone()).map_err(|e| e.in_file(&path))?;
-        edit(&path, &mut table)?;
-        base.insert(name.into(), toml::Value::Table(table));
+/// Reads the experiment with its two task tables inlined as `source` and `target`, each with
+/// the sweep's trials.
+pub fn read_base(base_file: &Path, trials: &toml::Value) -> Result<toml::Table> {
+    let mut base = experiment::read_inlined(base_file)?;
+    for name in ["source", "target"] {
+        config::set_key(&mut base, &format!("{name}.run.trials"), trials.clone())
+            .map_err(|e| e.in_file(base_file))?;
     }
-    Ok(())
+    Ok(base)
 }
 
 /// Refuses a grid key that is not `source.KEY`, `target.KEY` or `transfer.KEY`, or that the
@@ -172,21 +150,14 @@ impl TransferSetup {
     ) -> Result<Point> {
         let at_point =
             |prefix: &'static str| move |e: Error| point_error(path, keys, values, prefix, e);
-        let mut task_table = |name: &str| match table.remove(name) {
-            Some(toml::Value::Table(t)) => Ok(t),
-            _ => Err(Error::bad_input(
-                base_file,
-                name,
-                "missing task table (not an experiment sweep's base)",
-            )),
-        };
-        let (source_table, target_table) = (task_table("source")?, task_table("target")?);
+        let source_table = experiment::take_task_table(base_file, &mut table, "source")?;
+        let target_table = experiment::take_task_table(base_file, &mut table, "target")?;
         let spec: ExperimentFile = config::deserialize(base_file, table).map_err(at_point(""))?;
         let source = match self.source_tables.iter().position(|t| *t == source_table) {
             Some(s) => s,
             None => {
                 let task = Task::from_table(
-                    &task_path(base_file, &spec.experiment.source),
+                    &experiment::task_path(base_file, &spec.experiment.source),
                     source_table.clone(),
                 )
                 .map_err(at_point("source."))?;
@@ -195,8 +166,11 @@ impl TransferSetup {
                 self.sources.len() - 1
             }
         };
-        let task = Task::from_table(&task_path(base_file, &spec.experiment.target), target_table)
-            .map_err(at_point("target."))?;
+        let task = Task::from_table(
+            &experiment::task_path(base_file, &spec.experiment.target),
+            target_table,
+        )
+        .map_err(at_point("target."))?;
         let plan = experiment::transfer_plan(&self.sources[source], &task, &spec.transfer)
             .map_err(|e| at_point("")(e.in_file(base_file)))?;
         Ok(Point {
