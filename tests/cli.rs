@@ -284,8 +284,39 @@ fn set_overrides_any_key_and_is_validated_like_the_file() {
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("a/run.json")).unwrap()).unwrap();
     assert_eq!(info["config"]["learning"]["beta0"], 0.0);
+    // f32 fields read as written in the config, not widened to f64 (0.20000000298023224).
+    assert_eq!(info["config"]["game"]["penalty"], 0.2);
+    assert_eq!(info["config"]["game"]["evader_speed"], 1.2);
+
+    // A bare word that is no TOML value is a string: no nested quotes needed.
+    let bare = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "1",
+        "--episodes",
+        "2",
+        "--set",
+        "learners.evader.action=heading",
+        "--out",
+        &out("bare"),
+    ]);
+    assert!(
+        bare.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bare.stderr)
+    );
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("bare/run.json")).unwrap()).unwrap();
+    assert_eq!(info["config"]["learners"]["evader"]["action"], "heading");
     for (set, expected) in [
         ("game.penalty=\"high\"", "game.penalty"),
+        ("game.penalty=high", "game.penalty"),
+        (
+            "game.kind=foo",
+            "unknown game \"foo\"; allowed: pursuit, territory",
+        ),
+        ("game.penalty=[1,", "is not a TOML value"),
         ("game.nonsense=1", "unknown field `nonsense`"),
         ("learning.gamma=2", "learning.gamma"),
         ("no_equals_sign", "expected KEY=VALUE"),
@@ -459,6 +490,8 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
         std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap(),
         csv
     );
+    // --force starts over: nothing of the earlier run is left beside the new files.
+    std::fs::write(out_dir.join("trajectory_old.png"), "stale").unwrap();
     let forced = facl(&[
         "run",
         "configs/territory_1v2.toml",
@@ -478,6 +511,105 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
             .count(),
         2
     );
+    assert!(!out_dir.join("trajectory_old.png").exists());
+
+    // --force never empties a directory facl did not write.
+    let foreign = dir.path().join("foreign");
+    std::fs::create_dir(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "mine").unwrap();
+    let refused = facl(&[
+        "run",
+        "configs/territory_1v2.toml",
+        "--out",
+        foreign.to_str().unwrap(),
+        "--trials",
+        "1",
+        "--episodes",
+        "1",
+        "--force",
+    ]);
+    assert_eq!(refused.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("foreign") && stderr.contains("facl did not write it"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(foreign.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(!foreign.join("episodes.csv").exists());
+}
+
+#[test]
+fn set_in_an_experiment_names_its_task_or_the_experiment_file_and_never_a_grid_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let ok = facl(&[
+        "experiment",
+        "configs/experiment_pursuit.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "20",
+        "--backend",
+        "cpu",
+        "--set",
+        "target.game.penalty=0.4",
+        "--set",
+        "metrics.window=5",
+        "--set",
+        "transfer.ties=mean",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    let config = &info["config"];
+    assert_eq!(config["source"]["game"]["penalty"], 0.2);
+    assert_eq!(config["target"]["game"]["penalty"], 0.4);
+    assert_eq!(config["source"]["run"]["episodes"], 20);
+    assert_eq!(config["target"]["run"]["episodes"], 20);
+    assert_eq!(config["experiment"]["metrics"]["window"], 5);
+    assert_eq!(config["experiment"]["transfer"]["ties"], "mean");
+
+    // An unprefixed task key is refused, as in a sweep grid over an experiment.
+    let unprefixed = facl(&[
+        "experiment",
+        "configs/experiment_pursuit.toml",
+        "--set",
+        "game.penalty=0.4",
+        "--out",
+        dir.path().join("unprefixed").to_str().unwrap(),
+    ]);
+    assert_eq!(unprefixed.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&unprefixed.stderr);
+    assert!(
+        stderr.contains("game.penalty: with an experiment") && stderr.contains("target."),
+        "{stderr}"
+    );
+
+    // A sweep refuses a --set of a key its grid sets, naming both.
+    let clash = facl(&[
+        "sweep",
+        "configs/sweep_penalty.toml",
+        "--set",
+        "game.penalty=0.4",
+        "--out",
+        dir.path().join("sweep").to_str().unwrap(),
+    ]);
+    assert_eq!(clash.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&clash.stderr);
+    assert!(
+        stderr.contains("grid.\"game.penalty\"") && stderr.contains("--set game.penalty=0.4"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("sweep").exists());
 }
 
 #[test]

@@ -27,13 +27,15 @@ pub struct RunArgs {
 
 pub fn main(args: RunArgs) -> Result<()> {
     let task = args.train.load_task(&args.config)?;
-    let dir = args.out.dir(&args.config);
-    output::prepare_dir(&dir, args.out.force)?;
-    let run = task.run();
+    // Read before the output directory is prepared: `--force` empties it, and `--init` may
+    // name the weights of the run being continued there.
     let initial = match &args.init {
         Some(path) => Some(WeightFile::load(path)?.initial_for(path, &task)?),
         None => None,
     };
+    let dir = args.out.dir(&args.config);
+    output::prepare_dir(&dir, args.out.force)?;
+    let run = task.run();
     let jobs: Vec<TrialJob> = (0..run.trials)
         .map(|trial| TrialJob {
             task: &task,
@@ -64,7 +66,7 @@ pub fn main(args: RunArgs) -> Result<()> {
     run_info::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         config_file: args.config.display().to_string(),
-        config: &serde_json::to_value(&task.spec).map_err(super::json_error)?,
+        config: &task.spec,
         seed: run.seed,
         backend: format!("{:?}", training.backend).to_lowercase(),
         adapter: training.adapter.clone(),
