@@ -29,6 +29,15 @@ impl KeyError {
     }
 }
 
+/// What names an input path, for the message when the path cannot be read.
+#[derive(Debug, Clone, Copy)]
+pub enum NamedBy<'a> {
+    /// A command-line argument, such as `--init` or `CONFIG`.
+    Arg(&'a str),
+    /// A key of another input file, such as `experiment.target` of an experiment file.
+    Key(&'a Path, &'a str),
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error("{}: {key}: {message}", file.display())]
@@ -56,6 +65,23 @@ impl Error {
         Self::Io {
             path: path.to_path_buf(),
             source,
+        }
+    }
+
+    /// A user-supplied input that cannot be read is bad input: the message names the path,
+    /// what names it and the reason. Any other error passes through, so a loader's whole result
+    /// can go through this.
+    pub fn named_by(self, named_by: NamedBy) -> Self {
+        let Self::Io { path, source } = self else {
+            return self;
+        };
+        match named_by {
+            NamedBy::Arg(arg) => Self::bad_input(&path, arg, format!("cannot read: {source}")),
+            NamedBy::Key(file, key) => Self::bad_input(
+                file,
+                key,
+                format!("cannot read {}: {source}", path.display()),
+            ),
         }
     }
 

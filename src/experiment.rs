@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, TrialJob, TrialResult};
-use crate::error::{Error, KeyError, Result};
+use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
 use crate::train::{self, Backend, Training};
@@ -121,14 +121,15 @@ impl Experiment {
     pub fn load(path: &Path, edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>) -> Result<Self> {
         let spec: ExperimentFile = config::deserialize(path, config::read_table(path)?)?;
         let base = path.parent().unwrap_or(Path::new("."));
-        let load_task = |relative: &Path| -> Result<Task> {
+        let load_task = |key: &str, relative: &Path| -> Result<Task> {
             let task_path = base.join(relative);
-            let mut table = config::read_table(&task_path)?;
+            let mut table =
+                config::read_table(&task_path).map_err(|e| e.named_by(NamedBy::Key(path, key)))?;
             edit(&task_path, &mut table)?;
             Task::from_table(&task_path, table)
         };
-        let source = load_task(&spec.experiment.source)?;
-        let target = load_task(&spec.experiment.target)?;
+        let source = load_task("experiment.source", &spec.experiment.source)?;
+        let target = load_task("experiment.target", &spec.experiment.target)?;
         let bad = |e: KeyError| e.in_file(path);
         let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;

@@ -368,10 +368,96 @@ fn bad_experiments_and_runs_too_large_for_memory_are_rejected() {
 }
 
 #[test]
-fn a_missing_config_file_is_an_error_not_a_panic() {
-    let out = facl(&["run", "configs/does_not_exist.toml"]);
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("does_not_exist.toml"));
+fn inputs_that_cannot_be_read_are_bad_input_naming_path_argument_and_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    let missing = path("absent.toml");
+    let out = path("out");
+    let experiment = write(
+        dir.path(),
+        "experiment.toml",
+        "[experiment]\nsource = \"absent.toml\"\ntarget = \"absent.toml\"\n",
+    );
+    let sweep = write(
+        dir.path(),
+        "sweep.toml",
+        "[sweep]\nbase = \"absent.toml\"\ntrials = 2\n[grid]\n\"game.penalty\" = [0.2]\n",
+    );
+    let (experiment, sweep) = (
+        experiment.display().to_string(),
+        sweep.display().to_string(),
+    );
+    let config = "configs/pursuit_1v1.toml";
+    let not_found = "No such file or directory";
+    // (arguments, what the one error line must name: path, naming argument or key, reason)
+    let cases: Vec<(Vec<&str>, [String; 3])> = vec![
+        (
+            vec!["run", &missing],
+            [missing.clone(), "CONFIG".into(), not_found.into()],
+        ),
+        (
+            vec!["run", "configs"],
+            ["configs".into(), "CONFIG".into(), "Is a directory".into()],
+        ),
+        (
+            vec!["run", config, "--init", &missing, "--out", &out],
+            [missing.clone(), "--init".into(), not_found.into()],
+        ),
+        (
+            vec!["run", config, "--out", config],
+            [config.into(), "--out".into(), "is not a directory".into()],
+        ),
+        (
+            vec![
+                "transfer", "--source", &missing, "--target", config, "--out", &out,
+            ],
+            [missing.clone(), "--source".into(), not_found.into()],
+        ),
+        (
+            vec![
+                "transfer",
+                "--source",
+                &missing,
+                "--target",
+                config,
+                "--options",
+                &missing,
+                "--out",
+                &out,
+            ],
+            [missing.clone(), "--options".into(), not_found.into()],
+        ),
+        (
+            vec!["experiment", &experiment, "--out", &out],
+            [
+                experiment.clone(),
+                "experiment.source".into(),
+                format!("cannot read {missing}: {not_found}"),
+            ],
+        ),
+        (
+            vec!["sweep", &sweep, "--out", &out],
+            [
+                sweep.clone(),
+                "sweep.base".into(),
+                format!("cannot read {missing}: {not_found}"),
+            ],
+        ),
+    ];
+    for (args, names) in cases {
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+        for name in &names {
+            assert!(
+                stderr.contains(name.as_str()),
+                "{args:?} must name {name}: {stderr}"
+            );
+        }
+    }
+    // The bad --init was found before the output directory was made.
+    assert!(!dir.path().join("out").exists());
 }
 
 #[test]
@@ -583,6 +669,24 @@ fn transfer_then_run_from_the_transferred_weights() {
             );
         }
     }
+    let absent = path("absent.toml");
+    let no_target = facl(&[
+        "transfer",
+        "--source",
+        &weights,
+        "--target",
+        &absent,
+        "--out",
+        &path("x.safetensors"),
+    ]);
+    assert_eq!(no_target.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&no_target.stderr).contains(&format!(
+            "{absent}: --target: cannot read: No such file or directory"
+        )),
+        "{}",
+        String::from_utf8_lossy(&no_target.stderr)
+    );
     // Without the options guard2 has no source: the error names the key and the allowed values.
     let missing = facl(&[
         "transfer",

@@ -40,7 +40,7 @@ fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<(
 
 pub fn main(args: ExperimentArgs) -> Result<()> {
     let edit = |path: &Path, table: &mut toml::Table| args.train.apply(path, table);
-    let exp = Experiment::load(&args.config, &edit)?;
+    let exp = Experiment::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let dir = args.out.dir(&args.config);
     output::prepare_dir(&dir, args.out.force)?;
 

@@ -55,7 +55,7 @@ struct FisReport<'a> {
 }
 
 pub fn main(args: FisArgs) -> Result<()> {
-    let task = Task::load(&args.config)?;
+    let task = Task::load(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let learner = task.learner(&args.agent).ok_or_else(|| {
         let names: Vec<&str> = task.learners.iter().map(|l| l.name.as_str()).collect();
         Error::bad_input(

@@ -15,7 +15,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::train::Backend;
 
 #[derive(Parser, Debug)]
@@ -113,11 +113,14 @@ impl TrainArgs {
     }
 
     pub fn load_task(&self, path: &Path) -> Result<Task> {
-        let mut table = config::read_table(path)?;
+        let mut table = config::read_table(path).map_err(|e| e.named_by(CONFIG_ARG))?;
         self.apply(path, &mut table)?;
         Task::from_table(path, table)
     }
 }
+
+/// How errors name the positional input file of `run`, `fis`, `experiment` and `sweep`.
+pub const CONFIG_ARG: NamedBy = NamedBy::Arg("CONFIG");
 
 /// Output directory and whether existing files may be overwritten.
 #[derive(Args, Debug, Clone)]

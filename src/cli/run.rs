@@ -6,7 +6,7 @@ use clap::Args;
 
 use super::{OutArgs, TrainArgs, print, progress_bar};
 use crate::engine::TrialJob;
-use crate::error::Result;
+use crate::error::{NamedBy, Result};
 use crate::output::{self, episodes, run_info, weights::WeightFile};
 use crate::summary;
 use crate::train;
@@ -27,13 +27,17 @@ pub struct RunArgs {
 
 pub fn main(args: RunArgs) -> Result<()> {
     let task = args.train.load_task(&args.config)?;
+    let initial = match &args.init {
+        Some(path) => Some(
+            WeightFile::load(path)
+                .map_err(|e| e.named_by(NamedBy::Arg("--init")))?
+                .initial_for(path, &task)?,
+        ),
+        None => None,
+    };
     let dir = args.out.dir(&args.config);
     output::prepare_dir(&dir, args.out.force)?;
     let run = task.run();
-    let initial = match &args.init {
-        Some(path) => Some(WeightFile::load(path)?.initial_for(path, &task)?),
-        None => None,
-    };
     let jobs: Vec<TrialJob> = (0..run.trials)
         .map(|trial| TrialJob {
             task: &task,

@@ -44,7 +44,7 @@ fn sweep_bar(total: u64) -> indicatif::ProgressBar {
 
 pub fn main(args: SweepArgs) -> Result<()> {
     let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.apply(path, table);
-    let sweep = Sweep::load(&args.config, &edit)?;
+    let sweep = Sweep::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let plan = sweep.plan()?;
     let backend = args.train.backend;
     let mine = plan.shard_chunks(args.shard);

@@ -7,7 +7,7 @@ use clap::Args;
 
 use super::print;
 use crate::config::{self, Task};
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::output::weights::WeightFile;
 
@@ -40,7 +40,8 @@ pub fn main(args: TransferArgs) -> Result<()> {
     }
     let section: TransferSection = match &args.options {
         Some(path) => {
-            let mut table = config::read_table(path)?;
+            let mut table =
+                config::read_table(path).map_err(|e| e.named_by(NamedBy::Arg("--options")))?;
             let transfer = match table.remove("transfer") {
                 Some(toml::Value::Table(t)) => t,
                 Some(_) => return Err(Error::bad_input(path, "transfer", "must be a table")),
@@ -57,8 +58,9 @@ pub fn main(args: TransferArgs) -> Result<()> {
         }
         None => TransferSection::default(),
     };
-    let source = WeightFile::load(&args.source)?;
-    let target = Task::load(&args.target)?;
+    let source =
+        WeightFile::load(&args.source).map_err(|e| e.named_by(NamedBy::Arg("--source")))?;
+    let target = Task::load(&args.target).map_err(|e| e.named_by(NamedBy::Arg("--target")))?;
     let source_bases: Vec<(String, _)> = source
         .schema
         .learners

@@ -12,9 +12,16 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Makes `dir` ready for a run's files: created if missing; refused if it holds anything and
-/// `force` is not set.
+/// Makes `dir` ready for a run's files: created if missing; refused if it is a file, or if it
+/// holds anything and `force` is not set.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::bad_input(
+            dir,
+            "--out",
+            "exists and is not a directory",
+        ));
+    }
     if dir.exists() {
         let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
         if entries.next().is_some() && !force {

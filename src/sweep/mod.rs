@@ -53,7 +53,7 @@ pub use stats::{PointStats, statistics, sweep_csv};
 
 use crate::config::{self, Task};
 use crate::engine::TrialJob;
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::experiment::Condition;
 use crate::metrics::{self, MetricsOptions};
 use crate::output::episodes;
@@ -145,7 +145,8 @@ impl Sweep {
             .parent()
             .unwrap_or(Path::new("."))
             .join(&spec.sweep.base);
-        let mut base = config::read_table(&base_file)?;
+        let mut base = config::read_table(&base_file)
+            .map_err(|e| e.named_by(NamedBy::Key(path, "sweep.base")))?;
         let trials = toml::Value::Integer(i64::from(spec.sweep.trials));
         if transfer::is_experiment(&base) {
             transfer::inline_tasks(&base_file, &mut base, &trials, edit)?;

@@ -14,7 +14,7 @@ use super::stats::PointStats;
 use super::{Point, Sweep, point_error};
 use crate::config::{self, Task};
 use crate::engine::TrialResult;
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::experiment::{self, Condition, ExperimentFile};
 use crate::frt::TaskPlan;
 use crate::metrics::{self, Effect, MetricsOptions, Threshold};
@@ -65,7 +65,9 @@ pub fn inline_tasks(
         ("target", &spec.experiment.target),
     ] {
         let path = task_path(base_file, relative);
-        let mut table = config::read_table(&path)?;
+        let key = format!("experiment.{name}");
+        let mut table =
+            config::read_table(&path).map_err(|e| e.named_by(NamedBy::Key(base_file, &key)))?;
         config::set_key(&mut table, "run.trials", trials.clone()).map_err(|e| e.in_file(&path))?;
         edit(&path, &mut table)?;
         base.insert(name.into(), toml::Value::Table(table));
