@@ -315,6 +315,44 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
     let out = merge(&shards, &merged);
     assert!(out.status.success(), "{}", text(&out));
     assert_same_outputs(&merged, &whole, "after merge");
+    // The merged run.json sums the shards' work: the same agent-steps as the whole sweep, the
+    // wall time of every shard's invocations.
+    let run_json = |dir: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap()
+    };
+    let merged_run = run_json(&merged);
+    assert_eq!(merged_run["agent_steps"], run_json(&whole)["agent_steps"]);
+    let shard_walls: f64 = shards
+        .iter()
+        .map(|s| run_json(s)["wall_seconds"].as_f64().unwrap())
+        .sum();
+    let merged_wall = merged_run["wall_seconds"].as_f64().unwrap();
+    assert!(
+        (merged_wall - shard_walls).abs() < 1e-9,
+        "{merged_wall} vs {shard_walls}"
+    );
+    assert_eq!(merged_run["backend"], run_json(&whole)["backend"]);
+
+    // Merging again into the merged sweep needs --force (merge has no --resume).
+    let out = merge(&shards, &merged);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("pass --force to replace it"),
+        "{}",
+        text(&out)
+    );
+    assert!(!text(&out).contains("--resume"), "{}", text(&out));
+    // A directory that no sweep wrote is named as such.
+    let out = merge(
+        &[shards[0].clone(), dir.path().to_path_buf()],
+        &dir.path().join("m2"),
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("DIR: not a sweep shard directory (no sweep.json)"),
+        "{}",
+        text(&out)
+    );
 }
 
 /// Statistics of one point whose only values are the best metric's (per trial) and the escape rate.

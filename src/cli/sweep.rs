@@ -172,15 +172,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
             d.step
         );
     }
-    let complete = sweep::finished_chunks(&dir, &plan).iter().all(|&d| d);
-    if !complete {
-        print(&format!(
-            "shard {} done; combine all shards with `facl merge DIR...`\n",
-            args.shard.map_or("-".into(), |s| s.to_string())
-        ));
-        return Ok(());
-    }
-    let (stats, choice) = sweep::finish(&sweep, &plan, &dir)?;
+    // Written by every invocation, a shard's too: `facl merge` combines the shards' run.json.
     let identity = sweep.identity(backend);
     run_info::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
@@ -196,7 +188,16 @@ pub fn main(args: SweepArgs) -> Result<()> {
         agent_steps: timing.agent_steps(),
         diverged,
     }
-    .save(&dir.join("run.json"))?;
+    .save(&dir.join(run_info::RUN_INFO))?;
+    let complete = sweep::finished_chunks(&dir, &plan).iter().all(|&d| d);
+    if !complete {
+        print(&format!(
+            "shard {} done; combine all shards with `facl merge DIR...`\n",
+            args.shard.map_or("-".into(), |s| s.to_string())
+        ));
+        return Ok(());
+    }
+    let (stats, choice) = sweep::finish(&sweep, &plan, &dir)?;
     print(&best_line(&sweep, &stats, &choice));
     Ok(())
 }

@@ -3,13 +3,16 @@
 
 use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::write_atomic;
 use crate::engine::gpu::AdapterReport;
 use crate::error::{Error, Result};
 
-#[derive(Clone, Debug, Serialize)]
+/// The file's name in an output directory.
+pub const RUN_INFO: &str = "run.json";
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct DivergedTrial {
     pub condition: Option<String>,
     pub trial: u32,

@@ -59,6 +59,18 @@ impl Manifest {
         Ok(manifest)
     }
 
+    /// The manifest of a directory named as one of a sweep's shard directories (`facl merge`).
+    pub fn load_shard(dir: &Path) -> Result<Self> {
+        if !dir.join(MANIFEST).is_file() {
+            return Err(Error::bad_input(
+                dir,
+                "DIR",
+                format!("not a sweep shard directory (no {MANIFEST})"),
+            ));
+        }
+        Self::load(dir)
+    }
+
     pub fn save(&self, dir: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
         write_atomic(&dir.join(MANIFEST), |out| out.write_all(&json))
@@ -224,7 +236,14 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
             "is one of the directories being merged; name a new directory",
         ));
     }
-    let manifest = Manifest::load(first)?;
+    if out.join(MANIFEST).is_file() && !force {
+        return Err(Error::bad_input(
+            out,
+            "--out",
+            "holds a sweep already: name another --out, or pass --force to replace it",
+        ));
+    }
+    let manifest = Manifest::load_shard(first)?;
     let sweep = manifest.sweep(first)?;
     let plan = sweep.plan()?;
     // The chunks as this machine cuts them: every directory (the first one included, checked
@@ -242,7 +261,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
     let mut found: Vec<Option<PathBuf>> = vec![None; files.len()];
     let mut timing = Timing::default();
     for dir in dirs {
-        let theirs = Manifest::load(dir)?;
+        let theirs = Manifest::load_shard(dir)?;
         check_same(&dir.join(MANIFEST), &theirs, &merged)?;
         timing.invocations.extend(Timing::load(dir)?.invocations);
         for (file, source) in files.iter().zip(found.iter_mut()) {
