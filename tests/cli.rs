@@ -981,3 +981,40 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let both = facl(&[&small[..], &["--gpu-only", "--cpu-only"]].concat());
     assert_eq!(both.status.code(), Some(2));
 }
+
+#[test]
+fn bench_refuses_bad_flags_and_unwritable_outputs_before_measuring() {
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &["--plot", "/nonexistent-dir/x.png"],
+            "--plot: cannot write in /nonexistent-dir",
+        ),
+        (
+            &["--json-out", "/nonexistent-dir/x.json"],
+            "--json-out: cannot write in",
+        ),
+        (&["--repetitions", "0"], "--repetitions"),
+        (&["--memory-gib", "0"], "must be above 0"),
+        (&["--trial-counts", "4,0"], "--trial-counts"),
+        (
+            &["--tasks", "absent.toml"],
+            "absent.toml: --tasks: cannot read",
+        ),
+        (
+            &["--tasks", "configs/sweep_penalty.toml"],
+            "sweep_penalty.toml: best: unknown field",
+        ),
+    ];
+    for (flags, expected) in cases {
+        let mut args = vec!["bench", "--cpu-only"];
+        args.extend(flags);
+        let out = facl(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {stderr}");
+        assert!(stderr.contains(expected), "{flags:?}: {stderr}");
+        assert!(
+            !stderr.contains("bench: measuring"),
+            "{flags:?} measured first: {stderr}"
+        );
+    }
+}

@@ -23,7 +23,7 @@ pub use machine::{GpuMachine, Machine, measure_gpu, measure_machine};
 use crate::config::Task;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{LearnerWeights, TrialJob, cpu};
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::frt::{FrtOptions, Plan, Search};
 use crate::train::trial_weight_bytes;
 
@@ -335,6 +335,12 @@ fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
 }
 
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
+    // Every task file is read and validated before the machine is measured (seconds).
+    let probes = options
+        .tasks
+        .iter()
+        .map(|path| sized(path, 1, 1).map_err(|e| e.named_by(NamedBy::Arg("--tasks"))))
+        .collect::<Result<Vec<_>>>()?;
     progress("measuring memory bandwidth and arithmetic rate");
     let mut machine = measure_machine();
     let mut devices = Vec::new();
@@ -352,8 +358,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         EnginePath::Cpu(_) => None,
     };
     let mut tasks = Vec::new();
-    for path in &options.tasks {
-        let probe = sized(path, 1, 1)?;
+    for (path, probe) in options.tasks.iter().zip(probes) {
         let weight_bytes = trial_weight_bytes(&probe);
         let fits = |trials: u32| trials as u64 * weight_bytes <= options.memory_budget;
         let roof = cpu_roofline(&probe, &machine);

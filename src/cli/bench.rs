@@ -1,7 +1,7 @@
 //! `facl bench [--json]`: throughput of every engine path on this machine.
 
 use std::fmt::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 
@@ -17,20 +17,20 @@ pub struct BenchArgs {
     #[arg(long, num_args = 1.., default_values = ["configs/pursuit_1v1.toml", "configs/pursuit_1v2.toml", "configs/pursuit_1v3.toml", "configs/territory_1v2.toml"])]
     pub tasks: Vec<PathBuf>,
     /// Largest trial count (powers of 4 from 1 up to this).
-    #[arg(long, default_value_t = 16_384)]
+    #[arg(long, default_value_t = 16_384, value_parser = clap::value_parser!(u32).range(1..))]
     pub max_trials: u32,
     /// Trial counts to measure instead of the powers of 4 (e.g. `--trial-counts 1,10,100`).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..))]
     pub trial_counts: Option<Vec<u32>>,
     /// Timed repetitions per point (after one warm-up).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub repetitions: usize,
     /// Agent-steps per repetition, at least.
     #[arg(long, default_value_t = 2_000_000)]
     pub min_agent_steps: u64,
     /// GiB of weights one point may hold; points above it (trial counts and steps-per-dispatch
     /// points alike) are left out.
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, default_value_t = 4.0, value_parser = positive_gib)]
     pub memory_gib: f64,
     /// Print one JSON document instead of tables.
     #[arg(long)]
@@ -51,7 +51,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [10, 50, 250, 1000], value_parser = clap::value_parser!(u32).range(1..))]
     pub dispatch_steps: Vec<u32>,
     /// GPU paths: trials of the steps-per-dispatch points.
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..))]
     pub dispatch_trials: u32,
     /// Skip the steps-per-dispatch points.
     #[arg(long)]
@@ -61,12 +61,39 @@ pub struct BenchArgs {
     pub plot: Option<PathBuf>,
 }
 
+fn positive_gib(text: &str) -> std::result::Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(gib) if gib > 0.0 && gib.is_finite() => Ok(gib),
+        Ok(_) => Err("must be above 0".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// Refuses an output path whose directory does not exist or cannot be written, before the
+/// measurements (minutes) rather than after them.
+fn check_writable(path: &Path, arg: &str) -> Result<()> {
+    let dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    let probe = dir.join(format!(".facl-write-check-{}", std::process::id()));
+    std::fs::File::create(&probe)
+        .and_then(|_| std::fs::remove_file(&probe))
+        .map_err(|e| Error::bad_input(path, arg, format!("cannot write in {}: {e}", dir.display())))
+}
+
 pub fn main(args: BenchArgs) -> Result<()> {
+    if let Some(path) = &args.plot {
+        check_writable(path, "--plot")?;
+    }
+    if let Some(path) = &args.json_out {
+        check_writable(path, "--json-out")?;
+    }
     let options = BenchOptions {
         tasks: args.tasks,
         max_trials: args.max_trials,
         trial_counts: args.trial_counts,
-        repetitions: args.repetitions.max(1),
+        repetitions: args.repetitions,
         min_agent_steps: args.min_agent_steps,
         memory_budget: (args.memory_gib * (1u64 << 30) as f64) as u64,
         paths: paths(args.cpu_only, args.gpu_only)?,

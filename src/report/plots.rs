@@ -77,6 +77,8 @@ fn write_figure(
 ) -> Result<()> {
     register_font();
     let staged = staging(path);
+    // The bitmap backend reports a file it cannot create only as a debug string, at the end.
+    std::fs::File::create(&staged).map_err(|e| Error::io(path, e))?;
     let error = drawing_error(path);
     let root = BitMapBackend::new(&staged, size).into_drawing_area();
     let drawn = root
