@@ -43,7 +43,8 @@ enum Command {
     Adapters(adapters::AdaptersArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
-    /// A grid of task parameters × trials in resumable, shardable batches; sweep.csv and report.md.
+    /// A grid of task parameters × trials in resumable, shardable chunks; sweep.csv and report.md.
+    #[command(mut_arg("trials", |a| a.help("Trials per point (overrides sweep.trials)")))]
     Sweep(sweep::SweepArgs),
     /// Combine the shard directories of one sweep.
     Merge(merge::MergeArgs),
@@ -65,7 +66,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
 /// Overrides shared by every command that trains.
 #[derive(Args, Debug, Clone)]
 pub struct TrainArgs {
-    /// Trials per condition (overrides run.trials).
+    /// Trials (overrides run.trials; an experiment's of both tasks, so trials per condition).
     #[arg(long)]
     pub trials: Option<u32>,
     /// Episodes per trial (overrides run.episodes).

@@ -73,7 +73,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     };
     sweep::open_dir(&dir, &manifest, start)?;
     eprintln!("{}", plan.describe(&sweep, args.shard));
-    if let Some(line) = device_batches(&sweep, &plan, backend) {
+    if let Some(line) = device_batches(&sweep, &plan, backend, &args.train.gpu_options()) {
         eprintln!("{line}");
     }
     let done = sweep::finished_chunks(&dir, &plan);
@@ -116,6 +116,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
         plan: &plan,
         dir: &dir,
         backend,
+        gpu_options: &args.train.gpu_options(),
     };
     runner.run(&todo, &|n| bar.inc(n), &mut |run| {
         if run.stage == Stage::Target {
@@ -204,7 +205,12 @@ pub fn main(args: SweepArgs) -> Result<()> {
 
 /// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
 /// path or without a usable adapter).
-fn device_batches(sweep: &Sweep, plan: &sweep::Plan, backend: Backend) -> Option<String> {
+fn device_batches(
+    sweep: &Sweep,
+    plan: &sweep::Plan,
+    backend: Backend,
+    gpu_options: &gpu::GpuOptions,
+) -> Option<String> {
     if backend == Backend::Cpu {
         return None;
     }
@@ -214,7 +220,7 @@ fn device_batches(sweep: &Sweep, plan: &sweep::Plan, backend: Backend) -> Option
     }
     let first = plan.chunks.first()?;
     let jobs: Vec<_> = first.clone().map(|j| sweep.job(j)).collect();
-    let plans = gpu::plans(&gpu, &jobs, &gpu::GpuOptions::default()).ok()?;
+    let plans = gpu::plans(&gpu, &jobs, gpu_options).ok()?;
     let batches: usize = plans.iter().map(|p| p.batches.len()).sum();
     let largest = plans
         .iter()

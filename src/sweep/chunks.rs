@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use super::grid::{describe_point, value_text};
 use super::plan::Plan;
 use super::{CHUNKS, Sweep};
+use crate::engine::gpu::GpuOptions;
 use crate::engine::{EpisodeRecord, LearnerWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment;
@@ -110,6 +111,7 @@ pub struct Runner<'a> {
     pub plan: &'a Plan,
     pub dir: &'a Path,
     pub backend: Backend,
+    pub gpu_options: &'a GpuOptions,
 }
 
 impl Runner<'_> {
@@ -127,7 +129,7 @@ impl Runner<'_> {
                 record: &[],
             })
             .collect();
-        let training = train::train(&jobs, self.backend, progress)?;
+        let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
         let weights = training.results.iter().map(|r| r.weights.clone()).collect();
         WeightFile::from_trials(jobs[0].task, weights).save(&source_path(self.dir, chunk))?;
         Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
@@ -196,7 +198,7 @@ impl Runner<'_> {
                 ..sweep.job(j)
             })
             .collect();
-        let training = train::train(&jobs, self.backend, progress)?;
+        let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
         let header = sweep_header(sweep);
         write_atomic(&chunk_path(dir, chunk), |out| {
             let mut writer = csv::Writer::from_writer(out);
