@@ -1,4 +1,4 @@
-//! `facl sweep CONFIG`: a grid of task parameters × trials, in resumable, shardable batches.
+//! `facl sweep CONFIG`: a grid of task parameters × trials, in resumable, shardable chunks.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -150,8 +150,8 @@ pub fn main(args: SweepArgs) -> Result<()> {
     let agent_steps = this.agent_steps;
     timing.save(&dir)?;
     print(&format!(
-        "{} batches ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
-        todo.len(),
+        "{} ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
+        sweep::plan::counted(todo.len(), "chunk"),
         todo.iter().map(|&c| plan.chunks[c].len()).sum::<usize>(),
         if source_jobs.is_empty() {
             String::new()

@@ -202,8 +202,8 @@ pub fn check_same(path: &Path, theirs: &Manifest, ours: &Manifest) -> Result<()>
             path,
             "chunks",
             format!(
-                "{} (+{} source) chunks there, {} (+{}) here (available memory changed the batch \
-                 size); lower sweep.chunk_trials so the batches agree",
+                "{} (+{} source) chunks there, {} (+{}) here (available memory changed the chunk \
+                 size); lower sweep.chunk_trials so the chunks agree",
                 theirs.chunks, theirs.source_chunks, ours.chunks, ours.source_chunks
             ),
         )),

@@ -236,10 +236,10 @@ impl Plan {
         }
         let _ = write!(
             out,
-            "\nbatches: at most {} trials each (sweep.chunk_trials = {}) → {} batches{}",
+            "\nchunks: at most {} trials each (sweep.chunk_trials = {}) → {}{}",
             self.batch,
             sweep.spec.sweep.chunk_trials,
-            self.chunks.len(),
+            counted(self.chunks.len(), "chunk"),
             if shard.is_some() {
                 format!(", {} in this shard", mine.len())
             } else {
@@ -249,11 +249,20 @@ impl Plan {
         if self.source_jobs > 0 {
             let _ = write!(
                 out,
-                " of target trials, {} source batches (a shard trains the source batches its \
-                 target batches start from)",
-                self.source_chunks.len()
+                " of target trials, {} (a shard trains the source chunks its target chunks \
+                 start from)",
+                counted(self.source_chunks.len(), "source chunk")
             );
         }
         out
+    }
+}
+
+/// `n noun` with the noun in the plural unless `n` is 1: "1 chunk", "6 chunks".
+pub fn counted(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("{n} {noun}")
+    } else {
+        format!("{n} {noun}s")
     }
 }
