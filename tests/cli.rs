@@ -1018,3 +1018,19 @@ fn bench_refuses_bad_flags_and_unwritable_outputs_before_measuring() {
         );
     }
 }
+
+#[test]
+fn adapters_names_an_unknown_wgpu_backend_and_the_known_ones() {
+    let out = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .arg("adapters")
+        .env("WGPU_BACKEND", "bogus,vulkan")
+        .output()
+        .expect("facl runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("WGPU_BACKEND=bogus,vulkan: wgpu ignores `bogus`; it knows"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("vulkan, vk, dx12"), "{stderr}");
+}

@@ -15,7 +15,38 @@ pub struct AdaptersArgs {
     pub json: bool,
 }
 
+/// The names wgpu 30 accepts in `WGPU_BACKEND` (`Backends::from_comma_list`, case-insensitive,
+/// comma-separated); it skips any other name with only a log line, so a misspelt one looks like
+/// a machine without adapters.
+const WGPU_BACKEND_NAMES: [&str; 11] = [
+    "vulkan", "vk", "dx12", "d3d12", "metal", "mtl", "opengl", "gles", "gl", "webgpu", "noop",
+];
+
+/// The entries of a `WGPU_BACKEND` value that wgpu does not recognise.
+fn unknown_backends(value: &str) -> Vec<String> {
+    value
+        .to_lowercase()
+        .split(',')
+        .map(|name| name.trim().to_string())
+        .filter(|name| !WGPU_BACKEND_NAMES.contains(&name.as_str()))
+        .collect()
+}
+
 pub fn main(args: AdaptersArgs) -> Result<()> {
+    if let Ok(value) = std::env::var("WGPU_BACKEND") {
+        let unknown = unknown_backends(&value);
+        if !unknown.is_empty() {
+            eprintln!(
+                "facl: warning: WGPU_BACKEND={value}: wgpu ignores {}; it knows (comma-separated, any case): {}",
+                unknown
+                    .iter()
+                    .map(|n| format!("`{n}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                WGPU_BACKEND_NAMES.join(", ")
+            );
+        }
+    }
     let adapters = gpu::list_adapters();
     if args.json {
         print(&(serde_json::to_string_pretty(&adapters).map_err(json_error)? + "\n"));
