@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, TrialJob, TrialResult};
-use crate::error::{Error, KeyError, Result};
+use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
 use crate::train::{self, Backend, Training};
@@ -141,7 +141,9 @@ pub fn read_inlined(path: &Path) -> Result<toml::Table> {
         ("source", &spec.experiment.source),
         ("target", &spec.experiment.target),
     ] {
-        let task = config::read_table(&task_path(path, relative))?;
+        let key = format!("experiment.{name}");
+        let task = config::read_table(&task_path(path, relative))
+            .map_err(|e| e.named_by(NamedBy::Key(path, &key)))?;
         table.insert(name.into(), toml::Value::Table(task));
     }
     Ok(table)

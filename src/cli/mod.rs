@@ -15,7 +15,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::train::Backend;
 
 #[derive(Parser, Debug)]
@@ -43,7 +43,8 @@ enum Command {
     Adapters(adapters::AdaptersArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
-    /// A grid of task parameters × trials in resumable, shardable batches; sweep.csv and report.md.
+    /// A grid of task parameters × trials in resumable, shardable chunks; sweep.csv and report.md.
+    #[command(mut_arg("trials", |a| a.help("Trials per point (overrides sweep.trials)")))]
     Sweep(sweep::SweepArgs),
     /// Combine the shard directories of one sweep.
     Merge(merge::MergeArgs),
@@ -65,7 +66,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
 /// Overrides shared by every command that trains.
 #[derive(Args, Debug, Clone)]
 pub struct TrainArgs {
-    /// Trials per condition (overrides run.trials).
+    /// Trials (overrides run.trials; an experiment's of both tasks, so trials per condition).
     #[arg(long)]
     pub trials: Option<u32>,
     /// Episodes per trial (overrides run.episodes).
@@ -140,11 +141,14 @@ impl TrainArgs {
     }
 
     pub fn load_task(&self, path: &Path) -> Result<Task> {
-        let mut table = config::read_table(path)?;
+        let mut table = config::read_table(path).map_err(|e| e.named_by(CONFIG_ARG))?;
         self.apply(path, &mut table)?;
         Task::from_table(path, table)
     }
 }
+
+/// How errors name the positional input file of `run`, `fis`, `experiment` and `sweep`.
+pub const CONFIG_ARG: NamedBy = NamedBy::Arg("CONFIG");
 
 /// Output directory and whether existing files may be overwritten.
 #[derive(Args, Debug, Clone)]

@@ -6,7 +6,7 @@ use clap::Args;
 
 use super::{OutArgs, TrainArgs, print, progress_bar};
 use crate::engine::TrialJob;
-use crate::error::Result;
+use crate::error::{NamedBy, Result};
 use crate::output::{self, episodes, run_info, weights::WeightFile};
 use crate::summary;
 use crate::train;
@@ -30,7 +30,11 @@ pub fn main(args: RunArgs) -> Result<()> {
     // Read before the output directory is prepared: `--force` empties it, and `--init` may
     // name the weights of the run being continued there.
     let initial = match &args.init {
-        Some(path) => Some(WeightFile::load(path)?.initial_for(path, &task)?),
+        Some(path) => Some(
+            WeightFile::load(path)
+                .map_err(|e| e.named_by(NamedBy::Arg("--init")))?
+                .initial_for(path, &task)?,
+        ),
         None => None,
     };
     let dir = args.out.dir(&args.config);

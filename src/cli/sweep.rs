@@ -1,4 +1,4 @@
-//! `facl sweep CONFIG`: a grid of task parameters × trials, in resumable, shardable batches.
+//! `facl sweep CONFIG`: a grid of task parameters × trials, in resumable, shardable chunks.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -44,7 +44,7 @@ fn sweep_bar(total: u64) -> indicatif::ProgressBar {
 
 pub fn main(args: SweepArgs) -> Result<()> {
     let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.apply(path, table);
-    let sweep = Sweep::load(&args.config, &edit)?;
+    let sweep = Sweep::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;
     let plan = sweep.plan()?;
     let backend = args.train.backend;
@@ -74,7 +74,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     };
     sweep::open_dir(&dir, &manifest, start)?;
     eprintln!("{}", plan.describe(&sweep, args.shard));
-    if let Some(line) = device_batches(&sweep, &plan, backend) {
+    if let Some(line) = device_batches(&sweep, &plan, backend, &args.train.gpu_options()) {
         eprintln!("{line}");
     }
     let done = sweep::finished_chunks(&dir, &plan);
@@ -117,6 +117,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
         plan: &plan,
         dir: &dir,
         backend,
+        gpu_options: &args.train.gpu_options(),
     };
     runner.run(&todo, &|n| bar.inc(n), &mut |run| {
         if run.stage == Stage::Target {
@@ -150,8 +151,8 @@ pub fn main(args: SweepArgs) -> Result<()> {
     let agent_steps = this.agent_steps;
     timing.save(&dir)?;
     print(&format!(
-        "{} batches ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
-        todo.len(),
+        "{} ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
+        sweep::plan::counted(todo.len(), "chunk"),
         todo.iter().map(|&c| plan.chunks[c].len()).sum::<usize>(),
         if source_jobs.is_empty() {
             String::new()
@@ -173,15 +174,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
             d.step
         );
     }
-    let complete = sweep::finished_chunks(&dir, &plan).iter().all(|&d| d);
-    if !complete {
-        print(&format!(
-            "shard {} done; combine all shards with `facl merge DIR...`\n",
-            args.shard.map_or("-".into(), |s| s.to_string())
-        ));
-        return Ok(());
-    }
-    let (stats, choice) = sweep::finish(&sweep, &plan, &dir)?;
+    // Written by every invocation, a shard's too: `facl merge` combines the shards' run.json.
     let identity = sweep.identity(backend);
     run_info::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
@@ -197,7 +190,16 @@ pub fn main(args: SweepArgs) -> Result<()> {
         agent_steps: timing.agent_steps(),
         diverged,
     }
-    .save(&dir.join("run.json"))?;
+    .save(&dir.join(run_info::RUN_INFO))?;
+    let complete = sweep::finished_chunks(&dir, &plan).iter().all(|&d| d);
+    if !complete {
+        print(&format!(
+            "shard {} done; combine all shards with `facl merge DIR...`\n",
+            args.shard.map_or("-".into(), |s| s.to_string())
+        ));
+        return Ok(());
+    }
+    let (stats, choice) = sweep::finish(&sweep, &plan, &dir)?;
     print(&best_line(&sweep, &stats, &choice));
     Ok(())
 }
@@ -231,7 +233,12 @@ fn refuse_set_of_grid_keys(sweep: &Sweep, train: &super::TrainArgs) -> Result<()
 
 /// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
 /// path or without a usable adapter).
-fn device_batches(sweep: &Sweep, plan: &sweep::Plan, backend: Backend) -> Option<String> {
+fn device_batches(
+    sweep: &Sweep,
+    plan: &sweep::Plan,
+    backend: Backend,
+    gpu_options: &gpu::GpuOptions,
+) -> Option<String> {
     if backend == Backend::Cpu {
         return None;
     }
@@ -241,7 +248,7 @@ fn device_batches(sweep: &Sweep, plan: &sweep::Plan, backend: Backend) -> Option
     }
     let first = plan.chunks.first()?;
     let jobs: Vec<_> = first.clone().map(|j| sweep.job(j)).collect();
-    let plans = gpu::plans(&gpu, &jobs, &gpu::GpuOptions::default()).ok()?;
+    let plans = gpu::plans(&gpu, &jobs, gpu_options).ok()?;
     let batches: usize = plans.iter().map(|p| p.batches.len()).sum();
     let largest = plans
         .iter()

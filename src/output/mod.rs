@@ -14,13 +14,20 @@ use crate::error::{Error, Result};
 
 /// The files by which a directory is known to be facl's: every run and experiment ends with
 /// `run.json`; a sweep (and a merge) writes `sweep.json` before anything else.
-pub const MARKERS: [&str; 2] = ["run.json", crate::sweep::MANIFEST];
+pub const MARKERS: [&str; 2] = [run_info::RUN_INFO, crate::sweep::MANIFEST];
 
-/// Makes `dir` ready for a run's files: created if missing; refused if it holds anything and
-/// `force` is not set. `force` starts over: a directory facl wrote (it holds one of
+/// Makes `dir` ready for a run's files: created if missing; refused if it is a file, or if it
+/// holds anything and `force` is not set. `force` starts over: a directory facl wrote (it holds one of
 /// [`MARKERS`]) is emptied, so no file of an earlier run is left beside the new ones; any other
 /// non-empty directory is refused, so `--force` never deletes files facl did not write.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::bad_input(
+            dir,
+            "--out",
+            "exists and is not a directory",
+        ));
+    }
     if dir.exists() {
         let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
         if entries.next().is_some() {
