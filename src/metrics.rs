@@ -16,18 +16,17 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{GameInstance, Task};
+use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::KeyError;
-use crate::games::Outcome;
-use crate::games::territory::{INVADER, TerritoryParams, apollonius_circle};
+use crate::games::{DefaultCurve, Outcome};
 
 /// Settings of the metrics, embeddable as a table of an experiment config; every key has a default.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MetricsOptions {
-    /// The learning curve; `None` takes the game's default: the first learner's return for
-    /// pursuit, steps per episode for the territory game (as the paper plots them).
+    /// The learning curve; `None` takes the game's default (`Game::default_curve`): the first
+    /// learner's return for pursuit, steps per episode for the territory game.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curve: Option<Curve>,
     /// Episodes averaged for initial performance (the first `window`), asymptotic performance
@@ -172,11 +171,11 @@ impl CurveSpec {
 
 /// Resolves `options.curve` (or the game's default) against the target task.
 pub fn resolve_curve(task: &Task, options: &MetricsOptions) -> Result<CurveSpec, KeyError> {
-    let default = match task.game {
-        GameInstance::Pursuit(_) => Curve::Return {
+    let default = match task.game.as_game().default_curve() {
+        DefaultCurve::FirstLearnerReturn => Curve::Return {
             learner: task.learners[0].name.clone(),
         },
-        GameInstance::Territory(_) => Curve::Steps,
+        DefaultCurve::Steps => Curve::Steps,
     };
     match options.curve.clone().unwrap_or(default) {
         Curve::Steps => Ok(CurveSpec {
@@ -387,92 +386,10 @@ pub struct TransferReport {
     pub reached_scratch: usize,
     /// The common baseline `b` of the transfer ratio, in the curve's units.
     pub ratio_baseline: f64,
-    /// The capture point of rational play (territory game), for the capture-position row.
+    /// The game's capture point of rational play (`Game::capture_point`), for the capture-distance
+    /// row.
     pub capture_point: Option<[f64; 2]>,
     pub rows: Vec<MetricRow>,
-}
-
-/// The outcomes a game can end in, in report order.
-pub fn outcomes_of(game: &GameInstance) -> &'static [Outcome] {
-    match game {
-        GameInstance::Pursuit(_) => &[Outcome::Escape, Outcome::Capture, Outcome::Cap],
-        GameInstance::Territory(_) => &[Outcome::Capture, Outcome::Reach, Outcome::Cap],
-    }
-}
-
-/// The capture point of rational play for the configured starts (jitter ignored, point capture):
-/// the point of the invader's dominance region nearest the territory centre, or `None` when the
-/// territory itself lies in that region (rational play ends in a reach) or the speeds are equal
-/// (the Apollonius circles degenerate into lines).
-///
-/// The invader's region is where it arrives strictly before every guard: the intersection, over
-/// guards, of the outside of each guard's Apollonius disc (invader faster) or of its inside
-/// (invader slower). With one guard this is `territory::rational_capture_point`. With several,
-/// taking one guard's point would be wrong: the point of the nearer disc lies inside the other
-/// guard's disc, and even the farther one may lie inside the other disc. The nearest point of the
-/// region lies on its boundary, made of arcs of the circles: the distance to the centre along an
-/// arc is least either at the circle's own nearest point or at an arc's end, an intersection of
-/// two circles. So the candidates are each circle's nearest point and every pairwise
-/// intersection, kept when they lie in the region, and the nearest one wins.
-pub fn rational_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> {
-    let v_i = f64::from(params.invader_speed);
-    let v_g = f64::from(params.guard_speed);
-    if v_i == v_g {
-        return None;
-    }
-    let point = |p: [f32; 2]| Vector2::new(f64::from(p[0]), f64::from(p[1]));
-    let invader = point(params.invader_start);
-    let territory = point(params.territory_centre);
-    let circles: Vec<_> = params
-        .guard_starts
-        .iter()
-        .map(|&g| apollonius_circle(invader, v_i, point(g), v_g))
-        .collect();
-    let tolerance = 1e-9 * circles.iter().map(|c| c.1).fold(1.0, f64::max);
-    // A faster invader owns the outside of each disc, a slower one the inside.
-    let invader_owns = |p: Vector2<f64>, strict: bool| {
-        circles.iter().all(|(c, r)| {
-            let outside = (p - c).norm() - r;
-            let margin = if strict { -tolerance } else { tolerance };
-            if v_i > v_g {
-                outside > -margin
-            } else {
-                -outside > -margin
-            }
-        })
-    };
-    if invader_owns(territory, true) {
-        return None;
-    }
-    let mut candidates: Vec<Vector2<f64>> = circles
-        .iter()
-        .filter_map(|(c, r)| {
-            let towards = territory - c;
-            (towards.norm() > 0.0).then(|| c + towards.normalize() * *r)
-        })
-        .collect();
-    for (i, &(c1, r1)) in circles.iter().enumerate() {
-        for &(c2, r2) in &circles[i + 1..] {
-            candidates.extend(circle_intersections(c1, r1, c2, r2));
-        }
-    }
-    candidates
-        .into_iter()
-        .filter(|&p| invader_owns(p, false))
-        .min_by(|a, b| (a - territory).norm().total_cmp(&(b - territory).norm()))
-}
-
-fn circle_intersections(c1: Vector2<f64>, r1: f64, c2: Vector2<f64>, r2: f64) -> Vec<Vector2<f64>> {
-    let d = (c2 - c1).norm();
-    if d == 0.0 || d > r1 + r2 || d < (r1 - r2).abs() {
-        return Vec::new();
-    }
-    let along = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
-    let half_chord = (r1 * r1 - along * along).max(0.0).sqrt();
-    let axis = (c2 - c1) / d;
-    let normal = Vector2::new(-axis.y, axis.x);
-    let foot = c1 + axis * along;
-    vec![foot + normal * half_chord, foot - normal * half_chord]
 }
 
 /// The trials whose curves are complete, and the indices of those that diverged.
@@ -658,7 +575,7 @@ pub fn compare(
 
     let windows = [("first", 0..w), ("last", episodes - w..episodes)];
     for (which, range) in &windows {
-        for &outcome in outcomes_of(&task.game) {
+        for &outcome in task.game.as_game().outcomes() {
             rows.push(
                 format!("rate_{}_{which}", outcome.name()),
                 format!("{} rate, {which} {w} episodes", outcome.name()),
@@ -694,7 +611,7 @@ pub fn compare(
     // Steps of the episodes that end in each terminal outcome, to judge learned play against the
     // analytic optimum (e.g. the straight-line escape of pursuit 1 vs 1).
     let last = episodes - w..episodes;
-    for &outcome in outcomes_of(&task.game).iter().filter(|o| o.is_terminal()) {
+    for &outcome in task.game.as_game().outcomes().iter().filter(|o| o.is_terminal()) {
         rows.push(
             format!("steps_per_{}_last", outcome.name()),
             format!("steps per {} episode, last {w} episodes", outcome.name()),
@@ -710,11 +627,9 @@ pub fn compare(
         );
     }
 
-    let capture_point = match &task.game {
-        GameInstance::Territory(g) => rational_capture_point(&g.params),
-        GameInstance::Pursuit(_) => None,
-    };
-    if let Some(point) = capture_point {
+    let game = task.game.as_game();
+    let capture_point = game.capture_point();
+    if let Some(point) = capture_point.map(|[x, y]| Vector2::new(x, y)) {
         rows.push(
             "capture_distance_last".into(),
             format!("distance of captures from the rational capture point, last {w} episodes"),
@@ -724,7 +639,7 @@ pub fn compare(
                     .iter()
                     .filter(|e| e.outcome == Outcome::Capture)
                     .map(|e| {
-                        let b = e.final_bodies[INVADER];
+                        let b = e.final_bodies[game.runner()];
                         (Vector2::new(f64::from(b.x), f64::from(b.y)) - point).norm()
                     })
                     .collect();
@@ -749,7 +664,7 @@ pub fn compare(
         reached_transfer,
         reached_scratch,
         ratio_baseline,
-        capture_point: capture_point.map(|p| [p.x, p.y]),
+        capture_point,
         rows: rows.rows,
     })
 }

@@ -14,16 +14,28 @@ use crate::output::run_info::DivergedTrial;
 #[derive(Clone, Debug, PartialEq)]
 pub struct WindowStats {
     pub episodes: usize,
-    /// Fractions of episodes ending in escape, capture, reach and cap.
-    pub escape: f64,
-    pub capture: f64,
-    pub reach: f64,
-    pub cap: f64,
+    /// Per ending outcome (every outcome but `Running`): the fraction of episodes that ended
+    /// so, and their mean steps (`None` when none did).
+    pub ends: Vec<(Outcome, f64, Option<f64>)>,
     pub mean_steps: f64,
-    /// Mean steps of the episodes that ended in an escape (NaN when none did).
-    pub steps_per_escape: f64,
     /// Mean return of the first learner.
     pub mean_return: f64,
+}
+
+impl WindowStats {
+    /// Fraction of the episodes that ended in `outcome`.
+    pub fn rate(&self, outcome: Outcome) -> f64 {
+        self.end(outcome).map_or(0.0, |e| e.1)
+    }
+
+    /// Mean steps of the episodes that ended in `outcome`; `None` when none did.
+    pub fn steps_per(&self, outcome: Outcome) -> Option<f64> {
+        self.end(outcome).and_then(|e| e.2)
+    }
+
+    fn end(&self, outcome: Outcome) -> Option<&(Outcome, f64, Option<f64>)> {
+        self.ends.iter().find(|e| e.0 == outcome)
+    }
 }
 
 pub fn window(results: &[TrialResult], range: Range<u32>) -> WindowStats {
@@ -32,48 +44,58 @@ pub fn window(results: &[TrialResult], range: Range<u32>) -> WindowStats {
         .flat_map(|r| r.episodes.iter().filter(|e| range.contains(&e.episode)))
         .collect();
     let n = episodes.len().max(1) as f64;
-    let rate = |o: Outcome| episodes.iter().filter(|e| e.outcome == o).count() as f64 / n;
-    let escapes: Vec<_> = episodes
-        .iter()
-        .filter(|e| e.outcome == Outcome::Escape)
+    let ends = Outcome::ALL
+        .into_iter()
+        .filter(|&o| o != Outcome::Running)
+        .map(|o| {
+            let steps: Vec<f64> = episodes
+                .iter()
+                .filter(|e| e.outcome == o)
+                .map(|e| e.steps as f64)
+                .collect();
+            let mean = (!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64);
+            (o, steps.len() as f64 / n, mean)
+        })
         .collect();
     WindowStats {
         episodes: episodes.len(),
-        escape: rate(Outcome::Escape),
-        capture: rate(Outcome::Capture),
-        reach: rate(Outcome::Reach),
-        cap: rate(Outcome::Cap),
+        ends,
         mean_steps: episodes.iter().map(|e| e.steps as f64).sum::<f64>() / n,
-        steps_per_escape: escapes.iter().map(|e| e.steps as f64).sum::<f64>()
-            / escapes.len() as f64,
         mean_return: episodes.iter().map(|e| e.returns[0] as f64).sum::<f64>() / n,
     }
 }
 
-/// First and last `min(100, episodes / 2)` episodes, as a small text table.
+/// First and last `min(100, episodes / 2)` episodes, as a small text table: the rate of each
+/// outcome the game can end in, the mean steps, the mean steps per terminal outcome ("—" where
+/// no episode ended so) and the first learner's mean return.
 pub fn table(task: &Task, results: &[TrialResult]) -> String {
     let total = task.run().episodes;
     let w = (total / 2).clamp(1, 100);
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "{:<18} {:>7} {:>7} {:>7} {:>7} {:>9} {:>11} {:>10}",
-        "episodes", "escape", "capture", "reach", "cap", "steps", "steps/esc", "return"
-    );
+    let outcomes = task.game.as_game().outcomes();
+    let terminal: Vec<Outcome> = outcomes.iter().copied().filter(|o| o.is_terminal()).collect();
+    let mut out = format!("{:<18}", "episodes");
+    for o in outcomes {
+        let _ = write!(out, " {:>8}", o.name());
+    }
+    let _ = write!(out, " {:>9}", "steps");
+    for o in &terminal {
+        let _ = write!(out, " {:>13}", format!("steps/{}", o.name()));
+    }
+    let _ = writeln!(out, " {:>10}", "return");
     for range in [0..w, total - w..total] {
         let s = window(results, range.clone());
-        let _ = writeln!(
-            out,
-            "{:<18} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>9.1} {:>11.1} {:>10.2}",
-            format!("{}–{}", range.start, range.end - 1),
-            s.escape,
-            s.capture,
-            s.reach,
-            s.cap,
-            s.mean_steps,
-            s.steps_per_escape,
-            s.mean_return
-        );
+        let _ = write!(out, "{:<18}", format!("{}–{}", range.start, range.end - 1));
+        for &o in outcomes {
+            let _ = write!(out, " {:>8.3}", s.rate(o));
+        }
+        let _ = write!(out, " {:>9.1}", s.mean_steps);
+        for &o in &terminal {
+            let _ = match s.steps_per(o) {
+                Some(steps) => write!(out, " {steps:>13.1}"),
+                None => write!(out, " {:>13}", "—"),
+            };
+        }
+        let _ = writeln!(out, " {:>10.2}", s.mean_return);
     }
     out
 }

@@ -242,33 +242,37 @@ fn the_evader_learns_to_escape_faster_than_a_no_learning_control() {
     let control = Task::from_spec(Path::new("control"), control_spec).unwrap();
     let (learned, controlled) = (train(&learner), train(&control));
 
-    let late_l = summary::window(&learned, 900..1000);
-    let late_c = summary::window(&controlled, 900..1000);
+    let (late_l, late_c) = (
+        summary::window(&learned, 900..1000),
+        summary::window(&controlled, 900..1000),
+    );
+    let escape = |s: &summary::WindowStats| s.rate(Outcome::Escape);
+    let steps = |s: &summary::WindowStats| s.steps_per(Outcome::Escape).expect("escapes");
     assert!(
-        late_l.escape > 0.99 && late_c.escape > 0.99,
+        escape(&late_l) > 0.99 && escape(&late_c) > 0.99,
         "both escape once σ has decayed"
     );
     // Straight-line optimum: the gap grows 0.02 per step from √50 ≈ 7.07 to 15 → ≈ 397 steps.
     let optimum = ((15.0 - 50f64.sqrt()) / 0.02).ceil();
     assert!(
-        (late_l.steps_per_escape - optimum).abs() < 10.0,
+        (steps(&late_l) - optimum).abs() < 10.0,
         "learner {} vs optimum {optimum}",
-        late_l.steps_per_escape
+        steps(&late_l)
     );
     assert!(
-        late_c.steps_per_escape > optimum + 40.0,
+        steps(&late_c) > optimum + 40.0,
         "control {}",
-        late_c.steps_per_escape
+        steps(&late_c)
     );
-    assert!(late_l.steps_per_escape < late_c.steps_per_escape - 40.0);
+    assert!(steps(&late_l) < steps(&late_c) - 40.0);
 
     // It escapes earlier in training than the control does.
     let early_l = summary::window(&learned, 0..100);
     let early_c = summary::window(&controlled, 0..100);
     assert!(
-        early_l.escape > early_c.escape + 0.2,
+        escape(&early_l) > escape(&early_c) + 0.2,
         "first 100: learner {} vs control {}",
-        early_l.escape,
-        early_c.escape
+        escape(&early_l),
+        escape(&early_c)
     );
 }

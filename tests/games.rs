@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use facl::config::{GameInstance, Task};
-use facl::games::territory::{apollonius_circle, rational_capture_point};
+use facl::games::territory::{TerritoryParams, apollonius_circle, rational_capture_point};
 use facl::games::{self, Body, Drive, Game, Outcome};
 use nalgebra::Vector2;
 
@@ -259,24 +259,21 @@ fn apollonius_capture_point_of_the_default_territory_game() {
     let expected_centre = (guard - invader * rho2) / (1.0 - rho2);
     assert!((centre - expected_centre).norm() < 1e-9);
     assert!((radius - (rho2.sqrt() * (guard - invader).norm() / (1.0 - rho2))).abs() < 1e-9);
-    let capture = rational_capture_point(invader, 1.3, guard, 1.0, Vector2::zeros())
-        .expect("guard holds the territory");
+    // The reports' capture point (`Game::capture_point`) of the default one-guard game.
+    let params = TerritoryParams::default();
+    let capture = rational_capture_point(&params).expect("guard holds the territory");
     assert!(
         (capture.x - -5.99).abs() < 0.05 && (capture.y - 3.26).abs() < 0.05,
         "{capture:?}"
     );
     assert!((capture.norm() - 6.8).abs() < 0.05);
-    // Both players reach the capture point at the same time.
-    assert!(((capture - invader).norm() / 1.3 - (capture - guard).norm() / 1.0).abs() < 1e-9);
+    // Both players reach the capture point at the same time (at the config's f32 speeds).
+    let (v_i, v_g) = (f64::from(params.invader_speed), f64::from(params.guard_speed));
+    assert!(((capture - invader).norm() / v_i - (capture - guard).norm() / v_g).abs() < 1e-9);
     // A guard far behind the invader cannot hold the territory.
-    assert!(
-        rational_capture_point(
-            invader,
-            1.3,
-            Vector2::new(-40.0, 40.0),
-            1.0,
-            Vector2::zeros()
-        )
-        .is_none()
-    );
+    let far_guard = TerritoryParams {
+        guard_starts: vec![[-40.0, 40.0]],
+        ..params
+    };
+    assert!(rational_capture_point(&far_guard).is_none());
 }

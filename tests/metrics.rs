@@ -266,22 +266,12 @@ fn a_paired_improvement_is_significant() {
 #[test]
 fn default_territory_starts_give_the_spec_capture_point() {
     let params = TerritoryParams::default();
-    let point = metrics::rational_capture_point(&params).unwrap();
+    let point = territory::rational_capture_point(&params).unwrap();
     assert!(
         (point.x + 6.0).abs() < 0.1 && (point.y - 3.3).abs() < 0.1,
         "{point}"
     );
     assert!((point.norm() - 6.8).abs() < 0.05, "{}", point.norm());
-    let one_guard = territory::rational_capture_point(
-        Vector2::new(-15.0, 10.0),
-        1.3,
-        Vector2::new(2.0, 0.0),
-        1.0,
-        Vector2::zeros(),
-    )
-    .unwrap();
-    // The config's speeds are f32 (1.3 is 1.29999995), hence the tolerance.
-    assert!((point - one_guard).norm() < 1e-5, "{point} vs {one_guard}");
 }
 
 #[test]
@@ -291,7 +281,7 @@ fn two_guard_capture_point_is_the_nearest_point_the_invader_owns() {
         invader_guard_weights: vec![1.0, 1.0],
         ..Default::default()
     };
-    let point = metrics::rational_capture_point(&params).unwrap();
+    let point = territory::rational_capture_point(&params).unwrap();
     // Brute force: points on either Apollonius circle that lie outside both discs.
     let invader = Vector2::new(-15.0, 10.0);
     let circles: Vec<_> = params
@@ -325,7 +315,7 @@ fn two_guard_capture_point_is_the_nearest_point_the_invader_owns() {
     // The second guard pushes the point beyond the first guard's own.
     assert!(
         point.norm()
-            > metrics::rational_capture_point(&TerritoryParams::default())
+            > territory::rational_capture_point(&TerritoryParams::default())
                 .unwrap()
                 .norm()
     );
@@ -338,7 +328,7 @@ fn a_faster_guard_with_the_territory_outside_gives_no_capture_point() {
         guard_starts: vec![[-30.0, 0.0]],
         ..Default::default()
     };
-    assert!(metrics::rational_capture_point(&params).is_none());
+    assert!(territory::rational_capture_point(&params).is_none());
 }
 
 #[test]
@@ -408,7 +398,7 @@ fn territory_report_and_figures() {
     let GameInstance::Territory(game) = &task.game else {
         unreachable!()
     };
-    let point = metrics::rational_capture_point(&game.params).unwrap();
+    let point = territory::rational_capture_point(&game.params).unwrap();
     assert_eq!(report.capture_point, Some([point.x, point.y]));
 
     let text = markdown::render(&report);

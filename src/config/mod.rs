@@ -45,36 +45,84 @@ impl Default for RunSection {
     }
 }
 
-/// `[game]`: which game (`kind`) and its parameters.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", try_from = "toml::Table")]
-pub enum GameSection {
-    Pursuit(PursuitParams),
-    Territory(TerritoryParams),
+/// The games, one line each: the `kind` of its `[game]` table, then its variant of
+/// `GameSection` (holding its parameter table) and of `GameInstance` (holding the game).
+macro_rules! games {
+    ($($kind:literal => $variant:ident($params:ty, $game:ty)),+ $(,)?) => {
+        /// `[game]`: which game (`kind`) and its parameters.
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind", try_from = "toml::Table")]
+        pub enum GameSection {
+            $(#[serde(rename = $kind)] $variant($params)),+
+        }
+
+        impl GameSection {
+            pub const KINDS: &[&str] = &[$($kind),+];
+
+            /// The section of a game `kind` from the rest of its table; `None` for an unknown kind.
+            fn of_kind(kind: &str, rest: toml::Table) -> Option<Result<Self, KeyError>> {
+                match kind {
+                    $($kind => Some(typed_game(rest).map(Self::$variant)),)+
+                    _ => None,
+                }
+            }
+
+            fn instance(&self) -> GameInstance {
+                match self {
+                    $(Self::$variant(p) => GameInstance::$variant(<$game>::new(p.clone())),)+
+                }
+            }
+        }
+
+        /// The game of a task.
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum GameInstance {
+            $($variant($game)),+
+        }
+
+        impl GameInstance {
+            pub fn as_game(&self) -> &dyn Game {
+                match self {
+                    $(Self::$variant(g) => g,)+
+                }
+            }
+
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => $kind,)+
+                }
+            }
+        }
+    };
+}
+
+games! {
+    "pursuit" => Pursuit(PursuitParams, Pursuit),
+    "territory" => Territory(TerritoryParams, Territory),
+}
+
+/// A game's parameter table, naming the full key path of any problem (serde's tagged enums
+/// lose it).
+fn typed_game<T: serde::de::DeserializeOwned>(rest: toml::Table) -> Result<T, KeyError> {
+    serde_path_to_error::deserialize(toml::Value::Table(rest)).map_err(|e| {
+        KeyError::new(
+            format!("game.{}", e.path()),
+            e.into_inner().message().trim().to_string(),
+        )
+    })
 }
 
 impl GameSection {
-    pub const KINDS: [&str; 2] = ["pursuit", "territory"];
-
-    /// Parses a `[game]` table by its `kind`, naming the full key path of any problem
-    /// (serde's tagged enums lose it).
+    /// Parses a `[game]` table by its `kind`.
     pub fn parse(mut table: toml::Table) -> Result<Self, KeyError> {
-        fn typed<T: serde::de::DeserializeOwned>(rest: toml::Table) -> Result<T, KeyError> {
-            serde_path_to_error::deserialize(toml::Value::Table(rest)).map_err(|e| {
-                KeyError::new(
-                    format!("game.{}", e.path()),
-                    e.into_inner().message().trim().to_string(),
-                )
-            })
-        }
         let allowed = format!("allowed: {}", Self::KINDS.join(", "));
         match table.remove("kind") {
-            Some(toml::Value::String(kind)) if kind == "pursuit" => {
-                Ok(Self::Pursuit(typed(table)?))
-            }
-            Some(toml::Value::String(kind)) if kind == "territory" => {
-                Ok(Self::Territory(typed(table)?))
-            }
+            Some(toml::Value::String(kind)) => Self::of_kind(&kind, table).unwrap_or_else(|| {
+                Err(KeyError::new(
+                    "game.kind",
+                    format!("unknown game {}; {allowed}", toml::Value::String(kind)),
+                ))
+            }),
             Some(other) => Err(KeyError::new(
                 "game.kind",
                 format!("unknown game {other}; {allowed}"),
@@ -167,29 +215,6 @@ pub struct TaskFile {
     #[serde(default)]
     pub learning: LearningSection,
     pub learners: BTreeMap<String, LearnerSection>,
-}
-
-/// The game of a task, dispatched statically by the engines.
-#[derive(Clone, Debug, PartialEq)]
-pub enum GameInstance {
-    Pursuit(Pursuit),
-    Territory(Territory),
-}
-
-impl GameInstance {
-    pub fn as_game(&self) -> &dyn Game {
-        match self {
-            Self::Pursuit(g) => g,
-            Self::Territory(g) => g,
-        }
-    }
-
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Pursuit(_) => "pursuit",
-            Self::Territory(_) => "territory",
-        }
-    }
 }
 
 /// One learning body, resolved: its observation features, rule base and hyperparameters.
@@ -346,10 +371,7 @@ type Resolved = (GameInstance, Vec<Drive>, Vec<Learner>, TaskFile);
 
 fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
     check_run(&spec.run)?;
-    let game = match &spec.game {
-        GameSection::Pursuit(p) => GameInstance::Pursuit(Pursuit::new(p.clone())),
-        GameSection::Territory(p) => GameInstance::Territory(Territory::new(p.clone())),
-    };
+    let game = spec.game.instance();
     let g = game.as_game();
     g.validate().map_err(prefixed("game"))?;
     let global = spec.learning.over(Hyper::default());

@@ -2,8 +2,10 @@
 //! observation features learners see, and the `Game` trait each game implements.
 //!
 //! A game owns only its science: who the bodies are, where they start, how scripted bodies steer,
-//! the rewards and the end of an episode. Integration, observation and learning are shared, so a
-//! new game is a new module here, a shader in `shaders/games/` and a config.
+//! the rewards and the end of an episode, and what its reports show (its outcomes, default curve,
+//! runner, capture point and zones). Integration, observation, learning and reporting are shared,
+//! so a new game is a new module here, a shader in `shaders/games/`, its line in the game list of
+//! `config` (`games!`) and a config.
 //! Mirrored function for function by `shaders/games/common.wgsl` and the per-game shaders.
 
 pub mod pursuit;
@@ -161,7 +163,9 @@ pub enum Feature {
     Heading,
 }
 
-/// How an episode ended. `Running` only while it goes on.
+/// How an episode ended: a vocabulary shared by the games (each declares in `Game::outcomes`
+/// which of these it can end in). `Running` only while it goes on; `Cap` is the engine's (the
+/// step limit), every other outcome is a game's terminal one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 #[repr(u32)]
@@ -174,14 +178,30 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// Every outcome, in code order; the kernel's `OUTCOME_*` constants are generated from it.
+    pub const ALL: [Self; 5] = [
+        Self::Running,
+        Self::Escape,
+        Self::Capture,
+        Self::Reach,
+        Self::Cap,
+    ];
+
+    /// The outcome of a kernel record's code (`Running` for an unknown one).
     pub fn from_code(code: u32) -> Self {
-        match code {
-            1 => Self::Escape,
-            2 => Self::Capture,
-            3 => Self::Reach,
-            4 => Self::Cap,
-            _ => Self::Running,
-        }
+        Self::ALL
+            .into_iter()
+            .find(|&o| o.code() == code)
+            .unwrap_or(Self::Running)
+    }
+
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The outcome written `name` in `episodes.csv`.
+    pub fn named(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|o| o.name() == name)
     }
 
     pub fn name(self) -> &'static str {
@@ -196,8 +216,25 @@ impl Outcome {
 
     /// Terminal transitions do not bootstrap; the step cap is a truncation and does.
     pub fn is_terminal(self) -> bool {
-        matches!(self, Self::Escape | Self::Capture | Self::Reach)
+        !matches!(self, Self::Running | Self::Cap)
     }
+}
+
+/// The curve that judges learning in a game's reports unless the user picks one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DefaultCurve {
+    /// The return of the first learner.
+    FirstLearnerReturn,
+    /// Steps per episode.
+    Steps,
+}
+
+/// A disc of the arena drawn in trajectory plots, e.g. the territory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Zone {
+    pub name: String,
+    pub centre: [f64; 2],
+    pub radius: f64,
 }
 
 /// The science of one game. Bodies are indexed in `bodies()` order everywhere.
@@ -220,6 +257,26 @@ pub trait Game: Send + Sync {
 
     /// `Running` or how the episode has just ended (the step cap is the engine's business).
     fn outcome(&self, bodies: &[Body]) -> Outcome;
+
+    /// The outcomes an episode can end in, `Cap` included, in report order; the first is the
+    /// one a sweep optimises by default.
+    fn outcomes(&self) -> &'static [Outcome];
+
+    fn default_curve(&self) -> DefaultCurve;
+
+    /// The body plotted and measured as the one being chased (the others chase it).
+    fn runner(&self) -> usize;
+
+    /// Where rational play ends in a capture of the runner (jitter ignored), for the capture
+    /// distance row of reports and the plots' marker; `None` when the game has no such point.
+    fn capture_point(&self) -> Option<[f64; 2]> {
+        None
+    }
+
+    /// Discs of the arena drawn in trajectory plots.
+    fn zones(&self) -> Vec<Zone> {
+        Vec::new()
+    }
 
     /// Names of the distances recorded at the end of each episode.
     fn distance_names(&self) -> Vec<String>;

@@ -3,7 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Body, BodySpec, Game, Outcome, Role, distance, jittered_start, start_facing};
+use super::{
+    Body, BodySpec, DefaultCurve, Game, Outcome, Role, distance, jittered_start, start_facing,
+};
 use crate::config::check;
 use crate::error::KeyError;
 
@@ -40,7 +42,7 @@ impl Default for PursuitParams {
     }
 }
 
-pub const EVADER: usize = 0;
+const EVADER: usize = 0;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pursuit {
@@ -130,6 +132,18 @@ impl Game for Pursuit {
         } else {
             Outcome::Running
         }
+    }
+
+    fn outcomes(&self) -> &'static [Outcome] {
+        &[Outcome::Escape, Outcome::Capture, Outcome::Cap]
+    }
+
+    fn default_curve(&self) -> DefaultCurve {
+        DefaultCurve::FirstLearnerReturn
+    }
+
+    fn runner(&self) -> usize {
+        EVADER
     }
 
     fn distance_names(&self) -> Vec<String> {

@@ -5,8 +5,8 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Body, BodySpec, Game, Landmark, Outcome, Role, distance, jittered_start, line_of_sight,
-    start_facing,
+    Body, BodySpec, DefaultCurve, Game, Landmark, Outcome, Role, Zone, distance, jittered_start,
+    line_of_sight, start_facing,
 };
 use crate::config::check;
 use crate::error::KeyError;
@@ -55,7 +55,7 @@ impl Default for TerritoryParams {
     }
 }
 
-pub const INVADER: usize = 0;
+const INVADER: usize = 0;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Territory {
@@ -185,6 +185,32 @@ impl Game for Territory {
         }
     }
 
+    fn outcomes(&self) -> &'static [Outcome] {
+        &[Outcome::Capture, Outcome::Reach, Outcome::Cap]
+    }
+
+    /// Steps per episode, as the paper plots the territory game (Figs. 13/14).
+    fn default_curve(&self) -> DefaultCurve {
+        DefaultCurve::Steps
+    }
+
+    fn runner(&self) -> usize {
+        INVADER
+    }
+
+    fn capture_point(&self) -> Option<[f64; 2]> {
+        rational_capture_point(&self.params).map(|p| [p.x, p.y])
+    }
+
+    fn zones(&self) -> Vec<Zone> {
+        let [x, y] = self.params.territory_centre;
+        vec![Zone {
+            name: "territory".into(),
+            centre: [f64::from(x), f64::from(y)],
+            radius: f64::from(self.params.territory_radius),
+        }]
+    }
+
     fn distance_names(&self) -> Vec<String> {
         let mut names = vec!["distance_territory".to_string()];
         names.extend(
@@ -245,27 +271,77 @@ pub fn apollonius_circle(
     (centre, ratio * (near - far).norm() / (1.0 - a2))
 }
 
-/// Capture point of rational play for one guard: the point of the guard's Apollonius disc
-/// (the points it reaches before the invader) nearest the territory centre. When the territory
-/// lies outside that disc the invader reaches it first and `None` is returned.
-pub fn rational_capture_point(
-    invader: Vector2<f64>,
-    invader_speed: f64,
-    guard: Vector2<f64>,
-    guard_speed: f64,
-    territory: Vector2<f64>,
-) -> Option<Vector2<f64>> {
-    let (centre, radius) = apollonius_circle(invader, invader_speed, guard, guard_speed);
-    // The disc is the slower player's region: the guard's when the invader is faster.
-    let to_territory = territory - centre;
-    let inside = to_territory.norm() < radius;
-    let guard_holds_territory = if invader_speed > guard_speed {
-        inside
-    } else {
-        !inside
-    };
-    if !guard_holds_territory {
+/// The capture point of rational play for the configured starts (jitter ignored, point capture):
+/// the point of the invader's dominance region nearest the territory centre, or `None` when the
+/// territory itself lies in that region (rational play ends in a reach) or the speeds are equal
+/// (the Apollonius circles degenerate into lines).
+///
+/// The invader's region is where it arrives strictly before every guard: the intersection, over
+/// guards, of the outside of each guard's Apollonius disc (invader faster) or of its inside
+/// (invader slower). With one guard it is the point of that guard's disc nearest the centre. With several,
+/// taking one guard's point would be wrong: the point of the nearer disc lies inside the other
+/// guard's disc, and even the farther one may lie inside the other disc. The nearest point of the
+/// region lies on its boundary, made of arcs of the circles: the distance to the centre along an
+/// arc is least either at the circle's own nearest point or at an arc's end, an intersection of
+/// two circles. So the candidates are each circle's nearest point and every pairwise
+/// intersection, kept when they lie in the region, and the nearest one wins.
+pub fn rational_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> {
+    let v_i = f64::from(params.invader_speed);
+    let v_g = f64::from(params.guard_speed);
+    if v_i == v_g {
         return None;
     }
-    Some(centre + to_territory.normalize() * radius)
+    let point = |p: [f32; 2]| Vector2::new(f64::from(p[0]), f64::from(p[1]));
+    let invader = point(params.invader_start);
+    let territory = point(params.territory_centre);
+    let circles: Vec<_> = params
+        .guard_starts
+        .iter()
+        .map(|&g| apollonius_circle(invader, v_i, point(g), v_g))
+        .collect();
+    let tolerance = 1e-9 * circles.iter().map(|c| c.1).fold(1.0, f64::max);
+    // A faster invader owns the outside of each disc, a slower one the inside.
+    let invader_owns = |p: Vector2<f64>, strict: bool| {
+        circles.iter().all(|(c, r)| {
+            let outside = (p - c).norm() - r;
+            let margin = if strict { -tolerance } else { tolerance };
+            if v_i > v_g {
+                outside > -margin
+            } else {
+                -outside > -margin
+            }
+        })
+    };
+    if invader_owns(territory, true) {
+        return None;
+    }
+    let mut candidates: Vec<Vector2<f64>> = circles
+        .iter()
+        .filter_map(|(c, r)| {
+            let towards = territory - c;
+            (towards.norm() > 0.0).then(|| c + towards.normalize() * *r)
+        })
+        .collect();
+    for (i, &(c1, r1)) in circles.iter().enumerate() {
+        for &(c2, r2) in &circles[i + 1..] {
+            candidates.extend(circle_intersections(c1, r1, c2, r2));
+        }
+    }
+    candidates
+        .into_iter()
+        .filter(|&p| invader_owns(p, false))
+        .min_by(|a, b| (a - territory).norm().total_cmp(&(b - territory).norm()))
+}
+
+fn circle_intersections(c1: Vector2<f64>, r1: f64, c2: Vector2<f64>, r2: f64) -> Vec<Vector2<f64>> {
+    let d = (c2 - c1).norm();
+    if d == 0.0 || d > r1 + r2 || d < (r1 - r2).abs() {
+        return Vec::new();
+    }
+    let along = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
+    let half_chord = (r1 * r1 - along * along).max(0.0).sqrt();
+    let axis = (c2 - c1) / d;
+    let normal = Vector2::new(-axis.y, axis.x);
+    let foot = c1 + axis * along;
+    vec![foot + normal * half_chord, foot - normal * half_chord]
 }

@@ -12,9 +12,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::full_palette::{GREEN_800, GREY_500, ORANGE_800, PURPLE_600, TEAL_700};
 
-use crate::config::{GameInstance, Task};
+use crate::config::Task;
 use crate::engine::Trajectory;
 use crate::error::{Error, Result};
+use crate::games::Zone;
 use crate::metrics::{self, CurveBand};
 
 const FONT: &str = "sans-serif";
@@ -271,47 +272,35 @@ pub struct TrajectoryFigure<'a> {
     pub title: String,
     pub bodies: Vec<BodyStyle>,
     pub trajectory: &'a Trajectory,
-    /// Centre and radius of the territory disc (territory game).
-    pub territory: Option<([f64; 2], f64)>,
+    /// The game's zones (e.g. the territory), drawn as filled discs.
+    pub zones: Vec<Zone>,
     /// The capture point of rational play, drawn as a marker.
     pub capture_point: Option<[f64; 2]>,
 }
 
 impl<'a> TrajectoryFigure<'a> {
-    /// Bodies, territory and rational capture point as the task's game declares them.
+    /// Bodies, zones and rational capture point as the task's game declares them.
     pub fn for_task(task: &Task, trajectory: &'a Trajectory, title: impl Into<String>) -> Self {
-        // Both games put the evader / invader first and the pursuers / guards after it.
-        let bodies = task
-            .game
-            .as_game()
+        let game = task.game.as_game();
+        let bodies = game
             .bodies()
             .iter()
             .enumerate()
             .map(|(i, b)| BodyStyle {
                 name: b.name.clone(),
-                side: if i == 0 { Side::Runner } else { Side::Chaser },
+                side: if i == game.runner() {
+                    Side::Runner
+                } else {
+                    Side::Chaser
+                },
             })
             .collect();
-        let (territory, capture_point) = match &task.game {
-            GameInstance::Territory(g) => {
-                let c = g.params.territory_centre;
-                let capture = metrics::rational_capture_point(&g.params).map(|p| [p.x, p.y]);
-                (
-                    Some((
-                        [f64::from(c[0]), f64::from(c[1])],
-                        f64::from(g.params.territory_radius),
-                    )),
-                    capture,
-                )
-            }
-            GameInstance::Pursuit(_) => (None, None),
-        };
         Self {
             title: title.into(),
             bodies,
             trajectory,
-            territory,
-            capture_point,
+            zones: game.zones(),
+            capture_point: game.capture_point(),
         }
     }
 }
@@ -329,20 +318,25 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
                 path.display()
             )));
         }
-        let disc = |(c, r): ([f64; 2], f64)| -> Vec<(f64, f64)> {
-            (0..96)
-                .map(|k| {
-                    let a = k as f64 / 96.0 * std::f64::consts::TAU;
-                    (c[0] + r * a.cos(), c[1] + r * a.sin())
-                })
-                .collect()
-        };
-        let territory = figure.territory.map(disc);
+        let outlines: Vec<(&str, Vec<(f64, f64)>)> = figure
+            .zones
+            .iter()
+            .map(|zone| {
+                let [cx, cy] = zone.centre;
+                let outline = (0..96)
+                    .map(|k| {
+                        let a = k as f64 / 96.0 * std::f64::consts::TAU;
+                        (cx + zone.radius * a.cos(), cy + zone.radius * a.sin())
+                    })
+                    .collect();
+                (zone.name.as_str(), outline)
+            })
+            .collect();
         let points = steps
             .iter()
             .flatten()
             .map(|b| (f64::from(b.x), f64::from(b.y)))
-            .chain(territory.iter().flatten().copied())
+            .chain(outlines.iter().flat_map(|(_, o)| o.iter().copied()))
             .chain(figure.capture_point.map(|p| (p[0], p[1])));
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
@@ -387,14 +381,14 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
             .draw()
             .map_err(&error)?;
 
-        if let Some(outline) = territory {
+        for (name, outline) in &outlines {
             chart
                 .draw_series(std::iter::once(Polygon::new(
                     outline.clone(),
                     GREEN_800.mix(0.3).filled(),
                 )))
                 .map_err(&error)?
-                .label("territory")
+                .label(*name)
                 .legend(|(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 24, y + 6)], GREEN_800.mix(0.3).filled())
                 });

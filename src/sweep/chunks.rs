@@ -257,17 +257,6 @@ pub struct Collected {
     pub trials: Vec<Vec<TrialResult>>,
 }
 
-fn outcome_named(name: &str) -> Option<Outcome> {
-    [
-        Outcome::Escape,
-        Outcome::Capture,
-        Outcome::Reach,
-        Outcome::Cap,
-    ]
-    .into_iter()
-    .find(|o| o.name() == name)
-}
-
 /// Where an episode's fields are in a chunk row.
 struct Columns {
     point: usize,
@@ -391,7 +380,7 @@ pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
             slot.episodes.push(EpisodeRecord {
                 episode: integer(columns.episode)?,
                 steps: integer(columns.steps)?,
-                outcome: outcome_named(field(columns.outcome))
+                outcome: Outcome::named(field(columns.outcome))
                     .ok_or_else(|| bad(columns.outcome))?,
                 returns: columns
                     .returns

@@ -4,12 +4,12 @@ use super::spec::{BestSection, Goal, Requirement};
 use crate::config::Task;
 use crate::experiment::Condition;
 use crate::games::Outcome;
-use crate::metrics::{self, CurveSpec};
+use crate::metrics::CurveSpec;
 
 /// Pursuit: fewest steps per escape among points that (nearly) always escape. Territory: fewest
 /// steps per capture among points whose guards (nearly) always capture.
 pub fn default_best(task: &Task) -> BestSection {
-    let outcome = metrics::outcomes_of(&task.game)[0].name();
+    let outcome = task.game.as_game().outcomes()[0].name();
     BestSection {
         metric: format!("steps_per_{outcome}_last"),
         goal: Goal::Min,
@@ -67,7 +67,7 @@ impl MetricDef {
 
 pub fn metric_defs(task: &Task, w: usize, curve: &CurveSpec) -> Vec<MetricDef> {
     let def = |key: String, name: String, kind| MetricDef { key, name, kind };
-    let outcomes = metrics::outcomes_of(&task.game);
+    let outcomes = task.game.as_game().outcomes();
     let mut defs: Vec<MetricDef> = outcomes
         .iter()
         .map(|&o| {
