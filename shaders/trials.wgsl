@@ -12,15 +12,8 @@
 // the records between dispatch batches. A trial pauses until the next drain when its record
 // slots are full or a recorded episode (trajectory) just ended.
 
-const OUTCOME_RUNNING: u32 = 0u;
-const OUTCOME_ESCAPE: u32 = 1u;
-const OUTCOME_CAPTURE: u32 = 2u;
-const OUTCOME_REACH: u32 = 3u;
-const OUTCOME_CAP: u32 = 4u;
-
-const STATUS_RUNNING: u32 = 0u;
-const STATUS_FINISHED: u32 = 1u;
-const STATUS_DIVERGED: u32 = 2u;
+// The outcome codes OUTCOME_*, `is_terminal(outcome)` and the trial statuses STATUS_* come from
+// the header.
 
 struct Control {
     steps: u32,
@@ -66,10 +59,6 @@ fn jitter(stream: TrialStream, body: u32, episode: u32) -> vec2<f32> {
 
 fn exploration(stream: TrialStream, body: u32, episode: u32, step: u32) -> f32 {
     return gaussian(stream_block(stream.key, stream.trial, body, episode, step));
-}
-
-fn is_terminal(outcome: u32) -> bool {
-    return outcome == OUTCOME_ESCAPE || outcome == OUTCOME_CAPTURE || outcome == OUTCOME_REACH;
 }
 
 // WGSL has no isfinite: a float is finite unless its exponent bits are all set.

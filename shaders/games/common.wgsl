@@ -1,5 +1,6 @@
 // Bodies on the plane with unicycle kinematics (eq. 33) and the observation features, the twin of
-// `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS; composed after
+// `src/games/mod.rs`. Needs from the composed header: BODIES, LANDMARK_SLOTS and the codes
+// DRIVE_*, FEATURE_* and TARGET_*; composed after
 // `shaders/math.wgsl` (`sin_cos`, `polar_angle`, `PI`, `TAU`).
 
 struct Body {
@@ -9,10 +10,6 @@ struct Body {
 }
 
 // How a body is steered: kind DRIVE_*, the pursued body, the turn-rate limit.
-const DRIVE_TURN_RATE: u32 = 0u;
-const DRIVE_HEADING: u32 = 1u;
-const DRIVE_PURE_PURSUIT: u32 = 2u;
-
 struct Drive {
     kind: u32,
     subject: u32,
@@ -20,14 +17,6 @@ struct Drive {
 }
 
 // One input feature: kind FEATURE_*, measured against a body or a landmark (TARGET_*).
-const FEATURE_DX: u32 = 0u;
-const FEATURE_DY: u32 = 1u;
-const FEATURE_DISTANCE: u32 = 2u;
-const FEATURE_BEARING: u32 = 3u;
-const FEATURE_HEADING: u32 = 4u;
-const TARGET_BODY: u32 = 0u;
-const TARGET_LANDMARK: u32 = 1u;
-
 struct Feature {
     kind: u32,
     subject_kind: u32,

@@ -12,14 +12,12 @@ use bytemuck::{Pod, Zeroable};
 
 use super::GpuOptions;
 use super::device::{Gpu, buffer};
-use super::layout::{KernelLayout, Shape, Variant};
+use super::layout::{KernelLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::games::{Body, Outcome};
 
-const STATUS_RUNNING: u32 = 0;
-const STATUS_DIVERGED: u32 = 2;
 /// Workgroup size the engine aims for when it packs several small trials into one workgroup.
 const TARGET_WORKGROUP: usize = 64;
 

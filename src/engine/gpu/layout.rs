@@ -1,15 +1,16 @@
 //! The kernel's shape and buffer layouts, and the WGSL it is composed from.
 //!
 //! Everything the kernel indexes by (sizes, word offsets into the parameter, state and record
-//! buffers) is computed here once and emitted as WGSL constants in a header that precedes the
-//! shader files, so the host and the kernel cannot disagree on a layout.
+//! buffers) and every code host and kernel exchange (drives, features, targets, trial statuses,
+//! outcomes) is defined here once and emitted as WGSL constants in a header that precedes the
+//! shader files, so the host and the kernel cannot disagree on a layout or a code.
 
 use std::fmt::Write;
 
 use crate::config::Task;
 use crate::engine::TrialJob;
 use crate::fuzzy::MAX_INPUTS;
-use crate::games::{Drive, Feature, Target};
+use crate::games::{Drive, Feature, Outcome, Target};
 use crate::noise;
 
 /// The shader files in composition order; the game's own shader follows them.
@@ -45,6 +46,31 @@ const LEARNER_PARAM_STRIDE: usize = 7 + 2 * MAX_INPUTS;
 const STATE_HEADER_WORDS: usize = 6;
 /// Words of an episode record before its returns: episode, steps, outcome.
 const RECORD_HEADER_WORDS: usize = 3;
+
+/// Defines the codes as Rust constants and lists them, by name, for the header.
+macro_rules! kernel_codes {
+    ($($name:ident = $value:literal),+ $(,)?) => {
+        $(pub(super) const $name: u32 = $value;)+
+        const CODES: &[(&str, u32)] = &[$((stringify!($name), $name)),+];
+    };
+}
+
+// Drive kinds, feature kinds and target kinds of the structure; trial statuses of the state.
+kernel_codes! {
+    DRIVE_TURN_RATE = 0,
+    DRIVE_HEADING = 1,
+    DRIVE_PURE_PURSUIT = 2,
+    FEATURE_DX = 0,
+    FEATURE_DY = 1,
+    FEATURE_DISTANCE = 2,
+    FEATURE_BEARING = 3,
+    FEATURE_HEADING = 4,
+    TARGET_BODY = 0,
+    TARGET_LANDMARK = 1,
+    STATUS_RUNNING = 0,
+    STATUS_FINISHED = 1,
+    STATUS_DIVERGED = 2,
+}
 
 /// How the kernel spreads a trial over invocations (`shaders/layouts/*.wgsl`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -112,9 +138,9 @@ impl Shape {
         let mut structure = Vec::new();
         for drive in &task.drives {
             structure.extend(match *drive {
-                Drive::TurnRate { .. } => [0, 0],
-                Drive::Heading => [1, 0],
-                Drive::PurePursuit { target } => [2, target as u32],
+                Drive::TurnRate { .. } => [DRIVE_TURN_RATE, 0],
+                Drive::Heading => [DRIVE_HEADING, 0],
+                Drive::PurePursuit { target } => [DRIVE_PURE_PURSUIT, target as u32],
             });
         }
         let mut weight_offset = 0u32;
@@ -133,7 +159,7 @@ impl Shape {
                         let (target_kind, target) = target_code(target);
                         structure.extend([input.mfs, rb.strides[i], kind, target_kind, target]);
                     }
-                    _ => structure.extend([2, 0, 0, 0, 0]),
+                    _ => structure.extend([2, 0, FEATURE_DX, TARGET_BODY, 0]),
                 }
             }
             weight_offset += 2 * rb.rules as u32;
@@ -282,6 +308,7 @@ impl Shape {
         for (name, value) in consts {
             writeln!(header, "const {name}: u32 = {value}u;").expect("writing to a String");
         }
+        header.push_str(&codes_wgsl());
         // The structure is a constant, not a buffer: the shader compiler then folds every
         // branch on a drive or a feature kind and every loop bound and stride. A software
         // adapter, which cannot know that such a branch is uniform, otherwise runs all its arms.
@@ -385,19 +412,45 @@ impl Shape {
     }
 }
 
+/// The codes' constants, the outcomes' (`OUTCOME_ESCAPE`, …) and the kernel's `is_terminal`,
+/// all from their Rust definitions.
+fn codes_wgsl() -> String {
+    let mut wgsl = String::new();
+    for (name, value) in CODES {
+        writeln!(wgsl, "const {name}: u32 = {value}u;").expect("writing to a String");
+    }
+    let outcome_const = |o: Outcome| format!("OUTCOME_{}", o.name().to_uppercase());
+    for outcome in Outcome::ALL {
+        let (name, code) = (outcome_const(outcome), outcome.code());
+        writeln!(wgsl, "const {name}: u32 = {code}u;").expect("writing to a String");
+    }
+    let terminal: Vec<String> = Outcome::ALL
+        .into_iter()
+        .filter(|o| o.is_terminal())
+        .map(|o| format!("outcome == {}", outcome_const(o)))
+        .collect();
+    writeln!(
+        wgsl,
+        "fn is_terminal(outcome: u32) -> bool {{\n    return {};\n}}",
+        terminal.join(" || ")
+    )
+    .expect("writing to a String");
+    wgsl
+}
+
 fn feature_code(feature: Feature) -> (u32, Target) {
     match feature {
-        Feature::Dx(t) => (0, t),
-        Feature::Dy(t) => (1, t),
-        Feature::Distance(t) => (2, t),
-        Feature::Bearing(t) => (3, t),
-        Feature::Heading => (4, Target::Body(0)),
+        Feature::Dx(t) => (FEATURE_DX, t),
+        Feature::Dy(t) => (FEATURE_DY, t),
+        Feature::Distance(t) => (FEATURE_DISTANCE, t),
+        Feature::Bearing(t) => (FEATURE_BEARING, t),
+        Feature::Heading => (FEATURE_HEADING, Target::Body(0)),
     }
 }
 
 fn target_code(target: Target) -> (u32, u32) {
     match target {
-        Target::Body(b) => (0, b as u32),
-        Target::Landmark(l) => (1, l as u32),
+        Target::Body(b) => (TARGET_BODY, b as u32),
+        Target::Landmark(l) => (TARGET_LANDMARK, l as u32),
     }
 }
