@@ -442,7 +442,8 @@ impl<'a, const W: usize> Batch<'a, W> {
                 games::lane_bodies(&self.bodies, lane, &mut self.one_lane);
                 t.push(self.one_lane.clone());
             }
-            if self.outcome[lane] == Outcome::Running && self.steps[lane] < run.max_steps {
+            // As the kernel: only a terminal outcome or the step cap ends an episode.
+            if !self.outcome[lane].is_terminal() && self.steps[lane] < run.max_steps {
                 continue;
             }
             self.record_episode(lane);
@@ -458,8 +459,8 @@ impl<'a, const W: usize> Batch<'a, W> {
 
     fn record_episode(&mut self, lane: usize) {
         let outcome = match self.outcome[lane] {
-            Outcome::Running => Outcome::Cap,
-            ended => ended,
+            ended if ended.is_terminal() => ended,
+            _ => Outcome::Cap,
         };
         games::lane_bodies(&self.bodies, lane, &mut self.one_lane);
         let mut distances = Vec::new();
