@@ -18,8 +18,6 @@ use serde::{Deserialize, Serialize};
 
 /// Largest number of inputs a controller may have: `2^8 = 256` fired rules per state.
 pub const MAX_INPUTS: usize = 8;
-/// Largest number of fired rules of any controller.
-pub const MAX_FIRED: usize = 1 << MAX_INPUTS;
 
 /// One input variable: `mfs` uniform triangular MFs with centres `lo + k·(hi − lo)/(mfs − 1)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -5,11 +5,23 @@ use std::path::Path;
 
 use facl::config::{GameInstance, Task};
 use facl::games::territory::{TerritoryParams, apollonius_circle, rational_capture_point};
-use facl::games::{self, Body, Drive, Game, Outcome};
+use facl::games::{self, Body, BodyLanes, Drive, Game, Outcome};
 use nalgebra::Vector2;
 
 fn task(name: &str) -> Task {
     Task::load(&Path::new("configs").join(name)).expect("shipped config loads")
+}
+
+/// `bodies` as lane 0 of a one-lane batch.
+fn single_lane(bodies: &[Body]) -> Vec<BodyLanes<1>> {
+    bodies
+        .iter()
+        .map(|b| BodyLanes {
+            x: [b.x],
+            y: [b.y],
+            heading: [b.heading],
+        })
+        .collect()
 }
 
 fn start(game: &dyn Game) -> Vec<Body> {
@@ -26,7 +38,7 @@ fn evader_running_straight_away_from_pure_pursuit_gains_speed_difference_per_ste
     // Face straight away from the pursuer at (-5, 5): heading -π/4, then hold it (ω = 0).
     bodies[0].heading = -std::f32::consts::FRAC_PI_4;
     let d0 = games::distance(&bodies[0], &bodies[1]);
-    let mut lanes = games::single_lane(&bodies);
+    let mut lanes = single_lane(&bodies);
     let mut next = lanes.clone();
     for step in 1..=300 {
         games::advance_bodies(
@@ -95,7 +107,7 @@ fn headings_wrap_to_plus_minus_pi() {
 fn turn_rate_limit_clamps_the_action() {
     let specs = task("pursuit_1v1.toml");
     let game = specs.game.as_game();
-    let bodies = games::single_lane(&start(game));
+    let bodies = single_lane(&start(game));
     let mut next = bodies.clone();
     let drives = [Drive::TurnRate { max_turn_rate: 1.0 }, specs.drives[1]];
     games::advance_bodies(

@@ -49,11 +49,15 @@ fn start_facing(start: vec2<f32>, spread: f32, draws: vec2<f32>, toward: Body) -
 }
 
 fn target_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {
-    if feature.subject_kind == TARGET_BODY {
-        let body = (*bodies)[feature.subject];
-        return vec2<f32>(body.x, body.y);
+    switch feature.subject_kind {
+        case TARGET_LANDMARK: {
+            return (*landmarks)[feature.subject];
+        }
+        case TARGET_BODY, default: {
+            let body = (*bodies)[feature.subject];
+            return vec2<f32>(body.x, body.y);
+        }
     }
-    return (*landmarks)[feature.subject];
 }
 
 fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> f32 {
@@ -72,7 +76,7 @@ fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>
         case FEATURE_DISTANCE: {
             return length(point - vec2<f32>(own.x, own.y));
         }
-        default: {
+        case FEATURE_BEARING, default: {
             return line_of_sight(own, point.x, point.y);
         }
     }
@@ -126,7 +130,7 @@ fn advance_bodies(
             case DRIVE_HEADING: {
                 advance_heading(&body, (*speeds)[b], (*actions)[b], dt);
             }
-            default: {
+            case DRIVE_PURE_PURSUIT, default: {
                 let pursued = (*before)[drive.subject];
                 advance_toward(&body, (*speeds)[b], pursued.x, pursued.y, dt);
             }

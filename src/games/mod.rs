@@ -81,18 +81,6 @@ pub fn lane_bodies<const W: usize>(lanes: &[BodyLanes<W>], l: usize, out: &mut [
     }
 }
 
-/// Lanes of one body each: `bodies` as lane 0 of a one-lane batch.
-pub fn single_lane(bodies: &[Body]) -> Vec<BodyLanes<1>> {
-    bodies
-        .iter()
-        .map(|b| BodyLanes {
-            x: [b.x],
-            y: [b.y],
-            heading: [b.heading],
-        })
-        .collect()
-}
-
 /// How an actor's output drives its body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]

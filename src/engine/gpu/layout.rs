@@ -34,8 +34,8 @@ const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 /// episode ends waits for the burst's end, so short bursts waste little; the bookkeeping runs
 /// once per burst, so long bursts cost little. Measured on lavapipe (README, Performance).
 const STEPS_PER_BURST: usize = 32;
-/// Words per learner of the structural layout: body, input count, rules, weight offset, inputs.
-const LEARNER_LAYOUT_STRIDE: usize = 4 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
+/// Words per learner of the structural layout: body, input count, weight offset, inputs.
+const LEARNER_LAYOUT_STRIDE: usize = 3 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
 /// Words per input of the structural layout: MF count, stride, feature, target kind, target.
 const INPUT_LAYOUT_STRIDE: usize = 5;
 /// Words of a trial's parameter block before the per-body values.
@@ -146,12 +146,7 @@ impl Shape {
         let mut weight_offset = 0u32;
         for learner in &task.learners {
             let rb = &learner.rule_base;
-            structure.extend([
-                learner.body as u32,
-                rb.inputs.len() as u32,
-                rb.rules as u32,
-                weight_offset,
-            ]);
+            structure.extend([learner.body as u32, rb.inputs.len() as u32, weight_offset]);
             for i in 0..MAX_INPUTS {
                 match (rb.inputs.get(i), learner.features.get(i)) {
                     (Some(input), Some(&feature)) => {
@@ -261,9 +256,8 @@ impl Shape {
             ("LEARNER_LAYOUT_STRIDE", LEARNER_LAYOUT_STRIDE),
             ("L_BODY", 0),
             ("L_INPUT_COUNT", 1),
-            ("L_RULES", 2),
-            ("L_WEIGHT_OFFSET", 3),
-            ("L_INPUTS", 4),
+            ("L_WEIGHT_OFFSET", 2),
+            ("L_INPUTS", 3),
             ("INPUT_LAYOUT_STRIDE", INPUT_LAYOUT_STRIDE),
             ("I_MFS", 0),
             ("I_STRIDE", 1),
