@@ -1,7 +1,9 @@
 // The transcendental functions of the game step and the noise, the twin of `src/math.rs`:
 // the same Cephes polynomials and argument reductions, so that both engines compute the same
-// values instead of each platform's own sin, cos, atan2 and log. (`floor` and `sqrt` are
-// exact everywhere; the builtins serve.)
+// values instead of each platform's own sin, cos, atan2 and log. `floor` is exact and serves as
+// a builtin. WGSL guarantees `sqrt` only to inverseSqrt's accuracy and `/` to 2.5 ULP: lavapipe
+// rounds both as IEEE does (as Rust), a hardware GPU may differ by ULPs, which the agreement
+// tests' tolerances allow. Which rules fire at an exact MF centre depends on that division.
 
 const PI: f32 = 3.14159265358979323846;
 const TAU: f32 = 6.28318530717958647692;

@@ -46,8 +46,8 @@ fn philox4x32_10(counter: vec4<u32>, seed_key: vec2<u32>) -> vec4<u32> {
     return ctr;
 }
 
-fn stream_block(key: vec2<u32>, trial: u32, agent: u32, episode: u32, step: u32) -> vec4<u32> {
-    return philox4x32_10(vec4<u32>(trial, agent, episode, step), key);
+fn stream_block(key: vec2<u32>, trial: u32, body: u32, episode: u32, step: u32) -> vec4<u32> {
+    return philox4x32_10(vec4<u32>(trial, body, episode, step), key);
 }
 
 fn unit_open_closed(word: u32) -> f32 {

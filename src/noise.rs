@@ -1,5 +1,5 @@
 //! Counter-based random stream: Philox4x32-10 (Salmon et al., "Parallel random numbers: as easy as
-//! 1, 2, 3", SC 2011), keyed by the run's seed and counted by (trial, agent, episode, step).
+//! 1, 2, 3", SC 2011), keyed by the run's seed and counted by (trial, body, episode, step).
 //!
 //! Why Philox: every draw is a pure function of its key and counter, so the CPU engine, the GPU
 //! kernel and any number of threads produce the same noise without sharing state. It needs only
@@ -8,7 +8,7 @@
 //! the same function, checked bit for bit by the GPU tests.
 //!
 //! Gaussian draws use the Box–Muller transform on the first two words of a block:
-//! `u1 = (w0 >> 8 + 1) / 2^24 ∈ (0, 1]`, `u2 = (w1 >> 8) / 2^24 ∈ [0, 1)`,
+//! `u1 = ((w0 >> 8) + 1) / 2^24 ∈ (0, 1]`, `u2 = (w1 >> 8) / 2^24 ∈ [0, 1)`,
 //! `z = sqrt(-2 ln u1) · cos(2π u2)`.
 
 use crate::math;
@@ -59,10 +59,10 @@ pub fn seed_key(seed: u64) -> [u32; 2] {
     [seed as u32, (seed >> 32) as u32]
 }
 
-/// The four random words of one (trial, agent, episode, step) cell of a run's stream.
+/// The four random words of one (trial, body, episode, step) cell of a run's stream.
 #[inline]
-pub fn stream_block(key: [u32; 2], trial: u32, agent: u32, episode: u32, step: u32) -> [u32; 4] {
-    philox4x32_10([trial, agent, episode, step], key)
+pub fn stream_block(key: [u32; 2], trial: u32, body: u32, episode: u32, step: u32) -> [u32; 4] {
+    philox4x32_10([trial, body, episode, step], key)
 }
 
 /// Uniform in (0, 1]: the top 24 bits, shifted off zero so that `ln` is finite.

@@ -14,7 +14,7 @@ const TERRITORY_GUARD_INVADER_WEIGHT: u32 = 8u;
 const TERRITORY_GUARD_TERRITORY_WEIGHT: u32 = 9u;
 const TERRITORY_GUARD_STARTS: u32 = 10u;
 
-// Index of guard g's weight J_g: after the guard starts.
+// Guard g's weight J_g, stored after the guard starts.
 fn invader_guard_weight(guard: u32) -> f32 {
     return game_param(TERRITORY_GUARD_STARTS + 2u * (BODIES - 1u) + guard - 1u);
 }
