@@ -15,6 +15,21 @@ const LANES_IN_LOCKSTEP = false;
 // The memberships of each learner's state x_t, whose rules `learn` updates.
 var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;
 
+// (u, V): the fired rules' consequents (from weight slot `rules_at`) summed, weighted by their
+// strengths at memberships `m`.
+fn fired_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, rules_at: u32) -> vec2<f32> {
+    var sum = vec2<f32>(0.0);
+    var index = corner_index(rule_base, m, 0u);
+    for (var k = 0u; k < FIRED_RULES; k += 1u) {
+        if k >= fired_count(rule_base) {
+            break;
+        }
+        sum += corner_strength(rule_base, m, k) * consequents_load(rules_at + index);
+        index = next_corner_index(rule_base, index, k);
+    }
+    return sum;
+}
+
 // Fires learner `l`'s rules (from weight slot `rules_at`) at `x` and returns (u, V) with the
 // current weights.
 fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
@@ -22,16 +37,7 @@ fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_IN
         return vec2<f32>(0.0);
     }
     held[l] = memberships(rule_base, x);
-    var sum = vec2<f32>(0.0);
-    var index = corner_index(rule_base, held[l], 0u);
-    for (var k = 0u; k < FIRED_RULES; k += 1u) {
-        if k >= fired_count(rule_base) {
-            break;
-        }
-        sum += corner_strength(rule_base, held[l], k) * consequents_load(rules_at + index);
-        index = next_corner_index(rule_base, index, k);
-    }
-    return sum;
+    return fired_sum(rule_base, held[l], rules_at);
 }
 
 // V at `x` with the rules at slot `rules_at` (0 unless `wanted`).
@@ -39,17 +45,7 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
     if !wanted {
         return 0.0;
     }
-    let m = memberships(rule_base, x);
-    var sum = 0.0;
-    var index = corner_index(rule_base, m, 0u);
-    for (var k = 0u; k < FIRED_RULES; k += 1u) {
-        if k >= fired_count(rule_base) {
-            break;
-        }
-        sum += corner_strength(rule_base, m, k) * consequents_load(rules_at + index).y;
-        index = next_corner_index(rule_base, index, k);
-    }
-    return sum;
+    return fired_sum(rule_base, memberships(rule_base, x), rules_at).y;
 }
 
 // Updates every rule of learner `l` that `act` fired.
