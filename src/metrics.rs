@@ -611,7 +611,8 @@ pub fn compare(
     // Steps of the episodes that end in each terminal outcome, to judge learned play against the
     // analytic optimum (e.g. the straight-line escape of pursuit 1 vs 1).
     let last = episodes - w..episodes;
-    for &outcome in task.game.as_game().outcomes().iter().filter(|o| o.is_terminal()) {
+    let game = task.game.as_game();
+    for &outcome in game.outcomes().iter().filter(|o| o.is_terminal()) {
         rows.push(
             format!("steps_per_{}_last", outcome.name()),
             format!("steps per {} episode, last {w} episodes", outcome.name()),
@@ -627,7 +628,6 @@ pub fn compare(
         );
     }
 
-    let game = task.game.as_game();
     let capture_point = game.capture_point();
     if let Some(point) = capture_point.map(|[x, y]| Vector2::new(x, y)) {
         rows.push(

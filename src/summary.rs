@@ -72,7 +72,11 @@ pub fn table(task: &Task, results: &[TrialResult]) -> String {
     let total = task.run().episodes;
     let w = (total / 2).clamp(1, 100);
     let outcomes = task.game.as_game().outcomes();
-    let terminal: Vec<Outcome> = outcomes.iter().copied().filter(|o| o.is_terminal()).collect();
+    let terminal: Vec<Outcome> = outcomes
+        .iter()
+        .copied()
+        .filter(|o| o.is_terminal())
+        .collect();
     let mut out = format!("{:<18}", "episodes");
     for o in outcomes {
         let _ = write!(out, " {:>8}", o.name());

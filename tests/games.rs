@@ -280,7 +280,10 @@ fn apollonius_capture_point_of_the_default_territory_game() {
     );
     assert!((capture.norm() - 6.8).abs() < 0.05);
     // Both players reach the capture point at the same time (at the config's f32 speeds).
-    let (v_i, v_g) = (f64::from(params.invader_speed), f64::from(params.guard_speed));
+    let (v_i, v_g) = (
+        f64::from(params.invader_speed),
+        f64::from(params.guard_speed),
+    );
     assert!(((capture - invader).norm() / v_i - (capture - guard).norm() / v_g).abs() < 1e-9);
     // A guard far behind the invader cannot hold the territory.
     let far_guard = TerritoryParams {
