@@ -120,7 +120,7 @@ impl GameSection {
             Some(toml::Value::String(kind)) => Self::of_kind(&kind, table).unwrap_or_else(|| {
                 Err(KeyError::new(
                     "game.kind",
-                    format!("unknown game {}; {allowed}", toml::Value::String(kind)),
+                    format!("unknown game \"{kind}\"; {allowed}"),
                 ))
             }),
             Some(other) => Err(KeyError::new(

@@ -278,9 +278,9 @@ pub fn apollonius_circle(
 ///
 /// The invader's region is where it arrives strictly before every guard: the intersection, over
 /// guards, of the outside of each guard's Apollonius disc (invader faster) or of its inside
-/// (invader slower). With one guard it is the point of that guard's disc nearest the centre. With several,
-/// taking one guard's point would be wrong: the point of the nearer disc lies inside the other
-/// guard's disc, and even the farther one may lie inside the other disc. The nearest point of the
+/// (invader slower). With one guard it is the point of that disc nearest the centre. With
+/// several, taking one guard's point would be wrong: the point of the nearer disc lies inside the
+/// other guard's disc, and even the farther one may lie inside the other disc. The nearest point of the
 /// region lies on its boundary, made of arcs of the circles: the distance to the centre along an
 /// arc is least either at the circle's own nearest point or at an arc's end, an intersection of
 /// two circles. So the candidates are each circle's nearest point and every pairwise
