@@ -236,18 +236,3 @@ pub fn evaluate<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) ->
         critic: critic[l],
     })
 }
-
-/// The critic's output alone (the value of the next state in the TD error).
-#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
-pub fn evaluate_critic<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [f32; W] {
-    let (index, _) = fired.index.as_chunks::<W>();
-    let (strength, _) = fired.strength.as_chunks::<W>();
-    let mut critic = [0f32; W];
-    for (index, strength) in index.iter().zip(strength) {
-        let k = gather(rules, index);
-        for l in 0..W {
-            critic[l] += strength[l] * k[l].critic;
-        }
-    }
-    critic
-}

@@ -57,7 +57,6 @@ fn one_facl_step_by_hand() {
         .sum();
     assert!((outputs.critic - expected_value).abs() < 1e-6);
     assert!((outputs.actor + expected_value).abs() < 1e-6);
-    assert_eq!(fuzzy::evaluate_critic(&fired, &rules), [outputs.critic]);
     let value = outputs.critic;
     // δ = r + γ V' − V with r = −0.2, γ = 0.25, V' = 2.
     let delta = td_error(-0.2, 0.25, 2.0, value);

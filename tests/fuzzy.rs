@@ -176,6 +176,5 @@ proptest! {
         let [outputs] = fuzzy::evaluate(&fired, &rules);
         prop_assert!((outputs.actor - expected).abs() < 1e-4 * scale);
         prop_assert!((outputs.critic + expected).abs() < 1e-4 * scale);
-        prop_assert_eq!(fuzzy::evaluate_critic(&fired, &rules), [outputs.critic]);
     }
 }

@@ -96,7 +96,8 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     fuzzy::fire(&rb, &x_next, &mut fired_next);
     let [outputs] = fuzzy::evaluate(&fired, &rules);
     let (u, value) = (outputs.actor, outputs.critic);
-    let [next_value] = fuzzy::evaluate_critic(&fired_next, &rules);
+    let [next] = fuzzy::evaluate(&fired_next, &rules);
+    let next_value = next.critic;
     let delta = learning::td_error(reward, gamma, next_value, value);
     let what = |name: &str| format!("{name} ({layout:?})");
     let scalars = gpu_out;

@@ -382,7 +382,8 @@ impl<'a, const W: usize> Batch<'a, W> {
                 &mut state.inputs,
                 &mut state.fired_next,
             );
-            let next_value = fuzzy::evaluate_critic(&state.fired_next, &state.rules);
+            // Only the critic's output: inlined, the unused actor sums are compiled out.
+            let next_value = fuzzy::evaluate(&state.fired_next, &state.rules).map(|k| k.critic);
             let (rewards, actions, learning) = (rewards[l], actions[learner.body], self.learning);
             let mut delta = [0f32; W];
             let mut steps = [Consequents::default(); W];
