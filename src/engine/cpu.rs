@@ -382,7 +382,8 @@ impl<'a, const W: usize> Batch<'a, W> {
                 &mut state.inputs,
                 &mut state.fired_next,
             );
-            // Only the critic's output: inlined, the unused actor sums are compiled out.
+            // Only the critic's output is used; the actor sums of the inlined `evaluate` cost
+            // nothing measurable (facl bench, pursuit 1v1).
             let next_value = fuzzy::evaluate(&state.fired_next, &state.rules).map(|k| k.critic);
             let (rewards, actions, learning) = (rewards[l], actions[learner.body], self.learning);
             let mut delta = [0f32; W];
