@@ -18,8 +18,6 @@ use serde::{Deserialize, Serialize};
 
 /// Largest number of inputs a controller may have: `2^8 = 256` fired rules per state.
 pub const MAX_INPUTS: usize = 8;
-/// Largest number of fired rules of any controller.
-pub const MAX_FIRED: usize = 1 << MAX_INPUTS;
 
 /// One input variable: `mfs` uniform triangular MFs with centres `lo + k·(hi − lo)/(mfs − 1)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -237,19 +235,4 @@ pub fn evaluate<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) ->
         actor: actor[l],
         critic: critic[l],
     })
-}
-
-/// The critic's output alone (the value of the next state in the TD error).
-#[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
-pub fn evaluate_critic<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [f32; W] {
-    let (index, _) = fired.index.as_chunks::<W>();
-    let (strength, _) = fired.strength.as_chunks::<W>();
-    let mut critic = [0f32; W];
-    for (index, strength) in index.iter().zip(strength) {
-        let k = gather(rules, index);
-        for l in 0..W {
-            critic[l] += strength[l] * k[l].critic;
-        }
-    }
-    critic
 }

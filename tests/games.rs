@@ -4,12 +4,24 @@
 use std::path::Path;
 
 use facl::config::{GameInstance, Task};
-use facl::games::territory::{apollonius_circle, rational_capture_point};
-use facl::games::{self, Body, Drive, Game, Outcome};
+use facl::games::territory::{TerritoryParams, apollonius_circle, rational_capture_point};
+use facl::games::{self, Body, BodyLanes, Drive, Game, Outcome};
 use nalgebra::Vector2;
 
 fn task(name: &str) -> Task {
     Task::load(&Path::new("configs").join(name)).expect("shipped config loads")
+}
+
+/// `bodies` as lane 0 of a one-lane batch.
+fn single_lane(bodies: &[Body]) -> Vec<BodyLanes<1>> {
+    bodies
+        .iter()
+        .map(|b| BodyLanes {
+            x: [b.x],
+            y: [b.y],
+            heading: [b.heading],
+        })
+        .collect()
 }
 
 fn start(game: &dyn Game) -> Vec<Body> {
@@ -26,7 +38,7 @@ fn evader_running_straight_away_from_pure_pursuit_gains_speed_difference_per_ste
     // Face straight away from the pursuer at (-5, 5): heading -π/4, then hold it (ω = 0).
     bodies[0].heading = -std::f32::consts::FRAC_PI_4;
     let d0 = games::distance(&bodies[0], &bodies[1]);
-    let mut lanes = games::single_lane(&bodies);
+    let mut lanes = single_lane(&bodies);
     let mut next = lanes.clone();
     for step in 1..=300 {
         games::advance_bodies(
@@ -95,7 +107,7 @@ fn headings_wrap_to_plus_minus_pi() {
 fn turn_rate_limit_clamps_the_action() {
     let specs = task("pursuit_1v1.toml");
     let game = specs.game.as_game();
-    let bodies = games::single_lane(&start(game));
+    let bodies = single_lane(&start(game));
     let mut next = bodies.clone();
     let drives = [Drive::TurnRate { max_turn_rate: 1.0 }, specs.drives[1]];
     games::advance_bodies(
@@ -259,24 +271,24 @@ fn apollonius_capture_point_of_the_default_territory_game() {
     let expected_centre = (guard - invader * rho2) / (1.0 - rho2);
     assert!((centre - expected_centre).norm() < 1e-9);
     assert!((radius - (rho2.sqrt() * (guard - invader).norm() / (1.0 - rho2))).abs() < 1e-9);
-    let capture = rational_capture_point(invader, 1.3, guard, 1.0, Vector2::zeros())
-        .expect("guard holds the territory");
+    // The reports' capture point (`Game::capture_point`) of the default one-guard game.
+    let params = TerritoryParams::default();
+    let capture = rational_capture_point(&params).expect("guard holds the territory");
     assert!(
         (capture.x - -5.99).abs() < 0.05 && (capture.y - 3.26).abs() < 0.05,
         "{capture:?}"
     );
     assert!((capture.norm() - 6.8).abs() < 0.05);
-    // Both players reach the capture point at the same time.
-    assert!(((capture - invader).norm() / 1.3 - (capture - guard).norm() / 1.0).abs() < 1e-9);
-    // A guard far behind the invader cannot hold the territory.
-    assert!(
-        rational_capture_point(
-            invader,
-            1.3,
-            Vector2::new(-40.0, 40.0),
-            1.0,
-            Vector2::zeros()
-        )
-        .is_none()
+    // Both players reach the capture point at the same time (at the config's f32 speeds).
+    let (v_i, v_g) = (
+        f64::from(params.invader_speed),
+        f64::from(params.guard_speed),
     );
+    assert!(((capture - invader).norm() / v_i - (capture - guard).norm() / v_g).abs() < 1e-9);
+    // A guard far behind the invader cannot hold the territory.
+    let far_guard = TerritoryParams {
+        guard_starts: vec![[-40.0, 40.0]],
+        ..params
+    };
+    assert!(rational_capture_point(&far_guard).is_none());
 }

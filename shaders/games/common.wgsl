@@ -1,5 +1,6 @@
 // Bodies on the plane with unicycle kinematics (eq. 33) and the observation features, the twin of
-// `src/games/mod.rs`. Needs from the composed header: BODIES and LANDMARK_SLOTS; composed after
+// `src/games/mod.rs`. Needs from the composed header: BODIES, LANDMARK_SLOTS and the codes
+// DRIVE_*, FEATURE_* and TARGET_*; composed after
 // `shaders/math.wgsl` (`sin_cos`, `polar_angle`, `PI`, `TAU`).
 
 struct Body {
@@ -9,10 +10,6 @@ struct Body {
 }
 
 // How a body is steered: kind DRIVE_*, the pursued body, the turn-rate limit.
-const DRIVE_TURN_RATE: u32 = 0u;
-const DRIVE_HEADING: u32 = 1u;
-const DRIVE_PURE_PURSUIT: u32 = 2u;
-
 struct Drive {
     kind: u32,
     subject: u32,
@@ -20,14 +17,6 @@ struct Drive {
 }
 
 // One input feature: kind FEATURE_*, measured against a body or a landmark (TARGET_*).
-const FEATURE_DX: u32 = 0u;
-const FEATURE_DY: u32 = 1u;
-const FEATURE_DISTANCE: u32 = 2u;
-const FEATURE_BEARING: u32 = 3u;
-const FEATURE_HEADING: u32 = 4u;
-const TARGET_BODY: u32 = 0u;
-const TARGET_LANDMARK: u32 = 1u;
-
 struct Feature {
     kind: u32,
     subject_kind: u32,
@@ -60,11 +49,15 @@ fn start_facing(start: vec2<f32>, spread: f32, draws: vec2<f32>, toward: Body) -
 }
 
 fn target_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {
-    if feature.subject_kind == TARGET_BODY {
-        let body = (*bodies)[feature.subject];
-        return vec2<f32>(body.x, body.y);
+    switch feature.subject_kind {
+        case TARGET_LANDMARK: {
+            return (*landmarks)[feature.subject];
+        }
+        case TARGET_BODY, default: {
+            let body = (*bodies)[feature.subject];
+            return vec2<f32>(body.x, body.y);
+        }
     }
-    return (*landmarks)[feature.subject];
 }
 
 fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> f32 {
@@ -83,7 +76,7 @@ fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>
         case FEATURE_DISTANCE: {
             return length(point - vec2<f32>(own.x, own.y));
         }
-        default: {
+        case FEATURE_BEARING, default: {
             return line_of_sight(own, point.x, point.y);
         }
     }
@@ -137,7 +130,7 @@ fn advance_bodies(
             case DRIVE_HEADING: {
                 advance_heading(&body, (*speeds)[b], (*actions)[b], dt);
             }
-            default: {
+            case DRIVE_PURE_PURSUIT, default: {
                 let pursued = (*before)[drive.subject];
                 advance_toward(&body, (*speeds)[b], pursued.x, pursued.y, dt);
             }

@@ -382,7 +382,9 @@ impl<'a, const W: usize> Batch<'a, W> {
                 &mut state.inputs,
                 &mut state.fired_next,
             );
-            let next_value = fuzzy::evaluate_critic(&state.fired_next, &state.rules);
+            // Only the critic's output is used; the actor sums of the inlined `evaluate` cost
+            // nothing measurable (facl bench, pursuit 1v1).
+            let next_value = fuzzy::evaluate(&state.fired_next, &state.rules).map(|k| k.critic);
             let (rewards, actions, learning) = (rewards[l], actions[learner.body], self.learning);
             let mut delta = [0f32; W];
             let mut steps = [Consequents::default(); W];
@@ -442,7 +444,8 @@ impl<'a, const W: usize> Batch<'a, W> {
                 games::lane_bodies(&self.bodies, lane, &mut self.one_lane);
                 t.push(self.one_lane.clone());
             }
-            if self.outcome[lane] == Outcome::Running && self.steps[lane] < run.max_steps {
+            // As the kernel: only a terminal outcome or the step cap ends an episode.
+            if !self.outcome[lane].is_terminal() && self.steps[lane] < run.max_steps {
                 continue;
             }
             self.record_episode(lane);
@@ -458,8 +461,8 @@ impl<'a, const W: usize> Batch<'a, W> {
 
     fn record_episode(&mut self, lane: usize) {
         let outcome = match self.outcome[lane] {
-            Outcome::Running => Outcome::Cap,
-            ended => ended,
+            ended if ended.is_terminal() => ended,
+            _ => Outcome::Cap,
         };
         games::lane_bodies(&self.bodies, lane, &mut self.one_lane);
         let mut distances = Vec::new();
