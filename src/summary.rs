@@ -67,7 +67,8 @@ pub fn window(results: &[TrialResult], range: Range<u32>) -> WindowStats {
 
 /// First and last `min(100, episodes / 2)` episodes, as a small text table: the rate of each
 /// outcome the game can end in, the mean steps, the mean steps per terminal outcome ("—" where
-/// no episode ended so) and the first learner's mean return.
+/// no episode ended so) and the first learner's mean return; a window no trial reached (all
+/// diverged before it) is all "—".
 pub fn table(task: &Task, results: &[TrialResult]) -> String {
     let total = task.run().episodes;
     let w = (total / 2).clamp(1, 100);
@@ -89,6 +90,19 @@ pub fn table(task: &Task, results: &[TrialResult]) -> String {
     for range in [0..w, total - w..total] {
         let s = window(results, range.clone());
         let _ = write!(out, "{:<18}", format!("{}–{}", range.start, range.end - 1));
+        if s.episodes == 0 {
+            // Every trial stopped (diverged) before these episodes: there is nothing to average.
+            for width in outcomes
+                .iter()
+                .map(|_| 8)
+                .chain([9])
+                .chain(terminal.iter().map(|_| 13))
+            {
+                let _ = write!(out, " {:>width$}", "—");
+            }
+            let _ = writeln!(out, " {:>10}", "—");
+            continue;
+        }
         for &o in outcomes {
             let _ = write!(out, " {:>8.3}", s.rate(o));
         }

@@ -19,6 +19,15 @@ pub enum Backend {
     Gpu,
 }
 
+impl std::fmt::Display for Backend {
+    /// The name the command line and `run.json` use (`cpu`, `gpu`, `auto`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use clap::ValueEnum;
+        let value = self.to_possible_value().expect("every backend has a name");
+        f.write_str(value.get_name())
+    }
+}
+
 pub struct Training {
     pub results: Vec<TrialResult>,
     /// The engine that ran: `Cpu` or `Gpu`, never `Auto`.

@@ -154,6 +154,52 @@ fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
     assert_eq!(results[1].episodes.len(), 50);
 }
 
+/// A window of episodes that no trial reached has nothing to average: the summary shows "—",
+/// not a rate of 0 and a mean of −0.
+#[test]
+fn the_summary_of_episodes_no_trial_reached_is_blank() {
+    let healthy = task("pursuit_1v1.toml", 1, 50);
+    let mut spec = healthy.spec.clone();
+    spec.learning.beta0 = Some(1e30);
+    let absurd = Task::from_spec(Path::new("x"), spec).unwrap();
+    let job = TrialJob {
+        task: &absurd,
+        trial: 0,
+        initial: None,
+        record: &[],
+    };
+    let results = cpu::run(&[job], &|_| {});
+    assert!(results[0].episodes.len() < 25, "diverged early");
+    let table = summary::table(&absurd, &results);
+    let last = table.lines().last().expect("a row per window");
+    assert!(last.starts_with("25–49"), "{table}");
+    assert_eq!(
+        last.split_whitespace().skip(1).collect::<Vec<_>>(),
+        ["—"; 7],
+        "{table}"
+    );
+    let healthy_results = cpu::run(
+        &[TrialJob {
+            task: &healthy,
+            trial: 0,
+            initial: None,
+            record: &[],
+        }],
+        &|_| {},
+    );
+    let table = summary::table(&healthy, &healthy_results);
+    let rates: Vec<f64> = table
+        .lines()
+        .last()
+        .unwrap()
+        .split_whitespace()
+        .skip(1)
+        .take(3)
+        .map(|r| r.parse().expect("a reached window has rates"))
+        .collect();
+    assert!((rates.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{table}");
+}
+
 /// A trial that diverges in a lane stops there, with its divergence reported, and its lane takes
 /// the next trial of the queue; its neighbours in the batch are not disturbed.
 #[test]

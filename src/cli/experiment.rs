@@ -117,7 +117,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         config_file: args.config.display().to_string(),
         config: &configs,
         seed: target_run.seed,
-        backend: format!("{:?}", outcome.target_backend).to_lowercase(),
+        backend: outcome.target_backend.to_string(),
         adapter: outcome.source.adapter.clone(),
         backend_note: outcome.source.note.clone(),
         crate_version: env!("CARGO_PKG_VERSION"),
@@ -125,7 +125,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         agent_steps,
         diverged: diverged.clone(),
     }
-    .save(&dir.join("run.json"))?;
+    .save(&dir.join(run_info::RUN_INFO))?;
 
     print(&format!(
         "experiment in {:.1} s ({:.2} M agent-steps/s) → {}\n\n",
@@ -242,7 +242,7 @@ fn report_markdown(
     let _ = writeln!(
         out,
         "Source `{}` → target `{}`; {} trials; {} source and {} target episodes per trial; seed {}; \
-         trained on `{:?}` in {:.1} s (source) + {:.1} s (both target conditions).\n",
+         trained on `{}` in {:.1} s (source) + {:.1} s (both target conditions).\n",
         exp.spec.experiment.source.display(),
         exp.spec.experiment.target.display(),
         run.trials,

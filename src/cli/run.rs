@@ -72,7 +72,7 @@ pub fn main(args: RunArgs) -> Result<()> {
         config_file: args.config.display().to_string(),
         config: &task.spec,
         seed: run.seed,
-        backend: format!("{:?}", training.backend).to_lowercase(),
+        backend: training.backend.to_string(),
         adapter: training.adapter.clone(),
         backend_note: training.note.clone(),
         crate_version: env!("CARGO_PKG_VERSION"),
@@ -80,10 +80,10 @@ pub fn main(args: RunArgs) -> Result<()> {
         agent_steps,
         diverged: diverged.clone(),
     }
-    .save(&dir.join("run.json"))?;
+    .save(&dir.join(run_info::RUN_INFO))?;
 
     print(&format!(
-        "{} trials × {} episodes on {:?} in {:.2} s ({:.2} M agent-steps/s) → {}\n",
+        "{} trials × {} episodes on {} in {:.2} s ({:.2} M agent-steps/s) → {}\n",
         run.trials,
         run.episodes,
         training.backend,

@@ -151,7 +151,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     let agent_steps = this.agent_steps;
     timing.save(&dir)?;
     print(&format!(
-        "{} ({} trials{}) on {:?} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
+        "{} ({} trials{}) on {} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
         sweep::plan::counted(todo.len(), "chunk"),
         todo.iter().map(|&c| plan.chunks[c].len()).sum::<usize>(),
         if source_jobs.is_empty() {
@@ -181,7 +181,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
         config_file: args.config.display().to_string(),
         config: &identity,
         seed: sweep.points[0].task.run().seed,
-        backend: format!("{ran_backend:?}").to_lowercase(),
+        backend: ran_backend.to_string(),
         adapter,
         backend_note: note,
         crate_version: env!("CARGO_PKG_VERSION"),
