@@ -1135,7 +1135,11 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
 
 #[test]
 fn bench_refuses_bad_flags_and_unwritable_outputs_before_measuring() {
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 8] = [
+        (
+            &["--frt-source", "absent.toml"],
+            "absent.toml: --frt-source: cannot read",
+        ),
         (
             &["--plot", "/nonexistent-dir/x.png"],
             "--plot: cannot write in /nonexistent-dir",

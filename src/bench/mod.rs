@@ -265,9 +265,8 @@ fn time_point(
     Ok((steps, rates))
 }
 
-/// Times FRT between the first learners of two task files.
-pub fn time_frt(source: &Path, target: &Path, naive: bool) -> Result<FrtBench> {
-    let (source, target) = (Task::load(source)?, Task::load(target)?);
+/// Times FRT between the first learners of two tasks.
+pub fn time_frt(source: &Task, target: &Task, naive: bool) -> Result<FrtBench> {
     let (s, t) = (&source.learners[0].rule_base, &target.learners[0].rule_base);
     let weights = LearnerWeights {
         critic: (0..s.rules).map(|r| r as f32).collect(),
@@ -341,6 +340,18 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         .iter()
         .map(|path| sized(path, 1, 1).map_err(|e| e.named_by(NamedBy::Arg("--tasks"))))
         .collect::<Result<Vec<_>>>()?;
+    let frt_tasks = match &options.frt {
+        Some((source, target, naive)) => {
+            let load =
+                |path: &Path, arg| Task::load(path).map_err(|e| e.named_by(NamedBy::Arg(arg)));
+            Some((
+                load(source, "--frt-source")?,
+                load(target, "--frt-target")?,
+                *naive,
+            ))
+        }
+        None => None,
+    };
     progress("measuring memory bandwidth and arithmetic rate");
     let mut machine = measure_machine();
     let mut devices = Vec::new();
@@ -453,7 +464,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             dispatch_points,
         });
     }
-    let frt = match &options.frt {
+    let frt = match &frt_tasks {
         Some((source, target, naive)) => {
             progress(if *naive {
                 "FRT pass: fast path and naive loop"

@@ -44,6 +44,15 @@ pub struct BenchArgs {
     /// Measure only the GPU paths (every usable adapter).
     #[arg(long, conflicts_with = "cpu_only")]
     pub gpu_only: bool,
+    /// The FRT pass's source task file (with `--frt-target`: the paper's 490 → 1,176,490 rules).
+    #[arg(long, default_value = "configs/pursuit_1v1.toml")]
+    pub frt_source: PathBuf,
+    /// The FRT pass's target task file.
+    #[arg(long, default_value = "configs/pursuit_1v3.toml")]
+    pub frt_target: PathBuf,
+    /// Skip the FRT pass (and with it the naive loop).
+    #[arg(long)]
+    pub skip_frt: bool,
     /// Skip the naive FRT loop (it takes seconds).
     #[arg(long)]
     pub skip_naive_frt: bool,
@@ -103,11 +112,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
             args.dispatch_steps
         },
         dispatch_trials: args.dispatch_trials,
-        frt: Some((
-            PathBuf::from("configs/pursuit_1v1.toml"),
-            PathBuf::from("configs/pursuit_1v3.toml"),
-            !args.skip_naive_frt,
-        )),
+        frt: (!args.skip_frt).then_some((args.frt_source, args.frt_target, !args.skip_naive_frt)),
     };
     let report = bench::run(&options, &|what| eprintln!("bench: {what}"))?;
     if let Some(path) = &args.plot {
