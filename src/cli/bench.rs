@@ -234,26 +234,35 @@ pub fn tables(report: &BenchReport) -> String {
                 g.roofline.compute_bound / 1e6
             );
         }
-        let _ = writeln!(
-            out,
-            "| path | trials | steps per dispatch | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"
-        );
-        let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
-        for p in task.points.iter().chain(&task.dispatch_points) {
+        // The same trials and steps can be a point of both scalings; each table says which.
+        for (caption, points) in [
+            ("against trials", &task.points),
+            ("against steps per dispatch", &task.dispatch_points),
+        ] {
+            if points.is_empty() {
+                continue;
+            }
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.1} | {:.1}% |",
-                p.path,
-                p.trials,
-                p.steps_per_dispatch.map_or("—".into(), |s| s.to_string()),
-                p.agent_steps_per_s / 1e6,
-                p.agent_steps_per_s_min / 1e6,
-                p.agent_steps_per_s_max / 1e6,
-                p.fired_rule_updates_per_s / 1e6,
-                100.0 * p.fraction_of_bound
+                "{caption}:\n\n| path | trials | steps per dispatch | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"
             );
+            let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
+            for p in points {
+                let _ = writeln!(
+                    out,
+                    "| {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.1} | {:.1}% |",
+                    p.path,
+                    p.trials,
+                    p.steps_per_dispatch.map_or("—".into(), |s| s.to_string()),
+                    p.agent_steps_per_s / 1e6,
+                    p.agent_steps_per_s_min / 1e6,
+                    p.agent_steps_per_s_max / 1e6,
+                    p.fired_rule_updates_per_s / 1e6,
+                    100.0 * p.fraction_of_bound
+                );
+            }
+            let _ = writeln!(out);
         }
-        let _ = writeln!(out);
     }
     let _ = write!(out, "{}", inputs_table(report));
     if let Some(f) = &report.frt {
