@@ -78,42 +78,41 @@ pub fn table(task: &Task, results: &[TrialResult]) -> String {
         .copied()
         .filter(|o| o.is_terminal())
         .collect();
+    // (header, width) of each column after the window's, in the order `cells` fills them.
+    let mut columns: Vec<(String, usize)> =
+        outcomes.iter().map(|o| (o.name().to_string(), 8)).collect();
+    columns.push(("steps".into(), 9));
+    columns.extend(terminal.iter().map(|o| (format!("steps/{}", o.name()), 13)));
+    columns.push(("return".into(), 10));
+    let cells = |s: &WindowStats| -> Vec<Option<String>> {
+        let mut cells: Vec<_> = outcomes
+            .iter()
+            .map(|&o| Some(format!("{:.3}", s.rate(o))))
+            .collect();
+        cells.push(Some(format!("{:.1}", s.mean_steps)));
+        cells.extend(
+            terminal
+                .iter()
+                .map(|&o| s.steps_per(o).map(|steps| format!("{steps:.1}"))),
+        );
+        cells.push(Some(format!("{:.2}", s.mean_return)));
+        cells
+    };
     let mut out = format!("{:<18}", "episodes");
-    for o in outcomes {
-        let _ = write!(out, " {:>8}", o.name());
+    for (header, width) in &columns {
+        let _ = write!(out, " {header:>width$}");
     }
-    let _ = write!(out, " {:>9}", "steps");
-    for o in &terminal {
-        let _ = write!(out, " {:>13}", format!("steps/{}", o.name()));
-    }
-    let _ = writeln!(out, " {:>10}", "return");
+    out.push('\n');
     for range in [0..w, total - w..total] {
         let s = window(results, range.clone());
         let _ = write!(out, "{:<18}", format!("{}–{}", range.start, range.end - 1));
-        if s.episodes == 0 {
-            // Every trial stopped (diverged) before these episodes: there is nothing to average.
-            for width in outcomes
-                .iter()
-                .map(|_| 8)
-                .chain([9])
-                .chain(terminal.iter().map(|_| 13))
-            {
-                let _ = write!(out, " {:>width$}", "—");
-            }
-            let _ = writeln!(out, " {:>10}", "—");
-            continue;
+        // A window every trial stopped (diverged) before has nothing to average.
+        let reached = s.episodes > 0;
+        for (cell, (_, width)) in cells(&s).iter().zip(&columns) {
+            let text = cell.as_deref().filter(|_| reached).unwrap_or("—");
+            let _ = write!(out, " {text:>width$}");
         }
-        for &o in outcomes {
-            let _ = write!(out, " {:>8.3}", s.rate(o));
-        }
-        let _ = write!(out, " {:>9.1}", s.mean_steps);
-        for &o in &terminal {
-            let _ = match s.steps_per(o) {
-                Some(steps) => write!(out, " {steps:>13.1}"),
-                None => write!(out, " {:>13}", "—"),
-            };
-        }
-        let _ = writeln!(out, " {:>10.2}", s.mean_return);
+        out.push('\n');
     }
     out
 }

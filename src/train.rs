@@ -75,7 +75,7 @@ pub fn available_memory() -> Option<u64> {
 
 /// Bytes one trial's episode records hold once it has run every episode: the record and its
 /// returns, distances and final bodies.
-pub fn trial_record_bytes(task: &Task) -> u64 {
+fn trial_record_bytes(task: &Task) -> u64 {
     let game = task.game.as_game();
     let per_episode = size_of::<EpisodeRecord>()
         + size_of::<f32>() * (task.learners.len() + game.distance_names().len())

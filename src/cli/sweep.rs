@@ -48,6 +48,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     refuse_set_of_grid_keys(&sweep, &args.train)?;
     let plan = sweep.plan()?;
     let backend = args.train.backend;
+    let gpu_options = args.train.gpu_options();
     let mine = plan.shard_chunks(args.shard);
     if let Some(s) = args.shard
         && s.count > plan.chunks.len()
@@ -74,7 +75,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     };
     sweep::open_dir(&dir, &manifest, start)?;
     eprintln!("{}", plan.describe(&sweep, args.shard));
-    if let Some(line) = device_batches(&sweep, &plan, backend, &args.train.gpu_options()) {
+    if let Some(line) = device_batches(&sweep, &plan, backend, &gpu_options) {
         eprintln!("{line}");
     }
     let done = sweep::finished_chunks(&dir, &plan);
@@ -117,7 +118,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
         plan: &plan,
         dir: &dir,
         backend,
-        gpu_options: &args.train.gpu_options(),
+        gpu_options: &gpu_options,
     };
     runner.run(&todo, &|n| bar.inc(n), &mut |run| {
         if run.stage == Stage::Target {

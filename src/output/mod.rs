@@ -17,18 +17,18 @@ use crate::error::{Error, Result};
 pub const MARKERS: [&str; 2] = [run_info::RUN_INFO, crate::sweep::MANIFEST];
 
 /// Makes `dir` ready for a run's files: created if missing; refused if it is a file, or if it
-/// holds anything and `force` is not set. `force` starts over: a directory facl wrote (it holds one of
-/// [`MARKERS`]) is emptied, so no file of an earlier run is left beside the new ones; any other
-/// non-empty directory is refused, so `--force` never deletes files facl did not write.
+/// holds anything and `force` is not set. `force` starts over: a directory facl wrote (it holds
+/// one of [`MARKERS`]) is emptied, so no file of an earlier run is left beside the new ones; any
+/// other non-empty directory is refused, so `--force` never deletes files facl did not write.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(Error::bad_input(
-            dir,
-            "--out",
-            "exists and is not a directory",
-        ));
-    }
     if dir.exists() {
+        if !dir.is_dir() {
+            return Err(Error::bad_input(
+                dir,
+                "--out",
+                "exists and is not a directory",
+            ));
+        }
         let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
         if entries.next().is_some() {
             if !force {
