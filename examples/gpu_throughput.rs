@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let jobs: Vec<TrialJob> = TrialJob::every_trial(&task);
 
     let started = Instant::now();
-    let cpu_results = cpu::run(&jobs, &|_| {});
+    let cpu_results = cpu::run(&jobs, &|_| {})?;
     let cpu_seconds = started.elapsed().as_secs_f64();
     let cpu_steps = agent_steps(&task, &cpu_results);
 

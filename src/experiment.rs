@@ -2,6 +2,7 @@
 //! trial k starts from source trial k), train the target with FRT and from scratch on the same
 //! seeds, then compute the five transfer metrics and draw the figures.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -9,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
-use crate::engine::{LearnerWeights, TrialJob, TrialResult};
+use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
@@ -100,6 +101,19 @@ pub fn transfer_plan(
 pub fn transferred(plan: &TaskPlan, source: &[LearnerWeights]) -> Result<Vec<LearnerWeights>> {
     plan.apply(source)
         .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
+}
+
+/// A target trial's start: its source trial's final weights mapped by FRT when the trial starts,
+/// so that the target's initial weights are never all held beside the trained ones.
+pub struct Transferred<'a> {
+    pub plan: &'a TaskPlan,
+    pub source: &'a [LearnerWeights],
+}
+
+impl StartWeights for Transferred<'_> {
+    fn weights(&self) -> Result<Cow<'_, [LearnerWeights]>> {
+        transferred(self.plan, self.source).map(Cow::Owned)
+    }
 }
 
 /// The transfer metrics of `target` trained with FRT and from scratch; `file` (the experiment
@@ -289,11 +303,14 @@ pub fn run_with(
         .collect();
     let source = train::train_with(&source_jobs, backend, gpu, &|n| progress("source", n))?;
 
-    let initial: Vec<Vec<LearnerWeights>> = source
+    let initial: Vec<Transferred> = source
         .results
         .iter()
-        .map(|r| transferred(&experiment.plan, &r.weights))
-        .collect::<Result<_>>()?;
+        .map(|r| Transferred {
+            plan: &experiment.plan,
+            source: &r.weights,
+        })
+        .collect();
     let record = |trial: u32| -> &[u32] {
         if trial == experiment.spec.plots.trial {
             &experiment.plot_episodes
@@ -308,7 +325,7 @@ pub fn run_with(
             jobs.push(TrialJob {
                 task: &experiment.target,
                 trial,
-                initial: (condition == Condition::Frt).then_some(weights.as_slice()),
+                initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
                 record: record(trial),
             });
         }

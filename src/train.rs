@@ -75,7 +75,7 @@ pub fn available_memory() -> Option<u64> {
 
 /// Bytes one trial's episode records hold once it has run every episode: the record and its
 /// returns, distances and final bodies.
-fn trial_record_bytes(task: &Task) -> u64 {
+pub fn trial_record_bytes(task: &Task) -> u64 {
     let game = task.game.as_game();
     let per_episode = size_of::<EpisodeRecord>()
         + size_of::<f32>() * (task.learners.len() + game.distance_names().len())
@@ -83,16 +83,111 @@ fn trial_record_bytes(task: &Task) -> u64 {
     per_episode as u64 * task.run().episodes as u64
 }
 
-/// Refuses, before allocating, a set of jobs whose weights and episode records do not fit in
-/// memory.
-fn check_memory(jobs: &[TrialJob]) -> Result<()> {
+/// The program itself, its libraries and the allocator's slack, measured as the peak resident
+/// set of a run whose weights are negligible (pursuit 1v1, 4 trials: 9 MiB on the CPU path,
+/// 120 MiB on the GPU path with lavapipe), with room to spare.
+const PROGRAM_BYTES: u64 = 48 << 20;
+const GPU_PROGRAM_BYTES: u64 = 192 << 20;
+
+/// The engine a memory estimate is for.
+#[derive(Clone, Copy, Debug)]
+pub enum EngineMemory {
+    /// The CPU path, with this many worker threads.
+    Cpu { threads: usize },
+    /// The GPU path; `host_device_bytes` is what one batch's device buffers take of host memory
+    /// (a software adapter's device memory is host memory; a GPU's is not: 0).
+    Gpu { host_device_bytes: u64 },
+}
+
+impl EngineMemory {
+    /// The CPU path on the threads of the current rayon pool.
+    pub fn cpu() -> Self {
+        Self::Cpu {
+            threads: rayon::current_num_threads(),
+        }
+    }
+
+    /// The GPU path on `gpu`: a software adapter holds a batch's weights in host memory, at
+    /// most every weight binding full.
+    pub fn gpu(gpu: &Gpu) -> Self {
+        let batch = gpu::plan::WEIGHT_BINDINGS * gpu.limits.max_storage_buffer_binding_size;
+        Self::Gpu {
+            host_device_bytes: if gpu.is_cpu() { batch } else { 0 },
+        }
+    }
+}
+
+/// The peak resident memory of training a set of jobs and writing their results: every trial's
+/// weights and episode records (held until written; files are written from them, a trial at a
+/// time), and what does not grow with the trials: the engine's working copies (a trial's start
+/// being built, a finished trial's table being handed over), staging, and the program.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MemoryNeed {
+    /// Weights and records of every job.
+    pub trials_bytes: u64,
+    /// Weights and records of the largest job.
+    pub per_trial: u64,
+    /// What does not grow with the trials.
+    pub fixed: u64,
+}
+
+impl MemoryNeed {
+    pub fn of(jobs: &[TrialJob], engine: EngineMemory) -> Self {
+        let trial = |job: &TrialJob| trial_weight_bytes(job.task) + trial_record_bytes(job.task);
+        let trials_bytes = jobs.iter().map(trial).sum();
+        let per_trial = jobs.iter().map(trial).max().unwrap_or(0);
+        let largest_weights = jobs
+            .iter()
+            .map(|job| trial_weight_bytes(job.task))
+            .max()
+            .unwrap_or(0);
+        let fixed = fixed_bytes(engine, largest_weights, jobs.len(), weight_bytes(jobs));
+        Self {
+            trials_bytes,
+            per_trial,
+            fixed,
+        }
+    }
+
+    pub fn peak(&self) -> u64 {
+        self.trials_bytes + self.fixed
+    }
+
+    /// The most trials like the largest that fit in `available` bytes.
+    pub fn trials_fitting(&self, available: u64) -> u64 {
+        available.saturating_sub(self.fixed) / self.per_trial.max(1)
+    }
+}
+
+/// The part of `MemoryNeed` that does not grow with the trials, for `jobs` jobs holding
+/// `weights` bytes of weights, the largest trial `largest_weights`.
+pub fn fixed_bytes(engine: EngineMemory, largest_weights: u64, jobs: usize, weights: u64) -> u64 {
+    match engine {
+        // Each running batch builds one trial's start (read or mapped, then laid out) or hands
+        // one finished table over at a time.
+        EngineMemory::Cpu { threads } => {
+            PROGRAM_BYTES + 2 * largest_weights * threads.min(jobs) as u64
+        }
+        EngineMemory::Gpu { host_device_bytes } => {
+            GPU_PROGRAM_BYTES
+                + 2 * gpu::WEIGHT_STAGING_BYTES
+                + 2 * largest_weights
+                + host_device_bytes.min(weights)
+        }
+    }
+}
+
+/// Refuses, before allocating, a set of jobs whose peak memory (`MemoryNeed`) exceeds the
+/// memory available.
+fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
     let (Some(first), Some(available)) = (jobs.first(), available_memory()) else {
         return Ok(());
     };
-    let weights = weight_bytes(jobs);
-    let records: u64 = jobs.iter().map(|job| trial_record_bytes(job.task)).sum();
-    if weights + records > available / 10 * 9 {
+    let need = MemoryNeed::of(jobs, engine);
+    if need.peak() > available {
         let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        let records: u64 = jobs.iter().map(|job| trial_record_bytes(job.task)).sum();
+        let weights = weight_bytes(jobs);
         return Err(Error::bad_input(
             &first.task.file,
             if records > weights {
@@ -101,13 +196,17 @@ fn check_memory(jobs: &[TrialJob]) -> Result<()> {
                 "run.trials"
             },
             format!(
-                "{} trials of {} episodes need {:.1} GiB ({:.1} GiB of weights, {:.1} GiB of episode records) but {:.1} GiB of memory is available; run fewer trials or episodes",
+                "{} trials of {} episodes need {} bytes ({:.1} GiB: {:.1} GiB of weights, {:.1} GiB of episode records, {:.1} GiB of working memory) but {} bytes ({:.1} GiB) are available; at most {} such trials fit",
                 jobs.len(),
                 first.task.run().episodes,
-                gib(weights + records),
+                need.peak(),
+                gib(need.peak()),
                 gib(weights),
                 gib(records),
-                gib(available)
+                gib(need.fixed),
+                available,
+                gib(available),
+                need.trials_fitting(available)
             ),
         ));
     }
@@ -128,16 +227,19 @@ pub fn train_with(
     gpu_options: &GpuOptions,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Training> {
-    check_memory(jobs)?;
     let start = Instant::now();
-    let on_cpu = |note: Option<String>| Training {
-        results: cpu::run(jobs, progress),
-        backend: Backend::Cpu,
-        adapter: None,
-        note,
-        wall: start.elapsed(),
+    let on_cpu = |note: Option<String>| -> Result<Training> {
+        check_memory(jobs, EngineMemory::cpu())?;
+        Ok(Training {
+            results: cpu::run(jobs, progress)?,
+            backend: Backend::Cpu,
+            adapter: None,
+            note,
+            wall: start.elapsed(),
+        })
     };
     let on_gpu = |gpu: &Gpu| -> Result<Training> {
+        check_memory(jobs, EngineMemory::gpu(gpu))?;
         let results = gpu::run_on(gpu, jobs, progress, gpu_options)?;
         Ok(Training {
             results,
@@ -148,22 +250,22 @@ pub fn train_with(
         })
     };
     match backend {
-        Backend::Cpu => Ok(on_cpu(None)),
+        Backend::Cpu => on_cpu(None),
         Backend::Gpu => on_gpu(&Gpu::open()?),
         Backend::Auto => match Gpu::open() {
             // A software adapter (lavapipe, llvmpipe) runs on the same cores, far slower.
-            Ok(gpu) if gpu.report.device_type == "Cpu" => Ok(on_cpu(Some(format!(
+            Ok(gpu) if gpu.report.device_type == "Cpu" => on_cpu(Some(format!(
                 "the only adapter is the software one `{}`; trained on the CPU path (--backend gpu uses it)",
                 gpu.report.name
-            )))),
+            ))),
             Ok(gpu) => on_gpu(&gpu).or_else(|e| {
-                Ok(on_cpu(Some(format!(
+                on_cpu(Some(format!(
                     "the GPU path failed ({e}); trained on the CPU path"
-                ))))
+                )))
             }),
-            Err(e) => Ok(on_cpu(Some(format!(
+            Err(e) => on_cpu(Some(format!(
                 "no usable GPU ({e}); trained on the CPU path"
-            )))),
+            ))),
         },
     }
 }

@@ -91,6 +91,7 @@ fn a_cpu_point_counts_the_agent_steps_it_trained() {
         // agent-step each per game step.
         let trained = common::task("territory_1v2.toml", point.trials, point.episodes, 1000);
         let steps: u64 = cpu::run(&TrialJob::every_trial(&trained), &|_| {})
+            .unwrap()
             .iter()
             .flat_map(|r| &r.episodes)
             .map(|e| 3 * e.steps as u64)

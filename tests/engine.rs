@@ -21,7 +21,7 @@ fn task(name: &str, trials: u32, episodes: u32) -> Task {
 
 fn train(task: &Task) -> Vec<TrialResult> {
     let jobs: Vec<TrialJob> = TrialJob::every_trial(task);
-    cpu::run(&jobs, &|_| {})
+    cpu::run(&jobs, &|_| {}).unwrap()
 }
 
 #[test]
@@ -48,7 +48,7 @@ fn one_facl_step_by_hand() {
             critic: k as f32, // V_t = Σ Φ_l · k
         };
     }
-    let [outputs] = fuzzy::evaluate(&fired, &rules);
+    let [outputs] = fuzzy::evaluate(&fired, std::array::from_ref(&rules));
     let expected_value: f32 = fired
         .strength
         .iter()
@@ -64,7 +64,11 @@ fn one_facl_step_by_hand() {
     let rates = episode_rates(&Hyper::default(), 0);
     let noise = 0.7;
     let before = rules.clone();
-    update(&fired, &[td_steps(&rates, delta, noise)], &mut rules);
+    update(
+        &fired,
+        &[td_steps(&rates, delta, noise)],
+        std::array::from_mut(&mut rules),
+    );
     for l in 0..rb.rules {
         let (k, k0) = (rules[l], before[l]);
         match fired.index.iter().position(|&f| f as usize == l) {
@@ -108,7 +112,7 @@ fn terminal_transitions_do_not_bootstrap_and_the_cap_does() {
             initial: Some(&initial),
             record: &[],
         };
-        let result = cpu::run(&[job], &|_| {}).remove(0);
+        let result = cpu::run(&[job], &|_| {}).unwrap().remove(0);
         let episode = &result.episodes[0];
         assert_eq!((episode.outcome, episode.steps), (outcome, 1));
         let change: f32 = result.weights[0].critic.iter().map(|c| c - 1.0).sum();
@@ -142,7 +146,7 @@ fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
             record: &[],
         },
     ];
-    let results = cpu::run(&jobs, &|_| {});
+    let results = cpu::run(&jobs, &|_| {}).unwrap();
     let d = results[0].diverged.as_ref().expect("absurd rates diverge");
     assert_eq!(d.learner, "evader");
     assert_eq!(
@@ -168,7 +172,7 @@ fn the_summary_of_episodes_no_trial_reached_is_blank() {
         initial: None,
         record: &[],
     };
-    let results = cpu::run(&[job], &|_| {});
+    let results = cpu::run(&[job], &|_| {}).unwrap();
     assert!(results[0].episodes.len() < 25, "diverged early");
     let table = summary::table(&absurd, &results);
     let last = table.lines().last().expect("a row per window");
@@ -186,7 +190,8 @@ fn the_summary_of_episodes_no_trial_reached_is_blank() {
             record: &[],
         }],
         &|_| {},
-    );
+    )
+    .unwrap();
     let table = summary::table(&healthy, &healthy_results);
     let rates: Vec<f64> = table
         .lines()
@@ -217,7 +222,7 @@ fn a_diverging_lane_leaves_its_batch_undisturbed() {
         .build()
         .unwrap();
     // Nine trials on one thread: one 8-lane batch, trial 8 waits for a lane.
-    let results = single.install(|| cpu::run(&jobs, &|_| {}));
+    let results = single.install(|| cpu::run(&jobs, &|_| {}).unwrap());
     let d = results[2]
         .diverged
         .as_ref()
@@ -228,7 +233,7 @@ fn a_diverging_lane_leaves_its_batch_undisturbed() {
         .into_iter()
         .filter(|job| job.trial != 2)
         .collect();
-    let alone = single.install(|| cpu::run(&healthy, &|_| {}));
+    let alone = single.install(|| cpu::run(&healthy, &|_| {}).unwrap());
     for (result, expected) in results.iter().filter(|r| r.trial != 2).zip(&alone) {
         assert!(result.diverged.is_none());
         assert_eq!(result, expected, "trial {}", result.trial);
@@ -265,11 +270,11 @@ fn a_trial_is_the_same_in_any_lane_and_batch() {
         .num_threads(1)
         .build()
         .unwrap();
-    let all = single.install(|| cpu::run(&jobs, &|_| {}));
-    assert_eq!(all, cpu::run(&jobs, &|_| {}));
+    let all = single.install(|| cpu::run(&jobs, &|_| {}).unwrap());
+    assert_eq!(all, cpu::run(&jobs, &|_| {}).unwrap());
     for picked in [vec![13], vec![0, 20, 7]] {
         let some: Vec<TrialJob> = picked.iter().map(|&k| jobs[k].clone()).collect();
-        let alone = single.install(|| cpu::run(&some, &|_| {}));
+        let alone = single.install(|| cpu::run(&some, &|_| {}).unwrap());
         for (result, &k) in alone.iter().zip(&picked) {
             assert_eq!(result, &all[k], "trial {k} among {picked:?}");
         }

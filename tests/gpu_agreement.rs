@@ -19,7 +19,7 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
             let task = common::task(config, 4, 3, 60);
             let record = [0, 1, 2];
             let jobs = common::jobs(&task, &record);
-            let expected = cpu::run(&jobs, &|_| {});
+            let expected = cpu::run(&jobs, &|_| {}).unwrap();
             let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
             let mut worst = 0f32;
             for (e, g) in expected.iter().zip(&got) {
@@ -102,7 +102,7 @@ fn learning_curves_agree_statistically() {
         let (trials, episodes, block) = (64, 300, 25);
         let task = common::task("pursuit_1v1.toml", trials, episodes, 100);
         let jobs = common::jobs(&task, &[]);
-        let cpu_results = cpu::run(&jobs, &|_| {});
+        let cpu_results = cpu::run(&jobs, &|_| {}).unwrap();
         let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
         let block_means = |results: &[facl::engine::TrialResult], b: usize| -> Vec<f64> {
             results
@@ -156,7 +156,7 @@ fn divergence_stops_the_trial_like_the_cpu() {
         spec.learning.beta0 = Some(1e30);
         task = facl::config::Task::from_spec(&task.file, spec).unwrap();
         let jobs = common::jobs(&task, &[]);
-        let expected = cpu::run(&jobs, &|_| {});
+        let expected = cpu::run(&jobs, &|_| {}).unwrap();
         let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
         for (e, g) in expected.iter().zip(&got) {
             assert!(e.diverged.is_some(), "the CPU run should diverge");
@@ -182,9 +182,9 @@ fn initial_weights_are_used() {
         for job in &mut jobs {
             job.initial = Some(&initial);
         }
-        let expected = cpu::run(&jobs, &|_| {});
+        let expected = cpu::run(&jobs, &|_| {}).unwrap();
         let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
-        let from_zeros = cpu::run(&common::jobs(&task, &[0]), &|_| {});
+        let from_zeros = cpu::run(&common::jobs(&task, &[0]), &|_| {}).unwrap();
         for ((e, g), z) in expected.iter().zip(&got).zip(&from_zeros) {
             let (te, tg) = (&e.trajectories[0].steps, &g.trajectories[0].steps);
             // The initial actor turns the evader at 2 rad/s: its path leaves the zero-weight one.
@@ -235,7 +235,7 @@ fn mixed_tasks_keep_their_parameters_and_order() {
             job(&high, 1),
             job(&low, 2),
         ];
-        let expected = cpu::run(&jobs, &|_| {});
+        let expected = cpu::run(&jobs, &|_| {}).unwrap();
         let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
         for (e, g) in expected.iter().zip(&got) {
             assert_eq!(e.trial, g.trial);

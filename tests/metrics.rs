@@ -24,7 +24,7 @@ fn train(task: &Task, record: &[u32]) -> Vec<TrialResult> {
         .into_iter()
         .map(|job| TrialJob { record, ..job })
         .collect();
-    cpu::run(&jobs, &|_| {})
+    cpu::run(&jobs, &|_| {}).unwrap()
 }
 
 fn close(a: f64, b: f64) -> bool {

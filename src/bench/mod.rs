@@ -249,7 +249,7 @@ fn time_point(
         let results = match (path, gpu) {
             (EnginePath::Gpu(_), Some(gpu)) => gpu::run_on(gpu, &jobs, &|_| {}, gpu_options)?,
             (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
-            (EnginePath::Cpu(_), _) => pool.install(|| cpu::run(&jobs, &|_| {})),
+            (EnginePath::Cpu(_), _) => pool.install(|| cpu::run(&jobs, &|_| {}))?,
         };
         let wall = start.elapsed().as_secs_f64();
         steps = results

@@ -11,7 +11,7 @@ use crate::engine::TrialResult;
 use crate::error::{Error, Result};
 use crate::experiment::{self, Experiment};
 use crate::metrics;
-use crate::output::{self, episodes, run_info, weights::WeightFile, write_atomic};
+use crate::output::{self, episodes, run_info, weights, write_atomic};
 use crate::report::{markdown, plots};
 use crate::summary;
 
@@ -34,8 +34,8 @@ fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<(
         results,
     };
     episodes::write(&dir.join("episodes.csv"), &[condition])?;
-    let weights = results.iter().map(|r| r.weights.clone()).collect();
-    WeightFile::from_trials(task, weights).save(&dir.join("weights.safetensors"))
+    let trials: Vec<_> = results.iter().map(|r| r.weights.as_slice()).collect();
+    weights::write(&dir.join("weights.safetensors"), task, &trials)
 }
 
 pub fn main(args: ExperimentArgs) -> Result<()> {

@@ -7,7 +7,7 @@ use clap::Args;
 use super::{OutArgs, TrainArgs, print, progress_bar};
 use crate::engine::TrialJob;
 use crate::error::{NamedBy, Result};
-use crate::output::{self, episodes, run_info, weights::WeightFile};
+use crate::output::{self, episodes, run_info, weights};
 use crate::summary;
 use crate::train;
 
@@ -31,12 +31,15 @@ pub fn main(args: RunArgs) -> Result<()> {
     // name the weights of the run being continued there.
     let initial = match &args.init {
         Some(path) => Some(
-            WeightFile::load(path)
+            weights::WeightReader::open(path)
                 .map_err(|e| e.named_by(NamedBy::Arg("--init")))?
-                .initial_for(path, &task)?,
+                .starts_for(&task)?,
         ),
         None => None,
     };
+    let rows: Vec<_> = (0..task.run().trials as usize)
+        .map(|k| initial.as_ref().map(|starts| starts.row(k)))
+        .collect();
     let dir = args.out.dir(&args.config);
     output::prepare_dir(&dir, args.out.force)?;
     let run = task.run();
@@ -44,7 +47,9 @@ pub fn main(args: RunArgs) -> Result<()> {
         .map(|trial| TrialJob {
             task: &task,
             trial,
-            initial: initial.as_ref().map(|w| w[trial as usize].as_slice()),
+            initial: rows[trial as usize]
+                .as_ref()
+                .map(|row| row as &dyn crate::engine::StartWeights),
             record: &[],
         })
         .collect();
@@ -63,8 +68,15 @@ pub fn main(args: RunArgs) -> Result<()> {
         results: &training.results,
     };
     episodes::write(&dir.join("episodes.csv"), &[condition])?;
-    let weights = training.results.iter().map(|r| r.weights.clone()).collect();
-    WeightFile::from_trials(&task, weights).save(&dir.join("weights.safetensors"))?;
+    weights::write(
+        &dir.join("weights.safetensors"),
+        &task,
+        &training
+            .results
+            .iter()
+            .map(|r| r.weights.as_slice())
+            .collect::<Vec<_>>(),
+    )?;
     let diverged = summary::diverged(None, &training.results);
     let agent_steps = training.agent_steps(&jobs);
     run_info::RunInfo {

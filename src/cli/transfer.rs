@@ -9,7 +9,7 @@ use super::print;
 use crate::config::{self, Task};
 use crate::error::{Error, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
-use crate::output::weights::WeightFile;
+use crate::output::weights::{Schema, WeightReader, WeightWriter};
 
 #[derive(Args, Debug)]
 pub struct TransferArgs {
@@ -59,7 +59,7 @@ pub fn main(args: TransferArgs) -> Result<()> {
         None => TransferSection::default(),
     };
     let source =
-        WeightFile::load(&args.source).map_err(|e| e.named_by(NamedBy::Arg("--source")))?;
+        WeightReader::open(&args.source).map_err(|e| e.named_by(NamedBy::Arg("--source")))?;
     let target = Task::load(&args.target).map_err(|e| e.named_by(NamedBy::Arg("--target")))?;
     let source_bases: Vec<(String, _)> = source
         .schema
@@ -79,16 +79,20 @@ pub fn main(args: TransferArgs) -> Result<()> {
     let options_file = args.options.as_ref().unwrap_or(&args.target);
     let plan = TaskPlan::new(&sources, &targets, &section)
         .map_err(|e| Error::bad_input(options_file, format!("transfer.{}", e.key), e.message))?;
+    // A trial at a time: read its source rows, map them, write the target's rows.
     let started = Instant::now();
-    let mapped = source
-        .per_trial
-        .iter()
-        .map(|trial| plan.apply(trial))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Error::bad_input(&args.source, e.key, e.message))?;
+    let trials = source.schema.trials;
+    let every: Vec<usize> = (0..source.schema.learners.len()).collect();
+    let (schema, order) = Schema::of(&target, trials);
+    let writer = WeightWriter::create(&args.out, &schema, order)?;
+    for t in 0..trials {
+        let mapped = plan
+            .apply(&source.read_trial(t, &every)?)
+            .map_err(|e| Error::bad_input(&args.source, e.key, e.message))?;
+        writer.write_trial(t, &mapped)?;
+    }
+    writer.commit()?;
     let elapsed = started.elapsed();
-    let trials = mapped.len();
-    WeightFile::from_trials(&target, mapped).save(&args.out)?;
     let mut lines = format!(
         "FRT of {trials} trials in {:.3} s → {}\n",
         elapsed.as_secs_f64(),

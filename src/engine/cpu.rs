@@ -15,6 +15,7 @@ use rayon::prelude::*;
 
 use super::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::config::Task;
+use crate::error::{Error, Result};
 use crate::facl::{self, Rates};
 use crate::fuzzy::{self, Consequents, FiredRules};
 use crate::games::{self, Body, BodyLanes, Game, Outcome};
@@ -25,8 +26,8 @@ use crate::noise;
 pub const LANES: usize = 8;
 
 /// Runs every job; `progress(episodes)` is called as episodes finish, from any thread. Results
-/// come back in the order of `jobs`.
-pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Vec<TrialResult> {
+/// come back in the order of `jobs`. Fails only where a job's starting weights cannot be had.
+pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<TrialResult>> {
     let threads = rayon::current_num_threads();
     let queues = task_queues(jobs);
     // As many batches per task as there are threads, each with an equal share of the lanes, so
@@ -39,17 +40,18 @@ pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Vec<TrialResul
             std::iter::repeat_n((queue, width), count)
         })
         .collect();
-    let mut results: Vec<(usize, TrialResult)> = batches
+    let batches: Vec<Vec<(usize, TrialResult)>> = batches
         .into_par_iter()
-        .flat_map_iter(|(queue, width)| match width {
+        .map(|(queue, width)| match width {
             1 => Batch::<1>::new(jobs, queue).run(progress),
             2 => Batch::<2>::new(jobs, queue).run(progress),
             4 => Batch::<4>::new(jobs, queue).run(progress),
             _ => Batch::<LANES>::new(jobs, queue).run(progress),
         })
-        .collect();
+        .collect::<Result<_>>()?;
+    let mut results: Vec<(usize, TrialResult)> = batches.into_iter().flatten().collect();
     results.sort_unstable_by_key(|&(job, _)| job);
-    results.into_iter().map(|(_, result)| result).collect()
+    Ok(results.into_iter().map(|(_, result)| result).collect())
 }
 
 /// The lane count (1, 2, 4 or `LANES`) of a batch that runs `trials` trials: the one that takes
@@ -97,11 +99,12 @@ fn task_queues<'a>(jobs: &[TrialJob<'a>]) -> Vec<TaskQueue<'a>> {
     queues
 }
 
-/// Per-learner working state of a batch, lane-minor (`[k·W + lane]`). `rules` holds the
-/// lanes' (actor, critic) tables one after another (`fuzzy::lane_rules`), the layout of the GPU
-/// kernel's weight slots within a trial.
+/// Per-learner working state of a batch, lane-minor (`[k·W + lane]`). `tables[lane]` is the
+/// (actor, critic) table of the lane's trial, the layout of the GPU kernel's weight slots within
+/// a trial: a trial's table is its own allocation, handed to its result when the trial ends, so
+/// that the engine never holds a trial's weights twice.
 struct LearnerLanes<const W: usize> {
-    rules: Vec<Consequents>,
+    tables: [Vec<Consequents>; W],
     inputs: Vec<f32>,
     fired: FiredRules<W>,
     fired_next: FiredRules<W>,
@@ -152,6 +155,8 @@ struct Batch<'a, const W: usize> {
     /// One lane's bodies: its start, a trajectory point, its final state.
     one_lane: Vec<Body>,
     results: Vec<(usize, TrialResult)>,
+    /// Why a trial could not start; the batch stops.
+    error: Option<Error>,
 }
 
 impl<'a, const W: usize> Batch<'a, W> {
@@ -162,7 +167,7 @@ impl<'a, const W: usize> Batch<'a, W> {
             .learners
             .iter()
             .map(|learner| LearnerLanes {
-                rules: vec![Consequents::default(); W * learner.rule_base.rules],
+                tables: std::array::from_fn(|_| Vec::new()),
                 inputs: vec![0.0; W * learner.features.len()],
                 fired: FiredRules::for_lanes(&learner.rule_base),
                 fired_next: FiredRules::for_lanes(&learner.rule_base),
@@ -196,23 +201,31 @@ impl<'a, const W: usize> Batch<'a, W> {
             lane_rewards: vec![0.0; task.learners.len()],
             one_lane: vec![Body::default(); body_count],
             results: Vec::new(),
+            error: None,
         }
     }
 
     /// Steps the trials of the queue until the queue is empty and every lane has finished; the
     /// results with their job indices.
-    fn run(mut self, progress: &(dyn Fn(u64) + Sync)) -> Vec<(usize, TrialResult)> {
+    fn run(mut self, progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<(usize, TrialResult)>> {
         for lane in 0..W {
             self.load(lane);
         }
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        let stepped = std::arch::is_x86_feature_detected!("avx2") && {
             // SAFETY: the CPU has AVX2, checked just above.
             unsafe { self.step_all_avx2(progress) };
-            return self.results;
+            true
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let stepped = false;
+        if !stepped {
+            self.step_all(progress);
         }
-        self.step_all(progress);
-        self.results
+        match self.error {
+            Some(error) => Err(error),
+            None => Ok(self.results),
+        }
     }
 
     /// `step_all` compiled for AVX2: every lane loop becomes one 8-wide instruction, not two
@@ -240,20 +253,33 @@ impl<'a, const W: usize> Batch<'a, W> {
         }
     }
 
-    /// Loads the next trial of the queue into `lane`, or leaves the lane idle.
+    /// Loads the next trial of the queue into `lane`, or leaves the lane idle; a trial whose
+    /// starting weights cannot be had stops the batch.
     fn load(&mut self, lane: usize) {
-        let Some(job) = self.queue.take() else {
+        let next = self.queue.take().filter(|_| self.error.is_none());
+        let tables = match next.map(|job| self.start_tables(job)) {
+            Some(Ok(tables)) => tables,
+            failed => {
+                if let Some(Err(error)) = failed {
+                    self.error = Some(error);
+                    self.learning = [false; W];
+                }
+                // An idle lane still steps in lockstep, on zeros the allocator has not touched.
+                self.task
+                    .learners
+                    .iter()
+                    .map(|l| bytemuck::zeroed_vec(l.rule_base.rules))
+                    .collect()
+            }
+        };
+        for (state, table) in self.learners.iter_mut().zip(tables) {
+            state.tables[lane] = table;
+        }
+        let Some(job) = next.filter(|_| self.error.is_none()) else {
             self.learning[lane] = false;
             return;
         };
         let trial = &self.jobs[job];
-        for (l, state) in self.learners.iter_mut().enumerate() {
-            let rules = fuzzy::lane_rules_mut::<W>(&mut state.rules, lane);
-            match trial.initial {
-                Some(initial) => rules.copy_from_slice(&initial[l].consequents()),
-                None => rules.fill(Consequents::default()),
-            }
-        }
         self.slots[lane] = Some(Slot {
             job,
             trial,
@@ -314,7 +340,7 @@ impl<'a, const W: usize> Batch<'a, W> {
     fn act(&mut self) {
         let (actions, _) = self.actions.as_chunks_mut::<W>();
         for (state, learner) in self.learners.iter_mut().zip(&self.task.learners) {
-            let outputs = fuzzy::evaluate(&state.fired, &state.rules);
+            let outputs = fuzzy::evaluate(&state.fired, &state.tables);
             let draws = exploration(
                 self.key,
                 &self.trial,
@@ -384,7 +410,7 @@ impl<'a, const W: usize> Batch<'a, W> {
             );
             // Only the critic's output is used; the actor sums of the inlined `evaluate` cost
             // nothing measurable (facl bench, pursuit 1v1).
-            let next_value = fuzzy::evaluate(&state.fired_next, &state.rules).map(|k| k.critic);
+            let next_value = fuzzy::evaluate(&state.fired_next, &state.tables).map(|k| k.critic);
             let (rewards, actions, learning) = (rewards[l], actions[learner.body], self.learning);
             let mut delta = [0f32; W];
             let mut steps = [Consequents::default(); W];
@@ -407,7 +433,7 @@ impl<'a, const W: usize> Batch<'a, W> {
                 episode_return[lane] += rewards[lane];
             }
             state.episode_return = episode_return;
-            facl::update(&state.fired, &steps, &mut state.rules);
+            facl::update(&state.fired, &steps, &mut state.tables);
             std::mem::swap(&mut state.fired, &mut state.fired_next);
             for lane in 0..W {
                 let finite = delta[lane].is_finite()
@@ -491,15 +517,32 @@ impl<'a, const W: usize> Batch<'a, W> {
         }
     }
 
-    /// Hands in the lane's result and loads the next trial into it.
+    /// Every learner's starting table of job `job`: its start weights, or zeros (Algorithm 1).
+    fn start_tables(&self, job: usize) -> Result<Vec<Vec<Consequents>>> {
+        let task = self.task;
+        let Some(initial) = self.jobs[job].initial else {
+            return Ok(task
+                .learners
+                .iter()
+                .map(|l| bytemuck::zeroed_vec(l.rule_base.rules))
+                .collect());
+        };
+        Ok(initial
+            .weights()?
+            .iter()
+            .map(LearnerWeights::consequents)
+            .collect())
+    }
+
+    /// Hands in the lane's result (its tables, moved, not copied) and loads the next trial.
     fn finish(&mut self, lane: usize) {
         let slot = self.slots[lane]
             .take()
             .expect("a finishing lane has a trial");
         let weights = self
             .learners
-            .iter()
-            .map(|s| LearnerWeights::from_consequents(fuzzy::lane_rules::<W>(&s.rules, lane)))
+            .iter_mut()
+            .map(|s| LearnerWeights::from_consequents(&std::mem::take(&mut s.tables[lane])))
             .collect();
         self.results.push((
             slot.job,

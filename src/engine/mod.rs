@@ -4,7 +4,10 @@
 pub mod cpu;
 pub mod gpu;
 
+use std::borrow::Cow;
+
 use crate::config::Task;
+use crate::error::Result;
 use crate::fuzzy::Consequents;
 use crate::games::{Body, Outcome};
 
@@ -40,14 +43,34 @@ impl LearnerWeights {
     }
 }
 
+/// Where a trial's starting weights come from. Engines ask when the trial starts, so that a run
+/// never holds every trial's starting weights beside the weights being trained: a row of a weight
+/// file is read, or an FRT mapping computed, one trial at a time.
+pub trait StartWeights: Sync {
+    /// The trial's starting weights, one per learner in the task's learner order.
+    fn weights(&self) -> Result<Cow<'_, [LearnerWeights]>>;
+}
+
+impl StartWeights for Vec<LearnerWeights> {
+    fn weights(&self) -> Result<Cow<'_, [LearnerWeights]>> {
+        Ok(Cow::Borrowed(self))
+    }
+}
+
+impl<const N: usize> StartWeights for [LearnerWeights; N] {
+    fn weights(&self) -> Result<Cow<'_, [LearnerWeights]>> {
+        Ok(Cow::Borrowed(self))
+    }
+}
+
 /// One trial to train: `trial` keys the random stream (with the task's seed), so two jobs with the
 /// same task and trial index see the same starts and exploration noise.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct TrialJob<'a> {
     pub task: &'a Task,
     pub trial: u32,
     /// Initial weights per learner (FRT or a file); zeros (Algorithm 1) when `None`.
-    pub initial: Option<&'a [LearnerWeights]>,
+    pub initial: Option<&'a dyn StartWeights>,
     /// Episodes whose trajectories are recorded.
     pub record: &'a [u32],
 }

@@ -2,23 +2,38 @@
 //! `[trials, rules]`, rows in trial order. The metadata key `schema` holds the rule-base schema
 //! as JSON (game, trials, and per learner its inputs with MF counts and ranges, strides, rule
 //! count), so FRT, resuming and Python (`safetensors.numpy.load_file`) can read it.
+//!
+//! Files are written and read a trial at a time, never whole in memory: `WeightWriter` puts the
+//! header that `safetensors::serialize` makes first, then each trial's rows at their offsets in
+//! the tensors (so the bytes are those of serialising everything at once), and `WeightReader`
+//! checks the header and schema, then reads the rows of one trial when asked.
 
+use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
-use std::path::Path;
+use std::fs::File;
+use std::os::unix::fs::FileExt;
+use std::path::{Path, PathBuf};
 
-use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use safetensors::tensor::Metadata;
+use safetensors::{Dtype, View};
 use serde::{Deserialize, Serialize};
 
-use super::write_atomic;
+use super::AtomicFile;
 use crate::config::{self, InputSection, Task};
-use crate::engine::LearnerWeights;
+use crate::engine::{LearnerWeights, StartWeights};
 use crate::error::{Error, Result};
 use crate::fuzzy::{InputGrid, RuleBase};
+
+// safetensors stores little-endian values; rows go to and from the file as they lie in memory.
+const _: () = assert!(cfg!(target_endian = "little"));
 
 pub const FORMAT: &str = "facl-weights/1";
 /// The conventions a reader needs to interpret rule indices and inputs.
 pub const CONVENTIONS: &str = "rules are row-major over the inputs (last input fastest): index = sum(mf_index[i] * strides[i]); \
 dx = x_other - x_self, dy = y_other - y_self; angles in radians w.r.t. the x-axis";
+
+/// The largest header safetensors reads (its `MAX_HEADER_SIZE`).
+const MAX_HEADER_BYTES: u64 = 100_000_000;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -54,19 +69,11 @@ pub struct Schema {
     pub learners: BTreeMap<String, LearnerSchema>,
 }
 
-/// Weights of every trial of every learner, with their schema.
-#[derive(Clone, Debug, PartialEq)]
-pub struct WeightFile {
-    pub schema: Schema,
-    /// `per_trial[t][l]`: trial `t`, learner `l` in the order of `schema.learners`.
-    pub per_trial: Vec<Vec<LearnerWeights>>,
-}
-
-impl WeightFile {
-    /// The weights of `trials` (each holding one `LearnerWeights` per learner of `task`, in the
-    /// task's learner order).
-    pub fn from_trials(task: &Task, trials: Vec<Vec<LearnerWeights>>) -> Self {
-        let learners = task
+impl Schema {
+    /// The schema of `trials` trials of `task`, and for each of its learners (in name order)
+    /// where that learner is in the task's learner order.
+    pub fn of(task: &Task, trials: usize) -> (Self, Vec<usize>) {
+        let learners: BTreeMap<String, LearnerSchema> = task
             .learners
             .iter()
             .map(|l| {
@@ -80,61 +87,37 @@ impl WeightFile {
                     },
                 )
             })
-            .collect::<BTreeMap<_, _>>();
-        // Reorder each trial's learners into the schema's (name) order.
-        let order: Vec<usize> = learners
+            .collect();
+        let order = learners
             .keys()
             .map(|name| {
                 task.learners
                     .iter()
                     .position(|l| &l.name == name)
-                    .expect("learner")
+                    .expect("the schema's learners are the task's")
             })
             .collect();
-        let per_trial = trials
-            .into_iter()
-            .map(|w| order.iter().map(|&l| w[l].clone()).collect())
-            .collect::<Vec<_>>();
-        Self {
-            schema: Schema {
-                format: FORMAT.into(),
-                conventions: CONVENTIONS.into(),
-                game: task.game.kind().into(),
-                trials: per_trial.len(),
-                learners,
-            },
-            per_trial,
-        }
+        let schema = Self {
+            format: FORMAT.into(),
+            conventions: CONVENTIONS.into(),
+            game: task.game.kind().into(),
+            trials,
+            learners,
+        };
+        (schema, order)
     }
 
-    /// Index of a learner in `schema.learners` order.
+    /// Index of a learner in `learners` order.
     pub fn learner_index(&self, name: &str) -> Option<usize> {
-        self.schema.learners.keys().position(|n| n == name)
+        self.learners.keys().position(|n| n == name)
     }
 
-    /// The weights of each of `task`'s trials, in the task's learner order, for starting a run
-    /// from this file (`path` names it in errors). Every learner must match by name and schema.
-    pub fn initial_for(&self, path: &Path, task: &Task) -> Result<Vec<Vec<LearnerWeights>>> {
-        let trials = task.run().trials as usize;
-        if self.per_trial.len() < trials {
-            return Err(Error::bad_input(
-                path,
-                "schema.trials",
-                format!(
-                    "holds {} trials; the run needs {trials}",
-                    self.per_trial.len()
-                ),
-            ));
-        }
-        let columns = self.columns_for(path, task)?;
-        Ok(self.per_trial[..trials]
-            .iter()
-            .map(|trial| columns.iter().map(|&l| trial[l].clone()).collect())
-            .collect())
+    pub fn learner_names(&self) -> String {
+        self.learners.keys().cloned().collect::<Vec<_>>().join(", ")
     }
 
-    /// Where each of `task`'s learners is in this file's learner order (`path` names the file in
-    /// errors). Every learner must match by name and schema.
+    /// Where each of `task`'s learners is in this schema's learner order (`path` names the file
+    /// in errors). Every learner must match by name and inputs.
     pub fn columns_for(&self, path: &Path, task: &Task) -> Result<Vec<usize>> {
         let mut columns = Vec::new();
         for learner in &task.learners {
@@ -149,7 +132,7 @@ impl WeightFile {
                     ),
                 ));
             };
-            let ours = &self.schema.learners[&learner.name].inputs;
+            let ours = &self.learners[&learner.name].inputs;
             if ours != &task.spec.learners[&learner.name].inputs {
                 return Err(Error::bad_input(
                     path,
@@ -166,56 +149,170 @@ impl WeightFile {
         Ok(columns)
     }
 
-    pub fn learner_names(&self) -> String {
-        self.schema
-            .learners
-            .keys()
-            .cloned()
-            .collect::<Vec<_>>()
-            .join(", ")
+    /// Bytes of the file that holds this schema's weights, header included.
+    pub fn file_bytes(&self) -> Result<u64> {
+        Ok(header(self)?.len() as u64 + self.data_bytes())
     }
 
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut buffers = Vec::new();
-        for (l, (name, learner)) in self.schema.learners.iter().enumerate() {
-            for (part, pick) in [("actor", 0), ("critic", 1)] {
-                let mut bytes = Vec::with_capacity(self.per_trial.len() * learner.rules * 4);
-                for trial in &self.per_trial {
-                    let values = if pick == 0 {
-                        &trial[l].actor
-                    } else {
-                        &trial[l].critic
-                    };
-                    bytes.extend_from_slice(bytemuck::cast_slice(values));
-                }
-                buffers.push((
-                    format!("{name}.{part}"),
-                    vec![self.per_trial.len(), learner.rules],
-                    bytes,
-                ));
-            }
-        }
-        let views = buffers
-            .iter()
-            .map(|(name, shape, bytes)| {
-                TensorView::new(Dtype::F32, shape.clone(), bytes).map(|v| (name.clone(), v))
+    fn data_bytes(&self) -> u64 {
+        self.learners
+            .values()
+            .map(|l| 8 * (self.trials * l.rules) as u64)
+            .sum()
+    }
+}
+
+/// A tensor known by its dtype and shape only: `safetensors::serialize` of these gives the header
+/// (its length word included) that the tensors' bytes follow.
+struct Layout {
+    shape: Vec<usize>,
+}
+
+impl View for &Layout {
+    fn dtype(&self) -> Dtype {
+        Dtype::F32
+    }
+    fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+    fn data(&self) -> Cow<'_, [u8]> {
+        Cow::Borrowed(&[])
+    }
+    fn data_len(&self) -> usize {
+        4 * self.shape.iter().product::<usize>()
+    }
+}
+
+/// The file's first bytes for `schema`: the header length and the header, as safetensors
+/// writes them.
+fn header(schema: &Schema) -> Result<Vec<u8>> {
+    let layouts: Vec<(String, Layout)> = schema
+        .learners
+        .iter()
+        .flat_map(|(name, learner)| {
+            ["actor", "critic"].map(|part| {
+                let shape = vec![schema.trials, learner.rules];
+                (format!("{name}.{part}"), Layout { shape })
             })
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| Error::Run(format!("{}: {e}", path.display())))?;
-        let schema = serde_json::to_string(&self.schema).map_err(|e| Error::Run(e.to_string()))?;
-        let metadata = HashMap::from([("schema".to_string(), schema)]);
-        let bytes = safetensors::serialize(views, Some(metadata))
-            .map_err(|e| Error::Run(format!("{}: {e}", path.display())))?;
-        write_atomic(path, |out| out.write_all(&bytes))
+        })
+        .collect();
+    let json = serde_json::to_string(schema).map_err(|e| Error::Run(e.to_string()))?;
+    let metadata = HashMap::from([("schema".to_string(), json)]);
+    safetensors::serialize(layouts.iter().map(|(n, l)| (n, l)), Some(metadata))
+        .map_err(|e| Error::Run(format!("weight file header: {e}")))
+}
+
+/// Byte offsets in the file of each learner's (actor, critic) tensor, in schema order.
+fn tensor_offsets(schema: &Schema, metadata: &Metadata, data_start: u64) -> Vec<[u64; 2]> {
+    schema
+        .learners
+        .keys()
+        .map(|name| {
+            ["actor", "critic"].map(|part| {
+                let info = metadata
+                    .info(&format!("{name}.{part}"))
+                    .expect("checked against the schema");
+                data_start + info.data_offsets.0 as u64
+            })
+        })
+        .collect()
+}
+
+/// Writes a weight file a trial at a time, in any trial order; `commit` puts it in place.
+pub struct WeightWriter {
+    file: AtomicFile,
+    /// Per schema learner: its rule count and its tensors' byte offsets.
+    learners: Vec<(usize, [u64; 2])>,
+    /// For each schema learner, its index in the weights given to `write_trial`.
+    order: Vec<usize>,
+}
+
+impl WeightWriter {
+    /// A file for `schema`; `write_trial` takes each trial's weights with schema learner `s` at
+    /// `order[s]`.
+    pub fn create(path: &Path, schema: &Schema, order: Vec<usize>) -> Result<Self> {
+        let header = header(schema)?;
+        let metadata: Metadata = serde_json::from_slice(&header[8..])
+            .map_err(|e| Error::Run(format!("weight file header: {e}")))?;
+        let file = AtomicFile::create(path)?;
+        let io = |e| Error::io(path, e);
+        let total = header.len() as u64 + schema.data_bytes();
+        file.file().set_len(total).map_err(io)?;
+        file.file().write_all_at(&header, 0).map_err(io)?;
+        let offsets = tensor_offsets(schema, &metadata, header.len() as u64);
+        let learners = schema.learners.values().map(|l| l.rules).zip(offsets);
+        Ok(Self {
+            file,
+            learners: learners.collect(),
+            order,
+        })
     }
 
-    /// Reads and checks a weight file: schema present and consistent, every tensor f32 with
-    /// shape `[trials, rules]`. The file's size bounds every allocation.
-    pub fn load(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    /// Writes trial `t`'s rows.
+    pub fn write_trial(&self, t: usize, weights: &[LearnerWeights]) -> Result<()> {
+        for (&(rules, [actor_at, critic_at]), &l) in self.learners.iter().zip(&self.order) {
+            let row = 4 * (t * rules) as u64;
+            let file = self.file.file();
+            let weights = &weights[l];
+            file.write_all_at(bytemuck::cast_slice(&weights.actor), actor_at + row)
+                .and_then(|()| {
+                    file.write_all_at(bytemuck::cast_slice(&weights.critic), critic_at + row)
+                })
+                .map_err(|e| Error::io(self.file.path(), e))?;
+        }
+        Ok(())
+    }
+
+    pub fn commit(self) -> Result<()> {
+        self.file.commit()
+    }
+}
+
+/// Writes the final weights of a run's trials (`trials[k]` in `task`'s learner order) to `path`.
+pub fn write(path: &Path, task: &Task, trials: &[&[LearnerWeights]]) -> Result<()> {
+    let (schema, order) = Schema::of(task, trials.len());
+    let writer = WeightWriter::create(path, &schema, order)?;
+    for (t, weights) in trials.iter().enumerate() {
+        writer.write_trial(t, weights)?;
+    }
+    writer.commit()
+}
+
+/// A weight file opened for reading: header, schema and every tensor's dtype and shape checked;
+/// a trial's rows are read when asked. The file's size bounds every allocation.
+pub struct WeightReader {
+    path: PathBuf,
+    file: File,
+    pub schema: Schema,
+    /// Per schema learner: its tensors' (actor, critic) byte offsets.
+    tensors: Vec<[u64; 2]>,
+}
+
+impl WeightReader {
+    pub fn open(path: &Path) -> Result<Self> {
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
         let bad = |key: &str, message: String| Error::bad_input(path, key, message);
-        let (_, metadata) = SafeTensors::read_metadata(&bytes)
-            .map_err(|e| bad("(file)", format!("not a readable safetensors file: {e}")))?;
+        let unreadable =
+            |why: String| bad("(file)", format!("not a readable safetensors file: {why}"));
+        let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        let mut length = [0u8; 8];
+        read_at(&file, &mut length, 0).map_err(|_| unreadable("no header length".into()))?;
+        let header_len = u64::from_le_bytes(length);
+        if header_len > MAX_HEADER_BYTES || 8 + header_len > file_len {
+            return Err(unreadable(format!(
+                "a header of {header_len} bytes in a file of {file_len}"
+            )));
+        }
+        let mut header = vec![0u8; header_len as usize];
+        read_at(&file, &mut header, 8).map_err(|e| Error::io(path, e))?;
+        let metadata: Metadata =
+            serde_json::from_slice(&header).map_err(|e| unreadable(e.to_string()))?;
+        if 8 + header_len + metadata.data_len() as u64 != file_len {
+            return Err(unreadable(format!(
+                "its tensors end at byte {} of a file of {file_len}",
+                8 + header_len + metadata.data_len() as u64
+            )));
+        }
         let schema_json = metadata
             .metadata()
             .as_ref()
@@ -247,54 +344,172 @@ impl WeightFile {
                     "rule count or strides disagree with the inputs' MF counts".into(),
                 ));
             }
-        }
-        let tensors = SafeTensors::deserialize(&bytes)
-            .map_err(|e| bad("(file)", format!("not a readable safetensors file: {e}")))?;
-        // Every tensor is checked against the schema before anything is allocated: safetensors has
-        // checked that each tensor's bytes lie in the file, so `trials` is bounded by its size.
-        let mut views = Vec::new();
-        for (name, learner) in &schema.learners {
             for part in ["actor", "critic"] {
                 let key = format!("{name}.{part}");
-                let view = tensors
-                    .tensor(&key)
-                    .map_err(|_| bad(&key, "tensor missing".into()))?;
-                if view.dtype() != Dtype::F32 {
+                let info = metadata
+                    .info(&key)
+                    .ok_or_else(|| bad(&key, "tensor missing".into()))?;
+                if info.dtype != Dtype::F32 {
                     return Err(bad(
                         &key,
-                        format!("dtype must be F32, got {:?}", view.dtype()),
+                        format!("dtype must be F32, got {:?}", info.dtype),
                     ));
                 }
-                if view.shape() != [schema.trials, learner.rules] {
+                if info.shape != [schema.trials, learner.rules] {
                     return Err(bad(
                         &key,
                         format!(
                             "shape must be [{}, {}] (trials, rules), got {:?}",
-                            schema.trials,
-                            learner.rules,
-                            view.shape()
+                            schema.trials, learner.rules, info.shape
                         ),
                     ));
                 }
-                views.push(view);
             }
         }
-        let floats = |data: &[u8]| -> Vec<f32> {
-            data.chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect()
-        };
-        let mut per_trial = vec![Vec::with_capacity(schema.learners.len()); schema.trials];
-        for (learner, pair) in schema.learners.values().zip(views.chunks_exact(2)) {
-            let (actor, critic) = (floats(pair[0].data()), floats(pair[1].data()));
-            for (t, trial) in per_trial.iter_mut().enumerate() {
-                let rows = t * learner.rules..(t + 1) * learner.rules;
-                trial.push(LearnerWeights {
-                    critic: critic[rows.clone()].to_vec(),
-                    actor: actor[rows].to_vec(),
-                });
-            }
+        let tensors = tensor_offsets(&schema, &metadata, 8 + header_len);
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+            schema,
+            tensors,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Schema learner `s`'s weights in trial `t`.
+    pub fn read(&self, t: usize, s: usize) -> Result<LearnerWeights> {
+        let rules = self
+            .schema
+            .learners
+            .values()
+            .nth(s)
+            .expect("a schema learner")
+            .rules;
+        let row = 4 * (t * rules) as u64;
+        let [actor_at, critic_at] = self.tensors[s];
+        let mut weights = LearnerWeights::zeros(rules);
+        read_at(
+            &self.file,
+            bytemuck::cast_slice_mut(&mut weights.actor),
+            actor_at + row,
+        )
+        .and_then(|()| {
+            read_at(
+                &self.file,
+                bytemuck::cast_slice_mut(&mut weights.critic),
+                critic_at + row,
+            )
+        })
+        .map_err(|e| Error::io(&self.path, e))?;
+        Ok(weights)
+    }
+
+    /// Trial `t`'s weights of the learners at `columns` (schema indices), in that order.
+    pub fn read_trial(&self, t: usize, columns: &[usize]) -> Result<Vec<LearnerWeights>> {
+        columns.iter().map(|&s| self.read(t, s)).collect()
+    }
+
+    /// The rows that start each of `task`'s trials (trial k from row k), for `--init`.
+    pub fn starts_for(self, task: &Task) -> Result<FileStarts> {
+        let trials = task.run().trials as usize;
+        if self.schema.trials < trials {
+            return Err(Error::bad_input(
+                &self.path,
+                "schema.trials",
+                format!(
+                    "holds {} trials; the run needs {trials}",
+                    self.schema.trials
+                ),
+            ));
         }
-        Ok(Self { schema, per_trial })
+        let columns = self.schema.columns_for(&self.path, task)?;
+        Ok(FileStarts {
+            reader: self,
+            columns,
+        })
+    }
+}
+
+/// `read_exact_at`, for the whole buffer from `offset`.
+fn read_at(file: &File, buffer: &mut [u8], offset: u64) -> std::io::Result<()> {
+    file.read_exact_at(buffer, offset)
+}
+
+/// Starting weights read from a weight file, a trial at a time, in a task's learner order.
+pub struct FileStarts {
+    reader: WeightReader,
+    columns: Vec<usize>,
+}
+
+impl FileStarts {
+    /// The start of the run's trial `row`.
+    pub fn row(&self, row: usize) -> FileRow<'_> {
+        FileRow { starts: self, row }
+    }
+}
+
+/// One trial's starting weights in a weight file.
+pub struct FileRow<'a> {
+    starts: &'a FileStarts,
+    row: usize,
+}
+
+impl StartWeights for FileRow<'_> {
+    fn weights(&self) -> Result<Cow<'_, [LearnerWeights]>> {
+        let starts = self.starts;
+        Ok(Cow::Owned(
+            starts.reader.read_trial(self.row, &starts.columns)?,
+        ))
+    }
+}
+
+/// Weights of every trial of every learner, with their schema, all in memory: for small files
+/// (tests, inspection); runs write and read a trial at a time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WeightFile {
+    pub schema: Schema,
+    /// `per_trial[t][l]`: trial `t`, learner `l` in the order of `schema.learners`.
+    pub per_trial: Vec<Vec<LearnerWeights>>,
+}
+
+impl WeightFile {
+    /// The weights of `trials` (each holding one `LearnerWeights` per learner of `task`, in the
+    /// task's learner order).
+    pub fn from_trials(task: &Task, trials: Vec<Vec<LearnerWeights>>) -> Self {
+        let (schema, order) = Schema::of(task, trials.len());
+        let per_trial = trials
+            .into_iter()
+            .map(|w| order.iter().map(|&l| w[l].clone()).collect())
+            .collect();
+        Self { schema, per_trial }
+    }
+
+    /// Index of a learner in `schema.learners` order.
+    pub fn learner_index(&self, name: &str) -> Option<usize> {
+        self.schema.learner_index(name)
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let identity = (0..self.schema.learners.len()).collect();
+        let writer = WeightWriter::create(path, &self.schema, identity)?;
+        for (t, weights) in self.per_trial.iter().enumerate() {
+            writer.write_trial(t, weights)?;
+        }
+        writer.commit()
+    }
+
+    pub fn load(path: &Path) -> Result<Self> {
+        let reader = WeightReader::open(path)?;
+        let every: Vec<usize> = (0..reader.schema.learners.len()).collect();
+        let per_trial = (0..reader.schema.trials)
+            .map(|t| reader.read_trial(t, &every))
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            schema: reader.schema,
+            per_trial,
+        })
     }
 }

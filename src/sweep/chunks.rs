@@ -8,12 +8,12 @@ use super::grid::{describe_point, value_text};
 use super::plan::Plan;
 use super::{CHUNKS, Sweep};
 use crate::engine::gpu::GpuOptions;
-use crate::engine::{EpisodeRecord, LearnerWeights, TrialJob, TrialResult};
+use crate::engine::{EpisodeRecord, LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
-use crate::experiment;
+use crate::experiment::Transferred;
 use crate::games::{Body, Outcome};
 use crate::output::run_info::DivergedTrial;
-use crate::output::weights::WeightFile;
+use crate::output::weights::{self, WeightReader};
 use crate::output::{episodes, write_atomic};
 use crate::train::{self, Backend};
 
@@ -130,8 +130,12 @@ impl Runner<'_> {
             })
             .collect();
         let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
-        let weights = training.results.iter().map(|r| r.weights.clone()).collect();
-        WeightFile::from_trials(jobs[0].task, weights).save(&source_path(self.dir, chunk))?;
+        let trials: Vec<_> = training
+            .results
+            .iter()
+            .map(|r| r.weights.as_slice())
+            .collect();
+        weights::write(&source_path(self.dir, chunk), jobs[0].task, &trials)?;
         Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
             format!("source {}", (range.start + i) / t)
         }))
@@ -147,15 +151,15 @@ impl Runner<'_> {
         let mut weights = BTreeMap::new();
         for &chunk in chunks {
             let path = source_path(dir, chunk);
-            let file = WeightFile::load(&path)?;
+            let file = WeightReader::open(&path)?;
             let range = plan.source_chunks[chunk].clone();
-            if file.per_trial.len() != range.len() {
+            if file.schema.trials != range.len() {
                 return Err(Error::bad_input(
                     &path,
                     "schema.trials",
                     format!(
                         "holds {} trials, the chunk has {}",
-                        file.per_trial.len(),
+                        file.schema.trials,
                         range.len()
                     ),
                 ));
@@ -163,13 +167,14 @@ impl Runner<'_> {
             // The file's learner columns in each source task's learner order, looked up once
             // per source task of the chunk (a chunk spans sources of the same inputs).
             let mut columns: Option<(usize, Vec<usize>)> = None;
-            for (i, trial) in range.zip(&file.per_trial) {
+            for (row, i) in range.enumerate() {
                 let source = i / t;
                 if columns.as_ref().is_none_or(|(s, _)| *s != source) {
-                    columns = Some((source, file.columns_for(&path, sweep.source_task(i))?));
+                    let task = sweep.source_task(i);
+                    columns = Some((source, file.schema.columns_for(&path, task)?));
                 }
                 let (_, order) = columns.as_ref().expect("set above");
-                weights.insert(i, order.iter().map(|&l| trial[l].clone()).collect());
+                weights.insert(i, file.read_trial(row, order)?);
             }
         }
         Ok(weights)
@@ -181,20 +186,20 @@ impl Runner<'_> {
         let (sweep, plan, dir) = (self.sweep, self.plan, self.dir);
         let range = plan.chunks[chunk].clone();
         let sources = self.load_sources(&plan.sources_needed(sweep, chunk))?;
-        let initial: Vec<Option<Vec<LearnerWeights>>> = range
+        let initial: Vec<Option<Transferred>> = range
             .clone()
             .map(|j| {
-                sweep
-                    .frt_source(j)
-                    .map(|(i, transfer)| experiment::transferred(&transfer.plan, &sources[&i]))
-                    .transpose()
+                sweep.frt_source(j).map(|(i, transfer)| Transferred {
+                    plan: &transfer.plan,
+                    source: &sources[&i],
+                })
             })
-            .collect::<Result<_>>()?;
+            .collect();
         let jobs: Vec<TrialJob> = range
             .clone()
             .zip(&initial)
-            .map(|(j, weights)| TrialJob {
-                initial: weights.as_deref(),
+            .map(|(j, start)| TrialJob {
+                initial: start.as_ref().map(|s| s as &dyn StartWeights),
                 ..sweep.job(j)
             })
             .collect();

@@ -49,7 +49,8 @@ pub struct Plan {
     pub source_jobs: usize,
     pub source_bytes_per_trial: u64,
     pub available: Option<u64>,
-    /// Trials whose weights fit in the available memory at once.
+    /// Trials that fit in the available memory at once (`train::MemoryNeed`: weights, episode
+    /// records and the engine's working memory).
     pub fit: Option<u64>,
     /// Most trials of one batch.
     pub batch: usize,
@@ -102,17 +103,33 @@ impl Sweep {
             .max()
             .unwrap_or(0)
             .max(source_bytes_per_trial);
+        let records_per_trial = (0..jobs)
+            .step_by(t)
+            .map(|j| train::trial_record_bytes(self.job(j).task))
+            .max()
+            .unwrap_or(0);
         let available = train::available_memory();
-        // The same margin as the memory check of `train::train`.
-        let fit = available.map(|a| (a / 10 * 9) / bytes_per_trial.max(1));
+        // The estimate of `train::train`'s memory check, for a chunk of `chunk_trials` trials.
+        let need = train::MemoryNeed {
+            trials_bytes: 0,
+            per_trial: bytes_per_trial + records_per_trial,
+            fixed: train::fixed_bytes(
+                train::EngineMemory::cpu(),
+                bytes_per_trial,
+                self.spec.sweep.chunk_trials as usize,
+                u64::MAX,
+            ),
+        };
+        let fit = available.map(|a| need.trials_fitting(a));
         if fit == Some(0) {
             return Err(Error::bad_input(
                 &self.file,
                 "grid",
                 format!(
-                    "one trial needs {:.1} MiB of weights but only {:.1} MiB of memory is available; \
+                    "one trial needs {:.1} MiB of weights and episode records, and training {:.1} MiB more, but only {:.1} MiB of memory is available; \
                      use fewer membership functions or inputs, or a machine with more memory",
-                    bytes_per_trial as f64 / (1u64 << 20) as f64,
+                    need.per_trial as f64 / (1u64 << 20) as f64,
+                    need.fixed as f64 / (1u64 << 20) as f64,
                     available.unwrap_or(0) as f64 / (1u64 << 20) as f64
                 ),
             ));

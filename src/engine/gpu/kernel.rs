@@ -16,6 +16,7 @@ use super::layout::{KernelLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Varian
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
+use crate::fuzzy::Consequents;
 use crate::games::{Body, Outcome};
 
 /// Workgroup size the engine aims for when it packs several small trials into one workgroup.
@@ -142,17 +143,20 @@ impl Kernel {
             storage,
         );
 
-        let initial = initial_weights(shape, jobs);
+        let batch_words = trials as u64 * shape.trial_weight_words();
         let weight_buffers: Vec<wgpu::Buffer> = (0..self.weight_bindings)
             .map(|b| {
-                let chunk = binding_chunk(&initial, plan.words_per_binding, b);
+                let start = (b * plan.words_per_binding).min(batch_words);
+                let end = ((b + 1) * plan.words_per_binding).min(batch_words);
                 // At least one (actor, critic) pair: a binding holds whole vec2s.
-                let buffer = buffer(device, "weights", 4 * chunk.len().max(2) as u64, storage);
-                gpu.queue
-                    .write_buffer(&buffer, 0, bytemuck::cast_slice(chunk));
-                buffer
+                buffer(device, "weights", 4 * (end - start).max(2), storage)
             })
             .collect();
+        let weights = WeightBindings {
+            buffers: &weight_buffers,
+            words_per_binding: plan.words_per_binding,
+        };
+        weights.upload(gpu, shape, jobs, options)?;
 
         let bindings: Vec<&wgpu::Buffer> = [
             &control_buffer,
@@ -242,28 +246,7 @@ impl Kernel {
             }
         }
 
-        let weight_readback = Readback::new(
-            device,
-            &weight_buffers.iter().map(|b| b.size()).collect::<Vec<_>>(),
-        );
-        let mut encoder = device.create_command_encoder(&Default::default());
-        weight_readback.copy(&mut encoder, &weight_buffers.iter().collect::<Vec<_>>());
-        gpu.queue.submit([encoder.finish()]);
-        // Bindings fill in order, so only the last used one may hold padding past the batch.
-        let flat: Vec<f32> =
-            bytemuck::cast_slice(&weight_readback.read(gpu, options)?.concat()).to_vec();
-        let trial_words = shape.trial_weight_words() as usize;
-        for (t, result) in results.iter_mut().enumerate() {
-            let trial = &flat[t * trial_words..(t + 1) * trial_words];
-            result.weights = (0..shape.learners)
-                .map(|l| {
-                    let at = shape.weight_offset(l);
-                    LearnerWeights::from_consequents(bytemuck::cast_slice(
-                        &trial[at..at + 2 * shape.rules[l]],
-                    ))
-                })
-                .collect();
-        }
+        weights.read_into(gpu, shape, &mut results, options)?;
         Ok(results)
     }
 
@@ -367,28 +350,137 @@ pub fn trials_per_group(
     Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }
 
-/// The batch's weights, trial after trial, each rule's (actor, critic) side by side (one access
-/// in the kernel moves both): zeros (Algorithm 1) unless a job brings its own.
-fn initial_weights(shape: &Shape, jobs: &[&TrialJob]) -> Vec<f32> {
-    let mut flat = Vec::with_capacity(jobs.len() * shape.trial_weight_words() as usize);
-    for job in jobs {
-        for (l, &rules) in shape.rules.iter().enumerate() {
-            match job.initial {
-                Some(weights) => {
-                    flat.extend_from_slice(bytemuck::cast_slice(&weights[l].consequents()))
-                }
-                None => flat.extend(std::iter::repeat_n(0.0, 2 * rules)),
-            }
-        }
-    }
-    flat
+/// Most bytes of weights staged on the host at once on their way to or from the device, so that
+/// the host never holds a second copy of a batch's weights.
+pub const WEIGHT_STAGING_BYTES: u64 = 64 << 20;
+
+/// A batch's weights on the device: trial after trial, each rule's (actor, critic) side by side
+/// (one access in the kernel moves both), filling binding 0 first, then 1, …
+struct WeightBindings<'a> {
+    buffers: &'a [wgpu::Buffer],
+    words_per_binding: u64,
 }
 
-/// The words of weight binding `b`.
-fn binding_chunk(flat: &[f32], words_per_binding: u64, b: u64) -> &[f32] {
-    let start = ((b * words_per_binding) as usize).min(flat.len());
-    let end = (((b + 1) * words_per_binding) as usize).min(flat.len());
-    &flat[start..end]
+impl WeightBindings<'_> {
+    /// The pieces of the batch's words `start..start + len` in the bindings: (binding, word
+    /// offset in the binding, word offset in the range, words).
+    fn pieces(&self, start: u64, len: u64) -> impl Iterator<Item = (usize, u64, u64, u64)> {
+        let per = self.words_per_binding;
+        let end = start + len;
+        (start / per..end.div_ceil(per)).map(move |b| {
+            let from = start.max(b * per);
+            let to = end.min((b + 1) * per);
+            (b as usize, from - b * per, from - start, to - from)
+        })
+    }
+
+    /// Writes the jobs' starting weights (zeros, Algorithm 1, are what wgpu initialises buffers
+    /// to), staging at most `WEIGHT_STAGING_BYTES` at a time.
+    fn upload(
+        &self,
+        gpu: &Gpu,
+        shape: &Shape,
+        jobs: &[&TrialJob],
+        options: &GpuOptions,
+    ) -> Result<()> {
+        let trial_words = shape.trial_weight_words();
+        let mut staged: Vec<f32> = Vec::new();
+        let mut staged_from = 0;
+        for (t, job) in jobs.iter().enumerate() {
+            let Some(initial) = job.initial else {
+                continue;
+            };
+            let start = t as u64 * trial_words;
+            let contiguous = staged_from + staged.len() as u64 == start;
+            if !contiguous || 4 * (staged.len() as u64 + trial_words) > WEIGHT_STAGING_BYTES {
+                self.write(gpu, staged_from, &staged, options)?;
+                staged.clear();
+            }
+            if staged.is_empty() {
+                staged_from = start;
+            }
+            for learner in initial.weights()?.iter() {
+                staged.extend_from_slice(bytemuck::cast_slice(&learner.consequents()));
+            }
+        }
+        self.write(gpu, staged_from, &staged, options)
+    }
+
+    /// Writes `words` at word `start` of the batch and waits until the queue has taken them, so
+    /// that their staging copy is freed before the next.
+    fn write(&self, gpu: &Gpu, start: u64, words: &[f32], options: &GpuOptions) -> Result<()> {
+        if words.is_empty() {
+            return Ok(());
+        }
+        for (b, offset, at, len) in self.pieces(start, words.len() as u64) {
+            let piece = &words[at as usize..(at + len) as usize];
+            gpu.queue
+                .write_buffer(&self.buffers[b], 4 * offset, bytemuck::cast_slice(piece));
+        }
+        gpu.queue.submit([]);
+        wait(gpu, options)
+    }
+
+    /// Reads every trial's final weights into its result, through one mappable buffer of at most
+    /// `WEIGHT_STAGING_BYTES` (at least one trial).
+    fn read_into(
+        &self,
+        gpu: &Gpu,
+        shape: &Shape,
+        results: &mut [TrialResult],
+        options: &GpuOptions,
+    ) -> Result<()> {
+        let trial_words = shape.trial_weight_words();
+        let per_chunk = ((WEIGHT_STAGING_BYTES / 4 / trial_words.max(1)) as usize).max(1);
+        let staging = Readback::new(
+            &gpu.device,
+            &[4 * trial_words * per_chunk.min(results.len()) as u64],
+        );
+        for (c, chunk) in results.chunks_mut(per_chunk).enumerate() {
+            let start = (c * per_chunk) as u64 * trial_words;
+            let len = chunk.len() as u64 * trial_words;
+            let mut encoder = gpu.device.create_command_encoder(&Default::default());
+            for (b, offset, at, words) in self.pieces(start, len) {
+                encoder.copy_buffer_to_buffer(
+                    &self.buffers[b],
+                    4 * offset,
+                    &staging.buffers[0],
+                    4 * at,
+                    Some(4 * words),
+                );
+            }
+            gpu.queue.submit([encoder.finish()]);
+            staging.read_with(gpu, options, 4 * len, |words| {
+                let pairs: &[Consequents] = bytemuck::cast_slice(words[0]);
+                let trials = pairs.chunks_exact(trial_words as usize / 2);
+                for (result, trial) in chunk.iter_mut().zip(trials) {
+                    result.weights = (0..shape.learners)
+                        .map(|l| {
+                            let at = shape.weight_offset(l) / 2;
+                            LearnerWeights::from_consequents(&trial[at..at + shape.rules[l]])
+                        })
+                        .collect();
+                }
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Waits, with the configured timeout, until the device has finished what was submitted.
+fn wait(gpu: &Gpu, options: &GpuOptions) -> Result<()> {
+    gpu.device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: Some(options.poll_timeout),
+        })
+        .map(|_| ())
+        .map_err(|e| {
+            Error::Run(format!(
+                "waiting for the GPU (timeout {:?}): {e}",
+                options.poll_timeout
+            ))
+        })
 }
 
 /// Mappable copies of storage buffers.
@@ -427,43 +519,53 @@ impl Readback {
 
     /// Waits (with the configured timeout) for the last submission and returns the words.
     fn read(&self, gpu: &Gpu, options: &GpuOptions) -> Result<Vec<Vec<u32>>> {
+        let whole = self.buffers.iter().map(|b| b.size()).max().unwrap_or(0);
+        self.read_with(gpu, options, whole, |views| {
+            views
+                .iter()
+                .map(|v| bytemuck::cast_slice(v).to_vec())
+                .collect()
+        })
+    }
+
+    /// Waits for the last submission and hands `use_bytes` the first `bytes` bytes of each buffer
+    /// (all of a shorter one) while they are mapped.
+    fn read_with<T>(
+        &self,
+        gpu: &Gpu,
+        options: &GpuOptions,
+        bytes: u64,
+        use_bytes: impl FnOnce(&[&[u8]]) -> T,
+    ) -> Result<T> {
         let (sender, receiver) = mpsc::channel();
-        for (i, buffer) in self.buffers.iter().enumerate() {
+        let ranges: Vec<u64> = self.buffers.iter().map(|b| b.size().min(bytes)).collect();
+        for (i, (buffer, &end)) in self.buffers.iter().zip(&ranges).enumerate() {
             let sender = sender.clone();
-            buffer.map_async(wgpu::MapMode::Read, .., move |result| {
-                // The receiver lives until every callback has run (the poll below).
+            buffer.map_async(wgpu::MapMode::Read, ..end, move |result| {
+                // The receiver lives until every callback has run (the wait below).
                 let _ = sender.send((i, result));
             });
         }
-        gpu.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: Some(options.poll_timeout),
-            })
-            .map_err(|e| {
-                Error::Run(format!(
-                    "waiting for the GPU (timeout {:?}): {e}",
-                    options.poll_timeout
-                ))
-            })?;
+        wait(gpu, options)?;
         for _ in &self.buffers {
             let (i, result) = receiver
                 .recv_timeout(options.poll_timeout)
                 .map_err(|_| Error::Run("GPU readback did not complete".into()))?;
             result.map_err(|e| Error::Run(format!("mapping GPU readback buffer {i}: {e}")))?;
         }
-        let words = self
+        let views: Vec<wgpu::BufferView> = self
             .buffers
             .iter()
-            .map(|buffer| {
-                let words = {
-                    let view = buffer.get_mapped_range(..).expect("mapped above");
-                    bytemuck::cast_slice(&view).to_vec()
-                };
-                buffer.unmap();
-                words
-            })
+            .zip(&ranges)
+            .map(|(buffer, &end)| buffer.get_mapped_range(..end).expect("mapped above"))
             .collect();
-        Ok(words)
+        let slices: Vec<&[u8]> = views.iter().map(|v| &v[..]).collect();
+        let out = use_bytes(&slices);
+        drop(slices);
+        drop(views);
+        for buffer in &self.buffers {
+            buffer.unmap();
+        }
+        Ok(out)
     }
 }

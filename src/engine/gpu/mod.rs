@@ -24,6 +24,7 @@ pub mod plan;
 use std::time::Duration;
 
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
+pub use kernel::WEIGHT_STAGING_BYTES;
 use layout::Shape;
 pub use layout::{KernelLayout, Variant};
 
