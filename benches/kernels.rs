@@ -31,15 +31,12 @@ fn kernels_for<const W: usize>(c: &mut Criterion, name: &str, t: &Task, state: &
     let rb = &t.learners[0].rule_base;
     let x: Vec<f32> = state.iter().flat_map(|&v| [v; W]).collect();
     let mut fired = FiredRules::<W>::for_lanes(rb);
-    // One table per lane, as the engine holds them.
-    let mut tables: [Vec<Consequents>; W] = std::array::from_fn(|lane| {
-        (lane * rb.rules..(lane + 1) * rb.rules)
-            .map(|r| Consequents {
-                actor: (r % 97) as f32 * 0.01,
-                critic: (r % 89) as f32 * 0.01,
-            })
-            .collect()
-    });
+    let mut rules: Vec<Consequents> = (0..W * rb.rules)
+        .map(|r| Consequents {
+            actor: (r % 97) as f32 * 0.01,
+            critic: (r % 89) as f32 * 0.01,
+        })
+        .collect();
     let steps = [td_steps(&episode_rates(&Hyper::default(), 10), 1e-3, 0.5); W];
     c.bench_function(&format!("{name}/fire/{W}"), |b| {
         b.iter(|| fuzzy::fire(rb, black_box(&x), &mut fired))
@@ -59,10 +56,10 @@ fn kernels_for<const W: usize>(c: &mut Criterion, name: &str, t: &Task, state: &
         })
     });
     c.bench_function(&format!("{name}/evaluate/{W}"), |b| {
-        b.iter(|| fuzzy::evaluate(black_box(&fired), &tables))
+        b.iter(|| fuzzy::evaluate(black_box(&fired), &rules))
     });
     c.bench_function(&format!("{name}/update/{W}"), |b| {
-        b.iter(|| update(black_box(&fired), &steps, &mut tables))
+        b.iter(|| update(black_box(&fired), &steps, &mut rules))
     });
     let game = t.game.as_game();
     let mut bodies = vec![Body::default(); game.bodies().len()];

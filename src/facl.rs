@@ -67,20 +67,21 @@ pub fn td_steps(rates: &Rates, delta: f32, noise: f32) -> Consequents {
     }
 }
 
-/// Critic and actor updates on the fired rules of `x_t` only, in each lane: rule `k` of lane
-/// `l`'s table `tables[l]` moves by `steps · Φ_k`; the fired rules of one lane are distinct, so
-/// no update is lost.
+/// Critic and actor updates on the fired rules of `x_t` only, in each lane: rule `k` moves by
+/// `steps · Φ_k`. `rules` holds the lanes' rule tables one after another
+/// (`fuzzy::lane_rules`); the fired rules of one lane are distinct, so no update is lost.
 #[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
-pub fn update<const W: usize, T: AsMut<[Consequents]>>(
+pub fn update<const W: usize>(
     fired: &FiredRules<W>,
     steps: &[Consequents; W],
-    tables: &mut [T; W],
+    rules: &mut [Consequents],
 ) {
+    let per_lane = rules.len() / W;
     let (index, _) = fired.index.as_chunks::<W>();
     let (strength, _) = fired.strength.as_chunks::<W>();
     for (index, strength) in index.iter().zip(strength) {
         for l in 0..W {
-            let k = &mut tables[l].as_mut()[index[l] as usize];
+            let k = &mut rules[l * per_lane + index[l] as usize];
             k.actor += steps[l].actor * strength[l];
             k.critic += steps[l].critic * strength[l];
         }

@@ -190,32 +190,42 @@ pub struct Consequents {
     pub critic: f32,
 }
 
-/// The consequents of each lane's fired rule, gathered from the lanes' own tables.
+/// The rule table of lane `l` of `W` lanes whose tables lie one after another in `rules`.
+#[inline]
+pub fn lane_rules<const W: usize>(rules: &[Consequents], l: usize) -> &[Consequents] {
+    let per_lane = rules.len() / W;
+    &rules[l * per_lane..(l + 1) * per_lane]
+}
+
+/// `lane_rules`, to write.
+#[inline]
+pub fn lane_rules_mut<const W: usize>(rules: &mut [Consequents], l: usize) -> &mut [Consequents] {
+    let per_lane = rules.len() / W;
+    &mut rules[l * per_lane..(l + 1) * per_lane]
+}
+
+/// The consequents of each lane's fired rule, gathered from the lanes' tables in `rules` (one
+/// after another, `lane_rules`).
 #[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
-fn gather<const W: usize, T: AsRef<[Consequents]>>(
-    tables: &[T; W],
-    index: &[u32; W],
-) -> [Consequents; W] {
+fn gather<const W: usize>(rules: &[Consequents], index: &[u32; W]) -> [Consequents; W] {
+    let per_lane = rules.len() / W;
     let mut k = [Consequents::default(); W];
     for l in 0..W {
-        k[l] = tables[l].as_ref()[index[l] as usize];
+        k[l] = rules[l * per_lane + index[l] as usize];
     }
     k
 }
 
 /// Outputs `Σ Φ_l k_l` of both controllers over the fired rules of each lane: the action `u`
-/// (eq. 3) in `.actor` and the value `V` (eq. 9) in `.critic`. `tables[l]` is lane `l`'s rule
-/// table (with one lane, `std::array::from_ref(&table)`).
+/// (eq. 3) in `.actor` and the value `V` (eq. 9) in `.critic`. `rules` holds the lanes' rule
+/// tables one after another (`lane_rules`).
 #[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
-pub fn evaluate<const W: usize, T: AsRef<[Consequents]>>(
-    fired: &FiredRules<W>,
-    tables: &[T; W],
-) -> [Consequents; W] {
+pub fn evaluate<const W: usize>(fired: &FiredRules<W>, rules: &[Consequents]) -> [Consequents; W] {
     let (index, _) = fired.index.as_chunks::<W>();
     let (strength, _) = fired.strength.as_chunks::<W>();
     let (mut actor, mut critic) = ([0f32; W], [0f32; W]);
     for (index, strength) in index.iter().zip(strength) {
-        let k = gather(tables, index);
+        let k = gather(rules, index);
         for l in 0..W {
             actor[l] += strength[l] * k[l].actor;
             critic[l] += strength[l] * k[l].critic;

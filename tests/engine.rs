@@ -48,7 +48,7 @@ fn one_facl_step_by_hand() {
             critic: k as f32, // V_t = Σ Φ_l · k
         };
     }
-    let [outputs] = fuzzy::evaluate(&fired, std::array::from_ref(&rules));
+    let [outputs] = fuzzy::evaluate(&fired, &rules);
     let expected_value: f32 = fired
         .strength
         .iter()
@@ -64,11 +64,7 @@ fn one_facl_step_by_hand() {
     let rates = episode_rates(&Hyper::default(), 0);
     let noise = 0.7;
     let before = rules.clone();
-    update(
-        &fired,
-        &[td_steps(&rates, delta, noise)],
-        std::array::from_mut(&mut rules),
-    );
+    update(&fired, &[td_steps(&rates, delta, noise)], &mut rules);
     for l in 0..rb.rules {
         let (k, k0) = (rules[l], before[l]);
         match fired.index.iter().position(|&f| f as usize == l) {

@@ -173,7 +173,7 @@ proptest! {
         fuzzy::fire(&rb, &xs, &mut fired);
         let expected: f32 = xs.iter().sum();
         let scale = 1.0 + rb.inputs.iter().map(|i| i.lo.abs().max(i.hi.abs())).sum::<f32>();
-        let [outputs] = fuzzy::evaluate(&fired, std::array::from_ref(&rules));
+        let [outputs] = fuzzy::evaluate(&fired, &rules);
         prop_assert!((outputs.actor - expected).abs() < 1e-4 * scale);
         prop_assert!((outputs.critic + expected).abs() < 1e-4 * scale);
     }

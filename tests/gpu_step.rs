@@ -94,9 +94,9 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let mut fired_next = FiredRules::for_rule_base(&rb);
     fuzzy::fire(&rb, &x, &mut fired);
     fuzzy::fire(&rb, &x_next, &mut fired_next);
-    let [outputs] = fuzzy::evaluate(&fired, std::array::from_ref(&rules));
+    let [outputs] = fuzzy::evaluate(&fired, &rules);
     let (u, value) = (outputs.actor, outputs.critic);
-    let [next] = fuzzy::evaluate(&fired_next, std::array::from_ref(&rules));
+    let [next] = fuzzy::evaluate(&fired_next, &rules);
     let next_value = next.critic;
     let delta = learning::td_error(reward, gamma, next_value, value);
     let what = |name: &str| format!("{name} ({layout:?})");
@@ -110,7 +110,7 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     learning::update(
         &fired,
         &[learning::td_steps(&rates, delta, noise_term)],
-        std::array::from_mut(&mut cpu_rules),
+        &mut cpu_rules,
     );
     let mut changed = 0;
     for r in 0..rb.rules {

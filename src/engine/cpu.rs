@@ -99,12 +99,13 @@ fn task_queues<'a>(jobs: &[TrialJob<'a>]) -> Vec<TaskQueue<'a>> {
     queues
 }
 
-/// Per-learner working state of a batch, lane-minor (`[k·W + lane]`). `tables[lane]` is the
-/// (actor, critic) table of the lane's trial, the layout of the GPU kernel's weight slots within
-/// a trial: a trial's table is its own allocation, handed to its result when the trial ends, so
-/// that the engine never holds a trial's weights twice.
+/// Per-learner working state of a batch, lane-minor (`[k·W + lane]`). `rules` holds the
+/// lanes' (actor, critic) tables one after another (`fuzzy::lane_rules`), the layout of the GPU
+/// kernel's weight slots within a trial. A lane's table is given back to the operating system
+/// when the lane runs out of trials (`release`), so a trial's weights are held once: in its
+/// lane, then in its result.
 struct LearnerLanes<const W: usize> {
-    tables: [Vec<Consequents>; W],
+    rules: Vec<Consequents>,
     inputs: Vec<f32>,
     fired: FiredRules<W>,
     fired_next: FiredRules<W>,
@@ -143,6 +144,9 @@ struct Batch<'a, const W: usize> {
     outcome: [Outcome; W],
     /// Lanes that learn this step: a trial is loaded and has not diverged.
     learning: [bool; W],
+    /// Lanes without a trial. They step in lockstep with the others with every fired rule on
+    /// rule 0 (`park_idle`), so that an idle lane touches one page of its released table.
+    idle: [bool; W],
     /// Some lane started an episode, so the fired rules of the present state are stale.
     refire: bool,
     /// Every lane's bodies before and after the step, lane-major (`[lane · bodies + b]`), and one
@@ -167,7 +171,8 @@ impl<'a, const W: usize> Batch<'a, W> {
             .learners
             .iter()
             .map(|learner| LearnerLanes {
-                tables: std::array::from_fn(|_| Vec::new()),
+                // Zeroed by the allocator: pages of lanes that never run are never touched.
+                rules: bytemuck::zeroed_vec(W * learner.rule_base.rules),
                 inputs: vec![0.0; W * learner.features.len()],
                 fired: FiredRules::for_lanes(&learner.rule_base),
                 fired_next: FiredRules::for_lanes(&learner.rule_base),
@@ -195,6 +200,7 @@ impl<'a, const W: usize> Batch<'a, W> {
             steps: [0; W],
             outcome: [Outcome::Running; W],
             learning: [false; W],
+            idle: [true; W],
             refire: false,
             before_lanes: vec![Body::default(); W * body_count],
             after_lanes: vec![Body::default(); W * body_count],
@@ -257,28 +263,23 @@ impl<'a, const W: usize> Batch<'a, W> {
     /// starting weights cannot be had stops the batch.
     fn load(&mut self, lane: usize) {
         let next = self.queue.take().filter(|_| self.error.is_none());
-        let tables = match next.map(|job| self.start_tables(job)) {
-            Some(Ok(tables)) => tables,
-            failed => {
-                if let Some(Err(error)) = failed {
-                    self.error = Some(error);
-                    self.learning = [false; W];
-                }
-                // An idle lane still steps in lockstep, on zeros the allocator has not touched.
-                self.task
-                    .learners
-                    .iter()
-                    .map(|l| bytemuck::zeroed_vec(l.rule_base.rules))
-                    .collect()
-            }
-        };
-        for (state, table) in self.learners.iter_mut().zip(tables) {
-            state.tables[lane] = table;
+        if let Some(job) = next
+            && let Err(error) = self.write_start(job, lane)
+        {
+            self.error = Some(error);
+            self.learning = [false; W];
         }
         let Some(job) = next.filter(|_| self.error.is_none()) else {
+            for state in &mut self.learners {
+                release(fuzzy::lane_rules_mut::<W>(&mut state.rules, lane));
+            }
             self.learning[lane] = false;
+            self.idle[lane] = true;
+            // Parked at the next firing, so that it touches no more of its released table.
+            self.refire = true;
             return;
         };
+        self.idle[lane] = false;
         let trial = &self.jobs[job];
         self.slots[lane] = Some(Slot {
             job,
@@ -329,6 +330,7 @@ impl<'a, const W: usize> Batch<'a, W> {
                 self.game,
                 l,
                 &self.bodies,
+                &self.idle,
                 &mut state.inputs,
                 &mut state.fired,
             );
@@ -340,7 +342,7 @@ impl<'a, const W: usize> Batch<'a, W> {
     fn act(&mut self) {
         let (actions, _) = self.actions.as_chunks_mut::<W>();
         for (state, learner) in self.learners.iter_mut().zip(&self.task.learners) {
-            let outputs = fuzzy::evaluate(&state.fired, &state.tables);
+            let outputs = fuzzy::evaluate(&state.fired, &state.rules);
             let draws = exploration(
                 self.key,
                 &self.trial,
@@ -405,12 +407,13 @@ impl<'a, const W: usize> Batch<'a, W> {
                 self.game,
                 l,
                 &self.next,
+                &self.idle,
                 &mut state.inputs,
                 &mut state.fired_next,
             );
             // Only the critic's output is used; the actor sums of the inlined `evaluate` cost
             // nothing measurable (facl bench, pursuit 1v1).
-            let next_value = fuzzy::evaluate(&state.fired_next, &state.tables).map(|k| k.critic);
+            let next_value = fuzzy::evaluate(&state.fired_next, &state.rules).map(|k| k.critic);
             let (rewards, actions, learning) = (rewards[l], actions[learner.body], self.learning);
             let mut delta = [0f32; W];
             let mut steps = [Consequents::default(); W];
@@ -433,7 +436,7 @@ impl<'a, const W: usize> Batch<'a, W> {
                 episode_return[lane] += rewards[lane];
             }
             state.episode_return = episode_return;
-            facl::update(&state.fired, &steps, &mut state.tables);
+            facl::update(&state.fired, &steps, &mut state.rules);
             std::mem::swap(&mut state.fired, &mut state.fired_next);
             for lane in 0..W {
                 let finite = delta[lane].is_finite()
@@ -517,24 +520,30 @@ impl<'a, const W: usize> Batch<'a, W> {
         }
     }
 
-    /// Every learner's starting table of job `job`: its start weights, or zeros (Algorithm 1).
-    fn start_tables(&self, job: usize) -> Result<Vec<Vec<Consequents>>> {
-        let task = self.task;
-        let Some(initial) = self.jobs[job].initial else {
-            return Ok(task
-                .learners
-                .iter()
-                .map(|l| bytemuck::zeroed_vec(l.rule_base.rules))
-                .collect());
+    /// Writes job `job`'s starting tables into `lane`: its start weights, or zeros (Algorithm 1).
+    fn write_start(&mut self, job: usize, lane: usize) -> Result<()> {
+        let initial = match self.jobs[job].initial {
+            Some(start) => Some(start.weights()?),
+            None => None,
         };
-        Ok(initial
-            .weights()?
-            .iter()
-            .map(LearnerWeights::consequents)
-            .collect())
+        for (l, state) in self.learners.iter_mut().enumerate() {
+            let rules = fuzzy::lane_rules_mut::<W>(&mut state.rules, lane);
+            match &initial {
+                Some(initial) => {
+                    for (k, (&actor, &critic)) in rules
+                        .iter_mut()
+                        .zip(initial[l].actor.iter().zip(&initial[l].critic))
+                    {
+                        *k = Consequents { actor, critic };
+                    }
+                }
+                None => rules.fill(Consequents::default()),
+            }
+        }
+        Ok(())
     }
 
-    /// Hands in the lane's result (its tables, moved, not copied) and loads the next trial.
+    /// Hands in the lane's result and loads the next trial.
     fn finish(&mut self, lane: usize) {
         let slot = self.slots[lane]
             .take()
@@ -542,7 +551,7 @@ impl<'a, const W: usize> Batch<'a, W> {
         let weights = self
             .learners
             .iter_mut()
-            .map(|s| LearnerWeights::from_consequents(&std::mem::take(&mut s.tables[lane])))
+            .map(|s| LearnerWeights::from_consequents(fuzzy::lane_rules::<W>(&s.rules, lane)))
             .collect();
         self.results.push((
             slot.job,
@@ -584,13 +593,15 @@ fn exploration<const W: usize>(
     draws
 }
 
-/// Observation of learner `l` from `bodies` into its input buffer, then its fired rules.
+/// Observation of learner `l` from `bodies` into its input buffer, then its fired rules; those
+/// of `idle` lanes are parked on rule 0.
 #[inline(always)]
 fn observe_and_fire<const W: usize>(
     task: &Task,
     game: &dyn Game,
     l: usize,
     bodies: &[BodyLanes<W>],
+    idle: &[bool; W],
     inputs: &mut [f32],
     fired: &mut FiredRules<W>,
 ) {
@@ -600,6 +611,43 @@ fn observe_and_fire<const W: usize>(
         *x = games::observe(feature, learner.body, bodies, game.landmarks());
     }
     fuzzy::fire(&learner.rule_base, inputs, fired);
+    if idle.contains(&true) {
+        park_idle(idle, fired);
+    }
+}
+
+/// Points every fired rule of the `idle` lanes at rule 0.
+fn park_idle<const W: usize>(idle: &[bool; W], fired: &mut FiredRules<W>) {
+    let (index, _) = fired.index.as_chunks_mut::<W>();
+    for corner in index {
+        for (rule, &idle) in corner.iter_mut().zip(idle) {
+            if idle {
+                *rule = 0;
+            }
+        }
+    }
+}
+
+/// Gives the pages of an idle lane's table back to the operating system (they read as zeros),
+/// so that a finished trial's weights are held once, in its result. The table's first and last partial pages
+/// stay, since they may hold other data.
+fn release(table: &mut [Consequents]) {
+    #[cfg(unix)]
+    {
+        // SAFETY: sysconf has no preconditions.
+        let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as usize;
+        let start = table.as_mut_ptr() as usize;
+        let end = start + size_of_val(table);
+        let (from, to) = (start.next_multiple_of(page), end / page * page);
+        if to > from {
+            // SAFETY: [from, to) lies inside `table`, private anonymous memory that we hold
+            // mutably; MADV_DONTNEED only makes it read as zeros, which every value of
+            // `Consequents` may be.
+            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_DONTNEED) };
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = table;
 }
 
 #[cfg(test)]
