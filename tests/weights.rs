@@ -1,0 +1,113 @@
+//! Weight files are written a trial at a time (header first, then each trial's rows at their
+//! offsets) and read a trial at a time; the bytes are exactly those of serialising every tensor
+//! at once with `safetensors::serialize`, and reading gives back the values written.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::process::Command;
+
+use facl::config::Task;
+use facl::engine::LearnerWeights;
+use facl::output::weights::{WeightFile, WeightReader};
+use safetensors::Dtype;
+use safetensors::tensor::TensorView;
+
+/// What the in-memory serialiser makes of `file`'s tensors and schema.
+fn serialized_in_memory(file: &WeightFile) -> Vec<u8> {
+    let mut tensors = Vec::new();
+    for (l, (name, learner)) in file.schema.learners.iter().enumerate() {
+        for (part, values) in [
+            (
+                "actor",
+                (|w: &LearnerWeights| w.actor.clone()) as fn(&LearnerWeights) -> Vec<f32>,
+            ),
+            ("critic", |w: &LearnerWeights| w.critic.clone()),
+        ] {
+            let floats: Vec<f32> = file.per_trial.iter().flat_map(|t| values(&t[l])).collect();
+            let bytes: Vec<u8> = floats.iter().flat_map(|f| f.to_le_bytes()).collect();
+            tensors.push((
+                format!("{name}.{part}"),
+                vec![file.per_trial.len(), learner.rules],
+                bytes,
+            ));
+        }
+    }
+    let views = tensors.iter().map(|(name, shape, bytes)| {
+        (
+            name,
+            TensorView::new(Dtype::F32, shape.clone(), bytes).unwrap(),
+        )
+    });
+    let schema = serde_json::to_string(&file.schema).unwrap();
+    safetensors::serialize(views, Some(HashMap::from([("schema".to_string(), schema)]))).unwrap()
+}
+
+#[test]
+fn a_run_writes_the_bytes_safetensors_serialises() {
+    let dir = tempfile::tempdir().unwrap();
+    // Three learners, so the tensors' order (by name) differs from the task's learner order.
+    let run = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args([
+            "run",
+            "configs/territory_1v2.toml",
+            "--trials",
+            "3",
+            "--episodes",
+            "15",
+        ])
+        .args(["--backend", "cpu", "--out", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let path = dir.path().join("weights.safetensors");
+    let written = std::fs::read(&path).unwrap();
+    let file = WeightFile::load(&path).unwrap();
+    assert_eq!(file.per_trial.len(), 3);
+    assert!(
+        file.per_trial
+            .iter()
+            .flatten()
+            .any(|w| w.critic.iter().any(|&c| c != 0.0)),
+        "the run learned something"
+    );
+    assert_eq!(written, serialized_in_memory(&file));
+}
+
+#[test]
+fn trials_read_one_at_a_time_are_the_trials_written() {
+    let task = Task::load(Path::new("configs/territory_1v2.toml")).unwrap();
+    // Distinct values everywhere: trial, learner and rule in each.
+    let trials: Vec<Vec<LearnerWeights>> = (0..4)
+        .map(|t| {
+            task.learners
+                .iter()
+                .enumerate()
+                .map(|(l, learner)| {
+                    let value =
+                        |r: usize, part: f32| (t * 1_000_000 + l * 100_000 + r) as f32 * part;
+                    let rules = learner.rule_base.rules;
+                    LearnerWeights {
+                        actor: (0..rules).map(|r| value(r, 1.0)).collect(),
+                        critic: (0..rules).map(|r| value(r, -1.0)).collect(),
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("w.safetensors");
+    let file = WeightFile::from_trials(&task, trials.clone());
+    file.save(&path).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), serialized_in_memory(&file));
+    let reader = WeightReader::open(&path).unwrap();
+    let columns = reader.schema.columns_for(&path, &task).unwrap();
+    for t in [2, 0, 3, 1] {
+        assert_eq!(reader.read_trial(t, &columns).unwrap(), trials[t]);
+    }
+    // No temporary file is left beside it.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
