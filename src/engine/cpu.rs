@@ -218,16 +218,17 @@ impl<'a, const W: usize> Batch<'a, W> {
             self.load(lane);
         }
         #[cfg(target_arch = "x86_64")]
-        let stepped = std::arch::is_x86_feature_detected!("avx2") && {
+        if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             unsafe { self.step_all_avx2(progress) };
-            true
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        let stepped = false;
-        if !stepped {
-            self.step_all(progress);
+            return self.results();
         }
+        self.step_all(progress);
+        self.results()
+    }
+
+    /// The results of a batch that has run, or why one of its trials could not start.
+    fn results(self) -> Result<Vec<(usize, TrialResult)>> {
         match self.error {
             Some(error) => Err(error),
             None => Ok(self.results),
