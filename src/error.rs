@@ -46,7 +46,7 @@ pub enum Error {
         key: String,
         message: String,
     },
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {source}{}", path.display(), io_hint(source))]
     Io {
         path: PathBuf,
         #[source]
@@ -54,6 +54,28 @@ pub enum Error {
     },
     #[error("{0}")]
     Run(String),
+}
+
+/// What to do about an I/O error the user can fix. Files are written under temporary names and
+/// renamed into place, so a failed write has left the earlier files as they were.
+fn io_hint(source: &std::io::Error) -> &'static str {
+    if is_disk_full(source) {
+        "; the files already there are as they were: free space on that filesystem (or choose \
+         another --out) and run the command again with --force"
+    } else {
+        ""
+    }
+}
+
+/// A full filesystem or quota, also where the error comes wrapped (a CSV writer's, inside an
+/// `io::Error`).
+fn is_disk_full(error: &std::io::Error) -> bool {
+    use std::io::ErrorKind;
+    matches!(error.kind(), ErrorKind::StorageFull | ErrorKind::QuotaExceeded)
+        || error
+            .get_ref()
+            .and_then(|inner| inner.downcast_ref::<csv::Error>())
+            .is_some_and(|csv| matches!(csv.kind(), csv::ErrorKind::Io(io) if is_disk_full(io)))
 }
 
 impl Error {

@@ -14,7 +14,7 @@ use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
-use crate::train::{self, Backend, Training};
+use crate::train::{self, Backend, EngineMemory, Training};
 
 /// `[experiment]`: the two task files, relative to the experiment file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -85,6 +85,15 @@ impl Condition {
             Self::Frt => "frt",
             Self::Scratch => "scratch",
         }
+    }
+}
+
+impl Experiment {
+    /// Refuses, before anything is written, an experiment whose target conditions (trained
+    /// together, the larger stage) cannot fit in memory on any engine.
+    pub fn check_memory(&self) -> Result<()> {
+        let target = TrialJob::every_trial(&self.target);
+        train::check_memory(&[target.clone(), target].concat(), EngineMemory::least())
     }
 }
 

@@ -100,6 +100,12 @@ pub enum EngineMemory {
 }
 
 impl EngineMemory {
+    /// The least any engine needs: the CPU path on one thread. Checked before anything is
+    /// written; training checks again for the engine that runs.
+    pub fn least() -> Self {
+        Self::Cpu { threads: 1 }
+    }
+
     /// The CPU path on the threads of the current rayon pool.
     pub fn cpu() -> Self {
         Self::Cpu {
@@ -177,9 +183,9 @@ pub fn fixed_bytes(engine: EngineMemory, largest_weights: u64, jobs: usize, weig
     }
 }
 
-/// Refuses, before allocating, a set of jobs whose peak memory (`MemoryNeed`) exceeds the
-/// memory available.
-fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
+/// Refuses, before allocating, a set of jobs whose peak memory (`MemoryNeed`) on `engine`
+/// exceeds the memory available.
+pub fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
     let (Some(first), Some(available)) = (jobs.first(), available_memory()) else {
         return Ok(());
     };

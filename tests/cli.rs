@@ -1036,6 +1036,8 @@ fn without_a_usable_adapter_gpu_fails_clearly_and_auto_falls_back_to_the_same_re
     assert!(cpu.status.success());
 }
 
+/// A killed run leaves its marker saying it did not complete and no partial file; `--force`
+/// (given to every try here) recognises the directory and starts over.
 #[test]
 fn a_killed_run_leaves_no_partial_file() {
     use std::time::{Duration, Instant};
@@ -1072,7 +1074,13 @@ fn a_killed_run_leaves_no_partial_file() {
             .unwrap()
             .map(|e| e.unwrap().file_name())
             .collect();
-        assert!(left.is_empty(), "{signal}: a killed run left {left:?}");
+        assert_eq!(
+            left,
+            ["status.json"],
+            "{signal}: a killed run left {left:?}"
+        );
+        let status = facl::output::Status::load(&out).unwrap();
+        assert_eq!(status.state, facl::output::RunState::Running, "{signal}");
     }
 }
 

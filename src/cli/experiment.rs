@@ -38,13 +38,35 @@ fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<(
     weights::write(&dir.join("weights.safetensors"), task, &trials)
 }
 
+/// An upper estimate of the bytes an experiment writes: each condition's weights and episodes,
+/// the target's episodes again in the combined `episodes.csv`, the figures and the reports.
+fn written_bytes(exp: &Experiment) -> Result<u64> {
+    let mut bytes = output::SMALL_FILES_BYTES;
+    for (task, conditions) in [(&exp.source, 1), (&exp.target, 2)] {
+        let run = task.run();
+        let episodes = run.trials as u64 * run.episodes as u64;
+        let weights = weights::Schema::of(task, run.trials as usize)
+            .0
+            .file_bytes()?;
+        bytes += conditions * (weights + episodes::estimated_bytes(task, episodes, false));
+    }
+    let target = exp.target.run();
+    let target_episodes = 2 * target.trials as u64 * target.episodes as u64;
+    bytes += episodes::estimated_bytes(&exp.target, target_episodes, true);
+    // Learning curves, and the trajectories of the plotted episodes in each condition.
+    let figures = 2 + 3 * exp.plot_episodes.len() as u64;
+    Ok(bytes + figures * output::FIGURE_BYTES)
+}
+
 pub fn main(args: ExperimentArgs) -> Result<()> {
     let edit = |path: &Path, table: &mut toml::Table| args.train.apply(path, table);
     let exp = Experiment::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let dir = args.out.dir(&args.config);
-    output::prepare_dir(&dir, args.out.force)?;
-
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
+    exp.check_memory()?;
+    output::check_space(&dir, args.out.force, written_bytes(&exp)?)?;
+    output::start_run_dir(&dir, args.out.force)?;
+
     let source_bar = progress_bar(
         source_run.trials as u64 * source_run.episodes as u64,
         "source",
@@ -126,6 +148,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         diverged: diverged.clone(),
     }
     .save(&dir.join(run_info::RUN_INFO))?;
+    output::complete_run_dir(&dir)?;
 
     print(&format!(
         "experiment in {:.1} s ({:.2} M agent-steps/s) → {}\n\n",

@@ -27,8 +27,10 @@ pub struct RunArgs {
 
 pub fn main(args: RunArgs) -> Result<()> {
     let task = args.train.load_task(&args.config)?;
-    // Read before the output directory is prepared: `--force` empties it, and `--init` may
-    // name the weights of the run being continued there.
+    let run = task.run();
+    let trials = run.trials as usize;
+    // Opened before the output directory is prepared: `--force` empties it, and `--init` may
+    // name the weights of the run being continued there (an open file stays readable).
     let initial = match &args.init {
         Some(path) => Some(
             weights::WeightReader::open(path)
@@ -37,12 +39,9 @@ pub fn main(args: RunArgs) -> Result<()> {
         ),
         None => None,
     };
-    let rows: Vec<_> = (0..task.run().trials as usize)
+    let rows: Vec<_> = (0..trials)
         .map(|k| initial.as_ref().map(|starts| starts.row(k)))
         .collect();
-    let dir = args.out.dir(&args.config);
-    output::prepare_dir(&dir, args.out.force)?;
-    let run = task.run();
     let jobs: Vec<TrialJob> = (0..run.trials)
         .map(|trial| TrialJob {
             task: &task,
@@ -53,6 +52,13 @@ pub fn main(args: RunArgs) -> Result<()> {
             record: &[],
         })
         .collect();
+    let dir = args.out.dir(&args.config);
+    let needed = weights::Schema::of(&task, trials).0.file_bytes()?
+        + episodes::estimated_bytes(&task, trials as u64 * run.episodes as u64, false)
+        + output::SMALL_FILES_BYTES;
+    train::check_memory(&jobs, train::EngineMemory::least())?;
+    output::check_space(&dir, args.out.force, needed)?;
+    output::start_run_dir(&dir, args.out.force)?;
     let bar = progress_bar(run.trials as u64 * run.episodes as u64, "train");
     let training = train::train_with(&jobs, args.train.backend, &args.train.gpu_options(), &|n| {
         bar.inc(n)
@@ -93,6 +99,7 @@ pub fn main(args: RunArgs) -> Result<()> {
         diverged: diverged.clone(),
     }
     .save(&dir.join(run_info::RUN_INFO))?;
+    output::complete_run_dir(&dir)?;
 
     print(&format!(
         "{} trials × {} episodes on {} in {:.2} s ({:.2} M agent-steps/s) → {}\n",

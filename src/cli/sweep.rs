@@ -8,9 +8,9 @@ use clap::Args;
 use super::{OutArgs, TrainArgs, print};
 use crate::engine::gpu;
 use crate::error::Result;
-use crate::output::run_info;
+use crate::output::{self, episodes, run_info};
 use crate::sweep::{self, Invocation, Manifest, Shard, Stage, Start, Sweep, Timing};
-use crate::train::Backend;
+use crate::train::{self, Backend};
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {
@@ -40,6 +40,34 @@ fn sweep_bar(total: u64) -> indicatif::ProgressBar {
         .progress_chars("=> "),
     );
     bar
+}
+
+/// An upper estimate of the bytes this invocation writes: the rows of its chunks (in their chunk
+/// files and again in the final `episodes.csv`), the weights of its source chunks, the figures
+/// and the reports.
+fn written_bytes(
+    sweep: &Sweep,
+    plan: &sweep::Plan,
+    chunks: &[usize],
+    source_jobs: &[usize],
+) -> u64 {
+    let grid_columns = sweep.points.first().map_or(0, |p| p.values.len() as u64);
+    let mut rows = 0;
+    for &c in chunks {
+        for j in plan.chunks[c].clone() {
+            let task = sweep.job(j).task;
+            let episodes = u64::from(sweep.episodes);
+            rows += episodes::estimated_bytes(task, episodes, true) + 17 * grid_columns * episodes;
+        }
+    }
+    // Each source chunk file adds a header of a few KiB to its rows.
+    let weights: u64 = source_jobs
+        .iter()
+        .map(|&i| train::trial_weight_bytes(sweep.source_task(i)))
+        .sum::<u64>()
+        + 16 * 1024 * plan.source_chunks.len() as u64;
+    let figures = 4 + sweep.points.len() as u64;
+    2 * rows + weights + figures * output::FIGURE_BYTES + output::SMALL_FILES_BYTES
 }
 
 pub fn main(args: SweepArgs) -> Result<()> {
@@ -101,6 +129,11 @@ pub fn main(args: SweepArgs) -> Result<()> {
         .map(|&c| plan.chunks[c].len() as u64 * u64::from(sweep.episodes))
         .sum::<u64>()
         + source_episodes;
+    output::check_space(
+        &dir,
+        false,
+        written_bytes(&sweep, &plan, &todo, &source_jobs),
+    )?;
     let bar = sweep_bar(episodes);
     let started = Instant::now();
     // Every invocation is kept, so a resumed sweep's run.json reports all of its work.

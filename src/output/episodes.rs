@@ -76,6 +76,19 @@ pub fn fields(multi: bool, trial: u32, e: &EpisodeRecord) -> Vec<String> {
     row
 }
 
+/// An upper estimate of the bytes of the rows of `episodes` episodes of `task`, with a
+/// `condition` column or not: counts take at most 10 digits, a number as f32 prints at most 16
+/// characters in the ranges the games produce, an outcome or condition name 8.
+pub fn estimated_bytes(task: &Task, episodes: u64, with_condition: bool) -> u64 {
+    let game = task.game.as_game();
+    let learners = task.learners.len();
+    let returns = if learners > 1 { 1 + learners } else { 1 };
+    let numbers = returns + game.distance_names().len() + 2 * game.bodies().len();
+    let row = 3 * 11 + 9 + 17 * numbers + if with_condition { 9 } else { 0 };
+    let header = 64 * (numbers + 6);
+    (header + row * episodes as usize) as u64
+}
+
 /// Writes the conditions (which must share a header) to one CSV file.
 pub fn write(path: &Path, conditions: &[Condition]) -> Result<()> {
     write_atomic(path, |out| {

@@ -1,7 +1,10 @@
-//! What a run writes: `episodes.csv`, `weights.safetensors`, `run.json`. Every file is written
-//! to a temporary name in the same directory and renamed into place, so a killed run leaves a
-//! file either complete or absent; an existing non-empty output directory is kept unless the
-//! user asks to start over (`--force`), which empties it only when facl wrote it.
+//! What a run writes: `status.json` first (so that the directory is known as facl's however the
+//! run ends), then `episodes.csv`, `weights.safetensors`, `run.json`, and `status.json` again
+//! saying the run completed. Every file is written to a temporary name in the same directory and
+//! renamed into place, so a killed run leaves a file either complete or absent; an existing
+//! non-empty output directory is kept unless the user asks to start over (`--force`), which
+//! empties it only when facl wrote it. Before any work, a command checks that its files fit in
+//! the free space of their filesystem (`check_space`).
 
 pub mod episodes;
 pub mod run_info;
@@ -10,11 +13,147 @@ pub mod weights;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::{Error, Result};
 
-/// The files by which a directory is known to be facl's: every run and experiment ends with
-/// `run.json`; a sweep (and a merge) writes `sweep.json` before anything else.
-pub const MARKERS: [&str; 2] = [run_info::RUN_INFO, crate::sweep::MANIFEST];
+/// The files by which a directory is known to be facl's: a run or experiment writes
+/// `status.json` before anything else (and `run.json` at its end); a sweep (and a merge) writes
+/// `sweep.json` before anything else.
+pub const MARKERS: [&str; 3] = [STATUS, run_info::RUN_INFO, crate::sweep::MANIFEST];
+
+/// The name of a run's or experiment's status file.
+pub const STATUS: &str = "status.json";
+
+/// Whether the run that writes a directory has finished writing it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunState {
+    /// Started and not finished: still running, or interrupted.
+    Running,
+    /// Every file is written.
+    Complete,
+}
+
+/// `status.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Status {
+    pub state: RunState,
+    pub command: String,
+}
+
+impl Status {
+    pub fn load(dir: &Path) -> Result<Self> {
+        let path = dir.join(STATUS);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        serde_json::from_str(&text).map_err(|e| Error::bad_input(&path, "(file)", e.to_string()))
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
+        write_atomic(&dir.join(STATUS), |out| out.write_all(&json))
+    }
+}
+
+/// Makes `dir` ready for a run (`prepare_dir`) and marks it as facl's, running, before any other
+/// file is written.
+pub fn start_run_dir(dir: &Path, force: bool) -> Result<()> {
+    prepare_dir(dir, force)?;
+    Status {
+        state: RunState::Running,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+    }
+    .save(dir)
+}
+
+/// Marks `dir`'s run complete: its last write.
+pub fn complete_run_dir(dir: &Path) -> Result<()> {
+    Status {
+        state: RunState::Complete,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+    }
+    .save(dir)
+}
+
+/// Room for a command's small files (`status.json`, `run.json`, `metrics.json`, reports) in the
+/// estimates given to `check_space`.
+pub const SMALL_FILES_BYTES: u64 = 1 << 20;
+
+/// Room for one figure: the engine's PNGs take 40–120 KiB.
+pub const FIGURE_BYTES: u64 = 1 << 20;
+
+/// Refuses, before any work, a command whose files (`needed` bytes) do not fit in the free space
+/// of the filesystem that will hold `dir` (with `force`, what emptying a directory facl wrote
+/// would free counts as free). Where the free space cannot be known, nothing is refused.
+pub fn check_space(dir: &Path, force: bool, needed: u64) -> Result<()> {
+    let Some(free) = free_bytes(dir) else {
+        return Ok(());
+    };
+    let reclaimable = if force && MARKERS.iter().any(|m| dir.join(m).is_file()) {
+        bytes_below(dir)
+    } else {
+        0
+    };
+    if needed > free + reclaimable {
+        let size = |b: u64| bytesize::ByteSize::b(b).display().iec().to_string();
+        return Err(Error::bad_input(
+            dir,
+            "--out",
+            format!(
+                "the command writes about {} ({needed} bytes) but its filesystem has {} ({} bytes) free{}; free space there or choose another --out",
+                size(needed),
+                size(free + reclaimable),
+                free + reclaimable,
+                if reclaimable > 0 {
+                    ", counting what --force deletes"
+                } else {
+                    ""
+                }
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Free bytes (for an unprivileged user) of the filesystem holding `path` or, where `path` does
+/// not exist yet, its nearest existing ancestor.
+fn free_bytes(path: &Path) -> Option<u64> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let existing = path
+            .ancestors()
+            .find(|p| p.exists() && !p.as_os_str().is_empty());
+        let existing = existing.unwrap_or(Path::new("."));
+        let name = std::ffi::CString::new(existing.as_os_str().as_bytes()).ok()?;
+        // SAFETY: an all-zero statvfs is valid; statvfs writes only into it.
+        let mut stats: libc::statvfs = unsafe { std::mem::zeroed() };
+        if unsafe { libc::statvfs(name.as_ptr(), &mut stats) } != 0 {
+            return None;
+        }
+        Some(stats.f_bavail as u64 * stats.f_frsize as u64)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = path;
+        None
+    }
+}
+
+/// Bytes of the files below `dir` (links not followed).
+fn bytes_below(dir: &Path) -> u64 {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .map(|entry| match entry.file_type() {
+            Ok(t) if t.is_dir() => bytes_below(&entry.path()),
+            Ok(t) if t.is_file() => entry.metadata().map_or(0, |m| m.len()),
+            _ => 0,
+        })
+        .sum()
+}
 
 /// Makes `dir` ready for a run's files: created if missing; refused if it is a file, or if it
 /// holds anything and `force` is not set. `force` starts over: a directory facl wrote (it holds

@@ -4,8 +4,8 @@
 //! count), so FRT, resuming and Python (`safetensors.numpy.load_file`) can read it.
 //!
 //! Files are written and read a trial at a time, never whole in memory: `WeightWriter` puts the
-//! header that `safetensors::serialize` makes first, then each trial's rows at their offsets in
-//! the tensors (so the bytes are those of serialising everything at once), and `WeightReader`
+//! header that `safetensors::serialize` would make first, then each trial's rows at their offsets
+//! in the tensors (so the bytes are those of serialising everything at once), and `WeightReader`
 //! checks the header and schema, then reads the rows of one trial when asked.
 
 use std::borrow::Cow;
@@ -14,8 +14,8 @@ use std::fs::File;
 use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 
-use safetensors::tensor::Metadata;
-use safetensors::{Dtype, View};
+use safetensors::Dtype;
+use safetensors::tensor::{Metadata, TensorInfo};
 use serde::{Deserialize, Serialize};
 
 use super::AtomicFile;
@@ -162,44 +162,41 @@ impl Schema {
     }
 }
 
-/// A tensor known by its dtype and shape only: `safetensors::serialize` of these gives the header
-/// (its length word included) that the tensors' bytes follow.
-struct Layout {
-    shape: Vec<usize>,
-}
-
-impl View for &Layout {
-    fn dtype(&self) -> Dtype {
-        Dtype::F32
-    }
-    fn shape(&self) -> &[usize] {
-        &self.shape
-    }
-    fn data(&self) -> Cow<'_, [u8]> {
-        Cow::Borrowed(&[])
-    }
-    fn data_len(&self) -> usize {
-        4 * self.shape.iter().product::<usize>()
-    }
-}
-
-/// The file's first bytes for `schema`: the header length and the header, as safetensors
-/// writes them.
+/// The file's first bytes for `schema`: the header's length and the header, as
+/// `safetensors::serialize` writes them (tensors in name order, the only dtype being F32; data
+/// offsets one after another; JSON padded with spaces to a multiple of 8 bytes), made without
+/// the tensors' bytes.
 fn header(schema: &Schema) -> Result<Vec<u8>> {
-    let layouts: Vec<(String, Layout)> = schema
+    let mut names: Vec<(String, usize)> = schema
         .learners
         .iter()
         .flat_map(|(name, learner)| {
-            ["actor", "critic"].map(|part| {
-                let shape = vec![schema.trials, learner.rules];
-                (format!("{name}.{part}"), Layout { shape })
-            })
+            ["actor", "critic"].map(|p| (format!("{name}.{p}"), learner.rules))
+        })
+        .collect();
+    names.sort();
+    let mut offset = 0;
+    let tensors = names
+        .into_iter()
+        .map(|(name, rules)| {
+            let bytes = 4 * schema.trials * rules;
+            let info = TensorInfo {
+                dtype: Dtype::F32,
+                shape: vec![schema.trials, rules],
+                data_offsets: (offset, offset + bytes),
+            };
+            offset += bytes;
+            (name, info)
         })
         .collect();
     let json = serde_json::to_string(schema).map_err(|e| Error::Run(e.to_string()))?;
     let metadata = HashMap::from([("schema".to_string(), json)]);
-    safetensors::serialize(layouts.iter().map(|(n, l)| (n, l)), Some(metadata))
-        .map_err(|e| Error::Run(format!("weight file header: {e}")))
+    let header = Metadata::new(Some(metadata), tensors)
+        .and_then(|m| serde_json::to_string(&m).map_err(Into::into))
+        .map_err(|e| Error::Run(format!("weight file header: {e}")))?;
+    let mut bytes = header.into_bytes();
+    bytes.resize(bytes.len().next_multiple_of(8), b' ');
+    Ok([(bytes.len() as u64).to_le_bytes().as_slice(), &bytes].concat())
 }
 
 /// Byte offsets in the file of each learner's (actor, critic) tensor, in schema order.
