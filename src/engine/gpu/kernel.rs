@@ -352,7 +352,7 @@ pub fn trials_per_group(
 
 /// Most bytes of weights staged on the host at once on their way to or from the device, so that
 /// the host never holds a second copy of a batch's weights.
-pub const WEIGHT_STAGING_BYTES: u64 = 64 << 20;
+pub const WEIGHT_STAGING_BYTES: u64 = 32 << 20;
 
 /// A batch's weights on the device: trial after trial, each rule's (actor, critic) side by side
 /// (one access in the kernel moves both), filling binding 0 first, then 1, …
