@@ -71,11 +71,13 @@ fn io_hint(source: &std::io::Error) -> &'static str {
 /// `io::Error`).
 fn is_disk_full(error: &std::io::Error) -> bool {
     use std::io::ErrorKind;
-    matches!(error.kind(), ErrorKind::StorageFull | ErrorKind::QuotaExceeded)
-        || error
-            .get_ref()
-            .and_then(|inner| inner.downcast_ref::<csv::Error>())
-            .is_some_and(|csv| matches!(csv.kind(), csv::ErrorKind::Io(io) if is_disk_full(io)))
+    matches!(
+        error.kind(),
+        ErrorKind::StorageFull | ErrorKind::QuotaExceeded
+    ) || error
+        .get_ref()
+        .and_then(|inner| inner.downcast_ref::<csv::Error>())
+        .is_some_and(|csv| matches!(csv.kind(), csv::ErrorKind::Io(io) if is_disk_full(io)))
 }
 
 impl Error {
