@@ -1,8 +1,8 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader, one kernel layout of
-// layouts/*.wgsl (`act`, `next_value`, `learn`, `end_step`: how a trial's fired rules are
-// spread over invocations) and one of weights/*.wgsl (`consequents_load`, `consequents_store`
+// layouts/*.wgsl (`act`, `next_value`, `learn`, `end_step`, `leaves_early`: how a trial's
+// fired rules are spread over invocations, and whether its lanes may leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`
 // and the weight bindings from binding 5 on).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
@@ -221,8 +221,10 @@ fn main(
     var diverged_now = false;
     for (var s = 0u; s < control.steps; s += STEPS_PER_BURST) {
         // A trial that stopped (finished, diverged, paused) stays stopped until the next
-        // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers.
-        if !live && !LANES_IN_LOCKSTEP {
+        // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers
+        // (the layout's `leaves_early`: a constant false where the loops hold barriers, so that
+        // these loops stay uniform by construction, as WGSL's uniformity analysis requires).
+        if leaves_early(!live) {
             break;
         }
         if live && step == 0u {
@@ -238,7 +240,7 @@ fn main(
         }
         var stepping = live;
         for (var k = 0u; k < STEPS_PER_BURST; k += 1u) {
-            if (!stepping || s + k >= control.steps) && !LANES_IN_LOCKSTEP {
+            if leaves_early(!stepping || s + k >= control.steps) {
                 break;
             }
             stepping = stepping && s + k < control.steps;

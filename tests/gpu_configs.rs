@@ -2,7 +2,7 @@
 
 mod common;
 
-use facl::engine::gpu::{self, KernelLayout, Variant};
+use facl::engine::gpu;
 use facl::games::Outcome;
 
 const CONFIGS: [&str; 4] = [
@@ -12,38 +12,23 @@ const CONFIGS: [&str; 4] = [
     "territory_1v2.toml",
 ];
 
-/// naga parses and validates each composed kernel, so a broken shader fails here with the WGSL
-/// error and its location rather than at a user's first run.
+/// naga parses and validates each composed kernel (every variant the engine can compile, for
+/// every task file of `configs/`), so a broken shader fails here with the WGSL error and its
+/// location rather than at a user's first run. `tests/tint.rs` holds the same kernels to Tint.
 #[test]
 fn every_composed_kernel_is_valid_wgsl() {
-    for config in CONFIGS {
-        let task = common::task(config, 1, 1, 10);
-        for (layout, trials_per_group, split_weights, trajectories) in
-            KernelLayout::ALL.into_iter().flat_map(|layout| {
-                [
-                    (layout, 1, false, true),
-                    (layout, 8, false, false),
-                    (layout, 8, true, true),
-                ]
-            })
-        {
-            let variant = Variant {
-                layout,
-                trials_per_group,
-                split_weights,
-                trajectories,
-            };
-            let source = gpu::kernel_source(&task, variant);
-            let module = naga::front::wgsl::parse_str(&source)
-                .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::all(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{config}: {}", e.emit_to_string(&source)));
-        }
+    let kernels = common::composed_kernels();
+    for (name, source) in &kernels {
+        let module = naga::front::wgsl::parse_str(source)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
     }
+    eprintln!("naga validated {} kernels", kernels.len());
 }
 
 #[test]

@@ -30,7 +30,9 @@ fn rewards(before: ptr<function, array<Body, BODIES>>, after: ptr<function, arra
 }
 
 fn outcome(bodies: ptr<function, array<Body, BODIES>>) -> u32 {
-    var nearest = 3.4028235e38;
+    // The largest finite f32 (f32::MAX), by its bits: the decimal 3.4028235e38 lies above it
+    // and only rounds to it, which Tint rejects as not representable.
+    var nearest = bitcast<f32>(0x7f7fffffu);
     for (var b = 1u; b < BODIES; b += 1u) {
         nearest = min(nearest, distance((*bodies)[EVADER], (*bodies)[b]));
     }

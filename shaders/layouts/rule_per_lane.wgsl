@@ -5,7 +5,14 @@
 // many-input task. `act` and `next_value` hold barriers: every lane of the workgroup calls them.
 
 // Every lane of a workgroup runs every step: `act`, `next_value` and `end_step` hold barriers.
-const LANES_IN_LOCKSTEP = true;
+// A lane whose trial stopped never leaves the step loops early, whatever `stopped` says. The
+// result is a constant, so the loops stay in uniform control flow by construction: WGSL's
+// uniformity analysis (Tint enforces it) sees that the result does not depend on `stopped`,
+// while a condition `stopped && false` still counts as non-uniform (`stopped` comes from
+// storage), and Tint then rejects the barriers after it.
+fn leaves_early(stopped: bool) -> bool {
+    return false;
+}
 
 // The rule this lane holds of each learner's current state.
 var<private> fired: array<FiredRule, LEARNERS>;

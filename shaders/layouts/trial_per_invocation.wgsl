@@ -9,8 +9,10 @@
 // computing the strength of each. The loops run to the header's constant FIRED_RULES (the most
 // rules a controller of the kernel fires) so that the compiler can unroll them.
 
-// No barriers: an invocation whose trial stopped may leave the step loop.
-const LANES_IN_LOCKSTEP = false;
+// No barriers: an invocation whose trial stopped leaves the step loops.
+fn leaves_early(stopped: bool) -> bool {
+    return stopped;
+}
 
 // The memberships of each learner's state x_t, whose rules `learn` updates.
 var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;

@@ -48,6 +48,59 @@ pub fn task(config: &str, trials: u32, episodes: u32, max_steps: u32) -> Task {
     Task::from_spec(&path, spec).expect("overridden config validates")
 }
 
+/// The task files of `configs/` (file names, sorted): every `.toml` there that is not an
+/// experiment (`[experiment]`) or a sweep (`[sweep]`) over tasks.
+pub fn task_configs() -> Vec<String> {
+    let mut configs: Vec<String> = std::fs::read_dir("configs")
+        .expect("configs/ lists")
+        .map(|entry| entry.expect("configs/ entry").path())
+        .filter(|path| path.extension().is_some_and(|e| e == "toml"))
+        .filter(|path| {
+            let text = std::fs::read_to_string(path).expect("config reads");
+            let table: toml::Table = text
+                .parse()
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            !table.contains_key("experiment") && !table.contains_key("sweep")
+        })
+        .map(|path| path.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    configs.sort();
+    assert!(!configs.is_empty(), "no task files in configs/");
+    configs
+}
+
+/// Every kernel the engine can compile for the task files of `configs/`
+/// (`gpu::kernel_variants`), as (name, source); names are distinct and end in `.wgsl`.
+pub fn composed_kernels() -> Vec<(String, String)> {
+    let mut kernels = Vec::new();
+    for config in task_configs() {
+        let task = task(&config, 1, 1, 10);
+        let stem = config.trim_end_matches(".toml");
+        for variant in facl::engine::gpu::kernel_variants(&task) {
+            let layout = match variant.layout {
+                KernelLayout::RulePerLane => "rule_per_lane",
+                KernelLayout::TrialPerInvocation => "trial_per_invocation",
+            };
+            let name = format!(
+                "{stem}-{layout}-{}trials-{}-{}.wgsl",
+                variant.trials_per_group,
+                if variant.split_weights {
+                    "split"
+                } else {
+                    "single"
+                },
+                if variant.trajectories {
+                    "trajectories"
+                } else {
+                    "no_trajectories"
+                },
+            );
+            kernels.push((name, facl::engine::gpu::kernel_source(&task, variant)));
+        }
+    }
+    kernels
+}
+
 /// One job per trial of `task`.
 pub fn jobs<'a>(task: &'a Task, record: &'a [u32]) -> Vec<facl::engine::TrialJob<'a>> {
     facl::engine::TrialJob::every_trial(task)

@@ -92,7 +92,7 @@ impl KernelLayout {
         }
     }
 
-    /// The layout's shader (`act`, `next_value`, `learn`, `end_step`).
+    /// The layout's shader (`act`, `next_value`, `learn`, `end_step`, `leaves_early`).
     pub fn wgsl(self) -> &'static str {
         match self {
             Self::RulePerLane => RULE_PER_LANE,

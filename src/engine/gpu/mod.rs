@@ -210,6 +210,36 @@ pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
     Shape::of(task).kernel_source(variant)
 }
 
+/// Every kernel variant the engine can compile for `task` (for validation): both layouts, one
+/// weight binding or four, with and without trajectories, each with the trials per workgroup
+/// that `packing` chooses on an adapter with WebGPU's default limits or wgpu's downlevel ones
+/// (every adapter has at least these; more invocations per workgroup give the same packing).
+pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
+    let shape = Shape::of(task);
+    let mut variants = Vec::new();
+    for layout in KernelLayout::ALL {
+        for limits in [wgpu::Limits::default(), wgpu::Limits::downlevel_defaults()] {
+            let Ok(trials_per_group) = kernel::trials_per_group(&shape, layout, &limits) else {
+                continue;
+            };
+            for split_weights in [false, true] {
+                for trajectories in [false, true] {
+                    let variant = Variant {
+                        layout,
+                        trials_per_group,
+                        split_weights,
+                        trajectories,
+                    };
+                    if !variants.contains(&variant) {
+                        variants.push(variant);
+                    }
+                }
+            }
+        }
+    }
+    variants
+}
+
 impl GpuOptions {
     /// Every count must be at least 1: a zero would never finish a batch.
     fn check(&self) -> Result<()> {
