@@ -103,7 +103,7 @@ fn a_write_that_fails_leaves_no_partial_file_and_says_what_to_do() {
         return;
     };
     let out = fs.path().join("run");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
+    let child = Command::new(env!("CARGO_BIN_EXE_facl"))
         .args(["run", "configs/pursuit_1v3.toml", "--trials", "1"])
         .args(["--episodes", "2000", "--backend", "cpu", "--out"])
         .arg(&out)
