@@ -1044,7 +1044,17 @@ fn a_killed_run_leaves_no_partial_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("killed");
     for signal in ["-INT", "-KILL"] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_facl"))
+        let mut command = Command::new(env!("CARGO_BIN_EXE_facl"));
+        // A test runner started in the background may have SIGINT ignored, which children
+        // inherit; a user's Ctrl-C reaches a run with the default action.
+        // SAFETY: signal() is async-signal-safe, as a pre_exec closure must be.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut command, || {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                Ok(())
+            });
+        }
+        let mut child = command
             .args([
                 "run",
                 "configs/pursuit_1v3.toml",
