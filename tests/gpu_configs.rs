@@ -89,3 +89,21 @@ fn adapter_list_marks_the_engines_choice() {
         gpu.report.name, gpu.report.backend, gpu.report.device_type
     );
 }
+
+/// An error no error scope catches (here a buffer larger than the device allows) is kept and
+/// returned by the engine's next wait, instead of wgpu's default handler panicking.
+#[test]
+fn device_errors_outside_a_scope_are_errors_not_panics() {
+    let Some(gpu) = common::gpu() else {
+        return;
+    };
+    assert!(gpu.check().is_ok());
+    let _too_large = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("too large"),
+        size: gpu.limits.max_buffer_size.saturating_add(4),
+        usage: wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let error = gpu.check().unwrap_err().to_string();
+    assert!(error.starts_with("GPU error: "), "{error}");
+}

@@ -4,7 +4,7 @@
 //! finally software (CPU) adapters.
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use serde::Serialize;
 
@@ -180,6 +180,9 @@ pub struct Gpu {
     /// Pipelines compiled so far, by their WGSL source: a sweep's chunks and a benchmark's
     /// repetitions compose the same kernel, and a software adapter takes seconds to compile it.
     pipelines: Mutex<HashMap<String, wgpu::ComputePipeline>>,
+    /// The first error no error scope caught, or the device's loss: wgpu's default handler would
+    /// panic; the engine reports it as an error instead (`check`).
+    failure: Arc<Mutex<Option<String>>>,
 }
 
 impl Gpu {
@@ -223,13 +226,39 @@ impl Gpu {
                 adapter.get_info().name
             ))
         })?;
+        let failure: Arc<Mutex<Option<String>>> = Arc::default();
+        let first = |failure: &Arc<Mutex<Option<String>>>, what: String| {
+            let mut slot = failure.lock().unwrap_or_else(|e| e.into_inner());
+            slot.get_or_insert(what);
+        };
+        let uncaptured = failure.clone();
+        device.on_uncaptured_error(Arc::new(move |error| {
+            first(&uncaptured, format!("GPU error: {error}"))
+        }));
+        let lost = failure.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            first(
+                &lost,
+                format!("the GPU device was lost ({reason:?}): {message}"),
+            )
+        });
         Ok(Self {
             device,
             queue,
             limits,
             report: report(adapter, selected),
             pipelines: Mutex::default(),
+            failure,
         })
+    }
+
+    /// Fails with the first error the device reported outside an error scope, or its loss.
+    pub fn check(&self) -> Result<()> {
+        let failure = self.failure.lock().unwrap_or_else(|e| e.into_inner());
+        match failure.as_ref() {
+            Some(what) => Err(Error::Run(what.clone())),
+            None => Ok(()),
+        }
     }
 
     /// Whether the adapter is a CPU-type (software) one, such as lavapipe or llvmpipe.

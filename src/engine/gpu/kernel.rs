@@ -120,6 +120,9 @@ impl Kernel {
             padding: [0; 2],
         };
 
+        // Every buffer of the batch is made in an out-of-memory scope, so that a device too
+        // small for the batch is an error naming it, not a panic.
+        let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST;
@@ -156,6 +159,13 @@ impl Kernel {
             buffers: &weight_buffers,
             words_per_binding: plan.words_per_binding,
         };
+        if let Some(error) = pollster::block_on(out_of_memory.pop()) {
+            let bytes: u64 = weight_buffers.iter().map(|b| b.size()).sum::<u64>()
+                + 4 * (params.len() + state_words + record_words + trajectory_words) as u64;
+            return Err(Error::Run(format!(
+                "the GPU has too little memory for a batch of {trials} trials ({bytes} bytes of buffers): {error}"
+            )));
+        }
         weights.upload(gpu, shape, jobs, options)?;
 
         let bindings: Vec<&wgpu::Buffer> = [
@@ -467,20 +477,21 @@ impl WeightBindings<'_> {
     }
 }
 
-/// Waits, with the configured timeout, until the device has finished what was submitted.
+/// Waits, with the configured timeout, until the device has finished what was submitted; fails
+/// if the device reported an error or was lost meanwhile.
 fn wait(gpu: &Gpu, options: &GpuOptions) -> Result<()> {
     gpu.device
         .poll(wgpu::PollType::Wait {
             submission_index: None,
             timeout: Some(options.poll_timeout),
         })
-        .map(|_| ())
         .map_err(|e| {
             Error::Run(format!(
                 "waiting for the GPU (timeout {:?}): {e}",
                 options.poll_timeout
             ))
-        })
+        })?;
+    gpu.check()
 }
 
 /// Mappable copies of storage buffers.
