@@ -1207,3 +1207,22 @@ fn adapters_names_an_unknown_wgpu_backend_and_the_known_ones() {
     );
     assert!(stderr.contains("vulkan, vk, dx12"), "{stderr}");
 }
+
+/// The README's first command, on a machine without a desktop session (`XDG_RUNTIME_DIR` unset,
+/// as on a fresh server or in CI's clean environment), prints no `error:` line: the Vulkan
+/// driver's Wayland probe stays quiet.
+#[test]
+fn the_first_command_raises_no_alarm_without_a_desktop_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(["experiment", "configs/experiment_pursuit.toml", "--out"])
+        .arg(dir.path().join("experiment"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let alarms: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
+    assert!(alarms.is_empty(), "{alarms:?}");
+}
