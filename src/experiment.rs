@@ -165,8 +165,10 @@ pub fn read_inlined(path: &Path) -> Result<toml::Table> {
         ("target", &spec.experiment.target),
     ] {
         let key = format!("experiment.{name}");
-        let task = config::read_table(&task_path(path, relative))
-            .map_err(|e| e.named_by(NamedBy::Key(path, &key)))?;
+        let task_file = task_path(path, relative);
+        let task =
+            config::read_table(&task_file).map_err(|e| e.named_by(NamedBy::Key(path, &key)))?;
+        Task::check_as_written(&task_file, &task)?;
         table.insert(name.into(), toml::Value::Table(task));
     }
     Ok(table)

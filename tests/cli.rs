@@ -1226,3 +1226,52 @@ fn the_first_command_raises_no_alarm_without_a_desktop_session() {
     let alarms: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
     assert!(alarms.is_empty(), "{alarms:?}");
 }
+
+/// A task file is judged as written: a bad value is refused even where a flag would replace it.
+#[test]
+fn a_bad_value_is_refused_even_where_a_flag_replaces_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let original = std::fs::read_to_string("configs/pursuit_1v1.toml").unwrap();
+    for (value, expected) in [
+        ("\"text\"", "run.trials: invalid type: string \"text\""),
+        ("nan", "run.trials: invalid type: floating point `NaN`"),
+        ("0", "run.trials"),
+    ] {
+        let edited: String = original
+            .lines()
+            .map(|line| {
+                if line.starts_with("trials =") {
+                    format!("trials = {value}")
+                } else {
+                    line.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert_ne!(
+            edited,
+            original.trim_end(),
+            "the file has a run.trials line"
+        );
+        let path = dir.path().join("task.toml");
+        std::fs::write(&path, edited).unwrap();
+        let out = dir.path().join("out");
+        let run = facl(&[
+            "run",
+            path.to_str().unwrap(),
+            "--trials",
+            "1",
+            "--episodes",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{value}: {stderr}");
+        assert!(
+            stderr.contains(expected),
+            "{value}: `{expected}` in {stderr}"
+        );
+        assert!(!out.exists(), "{value}: nothing is written");
+    }
+}

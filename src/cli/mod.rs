@@ -142,6 +142,7 @@ impl TrainArgs {
 
     pub fn load_task(&self, path: &Path) -> Result<Task> {
         let mut table = config::read_table(path).map_err(|e| e.named_by(CONFIG_ARG))?;
+        Task::check_as_written(path, &table)?;
         self.apply(path, &mut table)?;
         Task::from_table(path, table)
     }

@@ -246,6 +246,13 @@ impl Task {
         Self::from_table(path, read_table(path)?)
     }
 
+    /// Refuses a task file that is invalid as written, before command-line overrides or a
+    /// sweep's grid replace any of its keys: `run.trials = "text"` is an error even where
+    /// `--trials 1` would replace it.
+    pub fn check_as_written(path: &Path, table: &toml::Table) -> Result<()> {
+        Self::from_table(path, table.clone()).map(|_| ())
+    }
+
     /// Validates a parsed table (after any overrides were applied to it).
     pub fn from_table(path: &Path, table: toml::Table) -> Result<Self> {
         if let Some(toml::Value::Table(game)) = table.get("game") {

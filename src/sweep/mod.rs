@@ -152,6 +152,7 @@ impl Sweep {
         if experiment::is_experiment(&base) {
             base = transfer::read_base(&base_file, &trials)?;
         } else {
+            Task::check_as_written(&base_file, &base)?;
             config::set_key(&mut base, "run.trials", trials).map_err(|e| e.in_file(&base_file))?;
         }
         edit(&base_file, &mut base)?;
