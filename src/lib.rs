@@ -1,5 +1,5 @@
 //! facl: a batched trial engine for Fuzzy Actor-Critic Learning in differential games, with
-//! Fuzzy Rule Transfer. See README.md for the layout.
+//! Fuzzy Rule Transfer. See docs/design.md for the layout.
 
 pub mod bench;
 pub mod cli;

@@ -1,5 +1,5 @@
 //! Task files (TOML): serde structs with defaults, then validation that names the file, the key
-//! path and what is allowed. Every key is documented in `configs/pursuit_1v1.toml` and README.
+//! path and what is allowed. Every key is documented in `configs/pursuit_1v1.toml`.
 
 pub mod check;
 

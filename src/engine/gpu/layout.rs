@@ -32,7 +32,7 @@ const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 
 /// Steps between the kernel's episode bookkeeping (see `shaders/trials.wgsl`): a trial whose
 /// episode ends waits for the burst's end, so short bursts waste little; the bookkeeping runs
-/// once per burst, so long bursts cost little. Measured on lavapipe (README, Performance).
+/// once per burst, so long bursts cost little. Measured on lavapipe (docs/performance.md).
 const STEPS_PER_BURST: usize = 32;
 /// Words per learner of the structural layout: body, input count, weight offset, inputs.
 const LEARNER_LAYOUT_STRIDE: usize = 3 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
