@@ -530,14 +530,7 @@ impl<'a, const W: usize> Batch<'a, W> {
         for (l, state) in self.learners.iter_mut().enumerate() {
             let rules = fuzzy::lane_rules_mut::<W>(&mut state.rules, lane);
             match &initial {
-                Some(initial) => {
-                    for (k, (&actor, &critic)) in rules
-                        .iter_mut()
-                        .zip(initial[l].actor.iter().zip(&initial[l].critic))
-                    {
-                        *k = Consequents { actor, critic };
-                    }
-                }
+                Some(initial) => rules.copy_from_slice(&initial[l].consequents()),
                 None => rules.fill(Consequents::default()),
             }
         }

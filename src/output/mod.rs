@@ -49,6 +49,14 @@ impl Status {
         serde_json::from_str(&text).map_err(|e| Error::bad_input(&path, "(file)", e.to_string()))
     }
 
+    /// The status of this invocation's run.
+    fn of_this_command(state: RunState) -> Self {
+        Self {
+            state,
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+        }
+    }
+
     fn save(&self, dir: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
         write_atomic(&dir.join(STATUS), |out| out.write_all(&json))
@@ -59,20 +67,12 @@ impl Status {
 /// file is written.
 pub fn start_run_dir(dir: &Path, force: bool) -> Result<()> {
     prepare_dir(dir, force)?;
-    Status {
-        state: RunState::Running,
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-    }
-    .save(dir)
+    Status::of_this_command(RunState::Running).save(dir)
 }
 
 /// Marks `dir`'s run complete: its last write.
 pub fn complete_run_dir(dir: &Path) -> Result<()> {
-    Status {
-        state: RunState::Complete,
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-    }
-    .save(dir)
+    Status::of_this_command(RunState::Complete).save(dir)
 }
 
 /// Room for a command's small files (`status.json`, `run.json`, `metrics.json`, reports) in the
