@@ -23,8 +23,12 @@ struct Control {
     words_per_binding: u32,
     trajectory_stride: u32,
     records_base: u32,
-    padding0: u32,
-    padding1: u32,
+    // Nonzero when a checkpoint is due: a trial stops at the end of its episode and one between
+    // episodes does not start the next (kernel.rs `Control`).
+    pausing: u32,
+    // Iterations of the loop that checks, at the end of a dispatch, that the adapter ran every
+    // loop to its end (2).
+    loop_check: u32,
 }
 
 @group(0) @binding(0) var<uniform> control: Control;
@@ -208,7 +212,8 @@ fn main(
     for (var l = 0u; l < LEARNERS; l += 1u) {
         slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
     }
-    var live = in_batch && status == STATUS_RUNNING && !paused && record_count < control.record_capacity;
+    let waits_for_checkpoint = control.pausing != 0u && step == 0u;
+    var live = in_batch && status == STATUS_RUNNING && !paused && !waits_for_checkpoint && record_count < control.record_capacity;
 
     // Steps run in bursts of STEPS_PER_BURST with only the hot path inside; starting an
     // episode and recording the end of one happen between bursts. A SIMD adapter (lavapipe,
@@ -337,14 +342,30 @@ fn main(
             if episode >= episodes {
                 status = STATUS_FINISHED;
                 live = false;
-            } else if recorded || record_count >= control.record_capacity {
+            } else if recorded || record_count >= control.record_capacity || control.pausing != 0u {
                 paused = recorded;
                 live = false;
             }
         }
     }
 
+    // llvmpipe ends every loop of an invocation, silently, once its loops have run 65,535
+    // iterations in all since it began (gallivm's loop limiter, counted for the whole SIMD
+    // vector): the trial's later steps would then be wrong. A loop whose trip count the compiler
+    // cannot know, run last, comes up short exactly when that happened. The host keeps each
+    // dispatch's steps under the limit (kernel.rs `dispatch_steps`) and fails if it was hit.
+    // (The check must stay a loop that runs: LLVM may compute a plain counting loop's result
+    // without running it, so its trip count comes from the uniform buffer.)
+    var loop_check = 0u;
+    for (var i = 0u; i < control.loop_check; i += 1u) {
+        loop_check += 1u;
+    }
+
     if in_batch && corner == 0u {
+        // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
+        if loop_check != control.loop_check {
+            states[state + S_LOOPS_CUT] = 1u;
+        }
         if diverged_now {
             states[state + S_DIVERGED_LEARNER] = divergence.x;
             states[state + S_DIVERGED_EPISODE] = divergence.y;

@@ -1,5 +1,6 @@
 //! Errors as values. Bad input names the file, the key and what is allowed (exit status 2);
-//! anything that goes wrong while running exits with status 1.
+//! anything that goes wrong while running exits with status 1; a run stopped by a signal after
+//! saving a checkpoint exits with status 75.
 
 use std::path::{Path, PathBuf};
 
@@ -54,7 +55,15 @@ pub enum Error {
     },
     #[error("{0}")]
     Run(String),
+    /// A signal stopped the command after it saved its work; the same command with `--resume`
+    /// goes on from there (exit status [`INTERRUPTED_EXIT`]).
+    #[error("{0}")]
+    Interrupted(String),
 }
+
+/// Exit status of a command stopped by SIGTERM or SIGINT after writing a checkpoint: sysexits'
+/// `EX_TEMPFAIL`, "try again later", which a batch system's requeue can test for.
+pub const INTERRUPTED_EXIT: i32 = 75;
 
 /// What to do about an I/O error the user can fix. Files are written under temporary names and
 /// renamed into place, so a failed write has left the earlier files as they were.
@@ -114,6 +123,7 @@ impl Error {
         match self {
             Self::BadInput { .. } => 2,
             Self::Io { .. } | Self::Run(_) => 1,
+            Self::Interrupted(_) => INTERRUPTED_EXIT,
         }
     }
 }

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::{self, Checkpoints, Stage};
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
@@ -288,31 +289,62 @@ pub fn run(
     backend: Backend,
     progress: &(dyn Fn(&str, u64) + Sync),
 ) -> Result<ExperimentResults> {
-    run_with(experiment, backend, &GpuOptions::default(), progress)
+    run_with(experiment, backend, &GpuOptions::default(), None, progress)
 }
 
-/// `run` with the GPU engine's settings given.
+impl Experiment {
+    /// What identifies the study's work in a checkpoint: its file and both tasks, after every
+    /// override.
+    pub fn identity(&self) -> serde_json::Value {
+        serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "experiment": self.spec,
+            "source": self.source.spec,
+            "target": self.target.spec,
+        })
+    }
+}
+
+/// `run` with the GPU engine's settings given, and checkpoints written and resumed stage by
+/// stage (the source, then both target conditions) where `checkpoints` says.
 pub fn run_with(
     experiment: &Experiment,
     backend: Backend,
     gpu: &GpuOptions,
+    checkpoints: Option<&Checkpoints>,
     progress: &(dyn Fn(&str, u64) + Sync),
 ) -> Result<ExperimentResults> {
+    let identity = experiment.identity();
+    let train_stage = |name: &str, task: &Task, jobs: &[TrialJob]| -> Result<Training> {
+        let progress = |n| progress(name, n);
+        match checkpoints {
+            Some(checkpoints) => {
+                let stage = Stage {
+                    name,
+                    task,
+                    identity: identity.clone(),
+                    // The target stage starts from the source's weights: a signal there must
+                    // not cost the source.
+                    keep_when_done: name == "source",
+                };
+                checkpoint::train_stage(&stage, jobs, backend, gpu, checkpoints, &progress)
+            }
+            None => train::train_with(jobs, backend, gpu, &progress),
+        }
+    };
     let trials = experiment.source.run().trials;
     let source_last = [experiment.source.run().episodes - 1];
     let source_jobs: Vec<TrialJob> = (0..trials)
         .map(|trial| TrialJob {
-            task: &experiment.source,
-            trial,
-            initial: None,
             record: if trial == experiment.spec.plots.trial {
                 &source_last
             } else {
                 &[]
             },
+            ..TrialJob::new(&experiment.source, trial)
         })
         .collect();
-    let source = train::train_with(&source_jobs, backend, gpu, &|n| progress("source", n))?;
+    let source = train_stage("source", &experiment.source, &source_jobs)?;
 
     let initial: Vec<Transferred> = source
         .results
@@ -334,15 +366,14 @@ pub fn run_with(
     for condition in Condition::BOTH {
         for (trial, weights) in (0..trials).zip(&initial) {
             jobs.push(TrialJob {
-                task: &experiment.target,
-                trial,
                 initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
                 record: record(trial),
+                ..TrialJob::new(&experiment.target, trial)
             });
         }
     }
     let started = Instant::now();
-    let target = train::train_with(&jobs, backend, gpu, &|n| progress("target", n))?;
+    let target = train_stage("target", &experiment.target, &jobs)?;
     let target_wall = started.elapsed();
     let target_agent_steps = target.agent_steps(&jobs);
     let target_backend = target.backend;

@@ -2,6 +2,7 @@
 //! Fuzzy Rule Transfer. See docs/design.md for the layout.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod engine;

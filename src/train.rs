@@ -9,7 +9,9 @@ use crate::error::{Error, Result};
 use crate::games::Body;
 
 /// Which engine trains the trials.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
     /// A hardware GPU when wgpu finds one, else the CPU path (saying why).

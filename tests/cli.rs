@@ -1036,8 +1036,9 @@ fn without_a_usable_adapter_gpu_fails_clearly_and_auto_falls_back_to_the_same_re
     assert!(cpu.status.success());
 }
 
-/// A killed run leaves its marker saying it did not complete and no partial file; `--force`
-/// (given to every try here) recognises the directory and starts over.
+/// A killed run leaves its marker saying it did not complete and no partial file (an interrupted
+/// one its checkpoint too); `--force` (given to every try here) recognises the directory and
+/// starts over.
 #[test]
 fn a_killed_run_leaves_no_partial_file() {
     use std::time::{Duration, Instant};
@@ -1080,15 +1081,24 @@ fn a_killed_run_leaves_no_partial_file() {
             "{signal}: killed before it finished ({:?})",
             start.elapsed()
         );
-        let left: Vec<_> = std::fs::read_dir(&out)
+        let mut left: Vec<_> = std::fs::read_dir(&out)
             .unwrap()
             .map(|e| e.unwrap().file_name())
             .collect();
-        assert_eq!(
-            left,
-            ["status.json"],
-            "{signal}: a killed run left {left:?}"
-        );
+        left.sort();
+        // SIGINT is caught: the run saves a checkpoint and exits with status 75; SIGKILL
+        // cannot be.
+        let expected: &[&str] = if signal == "-INT" {
+            assert_eq!(
+                status.code(),
+                Some(facl::error::INTERRUPTED_EXIT),
+                "{signal}"
+            );
+            &["checkpoint", "status.json"]
+        } else {
+            &["status.json"]
+        };
+        assert_eq!(left, expected, "{signal}: a killed run left {left:?}");
         let status = facl::output::Status::load(&out).unwrap();
         assert_eq!(status.state, facl::output::RunState::Running, "{signal}");
     }

@@ -103,10 +103,8 @@ fn terminal_transitions_do_not_bootstrap_and_the_cap_does() {
             actor: vec![0.0; rules],
         }];
         let job = TrialJob {
-            task: &t,
-            trial: 0,
             initial: Some(&initial),
-            record: &[],
+            ..TrialJob::new(&t, 0)
         };
         let result = cpu::run(&[job], &|_| {}).unwrap().remove(0);
         let episode = &result.episodes[0];
@@ -128,20 +126,7 @@ fn a_diverging_trial_is_stopped_and_reported_while_the_others_go_on() {
     spec.learning.alpha0 = Some(1e30);
     spec.learning.beta0 = Some(1e30);
     let absurd = Task::from_spec(Path::new("x"), spec).unwrap();
-    let jobs = [
-        TrialJob {
-            task: &absurd,
-            trial: 0,
-            initial: None,
-            record: &[],
-        },
-        TrialJob {
-            task: &healthy,
-            trial: 1,
-            initial: None,
-            record: &[],
-        },
-    ];
+    let jobs = [TrialJob::new(&absurd, 0), TrialJob::new(&healthy, 1)];
     let results = cpu::run(&jobs, &|_| {}).unwrap();
     let d = results[0].diverged.as_ref().expect("absurd rates diverge");
     assert_eq!(d.learner, "evader");
@@ -162,12 +147,7 @@ fn the_summary_of_episodes_no_trial_reached_is_blank() {
     let mut spec = healthy.spec.clone();
     spec.learning.beta0 = Some(1e30);
     let absurd = Task::from_spec(Path::new("x"), spec).unwrap();
-    let job = TrialJob {
-        task: &absurd,
-        trial: 0,
-        initial: None,
-        record: &[],
-    };
+    let job = TrialJob::new(&absurd, 0);
     let results = cpu::run(&[job], &|_| {}).unwrap();
     assert!(results[0].episodes.len() < 25, "diverged early");
     let table = summary::table(&absurd, &results);
@@ -178,16 +158,7 @@ fn the_summary_of_episodes_no_trial_reached_is_blank() {
         ["—"; 7],
         "{table}"
     );
-    let healthy_results = cpu::run(
-        &[TrialJob {
-            task: &healthy,
-            trial: 0,
-            initial: None,
-            record: &[],
-        }],
-        &|_| {},
-    )
-    .unwrap();
+    let healthy_results = cpu::run(&[TrialJob::new(&healthy, 0)], &|_| {}).unwrap();
     let table = summary::table(&healthy, &healthy_results);
     let rates: Vec<f64> = table
         .lines()

@@ -223,12 +223,7 @@ fn mixed_tasks_keep_their_parameters_and_order() {
         }
         let high = facl::config::Task::from_spec(&low.file, spec).unwrap();
         let territory = common::task("territory_1v1.toml", 1, 3, 120);
-        let job = |task, trial| facl::engine::TrialJob {
-            task,
-            trial,
-            initial: None,
-            record: &[],
-        };
+        let job = facl::engine::TrialJob::new;
         let jobs = [
             job(&low, 0),
             job(&territory, 5),
@@ -257,4 +252,60 @@ fn mixed_tasks_keep_their_parameters_and_order() {
             }
         }
     }
+}
+
+/// A trial's results depend only on the seed and its index, never on the other trials of its
+/// batch. llvmpipe ends every loop of an invocation, silently, once its loops have run 65,535
+/// iterations in all (counted for its whole SIMD vector): a 1v3 dispatch of 250 steps of one
+/// invocation per trial (about 400 loop iterations a step) used to be cut short at a point that
+/// depended on how long the neighbouring trials kept their lanes busy, and trial 0 ran a 4th
+/// episode of 77 steps alone and of 1,000 beside a trial with large weights. The engine keeps a
+/// dispatch within the limit and the kernel checks that it did.
+#[test]
+fn a_trial_does_not_depend_on_the_other_trials_of_its_batch() {
+    let Some(gpu) = common::gpu() else { return };
+    let task = common::task("pursuit_1v3.toml", 2, 4, 1000);
+    let rules = task.learners[0].rule_base.rules;
+    let busy = [facl::engine::LearnerWeights {
+        critic: vec![1e6; rules],
+        actor: vec![3.0; rules],
+    }];
+    let alone = [facl::engine::TrialJob::new(&task, 0)];
+    let beside_busy = [
+        facl::engine::TrialJob::new(&task, 0),
+        facl::engine::TrialJob {
+            initial: Some(&busy),
+            ..facl::engine::TrialJob::new(&task, 1)
+        },
+    ];
+    for (layout, options) in common::layouts() {
+        let solo = gpu::run_on(&gpu, &alone, &|_| {}, &options).unwrap();
+        let paired = gpu::run_on(&gpu, &beside_busy, &|_| {}, &options).unwrap();
+        assert_eq!(solo[0], paired[0], "{layout:?}");
+    }
+}
+
+/// Past llvmpipe's limit on loop iterations the kernel's own check fails the run, naming the
+/// way out, instead of returning wrong results. Only a software adapter has that limit.
+#[test]
+fn a_dispatch_past_the_adapters_loop_limit_fails() {
+    let Some(gpu) = common::gpu() else { return };
+    if !gpu.is_cpu() {
+        return;
+    }
+    let task = common::task("pursuit_1v3.toml", 1, 2, 1000);
+    let options = GpuOptions {
+        layout: gpu::Layout::TrialPerInvocation,
+        // As if the limit were far higher: dispatches of the full 1,000 steps.
+        loop_limit: Some(1 << 40),
+        steps_per_dispatch: 1000,
+        ..GpuOptions::default()
+    };
+    let jobs = facl::engine::TrialJob::every_trial(&task);
+    let Err(error) = gpu::run_on(&gpu, &jobs, &|_| {}, &options) else {
+        panic!("a dispatch past the loop limit returned results");
+    };
+    let error = error.to_string();
+    assert!(error.contains("ended the kernel's loops early"), "{error}");
+    assert!(error.contains("--steps-per-dispatch"), "{error}");
 }

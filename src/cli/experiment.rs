@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use super::{OutArgs, TrainArgs, json_error, print, progress_bar};
+use super::{CheckpointArgs, OutArgs, TrainArgs, json_error, print, progress_bar};
+use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::{Error, Result};
@@ -23,6 +24,8 @@ pub struct ExperimentArgs {
     pub train: TrainArgs,
     #[command(flatten)]
     pub out: OutArgs,
+    #[command(flatten)]
+    pub checkpoint: CheckpointArgs,
 }
 
 /// Writes one condition's `episodes.csv` and `weights.safetensors` into `dir`.
@@ -64,8 +67,18 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
     let dir = args.out.dir(&args.config);
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
     exp.check_memory()?;
-    output::check_space(&dir, args.out.force, written_bytes(&exp)?)?;
-    output::start_run_dir(&dir, args.out.force)?;
+    let trials = source_run.trials as usize;
+    let checkpoint_bytes = args.checkpoint.checkpoint_bytes(&exp.source, trials)?
+        + args.checkpoint.checkpoint_bytes(&exp.target, 2 * trials)?;
+    output::check_space(
+        &dir,
+        args.out.force,
+        written_bytes(&exp)? + checkpoint_bytes,
+    )?;
+    if !args.checkpoint.open_dir(&dir, args.out.force)? {
+        return Ok(());
+    }
+    let preemption = Preemption::install()?;
 
     let source_bar = progress_bar(
         source_run.trials as u64 * source_run.episodes as u64,
@@ -79,16 +92,18 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         &exp,
         args.train.backend,
         &args.train.gpu_options(),
+        Some(&args.checkpoint.checkpoints(&dir, &preemption)),
         &|stage, n| match stage {
             "source" => source_bar.inc(n),
             _ => target_bar.inc(n),
         },
-    )?;
+    );
     source_bar.finish_and_clear();
+    target_bar.finish_and_clear();
+    let outcome = outcome?;
     if let Some(note) = &outcome.source.note {
         eprintln!("facl: note: {note}");
     }
-    target_bar.finish_and_clear();
 
     write_condition(&dir.join("source"), &exp.source, &outcome.source.results)?;
     write_condition(&dir.join("frt"), &exp.target, &outcome.transfer)?;

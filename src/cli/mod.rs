@@ -16,6 +16,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, NamedBy, Result};
+use crate::output;
 use crate::train::Backend;
 
 #[derive(Parser, Debug)]
@@ -169,6 +170,60 @@ impl OutArgs {
             let stem = config.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
             PathBuf::from("runs").join(stem)
         })
+    }
+}
+
+/// Checkpoints of `run` and `experiment`.
+#[derive(Args, Debug, Clone)]
+pub struct CheckpointArgs {
+    /// Write a checkpoint this often: a duration (`90s`, `10m`, `1h 30m`) or a count of
+    /// episodes (`50ep`). SIGTERM and SIGINT write one in any case, then exit with status 75.
+    #[arg(long, value_name = "DURATION|Nep")]
+    pub checkpoint_every: Option<crate::checkpoint::Interval>,
+    /// Go on from the output directory's checkpoint, to the files an uninterrupted run writes;
+    /// with no directory or no checkpoint yet, start from the beginning (so that a requeued job
+    /// can always pass it); a run that completed is left as it is.
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+}
+
+impl CheckpointArgs {
+    /// Prepares `dir` for the run, started or resumed; false when it holds a completed run,
+    /// which `--resume` leaves as it is.
+    pub fn open_dir(&self, dir: &Path, force: bool) -> Result<bool> {
+        if !self.resume {
+            output::start_run_dir(dir, force)?;
+            return Ok(true);
+        }
+        let state = output::resume_run_dir(dir)?;
+        if state == output::RunState::Complete {
+            eprintln!(
+                "facl: {} holds a completed run; nothing to resume",
+                dir.display()
+            );
+        }
+        Ok(state == output::RunState::Running)
+    }
+
+    /// Bytes the checkpoints of a stage of `jobs` jobs of `task` take, when they are written.
+    pub fn checkpoint_bytes(&self, task: &Task, jobs: usize) -> Result<u64> {
+        match self.checkpoint_every {
+            Some(_) => crate::checkpoint::estimated_bytes(task, jobs),
+            None => Ok(0),
+        }
+    }
+
+    pub fn checkpoints<'a>(
+        &self,
+        dir: &'a Path,
+        preemption: &'a crate::checkpoint::Preemption,
+    ) -> crate::checkpoint::Checkpoints<'a> {
+        crate::checkpoint::Checkpoints {
+            dir,
+            every: self.checkpoint_every,
+            resume: self.resume,
+            preemption,
+        }
     }
 }
 

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{OutArgs, TrainArgs, print, progress_bar};
+use super::{CheckpointArgs, OutArgs, TrainArgs, print, progress_bar};
+use crate::checkpoint::{self, Preemption, Stage};
 use crate::engine::TrialJob;
 use crate::error::{NamedBy, Result};
 use crate::output::{self, episodes, run_info, weights};
@@ -19,6 +20,8 @@ pub struct RunArgs {
     pub train: TrainArgs,
     #[command(flatten)]
     pub out: OutArgs,
+    #[command(flatten)]
+    pub checkpoint: CheckpointArgs,
     /// Start every trial from these weights (trial k from row k) instead of zeros: the output of
     /// `facl transfer`, or a finished run to continue.
     #[arg(long, value_name = "WEIGHTS")]
@@ -44,26 +47,44 @@ pub fn main(args: RunArgs) -> Result<()> {
         .collect();
     let jobs: Vec<TrialJob> = (0..run.trials)
         .map(|trial| TrialJob {
-            task: &task,
-            trial,
             initial: rows[trial as usize]
                 .as_ref()
                 .map(|row| row as &dyn crate::engine::StartWeights),
-            record: &[],
+            ..TrialJob::new(&task, trial)
         })
         .collect();
     let dir = args.out.dir(&args.config);
     let needed = weights::Schema::of(&task, trials).0.file_bytes()?
         + episodes::estimated_bytes(&task, trials as u64 * run.episodes as u64, false)
+        + args.checkpoint.checkpoint_bytes(&task, trials)?
         + output::SMALL_FILES_BYTES;
     train::check_memory(&jobs, train::EngineMemory::least())?;
     output::check_space(&dir, args.out.force, needed)?;
-    output::start_run_dir(&dir, args.out.force)?;
+    if !args.checkpoint.open_dir(&dir, args.out.force)? {
+        return Ok(());
+    }
+    let preemption = Preemption::install()?;
+    let stage = Stage {
+        name: "run",
+        task: &task,
+        identity: serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "config": task.spec,
+            "init": args.init,
+        }),
+        keep_when_done: false,
+    };
     let bar = progress_bar(run.trials as u64 * run.episodes as u64, "train");
-    let training = train::train_with(&jobs, args.train.backend, &args.train.gpu_options(), &|n| {
-        bar.inc(n)
-    })?;
+    let training = checkpoint::train_stage(
+        &stage,
+        &jobs,
+        args.train.backend,
+        &args.train.gpu_options(),
+        &args.checkpoint.checkpoints(&dir, &preemption),
+        &|n| bar.inc(n),
+    );
     bar.finish_and_clear();
+    let training = training?;
     if let Some(note) = &training.note {
         eprintln!("facl: note: {note}");
     }

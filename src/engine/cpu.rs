@@ -26,7 +26,8 @@ use crate::noise;
 pub const LANES: usize = 8;
 
 /// Runs every job; `progress(episodes)` is called as episodes finish, from any thread. Results
-/// come back in the order of `jobs`. Fails only where a job's starting weights cannot be had.
+/// come back in the order of `jobs`; a job paused before it started comes back not started.
+/// Fails only where a job's starting weights cannot be had.
 pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<TrialResult>> {
     let threads = rayon::current_num_threads();
     let queues = task_queues(jobs);
@@ -49,9 +50,15 @@ pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<Tri
             _ => Batch::<LANES>::new(jobs, queue).run(progress),
         })
         .collect::<Result<_>>()?;
-    let mut results: Vec<(usize, TrialResult)> = batches.into_iter().flatten().collect();
-    results.sort_unstable_by_key(|&(job, _)| job);
-    Ok(results.into_iter().map(|(_, result)| result).collect())
+    let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
+    for (job, result) in batches.into_iter().flatten() {
+        results[job] = Some(result);
+    }
+    Ok(results
+        .into_iter()
+        .zip(jobs)
+        .map(|(result, job)| result.unwrap_or_else(|| TrialResult::not_started(job.trial)))
+        .collect())
 }
 
 /// The lane count (1, 2, 4 or `LANES`) of a batch that runs `trials` trials: the one that takes
@@ -261,9 +268,12 @@ impl<'a, const W: usize> Batch<'a, W> {
     }
 
     /// Loads the next trial of the queue into `lane`, or leaves the lane idle; a trial whose
-    /// starting weights cannot be had stops the batch.
+    /// starting weights cannot be had stops the batch, and a paused one is left not started.
     fn load(&mut self, lane: usize) {
-        let next = self.queue.take().filter(|_| self.error.is_none());
+        let next = self
+            .queue
+            .take()
+            .filter(|&job| self.error.is_none() && !self.jobs[job].pausing());
         if let Some(job) = next
             && let Err(error) = self.write_start(job, lane)
         {
@@ -286,12 +296,12 @@ impl<'a, const W: usize> Batch<'a, W> {
             job,
             trial,
             trajectory: None,
-            episodes: Vec::with_capacity(self.task.run().episodes as usize),
+            episodes: Vec::with_capacity(trial.episodes.len()),
             trajectories: Vec::new(),
             diverged: None,
         });
         self.trial[lane] = trial.trial;
-        self.episode[lane] = 0;
+        self.episode[lane] = trial.episodes.start;
         self.learning[lane] = true;
         self.start_episode(lane);
     }
@@ -458,7 +468,8 @@ impl<'a, const W: usize> Batch<'a, W> {
     }
 
     /// Takes the step; a lane at the end of an episode records it and starts the next, and a lane
-    /// whose trial has ended hands in its result and loads the next trial.
+    /// whose trial has ended (its last episode, or a pause) hands in its result and loads the
+    /// next trial.
     fn end_step(&mut self, progress: &(dyn Fn(u64) + Sync)) {
         std::mem::swap(&mut self.bodies, &mut self.next);
         let run = self.task.run();
@@ -466,6 +477,7 @@ impl<'a, const W: usize> Batch<'a, W> {
             let Some(slot) = self.slots[lane].as_mut() else {
                 continue;
             };
+            let trial = slot.trial;
             if slot.diverged.is_some() {
                 self.finish(lane);
                 continue;
@@ -481,7 +493,7 @@ impl<'a, const W: usize> Batch<'a, W> {
             self.record_episode(lane);
             progress(1);
             self.episode[lane] += 1;
-            if self.episode[lane] == run.episodes {
+            if self.episode[lane] == trial.episodes.end || trial.pausing() {
                 self.finish(lane);
             } else {
                 self.start_episode(lane);

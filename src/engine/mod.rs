@@ -5,6 +5,10 @@ pub mod cpu;
 pub mod gpu;
 
 use std::borrow::Cow;
+use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use serde::{Deserialize, Serialize};
 
 use crate::config::Task;
 use crate::error::Result;
@@ -64,32 +68,53 @@ impl<const N: usize> StartWeights for [LearnerWeights; N] {
 }
 
 /// One trial to train: `trial` keys the random stream (with the task's seed), so two jobs with the
-/// same task and trial index see the same starts and exploration noise.
+/// same task and trial index see the same starts and exploration noise. The stream is keyed by
+/// episode too, and the rates are a function of the episode, so a trial resumed at an episode
+/// boundary with the weights it had there goes on exactly as if it had never stopped.
 #[derive(Clone)]
 pub struct TrialJob<'a> {
     pub task: &'a Task,
     pub trial: u32,
-    /// Initial weights per learner (FRT or a file); zeros (Algorithm 1) when `None`.
+    /// Weights per learner at `episodes.start` (FRT, a file, a checkpoint); zeros (Algorithm 1)
+    /// when `None`.
     pub initial: Option<&'a dyn StartWeights>,
     /// Episodes whose trajectories are recorded.
     pub record: &'a [u32],
+    /// The episodes to train, never empty: all of the task's, or the rest of them from a
+    /// checkpoint, or those up to the next checkpoint.
+    pub episodes: Range<u32>,
+    /// Raised when a checkpoint is due (a signal, a timer): the trial then stops at the end of
+    /// its episode, and one not yet started does not start.
+    pub pause: Option<&'a AtomicBool>,
 }
 
 impl<'a> TrialJob<'a> {
+    /// Trial `trial` of `task`: every episode, from zero weights, recording nothing.
+    pub fn new(task: &'a Task, trial: u32) -> Self {
+        Self {
+            task,
+            trial,
+            initial: None,
+            record: &[],
+            episodes: 0..task.run().episodes,
+            pause: None,
+        }
+    }
+
     /// Every trial of `task` (`run.trials` of them), from zero weights, recording nothing.
     pub fn every_trial(task: &'a Task) -> Vec<Self> {
         (0..task.run().trials)
-            .map(|trial| Self {
-                task,
-                trial,
-                initial: None,
-                record: &[],
-            })
+            .map(|trial| Self::new(task, trial))
             .collect()
+    }
+
+    /// Whether the trial should stop at the end of its episode.
+    pub fn pausing(&self) -> bool {
+        self.pause.is_some_and(|p| p.load(Ordering::Relaxed))
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     pub episode: u32,
     pub steps: u32,
@@ -103,25 +128,47 @@ pub struct EpisodeRecord {
 }
 
 /// Positions of every body at every step of one episode, start included.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
     pub episode: u32,
     pub steps: Vec<Vec<Body>>,
 }
 
 /// A trial stopped because a learner's values stopped being finite.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Divergence {
     pub learner: String,
     pub episode: u32,
     pub step: u32,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+/// What a job produced: the episodes of its range it ran, in order, and its weights after the
+/// last of them. A job paused before it started has neither (`started`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrialResult {
     pub trial: u32,
     pub episodes: Vec<EpisodeRecord>,
+    #[serde(skip)]
     pub weights: Vec<LearnerWeights>,
     pub trajectories: Vec<Trajectory>,
     pub diverged: Option<Divergence>,
+}
+
+impl TrialResult {
+    /// The result of a job paused before its first step.
+    pub fn not_started(trial: u32) -> Self {
+        Self {
+            trial,
+            episodes: Vec::new(),
+            weights: Vec::new(),
+            trajectories: Vec::new(),
+            diverged: None,
+        }
+    }
+
+    /// Whether the job ran: a job that starts runs at least one episode (a pause waits for the
+    /// episode's end) or diverges in its first.
+    pub fn started(&self) -> bool {
+        !self.episodes.is_empty() || self.diverged.is_some()
+    }
 }

@@ -11,7 +11,7 @@
 pub mod pursuit;
 pub mod territory;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::KeyError;
 use crate::math;
@@ -20,7 +20,7 @@ pub use pursuit::Pursuit;
 pub use territory::Territory;
 
 /// Position and heading of one body. Headings are wrapped to [−π, π].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Body {
     pub x: f32,
     pub y: f32,
@@ -154,7 +154,7 @@ pub enum Feature {
 /// How an episode ended: a vocabulary shared by the games (each declares in `Game::outcomes`
 /// which of these it can end in). `Running` only while it goes on; `Cap` is the engine's (the
 /// step limit), every other outcome is a game's terminal one.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[repr(u32)]
 pub enum Outcome {

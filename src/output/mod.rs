@@ -70,9 +70,38 @@ pub fn start_run_dir(dir: &Path, force: bool) -> Result<()> {
     Status::of_this_command(RunState::Running).save(dir)
 }
 
-/// Marks `dir`'s run complete: its last write.
+/// Makes `dir` ready for a run that goes on where an earlier one stopped: a directory that does
+/// not exist or is empty is started; one holding a run facl started goes on (the state its
+/// `status.json` gives); any other is refused.
+pub fn resume_run_dir(dir: &Path) -> Result<RunState> {
+    let empty = std::fs::read_dir(dir).map_or(true, |mut entries| entries.next().is_none());
+    if empty {
+        start_run_dir(dir, false)?;
+        return Ok(RunState::Running);
+    }
+    if !dir.join(STATUS).is_file() {
+        return Err(Error::bad_input(
+            dir,
+            "--resume",
+            format!("holds no {STATUS}, so no run or experiment of facl's to go on with"),
+        ));
+    }
+    let status = Status::load(dir)?;
+    if status.state == RunState::Running {
+        Status::of_this_command(RunState::Running).save(dir)?;
+    }
+    Ok(status.state)
+}
+
+/// Marks `dir`'s run complete, then removes its checkpoints: a run killed between the two is
+/// complete, with a checkpoint left over.
 pub fn complete_run_dir(dir: &Path) -> Result<()> {
-    Status::of_this_command(RunState::Complete).save(dir)
+    Status::of_this_command(RunState::Complete).save(dir)?;
+    let checkpoints = dir.join(crate::checkpoint::CHECKPOINT_DIR);
+    if checkpoints.exists() {
+        std::fs::remove_dir_all(&checkpoints).map_err(|e| Error::io(&checkpoints, e))?;
+    }
+    Ok(())
 }
 
 /// Room for a command's small files (`status.json`, `run.json`, `metrics.json`, reports) in the

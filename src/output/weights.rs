@@ -412,6 +412,11 @@ impl WeightReader {
     /// The rows that start each of `task`'s trials (trial k from row k), for `--init`.
     pub fn starts_for(self, task: &Task) -> Result<FileStarts> {
         let trials = task.run().trials as usize;
+        self.starts(task, trials)
+    }
+
+    /// The first `trials` rows as starts of `task`'s jobs.
+    pub fn starts(self, task: &Task, trials: usize) -> Result<FileStarts> {
         if self.schema.trials < trials {
             return Err(Error::bad_input(
                 &self.path,

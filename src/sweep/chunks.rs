@@ -122,12 +122,7 @@ impl Runner<'_> {
         let range = plan.source_chunks[chunk].clone();
         let jobs: Vec<TrialJob> = range
             .clone()
-            .map(|i| TrialJob {
-                task: sweep.source_task(i),
-                trial: (i % t) as u32,
-                initial: None,
-                record: &[],
-            })
+            .map(|i| TrialJob::new(sweep.source_task(i), (i % t) as u32))
             .collect();
         let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
         let trials: Vec<_> = training

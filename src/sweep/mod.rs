@@ -362,12 +362,7 @@ impl Sweep {
     /// Job `j` from zeros (an FRT job's initial weights come from its source chunk).
     pub fn job(&self, j: usize) -> TrialJob<'_> {
         let slot = self.slot(j);
-        TrialJob {
-            task: &self.points[slot.point].task,
-            trial: slot.trial,
-            initial: None,
-            record: &[],
-        }
+        TrialJob::new(&self.points[slot.point].task, slot.trial)
     }
 
     /// What identifies this sweep's results: its file, the base after every override, and the

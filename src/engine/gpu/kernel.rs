@@ -12,7 +12,10 @@ use bytemuck::{Pod, Zeroable};
 
 use super::GpuOptions;
 use super::device::{Gpu, buffer};
-use super::layout::{KernelLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
+use super::layout::{
+    KernelLayout, S_DIVERGED_EPISODE, S_DIVERGED_LEARNER, S_DIVERGED_STEP, S_EPISODE, S_LOOPS_CUT,
+    S_STATUS, S_STEP, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant,
+};
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -32,12 +35,23 @@ struct Control {
     words_per_binding: u32,
     trajectory_stride: u32,
     records_base: u32,
-    padding: [u32; 2],
+    /// Nonzero when a checkpoint is due: trials stop at the end of their episode.
+    pausing: u32,
+    /// Trip count of the kernel's check that every loop ran to its end (`S_LOOPS_CUT`).
+    loop_check: u32,
 }
+
+/// Iterations of the kernel's end-of-dispatch loop check.
+const LOOP_CHECK: u32 = 2;
+
+/// llvmpipe's limit on an invocation's loop iterations in all (gallivm's
+/// `LP_MAX_TGSI_LOOP_ITERATIONS`), past which it ends every loop.
+pub const SOFTWARE_LOOP_LIMIT: u64 = 65_535;
 
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
     shape: Shape,
+    layout: KernelLayout,
     trials_per_group: usize,
     /// Weight bindings the pipeline declares: 1, or `WEIGHT_BINDINGS` when split.
     weight_bindings: u64,
@@ -50,6 +64,7 @@ impl Kernel {
         Ok(Self {
             pipeline,
             shape,
+            layout: variant.layout,
             trials_per_group: variant.trials_per_group,
             weight_bindings: if variant.split_weights {
                 WEIGHT_BINDINGS
@@ -71,7 +86,12 @@ impl Kernel {
     ) -> Result<Vec<TrialResult>> {
         let mut results = Vec::with_capacity(jobs.len());
         for batch in &plan.batches {
-            results.extend(self.run_batch(gpu, &jobs[batch.clone()], plan, progress, options)?);
+            let batch = &jobs[batch.clone()];
+            if batch.iter().any(|job| job.pausing()) {
+                results.extend(batch.iter().map(|job| TrialResult::not_started(job.trial)));
+            } else {
+                results.extend(self.run_batch(gpu, batch, plan, progress, options)?);
+            }
         }
         Ok(results)
     }
@@ -110,14 +130,16 @@ impl Kernel {
         let records_base = (2 * trials).next_multiple_of(4);
         let record_words = records_base + trials * capacity * shape.record_stride();
         let trajectory_words = recorded_trials as usize * trajectory_stride;
-        let control = Control {
-            steps: options.steps_per_dispatch,
+        let (steps_per_dispatch, dispatches_per_drain) = self.dispatch_steps(gpu, options);
+        let mut control = Control {
+            steps: steps_per_dispatch,
             batch_trials: trials as u32,
             record_capacity: options.records_per_drain,
             words_per_binding: plan.words_per_binding as u32,
             trajectory_stride: trajectory_stride as u32,
             records_base: records_base as u32,
-            padding: [0; 2],
+            pausing: 0,
+            loop_check: LOOP_CHECK,
         };
 
         // Every buffer of the batch is made in an out-of-memory scope, so that a device too
@@ -138,6 +160,17 @@ impl Kernel {
         gpu.queue
             .write_buffer(&params_buffer, 0, bytemuck::cast_slice(&params));
         let states = buffer(device, "states", 4 * state_words as u64, storage);
+        // Each trial starts at the first episode of its range, at step 0, running.
+        let mut start_states = vec![0u32; state_words];
+        for (state, job) in start_states
+            .chunks_exact_mut(shape.state_stride())
+            .zip(jobs)
+        {
+            state[S_EPISODE] = job.episodes.start;
+        }
+        gpu.queue
+            .write_buffer(&states, 0, bytemuck::cast_slice(&start_states));
+        drop(start_states);
         let records = buffer(device, "records", 4 * record_words as u64, storage);
         let trajectories = buffer(
             device,
@@ -202,13 +235,18 @@ impl Kernel {
             })
             .collect();
         loop {
+            if control.pausing == 0 && jobs.iter().any(|job| job.pausing()) {
+                control.pausing = 1;
+                gpu.queue
+                    .write_buffer(&control_buffer, 0, bytemuck::bytes_of(&control));
+            }
             let mut encoder = device.create_command_encoder(&Default::default());
             encoder.clear_buffer(&records, 0, Some(4 * records_base as u64));
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind_group, &[]);
-                for _ in 0..options.dispatches_per_drain {
+                for _ in 0..dispatches_per_drain {
                     pass.dispatch_workgroups(groups_x as u32, groups_y as u32, 1);
                 }
             }
@@ -238,13 +276,22 @@ impl Kernel {
                 }
                 finished_episodes += count as u64;
                 let state = &state_words[t * shape.state_stride()..(t + 1) * shape.state_stride()];
-                match state[2] {
-                    STATUS_RUNNING => running = true,
+                if state[S_LOOPS_CUT] != 0 {
+                    return Err(Error::Run(format!(
+                        "the adapter `{}` ended the kernel's loops early ({steps_per_dispatch} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",
+                        gpu.report.name
+                    )));
+                }
+                match state[S_STATUS] {
+                    // A paused trial waits between episodes.
+                    STATUS_RUNNING => running |= control.pausing == 0 || state[S_STEP] != 0,
                     STATUS_DIVERGED => {
                         result.diverged = Some(Divergence {
-                            learner: job.task.learners[state[3] as usize].name.clone(),
-                            episode: state[4],
-                            step: state[5],
+                            learner: job.task.learners[state[S_DIVERGED_LEARNER] as usize]
+                                .name
+                                .clone(),
+                            episode: state[S_DIVERGED_EPISODE],
+                            step: state[S_DIVERGED_STEP],
                         })
                     }
                     _ => {}
@@ -258,6 +305,24 @@ impl Kernel {
 
         weights.read_into(gpu, shape, &mut results, options)?;
         Ok(results)
+    }
+
+    /// Steps per dispatch and dispatches per drain. On a software adapter, a dispatch's steps
+    /// stay within half of llvmpipe's limit on loop iterations (a 1v3 step of one invocation per
+    /// trial runs about 400), and dispatches per drain grow to keep the steps per drain.
+    fn dispatch_steps(&self, gpu: &Gpu, options: &GpuOptions) -> (u32, u32) {
+        let requested = options.steps_per_dispatch;
+        let limit = options
+            .loop_limit
+            .or(gpu.is_cpu().then_some(SOFTWARE_LOOP_LIMIT));
+        let Some(limit) = limit else {
+            return (requested, options.dispatches_per_drain);
+        };
+        let per_step = self.shape.loop_iterations_per_step(self.layout);
+        let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
+        let steps = requested.min(fitting);
+        let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
+        (steps, per_drain.div_ceil(u64::from(steps)) as u32)
     }
 
     fn episode_record(&self, words: &[u32]) -> EpisodeRecord {

@@ -42,8 +42,20 @@ const INPUT_LAYOUT_STRIDE: usize = 5;
 const TRIAL_HEADER_WORDS: usize = 9;
 /// Words per learner of a trial's parameters: seven hyperparameters, then (lo, hi) per input.
 const LEARNER_PARAM_STRIDE: usize = 7 + 2 * MAX_INPUTS;
-/// Words of a trial's state before its bodies: episode, step, status, divergence (3).
-const STATE_HEADER_WORDS: usize = 6;
+/// Words of a trial's state before its bodies: episode, step, status, divergence (3), loops cut.
+const STATE_HEADER_WORDS: usize = 7;
+
+/// Words of a trial's state header, written by the kernel at the end of each dispatch (and by the
+/// host before the first, `S_EPISODE` giving the trial's first episode).
+pub const S_EPISODE: usize = 0;
+pub const S_STEP: usize = 1;
+pub const S_STATUS: usize = 2;
+pub const S_DIVERGED_LEARNER: usize = 3;
+pub const S_DIVERGED_EPISODE: usize = 4;
+pub const S_DIVERGED_STEP: usize = 5;
+/// Nonzero when the adapter ended the trial's loops early in the last dispatch (llvmpipe's loop
+/// limiter, `trials.wgsl`): its results would be wrong.
+pub const S_LOOPS_CUT: usize = 6;
 /// Words of an episode record before its returns: episode, steps, outcome.
 const RECORD_HEADER_WORDS: usize = 3;
 
@@ -212,6 +224,18 @@ impl Shape {
         self.p_game() + self.game_params
     }
 
+    /// An upper bound on the loop iterations one invocation runs per step in `layout` (loops
+    /// over a constant number of inputs, bodies or learners are unrolled by the shader compiler
+    /// and not counted, but are bounded here all the same): the firing, summing and update
+    /// loops over the fired rules of each learner, or the shared-memory reductions.
+    pub fn loop_iterations_per_step(&self, layout: KernelLayout) -> u64 {
+        let per_learner = match layout {
+            KernelLayout::TrialPerInvocation => 3 * self.fired_rules,
+            KernelLayout::RulePerLane => 2 * self.fired_rules.trailing_zeros() as usize,
+        };
+        (self.learners * (per_learner + 4 * MAX_INPUTS) + 4 * self.bodies + 2) as u64
+    }
+
     pub fn state_stride(&self) -> usize {
         STATE_HEADER_WORDS + 3 * self.bodies + self.learners
     }
@@ -281,12 +305,13 @@ impl Shape {
             ("P_GAME", self.p_game()),
             ("TRIAL_WEIGHT_WORDS", self.trial_weight_words() as usize),
             ("STATE_STRIDE", self.state_stride()),
-            ("S_EPISODE", 0),
-            ("S_STEP", 1),
-            ("S_STATUS", 2),
-            ("S_DIVERGED_LEARNER", 3),
-            ("S_DIVERGED_EPISODE", 4),
-            ("S_DIVERGED_STEP", 5),
+            ("S_EPISODE", S_EPISODE),
+            ("S_STEP", S_STEP),
+            ("S_STATUS", S_STATUS),
+            ("S_DIVERGED_LEARNER", S_DIVERGED_LEARNER),
+            ("S_DIVERGED_EPISODE", S_DIVERGED_EPISODE),
+            ("S_DIVERGED_STEP", S_DIVERGED_STEP),
+            ("S_LOOPS_CUT", S_LOOPS_CUT),
             ("S_BODIES", STATE_HEADER_WORDS),
             ("S_RETURNS", STATE_HEADER_WORDS + 3 * self.bodies),
             ("RECORD_STRIDE", self.record_stride()),
@@ -358,7 +383,7 @@ impl Shape {
                 key[0],
                 key[1],
                 run.max_steps,
-                run.episodes,
+                job.episodes.end,
                 run.dt.to_bits(),
                 list_start,
                 job.record.len() as u32,

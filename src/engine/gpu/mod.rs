@@ -24,7 +24,7 @@ pub mod plan;
 use std::time::Duration;
 
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
-pub use kernel::WEIGHT_STAGING_BYTES;
+pub use kernel::{SOFTWARE_LOOP_LIMIT, WEIGHT_STAGING_BYTES};
 use layout::Shape;
 pub use layout::{KernelLayout, Variant};
 
@@ -95,6 +95,9 @@ pub struct GpuOptions {
     pub one_weight_binding: Option<bool>,
     /// Longest wait for the device at one drain.
     pub poll_timeout: Duration,
+    /// The adapter's limit on one invocation's loop iterations, which bounds the steps of a
+    /// dispatch. `None`: llvmpipe's (`SOFTWARE_LOOP_LIMIT`) on software adapters, none on GPUs.
+    pub loop_limit: Option<u64>,
 }
 
 impl Default for GpuOptions {
@@ -107,6 +110,7 @@ impl Default for GpuOptions {
             max_binding_bytes: None,
             one_weight_binding: None,
             poll_timeout: Duration::from_secs(600),
+            loop_limit: None,
         }
     }
 }
