@@ -132,9 +132,10 @@ pub struct Stage<'a> {
     /// Its checkpoint's directory name (`run`, `source`, `target`).
     pub name: &'a str,
     pub task: &'a Task,
-    /// The configuration the jobs come from, after every override; a checkpoint written for
-    /// another configuration is refused, naming the first key that differs.
-    pub identity: serde_json::Value,
+    /// The configuration the jobs come from, after every override (`task`, or `experiment`,
+    /// `source` and `target`, and the crate's `version`); a checkpoint written for another is
+    /// refused, naming the first key that differs.
+    pub identity: serde_json::Map<String, serde_json::Value>,
     /// Save the stage when it finishes even without an interval: a later stage builds on it.
     pub keep_when_done: bool,
 }
@@ -398,12 +399,11 @@ fn identity(stage: &Stage, jobs: &[TrialJob]) -> String {
             })
         })
         .collect();
-    serde_json::json!({
-        "stage": stage.name,
-        "config": stage.identity,
-        "jobs": jobs,
-    })
-    .to_string()
+    let mut identity = serde_json::Map::new();
+    identity.insert("stage".into(), stage.name.into());
+    identity.extend(stage.identity.clone());
+    identity.insert("jobs".into(), jobs.into());
+    serde_json::Value::Object(identity).to_string()
 }
 
 /// Job j's weights in the stand's checkpoint file.

@@ -70,7 +70,8 @@ pub const INTERRUPTED_EXIT: i32 = 75;
 fn io_hint(source: &std::io::Error) -> &'static str {
     if is_disk_full(source) {
         "; the files already there are as they were: free space on that filesystem (or choose \
-         another --out) and run the command again with --force"
+         another --out) and run the command again, with --resume to go on from its last \
+         checkpoint or --force to start over"
     } else {
         ""
     }

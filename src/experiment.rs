@@ -295,13 +295,22 @@ pub fn run(
 impl Experiment {
     /// What identifies the study's work in a checkpoint: its file and both tasks, after every
     /// override.
-    pub fn identity(&self) -> serde_json::Value {
-        serde_json::json!({
-            "version": env!("CARGO_PKG_VERSION"),
-            "experiment": self.spec,
-            "source": self.source.spec,
-            "target": self.target.spec,
-        })
+    pub fn identity(&self) -> serde_json::Map<String, serde_json::Value> {
+        let json = |value: serde_json::Result<serde_json::Value>| {
+            value.expect("a validated configuration is JSON")
+        };
+        serde_json::Map::from_iter([
+            ("version".into(), env!("CARGO_PKG_VERSION").into()),
+            ("experiment".into(), json(serde_json::to_value(&self.spec))),
+            (
+                "source".into(),
+                json(serde_json::to_value(&self.source.spec)),
+            ),
+            (
+                "target".into(),
+                json(serde_json::to_value(&self.target.spec)),
+            ),
+        ])
     }
 }
 

@@ -161,3 +161,76 @@ fn a_write_that_fails_leaves_no_partial_file_and_says_what_to_do() {
     let status = facl::output::Status::load(&out).unwrap();
     assert_eq!(status.state, facl::output::RunState::Complete);
 }
+
+/// A filesystem that fills up while a run writes its checkpoints: the checkpoint that does not
+/// fit fails the run (exit 1, saying what to do), the one before it stays whole, and with space
+/// again `--resume` goes on from it to the uninterrupted run's files.
+#[test]
+fn a_checkpoint_that_does_not_fit_leaves_the_last_one_to_resume_from() {
+    // Room for the run's estimate (two 1v3 trials: 19 MiB of weights, twice that of
+    // checkpoints); the disk is filled once the first checkpoint is saved.
+    let Some(fs) = SmallFilesystem::mount("96m") else {
+        return;
+    };
+    let args = [
+        "run",
+        "configs/pursuit_1v3.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "1500",
+        "--backend",
+        "cpu",
+        "--checkpoint-every",
+        "50ep",
+        "--out",
+    ];
+    let whole = tempfile::tempdir().unwrap();
+    let expected = facl(&[&args[..], &[whole.path().to_str().unwrap()]].concat());
+    assert!(expected.status.success());
+    let out = fs.path().join("run");
+    let child = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(args)
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let progress = out.join("checkpoint/run/progress.bin");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !progress.exists() {
+        assert!(Instant::now() < deadline, "no checkpoint was saved");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let filler = fs.path().join("filler");
+    let _ = std::fs::write(&filler, vec![0u8; 96 << 20]);
+    let result = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("No space left on device") && stderr.contains("--resume to go on"),
+        "{stderr}"
+    );
+    std::fs::remove_file(&filler).unwrap();
+    let resumed = facl(&[&args[..], &[out.to_str().unwrap(), "--resume"]].concat());
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    for file in ["episodes.csv", "weights.safetensors"] {
+        let same = std::fs::read(whole.path().join(file)).unwrap()
+            == std::fs::read(out.join(file)).unwrap();
+        assert!(same, "{file} differs from the uninterrupted run's");
+    }
+    let left: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(
+        !left
+            .iter()
+            .any(|n| n.contains(".tmp-") || n == "checkpoint"),
+        "{left:?}"
+    );
+}

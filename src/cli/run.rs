@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{CheckpointArgs, OutArgs, TrainArgs, print, progress_bar};
+use super::{CheckpointArgs, OutArgs, TrainArgs, json_error, print, progress_bar};
 use crate::checkpoint::{self, Preemption, Stage};
 use crate::engine::TrialJob;
 use crate::error::{NamedBy, Result};
@@ -67,11 +67,17 @@ pub fn main(args: RunArgs) -> Result<()> {
     let stage = Stage {
         name: "run",
         task: &task,
-        identity: serde_json::json!({
-            "version": env!("CARGO_PKG_VERSION"),
-            "config": task.spec,
-            "init": args.init,
-        }),
+        identity: serde_json::Map::from_iter([
+            ("version".into(), env!("CARGO_PKG_VERSION").into()),
+            (
+                "task".into(),
+                serde_json::to_value(&task.spec).map_err(json_error)?,
+            ),
+            (
+                "init".into(),
+                serde_json::to_value(&args.init).map_err(json_error)?,
+            ),
+        ]),
         keep_when_done: false,
     };
     let bar = progress_bar(run.trials as u64 * run.episodes as u64, "train");

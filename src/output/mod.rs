@@ -88,9 +88,31 @@ pub fn resume_run_dir(dir: &Path) -> Result<RunState> {
     }
     let status = Status::load(dir)?;
     if status.state == RunState::Running {
+        remove_temporaries(dir)?;
         Status::of_this_command(RunState::Running).save(dir)?;
     }
     Ok(status.state)
+}
+
+/// Whether `name` is an `AtomicFile`'s temporary name: a file a killed command was writing.
+pub fn is_temporary(name: &std::ffi::OsStr) -> bool {
+    name.to_str().is_some_and(|n| n.contains(".tmp-"))
+}
+
+/// Removes, in `dir` and below, the temporary files a killed command was writing (a kill
+/// leaves them; every other exit removes them), so that a resumed run leaves none.
+fn remove_temporaries(dir: &Path) -> Result<()> {
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let path = entry.path();
+        let kind = entry.file_type().map_err(|e| Error::io(&path, e))?;
+        if kind.is_dir() {
+            remove_temporaries(&path)?;
+        } else if kind.is_file() && is_temporary(&entry.file_name()) {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// Marks `dir`'s run complete, then removes its checkpoints: a run killed between the two is

@@ -326,9 +326,11 @@ fn remove_partial_chunks(chunks: &Path) -> Result<()> {
     };
     for entry in entries.flatten() {
         let path = entry.path();
-        let partial = path.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
-            (n.starts_with("chunk-") || n.starts_with("source-")) && n.contains(".tmp-")
-        });
+        let name = entry.file_name();
+        let chunk = name
+            .to_str()
+            .is_some_and(|n| n.starts_with("chunk-") || n.starts_with("source-"));
+        let partial = chunk && crate::output::is_temporary(&name);
         if partial {
             std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
         }

@@ -1,0 +1,263 @@
+//! Interrupted work resumes to the files an uninterrupted run writes: `facl run` and `facl
+//! experiment` killed (SIGKILL) at random moments, stopped by SIGTERM (and on the GPU path), and
+//! resumed with `--resume`, which also starts a run that has no directory yet and leaves a
+//! completed one as it is.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use rand::{RngExt, SeedableRng};
+
+const INTERRUPTED: i32 = facl::error::INTERRUPTED_EXIT;
+
+fn facl(args: &[&str], out: &Path) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_facl"));
+    command
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    command
+}
+
+/// Runs to the end; panics with its stderr unless it succeeds.
+fn finish(args: &[&str], out: &Path) -> Output {
+    let output = facl(args, out).output().unwrap();
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+/// Starts the command, sends `signal` after `delay`, and returns how it exited.
+fn interrupt(args: &[&str], out: &Path, delay: Duration, signal: i32) -> Output {
+    let child = facl(args, out).spawn().unwrap();
+    std::thread::sleep(delay);
+    // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
+    unsafe { libc::kill(child.id() as i32, signal) };
+    child.wait_with_output().unwrap()
+}
+
+/// The files below `dir`, relative to it, sorted; `skip` names files that record timings.
+fn files(dir: &Path, skip: &[&str]) -> Vec<PathBuf> {
+    fn walk(root: &Path, dir: &Path, skip: &[&str], out: &mut Vec<PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, skip, out);
+            } else if !skip.iter().any(|s| path.ends_with(s)) {
+                out.push(path.strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, skip, &mut out);
+    out.sort();
+    out
+}
+
+/// `got` holds exactly the files of `expected`, byte for byte (but the timings).
+fn assert_same_files(expected: &Path, got: &Path, context: &str) {
+    let skip = ["run.json", "report.md", "status.json"];
+    let names = files(expected, &skip);
+    assert_eq!(names, files(got, &skip), "{context}: other files");
+    for name in &names {
+        let same =
+            std::fs::read(expected.join(name)).unwrap() == std::fs::read(got.join(name)).unwrap();
+        assert!(same, "{context}: {} differs", name.display());
+    }
+    let status = facl::output::Status::load(got).unwrap();
+    assert_eq!(status.state, facl::output::RunState::Complete, "{context}");
+}
+
+/// SIGKILL at ten moments spread at random over an uninterrupted run of `args`, each followed by
+/// `--resume` (itself killed once more halfway for every other moment): every resumed directory
+/// ends with the uninterrupted run's files.
+fn killed_at_random_moments_resume_to_the_same_files(args: &[&str], seed: u64) {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    let started = Instant::now();
+    finish(args, &whole);
+    let length = started.elapsed();
+    let resume: Vec<&str> = args.iter().copied().chain(["--resume"]).collect();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut interrupted = 0;
+    for k in 0..10 {
+        let moment = length.mul_f64(rng.random_range(0.02..0.98));
+        let out = dir.path().join(format!("killed{k}"));
+        let killed = interrupt(args, &out, moment, libc::SIGKILL);
+        let context = format!("{args:?} killed after {moment:?} of {length:?}");
+        if killed.status.success() {
+            // It finished first (the machine ran faster than the measured run).
+            assert_same_files(&whole, &out, &context);
+            continue;
+        }
+        interrupted += 1;
+        let saved = out.join(facl::checkpoint::CHECKPOINT_DIR).exists();
+        eprintln!(
+            "{context}: checkpoint {}",
+            if saved { "saved" } else { "not yet saved" }
+        );
+        if k % 2 == 1 {
+            let again = interrupt(&resume, &out, moment / 2, libc::SIGKILL);
+            assert!(
+                again.status.success() || again.status.code().is_none(),
+                "{context}, resume killed: {}",
+                String::from_utf8_lossy(&again.stderr)
+            );
+        }
+        finish(&resume, &out);
+        assert_same_files(&whole, &out, &context);
+    }
+    // Moments fall within the measured run's length, so nearly all land before its end.
+    assert!(
+        interrupted >= 5,
+        "only {interrupted} of 10 kills landed mid-run"
+    );
+}
+
+const RUN: [&str; 10] = [
+    "run",
+    "configs/pursuit_1v1.toml",
+    "--backend",
+    "cpu",
+    "--trials",
+    "8",
+    "--episodes",
+    "3000",
+    "--checkpoint-every",
+    "200ep",
+];
+
+const EXPERIMENT: [&str; 10] = [
+    "experiment",
+    "configs/experiment_pursuit.toml",
+    "--backend",
+    "cpu",
+    "--trials",
+    "4",
+    "--episodes",
+    "200",
+    "--checkpoint-every",
+    "40ep",
+];
+
+#[test]
+fn a_run_killed_at_random_moments_resumes_to_the_same_files() {
+    killed_at_random_moments_resume_to_the_same_files(&RUN, 1);
+}
+
+#[test]
+fn an_experiment_killed_at_random_moments_resumes_to_the_same_files() {
+    killed_at_random_moments_resume_to_the_same_files(&EXPERIMENT, 2);
+}
+
+/// SIGTERM (a batch system's preemption) with no interval given: the command saves a
+/// checkpoint, exits with status 75 saying how to go on, and `--resume` finishes it; `--resume`
+/// again leaves the completed directory as it is.
+fn stopped_by_sigterm_resumes_to_the_same_files(args: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    let started = Instant::now();
+    finish(args, &whole);
+    let length = started.elapsed();
+    let out = dir.path().join("stopped");
+    let stopped = interrupt(args, &out, length / 2, libc::SIGTERM);
+    let stderr = String::from_utf8_lossy(&stopped.stderr);
+    assert_eq!(
+        stopped.status.code(),
+        Some(INTERRUPTED),
+        "{args:?}: {stderr}"
+    );
+    assert!(
+        stderr.contains("stopped by a signal after") && stderr.contains("--resume to go on"),
+        "{stderr}"
+    );
+    let resume: Vec<&str> = args.iter().copied().chain(["--resume"]).collect();
+    finish(&resume, &out);
+    assert_same_files(&whole, &out, &format!("{args:?} after SIGTERM"));
+    assert!(!out.join(facl::checkpoint::CHECKPOINT_DIR).exists());
+    let again = finish(&resume, &out);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("holds a completed run"));
+    assert_same_files(&whole, &out, &format!("{args:?} resumed twice"));
+}
+
+#[test]
+fn a_run_stopped_by_sigterm_resumes_to_the_same_files() {
+    stopped_by_sigterm_resumes_to_the_same_files(&RUN[..8]);
+}
+
+#[test]
+fn an_experiment_stopped_by_sigterm_resumes_to_the_same_files() {
+    stopped_by_sigterm_resumes_to_the_same_files(&EXPERIMENT[..8]);
+}
+
+/// The GPU path pauses its trials at their episodes' ends as the CPU path does (lavapipe in CI;
+/// elsewhere skipped without an adapter).
+#[test]
+fn a_gpu_run_stopped_by_sigterm_resumes_to_the_same_files() {
+    let args = [
+        "run",
+        "configs/pursuit_1v3.toml",
+        "--backend",
+        "gpu",
+        "--trials",
+        "4",
+        "--episodes",
+        "60",
+    ];
+    let probe = tempfile::tempdir().unwrap();
+    let short: Vec<&str> = args[..6]
+        .iter()
+        .copied()
+        .chain(["--episodes", "1"])
+        .collect();
+    let output = facl(&short, &probe.path().join("probe")).output().unwrap();
+    if !output.status.success() {
+        assert!(
+            std::env::var("CI").is_err(),
+            "CI has lavapipe: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        eprintln!("skipped: no GPU adapter");
+        return;
+    }
+    stopped_by_sigterm_resumes_to_the_same_files(&args);
+}
+
+/// A checkpoint is for the command that wrote it: another configuration is refused, naming the
+/// key that differs, and so is another engine.
+#[test]
+fn a_checkpoint_of_another_configuration_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped");
+    let args = &RUN[..8];
+    let stopped = interrupt(args, &out, Duration::from_millis(600), libc::SIGTERM);
+    assert_eq!(stopped.status.code(), Some(INTERRUPTED));
+    let other: Vec<&str> = args
+        .iter()
+        .copied()
+        .chain(["--seed", "9", "--resume"])
+        .collect();
+    let refused = facl(&other, &out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--resume: this checkpoint of `run` was written for another configuration (task.run.seed differs)"),
+        "{stderr}"
+    );
+    let mut gpu: Vec<&str> = args.to_vec();
+    gpu[3] = "gpu";
+    gpu.push("--resume");
+    let refused = facl(&gpu, &out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--backend: the checkpoint was trained on the cpu path"),
+        "{stderr}"
+    );
+}
