@@ -271,7 +271,13 @@ pub fn train_stage(
             stand.unsaved = true;
         }
         let finished = (0..jobs.len()).all(|j| stand.done(&jobs[j], j));
-        let keep = checkpoints.every.is_some() || (finished && stage.keep_when_done);
+        // A finished stage that nothing builds on is written as the run's files next; a kill
+        // meanwhile loses at most the interval since the last checkpoint, as anywhere else.
+        let keep = if finished {
+            stage.keep_when_done
+        } else {
+            checkpoints.every.is_some()
+        };
         if keep && stand.unsaved {
             save(&dir, stage, &identity, &mut stand)?;
             if !finished {
