@@ -244,16 +244,10 @@ pub fn train_stage(
                 dir.display()
             )));
         }
-        let training = train_segment(
-            stage.task,
-            &stand,
-            jobs,
-            &todo,
-            checkpoints,
-            stand.engine.unwrap_or(backend),
-            gpu_options,
-            progress,
-        )?;
+        let engine = stand.engine.unwrap_or(backend);
+        let train =
+            |segment: &[TrialJob]| train::train_with(segment, engine, gpu_options, progress);
+        let training = train_segment(stage.task, &stand, jobs, &todo, checkpoints, &train)?;
         stand.engine = Some(training.backend);
         adapter = training.adapter.or(adapter);
         note = training.note.or(note);
@@ -311,16 +305,13 @@ pub fn train_stage(
 
 /// Trains the jobs `todo` from where each stands to the next checkpoint (the next multiple of
 /// an episode interval, the end of its episodes, or a pause by the timer or a signal).
-#[allow(clippy::too_many_arguments)]
 fn train_segment(
     task: &Task,
     stand: &Stand,
     jobs: &[TrialJob],
     todo: &[usize],
     checkpoints: &Checkpoints,
-    backend: Backend,
-    gpu_options: &GpuOptions,
-    progress: &(dyn Fn(u64) + Sync),
+    train: &dyn Fn(&[TrialJob]) -> Result<Training>,
 ) -> Result<Training> {
     let columns = match &stand.reader {
         Some(reader) => reader.schema.columns_for(reader.path(), task)?,
@@ -370,7 +361,7 @@ fn train_segment(
                 }
             });
         }
-        let training = train::train_with(&segment, backend, gpu_options, progress);
+        let training = train(&segment);
         drop(finished);
         training
     })
