@@ -30,11 +30,11 @@ fn close(a: f32, b: f32, what: &str) {
 }
 
 /// u, V, V(x_{t+1}), δ and the updated weights agree, and exactly the fired rules change, in
-/// both kernel layouts.
+/// every kernel layout (1, 2, 4 and 8 lanes per trial).
 #[test]
 fn one_step_matches_the_cpu() {
     let Some(gpu) = common::gpu() else { return };
-    for layout in KernelLayout::ALL {
+    for layout in KernelLayout::all(rule_base().fired_count()) {
         one_step_matches_the_cpu_in(&gpu, layout);
     }
 }
@@ -43,7 +43,7 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let rb = rule_base();
     let n = rb.inputs.len();
     let fired_count = rb.fired_count();
-    let lanes = layout.lanes_per_trial(fired_count);
+    let lanes = layout.lanes_per_trial();
     let header = format!(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
          const INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\nconst LEARNERS: u32 = 1u;\n"

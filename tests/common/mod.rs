@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use facl::config::Task;
-use facl::engine::gpu::{Gpu, GpuOptions, KernelLayout};
+use facl::engine::gpu::{Gpu, GpuOptions, Layout};
 
 /// The adapter the engine picks. Without one the test is skipped, except in CI (`CI=true`),
 /// where a missing adapter (lavapipe is installed there) is a failure.
@@ -23,13 +23,20 @@ pub fn gpu() -> Option<Gpu> {
     }
 }
 
-/// The default options with the kernel layout forced, for each layout in turn.
-pub fn layouts() -> impl Iterator<Item = (KernelLayout, GpuOptions)> {
-    KernelLayout::ALL.into_iter().map(|layout| {
+/// The default options with the kernel layout forced, for each kind in turn: one invocation per
+/// trial, two lanes per trial (each looping over half the fired rules), one lane per fired rule.
+pub fn layouts() -> impl Iterator<Item = (Layout, GpuOptions)> {
+    [
+        Layout::TrialPerInvocation,
+        Layout::LanesPerTrial(2),
+        Layout::RulePerLane,
+    ]
+    .into_iter()
+    .map(|layout| {
         (
             layout,
             GpuOptions {
-                layout: layout.into(),
+                layout,
                 ..GpuOptions::default()
             },
         )
@@ -77,10 +84,7 @@ pub fn composed_kernels() -> Vec<(String, String)> {
         let task = task(&config, 1, 1, 10);
         let stem = config.trim_end_matches(".toml");
         for variant in facl::engine::gpu::kernel_variants(&task) {
-            let layout = match variant.layout {
-                KernelLayout::RulePerLane => "rule_per_lane",
-                KernelLayout::TrialPerInvocation => "trial_per_invocation",
-            };
+            let layout = variant.layout.name();
             let name = format!(
                 "{stem}-{layout}-{}trials-{}-{}.wgsl",
                 variant.trials_per_group,

@@ -262,6 +262,11 @@ impl Gpu {
     }
 
     /// Whether the adapter is a CPU-type (software) one, such as lavapipe or llvmpipe.
+    /// What the planner knows of this device (matched by the adapter's name).
+    pub fn profile(&self) -> &'static super::profile::DeviceProfile {
+        super::profile::for_adapter(&self.report.name)
+    }
+
     pub fn is_cpu(&self) -> bool {
         self.report.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
     }

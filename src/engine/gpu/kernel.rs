@@ -405,18 +405,20 @@ fn bodies(words: &[f32]) -> Vec<Body> {
         .collect()
 }
 
-/// How many trials share a workgroup: as many as fit `TARGET_WORKGROUP` lanes and the
-/// adapter's limits, at least one.
-pub fn trials_per_group(
-    shape: &Shape,
-    layout: KernelLayout,
-    limits: &wgpu::Limits,
-) -> Result<usize> {
-    let lanes_per_trial = layout.lanes_per_trial(shape.fired_rules);
-    let max_lanes = (limits
+/// The most invocations a workgroup of the kernel may have on an adapter with `limits` (each
+/// holds a (u, V) pair of the reduction in workgroup memory).
+pub fn max_lanes(limits: &wgpu::Limits) -> usize {
+    (limits
         .max_compute_invocations_per_workgroup
         .min(limits.max_compute_workgroup_size_x) as usize)
-        .min(limits.max_compute_workgroup_storage_size as usize / 8);
+        .min(limits.max_compute_workgroup_storage_size as usize / 8)
+}
+
+/// How many trials share a workgroup: as many as fit `TARGET_WORKGROUP` lanes and the
+/// adapter's limits, at least one.
+pub fn trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Result<usize> {
+    let lanes_per_trial = layout.lanes_per_trial();
+    let max_lanes = max_lanes(limits);
     if lanes_per_trial > max_lanes {
         return Err(Error::Run(format!(
             "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",

@@ -23,7 +23,7 @@ const SHADERS: [&str; 5] = [
 ];
 const KERNEL: &str = include_str!("../../../shaders/trials.wgsl");
 /// How a trial's fired rules are spread over invocations (`KernelLayout`).
-const RULE_PER_LANE: &str = include_str!("../../../shaders/layouts/rule_per_lane.wgsl");
+const RULE_LANES: &str = include_str!("../../../shaders/layouts/rule_lanes.wgsl");
 const TRIAL_PER_INVOCATION: &str =
     include_str!("../../../shaders/layouts/trial_per_invocation.wgsl");
 /// The weight bindings and accessors: one binding, or split over four.
@@ -87,19 +87,34 @@ kernel_codes! {
 /// How the kernel spreads a trial over invocations (`shaders/layouts/*.wgsl`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KernelLayout {
-    /// One lane per fired rule (2^n lanes a trial), u and V summed in shared memory.
-    RulePerLane,
+    /// This many lanes per trial (a power of two from 2 to the fired rules 2^n), each firing,
+    /// summing and updating every L-th fired rule; u and V summed over them in shared memory.
+    RuleLanes(usize),
     /// One invocation steps its whole trial, looping over the fired rules.
     TrialPerInvocation,
 }
 
 impl KernelLayout {
-    pub const ALL: [Self; 2] = [Self::RulePerLane, Self::TrialPerInvocation];
+    /// The layout with `lanes` lanes per trial (1: one invocation per trial).
+    pub fn with_lanes(lanes: usize) -> Self {
+        match lanes {
+            0 | 1 => Self::TrialPerInvocation,
+            lanes => Self::RuleLanes(lanes),
+        }
+    }
 
-    /// Invocations one trial occupies when its largest controller fires `fired_rules` rules.
-    pub fn lanes_per_trial(self, fired_rules: usize) -> usize {
+    /// Every layout for controllers firing at most `fired_rules` rules: 1, 2, 4, … `fired_rules`
+    /// lanes per trial.
+    pub fn all(fired_rules: usize) -> Vec<Self> {
+        (0..=fired_rules.trailing_zeros())
+            .map(|k| Self::with_lanes(1 << k))
+            .collect()
+    }
+
+    /// Invocations one trial occupies.
+    pub fn lanes_per_trial(self) -> usize {
         match self {
-            Self::RulePerLane => fired_rules,
+            Self::RuleLanes(lanes) => lanes,
             Self::TrialPerInvocation => 1,
         }
     }
@@ -107,8 +122,16 @@ impl KernelLayout {
     /// The layout's shader (`act`, `next_value`, `learn`, `end_step`, `leaves_early`).
     pub fn wgsl(self) -> &'static str {
         match self {
-            Self::RulePerLane => RULE_PER_LANE,
+            Self::RuleLanes(_) => RULE_LANES,
             Self::TrialPerInvocation => TRIAL_PER_INVOCATION,
+        }
+    }
+
+    /// A name for files and tables: `trial_per_invocation`, `rule_lanes_8`.
+    pub fn name(self) -> String {
+        match self {
+            Self::RuleLanes(lanes) => format!("rule_lanes_{lanes}"),
+            Self::TrialPerInvocation => "trial_per_invocation".into(),
         }
     }
 }
@@ -229,10 +252,10 @@ impl Shape {
     /// and not counted, but are bounded here all the same): the firing, summing and update
     /// loops over the fired rules of each learner, or the shared-memory reductions.
     pub fn loop_iterations_per_step(&self, layout: KernelLayout) -> u64 {
-        let per_learner = match layout {
-            KernelLayout::TrialPerInvocation => 3 * self.fired_rules,
-            KernelLayout::RulePerLane => 2 * self.fired_rules.trailing_zeros() as usize,
-        };
+        let lanes = layout.lanes_per_trial();
+        // Firing and summing twice, updating once, over the lane's rules; two reductions.
+        let per_learner =
+            3 * self.fired_rules.div_ceil(lanes) + 2 * lanes.trailing_zeros() as usize;
         (self.learners * (per_learner + 4 * MAX_INPUTS) + 4 * self.bodies + 2) as u64
     }
 
@@ -263,7 +286,7 @@ impl Shape {
             trials_per_group,
             ..
         } = variant;
-        let lanes_per_trial = layout.lanes_per_trial(self.fired_rules);
+        let lanes_per_trial = layout.lanes_per_trial();
         let consts = [
             ("WORKGROUP_SIZE", trials_per_group * lanes_per_trial),
             ("LANES_PER_TRIAL", lanes_per_trial),

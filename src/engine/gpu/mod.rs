@@ -6,11 +6,14 @@
 //! kernel; its trials are split into batches that fit the adapter's binding limits
 //! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
 //!
-//! Two kernel layouts (`Layout`, `shaders/layouts/`): one lane per fired rule (u and V summed in
-//! shared memory), or one invocation per trial looping over its fired rules; both compose the
-//! same shader functions and share all host code.
+//! Kernel layouts (`Layout`, `shaders/layouts/`): L lanes per trial, L a power of two from 2 to
+//! the 2^n fired rules, each lane looping over 2^n / L of them (u and V summed over the L lanes
+//! in shared memory), or one invocation per trial looping over them all. On a GPU the planner
+//! picks the fewest lanes with which the trials fill the device's resident invocations
+//! (`profile`); on a software adapter, one invocation per trial. Every layout composes the same
+//! shader functions and shares all host code.
 //!
-//! Agreement with the CPU path (tests `gpu_*`, on lavapipe, both layouts): the random stream is
+//! Agreement with the CPU path (tests `gpu_*`, on lavapipe, every layout): the random stream is
 //! bit-exact (Gaussians within 2e-6: shared polynomials, a driver may fuse multiply-adds); one step's fired rules are exact and its
 //! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
 //! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
@@ -20,6 +23,7 @@ pub mod device;
 mod kernel;
 pub mod layout;
 pub mod plan;
+pub mod profile;
 
 use std::time::Duration;
 
@@ -34,43 +38,50 @@ use crate::error::{Error, Result};
 /// Which kernel layout runs a group of trials (`layout::KernelLayout`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Layout {
-    /// One invocation per trial on a CPU adapter, or when one lane per fired rule would
-    /// need more lanes than a large GPU runs at once; one lane per fired rule otherwise.
+    /// One invocation per trial on a CPU adapter; on a GPU, the fewest lanes per trial with
+    /// which the trials fill the device's resident invocations (its `profile`).
     #[default]
     Auto,
+    /// One lane per fired rule.
     RulePerLane,
     TrialPerInvocation,
+    /// This many lanes per trial (a power of two; at most one per fired rule).
+    LanesPerTrial(usize),
 }
 
 impl From<KernelLayout> for Layout {
     fn from(layout: KernelLayout) -> Self {
         match layout {
-            KernelLayout::RulePerLane => Self::RulePerLane,
+            KernelLayout::RuleLanes(lanes) => Self::LanesPerTrial(lanes),
             KernelLayout::TrialPerInvocation => Self::TrialPerInvocation,
         }
     }
 }
 
-/// Lanes (trials × 2^n) past which the rule-per-lane layout overfills even a large GPU
-/// (an H100 keeps about 270,000 invocations resident, this kernel's register use a fraction of
-/// them): its lanes then queue, and its 2^n-fold game stepping and barriers cost more than
-/// one invocation's loop over the fired rules.
-const RULE_LANES_OF_A_LARGE_GPU: usize = 1 << 17;
-
 impl Layout {
-    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules, on a
-    /// CPU-type (software) adapter or not. A software adapter runs each workgroup as SIMD
-    /// loops and spills all lanes' state at every barrier, so the rule-per-lane layout is
-    /// 5–11× slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024
-    /// trials).
-    pub fn resolve(self, cpu_adapter: bool, fired_rules: usize, trials: usize) -> KernelLayout {
-        match self {
-            Self::RulePerLane => KernelLayout::RulePerLane,
-            Self::TrialPerInvocation => KernelLayout::TrialPerInvocation,
-            Self::Auto if cpu_adapter || trials * fired_rules >= RULE_LANES_OF_A_LARGE_GPU => {
-                KernelLayout::TrialPerInvocation
-            }
-            Self::Auto => KernelLayout::RulePerLane,
+    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules on a
+    /// device with `resident` resident invocations (`None`: a CPU-type adapter) and workgroups
+    /// of at most `max_lanes` invocations. A software adapter runs each workgroup as SIMD loops
+    /// and spills all lanes' state at every barrier, so sharing a trial among lanes is 5–11×
+    /// slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024 trials).
+    pub fn resolve(
+        self,
+        resident: Option<usize>,
+        fired_rules: usize,
+        trials: usize,
+        max_lanes: usize,
+    ) -> KernelLayout {
+        let most = fired_rules.min(max_lanes);
+        match (self, resident) {
+            (Self::RulePerLane, _) => KernelLayout::with_lanes(most),
+            (Self::TrialPerInvocation, _) | (Self::Auto, None) => KernelLayout::TrialPerInvocation,
+            (Self::LanesPerTrial(lanes), _) => KernelLayout::with_lanes(lanes.min(most)),
+            (Self::Auto, Some(resident)) => KernelLayout::with_lanes(profile::lanes_per_trial(
+                resident,
+                trials,
+                fired_rules,
+                max_lanes,
+            )),
         }
     }
 }
@@ -169,13 +180,14 @@ fn packing(
     shape: &Shape,
     trials: usize,
 ) -> Result<(KernelLayout, usize)> {
-    let layout = options
-        .layout
-        .resolve(gpu.is_cpu(), shape.fired_rules, trials);
-    Ok((
-        layout,
-        kernel::trials_per_group(shape, layout, &gpu.limits)?,
-    ))
+    let resident = (!gpu.is_cpu()).then(|| gpu.profile().resident_invocations());
+    let layout = options.layout.resolve(
+        resident,
+        shape.fired_rules,
+        trials,
+        kernel::max_lanes(&gpu.limits),
+    );
+    Ok((layout, kernel::trials_per_group(layout, &gpu.limits)?))
 }
 
 /// `run` on an open device.
@@ -214,16 +226,17 @@ pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
     Shape::of(task).kernel_source(variant)
 }
 
-/// Every kernel variant the engine can compile for `task` (for validation): both layouts, one
+/// Every kernel variant the engine can compile for `task` (for validation): every layout (1, 2,
+/// 4, … 2^n lanes per trial), one
 /// weight binding or four, with and without trajectories, each with the trials per workgroup
 /// that `packing` chooses on an adapter with WebGPU's default limits or wgpu's downlevel ones
 /// (every adapter has at least these; more invocations per workgroup give the same packing).
 pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
     let shape = Shape::of(task);
     let mut variants = Vec::new();
-    for layout in KernelLayout::ALL {
+    for layout in KernelLayout::all(shape.fired_rules) {
         for limits in [wgpu::Limits::default(), wgpu::Limits::downlevel_defaults()] {
-            let Ok(trials_per_group) = kernel::trials_per_group(&shape, layout, &limits) else {
+            let Ok(trials_per_group) = kernel::trials_per_group(layout, &limits) else {
                 continue;
             };
             for split_weights in [false, true] {
@@ -265,16 +278,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn auto_layout_is_per_trial_on_cpu_adapters_and_for_many_trials() {
-        let per_trial = KernelLayout::TrialPerInvocation;
-        let per_rule = KernelLayout::RulePerLane;
-        assert_eq!(Layout::Auto.resolve(true, 8, 1), per_trial);
-        assert_eq!(Layout::Auto.resolve(false, 8, 64), per_rule);
-        // 16,384 trials × 8 fired rules = 2^17 lanes; pursuit 1v3 (128 rules) from 1,024.
-        assert_eq!(Layout::Auto.resolve(false, 8, 16_383), per_rule);
-        assert_eq!(Layout::Auto.resolve(false, 8, 16_384), per_trial);
-        assert_eq!(Layout::Auto.resolve(false, 128, 1_024), per_trial);
-        assert_eq!(Layout::RulePerLane.resolve(true, 8, 1 << 20), per_rule);
-        assert_eq!(Layout::TrialPerInvocation.resolve(false, 8, 1), per_trial);
+    fn auto_layout_fills_the_device_and_is_per_trial_on_cpu_adapters() {
+        let h100 = Some(profile::named("h100").unwrap().resident_invocations());
+        let lanes = |layout: Layout, resident, fired, trials| {
+            layout
+                .resolve(resident, fired, trials, 1024)
+                .lanes_per_trial()
+        };
+        // (fired rules, trials, lanes per trial on an H100): trials × lanes fill its 270,336
+        // resident invocations, at most one lane per fired rule.
+        for (fired, trials, expected) in [
+            (8, 64, 8),
+            (8, 65_536, 8),
+            (8, 1 << 19, 1),
+            (128, 1_024, 128),
+            (128, 4_096, 128),
+            (128, 8_192, 64),
+        ] {
+            assert_eq!(lanes(Layout::Auto, h100, fired, trials), expected);
+        }
+        assert_eq!(lanes(Layout::Auto, None, 8, 1), 1);
+        assert_eq!(lanes(Layout::RulePerLane, None, 8, 1 << 20), 8);
+        assert_eq!(lanes(Layout::LanesPerTrial(4), None, 8, 1), 4);
+        assert_eq!(lanes(Layout::TrialPerInvocation, h100, 8, 1), 1);
     }
 }

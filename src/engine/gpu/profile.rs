@@ -1,0 +1,174 @@
+//! What the planner knows of a device it cannot measure: public figures of common GPUs, matched
+//! by adapter name, and a middle-sized default for an unknown one. The resident invocations
+//! (compute units × threads each keeps resident) set how many lanes a trial gets; the bandwidth
+//! is reported beside a plan.
+
+/// One kind of device.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct DeviceProfile {
+    /// The name `facl plan --profile` takes.
+    pub name: &'static str,
+    /// Lower-case pieces of an adapter name that identify the device.
+    #[serde(skip)]
+    matches: &'static [&'static str],
+    /// SMs (NVIDIA), CUs (AMD), GPU cores (Apple), CPU cores (a software adapter).
+    pub compute_units: u32,
+    /// Invocations one compute unit keeps resident at once.
+    pub resident_per_unit: u32,
+    /// Memory bandwidth, GB/s.
+    pub bandwidth_gb_s: f64,
+    /// Where the figures come from.
+    pub source: &'static str,
+}
+
+impl DeviceProfile {
+    /// Invocations the device keeps resident at once.
+    pub fn resident_invocations(&self) -> usize {
+        self.compute_units as usize * self.resident_per_unit as usize
+    }
+
+    fn matches(&self, adapter_name: &str) -> bool {
+        let name = adapter_name.to_lowercase();
+        self.matches.iter().any(|piece| name.contains(piece))
+    }
+}
+
+/// The devices the planner knows (`docs/performance.md` lists them).
+pub const PROFILES: &[DeviceProfile] = &[
+    DeviceProfile {
+        name: "h100",
+        matches: &["h100"],
+        compute_units: 132,
+        resident_per_unit: 2048,
+        bandwidth_gb_s: 3350.0,
+        source: "NVIDIA H100 SXM5: 132 SMs, 2,048 threads per SM (compute capability 9.0), HBM3 3.35 TB/s",
+    },
+    DeviceProfile {
+        name: "a100",
+        matches: &["a100"],
+        compute_units: 108,
+        resident_per_unit: 2048,
+        bandwidth_gb_s: 2039.0,
+        source: "NVIDIA A100 80 GB SXM4: 108 SMs, 2,048 threads per SM (compute capability 8.0), HBM2e 2.04 TB/s",
+    },
+    DeviceProfile {
+        name: "l4",
+        matches: &["nvidia l4"],
+        compute_units: 58,
+        resident_per_unit: 1536,
+        bandwidth_gb_s: 300.0,
+        source: "NVIDIA L4: 58 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6 300 GB/s",
+    },
+    DeviceProfile {
+        name: "rtx4090",
+        matches: &["rtx 4090"],
+        compute_units: 128,
+        resident_per_unit: 1536,
+        bandwidth_gb_s: 1008.0,
+        source: "NVIDIA GeForce RTX 4090: 128 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6X 1.01 TB/s",
+    },
+    DeviceProfile {
+        name: "apple-m2-max",
+        matches: &["apple m"],
+        compute_units: 38,
+        resident_per_unit: 1024,
+        bandwidth_gb_s: 400.0,
+        source: "Apple M2 Max: 38 GPU cores, 400 GB/s; Apple publishes no resident-thread count, 1,024 per core (its threadgroup limit) is an estimate",
+    },
+    DeviceProfile {
+        name: "rx7900xtx",
+        matches: &["7900 xtx"],
+        compute_units: 96,
+        resident_per_unit: 1024,
+        bandwidth_gb_s: 960.0,
+        source: "AMD Radeon RX 7900 XTX (RDNA 3): 96 CUs, each 2 SIMD32 × 16 wave slots = 1,024 wave32 threads, GDDR6 960 GB/s",
+    },
+    DeviceProfile {
+        name: "lavapipe",
+        matches: &["llvmpipe"],
+        compute_units: 2,
+        resident_per_unit: 8,
+        bandwidth_gb_s: 10.0,
+        source: "Mesa lavapipe on this project's 2-core VM: one 8-wide (256-bit) SIMD op per core; bandwidth as measured by facl bench",
+    },
+];
+
+/// An unknown discrete GPU: a mid-range part (an RTX 3070's 46 SMs × 1,536 threads), so that a
+/// plan neither starves a large device nor queues most lanes on a small one.
+pub const UNKNOWN_GPU: DeviceProfile = DeviceProfile {
+    name: "unknown-gpu",
+    matches: &[],
+    compute_units: 46,
+    resident_per_unit: 1536,
+    bandwidth_gb_s: 448.0,
+    source: "a mid-range default (NVIDIA RTX 3070: 46 SMs × 1,536 threads, 448 GB/s)",
+};
+
+/// The profile of the adapter named `adapter_name`, or `UNKNOWN_GPU`.
+pub fn for_adapter(adapter_name: &str) -> &'static DeviceProfile {
+    PROFILES
+        .iter()
+        .find(|p| p.matches(adapter_name))
+        .unwrap_or(&UNKNOWN_GPU)
+}
+
+/// The profile called `name` (`facl plan --profile`).
+pub fn named(name: &str) -> Option<&'static DeviceProfile> {
+    PROFILES
+        .iter()
+        .chain([&UNKNOWN_GPU])
+        .find(|p| p.name == name)
+}
+
+/// Lanes per trial that let `trials` trials fill `resident` resident invocations: the smallest
+/// power of two L with trials × L ≥ resident, at most `fired_rules` (a lane per fired rule) and
+/// `max_lanes` (a workgroup).
+pub fn lanes_per_trial(
+    resident: usize,
+    trials: usize,
+    fired_rules: usize,
+    max_lanes: usize,
+) -> usize {
+    let wanted = resident.div_ceil(trials.max(1)).next_power_of_two();
+    let most = fired_rules.min(max_lanes).max(1);
+    // The largest power of two within `most`.
+    wanted.min(1 << most.ilog2())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adapters_are_matched_by_name() {
+        assert_eq!(for_adapter("NVIDIA H100 80GB HBM3").name, "h100");
+        assert_eq!(for_adapter("NVIDIA A100-SXM4-80GB").name, "a100");
+        assert_eq!(for_adapter("NVIDIA L4").name, "l4");
+        assert_eq!(for_adapter("NVIDIA GeForce RTX 4090").name, "rtx4090");
+        assert_eq!(for_adapter("Apple M2 Max").name, "apple-m2-max");
+        assert_eq!(for_adapter("AMD Radeon RX 7900 XTX").name, "rx7900xtx");
+        assert_eq!(
+            for_adapter("llvmpipe (LLVM 15.0.6, 256 bits)").name,
+            "lavapipe"
+        );
+        assert_eq!(for_adapter("Some Future GPU").name, "unknown-gpu");
+        assert_eq!(named("h100"), Some(&PROFILES[0]));
+        assert_eq!(named("nope"), None);
+    }
+
+    #[test]
+    fn lanes_fill_the_resident_invocations_within_the_controller() {
+        let h100 = named("h100").unwrap().resident_invocations();
+        assert_eq!(h100, 270_336);
+        // 10 trials of 1v3 (128 fired rules): every rule its lane.
+        assert_eq!(lanes_per_trial(h100, 10, 128, 1024), 128);
+        // 1,024 trials of 1v3: 264 wanted, 128 the most.
+        assert_eq!(lanes_per_trial(h100, 1024, 128, 1024), 128);
+        // 65,536 trials of 1v1 (8 fired rules): 5 wanted → 8.
+        assert_eq!(lanes_per_trial(h100, 65_536, 8, 1024), 8);
+        // More trials than resident invocations: one lane each.
+        assert_eq!(lanes_per_trial(h100, 1 << 20, 8, 1024), 1);
+        // A workgroup of 256 invocations bounds a 512-rule controller.
+        assert_eq!(lanes_per_trial(h100, 1, 512, 256), 256);
+    }
+}
