@@ -62,7 +62,7 @@ fn written_bytes(exp: &Experiment) -> Result<u64> {
 }
 
 pub fn main(args: ExperimentArgs) -> Result<()> {
-    let edit = |path: &Path, table: &mut toml::Table| args.train.apply(path, table);
+    let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
     let exp = Experiment::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let dir = args.out.dir(&args.config);
     let (source_run, target_run) = (exp.source.run(), exp.target.run());

@@ -5,6 +5,7 @@ mod bench;
 mod experiment;
 mod fis;
 mod merge;
+mod plan;
 mod run;
 mod sweep;
 mod transfer;
@@ -44,6 +45,8 @@ enum Command {
     Adapters(adapters::AdaptersArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
+    /// How the GPU path would run a task's trials here or on a profiled device (--profile h100).
+    Plan(plan::PlanArgs),
     /// A grid of task parameters × trials in resumable, shardable chunks; sweep.csv and report.md.
     #[command(mut_arg("trials", |a| a.help("Trials per point (overrides sweep.trials)")))]
     Sweep(sweep::SweepArgs),
@@ -56,6 +59,7 @@ pub fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(args) => run::main(args),
         Command::Fis(args) => fis::main(args),
         Command::Bench(args) => bench::main(args),
+        Command::Plan(args) => plan::main(args),
         Command::Adapters(args) => adapters::main(args),
         Command::Experiment(args) => experiment::main(args),
         Command::Transfer(args) => transfer::main(args),
@@ -64,9 +68,9 @@ pub fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-/// Overrides shared by every command that trains.
+/// Overrides of a task's (or an experiment's) configuration.
 #[derive(Args, Debug, Clone)]
-pub struct TrainArgs {
+pub struct TaskArgs {
     /// Trials (overrides run.trials; an experiment's of both tasks, so trials per condition).
     #[arg(long)]
     pub trials: Option<u32>,
@@ -84,21 +88,43 @@ pub struct TrainArgs {
     /// sets is refused.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+}
+
+/// Overrides and engine choices shared by every command that trains.
+#[derive(Args, Debug, Clone)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub task: TaskArgs,
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+}
+
+/// How the GPU path runs.
+#[derive(Args, Debug, Clone)]
+pub struct GpuArgs {
     /// GPU path: steps each dispatch runs (bounds a dispatch's duration).
     #[arg(long, default_value_t = GpuOptions::default().steps_per_dispatch, value_parser = clap::value_parser!(u32).range(1..))]
     pub steps_per_dispatch: u32,
 }
 
-impl TrainArgs {
-    pub fn gpu_options(&self) -> GpuOptions {
+impl GpuArgs {
+    pub fn options(&self) -> GpuOptions {
         GpuOptions {
             steps_per_dispatch: self.steps_per_dispatch,
             ..GpuOptions::default()
         }
     }
+}
 
+impl TrainArgs {
+    pub fn gpu_options(&self) -> GpuOptions {
+        self.gpu.options()
+    }
+}
+
+impl TaskArgs {
     /// Applies the overrides to a parsed task table, or to an experiment table with its tasks
     /// inlined (`--trials`, `--episodes`, `--seed` then set both tasks), before validation.
     pub fn apply(&self, path: &Path, table: &mut toml::Table) -> Result<()> {

@@ -29,7 +29,7 @@ pub struct RunArgs {
 }
 
 pub fn main(args: RunArgs) -> Result<()> {
-    let task = args.train.load_task(&args.config)?;
+    let task = args.train.task.load_task(&args.config)?;
     let run = task.run();
     let trials = run.trials as usize;
     // Opened before the output directory is prepared: `--force` empties it, and `--init` may

@@ -71,7 +71,7 @@ fn written_bytes(
 }
 
 pub fn main(args: SweepArgs) -> Result<()> {
-    let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.apply(path, table);
+    let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.task.apply(path, table);
     let sweep = Sweep::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;
     let plan = sweep.plan()?;
@@ -246,7 +246,7 @@ fn refuse_set_of_grid_keys(sweep: &Sweep, train: &super::TrainArgs) -> Result<()
             .strip_prefix(outer)
             .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
     };
-    for (key, value) in train.assignments(&sweep.file)? {
+    for (key, value) in train.task.assignments(&sweep.file)? {
         if let Some(grid_key) = sweep
             .keys
             .iter()

@@ -267,6 +267,16 @@ impl Gpu {
         super::profile::for_adapter(&self.report.name)
     }
 
+    /// This device as the planner sees it.
+    pub fn target(&self) -> super::profile::Target {
+        super::profile::Target {
+            name: self.report.name.clone(),
+            limits: self.limits.clone(),
+            software: self.is_cpu(),
+            profile: self.profile(),
+        }
+    }
+
     pub fn is_cpu(&self) -> bool {
         self.report.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
     }

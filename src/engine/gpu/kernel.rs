@@ -17,6 +17,7 @@ use super::layout::{
     S_STATUS, S_STEP, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant,
 };
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
+use super::profile::Target;
 use crate::engine::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::fuzzy::Consequents;
@@ -130,7 +131,8 @@ impl Kernel {
         let records_base = (2 * trials).next_multiple_of(4);
         let record_words = records_base + trials * capacity * shape.record_stride();
         let trajectory_words = recorded_trials as usize * trajectory_stride;
-        let (steps_per_dispatch, dispatches_per_drain) = self.dispatch_steps(gpu, options);
+        let (steps_per_dispatch, dispatches_per_drain) =
+            dispatch_steps(shape, self.layout, gpu.is_cpu(), options);
         let mut control = Control {
             steps: steps_per_dispatch,
             batch_trials: trials as u32,
@@ -307,24 +309,6 @@ impl Kernel {
         Ok(results)
     }
 
-    /// Steps per dispatch and dispatches per drain. On a software adapter, a dispatch's steps
-    /// stay within half of llvmpipe's limit on loop iterations (a 1v3 step of one invocation per
-    /// trial runs about 400), and dispatches per drain grow to keep the steps per drain.
-    fn dispatch_steps(&self, gpu: &Gpu, options: &GpuOptions) -> (u32, u32) {
-        let requested = options.steps_per_dispatch;
-        let limit = options
-            .loop_limit
-            .or(gpu.is_cpu().then_some(SOFTWARE_LOOP_LIMIT));
-        let Some(limit) = limit else {
-            return (requested, options.dispatches_per_drain);
-        };
-        let per_step = self.shape.loop_iterations_per_step(self.layout);
-        let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
-        let steps = requested.min(fitting);
-        let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
-        (steps, per_drain.div_ceil(u64::from(steps)) as u32)
-    }
-
     fn episode_record(&self, words: &[u32]) -> EpisodeRecord {
         let shape = &self.shape;
         let floats: &[f32] = bytemuck::cast_slice(words);
@@ -342,49 +326,77 @@ impl Kernel {
     }
 }
 
+/// Steps per dispatch and dispatches per drain of `shape` in `layout`. On a software adapter, a
+/// dispatch's steps stay within half of llvmpipe's limit on loop iterations (a 1v3 step of one
+/// invocation per trial runs about 400), and dispatches per drain grow to keep the steps per
+/// drain.
+pub fn dispatch_steps(
+    shape: &Shape,
+    layout: KernelLayout,
+    software: bool,
+    options: &GpuOptions,
+) -> (u32, u32) {
+    let requested = options.steps_per_dispatch;
+    let limit = options
+        .loop_limit
+        .or(software.then_some(SOFTWARE_LOOP_LIMIT));
+    let Some(limit) = limit else {
+        return (requested, options.dispatches_per_drain);
+    };
+    let per_step = shape.loop_iterations_per_step(layout);
+    let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
+    let steps = requested.min(fitting);
+    let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
+    (steps, per_drain.div_ceil(u64::from(steps)) as u32)
+}
+
 /// Whether any of `jobs` records a trajectory: the kernel then has trajectory writes and a
 /// trajectory buffer.
 pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
     jobs.iter().any(|job| !job.record.is_empty())
 }
 
-/// The batches of `jobs` (all of `shape`) on this adapter.
-pub fn plan_batches(
-    shape: &Shape,
-    trials_per_group: usize,
-    gpu: &Gpu,
-    jobs: &[&TrialJob],
-    options: &GpuOptions,
-) -> Result<Plan> {
+/// What one trial of `jobs` (all of `shape`) takes of the device's buffers.
+pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], options: &GpuOptions) -> TrialFootprint {
     let max_steps = jobs
         .iter()
         .map(|j| j.task.run().max_steps)
         .max()
         .unwrap_or(1);
     let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
-    let any_recorded = records_trajectories(jobs);
-    let footprint = TrialFootprint {
+    TrialFootprint {
         weight_words: shape.trial_weight_words(),
         param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
         state_bytes: 4 * shape.state_stride() as u64,
         // Two head words per trial (record count, pause flag), then its record slots.
         record_bytes: 4 * (2 + options.records_per_drain as usize * shape.record_stride()) as u64,
-        trajectory_bytes: if any_recorded {
+        trajectory_bytes: if records_trajectories(jobs) {
             4 * shape.trajectory_stride(max_steps) as u64
         } else {
             0
         },
-    };
-    let mut binding = gpu
+    }
+}
+
+/// The batches of `jobs` (all of `shape`) on this adapter.
+pub fn plan_batches(
+    shape: &Shape,
+    trials_per_group: usize,
+    target: &Target,
+    jobs: &[&TrialJob],
+    options: &GpuOptions,
+) -> Result<Plan> {
+    let footprint = trial_footprint(shape, jobs, options);
+    let mut binding = target
         .limits
         .max_storage_buffer_binding_size
-        .min(gpu.limits.max_buffer_size);
+        .min(target.limits.max_buffer_size);
     if let Some(forced) = options.max_binding_bytes {
         binding = binding.min(forced);
     }
-    let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
+    let max_dim = target.limits.max_compute_workgroups_per_dimension as usize;
     let max_trials = max_dim * max_dim * trials_per_group;
-    let one_weight_binding = options.one_weight_binding.unwrap_or(gpu.is_cpu());
+    let one_weight_binding = options.one_weight_binding.unwrap_or(target.software);
     plan::plan(
         jobs.len(),
         footprint,

@@ -31,6 +31,7 @@ pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
 pub use kernel::{SOFTWARE_LOOP_LIMIT, WEIGHT_STAGING_BYTES};
 use layout::Shape;
 pub use layout::{KernelLayout, Variant};
+use profile::Target;
 
 use super::{TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -163,31 +164,110 @@ fn group_by_shape(jobs: &[TrialJob]) -> Vec<(Shape, Vec<usize>)> {
 
 /// The batches `run_on` would use, one plan per shape group (for tests and benchmarks).
 pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<plan::Plan>> {
+    let target = gpu.target();
     group_by_shape(jobs)
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            let (_, trials_per_group) = packing(gpu, options, &shape, members.len())?;
-            kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)
+            Ok(plan_group(&target, options, &shape, &group_jobs)?.1)
         })
         .collect()
 }
 
-/// The kernel layout for `trials` trials of `shape` and how many trials share a workgroup.
-fn packing(
-    gpu: &Gpu,
+/// The kernel variant and batches of one shape group's jobs on `target`.
+fn plan_group(
+    target: &Target,
     options: &GpuOptions,
     shape: &Shape,
-    trials: usize,
-) -> Result<(KernelLayout, usize)> {
-    let resident = (!gpu.is_cpu()).then(|| gpu.profile().resident_invocations());
+    jobs: &[&TrialJob],
+) -> Result<(Variant, plan::Plan)> {
     let layout = options.layout.resolve(
-        resident,
+        target.resident(),
         shape.fired_rules,
-        trials,
-        kernel::max_lanes(&gpu.limits),
+        jobs.len(),
+        kernel::max_lanes(&target.limits),
     );
-    Ok((layout, kernel::trials_per_group(layout, &gpu.limits)?))
+    let trials_per_group = kernel::trials_per_group(layout, &target.limits)?;
+    let plan = kernel::plan_batches(shape, trials_per_group, target, jobs, options)?;
+    let variant = Variant {
+        layout,
+        trials_per_group,
+        split_weights: plan.weight_bindings > 1,
+        trajectories: kernel::records_trajectories(jobs),
+    };
+    Ok((variant, plan))
+}
+
+/// How the engine runs one shape group's trials on a device (`facl plan`), for the largest
+/// of its batches.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct GroupPlan {
+    pub trials: usize,
+    pub layout: String,
+    pub lanes_per_trial: usize,
+    pub trials_per_workgroup: usize,
+    pub workgroup_size: usize,
+    pub workgroups: usize,
+    /// Compute units (SMs, CUs) given at least one workgroup.
+    pub sm_busy_fraction: f64,
+    /// Resident invocations the lanes occupy (lanes beyond them wait: at most 1).
+    pub resident_fraction: f64,
+    pub batches: usize,
+    /// Batches run one after another, each its own series of queue submissions.
+    pub submissions: usize,
+    pub weight_bindings: u64,
+    /// A weight access divides by the binding size and switches on the binding.
+    pub split_weights: bool,
+    /// Bytes of the batch's device buffers.
+    pub device_bytes: u64,
+    pub steps_per_dispatch: u32,
+    pub dispatches_per_drain: u32,
+    /// The composed kernel (`facl plan --wgsl`).
+    #[serde(skip)]
+    pub kernel: String,
+}
+
+/// The plan of every shape group of `jobs` on `target`.
+pub fn describe(
+    target: &Target,
+    jobs: &[TrialJob],
+    options: &GpuOptions,
+) -> Result<Vec<GroupPlan>> {
+    options.check()?;
+    group_by_shape(jobs)
+        .into_iter()
+        .map(|(shape, members)| {
+            let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+            let (variant, plan) = plan_group(target, options, &shape, &group_jobs)?;
+            let largest = plan.batches.iter().map(|b| b.len()).max().unwrap_or(0);
+            let lanes = variant.layout.lanes_per_trial();
+            let workgroups = largest.div_ceil(variant.trials_per_group);
+            let profile = target.profile;
+            let footprint = kernel::trial_footprint(&shape, &group_jobs, options);
+            let (steps_per_dispatch, dispatches_per_drain) =
+                kernel::dispatch_steps(&shape, variant.layout, target.software, options);
+            Ok(GroupPlan {
+                trials: members.len(),
+                layout: variant.layout.name(),
+                lanes_per_trial: lanes,
+                trials_per_workgroup: variant.trials_per_group,
+                workgroup_size: variant.trials_per_group * lanes,
+                workgroups,
+                sm_busy_fraction: (workgroups as f64 / profile.compute_units as f64).min(1.0),
+                resident_fraction: ((largest * lanes) as f64
+                    / profile.resident_invocations() as f64)
+                    .min(1.0),
+                batches: plan.batches.len(),
+                submissions: plan.batches.len(),
+                weight_bindings: plan.weight_bindings,
+                split_weights: variant.split_weights,
+                device_bytes: largest as u64 * footprint.bytes(),
+                steps_per_dispatch,
+                dispatches_per_drain,
+                kernel: shape.kernel_source(variant),
+            })
+        })
+        .collect()
 }
 
 /// `run` on an open device.
@@ -198,17 +278,11 @@ pub fn run_on(
     options: &GpuOptions,
 ) -> Result<Vec<TrialResult>> {
     options.check()?;
+    let target = gpu.target();
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let (layout, trials_per_group) = packing(gpu, options, &shape, members.len())?;
-        let plan = kernel::plan_batches(&shape, trials_per_group, gpu, &group_jobs, options)?;
-        let variant = Variant {
-            layout,
-            trials_per_group,
-            split_weights: plan.weight_bindings > 1,
-            trajectories: kernel::records_trajectories(&group_jobs),
-        };
+        let (variant, plan) = plan_group(&target, options, &shape, &group_jobs)?;
         let kernel = kernel::Kernel::new(gpu, shape, variant)?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
         for (i, result) in members.into_iter().zip(group_results) {

@@ -19,6 +19,17 @@ pub struct TrialFootprint {
     pub trajectory_bytes: u64,
 }
 
+impl TrialFootprint {
+    /// Device bytes of one trial, weights included.
+    pub fn bytes(&self) -> u64 {
+        4 * self.weight_words
+            + self.param_bytes
+            + self.state_bytes
+            + self.record_bytes
+            + self.trajectory_bytes
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
     /// Trial ranges, in job order, one per batch.

@@ -17,6 +17,8 @@ pub struct DeviceProfile {
     pub resident_per_unit: u32,
     /// Memory bandwidth, GB/s.
     pub bandwidth_gb_s: f64,
+    /// Device memory, GiB (a software adapter's is the host's).
+    pub memory_gib: u64,
     /// Where the figures come from.
     pub source: &'static str,
 }
@@ -41,6 +43,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 132,
         resident_per_unit: 2048,
         bandwidth_gb_s: 3350.0,
+        memory_gib: 80,
         source: "NVIDIA H100 SXM5: 132 SMs, 2,048 threads per SM (compute capability 9.0), HBM3 3.35 TB/s",
     },
     DeviceProfile {
@@ -49,6 +52,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 108,
         resident_per_unit: 2048,
         bandwidth_gb_s: 2039.0,
+        memory_gib: 80,
         source: "NVIDIA A100 80 GB SXM4: 108 SMs, 2,048 threads per SM (compute capability 8.0), HBM2e 2.04 TB/s",
     },
     DeviceProfile {
@@ -57,6 +61,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 58,
         resident_per_unit: 1536,
         bandwidth_gb_s: 300.0,
+        memory_gib: 24,
         source: "NVIDIA L4: 58 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6 300 GB/s",
     },
     DeviceProfile {
@@ -65,6 +70,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 128,
         resident_per_unit: 1536,
         bandwidth_gb_s: 1008.0,
+        memory_gib: 24,
         source: "NVIDIA GeForce RTX 4090: 128 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6X 1.01 TB/s",
     },
     DeviceProfile {
@@ -73,6 +79,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 38,
         resident_per_unit: 1024,
         bandwidth_gb_s: 400.0,
+        memory_gib: 32,
         source: "Apple M2 Max: 38 GPU cores, 400 GB/s; Apple publishes no resident-thread count, 1,024 per core (its threadgroup limit) is an estimate",
     },
     DeviceProfile {
@@ -81,6 +88,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 96,
         resident_per_unit: 1024,
         bandwidth_gb_s: 960.0,
+        memory_gib: 24,
         source: "AMD Radeon RX 7900 XTX (RDNA 3): 96 CUs, each 2 SIMD32 × 16 wave slots = 1,024 wave32 threads, GDDR6 960 GB/s",
     },
     DeviceProfile {
@@ -89,6 +97,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 2,
         resident_per_unit: 8,
         bandwidth_gb_s: 10.0,
+        memory_gib: 24,
         source: "Mesa lavapipe on this project's 2-core VM: one 8-wide (256-bit) SIMD op per core; bandwidth as measured by facl bench",
     },
 ];
@@ -101,8 +110,55 @@ pub const UNKNOWN_GPU: DeviceProfile = DeviceProfile {
     compute_units: 46,
     resident_per_unit: 1536,
     bandwidth_gb_s: 448.0,
+    memory_gib: 8,
     source: "a mid-range default (NVIDIA RTX 3070: 46 SMs × 1,536 threads, 448 GB/s)",
 };
+
+/// What planning needs of a device: its limits, whether it is a software adapter, and its
+/// profile; from an open adapter (`Gpu::target`) or from a profile alone (`facl plan --profile`).
+#[derive(Clone, Debug)]
+pub struct Target {
+    pub name: String,
+    pub limits: wgpu::Limits,
+    /// A CPU-type (software) adapter: one invocation per trial, and llvmpipe's loop limit.
+    pub software: bool,
+    pub profile: &'static DeviceProfile,
+}
+
+impl Target {
+    /// The resident invocations to fill, on a GPU.
+    pub fn resident(&self) -> Option<usize> {
+        (!self.software).then(|| self.profile.resident_invocations())
+    }
+}
+
+impl DeviceProfile {
+    /// The device as wgpu 30's Vulkan backend presents it, without opening it: lavapipe's limits
+    /// as measured here (128 MiB per storage binding), a GPU's as its drivers report them (2 GiB
+    /// per storage binding, workgroups of 1,024 invocations and 32 KiB of shared memory).
+    pub fn target(&'static self) -> Target {
+        let software = self.name == "lavapipe";
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: if software { 128 << 20 } else { (1 << 31) - 4 },
+            max_buffer_size: if software {
+                2 << 30
+            } else {
+                self.memory_gib << 30
+            },
+            max_compute_invocations_per_workgroup: 1024,
+            max_compute_workgroup_size_x: 1024,
+            max_compute_workgroup_storage_size: 32 << 10,
+            max_compute_workgroups_per_dimension: 65_535,
+            ..wgpu::Limits::default()
+        };
+        Target {
+            name: self.name.to_string(),
+            limits,
+            software,
+            profile: self,
+        }
+    }
+}
 
 /// The profile of the adapter named `adapter_name`, or `UNKNOWN_GPU`.
 pub fn for_adapter(adapter_name: &str) -> &'static DeviceProfile {

@@ -1,0 +1,123 @@
+//! `facl plan CONFIG`: how the GPU engine would run a task's trials, on this machine's adapter or
+//! on a profiled device, without training.
+
+use std::fmt::Write;
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{GpuArgs, TaskArgs, json_error, print};
+use crate::engine::TrialJob;
+use crate::engine::gpu::{self, Gpu, profile};
+use crate::error::{Error, Result};
+use crate::output::write_atomic;
+
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// Task file (see configs/).
+    pub config: PathBuf,
+    #[command(flatten)]
+    pub task: TaskArgs,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    /// Plan for a profiled device instead of this machine's adapter (h100, a100, l4, rtx4090,
+    /// apple-m2-max, rx7900xtx, lavapipe, unknown-gpu).
+    #[arg(long, value_name = "NAME")]
+    pub profile: Option<String>,
+    /// Print the plan as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the kernel the plan would compile to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub wgsl: Option<PathBuf>,
+}
+
+#[derive(serde::Serialize)]
+struct PlanReport<'a> {
+    device: &'a str,
+    profile: &'a profile::DeviceProfile,
+    resident_invocations: usize,
+    groups: &'a [gpu::GroupPlan],
+}
+
+pub fn main(args: PlanArgs) -> Result<()> {
+    let task = args.task.load_task(&args.config)?;
+    let target = match &args.profile {
+        Some(name) => profile::named(name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = profile::PROFILES
+                    .iter()
+                    .chain([&profile::UNKNOWN_GPU])
+                    .map(|p| p.name)
+                    .collect();
+                Error::bad_input(
+                    &args.config,
+                    "--profile",
+                    format!("unknown device `{name}`; known: {}", names.join(", ")),
+                )
+            })?
+            .target(),
+        None => Gpu::open()?.target(),
+    };
+    let jobs = TrialJob::every_trial(&task);
+    let groups = gpu::describe(&target, &jobs, &args.gpu.options())?;
+    if let Some(path) = &args.wgsl {
+        let kernel = &groups.first().expect("a task has trials").kernel;
+        write_atomic(path, |out| out.write_all(kernel.as_bytes()))?;
+    }
+    let report = PlanReport {
+        device: &target.name,
+        profile: target.profile,
+        resident_invocations: target.profile.resident_invocations(),
+        groups: &groups,
+    };
+    if args.json {
+        let json = serde_json::to_string_pretty(&report).map_err(json_error)?;
+        print(&format!("{json}\n"));
+    } else {
+        print(&describe(&report));
+    }
+    Ok(())
+}
+
+fn describe(report: &PlanReport) -> String {
+    let profile = report.profile;
+    let mut out = format!(
+        "device {} (profile {}: {} compute units × {} resident invocations = {}; {} GB/s)\n",
+        report.device,
+        profile.name,
+        profile.compute_units,
+        profile.resident_per_unit,
+        report.resident_invocations,
+        profile.bandwidth_gb_s
+    );
+    for g in report.groups {
+        let _ = writeln!(
+            out,
+            "{} trials: layout {} ({} lanes per trial, {} trials per workgroup of {}), {} workgroups: {:.0}% of compute units given work, {:.0}% of resident invocations busy",
+            g.trials,
+            g.layout,
+            g.lanes_per_trial,
+            g.trials_per_workgroup,
+            g.workgroup_size,
+            g.workgroups,
+            100.0 * g.sm_busy_fraction,
+            100.0 * g.resident_fraction
+        );
+        let _ = writeln!(
+            out,
+            "  {} batch(es) run one after another, {} weight binding(s){}, {} of device buffers per batch; {} steps per dispatch, {} dispatches per drain",
+            g.batches,
+            g.weight_bindings,
+            if g.split_weights {
+                " (a division and a switch at every weight access)"
+            } else {
+                ""
+            },
+            bytesize::ByteSize::b(g.device_bytes).display().iec(),
+            g.steps_per_dispatch,
+            g.dispatches_per_drain
+        );
+    }
+    out
+}

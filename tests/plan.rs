@@ -1,0 +1,103 @@
+//! `facl plan`: how the GPU path spreads trials over a device, here on the H100 profile (public
+//! figures: 132 SMs × 2,048 resident threads), whatever adapter this machine has.
+
+use std::process::Command;
+
+fn plan(args: &[&str]) -> serde_json::Value {
+    let output = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .arg("plan")
+        .args(args)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+/// The one shape group of a task's plan.
+fn group(config: &str, trials: u32) -> serde_json::Value {
+    let report = plan(&[config, "--trials", &trials.to_string(), "--profile", "h100"]);
+    assert_eq!(report["resident_invocations"], 270_336);
+    report["groups"][0].clone()
+}
+
+fn number(group: &serde_json::Value, key: &str) -> f64 {
+    group[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} in {group}"))
+}
+
+#[test]
+fn many_trials_give_work_to_every_sm_of_an_h100() {
+    // (config, trials, the least fraction of resident threads busy)
+    for (config, trials, resident) in [
+        ("configs/pursuit_1v1.toml", 65_536, 0.9),
+        ("configs/territory_1v2.toml", 8_192, 0.45),
+    ] {
+        let g = group(config, trials);
+        assert_eq!(number(&g, "sm_busy_fraction"), 1.0, "{config}: {g}");
+        assert!(number(&g, "resident_fraction") >= resident, "{config}: {g}");
+        assert_eq!(g["submissions"], 1, "{config}: {g}");
+        assert_eq!(g["split_weights"], false, "{config}: {g}");
+    }
+    // 1,024 trials of 1v3 (9.4 MB of weights each) hold more than four 2 GiB bindings: two
+    // batches, each of them on every SM with a lane per fired rule.
+    let g = group("configs/pursuit_1v3.toml", 1_024);
+    assert_eq!(number(&g, "sm_busy_fraction"), 1.0, "{g}");
+    assert_eq!(g["lanes_per_trial"], 128, "{g}");
+}
+
+#[test]
+fn ten_trials_of_pursuit_1v3_use_every_rule_lane() {
+    let g = group("configs/pursuit_1v3.toml", 10);
+    assert_eq!(g["lanes_per_trial"], 128, "{g}");
+    assert_eq!(
+        number(&g, "trials") * number(&g, "lanes_per_trial"),
+        1_280.0
+    );
+    assert_eq!(g["submissions"], 1);
+}
+
+/// `--wgsl` writes the kernel the plan compiles, which naga accepts.
+#[test]
+fn the_planned_kernel_is_written_and_valid() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("kernel.wgsl");
+    let report = plan(&[
+        "configs/territory_1v2.toml",
+        "--trials",
+        "100",
+        "--profile",
+        "a100",
+        "--wgsl",
+        path.to_str().unwrap(),
+    ]);
+    let lanes = &report["groups"][0]["lanes_per_trial"];
+    let source = std::fs::read_to_string(&path).unwrap();
+    assert!(source.contains(&format!("const LANES_PER_TRIAL: u32 = {lanes}u;")));
+    let module = naga::front::wgsl::parse_str(&source).unwrap();
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap();
+}
+
+#[test]
+fn an_unknown_profile_is_refused_with_the_known_ones() {
+    let output = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(["plan", "configs/pursuit_1v1.toml", "--profile", "h200x"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("unknown device `h200x`; known: h100, a100"),
+        "{stderr}"
+    );
+}
