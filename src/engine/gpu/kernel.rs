@@ -426,9 +426,9 @@ pub fn max_lanes(limits: &wgpu::Limits) -> usize {
         .min(limits.max_compute_workgroup_storage_size as usize / 8)
 }
 
-/// How many trials share a workgroup: as many as fit `TARGET_WORKGROUP` lanes and the
+/// The most trials a workgroup holds: as many as fit `TARGET_WORKGROUP` lanes and the
 /// adapter's limits, at least one.
-pub fn trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Result<usize> {
+pub fn most_trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Result<usize> {
     let lanes_per_trial = layout.lanes_per_trial();
     let max_lanes = max_lanes(limits);
     if lanes_per_trial > max_lanes {
@@ -437,6 +437,22 @@ pub fn trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Result<u
         )));
     }
     Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
+}
+
+/// How many of `trials` trials share a workgroup on a device of `compute_units` units: at most
+/// `most_trials_per_group`, and few enough that every unit gets a workgroup where the trials
+/// allow (a workgroup runs on one unit: 10 trials of 1v1 packed 8 to a workgroup would use two
+/// of an H100's 132 SMs, or one of lavapipe's two threads). A power of two, so that the kernels
+/// the planner can choose are few enough to validate.
+pub fn trials_per_group(
+    layout: KernelLayout,
+    limits: &wgpu::Limits,
+    trials: usize,
+    compute_units: usize,
+) -> Result<usize> {
+    let most = most_trials_per_group(layout, limits)?;
+    let spread = (trials / compute_units.max(1)).clamp(1, most);
+    Ok(1 << spread.ilog2())
 }
 
 /// Most bytes of weights staged on the host at once on their way to or from the device, so that

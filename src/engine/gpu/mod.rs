@@ -187,7 +187,12 @@ fn plan_group(
         jobs.len(),
         kernel::max_lanes(&target.limits),
     );
-    let trials_per_group = kernel::trials_per_group(layout, &target.limits)?;
+    let trials_per_group = kernel::trials_per_group(
+        layout,
+        &target.limits,
+        jobs.len(),
+        target.profile.compute_units as usize,
+    )?;
     let plan = kernel::plan_batches(shape, trials_per_group, target, jobs, options)?;
     let variant = Variant {
         layout,
@@ -301,19 +306,21 @@ pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
 }
 
 /// Every kernel variant the engine can compile for `task` (for validation): every layout (1, 2,
-/// 4, … 2^n lanes per trial), one
-/// weight binding or four, with and without trajectories, each with the trials per workgroup
-/// that `packing` chooses on an adapter with WebGPU's default limits or wgpu's downlevel ones
-/// (every adapter has at least these; more invocations per workgroup give the same packing).
+/// 4, … 2^n lanes per trial), every power of two of trials per workgroup up to what fits an
+/// adapter with WebGPU's default limits or wgpu's downlevel ones (every adapter has at least
+/// these; more invocations per workgroup give the same packings), one weight binding or four,
+/// with and without trajectories.
 pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
     let shape = Shape::of(task);
     let mut variants = Vec::new();
     for layout in KernelLayout::all(shape.fired_rules) {
         for limits in [wgpu::Limits::default(), wgpu::Limits::downlevel_defaults()] {
-            let Ok(trials_per_group) = kernel::trials_per_group(layout, &limits) else {
+            let Ok(most) = kernel::most_trials_per_group(layout, &limits) else {
                 continue;
             };
-            for split_weights in [false, true] {
+            let packings = (0..=most.ilog2()).map(|k| 1 << k);
+            for (trials_per_group, split_weights) in packings.flat_map(|p| [(p, false), (p, true)])
+            {
                 for trajectories in [false, true] {
                     let variant = Variant {
                         layout,
