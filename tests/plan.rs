@@ -101,3 +101,35 @@ fn an_unknown_profile_is_refused_with_the_known_ones() {
         "{stderr}"
     );
 }
+
+/// A batch stays within 80% of the device's memory: 1,024 trials of 1v3 (9.4 MB each) on an
+/// 8 GiB card (the default profile) run as batches of at most 6.4 GiB, on an 80 GB H100 in the
+/// largest the bindings hold.
+#[test]
+fn batches_fit_the_device_memory() {
+    let report = plan(&[
+        "configs/pursuit_1v3.toml",
+        "--trials",
+        "1024",
+        "--profile",
+        "unknown-gpu",
+    ]);
+    let g = &report["groups"][0];
+    assert!(
+        number(g, "device_bytes") <= 0.8 * 8.0 * f64::from(1u32 << 30),
+        "{g}"
+    );
+    assert_eq!(g["batches"], 2, "{g}");
+    let small = plan(&[
+        "configs/pursuit_1v3.toml",
+        "--trials",
+        "1024",
+        "--profile",
+        "l4",
+    ]);
+    let g = &small["groups"][0];
+    assert!(
+        number(g, "device_bytes") <= 0.8 * 24.0 * f64::from(1u32 << 30),
+        "{g}"
+    );
+}

@@ -395,7 +395,15 @@ pub fn plan_batches(
         binding = binding.min(forced);
     }
     let max_dim = target.limits.max_compute_workgroups_per_dimension as usize;
-    let max_trials = max_dim * max_dim * trials_per_group;
+    // A batch's buffers take at most 80% of the device's memory (its profile's: wgpu does not
+    // report it), the rest left to the driver; an 8 GiB card gets batches of 6.4 GiB, not one
+    // of 9.6 GB that fails. A software adapter's memory is the host's, which `check_memory`
+    // covers.
+    let device_trials = match target.software {
+        true => usize::MAX,
+        false => ((target.profile.memory_gib << 30) / 5 * 4 / footprint.bytes().max(1)) as usize,
+    };
+    let max_trials = (max_dim * max_dim * trials_per_group).min(device_trials.max(1));
     let one_weight_binding = options.one_weight_binding.unwrap_or(target.software);
     plan::plan(
         jobs.len(),
