@@ -266,14 +266,74 @@ pub fn train_with(
                 "the only adapter is the software one `{}`; trained on the CPU path (--backend gpu uses it)",
                 gpu.report.name
             ))),
-            Ok(gpu) => on_gpu(&gpu).or_else(|e| {
-                on_cpu(Some(format!(
-                    "the GPU path failed ({e}); trained on the CPU path"
-                )))
-            }),
+            Ok(gpu) => match too_little_for_the_gpu(
+                &gpu.target(),
+                jobs,
+                gpu_options,
+                rayon::current_num_threads(),
+            ) {
+                Some(why) => on_cpu(Some(why)),
+                None => on_gpu(&gpu).or_else(|e| {
+                    on_cpu(Some(format!(
+                        "the GPU path failed ({e}); trained on the CPU path"
+                    )))
+                }),
+            },
             Err(e) => on_cpu(Some(format!(
                 "no usable GPU ({e}); trained on the CPU path"
             ))),
         },
+    }
+}
+
+/// Why `jobs` should train on the CPU path (of `cpu_threads` threads) although a hardware GPU,
+/// `target`, is there: its plan would keep fewer invocations busy than the CPU path has SIMD
+/// lanes (`cpu::LANES` per thread). A GPU invocation steps a trial no faster than a CPU lane,
+/// so with fewer of them the GPU cannot win (10 trials of 1v1 are 80 invocations on a GPU,
+/// against 128 lanes on 16 cores).
+fn too_little_for_the_gpu(
+    target: &gpu::profile::Target,
+    jobs: &[TrialJob],
+    options: &GpuOptions,
+    cpu_threads: usize,
+) -> Option<String> {
+    let plans = gpu::describe(target, jobs, options).ok()?;
+    let busy: usize = plans.iter().map(|p| p.trials * p.lanes_per_trial).sum();
+    let cpu_lanes = cpu_threads * cpu::LANES;
+    (busy < cpu_lanes).then(|| {
+        format!(
+            "the GPU `{}` would keep {busy} invocations busy, fewer than the CPU path's {cpu_lanes} SIMD lanes; trained on the CPU path (--backend gpu uses the GPU)",
+            target.name
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_leaves_a_gpu_that_would_run_fewer_lanes_than_the_cpu() {
+        let h100 = gpu::profile::named("h100").unwrap().target();
+        let task = |config: &str, trials: u32| {
+            let mut spec = Task::load(std::path::Path::new(config)).unwrap().spec;
+            spec.run.trials = trials;
+            Task::from_spec(std::path::Path::new(config), spec).unwrap()
+        };
+        let options = GpuOptions::default();
+        let verdict = |task: &Task, threads| {
+            too_little_for_the_gpu(&h100, &TrialJob::every_trial(task), &options, threads)
+        };
+        // 10 trials of 1v1: 80 invocations (8 lanes each) against 128 lanes on 16 threads.
+        let few = task("configs/pursuit_1v1.toml", 10);
+        let why = verdict(&few, 16).expect("the CPU path");
+        assert!(
+            why.contains("keep 80 invocations busy, fewer than the CPU path's 128"),
+            "{why}"
+        );
+        assert_eq!(verdict(&few, 8), None);
+        // 64 trials of 1v1 (512 invocations) and 10 of 1v3 (1,280) go to the GPU.
+        assert_eq!(verdict(&task("configs/pursuit_1v1.toml", 64), 16), None);
+        assert_eq!(verdict(&task("configs/pursuit_1v3.toml", 10), 16), None);
     }
 }
