@@ -217,7 +217,17 @@ pub struct Estimate {
     pub n: usize,
 }
 
+/// The fewest trial pairs whose bootstrap interval may mark an effect significant. Below it the
+/// percentile bootstrap cannot be trusted: one pair's interval is a single point and two pairs'
+/// resample means take three values, so an effect of one or two trials would always look certain.
+pub const MIN_PAIRS: usize = 5;
+
 impl Estimate {
+    /// The interval excludes `null` and rests on at least `MIN_PAIRS` pairs.
+    pub fn significant_against(&self, null: f64) -> bool {
+        self.n >= MIN_PAIRS && self.excludes(null)
+    }
+
     pub fn excludes(&self, value: f64) -> bool {
         value < self.lo || value > self.hi
     }
@@ -361,7 +371,8 @@ pub struct MetricRow {
     pub scratch: Option<Estimate>,
     pub effect_kind: Effect,
     pub effect: Option<Estimate>,
-    /// The effect's interval excludes its null value (0 for a difference, 1 for a ratio).
+    /// The effect's interval excludes its null value (0 for a difference, 1 for a ratio) and
+    /// rests on at least `MIN_PAIRS` trial pairs.
     pub significant: bool,
     pub transfer_values: Vec<TrialValue>,
     pub scratch_values: Vec<TrialValue>,
@@ -449,7 +460,7 @@ impl<'a> Rows<'a> {
             transfer: bootstrap_mean(&plain(&transfer_values), self.options),
             scratch: bootstrap_mean(&plain(&scratch_values), self.options),
             effect_kind: Effect::Difference,
-            significant: effect.is_some_and(|e| e.excludes(Effect::Difference.null())),
+            significant: effect.is_some_and(|e| e.significant_against(Effect::Difference.null())),
             effect,
             transfer_values,
             scratch_values,
@@ -699,7 +710,7 @@ fn ratio_row(
         transfer: None,
         scratch: None,
         effect_kind: Effect::Ratio,
-        significant: effect.is_some_and(|e| e.excludes(Effect::Ratio.null())),
+        significant: effect.is_some_and(|e| e.significant_against(Effect::Ratio.null())),
         effect,
         transfer_values: ratios,
         scratch_values: Vec::new(),

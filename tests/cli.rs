@@ -1285,3 +1285,37 @@ fn a_bad_value_is_refused_even_where_a_flag_replaces_it() {
         assert!(!out.exists(), "{value}: nothing is written");
     }
 }
+
+/// `--threads N` sets the CPU path's workers; the results do not depend on it.
+#[test]
+fn threads_set_the_cpu_workers_without_changing_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: &str| {
+        let out = dir.path().join(format!("threads{threads}"));
+        let output = Command::new(env!("CARGO_BIN_EXE_facl"))
+            .args(["run", "configs/pursuit_1v1.toml", "--backend", "cpu"])
+            .args([
+                "--trials",
+                "5",
+                "--episodes",
+                "30",
+                "--threads",
+                threads,
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        (output, out)
+    };
+    let (one, one_dir) = run("1");
+    let (two, two_dir) = run("2");
+    assert!(one.status.success() && two.status.success());
+    let csv = |dir: &std::path::Path| std::fs::read(dir.join("episodes.csv")).unwrap();
+    assert_eq!(csv(&one_dir), csv(&two_dir));
+    let (zero, _) = run("0");
+    assert_eq!(zero.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&zero.stderr).contains("invalid value '0' for '--threads <N>'")
+    );
+}

@@ -229,7 +229,11 @@ fn identical_conditions_have_no_effect() {
     ));
 
     let text = markdown::render(&report);
-    assert!(text.contains("| 1 [1, 1] (ratio) | no |"), "{text}");
+    // Three pairs are too few for a verdict either way.
+    assert!(
+        text.contains("| 1 [1, 1] (ratio) | too few pairs |"),
+        "{text}"
+    );
     assert!(!text.contains("Capture position"));
     let json: serde_json::Value = serde_json::to_value(&report).unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), report.rows.len());
@@ -238,7 +242,7 @@ fn identical_conditions_have_no_effect() {
 
 #[test]
 fn a_paired_improvement_is_significant() {
-    let task = task("configs/pursuit_1v1.toml", 3, 40);
+    let task = task("configs/pursuit_1v1.toml", metrics::MIN_PAIRS as i64, 40);
     let scratch = train(&task, &[]);
     // The same trials, every return raised by 2 from episode 10 on: a known effect on each metric.
     let mut transfer = scratch.clone();
@@ -261,6 +265,12 @@ fn a_paired_improvement_is_significant() {
     let total = effect("total");
     assert!((total.effect.unwrap().mean - 60.0).abs() < 1e-3 && total.significant);
     assert!(effect("transfer_ratio").effect.unwrap().mean > 1.0);
+    // The same effect on fewer pairs than `MIN_PAIRS` is shown but never marked: two pairs'
+    // bootstrap interval is as narrow as their spread, whatever the truth.
+    let (few_transfer, few_scratch) = (&transfer[..2], &scratch[..2]);
+    let few = metrics::compare(&task, few_transfer, few_scratch, &options).unwrap();
+    let total = few.rows.iter().find(|r| r.key == "total").unwrap();
+    assert!(total.effect.unwrap().excludes(0.0) && !total.significant);
 }
 
 #[test]

@@ -62,6 +62,7 @@ fn written_bytes(exp: &Experiment) -> Result<u64> {
 }
 
 pub fn main(args: ExperimentArgs) -> Result<()> {
+    args.train.set_threads()?;
     let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
     let exp = Experiment::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let dir = args.out.dir(&args.config);
@@ -249,6 +250,15 @@ fn draw_figures(
 /// The significant lines of the report, for the terminal.
 fn headline(report: &metrics::TransferReport) -> String {
     let mut out = String::new();
+    if report.pairs < metrics::MIN_PAIRS {
+        let _ = writeln!(
+            out,
+            "only {} trial pairs: intervals are shown, but no effect is marked significant below {} (use --trials {} or more)",
+            report.pairs,
+            metrics::MIN_PAIRS,
+            metrics::MIN_PAIRS
+        );
+    }
     for row in &report.rows {
         if let (Some(t), Some(s)) = (row.transfer, row.scratch) {
             let effect = row
@@ -265,6 +275,12 @@ fn headline(report: &metrics::TransferReport) -> String {
                 if row.significant { "  *" } else { "" }
             );
         }
+    }
+    if report.rows.iter().any(|r| r.significant) {
+        let _ = writeln!(
+            out,
+            "* the effect's 95% bootstrap interval excludes no effect (FRT − scratch, paired by trial)"
+        );
     }
     out
 }

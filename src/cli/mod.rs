@@ -97,6 +97,10 @@ pub struct TrainArgs {
     pub task: TaskArgs,
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
+    /// CPU path: worker threads (default: one per core, or RAYON_NUM_THREADS); on a shared
+    /// machine or a Slurm node, the cores given to the job.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
     #[command(flatten)]
     pub gpu: GpuArgs,
 }
@@ -121,6 +125,17 @@ impl GpuArgs {
 impl TrainArgs {
     pub fn gpu_options(&self) -> GpuOptions {
         self.gpu.options()
+    }
+
+    /// Sets the CPU path's worker threads (`--threads`) for the rest of the process.
+    pub fn set_threads(&self) -> Result<()> {
+        let Some(threads) = self.threads else {
+            return Ok(());
+        };
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.into())
+            .build_global()
+            .map_err(|e| Error::Run(format!("--threads {threads}: {e}")))
     }
 }
 

@@ -29,6 +29,7 @@ pub struct RunArgs {
 }
 
 pub fn main(args: RunArgs) -> Result<()> {
+    args.train.set_threads()?;
     let task = args.train.task.load_task(&args.config)?;
     let run = task.run();
     let trials = run.trials as usize;

@@ -71,6 +71,7 @@ fn written_bytes(
 }
 
 pub fn main(args: SweepArgs) -> Result<()> {
+    args.train.set_threads()?;
     let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.task.apply(path, table);
     let sweep = Sweep::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;

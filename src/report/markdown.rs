@@ -50,7 +50,13 @@ fn row(out: &mut String, r: &MetricRow) {
                 Effect::Difference => estimate(Some(e), true),
                 Effect::Ratio => format!("{} (ratio)", estimate(Some(e), false)),
             },
-            if r.significant { "yes" } else { "no" },
+            if r.significant {
+                "yes"
+            } else if e.n < crate::metrics::MIN_PAIRS {
+                "too few pairs"
+            } else {
+                "no"
+            },
         ),
     };
     let n = |e: Option<Estimate>| e.map_or(0, |e| e.n);
