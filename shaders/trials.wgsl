@@ -161,7 +161,7 @@ fn main(
     let local_trial = (group.x + group.y * groups.x) * TRIALS_PER_GROUP + lane / LANES_PER_TRIAL;
     let in_batch = local_trial < control.batch_trials;
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
-    // the barriers of the rule-per-lane layout.
+    // the barriers of the rule-lanes layout.
     let t = min(local_trial, control.batch_trials - 1u);
     trial_block = t * TRIAL_PARAM_STRIDE;
 

@@ -147,6 +147,8 @@ struct ProgressOut<'a> {
     identity: &'a str,
     generation: u64,
     engine: Backend,
+    /// Training time of the saved episodes, over every invocation.
+    wall_seconds: f64,
     results: &'a [TrialResult],
 }
 
@@ -156,6 +158,7 @@ struct ProgressIn {
     identity: String,
     generation: u64,
     engine: Backend,
+    wall_seconds: f64,
     results: Vec<TrialResult>,
 }
 
@@ -171,6 +174,9 @@ struct Stand {
     engine: Option<Backend>,
     /// Trained since the last checkpoint.
     unsaved: bool,
+    /// Training time of the results, over every invocation (so that a resumed run's rate is the
+    /// whole run's, not its last part's).
+    wall: Duration,
 }
 
 impl Stand {
@@ -221,10 +227,11 @@ pub fn train_stage(
         reader: None,
         engine: None,
         unsaved: false,
+        wall: Duration::ZERO,
     });
     progress(stand.episodes());
     let preemption = checkpoints.preemption;
-    let (mut adapter, mut note, mut wall) = (None::<AdapterReport>, None, Duration::ZERO);
+    let (mut adapter, mut note) = (None::<AdapterReport>, None);
     loop {
         let todo: Vec<usize> = (0..jobs.len())
             .filter(|&j| !stand.done(&jobs[j], j))
@@ -251,7 +258,7 @@ pub fn train_stage(
         stand.engine = Some(training.backend);
         adapter = training.adapter.or(adapter);
         note = training.note.or(note);
-        wall += training.wall;
+        stand.wall += training.wall;
         for (&j, result) in todo.iter().zip(training.results) {
             if !result.started() {
                 continue;
@@ -299,7 +306,7 @@ pub fn train_stage(
         backend: stand.engine.unwrap_or(backend),
         adapter,
         note,
-        wall,
+        wall: stand.wall,
     })
 }
 
@@ -435,6 +442,7 @@ fn save(dir: &Path, stage: &Stage, identity: &str, stand: &mut Stand) -> Result<
         identity,
         generation,
         engine: stand.engine.expect("a segment ran before a checkpoint"),
+        wall_seconds: stand.wall.as_secs_f64(),
         results: &stand.results,
     };
     let progress_path = dir.join(PROGRESS);
@@ -538,6 +546,7 @@ fn load(
         reader: Some(reader),
         engine: Some(progress.engine),
         unsaved: false,
+        wall: Duration::try_from_secs_f64(progress.wall_seconds).unwrap_or_default(),
     }))
 }
 

@@ -23,7 +23,7 @@ fn rule_base() -> RuleBase {
 }
 
 fn close(a: f32, b: f32, what: &str) {
-    // Relative 1e-5 of the larger magnitude (floor 1e-6): the rule-per-lane layout sums u and V
+    // Relative 1e-5 of the larger magnitude (floor 1e-6): the rule-lanes layouts sum u and V
     // as a tree, and the GPU may fuse multiply-adds; everything else is the same f32 arithmetic.
     let scale = a.abs().max(b.abs()).max(0.1);
     assert!((a - b).abs() <= 1e-5 * scale, "{what}: cpu {a} gpu {b}");

@@ -43,7 +43,7 @@ fn main(@builtin(local_invocation_index) lane: u32) {
     let next = next_value(lane, corner, rule_base, x_next, 0u, true);
     let delta = td_error(input_f32(scalars), input_f32(scalars + 1u), next, output.y);
     let rates = Rates(input_f32(scalars + 2u), input_f32(scalars + 3u), 0.0);
-    // Every lane has read what it needs (the barriers of the rule-per-lane layout's sums)
+    // Every lane has read what it needs (the barriers of the rule-lanes layout's sums)
     // before any lane writes.
     learn(corner, 0u, rule_base, rates, delta, input_f32(scalars + 4u), 0u);
 
