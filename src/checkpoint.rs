@@ -31,7 +31,7 @@ use crate::config::Task;
 use crate::engine::gpu::{AdapterReport, GpuOptions};
 use crate::engine::{StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
-use crate::output::weights::{Schema, WeightReader, WeightWriter};
+use crate::output::weights::{FileRow, FileStarts, Schema, WeightReader, WeightWriter};
 use crate::output::write_atomic;
 use crate::train::{self, Backend, Training};
 
@@ -168,8 +168,8 @@ struct Stand {
     /// Job j's weights are row j of the checkpoint's weight file (its result holds none).
     saved: Vec<bool>,
     generation: u64,
-    /// The open weight file of checkpoint `generation`.
-    reader: Option<WeightReader>,
+    /// The weight file of checkpoint `generation`, opened for the stage's task.
+    file: Option<FileStarts>,
     /// The engine that trained the results: later segments use it too.
     engine: Option<Backend>,
     /// Trained since the last checkpoint.
@@ -224,7 +224,7 @@ pub fn train_stage(
             .collect(),
         saved: vec![false; jobs.len()],
         generation: 0,
-        reader: None,
+        file: None,
         engine: None,
         unsaved: false,
         wall: Duration::ZERO,
@@ -254,7 +254,7 @@ pub fn train_stage(
         let engine = stand.engine.unwrap_or(backend);
         let train =
             |segment: &[TrialJob]| train::train_with(segment, engine, gpu_options, progress);
-        let training = train_segment(stage.task, &stand, jobs, &todo, checkpoints, &train)?;
+        let training = train_segment(&stand, jobs, &todo, checkpoints, &train)?;
         stand.engine = Some(training.backend);
         adapter = training.adapter.or(adapter);
         note = training.note.or(note);
@@ -298,7 +298,7 @@ pub fn train_stage(
     let mut results = std::mem::take(&mut stand.results);
     for (j, result) in results.iter_mut().enumerate() {
         if stand.saved[j] {
-            result.weights = saved_row(&stand, stage.task, j)?;
+            result.weights = saved_row(&stand, j)?;
         }
     }
     Ok(Training {
@@ -313,25 +313,14 @@ pub fn train_stage(
 /// Trains the jobs `todo` from where each stands to the next checkpoint (the next multiple of
 /// an episode interval, the end of its episodes, or a pause by the timer or a signal).
 fn train_segment(
-    task: &Task,
     stand: &Stand,
     jobs: &[TrialJob],
     todo: &[usize],
     checkpoints: &Checkpoints,
     train: &dyn Fn(&[TrialJob]) -> Result<Training>,
 ) -> Result<Training> {
-    let columns = match &stand.reader {
-        Some(reader) => reader.schema.columns_for(reader.path(), task)?,
-        None => Vec::new(),
-    };
-    let rows: Vec<Option<SavedRow>> = (0..jobs.len())
-        .map(|row| {
-            stand.reader.as_ref().map(|reader| SavedRow {
-                reader,
-                columns: &columns,
-                row,
-            })
-        })
+    let rows: Vec<Option<FileRow>> = (0..jobs.len())
+        .map(|row| stand.file.as_ref().map(|file| file.row(row)))
         .collect();
     let pause = &*checkpoints.preemption.pause;
     let segment: Vec<TrialJob> = todo
@@ -374,21 +363,6 @@ fn train_segment(
     })
 }
 
-/// A job's weights at its position, read from the checkpoint when the job starts.
-struct SavedRow<'a> {
-    reader: &'a WeightReader,
-    columns: &'a [usize],
-    row: usize,
-}
-
-impl StartWeights for SavedRow<'_> {
-    fn weights(&self) -> Result<std::borrow::Cow<'_, [crate::engine::LearnerWeights]>> {
-        Ok(std::borrow::Cow::Owned(
-            self.reader.read_trial(self.row, self.columns)?,
-        ))
-    }
-}
-
 /// What identifies a stage's work: its configuration and every job's trial, episodes,
 /// recorded episodes and kind of start.
 fn identity(stage: &Stage, jobs: &[TrialJob]) -> String {
@@ -411,10 +385,9 @@ fn identity(stage: &Stage, jobs: &[TrialJob]) -> String {
 }
 
 /// Job j's weights in the stand's checkpoint file.
-fn saved_row(stand: &Stand, task: &Task, j: usize) -> Result<Vec<crate::engine::LearnerWeights>> {
-    let reader = stand.reader.as_ref().expect("saved weights have a file");
-    let columns = reader.schema.columns_for(reader.path(), task)?;
-    reader.read_trial(j, &columns)
+fn saved_row(stand: &Stand, j: usize) -> Result<Vec<crate::engine::LearnerWeights>> {
+    let file = stand.file.as_ref().expect("saved weights have a file");
+    Ok(file.row(j).weights()?.into_owned())
 }
 
 fn weights_path(dir: &Path, generation: u64) -> PathBuf {
@@ -433,7 +406,7 @@ fn save(dir: &Path, stage: &Stage, identity: &str, stand: &mut Stand) -> Result<
         if !result.weights.is_empty() {
             writer.write_trial(j, &result.weights)?;
         } else if stand.saved[j] {
-            writer.write_trial(j, &saved_row(stand, stage.task, j)?)?;
+            writer.write_trial(j, &saved_row(stand, j)?)?;
         }
     }
     writer.commit()?;
@@ -452,7 +425,7 @@ fn save(dir: &Path, stage: &Stage, identity: &str, stand: &mut Stand) -> Result<
             .map_err(std::io::Error::other)
     })?;
     sync_dir(dir)?;
-    stand.reader = Some(WeightReader::open(&path)?);
+    stand.file = Some(WeightReader::open(&path)?.starts(stage.task, stand.results.len())?);
     stand.generation = generation;
     stand.unsaved = false;
     remove_other_weights(dir, generation);
@@ -536,14 +509,15 @@ fn load(
             format!("holds {} jobs, not {jobs}", progress.results.len()),
         ));
     }
-    let reader = WeightReader::open(&weights_path(dir, progress.generation))?;
+    let file =
+        WeightReader::open(&weights_path(dir, progress.generation))?.starts(stage.task, jobs)?;
     let saved = progress.results.iter().map(TrialResult::started).collect();
     remove_other_weights(dir, progress.generation);
     Ok(Some(Stand {
         results: progress.results,
         saved,
         generation: progress.generation,
-        reader: Some(reader),
+        file: Some(file),
         engine: Some(progress.engine),
         unsaved: false,
         wall: Duration::try_from_secs_f64(progress.wall_seconds).unwrap_or_default(),

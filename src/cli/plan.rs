@@ -62,7 +62,8 @@ pub fn main(args: PlanArgs) -> Result<()> {
     let jobs = TrialJob::every_trial(&task);
     let groups = gpu::describe(&target, &jobs, &args.gpu.options())?;
     if let Some(path) = &args.wgsl {
-        let kernel = &groups.first().expect("a task has trials").kernel;
+        let variant = groups.first().expect("a task has trials").variant;
+        let kernel = gpu::kernel_source(&task, variant);
         write_atomic(path, |out| out.write_all(kernel.as_bytes()))?;
     }
     let report = PlanReport {

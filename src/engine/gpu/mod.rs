@@ -227,9 +227,9 @@ pub struct GroupPlan {
     pub device_bytes: u64,
     pub steps_per_dispatch: u32,
     pub dispatches_per_drain: u32,
-    /// The composed kernel (`facl plan --wgsl`).
+    /// The kernel compiled for it (`kernel_source` composes it: `facl plan --wgsl`).
     #[serde(skip)]
-    pub kernel: String,
+    pub variant: Variant,
 }
 
 /// The plan of every shape group of `jobs` on `target`.
@@ -269,7 +269,7 @@ pub fn describe(
                 device_bytes: largest as u64 * footprint.bytes(),
                 steps_per_dispatch,
                 dispatches_per_drain,
-                kernel: shape.kernel_source(variant),
+                variant,
             })
         })
         .collect()
