@@ -1070,7 +1070,13 @@ fn a_killed_run_leaves_no_partial_file() {
             .spawn()
             .unwrap();
         let start = Instant::now();
-        std::thread::sleep(Duration::from_millis(700));
+        // The run directory is made (the last try's checkpoint cleared) once signals are caught;
+        // a busy machine may take a while to get there.
+        let started = || out.join("status.json").exists() && !out.join("checkpoint").exists();
+        while !started() && start.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(300));
         Command::new("kill")
             .args([signal, &child.id().to_string()])
             .status()

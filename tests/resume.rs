@@ -33,10 +33,17 @@ fn finish(args: &[&str], out: &Path) -> Output {
     output
 }
 
-/// Starts the command, sends `signal` after `delay`, and returns how it exited.
+/// Starts the command, sends `signal` after `delay`, and returns how it exited. A signal that
+/// can be caught waits, past `delay` if need be, for the run directory, made once it is caught.
 fn interrupt(args: &[&str], out: &Path, delay: Duration, signal: i32) -> Output {
+    let started = Instant::now();
     let child = facl(args, out).spawn().unwrap();
-    std::thread::sleep(delay);
+    if signal != libc::SIGKILL {
+        while !out.join("status.json").exists() && started.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    std::thread::sleep(delay.saturating_sub(started.elapsed()));
     // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
     unsafe { libc::kill(child.id() as i32, signal) };
     child.wait_with_output().unwrap()

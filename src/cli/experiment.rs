@@ -76,10 +76,12 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         args.out.force,
         written_bytes(&exp)? + checkpoint_bytes,
     )?;
+    // Caught before the directory exists, so a signal that finds a run directory always
+    // finds a run that saves its checkpoint and exits 75.
+    let preemption = Preemption::install()?;
     if !args.checkpoint.open_dir(&dir, args.out.force)? {
         return Ok(());
     }
-    let preemption = Preemption::install()?;
 
     let source_bar = progress_bar(
         source_run.trials as u64 * source_run.episodes as u64,

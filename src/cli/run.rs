@@ -61,10 +61,12 @@ pub fn main(args: RunArgs) -> Result<()> {
         + output::SMALL_FILES_BYTES;
     train::check_memory(&jobs, train::EngineMemory::least())?;
     output::check_space(&dir, args.out.force, needed)?;
+    // Caught before the directory exists, so a signal that finds a run directory always
+    // finds a run that saves its checkpoint and exits 75.
+    let preemption = Preemption::install()?;
     if !args.checkpoint.open_dir(&dir, args.out.force)? {
         return Ok(());
     }
-    let preemption = Preemption::install()?;
     let stage = Stage {
         name: "run",
         task: &task,
