@@ -54,7 +54,9 @@ fn episodes_follow_the_cpu_trajectory_for_fifty_steps() {
 /// Bindings capped at 8,000 bytes: a pursuit 1v1 trial's 980 weights (3,920 bytes) straddle
 /// the four weight bindings, and 20 trials need at least three batches. Trials are
 /// independent and the kernel's arithmetic per trial does not depend on where its weights
-/// live, so the results are identical, bit for bit, to an unsplit run.
+/// live, nor on how many records a trial may leave per drain (16 here, so that the records of
+/// 8 trials fit a binding; one per burst unsplit), so the results are identical, bit for bit,
+/// to an unsplit run.
 #[test]
 fn a_split_run_equals_an_unsplit_one() {
     let Some(gpu) = common::gpu() else { return };
@@ -64,7 +66,8 @@ fn a_split_run_equals_an_unsplit_one() {
         let jobs = common::jobs(&task, &[]);
         let split = GpuOptions {
             max_binding_bytes: Some(8_000),
-            one_weight_binding: Some(false),
+            one_weight_binding: false,
+            records_per_drain: Some(16),
             ..options.clone()
         };
         let plans = gpu::plans(&gpu, &jobs, &split).unwrap();
@@ -87,6 +90,32 @@ fn a_split_run_equals_an_unsplit_one() {
         );
         let split = gpu::run_on(&gpu, &jobs, &|_| {}, &split).unwrap();
         assert_eq!(split, unsplit);
+    }
+}
+
+/// Bindings capped at 8,000 bytes with each batch in one binding: 20 trials of pursuit 1v1 are
+/// batches of two trials, all dispatched side by side in one wave (one series of submissions,
+/// each batch its own buffers; a software adapter would run them one at a time unless told),
+/// and the results are those of one batch, bit for bit.
+#[test]
+fn the_batches_of_a_wave_equal_one_batch() {
+    let Some(gpu) = common::gpu() else { return };
+    for (layout, options) in common::layouts() {
+        eprintln!("layout {layout:?}");
+        let task = common::task("pursuit_1v1.toml", 20, 6, 150);
+        let jobs = common::jobs(&task, &[]);
+        let waved = GpuOptions {
+            max_binding_bytes: Some(8_000),
+            max_wave_trials: Some(20),
+            ..options.clone()
+        };
+        let plans = gpu::plans(&gpu, &jobs, &waved).unwrap();
+        assert_eq!(plans[0].batches.len(), 10, "{:?}", plans[0]);
+        assert_eq!(plans[0].waves.len(), 1);
+        assert_eq!(plans[0].waves[0], 0..10);
+        assert_eq!(plans[0].weight_bindings, 1);
+        let one = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
+        assert_eq!(gpu::run_on(&gpu, &jobs, &|_| {}, &waved).unwrap(), one);
     }
 }
 

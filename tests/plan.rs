@@ -37,6 +37,7 @@ fn many_trials_give_work_to_every_sm_of_an_h100() {
     for (config, trials, resident) in [
         ("configs/pursuit_1v1.toml", 65_536, 0.9),
         ("configs/territory_1v2.toml", 8_192, 0.45),
+        ("configs/pursuit_1v3.toml", 1_024, 0.45),
     ] {
         let g = group(config, trials);
         assert_eq!(number(&g, "sm_busy_fraction"), 1.0, "{config}: {g}");
@@ -44,11 +45,15 @@ fn many_trials_give_work_to_every_sm_of_an_h100() {
         assert_eq!(g["submissions"], 1, "{config}: {g}");
         assert_eq!(g["split_weights"], false, "{config}: {g}");
     }
-    // 1,024 trials of 1v3 (9.4 MB of weights each) hold more than four 2 GiB bindings: two
-    // batches, each of them on every SM with a lane per fired rule.
+    // 1,024 trials of 1v3 (9.4 MB of weights each) hold more than four 2 GiB bindings: five
+    // batches of one binding each, dispatched side by side, a lane per fired rule.
     let g = group("configs/pursuit_1v3.toml", 1_024);
-    assert_eq!(number(&g, "sm_busy_fraction"), 1.0, "{g}");
     assert_eq!(g["lanes_per_trial"], 128, "{g}");
+    assert_eq!(
+        (g["batches"].clone(), g["weight_bindings"].clone()),
+        (5.into(), 1.into()),
+        "{g}"
+    );
 }
 
 #[test]
@@ -102,9 +107,9 @@ fn an_unknown_profile_is_refused_with_the_known_ones() {
     );
 }
 
-/// A batch stays within 80% of the device's memory: 1,024 trials of 1v3 (9.4 MB each) on an
-/// 8 GiB card (the default profile) run as batches of at most 6.4 GiB, on an 80 GB H100 in the
-/// largest the bindings hold.
+/// A wave (the batches dispatched together) stays within 80% of the device's memory: 1,024
+/// trials of 1v3 (9.4 MB each) on an 8 GiB card (the default profile) run in two waves of at
+/// most 6.4 GiB, on a 24 GB L4 in one.
 #[test]
 fn batches_fit_the_device_memory() {
     let report = plan(&[
@@ -119,7 +124,11 @@ fn batches_fit_the_device_memory() {
         number(g, "device_bytes") <= 0.8 * 8.0 * f64::from(1u32 << 30),
         "{g}"
     );
-    assert_eq!(g["batches"], 2, "{g}");
+    assert_eq!(
+        (g["batches"].clone(), g["submissions"].clone()),
+        (5.into(), 2.into()),
+        "{g}"
+    );
     let small = plan(&[
         "configs/pursuit_1v3.toml",
         "--trials",
@@ -132,4 +141,5 @@ fn batches_fit_the_device_memory() {
         number(g, "device_bytes") <= 0.8 * 24.0 * f64::from(1u32 << 30),
         "{g}"
     );
+    assert_eq!(g["submissions"], 1, "{g}");
 }

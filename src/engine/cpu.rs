@@ -518,8 +518,8 @@ impl<'a, const W: usize> Batch<'a, W> {
                 .iter()
                 .map(|s| s.episode_return[lane])
                 .collect(),
-            distances,
-            final_bodies: self.one_lane.clone(),
+            distances: distances.into(),
+            final_bodies: self.one_lane.as_slice().into(),
         };
         let slot = self.slots[lane]
             .as_mut()

@@ -114,17 +114,25 @@ impl<'a> TrialJob<'a> {
     }
 }
 
+/// A few values, one per learner, distance or body: held inline up to `PER_EPISODE_INLINE`, so
+/// that recording an episode allocates nothing (a drain of 65,536 GPU trials parses hundreds of
+/// thousands of records).
+pub type PerEpisode<T> = smallvec::SmallVec<[T; PER_EPISODE_INLINE]>;
+
+/// Bodies (and so learners and distances) of the paper's largest task, pursuit 1 vs 3.
+pub const PER_EPISODE_INLINE: usize = 4;
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     pub episode: u32,
     pub steps: u32,
     pub outcome: Outcome,
     /// Undiscounted return of each learner, in learner order.
-    pub returns: Vec<f32>,
+    pub returns: PerEpisode<f32>,
     /// The game's end-of-episode distances (`Game::distance_names`).
-    pub distances: Vec<f32>,
+    pub distances: PerEpisode<f32>,
     /// Every body at the end of the episode.
-    pub final_bodies: Vec<Body>,
+    pub final_bodies: PerEpisode<Body>,
 }
 
 /// Positions of every body at every step of one episode, start included.

@@ -14,7 +14,7 @@ use super::GpuOptions;
 use super::device::{Gpu, buffer};
 use super::layout::{
     KernelLayout, S_DIVERGED_EPISODE, S_DIVERGED_LEARNER, S_DIVERGED_STEP, S_EPISODE, S_LOOPS_CUT,
-    S_STATUS, S_STEP, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant,
+    S_STATUS, S_STEP, STATUS_DIVERGED, STATUS_RUNNING, STEPS_PER_BURST, Shape, Variant,
 };
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use super::profile::Target;
@@ -75,7 +75,7 @@ impl Kernel {
         })
     }
 
-    /// Trains every job (all of this kernel's shape) batch by batch as `plan` (from
+    /// Trains every job (all of this kernel's shape) wave by wave as `plan` (from
     /// `plan_batches`) says; results in job order.
     pub fn run(
         &self,
@@ -86,29 +86,120 @@ impl Kernel {
         options: &GpuOptions,
     ) -> Result<Vec<TrialResult>> {
         let mut results = Vec::with_capacity(jobs.len());
-        for batch in &plan.batches {
-            let batch = &jobs[batch.clone()];
-            if batch.iter().any(|job| job.pausing()) {
-                results.extend(batch.iter().map(|job| TrialResult::not_started(job.trial)));
-            } else {
-                results.extend(self.run_batch(gpu, batch, plan, progress, options)?);
+        for wave in &plan.waves {
+            let batches = &plan.batches[wave.clone()];
+            let all = batches[0].start..batches[batches.len() - 1].end;
+            if jobs[all.clone()].iter().any(|job| job.pausing()) {
+                results.extend(
+                    jobs[all]
+                        .iter()
+                        .map(|job| TrialResult::not_started(job.trial)),
+                );
+                continue;
+            }
+            let mut batches = batches
+                .iter()
+                .map(|range| Batch::new(self, gpu, &jobs[range.clone()], plan, options))
+                .collect::<Result<Vec<_>>>()?;
+            self.drain_until_done(gpu, &mut batches, progress, options)?;
+            for batch in batches {
+                results.extend(batch.finish(gpu, &self.shape, options)?);
             }
         }
         Ok(results)
     }
 
-    fn run_batch(
+    /// Submits drains of every batch of a wave until none has a trial left to step. Two record
+    /// sets take turns, so that the device runs one drain while the host parses the other;
+    /// each drain starts with its set's record counts and pause flags cleared.
+    fn drain_until_done(
         &self,
         gpu: &Gpu,
-        jobs: &[&TrialJob],
-        plan: &Plan,
+        batches: &mut [Batch],
         progress: &(dyn Fn(u64) + Sync),
         options: &GpuOptions,
-    ) -> Result<Vec<TrialResult>> {
+    ) -> Result<()> {
+        let submit = |batches: &mut [Batch], set: usize| {
+            let mut encoder = gpu.device.create_command_encoder(&Default::default());
+            for batch in batches.iter_mut() {
+                batch.encode(self, gpu, &mut encoder, set);
+            }
+            gpu.queue.submit([encoder.finish()])
+        };
+        let mut in_flight = [Some(submit(batches, 0)), Some(submit(batches, 1))];
+        let mut set = 0;
+        while let Some(submission) = in_flight[set].take() {
+            progress(drain(self, gpu, batches, set, submission, options)?);
+            if batches.iter().any(|b| b.running) {
+                in_flight[set] = Some(submit(batches, set));
+            }
+            set = 1 - set;
+        }
+        Ok(())
+    }
+
+    fn episode_record(&self, words: &[u32]) -> EpisodeRecord {
         let shape = &self.shape;
+        let floats: &[f32] = bytemuck::cast_slice(words);
+        let returns_at = 3;
+        let distances_at = returns_at + shape.learners;
+        let bodies_at = shape.record_stride() - 3 * shape.bodies;
+        EpisodeRecord {
+            episode: words[0],
+            steps: words[1],
+            outcome: Outcome::from_code(words[2]),
+            returns: floats[returns_at..distances_at].into(),
+            distances: floats[distances_at..bodies_at].into(),
+            final_bodies: bodies(&floats[bodies_at..]).collect(),
+        }
+    }
+}
+
+/// One batch of a wave on the device: its buffers, a bind group and a readback per record set,
+/// and what has been drained so far.
+struct Batch<'a> {
+    jobs: &'a [&'a TrialJob<'a>],
+    control: Control,
+    control_buffer: wgpu::Buffer,
+    states: wgpu::Buffer,
+    trajectories: wgpu::Buffer,
+    weights: WeightBindings,
+    sets: [RecordSet; 2],
+    workgroups: (u32, u32),
+    drains: Drains,
+    /// Each trial's slot in `trajectories`, `u32::MAX` for one that records none.
+    slots: Vec<u32>,
+    trajectory_stride: usize,
+    results: Vec<TrialResult>,
+    /// Some trial was left mid-run by the last drain parsed.
+    running: bool,
+}
+
+/// A batch's episode records of one drain: on the device, bound, and read back.
+struct RecordSet {
+    records: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    /// States, records and trajectories as the drain left them.
+    readback: Readback,
+    /// `Control::pausing` of the drain in flight on this set, if it includes this batch.
+    in_flight: Option<u32>,
+}
+
+impl<'a> Batch<'a> {
+    /// Makes the batch's buffers (in an out-of-memory scope, so that a device too small for the
+    /// batch is an error naming it, not a panic) and uploads its starting weights.
+    fn new(
+        kernel: &Kernel,
+        gpu: &Gpu,
+        jobs: &'a [&'a TrialJob<'a>],
+        plan: &Plan,
+        options: &GpuOptions,
+    ) -> Result<Self> {
+        let shape = &kernel.shape;
         let device = &gpu.device;
         let trials = jobs.len();
-        let capacity = options.records_per_drain as usize;
+        let drains = drains(shape, kernel.layout, gpu.is_cpu(), options);
+        let capacity = drains.records_per_drain as usize;
         let max_steps = jobs
             .iter()
             .map(|j| j.task.run().max_steps)
@@ -131,12 +222,10 @@ impl Kernel {
         let records_base = (2 * trials).next_multiple_of(4);
         let record_words = records_base + trials * capacity * shape.record_stride();
         let trajectory_words = recorded_trials as usize * trajectory_stride;
-        let (steps_per_dispatch, dispatches_per_drain) =
-            dispatch_steps(shape, self.layout, gpu.is_cpu(), options);
-        let mut control = Control {
-            steps: steps_per_dispatch,
+        let control = Control {
+            steps: drains.steps_per_dispatch,
             batch_trials: trials as u32,
-            record_capacity: options.records_per_drain,
+            record_capacity: drains.records_per_drain,
             words_per_binding: plan.words_per_binding as u32,
             trajectory_stride: trajectory_stride as u32,
             records_base: records_base as u32,
@@ -144,8 +233,6 @@ impl Kernel {
             loop_check: LOOP_CHECK,
         };
 
-        // Every buffer of the batch is made in an out-of-memory scope, so that a device too
-        // small for the batch is an error naming it, not a panic.
         let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
@@ -173,16 +260,10 @@ impl Kernel {
         gpu.queue
             .write_buffer(&states, 0, bytemuck::cast_slice(&start_states));
         drop(start_states);
-        let records = buffer(device, "records", 4 * record_words as u64, storage);
-        let trajectories = buffer(
-            device,
-            "trajectories",
-            4 * trajectory_words.max(1) as u64,
-            storage,
-        );
-
+        let trajectory_bytes = 4 * trajectory_words.max(1) as u64;
+        let trajectories = buffer(device, "trajectories", trajectory_bytes, storage);
         let batch_words = trials as u64 * shape.trial_weight_words();
-        let weight_buffers: Vec<wgpu::Buffer> = (0..self.weight_bindings)
+        let weight_buffers: Vec<wgpu::Buffer> = (0..kernel.weight_bindings)
             .map(|b| {
                 let start = (b * plan.words_per_binding).min(batch_words);
                 let end = ((b + 1) * plan.words_per_binding).min(batch_words);
@@ -190,164 +271,256 @@ impl Kernel {
                 buffer(device, "weights", 4 * (end - start).max(2), storage)
             })
             .collect();
-        let weights = WeightBindings {
-            buffers: &weight_buffers,
-            words_per_binding: plan.words_per_binding,
-        };
+        let readback_sizes = [
+            4 * state_words as u64,
+            4 * record_words as u64,
+            trajectory_bytes,
+        ];
+        let sets = [0, 1].map(|_| {
+            let records = buffer(device, "records", 4 * record_words as u64, storage);
+            let bindings: Vec<&wgpu::Buffer> = [
+                &control_buffer,
+                &params_buffer,
+                &states,
+                &records,
+                &trajectories,
+            ]
+            .into_iter()
+            .chain(&weight_buffers)
+            .collect();
+            RecordSet {
+                bind_group: gpu.bind_buffers("trials", &kernel.pipeline, &bindings),
+                records,
+                readback: Readback::new(device, &readback_sizes),
+                in_flight: None,
+            }
+        });
         if let Some(error) = pollster::block_on(out_of_memory.pop()) {
             let bytes: u64 = weight_buffers.iter().map(|b| b.size()).sum::<u64>()
-                + 4 * (params.len() + state_words + record_words + trajectory_words) as u64;
+                + 4 * (params.len() + state_words + 2 * record_words + trajectory_words) as u64;
             return Err(Error::Run(format!(
                 "the GPU has too little memory for a batch of {trials} trials ({bytes} bytes of buffers): {error}"
             )));
         }
-        weights.upload(gpu, shape, jobs, options)?;
-
-        let bindings: Vec<&wgpu::Buffer> = [
-            &control_buffer,
-            &params_buffer,
-            &states,
-            &records,
-            &trajectories,
-        ]
-        .into_iter()
-        .chain(&weight_buffers)
-        .collect();
-        let bind_group = gpu.bind_buffers("trials", &self.pipeline, &bindings);
-        let groups = trials.div_ceil(self.trials_per_group);
-        let max_dim = gpu.limits.max_compute_workgroups_per_dimension as usize;
-        let (groups_x, groups_y) = (groups.min(max_dim), groups.div_ceil(max_dim));
-
-        let readback = Readback::new(
-            device,
-            &[
-                4 * state_words as u64,
-                4 * record_words as u64,
-                4 * trajectory_words.max(1) as u64,
-            ],
-        );
-        let mut results: Vec<TrialResult> = jobs
-            .iter()
-            .map(|job| TrialResult {
-                trial: job.trial,
-                episodes: Vec::with_capacity(job.task.run().episodes as usize),
-                weights: Vec::new(),
-                trajectories: Vec::new(),
-                diverged: None,
-            })
-            .collect();
-        loop {
-            if control.pausing == 0 && jobs.iter().any(|job| job.pausing()) {
-                control.pausing = 1;
-                gpu.queue
-                    .write_buffer(&control_buffer, 0, bytemuck::bytes_of(&control));
-            }
-            let mut encoder = device.create_command_encoder(&Default::default());
-            encoder.clear_buffer(&records, 0, Some(4 * records_base as u64));
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind_group, &[]);
-                for _ in 0..dispatches_per_drain {
-                    pass.dispatch_workgroups(groups_x as u32, groups_y as u32, 1);
-                }
-            }
-            readback.copy(&mut encoder, &[&states, &records, &trajectories]);
-            gpu.queue.submit([encoder.finish()]);
-            let words = readback.read(gpu, options)?;
-            let (state_words, record_words, trajectory_words) = (&words[0], &words[1], &words[2]);
-            let mut finished_episodes = 0u64;
-            let mut running = false;
-            for (t, (job, result)) in jobs.iter().zip(&mut results).enumerate() {
-                let count = record_words[t] as usize;
-                for k in 0..count {
-                    let at = records_base + (t * capacity + k) * shape.record_stride();
-                    let record = self.episode_record(&record_words[at..at + shape.record_stride()]);
-                    if job.record.contains(&record.episode) {
-                        let base = slots[t] as usize * trajectory_stride;
-                        let points: &[f32] = bytemuck::cast_slice(
-                            &trajectory_words
-                                [base..base + (record.steps as usize + 1) * 3 * shape.bodies],
-                        );
-                        result.trajectories.push(Trajectory {
-                            episode: record.episode,
-                            steps: points.chunks(3 * shape.bodies).map(bodies).collect(),
-                        });
-                    }
-                    result.episodes.push(record);
-                }
-                finished_episodes += count as u64;
-                let state = &state_words[t * shape.state_stride()..(t + 1) * shape.state_stride()];
-                if state[S_LOOPS_CUT] != 0 {
-                    return Err(Error::Run(format!(
-                        "the adapter `{}` ended the kernel's loops early ({steps_per_dispatch} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",
-                        gpu.report.name
-                    )));
-                }
-                match state[S_STATUS] {
-                    // A paused trial waits between episodes.
-                    STATUS_RUNNING => running |= control.pausing == 0 || state[S_STEP] != 0,
-                    STATUS_DIVERGED => {
-                        result.diverged = Some(Divergence {
-                            learner: job.task.learners[state[S_DIVERGED_LEARNER] as usize]
-                                .name
-                                .clone(),
-                            episode: state[S_DIVERGED_EPISODE],
-                            step: state[S_DIVERGED_STEP],
-                        })
-                    }
-                    _ => {}
-                }
-            }
-            progress(finished_episodes);
-            if !running {
-                break;
-            }
-        }
-
-        weights.read_into(gpu, shape, &mut results, options)?;
-        Ok(results)
+        let batch = Self {
+            jobs,
+            control,
+            control_buffer,
+            states,
+            trajectories,
+            weights: WeightBindings {
+                buffers: weight_buffers,
+                words_per_binding: plan.words_per_binding,
+            },
+            sets,
+            workgroups: workgroups(trials.div_ceil(kernel.trials_per_group), &gpu.limits),
+            drains,
+            slots,
+            trajectory_stride,
+            results: jobs
+                .iter()
+                .map(|job| TrialResult {
+                    episodes: Vec::with_capacity(job.episodes.len()),
+                    ..TrialResult::not_started(job.trial)
+                })
+                .collect(),
+            running: true,
+        };
+        batch.weights.upload(gpu, shape, jobs, options)?;
+        Ok(batch)
     }
 
-    fn episode_record(&self, words: &[u32]) -> EpisodeRecord {
-        let shape = &self.shape;
-        let floats: &[f32] = bytemuck::cast_slice(words);
-        let returns_at = 3;
-        let distances_at = returns_at + shape.learners;
-        let bodies_at = shape.record_stride() - 3 * shape.bodies;
-        EpisodeRecord {
-            episode: words[0],
-            steps: words[1],
-            outcome: Outcome::from_code(words[2]),
-            returns: floats[returns_at..distances_at].to_vec(),
-            distances: floats[distances_at..bodies_at].to_vec(),
-            final_bodies: bodies(&floats[bodies_at..]),
+    /// Records one drain on record set `set`: its counts cleared, `dispatches_per_drain`
+    /// dispatches, then the copies the host reads. A batch with no trial left running is not
+    /// dispatched again.
+    fn encode(
+        &mut self,
+        kernel: &Kernel,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        set: usize,
+    ) {
+        if !self.running {
+            return;
         }
+        if self.control.pausing == 0 && self.jobs.iter().any(|job| job.pausing()) {
+            self.control.pausing = 1;
+            gpu.queue
+                .write_buffer(&self.control_buffer, 0, bytemuck::bytes_of(&self.control));
+        }
+        let records = &self.sets[set];
+        encoder.clear_buffer(
+            &records.records,
+            0,
+            Some(4 * u64::from(self.control.records_base)),
+        );
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&kernel.pipeline);
+            pass.set_bind_group(0, &records.bind_group, &[]);
+            for _ in 0..self.drains.dispatches_per_drain {
+                pass.dispatch_workgroups(self.workgroups.0, self.workgroups.1, 1);
+            }
+        }
+        records.readback.copy(
+            encoder,
+            &[&self.states, &records.records, &self.trajectories],
+        );
+        self.sets[set].in_flight = Some(self.control.pausing);
+    }
+
+    /// Takes the episode records (and trajectories) of one drain on `set` from `words` (its
+    /// states, records and trajectories); returns the episodes it finished. Records are parsed
+    /// straight into the trials' preallocated results; a record allocates nothing.
+    fn parse(&mut self, kernel: &Kernel, gpu: &Gpu, words: &[&[u32]], pausing: u32) -> Result<u64> {
+        let shape = &kernel.shape;
+        let (state_words, record_words, trajectory_words) = (words[0], words[1], words[2]);
+        let capacity = self.drains.records_per_drain as usize;
+        let records_base = self.control.records_base as usize;
+        let mut finished = 0u64;
+        self.running = false;
+        for (t, (job, result)) in self.jobs.iter().zip(&mut self.results).enumerate() {
+            // The counts come first: only the records a trial wrote are read.
+            let count = record_words[t] as usize;
+            for k in 0..count {
+                let at = records_base + (t * capacity + k) * shape.record_stride();
+                let record = kernel.episode_record(&record_words[at..at + shape.record_stride()]);
+                if job.record.contains(&record.episode) {
+                    let base = self.slots[t] as usize * self.trajectory_stride;
+                    let points: &[f32] = bytemuck::cast_slice(
+                        &trajectory_words
+                            [base..base + (record.steps as usize + 1) * 3 * shape.bodies],
+                    );
+                    result.trajectories.push(Trajectory {
+                        episode: record.episode,
+                        steps: points
+                            .chunks(3 * shape.bodies)
+                            .map(|point| bodies(point).collect())
+                            .collect(),
+                    });
+                }
+                result.episodes.push(record);
+            }
+            finished += count as u64;
+            let state = &state_words[t * shape.state_stride()..(t + 1) * shape.state_stride()];
+            if state[S_LOOPS_CUT] != 0 {
+                return Err(Error::Run(format!(
+                    "the adapter `{}` ended the kernel's loops early ({} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",
+                    gpu.report.name, self.drains.steps_per_dispatch
+                )));
+            }
+            match state[S_STATUS] {
+                // A paused trial waits between episodes.
+                STATUS_RUNNING => self.running |= pausing == 0 || state[S_STEP] != 0,
+                STATUS_DIVERGED => {
+                    result.diverged = Some(Divergence {
+                        learner: job.task.learners[state[S_DIVERGED_LEARNER] as usize]
+                            .name
+                            .clone(),
+                        episode: state[S_DIVERGED_EPISODE],
+                        step: state[S_DIVERGED_STEP],
+                    })
+                }
+                _ => {}
+            }
+        }
+        Ok(finished)
+    }
+
+    /// Reads the trials' final weights into their results.
+    fn finish(
+        mut self,
+        gpu: &Gpu,
+        shape: &Shape,
+        options: &GpuOptions,
+    ) -> Result<Vec<TrialResult>> {
+        self.weights
+            .read_into(gpu, shape, &mut self.results, options)?;
+        Ok(self.results)
     }
 }
 
-/// Steps per dispatch and dispatches per drain of `shape` in `layout`. On a software adapter, a
-/// dispatch's steps stay within half of llvmpipe's limit on loop iterations (a 1v3 step of one
-/// invocation per trial runs about 400), and dispatches per drain grow to keep the steps per
-/// drain.
-pub fn dispatch_steps(
-    shape: &Shape,
-    layout: KernelLayout,
-    software: bool,
+/// Waits for the drain `submission` on record set `set` and parses it for every batch it
+/// includes (the other set's drain may still run); returns the episodes it finished.
+fn drain(
+    kernel: &Kernel,
+    gpu: &Gpu,
+    batches: &mut [Batch],
+    set: usize,
+    submission: wgpu::SubmissionIndex,
     options: &GpuOptions,
-) -> (u32, u32) {
+) -> Result<u64> {
+    let drained: Vec<usize> = (0..batches.len())
+        .filter(|&b| batches[b].sets[set].in_flight.is_some())
+        .collect();
+    let buffers: Vec<(&wgpu::Buffer, u64)> = drained
+        .iter()
+        .flat_map(|&b| batches[b].sets[set].readback.buffers.iter())
+        .map(|buffer| (buffer, buffer.size()))
+        .collect();
+    map_read(gpu, options, &buffers, Some(submission))?;
+    drop(buffers);
+    let mut finished = 0;
+    for b in drained {
+        let batch = &mut batches[b];
+        let pausing = batch.sets[set].in_flight.take().expect("drained above");
+        let views: Vec<wgpu::BufferView> = batch.sets[set]
+            .readback
+            .buffers
+            .iter()
+            .map(|buffer| buffer.get_mapped_range(..).expect("mapped above"))
+            .collect();
+        let slices: Vec<&[u32]> = views.iter().map(|v| bytemuck::cast_slice(&v[..])).collect();
+        let parsed = batch.parse(kernel, gpu, &slices, pausing);
+        drop(slices);
+        drop(views);
+        batch.sets[set].readback.unmap();
+        finished += parsed?;
+    }
+    Ok(finished)
+}
+
+/// Workgroups of a dispatch of `groups` workgroups, spread over y where x runs out.
+fn workgroups(groups: usize, limits: &wgpu::Limits) -> (u32, u32) {
+    let max_dim = limits.max_compute_workgroups_per_dimension as usize;
+    (groups.min(max_dim) as u32, groups.div_ceil(max_dim) as u32)
+}
+
+/// How a batch's steps are submitted: steps per dispatch, dispatches per drain, and the episode
+/// records a trial can leave between two drains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drains {
+    pub steps_per_dispatch: u32,
+    pub dispatches_per_drain: u32,
+    pub records_per_drain: u32,
+}
+
+/// The drains of `shape` in `layout`. On a software adapter, a dispatch's steps stay within
+/// half of llvmpipe's limit on loop iterations (a 1v3 step of one invocation per trial runs
+/// about 400), and dispatches per drain grow to keep the steps per drain. A trial ends at most
+/// one episode per burst of steps (the next starts at the burst's end), so one record slot per
+/// burst of the drain means that no trial ever waits for record space.
+pub fn drains(shape: &Shape, layout: KernelLayout, software: bool, options: &GpuOptions) -> Drains {
     let requested = options.steps_per_dispatch;
     let limit = options
         .loop_limit
         .or(software.then_some(SOFTWARE_LOOP_LIMIT));
-    let Some(limit) = limit else {
-        return (requested, options.dispatches_per_drain);
+    let (steps_per_dispatch, dispatches_per_drain) = match limit {
+        None => (requested, options.dispatches_per_drain),
+        Some(limit) => {
+            let per_step = shape.loop_iterations_per_step(layout);
+            let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
+            let steps = requested.min(fitting);
+            let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
+            (steps, per_drain.div_ceil(u64::from(steps)) as u32)
+        }
     };
-    let per_step = shape.loop_iterations_per_step(layout);
-    let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
-    let steps = requested.min(fitting);
-    let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
-    (steps, per_drain.div_ceil(u64::from(steps)) as u32)
+    let bursts = steps_per_dispatch.div_ceil(STEPS_PER_BURST) * dispatches_per_drain;
+    Drains {
+        steps_per_dispatch,
+        dispatches_per_drain,
+        records_per_drain: options.records_per_drain.unwrap_or(bursts),
+    }
 }
 
 /// Whether any of `jobs` records a trajectory: the kernel then has trajectory writes and a
@@ -356,8 +529,9 @@ pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
     jobs.iter().any(|job| !job.record.is_empty())
 }
 
-/// What one trial of `jobs` (all of `shape`) takes of the device's buffers.
-pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], options: &GpuOptions) -> TrialFootprint {
+/// What one trial of `jobs` (all of `shape`) takes of the device's buffers, drained as
+/// `drains` says.
+pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], drains: &Drains) -> TrialFootprint {
     let max_steps = jobs
         .iter()
         .map(|j| j.task.run().max_steps)
@@ -368,8 +542,10 @@ pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], options: &GpuOptions) 
         weight_words: shape.trial_weight_words(),
         param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
         state_bytes: 4 * shape.state_stride() as u64,
-        // Two head words per trial (record count, pause flag), then its record slots.
-        record_bytes: 4 * (2 + options.records_per_drain as usize * shape.record_stride()) as u64,
+        // Two head words per trial (record count, pause flag), then its record slots; one
+        // record set per drain in flight.
+        record_bytes: 4 * (2 + drains.records_per_drain as usize * shape.record_stride()) as u64,
+        record_sets: 2,
         trajectory_bytes: if records_trajectories(jobs) {
             4 * shape.trajectory_stride(max_steps) as u64
         } else {
@@ -378,15 +554,16 @@ pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], options: &GpuOptions) 
     }
 }
 
-/// The batches of `jobs` (all of `shape`) on this adapter.
+/// The batches and waves of `jobs` (all of `shape`) on this adapter.
 pub fn plan_batches(
     shape: &Shape,
     trials_per_group: usize,
     target: &Target,
     jobs: &[&TrialJob],
+    drains: &Drains,
     options: &GpuOptions,
 ) -> Result<Plan> {
-    let footprint = trial_footprint(shape, jobs, options);
+    let footprint = trial_footprint(shape, jobs, drains);
     let mut binding = target
         .limits
         .max_storage_buffer_binding_size
@@ -395,34 +572,33 @@ pub fn plan_batches(
         binding = binding.min(forced);
     }
     let max_dim = target.limits.max_compute_workgroups_per_dimension as usize;
-    // A batch's buffers take at most 80% of the device's memory (its profile's: wgpu does not
-    // report it), the rest left to the driver; an 8 GiB card gets batches of 6.4 GiB, not one
+    // A wave's buffers take at most 80% of the device's memory (its profile's: wgpu does not
+    // report it), the rest left to the driver; an 8 GiB card gets waves of 6.4 GiB, not one
     // of 9.6 GB that fails. A software adapter's memory is the host's, which `check_memory`
     // covers.
-    let device_trials = match target.software {
-        true => usize::MAX,
-        false => ((target.profile.memory_gib << 30) / 5 * 4 / footprint.bytes().max(1)) as usize,
+    let device_trials = (!target.software).then(|| {
+        ((target.profile.memory_gib << 30) / 5 * 4 / footprint.bytes().max(1)).max(1) as usize
+    });
+    let device_trials = match options.max_wave_trials {
+        Some(cap) => Some(device_trials.map_or(cap, |n| n.min(cap)).max(1)),
+        None => device_trials,
     };
-    let max_trials = (max_dim * max_dim * trials_per_group).min(device_trials.max(1));
-    let one_weight_binding = options.one_weight_binding.unwrap_or(target.software);
     plan::plan(
         jobs.len(),
         footprint,
         binding,
-        max_trials,
-        one_weight_binding,
+        max_dim * max_dim * trials_per_group,
+        device_trials,
+        options.one_weight_binding,
     )
 }
 
-fn bodies(words: &[f32]) -> Vec<Body> {
-    words
-        .chunks(3)
-        .map(|b| Body {
-            x: b[0],
-            y: b[1],
-            heading: b[2],
-        })
-        .collect()
+fn bodies(words: &[f32]) -> impl Iterator<Item = Body> + '_ {
+    words.chunks(3).map(|b| Body {
+        x: b[0],
+        y: b[1],
+        heading: b[2],
+    })
 }
 
 /// The most invocations a workgroup of the kernel may have on an adapter with `limits` (each
@@ -469,12 +645,12 @@ pub const WEIGHT_STAGING_BYTES: u64 = 32 << 20;
 
 /// A batch's weights on the device: trial after trial, each rule's (actor, critic) side by side
 /// (one access in the kernel moves both), filling binding 0 first, then 1, …
-struct WeightBindings<'a> {
-    buffers: &'a [wgpu::Buffer],
+struct WeightBindings {
+    buffers: Vec<wgpu::Buffer>,
     words_per_binding: u64,
 }
 
-impl WeightBindings<'_> {
+impl WeightBindings {
     /// The pieces of the batch's words `start..start + len` in the bindings: (binding, word
     /// offset in the binding, word offset in the range, words).
     fn pieces(&self, start: u64, len: u64) -> impl Iterator<Item = (usize, u64, u64, u64)> {
@@ -531,7 +707,7 @@ impl WeightBindings<'_> {
                 .write_buffer(&self.buffers[b], 4 * offset, bytemuck::cast_slice(piece));
         }
         gpu.queue.submit([]);
-        wait(gpu, options)
+        wait(gpu, options, None)
     }
 
     /// Reads every trial's final weights into its result, through one mappable buffer of at most
@@ -580,12 +756,12 @@ impl WeightBindings<'_> {
     }
 }
 
-/// Waits, with the configured timeout, until the device has finished what was submitted; fails
-/// if the device reported an error or was lost meanwhile.
-fn wait(gpu: &Gpu, options: &GpuOptions) -> Result<()> {
+/// Waits, with the configured timeout, until the device has finished `submission` (everything
+/// submitted when `None`); fails if the device reported an error or was lost meanwhile.
+fn wait(gpu: &Gpu, options: &GpuOptions, submission: Option<wgpu::SubmissionIndex>) -> Result<()> {
     gpu.device
         .poll(wgpu::PollType::Wait {
-            submission_index: None,
+            submission_index: submission,
             timeout: Some(options.poll_timeout),
         })
         .map_err(|e| {
@@ -595,6 +771,32 @@ fn wait(gpu: &Gpu, options: &GpuOptions) -> Result<()> {
             ))
         })?;
     gpu.check()
+}
+
+/// Maps the first `bytes` of each buffer for reading once the device has finished
+/// `submission` (everything submitted when `None`).
+fn map_read(
+    gpu: &Gpu,
+    options: &GpuOptions,
+    buffers: &[(&wgpu::Buffer, u64)],
+    submission: Option<wgpu::SubmissionIndex>,
+) -> Result<()> {
+    let (sender, receiver) = mpsc::channel();
+    for (i, &(buffer, end)) in buffers.iter().enumerate() {
+        let sender = sender.clone();
+        buffer.map_async(wgpu::MapMode::Read, ..end, move |result| {
+            // The receiver lives until every callback has run (the wait below).
+            let _ = sender.send((i, result));
+        });
+    }
+    wait(gpu, options, submission)?;
+    for _ in buffers {
+        let (i, result) = receiver
+            .recv_timeout(options.poll_timeout)
+            .map_err(|_| Error::Run("GPU readback did not complete".into()))?;
+        result.map_err(|e| Error::Run(format!("mapping GPU readback buffer {i}: {e}")))?;
+    }
+    Ok(())
 }
 
 /// Mappable copies of storage buffers.
@@ -631,19 +833,14 @@ impl Readback {
         }
     }
 
-    /// Waits (with the configured timeout) for the last submission and returns the words.
-    fn read(&self, gpu: &Gpu, options: &GpuOptions) -> Result<Vec<Vec<u32>>> {
-        let whole = self.buffers.iter().map(|b| b.size()).max().unwrap_or(0);
-        self.read_with(gpu, options, whole, |views| {
-            views
-                .iter()
-                .map(|v| bytemuck::cast_slice(v).to_vec())
-                .collect()
-        })
+    fn unmap(&self) {
+        for buffer in &self.buffers {
+            buffer.unmap();
+        }
     }
 
-    /// Waits for the last submission and hands `use_bytes` the first `bytes` bytes of each buffer
-    /// (all of a shorter one) while they are mapped.
+    /// Waits for everything submitted and hands `use_bytes` the first `bytes` bytes of each
+    /// buffer (all of a shorter one) while they are mapped.
     fn read_with<T>(
         &self,
         gpu: &Gpu,
@@ -651,35 +848,21 @@ impl Readback {
         bytes: u64,
         use_bytes: impl FnOnce(&[&[u8]]) -> T,
     ) -> Result<T> {
-        let (sender, receiver) = mpsc::channel();
-        let ranges: Vec<u64> = self.buffers.iter().map(|b| b.size().min(bytes)).collect();
-        for (i, (buffer, &end)) in self.buffers.iter().zip(&ranges).enumerate() {
-            let sender = sender.clone();
-            buffer.map_async(wgpu::MapMode::Read, ..end, move |result| {
-                // The receiver lives until every callback has run (the wait below).
-                let _ = sender.send((i, result));
-            });
-        }
-        wait(gpu, options)?;
-        for _ in &self.buffers {
-            let (i, result) = receiver
-                .recv_timeout(options.poll_timeout)
-                .map_err(|_| Error::Run("GPU readback did not complete".into()))?;
-            result.map_err(|e| Error::Run(format!("mapping GPU readback buffer {i}: {e}")))?;
-        }
-        let views: Vec<wgpu::BufferView> = self
+        let ranges: Vec<(&wgpu::Buffer, u64)> = self
             .buffers
             .iter()
-            .zip(&ranges)
-            .map(|(buffer, &end)| buffer.get_mapped_range(..end).expect("mapped above"))
+            .map(|b| (b, b.size().min(bytes)))
+            .collect();
+        map_read(gpu, options, &ranges, None)?;
+        let views: Vec<wgpu::BufferView> = ranges
+            .iter()
+            .map(|&(buffer, end)| buffer.get_mapped_range(..end).expect("mapped above"))
             .collect();
         let slices: Vec<&[u8]> = views.iter().map(|v| &v[..]).collect();
         let out = use_bytes(&slices);
         drop(slices);
         drop(views);
-        for buffer in &self.buffers {
-            buffer.unmap();
-        }
+        self.unmap();
         Ok(out)
     }
 }

@@ -33,7 +33,7 @@ const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 /// Steps between the kernel's episode bookkeeping (see `shaders/trials.wgsl`): a trial whose
 /// episode ends waits for the burst's end, so short bursts waste little; the bookkeeping runs
 /// once per burst, so long bursts cost little. Measured on lavapipe (docs/performance.md).
-const STEPS_PER_BURST: usize = 32;
+pub const STEPS_PER_BURST: u32 = 32;
 /// Words per learner of the structural layout: body, input count, weight offset, inputs.
 const LEARNER_LAYOUT_STRIDE: usize = 3 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
 /// Words per input of the structural layout: MF count, stride, feature, target kind, target.
@@ -293,7 +293,7 @@ impl Shape {
             ("TRIALS_PER_GROUP", trials_per_group),
             ("INPUTS", self.fired_rules.trailing_zeros() as usize),
             ("FIRED_RULES", self.fired_rules),
-            ("STEPS_PER_BURST", STEPS_PER_BURST),
+            ("STEPS_PER_BURST", STEPS_PER_BURST as usize),
             ("BODIES", self.bodies),
             ("LEARNERS", self.learners),
             ("LANDMARK_SLOTS", self.landmark_slots()),

@@ -97,14 +97,18 @@ pub struct GpuOptions {
     pub steps_per_dispatch: u32,
     /// Dispatches submitted between two drains of the episode records.
     pub dispatches_per_drain: u32,
-    /// Episode records each trial can hold between drains; a trial waits when its slots are full.
-    pub records_per_drain: u32,
+    /// Episode records each trial can hold between drains; a trial waits when its slots are
+    /// full. `None`: one per burst of steps of a drain, so that none ever waits.
+    pub records_per_drain: Option<u32>,
     /// Caps the bytes of one storage binding below the adapter's limit (forces splitting).
     pub max_binding_bytes: Option<u64>,
-    /// Keep each batch's weights in one binding when a trial fits one (more batches instead
-    /// of the split accessor). `None`: on software adapters only, where the split accessor's
-    /// switch runs in full at every access.
-    pub one_weight_binding: Option<bool>,
+    /// Caps the trials dispatched side by side (in batches of one wave). `None`: as many as
+    /// the device's memory holds; one batch at a time on a software adapter.
+    pub max_wave_trials: Option<usize>,
+    /// Keep each batch's weights in one binding when a trial fits one (more batches, run side
+    /// by side, instead of the split accessor's division and switch at every access). `false`
+    /// spreads a batch over four bindings wherever it exceeds one.
+    pub one_weight_binding: bool,
     /// Longest wait for the device at one drain.
     pub poll_timeout: Duration,
     /// The adapter's limit on one invocation's loop iterations, which bounds the steps of a
@@ -118,9 +122,10 @@ impl Default for GpuOptions {
             layout: Layout::Auto,
             steps_per_dispatch: 250,
             dispatches_per_drain: 4,
-            records_per_drain: 16,
+            records_per_drain: None,
             max_binding_bytes: None,
-            one_weight_binding: None,
+            max_wave_trials: None,
+            one_weight_binding: true,
             poll_timeout: Duration::from_secs(600),
             loop_limit: None,
         }
@@ -169,18 +174,18 @@ pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<p
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            Ok(plan_group(&target, options, &shape, &group_jobs)?.1)
+            Ok(plan_group(&target, options, &shape, &group_jobs)?.2)
         })
         .collect()
 }
 
-/// The kernel variant and batches of one shape group's jobs on `target`.
+/// The kernel variant, drains and batches of one shape group's jobs on `target`.
 fn plan_group(
     target: &Target,
     options: &GpuOptions,
     shape: &Shape,
     jobs: &[&TrialJob],
-) -> Result<(Variant, plan::Plan)> {
+) -> Result<(Variant, kernel::Drains, plan::Plan)> {
     let layout = options.layout.resolve(
         target.resident(),
         shape.fired_rules,
@@ -193,18 +198,19 @@ fn plan_group(
         jobs.len(),
         target.profile.compute_units as usize,
     )?;
-    let plan = kernel::plan_batches(shape, trials_per_group, target, jobs, options)?;
+    let drains = kernel::drains(shape, layout, target.software, options);
+    let plan = kernel::plan_batches(shape, trials_per_group, target, jobs, &drains, options)?;
     let variant = Variant {
         layout,
         trials_per_group,
         split_weights: plan.weight_bindings > 1,
         trajectories: kernel::records_trajectories(jobs),
     };
-    Ok((variant, plan))
+    Ok((variant, drains, plan))
 }
 
 /// How the engine runs one shape group's trials on a device (`facl plan`), for the largest
-/// of its batches.
+/// of its waves (the batches dispatched together).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct GroupPlan {
     pub trials: usize,
@@ -218,15 +224,19 @@ pub struct GroupPlan {
     /// Resident invocations the lanes occupy (lanes beyond them wait: at most 1).
     pub resident_fraction: f64,
     pub batches: usize,
-    /// Batches run one after another, each its own series of queue submissions.
+    /// Waves run one after another, each its own series of queue submissions; the batches of
+    /// a wave share its submissions.
     pub submissions: usize,
+    /// Weight bindings of one batch.
     pub weight_bindings: u64,
     /// A weight access divides by the binding size and switches on the binding.
     pub split_weights: bool,
-    /// Bytes of the batch's device buffers.
+    /// Bytes of the wave's device buffers.
     pub device_bytes: u64,
     pub steps_per_dispatch: u32,
     pub dispatches_per_drain: u32,
+    /// Episode records a trial can leave per drain (one per burst of steps).
+    pub records_per_drain: u32,
     /// The kernel compiled for it (`kernel_source` composes it: `facl plan --wgsl`).
     #[serde(skip)]
     pub variant: Variant,
@@ -243,14 +253,22 @@ pub fn describe(
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            let (variant, plan) = plan_group(target, options, &shape, &group_jobs)?;
-            let largest = plan.batches.iter().map(|b| b.len()).max().unwrap_or(0);
+            let (variant, drains, plan) = plan_group(target, options, &shape, &group_jobs)?;
+            let wave_batches = |wave: &std::ops::Range<usize>| &plan.batches[wave.clone()];
+            let largest = plan
+                .waves
+                .iter()
+                .max_by_key(|wave| wave_batches(wave).iter().map(|b| b.len()).sum::<usize>())
+                .map(wave_batches)
+                .unwrap_or_default();
+            let trials: usize = largest.iter().map(|b| b.len()).sum();
             let lanes = variant.layout.lanes_per_trial();
-            let workgroups = largest.div_ceil(variant.trials_per_group);
+            let workgroups: usize = largest
+                .iter()
+                .map(|b| b.len().div_ceil(variant.trials_per_group))
+                .sum();
             let profile = target.profile;
-            let footprint = kernel::trial_footprint(&shape, &group_jobs, options);
-            let (steps_per_dispatch, dispatches_per_drain) =
-                kernel::dispatch_steps(&shape, variant.layout, target.software, options);
+            let footprint = kernel::trial_footprint(&shape, &group_jobs, &drains);
             Ok(GroupPlan {
                 trials: members.len(),
                 layout: variant.layout.name(),
@@ -259,16 +277,17 @@ pub fn describe(
                 workgroup_size: variant.trials_per_group * lanes,
                 workgroups,
                 sm_busy_fraction: (workgroups as f64 / profile.compute_units as f64).min(1.0),
-                resident_fraction: ((largest * lanes) as f64
+                resident_fraction: ((trials * lanes) as f64
                     / profile.resident_invocations() as f64)
                     .min(1.0),
                 batches: plan.batches.len(),
-                submissions: plan.batches.len(),
+                submissions: plan.waves.len(),
                 weight_bindings: plan.weight_bindings,
                 split_weights: variant.split_weights,
-                device_bytes: largest as u64 * footprint.bytes(),
-                steps_per_dispatch,
-                dispatches_per_drain,
+                device_bytes: trials as u64 * footprint.bytes(),
+                steps_per_dispatch: drains.steps_per_dispatch,
+                dispatches_per_drain: drains.dispatches_per_drain,
+                records_per_drain: drains.records_per_drain,
                 variant,
             })
         })
@@ -287,7 +306,7 @@ pub fn run_on(
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let (variant, plan) = plan_group(&target, options, &shape, &group_jobs)?;
+        let (variant, _, plan) = plan_group(&target, options, &shape, &group_jobs)?;
         let kernel = kernel::Kernel::new(gpu, shape, variant)?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
         for (i, result) in members.into_iter().zip(group_results) {
@@ -344,7 +363,7 @@ impl GpuOptions {
         for (name, value) in [
             ("steps_per_dispatch", self.steps_per_dispatch),
             ("dispatches_per_drain", self.dispatches_per_drain),
-            ("records_per_drain", self.records_per_drain),
+            ("records_per_drain", self.records_per_drain.unwrap_or(1)),
         ] {
             if value == 0 {
                 return Err(Error::Run(format!("GPU option {name} must be at least 1")));

@@ -1,6 +1,13 @@
 //! Memory planning: how many trials go into one batch so that every buffer of the batch fits
-//! the adapter's binding and buffer limits, and how a batch's weights are spread over the
-//! kernel's weight bindings. A batch too large for one binding is split, never truncated.
+//! the adapter's binding and buffer limits, how a batch's weights are spread over the kernel's
+//! weight bindings, and which batches run together. A batch too large for one binding is
+//! split, never truncated.
+//!
+//! A batch whose trials' weights fit one binding holds as many whole trials as that binding
+//! takes: its kernel addresses weights with no division and no switch. The batches of one wave
+//! (as many as the device's memory holds) are dispatched side by side in the same submissions,
+//! each with its own buffers and bind group, so that a task too large for one binding still
+//! fills the device at once. Only a trial larger than one binding needs the split accessor.
 
 use std::ops::Range;
 
@@ -16,6 +23,8 @@ pub struct TrialFootprint {
     pub param_bytes: u64,
     pub state_bytes: u64,
     pub record_bytes: u64,
+    /// Copies of the record buffer (drains in flight at once).
+    pub record_sets: u64,
     pub trajectory_bytes: u64,
 }
 
@@ -25,7 +34,7 @@ impl TrialFootprint {
         4 * self.weight_words
             + self.param_bytes
             + self.state_bytes
-            + self.record_bytes
+            + self.record_sets * self.record_bytes
             + self.trajectory_bytes
     }
 }
@@ -38,19 +47,25 @@ pub struct Plan {
     pub words_per_binding: u64,
     /// Weight bindings the largest batch fills (1 to `WEIGHT_BINDINGS`).
     pub weight_bindings: u64,
+    /// Batch ranges (indices into `batches`) run together, in the same submissions.
+    pub waves: Vec<Range<usize>>,
 }
 
-/// Splits `trials` trials into batches. `binding_bytes` is the most one storage binding may
-/// hold (the adapter's limit, or less to force splitting); `max_trials_per_batch` is the most
-/// trials one dispatch can reach (workgroups per dimension² × trials per workgroup). With
-/// `one_weight_binding`, a batch's weights stay in one binding whenever a trial fits one: more
-/// batches instead of the split accessor, whose switch a SIMD software adapter executes in
-/// full (all four bindings' loads) at every access.
+/// Splits `trials` trials into batches and the batches into waves. `binding_bytes` is the most
+/// one storage binding may hold (the adapter's limit, or less to force splitting);
+/// `max_trials_per_batch` is the most trials one dispatch can reach (workgroups per dimension²
+/// × trials per workgroup); `device_trials` the most the device's memory holds at once, or
+/// `None` for a software adapter, whose memory is the host's: there each wave is one batch, as
+/// its dispatches run one after another anyway and each batch held at once costs host memory.
+/// With `one_weight_binding`, a batch's weights stay in one
+/// binding whenever a trial fits one: more batches instead of the split accessor, which
+/// divides and switches at every access (a SIMD adapter executes all four arms).
 pub fn plan(
     trials: usize,
     footprint: TrialFootprint,
     binding_bytes: u64,
     max_trials_per_batch: usize,
+    device_trials: Option<usize>,
     one_weight_binding: bool,
 ) -> Result<Plan> {
     // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
@@ -92,16 +107,25 @@ pub fn plan(
         }
         per_batch = per_batch.min((binding_bytes / bytes) as usize);
     }
-    let per_batch = per_batch.min(max_trials_per_batch).max(1);
-    let batches = (0..trials)
+    let per_batch = per_batch
+        .min(max_trials_per_batch)
+        .min(device_trials.unwrap_or(usize::MAX))
+        .max(1);
+    let batches: Vec<Range<usize>> = (0..trials)
         .step_by(per_batch)
         .map(|start| start..(start + per_batch).min(trials))
+        .collect();
+    let batches_per_wave = device_trials.map_or(1, |n| (n / per_batch).max(1));
+    let waves = (0..batches.len())
+        .step_by(batches_per_wave)
+        .map(|start| start..(start + batches_per_wave).min(batches.len()))
         .collect();
     let batch_words = per_batch.min(trials) as u64 * footprint.weight_words;
     Ok(Plan {
         batches,
         words_per_binding,
         weight_bindings: batch_words.div_ceil(words_per_binding).max(1),
+        waves,
     })
 }
 
@@ -115,6 +139,7 @@ mod tests {
             param_bytes: 400,
             state_bytes: 60,
             record_bytes: 1_000,
+            record_sets: 2,
             trajectory_bytes: 0,
         }
     }
@@ -122,7 +147,15 @@ mod tests {
     #[test]
     fn pursuit_1v3_on_lavapipe_fits_fourteen_trials_per_binding() {
         // 2 × 1,176,490 f32 per trial; 128 MiB per binding → 14 trials per binding, 57 in four.
-        let plan = plan(100, footprint(2 * 1_176_490), 128 << 20, usize::MAX, false).unwrap();
+        let plan = plan(
+            100,
+            footprint(2 * 1_176_490),
+            128 << 20,
+            usize::MAX,
+            None,
+            false,
+        )
+        .unwrap();
         assert_eq!(plan.words_per_binding, 32 << 20);
         assert_eq!(plan.batches, vec![0..57, 57..100]);
         assert_eq!(plan.weight_bindings, 4);
@@ -130,12 +163,12 @@ mod tests {
 
     #[test]
     fn small_bindings_split_into_more_batches_without_losing_trials() {
-        let plan = plan(20, footprint(980), 8_000, usize::MAX, false).unwrap();
+        let plan = plan(20, footprint(980), 8_000, usize::MAX, None, false).unwrap();
         // 2,000 words per binding, 8,000 in four: 8 trials by weights, 8 by records.
         assert_eq!(plan.batches, vec![0..8, 8..16, 16..20]);
         assert_eq!(plan.weight_bindings, 4);
         assert_eq!(
-            super::plan(8, footprint(980), 64_000, usize::MAX, false)
+            super::plan(8, footprint(980), 64_000, usize::MAX, None, false)
                 .unwrap()
                 .weight_bindings,
             1
@@ -146,18 +179,46 @@ mod tests {
     fn software_adapters_keep_each_batch_in_one_weight_binding() {
         // Territory 1v2: 2 × 25,000 f32 per trial; 128 MiB per binding → 671 trials per
         // binding: 1,024 trials run as two single-binding batches instead of one split batch.
-        let split = plan(1024, footprint(50_000), 128 << 20, usize::MAX, false).unwrap();
+        let split = plan(1024, footprint(50_000), 128 << 20, usize::MAX, None, false).unwrap();
         assert_eq!((split.batches.len(), split.weight_bindings), (1, 2));
-        let one = plan(1024, footprint(50_000), 128 << 20, usize::MAX, true).unwrap();
+        let one = plan(1024, footprint(50_000), 128 << 20, usize::MAX, None, true).unwrap();
         assert_eq!(one.batches, vec![0..671, 671..1024]);
+        assert_eq!(one.waves, vec![0..1, 1..2]);
         assert_eq!(one.weight_bindings, 1);
         // A trial larger than one binding still splits.
-        let big = plan(100, footprint(2 * 1_176_490), 8 << 20, usize::MAX, true).unwrap();
+        let big = plan(
+            100,
+            footprint(2 * 1_176_490),
+            8 << 20,
+            usize::MAX,
+            None,
+            true,
+        )
+        .unwrap();
         assert_eq!(big.weight_bindings, 4);
     }
 
     #[test]
+    fn batches_run_together_as_far_as_the_device_memory_allows() {
+        // Pursuit 1v3 on an H100: 2 GiB per binding holds 228 trials; 1,024 trials are five
+        // batches, one wave, when the memory holds them all.
+        let trial = footprint(2 * 1_176_490);
+        let one = plan(1024, trial, 2 << 30, usize::MAX, Some(usize::MAX), true).unwrap();
+        assert_eq!(one.batches.len(), 5);
+        assert_eq!(one.batches[0], 0..228);
+        assert_eq!((one.weight_bindings, one.waves.len()), (1, 1));
+        assert_eq!(one.waves[0], 0..5);
+        // Memory for 500 trials at once: two batches per wave.
+        let two = plan(1024, trial, 2 << 30, usize::MAX, Some(500), true).unwrap();
+        assert_eq!(two.waves, vec![0..2, 2..4, 4..5]);
+        // Less than one binding's worth: batches shrink to the memory.
+        let small = plan(1024, trial, 2 << 30, usize::MAX, Some(100), true).unwrap();
+        assert_eq!(small.batches[0], 0..100);
+        assert_eq!(small.waves.len(), 11);
+    }
+
+    #[test]
     fn a_trial_larger_than_all_weight_bindings_is_an_error() {
-        assert!(plan(1, footprint(10_000), 8_000, usize::MAX, false).is_err());
+        assert!(plan(1, footprint(10_000), 8_000, usize::MAX, None, false).is_err());
     }
 }
