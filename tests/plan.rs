@@ -143,3 +143,19 @@ fn batches_fit_the_device_memory() {
     );
     assert_eq!(g["submissions"], 1, "{g}");
 }
+
+/// The cost model is the roofline of `engine::cost` (16 bytes and 12 flops per fired rule and
+/// agent-step) times the busy fraction: pursuit 1v1 (8 fired rules) at 65,536 trials fills an
+/// H100, bound by its 3.35 TB/s at 3.35e12 / 128 agent-steps/s; 10 trials of 1v3 (128 fired
+/// rules, 1,280 lanes of 270,336) get that fraction of 3.35e12 / 2,048.
+#[test]
+fn the_cost_model_is_the_roofline_times_the_busy_fraction() {
+    let g = group("configs/pursuit_1v1.toml", 65_536);
+    assert_eq!(g["bound"], "memory", "{g}");
+    let predicted = number(&g, "predicted_agent_steps_per_s");
+    assert!((predicted / (3.35e12 / 128.0) - 1.0).abs() < 1e-9, "{g}");
+    let g = group("configs/pursuit_1v3.toml", 10);
+    let predicted = number(&g, "predicted_agent_steps_per_s");
+    let expected = 3.35e12 / 2_048.0 * 1_280.0 / 270_336.0;
+    assert!((predicted / expected - 1.0).abs() < 1e-9, "{g}");
+}

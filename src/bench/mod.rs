@@ -21,6 +21,7 @@ use serde::Serialize;
 pub use machine::{GpuMachine, Machine, measure_gpu, measure_machine};
 
 use crate::config::Task;
+pub use crate::engine::cost::Roofline;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{LearnerWeights, TrialJob, cpu};
 use crate::error::{Error, NamedBy, Result};
@@ -88,24 +89,6 @@ pub fn default_paths() -> Vec<EnginePath> {
     paths
 }
 
-/// Fuzzy work of one agent-step at the least: every fired rule's critic and actor read once and
-/// written once (16 bytes), and 12 flops (strength, two evaluations, the next value, two updates).
-#[derive(Clone, Debug, Serialize)]
-pub struct Roofline {
-    /// Mean over the task's learners (each makes one agent-step per game step) of 2^n.
-    pub fired_rules_per_agent_step: f64,
-    pub bytes_per_agent_step: f64,
-    pub flops_per_agent_step: f64,
-    /// Bound from the path's measured memory bandwidth (all CPU cores, or the adapter's).
-    pub memory_bound: f64,
-    /// Bound from the path's measured arithmetic rate.
-    pub compute_bound: f64,
-    /// The CPU path's weights fit its last-level cache, so the memory bound does not bind
-    /// (never set for a GPU path: wgpu reports no cache sizes).
-    pub cache_resident: bool,
-    pub bound: f64,
-}
-
 #[derive(Clone, Debug, Serialize)]
 pub struct Point {
     pub path: String,
@@ -166,45 +149,12 @@ pub struct BenchReport {
     pub frt: Option<FrtBench>,
 }
 
-/// Mean over the task's learners of 2^n: each learner makes one agent-step per game step, at
-/// its own fired-rule count.
-fn fired_rules_per_agent_step(task: &Task) -> f64 {
-    task.learners
-        .iter()
-        .map(|l| l.rule_base.fired_count() as f64)
-        .sum::<f64>()
-        / task.learners.len().max(1) as f64
-}
-
-/// The bound that `bandwidth_gbs` and `gflops` put on `task`; with `cache_resident` weights the
-/// memory bound does not bind.
-fn roofline(task: &Task, bandwidth_gbs: f64, gflops: f64, cache_resident: bool) -> Roofline {
-    let fired = fired_rules_per_agent_step(task);
-    let bytes = 16.0 * fired;
-    let flops = 12.0 * fired;
-    let memory_bound = bandwidth_gbs * 1e9 / bytes;
-    let compute_bound = gflops * 1e9 / flops;
-    Roofline {
-        fired_rules_per_agent_step: fired,
-        bytes_per_agent_step: bytes,
-        flops_per_agent_step: flops,
-        memory_bound,
-        compute_bound,
-        cache_resident,
-        bound: if cache_resident {
-            compute_bound
-        } else {
-            memory_bound.min(compute_bound)
-        },
-    }
-}
-
 /// The CPU's roofline for `task`: all threads; weights cache-resident when every thread's
 /// trial fits the last-level cache together.
 fn cpu_roofline(task: &Task, machine: &Machine) -> Roofline {
     let cache_resident =
         trial_weight_bytes(task) * machine.threads as u64 <= machine.last_level_cache_bytes;
-    roofline(
+    Roofline::of(
         task,
         machine.bandwidth_all_threads_gbs,
         machine.gflops_all_threads,
@@ -215,7 +165,7 @@ fn cpu_roofline(task: &Task, machine: &Machine) -> Roofline {
 /// A GPU adapter's roofline for `task`. wgpu does not report an adapter's cache sizes, so the
 /// memory bound always applies.
 fn gpu_roofline(task: &Task, gpu: &GpuMachine) -> Roofline {
-    roofline(task, gpu.bandwidth_gbs, gpu.gflops, false)
+    Roofline::of(task, gpu.bandwidth_gbs, gpu.gflops, false)
 }
 
 /// A task with `trials` trials of `episodes` episodes, from its file.

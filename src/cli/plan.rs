@@ -84,13 +84,14 @@ pub fn main(args: PlanArgs) -> Result<()> {
 fn describe(report: &PlanReport) -> String {
     let profile = report.profile;
     let mut out = format!(
-        "device {} (profile {}: {} compute units × {} resident invocations = {}; {} GB/s)\n",
+        "device {} (profile {}: {} compute units × {} resident invocations = {}; {} GB/s, {} GFLOP/s)\n",
         report.device,
         profile.name,
         profile.compute_units,
         profile.resident_per_unit,
         report.resident_invocations,
-        profile.bandwidth_gb_s
+        profile.bandwidth_gb_s,
+        profile.gflops
     );
     for g in report.groups {
         let _ = writeln!(
@@ -107,8 +108,9 @@ fn describe(report: &PlanReport) -> String {
         );
         let _ = writeln!(
             out,
-            "  {} batch(es) run one after another, {} weight binding(s){}, {} of device buffers per batch; {} steps per dispatch, {} dispatches per drain",
+            "  {} batch(es) in {} submission series, {} weight binding(s) per batch{}, {} of device buffers at once; {} steps per dispatch, {} dispatches per drain, {} records per trial and drain",
             g.batches,
+            g.submissions,
             g.weight_bindings,
             if g.split_weights {
                 " (a division and a switch at every weight access)"
@@ -117,7 +119,15 @@ fn describe(report: &PlanReport) -> String {
             },
             bytesize::ByteSize::b(g.device_bytes).display().iec(),
             g.steps_per_dispatch,
-            g.dispatches_per_drain
+            g.dispatches_per_drain,
+            g.records_per_drain
+        );
+        let _ = writeln!(
+            out,
+            "  cost model: at most {:.1} M agent-steps/s ({} bound × {:.1}% of resident invocations busy)",
+            g.predicted_agent_steps_per_s / 1e6,
+            g.bound,
+            100.0 * g.resident_fraction
         );
     }
     out

@@ -1,6 +1,7 @@
 //! What every engine takes and gives: jobs (one trial of a task each) and their results.
 //! `cpu` is the reference path; `gpu` runs the same algorithm in WGSL.
 
+pub mod cost;
 pub mod cpu;
 pub mod gpu;
 

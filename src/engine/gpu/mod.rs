@@ -33,6 +33,7 @@ use layout::Shape;
 pub use layout::{KernelLayout, Variant};
 use profile::Target;
 
+use super::cost::Roofline;
 use super::{TrialJob, TrialResult};
 use crate::error::{Error, Result};
 
@@ -237,6 +238,12 @@ pub struct GroupPlan {
     pub dispatches_per_drain: u32,
     /// Episode records a trial can leave per drain (one per burst of steps).
     pub records_per_drain: u32,
+    /// The cost model's agent-steps per second: the profile's roofline (`engine::cost`) times
+    /// the fraction of resident invocations busy. A ceiling: the game step, the noise and the
+    /// fuzzification are not in it.
+    pub predicted_agent_steps_per_s: f64,
+    /// What sets the roofline: `memory` (bandwidth) or `compute` (arithmetic rate).
+    pub bound: &'static str,
     /// The kernel compiled for it (`kernel_source` composes it: `facl plan --wgsl`).
     #[serde(skip)]
     pub variant: Variant,
@@ -269,6 +276,14 @@ pub fn describe(
                 .sum();
             let profile = target.profile;
             let footprint = kernel::trial_footprint(&shape, &group_jobs, &drains);
+            let resident_fraction =
+                ((trials * lanes) as f64 / profile.resident_invocations() as f64).min(1.0);
+            let roofline = Roofline::of(
+                group_jobs[0].task,
+                profile.bandwidth_gb_s,
+                profile.gflops,
+                false,
+            );
             Ok(GroupPlan {
                 trials: members.len(),
                 layout: variant.layout.name(),
@@ -277,9 +292,7 @@ pub fn describe(
                 workgroup_size: variant.trials_per_group * lanes,
                 workgroups,
                 sm_busy_fraction: (workgroups as f64 / profile.compute_units as f64).min(1.0),
-                resident_fraction: ((trials * lanes) as f64
-                    / profile.resident_invocations() as f64)
-                    .min(1.0),
+                resident_fraction,
                 batches: plan.batches.len(),
                 submissions: plan.waves.len(),
                 weight_bindings: plan.weight_bindings,
@@ -288,6 +301,8 @@ pub fn describe(
                 steps_per_dispatch: drains.steps_per_dispatch,
                 dispatches_per_drain: drains.dispatches_per_drain,
                 records_per_drain: drains.records_per_drain,
+                predicted_agent_steps_per_s: roofline.bound * resident_fraction,
+                bound: roofline.limit(),
                 variant,
             })
         })

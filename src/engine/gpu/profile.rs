@@ -17,6 +17,8 @@ pub struct DeviceProfile {
     pub resident_per_unit: u32,
     /// Memory bandwidth, GB/s.
     pub bandwidth_gb_s: f64,
+    /// FP32 arithmetic rate, GFLOP/s (a fused multiply-add counts two).
+    pub gflops: f64,
     /// Device memory, GiB (a software adapter's is the host's).
     pub memory_gib: u64,
     /// Where the figures come from.
@@ -43,8 +45,9 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 132,
         resident_per_unit: 2048,
         bandwidth_gb_s: 3350.0,
+        gflops: 66_900.0,
         memory_gib: 80,
-        source: "NVIDIA H100 SXM5: 132 SMs, 2,048 threads per SM (compute capability 9.0), HBM3 3.35 TB/s",
+        source: "NVIDIA H100 SXM5: 132 SMs, 2,048 threads per SM (compute capability 9.0), HBM3 3.35 TB/s, 66.9 TFLOP/s FP32",
     },
     DeviceProfile {
         name: "a100",
@@ -52,8 +55,9 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 108,
         resident_per_unit: 2048,
         bandwidth_gb_s: 2039.0,
+        gflops: 19_500.0,
         memory_gib: 80,
-        source: "NVIDIA A100 80 GB SXM4: 108 SMs, 2,048 threads per SM (compute capability 8.0), HBM2e 2.04 TB/s",
+        source: "NVIDIA A100 80 GB SXM4: 108 SMs, 2,048 threads per SM (compute capability 8.0), HBM2e 2.04 TB/s, 19.5 TFLOP/s FP32",
     },
     DeviceProfile {
         name: "l4",
@@ -61,8 +65,9 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 58,
         resident_per_unit: 1536,
         bandwidth_gb_s: 300.0,
+        gflops: 30_300.0,
         memory_gib: 24,
-        source: "NVIDIA L4: 58 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6 300 GB/s",
+        source: "NVIDIA L4: 58 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6 300 GB/s, 30.3 TFLOP/s FP32",
     },
     DeviceProfile {
         name: "rtx4090",
@@ -70,8 +75,9 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 128,
         resident_per_unit: 1536,
         bandwidth_gb_s: 1008.0,
+        gflops: 82_600.0,
         memory_gib: 24,
-        source: "NVIDIA GeForce RTX 4090: 128 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6X 1.01 TB/s",
+        source: "NVIDIA GeForce RTX 4090: 128 SMs, 1,536 threads per SM (compute capability 8.9), GDDR6X 1.01 TB/s, 82.6 TFLOP/s FP32",
     },
     DeviceProfile {
         name: "apple-m2-max",
@@ -79,8 +85,9 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 38,
         resident_per_unit: 1024,
         bandwidth_gb_s: 400.0,
+        gflops: 13_600.0,
         memory_gib: 32,
-        source: "Apple M2 Max: 38 GPU cores, 400 GB/s; Apple publishes no resident-thread count, 1,024 per core (its threadgroup limit) is an estimate",
+        source: "Apple M2 Max: 38 GPU cores, 400 GB/s, 13.6 TFLOP/s FP32; Apple publishes no resident-thread count, 1,024 per core (its threadgroup limit) is an estimate",
     },
     DeviceProfile {
         name: "rx7900xtx",
@@ -88,17 +95,19 @@ pub const PROFILES: &[DeviceProfile] = &[
         compute_units: 96,
         resident_per_unit: 1024,
         bandwidth_gb_s: 960.0,
+        gflops: 61_400.0,
         memory_gib: 24,
-        source: "AMD Radeon RX 7900 XTX (RDNA 3): 96 CUs, each 2 SIMD32 × 16 wave slots = 1,024 wave32 threads, GDDR6 960 GB/s",
+        source: "AMD Radeon RX 7900 XTX (RDNA 3): 96 CUs, each 2 SIMD32 × 16 wave slots = 1,024 wave32 threads, GDDR6 960 GB/s, 61.4 TFLOP/s FP32 (no dual issue)",
     },
     DeviceProfile {
         name: "lavapipe",
         matches: &["llvmpipe"],
         compute_units: 2,
         resident_per_unit: 8,
-        bandwidth_gb_s: 10.0,
+        bandwidth_gb_s: 1.7,
+        gflops: 49.5,
         memory_gib: 24,
-        source: "Mesa lavapipe on this project's 2-core VM: one 8-wide (256-bit) SIMD op per core; bandwidth as measured by facl bench",
+        source: "Mesa lavapipe on this project's 2-core VM: one 8-wide (256-bit) SIMD op per core; bandwidth (triad) and multiply-add rate as facl bench measured them on the Vulkan adapter (AMD EPYC, 2 threads)",
     },
 ];
 
@@ -110,8 +119,9 @@ pub const UNKNOWN_GPU: DeviceProfile = DeviceProfile {
     compute_units: 46,
     resident_per_unit: 1536,
     bandwidth_gb_s: 448.0,
+    gflops: 20_300.0,
     memory_gib: 8,
-    source: "a mid-range default (NVIDIA RTX 3070: 46 SMs × 1,536 threads, 448 GB/s)",
+    source: "a mid-range default (NVIDIA RTX 3070: 46 SMs × 1,536 threads, 448 GB/s, 20.3 TFLOP/s FP32)",
 };
 
 /// What planning needs of a device: its limits, whether it is a software adapter, and its
