@@ -262,7 +262,7 @@ pub fn train_with(
         Backend::Gpu => on_gpu(&Gpu::open()?),
         Backend::Auto => match Gpu::open() {
             // A software adapter (lavapipe, llvmpipe) runs on the same cores, far slower.
-            Ok(gpu) if gpu.report.device_type == "Cpu" => on_cpu(Some(format!(
+            Ok(gpu) if gpu.is_cpu() => on_cpu(Some(format!(
                 "the only adapter is the software one `{}`; trained on the CPU path (--backend gpu uses it)",
                 gpu.report.name
             ))),

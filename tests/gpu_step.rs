@@ -8,6 +8,10 @@ use facl::facl::{self as learning, Rates};
 use facl::fuzzy::{self, Consequents, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
 use facl::noise;
 
+use common::wgsl_accuracy::{
+    ROUNDED_ULPS, ULP, degree_error, multiply_add_error, strength_error, weighted_mean_error,
+};
+
 fn rule_base() -> RuleBase {
     let grid = |name: &str, mfs, lo, hi| InputGrid {
         name: name.into(),
@@ -22,24 +26,39 @@ fn rule_base() -> RuleBase {
     ])
 }
 
-fn close(a: f32, b: f32, what: &str) {
-    // Relative 1e-5 of the larger magnitude (floor 1e-6): the rule-lanes layouts sum u and V
-    // as a tree, and the GPU may fuse multiply-adds; everything else is the same f32 arithmetic.
-    let scale = a.abs().max(b.abs()).max(0.1);
-    assert!((a - b).abs() <= 1e-5 * scale, "{what}: cpu {a} gpu {b}");
+/// `cpu` and `gpu` differ by at most `bound` (what WGSL allows, `common::wgsl_accuracy`).
+fn within(cpu: f32, gpu: f32, bound: f32, what: &str) {
+    assert!(
+        (cpu - gpu).abs() <= bound,
+        "{what}: cpu {cpu} gpu {gpu}, differ by {:e} > WGSL's bound {bound:e}",
+        (cpu - gpu).abs()
+    );
 }
 
-/// u, V, V(x_{t+1}), δ and the updated weights agree, and exactly the fired rules change, in
-/// every kernel layout (1, 2, 4 and 8 lanes per trial).
+/// u, V, V(x_{t+1}), δ and the updated weights agree within what WGSL allows, and the rules
+/// the CPU fires change, in every kernel layout (1, 2, 4 and 8 lanes per trial): at a generic
+/// state, and at one on MF centres and the heading's ±π ends, where a GPU's division may put
+/// an input on the neighbouring pair of MFs (the rule the CPU fires with degree 0 swapped for
+/// one the GPU fires with degree 0).
 #[test]
 fn one_step_matches_the_cpu() {
     let Some(gpu) = common::gpu() else { return };
-    for layout in KernelLayout::all(rule_base().fired_count()) {
-        one_step_matches_the_cpu_in(&gpu, layout);
+    let pi = std::f32::consts::PI;
+    let generic = ([5.3f32, -12.25, 0.7], [5.1f32, -12.0, 0.95]);
+    let on_centres = ([0.0f32, 80.0 / 6.0 - 40.0, pi], [40.0f32, 0.0, -pi]);
+    for (x, x_next) in [generic, on_centres] {
+        for layout in KernelLayout::all(rule_base().fired_count()) {
+            one_step_matches_the_cpu_in(&gpu, layout, x, x_next);
+        }
     }
 }
 
-fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayout) {
+fn one_step_matches_the_cpu_in(
+    gpu: &facl::engine::gpu::Gpu,
+    layout: KernelLayout,
+    x: [f32; 3],
+    x_next: [f32; 3],
+) {
     let rb = rule_base();
     let n = rb.inputs.len();
     let fired_count = rb.fired_count();
@@ -66,8 +85,6 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
             critic: -5.0 * draw(i + 10_000),
         })
         .collect();
-    let x = [5.3f32, -12.25, 0.7];
-    let x_next = [5.1f32, -12.0, 0.95];
     let (reward, gamma, noise_term) = (-0.17f32, 0.25f32, 1.3f32);
     let rates = Rates {
         alpha: 0.1 * 0.999f32.powi(3),
@@ -99,34 +116,82 @@ fn one_step_matches_the_cpu_in(gpu: &facl::engine::gpu::Gpu, layout: KernelLayou
     let [next] = fuzzy::evaluate(&fired_next, &rules);
     let next_value = next.critic;
     let delta = learning::td_error(reward, gamma, next_value, value);
-    let what = |name: &str| format!("{name} ({layout:?})");
+    let what = |name: &str| format!("{name} ({layout:?}, x {x:?}, x' {x_next:?})");
     let scalars = gpu_out;
-    close(u, f32::from_bits(scalars[0]), &what("u"));
-    close(value, f32::from_bits(scalars[1]), &what("V"));
-    close(next_value, f32::from_bits(scalars[2]), &what("V(x_t+1)"));
-    close(delta, f32::from_bits(scalars[3]), &what("delta"));
 
-    let mut cpu_rules = rules.clone();
-    learning::update(
-        &fired,
-        &[learning::td_steps(&rates, delta, noise_term)],
-        &mut cpu_rules,
+    // The budgets: each input's degree, each rule's strength, then the means and δ.
+    let t_max = rb
+        .inputs
+        .iter()
+        .map(|g| (g.mfs - 1) as f32)
+        .fold(0.0, f32::max);
+    let strength = strength_error(n, degree_error(t_max));
+    let mean_error = |fired: &FiredRules, value: fn(&Consequents) -> f32| {
+        let values: Vec<f32> = fired
+            .index
+            .iter()
+            .map(|&k| value(&rules[k as usize]))
+            .collect();
+        weighted_mean_error(&fired.strength, &values, strength)
+    };
+    let (du, dv) = (
+        mean_error(&fired, |c| c.actor),
+        mean_error(&fired, |c| c.critic),
     );
-    let mut changed = 0;
+    let dv_next = mean_error(&fired_next, |c| c.critic);
+    let ddelta = multiply_add_error(gamma, next_value, reward, 0.0, dv_next, 0.0)
+        + dv
+        + 2.0 * ROUNDED_ULPS * ULP * delta.abs();
+    within(u, f32::from_bits(scalars[0]), du, &what("u"));
+    within(value, f32::from_bits(scalars[1]), dv, &what("V"));
+    within(
+        next_value,
+        f32::from_bits(scalars[2]),
+        dv_next,
+        &what("V(x_t+1)"),
+    );
+    within(delta, f32::from_bits(scalars[3]), ddelta, &what("delta"));
+
+    let steps = learning::td_steps(&rates, delta, noise_term);
+    let mut cpu_rules = rules.clone();
+    learning::update(&fired, &[steps], &mut cpu_rules);
+    // α δ and β δ ε: δ's error scaled, and the products' rounding on both engines.
+    let step_error =
+        |rate_scale: f32, step: f32| rate_scale * ddelta + 4.0 * ROUNDED_ULPS * ULP * step.abs();
+    let d_actor_step = step_error((rates.beta * noise_term).abs(), steps.actor);
+    let d_critic_step = step_error(rates.alpha, steps.critic);
     for r in 0..rb.rules {
         let (gpu_actor, gpu_critic) = (
             f32::from_bits(gpu_weights[2 * r]),
             f32::from_bits(gpu_weights[2 * r + 1]),
         );
-        close(cpu_rules[r].actor, gpu_actor, &what("actor weight"));
-        close(cpu_rules[r].critic, gpu_critic, &what("critic weight"));
-        let gpu_changed = gpu_critic != rules[r].critic;
-        assert_eq!(
-            gpu_changed,
-            fired.index.contains(&(r as u32)),
-            "rule {r} ({layout:?}): only the fired rules change"
+        // A rule the CPU does not fire has strength 0 there, and at most `strength` on the GPU.
+        let phi = fired
+            .index
+            .iter()
+            .position(|&k| k as usize == r)
+            .map_or(0.0, |i| fired.strength[i]);
+        let (w, z) = (rules[r].actor, rules[r].critic);
+        let actor_bound = multiply_add_error(steps.actor, phi, w, d_actor_step, strength, 0.0);
+        let critic_bound = multiply_add_error(steps.critic, phi, z, d_critic_step, strength, 0.0);
+        within(
+            cpu_rules[r].actor,
+            gpu_actor,
+            actor_bound,
+            &what("actor weight"),
         );
-        changed += usize::from(gpu_changed);
+        within(
+            cpu_rules[r].critic,
+            gpu_critic,
+            critic_bound,
+            &what("critic weight"),
+        );
+        // Every rule the CPU fires with a strength above the GPU's possible error moves there.
+        if phi > strength && steps.critic * phi != 0.0 {
+            assert_ne!(
+                gpu_critic, z,
+                "rule {r} ({layout:?}) fires with strength {phi} but its critic did not change"
+            );
+        }
     }
-    assert_eq!(changed, fired_count, "{layout:?}: every fired rule changes");
 }

@@ -78,7 +78,7 @@ pub fn main(args: AdaptersArgs) -> Result<()> {
         }
     }
     if let Some(a) = adapters.iter().find(|a| a.selected) {
-        let auto = if a.device_type == "Cpu" {
+        let auto = if a.is_software() {
             "the CPU path (the adapter is a software one)"
         } else {
             "this adapter"

@@ -278,7 +278,7 @@ fn device_batches(
         return None;
     }
     let gpu = gpu::Gpu::open().ok()?;
-    if backend == Backend::Auto && gpu.report.device_type == "Cpu" {
+    if backend == Backend::Auto && gpu.is_cpu() {
         return None;
     }
     let first = plan.chunks.first()?;

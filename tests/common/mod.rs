@@ -1,6 +1,8 @@
 //! Shared helpers of the GPU tests.
 #![allow(dead_code)] // each test binary uses a different part of these helpers
 
+pub mod wgsl_accuracy;
+
 use std::path::Path;
 
 use facl::config::Task;

@@ -54,6 +54,13 @@ pub struct AdapterReport {
     pub selected: bool,
 }
 
+impl AdapterReport {
+    /// A CPU-type (software) adapter: lavapipe, llvmpipe, WARP.
+    pub fn is_software(&self) -> bool {
+        self.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
+    }
+}
+
 fn instance() -> wgpu::Instance {
     let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle();
     descriptor.backends = wgpu::Backends::all();
@@ -278,7 +285,7 @@ impl Gpu {
     }
 
     pub fn is_cpu(&self) -> bool {
-        self.report.device_type == format!("{:?}", wgpu::DeviceType::Cpu)
+        self.report.is_software()
     }
 
     /// A bind group for group 0 of `pipeline`: `buffers` at bindings 0, 1, … in order.
