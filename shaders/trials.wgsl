@@ -16,20 +16,8 @@
 // The outcome codes OUTCOME_*, `is_terminal(outcome)` and the trial statuses STATUS_* come from
 // the header.
 
-struct Control {
-    steps: u32,
-    batch_trials: u32,
-    record_capacity: u32,
-    words_per_binding: u32,
-    trajectory_stride: u32,
-    records_base: u32,
-    // Nonzero when a checkpoint is due: a trial stops at the end of its episode and one between
-    // episodes does not start the next (kernel.rs `Control`).
-    pausing: u32,
-    // Iterations of the loop that checks, at the end of a dispatch, that the adapter ran every
-    // loop to its end (2).
-    loop_check: u32,
-}
+// `Control` (the uniform of one dispatch) and the word offsets of the headers come from the
+// generated header too (`src/engine/gpu/buffers.rs`).
 
 @group(0) @binding(0) var<uniform> control: Control;
 @group(0) @binding(1) var<storage, read> params: array<u32>;
@@ -92,7 +80,7 @@ fn learner_rule_base(l: u32) -> RuleBase {
 
 fn learner_hyper(l: u32) -> Hyper {
     let at = P_LEARNERS + l * P_LEARNER_STRIDE;
-    return Hyper(trial_f32(at), trial_f32(at + 1u), trial_f32(at + 2u), trial_f32(at + 3u), trial_f32(at + 4u), trial_f32(at + 5u), trial_f32(at + 6u));
+    return Hyper(trial_f32(at + P_ALPHA0), trial_f32(at + P_BETA0), trial_f32(at + P_GAMMA), trial_f32(at + P_SIGMA0), trial_f32(at + P_ALPHA_DECAY), trial_f32(at + P_BETA_DECAY), trial_f32(at + P_SIGMA_DECAY));
 }
 
 // What learner `l` observes: its body and its input features. Read from the structure once per

@@ -1,14 +1,9 @@
 // Pursuit–evasion (§4.1), the twin of `src/games/pursuit.rs`: body 0 is the evader, bodies
-// 1.. are pure-pursuit pursuers. Parameters come from `game_param(i)` in the order of
-// `Pursuit::gpu_params`; `jitter` and `game_param` are the kernel's.
+// 1.. are pure-pursuit pursuers. Parameters are read with `game_param` at the offsets that
+// `Pursuit::gpu_params` names (`PURSUIT_*`, in the generated header); `jitter` and
+// `game_param` are the kernel's.
 
 const EVADER: u32 = 0u;
-const PURSUIT_CAPTURE_RADIUS: u32 = 0u;
-const PURSUIT_ESCAPE_RADIUS: u32 = 1u;
-const PURSUIT_PENALTY: u32 = 2u;
-const PURSUIT_EVADER_START: u32 = 3u;
-const PURSUIT_START_JITTER: u32 = 6u;
-const PURSUIT_PURSUER_STARTS: u32 = 7u;
 
 fn start(stream: TrialStream, episode: u32, bodies: ptr<function, array<Body, BODIES>>) {
     let spread = game_param(PURSUIT_START_JITTER);

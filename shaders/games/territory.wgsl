@@ -1,22 +1,13 @@
 // Guarding a territory (§4.2), the twin of `src/games/territory.rs`: body 0 is the invader,
-// bodies 1.. are guards, all learners (learner index = body index). Parameters come from
-// `game_param(i)` in the order of `Territory::gpu_params`; `jitter` and `game_param` are the
-// kernel's.
+// bodies 1.. are guards, all learners (learner index = body index). Parameters are read with
+// `game_param` at the offsets that `Territory::gpu_params` names (`TERRITORY_*`, in the
+// generated header); `jitter` and `game_param` are the kernel's.
 
 const INVADER: u32 = 0u;
-const TERRITORY_CENTRE: u32 = 0u;
-const TERRITORY_RADIUS: u32 = 2u;
-const TERRITORY_CAPTURE_RADIUS: u32 = 3u;
-const TERRITORY_INVADER_START: u32 = 4u;
-const TERRITORY_START_JITTER: u32 = 6u;
-const TERRITORY_INVADER_TERRITORY_WEIGHT: u32 = 7u;
-const TERRITORY_GUARD_INVADER_WEIGHT: u32 = 8u;
-const TERRITORY_GUARD_TERRITORY_WEIGHT: u32 = 9u;
-const TERRITORY_GUARD_STARTS: u32 = 10u;
 
-// Guard g's weight J_g, stored after the guard starts.
+// Guard g's weight J_g.
 fn invader_guard_weight(guard: u32) -> f32 {
-    return game_param(TERRITORY_GUARD_STARTS + 2u * (BODIES - 1u) + guard - 1u);
+    return game_param(TERRITORY_INVADER_GUARD_WEIGHTS + guard - 1u);
 }
 
 fn to_territory(body: Body) -> f32 {

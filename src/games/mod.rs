@@ -225,6 +225,47 @@ pub struct Zone {
     pub radius: f64,
 }
 
+/// A game's numeric parameters for its shader: named blocks of f32, in order. The kernel's
+/// generated header names each block's first word `PREFIX_NAME` (what `game_param` adds to),
+/// so a game's WGSL reads `game_param(PURSUIT_CAPTURE_RADIUS)` and keeps no offsets by hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GpuParams {
+    prefix: &'static str,
+    /// Each block's name and first word.
+    blocks: Vec<(&'static str, usize)>,
+    values: Vec<f32>,
+}
+
+impl GpuParams {
+    /// No blocks yet; their constants will be named `prefix_…`.
+    pub fn new(prefix: &'static str) -> Self {
+        Self {
+            prefix,
+            blocks: Vec::new(),
+            values: Vec::new(),
+        }
+    }
+
+    /// Appends the block `name` of `values`.
+    pub fn with(mut self, name: &'static str, values: impl IntoIterator<Item = f32>) -> Self {
+        self.blocks.push((name, self.values.len()));
+        self.values.extend(values);
+        self
+    }
+
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+
+    /// The WGSL constants of the blocks' first words.
+    pub fn wgsl_offsets(&self) -> String {
+        self.blocks
+            .iter()
+            .map(|(name, at)| format!("const {}_{name}: u32 = {at}u;\n", self.prefix))
+            .collect()
+    }
+}
+
 /// The science of one game. Bodies are indexed in `bodies()` order everywhere.
 pub trait Game: Send + Sync {
     fn bodies(&self) -> &[BodySpec];
@@ -276,9 +317,9 @@ pub trait Game: Send + Sync {
     /// kernel after `shaders/games/common.wgsl`.
     fn wgsl(&self) -> &'static str;
 
-    /// The numeric parameters the shader reads with `game_param(i)`, in the order it expects.
-    /// Body speeds, drives and landmarks are the engine's business and not repeated here.
-    fn gpu_params(&self) -> Vec<f32>;
+    /// The numeric parameters the shader reads with `game_param(i)`, as named blocks. Body
+    /// speeds, drives and landmarks are the engine's business and not repeated here.
+    fn gpu_params(&self) -> GpuParams;
 }
 
 /// Wraps an angle to [−π, π].

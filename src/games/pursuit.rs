@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Body, BodySpec, DefaultCurve, Game, Outcome, Role, distance, jittered_start, start_facing,
+    Body, BodySpec, DefaultCurve, Game, GpuParams, Outcome, Role, distance, jittered_start,
+    start_facing,
 };
 use crate::config::check;
 use crate::error::KeyError;
@@ -164,13 +165,14 @@ impl Game for Pursuit {
         include_str!("../../shaders/games/pursuit.wgsl")
     }
 
-    /// `PURSUIT_*` offsets of `shaders/games/pursuit.wgsl`.
-    fn gpu_params(&self) -> Vec<f32> {
+    fn gpu_params(&self) -> GpuParams {
         let p = &self.params;
-        let mut out = vec![p.capture_radius, p.escape_radius, p.penalty];
-        out.extend(p.evader_start);
-        out.push(p.start_jitter);
-        out.extend(p.pursuer_starts.iter().flatten());
-        out
+        GpuParams::new("PURSUIT")
+            .with("CAPTURE_RADIUS", [p.capture_radius])
+            .with("ESCAPE_RADIUS", [p.escape_radius])
+            .with("PENALTY", [p.penalty])
+            .with("EVADER_START", p.evader_start)
+            .with("START_JITTER", [p.start_jitter])
+            .with("PURSUER_STARTS", p.pursuer_starts.iter().flatten().copied())
     }
 }

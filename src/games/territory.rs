@@ -5,8 +5,8 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Body, BodySpec, DefaultCurve, Game, Landmark, Outcome, Role, Zone, distance, jittered_start,
-    line_of_sight, start_facing,
+    Body, BodySpec, DefaultCurve, Game, GpuParams, Landmark, Outcome, Role, Zone, distance,
+    jittered_start, line_of_sight, start_facing,
 };
 use crate::config::check;
 use crate::error::KeyError;
@@ -233,21 +233,23 @@ impl Game for Territory {
         include_str!("../../shaders/games/territory.wgsl")
     }
 
-    /// `TERRITORY_*` offsets of `shaders/games/territory.wgsl`: guard starts, then one `J` per guard.
-    fn gpu_params(&self) -> Vec<f32> {
+    fn gpu_params(&self) -> GpuParams {
         let p = &self.params;
-        let mut out = p.territory_centre.to_vec();
-        out.extend([p.territory_radius, p.capture_radius]);
-        out.extend(p.invader_start);
-        out.extend([
-            p.start_jitter,
-            p.invader_territory_weight,
-            p.guard_invader_weight,
-            p.guard_territory_weight,
-        ]);
-        out.extend(p.guard_starts.iter().flatten());
-        out.extend(&p.invader_guard_weights);
-        out
+        GpuParams::new("TERRITORY")
+            .with("CENTRE", p.territory_centre)
+            .with("RADIUS", [p.territory_radius])
+            .with("CAPTURE_RADIUS", [p.capture_radius])
+            .with("INVADER_START", p.invader_start)
+            .with("START_JITTER", [p.start_jitter])
+            .with("INVADER_TERRITORY_WEIGHT", [p.invader_territory_weight])
+            .with("GUARD_INVADER_WEIGHT", [p.guard_invader_weight])
+            .with("GUARD_TERRITORY_WEIGHT", [p.guard_territory_weight])
+            .with("GUARD_STARTS", p.guard_starts.iter().flatten().copied())
+            // One `J` (eq. 39) per guard.
+            .with(
+                "INVADER_GUARD_WEIGHTS",
+                p.invader_guard_weights.iter().copied(),
+            )
     }
 }
 

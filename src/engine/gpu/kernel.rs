@@ -8,13 +8,11 @@
 
 use std::sync::mpsc;
 
-use bytemuck::{Pod, Zeroable};
-
 use super::GpuOptions;
+use super::buffers::{Control, RecordHeader, StateHeader};
 use super::device::{Gpu, buffer};
 use super::layout::{
-    KernelLayout, S_DIVERGED_EPISODE, S_DIVERGED_LEARNER, S_DIVERGED_STEP, S_EPISODE, S_LOOPS_CUT,
-    S_STATUS, S_STEP, STATUS_DIVERGED, STATUS_RUNNING, STEPS_PER_BURST, Shape, Variant,
+    KernelLayout, STATUS_DIVERGED, STATUS_RUNNING, STEPS_PER_BURST, Shape, Variant,
 };
 use super::plan::{self, Plan, TrialFootprint, WEIGHT_BINDINGS};
 use super::profile::Target;
@@ -25,22 +23,6 @@ use crate::games::{Body, Outcome};
 
 /// Workgroup size the engine aims for when it packs several small trials into one workgroup.
 const TARGET_WORKGROUP: usize = 64;
-
-/// `Control` of `shaders/trials.wgsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct Control {
-    steps: u32,
-    batch_trials: u32,
-    record_capacity: u32,
-    words_per_binding: u32,
-    trajectory_stride: u32,
-    records_base: u32,
-    /// Nonzero when a checkpoint is due: trials stop at the end of their episode.
-    pausing: u32,
-    /// Trip count of the kernel's check that every loop ran to its end (`S_LOOPS_CUT`).
-    loop_check: u32,
-}
 
 /// Iterations of the kernel's end-of-dispatch loop check.
 const LOOP_CHECK: u32 = 2;
@@ -141,13 +123,14 @@ impl Kernel {
     fn episode_record(&self, words: &[u32]) -> EpisodeRecord {
         let shape = &self.shape;
         let floats: &[f32] = bytemuck::cast_slice(words);
-        let returns_at = 3;
+        let header = RecordHeader::read(words);
+        let returns_at = RecordHeader::WORDS;
         let distances_at = returns_at + shape.learners;
         let bodies_at = shape.record_stride() - 3 * shape.bodies;
         EpisodeRecord {
-            episode: words[0],
-            steps: words[1],
-            outcome: Outcome::from_code(words[2]),
+            episode: header.episode,
+            steps: header.steps,
+            outcome: Outcome::from_code(header.outcome),
             returns: floats[returns_at..distances_at].into(),
             distances: floats[distances_at..bodies_at].into(),
             final_bodies: bodies(&floats[bodies_at..]).collect(),
@@ -255,7 +238,11 @@ impl<'a> Batch<'a> {
             .chunks_exact_mut(shape.state_stride())
             .zip(jobs)
         {
-            state[S_EPISODE] = job.episodes.start;
+            let header = StateHeader {
+                episode: job.episodes.start,
+                ..StateHeader::default()
+            };
+            state[..StateHeader::WORDS].copy_from_slice(header.words());
         }
         gpu.queue
             .write_buffer(&states, 0, bytemuck::cast_slice(&start_states));
@@ -402,23 +389,23 @@ impl<'a> Batch<'a> {
                 result.episodes.push(record);
             }
             finished += count as u64;
-            let state = &state_words[t * shape.state_stride()..(t + 1) * shape.state_stride()];
-            if state[S_LOOPS_CUT] != 0 {
+            let state = StateHeader::read(&state_words[t * shape.state_stride()..]);
+            if state.loops_cut != 0 {
                 return Err(Error::Run(format!(
                     "the adapter `{}` ended the kernel's loops early ({} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",
                     gpu.report.name, self.drains.steps_per_dispatch
                 )));
             }
-            match state[S_STATUS] {
+            match state.status {
                 // A paused trial waits between episodes.
-                STATUS_RUNNING => self.running |= pausing == 0 || state[S_STEP] != 0,
+                STATUS_RUNNING => self.running |= pausing == 0 || state.step != 0,
                 STATUS_DIVERGED => {
                     result.diverged = Some(Divergence {
-                        learner: job.task.learners[state[S_DIVERGED_LEARNER] as usize]
+                        learner: job.task.learners[state.diverged_learner as usize]
                             .name
                             .clone(),
-                        episode: state[S_DIVERGED_EPISODE],
-                        step: state[S_DIVERGED_STEP],
+                        episode: state.diverged_episode,
+                        step: state.diverged_step,
                     })
                 }
                 _ => {}

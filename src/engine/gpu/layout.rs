@@ -13,6 +13,8 @@ use crate::fuzzy::MAX_INPUTS;
 use crate::games::{Drive, Feature, Outcome, Target};
 use crate::noise;
 
+use super::buffers::{self, LearnerParams, RecordHeader, StateHeader, TrialHeader};
+
 /// The shader files in composition order; the game's own shader follows them.
 const SHADERS: [&str; 5] = [
     include_str!("../../../shaders/math.wgsl"),
@@ -38,27 +40,6 @@ pub const STEPS_PER_BURST: u32 = 32;
 const LEARNER_LAYOUT_STRIDE: usize = 3 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
 /// Words per input of the structural layout: MF count, stride, feature, target kind, target.
 const INPUT_LAYOUT_STRIDE: usize = 5;
-/// Words of a trial's parameter block before the per-body values.
-const TRIAL_HEADER_WORDS: usize = 9;
-/// Words per learner of a trial's parameters: seven hyperparameters, then (lo, hi) per input.
-const LEARNER_PARAM_STRIDE: usize = 7 + 2 * MAX_INPUTS;
-/// Words of a trial's state before its bodies: episode, step, status, divergence (3), loops cut.
-const STATE_HEADER_WORDS: usize = 7;
-
-/// Words of a trial's state header, written by the kernel at the end of each dispatch (and by the
-/// host before the first, `S_EPISODE` giving the trial's first episode).
-pub const S_EPISODE: usize = 0;
-pub const S_STEP: usize = 1;
-pub const S_STATUS: usize = 2;
-pub const S_DIVERGED_LEARNER: usize = 3;
-pub const S_DIVERGED_EPISODE: usize = 4;
-pub const S_DIVERGED_STEP: usize = 5;
-/// Nonzero when the adapter ended the trial's loops early in the last dispatch (llvmpipe's loop
-/// limiter, `trials.wgsl`): its results would be wrong.
-pub const S_LOOPS_CUT: usize = 6;
-/// Words of an episode record before its returns: episode, steps, outcome.
-const RECORD_HEADER_WORDS: usize = 3;
-
 /// Defines the codes as Rust constants and lists them, by name, for the header.
 macro_rules! kernel_codes {
     ($($name:ident = $value:literal),+ $(,)?) => {
@@ -153,7 +134,9 @@ pub struct Variant {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Shape {
     game_wgsl: &'static str,
+    /// Words of the game's parameters, and the WGSL constants naming their blocks.
     game_params: usize,
+    game_param_offsets: String,
     distances: usize,
     landmarks: usize,
     /// The structural words (the header's `STRUCTURE`): drives per body, then per learner its
@@ -202,7 +185,8 @@ impl Shape {
             .unwrap_or(1);
         Self {
             game_wgsl: game.wgsl(),
-            game_params: game.gpu_params().len(),
+            game_params: game.gpu_params().values().len(),
+            game_param_offsets: game.gpu_params().wgsl_offsets(),
             distances: game.distance_names().len(),
             landmarks: game.landmarks().len(),
             structure,
@@ -228,7 +212,7 @@ impl Shape {
     }
 
     fn p_bodies(&self) -> usize {
-        TRIAL_HEADER_WORDS
+        TrialHeader::WORDS
     }
 
     fn p_landmarks(&self) -> usize {
@@ -240,7 +224,7 @@ impl Shape {
     }
 
     fn p_game(&self) -> usize {
-        self.p_learners() + self.learners * LEARNER_PARAM_STRIDE
+        self.p_learners() + self.learners * LearnerParams::WORDS
     }
 
     pub fn trial_param_stride(&self) -> usize {
@@ -260,11 +244,11 @@ impl Shape {
     }
 
     pub fn state_stride(&self) -> usize {
-        STATE_HEADER_WORDS + 3 * self.bodies + self.learners
+        StateHeader::WORDS + 3 * self.bodies + self.learners
     }
 
     fn r_distances(&self) -> usize {
-        RECORD_HEADER_WORDS + self.learners
+        RecordHeader::WORDS + self.learners
     }
 
     fn r_bodies(&self) -> usize {
@@ -312,36 +296,17 @@ impl Shape {
             ("I_TARGET_KIND", 3),
             ("I_TARGET", 4),
             ("TRIAL_PARAM_STRIDE", self.trial_param_stride()),
-            ("P_TRIAL", 0),
-            ("P_SEED", 1),
-            ("P_MAX_STEPS", 3),
-            ("P_EPISODES", 4),
-            ("P_DT", 5),
-            ("P_RECORD_LIST", 6),
-            ("P_RECORD_COUNT", 7),
-            ("P_TRAJECTORY_SLOT", 8),
             ("P_BODIES", self.p_bodies()),
             ("P_LANDMARKS", self.p_landmarks()),
             ("P_LEARNERS", self.p_learners()),
-            ("P_LEARNER_STRIDE", LEARNER_PARAM_STRIDE),
-            ("P_RANGES", 7),
+            ("P_LEARNER_STRIDE", LearnerParams::WORDS),
             ("P_GAME", self.p_game()),
             ("TRIAL_WEIGHT_WORDS", self.trial_weight_words() as usize),
             ("STATE_STRIDE", self.state_stride()),
-            ("S_EPISODE", S_EPISODE),
-            ("S_STEP", S_STEP),
-            ("S_STATUS", S_STATUS),
-            ("S_DIVERGED_LEARNER", S_DIVERGED_LEARNER),
-            ("S_DIVERGED_EPISODE", S_DIVERGED_EPISODE),
-            ("S_DIVERGED_STEP", S_DIVERGED_STEP),
-            ("S_LOOPS_CUT", S_LOOPS_CUT),
-            ("S_BODIES", STATE_HEADER_WORDS),
-            ("S_RETURNS", STATE_HEADER_WORDS + 3 * self.bodies),
+            ("S_BODIES", StateHeader::WORDS),
+            ("S_RETURNS", StateHeader::WORDS + 3 * self.bodies),
             ("RECORD_STRIDE", self.record_stride()),
-            ("R_EPISODE", 0),
-            ("R_STEPS", 1),
-            ("R_OUTCOME", 2),
-            ("R_RETURNS", RECORD_HEADER_WORDS),
+            ("R_RETURNS", RecordHeader::WORDS),
             ("R_DISTANCES", self.r_distances()),
             ("R_BODIES", self.r_bodies()),
         ];
@@ -350,6 +315,8 @@ impl Shape {
         for (name, value) in consts {
             writeln!(header, "const {name}: u32 = {value}u;").expect("writing to a String");
         }
+        header.push_str(&buffers::wgsl());
+        header.push_str(&self.game_param_offsets);
         header.push_str(&codes_wgsl());
         // The structure is a constant, not a buffer: the shader compiler then folds every
         // branch on a drive or a feature kind and every loop bound and stride. A software
@@ -401,17 +368,18 @@ impl Shape {
             let key = noise::seed_key(run.seed);
             let list_start = (blocks_end + lists.len()) as u32;
             lists.extend_from_slice(job.record);
-            let mut block = vec![
-                job.trial,
-                key[0],
-                key[1],
-                run.max_steps,
-                job.episodes.end,
-                run.dt.to_bits(),
-                list_start,
-                job.record.len() as u32,
-                slot,
-            ];
+            let mut block = TrialHeader {
+                trial: job.trial,
+                seed: key,
+                max_steps: run.max_steps,
+                episodes: job.episodes.end,
+                dt: run.dt,
+                record_list: list_start,
+                record_count: job.record.len() as u32,
+                trajectory_slot: slot,
+            }
+            .words()
+            .to_vec();
             for (spec, drive) in game.bodies().iter().zip(&task.drives) {
                 let limit = match *drive {
                     // f32::MAX rather than infinity: a clamp to it is the same for finite actions.
@@ -426,26 +394,22 @@ impl Shape {
             }
             for learner in &task.learners {
                 let h = &learner.hyper;
-                let hyper = [
-                    h.alpha0,
-                    h.beta0,
-                    h.gamma,
-                    h.sigma0,
-                    h.alpha_decay,
-                    h.beta_decay,
-                    h.sigma_decay,
-                ];
-                block.extend(hyper.map(f32::to_bits));
-                for i in 0..MAX_INPUTS {
-                    let range = learner
-                        .rule_base
-                        .inputs
-                        .get(i)
-                        .map_or([0.0, 1.0], |g| [g.lo, g.hi]);
-                    block.extend(range.map(f32::to_bits));
-                }
+                let grids = &learner.rule_base.inputs;
+                let params = LearnerParams {
+                    alpha0: h.alpha0,
+                    beta0: h.beta0,
+                    gamma: h.gamma,
+                    sigma0: h.sigma0,
+                    alpha_decay: h.alpha_decay,
+                    beta_decay: h.beta_decay,
+                    sigma_decay: h.sigma_decay,
+                    ranges: std::array::from_fn(|i| {
+                        grids.get(i).map_or([0.0, 1.0], |g| [g.lo, g.hi])
+                    }),
+                };
+                block.extend_from_slice(params.words());
             }
-            block.extend(game.gpu_params().into_iter().map(f32::to_bits));
+            block.extend(game.gpu_params().values().iter().map(|v| v.to_bits()));
             debug_assert_eq!(block.len(), stride);
             words.extend(block);
         }

@@ -19,6 +19,7 @@
 //! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
 //! divergence stops a trial at the same learner, episode and step.
 
+mod buffers;
 pub mod device;
 mod kernel;
 pub mod layout;
