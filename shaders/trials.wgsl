@@ -1,7 +1,7 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader, one kernel layout of
-// layouts/*.wgsl (`act`, `next_value`, `learn`, `end_step`, `leaves_early`: how a trial's
+// layouts/*.wgsl (`act`, `next_value`, `learn`, `await_weight_updates`, `leaves_early`: how a trial's
 // fired rules are spread over invocations, and whether its lanes may leave the step loops)
 // and one of weights/*.wgsl (`consequents_load`, `consequents_store` and the weight bindings
 // from binding 5 on).
@@ -139,6 +139,115 @@ fn write_trajectory_point(step: u32, bodies: ptr<function, array<Body, BODIES>>)
     }
 }
 
+// The per-trial constants a dispatch reads once (cpu.rs `load`), so that the step loop runs
+// from registers.
+fn body_speeds() -> array<f32, BODIES> {
+    var speeds: array<f32, BODIES>;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        speeds[b] = trial_f32(P_BODIES + 2u * b);
+    }
+    return speeds;
+}
+
+fn body_drives() -> array<Drive, BODIES> {
+    var drives: array<Drive, BODIES>;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        drives[b] = Drive(STRUCTURE[LAYOUT_DRIVES + 2u * b], STRUCTURE[LAYOUT_DRIVES + 2u * b + 1u], trial_f32(P_BODIES + 2u * b + 1u));
+    }
+    return drives;
+}
+
+fn trial_landmarks() -> array<vec2<f32>, LANDMARK_SLOTS> {
+    var landmarks: array<vec2<f32>, LANDMARK_SLOTS>;
+    for (var k = 0u; k < LANDMARK_SLOTS; k += 1u) {
+        landmarks[k] = vec2<f32>(trial_f32(P_LANDMARKS + 2u * k), trial_f32(P_LANDMARKS + 2u * k + 1u));
+    }
+    return landmarks;
+}
+
+// Where the last dispatch left the trial (cpu.rs `load` of a trial mid-run).
+fn load_bodies(state: u32) -> array<Body, BODIES> {
+    var bodies: array<Body, BODIES>;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        let at = state + S_BODIES + 3u * b;
+        bodies[b] = Body(bitcast<f32>(states[at]), bitcast<f32>(states[at + 1u]), bitcast<f32>(states[at + 2u]));
+    }
+    return bodies;
+}
+
+fn load_returns(state: u32) -> array<f32, LEARNERS> {
+    var returns: array<f32, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        returns[l] = bitcast<f32>(states[state + S_RETURNS + l]);
+    }
+    return returns;
+}
+
+// cpu.rs `start_episode`: the episode's start, its decayed rates, its returns cleared.
+fn start_episode(stream: TrialStream, episode: u32, hypers: ptr<function, array<Hyper, LEARNERS>>, bodies: ptr<function, array<Body, BODIES>>, rates: ptr<function, array<Rates, LEARNERS>>, returns: ptr<function, array<f32, LEARNERS>>) {
+    start(stream, episode, bodies);
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        (*rates)[l] = episode_rates((*hypers)[l], episode);
+        (*returns)[l] = 0.0;
+    }
+}
+
+// cpu.rs `record_episode`: the ended episode's record in slot `slot` of trial `t`.
+fn record_episode(t: u32, slot: u32, episode: u32, steps: u32, outcome: u32, returns: ptr<function, array<f32, LEARNERS>>, bodies: ptr<function, array<Body, BODIES>>) {
+    let at = control.records_base + (t * control.record_capacity + slot) * RECORD_STRIDE;
+    records[at + R_EPISODE] = episode;
+    records[at + R_STEPS] = steps;
+    records[at + R_OUTCOME] = outcome;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        records[at + R_RETURNS + l] = bitcast<u32>((*returns)[l]);
+    }
+    var ends: array<f32, DISTANCES>;
+    distances(bodies, &ends);
+    for (var k = 0u; k < DISTANCES; k += 1u) {
+        records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
+    }
+    for (var b = 0u; b < BODIES; b += 1u) {
+        records[at + R_BODIES + 3u * b] = bitcast<u32>((*bodies)[b].x);
+        records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>((*bodies)[b].y);
+        records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>((*bodies)[b].heading);
+    }
+}
+
+// Whether this invocation's loops all ran to their end. llvmpipe ends every loop of an
+// invocation, silently, once its loops have run 65,535 iterations in all since it began
+// (gallivm's loop limiter, counted for the whole SIMD vector): the trial's later steps would
+// then be wrong. A loop whose trip count the compiler cannot know, run last, comes up short
+// exactly when that happened. The host keeps each dispatch's steps under the limit (kernel.rs
+// `drains`) and fails if it was hit. (The check must stay a loop that runs: LLVM may compute a
+// plain counting loop's result without running it, so its trip count comes from the uniform.)
+fn loops_ran_in_full() -> bool {
+    var loop_check = 0u;
+    for (var i = 0u; i < control.loop_check; i += 1u) {
+        loop_check += 1u;
+    }
+    return loop_check == control.loop_check;
+}
+
+// cpu.rs `finish` and what the next dispatch loads: the trial's position, status and returns,
+// its record count and pause flag.
+fn store_trial(t: u32, episode: u32, step: u32, status: u32, bodies: ptr<function, array<Body, BODIES>>, returns: ptr<function, array<f32, LEARNERS>>, record_count: u32, paused: bool) {
+    let state = t * STATE_STRIDE;
+    states[state + S_EPISODE] = episode;
+    states[state + S_STEP] = step;
+    states[state + S_STATUS] = status;
+    for (var b = 0u; b < BODIES; b += 1u) {
+        let at = state + S_BODIES + 3u * b;
+        states[at] = bitcast<u32>((*bodies)[b].x);
+        states[at + 1u] = bitcast<u32>((*bodies)[b].y);
+        states[at + 2u] = bitcast<u32>((*bodies)[b].heading);
+    }
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        states[state + S_RETURNS + l] = bitcast<u32>((*returns)[l]);
+    }
+    records[t] = record_count;
+    records[control.batch_trials + t] = select(0u, 1u, paused);
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(
     @builtin(local_invocation_index) lane: u32,
@@ -157,16 +266,9 @@ fn main(
     let max_steps = trial_u32(P_MAX_STEPS);
     let episodes = trial_u32(P_EPISODES);
     let dt = trial_f32(P_DT);
-    var speeds: array<f32, BODIES>;
-    var drives: array<Drive, BODIES>;
-    for (var b = 0u; b < BODIES; b += 1u) {
-        speeds[b] = trial_f32(P_BODIES + 2u * b);
-        drives[b] = Drive(STRUCTURE[LAYOUT_DRIVES + 2u * b], STRUCTURE[LAYOUT_DRIVES + 2u * b + 1u], trial_f32(P_BODIES + 2u * b + 1u));
-    }
-    var landmarks: array<vec2<f32>, LANDMARK_SLOTS>;
-    for (var k = 0u; k < LANDMARK_SLOTS; k += 1u) {
-        landmarks[k] = vec2<f32>(trial_f32(P_LANDMARKS + 2u * k), trial_f32(P_LANDMARKS + 2u * k + 1u));
-    }
+    var speeds = body_speeds();
+    var drives = body_drives();
+    var landmarks = trial_landmarks();
     var rule_bases: array<RuleBase, LEARNERS>;
     var hypers: array<Hyper, LEARNERS>;
     var observers: array<Observer, LEARNERS>;
@@ -180,15 +282,10 @@ fn main(
     var episode = states[state + S_EPISODE];
     var step = states[state + S_STEP];
     var status = states[state + S_STATUS];
-    var bodies: array<Body, BODIES>;
-    for (var b = 0u; b < BODIES; b += 1u) {
-        let at = state + S_BODIES + 3u * b;
-        bodies[b] = Body(bitcast<f32>(states[at]), bitcast<f32>(states[at + 1u]), bitcast<f32>(states[at + 2u]));
-    }
-    var returns: array<f32, LEARNERS>;
+    var bodies = load_bodies(state);
+    var returns = load_returns(state);
     var rates: array<Rates, LEARNERS>;
     for (var l = 0u; l < LEARNERS; l += 1u) {
-        returns[l] = bitcast<f32>(states[state + S_RETURNS + l]);
         rates[l] = episode_rates(hypers[l], episode);
     }
     // The head of `records`: each trial's record count, then its pause flag (set when a
@@ -222,12 +319,8 @@ fn main(
             break;
         }
         if live && step == 0u {
-            start(stream, episode, &bodies);
+            start_episode(stream, episode, &hypers, &bodies, &rates, &returns);
             recorded = is_recorded(episode);
-            for (var l = 0u; l < LEARNERS; l += 1u) {
-                rates[l] = episode_rates(hypers[l], episode);
-                returns[l] = 0.0;
-            }
             if TRAJECTORIES && recorded && corner == 0u {
                 write_trajectory_point(0u, &bodies);
             }
@@ -283,7 +376,7 @@ fn main(
                     }
                 }
             }
-            end_step();
+            await_weight_updates();
 
             if stepping && diverged {
                 status = STATUS_DIVERGED;
@@ -306,23 +399,7 @@ fn main(
         if live && ended {
             ended = false;
             if corner == 0u {
-                let at = control.records_base + (t * control.record_capacity + record_count) * RECORD_STRIDE;
-                records[at + R_EPISODE] = episode;
-                records[at + R_STEPS] = step;
-                records[at + R_OUTCOME] = end_outcome;
-                for (var l = 0u; l < LEARNERS; l += 1u) {
-                    records[at + R_RETURNS + l] = bitcast<u32>(returns[l]);
-                }
-                var ends: array<f32, DISTANCES>;
-                distances(&bodies, &ends);
-                for (var k = 0u; k < DISTANCES; k += 1u) {
-                    records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
-                }
-                for (var b = 0u; b < BODIES; b += 1u) {
-                    records[at + R_BODIES + 3u * b] = bitcast<u32>(bodies[b].x);
-                    records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>(bodies[b].y);
-                    records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>(bodies[b].heading);
-                }
+                record_episode(t, record_count, episode, step, end_outcome, &returns, &bodies);
             }
             record_count += 1u;
             episode += 1u;
@@ -337,21 +414,10 @@ fn main(
         }
     }
 
-    // llvmpipe ends every loop of an invocation, silently, once its loops have run 65,535
-    // iterations in all since it began (gallivm's loop limiter, counted for the whole SIMD
-    // vector): the trial's later steps would then be wrong. A loop whose trip count the compiler
-    // cannot know, run last, comes up short exactly when that happened. The host keeps each
-    // dispatch's steps under the limit (kernel.rs `dispatch_steps`) and fails if it was hit.
-    // (The check must stay a loop that runs: LLVM may compute a plain counting loop's result
-    // without running it, so its trip count comes from the uniform buffer.)
-    var loop_check = 0u;
-    for (var i = 0u; i < control.loop_check; i += 1u) {
-        loop_check += 1u;
-    }
-
+    let loops_cut = !loops_ran_in_full();
     if in_batch && corner == 0u {
         // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
-        if loop_check != control.loop_check {
+        if loops_cut {
             states[state + S_LOOPS_CUT] = 1u;
         }
         if diverged_now {
@@ -359,19 +425,6 @@ fn main(
             states[state + S_DIVERGED_EPISODE] = divergence.y;
             states[state + S_DIVERGED_STEP] = divergence.z;
         }
-        states[state + S_EPISODE] = episode;
-        states[state + S_STEP] = step;
-        states[state + S_STATUS] = status;
-        for (var b = 0u; b < BODIES; b += 1u) {
-            let at = state + S_BODIES + 3u * b;
-            states[at] = bitcast<u32>(bodies[b].x);
-            states[at + 1u] = bitcast<u32>(bodies[b].y);
-            states[at + 2u] = bitcast<u32>(bodies[b].heading);
-        }
-        for (var l = 0u; l < LEARNERS; l += 1u) {
-            states[state + S_RETURNS + l] = bitcast<u32>(returns[l]);
-        }
-        records[t] = record_count;
-        records[control.batch_trials + t] = select(0u, 1u, paused);
+        store_trial(t, episode, step, status, &bodies, &returns, record_count, paused);
     }
 }

@@ -7,7 +7,7 @@
 // steps the same game state in its own registers. `act` and `next_value` hold barriers: every
 // lane of the workgroup calls them.
 
-// Every lane of a workgroup runs every step: `act`, `next_value` and `end_step` hold barriers.
+// Every lane of a workgroup runs every step: `act`, `next_value` and `await_weight_updates` hold barriers.
 // A lane whose trial stopped never leaves the step loops early, whatever `stopped` says. The
 // result is a constant, so the loops stay in uniform control flow by construction: WGSL's
 // uniformity analysis (Tint enforces it) sees that the result does not depend on `stopped`,
@@ -66,6 +66,6 @@ fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noi
 }
 
 // The next step reads rules that other lanes of the trial have just written.
-fn end_step() {
+fn await_weight_updates() {
     storageBarrier();
 }

@@ -64,4 +64,4 @@ fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noi
 }
 
 // Nothing to wait for: no other invocation touches this trial's weights.
-fn end_step() {}
+fn await_weight_updates() {}

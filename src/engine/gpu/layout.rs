@@ -100,7 +100,7 @@ impl KernelLayout {
         }
     }
 
-    /// The layout's shader (`act`, `next_value`, `learn`, `end_step`, `leaves_early`).
+    /// The layout's shader (`act`, `next_value`, `learn`, `await_weight_updates`, `leaves_early`).
     pub fn wgsl(self) -> &'static str {
         match self {
             Self::RuleLanes(_) => RULE_LANES,
