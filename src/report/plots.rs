@@ -47,16 +47,6 @@ fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
     move |v| format!("{v:.decimals$}")
 }
 
-/// Figures are drawn under a temporary name beside their final one and renamed into place, so a
-/// killed run leaves each PNG complete or absent.
-fn staging(path: &Path) -> std::path::PathBuf {
-    let stem = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("figure");
-    path.with_file_name(format!(".{stem}.tmp-{}.png", std::process::id()))
-}
-
 /// The legend box every figure uses; the caller places and draws it.
 fn legend<'a, 'b, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &'b mut ChartContext<'a, DB, CT>,
@@ -69,31 +59,31 @@ fn legend<'a, 'b, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     labels
 }
 
-/// Draws a white figure of `size` pixels with `draw` and writes it to `path` atomically: drawn
-/// under the staging name, then renamed into place.
+/// Draws a white figure of `size` pixels with `draw` into memory and writes it to `path` as a
+/// PNG through `output::write_atomic`, so a killed run leaves each figure complete or absent.
 fn write_figure(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
 ) -> Result<()> {
     register_font();
-    let staged = staging(path);
-    // The bitmap backend reports a file it cannot create only as a debug string, at the end.
-    std::fs::File::create(&staged).map_err(|e| Error::io(path, e))?;
-    let error = drawing_error(path);
-    let root = BitMapBackend::new(&staged, size).into_drawing_area();
-    let drawn = root
-        .fill(&WHITE)
-        .map_err(&error)
-        .and_then(|()| draw(&root))
-        .and_then(|()| root.present().map_err(&error));
-    // The backend writes what it has when dropped, so a failed figure leaves its staged file.
-    drop(root);
-    if let Err(e) = drawn {
-        let _ = std::fs::remove_file(&staged); // best effort: the drawing error is the news
-        return Err(e);
+    let (width, height) = size;
+    let mut pixels = vec![0u8; 3 * width as usize * height as usize];
+    {
+        let error = drawing_error(path);
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        root.fill(&WHITE).map_err(&error)?;
+        draw(&root)?;
+        root.present().map_err(&error)?;
     }
-    std::fs::rename(&staged, path).map_err(|e| Error::io(path, e))
+    crate::output::write_atomic(path, |out| {
+        let mut encoder = png::Encoder::new(out, width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
+        writer.write_image_data(&pixels).map_err(std::io::Error::other)?;
+        writer.finish().map_err(std::io::Error::other)
+    })
 }
 
 /// The blue of the transfer condition and the orange of the scratch condition.
