@@ -35,8 +35,7 @@ use crate::output::weights::{FileRow, FileStarts, Schema, WeightReader, WeightWr
 use crate::output::write_atomic;
 use crate::train::{self, Backend, Training};
 
-/// The directory, inside a run's output directory, that holds its stages' checkpoints.
-pub const CHECKPOINT_DIR: &str = "checkpoint";
+pub use crate::output::CHECKPOINT_DIR;
 const PROGRESS: &str = "progress.bin";
 const FORMAT: &str = "facl-checkpoint/1";
 

@@ -1,14 +1,12 @@
 //! Task files (TOML): serde structs with defaults, then validation that names the file, the key
 //! path and what is allowed. Every key is documented in `configs/pursuit_1v1.toml`.
 
-pub mod check;
-
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, KeyError, Result};
+use crate::error::{Error, KeyError, Result, check};
 use crate::facl::Hyper;
 use crate::fuzzy::{InputGrid, MAX_INPUTS, RuleBase};
 use crate::games::{

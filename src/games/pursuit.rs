@@ -7,8 +7,7 @@ use super::{
     Body, BodySpec, DefaultCurve, Game, GpuParams, Outcome, Role, distance, jittered_start,
     start_facing,
 };
-use crate::config::check;
-use crate::error::KeyError;
+use crate::error::{KeyError, check};
 
 /// The `[game]` table of a pursuit config; defaults are the paper's 1 vs 1 source task.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

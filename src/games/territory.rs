@@ -8,8 +8,7 @@ use super::{
     Body, BodySpec, DefaultCurve, Game, GpuParams, Landmark, Outcome, Role, Zone, distance,
     jittered_start, line_of_sight, start_facing,
 };
-use crate::config::check;
-use crate::error::KeyError;
+use crate::error::{KeyError, check};
 
 /// The `[game]` table of a territory config; defaults are the paper's 1 vs 1 source task.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -20,7 +20,14 @@ use crate::error::{Error, Result};
 /// The files by which a directory is known to be facl's: a run or experiment writes
 /// `status.json` before anything else (and `run.json` at its end); a sweep (and a merge) writes
 /// `sweep.json` before anything else.
-pub const MARKERS: [&str; 3] = [STATUS, run_info::RUN_INFO, crate::sweep::MANIFEST];
+pub const MARKERS: [&str; 3] = [STATUS, run_info::RUN_INFO, SWEEP_MANIFEST];
+
+/// A sweep's manifest (the `sweep` module writes and reads it).
+pub const SWEEP_MANIFEST: &str = "sweep.json";
+
+/// The directory, inside a run's output directory, that holds its stages' checkpoints (the
+/// `checkpoint` module writes and reads them).
+pub const CHECKPOINT_DIR: &str = "checkpoint";
 
 /// The name of a run's or experiment's status file.
 pub const STATUS: &str = "status.json";
@@ -119,7 +126,7 @@ fn remove_temporaries(dir: &Path) -> Result<()> {
 /// complete, with a checkpoint left over.
 pub fn complete_run_dir(dir: &Path) -> Result<()> {
     Status::of_this_command(RunState::Complete).save(dir)?;
-    let checkpoints = dir.join(crate::checkpoint::CHECKPOINT_DIR);
+    let checkpoints = dir.join(CHECKPOINT_DIR);
     if checkpoints.exists() {
         std::fs::remove_dir_all(&checkpoints).map_err(|e| Error::io(&checkpoints, e))?;
     }

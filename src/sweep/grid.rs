@@ -1,6 +1,7 @@
 //! Grid values: the cartesian product of the value lists and how a point is named.
 
 use super::Sweep;
+use crate::config::Task;
 
 /// A grid value as a CSV field and report text: strings bare, anything else as TOML writes it.
 pub fn value_text(value: &toml::Value) -> String {
@@ -51,4 +52,14 @@ pub fn numeric_axis(sweep: &Sweep, key: usize) -> Option<Vec<f64>> {
         .iter()
         .map(value_number)
         .collect()
+}
+
+/// The episodes per trial of `sources`, for the terminal and the report: one number, or the
+/// range `min–max` where a grid key sets them differently.
+pub fn episodes_text(sources: &[Task]) -> String {
+    let episodes = sources.iter().map(|s| s.run().episodes);
+    match (episodes.clone().min(), episodes.max()) {
+        (Some(lo), Some(hi)) if lo != hi => format!("{lo}–{hi}"),
+        (lo, _) => lo.unwrap_or(0).to_string(),
+    }
 }

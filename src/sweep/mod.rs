@@ -60,7 +60,7 @@ use crate::output::episodes;
 use crate::train::Backend;
 
 pub const FORMAT: &str = "facl-sweep/1";
-pub const MANIFEST: &str = "sweep.json";
+pub use crate::output::SWEEP_MANIFEST as MANIFEST;
 pub const CHUNKS: &str = "chunks";
 
 /// Keys the sweep itself sets (trials, episodes) or must keep shared (the seed: common random

@@ -224,7 +224,7 @@ impl Plan {
                 sources.len(),
                 sweep.trials,
                 self.source_jobs,
-                super::transfer::episodes_text(sources)
+                super::grid::episodes_text(sources)
             );
         }
         let _ = write!(

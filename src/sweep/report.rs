@@ -293,7 +293,7 @@ pub fn report_markdown(
                 .collect::<Vec<_>>()
                 .join(", "),
             stage.sources_trained().len(),
-            super::transfer::episodes_text(&stage.sources)
+            super::grid::episodes_text(&stage.sources)
         );
     }
     let _ = writeln!(

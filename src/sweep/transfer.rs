@@ -280,16 +280,6 @@ impl TransferSetup {
     }
 }
 
-/// The episodes per trial of `sources`, for the terminal and the report: one number, or the
-/// range `min–max` where a grid key sets them differently.
-pub fn episodes_text(sources: &[Task]) -> String {
-    let episodes = sources.iter().map(|s| s.run().episodes);
-    match (episodes.clone().min(), episodes.max()) {
-        (Some(lo), Some(hi)) if lo != hi => format!("{lo}–{hi}"),
-        (lo, _) => lo.unwrap_or(0).to_string(),
-    }
-}
-
 /// Each row of the transfer report in each condition (`frt_KEY`, `scratch_KEY`), and with both
 /// conditions the paired effect (`effect_KEY`: FRT − scratch, or the transfer ratio).
 pub fn metric_defs(

@@ -1,6 +1,6 @@
 //! Range checks that name the key and what is allowed.
 
-use crate::error::KeyError;
+use super::KeyError;
 
 pub fn finite(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() {

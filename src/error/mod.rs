@@ -2,6 +2,8 @@
 //! anything that goes wrong while running exits with status 1; a run stopped by a signal after
 //! saving a checkpoint exits with status 75.
 
+pub mod check;
+
 use std::path::{Path, PathBuf};
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
