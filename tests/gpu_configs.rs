@@ -1,16 +1,10 @@
-//! Every paper task composes into a valid kernel and trains end to end on the GPU path.
+//! Every task file of `configs/` composes into a valid kernel and trains end to end on the GPU
+//! path (a new game's task file is picked up by reading the folder).
 
 mod common;
 
 use facl::engine::gpu;
 use facl::games::Outcome;
-
-const CONFIGS: [&str; 4] = [
-    "pursuit_1v1.toml",
-    "pursuit_1v3.toml",
-    "territory_1v1.toml",
-    "territory_1v2.toml",
-];
 
 /// naga parses and validates each composed kernel (every variant the engine can compile, for
 /// every task file of `configs/`), so a broken shader fails here with the WGSL error and its
@@ -32,10 +26,11 @@ fn every_composed_kernel_is_valid_wgsl() {
 }
 
 #[test]
-fn all_four_paper_tasks_train_on_the_gpu() {
+fn every_task_file_trains_on_the_gpu() {
     let Some(gpu) = common::gpu() else { return };
+    let files = common::task_configs();
     for (layout, options) in common::layouts() {
-        for file in CONFIGS {
+        for file in &files {
             let config = &format!("{file} ({layout:?})");
             let task = common::task(file, 3, 4, 300);
             let jobs = common::jobs(&task, &[]);

@@ -4,11 +4,12 @@
 //! A game owns only its science: who the bodies are, where they start, how scripted bodies steer,
 //! the rewards and the end of an episode, and what its reports show (its outcomes, default curve,
 //! runner, capture point and zones). Integration, observation, learning and reporting are shared,
-//! so a new game is a new module here, a shader in `shaders/games/`, its line in the game list of
-//! `config` (`games!`) and a config.
+//! so a new game is a new module here, a shader in `shaders/games/`, its line in `registry`
+//! (`games!`) and a config.
 //! Mirrored function for function by `shaders/games/common.wgsl` and the per-game shaders.
 
 pub mod pursuit;
+pub mod registry;
 pub mod territory;
 
 use serde::{Deserialize, Serialize};

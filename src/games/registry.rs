@@ -1,0 +1,106 @@
+//! The games, listed once: a game's `kind` in a task file, its parameter table and its `Game`.
+//! Adding a game is its module beside this one, its shader in `shaders/games/`, one line of
+//! `games!` below, and a task file in `configs/` (which the tests and the kernel validation
+//! pick up by reading the folder).
+
+use serde::{Deserialize, Serialize};
+
+use super::pursuit::PursuitParams;
+use super::territory::TerritoryParams;
+use super::{Game, Pursuit, Territory};
+use crate::error::KeyError;
+
+/// The games, one line each: the `kind` of its `[game]` table, then its variant of
+/// `GameSection` (holding its parameter table) and of `GameInstance` (holding the game).
+macro_rules! games {
+    ($($kind:literal => $variant:ident($params:ty, $game:ty)),+ $(,)?) => {
+        /// `[game]`: which game (`kind`) and its parameters.
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind", try_from = "toml::Table")]
+        pub enum GameSection {
+            $(#[serde(rename = $kind)] $variant($params)),+
+        }
+
+        impl GameSection {
+            pub const KINDS: &[&str] = &[$($kind),+];
+
+            /// The section of a game `kind` from the rest of its table; `None` for an unknown kind.
+            fn of_kind(kind: &str, rest: toml::Table) -> Option<Result<Self, KeyError>> {
+                match kind {
+                    $($kind => Some(typed_game(rest).map(Self::$variant)),)+
+                    _ => None,
+                }
+            }
+
+            pub fn instance(&self) -> GameInstance {
+                match self {
+                    $(Self::$variant(p) => GameInstance::$variant(<$game>::new(p.clone())),)+
+                }
+            }
+        }
+
+        /// The game of a task.
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum GameInstance {
+            $($variant($game)),+
+        }
+
+        impl GameInstance {
+            pub fn as_game(&self) -> &dyn Game {
+                match self {
+                    $(Self::$variant(g) => g,)+
+                }
+            }
+
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => $kind,)+
+                }
+            }
+        }
+    };
+}
+
+games! {
+    "pursuit" => Pursuit(PursuitParams, Pursuit),
+    "territory" => Territory(TerritoryParams, Territory),
+}
+
+/// A game's parameter table, naming the full key path of any problem (serde's tagged enums
+/// lose it).
+fn typed_game<T: serde::de::DeserializeOwned>(rest: toml::Table) -> Result<T, KeyError> {
+    serde_path_to_error::deserialize(toml::Value::Table(rest)).map_err(|e| {
+        KeyError::new(
+            format!("game.{}", e.path()),
+            e.into_inner().message().trim().to_string(),
+        )
+    })
+}
+
+impl GameSection {
+    /// Parses a `[game]` table by its `kind`.
+    pub fn parse(mut table: toml::Table) -> Result<Self, KeyError> {
+        let allowed = format!("allowed: {}", Self::KINDS.join(", "));
+        match table.remove("kind") {
+            Some(toml::Value::String(kind)) => Self::of_kind(&kind, table).unwrap_or_else(|| {
+                Err(KeyError::new(
+                    "game.kind",
+                    format!("unknown game \"{kind}\"; {allowed}"),
+                ))
+            }),
+            Some(other) => Err(KeyError::new(
+                "game.kind",
+                format!("unknown game {other}; {allowed}"),
+            )),
+            None => Err(KeyError::new("game.kind", format!("missing; {allowed}"))),
+        }
+    }
+}
+
+impl TryFrom<toml::Table> for GameSection {
+    type Error = String;
+
+    fn try_from(table: toml::Table) -> Result<Self, String> {
+        Self::parse(table).map_err(|e| format!("{}: {}", e.key, e.message))
+    }
+}
