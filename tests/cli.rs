@@ -287,6 +287,15 @@ fn set_overrides_any_key_and_is_validated_like_the_file() {
     // f32 fields read as written in the config, not widened to f64 (0.20000000298023224).
     assert_eq!(info["config"]["game"]["penalty"], 0.2);
     assert_eq!(info["config"]["game"]["evader_speed"], 1.2);
+    // Where the configuration came from, whatever the working directory, and when.
+    let config_file = info["config_file"].as_str().unwrap();
+    assert!(
+        std::path::Path::new(config_file).is_absolute()
+            && config_file.ends_with("configs/pursuit_1v1.toml"),
+        "{config_file}"
+    );
+    let written = info["written_at"].as_str().unwrap();
+    assert!(humantime::parse_rfc3339(written).is_ok(), "{written}");
 
     // A bare word that is no TOML value is a string: no nested quotes needed.
     let bare = facl(&[

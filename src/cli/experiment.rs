@@ -152,19 +152,19 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         source: &exp.source.spec,
         target: &exp.target.spec,
     };
-    run_info::RunInfo {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        config_file: args.config.display().to_string(),
-        config: &configs,
-        seed: target_run.seed,
-        backend: outcome.target_backend.to_string(),
-        adapter: outcome.source.adapter.clone(),
-        backend_note: outcome.source.note.clone(),
-        crate_version: env!("CARGO_PKG_VERSION"),
-        wall_seconds: wall.as_secs_f64(),
-        agent_steps,
-        diverged: diverged.clone(),
-    }
+    run_info::RunInfo::of_this_command(
+        &args.config,
+        &configs,
+        target_run.seed,
+        run_info::Ran {
+            backend: outcome.target_backend.to_string(),
+            adapter: outcome.source.adapter.clone(),
+            backend_note: outcome.source.note.clone(),
+            wall_seconds: wall.as_secs_f64(),
+            agent_steps,
+        },
+        diverged.clone(),
+    )
     .save(&dir.join(run_info::RUN_INFO))?;
     output::complete_run_dir(&dir)?;
 

@@ -7,7 +7,7 @@ use serde::Deserialize;
 
 use super::print;
 use crate::error::{Error, Result};
-use crate::output::run_info::{DivergedTrial, RUN_INFO, RunInfo};
+use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
 use crate::sweep::{self, Manifest, Timing};
 
 #[derive(Args, Debug)]
@@ -86,20 +86,20 @@ fn write_run_info(args: &MergeArgs, sweep: &sweep::Sweep, out: &Path) -> Result<
         backends.extend(manifest.identity["backend"].as_str().map(String::from));
     }
     let timing = Timing::load(out)?;
-    RunInfo {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        config_file: manifest.config_file.display().to_string(),
-        config: &manifest.identity,
-        seed: sweep.points[0].task.run().seed,
-        backend: backends.join("+"),
-        // Each shard's own run.json holds its adapter's full report.
-        adapter: None,
-        backend_note: Some(note),
-        crate_version: env!("CARGO_PKG_VERSION"),
-        wall_seconds: timing.wall_seconds(),
-        agent_steps: timing.agent_steps(),
+    RunInfo::of_this_command(
+        &manifest.config_file,
+        &manifest.identity,
+        sweep.points[0].task.run().seed,
+        Ran {
+            backend: backends.join("+"),
+            // Each shard's own run.json holds its adapter's full report.
+            adapter: None,
+            backend_note: Some(note),
+            wall_seconds: timing.wall_seconds(),
+            agent_steps: timing.agent_steps(),
+        },
         diverged,
-    }
+    )
     .save(&out.join(RUN_INFO))
 }
 

@@ -115,19 +115,19 @@ pub fn main(args: RunArgs) -> Result<()> {
     )?;
     let diverged = summary::diverged(None, &training.results);
     let agent_steps = training.agent_steps(&jobs);
-    run_info::RunInfo {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        config_file: args.config.display().to_string(),
-        config: &task.spec,
-        seed: run.seed,
-        backend: training.backend.to_string(),
-        adapter: training.adapter.clone(),
-        backend_note: training.note.clone(),
-        crate_version: env!("CARGO_PKG_VERSION"),
-        wall_seconds: training.wall.as_secs_f64(),
-        agent_steps,
-        diverged: diverged.clone(),
-    }
+    run_info::RunInfo::of_this_command(
+        &args.config,
+        &task.spec,
+        run.seed,
+        run_info::Ran {
+            backend: training.backend.to_string(),
+            adapter: training.adapter.clone(),
+            backend_note: training.note.clone(),
+            wall_seconds: training.wall.as_secs_f64(),
+            agent_steps,
+        },
+        diverged.clone(),
+    )
     .save(&dir.join(run_info::RUN_INFO))?;
     output::complete_run_dir(&dir)?;
 

@@ -211,20 +211,20 @@ pub fn main(args: SweepArgs) -> Result<()> {
     }
     // Written by every invocation, a shard's too: `facl merge` combines the shards' run.json.
     let identity = sweep.identity(backend);
-    run_info::RunInfo {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        config_file: args.config.display().to_string(),
-        config: &identity,
-        seed: sweep.points[0].task.run().seed,
-        backend: ran_backend.to_string(),
-        adapter,
-        backend_note: note,
-        crate_version: env!("CARGO_PKG_VERSION"),
-        // Summed over every invocation on the directory (resumes included; see timing.json).
-        wall_seconds: timing.wall_seconds(),
-        agent_steps: timing.agent_steps(),
+    run_info::RunInfo::of_this_command(
+        &args.config,
+        &identity,
+        sweep.points[0].task.run().seed,
+        run_info::Ran {
+            backend: ran_backend.to_string(),
+            adapter,
+            backend_note: note,
+            // Summed over every invocation on the directory (resumes included; see timing.json).
+            wall_seconds: timing.wall_seconds(),
+            agent_steps: timing.agent_steps(),
+        },
         diverged,
-    }
+    )
     .save(&dir.join(run_info::RUN_INFO))?;
     let complete = sweep::finished_chunks(&dir, &plan).iter().all(|&d| d);
     if !complete {
