@@ -1,0 +1,255 @@
+//! A sweep's figures: each metric against a swept parameter, and heat maps over two.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+use plotters::style::full_palette::GREY_500;
+
+use super::{FONT, drawing_error, legend, register_font, tick_formatter, write_figure};
+use crate::error::Result;
+use crate::metrics::{self};
+
+/// One line of an [`IntervalPanel`]: a metric's mean and interval at each parameter value.
+pub struct IntervalSeries {
+    /// The legend entry; empty for a panel's only line.
+    pub label: String,
+    pub colour: RGBColor,
+    /// (parameter value, estimate), in parameter order.
+    pub points: Vec<(f64, metrics::Estimate)>,
+}
+
+/// One panel of [`metric_vs_parameter`]: one line per series (e.g. per condition).
+pub struct IntervalPanel {
+    pub y_label: String,
+    pub series: Vec<IntervalSeries>,
+}
+
+/// Panels in a grid of `columns`, each a metric against one swept parameter: per series the
+/// means joined by a line, each with its interval as a vertical bar (series side by side, a
+/// little apart, so their bars do not hide each other). `x_ticks` names the positions 0, 1, … of
+/// a parameter that is not a number; `marked` is the x of the chosen point, drawn as a ring.
+pub fn metric_vs_parameter(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    x_ticks: Option<&[String]>,
+    panels: &[IntervalPanel],
+    marked: Option<f64>,
+    columns: usize,
+) -> Result<()> {
+    let columns = columns.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(columns).max(1);
+    write_figure(
+        path,
+        (560 * columns as u32, 420 * rows as u32 + 40),
+        |root| {
+            let error = drawing_error(path);
+            let body = root.titled(title, (FONT, 22)).map_err(&error)?;
+            for (panel, area) in panels.iter().zip(body.split_evenly((rows, columns))) {
+                let all = || panel.series.iter().flat_map(|s| &s.points);
+                let (x_lo, x_hi) = all()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (x, _)| {
+                        (lo.min(*x), hi.max(*x))
+                    });
+                let (y_lo, y_hi) = all()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, e)| {
+                        (lo.min(e.lo), hi.max(e.hi))
+                    });
+                if !(x_lo.is_finite() && y_lo.is_finite() && y_hi.is_finite()) {
+                    continue;
+                }
+                let x_pad = ((x_hi - x_lo) * 0.05)
+                    .max(0.5 * f64::from(x_ticks.is_some() as u8))
+                    .max(1e-6);
+                // A metric equal at every point (e.g. a rate of 1) still gets a readable axis around it.
+                let y_pad = if y_hi - y_lo > 1e-9 {
+                    (y_hi - y_lo) * 0.08
+                } else {
+                    (y_hi.abs() * 0.05).max(0.05)
+                };
+                let mut chart = ChartBuilder::on(&area)
+                    .margin(12)
+                    .x_label_area_size(45)
+                    .y_label_area_size(70)
+                    .build_cartesian_2d(x_lo - x_pad..x_hi + x_pad, y_lo - y_pad..y_hi + y_pad)
+                    .map_err(&error)?;
+                let x_format = tick_formatter(x_hi - x_lo);
+                let x_labels = |x: &f64| match x_ticks {
+                    Some(ticks) if (x - x.round()).abs() < 1e-9 && *x >= 0.0 => {
+                        ticks.get(x.round() as usize).cloned().unwrap_or_default()
+                    }
+                    Some(_) => String::new(),
+                    None => x_format(x),
+                };
+                chart
+                    .configure_mesh()
+                    .x_desc(x_label)
+                    .y_desc(&panel.y_label)
+                    .x_labels(x_ticks.map_or(10, |t| t.len()))
+                    .x_label_formatter(&x_labels)
+                    .y_label_formatter(&tick_formatter(y_hi - y_lo + 2.0 * y_pad))
+                    .label_style((FONT, 14))
+                    .axis_desc_style((FONT, 15))
+                    .light_line_style(WHITE.mix(0.0))
+                    .draw()
+                    .map_err(&error)?;
+                let span = (x_hi - x_lo).max(if x_ticks.is_some() { 1.0 } else { 1e-9 });
+                let cap = span * 0.01;
+                let count = panel.series.len();
+                for (i, series) in panel.series.iter().enumerate() {
+                    let offset = span * 0.012 * (i as f64 - (count as f64 - 1.0) / 2.0);
+                    let points: Vec<(f64, metrics::Estimate)> = series
+                        .points
+                        .iter()
+                        .map(|(x, e)| (x + offset, *e))
+                        .collect();
+                    let line = series.colour.stroke_width(2);
+                    let drawn = chart
+                        .draw_series(LineSeries::new(
+                            points.iter().map(|(x, e)| (*x, e.mean)),
+                            line,
+                        ))
+                        .map_err(&error)?;
+                    if !series.label.is_empty() {
+                        let colour = series.colour;
+                        drawn.label(&series.label).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                        });
+                    }
+                    for (x, e) in &points {
+                        let bar = [
+                            vec![(*x, e.lo), (*x, e.hi)],
+                            vec![(x - cap, e.lo), (x + cap, e.lo)],
+                            vec![(x - cap, e.hi), (x + cap, e.hi)],
+                        ];
+                        chart
+                            .draw_series(bar.into_iter().map(|p| PathElement::new(p, line)))
+                            .map_err(&error)?;
+                    }
+                    chart
+                        .draw_series(
+                            points
+                                .iter()
+                                .map(|(x, e)| Circle::new((*x, e.mean), 3, series.colour.filled())),
+                        )
+                        .map_err(&error)?;
+                    if let Some((x, e)) =
+                        marked.and_then(|m| points.iter().find(|(x, _)| *x == m + offset))
+                    {
+                        chart
+                            .draw_series(std::iter::once(Circle::new(
+                                (*x, e.mean),
+                                8,
+                                BLACK.stroke_width(2),
+                            )))
+                            .map_err(&error)?;
+                    }
+                }
+                if panel.series.iter().any(|s| !s.label.is_empty()) {
+                    legend(&mut chart)
+                        .position(SeriesLabelPosition::UpperRight)
+                        .draw()
+                        .map_err(&error)?;
+                }
+            }
+            Ok(())
+        },
+    )
+}
+
+/// A grid of cells coloured by value (light for low, dark for high), each labelled with its
+/// value; `values[row][column]`, rows along y. Missing values are left grey.
+pub fn heatmap(
+    path: &Path,
+    title: &str,
+    x: (&str, &[String]),
+    y: (&str, &[String]),
+    values: &[Vec<Option<f64>>],
+) -> Result<()> {
+    let (x_label, x_ticks) = x;
+    let (y_label, y_ticks) = y;
+    register_font();
+    // A small grid must not clip its title: the figure is at least as wide as the title.
+    let title_width = (FONT, 20).into_font().box_size(title).map_or(0, |(w, _)| w);
+    let size = (
+        (160 + 90 * x_ticks.len() as u32)
+            .max(500)
+            .max(title_width + 40),
+        (140 + 60 * y_ticks.len() as u32).max(400),
+    );
+    write_figure(path, size, |root| {
+        let error = drawing_error(path);
+        let body = root.titled(title, (FONT, 20)).map_err(&error)?;
+        let (lo, hi) = values
+            .iter()
+            .flatten()
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        let (nx, ny) = (x_ticks.len() as f64, y_ticks.len() as f64);
+        let mut chart = ChartBuilder::on(&body)
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..nx - 0.5, -0.5..ny - 0.5)
+            .map_err(&error)?;
+        let label = |ticks: &[String]| {
+            let ticks = ticks.to_vec();
+            move |v: &f64| {
+                if (v - v.round()).abs() < 1e-9 && *v >= 0.0 {
+                    ticks.get(v.round() as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_labels(x_ticks.len())
+            .y_labels(y_ticks.len())
+            .x_label_formatter(&label(x_ticks))
+            .y_label_formatter(&label(y_ticks))
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 15))
+            .draw()
+            .map_err(&error)?;
+        let span = (hi - lo).max(1e-12);
+        let shade = |v: f64| {
+            let t = ((v - lo) / span).clamp(0.0, 1.0);
+            let mix =
+                |a: u8, b: u8| (f64::from(a) + t * (f64::from(b) - f64::from(a))).round() as u8;
+            RGBColor(mix(235, 8), mix(244, 48), mix(252, 107))
+        };
+        let decimals = tick_formatter(span);
+        for (r, row) in values.iter().enumerate() {
+            for (c, value) in row.iter().enumerate() {
+                let (x, y) = (c as f64, r as f64);
+                let fill = value.map_or(GREY_500, shade);
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
+                        fill.filled(),
+                    )))
+                    .map_err(&error)?;
+                if let Some(v) = value {
+                    let dark = (v - lo) / span > 0.5;
+                    let text = decimals(v);
+                    let style = TextStyle::from((FONT, 14).into_font())
+                        .color(if dark { &WHITE } else { &BLACK })
+                        .pos(plotters::style::text_anchor::Pos::new(
+                            plotters::style::text_anchor::HPos::Center,
+                            plotters::style::text_anchor::VPos::Center,
+                        ));
+                    chart
+                        .draw_series(std::iter::once(Text::new(text, (x, y), style)))
+                        .map_err(&error)?;
+                }
+            }
+        }
+        Ok(())
+    })
+}
