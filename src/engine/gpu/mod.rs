@@ -201,7 +201,27 @@ fn plan_group(
         target.profile.compute_units as usize,
     )?;
     let drains = kernel::drains(shape, layout, target.software, options);
-    let plan = kernel::plan_batches(shape, trials_per_group, target, jobs, &drains, options)?;
+    let mut plan = kernel::plan_batches(shape, trials_per_group, target, jobs, &drains, options)?;
+    // Workgroups spread over the compute units by the trials dispatched together, which a
+    // wave may hold fewer of than the jobs (1,024 trials of 1v3 on lavapipe are waves of 14).
+    let wave_trials = plan
+        .waves
+        .iter()
+        .map(|wave| plan.batches[wave.clone()].iter().map(|b| b.len()).sum())
+        .max()
+        .unwrap_or(jobs.len());
+    let spread = kernel::trials_per_group(
+        layout,
+        &target.limits,
+        wave_trials,
+        target.profile.compute_units as usize,
+    )?;
+    let trials_per_group = if spread < trials_per_group {
+        plan = kernel::plan_batches(shape, spread, target, jobs, &drains, options)?;
+        spread
+    } else {
+        trials_per_group
+    };
     let variant = Variant {
         layout,
         trials_per_group,
