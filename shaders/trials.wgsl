@@ -1,10 +1,10 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
-// fuzzy.wgsl, facl.wgsl, games/common.wgsl, one game's shader, one kernel layout of
-// layouts/*.wgsl (`act`, `next_value`, `learn`, `await_weight_updates`, `leaves_early`: how a trial's
-// fired rules are spread over invocations, and whether its lanes may leave the step loops)
-// and one of weights/*.wgsl (`consequents_load`, `consequents_store` and the weight bindings
-// from binding 5 on).
+// fuzzy.wgsl, facl.wgsl, games/{body,observation,kinematics}.wgsl, one game's shader, one
+// kernel layout of layouts/*.wgsl (`act`, `next_value`, `learn`, `await_weight_updates`,
+// `leaves_early`: how a trial's fired rules are spread over invocations, and whether its lanes
+// may leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`
+// and the weight bindings from binding 5 on).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
 // layout says). Every lane of a trial steps the same game state in its own registers (same

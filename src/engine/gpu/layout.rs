@@ -16,12 +16,14 @@ use crate::noise;
 use super::buffers::{self, LearnerParams, RecordHeader, StateHeader, TrialHeader};
 
 /// The shader files in composition order; the game's own shader follows them.
-const SHADERS: [&str; 5] = [
+const SHADERS: [&str; 7] = [
     include_str!("../../../shaders/math.wgsl"),
     include_str!("../../../shaders/noise.wgsl"),
     include_str!("../../../shaders/fuzzy.wgsl"),
     include_str!("../../../shaders/facl.wgsl"),
-    include_str!("../../../shaders/games/common.wgsl"),
+    include_str!("../../../shaders/games/body.wgsl"),
+    include_str!("../../../shaders/games/observation.wgsl"),
+    include_str!("../../../shaders/games/kinematics.wgsl"),
 ];
 const KERNEL: &str = include_str!("../../../shaders/trials.wgsl");
 /// How a trial's fired rules are spread over invocations (`KernelLayout`).
