@@ -1,0 +1,116 @@
+//! The per-trial metrics of one learning curve (initial and asymptotic performance, total
+//! reward, time to threshold, transfer ratio) and the mean curves with their bands that the
+//! figures draw.
+
+use serde::Serialize;
+
+use super::bootstrap::{bootstrap_mean, mean};
+use super::options::{Better, CurveSpec, MetricsOptions};
+use crate::engine::TrialResult;
+
+/// Mean of the first `window` values: initial performance (its FRT − scratch difference is the
+/// jumpstart).
+pub fn initial_performance(curve: &[f64], window: usize) -> f64 {
+    mean(&curve[..window])
+}
+
+/// Mean of the last `window` values: asymptotic performance.
+pub fn asymptotic_performance(curve: &[f64], window: usize) -> f64 {
+    mean(&curve[curve.len() - window..])
+}
+
+/// Area under the learning curve with unit episode width: the sum over all episodes.
+pub fn total_reward(curve: &[f64]) -> f64 {
+    curve.iter().sum()
+}
+
+/// Trailing moving average: value e is the mean of episodes `e − width + 1 ..= e`; the curve
+/// starts at episode `width − 1`, the first with a full window.
+pub fn moving_average(curve: &[f64], width: usize) -> Vec<f64> {
+    curve.windows(width).map(mean).collect()
+}
+
+/// Episodes needed until the moving average (width `smoothing`) reaches `threshold` in the
+/// direction `better` and stays there to the end of the run: `Some(e + 1)` for the first episode
+/// e from which every later window is at the threshold, `None` if the last window is not. "Stays"
+/// matters where a curve starts on the good side and leaves it (early quick captures can score
+/// above a slow escape): crossing once on the way down is not learning.
+pub fn time_to_threshold(
+    curve: &[f64],
+    smoothing: usize,
+    threshold: f64,
+    better: Better,
+) -> Option<usize> {
+    let sign = better.sign();
+    let smoothed = moving_average(curve, smoothing);
+    match smoothed.iter().rposition(|&v| sign * v < sign * threshold) {
+        None => (!smoothed.is_empty()).then_some(smoothing),
+        Some(last_miss) if last_miss + 1 < smoothed.len() => Some(last_miss + 1 + smoothing),
+        Some(_) => None,
+    }
+}
+
+/// Transfer ratio of one trial pair: the ratio of the areas between each curve and a common
+/// baseline, `Σ (s_T − b) / Σ (s_S − b)` with `s = sign·y` oriented so larger is better and `b`
+/// the worst oriented value of any episode of either condition. Raw returns are negative here
+/// (step penalties), so a plain ratio of areas would invert (a better, less negative area gives a
+/// ratio below 1); measuring both areas above one common worst level keeps them non-negative and
+/// keeps "ratio > 1" meaning "FRT accumulated more". `None` when the scratch area is zero.
+pub fn transfer_ratio(
+    transfer: &[f64],
+    scratch: &[f64],
+    baseline: f64,
+    better: Better,
+) -> Option<f64> {
+    let sign = better.sign();
+    let area = |curve: &[f64]| {
+        curve
+            .iter()
+            .map(|&y| sign * y - sign * baseline)
+            .sum::<f64>()
+    };
+    let denominator = area(scratch);
+    (denominator > 0.0).then(|| area(transfer) / denominator)
+}
+
+/// Mean learning curve of a condition with its pointwise bootstrap band: each trial's curve is
+/// smoothed by the trailing moving average of width `options.smoothing`, then, episode by episode,
+/// the mean over trials and its interval are taken. `episode[i]` is the (0-based) last episode of
+/// window i.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CurveBand {
+    pub episode: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+/// The band of one condition's complete (non-diverged) trials; see [`CurveBand`].
+pub fn learning_curve(
+    trials: &[TrialResult],
+    curve: &CurveSpec,
+    options: &MetricsOptions,
+) -> CurveBand {
+    let smoothed: Vec<Vec<f64>> = trials
+        .iter()
+        .filter(|t| t.diverged.is_none())
+        .map(|t| moving_average(&curve.values(t), options.smoothing))
+        .collect();
+    let length = smoothed.iter().map(Vec::len).min().unwrap_or(0);
+    let mut band = CurveBand {
+        episode: Vec::with_capacity(length),
+        mean: Vec::with_capacity(length),
+        lo: Vec::with_capacity(length),
+        hi: Vec::with_capacity(length),
+    };
+    for i in 0..length {
+        let column: Vec<f64> = smoothed.iter().map(|c| c[i]).collect();
+        if let Some(e) = bootstrap_mean(&column, options) {
+            band.episode.push((i + options.smoothing - 1) as f64);
+            band.mean.push(e.mean);
+            band.lo.push(e.lo);
+            band.hi.push(e.hi);
+        }
+    }
+    band
+}

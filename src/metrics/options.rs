@@ -1,0 +1,195 @@
+//! What the metrics are computed on and how: the options of `[metrics]`, the learning curve
+//! (a learner's return or the steps per episode), its better direction and the threshold rule.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Task;
+use crate::engine::TrialResult;
+use crate::error::KeyError;
+use crate::games::DefaultCurve;
+
+/// Settings of the metrics, embeddable as a table of an experiment config; every key has a default.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsOptions {
+    /// The learning curve; `None` takes the game's default (`Game::default_curve`): the first
+    /// learner's return for pursuit, steps per episode for the territory game.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub curve: Option<Curve>,
+    /// Episodes averaged for initial performance (the first `window`), asymptotic performance
+    /// (the last `window`), and for outcome rates and steps per episode in those two windows.
+    pub window: usize,
+    /// Width of the trailing moving average applied before testing the threshold and for the
+    /// plotted learning curves.
+    pub smoothing: usize,
+    pub threshold: Threshold,
+    /// Bootstrap resamples per interval.
+    pub resamples: usize,
+    /// Coverage of the intervals, in (0, 1).
+    pub confidence: f64,
+    /// Seed of the bootstrap generator (Xoshiro256++), so a report is reproducible.
+    pub seed: u64,
+}
+
+impl Default for MetricsOptions {
+    fn default() -> Self {
+        Self {
+            curve: None,
+            window: 50,
+            smoothing: 20,
+            threshold: Threshold::Fraction(0.9),
+            resamples: 10_000,
+            confidence: 0.95,
+            seed: 1,
+        }
+    }
+}
+
+impl MetricsOptions {
+    /// Checks the settings against an experiment of `episodes` episodes per trial; keys are
+    /// relative to the metrics table.
+    pub fn validate(&self, episodes: usize) -> Result<(), KeyError> {
+        let within = |key: &str, value: usize| {
+            if value == 0 || value > episodes {
+                Err(KeyError::new(
+                    key,
+                    format!(
+                        "{value} is not allowed: must be between 1 and the {episodes} episodes per trial"
+                    ),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        within("window", self.window)?;
+        within("smoothing", self.smoothing)?;
+        if self.resamples == 0 {
+            return Err(KeyError::new("resamples", "must be at least 1"));
+        }
+        if !(self.confidence > 0.0 && self.confidence < 1.0) {
+            return Err(KeyError::new(
+                "confidence",
+                format!(
+                    "{} is not allowed: must lie strictly between 0 and 1",
+                    self.confidence
+                ),
+            ));
+        }
+        if let Threshold::Fraction(f) = self.threshold
+            && !f.is_finite()
+        {
+            return Err(KeyError::new(
+                "threshold.fraction",
+                "must be a finite number",
+            ));
+        }
+        if let Threshold::Value(v) = self.threshold
+            && !v.is_finite()
+        {
+            return Err(KeyError::new("threshold.value", "must be a finite number"));
+        }
+        Ok(())
+    }
+}
+
+/// Which per-episode quantity the transfer metrics read.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Curve {
+    /// Undiscounted return of the named learner (higher is better).
+    Return { learner: String },
+    /// Steps per episode (fewer is better: the game ends sooner).
+    Steps,
+}
+
+/// The performance level that "time to threshold" waits for.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Threshold {
+    /// `W + f·(F − W)`, with `W` the worst level of the scratch condition's mean smoothed curve
+    /// and `F` its asymptotic performance averaged over its trials: a level learning from
+    /// scratch demonstrably reaches (f ≤ 1), measured from where it was worst (a curve with step
+    /// penalties can start high, with quick captures, and dip before it improves).
+    Fraction(f64),
+    /// A fixed level in the curve's units.
+    Value(f64),
+}
+
+/// Which direction of a metric is an improvement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Better {
+    Higher,
+    Lower,
+    /// Depends on whose side one takes (e.g. capture rate when both sides learn).
+    Neither,
+}
+
+impl Better {
+    /// +1 when higher is better, −1 when lower is: multiplying by it turns "better" into "larger".
+    pub(super) fn sign(self) -> f64 {
+        if self == Self::Lower { -1.0 } else { 1.0 }
+    }
+}
+
+/// A curve resolved against a task: which learner's return (if any), its label and orientation.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CurveSpec {
+    /// Learner index for a return curve; `None` for steps per episode.
+    #[serde(skip)]
+    pub learner: Option<usize>,
+    pub label: String,
+    pub better: Better,
+}
+
+impl CurveSpec {
+    /// The curve of one trial, one value per episode.
+    pub fn values(&self, trial: &TrialResult) -> Vec<f64> {
+        trial
+            .episodes
+            .iter()
+            .map(|e| match self.learner {
+                Some(l) => f64::from(e.returns[l]),
+                None => f64::from(e.steps),
+            })
+            .collect()
+    }
+}
+
+/// Resolves `options.curve` (or the game's default) against the target task.
+pub fn resolve_curve(task: &Task, options: &MetricsOptions) -> Result<CurveSpec, KeyError> {
+    let default = match task.game.as_game().default_curve() {
+        DefaultCurve::FirstLearnerReturn => Curve::Return {
+            learner: task.learners[0].name.clone(),
+        },
+        DefaultCurve::Steps => Curve::Steps,
+    };
+    match options.curve.clone().unwrap_or(default) {
+        Curve::Steps => Ok(CurveSpec {
+            learner: None,
+            label: "steps per episode".into(),
+            better: Better::Lower,
+        }),
+        Curve::Return { learner } => {
+            let index = task
+                .learners
+                .iter()
+                .position(|l| l.name == learner)
+                .ok_or_else(|| {
+                    let names: Vec<_> = task.learners.iter().map(|l| l.name.as_str()).collect();
+                    KeyError::new(
+                        "curve.return.learner",
+                        format!(
+                            "unknown learner \"{learner}\"; allowed: {}",
+                            names.join(", ")
+                        ),
+                    )
+                })?;
+            Ok(CurveSpec {
+                learner: Some(index),
+                label: format!("return of {learner}"),
+                better: Better::Higher,
+            })
+        }
+    }
+}
