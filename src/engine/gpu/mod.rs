@@ -25,14 +25,16 @@ mod kernel;
 pub mod layout;
 pub mod plan;
 pub mod profile;
+mod staging;
 
 use std::time::Duration;
 
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
-pub use kernel::{SOFTWARE_LOOP_LIMIT, WEIGHT_STAGING_BYTES};
 use layout::Shape;
 pub use layout::{KernelLayout, Variant};
+pub use plan::SOFTWARE_LOOP_LIMIT;
 use profile::Target;
+pub use staging::WEIGHT_STAGING_BYTES;
 
 use super::cost::Roofline;
 use super::{TrialJob, TrialResult};
@@ -187,21 +189,21 @@ fn plan_group(
     options: &GpuOptions,
     shape: &Shape,
     jobs: &[&TrialJob],
-) -> Result<(Variant, kernel::Drains, plan::Plan)> {
+) -> Result<(Variant, plan::Drains, plan::Plan)> {
     let layout = options.layout.resolve(
         target.resident(),
         shape.fired_rules,
         jobs.len(),
-        kernel::max_lanes(&target.limits),
+        plan::max_lanes(&target.limits),
     );
-    let trials_per_group = kernel::trials_per_group(
+    let trials_per_group = plan::trials_per_group(
         layout,
         &target.limits,
         jobs.len(),
         target.profile.compute_units as usize,
     )?;
-    let drains = kernel::drains(shape, layout, target.software, options);
-    let mut plan = kernel::plan_batches(shape, trials_per_group, target, jobs, &drains, options)?;
+    let drains = plan::drains(shape, layout, target.software, options);
+    let mut plan = plan::plan_batches(shape, trials_per_group, target, jobs, &drains, options)?;
     // Workgroups spread over the compute units by the trials dispatched together, which a
     // wave may hold fewer of than the jobs (1,024 trials of 1v3 on lavapipe are waves of 14).
     let wave_trials = plan
@@ -210,14 +212,14 @@ fn plan_group(
         .map(|wave| plan.batches[wave.clone()].iter().map(|b| b.len()).sum())
         .max()
         .unwrap_or(jobs.len());
-    let spread = kernel::trials_per_group(
+    let spread = plan::trials_per_group(
         layout,
         &target.limits,
         wave_trials,
         target.profile.compute_units as usize,
     )?;
     let trials_per_group = if spread < trials_per_group {
-        plan = kernel::plan_batches(shape, spread, target, jobs, &drains, options)?;
+        plan = plan::plan_batches(shape, spread, target, jobs, &drains, options)?;
         spread
     } else {
         trials_per_group
@@ -226,7 +228,7 @@ fn plan_group(
         layout,
         trials_per_group,
         split_weights: plan.weight_bindings > 1,
-        trajectories: kernel::records_trajectories(jobs),
+        trajectories: plan::records_trajectories(jobs),
     };
     Ok((variant, drains, plan))
 }
@@ -296,7 +298,7 @@ pub fn describe(
                 .map(|b| b.len().div_ceil(variant.trials_per_group))
                 .sum();
             let profile = target.profile;
-            let footprint = kernel::trial_footprint(&shape, &group_jobs, &drains);
+            let footprint = plan::trial_footprint(&shape, &group_jobs, &drains);
             let resident_fraction =
                 ((trials * lanes) as f64 / profile.resident_invocations() as f64).min(1.0);
             let roofline = Roofline::of(
@@ -370,7 +372,7 @@ pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
     let mut variants = Vec::new();
     for layout in KernelLayout::all(shape.fired_rules) {
         for limits in [wgpu::Limits::default(), wgpu::Limits::downlevel_defaults()] {
-            let Ok(most) = kernel::most_trials_per_group(layout, &limits) else {
+            let Ok(most) = plan::most_trials_per_group(layout, &limits) else {
                 continue;
             };
             let packings = (0..=most.ilog2()).map(|k| 1 << k);

@@ -11,6 +11,10 @@
 
 use std::ops::Range;
 
+use super::GpuOptions;
+use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
+use super::profile::Target;
+use crate::engine::TrialJob;
 use crate::error::{Error, Result};
 
 /// Weight bindings of the kernel (`weights0` … `weights3` in `shaders/trials.wgsl`).
@@ -127,6 +131,158 @@ pub fn plan(
         weight_bindings: batch_words.div_ceil(words_per_binding).max(1),
         waves,
     })
+}
+
+/// Workgroup size the engine aims for when it packs several small trials into one workgroup.
+const TARGET_WORKGROUP: usize = 64;
+
+/// llvmpipe's limit on an invocation's loop iterations in all (gallivm's
+/// `LP_MAX_TGSI_LOOP_ITERATIONS`), past which it ends every loop.
+pub const SOFTWARE_LOOP_LIMIT: u64 = 65_535;
+
+/// How a batch's steps are submitted: steps per dispatch, dispatches per drain, and the episode
+/// records a trial can leave between two drains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drains {
+    pub steps_per_dispatch: u32,
+    pub dispatches_per_drain: u32,
+    pub records_per_drain: u32,
+}
+
+/// The drains of `shape` in `layout`. On a software adapter, a dispatch's steps stay within
+/// half of llvmpipe's limit on loop iterations (a 1v3 step of one invocation per trial runs
+/// about 400), and dispatches per drain grow to keep the steps per drain. A trial ends at most
+/// one episode per burst of steps (the next starts at the burst's end), so one record slot per
+/// burst of the drain means that no trial ever waits for record space.
+pub fn drains(shape: &Shape, layout: KernelLayout, software: bool, options: &GpuOptions) -> Drains {
+    let requested = options.steps_per_dispatch;
+    let limit = options
+        .loop_limit
+        .or(software.then_some(SOFTWARE_LOOP_LIMIT));
+    let (steps_per_dispatch, dispatches_per_drain) = match limit {
+        None => (requested, options.dispatches_per_drain),
+        Some(limit) => {
+            let per_step = shape.loop_iterations_per_step(layout);
+            let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
+            let steps = requested.min(fitting);
+            let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
+            (steps, per_drain.div_ceil(u64::from(steps)) as u32)
+        }
+    };
+    let bursts = steps_per_dispatch.div_ceil(STEPS_PER_BURST) * dispatches_per_drain;
+    Drains {
+        steps_per_dispatch,
+        dispatches_per_drain,
+        records_per_drain: options.records_per_drain.unwrap_or(bursts),
+    }
+}
+
+/// Whether any of `jobs` records a trajectory: the kernel then has trajectory writes and a
+/// trajectory buffer.
+pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
+    jobs.iter().any(|job| !job.record.is_empty())
+}
+
+/// What one trial of `jobs` (all of `shape`) takes of the device's buffers, drained as
+/// `drains` says.
+pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], drains: &Drains) -> TrialFootprint {
+    let max_steps = jobs
+        .iter()
+        .map(|j| j.task.run().max_steps)
+        .max()
+        .unwrap_or(1);
+    let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
+    TrialFootprint {
+        weight_words: shape.trial_weight_words(),
+        param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
+        state_bytes: 4 * shape.state_stride() as u64,
+        // Two head words per trial (record count, pause flag), then its record slots; one
+        // record set per drain in flight.
+        record_bytes: 4 * (2 + drains.records_per_drain as usize * shape.record_stride()) as u64,
+        record_sets: 2,
+        trajectory_bytes: if records_trajectories(jobs) {
+            4 * shape.trajectory_stride(max_steps) as u64
+        } else {
+            0
+        },
+    }
+}
+
+/// The batches and waves of `jobs` (all of `shape`) on this adapter.
+pub fn plan_batches(
+    shape: &Shape,
+    trials_per_group: usize,
+    target: &Target,
+    jobs: &[&TrialJob],
+    drains: &Drains,
+    options: &GpuOptions,
+) -> Result<Plan> {
+    let footprint = trial_footprint(shape, jobs, drains);
+    let mut binding = target
+        .limits
+        .max_storage_buffer_binding_size
+        .min(target.limits.max_buffer_size);
+    if let Some(forced) = options.max_binding_bytes {
+        binding = binding.min(forced);
+    }
+    let max_dim = target.limits.max_compute_workgroups_per_dimension as usize;
+    // A wave's buffers take at most 80% of the device's memory (its profile's: wgpu does not
+    // report it), the rest left to the driver; an 8 GiB card gets waves of 6.4 GiB, not one
+    // of 9.6 GB that fails. A software adapter's memory is the host's, which `check_memory`
+    // covers.
+    let device_trials = (!target.software).then(|| {
+        ((target.profile.memory_gib << 30) / 5 * 4 / footprint.bytes().max(1)).max(1) as usize
+    });
+    let device_trials = match options.max_wave_trials {
+        Some(cap) => Some(device_trials.map_or(cap, |n| n.min(cap)).max(1)),
+        None => device_trials,
+    };
+    plan(
+        jobs.len(),
+        footprint,
+        binding,
+        max_dim * max_dim * trials_per_group,
+        device_trials,
+        options.one_weight_binding,
+    )
+}
+
+/// The most invocations a workgroup of the kernel may have on an adapter with `limits` (each
+/// holds a (u, V) pair of the reduction in workgroup memory).
+pub fn max_lanes(limits: &wgpu::Limits) -> usize {
+    (limits
+        .max_compute_invocations_per_workgroup
+        .min(limits.max_compute_workgroup_size_x) as usize)
+        .min(limits.max_compute_workgroup_storage_size as usize / 8)
+}
+
+/// The most trials a workgroup holds: as many as fit `TARGET_WORKGROUP` lanes and the
+/// adapter's limits, at least one.
+pub fn most_trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Result<usize> {
+    let lanes_per_trial = layout.lanes_per_trial();
+    let max_lanes = max_lanes(limits);
+    if lanes_per_trial > max_lanes {
+        return Err(Error::Run(format!(
+            "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
+        )));
+    }
+    Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
+}
+
+/// How many of `trials` trials share a workgroup on a device of `compute_units` units: at most
+/// `most_trials_per_group`, and few enough that every unit gets a workgroup where the trials
+/// allow (a workgroup runs on one unit: 10 trials of 1v1 packed 8 to a workgroup would use two
+/// of an H100's 132 SMs, or one of lavapipe's two threads). A power of two, so that the kernels
+/// the planner can choose are few enough to validate.
+pub fn trials_per_group(
+    layout: KernelLayout,
+    limits: &wgpu::Limits,
+    trials: usize,
+    compute_units: usize,
+) -> Result<usize> {
+    let most = most_trials_per_group(layout, limits)?;
+    let spread = (trials / compute_units.max(1)).clamp(1, most);
+    Ok(1 << spread.ilog2())
 }
 
 #[cfg(test)]
