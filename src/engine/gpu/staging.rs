@@ -24,11 +24,7 @@ pub(super) struct WeightBindings {
 impl WeightBindings {
     /// The pieces of the batch's words `start..start + len` in the bindings: (binding, word
     /// offset in the binding, word offset in the range, words).
-    fn pieces(
-        &self,
-        start: u64,
-        len: u64,
-    ) -> impl Iterator<Item = (usize, u64, u64, u64)> {
+    fn pieces(&self, start: u64, len: u64) -> impl Iterator<Item = (usize, u64, u64, u64)> {
         let per = self.words_per_binding;
         let end = start + len;
         (start / per..end.div_ceil(per)).map(move |b| {
@@ -72,13 +68,7 @@ impl WeightBindings {
 
     /// Writes `words` at word `start` of the batch and waits until the queue has taken them, so
     /// that their staging copy is freed before the next.
-    fn write(
-        &self,
-        gpu: &Gpu,
-        start: u64,
-        words: &[f32],
-        options: &GpuOptions,
-    ) -> Result<()> {
+    fn write(&self, gpu: &Gpu, start: u64, words: &[f32], options: &GpuOptions) -> Result<()> {
         if words.is_empty() {
             return Ok(());
         }
@@ -139,11 +129,7 @@ impl WeightBindings {
 
 /// Waits, with the configured timeout, until the device has finished `submission` (everything
 /// submitted when `None`); fails if the device reported an error or was lost meanwhile.
-fn wait(
-    gpu: &Gpu,
-    options: &GpuOptions,
-    submission: Option<wgpu::SubmissionIndex>,
-) -> Result<()> {
+fn wait(gpu: &Gpu, options: &GpuOptions, submission: Option<wgpu::SubmissionIndex>) -> Result<()> {
     gpu.device
         .poll(wgpu::PollType::Wait {
             submission_index: submission,
