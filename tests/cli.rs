@@ -432,6 +432,7 @@ fn inputs_that_cannot_be_read_are_bad_input_naming_path_argument_and_reason() {
     let path = |name: &str| dir.path().join(name).display().to_string();
     let missing = path("absent.toml");
     let out = path("out");
+    let here = dir.path().display().to_string();
     let experiment = write(
         dir.path(),
         "experiment.toml",
@@ -485,6 +486,19 @@ fn inputs_that_cannot_be_read_are_bad_input_naming_path_argument_and_reason() {
                 &out,
             ],
             [missing.clone(), "--options".into(), not_found.into()],
+        ),
+        // A directory is not a weights file, --force or not; the fix is named.
+        (
+            vec![
+                "transfer", "--source", &missing, "--target", config, "--out", &here, "--force",
+            ],
+            [
+                here.clone(),
+                "--out".into(),
+                format!(
+                    "is a directory; --out names the weights file to write (e.g. {here}/weights.safetensors)"
+                ),
+            ],
         ),
         (
             vec!["experiment", &experiment, "--out", &out],

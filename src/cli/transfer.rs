@@ -31,6 +31,16 @@ pub struct TransferArgs {
 }
 
 pub fn main(args: TransferArgs) -> Result<()> {
+    if args.out.is_dir() {
+        return Err(Error::bad_input(
+            &args.out,
+            "--out",
+            format!(
+                "is a directory; --out names the weights file to write (e.g. {})",
+                args.out.join("weights.safetensors").display()
+            ),
+        ));
+    }
     if args.out.exists() && !args.force {
         return Err(Error::bad_input(
             &args.out,
