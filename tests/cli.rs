@@ -1348,3 +1348,28 @@ fn threads_set_the_cpu_workers_without_changing_results() {
         String::from_utf8_lossy(&zero.stderr).contains("invalid value '0' for '--threads <N>'")
     );
 }
+
+/// A command given another kind of configuration file says which kind it is and which command
+/// takes it, in one line, exit 2.
+#[test]
+fn a_file_of_another_kind_names_its_kind_and_command() {
+    for (args, line) in [
+        (
+            ["run", "configs/experiment_pursuit.toml"],
+            "facl: error: configs/experiment_pursuit.toml: CONFIG: is an experiment file (it has [experiment]), and `facl run` takes a task file; run it with `facl experiment configs/experiment_pursuit.toml`",
+        ),
+        (
+            ["sweep", "configs/pursuit_1v1.toml"],
+            "facl: error: configs/pursuit_1v1.toml: CONFIG: is a task file (no [experiment] or [sweep]), and `facl sweep` takes a sweep file; run it with `facl run configs/pursuit_1v1.toml`",
+        ),
+        (
+            ["experiment", "configs/sweep_penalty.toml"],
+            "facl: error: configs/sweep_penalty.toml: CONFIG: is a sweep file (it has [sweep]), and `facl experiment` takes an experiment file; run it with `facl sweep configs/sweep_penalty.toml`",
+        ),
+    ] {
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim_end(), line, "{args:?}");
+    }
+}

@@ -268,3 +268,20 @@ fn a_checkpoint_of_another_configuration_is_refused() {
         "{stderr}"
     );
 }
+
+/// A run killed after it was marked complete but before its checkpoints were removed is
+/// complete: `--resume` says so and removes the leftover checkpoint.
+#[test]
+fn resuming_a_completed_run_removes_a_leftover_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("done");
+    let args = &RUN[..8];
+    finish(args, &out);
+    let leftover = out.join(facl::checkpoint::CHECKPOINT_DIR).join("run");
+    std::fs::create_dir_all(&leftover).unwrap();
+    std::fs::write(leftover.join("progress.bin"), b"left by a kill").unwrap();
+    let resume: Vec<&str> = args.iter().copied().chain(["--resume"]).collect();
+    let again = finish(&resume, &out);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("holds a completed run"));
+    assert!(!out.join(facl::checkpoint::CHECKPOINT_DIR).exists());
+}

@@ -64,6 +64,9 @@ fn written_bytes(exp: &Experiment) -> Result<u64> {
 pub fn main(args: ExperimentArgs) -> Result<()> {
     args.train.set_threads()?;
     let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
+    let table =
+        crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
+    crate::config::FileKind::Experiment.expect(&args.config, &table, "facl experiment")?;
     let exp = Experiment::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     let dir = args.out.dir(&args.config);
     let (source_run, target_run) = (exp.source.run(), exp.target.run());

@@ -182,8 +182,10 @@ impl TaskArgs {
             .collect()
     }
 
-    pub fn load_task(&self, path: &Path) -> Result<Task> {
+    /// The task file `path` for `command`, validated as written, then with the overrides.
+    pub fn load_task(&self, path: &Path, command: &str) -> Result<Task> {
         let mut table = config::read_table(path).map_err(|e| e.named_by(CONFIG_ARG))?;
+        config::FileKind::Task.expect(path, &table, command)?;
         Task::check_as_written(path, &table)?;
         self.apply(path, &mut table)?;
         Task::from_table(path, table)

@@ -41,7 +41,7 @@ struct PlanReport<'a> {
 }
 
 pub fn main(args: PlanArgs) -> Result<()> {
-    let task = args.task.load_task(&args.config)?;
+    let task = args.task.load_task(&args.config, "facl plan")?;
     let target = match &args.profile {
         Some(name) => profile::named(name)
             .ok_or_else(|| {

@@ -30,7 +30,7 @@ pub struct RunArgs {
 
 pub fn main(args: RunArgs) -> Result<()> {
     args.train.set_threads()?;
-    let task = args.train.task.load_task(&args.config)?;
+    let task = args.train.task.load_task(&args.config, "facl run")?;
     let run = task.run();
     let trials = run.trials as usize;
     // Opened before the output directory is prepared: `--force` empties it, and `--init` may

@@ -73,6 +73,9 @@ fn written_bytes(
 pub fn main(args: SweepArgs) -> Result<()> {
     args.train.set_threads()?;
     let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.task.apply(path, table);
+    let table =
+        crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
+    crate::config::FileKind::Sweep.expect(&args.config, &table, "facl sweep")?;
     let sweep = Sweep::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;
     let plan = sweep.plan()?;

@@ -12,6 +12,72 @@ use crate::fuzzy::{InputGrid, MAX_INPUTS, RuleBase};
 pub use crate::games::registry::{GameInstance, GameSection};
 use crate::games::{ActionMode, Drive, Feature, Game, Role, Target};
 
+/// What a configuration file describes, by its top-level tables: a sweep has `[sweep]`, an
+/// experiment `[experiment]`, anything else is a task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileKind {
+    Task,
+    Experiment,
+    Sweep,
+}
+
+impl FileKind {
+    pub fn of(table: &toml::Table) -> Self {
+        if table.contains_key("sweep") {
+            Self::Sweep
+        } else if table.contains_key("experiment") {
+            Self::Experiment
+        } else {
+            Self::Task
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::Task => "a task file",
+            Self::Experiment => "an experiment file",
+            Self::Sweep => "a sweep file",
+        }
+    }
+
+    fn evidence(self) -> &'static str {
+        match self {
+            Self::Task => "(no [experiment] or [sweep])",
+            Self::Experiment => "(it has [experiment])",
+            Self::Sweep => "(it has [sweep])",
+        }
+    }
+
+    fn command(self) -> &'static str {
+        match self {
+            Self::Task => "facl run",
+            Self::Experiment => "facl experiment",
+            Self::Sweep => "facl sweep",
+        }
+    }
+
+    /// Refuses a file of another kind than `self` (the kind `command` takes), naming what it is
+    /// and the command that takes it.
+    pub fn expect(self, path: &Path, table: &toml::Table, command: &str) -> Result<()> {
+        let kind = Self::of(table);
+        if kind == self {
+            return Ok(());
+        }
+        Err(Error::bad_input(
+            path,
+            "CONFIG",
+            format!(
+                "is {} {}, and `{command}` takes {}; run it with `{} {}`",
+                kind.name(),
+                kind.evidence(),
+                self.name(),
+                kind.command(),
+                path.display()
+            ),
+        ))
+    }
+}
+
 /// Largest rule base of one controller: 2^24 rules (64 MiB of f32 per controller and trial,
 /// 14× the paper's largest).
 pub const MAX_RULES: usize = 1 << 24;

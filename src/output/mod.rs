@@ -94,9 +94,11 @@ pub fn resume_run_dir(dir: &Path) -> Result<RunState> {
         ));
     }
     let status = Status::load(dir)?;
-    if status.state == RunState::Running {
-        remove_temporaries(dir)?;
-        Status::of_this_command(RunState::Running).save(dir)?;
+    remove_temporaries(dir)?;
+    match status.state {
+        RunState::Running => Status::of_this_command(RunState::Running).save(dir)?,
+        // Killed after it was marked complete, before its checkpoints were removed.
+        RunState::Complete => remove_checkpoints(dir)?,
     }
     Ok(status.state)
 }
@@ -123,9 +125,13 @@ fn remove_temporaries(dir: &Path) -> Result<()> {
 }
 
 /// Marks `dir`'s run complete, then removes its checkpoints: a run killed between the two is
-/// complete, with a checkpoint left over.
+/// complete, with a checkpoint left over, which `resume_run_dir` removes.
 pub fn complete_run_dir(dir: &Path) -> Result<()> {
     Status::of_this_command(RunState::Complete).save(dir)?;
+    remove_checkpoints(dir)
+}
+
+fn remove_checkpoints(dir: &Path) -> Result<()> {
     let checkpoints = dir.join(CHECKPOINT_DIR);
     if checkpoints.exists() {
         std::fs::remove_dir_all(&checkpoints).map_err(|e| Error::io(&checkpoints, e))?;
