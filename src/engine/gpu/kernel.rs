@@ -10,8 +10,8 @@
 use super::GpuOptions;
 use super::buffers::{Control, RecordHeader, StateHeader};
 use super::device::{Gpu, buffer};
-use super::layout::{KernelLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
-use super::plan::{Drains, Plan, WEIGHT_BINDINGS, drains};
+use super::layout::{STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
+use super::plan::{Drains, Plan, WEIGHT_BINDINGS};
 use super::staging::{Readback, WeightBindings, map_read};
 use crate::engine::{Divergence, EpisodeRecord, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -23,7 +23,6 @@ const LOOP_CHECK: u32 = 2;
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
     shape: Shape,
-    layout: KernelLayout,
     trials_per_group: usize,
     /// Weight bindings the pipeline declares: 1, or `WEIGHT_BINDINGS` when split.
     weight_bindings: u64,
@@ -36,7 +35,6 @@ impl Kernel {
         Ok(Self {
             pipeline,
             shape,
-            layout: variant.layout,
             trials_per_group: variant.trials_per_group,
             weight_bindings: if variant.split_weights {
                 WEIGHT_BINDINGS
@@ -47,12 +45,13 @@ impl Kernel {
     }
 
     /// Trains every job (all of this kernel's shape) wave by wave as `plan` (from
-    /// `plan_batches`) says; results in job order.
+    /// `plan_batches`) says, drained as `drains` says; results in job order.
     pub fn run(
         &self,
         gpu: &Gpu,
         jobs: &[&TrialJob],
         plan: &Plan,
+        drains: &Drains,
         progress: &(dyn Fn(u64) + Sync),
         options: &GpuOptions,
     ) -> Result<Vec<TrialResult>> {
@@ -70,7 +69,7 @@ impl Kernel {
             }
             let mut batches = batches
                 .iter()
-                .map(|range| Batch::new(self, gpu, &jobs[range.clone()], plan, options))
+                .map(|range| Batch::new(self, gpu, &jobs[range.clone()], plan, drains, options))
                 .collect::<Result<Vec<_>>>()?;
             self.drain_until_done(gpu, &mut batches, progress, options)?;
             for batch in batches {
@@ -99,10 +98,12 @@ impl Kernel {
         };
         let mut in_flight = [Some(submit(batches, 0)), Some(submit(batches, 1))];
         let mut set = 0;
-        while let Some(submission) = in_flight[set].take() {
-            progress(drain(self, gpu, batches, set, submission, options)?);
-            if batches.iter().any(|b| b.running) {
-                in_flight[set] = Some(submit(batches, set));
+        while in_flight.iter().any(Option::is_some) {
+            if let Some(submission) = in_flight[set].take() {
+                progress(drain(self, gpu, batches, set, submission, options)?);
+                if batches.iter().any(|b| b.running) {
+                    in_flight[set] = Some(submit(batches, set));
+                }
             }
             set = 1 - set;
         }
@@ -165,12 +166,13 @@ impl<'a> Batch<'a> {
         gpu: &Gpu,
         jobs: &'a [&'a TrialJob<'a>],
         plan: &Plan,
+        drains: &Drains,
         options: &GpuOptions,
     ) -> Result<Self> {
         let shape = &kernel.shape;
         let device = &gpu.device;
         let trials = jobs.len();
-        let drains = drains(shape, kernel.layout, gpu.is_cpu(), options);
+        let drains = *drains;
         let capacity = drains.records_per_drain as usize;
         let max_steps = jobs
             .iter()

@@ -344,9 +344,9 @@ pub fn run_on(
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let (variant, _, plan) = plan_group(&target, options, &shape, &group_jobs)?;
+        let (variant, drains, plan) = plan_group(&target, options, &shape, &group_jobs)?;
         let kernel = kernel::Kernel::new(gpu, shape, variant)?;
-        let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options)?;
+        let group_results = kernel.run(gpu, &group_jobs, &plan, &drains, progress, options)?;
         for (i, result) in members.into_iter().zip(group_results) {
             results[i] = Some(result);
         }
