@@ -17,6 +17,7 @@ pub mod metrics;
 pub mod noise;
 pub mod output;
 pub mod report;
+pub mod runs;
 pub mod summary;
 pub mod sweep;
 pub mod train;

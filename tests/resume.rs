@@ -34,19 +34,28 @@ fn finish(args: &[&str], out: &Path) -> Output {
 }
 
 /// Starts the command, sends `signal` after `delay`, and returns how it exited. A signal that
-/// can be caught waits, past `delay` if need be, for the run directory, made once it is caught.
+/// can be caught is sent `delay` after the run directory appears (it is made once the signal is
+/// caught, and training starts right after), so that `delay` places it within the training.
 fn interrupt(args: &[&str], out: &Path, delay: Duration, signal: i32) -> Output {
-    let started = Instant::now();
+    let mut started = Instant::now();
     let child = facl(args, out).spawn().unwrap();
     if signal != libc::SIGKILL {
         while !out.join("status.json").exists() && started.elapsed() < Duration::from_secs(60) {
-            std::thread::sleep(Duration::from_millis(10));
+            std::thread::sleep(Duration::from_millis(5));
         }
+        started = Instant::now();
     }
     std::thread::sleep(delay.saturating_sub(started.elapsed()));
     // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
     unsafe { libc::kill(child.id() as i32, signal) };
     child.wait_with_output().unwrap()
+}
+
+/// The training time a finished run's `run.json` reports (without its setup and file writing).
+fn training_time(dir: &Path) -> Duration {
+    let text = std::fs::read_to_string(dir.join("run.json")).unwrap();
+    let info: serde_json::Value = serde_json::from_str(&text).unwrap();
+    Duration::from_secs_f64(info["wall_seconds"].as_f64().unwrap())
 }
 
 /// The files below `dir`, relative to it, sorted; `skip` names files that record timings.
@@ -169,11 +178,9 @@ fn an_experiment_killed_at_random_moments_resumes_to_the_same_files() {
 fn stopped_by_sigterm_resumes_to_the_same_files(args: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let whole = dir.path().join("whole");
-    let started = Instant::now();
     finish(args, &whole);
-    let length = started.elapsed();
     let out = dir.path().join("stopped");
-    let stopped = interrupt(args, &out, length / 2, libc::SIGTERM);
+    let stopped = interrupt(args, &out, training_time(&whole) / 2, libc::SIGTERM);
     let stderr = String::from_utf8_lossy(&stopped.stderr);
     assert_eq!(
         stopped.status.code(),

@@ -17,7 +17,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, NamedBy, Result};
-use crate::output;
+use crate::runs;
 use crate::train::Backend;
 
 #[derive(Parser, Debug)]
@@ -127,6 +127,13 @@ impl TrainArgs {
         self.gpu.options()
     }
 
+    pub fn engine(&self) -> runs::Engine {
+        runs::Engine {
+            backend: self.backend,
+            gpu: self.gpu_options(),
+        }
+    }
+
     /// Sets the CPU path's worker threads (`--threads`) for the rest of the process.
     pub fn set_threads(&self) -> Result<()> {
         let Some(threads) = self.threads else {
@@ -208,11 +215,8 @@ pub struct OutArgs {
 }
 
 impl OutArgs {
-    pub fn dir(&self, config: &Path) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| {
-            let stem = config.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
-            PathBuf::from("runs").join(stem)
-        })
+    pub fn output(&self, config: &Path) -> runs::Output {
+        runs::Output::for_config(config, self.out.clone(), self.force)
     }
 }
 
@@ -231,57 +235,86 @@ pub struct CheckpointArgs {
 }
 
 impl CheckpointArgs {
-    /// Prepares `dir` for the run, started or resumed; false when it holds a completed run,
-    /// which `--resume` leaves as it is.
-    pub fn open_dir(&self, dir: &Path, force: bool) -> Result<bool> {
-        if !self.resume {
-            output::start_run_dir(dir, force)?;
-            return Ok(true);
-        }
-        let state = output::resume_run_dir(dir)?;
-        if state == output::RunState::Complete {
-            eprintln!(
-                "facl: {} holds a completed run; nothing to resume",
-                dir.display()
-            );
-        }
-        Ok(state == output::RunState::Running)
-    }
-
-    /// Bytes the checkpoints of a stage of `jobs` jobs of `task` take, when they are written.
-    pub fn checkpoint_bytes(&self, task: &Task, jobs: usize) -> Result<u64> {
-        match self.checkpoint_every {
-            Some(_) => crate::checkpoint::estimated_bytes(task, jobs),
-            None => Ok(0),
-        }
-    }
-
-    pub fn checkpoints<'a>(
-        &self,
-        dir: &'a Path,
-        preemption: &'a crate::checkpoint::Preemption,
-    ) -> crate::checkpoint::Checkpoints<'a> {
-        crate::checkpoint::Checkpoints {
-            dir,
+    pub fn checkpointing(&self) -> runs::Checkpointing {
+        runs::Checkpointing {
             every: self.checkpoint_every,
             resume: self.resume,
-            preemption,
         }
     }
 }
 
-/// A progress bar over `total` episodes on a terminal (hidden when stderr is not one).
-pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{prefix} [{bar:40}] {pos}/{len} episodes  {per_sec}  eta {eta}",
-        )
-        .expect("static template")
-        .progress_chars("=> "),
+/// The progress of a command on a terminal: one bar per stage, counted in episodes, all cleared
+/// when the work ends (hidden when stderr is not a terminal).
+pub struct Bars {
+    bars: indicatif::MultiProgress,
+    stages: std::sync::Mutex<Vec<(String, indicatif::ProgressBar)>>,
+}
+
+impl Default for Bars {
+    fn default() -> Self {
+        Self {
+            bars: indicatif::MultiProgress::new(),
+            stages: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+}
+
+impl Bars {
+    fn with(&self, stage: &str, f: impl FnOnce(&indicatif::ProgressBar)) {
+        let stages = self.stages.lock().expect("no panic holds the lock");
+        if let Some((_, bar)) = stages.iter().find(|(name, _)| name == stage) {
+            f(bar);
+        }
+    }
+}
+
+impl runs::Progress for Bars {
+    fn start(&self, stage: &str, episodes: u64) {
+        let bar = self.bars.add(indicatif::ProgressBar::new(episodes));
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{bar:40}] {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
+            )
+            .expect("static template")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(stage.to_string());
+        let mut stages = self.stages.lock().expect("no panic holds the lock");
+        stages.push((stage.to_string(), bar));
+    }
+
+    fn advance(&self, stage: &str, episodes: u64) {
+        self.with(stage, |bar| bar.inc(episodes));
+    }
+
+    fn status(&self, stage: &str, text: String) {
+        self.with(stage, |bar| bar.set_message(text));
+    }
+
+    fn finish(&self) {
+        let mut stages = self.stages.lock().expect("no panic holds the lock");
+        for (_, bar) in stages.drain(..) {
+            bar.finish_and_clear();
+        }
+        let _ = self.bars.clear();
+    }
+
+    fn note(&self, line: &str) {
+        // Above the bars while they run; plain stderr when none are drawn.
+        if self.bars.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            let _ = self.bars.println(line);
+        }
+    }
+}
+
+/// What a resume of a completed run says.
+pub fn completed(out: &runs::Output) {
+    eprintln!(
+        "facl: {} holds a completed run; nothing to resume",
+        out.dir.display()
     );
-    bar.set_prefix(label.to_string());
-    bar
 }
 
 pub fn json_error(e: serde_json::Error) -> Error {

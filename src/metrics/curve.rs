@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use super::bootstrap::{bootstrap_mean, mean};
-use super::options::{Better, CurveSpec, MetricsOptions};
+use super::options::{Better, CurveSpec, MetricsOptions, Threshold, ThresholdBase};
 use crate::engine::TrialResult;
 
 /// Mean of the first `window` values: initial performance (its FRT − scratch difference is the
@@ -47,6 +47,66 @@ pub fn time_to_threshold(
         None => (!smoothed.is_empty()).then_some(smoothing),
         Some(last_miss) if last_miss + 1 < smoothed.len() => Some(last_miss + 1 + smoothing),
         Some(_) => None,
+    }
+}
+
+impl MetricsOptions {
+    /// The threshold level in the curve's units, from the reference trials' `curves` (the
+    /// scratch condition in a transfer study, a task sweep point's own trials), by
+    /// `threshold_from` or the study's rule.
+    pub fn threshold_level<C: AsRef<[f64]>>(
+        &self,
+        curves: &[C],
+        better: Better,
+        transfer_study: bool,
+    ) -> f64 {
+        let base = self
+            .threshold_from
+            .unwrap_or(ThresholdBase::default_for(transfer_study));
+        self.threshold.level(base, curves, better, self)
+    }
+}
+
+impl Threshold {
+    /// The level in the curve's units, from the reference trials' `curves` (NaN for a fraction
+    /// of no trials).
+    fn level<C: AsRef<[f64]>>(
+        self,
+        base: ThresholdBase,
+        curves: &[C],
+        better: Better,
+        options: &MetricsOptions,
+    ) -> f64 {
+        let f = match self {
+            Self::Value(v) => return v,
+            Self::Fraction(_) if curves.is_empty() => return f64::NAN,
+            Self::Fraction(f) => f,
+        };
+        let w = options.window;
+        let level = |metric: fn(&[f64], usize) -> f64| {
+            mean(
+                &curves
+                    .iter()
+                    .map(|c| metric(c.as_ref(), w))
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let start = match base {
+            ThresholdBase::First => level(initial_performance),
+            ThresholdBase::Worst => {
+                let sign = better.sign();
+                let smoothed: Vec<Vec<f64>> = curves
+                    .iter()
+                    .map(|c| moving_average(c.as_ref(), options.smoothing))
+                    .collect();
+                let length = smoothed.iter().map(Vec::len).min().unwrap_or(0);
+                (0..length)
+                    .map(|e| sign * mean(&smoothed.iter().map(|c| c[e]).collect::<Vec<_>>()))
+                    .fold(f64::INFINITY, f64::min)
+                    * sign
+            }
+        };
+        start + f * (level(asymptotic_performance) - start)
     }
 }
 

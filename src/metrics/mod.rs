@@ -12,14 +12,18 @@
 //! is better), and every comparison against a threshold or baseline uses that orientation.
 
 mod bootstrap;
+mod catalogue;
 mod curve;
 mod options;
 mod report;
 
 pub use bootstrap::{Estimate, MIN_PAIRS, bootstrap_mean};
+pub use catalogue::{Evaluation, Measure, Metric, Window, task_metrics, transfer_metrics};
 pub use curve::{
     CurveBand, asymptotic_performance, initial_performance, learning_curve, moving_average,
     time_to_threshold, total_reward, transfer_ratio,
 };
-pub use options::{Better, Curve, CurveSpec, MetricsOptions, Threshold, resolve_curve};
+pub use options::{
+    Better, Curve, CurveSpec, MetricsOptions, Threshold, ThresholdBase, resolve_curve,
+};
 pub use report::{Effect, MetricRow, TransferReport, TrialValue, compare};

@@ -23,6 +23,10 @@ pub struct MetricsOptions {
     /// plotted learning curves.
     pub smoothing: usize,
     pub threshold: Threshold,
+    /// Where a fraction threshold's way starts; `None` takes the study's rule
+    /// ([`ThresholdBase::default_for`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub threshold_from: Option<ThresholdBase>,
     /// Bootstrap resamples per interval.
     pub resamples: usize,
     /// Coverage of the intervals, in (0, 1).
@@ -38,6 +42,7 @@ impl Default for MetricsOptions {
             window: 50,
             smoothing: 20,
             threshold: Threshold::Fraction(0.9),
+            threshold_from: None,
             resamples: 10_000,
             confidence: 0.95,
             seed: 1,
@@ -88,6 +93,13 @@ impl MetricsOptions {
         {
             return Err(KeyError::new("threshold.value", "must be a finite number"));
         }
+        if matches!(self.threshold, Threshold::Value(_)) && self.threshold_from.is_some() {
+            return Err(KeyError::new(
+                "threshold_from",
+                "applies to a fraction threshold only; a fixed level (threshold = { value = … }) \
+                 has no way to start from",
+            ));
+        }
         Ok(())
     }
 }
@@ -106,13 +118,38 @@ pub enum Curve {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Threshold {
-    /// `W + f·(F − W)`, with `W` the worst level of the scratch condition's mean smoothed curve
-    /// and `F` its asymptotic performance averaged over its trials: a level learning from
-    /// scratch demonstrably reaches (f ≤ 1), measured from where it was worst (a curve with step
-    /// penalties can start high, with quick captures, and dip before it improves).
+    /// `B + f·(F − B)` over a reference set of trials (the scratch condition in a transfer
+    /// study, the point's own trials in a task sweep): `F` their asymptotic performance averaged
+    /// over the trials and `B` the level given by `threshold_from`. With f ≤ 1 the reference
+    /// demonstrably reaches it.
     Fraction(f64),
     /// A fixed level in the curve's units.
     Value(f64),
+}
+
+/// Where a fraction threshold's way starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThresholdBase {
+    /// The worst level of the reference's mean smoothed curve: a curve with step penalties can
+    /// start high (quick captures) and dip before it improves, and the way is measured from the
+    /// dip.
+    Worst,
+    /// The reference's initial performance averaged over its trials: how fast the trials learn
+    /// what they learn.
+    First,
+}
+
+impl ThresholdBase {
+    /// The rule when `threshold_from` is not given: `worst` when FRT is compared with scratch
+    /// (`facl experiment` and its sweeps), `first` for a task sweep's points.
+    pub fn default_for(transfer_study: bool) -> Self {
+        if transfer_study {
+            Self::Worst
+        } else {
+            Self::First
+        }
+    }
 }
 
 /// Which direction of a metric is an improvement.

@@ -1,19 +1,15 @@
 //! The transfer report: each metric per condition and the paired FRT-vs-scratch effect, one row
 //! per metric.
 
-use nalgebra::Vector2;
 use serde::Serialize;
 
-use super::bootstrap::{Estimate, bootstrap_mean, mean};
-use super::curve::{
-    asymptotic_performance, initial_performance, moving_average, time_to_threshold, total_reward,
-    transfer_ratio,
-};
-use super::options::{Better, CurveSpec, MetricsOptions, Threshold, resolve_curve};
+use super::bootstrap::{Estimate, bootstrap_mean};
+use super::catalogue::{Evaluation, Metric, transfer_metrics};
+use super::curve::time_to_threshold;
+use super::options::{Better, CurveSpec, MetricsOptions, resolve_curve};
 use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::KeyError;
-use crate::games::Outcome;
 
 /// How a metric's two conditions are compared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -92,60 +88,83 @@ fn complete(trials: &[TrialResult], episodes: usize) -> (Vec<&TrialResult>, Vec<
     (kept, dropped.iter().map(|t| t.trial).collect())
 }
 
-/// Per-trial values of one condition, and the builder of rows from two conditions' values.
-struct Rows<'a> {
-    transfer: Vec<&'a TrialResult>,
-    scratch: Vec<&'a TrialResult>,
-    options: &'a MetricsOptions,
-    rows: Vec<MetricRow>,
+/// A metric's values per trial of one condition.
+fn values_of(
+    trials: &[&TrialResult],
+    value: impl Fn(&TrialResult) -> Option<f64>,
+) -> Vec<TrialValue> {
+    trials
+        .iter()
+        .filter_map(|t| {
+            value(t).map(|value| TrialValue {
+                trial: t.trial,
+                value,
+            })
+        })
+        .collect()
 }
 
-impl<'a> Rows<'a> {
-    /// A metric computed per trial by `metric` (`None` where a trial has no value), compared by
-    /// the paired difference.
-    fn push(
-        &mut self,
-        key: String,
-        name: String,
-        better: Better,
-        metric: impl Fn(&TrialResult) -> Option<f64>,
-    ) {
-        let values = |trials: &[&TrialResult]| -> Vec<TrialValue> {
-            trials
+/// A row compared by the paired difference of per-trial values.
+fn difference_row(
+    metric: &Metric,
+    transfer: &[&TrialResult],
+    scratch: &[&TrialResult],
+    evaluation: &Evaluation,
+) -> MetricRow {
+    let transfer_values = values_of(transfer, |t| evaluation.value(metric, t));
+    let scratch_values = values_of(scratch, |t| evaluation.value(metric, t));
+    let differences: Vec<f64> = transfer_values
+        .iter()
+        .filter_map(|t| {
+            scratch_values
                 .iter()
-                .filter_map(|t| {
-                    metric(t).map(|value| TrialValue {
-                        trial: t.trial,
-                        value,
-                    })
-                })
-                .collect()
-        };
-        let transfer_values = values(&self.transfer);
-        let scratch_values = values(&self.scratch);
-        let differences: Vec<f64> = transfer_values
-            .iter()
-            .filter_map(|t| {
-                scratch_values
-                    .iter()
-                    .find(|s| s.trial == t.trial)
-                    .map(|s| t.value - s.value)
-            })
-            .collect();
-        let plain = |v: &[TrialValue]| v.iter().map(|t| t.value).collect::<Vec<_>>();
-        let effect = bootstrap_mean(&differences, self.options);
-        self.rows.push(MetricRow {
-            key,
-            name,
-            better,
-            transfer: bootstrap_mean(&plain(&transfer_values), self.options),
-            scratch: bootstrap_mean(&plain(&scratch_values), self.options),
-            effect_kind: Effect::Difference,
-            significant: effect.is_some_and(|e| e.significant_against(Effect::Difference.null())),
-            effect,
-            transfer_values,
-            scratch_values,
-        });
+                .find(|s| s.trial == t.trial)
+                .map(|s| t.value - s.value)
+        })
+        .collect();
+    let options = evaluation.options;
+    let plain = |v: &[TrialValue]| v.iter().map(|t| t.value).collect::<Vec<_>>();
+    let effect = bootstrap_mean(&differences, options);
+    MetricRow {
+        key: metric.key.clone(),
+        name: metric.name.clone(),
+        better: metric.better,
+        transfer: bootstrap_mean(&plain(&transfer_values), options),
+        scratch: bootstrap_mean(&plain(&scratch_values), options),
+        effect_kind: Effect::Difference,
+        significant: effect.is_some_and(|e| e.significant_against(Effect::Difference.null())),
+        effect,
+        transfer_values,
+        scratch_values,
+    }
+}
+
+/// A row of a trial pair's ratio: one value per pair, no per-condition estimate.
+fn ratio_row(
+    metric: &Metric,
+    transfer: &[&TrialResult],
+    scratch: &[&TrialResult],
+    evaluation: &Evaluation,
+) -> MetricRow {
+    let ratios = values_of(transfer, |t| {
+        let s = scratch.iter().find(|s| s.trial == t.trial)?;
+        evaluation.pair_value(t, s)
+    });
+    let effect = bootstrap_mean(
+        &ratios.iter().map(|r| r.value).collect::<Vec<_>>(),
+        evaluation.options,
+    );
+    MetricRow {
+        key: metric.key.clone(),
+        name: metric.name.clone(),
+        better: metric.better,
+        transfer: None,
+        scratch: None,
+        effect_kind: Effect::Ratio,
+        significant: effect.is_some_and(|e| e.significant_against(Effect::Ratio.null())),
+        effect,
+        transfer_values: ratios,
+        scratch_values: Vec::new(),
     }
 }
 
@@ -162,38 +181,11 @@ pub fn compare(
     let curve = resolve_curve(task, options)?;
     let (transfer, diverged_transfer) = complete(transfer, episodes);
     let (scratch, diverged_scratch) = complete(scratch, episodes);
-    let w = options.window;
     let curves =
         |trials: &[&TrialResult]| trials.iter().map(|t| curve.values(t)).collect::<Vec<_>>();
     let (transfer_curves, scratch_curves) = (curves(&transfer), curves(&scratch));
 
-    let threshold = match options.threshold {
-        Threshold::Value(v) => v,
-        Threshold::Fraction(f) => {
-            let level = |metric: fn(&[f64], usize) -> f64| {
-                mean(
-                    &scratch_curves
-                        .iter()
-                        .map(|c| metric(c, w))
-                        .collect::<Vec<_>>(),
-                )
-            };
-            // From the worst level of scratch's mean smoothed curve, not its first episodes: with
-            // step penalties a curve can start high (quick captures) and dip before it improves.
-            let sign = curve.better.sign();
-            let smoothed: Vec<Vec<f64>> = scratch_curves
-                .iter()
-                .map(|c| moving_average(c, options.smoothing))
-                .collect();
-            let length = smoothed.iter().map(Vec::len).min().unwrap_or(0);
-            let worst = (0..length)
-                .map(|e| sign * mean(&smoothed.iter().map(|c| c[e]).collect::<Vec<_>>()))
-                .fold(f64::INFINITY, f64::min)
-                * sign;
-            let last = level(asymptotic_performance);
-            worst + f * (last - worst)
-        }
-    };
+    let threshold = options.threshold_level(&scratch_curves, curve.better, true);
     let sign = curve.better.sign();
     let ratio_baseline = sign
         * transfer_curves
@@ -210,139 +202,25 @@ pub fn compare(
     };
     let (reached_transfer, reached_scratch) = (reached(&transfer_curves), reached(&scratch_curves));
 
-    let mut rows = Rows {
-        transfer: transfer.clone(),
-        scratch: scratch.clone(),
+    let evaluation = Evaluation {
+        curve: &curve,
         options,
-        rows: Vec::new(),
-    };
-    let c = &curve;
-    rows.push(
-        "jumpstart".into(),
-        format!("jumpstart (mean {} over the first {w} episodes)", c.label),
-        c.better,
-        |t| Some(initial_performance(&c.values(t), w)),
-    );
-    rows.push(
-        "asymptotic".into(),
-        format!(
-            "asymptotic performance (mean {} over the last {w} episodes)",
-            c.label
-        ),
-        c.better,
-        |t| Some(asymptotic_performance(&c.values(t), w)),
-    );
-    rows.push(
-        "total".into(),
-        format!(
-            "{} (area under the {} curve)",
-            if c.learner.is_some() {
-                "total reward"
-            } else {
-                "total steps"
-            },
-            c.label
-        ),
-        c.better,
-        |t| Some(total_reward(&c.values(t))),
-    );
-    rows.push(
-        "time_to_threshold".into(),
-        "time to threshold (episodes)".into(),
-        Better::Lower,
-        |t| {
-            Some(
-                time_to_threshold(&c.values(t), options.smoothing, threshold, c.better)
-                    .unwrap_or(episodes) as f64,
-            )
-        },
-    );
-    rows.rows.push(ratio_row(
-        &transfer,
-        &scratch,
-        &curve,
+        episodes,
+        threshold,
         ratio_baseline,
-        options,
-    ));
-
-    let windows = [("first", 0..w), ("last", episodes - w..episodes)];
-    for (which, range) in &windows {
-        for &outcome in task.game.as_game().outcomes() {
-            rows.push(
-                format!("rate_{}_{which}", outcome.name()),
-                format!("{} rate, {which} {w} episodes", outcome.name()),
-                Better::Neither,
-                |t| {
-                    let hits = t.episodes[range.clone()]
-                        .iter()
-                        .filter(|e| e.outcome == outcome)
-                        .count();
-                    Some(hits as f64 / w as f64)
-                },
-            );
-        }
-        rows.push(
-            format!("steps_{which}"),
-            format!("steps per episode, {which} {w} episodes"),
-            if curve.learner.is_none() {
-                Better::Lower
+    };
+    let rows = transfer_metrics(task, &curve, options)
+        .iter()
+        .map(|metric| {
+            if metric.paired() {
+                ratio_row(metric, &transfer, &scratch, &evaluation)
             } else {
-                Better::Neither
-            },
-            |t| {
-                Some(mean(
-                    &t.episodes[range.clone()]
-                        .iter()
-                        .map(|e| f64::from(e.steps))
-                        .collect::<Vec<_>>(),
-                ))
-            },
-        );
-    }
-
-    // Steps of the episodes that end in each terminal outcome, to judge learned play against the
-    // analytic optimum (e.g. the straight-line escape of pursuit 1 vs 1).
-    let last = episodes - w..episodes;
-    let game = task.game.as_game();
-    for &outcome in game.outcomes().iter().filter(|o| o.is_terminal()) {
-        rows.push(
-            format!("steps_per_{}_last", outcome.name()),
-            format!("steps per {} episode, last {w} episodes", outcome.name()),
-            Better::Neither,
-            |t| {
-                let steps: Vec<f64> = t.episodes[last.clone()]
-                    .iter()
-                    .filter(|e| e.outcome == outcome)
-                    .map(|e| f64::from(e.steps))
-                    .collect();
-                (!steps.is_empty()).then(|| mean(&steps))
-            },
-        );
-    }
-
-    let capture_point = game.capture_point();
-    if let Some(point) = capture_point.map(|[x, y]| Vector2::new(x, y)) {
-        rows.push(
-            "capture_distance_last".into(),
-            format!("distance of captures from the rational capture point, last {w} episodes"),
-            Better::Lower,
-            |t| {
-                let distances: Vec<f64> = t.episodes[last.clone()]
-                    .iter()
-                    .filter(|e| e.outcome == Outcome::Capture)
-                    .map(|e| {
-                        let b = e.final_bodies[game.runner()];
-                        (Vector2::new(f64::from(b.x), f64::from(b.y)) - point).norm()
-                    })
-                    .collect();
-                (!distances.is_empty()).then(|| mean(&distances))
-            },
-        );
-    }
+                difference_row(metric, &transfer, &scratch, &evaluation)
+            }
+        })
+        .collect();
 
     Ok(TransferReport {
-        curve,
-        episodes,
         options: options.clone(),
         transfer_trials: transfer.len(),
         scratch_trials: scratch.len(),
@@ -356,44 +234,9 @@ pub fn compare(
         reached_transfer,
         reached_scratch,
         ratio_baseline,
-        capture_point,
-        rows: rows.rows,
+        capture_point: task.game.as_game().capture_point(),
+        curve,
+        episodes,
+        rows,
     })
-}
-
-fn ratio_row(
-    transfer: &[&TrialResult],
-    scratch: &[&TrialResult],
-    curve: &CurveSpec,
-    baseline: f64,
-    options: &MetricsOptions,
-) -> MetricRow {
-    let ratios: Vec<TrialValue> = transfer
-        .iter()
-        .filter_map(|t| {
-            let s = scratch.iter().find(|s| s.trial == t.trial)?;
-            transfer_ratio(&curve.values(t), &curve.values(s), baseline, curve.better).map(
-                |value| TrialValue {
-                    trial: t.trial,
-                    value,
-                },
-            )
-        })
-        .collect();
-    let effect = bootstrap_mean(&ratios.iter().map(|r| r.value).collect::<Vec<_>>(), options);
-    MetricRow {
-        key: "transfer_ratio".into(),
-        name: format!(
-            "transfer ratio (areas of the {} curve above the common worst level)",
-            curve.label
-        ),
-        better: Better::Higher,
-        transfer: None,
-        scratch: None,
-        effect_kind: Effect::Ratio,
-        significant: effect.is_some_and(|e| e.significant_against(Effect::Ratio.null())),
-        effect,
-        transfer_values: ratios,
-        scratch_values: Vec::new(),
-    }
 }

@@ -3,8 +3,7 @@
 use super::spec::{BestSection, Goal, Requirement};
 use crate::config::Task;
 use crate::experiment::Condition;
-use crate::games::Outcome;
-use crate::metrics::CurveSpec;
+use crate::metrics::{self, CurveSpec, Metric, MetricsOptions};
 
 /// Pursuit: fewest steps per escape among points that (nearly) always escape. Territory: fewest
 /// steps per capture among points whose guards (nearly) always capture.
@@ -29,84 +28,49 @@ pub enum Part {
     Effect,
 }
 
+/// One per-point metric: its `sweep.csv` key, its description, and the catalogue's metric it
+/// reads (for an experiment point, in one condition or as the paired effect).
 #[derive(Clone, Debug, PartialEq)]
-pub enum Kind {
-    Rate(Outcome),
-    Steps,
-    StepsPer(Outcome),
-    Return,
-    Total,
-    TimeToThreshold,
-    /// A row of `metrics::compare`'s report (by its key) of an experiment point.
-    Transfer {
-        row: String,
-        part: Part,
-    },
-}
-
-/// One per-point metric: its `sweep.csv` key, its description, and how a trial's value is found.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MetricDef {
+pub struct SweepMetric {
     pub key: String,
     pub name: String,
-    pub kind: Kind,
+    pub metric: Metric,
+    /// `None` in a task sweep, whose points have one condition.
+    pub part: Option<Part>,
 }
 
-impl MetricDef {
+impl SweepMetric {
     /// Metrics that some trials may lack (no episode ended that way), reported with their count.
     pub fn partial(&self) -> bool {
-        match &self.kind {
-            Kind::StepsPer(_) => true,
-            Kind::Transfer { row, .. } => {
-                row.starts_with("steps_per_") || row.starts_with("capture_distance")
-            }
-            _ => false,
+        self.metric.partial()
+    }
+
+    /// The name for a figure title: the metric's short name, with its condition (or
+    /// "FRT − scratch") in an experiment sweep.
+    pub fn title(&self) -> String {
+        let short = self.metric.short_name();
+        match self.part {
+            None => self.name.clone(),
+            Some(Part::Condition(c)) => format!("{short}, {}", c.name()),
+            Some(Part::Effect) if self.metric.paired() => short.to_string(),
+            Some(Part::Effect) => format!("{short}, FRT − scratch"),
         }
     }
 }
 
-pub fn metric_defs(task: &Task, w: usize, curve: &CurveSpec) -> Vec<MetricDef> {
-    let def = |key: String, name: String, kind| MetricDef { key, name, kind };
-    let outcomes = task.game.as_game().outcomes();
-    let mut defs: Vec<MetricDef> = outcomes
-        .iter()
-        .map(|&o| {
-            def(
-                format!("rate_{}_last", o.name()),
-                format!("{} rate, last {w} episodes", o.name()),
-                Kind::Rate(o),
-            )
+/// A task sweep's metrics: the catalogue's task metrics, one column each.
+pub fn task_sweep_metrics(
+    task: &Task,
+    curve: &CurveSpec,
+    options: &MetricsOptions,
+) -> Vec<SweepMetric> {
+    metrics::task_metrics(task, curve, options)
+        .into_iter()
+        .map(|metric| SweepMetric {
+            key: metric.key.clone(),
+            name: metric.name.clone(),
+            metric,
+            part: None,
         })
-        .collect();
-    defs.push(def(
-        "steps_last".into(),
-        format!("steps per episode, last {w} episodes"),
-        Kind::Steps,
-    ));
-    for &o in outcomes.iter().filter(|o| o.is_terminal()) {
-        defs.push(def(
-            format!("steps_per_{}_last", o.name()),
-            format!("steps per {} episode, last {w} episodes", o.name()),
-            Kind::StepsPer(o),
-        ));
-    }
-    defs.push(def(
-        "return_last".into(),
-        format!("return of {}, last {w} episodes", task.learners[0].name),
-        Kind::Return,
-    ));
-    defs.push(def(
-        "total".into(),
-        format!("area under the {} curve", curve.label),
-        Kind::Total,
-    ));
-    defs.push(def(
-        "time_to_threshold".into(),
-        format!(
-            "episodes until the {} curve reaches the threshold",
-            curve.label
-        ),
-        Kind::TimeToThreshold,
-    ));
-    defs
+        .collect()
 }

@@ -45,7 +45,7 @@ pub use grid::{cartesian, describe_point, numeric_axis, value_text};
 pub use manifest::{
     Invocation, Manifest, Start, Timing, check_same, first_difference, merge, open_dir,
 };
-pub use metric::MetricDef;
+pub use metric::SweepMetric;
 pub use plan::{Plan, Shard};
 pub use report::{figures, finish, report_markdown, write_results};
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
@@ -92,7 +92,7 @@ pub struct Sweep {
     /// The learning curve the metrics read, resolved against the first point's task.
     pub curve: metrics::CurveSpec,
     pub best: BestSection,
-    pub metrics: Vec<MetricDef>,
+    pub metrics: Vec<SweepMetric>,
     /// With an experiment base: the distinct source tasks and the target conditions.
     pub experiment: Option<transfer::TransferSetup>,
 }
@@ -267,12 +267,12 @@ impl Sweep {
             Some(stage) => {
                 stage.check_threshold(path, &options)?;
                 (
-                    transfer::metric_defs(first, &options, &stage.conditions),
+                    transfer::sweep_metrics(first, &curve, &options, &stage.conditions),
                     transfer::default_best(&stage.conditions),
                 )
             }
             None => (
-                metric::metric_defs(first, options.window, &curve),
+                metric::task_sweep_metrics(first, &curve, &options),
                 metric::default_best(first),
             ),
         };

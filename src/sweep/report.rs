@@ -10,7 +10,6 @@ use super::Sweep;
 use super::best::{Choice, choose, metric_index};
 use super::chunks::collect;
 use super::grid::{describe_point, numeric_axis, value_text};
-use super::metric::Kind;
 use super::plan::Plan;
 use super::spec::Goal;
 use super::stats::{PointStats, statistics, sweep_csv};
@@ -57,25 +56,6 @@ fn shown_metrics(sweep: &Sweep) -> Vec<String> {
     shown
 }
 
-/// A report row's name without its parenthesis and condition suffix, short enough for an axis.
-fn short(name: &str) -> String {
-    let row = name.rsplit_once(", ").map_or(name, |(row, _)| row);
-    row.split(" (").next().unwrap_or(row).to_string()
-}
-
-/// A metric's name for a figure title: an experiment metric's row without its parenthesis,
-/// with its condition (or "FRT − scratch"); a task metric's full name.
-fn title_name(sweep: &Sweep, key: &str) -> String {
-    let metric = &sweep.metrics[metric_index(sweep, key)];
-    match &metric.kind {
-        Kind::Transfer { .. } => match metric.name.rsplit_once(", ") {
-            Some((_, suffix)) => format!("{}, {suffix}", short(&metric.name)),
-            None => short(&metric.name),
-        },
-        _ => metric.name.clone(),
-    }
-}
-
 /// The panels of the one-key figure, each (y label, [(series label, metric key)]): a task
 /// sweep's shown metrics one per panel; an experiment sweep's report rows with one line per
 /// condition, then the effects of the best metric's row and the transfer ratio.
@@ -87,10 +67,7 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
             .map(|key| (name(&key), vec![(String::new(), key)]))
             .collect();
     };
-    let row_of = |key: &str| match &sweep.metrics[metric_index(sweep, key)].kind {
-        Kind::Transfer { row, .. } => row.clone(),
-        _ => key.to_string(),
-    };
+    let row_of = |key: &str| sweep.metrics[metric_index(sweep, key)].metric.key.clone();
     let best_row = row_of(&sweep.best.metric);
     let mut rows = vec![best_row.clone()];
     for row in ["time_to_threshold", "asymptotic", "jumpstart"] {
@@ -108,7 +85,10 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
                 .filter(|(_, key)| sweep.metrics.iter().any(|m| &m.key == key))
                 .collect();
             let first = series.first()?.1.clone();
-            let label = short(&name(&first));
+            let label = sweep.metrics[metric_index(sweep, &first)]
+                .metric
+                .short_name()
+                .to_string();
             Some((label, series))
         })
         .collect();
@@ -116,10 +96,7 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
     effects.dedup();
     for key in effects {
         if sweep.metrics.iter().any(|m| m.key == key) {
-            let label = match &sweep.metrics[metric_index(sweep, &key)].kind {
-                Kind::Transfer { row, .. } if row == "transfer_ratio" => short(&name(&key)),
-                _ => format!("{}, FRT − scratch", short(&name(&key))),
-            };
+            let label = sweep.metrics[metric_index(sweep, &key)].title();
             panels.push((label, vec![("FRT − scratch".into(), key)]));
         }
     }
@@ -208,7 +185,7 @@ pub fn figures(
                     &dir.join(&file),
                     &format!(
                         "{}: mean over {} trials",
-                        title_name(sweep, key),
+                        sweep.metrics[m].title(),
                         sweep.trials
                     ),
                     (&sweep.keys[1], &xs),

@@ -3,11 +3,9 @@
 use super::Sweep;
 use super::chunks::Collected;
 use super::grid::value_text;
-use super::metric::Kind;
 use crate::engine::TrialResult;
 use crate::error::{Error, Result};
-use crate::games::Outcome;
-use crate::metrics::{self, Estimate, MetricsOptions, Threshold};
+use crate::metrics::{self, Estimate, Evaluation, MetricsOptions};
 
 /// One point's statistics: each metric's estimate, and its per-trial values (by trial index,
 /// `None` where a trial diverged or has no value) for the paired best-point bootstrap.
@@ -23,10 +21,6 @@ pub struct PointStats {
     pub reached: Vec<usize>,
     pub estimates: Vec<Option<Estimate>>,
     pub per_trial: Vec<Vec<Option<f64>>>,
-}
-
-fn mean(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len() as f64
 }
 
 /// The statistics of every point from the collected episodes.
@@ -45,64 +39,19 @@ pub fn statistics(sweep: &Sweep, collected: &Collected) -> Result<Vec<PointStats
 /// The statistics of a task sweep's point from its trials.
 fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
     let (options, curve) = (&sweep.options, &sweep.curve);
-    let (w, episodes) = (options.window, sweep.episodes as usize);
-    let last = episodes - w..episodes;
-    // Each complete trial with its curve (`None` where the trial diverged).
-    let complete: Vec<Option<(&TrialResult, Vec<f64>)>> = trials
+    let episodes = sweep.episodes as usize;
+    let complete: Vec<Option<&TrialResult>> = trials
         .iter()
-        .map(|t| (t.episodes.len() == episodes).then(|| (t, curve.values(t))))
+        .map(|t| (t.episodes.len() == episodes).then_some(t))
         .collect();
-    let curves: Vec<&[f64]> = complete.iter().flatten().map(|(_, c)| &c[..]).collect();
-    // A fraction threshold is the point's own way from its initial to its final level: how fast
-    // a point learns what it learns.
-    let threshold = match options.threshold {
-        Threshold::Value(v) => v,
-        Threshold::Fraction(_) if curves.is_empty() => f64::NAN,
-        Threshold::Fraction(f) => {
-            let level = |m: fn(&[f64], usize) -> f64| {
-                mean(&curves.iter().map(|c| m(c, w)).collect::<Vec<_>>())
-            };
-            let initial = level(metrics::initial_performance);
-            initial + f * (level(metrics::asymptotic_performance) - initial)
-        }
-    };
-    // Each complete trial's episode of reaching the threshold (inner `None`: never reached).
-    let reach: Vec<Option<Option<usize>>> = complete
-        .iter()
-        .map(|t| {
-            t.as_ref().map(|(_, c)| {
-                metrics::time_to_threshold(c, options.smoothing, threshold, curve.better)
-            })
-        })
-        .collect();
-    let value = |kind: &Kind, t: &TrialResult, c: &[f64], reach: Option<usize>| -> Option<f64> {
-        let window = &t.episodes[last.clone()];
-        let steps_of = |o: Option<Outcome>| -> Vec<f64> {
-            window
-                .iter()
-                .filter(|e| o.is_none_or(|o| e.outcome == o))
-                .map(|e| f64::from(e.steps))
-                .collect()
-        };
-        match kind {
-            Kind::Rate(o) => {
-                Some(window.iter().filter(|e| e.outcome == *o).count() as f64 / w as f64)
-            }
-            Kind::Steps => Some(mean(&steps_of(None))),
-            Kind::StepsPer(o) => {
-                let steps = steps_of(Some(*o));
-                (!steps.is_empty()).then(|| mean(&steps))
-            }
-            Kind::Return => Some(mean(
-                &window
-                    .iter()
-                    .map(|e| f64::from(e.returns[0]))
-                    .collect::<Vec<_>>(),
-            )),
-            Kind::Total => Some(metrics::total_reward(c)),
-            Kind::TimeToThreshold => Some(reach.unwrap_or(episodes) as f64),
-            Kind::Transfer { .. } => None,
-        }
+    let curves: Vec<Vec<f64>> = complete.iter().flatten().map(|t| curve.values(t)).collect();
+    let threshold = options.threshold_level(&curves, curve.better, false);
+    let evaluation = Evaluation {
+        curve,
+        options,
+        episodes,
+        threshold,
+        ratio_baseline: f64::NAN,
     };
     let per_trial: Vec<Vec<Option<f64>>> = sweep
         .metrics
@@ -110,19 +59,21 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
         .map(|m| {
             complete
                 .iter()
-                .zip(&reach)
-                .map(|(t, r)| {
-                    let (t, c) = t.as_ref()?;
-                    value(&m.kind, t, c, r.flatten())
-                })
+                .map(|t| evaluation.value(&m.metric, (*t)?))
                 .collect()
         })
         .collect();
+    let reached = curves
+        .iter()
+        .filter(|c| {
+            metrics::time_to_threshold(c, options.smoothing, threshold, curve.better).is_some()
+        })
+        .count();
     PointStats {
         complete: curves.len(),
         diverged: trials.len() - curves.len(),
         threshold,
-        reached: vec![reach.iter().flatten().filter(|r| r.is_some()).count()],
+        reached: vec![reached],
         estimates: estimates(&per_trial, options),
         per_trial,
     }

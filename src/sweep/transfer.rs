@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use super::metric::{Kind, MetricDef, Part};
+use super::metric::{Part, SweepMetric};
 use super::spec::{BestSection, Goal, SweepFile};
 use super::stats::PointStats;
 use super::{Point, Sweep, point_error};
@@ -17,7 +17,7 @@ use crate::engine::TrialResult;
 use crate::error::{Error, Result};
 use crate::experiment::{self, Condition, ExperimentFile};
 use crate::frt::TaskPlan;
-use crate::metrics::{self, Effect, MetricsOptions, Threshold};
+use crate::metrics::{self, CurveSpec, Effect, MetricsOptions, Threshold};
 
 /// The prefixes of an experiment sweep's grid keys.
 const PREFIXES: [&str; 3] = ["source", "target", "transfer"];
@@ -228,10 +228,10 @@ impl TransferSetup {
             .metrics
             .iter()
             .map(|m| {
-                let Kind::Transfer { row, part } = &m.kind else {
+                let Some(part) = m.part else {
                     return (None, vec![None; count]);
                 };
-                let Some(row) = report.rows.iter().find(|r| &r.key == row) else {
+                let Some(row) = report.rows.iter().find(|r| r.key == m.metric.key) else {
                     return (None, vec![None; count]);
                 };
                 match part {
@@ -280,47 +280,41 @@ impl TransferSetup {
     }
 }
 
-/// Each row of the transfer report in each condition (`frt_KEY`, `scratch_KEY`), and with both
+/// Each metric of a transfer study in each condition (`frt_KEY`, `scratch_KEY`), and with both
 /// conditions the paired effect (`effect_KEY`: FRT − scratch, or the transfer ratio).
-pub fn metric_defs(
+pub fn sweep_metrics(
     target: &Task,
+    curve: &CurveSpec,
     options: &MetricsOptions,
     conditions: &[Condition],
-) -> Vec<MetricDef> {
-    // The rows depend on the task alone; a report of no trials lists them. It fails only on
-    // options `Sweep::build` validated against this task before asking for the rows.
-    let report = metrics::compare(target, &[], &[], options)
-        .expect("options validated and curve resolved in Sweep::build");
+) -> Vec<SweepMetric> {
     let both = conditions.len() == Condition::BOTH.len();
-    let mut defs = Vec::new();
-    for row in &report.rows {
-        if row.effect_kind == Effect::Difference {
+    let mut out = Vec::new();
+    for metric in metrics::transfer_metrics(target, curve, options) {
+        if !metric.paired() {
             for &c in conditions {
-                defs.push(MetricDef {
-                    key: format!("{}_{}", c.name(), row.key),
-                    name: format!("{}, {}", row.name, c.name()),
-                    kind: Kind::Transfer {
-                        row: row.key.clone(),
-                        part: Part::Condition(c),
-                    },
+                out.push(SweepMetric {
+                    key: format!("{}_{}", c.name(), metric.key),
+                    name: format!("{}, {}", metric.name, c.name()),
+                    metric: metric.clone(),
+                    part: Some(Part::Condition(c)),
                 });
             }
         }
         if both {
-            defs.push(MetricDef {
-                key: format!("effect_{}", row.key),
-                name: match row.effect_kind {
-                    Effect::Difference => format!("{}, FRT − scratch", row.name),
-                    Effect::Ratio => row.name.clone(),
+            out.push(SweepMetric {
+                key: format!("effect_{}", metric.key),
+                name: if metric.paired() {
+                    metric.name.clone()
+                } else {
+                    format!("{}, FRT − scratch", metric.name)
                 },
-                kind: Kind::Transfer {
-                    row: row.key.clone(),
-                    part: Part::Effect,
-                },
+                metric,
+                part: Some(Part::Effect),
             });
         }
     }
-    defs
+    out
 }
 
 /// With both conditions: the largest time-to-threshold speed-up (most negative FRT − scratch

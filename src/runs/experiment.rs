@@ -1,0 +1,272 @@
+//! A transfer study into a directory: the source, FRT and both target conditions, each
+//! condition's episodes and weights, `metrics.json`, the figures, `report.md` and `run.json`.
+
+use std::fmt::Write;
+use std::path::Path;
+
+use super::{Checkpointing, Engine, Finished, Output, Progress};
+use crate::checkpoint::Preemption;
+use crate::config::Task;
+use crate::engine::TrialResult;
+use crate::error::{Error, Result};
+use crate::experiment::{self, Experiment, ExperimentResults};
+use crate::metrics;
+use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
+use crate::output::{self, episodes, weights, write_atomic};
+use crate::report::{markdown, plots};
+use crate::summary;
+
+/// What a transfer study trained and found.
+pub struct ExperimentRun {
+    pub results: ExperimentResults,
+    /// Both stages: the source, then both target conditions.
+    pub wall_seconds: f64,
+    pub agent_steps: u64,
+    pub diverged: Vec<DivergedTrial>,
+}
+
+/// Writes one condition's `episodes.csv` and `weights.safetensors` into `dir`.
+fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let condition = episodes::Condition {
+        name: None,
+        task,
+        results,
+    };
+    episodes::write(&dir.join("episodes.csv"), &[condition])?;
+    let trials: Vec<_> = results.iter().map(|r| r.weights.as_slice()).collect();
+    weights::write(&dir.join("weights.safetensors"), task, &trials)
+}
+
+/// An upper estimate of the bytes an experiment writes: each condition's weights and episodes,
+/// the target's episodes again in the combined `episodes.csv`, the figures and the reports.
+fn written_bytes(exp: &Experiment) -> Result<u64> {
+    let mut bytes = output::SMALL_FILES_BYTES;
+    for (task, conditions) in [(&exp.source, 1), (&exp.target, 2)] {
+        let run = task.run();
+        let episodes = run.trials as u64 * run.episodes as u64;
+        let weights = weights::Schema::of(task, run.trials as usize)
+            .0
+            .file_bytes()?;
+        bytes += conditions * (weights + episodes::estimated_bytes(task, episodes, false));
+    }
+    let target = exp.target.run();
+    let target_episodes = 2 * target.trials as u64 * target.episodes as u64;
+    bytes += episodes::estimated_bytes(&exp.target, target_episodes, true);
+    // Learning curves, and the trajectories of the plotted episodes in each condition.
+    let figures = 2 + 3 * exp.plot_episodes.len() as u64;
+    Ok(bytes + figures * output::FIGURE_BYTES)
+}
+
+/// Runs `exp` into `out`, with checkpoints stage by stage as `checkpointing` says.
+pub fn run_experiment(
+    exp: &Experiment,
+    engine: &Engine,
+    out: &Output,
+    checkpointing: &Checkpointing,
+    progress: &dyn Progress,
+) -> Result<Finished<ExperimentRun>> {
+    let dir = &out.dir;
+    let (source_run, target_run) = (exp.source.run(), exp.target.run());
+    exp.check_memory()?;
+    let trials = source_run.trials as usize;
+    let checkpoint_bytes =
+        checkpointing.bytes(&exp.source, trials)? + checkpointing.bytes(&exp.target, 2 * trials)?;
+    output::check_space(dir, out.force, written_bytes(exp)? + checkpoint_bytes)?;
+    // Caught before the directory exists, so a signal that finds a run directory always
+    // finds a run that saves its checkpoint and exits 75.
+    let preemption = Preemption::install()?;
+    if !checkpointing.open_dir(out)? {
+        return Ok(Finished::AlreadyComplete);
+    }
+    progress.start(
+        "source",
+        source_run.trials as u64 * source_run.episodes as u64,
+    );
+    progress.start(
+        "target",
+        2 * target_run.trials as u64 * target_run.episodes as u64,
+    );
+    let results = experiment::run_with(
+        exp,
+        engine.backend,
+        &engine.gpu,
+        Some(&checkpointing.checkpoints(dir, &preemption)),
+        &|stage, n| progress.advance(stage, n),
+    );
+    progress.finish();
+    let results = results?;
+
+    write_condition(&dir.join("source"), &exp.source, &results.source.results)?;
+    write_condition(&dir.join("frt"), &exp.target, &results.transfer)?;
+    write_condition(&dir.join("scratch"), &exp.target, &results.scratch)?;
+    let conditions =
+        [("frt", &results.transfer), ("scratch", &results.scratch)].map(|(name, results)| {
+            episodes::Condition {
+                name: Some(name),
+                task: &exp.target,
+                results,
+            }
+        });
+    episodes::write(&dir.join("episodes.csv"), &conditions)?;
+
+    let json =
+        serde_json::to_vec_pretty(&results.report).map_err(|e| Error::Run(format!("JSON: {e}")))?;
+    write_atomic(&dir.join("metrics.json"), |out| out.write_all(&json))?;
+    let figures = draw_figures(dir, exp, &results)?;
+    let text = report_markdown(exp, &results, &figures);
+    write_atomic(&dir.join("report.md"), |out| out.write_all(text.as_bytes()))?;
+
+    let mut diverged = summary::diverged(Some("source"), &results.source.results);
+    diverged.extend(summary::diverged(Some("frt"), &results.transfer));
+    diverged.extend(summary::diverged(Some("scratch"), &results.scratch));
+    let wall_seconds = (results.source.wall + results.target_wall).as_secs_f64();
+    let agent_steps = results.target_agent_steps
+        + results
+            .source
+            .results
+            .iter()
+            .flat_map(|r| &r.episodes)
+            .map(|e| e.steps as u64)
+            .sum::<u64>()
+            * exp.source.learners.len() as u64;
+    #[derive(serde::Serialize)]
+    struct Configs<'a> {
+        experiment: &'a experiment::ExperimentFile,
+        source: &'a crate::config::TaskFile,
+        target: &'a crate::config::TaskFile,
+    }
+    let configs = Configs {
+        experiment: &exp.spec,
+        source: &exp.source.spec,
+        target: &exp.target.spec,
+    };
+    RunInfo::of_this_command(
+        &exp.file,
+        &configs,
+        target_run.seed,
+        Ran {
+            backend: results.target_backend.to_string(),
+            adapter: results.source.adapter.clone(),
+            backend_note: results.source.note.clone(),
+            wall_seconds,
+            agent_steps,
+        },
+        diverged.clone(),
+    )
+    .save(&dir.join(run_info::RUN_INFO))?;
+    output::complete_run_dir(dir)?;
+    Ok(Finished::Ran(ExperimentRun {
+        results,
+        wall_seconds,
+        agent_steps,
+        diverged,
+    }))
+}
+
+/// The figures drawn, as (file name, caption).
+fn draw_figures(
+    dir: &Path,
+    exp: &Experiment,
+    results: &ExperimentResults,
+) -> Result<Vec<(String, String)>> {
+    let options = &exp.spec.metrics;
+    let curve = metrics::resolve_curve(&exp.target, options).map_err(|e| e.in_file(&exp.file))?;
+    let transfer = metrics::learning_curve(&results.transfer, &curve, options);
+    let scratch = metrics::learning_curve(&results.scratch, &curve, options);
+    let mut figures = Vec::new();
+    let target_name = exp.spec.experiment.target.display().to_string();
+    let title = format!(
+        "{target_name}: {}, mean over trials (moving average of {} episodes)",
+        curve.label, options.smoothing
+    );
+    plots::transfer_curves(
+        &dir.join("learning_curves.png"),
+        &title,
+        &curve.label,
+        &transfer,
+        &scratch,
+        (1400, 560),
+    )?;
+    figures.push((
+        "learning_curves.png".to_string(),
+        "Learning curves with FRT (left) and from scratch (right), as the paper's Figs. 7/8 and 13/14".to_string(),
+    ));
+    let trial = exp.spec.plots.trial;
+    let mut draw = |task: &Task, results: &[TrialResult], condition: &str| -> Result<()> {
+        let Some(result) = results.iter().find(|r| r.trial == trial) else {
+            return Ok(());
+        };
+        for trajectory in &result.trajectories {
+            let record = result
+                .episodes
+                .iter()
+                .find(|e| e.episode == trajectory.episode);
+            let ending = record
+                .map(|e| format!("{} after {} steps", e.outcome.name(), e.steps))
+                .unwrap_or_default();
+            let title = format!(
+                "{condition}, trial {trial}, episode {}: {ending}",
+                trajectory.episode
+            );
+            let name = format!("trajectory_{condition}_episode{}.png", trajectory.episode);
+            plots::trajectory(
+                &dir.join(&name),
+                &plots::TrajectoryFigure::for_task(task, trajectory, title.clone()),
+                (800, 800),
+            )?;
+            figures.push((name, title));
+        }
+        Ok(())
+    };
+    draw(&exp.source, &results.source.results, "source")?;
+    draw(&exp.target, &results.transfer, "frt")?;
+    draw(&exp.target, &results.scratch, "scratch")?;
+    Ok(figures)
+}
+
+fn report_markdown(
+    exp: &Experiment,
+    results: &ExperimentResults,
+    figures: &[(String, String)],
+) -> String {
+    let mut out = String::new();
+    let run = exp.target.run();
+    let _ = writeln!(out, "# Transfer experiment: {}\n", exp.file.display());
+    let _ = writeln!(
+        out,
+        "Source `{}` → target `{}`; {} trials; {} source and {} target episodes per trial; seed {}; \
+         trained on `{}` in {:.1} s (source) + {:.1} s (both target conditions).\n",
+        exp.spec.experiment.source.display(),
+        exp.spec.experiment.target.display(),
+        run.trials,
+        exp.source.run().episodes,
+        run.episodes,
+        run.seed,
+        results.target_backend,
+        results.source.wall.as_secs_f64(),
+        results.target_wall.as_secs_f64()
+    );
+    let _ = writeln!(
+        out,
+        "Target trial k starts from source trial k's weights mapped by FRT (`frt`), or from zeros \
+         (`scratch`); both use the same seeds, so the same start jitter and exploration stream.\n"
+    );
+    for (name, task, results) in [
+        ("source", &exp.source, &results.source.results),
+        ("frt", &exp.target, &results.transfer),
+        ("scratch", &exp.target, &results.scratch),
+    ] {
+        let _ = writeln!(
+            out,
+            "**{name}** — outcome rates, steps and return of the first learner:\n\n```\n{}```\n",
+            summary::table(task, results)
+        );
+    }
+    out.push_str(&markdown::render(&results.report));
+    let _ = writeln!(out, "\n## Figures\n");
+    for (file, caption) in figures {
+        let _ = writeln!(out, "![{caption}]({file})\n\n*{caption}*\n");
+    }
+    out
+}

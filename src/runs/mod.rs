@@ -1,0 +1,135 @@
+//! A command's whole work on an output directory: train a task (`facl run`), run a transfer study
+//! (`facl experiment`), run or resume a sweep's chunks (`facl sweep`) and merge a sweep's shards
+//! (`facl merge`). Each call prepares the directory, trains, writes every output file and
+//! `run.json`, and returns what was run for the caller to print; the command line only parses its
+//! arguments into these calls and prints their results.
+
+mod experiment;
+mod merge;
+mod sweep;
+mod task;
+
+use std::path::{Path, PathBuf};
+
+pub use experiment::{ExperimentRun, run_experiment};
+pub use merge::{Merged, merge_shards};
+pub use sweep::{SweepRequest, SweepRun, run_sweep};
+pub use task::{TaskRun, run_task};
+
+use crate::checkpoint::{Checkpoints, Interval, Preemption};
+use crate::config::Task;
+use crate::engine::gpu::GpuOptions;
+use crate::error::{Error, Result};
+use crate::output::{self, run_info::Ran};
+use crate::train::{Backend, Training};
+
+/// Which engine trains, and how the GPU engine runs.
+#[derive(Clone, Debug)]
+pub struct Engine {
+    pub backend: Backend,
+    pub gpu: GpuOptions,
+}
+
+/// Where a run writes and how it treats what is there.
+#[derive(Clone, Debug)]
+pub struct Output {
+    pub dir: PathBuf,
+    /// Empty a non-empty directory facl wrote before starting over.
+    pub force: bool,
+}
+
+impl Output {
+    /// `runs/<config name>` unless a directory is given.
+    pub fn for_config(config: &Path, dir: Option<PathBuf>, force: bool) -> Self {
+        let dir = dir.unwrap_or_else(|| {
+            let stem = config.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+            PathBuf::from("runs").join(stem)
+        });
+        Self { dir, force }
+    }
+}
+
+/// Checkpoints of a run or an experiment, and whether to go on from the last one.
+#[derive(Clone, Debug, Default)]
+pub struct Checkpointing {
+    pub every: Option<Interval>,
+    pub resume: bool,
+}
+
+impl Checkpointing {
+    /// Prepares the directory, started or resumed; false when it holds a completed run, which a
+    /// resume leaves as it is.
+    fn open_dir(&self, out: &Output) -> Result<bool> {
+        if !self.resume {
+            output::start_run_dir(&out.dir, out.force)?;
+            return Ok(true);
+        }
+        Ok(output::resume_run_dir(&out.dir)? == output::RunState::Running)
+    }
+
+    /// Bytes the checkpoints of a stage of `jobs` jobs of `task` take, when they are written.
+    fn bytes(&self, task: &Task, jobs: usize) -> Result<u64> {
+        match self.every {
+            Some(_) => crate::checkpoint::estimated_bytes(task, jobs),
+            None => Ok(0),
+        }
+    }
+
+    fn checkpoints<'a>(&self, dir: &'a Path, preemption: &'a Preemption) -> Checkpoints<'a> {
+        Checkpoints {
+            dir,
+            every: self.every,
+            resume: self.resume,
+            preemption,
+        }
+    }
+}
+
+/// What a long call shows while it works: stages counted in episodes (bars on a terminal), and
+/// lines about the work before it starts.
+pub trait Progress: Sync {
+    /// A stage of `episodes` episodes will run (`train`, `source`, `target`, `sweep`).
+    fn start(&self, stage: &str, episodes: u64);
+    /// `episodes` more episodes of `stage` finished.
+    fn advance(&self, stage: &str, episodes: u64);
+    /// The stage's current status (a sweep's chunk and rate).
+    fn status(&self, stage: &str, text: String);
+    /// Every stage ended; what is shown of them can go.
+    fn finish(&self);
+    /// A line about the work: its plan, what a resume finds.
+    fn note(&self, line: &str);
+}
+
+/// Shows nothing: for library callers and tests.
+pub struct Silent;
+
+impl Progress for Silent {
+    fn start(&self, _: &str, _: u64) {}
+    fn advance(&self, _: &str, _: u64) {}
+    fn status(&self, _: &str, _: String) {}
+    fn finish(&self) {}
+    fn note(&self, _: &str) {}
+}
+
+/// A run or an experiment, unless the directory already held the completed one (a resume of a
+/// finished run leaves it as it is).
+pub enum Finished<T> {
+    Ran(T),
+    AlreadyComplete,
+}
+
+/// What trained a run, for its `run.json`: `training`'s engine, adapter and note, with the
+/// wall time and agent-steps of the whole run (an experiment's stages summed).
+fn ran(training: &Training, wall_seconds: f64, agent_steps: u64) -> Ran {
+    Ran {
+        backend: training.backend.to_string(),
+        adapter: training.adapter.clone(),
+        backend_note: training.note.clone(),
+        wall_seconds,
+        agent_steps,
+    }
+}
+
+fn to_json(value: &impl serde::Serialize) -> Result<serde_json::Value> {
+    serde_json::to_value(value).map_err(|e| Error::Run(format!("JSON: {e}")))
+}

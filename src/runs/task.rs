@@ -1,0 +1,119 @@
+//! Train every trial of one task into a directory: `episodes.csv`, `weights.safetensors`,
+//! `run.json`.
+
+use std::path::Path;
+
+use super::{Checkpointing, Engine, Finished, Output, Progress, ran, to_json};
+use crate::checkpoint::{self, Preemption, Stage};
+use crate::config::Task;
+use crate::engine::{StartWeights, TrialJob};
+use crate::error::{NamedBy, Result};
+use crate::output::run_info::{self, DivergedTrial, RunInfo};
+use crate::output::{self, episodes, weights};
+use crate::summary;
+use crate::train::{self, Training};
+
+/// What a task run trained.
+pub struct TaskRun {
+    pub training: Training,
+    pub agent_steps: u64,
+    pub diverged: Vec<DivergedTrial>,
+}
+
+/// Trains `task` (its trial k from row k of the weights file `init`, else from zeros) into
+/// `out`, with checkpoints as `checkpointing` says.
+pub fn run_task(
+    config: &Path,
+    task: &Task,
+    init: Option<&Path>,
+    engine: &Engine,
+    out: &Output,
+    checkpointing: &Checkpointing,
+    progress: &dyn Progress,
+) -> Result<Finished<TaskRun>> {
+    let run = task.run();
+    let trials = run.trials as usize;
+    // Opened before the output directory is prepared: `force` empties it, and `init` may name
+    // the weights of the run being continued there (an open file stays readable).
+    let initial = match init {
+        Some(path) => Some(
+            weights::WeightReader::open(path)
+                .map_err(|e| e.named_by(NamedBy::Arg("--init")))?
+                .starts_for(task)?,
+        ),
+        None => None,
+    };
+    let rows: Vec<_> = (0..trials)
+        .map(|k| initial.as_ref().map(|starts| starts.row(k)))
+        .collect();
+    let jobs: Vec<TrialJob> = (0..run.trials)
+        .map(|trial| TrialJob {
+            initial: rows[trial as usize]
+                .as_ref()
+                .map(|row| row as &dyn StartWeights),
+            ..TrialJob::new(task, trial)
+        })
+        .collect();
+    let needed = weights::Schema::of(task, trials).0.file_bytes()?
+        + episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false)
+        + checkpointing.bytes(task, trials)?
+        + output::SMALL_FILES_BYTES;
+    train::check_memory(&jobs, train::EngineMemory::least())?;
+    output::check_space(&out.dir, out.force, needed)?;
+    // Caught before the directory exists, so a signal that finds a run directory always
+    // finds a run that saves its checkpoint and exits 75.
+    let preemption = Preemption::install()?;
+    if !checkpointing.open_dir(out)? {
+        return Ok(Finished::AlreadyComplete);
+    }
+    let stage = Stage {
+        name: "run",
+        task,
+        identity: serde_json::Map::from_iter([
+            ("version".into(), env!("CARGO_PKG_VERSION").into()),
+            ("task".into(), to_json(&task.spec)?),
+            ("init".into(), to_json(&init)?),
+        ]),
+        keep_when_done: false,
+    };
+    progress.start("train", run.trials as u64 * run.episodes as u64);
+    let training = checkpoint::train_stage(
+        &stage,
+        &jobs,
+        engine.backend,
+        &engine.gpu,
+        &checkpointing.checkpoints(&out.dir, &preemption),
+        &|n| progress.advance("train", n),
+    );
+    progress.finish();
+    let training = training?;
+    let dir = &out.dir;
+    let condition = episodes::Condition {
+        name: None,
+        task,
+        results: &training.results,
+    };
+    episodes::write(&dir.join("episodes.csv"), &[condition])?;
+    let trial_weights: Vec<_> = training
+        .results
+        .iter()
+        .map(|r| r.weights.as_slice())
+        .collect();
+    weights::write(&dir.join("weights.safetensors"), task, &trial_weights)?;
+    let diverged = summary::diverged(None, &training.results);
+    let agent_steps = training.agent_steps(&jobs);
+    RunInfo::of_this_command(
+        config,
+        &task.spec,
+        run.seed,
+        ran(&training, training.wall.as_secs_f64(), agent_steps),
+        diverged.clone(),
+    )
+    .save(&dir.join(run_info::RUN_INFO))?;
+    output::complete_run_dir(dir)?;
+    Ok(Finished::Ran(TaskRun {
+        training,
+        agent_steps,
+        diverged,
+    }))
+}
