@@ -7,7 +7,7 @@ use facl::config::{GameInstance, Task, read_table, set_key};
 use facl::engine::{TrialJob, TrialResult, cpu};
 use facl::games::Outcome;
 use facl::games::territory::{self, TerritoryParams, apollonius_circle};
-use facl::metrics::{self, Better, Curve, Effect, MetricsOptions, Threshold};
+use facl::metrics::{self, Better, Curve, Effect, MetricsOptions, Threshold, ThresholdBase};
 use facl::report::{markdown, plots};
 use nalgebra::Vector2;
 
@@ -163,6 +163,19 @@ fn identical_conditions_have_no_effect() {
         .map(|e| smoothed.iter().map(|c| c[e]).sum::<f64>() / 3.0)
         .fold(f64::INFINITY, f64::min);
     assert!(close(report.threshold, worst + 0.9 * (last - worst)));
+    // threshold_from = "first": the way starts at the initial performance instead.
+    let initial = curves
+        .iter()
+        .map(|c| metrics::initial_performance(c, 10))
+        .sum::<f64>()
+        / 3.0;
+    let from_first = MetricsOptions {
+        threshold_from: Some(ThresholdBase::First),
+        ..options.clone()
+    };
+    let first = metrics::compare(&task, &trials, &trials, &from_first).unwrap();
+    assert!(close(first.threshold, initial + 0.9 * (last - initial)));
+    assert!(first.threshold != report.threshold);
     for row in &report.rows {
         let effect = row
             .effect
@@ -178,11 +191,6 @@ fn identical_conditions_have_no_effect() {
         assert_eq!(row.transfer, row.scratch, "{}", row.key);
     }
     let jumpstart = report.rows.iter().find(|r| r.key == "jumpstart").unwrap();
-    let initial = curves
-        .iter()
-        .map(|c| metrics::initial_performance(c, 10))
-        .sum::<f64>()
-        / 3.0;
     assert!(close(jumpstart.transfer.unwrap().mean, initial));
     let ratio = report
         .rows
@@ -359,6 +367,12 @@ fn options_deserialize_with_defaults_and_reject_unknown_keys() {
     let steps: MetricsOptions = toml::from_str("curve = \"steps\"").unwrap();
     assert_eq!(steps.curve, Some(Curve::Steps));
     assert!(toml::from_str::<MetricsOptions>("windows = 3").is_err());
+    let first: MetricsOptions = toml::from_str("threshold_from = \"first\"").unwrap();
+    assert_eq!(first.threshold_from, Some(ThresholdBase::First));
+    assert!(toml::from_str::<MetricsOptions>("threshold_from = \"best\"").is_err());
+    let fixed_from: MetricsOptions =
+        toml::from_str("threshold = { value = -80.0 }\nthreshold_from = \"worst\"").unwrap();
+    assert_eq!(fixed_from.validate(100).unwrap_err().key, "threshold_from");
 
     let task = task("configs/pursuit_1v1.toml", 1, 20);
     let error = metrics::compare(&task, &[], &[], &MetricsOptions::default()).unwrap_err();

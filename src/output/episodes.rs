@@ -1,4 +1,4 @@
-//! `episodes.csv`: one row per (condition, trial, episode).
+//! `episodes.csv`: one row per (condition, trial, episode), written and read back.
 //! Columns: `condition` (experiments only), `trial, episode, return` (the first learner's),
 //! `return_<learner>` per learner when there are several, `steps, outcome`, the game's
 //! end-of-episode distances, and the final position of every body (`x_<body>, y_<body>`).
@@ -8,7 +8,8 @@ use std::path::Path;
 use super::write_atomic;
 use crate::config::Task;
 use crate::engine::{EpisodeRecord, TrialResult};
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::games::{Body, Outcome};
 
 /// The rows of one condition's trials.
 pub struct Condition<'a> {
@@ -101,4 +102,157 @@ pub fn write(path: &Path, conditions: &[Condition]) -> Result<()> {
         }
         writer.flush()
     })
+}
+
+/// One row read back: its condition (where the file has the column), trial and episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub condition: Option<String>,
+    pub trial: u32,
+    pub record: EpisodeRecord,
+}
+
+/// Where each of [`header`]'s columns is in a file's header, which may hold more columns (a
+/// sweep's chunks put the point and its grid values first).
+pub struct Columns {
+    names: Vec<String>,
+    condition: Option<usize>,
+    trial: usize,
+    episode: usize,
+    returns: Vec<usize>,
+    steps: usize,
+    outcome: usize,
+    distances: Vec<usize>,
+    bodies: Vec<(usize, usize)>,
+}
+
+impl Columns {
+    /// Finds the columns of `task`'s episodes (and `condition` where `with_condition`) in the
+    /// header `names` of the file `path`.
+    pub fn locate(
+        path: &Path,
+        names: &[String],
+        task: &Task,
+        with_condition: bool,
+    ) -> Result<Self> {
+        let column = |name: &str| {
+            names.iter().position(|h| h == name).ok_or_else(|| {
+                Error::bad_input(path, "(header)", format!("has no column `{name}`"))
+            })
+        };
+        let game = task.game.as_game();
+        let returns = if task.learners.len() > 1 {
+            task.learners
+                .iter()
+                .map(|l| column(&format!("return_{}", l.name)))
+                .collect::<Result<_>>()?
+        } else {
+            vec![column("return")?]
+        };
+        Ok(Self {
+            names: names.to_vec(),
+            condition: with_condition.then(|| column("condition")).transpose()?,
+            trial: column("trial")?,
+            episode: column("episode")?,
+            returns,
+            steps: column("steps")?,
+            outcome: column("outcome")?,
+            distances: game
+                .distance_names()
+                .iter()
+                .map(|d| column(d))
+                .collect::<Result<_>>()?,
+            bodies: game
+                .bodies()
+                .iter()
+                .map(|b| {
+                    Ok((
+                        column(&format!("x_{}", b.name))?,
+                        column(&format!("y_{}", b.name))?,
+                    ))
+                })
+                .collect::<Result<_>>()?,
+        })
+    }
+
+    /// The position of another column, e.g. a sweep's `point`.
+    pub fn position(&self, path: &Path, name: &str) -> Result<usize> {
+        self.names
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| Error::bad_input(path, "(header)", format!("has no column `{name}`")))
+    }
+
+    /// An error naming column `c` of `path` and the value it could not read.
+    pub fn unreadable(&self, path: &Path, record: &csv::StringRecord, c: usize) -> Error {
+        Error::bad_input(
+            path,
+            self.names[c].clone(),
+            format!("unreadable value `{}`", record.get(c).unwrap_or("")),
+        )
+    }
+
+    /// Column `c` as an unsigned integer.
+    pub fn integer(&self, path: &Path, record: &csv::StringRecord, c: usize) -> Result<u32> {
+        let field = record.get(c).unwrap_or("");
+        field.parse().map_err(|_| self.unreadable(path, record, c))
+    }
+
+    /// The episode in `record`, a row of the file `path`.
+    pub fn row(&self, path: &Path, record: &csv::StringRecord) -> Result<Row> {
+        let field = |c: usize| record.get(c).unwrap_or("");
+        let number = |c: usize| {
+            field(c)
+                .parse::<f32>()
+                .map_err(|_| self.unreadable(path, record, c))
+        };
+        let numbers = |columns: &[usize]| columns.iter().map(|&c| number(c)).collect::<Result<_>>();
+        Ok(Row {
+            condition: self.condition.map(|c| field(c).to_string()),
+            trial: self.integer(path, record, self.trial)?,
+            record: EpisodeRecord {
+                episode: self.integer(path, record, self.episode)?,
+                steps: self.integer(path, record, self.steps)?,
+                outcome: Outcome::named(field(self.outcome))
+                    .ok_or_else(|| self.unreadable(path, record, self.outcome))?,
+                returns: numbers(&self.returns)?,
+                distances: numbers(&self.distances)?,
+                final_bodies: self
+                    .bodies
+                    .iter()
+                    .map(|&(x, y)| {
+                        Ok(Body {
+                            x: number(x)?,
+                            y: number(y)?,
+                            ..Body::default()
+                        })
+                    })
+                    .collect::<Result<_>>()?,
+            },
+        })
+    }
+}
+
+/// Reads back an `episodes.csv` that [`write`] wrote for `task`: every row, in file order.
+pub fn read(path: &Path, task: &Task) -> Result<Vec<Row>> {
+    let mut reader = csv::Reader::from_path(path).map_err(|e| csv_error(path, e))?;
+    let names: Vec<String> = reader
+        .headers()
+        .map_err(|e| csv_error(path, e))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let with_condition = names.first().is_some_and(|n| n == "condition");
+    let columns = Columns::locate(path, &names, task, with_condition)?;
+    reader
+        .records()
+        .map(|record| columns.row(path, &record.map_err(|e| csv_error(path, e))?))
+        .collect()
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(io) => Error::io(path, io),
+        other => Error::bad_input(path, "(row)", format!("{other:?}")),
+    }
 }

@@ -8,10 +8,9 @@ use super::grid::{describe_point, value_text};
 use super::plan::Plan;
 use super::{CHUNKS, Sweep};
 use crate::engine::gpu::GpuOptions;
-use crate::engine::{EpisodeRecord, LearnerWeights, StartWeights, TrialJob, TrialResult};
+use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment::Transferred;
-use crate::games::{Body, Outcome};
 use crate::output::run_info::DivergedTrial;
 use crate::output::weights::{self, WeightReader};
 use crate::output::{episodes, write_atomic};
@@ -259,72 +258,9 @@ pub struct Collected {
     pub trials: Vec<Vec<TrialResult>>,
 }
 
-/// Where an episode's fields are in a chunk row.
-struct Columns {
-    point: usize,
-    condition: Option<usize>,
-    trial: usize,
-    episode: usize,
-    returns: Vec<usize>,
-    steps: usize,
-    outcome: usize,
-    distances: Vec<usize>,
-    bodies: Vec<(usize, usize)>,
-}
-
-impl Columns {
-    fn new(sweep: &Sweep, header: &[String]) -> Result<Self> {
-        let column = |name: &str| {
-            header
-                .iter()
-                .position(|h| h == name)
-                .ok_or_else(|| Error::Run(format!("episodes.csv header lacks `{name}`")))
-        };
-        let task = &sweep.points[0].task;
-        let game = task.game.as_game();
-        let returns = if task.learners.len() > 1 {
-            task.learners
-                .iter()
-                .map(|l| column(&format!("return_{}", l.name)))
-                .collect::<Result<_>>()?
-        } else {
-            vec![column("return")?]
-        };
-        Ok(Self {
-            point: column("point")?,
-            condition: sweep
-                .experiment
-                .as_ref()
-                .map(|_| column("condition"))
-                .transpose()?,
-            trial: column("trial")?,
-            episode: column("episode")?,
-            returns,
-            steps: column("steps")?,
-            outcome: column("outcome")?,
-            distances: game
-                .distance_names()
-                .iter()
-                .map(|d| column(d))
-                .collect::<Result<_>>()?,
-            bodies: game
-                .bodies()
-                .iter()
-                .map(|b| {
-                    Ok((
-                        column(&format!("x_{}", b.name))?,
-                        column(&format!("y_{}", b.name))?,
-                    ))
-                })
-                .collect::<Result<_>>()?,
-        })
-    }
-}
-
 /// Reads every chunk file of `dir` (all must be present).
 pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
     let header_fields = sweep_header(sweep);
-    let columns = Columns::new(sweep, &header_fields)?;
     let conditions = sweep.conditions();
     let mut header = String::new();
     let mut body = Vec::new();
@@ -355,57 +291,31 @@ pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
         let mut reader = csv::ReaderBuilder::new()
             .has_headers(true)
             .from_reader(text.as_bytes());
+        let columns = episodes::Columns::locate(
+            &path,
+            &header_fields,
+            &sweep.points[0].task,
+            sweep.experiment.is_some(),
+        )?;
+        let point_column = columns.position(&path, "point")?;
         for record in reader.records() {
             let record = record.map_err(|e| Error::bad_input(&path, "(row)", e.to_string()))?;
-            let field = |c: usize| record.get(c).unwrap_or("");
-            let bad = |c: usize| {
-                Error::bad_input(
-                    &path,
-                    header_fields[c].clone(),
-                    format!("unreadable value `{}`", field(c)),
-                )
-            };
-            let parse = |c: usize| field(c).parse::<f32>().map_err(|_| bad(c));
-            let integer = |c: usize| field(c).parse::<u32>().map_err(|_| bad(c));
-            let condition = match columns.condition {
-                Some(c) => conditions
+            let row = columns.row(&path, &record)?;
+            let condition = match &row.condition {
+                Some(name) => conditions
                     .iter()
-                    .position(|k| k.is_some_and(|k| k.name() == field(c)))
-                    .ok_or_else(|| bad(c))?,
+                    .position(|k| k.is_some_and(|k| k.name() == name))
+                    .ok_or_else(|| {
+                        Error::bad_input(&path, "condition", format!("unknown condition `{name}`"))
+                    })?,
                 None => 0,
             };
-            let point = integer(columns.point)? as usize;
+            let point = columns.integer(&path, &record, point_column)? as usize;
             let slot = trials
                 .get_mut(point * conditions.len() + condition)
-                .and_then(|p| p.get_mut(integer(columns.trial).ok()? as usize))
-                .ok_or_else(|| bad(columns.point))?;
-            slot.episodes.push(EpisodeRecord {
-                episode: integer(columns.episode)?,
-                steps: integer(columns.steps)?,
-                outcome: Outcome::named(field(columns.outcome))
-                    .ok_or_else(|| bad(columns.outcome))?,
-                returns: columns
-                    .returns
-                    .iter()
-                    .map(|&c| parse(c))
-                    .collect::<Result<_>>()?,
-                distances: columns
-                    .distances
-                    .iter()
-                    .map(|&c| parse(c))
-                    .collect::<Result<_>>()?,
-                final_bodies: columns
-                    .bodies
-                    .iter()
-                    .map(|&(x, y)| {
-                        Ok(Body {
-                            x: parse(x)?,
-                            y: parse(y)?,
-                            ..Body::default()
-                        })
-                    })
-                    .collect::<Result<_>>()?,
-            });
+                .and_then(|p| p.get_mut(row.trial as usize))
+                .ok_or_else(|| columns.unreadable(&path, &record, point_column))?;
+            slot.episodes.push(row.record);
         }
     }
     Ok(Collected {
