@@ -1,8 +1,8 @@
 // A batch's weights split over four bindings, so that no binding exceeds the adapter's limit:
 // slot s (one rule's (actor, critic) pair, two words) lives in binding s / slots_per_binding,
 // with slots_per_binding = words_per_binding / 2 (the host keeps it even). Used only when a
-// batch needs it: lavapipe executes the whole switch at every access, which made territory 1v2
-// at 1,024 trials take 2.6× as long (README, Engines).
+// batch needs it (a wave of single-binding batches is the default): lavapipe executes the whole
+// switch at every access, which made territory 1v2 at 1,024 trials take 2.6× as long.
 
 @group(0) @binding(5) var<storage, read_write> weights0: array<vec2<f32>>;
 @group(0) @binding(6) var<storage, read_write> weights1: array<vec2<f32>>;
