@@ -470,8 +470,12 @@ fn load(
         Err(e) => return Err(Error::io(&path, e)),
     };
     let bad = |key: &str, message: String| Error::bad_input(&path, key, message);
-    let progress: ProgressIn = postcard::from_bytes(&bytes)
-        .map_err(|e| bad("(file)", format!("not a readable checkpoint: {e}")))?;
+    let progress: ProgressIn = postcard::from_bytes(&bytes).map_err(|e| {
+        bad(
+            crate::error::WHOLE_FILE,
+            format!("not a readable checkpoint: {e}"),
+        )
+    })?;
     if progress.format != FORMAT {
         return Err(bad(
             "format",

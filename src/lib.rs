@@ -20,4 +20,5 @@ pub mod report;
 pub mod runs;
 pub mod summary;
 pub mod sweep;
+pub mod text;
 pub mod train;

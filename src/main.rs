@@ -4,7 +4,7 @@ fn main() {
     quiet_wayland_probe();
     let cli = facl::cli::Cli::parse();
     if let Err(error) = facl::cli::dispatch(cli) {
-        eprintln!("facl: error: {error}");
+        eprintln!("error: {error}");
         std::process::exit(error.exit_code());
     }
 }

@@ -78,12 +78,23 @@ pub fn table(task: &Task, results: &[TrialResult]) -> String {
         .copied()
         .filter(|o| o.is_terminal())
         .collect();
-    // (header, width) of each column after the window's, in the order `cells` fills them.
-    let mut columns: Vec<(String, usize)> =
-        outcomes.iter().map(|o| (o.name().to_string(), 8)).collect();
-    columns.push(("steps".into(), 9));
-    columns.extend(terminal.iter().map(|o| (format!("steps/{}", o.name()), 13)));
-    columns.push(("return".into(), 10));
+    // (header, width) of each column after the window's, in the order `cells` fills them; the
+    // narrowest that hold their header and values, so that the table fits 80 columns.
+    let header = |text: String, least: usize| {
+        let width = text.len().max(least);
+        (text, width)
+    };
+    let mut columns: Vec<(String, usize)> = outcomes
+        .iter()
+        .map(|o| header(o.name().to_string(), 5))
+        .collect();
+    columns.push(header("steps".into(), 6));
+    columns.extend(
+        terminal
+            .iter()
+            .map(|o| header(format!("steps/{}", o.name()), 6)),
+    );
+    columns.push(header("return".into(), 8));
     let cells = |s: &WindowStats| -> Vec<Option<String>> {
         let mut cells: Vec<_> = outcomes
             .iter()
@@ -98,14 +109,14 @@ pub fn table(task: &Task, results: &[TrialResult]) -> String {
         cells.push(Some(format!("{:.2}", s.mean_return)));
         cells
     };
-    let mut out = format!("{:<18}", "episodes");
+    let mut out = format!("{:<11}", "episodes");
     for (header, width) in &columns {
         let _ = write!(out, " {header:>width$}");
     }
     out.push('\n');
     for range in [0..w, total - w..total] {
         let s = window(results, range.clone());
-        let _ = write!(out, "{:<18}", format!("{}–{}", range.start, range.end - 1));
+        let _ = write!(out, "{:<11}", format!("{}–{}", range.start, range.end - 1));
         // A window every trial stopped (diverged) before has nothing to average.
         let reached = s.episodes > 0;
         for (cell, (_, width)) in cells(&s).iter().zip(&columns) {

@@ -7,6 +7,7 @@ use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{EpisodeRecord, TrialJob, TrialResult, cpu};
 use crate::error::{Error, Result};
 use crate::games::Body;
+use crate::text::{self, counted, grouped};
 
 /// Which engine trains the trials.
 #[derive(
@@ -193,7 +194,6 @@ pub fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
     };
     let need = MemoryNeed::of(jobs, engine);
     if need.peak() > available {
-        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
         let records: u64 = jobs.iter().map(|job| trial_record_bytes(job.task)).sum();
         let weights = weight_bytes(jobs);
         return Err(Error::bad_input(
@@ -204,17 +204,15 @@ pub fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
                 "run.trials"
             },
             format!(
-                "{} trials of {} episodes need {} bytes ({:.1} GiB: {:.1} GiB of weights, {:.1} GiB of episode records, {:.1} GiB of working memory) but {} bytes ({:.1} GiB) are available; at most {} such trials fit",
-                jobs.len(),
-                first.task.run().episodes,
-                need.peak(),
-                gib(need.peak()),
-                gib(weights),
-                gib(records),
-                gib(need.fixed),
-                available,
-                gib(available),
-                need.trials_fitting(available)
+                "{} of {} episodes need {} ({} of weights, {} of episode records, {} of working memory) but {} are available; at most {} such trials fit",
+                counted(jobs.len(), "trial"),
+                grouped(u64::from(first.task.run().episodes)),
+                text::bytes(need.peak()),
+                text::bytes(weights),
+                text::bytes(records),
+                text::bytes(need.fixed),
+                text::bytes(available),
+                grouped(need.trials_fitting(available))
             ),
         ));
     }

@@ -406,7 +406,7 @@ fn bad_experiments_and_runs_too_large_for_memory_are_rejected() {
     assert_eq!(huge.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&huge.stderr)
-            .contains("run.trials: 100000 trials of 1000 episodes need")
+            .contains("run.trials: 100,000 trials of 1,000 episodes need")
     );
     // Episode records count too: a trial's 4e9 records do not fit where its weights would.
     let endless = facl(&[
@@ -422,7 +422,7 @@ fn bad_experiments_and_runs_too_large_for_memory_are_rejected() {
     assert_eq!(endless.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&endless.stderr)
-            .contains("run.episodes: 1 trials of 4000000000 episodes need")
+            .contains("run.episodes: 1 trial of 4,000,000,000 episodes need")
     );
 }
 
@@ -1037,7 +1037,7 @@ fn without_a_usable_adapter_gpu_fails_clearly_and_auto_falls_back_to_the_same_re
     let stderr = String::from_utf8_lossy(&gpu.stderr);
     let last = stderr.trim().lines().last().unwrap_or_default();
     assert!(
-        last.starts_with("facl: error:") && last.contains("WGPU_ADAPTER_NAME"),
+        last.starts_with("error:") && last.contains("WGPU_ADAPTER_NAME"),
         "{stderr}"
     );
 
@@ -1184,7 +1184,7 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let stderr = String::from_utf8_lossy(&no_adapter.stderr);
     assert_eq!(
         stderr.trim(),
-        "facl: error: --gpu-only: no usable GPU adapter (facl adapters lists what wgpu sees)"
+        "error: --gpu-only: no usable GPU adapter (facl adapters lists what wgpu sees)"
     );
     let both = facl(&[&small[..], &["--gpu-only", "--cpu-only"]].concat());
     assert_eq!(both.status.code(), Some(2));
@@ -1356,15 +1356,15 @@ fn a_file_of_another_kind_names_its_kind_and_command() {
     for (args, line) in [
         (
             ["run", "configs/experiment_pursuit.toml"],
-            "facl: error: configs/experiment_pursuit.toml: CONFIG: is an experiment file (it has [experiment]), and `facl run` takes a task file; run it with `facl experiment configs/experiment_pursuit.toml`",
+            "error: configs/experiment_pursuit.toml: CONFIG: is an experiment file (it has [experiment]), and `facl run` takes a task file; run it with `facl experiment configs/experiment_pursuit.toml`",
         ),
         (
             ["sweep", "configs/pursuit_1v1.toml"],
-            "facl: error: configs/pursuit_1v1.toml: CONFIG: is a task file (no [experiment] or [sweep]), and `facl sweep` takes a sweep file; run it with `facl run configs/pursuit_1v1.toml`",
+            "error: configs/pursuit_1v1.toml: CONFIG: is a task file (no [experiment] or [sweep]), and `facl sweep` takes a sweep file; run it with `facl run configs/pursuit_1v1.toml`",
         ),
         (
             ["experiment", "configs/sweep_penalty.toml"],
-            "facl: error: configs/sweep_penalty.toml: CONFIG: is a sweep file (it has [sweep]), and `facl experiment` takes an experiment file; run it with `facl sweep configs/sweep_penalty.toml`",
+            "error: configs/sweep_penalty.toml: CONFIG: is a sweep file (it has [sweep]), and `facl experiment` takes an experiment file; run it with `facl sweep configs/sweep_penalty.toml`",
         ),
     ] {
         let output = facl(&args);

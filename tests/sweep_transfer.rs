@@ -85,7 +85,7 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         }
         Ok(())
     };
-    let loaded = Sweep::load(&path, &edit).unwrap();
+    let loaded = Sweep::load(&path, &[], &edit).unwrap();
     let plan = loaded.plan().unwrap();
     assert_eq!(loaded.experiment.as_ref().unwrap().sources.len(), 1);
     assert_eq!(plan.source_jobs, 2);
@@ -270,7 +270,7 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
     let whole = dir.path().join("whole");
     let out = sweep(config, &whole, &common);
     assert!(
-        text(&out).contains("source: 2 distinct source task(s) × 2 trials = 4 source trials"),
+        text(&out).contains("source: 2 distinct source tasks × 2 trials = 4 source trials"),
         "{}",
         text(&out)
     );

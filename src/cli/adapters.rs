@@ -37,7 +37,7 @@ pub fn main(args: AdaptersArgs) -> Result<()> {
         let unknown = unknown_backends(&value);
         if !unknown.is_empty() {
             eprintln!(
-                "facl: warning: WGPU_BACKEND={value}: wgpu ignores {}; it knows (comma-separated, any case): {}",
+                "warning: WGPU_BACKEND={value}: wgpu ignores {}; it knows (comma-separated, any case): {}",
                 unknown
                     .iter()
                     .map(|n| format!("`{n}`"))

@@ -5,10 +5,12 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use super::{Bars, CheckpointArgs, OutArgs, TrainArgs, completed, print};
+use super::progress::{Display, DisplayArgs};
+use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::metrics;
+use crate::report::markdown::number;
 use crate::runs::{self, Finished};
 
 #[derive(Args, Debug)]
@@ -23,27 +25,28 @@ pub struct ExperimentArgs {
     pub checkpoint: CheckpointArgs,
 }
 
-pub fn main(args: ExperimentArgs) -> Result<()> {
+pub fn main(args: ExperimentArgs, display: &DisplayArgs) -> Result<()> {
     args.train.set_threads()?;
     let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
     let table =
         crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     crate::config::FileKind::Experiment.expect(&args.config, &table, "facl experiment")?;
-    let exp = Experiment::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
+    let exp = Experiment::load(&args.config, &edit)
+        .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
     let out = args.out.output(&args.config);
     let finished = runs::run_experiment(
         &exp,
         &args.train.engine(),
         &out,
         &args.checkpoint.checkpointing(),
-        &Bars::default(),
+        &Display::new(display),
     )?;
     let Finished::Ran(ran) = finished else {
         completed(&out);
         return Ok(());
     };
     if let Some(note) = &ran.results.source.note {
-        eprintln!("facl: note: {note}");
+        eprintln!("note: {note}");
     }
     print(&format!(
         "experiment in {:.1} s ({:.2} M agent-steps/s) → {}\n\n",
@@ -54,7 +57,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
     print(&headline(&ran.results.report));
     for d in &ran.diverged {
         eprintln!(
-            "facl: warning: {} trial {} diverged (learner {}, episode {}, step {}); it was stopped",
+            "warning: {} trial {} diverged (learner {}, episode {}, step {}); it was stopped",
             d.condition.as_deref().unwrap_or(""),
             d.trial,
             d.learner,
@@ -71,33 +74,65 @@ fn headline(report: &metrics::TransferReport) -> String {
     if report.pairs < metrics::MIN_PAIRS {
         let _ = writeln!(
             out,
-            "only {} trial pairs: intervals are shown, but no effect is marked significant below {} (use --trials {} or more)",
+            "only {} trial pairs: none is marked significant below {}; use --trials {} or more",
             report.pairs,
             metrics::MIN_PAIRS,
             metrics::MIN_PAIRS
         );
     }
+    let _ = writeln!(
+        out,
+        "{} ({} is better), {} trial pairs:",
+        report.curve.label,
+        if report.curve.better == metrics::Better::Lower {
+            "lower"
+        } else {
+            "higher"
+        },
+        report.pairs
+    );
+    let _ = writeln!(
+        out,
+        "{:<31} {:>8} {:>8}  FRT − scratch [{:.0}% interval]",
+        "",
+        "FRT",
+        "scratch",
+        report.options.confidence * 100.0
+    );
+    let mut section = None;
     for row in &report.rows {
-        if let (Some(t), Some(s)) = (row.transfer, row.scratch) {
-            let effect = row
-                .effect
-                .map(|e| format!("{:+.3} [{:+.3}, {:+.3}]", e.mean, e.lo, e.hi))
-                .unwrap_or_default();
-            let _ = writeln!(
-                out,
-                "{:<70} FRT {:>11.3}  scratch {:>11.3}  effect {}{}",
-                row.name,
-                t.mean,
-                s.mean,
-                effect,
-                if row.significant { "  *" } else { "" }
-            );
+        let (Some(t), Some(s)) = (row.transfer, row.scratch) else {
+            continue;
+        };
+        // Windowed rows under a heading naming their window, so that each name stays short.
+        if row.window != section {
+            section = row.window;
+            if let Some(window) = section {
+                let _ = writeln!(out, "{} {} episodes:", window.name(), report.options.window);
+            }
         }
+        let signed = |x: f64| {
+            let text = number(x);
+            if x > 0.0 { format!("+{text}") } else { text }
+        };
+        let effect = row
+            .effect
+            .map(|e| format!("{} [{}, {}]", signed(e.mean), signed(e.lo), signed(e.hi)))
+            .unwrap_or_default();
+        let indent = if section.is_some() { "  " } else { "" };
+        let name = format!("{indent}{}", row.label);
+        let _ = writeln!(
+            out,
+            "{name:<31} {:>8} {:>8}  {effect}{}",
+            number(t.mean),
+            number(s.mean),
+            if row.significant { " *" } else { "" }
+        );
     }
     if report.rows.iter().any(|r| r.significant) {
         let _ = writeln!(
             out,
-            "* the effect's 95% bootstrap interval excludes no effect (FRT − scratch, paired by trial)"
+            "* the interval of the paired difference excludes 0: FRT's trial k against\n  scratch's, on the same seeds. Definitions and every row: report.md"
         );
     }
     out

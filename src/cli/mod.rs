@@ -6,6 +6,7 @@ mod experiment;
 mod fis;
 mod merge;
 mod plan;
+mod progress;
 mod run;
 mod sweep;
 mod transfer;
@@ -29,6 +30,8 @@ use crate::train::Backend;
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    display: progress::DisplayArgs,
 }
 
 #[derive(Subcommand, Debug)]
@@ -56,14 +59,14 @@ enum Command {
 
 pub fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(args) => run::main(args),
+        Command::Run(args) => run::main(args, &cli.display),
         Command::Fis(args) => fis::main(args),
         Command::Bench(args) => bench::main(args),
         Command::Plan(args) => plan::main(args),
         Command::Adapters(args) => adapters::main(args),
-        Command::Experiment(args) => experiment::main(args),
+        Command::Experiment(args) => experiment::main(args, &cli.display),
         Command::Transfer(args) => transfer::main(args),
-        Command::Sweep(args) => sweep::main(args),
+        Command::Sweep(args) => sweep::main(args, &cli.display),
         Command::Merge(args) => merge::main(args),
     }
 }
@@ -194,8 +197,42 @@ impl TaskArgs {
         let mut table = config::read_table(path).map_err(|e| e.named_by(CONFIG_ARG))?;
         config::FileKind::Task.expect(path, &table, command)?;
         Task::check_as_written(path, &table)?;
-        self.apply(path, &mut table)?;
-        Task::from_table(path, table)
+        self.apply(path, &mut table)
+            .and_then(|()| Task::from_table(path, table))
+            .map_err(|e| self.blame_set(e))
+    }
+
+    /// An error in a key a `--set` gave is the `--set`'s: the file was valid as written, so the
+    /// error names the assignment as typed, and the key in its terms (an experiment's task keys
+    /// reach their task file without their `source.` or `target.`).
+    pub fn blame_set(&self, error: Error) -> Error {
+        let Error::BadInput { key, message, .. } = &error else {
+            return error;
+        };
+        // serde names a list item `inputs[0]`; `--set` names it `inputs.0`.
+        let key = key.replace('[', ".").replace(']', "");
+        let covers = |set: &str| {
+            set == key || set.starts_with(&format!("{key}.")) || key.starts_with(&format!("{set}."))
+        };
+        for text in &self.set {
+            let Some((set, _)) = text.split_once('=') else {
+                continue;
+            };
+            let set = set.trim();
+            let within_task = match set.split_once('.') {
+                Some((prefix @ ("source" | "target"), rest)) if covers(rest) => {
+                    Some(format!("{prefix}.{key}"))
+                }
+                _ => None,
+            };
+            if let Some(typed) = covers(set).then(|| key.clone()).or(within_task) {
+                return Error::BadArgument {
+                    argument: format!("--set {text}"),
+                    message: format!("{typed}: {message}"),
+                };
+            }
+        }
+        error
     }
 }
 
@@ -243,76 +280,10 @@ impl CheckpointArgs {
     }
 }
 
-/// The progress of a command on a terminal: one bar per stage, counted in episodes, all cleared
-/// when the work ends (hidden when stderr is not a terminal).
-pub struct Bars {
-    bars: indicatif::MultiProgress,
-    stages: std::sync::Mutex<Vec<(String, indicatif::ProgressBar)>>,
-}
-
-impl Default for Bars {
-    fn default() -> Self {
-        Self {
-            bars: indicatif::MultiProgress::new(),
-            stages: std::sync::Mutex::new(Vec::new()),
-        }
-    }
-}
-
-impl Bars {
-    fn with(&self, stage: &str, f: impl FnOnce(&indicatif::ProgressBar)) {
-        let stages = self.stages.lock().expect("no panic holds the lock");
-        if let Some((_, bar)) = stages.iter().find(|(name, _)| name == stage) {
-            f(bar);
-        }
-    }
-}
-
-impl runs::Progress for Bars {
-    fn start(&self, stage: &str, episodes: u64) {
-        let bar = self.bars.add(indicatif::ProgressBar::new(episodes));
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix} [{bar:40}] {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
-            )
-            .expect("static template")
-            .progress_chars("=> "),
-        );
-        bar.set_prefix(stage.to_string());
-        let mut stages = self.stages.lock().expect("no panic holds the lock");
-        stages.push((stage.to_string(), bar));
-    }
-
-    fn advance(&self, stage: &str, episodes: u64) {
-        self.with(stage, |bar| bar.inc(episodes));
-    }
-
-    fn status(&self, stage: &str, text: String) {
-        self.with(stage, |bar| bar.set_message(text));
-    }
-
-    fn finish(&self) {
-        let mut stages = self.stages.lock().expect("no panic holds the lock");
-        for (_, bar) in stages.drain(..) {
-            bar.finish_and_clear();
-        }
-        let _ = self.bars.clear();
-    }
-
-    fn note(&self, line: &str) {
-        // Above the bars while they run; plain stderr when none are drawn.
-        if self.bars.is_hidden() {
-            eprintln!("{line}");
-        } else {
-            let _ = self.bars.println(line);
-        }
-    }
-}
-
 /// What a resume of a completed run says.
 pub fn completed(out: &runs::Output) {
     eprintln!(
-        "facl: {} holds a completed run; nothing to resume",
+        "note: {} holds a completed run; nothing to resume",
         out.dir.display()
     );
 }

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{Bars, CheckpointArgs, OutArgs, TrainArgs, completed, print};
+use super::progress::{Display, DisplayArgs};
+use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::runs::{self, Finished};
 use crate::summary;
@@ -25,7 +26,7 @@ pub struct RunArgs {
     pub init: Option<PathBuf>,
 }
 
-pub fn main(args: RunArgs) -> Result<()> {
+pub fn main(args: RunArgs, display: &DisplayArgs) -> Result<()> {
     args.train.set_threads()?;
     let task = args.train.task.load_task(&args.config, "facl run")?;
     let out = args.out.output(&args.config);
@@ -36,7 +37,7 @@ pub fn main(args: RunArgs) -> Result<()> {
         &args.train.engine(),
         &out,
         &args.checkpoint.checkpointing(),
-        &Bars::default(),
+        &Display::new(display),
     )?;
     let Finished::Ran(ran) = finished else {
         completed(&out);
@@ -44,7 +45,7 @@ pub fn main(args: RunArgs) -> Result<()> {
     };
     let training = &ran.training;
     if let Some(note) = &training.note {
-        eprintln!("facl: note: {note}");
+        eprintln!("note: {note}");
     }
     let run = task.run();
     print(&format!(
@@ -59,7 +60,7 @@ pub fn main(args: RunArgs) -> Result<()> {
     print(&summary::table(&task, &training.results));
     for d in &ran.diverged {
         eprintln!(
-            "facl: warning: trial {} diverged (learner {}, episode {}, step {}); it was stopped",
+            "warning: trial {} diverged (learner {}, episode {}, step {}); it was stopped",
             d.trial, d.learner, d.episode, d.step
         );
     }

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{Bars, OutArgs, TrainArgs, print};
+use super::progress::{Display, DisplayArgs};
+use super::{OutArgs, TrainArgs, print};
 use crate::error::Result;
 use crate::runs::{self, SweepRequest};
 use crate::sweep::{self, Shard, Sweep};
@@ -26,13 +27,30 @@ pub struct SweepArgs {
     pub resume: bool,
 }
 
-pub fn main(args: SweepArgs) -> Result<()> {
+pub fn main(args: SweepArgs, display: &DisplayArgs) -> Result<()> {
     args.train.set_threads()?;
-    let edit = |path: &std::path::Path, table: &mut toml::Table| args.train.task.apply(path, table);
+    // `--set` of the sweep file's own tables goes to the sweep file, the rest to its base.
+    let (own, base): (Vec<String>, Vec<String>) =
+        args.train.task.set.iter().cloned().partition(|a| {
+            Sweep::OWN_KEYS
+                .iter()
+                .any(|prefix| a.trim_start().starts_with(prefix))
+        });
+    let base_args = super::TaskArgs {
+        set: base,
+        ..args.train.task.clone()
+    };
+    let own = super::TaskArgs {
+        set: own,
+        ..args.train.task.clone()
+    }
+    .assignments(&args.config)?;
+    let edit = |path: &std::path::Path, table: &mut toml::Table| base_args.apply(path, table);
     let table =
         crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     crate::config::FileKind::Sweep.expect(&args.config, &table, "facl sweep")?;
-    let sweep = Sweep::load(&args.config, &edit).map_err(|e| e.named_by(super::CONFIG_ARG))?;
+    let sweep = Sweep::load(&args.config, &own, &edit)
+        .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;
     let out = args.out.output(&args.config);
     let request = SweepRequest {
@@ -42,13 +60,13 @@ pub fn main(args: SweepArgs) -> Result<()> {
         resume: args.resume,
         shard: args.shard,
     };
-    let ran = runs::run_sweep(&request, &args.train.engine(), &Bars::default())?;
+    let ran = runs::run_sweep(&request, &args.train.engine(), &Display::new(display))?;
     if let Some(note) = &ran.note {
-        eprintln!("facl: note: {note}");
+        eprintln!("note: {note}");
     }
     print(&format!(
         "{} ({} trials{}) on {} in {:.1} s ({:.2} M agent-steps/s) → {}\n",
-        sweep::plan::counted(ran.chunks, "chunk"),
+        crate::text::counted(ran.chunks, "chunk"),
         ran.trials,
         if ran.source_trials == 0 {
             String::new()
@@ -62,7 +80,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     ));
     for d in &ran.diverged {
         eprintln!(
-            "facl: warning: trial {} at {} diverged (learner {}, episode {}, step {}); it was stopped and sweep.csv leaves it out",
+            "warning: trial {} at {} diverged (learner {}, episode {}, step {}); it was stopped and sweep.csv leaves it out",
             d.trial,
             d.condition.as_deref().unwrap_or(""),
             d.learner,

@@ -274,27 +274,72 @@ pub fn deserialize<T: serde::de::DeserializeOwned>(path: &Path, table: toml::Tab
         } else {
             key
         };
-        Error::bad_input(path, key, e.into_inner().message().trim())
+        Error::bad_input(
+            path,
+            key,
+            crate::error::plain_types(e.into_inner().message().trim()),
+        )
     })
 }
 
-/// Sets `dotted.key = value` in a table, creating tables on the way (for CLI and sweep overrides).
+/// Sets `dotted.key = value` in a table, creating tables on the way (for CLI and sweep
+/// overrides); a number names an item of a list (`learners.evader.inputs.0.mfs`).
 pub fn set_key(table: &mut toml::Table, dotted: &str, value: toml::Value) -> Result<(), KeyError> {
-    let mut parts = dotted.split('.').peekable();
-    let mut current = table;
-    while let Some(part) = parts.next() {
-        if parts.peek().is_none() {
-            current.insert(part.to_string(), value);
-            return Ok(());
-        }
-        let next = current
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        current = next
-            .as_table_mut()
-            .ok_or_else(|| KeyError::new(dotted, format!("`{part}` is not a table")))?;
+    let parts: Vec<&str> = dotted.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(KeyError::new(dotted, "a key has no empty parts"));
     }
-    Err(KeyError::new(dotted, "empty key"))
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let result = set_in(&mut root, &parts, value);
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
+    result
+}
+
+fn set_in(root: &mut toml::Value, parts: &[&str], value: toml::Value) -> Result<(), KeyError> {
+    let mut value = Some(value);
+    let mut current = root;
+    for (i, part) in parts.iter().enumerate() {
+        let above = parts[..i].join(".");
+        let here = parts[..=i].join(".");
+        let last = i + 1 == parts.len();
+        current = match current {
+            toml::Value::Table(t) => {
+                if last {
+                    t.insert(part.to_string(), value.take().expect("set once"));
+                    return Ok(());
+                }
+                t.entry(part.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            }
+            toml::Value::Array(items) => {
+                let count = items.len();
+                let index = part.parse::<usize>().ok().filter(|&i| i < count);
+                let Some(item) = index.and_then(|i| items.get_mut(i)) else {
+                    return Err(KeyError::new(
+                        here,
+                        format!(
+                            "`{above}` is a list of {count} items: name one by its index, 0 to {}",
+                            count.saturating_sub(1)
+                        ),
+                    ));
+                };
+                if last {
+                    *item = value.take().expect("set once");
+                    return Ok(());
+                }
+                item
+            }
+            _ => {
+                return Err(KeyError::new(
+                    here,
+                    format!("`{above}` is a value, not a table or a list"),
+                ));
+            }
+        };
+    }
+    unreachable!("the last part returns")
 }
 
 /// Parses `key=value` with a TOML value (`0.4`, `"heading"`, `[1.0, 2.0]`); a bare word that is

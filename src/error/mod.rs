@@ -32,6 +32,9 @@ impl KeyError {
     }
 }
 
+/// The key of an error about a whole input file rather than one of its keys.
+pub const WHOLE_FILE: &str = "(file)";
+
 /// What names an input path, for the message when the path cannot be read.
 #[derive(Debug, Clone, Copy)]
 pub enum NamedBy<'a> {
@@ -49,6 +52,9 @@ pub enum Error {
         key: String,
         message: String,
     },
+    /// A command-line argument the command cannot take, named as typed (`--set game.penalt=0.3`).
+    #[error("{argument}: {message}")]
+    BadArgument { argument: String, message: String },
     #[error("{}: {source}{}", path.display(), io_hint(source))]
     Io {
         path: PathBuf,
@@ -108,6 +114,17 @@ impl Error {
     /// what names it and the reason. Any other error passes through, so a loader's whole result
     /// can go through this.
     pub fn named_by(self, named_by: NamedBy) -> Self {
+        // A file that reads but is not what it should be is named by what named it too.
+        if let Self::BadInput { file, key, message } = &self
+            && key == WHOLE_FILE
+        {
+            return match named_by {
+                NamedBy::Arg(arg) => Self::bad_input(file, arg, message.clone()),
+                NamedBy::Key(other, key) => {
+                    Self::bad_input(other, key, format!("{}: {message}", file.display()))
+                }
+            };
+        }
         let Self::Io { path, source } = self else {
             return self;
         };
@@ -124,9 +141,28 @@ impl Error {
     /// Exit status of the CLI for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Self::BadInput { .. } => 2,
+            Self::BadInput { .. } | Self::BadArgument { .. } => 2,
             Self::Io { .. } | Self::Run(_) => 1,
             Self::Interrupted(_) => INTERRUPTED_EXIT,
         }
     }
+}
+
+/// serde's type names in a user's words: "expected f32" → "expected a number".
+pub fn plain_types(message: &str) -> String {
+    let mut out = message.to_string();
+    for (rust, words) in [
+        ("f32", "a number"),
+        ("f64", "a number"),
+        ("u8", "a whole number ≥ 0"),
+        ("u16", "a whole number ≥ 0"),
+        ("u32", "a whole number ≥ 0"),
+        ("u64", "a whole number ≥ 0"),
+        ("usize", "a whole number ≥ 0"),
+        ("i32", "a whole number"),
+        ("i64", "a whole number"),
+    ] {
+        out = out.replace(&format!("expected {rust}"), &format!("expected {words}"));
+    }
+    out
 }

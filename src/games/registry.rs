@@ -72,7 +72,7 @@ fn typed_game<T: serde::de::DeserializeOwned>(rest: toml::Table) -> Result<T, Ke
     serde_path_to_error::deserialize(toml::Value::Table(rest)).map_err(|e| {
         KeyError::new(
             format!("game.{}", e.path()),
-            e.into_inner().message().trim().to_string(),
+            crate::error::plain_types(e.into_inner().message().trim()),
         )
     })
 }

@@ -74,6 +74,8 @@ pub struct Metric {
     pub key: String,
     /// The name a report prints; the part before " (" is its short name.
     pub name: String,
+    /// The name without its window or definition, for a table whose sections give the window.
+    pub label: String,
     pub better: Better,
     pub measure: Measure,
 }
@@ -90,6 +92,17 @@ impl Metric {
             self.measure,
             Measure::StepsPer { .. } | Measure::CaptureDistance { .. }
         )
+    }
+
+    /// The window a windowed metric averages.
+    pub fn window(&self) -> Option<Window> {
+        match self.measure {
+            Measure::Rate { window, .. } | Measure::Steps { window } => Some(window),
+            Measure::StepsPer { .. } | Measure::Return { .. } | Measure::CaptureDistance { .. } => {
+                Some(Window::Last)
+            }
+            _ => None,
+        }
     }
 
     /// Compared as a ratio of a trial pair rather than a difference of per-trial values.
@@ -182,10 +195,17 @@ struct Definitions<'a> {
 }
 
 impl Definitions<'_> {
-    fn metric(key: impl Into<String>, name: String, better: Better, measure: Measure) -> Metric {
+    fn metric(
+        key: impl Into<String>,
+        label: impl Into<String>,
+        name: String,
+        better: Better,
+        measure: Measure,
+    ) -> Metric {
         Metric {
             key: key.into(),
             name,
+            label: label.into(),
             better,
             measure,
         }
@@ -194,6 +214,7 @@ impl Definitions<'_> {
     fn initial(&self) -> Metric {
         let (c, w) = (self.curve, self.window);
         Self::metric(
+            "jumpstart",
             "jumpstart",
             format!("jumpstart (mean {} over the first {w} episodes)", c.label),
             c.better,
@@ -205,6 +226,7 @@ impl Definitions<'_> {
         let (c, w) = (self.curve, self.window);
         Self::metric(
             "asymptotic",
+            "asymptotic performance",
             format!(
                 "asymptotic performance (mean {} over the last {w} episodes)",
                 c.label
@@ -223,6 +245,7 @@ impl Definitions<'_> {
         };
         Self::metric(
             "total",
+            what,
             format!("{what} (area under the {} curve)", c.label),
             c.better,
             Measure::Total,
@@ -232,6 +255,7 @@ impl Definitions<'_> {
     fn time_to_threshold(&self) -> Metric {
         Self::metric(
             "time_to_threshold",
+            "time to threshold",
             "time to threshold (episodes)".into(),
             Better::Lower,
             Measure::TimeToThreshold,
@@ -241,6 +265,7 @@ impl Definitions<'_> {
     fn transfer_ratio(&self) -> Metric {
         Self::metric(
             "transfer_ratio",
+            "transfer ratio",
             format!(
                 "transfer ratio (areas of the {} curve above the common worst level)",
                 self.curve.label
@@ -255,6 +280,7 @@ impl Definitions<'_> {
         self.task.game.as_game().outcomes().iter().map(move |&o| {
             Self::metric(
                 format!("rate_{}_{which}", o.name()),
+                format!("{} rate", o.name()),
                 format!("{} rate, {which} {w} episodes", o.name()),
                 Better::Neither,
                 Measure::Rate { outcome: o, window },
@@ -268,6 +294,7 @@ impl Definitions<'_> {
         let (which, w) = (window.name(), self.window);
         Self::metric(
             format!("steps_{which}"),
+            "steps per episode",
             format!("steps per episode, {which} {w} episodes"),
             if self.curve.learner.is_none() {
                 Better::Lower
@@ -286,6 +313,7 @@ impl Definitions<'_> {
         outcomes.iter().filter(|o| o.is_terminal()).map(move |&o| {
             Self::metric(
                 format!("steps_per_{}_last", o.name()),
+                format!("steps per {}", o.name()),
                 format!("steps per {} episode, last {w} episodes", o.name()),
                 Better::Neither,
                 Measure::StepsPer { outcome: o },
@@ -296,6 +324,7 @@ impl Definitions<'_> {
     fn first_learner_return(&self) -> Metric {
         Self::metric(
             "return_last",
+            format!("return of {}", self.task.learners[0].name),
             format!(
                 "return of {}, last {} episodes",
                 self.task.learners[0].name, self.window
@@ -310,6 +339,7 @@ impl Definitions<'_> {
         let point = game.capture_point()?;
         Some(Self::metric(
             "capture_distance_last",
+            "distance from capture point",
             format!(
                 "distance of captures from the rational capture point, last {} episodes",
                 self.window

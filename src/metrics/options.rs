@@ -59,7 +59,8 @@ impl MetricsOptions {
                 Err(KeyError::new(
                     key,
                     format!(
-                        "{value} is not allowed: must be between 1 and the {episodes} episodes per trial"
+                        "{value} is not allowed: must be between 1 and the {episodes} episodes per \
+                         trial (set metrics.{key} to at most {episodes})"
                     ),
                 ))
             } else {

@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use super::bootstrap::{Estimate, bootstrap_mean};
-use super::catalogue::{Evaluation, Metric, transfer_metrics};
+use super::catalogue::{Evaluation, Metric, Window, transfer_metrics};
 use super::curve::time_to_threshold;
 use super::options::{Better, CurveSpec, MetricsOptions, resolve_curve};
 use crate::config::Task;
@@ -43,6 +43,11 @@ pub struct MetricRow {
     /// Stable identifier, e.g. `jumpstart`, `rate_escape_last`.
     pub key: String,
     pub name: String,
+    /// The name without its window or definition (`Metric::label`), and the window.
+    #[serde(skip)]
+    pub label: String,
+    #[serde(skip)]
+    pub window: Option<Window>,
     pub better: Better,
     pub transfer: Option<Estimate>,
     pub scratch: Option<Estimate>,
@@ -128,6 +133,8 @@ fn difference_row(
     MetricRow {
         key: metric.key.clone(),
         name: metric.name.clone(),
+        label: metric.label.clone(),
+        window: metric.window(),
         better: metric.better,
         transfer: bootstrap_mean(&plain(&transfer_values), options),
         scratch: bootstrap_mean(&plain(&scratch_values), options),
@@ -157,6 +164,8 @@ fn ratio_row(
     MetricRow {
         key: metric.key.clone(),
         name: metric.name.clone(),
+        label: metric.label.clone(),
+        window: metric.window(),
         better: metric.better,
         transfer: None,
         scratch: None,

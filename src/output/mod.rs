@@ -53,7 +53,8 @@ impl Status {
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(STATUS);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        serde_json::from_str(&text).map_err(|e| Error::bad_input(&path, "(file)", e.to_string()))
+        serde_json::from_str(&text)
+            .map_err(|e| Error::bad_input(&path, crate::error::WHOLE_FILE, e.to_string()))
     }
 
     /// The status of this invocation's run.

@@ -289,15 +289,27 @@ impl WeightReader {
     pub fn open(path: &Path) -> Result<Self> {
         let file = File::open(path).map_err(|e| Error::io(path, e))?;
         let bad = |key: &str, message: String| Error::bad_input(path, key, message);
-        let unreadable =
-            |why: String| bad("(file)", format!("not a readable safetensors file: {why}"));
+        let unreadable = |why: String| {
+            bad(
+                crate::error::WHOLE_FILE,
+                format!("not a readable safetensors file: {why}"),
+            )
+        };
         let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         let mut length = [0u8; 8];
         read_at(&file, &mut length, 0).map_err(|_| unreadable("no header length".into()))?;
         let header_len = u64::from_le_bytes(length);
+        if length.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
+            return Err(unreadable(format!(
+                "it starts with text (`{}…`); give the weights.safetensors of a run or of facl transfer",
+                String::from_utf8_lossy(&length)
+            )));
+        }
         if header_len > MAX_HEADER_BYTES || 8 + header_len > file_len {
             return Err(unreadable(format!(
-                "a header of {header_len} bytes in a file of {file_len}"
+                "a header of {} in a file of {}",
+                crate::text::bytes(header_len),
+                crate::text::bytes(file_len)
             )));
         }
         let mut header = vec![0u8; header_len as usize];

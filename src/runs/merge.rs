@@ -38,9 +38,13 @@ fn shard_run(dir: &Path) -> Result<Option<ShardRun>> {
         return Ok(None);
     }
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    serde_json::from_slice(&bytes)
-        .map(Some)
-        .map_err(|e| Error::bad_input(&path, "(file)", format!("not a facl run.json: {e}")))
+    serde_json::from_slice(&bytes).map(Some).map_err(|e| {
+        Error::bad_input(
+            &path,
+            crate::error::WHOLE_FILE,
+            format!("not a facl run.json: {e}"),
+        )
+    })
 }
 
 /// The merged directory's run.json: the shards' engines, adapters and diverged trials, with the

@@ -98,6 +98,8 @@ pub trait Progress: Sync {
     fn finish(&self);
     /// A line about the work: its plan, what a resume finds.
     fn note(&self, line: &str);
+    /// A line of detail a user asks for (how the work is laid out on the device).
+    fn detail(&self, line: &str);
 }
 
 /// Shows nothing: for library callers and tests.
@@ -109,6 +111,7 @@ impl Progress for Silent {
     fn status(&self, _: &str, _: String) {}
     fn finish(&self) {}
     fn note(&self, _: &str) {}
+    fn detail(&self, _: &str) {}
 }
 
 /// A run or an experiment, unless the directory already held the completed one (a resume of a

@@ -13,6 +13,7 @@ use crate::output::{self, episodes};
 use crate::sweep::{
     self, Choice, Invocation, Manifest, PointStats, Shard, Stage, Start, Sweep, Timing,
 };
+use crate::text::{self, counted};
 use crate::train::{self, Backend};
 
 /// Which part of a sweep to run, where.
@@ -92,10 +93,12 @@ fn device_batches(sweep: &Sweep, plan: &sweep::Plan, engine: &Engine) -> Option<
         .max()
         .unwrap_or(0);
     Some(format!(
-        "device: {} binds {} MiB per storage buffer; a chunk of {} trials runs as {batches} device batch(es) of up to {largest} trials",
+        "device: {} binds {} per storage buffer; a chunk of {} runs as {} of up to {}",
         gpu.report.name,
-        gpu.report.limits.max_storage_buffer_binding_size >> 20,
-        jobs.len()
+        text::bytes(gpu.report.limits.max_storage_buffer_binding_size),
+        counted(jobs.len(), "trial"),
+        counted(batches, "device batch"),
+        counted(largest, "trial")
     ))
 }
 
@@ -135,7 +138,7 @@ pub fn run_sweep(
     sweep::open_dir(dir, &manifest, start)?;
     progress.note(&plan.describe(sweep, shard));
     if let Some(line) = device_batches(sweep, &plan, engine) {
-        progress.note(&line);
+        progress.detail(&line);
     }
     let done = sweep::finished_chunks(dir, &plan);
     let todo: Vec<usize> = mine.iter().copied().filter(|&c| !done[c]).collect();

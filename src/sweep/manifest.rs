@@ -47,8 +47,13 @@ impl Manifest {
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(MANIFEST);
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        let manifest: Self = serde_json::from_slice(&bytes)
-            .map_err(|e| Error::bad_input(&path, "(file)", format!("not a sweep manifest: {e}")))?;
+        let manifest: Self = serde_json::from_slice(&bytes).map_err(|e| {
+            Error::bad_input(
+                &path,
+                crate::error::WHOLE_FILE,
+                format!("not a sweep manifest: {e}"),
+            )
+        })?;
         if manifest.format != FORMAT {
             return Err(Error::bad_input(
                 &path,
@@ -362,8 +367,13 @@ impl Timing {
             return Ok(Self::default());
         }
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        serde_json::from_slice(&bytes)
-            .map_err(|e| Error::bad_input(&path, "(file)", format!("not a sweep timing file: {e}")))
+        serde_json::from_slice(&bytes).map_err(|e| {
+            Error::bad_input(
+                &path,
+                crate::error::WHOLE_FILE,
+                format!("not a sweep timing file: {e}"),
+            )
+        })
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {

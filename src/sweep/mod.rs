@@ -140,8 +140,22 @@ impl Sweep {
     /// Reads a sweep file and its base task or experiment; `edit` applies command-line overrides
     /// to the base table (an experiment's with its tasks inlined, the grid's key space) before
     /// the points are made from it.
-    pub fn load(path: &Path, edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>) -> Result<Self> {
-        let spec: SweepFile = config::deserialize(path, config::read_table(path)?)?;
+    pub fn load(
+        path: &Path,
+        own: &[(String, toml::Value)],
+        edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>,
+    ) -> Result<Self> {
+        let written = config::read_table(path)?;
+        let set_all = |table: &mut toml::Table, keys: &[&(String, toml::Value)]| {
+            keys.iter().try_for_each(|(key, value)| {
+                config::set_key(table, key, value.clone()).map_err(|e| e.in_file(path))
+            })
+        };
+        let (metrics, rest): (Vec<_>, Vec<_>) =
+            own.iter().partition(|(key, _)| key.starts_with("metrics."));
+        let mut table = written.clone();
+        set_all(&mut table, &rest)?;
+        let mut spec: SweepFile = config::deserialize(path, table.clone())?;
         let base_file = path
             .parent()
             .unwrap_or(Path::new("."))
@@ -149,15 +163,29 @@ impl Sweep {
         let mut base = config::read_table(&base_file)
             .map_err(|e| e.named_by(NamedBy::Key(path, "sweep.base")))?;
         let trials = toml::Value::Integer(i64::from(spec.sweep.trials));
-        if experiment::is_experiment(&base) {
+        let over_experiment = experiment::is_experiment(&base);
+        if over_experiment {
             base = transfer::read_base(&base_file, &trials)?;
         } else {
             Task::check_as_written(&base_file, &base)?;
             config::set_key(&mut base, "run.trials", trials).map_err(|e| e.in_file(&base_file))?;
         }
+        // A metrics key sets the metrics the sweep uses: its own `[metrics]`, or with none the
+        // experiment's it falls back on.
+        if over_experiment && !written.contains_key("metrics") {
+            for (key, value) in metrics {
+                config::set_key(&mut base, key, value.clone()).map_err(|e| e.in_file(path))?;
+            }
+        } else if !metrics.is_empty() {
+            set_all(&mut table, &metrics)?;
+            spec = config::deserialize(path, table)?;
+        }
         edit(&base_file, &mut base)?;
         Self::build(path, spec, &base_file, base)
     }
+
+    /// The prefixes of the keys of a sweep file's own tables, which `--set` reaches.
+    pub const OWN_KEYS: [&str; 4] = ["sweep.", "grid.", "metrics.", "best."];
 
     /// Validates a sweep from its parts (also how `facl merge` rebuilds one from `sweep.json`).
     pub fn build(

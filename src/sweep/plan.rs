@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::Sweep;
 use crate::config::Task;
 use crate::error::{Error, Result};
+use crate::text::{bytes, counted, grouped};
 use crate::train;
 
 /// `I/N`: this process runs chunk c when `c % N == I` (I from 0, as Slurm's array task ids).
@@ -184,7 +185,6 @@ impl Plan {
 
     /// The plan in words, for the terminal before a sweep starts.
     pub fn describe(&self, sweep: &Sweep, shard: Option<Shard>) -> String {
-        let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
         let mine = self.shard_chunks(shard);
         let my_jobs: usize = mine.iter().map(|&c| self.chunks[c].len()).sum();
         let conditions = match &sweep.experiment {
@@ -201,10 +201,10 @@ impl Plan {
             None => String::new(),
         };
         let mut out = format!(
-            "sweep: {} points{conditions} × {} trials = {} {}trials of {} episodes",
-            sweep.points.len(),
-            sweep.trials,
-            self.jobs,
+            "sweep: {}{conditions} × {} = {} {}trials of {} episodes",
+            counted(sweep.points.len(), "point"),
+            counted(sweep.trials as usize, "trial"),
+            grouped(self.jobs as u64),
             if sweep.experiment.is_some() {
                 "target "
             } else {
@@ -219,25 +219,24 @@ impl Plan {
             let sources = stage.sources_trained();
             let _ = write!(
                 out,
-                "\nsource: {} distinct source task(s) × {} trials = {} source trials of {} episodes \
+                "\nsource: {} × {} = {} source trials of {} episodes \
                  (points with the same source.* values share one source run)",
-                sources.len(),
-                sweep.trials,
-                self.source_jobs,
+                counted(sources.len(), "distinct source task"),
+                counted(sweep.trials as usize, "trial"),
+                grouped(self.source_jobs as u64),
                 super::grid::episodes_text(sources)
             );
         }
         let _ = write!(
             out,
-            "\nmemory: {} bytes ({:.2} MiB) of weights per trial",
-            self.bytes_per_trial,
-            mib(self.bytes_per_trial)
+            "\nmemory: {} of weights per trial",
+            bytes(self.bytes_per_trial)
         );
         if self.source_jobs > 0 {
             let _ = write!(
                 out,
-                " (an FRT target trial with its source weights; {} bytes per source trial)",
-                self.source_bytes_per_trial
+                " (an FRT target trial with its source weights; {} per source trial)",
+                bytes(self.source_bytes_per_trial)
             );
         }
         out.push_str("; ");
@@ -245,8 +244,9 @@ impl Plan {
             (Some(fit), Some(a)) => {
                 let _ = write!(
                     out,
-                    "{fit} trials fit in the {:.1} GiB available",
-                    a as f64 / (1u64 << 30) as f64
+                    "{} fit in the {} available",
+                    counted(fit as usize, "trial"),
+                    bytes(a)
                 );
             }
             _ => out.push_str("available memory unknown"),
@@ -272,14 +272,5 @@ impl Plan {
             );
         }
         out
-    }
-}
-
-/// `n noun` with the noun in the plural unless `n` is 1: "1 chunk", "6 chunks".
-pub fn counted(n: usize, noun: &str) -> String {
-    if n == 1 {
-        format!("{n} {noun}")
-    } else {
-        format!("{n} {noun}s")
     }
 }

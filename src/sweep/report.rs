@@ -258,7 +258,7 @@ pub fn report_markdown(
             out,
             "Every point is a transfer study, as `facl experiment` runs it: target trial k of \
              condition `frt` starts from source trial k's final weights mapped by FRT, `scratch` \
-             from zeros, on the same seed. Conditions: {}. {} distinct source task(s) trained \
+             from zeros, on the same seed. Conditions: {}. {} trained \
              ({} episodes per trial); points with the same `source.*` values share one. Every \
              number is `metrics::compare`'s: per-condition means and the paired FRT − scratch \
              effect (`effect_*`; the transfer ratio is a mean of per-pair ratios), the threshold \
@@ -269,7 +269,7 @@ pub fn report_markdown(
                 .map(|c| format!("`{}`", c.name()))
                 .collect::<Vec<_>>()
                 .join(", "),
-            stage.sources_trained().len(),
+            crate::text::counted(stage.sources_trained().len(), "distinct source task"),
             super::grid::episodes_text(&stage.sources)
         );
     }

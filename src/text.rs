@@ -1,0 +1,55 @@
+//! Numbers in words a reader takes in at a glance: counts with thousands separators and their
+//! noun, byte sizes in binary units.
+
+/// `5681802` → `5,681,802`.
+pub fn grouped(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// `1 chunk`, `3 chunks`, `1,024 trials`.
+pub fn counted(n: usize, noun: &str) -> String {
+    let plural = if n == 1 { "" } else { "s" };
+    format!("{} {noun}{plural}", grouped(n as u64))
+}
+
+/// `3920` → `3.8 KiB`; below 1 KiB in bytes.
+pub fn bytes(n: u64) -> String {
+    const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
+    if n < 1024 {
+        return format!("{n} B");
+    }
+    let mut value = n as f64 / 1024.0;
+    let mut unit = 0;
+    while value >= 1024.0 && unit + 1 < UNITS.len() {
+        value /= 1024.0;
+        unit += 1;
+    }
+    let decimals = if value < 10.0 { 1 } else { 0 };
+    format!("{value:.decimals$} {}", UNITS[unit])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_words() {
+        assert_eq!(grouped(5_681_802), "5,681,802");
+        assert_eq!(grouped(999), "999");
+        assert_eq!(grouped(1000), "1,000");
+        assert_eq!(counted(1, "chunk"), "1 chunk");
+        assert_eq!(counted(1024, "trial"), "1,024 trials");
+        assert_eq!(bytes(3920), "3.8 KiB");
+        assert_eq!(bytes(512), "512 B");
+        assert_eq!(bytes(9 << 20), "9.0 MiB");
+        assert_eq!(bytes(150 << 20), "150 MiB");
+    }
+}
