@@ -1373,3 +1373,194 @@ fn a_file_of_another_kind_names_its_kind_and_command() {
         assert_eq!(stderr.trim_end(), line, "{args:?}");
     }
 }
+
+/// Each mistake a newcomer makes is answered in one line that names what was typed (the flag
+/// and its text, or the file and key), what is allowed in plain words, and the fix; exit 2.
+#[test]
+fn every_mistake_names_what_the_user_typed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 9] = [
+        (
+            &[
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--set",
+                "game.penalt=0.3",
+            ],
+            "error: --set game.penalt=0.3: game.penalt: unknown field `penalt`, expected one of `evader_speed`, `pursuer_speed`, `capture_radius`, `escape_radius`, `penalty`, `evader_start`, `pursuer_starts`, `start_jitter`",
+        ),
+        (
+            &[
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--set",
+                "game.penalty=abc",
+            ],
+            "error: --set game.penalty=abc: game.penalty: invalid type: string \"abc\", expected a number",
+        ),
+        (
+            &["run", "configs/pursuit_1v1.toml", "--set", "run.trials=1.5"],
+            "error: --set run.trials=1.5: run.trials: invalid type: floating point `1.5`, expected a whole number ≥ 0",
+        ),
+        (
+            &[
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--set",
+                "learners.evader.inputs.7.mfs=3",
+            ],
+            "error: --set learners.evader.inputs.7.mfs=3: learners.evader.inputs.7: `learners.evader.inputs` is a list of 3 items: name one by its index, 0 to 2",
+        ),
+        (
+            &[
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--set",
+                "learners.evader.inputs.0.mfs=1",
+            ],
+            "error: --set learners.evader.inputs.0.mfs=1: learners.evader.inputs.0.mfs: needs at least 2 membership functions, got 1",
+        ),
+        (
+            &[
+                "experiment",
+                "configs/experiment_pursuit.toml",
+                "--set",
+                "target.gam.penalty=0.3",
+            ],
+            "error: --set target.gam.penalty=0.3: target.gam: unknown field `gam`, expected one of `run`, `game`, `learning`, `learners`",
+        ),
+        (
+            &["sweep", "configs/sweep_penalty.toml", "--episodes", "40"],
+            "error: configs/sweep_penalty.toml: metrics.window: 50 is not allowed: must be between 1 and the 40 episodes per trial (set metrics.window to at most 40)",
+        ),
+        (
+            &[
+                "sweep",
+                "configs/sweep_penalty.toml",
+                "--set",
+                "sweep.chunk_trial=8",
+            ],
+            "error: --set sweep.chunk_trial=8: sweep.chunk_trial: unknown field `chunk_trial`, expected one of `base`, `trials`, `chunk_trials`, `conditions`",
+        ),
+        (
+            &[
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--init",
+                "configs/pursuit_1v1.toml",
+            ],
+            "error: configs/pursuit_1v1.toml: --init: not a readable safetensors file: it starts with text (`# Pursui…`); give the weights.safetensors of a run or of facl transfer",
+        ),
+    ];
+    for (args, line) in cases {
+        let mut args = args.to_vec();
+        args.extend(["--out", out, "--backend", "cpu"]);
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim_end(), line, "{args:?}");
+    }
+    let fis = facl(&[
+        "fis",
+        "configs/experiment_pursuit.toml",
+        "--agent",
+        "evader",
+    ]);
+    assert_eq!(
+        String::from_utf8_lossy(&fis.stderr).trim_end(),
+        "error: configs/experiment_pursuit.toml: CONFIG: is an experiment file (it has [experiment]), and `facl fis` takes a task file; run it with `facl experiment configs/experiment_pursuit.toml`"
+    );
+}
+
+/// `--set` reaches a sweep file's own tables: the fix the window message offers works.
+#[test]
+fn a_sweep_takes_set_of_its_own_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let args = [
+        "sweep",
+        "configs/sweep_penalty.toml",
+        "--episodes",
+        "40",
+        "--trials",
+        "2",
+        "--set",
+        "metrics.window=20",
+        "--set",
+        "metrics.smoothing=5",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let output = facl(&args);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let manifest = std::fs::read_to_string(out.join("sweep.json")).unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    let text = manifest.to_string();
+    assert!(text.contains("\"window\":20"), "{text}");
+}
+
+/// On a terminal, the bars of a run and of an experiment's two stages are drawn while they train
+/// and none is left on the final screen, which ends with the results (driven through `script`,
+/// a pseudo-terminal of 80 columns, the screen rebuilt by a terminal emulator).
+#[test]
+fn a_terminal_shows_progress_and_keeps_no_stale_bar() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_facl");
+    let cases = [
+        (
+            format!(
+                "run configs/pursuit_1v1.toml --trials 4 --episodes 1500 --backend cpu --out {}",
+                dir.path().join("run").display()
+            ),
+            vec![" train ["],
+            "4 trials × 1500 episodes on cpu",
+        ),
+        (
+            format!(
+                "experiment configs/experiment_pursuit.toml --trials 4 --episodes 300 --backend cpu --out {}",
+                dir.path().join("experiment").display()
+            ),
+            vec![" source [", " target ["],
+            "experiment in",
+        ),
+    ];
+    for (args, bars, result) in cases {
+        let output = Command::new("script")
+            .args([
+                "-qfec",
+                &format!("stty cols 80 rows 40; {bin} {args}"),
+                "/dev/null",
+            ])
+            .output()
+            .expect("script (util-linux) runs a command in a pseudo-terminal");
+        assert!(output.status.success(), "{args}: {output:?}");
+        let raw = String::from_utf8_lossy(&output.stdout);
+        for bar in &bars {
+            assert!(raw.contains(bar), "{args}: no {bar:?} drawn: {raw:?}");
+        }
+        let size = |n| std::num::NonZero::new(n).unwrap();
+        let mut terminal = vt100::Parser::new(size(40), size(80), 0);
+        terminal.process(&output.stdout);
+        let screen = terminal.screen().contents();
+        assert!(screen.contains(result), "{args}: {screen}");
+        for bar in &bars {
+            assert!(
+                !screen.contains(bar) && !screen.contains(" episodes  "),
+                "{args}: a bar is left on the final screen:\n{screen}"
+            );
+        }
+        // Every line but the one naming the output directory (whose length is the user's).
+        let out = dir.path().display().to_string();
+        for line in screen.lines().filter(|l| !l.contains(&out)) {
+            assert!(line.chars().count() <= 80, "{args}: {line}");
+        }
+    }
+}
