@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use super::progress::{Display, DisplayArgs};
+use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::experiment::Experiment;
@@ -25,7 +25,7 @@ pub struct ExperimentArgs {
     pub checkpoint: CheckpointArgs,
 }
 
-pub fn main(args: ExperimentArgs, display: &DisplayArgs) -> Result<()> {
+pub fn main(args: ExperimentArgs) -> Result<()> {
     args.train.set_threads()?;
     let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
     let table =
@@ -39,7 +39,7 @@ pub fn main(args: ExperimentArgs, display: &DisplayArgs) -> Result<()> {
         &args.train.engine(),
         &out,
         &args.checkpoint.checkpointing(),
-        &Display::new(display),
+        &Display::new(&args.train.display),
     )?;
     let Finished::Ran(ran) = finished else {
         completed(&out);

@@ -30,51 +30,75 @@ use crate::train::Backend;
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
-    #[command(flatten)]
-    display: progress::DisplayArgs,
 }
 
+/// The commands, in the order the README gives them. Options shared by several commands (the
+/// overrides of `TaskArgs`) take each command's own help where their meaning differs.
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Train every trial of one task and write episodes.csv, weights.safetensors and run.json.
     Run(run::RunArgs),
-    /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
-    Fis(fis::FisArgs),
+    /// Source → FRT → target with and without transfer; writes the metrics report and plots.
+    #[command(
+        mut_arg("trials", |a| a.help("Trials of each task, so trials per condition (overrides run.trials of both)")),
+        mut_arg("episodes", |a| a.help("Episodes per trial of both tasks (overrides run.episodes of both)")),
+        mut_arg("seed", |a| a.help("Seed of both tasks (overrides run.seed of both)")),
+        mut_arg("set", |a| a.help(SET_IN_EXPERIMENT)),
+    )]
+    Experiment(experiment::ExperimentArgs),
     /// Fuzzy Rule Transfer alone: map trained source weights onto a target task's rule bases.
     Transfer(transfer::TransferArgs),
-    /// Source → FRT → target with and without transfer; writes the metrics report and plots.
-    Experiment(experiment::ExperimentArgs),
-    /// List the adapters wgpu sees, their limits, and which one the engine would pick.
-    Adapters(adapters::AdaptersArgs),
-    /// Measure throughput (agent-steps per second) of every engine path.
-    Bench(bench::BenchArgs),
-    /// How the GPU path would run a task's trials here or on a profiled device (--profile h100).
-    Plan(plan::PlanArgs),
     /// A grid of task parameters × trials in resumable, shardable chunks; sweep.csv and report.md.
-    #[command(mut_arg("trials", |a| a.help("Trials per point (overrides sweep.trials)")))]
+    #[command(
+        mut_arg("trials", |a| a.help("Trials per point (overrides sweep.trials)")),
+        mut_arg("episodes", |a| a.help("Episodes per trial at every point (overrides run.episodes of the base)")),
+        mut_arg("seed", |a| a.help("Seed of every point (overrides run.seed of the base)")),
+        mut_arg("set", |a| a.help(SET_IN_SWEEP)),
+    )]
     Sweep(sweep::SweepArgs),
     /// Combine the shard directories of one sweep.
     Merge(merge::MergeArgs),
+    /// How the GPU path would run a task's trials here or on a profiled device (--profile h100).
+    Plan(plan::PlanArgs),
+    /// List the adapters wgpu sees, their limits, and which one the engine would pick.
+    Adapters(adapters::AdaptersArgs),
+    /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
+    Fis(fis::FisArgs),
+    /// Measure throughput (agent-steps per second) of every engine path.
+    Bench(bench::BenchArgs),
 }
+
+const SET_IN_EXPERIMENT: &str = "Set a key of either task as `source.KEY` or `target.KEY` (give both \
+    to set both), or of the experiment file's `transfer.`, `metrics.` and `plots.` tables, e.g. \
+    `--set target.game.penalty=0.4`; may repeat. VALUE is TOML (`0.4`, `true`, `\"text\"`, \
+    `[1.0, 2.0]`); a bare word that is none of these is a string; a number names a list item \
+    (`target.learners.evader.inputs.0.mfs=5`)";
+
+const SET_IN_SWEEP: &str = "Set a key of the sweep file's own `sweep.`, `metrics.` and `best.` \
+    tables, or of its base (a task key; with an experiment base `source.KEY`, `target.KEY`, \
+    `transfer.KEY`), e.g. `--set metrics.window=20` or `--set learning.gamma=0.9`; may repeat. A \
+    key the grid sets is refused. VALUE is TOML (`0.4`, `true`, `\"text\"`, `[1.0, 2.0]`); a bare \
+    word that is none of these is a string; a number names a list item";
 
 pub fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(args) => run::main(args, &cli.display),
+        Command::Run(args) => run::main(args),
         Command::Fis(args) => fis::main(args),
         Command::Bench(args) => bench::main(args),
         Command::Plan(args) => plan::main(args),
         Command::Adapters(args) => adapters::main(args),
-        Command::Experiment(args) => experiment::main(args, &cli.display),
+        Command::Experiment(args) => experiment::main(args),
         Command::Transfer(args) => transfer::main(args),
-        Command::Sweep(args) => sweep::main(args, &cli.display),
+        Command::Sweep(args) => sweep::main(args),
         Command::Merge(args) => merge::main(args),
     }
 }
 
-/// Overrides of a task's (or an experiment's) configuration.
+/// Overrides of a task's configuration (an experiment's or a sweep's: their commands give
+/// these options their own help).
 #[derive(Args, Debug, Clone)]
 pub struct TaskArgs {
-    /// Trials (overrides run.trials; an experiment's of both tasks, so trials per condition).
+    /// Trials (overrides run.trials).
     #[arg(long)]
     pub trials: Option<u32>,
     /// Episodes per trial (overrides run.episodes).
@@ -83,12 +107,11 @@ pub struct TaskArgs {
     /// Seed of the random stream (overrides run.seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Set any config key, e.g. `--set learning.beta0=0` or `--set game.penalty=0.4`; may repeat.
-    /// VALUE is TOML (`0.4`, `true`, `"text"`, `[1.0, 2.0]`); a bare word that is none of these
-    /// is a string (`--set learners.evader.action=heading`). With an experiment (or a sweep over
-    /// one) a task key names its task, `source.KEY` or `target.KEY` (give both to set both), and
-    /// `transfer.`, `metrics.`, `plots.` keys set the experiment file. A key the sweep's grid also
-    /// sets is refused.
+    /// Set any key of the task file, e.g. `--set learning.beta0=0` (the no-learning control) or
+    /// `--set game.penalty=0.4`; may repeat. VALUE is TOML (`0.4`, `true`, `"text"`, `[1.0,
+    /// 2.0]`); a bare word that is none of these is a string (`--set
+    /// learners.evader.action=heading`); a number names a list item
+    /// (`learners.evader.inputs.0.mfs=5`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
 }
@@ -106,6 +129,8 @@ pub struct TrainArgs {
     pub threads: Option<u16>,
     #[command(flatten)]
     pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub display: progress::DisplayArgs,
 }
 
 /// How the GPU path runs.

@@ -24,10 +24,10 @@ pub enum When {
 #[derive(Args, Debug, Clone)]
 pub struct DisplayArgs {
     /// Say nothing but warnings and errors: no progress, no notes about the plan.
-    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    #[arg(short, long, conflicts_with = "verbose")]
     pub quiet: bool,
-    /// Also say how the work is laid out (chunks, device batches) and each stage's time.
-    #[arg(short, long, global = true)]
+    /// Also say how the work is laid out on the device and how long each stage took.
+    #[arg(short, long)]
     pub verbose: bool,
     /// Draw progress: `auto` on a terminal only, `always` (status lines in a log), `never`.
     #[arg(

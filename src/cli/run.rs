@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::progress::{Display, DisplayArgs};
+use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::runs::{self, Finished};
@@ -26,7 +26,7 @@ pub struct RunArgs {
     pub init: Option<PathBuf>,
 }
 
-pub fn main(args: RunArgs, display: &DisplayArgs) -> Result<()> {
+pub fn main(args: RunArgs) -> Result<()> {
     args.train.set_threads()?;
     let task = args.train.task.load_task(&args.config, "facl run")?;
     let out = args.out.output(&args.config);
@@ -37,7 +37,7 @@ pub fn main(args: RunArgs, display: &DisplayArgs) -> Result<()> {
         &args.train.engine(),
         &out,
         &args.checkpoint.checkpointing(),
-        &Display::new(display),
+        &Display::new(&args.train.display),
     )?;
     let Finished::Ran(ran) = finished else {
         completed(&out);

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::progress::{Display, DisplayArgs};
+use super::progress::Display;
 use super::{OutArgs, TrainArgs, print};
 use crate::error::Result;
 use crate::runs::{self, SweepRequest};
@@ -27,7 +27,7 @@ pub struct SweepArgs {
     pub resume: bool,
 }
 
-pub fn main(args: SweepArgs, display: &DisplayArgs) -> Result<()> {
+pub fn main(args: SweepArgs) -> Result<()> {
     args.train.set_threads()?;
     // `--set` of the sweep file's own tables goes to the sweep file, the rest to its base.
     let (own, base): (Vec<String>, Vec<String>) =
@@ -60,7 +60,11 @@ pub fn main(args: SweepArgs, display: &DisplayArgs) -> Result<()> {
         resume: args.resume,
         shard: args.shard,
     };
-    let ran = runs::run_sweep(&request, &args.train.engine(), &Display::new(display))?;
+    let ran = runs::run_sweep(
+        &request,
+        &args.train.engine(),
+        &Display::new(&args.train.display),
+    )?;
     if let Some(note) = &ran.note {
         eprintln!("note: {note}");
     }
