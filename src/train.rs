@@ -284,6 +284,17 @@ pub fn train_with(
     }
 }
 
+/// The engine `backend` settles on wherever that does not depend on the jobs: `auto` without a
+/// hardware GPU is the CPU path, so a sweep started with `auto` there resumes with `cpu` (and
+/// the other way round); with a hardware GPU `auto` still chooses per batch of jobs.
+pub fn settled(backend: Backend) -> Backend {
+    match backend {
+        Backend::Auto if Gpu::open().is_ok_and(|gpu| !gpu.is_cpu()) => Backend::Auto,
+        Backend::Auto => Backend::Cpu,
+        other => other,
+    }
+}
+
 /// Why `jobs` should train on the CPU path (of `cpu_threads` threads) although a hardware GPU,
 /// `target`, is there: its plan would keep fewer invocations busy than the CPU path has SIMD
 /// lanes (`cpu::LANES` per thread). A GPU invocation steps a trial no faster than a CPU lane,

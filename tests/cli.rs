@@ -686,6 +686,16 @@ fn set_in_an_experiment_names_its_task_or_the_experiment_file_and_never_a_grid_k
     assert_eq!(config["target"]["run"]["episodes"], 20);
     assert_eq!(config["experiment"]["metrics"]["window"], 5);
     assert_eq!(config["experiment"]["transfer"]["ties"], "mean");
+    // What ran, not what was left to defaults: each learner's resolved hyperparameters.
+    let learning = &config["target"]["learners"]["evader"]["learning"];
+    assert_eq!(learning["gamma"], 0.25);
+    assert_eq!(learning["beta0"], 0.05);
+    assert_eq!(config["source"]["learning"]["sigma0"], 3.0);
+    // metrics.json names the FRT condition `frt`, as every other output does.
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+    assert!(metrics["frt_trials"].is_u64() && metrics["transfer_trials"].is_null());
+    assert!(metrics["rows"][0]["frt"]["mean"].is_f64());
 
     // An unprefixed task key is refused, as in a sweep grid over an experiment.
     let unprefixed = facl(&[
@@ -1563,4 +1573,84 @@ fn a_terminal_shows_progress_and_keeps_no_stale_bar() {
             assert!(line.chars().count() <= 80, "{args}: {line}");
         }
     }
+}
+
+/// A shard that finishes names the merge command with the shard directories found beside it;
+/// a sweep started with `--backend auto` on a machine without a hardware GPU (where auto is
+/// the CPU path) resumes with `--backend cpu`; the best point of two trials per point comes
+/// with a warning.
+#[test]
+fn shards_name_their_merge_and_resume_across_auto_and_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let shard = |index: usize, backend: &str, resume: bool| {
+        let out = dir.path().join(format!("s{index}"));
+        let mut args = vec![
+            "sweep".to_string(),
+            "configs/sweep_penalty.toml".into(),
+            "--trials".into(),
+            "2".into(),
+            "--episodes".into(),
+            "60".into(),
+            "--set".into(),
+            "metrics.window=20".into(),
+            "--set".into(),
+            "metrics.smoothing=5".into(),
+            "--set".into(),
+            "sweep.chunk_trials=4".into(),
+            "--shard".into(),
+            format!("{index}/2"),
+            "--backend".into(),
+            backend.into(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        if resume {
+            args.push("--resume".into());
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        (
+            output.status.code(),
+            String::from_utf8_lossy(&output.stdout).into_owned(),
+            stderr,
+        )
+    };
+    let parent = dir.path().display();
+    let (code, stdout, stderr) = shard(0, "auto", false);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stdout.ends_with(&format!(
+            "shard 0/2 done; 1 of the 2 shard directories are here so far ({parent}/s0); once all are done, combine them:\n  facl merge SHARD_DIR… --out {parent}/sweep_penalty\n"
+        )),
+        "{stdout}"
+    );
+    let (code, stdout, _) = shard(1, "cpu", false);
+    assert_eq!(code, Some(0));
+    assert!(
+        stdout.ends_with(&format!(
+            "shard 1/2 done; with every shard done, combine them:\n  facl merge {parent}/s0 {parent}/s1 --out {parent}/sweep_penalty\n"
+        )),
+        "{stdout}"
+    );
+    let auto_is_cpu = facl::train::settled(facl::train::Backend::Auto) == facl::train::Backend::Cpu;
+    let (code, _, stderr) = shard(0, "cpu", true);
+    if auto_is_cpu {
+        assert_eq!(code, Some(0), "{stderr}");
+        assert!(
+            stderr.contains("resume: 3 of 3 chunks already done, 0 to run"),
+            "{stderr}"
+        );
+    } else {
+        assert_eq!(code, Some(2), "{stderr}");
+    }
+    let s0 = format!("{parent}/s0");
+    let s1 = format!("{parent}/s1");
+    let merged = format!("{parent}/merged");
+    let output = facl(&["merge", &s0, &s1, "--out", &merged]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("  only 2 trials per point: too few to trust this; use --trials 5 or more"),
+        "{stdout}"
+    );
 }

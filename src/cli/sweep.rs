@@ -93,13 +93,41 @@ pub fn main(args: SweepArgs) -> Result<()> {
         );
     }
     match &ran.results {
-        None => print(&format!(
-            "shard {} done; combine all shards with `facl merge DIR...`\n",
-            args.shard.map_or("-".into(), |s| s.to_string())
-        )),
+        None => print(&shard_done(&args, &ran)),
         Some((stats, choice)) => print(&best_line(&sweep, stats, choice)),
     }
     Ok(())
+}
+
+/// What a finished shard says: the merge command to run once every shard is done, with the
+/// shard directories found beside this one.
+fn shard_done(args: &SweepArgs, ran: &runs::SweepRun) -> String {
+    let Some(shard) = args.shard else {
+        return "some chunks are missing; run the sweep again with --resume\n".into();
+    };
+    let dirs: Vec<String> = ran.shards.iter().map(|d| d.display().to_string()).collect();
+    let stem = args
+        .config
+        .file_stem()
+        .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+    let merged = ran.shards.first().and_then(|d| d.parent()).map_or_else(
+        || format!("runs/{stem}"),
+        |p| p.join(&stem).display().to_string(),
+    );
+    if dirs.len() == shard.count {
+        format!(
+            "shard {shard} done; with every shard done, combine them:\n  facl merge {} --out {merged}\n",
+            dirs.join(" ")
+        )
+    } else {
+        format!(
+            "shard {shard} done; {} of the {} shard directories are here so far ({}); once all \
+             are done, combine them:\n  facl merge SHARD_DIR… --out {merged}\n",
+            dirs.len(),
+            shard.count,
+            dirs.join(", ")
+        )
+    }
 }
 
 /// Refuses a `--set` of a key the grid sets (or of a table holding one, or a key inside one):
@@ -141,7 +169,7 @@ pub fn best_line(sweep: &Sweep, stats: &[sweep::PointStats], choice: &sweep::Cho
                 .iter()
                 .position(|&p| p == b)
                 .expect("eligible");
-            format!(
+            let mut line = format!(
                 "best: {}  {} = {:.3} [{:.3}, {:.3}], best in {:.1}% of resamples\n",
                 sweep::describe_point(sweep, b),
                 sweep.best.metric,
@@ -149,7 +177,17 @@ pub fn best_line(sweep: &Sweep, stats: &[sweep::PointStats], choice: &sweep::Cho
                 e.lo,
                 e.hi,
                 100.0 * choice.probability[position]
-            )
+            );
+            // A bootstrap of one or two trials resamples the same few values: it is as sure as
+            // they are alike, not as the sweep is.
+            if (sweep.trials as usize) < crate::metrics::MIN_PAIRS {
+                line += &format!(
+                    "  only {} per point: too few to trust this; use --trials {} or more\n",
+                    crate::text::counted(sweep.trials as usize, "trial"),
+                    crate::metrics::MIN_PAIRS
+                );
+            }
+            line
         }
     }
 }

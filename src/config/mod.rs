@@ -121,6 +121,21 @@ pub struct LearningSection {
     pub sigma_decay: Option<f32>,
 }
 
+impl From<Hyper> for LearningSection {
+    /// Every value given: the section that sets exactly `hyper`.
+    fn from(hyper: Hyper) -> Self {
+        Self {
+            alpha0: Some(hyper.alpha0),
+            beta0: Some(hyper.beta0),
+            gamma: Some(hyper.gamma),
+            sigma0: Some(hyper.sigma0),
+            alpha_decay: Some(hyper.alpha_decay),
+            beta_decay: Some(hyper.beta_decay),
+            sigma_decay: Some(hyper.sigma_decay),
+        }
+    }
+}
+
 impl LearningSection {
     fn over(&self, base: Hyper) -> Hyper {
         Hyper {
@@ -208,6 +223,20 @@ pub struct Task {
 }
 
 impl Task {
+    /// The task file with every value the task uses written out: `[learning]` and each
+    /// learner's `learning` hold the resolved hyperparameters (the paper's where none was
+    /// given), so that `run.json` says what ran, not what was left to defaults.
+    pub fn resolved_spec(&self) -> TaskFile {
+        let mut spec = self.spec.clone();
+        spec.learning = self.spec.learning.over(Hyper::default()).into();
+        for learner in &self.learners {
+            if let Some(section) = spec.learners.get_mut(&learner.name) {
+                section.learning = learner.hyper.into();
+            }
+        }
+        spec
+    }
+
     /// Reads, parses and validates a task file.
     pub fn load(path: &Path) -> Result<Self> {
         Self::from_table(path, read_table(path)?)

@@ -49,6 +49,8 @@ pub struct MetricRow {
     #[serde(skip)]
     pub window: Option<Window>,
     pub better: Better,
+    /// The FRT condition's estimate (`frt` in `metrics.json`, as every output names it).
+    #[serde(rename = "frt")]
     pub transfer: Option<Estimate>,
     pub scratch: Option<Estimate>,
     pub effect_kind: Effect,
@@ -56,6 +58,7 @@ pub struct MetricRow {
     /// The effect's interval excludes its null value (0 for a difference, 1 for a ratio) and
     /// rests on at least `MIN_PAIRS` trial pairs.
     pub significant: bool,
+    #[serde(rename = "frt_values")]
     pub transfer_values: Vec<TrialValue>,
     pub scratch_values: Vec<TrialValue>,
 }
@@ -67,14 +70,17 @@ pub struct TransferReport {
     pub episodes: usize,
     pub options: MetricsOptions,
     /// Trials used per condition and pairs (trial indices present in both).
+    #[serde(rename = "frt_trials")]
     pub transfer_trials: usize,
     pub scratch_trials: usize,
     pub pairs: usize,
     /// Trials left out because they diverged (their curves stop early).
+    #[serde(rename = "diverged_frt")]
     pub diverged_transfer: Vec<u32>,
     pub diverged_scratch: Vec<u32>,
     /// The resolved threshold level, in the curve's units.
     pub threshold: f64,
+    #[serde(rename = "reached_frt")]
     pub reached_transfer: usize,
     pub reached_scratch: usize,
     /// The common baseline `b` of the transfer ratio, in the curve's units.

@@ -133,13 +133,13 @@ pub fn run_experiment(
     #[derive(serde::Serialize)]
     struct Configs<'a> {
         experiment: &'a experiment::ExperimentFile,
-        source: &'a crate::config::TaskFile,
-        target: &'a crate::config::TaskFile,
+        source: crate::config::TaskFile,
+        target: crate::config::TaskFile,
     }
     let configs = Configs {
         experiment: &exp.spec,
-        source: &exp.source.spec,
-        target: &exp.target.spec,
+        source: exp.source.resolved_spec(),
+        target: exp.target.resolved_spec(),
     };
     RunInfo::of_this_command(
         &exp.file,

@@ -43,6 +43,9 @@ pub struct SweepRun {
     pub diverged: Vec<DivergedTrial>,
     /// The statistics and the best point, when every chunk of the sweep is in the directory.
     pub results: Option<(Vec<PointStats>, Choice)>,
+    /// A shard's run: the directories of the sweep's shards found beside this one (this one
+    /// included), for the merge command.
+    pub shards: Vec<std::path::PathBuf>,
 }
 
 /// An upper estimate of the bytes this invocation writes: the rows of its chunks (in their chunk
@@ -120,14 +123,17 @@ pub fn run_sweep(
             &sweep.file,
             "--shard",
             format!(
-                "{} shards for {} chunks; use at most {} shards or a smaller sweep.chunk_trials",
-                s.count,
-                plan.chunks.len(),
-                plan.chunks.len()
+                "{} for {}; use at most {} or a smaller sweep.chunk_trials",
+                counted(s.count, "shard"),
+                counted(plan.chunks.len(), "chunk"),
+                counted(plan.chunks.len(), "shard")
             ),
         ));
     }
-    let manifest = Manifest::new(sweep, engine.backend, &plan, shard);
+    // What the sweep is run with, as resolved: `auto` on a machine without a hardware GPU is
+    // `cpu`, so that either resumes the other.
+    let settled = train::settled(engine.backend);
+    let manifest = Manifest::new(sweep, settled, &plan, shard);
     let start = if request.resume {
         Start::Resume
     } else {
@@ -216,7 +222,7 @@ pub fn run_sweep(
     let agent_steps = this.agent_steps;
     timing.save(dir)?;
     // Written by every invocation, a shard's too: merging combines the shards' run.json.
-    let identity = sweep.identity(engine.backend);
+    let identity = sweep.identity(settled);
     RunInfo::of_this_command(
         &sweep.file,
         &identity,
@@ -238,6 +244,7 @@ pub fn run_sweep(
     } else {
         None
     };
+    let shards = manifest.sibling_shards(dir);
     Ok(SweepRun {
         chunks: todo.len(),
         trials: todo.iter().map(|&c| plan.chunks[c].len()).sum(),
@@ -249,5 +256,6 @@ pub fn run_sweep(
         agent_steps,
         diverged,
         results,
+        shards,
     })
 }

@@ -104,7 +104,7 @@ pub fn run_task(
     let agent_steps = training.agent_steps(&jobs);
     RunInfo::of_this_command(
         config,
-        &task.spec,
+        &task.resolved_spec(),
         run.seed,
         ran(&training, training.wall.as_secs_f64(), agent_steps),
         diverged.clone(),

@@ -76,6 +76,34 @@ impl Manifest {
         Self::load(dir)
     }
 
+    /// The shard directories of this manifest's sweep beside `dir` (the directories of its
+    /// parent holding a manifest of the same sweep and shard count), `dir` included, by shard.
+    pub fn sibling_shards(&self, dir: &Path) -> Vec<PathBuf> {
+        let Some(count) = self.shard.map(|s| s.count) else {
+            return Vec::new();
+        };
+        let parent = dir.parent().filter(|p| !p.as_os_str().is_empty());
+        let parent = parent.unwrap_or(Path::new("."));
+        let Ok(entries) = std::fs::read_dir(parent) else {
+            return Vec::new();
+        };
+        let mut found: Vec<(usize, PathBuf)> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|path| path.join(MANIFEST).is_file())
+            .filter_map(|path| {
+                let theirs = Self::load(&path).ok()?;
+                let shard = theirs.shard.filter(|s| s.count == count)?;
+                let name = path.file_name()?;
+                (theirs.identity == self.identity && theirs.chunks == self.chunks)
+                    .then(|| (shard.index, parent.join(name)))
+            })
+            .collect();
+        found.sort();
+        found.dedup_by_key(|(index, _)| *index);
+        found.into_iter().map(|(_, path)| path).collect()
+    }
+
     pub fn save(&self, dir: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
         write_atomic(&dir.join(MANIFEST), |out| out.write_all(&json))

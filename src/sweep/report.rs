@@ -324,6 +324,16 @@ pub fn report_markdown(
                 choice.eligible.len(),
                 sweep.points.len()
             );
+            if (sweep.trials as usize) < crate::metrics::MIN_PAIRS {
+                let _ = writeln!(
+                    out,
+                    "\n**Too few trials to trust this:** {} per point; a bootstrap of so few \
+                     resamples the same values, so the share above says how alike they are, not \
+                     how sure the choice is. Run {} or more.\n",
+                    crate::text::counted(sweep.trials as usize, "trial"),
+                    crate::metrics::MIN_PAIRS
+                );
+            }
             let mut rivals: Vec<(usize, f64)> = choice
                 .eligible
                 .iter()
