@@ -453,6 +453,10 @@ fn territory_report_and_figures() {
         "steps per episode",
         &band,
         &band,
+        Some(plots::ThresholdLine {
+            level: 500.0,
+            better: Better::Lower,
+        }),
         (1200, 500),
     )
     .unwrap();

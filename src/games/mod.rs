@@ -75,6 +75,10 @@ impl GpuParams {
 pub trait Game: Send + Sync {
     fn bodies(&self) -> &[BodySpec];
 
+    /// The task in words, for the titles of figures: `pursuit–evasion, 1 evader against 3
+    /// pursuers`.
+    fn describe(&self) -> String;
+
     fn landmarks(&self) -> &[Landmark] {
         &[]
     }

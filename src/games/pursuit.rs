@@ -75,6 +75,12 @@ impl Game for Pursuit {
         &self.bodies
     }
 
+    fn describe(&self) -> String {
+        let pursuers = self.bodies.len() - 1;
+        let plural = if pursuers == 1 { "" } else { "s" };
+        format!("pursuit–evasion, 1 evader against {pursuers} pursuer{plural}")
+    }
+
     fn validate(&self) -> Result<(), KeyError> {
         let p = &self.params;
         check::positive("evader_speed", p.evader_speed)?;

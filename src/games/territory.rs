@@ -102,6 +102,12 @@ impl Game for Territory {
         &self.bodies
     }
 
+    fn describe(&self) -> String {
+        let guards = self.bodies.len() - 1;
+        let plural = if guards == 1 { "" } else { "s" };
+        format!("guarding a territory, {guards} guard{plural} against 1 invader")
+    }
+
     fn landmarks(&self) -> &[Landmark] {
         &self.landmarks
     }

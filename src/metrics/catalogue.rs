@@ -94,6 +94,22 @@ impl Metric {
         )
     }
 
+    /// The unit of the metric's values (and of its FRT − scratch difference), for an axis.
+    pub fn unit(&self, curve: &CurveSpec) -> &'static str {
+        match self.measure {
+            Measure::Initial | Measure::Asymptotic | Measure::Total => match curve.learner {
+                Some(_) => "sum of rewards",
+                None => "steps",
+            },
+            Measure::TimeToThreshold => "episodes",
+            Measure::TransferRatio => "ratio",
+            Measure::Rate { .. } => "share of episodes",
+            Measure::Steps { .. } | Measure::StepsPer { .. } => "steps",
+            Measure::Return { .. } => "sum of rewards",
+            Measure::CaptureDistance { .. } => "units",
+        }
+    }
+
     /// The window a windowed metric averages.
     pub fn window(&self) -> Option<Window> {
         match self.measure {

@@ -175,17 +175,30 @@ fn draw_figures(
     let transfer = metrics::learning_curve(&results.transfer, &curve, options);
     let scratch = metrics::learning_curve(&results.scratch, &curve, options);
     let mut figures = Vec::new();
-    let target_name = exp.spec.experiment.target.display().to_string();
+    let target = exp.target.game.as_game();
     let title = format!(
-        "{target_name}: {}, mean over trials (moving average of {} episodes)",
-        curve.label, options.smoothing
+        "{}, mean of {} trials (moving average of {} episodes)\nTarget task: {}",
+        capitalised(&curve.label),
+        exp.target.run().trials,
+        options.smoothing,
+        target.describe(),
     );
+    let dt = exp.target.run().dt;
+    let y_label = match curve.learner {
+        Some(_) => format!("{} (sum of rewards)", curve.label),
+        None => format!("{} (1 step = {dt} s)", curve.label),
+    };
+    let threshold = plots::ThresholdLine {
+        level: results.report.threshold,
+        better: curve.better,
+    };
     plots::transfer_curves(
         &dir.join("learning_curves.png"),
         &title,
-        &curve.label,
+        &y_label,
         &transfer,
         &scratch,
+        Some(threshold),
         (1400, 560),
     )?;
     figures.push((
@@ -193,36 +206,65 @@ fn draw_figures(
         "Learning curves with FRT (left) and from scratch (right), as the paper's Figs. 7/8 and 13/14".to_string(),
     ));
     let trial = exp.spec.plots.trial;
-    let mut draw = |task: &Task, results: &[TrialResult], condition: &str| -> Result<()> {
-        let Some(result) = results.iter().find(|r| r.trial == trial) else {
-            return Ok(());
+    // Each condition's trajectories, as `trajectory_{condition}_episode{e}.png`, titled in words.
+    let mut draw =
+        |task: &Task, results: &[TrialResult], condition: &str, what: &str| -> Result<()> {
+            let Some(result) = results.iter().find(|r| r.trial == trial) else {
+                return Ok(());
+            };
+            for trajectory in &result.trajectories {
+                let record = result
+                    .episodes
+                    .iter()
+                    .find(|e| e.episode == trajectory.episode);
+                let dt = task.run().dt;
+                let ending = record
+                    .map(|e| {
+                        let seconds = e.steps as f32 * dt;
+                        format!(
+                            "{} after {} steps ({seconds:.1} s)",
+                            e.outcome.name(),
+                            e.steps
+                        )
+                    })
+                    .unwrap_or_default();
+                let title = format!(
+                    "{}, trial {trial}, episode {}: {ending}\n{}",
+                    capitalised(what),
+                    trajectory.episode,
+                    task.game.as_game().describe(),
+                );
+                let name = format!("trajectory_{condition}_episode{}.png", trajectory.episode);
+                plots::trajectory(
+                    &dir.join(&name),
+                    &plots::TrajectoryFigure::for_task(task, trajectory, title.clone()),
+                    (800, 800),
+                )?;
+                figures.push((name, title));
+            }
+            Ok(())
         };
-        for trajectory in &result.trajectories {
-            let record = result
-                .episodes
-                .iter()
-                .find(|e| e.episode == trajectory.episode);
-            let ending = record
-                .map(|e| format!("{} after {} steps", e.outcome.name(), e.steps))
-                .unwrap_or_default();
-            let title = format!(
-                "{condition}, trial {trial}, episode {}: {ending}",
-                trajectory.episode
-            );
-            let name = format!("trajectory_{condition}_episode{}.png", trajectory.episode);
-            plots::trajectory(
-                &dir.join(&name),
-                &plots::TrajectoryFigure::for_task(task, trajectory, title.clone()),
-                (800, 800),
-            )?;
-            figures.push((name, title));
-        }
-        Ok(())
-    };
-    draw(&exp.source, &results.source.results, "source")?;
-    draw(&exp.target, &results.transfer, "frt")?;
-    draw(&exp.target, &results.scratch, "scratch")?;
+    draw(
+        &exp.source,
+        &results.source.results,
+        "source",
+        "source task",
+    )?;
+    draw(&exp.target, &results.transfer, "frt", "target with FRT")?;
+    draw(
+        &exp.target,
+        &results.scratch,
+        "scratch",
+        "target from scratch",
+    )?;
     Ok(figures)
+}
+
+fn capitalised(text: &str) -> String {
+    let mut chars = text.chars();
+    chars.next().map_or_else(String::new, |first| {
+        first.to_uppercase().chain(chars).collect()
+    })
 }
 
 fn report_markdown(

@@ -130,10 +130,17 @@ pub fn figures(
         1 => {
             let numeric = numeric_axis(sweep, 0);
             let x = |p: usize| numeric.as_ref().map_or(p as f64, |xs| xs[p]);
-            let panels: Vec<plots::IntervalPanel> = panel_metrics(sweep)
-                .into_iter()
-                .map(|(y_label, series)| plots::IntervalPanel {
-                    y_label,
+            let best = metric_index(sweep, &sweep.best.metric);
+            let mut panels: Vec<plots::IntervalPanel> = Vec::new();
+            let mut left_out: Vec<String> = Vec::new();
+            for (title, series) in panel_metrics(sweep) {
+                let first = metric_index(sweep, &series[0].1);
+                let panel = plots::IntervalPanel {
+                    title: title.clone(),
+                    y_label: sweep.metrics[first].metric.unit(&sweep.curve).to_string(),
+                    rings_best: series
+                        .iter()
+                        .any(|(_, key)| metric_index(sweep, key) == best),
                     series: series
                         .into_iter()
                         .map(|(label, key)| {
@@ -147,15 +154,36 @@ pub fn figures(
                             }
                         })
                         .collect(),
-                })
-                .collect();
+                };
+                // A panel that says nothing new is named in the caption instead of drawn: one
+                // equal at every point, or one that repeats a panel already drawn.
+                let estimates = |panel: &plots::IntervalPanel| -> Vec<[f64; 3]> {
+                    panel
+                        .series
+                        .iter()
+                        .flat_map(|s| s.points.iter().map(|(_, e)| [e.mean, e.lo, e.hi]))
+                        .collect()
+                };
+                let values = estimates(&panel);
+                let flat = values.windows(2).all(|w| w[0] == w[1]) && !values.is_empty();
+                let repeats = panels.iter().find(|p| estimates(p) == values);
+                if panel.rings_best {
+                    panels.push(panel);
+                } else if flat {
+                    left_out.push(format!("{title}: {} at every point", number(values[0][0])));
+                } else if let Some(shown) = repeats {
+                    left_out.push(format!("{title}: the same as {}", shown.title));
+                } else {
+                    panels.push(panel);
+                }
+            }
             let tick_names = ticks(0);
             let file = "sweep.png".to_string();
             plots::metric_vs_parameter(
                 &dir.join(&file),
                 &format!(
-                    "{} trials per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
-                    sweep.trials
+                    "{} per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
+                    crate::text::counted(sweep.trials as usize, "trial")
                 ),
                 &sweep.keys[0],
                 numeric.is_none().then_some(tick_names.as_slice()),
@@ -163,13 +191,15 @@ pub fn figures(
                 choice.best.map(x),
                 if panels.len() > 4 { 3 } else { 2 },
             )?;
-            out.push((
-                file,
-                format!(
-                    "Per-point metrics against {} with {percent:.0}% intervals",
-                    sweep.keys[0]
-                ),
-            ));
+            let mut caption = format!(
+                "Per-point metrics against {} with {percent:.0}% intervals; the ring marks the \
+                 best point",
+                sweep.keys[0]
+            );
+            if !left_out.is_empty() {
+                caption += &format!(" (not drawn: {})", left_out.join("; "));
+            }
+            out.push((file, caption));
         }
         2 => {
             let (xs, ys) = (ticks(1), ticks(0));

@@ -4,12 +4,14 @@ use std::path::Path;
 
 use plotters::prelude::*;
 use plotters::style::full_palette::GREY_500;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, tick_formatter, write_figure,
+    FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, tick_formatter, titled,
+    write_figure,
 };
 use crate::error::{Error, Result};
-use crate::metrics::CurveBand;
+use crate::metrics::{Better, CurveBand};
 
 /// One line of a learning-curve panel, with its band drawn when `shaded`.
 pub struct CurveSeries<'a> {
@@ -24,17 +26,43 @@ pub struct CurvePanel<'a> {
     pub series: Vec<CurveSeries<'a>>,
 }
 
+/// The time-to-threshold level, drawn across every panel, with the episode where each shaded
+/// curve reaches it for good.
+#[derive(Clone, Copy, Debug)]
+pub struct ThresholdLine {
+    pub level: f64,
+    pub better: Better,
+}
+
+impl ThresholdLine {
+    /// The first episode from which the (smoothed) mean curve stays at the level or better.
+    fn reached(&self, band: &CurveBand) -> Option<f64> {
+        let sign = if self.better == Better::Lower {
+            -1.0
+        } else {
+            1.0
+        };
+        let misses = band
+            .mean
+            .iter()
+            .rposition(|&y| sign * y < sign * self.level);
+        let from = misses.map_or(0, |i| i + 1);
+        band.episode.get(from).copied()
+    }
+}
+
 /// Panels side by side under one title, sharing their x and y ranges.
 pub fn learning_curves(
     path: &Path,
     title: &str,
     y_label: &str,
     panels: &[CurvePanel],
+    threshold: Option<ThresholdLine>,
     size: (u32, u32),
 ) -> Result<()> {
     write_figure(path, size, |root| {
         let error = drawing_error(path);
-        let body = root.titled(title, (FONT, 24)).map_err(&error)?;
+        let body = titled(root, title, 24, path)?;
         let bands = || panels.iter().flat_map(|p| p.series.iter().map(|s| s.band));
         let (mut y_lo, mut y_hi) = bands()
             .flat_map(|b| b.lo.iter().chain(&b.hi))
@@ -47,16 +75,15 @@ pub fn learning_curves(
                 path.display()
             )));
         }
+        if let Some(t) = threshold.filter(|t| t.level.is_finite()) {
+            (y_lo, y_hi) = (y_lo.min(t.level), y_hi.max(t.level));
+        }
         let pad = ((y_hi - y_lo) * 0.05).max(1e-6);
-        (y_lo, y_hi) = (y_lo - pad, y_hi + pad);
+        // Room above the data for the legend, so that it covers no curve.
+        (y_lo, y_hi) = (y_lo - pad, y_hi + 5.0 * pad);
         let x_hi = bands()
             .filter_map(|b| b.episode.last().copied())
             .fold(1.0, f64::max);
-        // The legend goes where the curves are not: below a rising curve, above a falling one.
-        let rising = panels
-            .first()
-            .and_then(|p| p.series.first())
-            .is_some_and(|s| s.band.mean.last() > s.band.mean.first());
 
         let y_ticks = tick_formatter(y_hi - y_lo);
         for (panel, area) in panels.iter().zip(body.split_evenly((1, panels.len()))) {
@@ -112,12 +139,53 @@ pub fn learning_curves(
                     .label(&series.label)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
             }
+            if let Some(t) = threshold.filter(|t| t.level.is_finite()) {
+                let grey = GREY_500;
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(0.0, t.level), (x_hi, t.level)],
+                        6,
+                        4,
+                        grey.stroke_width(1),
+                    ))
+                    .map_err(&error)?
+                    .label(format!(
+                        "threshold {}",
+                        crate::report::markdown::number(t.level)
+                    ))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey));
+                for series in panel.series.iter().filter(|s| s.shaded) {
+                    let Some(x) = t.reached(series.band) else {
+                        continue;
+                    };
+                    let colour = series.colour;
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            [(x, y_lo), (x, t.level)],
+                            4,
+                            3,
+                            colour.stroke_width(1),
+                        ))
+                        .map_err(&error)?;
+                    // Beside the marker, on the side with room for the words.
+                    let side = if x > 0.7 * x_hi {
+                        HPos::Right
+                    } else {
+                        HPos::Left
+                    };
+                    let style = (FONT, 13)
+                        .into_font()
+                        .color(&colour)
+                        .pos(Pos::new(side, VPos::Bottom));
+                    let label = format!(" reached at episode {x:.0} ");
+                    let at = (x, y_lo + 0.03 * (y_hi - y_lo));
+                    chart
+                        .draw_series(std::iter::once(Text::new(label, at, style)))
+                        .map_err(&error)?;
+                }
+            }
             legend(&mut chart)
-                .position(if rising {
-                    SeriesLabelPosition::LowerRight
-                } else {
-                    SeriesLabelPosition::UpperRight
-                })
+                .position(SeriesLabelPosition::UpperRight)
                 .draw()
                 .map_err(&error)?;
         }
@@ -133,6 +201,7 @@ pub fn transfer_curves(
     y_label: &str,
     transfer: &CurveBand,
     scratch: &CurveBand,
+    threshold: Option<ThresholdLine>,
     size: (u32, u32),
 ) -> Result<()> {
     let band = |label: &str, band, colour| CurveSeries {
@@ -163,5 +232,5 @@ pub fn transfer_curves(
             ],
         },
     ];
-    learning_curves(path, title, y_label, &panels, size)
+    learning_curves(path, title, y_label, &panels, threshold, size)
 }

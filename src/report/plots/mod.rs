@@ -22,7 +22,7 @@ mod sweep;
 mod throughput;
 mod trajectory;
 
-pub use curves::{CurvePanel, CurveSeries, learning_curves, transfer_curves};
+pub use curves::{CurvePanel, CurveSeries, ThresholdLine, learning_curves, transfer_curves};
 pub use sweep::{IntervalPanel, IntervalSeries, heatmap, metric_vs_parameter};
 pub use throughput::{ThroughputSeries, throughput};
 pub use trajectory::{BodyStyle, Side, TrajectoryFigure, trajectory};
@@ -54,6 +54,25 @@ fn drawing_error<E: std::error::Error + Send + Sync>(
 fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
     let decimals = (1.0 - span.abs().max(1e-9).log10().floor()).clamp(0.0, 4.0) as usize;
     move |v| format!("{v:.decimals$}")
+}
+
+/// Draws a title of one or more lines (`\n` between them; the first in `size`, the rest
+/// smaller) above the figure and returns the area below it.
+fn titled<'a>(
+    root: &DrawingArea<BitMapBackend<'a>, Shift>,
+    title: &str,
+    size: u32,
+    path: &Path,
+) -> Result<DrawingArea<BitMapBackend<'a>, Shift>> {
+    let error = drawing_error(path);
+    let mut lines = title.lines();
+    let mut body = root
+        .titled(lines.next().unwrap_or(""), (FONT, size))
+        .map_err(&error)?;
+    for line in lines {
+        body = body.titled(line, (FONT, size * 3 / 4)).map_err(&error)?;
+    }
+    Ok(body)
 }
 
 /// The legend box every figure uses; the caller places and draws it.

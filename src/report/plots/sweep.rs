@@ -20,8 +20,11 @@ pub struct IntervalSeries {
 
 /// One panel of [`metric_vs_parameter`]: one line per series (e.g. per condition).
 pub struct IntervalPanel {
+    pub title: String,
     pub y_label: String,
     pub series: Vec<IntervalSeries>,
+    /// The panel of the metric the best point is chosen by: it alone rings that point.
+    pub rings_best: bool,
 }
 
 /// Panels in a grid of `columns`, each a metric against one swept parameter: per series the
@@ -67,11 +70,22 @@ pub fn metric_vs_parameter(
                 } else {
                     (y_hi.abs() * 0.05).max(0.05)
                 };
+                // A legend gets room above the data, so that it covers no point.
+                let labelled = panel.series.iter().any(|s| !s.label.is_empty());
+                let legend_room = if labelled {
+                    0.12 * (y_hi - y_lo + 2.0 * y_pad) * panel.series.len() as f64
+                } else {
+                    0.0
+                };
                 let mut chart = ChartBuilder::on(&area)
+                    .caption(&panel.title, (FONT, 16))
                     .margin(12)
                     .x_label_area_size(45)
                     .y_label_area_size(70)
-                    .build_cartesian_2d(x_lo - x_pad..x_hi + x_pad, y_lo - y_pad..y_hi + y_pad)
+                    .build_cartesian_2d(
+                        x_lo - x_pad..x_hi + x_pad,
+                        y_lo - y_pad..y_hi + y_pad + legend_room,
+                    )
                     .map_err(&error)?;
                 let x_format = tick_formatter(x_hi - x_lo);
                 let x_labels = |x: &f64| match x_ticks {
@@ -133,8 +147,9 @@ pub fn metric_vs_parameter(
                                 .map(|(x, e)| Circle::new((*x, e.mean), 3, series.colour.filled())),
                         )
                         .map_err(&error)?;
-                    if let Some((x, e)) =
-                        marked.and_then(|m| points.iter().find(|(x, _)| *x == m + offset))
+                    if let Some((x, e)) = marked
+                        .filter(|_| panel.rings_best)
+                        .and_then(|m| points.iter().find(|(x, _)| *x == m + offset))
                     {
                         chart
                             .draw_series(std::iter::once(Circle::new(
@@ -145,7 +160,7 @@ pub fn metric_vs_parameter(
                             .map_err(&error)?;
                     }
                 }
-                if panel.series.iter().any(|s| !s.label.is_empty()) {
+                if labelled {
                     legend(&mut chart)
                         .position(SeriesLabelPosition::UpperRight)
                         .draw()

@@ -5,7 +5,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::full_palette::{PURPLE_600, TEAL_700};
 
-use super::{FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, write_figure};
+use super::{FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, titled, write_figure};
 use crate::error::Result;
 
 /// One engine path's throughput over trial counts, for `throughput`.
@@ -25,7 +25,7 @@ pub fn throughput(
 ) -> Result<()> {
     write_figure(path, size, |root| {
         let error = drawing_error(path);
-        let body = root.titled(title, (FONT, 24)).map_err(&error)?;
+        let body = titled(root, title, 24, path)?;
         let colours = [
             TRANSFER_COLOUR,
             SCRATCH_COLOUR,

@@ -5,7 +5,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::full_palette::{GREEN_800, ORANGE_800, PURPLE_600, TEAL_700};
 
-use super::{FONT, TRANSFER_COLOUR, drawing_error, legend, tick_formatter, write_figure};
+use super::{FONT, TRANSFER_COLOUR, drawing_error, legend, tick_formatter, titled, write_figure};
 use crate::config::Task;
 use crate::engine::Trajectory;
 use crate::error::{Error, Result};
@@ -106,7 +106,7 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
             (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
         }
 
-        let body = root.titled(&figure.title, (FONT, 20)).map_err(&error)?;
+        let body = titled(root, &figure.title, 20, path)?;
         const MARGIN: u32 = 15;
         const X_LABELS: u32 = 45;
         const Y_LABELS: u32 = 55;
@@ -129,8 +129,8 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
             .map_err(&error)?;
         chart
             .configure_mesh()
-            .x_desc("x")
-            .y_desc("y")
+            .x_desc("x (units)")
+            .y_desc("y (units)")
             .x_label_formatter(&ticks)
             .y_label_formatter(&ticks)
             .label_style((FONT, 14))
