@@ -483,3 +483,62 @@ fn territory_report_and_figures() {
         .collect();
     assert!(left.is_empty(), "left behind: {left:?}");
 }
+
+/// Kaplan–Meier medians and the log-rank test on the classic two-arm remission data of
+/// Freireich et al. (1963; `gehan` in R's MASS), whose results R's `survival` package prints as
+/// `survfit`: 6-MP median 23 weeks [16, NA], placebo 8 [4, 12]; `survdiff`: χ² = 16.8, p = 4e-5.
+#[test]
+fn kaplan_meier_and_log_rank_match_the_remission_data() {
+    let times = |data: &[(f64, bool)]| -> Vec<metrics::TrialTime> {
+        data.iter()
+            .map(|&(time, reached)| metrics::TrialTime { time, reached })
+            .collect()
+    };
+    let drug = times(&[
+        (6.0, true),
+        (6.0, true),
+        (6.0, true),
+        (6.0, false),
+        (7.0, true),
+        (9.0, false),
+        (10.0, true),
+        (10.0, false),
+        (11.0, false),
+        (13.0, true),
+        (16.0, true),
+        (17.0, false),
+        (19.0, false),
+        (20.0, false),
+        (22.0, true),
+        (23.0, true),
+        (25.0, false),
+        (32.0, false),
+        (32.0, false),
+        (34.0, false),
+        (35.0, false),
+    ]);
+    let placebo = times(
+        &[
+            1, 1, 2, 2, 3, 4, 4, 5, 5, 8, 8, 8, 8, 11, 11, 12, 12, 15, 17, 22, 23,
+        ]
+        .map(|t| (f64::from(t), true)),
+    );
+    let m = metrics::survival_median(&drug);
+    assert_eq!((m.median, m.lo, m.hi), (Some(23.0), Some(16.0), None));
+    assert_eq!((m.reached, m.trials), (9, 21));
+    let m = metrics::survival_median(&placebo);
+    assert_eq!((m.median, m.lo, m.hi), (Some(8.0), Some(4.0), Some(12.0)));
+    let test = metrics::log_rank(&drug, &placebo).unwrap();
+    assert!((test.chi_square - 16.79).abs() < 0.01, "{test:?}");
+    assert!((test.p - 4.17e-5).abs() < 0.02e-5, "{test:?}");
+    // A median over a flat half (3 of 6 reached, the rest censored later): the midpoint.
+    let half = times(&[
+        (2.0, true),
+        (4.0, true),
+        (6.0, true),
+        (8.0, true),
+        (9.0, false),
+        (10.0, true),
+    ]);
+    assert_eq!(metrics::survival_median(&half).median, Some(7.0));
+}

@@ -10,7 +10,7 @@ use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::metrics;
-use crate::report::markdown::number;
+use crate::report::markdown::{self, number};
 use crate::runs::{self, Finished};
 
 #[derive(Args, Debug)]
@@ -129,6 +129,11 @@ fn headline(report: &metrics::TransferReport) -> String {
             if row.significant { " *" } else { "" }
         );
     }
+    let _ = writeln!(
+        out,
+        "{}",
+        textwrap::fill(&markdown::survival_text(report), 80)
+    );
     if report.rows.iter().any(|r| r.significant) {
         let _ = writeln!(
             out,

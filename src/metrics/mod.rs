@@ -16,6 +16,7 @@ mod catalogue;
 mod curve;
 mod options;
 mod report;
+mod survival;
 
 pub use bootstrap::{Estimate, MIN_PAIRS, bootstrap_mean};
 pub use catalogue::{Evaluation, Measure, Metric, Window, task_metrics, transfer_metrics};
@@ -26,4 +27,5 @@ pub use curve::{
 pub use options::{
     Better, Curve, CurveSpec, MetricsOptions, Threshold, ThresholdBase, resolve_curve,
 };
-pub use report::{Effect, MetricRow, TransferReport, TrialValue, compare};
+pub use report::{Effect, MetricRow, Survival, TransferReport, TrialValue, compare};
+pub use survival::{LogRank, SurvivalMedian, TrialTime, log_rank, median as survival_median};

@@ -7,6 +7,7 @@ use super::bootstrap::{Estimate, bootstrap_mean};
 use super::catalogue::{Evaluation, Metric, Window, transfer_metrics};
 use super::curve::time_to_threshold;
 use super::options::{Better, CurveSpec, MetricsOptions, resolve_curve};
+use super::survival::{self, LogRank, SurvivalMedian, TrialTime};
 use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::KeyError;
@@ -83,12 +84,23 @@ pub struct TransferReport {
     #[serde(rename = "reached_frt")]
     pub reached_transfer: usize,
     pub reached_scratch: usize,
+    /// Time to threshold as survival data (trials that never reach it censored at the run's
+    /// length): each condition's Kaplan–Meier median and the log-rank test between them.
+    pub survival: Survival,
     /// The common baseline `b` of the transfer ratio, in the curve's units.
     pub ratio_baseline: f64,
     /// The game's capture point of rational play (`Game::capture_point`), for the capture-distance
     /// row.
     pub capture_point: Option<[f64; 2]>,
     pub rows: Vec<MetricRow>,
+}
+
+/// Time to threshold of both conditions as survival data.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Survival {
+    pub frt: SurvivalMedian,
+    pub scratch: SurvivalMedian,
+    pub log_rank: Option<LogRank>,
 }
 
 /// The trials whose curves are complete, and the indices of those that diverged.
@@ -209,13 +221,30 @@ pub fn compare(
             .flatten()
             .map(|&y| sign * y)
             .fold(f64::INFINITY, f64::min);
-    let reached = |curves: &[Vec<f64>]| {
+    let times = |curves: &[Vec<f64>]| -> Vec<TrialTime> {
         curves
             .iter()
-            .filter(|c| time_to_threshold(c, options.smoothing, threshold, curve.better).is_some())
-            .count()
+            .map(
+                |c| match time_to_threshold(c, options.smoothing, threshold, curve.better) {
+                    Some(e) => TrialTime {
+                        time: e as f64,
+                        reached: true,
+                    },
+                    None => TrialTime {
+                        time: episodes as f64,
+                        reached: false,
+                    },
+                },
+            )
+            .collect()
     };
-    let (reached_transfer, reached_scratch) = (reached(&transfer_curves), reached(&scratch_curves));
+    let (frt_times, scratch_times) = (times(&transfer_curves), times(&scratch_curves));
+    let survival = Survival {
+        frt: survival::median(&frt_times),
+        scratch: survival::median(&scratch_times),
+        log_rank: survival::log_rank(&frt_times, &scratch_times),
+    };
+    let (reached_transfer, reached_scratch) = (survival.frt.reached, survival.scratch.reached);
 
     let evaluation = Evaluation {
         curve: &curve,
@@ -248,6 +277,7 @@ pub fn compare(
         threshold,
         reached_transfer,
         reached_scratch,
+        survival,
         ratio_baseline,
         capture_point: task.game.as_game().capture_point(),
         curve,

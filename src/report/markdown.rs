@@ -3,7 +3,9 @@
 
 use std::fmt::Write;
 
-use crate::metrics::{Better, Effect, Estimate, MetricRow, Threshold, TransferReport};
+use crate::metrics::{
+    Better, Effect, Estimate, MetricRow, SurvivalMedian, Threshold, ThresholdBase, TransferReport,
+};
 
 /// Four significant digits (trailing zeros dropped), without an exponent for the magnitudes a
 /// report holds.
@@ -75,6 +77,50 @@ fn row(out: &mut String, r: &MetricRow) {
     );
 }
 
+/// A median with its interval: `186 [170, 210]`, an open end as `…`, none as `not reached`.
+fn median_text(m: &SurvivalMedian) -> String {
+    let end = |x: Option<f64>| x.map_or("…".to_string(), number);
+    match m.median {
+        None => format!(
+            "not reached by half the trials ({} of {})",
+            m.reached, m.trials
+        ),
+        Some(median) => format!(
+            "{} [{}, {}] ({} of {} reached)",
+            number(median),
+            end(m.lo),
+            end(m.hi),
+            m.reached,
+            m.trials
+        ),
+    }
+}
+
+/// Time to threshold as survival data, in one sentence: trials that never reach the threshold
+/// are censored at the run's length, not counted as reaching it there.
+pub fn survival_text(report: &TransferReport) -> String {
+    let s = &report.survival;
+    let test = match s.log_rank {
+        Some(t) => format!(
+            "; log-rank χ² = {}, p = {}",
+            number(t.chi_square),
+            if t.p < 1e-4 {
+                format!("{:.1e}", t.p)
+            } else {
+                number(t.p)
+            }
+        ),
+        None => String::new(),
+    };
+    format!(
+        "Kaplan–Meier median time to threshold (a trial that never reaches it is censored at {} \
+         episodes): with FRT {}, from scratch {}{test}.",
+        report.episodes,
+        median_text(&s.frt),
+        median_text(&s.scratch)
+    )
+}
+
 /// The metrics section: summary of the comparison, the table, then the definitions.
 pub fn render(report: &TransferReport) -> String {
     let o = &report.options;
@@ -112,8 +158,12 @@ pub fn render(report: &TransferReport) -> String {
         number(report.threshold),
         match o.threshold {
             Threshold::Fraction(f) => format!(
-                "{} of the way from the worst level of the scratch mean curve to its asymptotic level",
-                number(f)
+                "{} of the way from the {} of the scratch mean curve to its asymptotic level",
+                number(f),
+                match o.threshold_from.unwrap_or(ThresholdBase::default_for(true)) {
+                    ThresholdBase::Worst => "worst level",
+                    ThresholdBase::First => "initial level",
+                }
             ),
             Threshold::Value(_) => "configured value".into(),
         },
@@ -122,6 +172,7 @@ pub fn render(report: &TransferReport) -> String {
         report.reached_scratch,
         report.scratch_trials,
     );
+    let _ = writeln!(out, "{}\n", survival_text(report));
     let _ = writeln!(
         out,
         "Each cell is the mean over trials [{percent}% percentile-bootstrap interval]. \
