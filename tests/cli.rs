@@ -1654,3 +1654,43 @@ fn shards_name_their_merge_and_resume_across_auto_and_cpu() {
         "{stdout}"
     );
 }
+
+/// A time to threshold that some trials never reached is censored, not a value: a sweep ranks
+/// no point on it. In 150 episodes scratch misses the threshold at every penalty of the transfer
+/// sweep, so no point is ranked.
+#[test]
+fn a_sweep_ranks_no_point_on_censored_times() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let output = facl(&[
+        "sweep",
+        "configs/sweep_transfer.toml",
+        "--trials",
+        "5",
+        "--episodes",
+        "150",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.ends_with("no point meets the best-point criterion (see report.md)\n"),
+        "{stdout}"
+    );
+    let table = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let mut rows = csv::Reader::from_reader(table.as_bytes());
+    let header = rows.headers().unwrap().clone();
+    let column = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (trials, reached) = (column("trials"), column("threshold_reached_scratch"));
+    for row in rows.records() {
+        let row = row.unwrap();
+        let count = |c: usize| row[c].parse::<usize>().unwrap();
+        assert!(count(reached) < count(trials), "{row:?}");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("a point with such trials is not ranked on it"));
+    assert!(report.contains("| threshold reached (frt / scratch) |"));
+}

@@ -6,6 +6,7 @@ use rand::{RngExt, SeedableRng};
 use super::Sweep;
 use super::spec::Goal;
 use super::stats::PointStats;
+use crate::metrics::Measure;
 /// The best point and how sure the choice is.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Choice {
@@ -35,8 +36,12 @@ pub fn choose(sweep: &Sweep, stats: &[PointStats]) -> Choice {
     let best = &sweep.best;
     let m = metric_index(sweep, &best.metric);
     let sign = if best.goal == Goal::Min { -1.0 } else { 1.0 };
+    // A time to threshold of a trial that never reached it is censored, not a value: a point
+    // with such trials is not ranked on it.
+    let censoring = sweep.metrics[m].metric.measure == Measure::TimeToThreshold;
     let eligible: Vec<usize> = (0..stats.len())
         .filter(|&p| stats[p].estimates[m].is_some())
+        .filter(|&p| !censoring || stats[p].reached.iter().all(|&r| r >= stats[p].complete))
         .filter(|&p| {
             best.require.as_ref().is_none_or(|r| {
                 stats[p].estimates[metric_index(sweep, &r.metric)]

@@ -14,7 +14,7 @@ use super::plan::Plan;
 use super::spec::Goal;
 use super::stats::{PointStats, statistics, sweep_csv};
 use crate::error::Result;
-use crate::metrics::Estimate;
+use crate::metrics::{Estimate, Measure};
 use crate::output::write_atomic;
 use crate::report::markdown::number;
 use crate::report::plots;
@@ -329,6 +329,13 @@ pub fn report_markdown(
         },
         best.metric
     );
+    if sweep.metrics[m].metric.measure == Measure::TimeToThreshold {
+        let _ = writeln!(
+            out,
+            "A trial that never reaches the threshold is censored, not a time: a point with such \
+             trials is not ranked on it (the table's \"reached\" column counts them).\n"
+        );
+    }
     match choice.best {
         None => {
             let _ = writeln!(out, "No point meets the criterion.\n");
@@ -412,12 +419,31 @@ pub fn report_markdown(
     let mut header: Vec<String> = sweep.keys.iter().map(|k| format!("`{k}`")).collect();
     header.extend(shown.iter().map(|&i| sweep.metrics[i].name.clone()));
     header.push("trials (diverged)".into());
+    header.push(match &sweep.experiment {
+        Some(stage) => format!(
+            "threshold reached ({})",
+            stage
+                .conditions
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(" / ")
+        ),
+        None => "threshold reached".into(),
+    });
     let _ = writeln!(out, "| {} |", header.join(" | "));
     let _ = writeln!(out, "|{}", "---|".repeat(header.len()));
     for (p, s) in stats.iter().enumerate() {
         let mut cells: Vec<String> = sweep.points[p].values.iter().map(value_text).collect();
         cells.extend(shown.iter().map(|&i| estimate_text(s.estimates[i])));
         cells.push(format!("{} ({})", s.complete, s.diverged));
+        cells.push(
+            s.reached
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(" / "),
+        );
         if Some(p) == choice.best {
             cells[0] = format!("**{}**", cells[0]);
         }
