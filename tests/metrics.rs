@@ -427,7 +427,7 @@ fn territory_report_and_figures() {
 
     let text = markdown::render(&report);
     assert!(text.contains("### Definitions"));
-    assert!(text.contains("| time to threshold (episodes) | lower |"));
+    assert!(text.contains("| time to threshold (episodes; a trial that never reaches it counts the run's length) | lower |"));
     assert_eq!(
         text.lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| Metric"))

@@ -271,8 +271,9 @@ impl Definitions<'_> {
     fn time_to_threshold(&self) -> Metric {
         Self::metric(
             "time_to_threshold",
-            "time to threshold",
-            "time to threshold (episodes)".into(),
+            "time to threshold, mean",
+            "time to threshold (episodes; a trial that never reaches it counts the run's length)"
+                .into(),
             Better::Lower,
             Measure::TimeToThreshold,
         )

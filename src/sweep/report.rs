@@ -211,16 +211,18 @@ pub fn figures(
                     .map(|row| row.iter().map(|s| s.estimates[m].map(|e| e.mean)).collect())
                     .collect();
                 let file = format!("heatmap_{key}.png");
+                let unit = sweep.metrics[m].metric.unit(&sweep.curve);
                 plots::heatmap(
                     &dir.join(&file),
                     &format!(
-                        "{}: mean over {} trials",
+                        "{} ({unit})\nmean over {}; framed: the best point",
                         sweep.metrics[m].title(),
-                        sweep.trials
+                        crate::text::counted(sweep.trials as usize, "trial")
                     ),
                     (&sweep.keys[1], &xs),
                     (&sweep.keys[0], &ys),
                     &values,
+                    choice.best.map(|b| (b / xs.len(), b % xs.len())),
                 )?;
                 out.push((file, format!("Mean {} per point", name(key))));
             }

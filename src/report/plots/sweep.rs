@@ -5,7 +5,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::full_palette::GREY_500;
 
-use super::{FONT, drawing_error, legend, register_font, tick_formatter, write_figure};
+use super::{FONT, drawing_error, legend, register_font, tick_formatter, titled, write_figure};
 use crate::error::Result;
 use crate::metrics::{self};
 
@@ -173,19 +173,25 @@ pub fn metric_vs_parameter(
 }
 
 /// A grid of cells coloured by value (light for low, dark for high), each labelled with its
-/// value; `values[row][column]`, rows along y. Missing values are left grey.
+/// value; `values[row][column]`, rows along y. Missing values are grey and say so; `marked`
+/// (row, column) is framed: the best point.
 pub fn heatmap(
     path: &Path,
     title: &str,
     x: (&str, &[String]),
     y: (&str, &[String]),
     values: &[Vec<Option<f64>>],
+    marked: Option<(usize, usize)>,
 ) -> Result<()> {
     let (x_label, x_ticks) = x;
     let (y_label, y_ticks) = y;
     register_font();
     // A small grid must not clip its title: the figure is at least as wide as the title.
-    let title_width = (FONT, 20).into_font().box_size(title).map_or(0, |(w, _)| w);
+    let title_width = title
+        .lines()
+        .map(|line| (FONT, 20).into_font().box_size(line).map_or(0, |(w, _)| w))
+        .max()
+        .unwrap_or(0);
     let size = (
         (160 + 90 * x_ticks.len() as u32)
             .max(500)
@@ -194,7 +200,7 @@ pub fn heatmap(
     );
     write_figure(path, size, |root| {
         let error = drawing_error(path);
-        let body = root.titled(title, (FONT, 20)).map_err(&error)?;
+        let body = titled(root, title, 20, path)?;
         let (lo, hi) = values
             .iter()
             .flatten()
@@ -250,6 +256,29 @@ pub fn heatmap(
                         fill.filled(),
                     )))
                     .map_err(&error)?;
+                if marked == Some((r, c)) {
+                    let frame = [(x - 0.46, y - 0.46), (x + 0.46, y + 0.46)];
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            frame,
+                            BLACK.stroke_width(3),
+                        )))
+                        .map_err(&error)?;
+                }
+                if value.is_none() {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            "no value",
+                            (x, y),
+                            TextStyle::from((FONT, 14).into_font()).color(&WHITE).pos(
+                                plotters::style::text_anchor::Pos::new(
+                                    plotters::style::text_anchor::HPos::Center,
+                                    plotters::style::text_anchor::VPos::Center,
+                                ),
+                            ),
+                        )))
+                        .map_err(&error)?;
+                }
                 if let Some(v) = value {
                     let dark = (v - lo) / span > 0.5;
                     let text = decimals(v);
