@@ -108,6 +108,8 @@ pub struct Point {
 #[derive(Clone, Debug, Serialize)]
 pub struct TaskBench {
     pub task: String,
+    /// The task in words (`Game::describe`), for the figure.
+    pub description: String,
     pub learners: usize,
     /// Per learner: inputs n and rules.
     pub inputs: Vec<usize>,
@@ -400,6 +402,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         }
         tasks.push(TaskBench {
             task: path.display().to_string(),
+            description: probe.game.as_game().describe(),
             learners: probe.learners.len(),
             inputs: probe
                 .learners

@@ -174,7 +174,9 @@ fn series(report: &BenchReport) -> Vec<(String, Vec<plots::ThroughputSeries>)> {
                     }),
                 }
             }
-            (task.task.clone(), series)
+            let inputs: Vec<String> = task.inputs.iter().map(usize::to_string).collect();
+            let caption = format!("{} (n = {})", task.description, inputs.join(" + "));
+            (caption, series)
         })
         .collect()
 }
