@@ -23,7 +23,39 @@ use crate::train::{self, Backend, EngineMemory, Training};
 pub struct ExperimentSection {
     pub source: PathBuf,
     pub target: PathBuf,
+    /// Where the target's random stream comes from.
+    #[serde(default, skip_serializing_if = "TargetSeed::is_same")]
+    pub target_seed: TargetSeed,
 }
+
+/// The target task's seed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetSeed {
+    /// The target task's own `run.seed`: by default the source's, so that target trial k draws
+    /// its start jitter and exploration from the same stream as source trial k.
+    #[default]
+    Same,
+    /// A seed drawn from the source's (`noise::derived_seed`): the target's stream is
+    /// independent of the source's, and still the same for FRT and scratch.
+    Derived,
+}
+
+impl TargetSeed {
+    fn is_same(&self) -> bool {
+        *self == Self::Same
+    }
+
+    /// Gives `target` its seed: its own, or one derived from `source`'s.
+    pub fn apply(self, source: &Task, target: &mut Task) {
+        if self == Self::Derived {
+            target.spec.run.seed = crate::noise::derived_seed(source.run().seed, TARGET_STREAM);
+        }
+    }
+}
+
+/// The counter words that derive a target seed ("targ", "et").
+const TARGET_STREAM: [u32; 2] = [0x7461_7267, 0x6574_0000];
 
 /// `[plots]`: whose trajectories to draw.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -179,7 +211,9 @@ pub fn read_inlined(path: &Path) -> Result<toml::Table> {
 /// must say which task it sets, as a sweep grid over an experiment does.
 pub fn check_set_key(path: &Path, key: &str) -> Result<()> {
     let table = key.split('.').next().unwrap_or_default();
-    if key.contains('.') && SETTABLE.contains(&table) {
+    // `[experiment]`'s task paths are not settable (the tasks are read before overrides), its
+    // seed rule is.
+    if key.contains('.') && SETTABLE.contains(&table) || key == "experiment.target_seed" {
         return Ok(());
     }
     Err(Error::bad_input(
@@ -187,8 +221,8 @@ pub fn check_set_key(path: &Path, key: &str) -> Result<()> {
         key,
         format!(
             "with an experiment a --set key starts with `source.` or `target.` (one task, e.g. \
-             target.game.penalty; give both to set both) or names a table of the experiment \
-             file: {}",
+             target.game.penalty; give both to set both), names a table of the experiment \
+             file: {}, or is experiment.target_seed",
             SETTABLE[2..]
                 .iter()
                 .map(|t| format!("`{t}.`"))
@@ -220,7 +254,8 @@ impl Experiment {
         let target_table = take_task_table(path, &mut table, "target")?;
         let spec: ExperimentFile = config::deserialize(path, table)?;
         let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)?;
-        let target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)?;
+        let mut target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)?;
+        spec.experiment.target_seed.apply(&source, &mut target);
         let bad = |e: KeyError| e.in_file(path);
         let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;

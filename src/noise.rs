@@ -59,6 +59,13 @@ pub fn seed_key(seed: u64) -> [u32; 2] {
     [seed as u32, (seed >> 32) as u32]
 }
 
+/// A seed for another stream, drawn from `seed`'s own key with `purpose` as the counter (no two
+/// purposes, and no purpose and the seed itself, share a stream).
+pub fn derived_seed(seed: u64, purpose: [u32; 2]) -> u64 {
+    let words = philox4x32_10([purpose[0], purpose[1], u32::MAX, u32::MAX], seed_key(seed));
+    u64::from(words[0]) | u64::from(words[1]) << 32
+}
+
 /// The four random words of one (trial, body, episode, step) cell of a run's stream.
 #[inline]
 pub fn stream_block(key: [u32; 2], trial: u32, body: u32, episode: u32, step: u32) -> [u32; 4] {

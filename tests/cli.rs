@@ -1694,3 +1694,49 @@ fn a_sweep_ranks_no_point_on_censored_times() {
     assert!(report.contains("a point with such trials is not ranked on it"));
     assert!(report.contains("| threshold reached (frt / scratch) |"));
 }
+
+/// `[experiment] target_seed = "derived"` gives the target a stream of its own, drawn from the
+/// source's seed: the target's run.seed differs from the source's and its episodes from those of
+/// the default (`same`), while FRT and scratch still share it.
+#[test]
+fn a_derived_target_seed_gives_the_target_its_own_stream() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "--trials",
+            "2",
+            "--episodes",
+            "20",
+            "--set",
+            "metrics.window=5",
+            "--set",
+            "metrics.smoothing=5",
+            "--backend",
+            "cpu",
+            "-q",
+        ];
+        args.extend(extra);
+        let out_text = out.display().to_string();
+        args.extend(["--out", &out_text]);
+        let output = facl(&args);
+        assert!(output.status.success(), "{output:?}");
+        let info: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        let episodes = std::fs::read_to_string(out.join("scratch/episodes.csv")).unwrap();
+        (info, episodes)
+    };
+    let (same, same_episodes) = run("same", &[]);
+    let (derived, derived_episodes) = run("derived", &["--set", "experiment.target_seed=derived"]);
+    assert_eq!(same["config"]["target"]["run"]["seed"], 1);
+    assert_eq!(
+        derived["config"]["experiment"]["experiment"]["target_seed"],
+        "derived"
+    );
+    let seed = derived["config"]["target"]["run"]["seed"].as_u64().unwrap();
+    assert_ne!(seed, 1);
+    assert_eq!(derived["config"]["source"]["run"]["seed"], 1);
+    assert_ne!(same_episodes, derived_episodes);
+}

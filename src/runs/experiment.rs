@@ -284,7 +284,14 @@ fn report_markdown(
         run.trials,
         exp.source.run().episodes,
         run.episodes,
-        run.seed,
+        match exp.spec.experiment.target_seed {
+            experiment::TargetSeed::Same => run.seed.to_string(),
+            experiment::TargetSeed::Derived => format!(
+                "{} (source; the target's, {}, derived from it)",
+                exp.source.run().seed,
+                run.seed
+            ),
+        },
         results.target_backend,
         results.source.wall.as_secs_f64(),
         results.target_wall.as_secs_f64()

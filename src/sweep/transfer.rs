@@ -166,11 +166,14 @@ impl TransferSetup {
                 self.sources.len() - 1
             }
         };
-        let task = Task::from_table(
+        let mut task = Task::from_table(
             &experiment::task_path(base_file, &spec.experiment.target),
             target_table,
         )
         .map_err(at_point("target."))?;
+        spec.experiment
+            .target_seed
+            .apply(&self.sources[source], &mut task);
         let plan = experiment::transfer_plan(&self.sources[source], &task, &spec.transfer)
             .map_err(|e| at_point("")(e.in_file(base_file)))?;
         Ok(Point {
