@@ -542,3 +542,51 @@ fn kaplan_meier_and_log_rank_match_the_remission_data() {
     ]);
     assert_eq!(metrics::survival_median(&half).median, Some(7.0));
 }
+
+/// `ratio_reference` adds a transfer ratio measured above a stated level beside the data-chosen
+/// one: each pair's value is the ratio of its areas above the stated level, and it is reported
+/// only when asked for.
+#[test]
+fn a_fixed_reference_gives_a_second_transfer_ratio() {
+    let task = task("configs/pursuit_1v1.toml", 3, 40);
+    let mut other = read_table(Path::new("configs/pursuit_1v1.toml")).unwrap();
+    set_key(&mut other, "run.trials", toml::Value::Integer(3)).unwrap();
+    set_key(&mut other, "run.episodes", toml::Value::Integer(40)).unwrap();
+    set_key(&mut other, "run.seed", toml::Value::Integer(2)).unwrap();
+    let other = Task::from_table(Path::new("configs/pursuit_1v1.toml"), other).unwrap();
+    let (transfer, scratch) = (train(&task, &[]), train(&other, &[]));
+    let base = MetricsOptions {
+        window: 10,
+        smoothing: 5,
+        resamples: 200,
+        ..Default::default()
+    };
+    let without = metrics::compare(&task, &transfer, &scratch, &base).unwrap();
+    assert!(!without.rows.iter().any(|r| r.key == "transfer_ratio_fixed"));
+    let reference = -1000.0;
+    let options = MetricsOptions {
+        ratio_reference: Some(reference),
+        ..base
+    };
+    let report = metrics::compare(&task, &transfer, &scratch, &options).unwrap();
+    let row = report
+        .rows
+        .iter()
+        .find(|r| r.key == "transfer_ratio_fixed")
+        .unwrap();
+    assert_eq!(row.effect_kind, Effect::Ratio);
+    let returns = |t: &TrialResult| -> Vec<f64> {
+        t.episodes.iter().map(|e| f64::from(e.returns[0])).collect()
+    };
+    for (value, (t, s)) in row
+        .transfer_values
+        .iter()
+        .zip(transfer.iter().zip(&scratch))
+    {
+        let expected =
+            metrics::transfer_ratio(&returns(t), &returns(s), reference, Better::Higher).unwrap();
+        assert!(close(value.value, expected), "{value:?} vs {expected}");
+    }
+    let fixed: MetricsOptions = toml::from_str("ratio_reference = -1000.0").unwrap();
+    assert_eq!(fixed.ratio_reference, Some(-1000.0));
+}

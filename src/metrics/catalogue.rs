@@ -53,6 +53,8 @@ pub enum Measure {
     TimeToThreshold,
     /// Ratio of a trial pair's areas above the common worst level (FRT over scratch).
     TransferRatio,
+    /// The same ratio with the areas measured above a level the options state.
+    TransferRatioFixed { reference: f64 },
     /// Share of a window's episodes that end in `outcome`.
     Rate { outcome: Outcome, window: Window },
     /// Mean steps per episode over a window.
@@ -102,7 +104,7 @@ impl Metric {
                 None => "steps",
             },
             Measure::TimeToThreshold => "episodes",
-            Measure::TransferRatio => "ratio",
+            Measure::TransferRatio | Measure::TransferRatioFixed { .. } => "ratio",
             Measure::Rate { .. } => "share of episodes",
             Measure::Steps { .. } | Measure::StepsPer { .. } => "steps",
             Measure::Return { .. } => "sum of rewards",
@@ -123,7 +125,10 @@ impl Metric {
 
     /// Compared as a ratio of a trial pair rather than a difference of per-trial values.
     pub fn paired(&self) -> bool {
-        self.measure == Measure::TransferRatio
+        matches!(
+            self.measure,
+            Measure::TransferRatio | Measure::TransferRatioFixed { .. }
+        )
     }
 }
 
@@ -156,7 +161,7 @@ impl Evaluation<'_> {
                 )
                 .unwrap_or(self.episodes) as f64,
             ),
-            Measure::TransferRatio => None,
+            Measure::TransferRatio | Measure::TransferRatioFixed { .. } => None,
             Measure::Rate { outcome, window } => {
                 let episodes = &t.episodes[window.episodes(self.episodes, w)];
                 let hits = episodes.iter().filter(|e| e.outcome == *outcome).count();
@@ -192,12 +197,22 @@ impl Evaluation<'_> {
         }
     }
 
-    /// The transfer ratio of a trial pair (`None` where scratch's area is zero).
-    pub fn pair_value(&self, transfer: &TrialResult, scratch: &TrialResult) -> Option<f64> {
+    /// A paired metric's value of a trial pair: the transfer ratio above the common worst level
+    /// or above the stated one (`None` where scratch's area is zero).
+    pub fn pair_value(
+        &self,
+        metric: &Metric,
+        transfer: &TrialResult,
+        scratch: &TrialResult,
+    ) -> Option<f64> {
+        let baseline = match metric.measure {
+            Measure::TransferRatioFixed { reference } => reference,
+            _ => self.ratio_baseline,
+        };
         transfer_ratio(
             &self.curve.values(transfer),
             &self.curve.values(scratch),
-            self.ratio_baseline,
+            baseline,
             self.curve.better,
         )
     }
@@ -289,6 +304,19 @@ impl Definitions<'_> {
             ),
             Better::Higher,
             Measure::TransferRatio,
+        )
+    }
+
+    fn transfer_ratio_fixed(&self, reference: f64) -> Metric {
+        Self::metric(
+            "transfer_ratio_fixed",
+            "transfer ratio, fixed level",
+            format!(
+                "transfer ratio against a fixed level (areas of the {} curve above {reference})",
+                self.curve.label
+            ),
+            Better::Higher,
+            Measure::TransferRatioFixed { reference },
         )
     }
 
@@ -384,6 +412,7 @@ pub fn transfer_metrics(task: &Task, curve: &CurveSpec, options: &MetricsOptions
         d.time_to_threshold(),
         d.transfer_ratio(),
     ];
+    metrics.extend(options.ratio_reference.map(|r| d.transfer_ratio_fixed(r)));
     for window in [Window::First, Window::Last] {
         metrics.extend(d.rates(window));
         metrics.push(d.steps(window));

@@ -27,6 +27,11 @@ pub struct MetricsOptions {
     /// ([`ThresholdBase::default_for`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub threshold_from: Option<ThresholdBase>,
+    /// A fixed level, in the curve's units, for a second transfer ratio beside the data-chosen
+    /// one (`transfer_ratio_fixed`): areas above a level the experiment states compare across
+    /// experiments, where the common worst level depends on each one's data.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratio_reference: Option<f64>,
     /// Bootstrap resamples per interval.
     pub resamples: usize,
     /// Coverage of the intervals, in (0, 1).
@@ -43,6 +48,7 @@ impl Default for MetricsOptions {
             smoothing: 20,
             threshold: Threshold::Fraction(0.9),
             threshold_from: None,
+            ratio_reference: None,
             resamples: 10_000,
             confidence: 0.95,
             seed: 1,
@@ -93,6 +99,9 @@ impl MetricsOptions {
             && !v.is_finite()
         {
             return Err(KeyError::new("threshold.value", "must be a finite number"));
+        }
+        if self.ratio_reference.is_some_and(|r| !r.is_finite()) {
+            return Err(KeyError::new("ratio_reference", "must be a finite number"));
         }
         if matches!(self.threshold, Threshold::Value(_)) && self.threshold_from.is_some() {
             return Err(KeyError::new(

@@ -173,7 +173,7 @@ fn ratio_row(
 ) -> MetricRow {
     let ratios = values_of(transfer, |t| {
         let s = scratch.iter().find(|s| s.trial == t.trial)?;
-        evaluation.pair_value(t, s)
+        evaluation.pair_value(metric, t, s)
     });
     let effect = bootstrap_mean(
         &ratios.iter().map(|r| r.value).collect::<Vec<_>>(),
