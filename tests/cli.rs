@@ -1740,3 +1740,86 @@ fn a_derived_target_seed_gives_the_target_its_own_stream() {
     assert_eq!(derived["config"]["source"]["run"]["seed"], 1);
     assert_ne!(same_episodes, derived_episodes);
 }
+
+/// `facl fis --weights` adds each state's u and V: the fired rules' strengths times trial k's
+/// consequents read from the file (and, with `--trial mean`, the rule-by-rule mean over trials).
+#[test]
+fn fis_with_weights_shows_the_learned_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "3",
+        "--episodes",
+        "50",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{run:?}");
+    let weights_path = out.join("weights.safetensors");
+    let weights = WeightFile::load(&weights_path).unwrap();
+    let learner = weights.learner_index("evader").unwrap();
+    for (trial, choice) in [(Some(1), "1"), (None, "mean")] {
+        let output = facl(&[
+            "fis",
+            "configs/pursuit_1v1.toml",
+            "--agent",
+            "evader",
+            "--state",
+            "3.5,-2,0.4",
+            "--state",
+            "-20,15,-3",
+            "--weights",
+            weights_path.to_str().unwrap(),
+            "--trial",
+            choice,
+        ]);
+        assert!(output.status.success(), "{output:?}");
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        for state in report["states"].as_array().unwrap() {
+            let (mut u, mut v) = (0.0f64, 0.0f64);
+            for rule in state["fired"].as_array().unwrap() {
+                let index = rule["index"].as_u64().unwrap() as usize;
+                let strength = rule["strength"].as_f64().unwrap();
+                let consequent = |part: fn(&facl::engine::LearnerWeights) -> &Vec<f32>| {
+                    let values: Vec<f64> = weights
+                        .per_trial
+                        .iter()
+                        .map(|t| f64::from(part(&t[learner])[index]))
+                        .collect();
+                    match trial {
+                        Some(k) => values[k],
+                        None => values.iter().sum::<f64>() / values.len() as f64,
+                    }
+                };
+                u += strength * consequent(|w| &w.actor);
+                v += strength * consequent(|w| &w.critic);
+            }
+            let close = |a: f64, b: &serde_json::Value| (a - b.as_f64().unwrap()).abs() < 1e-4;
+            assert!(close(u, &state["u"]) && close(v, &state["V"]), "{state}");
+        }
+    }
+    let beyond = facl(&[
+        "fis",
+        "configs/pursuit_1v1.toml",
+        "--agent",
+        "evader",
+        "--weights",
+        weights_path.to_str().unwrap(),
+        "--trial",
+        "3",
+    ]);
+    assert_eq!(beyond.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&beyond.stderr).trim_end(),
+        format!(
+            "error: --trial 3: {} holds 3 trials: give 0 to 2 or `mean`",
+            weights_path.display()
+        )
+    );
+}

@@ -1,4 +1,5 @@
-//! `facl fis CONFIG --agent NAME [--state x1,x2,...]...`: a controller's schema and fired rules.
+//! `facl fis CONFIG --agent NAME [--state x1,x2,...]... [--weights FILE [--trial K|mean]]`: a
+//! controller's schema and fired rules, and with learned weights its output at each state.
 
 use std::path::PathBuf;
 
@@ -7,8 +8,9 @@ use serde::Serialize;
 
 use super::{json_error, print};
 use crate::config::Task;
-use crate::error::{Error, Result};
-use crate::fuzzy::{self, FiredRules, InputGrid};
+use crate::error::{Error, NamedBy, Result};
+use crate::fuzzy::{self, Consequents, FiredRules, InputGrid};
+use crate::output::weights::WeightReader;
 
 #[derive(Args, Debug)]
 pub struct FisArgs {
@@ -20,6 +22,79 @@ pub struct FisArgs {
     /// A state, one value per input in the config's order, comma-separated; may repeat.
     #[arg(long, allow_hyphen_values = true)]
     pub state: Vec<String>,
+    /// Learned weights (a run's weights.safetensors, or facl transfer's): each state also gets
+    /// the actor's output u and the critic's value V.
+    #[arg(long, value_name = "FILE")]
+    pub weights: Option<PathBuf>,
+    /// Whose weights: a trial index, or `mean` for the rule-by-rule mean over every trial.
+    #[arg(long, value_name = "K|mean", default_value = "0", requires = "weights")]
+    pub trial: TrialChoice,
+}
+
+/// A trial of a weights file, or their mean.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TrialChoice {
+    Index(usize),
+    Mean,
+}
+
+impl std::str::FromStr for TrialChoice {
+    type Err = String;
+
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        match text {
+            "mean" => Ok(Self::Mean),
+            _ => text
+                .parse()
+                .map(Self::Index)
+                .map_err(|_| format!("`{text}` is neither a trial index (0, 1, …) nor `mean`")),
+        }
+    }
+}
+
+/// The agent's learned rules from `path`: trial `choice`'s, or the mean over every trial.
+fn learned_rules(
+    path: &std::path::Path,
+    task: &Task,
+    agent: usize,
+    choice: TrialChoice,
+) -> Result<Vec<Consequents>> {
+    let reader = WeightReader::open(path).map_err(|e| e.named_by(NamedBy::Arg("--weights")))?;
+    let column = reader.schema.columns_for(path, task)?[agent];
+    let trials = reader.schema.trials;
+    match choice {
+        TrialChoice::Index(t) if t < trials => Ok(reader.read(t, column)?.consequents()),
+        TrialChoice::Index(t) => Err(Error::BadArgument {
+            argument: format!("--trial {t}"),
+            message: format!(
+                "{} holds {}: give 0 to {} or `mean`",
+                path.display(),
+                crate::text::counted(trials, "trial"),
+                trials.saturating_sub(1)
+            ),
+        }),
+        TrialChoice::Mean => {
+            let mut sum: Vec<Consequents> = Vec::new();
+            for t in 0..trials {
+                let rules = reader.read(t, column)?.consequents();
+                if sum.is_empty() {
+                    sum = vec![Consequents::default(); rules.len()];
+                }
+                for (s, k) in sum.iter_mut().zip(&rules) {
+                    s.actor += k.actor;
+                    s.critic += k.critic;
+                }
+            }
+            let n = trials.max(1) as f32;
+            Ok(sum
+                .into_iter()
+                .map(|k| Consequents {
+                    actor: k.actor / n,
+                    critic: k.critic / n,
+                })
+                .collect())
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -34,6 +109,11 @@ struct StateReport {
     state: Vec<f32>,
     fired: Vec<FiredRule>,
     strength_sum: f32,
+    /// With `--weights`: the actor's output u (eq. 3) and the critic's value V (eq. 9).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    u: Option<f32>,
+    #[serde(rename = "V", skip_serializing_if = "Option::is_none")]
+    v: Option<f32>,
 }
 
 #[derive(Serialize)]
@@ -68,6 +148,15 @@ pub fn main(args: FisArgs) -> Result<()> {
         )
     })?;
     let rb = &learner.rule_base;
+    let agent = task
+        .learners
+        .iter()
+        .position(|l| l.name == learner.name)
+        .expect("found above");
+    let learned = match &args.weights {
+        Some(path) => Some(learned_rules(path, &task, agent, args.trial)?),
+        None => None,
+    };
     let mut fired = FiredRules::for_rule_base(rb);
     let mut states = Vec::new();
     for text in &args.state {
@@ -91,7 +180,12 @@ pub fn main(args: FisArgs) -> Result<()> {
             ));
         }
         fuzzy::fire(rb, &state, &mut fired);
+        let output = learned
+            .as_ref()
+            .map(|rules| fuzzy::evaluate::<1>(&fired, rules)[0]);
         states.push(StateReport {
+            u: output.map(|k| k.actor),
+            v: output.map(|k| k.critic),
             fired: fired
                 .index
                 .iter()
