@@ -127,6 +127,27 @@ fn values_of(
         .collect()
 }
 
+impl MetricRow {
+    /// The row of `metric` with its effect (significant when the interval excludes the effect's
+    /// null value), before any per-condition estimate or value is filled in.
+    fn of(metric: &Metric, effect_kind: Effect, effect: Option<Estimate>) -> Self {
+        Self {
+            key: metric.key.clone(),
+            name: metric.name.clone(),
+            label: metric.label.clone(),
+            window: metric.window(),
+            better: metric.better,
+            transfer: None,
+            scratch: None,
+            effect_kind,
+            significant: effect.is_some_and(|e| e.significant_against(effect_kind.null())),
+            effect,
+            transfer_values: Vec::new(),
+            scratch_values: Vec::new(),
+        }
+    }
+}
+
 /// A row compared by the paired difference of per-trial values.
 fn difference_row(
     metric: &Metric,
@@ -149,18 +170,11 @@ fn difference_row(
     let plain = |v: &[TrialValue]| v.iter().map(|t| t.value).collect::<Vec<_>>();
     let effect = bootstrap_mean(&differences, options);
     MetricRow {
-        key: metric.key.clone(),
-        name: metric.name.clone(),
-        label: metric.label.clone(),
-        window: metric.window(),
-        better: metric.better,
         transfer: bootstrap_mean(&plain(&transfer_values), options),
         scratch: bootstrap_mean(&plain(&scratch_values), options),
-        effect_kind: Effect::Difference,
-        significant: effect.is_some_and(|e| e.significant_against(Effect::Difference.null())),
-        effect,
         transfer_values,
         scratch_values,
+        ..MetricRow::of(metric, Effect::Difference, effect)
     }
 }
 
@@ -180,18 +194,8 @@ fn ratio_row(
         evaluation.options,
     );
     MetricRow {
-        key: metric.key.clone(),
-        name: metric.name.clone(),
-        label: metric.label.clone(),
-        window: metric.window(),
-        better: metric.better,
-        transfer: None,
-        scratch: None,
-        effect_kind: Effect::Ratio,
-        significant: effect.is_some_and(|e| e.significant_against(Effect::Ratio.null())),
-        effect,
         transfer_values: ratios,
-        scratch_values: Vec::new(),
+        ..MetricRow::of(metric, Effect::Ratio, effect)
     }
 }
 
