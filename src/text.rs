@@ -20,6 +20,17 @@ pub fn counted(n: usize, noun: &str) -> String {
     format!("{} {noun}{plural}", grouped(n as u64))
 }
 
+/// A rate or count with an SI prefix and `decimals` decimals: `5403.9` → `5.4 k`, `1.2e7` →
+/// `12.0 M`; below 1,000 without decimals.
+pub fn si(x: f64, decimals: usize) -> String {
+    match x {
+        x if x >= 1e9 => format!("{:.decimals$} G", x / 1e9),
+        x if x >= 1e6 => format!("{:.decimals$} M", x / 1e6),
+        x if x >= 1e3 => format!("{:.decimals$} k", x / 1e3),
+        x => format!("{x:.0}"),
+    }
+}
+
 /// `3920` → `3.8 KiB`; below 1 KiB in bytes.
 pub fn bytes(n: u64) -> String {
     const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];

@@ -42,11 +42,7 @@ pub struct DisplayArgs {
 
 /// Episodes per second in plain units: `830/s`, `5.4 k/s`, `1.2 M/s`.
 fn rate(per_second: f64) -> String {
-    match per_second {
-        r if r >= 1e6 => format!("{:.1} M/s", r / 1e6),
-        r if r >= 1e3 => format!("{:.1} k/s", r / 1e3),
-        r => format!("{r:.0}/s"),
-    }
+    format!("{}/s", crate::text::si(per_second, 1))
 }
 
 /// A duration as a person says it: `45 s`, `3 min 20 s`, `1 h 05 min`.

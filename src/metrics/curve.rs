@@ -41,13 +41,19 @@ pub fn time_to_threshold(
     threshold: f64,
     better: Better,
 ) -> Option<usize> {
-    let sign = better.sign();
     let smoothed = moving_average(curve, smoothing);
-    match smoothed.iter().rposition(|&v| sign * v < sign * threshold) {
-        None => (!smoothed.is_empty()).then_some(smoothing),
-        Some(last_miss) if last_miss + 1 < smoothed.len() => Some(last_miss + 1 + smoothing),
-        Some(_) => None,
-    }
+    stays_from(&smoothed, threshold, better).map(|i| i + smoothing)
+}
+
+/// The first index from which every value of `values` is at `threshold` or better; `None` if
+/// the last one is not (or there are none).
+pub fn stays_from(values: &[f64], threshold: f64, better: Better) -> Option<usize> {
+    let sign = better.sign();
+    let from = values
+        .iter()
+        .rposition(|&v| sign * v < sign * threshold)
+        .map_or(0, |last_miss| last_miss + 1);
+    (from < values.len()).then_some(from)
 }
 
 impl MetricsOptions {

@@ -22,7 +22,7 @@ pub use bootstrap::{Estimate, MIN_PAIRS, bootstrap_mean};
 pub use catalogue::{Evaluation, Measure, Metric, Window, task_metrics, transfer_metrics};
 pub use curve::{
     CurveBand, asymptotic_performance, initial_performance, learning_curve, moving_average,
-    time_to_threshold, total_reward, transfer_ratio,
+    stays_from, time_to_threshold, total_reward, transfer_ratio,
 };
 pub use options::{
     Better, Curve, CurveSpec, MetricsOptions, Threshold, ThresholdBase, resolve_curve,

@@ -11,7 +11,7 @@ use super::{
     write_figure,
 };
 use crate::error::{Error, Result};
-use crate::metrics::{Better, CurveBand};
+use crate::metrics::{self, Better, CurveBand};
 
 /// One line of a learning-curve panel, with its band drawn when `shaded`.
 pub struct CurveSeries<'a> {
@@ -37,16 +37,7 @@ pub struct ThresholdLine {
 impl ThresholdLine {
     /// The first episode from which the (smoothed) mean curve stays at the level or better.
     fn reached(&self, band: &CurveBand) -> Option<f64> {
-        let sign = if self.better == Better::Lower {
-            -1.0
-        } else {
-            1.0
-        };
-        let misses = band
-            .mean
-            .iter()
-            .rposition(|&y| sign * y < sign * self.level);
-        let from = misses.map_or(0, |i| i + 1);
+        let from = metrics::stays_from(&band.mean, self.level, self.better)?;
         band.episode.get(from).copied()
     }
 }

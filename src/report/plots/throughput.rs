@@ -56,12 +56,7 @@ pub fn throughput(
                 .x_desc("trials")
                 .y_desc("agent-steps per second")
                 .x_label_formatter(&|x| format!("{x:.0}"))
-                .y_label_formatter(&|y| match *y {
-                    y if y >= 1e9 => format!("{:.0} G", y / 1e9),
-                    y if y >= 1e6 => format!("{:.0} M", y / 1e6),
-                    y if y >= 1e3 => format!("{:.0} k", y / 1e3),
-                    y => format!("{y:.0}"),
-                })
+                .y_label_formatter(&|y| crate::text::si(*y, 0))
                 .label_style((FONT, 14))
                 .axis_desc_style((FONT, 15))
                 .draw()
