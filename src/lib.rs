@@ -5,6 +5,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod config;
+pub mod controller;
 pub mod engine;
 pub mod error;
 pub mod experiment;

@@ -31,6 +31,17 @@ pub fn si(x: f64, decimals: usize) -> String {
     }
 }
 
+/// A value with at most three decimals and no trailing zeros: `-5.0` → `-5`, `1.23456` →
+/// `1.235`.
+pub fn short(x: f64) -> String {
+    let text = format!("{x:.3}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    match text {
+        "-0" => "0".to_string(),
+        _ => text.to_string(),
+    }
+}
+
 /// `3920` → `3.8 KiB`; below 1 KiB in bytes.
 pub fn bytes(n: u64) -> String {
     const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
@@ -62,5 +73,9 @@ mod tests {
         assert_eq!(bytes(512), "512 B");
         assert_eq!(bytes(9 << 20), "9.0 MiB");
         assert_eq!(bytes(150 << 20), "150 MiB");
+        assert_eq!(short(-5.0), "-5");
+        assert_eq!(short(1.234_56), "1.235");
+        assert_eq!(short(-0.0001), "0");
+        assert_eq!(short(40.0), "40");
     }
 }

@@ -979,6 +979,7 @@ fn experiment_writes_every_condition_the_metrics_and_the_figures() {
         "trajectory_source_episode59.png",
         "trajectory_frt_episode30.png",
         "trajectory_scratch_episode0.png",
+        "surfaces.png",
     ] {
         assert!(out.join(file).is_file(), "{file} written");
     }

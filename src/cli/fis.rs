@@ -8,9 +8,9 @@ use serde::Serialize;
 
 use super::{json_error, print};
 use crate::config::Task;
-use crate::error::{Error, NamedBy, Result};
-use crate::fuzzy::{self, Consequents, FiredRules, InputGrid};
-use crate::output::weights::WeightReader;
+use crate::controller::{Controller, TrialChoice};
+use crate::error::{Error, Result};
+use crate::fuzzy::{self, FiredRules, InputGrid};
 
 #[derive(Args, Debug)]
 pub struct FisArgs {
@@ -29,72 +29,6 @@ pub struct FisArgs {
     /// Whose weights: a trial index, or `mean` for the rule-by-rule mean over every trial.
     #[arg(long, value_name = "K|mean", default_value = "0", requires = "weights")]
     pub trial: TrialChoice,
-}
-
-/// A trial of a weights file, or their mean.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum TrialChoice {
-    Index(usize),
-    Mean,
-}
-
-impl std::str::FromStr for TrialChoice {
-    type Err = String;
-
-    fn from_str(text: &str) -> std::result::Result<Self, String> {
-        match text {
-            "mean" => Ok(Self::Mean),
-            _ => text
-                .parse()
-                .map(Self::Index)
-                .map_err(|_| format!("`{text}` is neither a trial index (0, 1, …) nor `mean`")),
-        }
-    }
-}
-
-/// The agent's learned rules from `path`: trial `choice`'s, or the mean over every trial.
-fn learned_rules(
-    path: &std::path::Path,
-    task: &Task,
-    agent: usize,
-    choice: TrialChoice,
-) -> Result<Vec<Consequents>> {
-    let reader = WeightReader::open(path).map_err(|e| e.named_by(NamedBy::Arg("--weights")))?;
-    let column = reader.schema.columns_for(path, task)?[agent];
-    let trials = reader.schema.trials;
-    match choice {
-        TrialChoice::Index(t) if t < trials => Ok(reader.read(t, column)?.consequents()),
-        TrialChoice::Index(t) => Err(Error::BadArgument {
-            argument: format!("--trial {t}"),
-            message: format!(
-                "{} holds {}: give 0 to {} or `mean`",
-                path.display(),
-                crate::text::counted(trials, "trial"),
-                trials.saturating_sub(1)
-            ),
-        }),
-        TrialChoice::Mean => {
-            let mut sum: Vec<Consequents> = Vec::new();
-            for t in 0..trials {
-                let rules = reader.read(t, column)?.consequents();
-                if sum.is_empty() {
-                    sum = vec![Consequents::default(); rules.len()];
-                }
-                for (s, k) in sum.iter_mut().zip(&rules) {
-                    s.actor += k.actor;
-                    s.critic += k.critic;
-                }
-            }
-            let n = trials.max(1) as f32;
-            Ok(sum
-                .into_iter()
-                .map(|k| Consequents {
-                    actor: k.actor / n,
-                    critic: k.critic / n,
-                })
-                .collect())
-        }
-    }
 }
 
 #[derive(Serialize)]
@@ -148,13 +82,13 @@ pub fn main(args: FisArgs) -> Result<()> {
         )
     })?;
     let rb = &learner.rule_base;
-    let agent = task
-        .learners
-        .iter()
-        .position(|l| l.name == learner.name)
-        .expect("found above");
     let learned = match &args.weights {
-        Some(path) => Some(learned_rules(path, &task, agent, args.trial)?),
+        Some(path) => Some(Controller::read_for_task(
+            path,
+            &task,
+            &learner.name,
+            args.trial,
+        )?),
         None => None,
     };
     let mut fired = FiredRules::for_rule_base(rb);
@@ -182,7 +116,7 @@ pub fn main(args: FisArgs) -> Result<()> {
         fuzzy::fire(rb, &state, &mut fired);
         let output = learned
             .as_ref()
-            .map(|rules| fuzzy::evaluate::<1>(&fired, rules)[0]);
+            .map(|controller| fuzzy::evaluate::<1>(&fired, &controller.rules)[0]);
         states.push(StateReport {
             u: output.map(|k| k.actor),
             v: output.map(|k| k.critic),

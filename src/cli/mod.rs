@@ -3,11 +3,13 @@
 mod adapters;
 mod bench;
 mod experiment;
+mod export;
 mod fis;
 mod merge;
 mod plan;
 mod progress;
 mod run;
+mod surface;
 mod sweep;
 mod transfer;
 
@@ -64,6 +66,10 @@ enum Command {
     Adapters(adapters::AdaptersArgs),
     /// Print a controller's rule-base schema and, for given states, its fired rules (JSON).
     Fis(fis::FisArgs),
+    /// Draw a learned actor (or critic) over one or two inputs, the others held (a PNG).
+    Surface(surface::SurfaceArgs),
+    /// Write a learned controller as fuzzylite's FLL or MATLAB's .fis.
+    Export(export::ExportArgs),
     /// Measure throughput (agent-steps per second) of every engine path.
     Bench(bench::BenchArgs),
 }
@@ -84,6 +90,8 @@ pub fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(args) => run::main(args),
         Command::Fis(args) => fis::main(args),
+        Command::Surface(args) => surface::main(args),
+        Command::Export(args) => export::main(args),
         Command::Bench(args) => bench::main(args),
         Command::Plan(args) => plan::main(args),
         Command::Adapters(args) => adapters::main(args),

@@ -174,6 +174,18 @@ pub struct InputSection {
     pub range: [f32; 2],
 }
 
+impl InputSection {
+    /// The input's MF grid.
+    pub fn grid(&self) -> InputGrid {
+        InputGrid {
+            name: self.name.clone(),
+            mfs: self.mfs,
+            lo: self.range[0],
+            hi: self.range[1],
+        }
+    }
+}
+
 /// `[learners.NAME]`: one learning body's controllers.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -554,12 +566,7 @@ pub fn rule_base_of(key: &str, inputs: &[InputSection]) -> Result<RuleBase, KeyE
                 format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]"),
             ));
         }
-        grids.push(InputGrid {
-            name: input.name.clone(),
-            mfs: input.mfs,
-            lo,
-            hi,
-        });
+        grids.push(input.grid());
     }
     let rules = grids
         .iter()

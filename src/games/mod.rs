@@ -130,3 +130,22 @@ pub trait Game: Send + Sync {
     /// speeds, drives and landmarks are the engine's business and not repeated here.
     fn gpu_params(&self) -> GpuParams;
 }
+
+/// Body `me`'s `features` at the game's start without jitter: where the experiment report holds
+/// the inputs its control surfaces do not sweep.
+pub fn start_observation(game: &dyn Game, me: usize, features: &[Feature]) -> Vec<f32> {
+    let mut bodies = vec![Body::default(); game.bodies().len()];
+    game.start(&mut |_| [0.0, 0.0], &mut bodies);
+    let lanes: Vec<BodyLanes<1>> = bodies
+        .iter()
+        .map(|&body| {
+            let mut lane = BodyLanes::default();
+            lane.set_lane(0, body);
+            lane
+        })
+        .collect();
+    features
+        .iter()
+        .map(|&feature| observe::<1>(feature, me, &lanes, game.landmarks())[0])
+        .collect()
+}

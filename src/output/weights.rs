@@ -22,7 +22,7 @@ use super::AtomicFile;
 use crate::config::{self, InputSection, Task};
 use crate::engine::{LearnerWeights, StartWeights};
 use crate::error::{Error, Result};
-use crate::fuzzy::{InputGrid, RuleBase};
+use crate::fuzzy::RuleBase;
 
 // safetensors stores little-endian values; rows go to and from the file as they lie in memory.
 const _: () = assert!(cfg!(target_endian = "little"));
@@ -45,17 +45,7 @@ pub struct LearnerSchema {
 
 impl LearnerSchema {
     pub fn rule_base(&self) -> RuleBase {
-        RuleBase::new(
-            self.inputs
-                .iter()
-                .map(|i| InputGrid {
-                    name: i.name.clone(),
-                    mfs: i.mfs,
-                    lo: i.range[0],
-                    hi: i.range[1],
-                })
-                .collect(),
-        )
+        RuleBase::new(self.inputs.iter().map(InputSection::grid).collect())
     }
 }
 

@@ -7,9 +7,11 @@ use std::path::Path;
 use super::{Checkpointing, Engine, Finished, Output, Progress};
 use crate::checkpoint::Preemption;
 use crate::config::Task;
-use crate::engine::TrialResult;
+use crate::controller::{ActorOrCritic, Controller, Surface};
+use crate::engine::{LearnerWeights, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment::{self, Experiment, ExperimentResults};
+use crate::games::{self, ActionMode};
 use crate::metrics;
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
 use crate::output::{self, episodes, weights, write_atomic};
@@ -257,7 +259,122 @@ fn draw_figures(
         "scratch",
         "target from scratch",
     )?;
+    figures.extend(draw_surfaces(dir, exp, results)?);
     Ok(figures)
+}
+
+/// Panel size of `surfaces.png`, pixels.
+const SURFACE_PANEL: (u32, u32) = (430, 440);
+/// Samples per axis of each surface panel.
+const SURFACE_SAMPLES: usize = 120;
+
+/// `surfaces.png`: the runner's actor (the evader, the invader) over its first two inputs in
+/// the plots trial, as the source learned it, as FRT initialised the target, and as each target
+/// condition ended, on one colour scale; every other input is held at its value at the game's
+/// start. A runner the source lacks, or whose two inputs it lacks, has no source panel.
+fn draw_surfaces(
+    dir: &Path,
+    exp: &Experiment,
+    results: &ExperimentResults,
+) -> Result<Option<(String, String)>> {
+    let (target, source) = (&exp.target, &exp.source);
+    let runner = target.game.as_game().runner();
+    let Some(index) = target.learners.iter().position(|l| l.body == runner) else {
+        return Ok(None);
+    };
+    let learner = &target.learners[index];
+    let inputs = &target.spec.learners[&learner.name].inputs;
+    let trial = exp.spec.plots.trial;
+    let (Some(source_weights), Some(frt), Some(scratch)) = (
+        trial_weights(&results.source.results, trial),
+        trial_weights(&results.transfer, trial),
+        trial_weights(&results.scratch, trial),
+    ) else {
+        return Ok(None);
+    };
+    let (x, y) = (0, (inputs.len() > 1).then_some(1));
+    let target_at =
+        games::start_observation(target.game.as_game(), learner.body, &learner.features);
+    let controller = |inputs: &[crate::config::InputSection], weights, what: &str| {
+        Controller::new(
+            &learner.name,
+            inputs,
+            weights,
+            format!("{what}, trial {trial}"),
+        )
+    };
+    let initial = experiment::transferred(&exp.plan, source_weights)?;
+    let mut controllers = Vec::new();
+    if let Some(s) = source.learners.iter().position(|l| l.name == learner.name) {
+        let source_inputs = &source.spec.learners[&learner.name].inputs;
+        let named = |i: usize| source_inputs.iter().position(|s| s.name == inputs[i].name);
+        if let (Some(sx), Some(sy)) = (named(x), y.map(named).unwrap_or(Some(0))) {
+            let at = games::start_observation(
+                source.game.as_game(),
+                source.learners[s].body,
+                &source.learners[s].features,
+            );
+            let c = controller(source_inputs, &source_weights[s], "source");
+            controllers.push((c, sx, y.map(|_| sy), at));
+        }
+    }
+    for (weights, what) in [
+        (&initial[index], "target, FRT's initial weights"),
+        (&frt[index], "target with FRT, final"),
+        (&scratch[index], "target from scratch, final"),
+    ] {
+        controllers.push((controller(inputs, weights, what), x, y, target_at.clone()));
+    }
+    let sampled: Vec<Surface> = controllers
+        .iter()
+        .map(|(c, x, y, at)| Surface::sample(c, ActorOrCritic::Actor, *x, *y, at, SURFACE_SAMPLES))
+        .collect();
+    let panels: Vec<plots::SurfacePanel> = controllers
+        .iter()
+        .zip(&sampled)
+        .map(|((c, ..), surface)| plots::SurfacePanel {
+            caption: capitalised(&c.provenance),
+            surface,
+        })
+        .collect();
+    let held = sampled
+        .last()
+        .map(|s| s.held_text(&controllers[controllers.len() - 1].0))
+        .unwrap_or_default();
+    let title = format!(
+        "Actor of the {} (u, {}), trial {trial}; other inputs held at the start\n{}",
+        learner.name,
+        action_unit(learner.action),
+        if held.is_empty() {
+            target.game.as_game().describe()
+        } else {
+            format!("target: {held}")
+        }
+    );
+    let name = "surfaces.png";
+    plots::surfaces(
+        &dir.join(name),
+        &title,
+        &panels,
+        &format!("u ({})", action_unit(learner.action)),
+        SURFACE_PANEL,
+    )?;
+    Ok(Some((name.to_string(), title)))
+}
+
+fn trial_weights(results: &[TrialResult], trial: u32) -> Option<&[LearnerWeights]> {
+    results
+        .iter()
+        .find(|r| r.trial == trial)
+        .map(|r| r.weights.as_slice())
+}
+
+/// The unit of an actor's output.
+fn action_unit(action: ActionMode) -> &'static str {
+    match action {
+        ActionMode::TurnRate => "rad/s",
+        ActionMode::Heading => "rad",
+    }
 }
 
 fn capitalised(text: &str) -> String {

@@ -1,7 +1,7 @@
 //! PNG figures, one file per family: mean learning curves with confidence bands (`curves`: the
 //! paper's Figs. 7/8 and 13/14), game trajectories of single episodes (`trajectory`: Figs. 5, 6,
-//! 9–12, 15, 16), the benchmark's throughput (`throughput`) and a sweep's panels and heat maps
-//! (`sweep`). This file holds what they share: the font, the figure writer, ticks, the legend
+//! 9–12, 15, 16), the benchmark's throughput (`throughput`), a sweep's panels and heat maps
+//! (`sweep`) and learned controllers' control surfaces (`surface`). This file holds what they share: the font, the figure writer, ticks, the legend
 //! and the conditions' colours.
 //!
 //! Text is drawn with the DejaVu Sans font compiled into the binary (`assets/fonts/`) through
@@ -18,11 +18,13 @@ use plotters::style::full_palette::ORANGE_800;
 use crate::error::{Error, Result};
 
 mod curves;
+mod surface;
 mod sweep;
 mod throughput;
 mod trajectory;
 
 pub use curves::{CurvePanel, CurveSeries, ThresholdLine, learning_curves, transfer_curves};
+pub use surface::{SurfacePanel, surfaces};
 pub use sweep::{IntervalPanel, IntervalSeries, heatmap, metric_vs_parameter};
 pub use throughput::{ThroughputSeries, throughput};
 pub use trajectory::{BodyStyle, Side, TrajectoryFigure, trajectory};
