@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Checkpoints, Stage};
 use crate::config::{self, Task};
+use crate::controls::{self, ControlsSection, StraightLine};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, NamedBy, Result};
@@ -77,6 +78,8 @@ pub struct ExperimentFile {
     pub metrics: MetricsOptions,
     #[serde(default)]
     pub plots: PlotsSection,
+    #[serde(default)]
+    pub controls: ControlsSection,
 }
 
 /// A validated experiment: both tasks, the FRT plan and the settings.
@@ -126,7 +129,15 @@ impl Experiment {
     /// together, the larger stage) cannot fit in memory on any engine.
     pub fn check_memory(&self) -> Result<()> {
         let target = TrialJob::every_trial(&self.target);
-        train::check_memory(&[target.clone(), target].concat(), EngineMemory::least())
+        let conditions = self.target_conditions();
+        let jobs: Vec<TrialJob> = (0..conditions).flat_map(|_| target.clone()).collect();
+        train::check_memory(&jobs, EngineMemory::least())
+    }
+
+    /// Target conditions trained together: FRT and scratch, and with `[controls] no_learning`
+    /// both again with β0 = 0.
+    pub fn target_conditions(&self) -> usize {
+        if self.spec.controls.no_learning { 4 } else { 2 }
     }
 }
 
@@ -173,7 +184,9 @@ pub fn compare(
 
 /// The tables `--set` reaches in an experiment: one task each (`source`, `target`) and the
 /// experiment file's own (its `[experiment]` names the task files, read before any override).
-pub const SETTABLE: [&str; 5] = ["source", "target", "transfer", "metrics", "plots"];
+pub const SETTABLE: [&str; 6] = [
+    "source", "target", "transfer", "metrics", "plots", "controls",
+];
 
 /// An experiment file holds an `[experiment]` table; a task file never does.
 pub fn is_experiment(table: &toml::Table) -> bool {
@@ -312,10 +325,20 @@ pub struct ExperimentResults {
     /// Target trials trained with FRT, then from scratch, each in trial order.
     pub transfer: Vec<TrialResult>,
     pub scratch: Vec<TrialResult>,
+    /// With `[controls] no_learning`: both conditions again with β0 = 0, same seeds.
+    pub no_learning: Option<NoLearning>,
+    /// The target runner's straight lines, where it is the only learner.
+    pub straight_lines: Option<Vec<StraightLine>>,
     pub target_wall: std::time::Duration,
     pub target_agent_steps: u64,
     pub target_backend: Backend,
     pub report: TransferReport,
+}
+
+/// The no-learning control of both target conditions (`controls::without_learning`).
+pub struct NoLearning {
+    pub frt: Vec<TrialResult>,
+    pub scratch: Vec<TrialResult>,
 }
 
 /// Runs the study. `progress(stage, episodes)` reports finished episodes per stage.
@@ -405,15 +428,24 @@ pub fn run_with(
             &[]
         }
     };
-    // Both target conditions train in one batch: the GPU steps them in the same dispatches.
-    let mut jobs = Vec::with_capacity(2 * trials as usize);
-    for condition in Condition::BOTH {
-        for (trial, weights) in (0..trials).zip(&initial) {
-            jobs.push(TrialJob {
-                initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
-                record: record(trial),
-                ..TrialJob::new(&experiment.target, trial)
-            });
+    // Both target conditions (and their no-learning controls) train in one batch: the GPU
+    // steps them in the same dispatches.
+    let frozen = controls::without_learning(&experiment.target);
+    let mut tasks = vec![&experiment.target];
+    if experiment.spec.controls.no_learning {
+        tasks.push(&frozen);
+    }
+    let mut jobs = Vec::with_capacity(experiment.target_conditions() * trials as usize);
+    for &task in &tasks {
+        let learning = std::ptr::eq(task, &experiment.target);
+        for condition in Condition::BOTH {
+            for (trial, weights) in (0..trials).zip(&initial) {
+                jobs.push(TrialJob {
+                    initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
+                    record: if learning { record(trial) } else { &[] },
+                    ..TrialJob::new(task, trial)
+                });
+            }
         }
     }
     let started = Instant::now();
@@ -422,8 +454,14 @@ pub fn run_with(
     let target_agent_steps = target.agent_steps(&jobs);
     let target_backend = target.backend;
     let mut results = target.results;
+    let no_learning = experiment.spec.controls.no_learning.then(|| {
+        let scratch = results.split_off(3 * trials as usize);
+        let frt = results.split_off(2 * trials as usize);
+        NoLearning { frt, scratch }
+    });
     let scratch = results.split_off(trials as usize);
     let transfer = results;
+    let straight_lines = controls::straight_lines(&experiment.target)?;
     let report = compare(
         &experiment.file,
         &experiment.target,
@@ -435,6 +473,8 @@ pub fn run_with(
         source,
         transfer,
         scratch,
+        no_learning,
+        straight_lines,
         target_wall,
         target_agent_steps,
         target_backend,

@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod controller;
+pub mod controls;
 pub mod engine;
 pub mod error;
 pub mod experiment;

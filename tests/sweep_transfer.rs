@@ -139,7 +139,7 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         }
     }
     assert!(compared > 60, "{compared}");
-    // ... and its episodes are the experiment's, row for row.
+    // ... and its episodes are the experiment's, row for row (a sweep runs no controls).
     let (_, sweep_rows) = csv_file(&out_dir.join("episodes.csv"));
     let (_, experiment_rows) = csv_file(&experiment_dir.join("episodes.csv"));
     let point1: Vec<Vec<&str>> = sweep_rows
@@ -147,7 +147,11 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         .filter(|r| &r[0] == "1")
         .map(|r| r.iter().skip(2).collect())
         .collect();
-    let experiment: Vec<Vec<&str>> = experiment_rows.iter().map(|r| r.iter().collect()).collect();
+    let experiment: Vec<Vec<&str>> = experiment_rows
+        .iter()
+        .filter(|r| ["frt", "scratch"].contains(&&r[0]))
+        .map(|r| r.iter().collect())
+        .collect();
     assert_eq!(point1, experiment);
 
     // Both points are `experiment::run` (what `facl experiment` calls) with the point's target

@@ -8,10 +8,10 @@ use clap::Args;
 use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
-use crate::experiment::Experiment;
-use crate::metrics;
+use crate::experiment::{Experiment, ExperimentResults};
 use crate::report::markdown::{self, number};
 use crate::runs::{self, Finished};
+use crate::{controls, metrics, summary};
 
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
@@ -55,6 +55,7 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         out.dir.display()
     ));
     print(&headline(&ran.results.report));
+    print(&references(&exp, &ran.results));
     for d in &ran.diverged {
         eprintln!(
             "warning: {} trial {} diverged (learner {}, episode {}, step {}); it was stopped",
@@ -66,6 +67,39 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The no-learning control's last window and the runner's straight lines, for the terminal.
+fn references(exp: &Experiment, results: &ExperimentResults) -> String {
+    let mut out = String::new();
+    let outcomes = exp.target.game.as_game().outcomes();
+    if let Some(controls) = &results.no_learning {
+        let episodes = exp.target.run().episodes;
+        let window = exp.spec.metrics.window as u32;
+        let _ = writeln!(
+            out,
+            "no-learning control (β0 = 0, same seeds), last {window} episodes:"
+        );
+        for (name, trials) in [("FRT", &controls.frt), ("scratch", &controls.scratch)] {
+            let stats = summary::window(trials, episodes.saturating_sub(window)..episodes);
+            out.push_str(&controls::window_line(
+                &format!("  {name}"),
+                &stats,
+                outcomes,
+            ));
+        }
+    }
+    if let Some(lines) = &results.straight_lines {
+        let _ = writeln!(
+            out,
+            "straight lines, without noise (first {} starts):",
+            controls::REFERENCE_EPISODES.min(exp.target.run().episodes)
+        );
+        for line in controls::straight_lines_text(lines).lines() {
+            let _ = writeln!(out, "  {line}");
+        }
+    }
+    out
 }
 
 /// The significant lines of the report, for the terminal.

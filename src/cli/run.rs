@@ -8,7 +8,7 @@ use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::runs::{self, Finished};
-use crate::summary;
+use crate::{controls, summary};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -58,6 +58,13 @@ pub fn main(args: RunArgs) -> Result<()> {
         out.dir.display()
     ));
     print(&summary::table(&task, &training.results));
+    if let Some(lines) = controls::straight_lines(&task)? {
+        print(&format!(
+            "references, without noise from the first {} starts:\n{}",
+            controls::REFERENCE_EPISODES.min(run.episodes),
+            controls::straight_lines_text(&lines)
+        ));
+    }
     for d in &ran.diverged {
         eprintln!(
             "warning: trial {} diverged (learner {}, episode {}, step {}); it was stopped",

@@ -105,6 +105,10 @@ pub trait Game: Send + Sync {
     /// The body plotted and measured as the one being chased (the others chase it).
     fn runner(&self) -> usize;
 
+    /// The outcome the runner plays for (an escape, reaching the territory): the goal of its
+    /// straight-line references (`controls::straight_lines`).
+    fn runner_goal(&self) -> Outcome;
+
     /// Where rational play ends in a capture of the runner (jitter ignored), for the capture
     /// distance row of reports and the plots' marker; `None` when the game has no such point.
     fn capture_point(&self) -> Option<[f64; 2]> {

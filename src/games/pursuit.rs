@@ -148,6 +148,10 @@ impl Game for Pursuit {
         DefaultCurve::FirstLearnerReturn
     }
 
+    fn runner_goal(&self) -> Outcome {
+        Outcome::Escape
+    }
+
     fn runner(&self) -> usize {
         EVADER
     }

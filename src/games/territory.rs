@@ -199,6 +199,10 @@ impl Game for Territory {
         DefaultCurve::Steps
     }
 
+    fn runner_goal(&self) -> Outcome {
+        Outcome::Reach
+    }
+
     fn runner(&self) -> usize {
         INVADER
     }

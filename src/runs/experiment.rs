@@ -8,6 +8,7 @@ use super::{Checkpointing, Engine, Finished, Output, Progress};
 use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::controller::{ActorOrCritic, Controller, Surface};
+use crate::controls;
 use crate::engine::{LearnerWeights, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment::{self, Experiment, ExperimentResults};
@@ -53,7 +54,8 @@ fn written_bytes(exp: &Experiment) -> Result<u64> {
         bytes += conditions * (weights + episodes::estimated_bytes(task, episodes, false));
     }
     let target = exp.target.run();
-    let target_episodes = 2 * target.trials as u64 * target.episodes as u64;
+    let target_episodes =
+        exp.target_conditions() as u64 * target.trials as u64 * target.episodes as u64;
     bytes += episodes::estimated_bytes(&exp.target, target_episodes, true);
     // Learning curves, and the trajectories of the plotted episodes in each condition.
     let figures = 2 + 3 * exp.plot_episodes.len() as u64;
@@ -102,15 +104,27 @@ pub fn run_experiment(
     write_condition(&dir.join("source"), &exp.source, &results.source.results)?;
     write_condition(&dir.join("frt"), &exp.target, &results.transfer)?;
     write_condition(&dir.join("scratch"), &exp.target, &results.scratch)?;
-    let conditions =
-        [("frt", &results.transfer), ("scratch", &results.scratch)].map(|(name, results)| {
-            episodes::Condition {
-                name: Some(name),
-                task: &exp.target,
-                results,
-            }
-        });
+    let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
+    if let Some(controls) = &results.no_learning {
+        conditions.extend([
+            ("frt_no_learning", &controls.frt),
+            ("scratch_no_learning", &controls.scratch),
+        ]);
+    }
+    let conditions: Vec<episodes::Condition> = conditions
+        .into_iter()
+        .map(|(name, results)| episodes::Condition {
+            name: Some(name),
+            task: &exp.target,
+            results,
+        })
+        .collect();
     episodes::write(&dir.join("episodes.csv"), &conditions)?;
+    if let Some(references) = references_json(exp, &results) {
+        write_atomic(&dir.join("references.json"), |out| {
+            out.write_all(&references)
+        })?;
+    }
 
     let json =
         serde_json::to_vec_pretty(&results.report).map_err(|e| Error::Run(format!("JSON: {e}")))?;
@@ -261,6 +275,35 @@ fn draw_figures(
     )?;
     figures.extend(draw_surfaces(dir, exp, results)?);
     Ok(figures)
+}
+
+/// `references.json`: the target's straight lines and the no-learning control's last window,
+/// where the experiment has them.
+fn references_json(exp: &Experiment, results: &ExperimentResults) -> Option<Vec<u8>> {
+    let window = exp.spec.metrics.window as u32;
+    let episodes = exp.target.run().episodes;
+    let last = |r: &[TrialResult]| {
+        controls::window_json(
+            &summary::window(r, episodes.saturating_sub(window)..episodes),
+            exp.target.game.as_game().outcomes(),
+        )
+    };
+    let no_learning = results.no_learning.as_ref().map(|c| {
+        serde_json::json!({
+            "beta0": 0.0,
+            "last_episodes": window,
+            "frt": last(&c.frt),
+            "scratch": last(&c.scratch),
+        })
+    });
+    if no_learning.is_none() && results.straight_lines.is_none() {
+        return None;
+    }
+    serde_json::to_vec_pretty(&serde_json::json!({
+        "straight_lines": results.straight_lines,
+        "no_learning": no_learning,
+    }))
+    .ok()
 }
 
 /// Panel size of `surfaces.png`, pixels.
@@ -418,15 +461,36 @@ fn report_markdown(
         "Target trial k starts from source trial k's weights mapped by FRT (`frt`), or from zeros \
          (`scratch`); both use the same seeds, so the same start jitter and exploration stream.\n"
     );
-    for (name, task, results) in [
+    let mut conditions = vec![
         ("source", &exp.source, &results.source.results),
         ("frt", &exp.target, &results.transfer),
         ("scratch", &exp.target, &results.scratch),
-    ] {
+    ];
+    if let Some(controls) = &results.no_learning {
+        conditions.extend([
+            ("frt, no learning (β0 = 0)", &exp.target, &controls.frt),
+            (
+                "scratch, no learning (β0 = 0)",
+                &exp.target,
+                &controls.scratch,
+            ),
+        ]);
+    }
+    for (name, task, results) in conditions {
         let _ = writeln!(
             out,
             "**{name}** — outcome rates, steps and return of the first learner:\n\n```\n{}```\n",
             summary::table(task, results)
+        );
+    }
+    if let Some(lines) = &results.straight_lines {
+        let _ = writeln!(
+            out,
+            "**References** — the {} running straight, without noise or learning, from the starts of \
+             the target's first {} episodes (the best and fastest of 720 fixed headings):\n\n```\n{}```\n",
+            exp.target.game.as_game().bodies()[exp.target.game.as_game().runner()].name,
+            controls::REFERENCE_EPISODES.min(run.episodes),
+            controls::straight_lines_text(lines)
         );
     }
     out.push_str(&markdown::render(&results.report));
