@@ -99,6 +99,9 @@ fn a_cpu_point_counts_the_agent_steps_it_trained() {
         assert_eq!(point.agent_steps, steps, "{} trials", point.trials);
         assert!(point.agent_steps_per_s_min <= point.agent_steps_per_s);
         assert!(point.agent_steps_per_s <= point.agent_steps_per_s_max);
+        // Setup is timed apart from the steps, so the steady state is at least the whole rate.
+        assert!(point.setup_s >= 0.0 && point.steps_s > 0.0);
+        assert!(point.agent_steps_per_s_with_setup <= point.agent_steps_per_s);
         assert_eq!(
             point.fired_rule_updates_per_s,
             16.0 * point.agent_steps_per_s

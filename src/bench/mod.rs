@@ -23,13 +23,18 @@ pub use machine::{GpuMachine, Machine, measure_gpu, measure_machine};
 use crate::config::Task;
 pub use crate::engine::cost::Roofline;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
-use crate::engine::{LearnerWeights, TrialJob, cpu};
+use crate::engine::{LearnerWeights, SetupClock, TrialJob, cpu};
 use crate::error::{Error, NamedBy, Result};
 use crate::frt::{FrtOptions, Plan, Search};
 use crate::train::trial_weight_bytes;
 
 /// Fewest episodes per trial of a benchmark point.
 const MIN_EPISODES: u64 = 10;
+/// Most episodes per trial of a benchmark point.
+const MAX_EPISODES: u64 = 1000;
+/// The steps of a timed repetition should take at least this many times its setup (setup at
+/// most 10% of it): a point whose first repetition spent more on setup runs more episodes.
+const STEPS_PER_SETUP: f64 = 9.0;
 
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
@@ -97,10 +102,19 @@ pub struct Point {
     pub steps_per_dispatch: Option<u32>,
     pub episodes: u32,
     pub agent_steps: u64,
-    /// Median over repetitions, with the slowest and fastest.
+    /// The steady state: agent-steps over the time of the steps (a repetition's wall clock less
+    /// its setup), median over repetitions, with the slowest and fastest.
     pub agent_steps_per_s: f64,
     pub agent_steps_per_s_min: f64,
     pub agent_steps_per_s_max: f64,
+    /// Seconds of a repetition (median) spent on setup (`engine::SetupClock`: allocation,
+    /// first touch and starts, handing weights over, kernel compilation, upload, readback).
+    pub setup_s: f64,
+    /// Seconds of a repetition (median) spent stepping.
+    pub steps_s: f64,
+    /// Agent-steps over a repetition's whole wall clock, setup included (median): what a run
+    /// of these trials and episodes trains at.
+    pub agent_steps_per_s_with_setup: f64,
     pub fired_rule_updates_per_s: f64,
     pub fraction_of_bound: f64,
 }
@@ -178,15 +192,72 @@ fn sized(path: &Path, trials: u32, episodes: u32) -> Result<Task> {
     Task::from_spec(path, spec)
 }
 
-fn time_point(
+/// One repetition of a point: its agent-steps, wall clock and setup seconds.
+struct Repetition {
+    agent_steps: u64,
+    wall_s: f64,
+    setup_s: f64,
+}
+
+impl Repetition {
+    fn steps_s(&self) -> f64 {
+        (self.wall_s - self.setup_s).max(f64::MIN_POSITIVE)
+    }
+}
+
+fn run_once(
     task: &Task,
     path: &EnginePath,
     gpu: Option<&Gpu>,
     gpu_options: &GpuOptions,
-    repetitions: usize,
-) -> Result<(u64, Vec<f64>)> {
+    pool: &rayon::ThreadPool,
+) -> Result<Repetition> {
     let jobs: Vec<TrialJob> = TrialJob::every_trial(task);
-    let threads = match path {
+    let setup = SetupClock::default();
+    let start = Instant::now();
+    let results = match (path, gpu) {
+        (EnginePath::Gpu(_), Some(gpu)) => {
+            gpu::run_on_timed(gpu, &jobs, &|_| {}, gpu_options, &setup)?
+        }
+        (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
+        (EnginePath::Cpu(_), _) => pool.install(|| cpu::run_timed(&jobs, &|_| {}, &setup))?,
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    let agent_steps = results
+        .iter()
+        .flat_map(|r| &r.episodes)
+        .map(|e| e.steps as u64 * task.learners.len() as u64)
+        .sum();
+    Ok(Repetition {
+        agent_steps,
+        wall_s,
+        setup_s: setup.seconds(),
+    })
+}
+
+/// Episodes per trial with which the steps take `STEPS_PER_SETUP` times setup, from a
+/// repetition of `episodes` episodes: setup is a cost per trial, the steps grow with the
+/// episodes.
+fn steady_episodes(episodes: u32, measured: &Repetition) -> u32 {
+    let needed = f64::from(episodes) * STEPS_PER_SETUP * measured.setup_s / measured.steps_s();
+    (needed.ceil() as u64).clamp(u64::from(episodes), MAX_EPISODES) as u32
+}
+
+/// A point's timed repetitions, after an untimed warm-up: the episodes per trial they ran, and
+/// the repetitions. The first repetition at `episodes` also sizes them: if setup took more than a
+/// tenth of it, it is dropped and every repetition runs the episodes `steady_episodes`
+/// asks. (The warm-up cannot size them: its first touch of fresh memory is slower than that of
+/// the repetitions, which reuse what the one before freed.)
+fn time_point(
+    path: &Path,
+    trials: u32,
+    episodes: u32,
+    engine: &EnginePath,
+    gpu: Option<&Gpu>,
+    gpu_options: &GpuOptions,
+    repetitions: usize,
+) -> Result<(u32, Vec<Repetition>)> {
+    let threads = match engine {
         EnginePath::Cpu(threads) => *threads,
         EnginePath::Gpu(_) => None,
     };
@@ -194,27 +265,20 @@ fn time_point(
         .num_threads(threads.unwrap_or(0))
         .build()
         .map_err(|e| Error::Run(format!("thread pool: {e}")))?;
-    let mut rates = Vec::new();
-    let mut steps = 0;
-    for rep in 0..=repetitions {
-        let start = Instant::now();
-        let results = match (path, gpu) {
-            (EnginePath::Gpu(_), Some(gpu)) => gpu::run_on(gpu, &jobs, &|_| {}, gpu_options)?,
-            (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
-            (EnginePath::Cpu(_), _) => pool.install(|| cpu::run(&jobs, &|_| {}))?,
-        };
-        let wall = start.elapsed().as_secs_f64();
-        steps = results
-            .iter()
-            .flat_map(|r| &r.episodes)
-            .map(|e| e.steps as u64 * task.learners.len() as u64)
-            .sum();
-        if rep > 0 {
-            rates.push(steps as f64 / wall);
-        }
+    let once = |task: &Task| run_once(task, engine, gpu, gpu_options, &pool);
+    let task = sized(path, trials, episodes)?;
+    once(&task)?;
+    let first = once(&task)?;
+    let steady = steady_episodes(episodes, &first);
+    let (task, mut reps) = if steady == episodes {
+        (task, vec![first])
+    } else {
+        (sized(path, trials, steady)?, Vec::new())
+    };
+    while reps.len() < repetitions {
+        reps.push(once(&task)?);
     }
-    rates.sort_by(f64::total_cmp);
-    Ok((steps, rates))
+    Ok((steady, reps))
 }
 
 /// Times FRT between the first learners of two tasks.
@@ -282,7 +346,7 @@ fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
         trials as u64 * probe.learners.len() as u64 * probe.run().max_steps as u64 / 2;
     min_agent_steps
         .div_ceil(per_episode.max(1))
-        .clamp(MIN_EPISODES, 1000) as u32
+        .clamp(MIN_EPISODES, MAX_EPISODES) as u32
 }
 
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
@@ -335,7 +399,6 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             .collect();
         let timed = |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions| {
             let episodes = episodes_for(&probe, trials, options.min_agent_steps);
-            let task = sized(path, trials, episodes)?;
             let gpu = device(engine);
             let steps_per_dispatch = gpu.map(|_| gpu_options.steps_per_dispatch);
             let label = engine.label(gpu.map(|g| &g.report));
@@ -346,8 +409,21 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 ),
                 None => format!("{} · {label} · {trials} trials", path.display()),
             });
-            let (agent_steps, rates) =
-                time_point(&task, engine, gpu, gpu_options, options.repetitions)?;
+            let (episodes, reps) = time_point(
+                path,
+                trials,
+                episodes,
+                engine,
+                gpu,
+                gpu_options,
+                options.repetitions,
+            )?;
+            let sorted = |value: fn(&Repetition) -> f64| {
+                let mut values: Vec<f64> = reps.iter().map(value).collect();
+                values.sort_by(f64::total_cmp);
+                values
+            };
+            let rates = sorted(|r| r.agent_steps as f64 / r.steps_s());
             let median = median(&rates);
             let bound = match engine {
                 EnginePath::Cpu(_) => roof.bound,
@@ -364,10 +440,15 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 trials,
                 steps_per_dispatch,
                 episodes,
-                agent_steps,
+                agent_steps: reps[reps.len() - 1].agent_steps,
                 agent_steps_per_s: median,
                 agent_steps_per_s_min: rates[0],
                 agent_steps_per_s_max: rates[rates.len() - 1],
+                setup_s: self::median(&sorted(|r| r.setup_s)),
+                steps_s: self::median(&sorted(Repetition::steps_s)),
+                agent_steps_per_s_with_setup: self::median(&sorted(|r| {
+                    r.agent_steps as f64 / r.wall_s
+                })),
                 fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
                 fraction_of_bound: median / bound,
                 path: label,
@@ -438,7 +519,22 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
 
 #[cfg(test)]
 mod tests {
-    use super::median;
+    use super::{Repetition, median, steady_episodes};
+
+    #[test]
+    fn episodes_grow_until_setup_is_a_tenth_of_a_repetition() {
+        let measured = |wall_s, setup_s| Repetition {
+            agent_steps: 0,
+            wall_s,
+            setup_s,
+        };
+        // 1 s of setup and 1 s of 10 episodes' steps: 90 episodes make 9 s of steps.
+        assert_eq!(steady_episodes(10, &measured(2.0, 1.0)), 90);
+        // Setup already under a tenth: as asked.
+        assert_eq!(steady_episodes(10, &measured(2.0, 0.05)), 10);
+        // At most MAX_EPISODES.
+        assert_eq!(steady_episodes(10, &measured(1.0, 0.99)), 1000);
+    }
 
     #[test]
     fn median_of_even_and_odd_counts() {

@@ -246,19 +246,26 @@ pub fn tables(report: &BenchReport) -> String {
             }
             let _ = writeln!(
                 out,
-                "{caption}:\n\n| path | trials | steps per dispatch | M agent-steps/s (median) | min–max | M fired-rule updates/s | of bound |"
+                "{caption} (steady state: the steps' time, setup apart):\n\n| path | trials | steps per dispatch | episodes | M agent-steps/s (median) | min–max | setup s | steps s | M agent-steps/s with setup | M fired-rule updates/s | of bound |"
             );
-            let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
+            let _ = writeln!(
+                out,
+                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+            );
             for p in points {
                 let _ = writeln!(
                     out,
-                    "| {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.1} | {:.1}% |",
+                    "| {} | {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.3} | {:.3} | {:.2} | {:.1} | {:.1}% |",
                     p.path,
                     p.trials,
                     p.steps_per_dispatch.map_or("—".into(), |s| s.to_string()),
+                    p.episodes,
                     p.agent_steps_per_s / 1e6,
                     p.agent_steps_per_s_min / 1e6,
                     p.agent_steps_per_s_max / 1e6,
+                    p.setup_s,
+                    p.steps_s,
+                    p.agent_steps_per_s_with_setup / 1e6,
                     p.fired_rule_updates_per_s / 1e6,
                     100.0 * p.fraction_of_bound
                 );

@@ -13,7 +13,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use super::{Divergence, EpisodeRecord, LearnerWeights, Trajectory, TrialJob, TrialResult};
+use super::table::Table;
+use super::{
+    Divergence, EpisodeRecord, LearnerWeights, SetupClock, Trajectory, TrialJob, TrialResult,
+};
 use crate::config::Task;
 use crate::error::{Error, Result};
 use crate::facl::{self, Rates};
@@ -29,6 +32,16 @@ pub const LANES: usize = 8;
 /// come back in the order of `jobs`; a job paused before it started comes back not started.
 /// Fails only where a job's starting weights cannot be had.
 pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<TrialResult>> {
+    run_timed(jobs, progress, &SetupClock::default())
+}
+
+/// `run`, counting on `setup` each batch's time outside its steps (its allocation, the trials'
+/// starts written into its lanes, their results handed over).
+pub fn run_timed(
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    setup: &SetupClock,
+) -> Result<Vec<TrialResult>> {
     let threads = rayon::current_num_threads();
     let queues = task_queues(jobs);
     // As many batches per task as there are threads, each with an equal share of the lanes, so
@@ -43,11 +56,14 @@ pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<Tri
         .collect();
     let batches: Vec<Vec<(usize, TrialResult)>> = batches
         .into_par_iter()
-        .map(|(queue, width)| match width {
-            1 => Batch::<1>::new(jobs, queue).run(progress),
-            2 => Batch::<2>::new(jobs, queue).run(progress),
-            4 => Batch::<4>::new(jobs, queue).run(progress),
-            _ => Batch::<LANES>::new(jobs, queue).run(progress),
+        .map(|(queue, width)| {
+            setup.add_timeline();
+            match width {
+                1 => Batch::<1>::new(jobs, queue, setup).run(progress),
+                2 => Batch::<2>::new(jobs, queue, setup).run(progress),
+                4 => Batch::<4>::new(jobs, queue, setup).run(progress),
+                _ => Batch::<LANES>::new(jobs, queue, setup).run(progress),
+            }
         })
         .collect::<Result<_>>()?;
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
@@ -108,11 +124,11 @@ fn task_queues<'a>(jobs: &[TrialJob<'a>]) -> Vec<TaskQueue<'a>> {
 
 /// Per-learner working state of a batch, lane-minor (`[k·W + lane]`). `rules` holds the
 /// lanes' (actor, critic) tables one after another (`fuzzy::lane_rules`), the layout of the GPU
-/// kernel's weight slots within a trial. A lane's table is given back to the operating system
-/// when the lane runs out of trials (`release`), so a trial's weights are held once: in its
-/// lane, then in its result.
+/// kernel's weight slots within a trial, on huge pages where they are large (`Table`). A lane's
+/// table is given back to the operating system when the lane runs out of trials
+/// (`Table::discard`), so a trial's weights are held once: in its lane, then in its result.
 struct LearnerLanes<const W: usize> {
-    rules: Vec<Consequents>,
+    rules: Table<Consequents>,
     inputs: Vec<f32>,
     fired: FiredRules<W>,
     fired_next: FiredRules<W>,
@@ -136,6 +152,7 @@ struct Slot<'a> {
 struct Batch<'a, const W: usize> {
     jobs: &'a [TrialJob<'a>],
     queue: &'a TaskQueue<'a>,
+    setup: &'a SetupClock,
     task: &'a Task,
     game: &'a dyn Game,
     key: [u32; 2],
@@ -171,15 +188,19 @@ struct Batch<'a, const W: usize> {
 }
 
 impl<'a, const W: usize> Batch<'a, W> {
-    fn new(jobs: &'a [TrialJob<'a>], queue: &'a TaskQueue<'a>) -> Self {
+    fn new(jobs: &'a [TrialJob<'a>], queue: &'a TaskQueue<'a>, setup: &'a SetupClock) -> Self {
+        setup.time(|| Self::allocate(jobs, queue, setup))
+    }
+
+    fn allocate(jobs: &'a [TrialJob<'a>], queue: &'a TaskQueue<'a>, setup: &'a SetupClock) -> Self {
         let task = queue.task;
         let game = task.game.as_game();
         let learners = task
             .learners
             .iter()
             .map(|learner| LearnerLanes {
-                // Zeroed by the allocator: pages of lanes that never run are never touched.
-                rules: bytemuck::zeroed_vec(W * learner.rule_base.rules),
+                // Zeroed lazily: pages of lanes that never run are never touched.
+                rules: Table::zeroed(W * learner.rule_base.rules),
                 inputs: vec![0.0; W * learner.features.len()],
                 fired: FiredRules::for_lanes(&learner.rule_base),
                 fired_next: FiredRules::for_lanes(&learner.rule_base),
@@ -193,6 +214,7 @@ impl<'a, const W: usize> Batch<'a, W> {
         Self {
             jobs,
             queue,
+            setup,
             task,
             game,
             key: noise::seed_key(task.run().seed),
@@ -270,6 +292,11 @@ impl<'a, const W: usize> Batch<'a, W> {
     /// Loads the next trial of the queue into `lane`, or leaves the lane idle; a trial whose
     /// starting weights cannot be had stops the batch, and a paused one is left not started.
     fn load(&mut self, lane: usize) {
+        let setup = self.setup;
+        setup.time(|| self.load_untimed(lane));
+    }
+
+    fn load_untimed(&mut self, lane: usize) {
         let next = self
             .queue
             .take()
@@ -282,7 +309,8 @@ impl<'a, const W: usize> Batch<'a, W> {
         }
         let Some(job) = next.filter(|_| self.error.is_none()) else {
             for state in &mut self.learners {
-                release(fuzzy::lane_rules_mut::<W>(&mut state.rules, lane));
+                let rules = state.rules.len() / W;
+                state.rules.discard(lane * rules..(lane + 1) * rules);
             }
             self.learning[lane] = false;
             self.idle[lane] = true;
@@ -554,11 +582,12 @@ impl<'a, const W: usize> Batch<'a, W> {
         let slot = self.slots[lane]
             .take()
             .expect("a finishing lane has a trial");
-        let weights = self
-            .learners
-            .iter_mut()
-            .map(|s| LearnerWeights::from_consequents(fuzzy::lane_rules::<W>(&s.rules, lane)))
-            .collect();
+        let weights = self.setup.time(|| {
+            self.learners
+                .iter()
+                .map(|s| LearnerWeights::from_consequents(fuzzy::lane_rules::<W>(&s.rules, lane)))
+                .collect()
+        });
         self.results.push((
             slot.job,
             TrialResult {
@@ -632,28 +661,6 @@ fn park_idle<const W: usize>(idle: &[bool; W], fired: &mut FiredRules<W>) {
             }
         }
     }
-}
-
-/// Gives the pages of an idle lane's table back to the operating system (they read as zeros),
-/// so that a finished trial's weights are held once, in its result. The table's first and last partial pages
-/// stay, since they may hold other data.
-fn release(table: &mut [Consequents]) {
-    #[cfg(unix)]
-    {
-        // SAFETY: sysconf has no preconditions.
-        let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as usize;
-        let start = table.as_mut_ptr() as usize;
-        let end = start + size_of_val(table);
-        let (from, to) = (start.next_multiple_of(page), end / page * page);
-        if to > from {
-            // SAFETY: [from, to) lies inside `table`, private anonymous memory that we hold
-            // mutably; MADV_DONTNEED only makes it read as zeros, which every value of
-            // `Consequents` may be.
-            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_DONTNEED) };
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = table;
 }
 
 #[cfg(test)]

@@ -4,10 +4,12 @@
 pub mod cost;
 pub mod cpu;
 pub mod gpu;
+pub mod table;
 
 use std::borrow::Cow;
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
@@ -41,9 +43,15 @@ impl LearnerWeights {
     }
 
     pub fn from_consequents(rules: &[Consequents]) -> Self {
+        let part = |of: fn(&Consequents) -> f32| {
+            let mut values = Vec::with_capacity(rules.len());
+            table::advise_huge_pages(&mut values);
+            values.extend(rules.iter().map(of));
+            values
+        };
         Self {
-            critic: rules.iter().map(|k| k.critic).collect(),
-            actor: rules.iter().map(|k| k.actor).collect(),
+            critic: part(|k| k.critic),
+            actor: part(|k| k.actor),
         }
     }
 }
@@ -112,6 +120,40 @@ impl<'a> TrialJob<'a> {
     /// Whether the trial should stop at the end of its episode.
     pub fn pausing(&self) -> bool {
         self.pause.is_some_and(|p| p.load(Ordering::Relaxed))
+    }
+}
+
+/// The time an engine spends on a run's setup rather than on its steps: allocating a trial's
+/// tables, first touching them as its start is written, handing its weights over to its result,
+/// compiling a kernel, uploading and reading back. Summed over the engine's timelines, the
+/// stretches of work that run side by side (a CPU batch each, the GPU path's host thread), so
+/// that `seconds` is how much of the wall clock setup took and `facl bench` can time the steps
+/// apart from it.
+#[derive(Debug, Default)]
+pub struct SetupClock {
+    nanos: AtomicU64,
+    timelines: AtomicUsize,
+}
+
+impl SetupClock {
+    /// Runs `f`, counting its time as setup.
+    pub fn time<T>(&self, f: impl FnOnce() -> T) -> T {
+        let start = Instant::now();
+        let value = f();
+        let nanos = start.elapsed().as_nanos().try_into().unwrap_or(u64::MAX);
+        self.nanos.fetch_add(nanos, Ordering::Relaxed);
+        value
+    }
+
+    /// One more timeline runs beside the others.
+    pub fn add_timeline(&self) {
+        self.timelines.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Setup seconds per timeline: the share of the wall clock that was setup.
+    pub fn seconds(&self) -> f64 {
+        let timelines = self.timelines.load(Ordering::Relaxed).max(1);
+        self.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / timelines as f64
     }
 }
 

@@ -13,7 +13,7 @@ use super::device::{Gpu, buffer};
 use super::layout::{STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
 use super::plan::{Drains, Plan, WEIGHT_BINDINGS};
 use super::staging::{Readback, WeightBindings, map_read};
-use crate::engine::{Divergence, EpisodeRecord, Trajectory, TrialJob, TrialResult};
+use crate::engine::{Divergence, EpisodeRecord, SetupClock, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::games::{Body, Outcome};
 
@@ -26,10 +26,12 @@ pub struct Kernel {
     trials_per_group: usize,
     /// Weight bindings the pipeline declares: 1, or `WEIGHT_BINDINGS` when split.
     weight_bindings: u64,
+    /// How its batches' steps are submitted and drained.
+    drains: Drains,
 }
 
 impl Kernel {
-    pub fn new(gpu: &Gpu, shape: Shape, variant: Variant) -> Result<Self> {
+    pub fn new(gpu: &Gpu, shape: Shape, variant: Variant, drains: Drains) -> Result<Self> {
         let source = shape.kernel_source(variant);
         let pipeline = gpu.compute_pipeline("trials", &source, "main")?;
         Ok(Self {
@@ -41,19 +43,21 @@ impl Kernel {
             } else {
                 1
             },
+            drains,
         })
     }
 
     /// Trains every job (all of this kernel's shape) wave by wave as `plan` (from
-    /// `plan_batches`) says, drained as `drains` says; results in job order.
+    /// `plan_batches`) says; results in job order. Making the batches and reading their weights
+    /// back counts on `setup`.
     pub fn run(
         &self,
         gpu: &Gpu,
         jobs: &[&TrialJob],
         plan: &Plan,
-        drains: &Drains,
         progress: &(dyn Fn(u64) + Sync),
         options: &GpuOptions,
+        setup: &SetupClock,
     ) -> Result<Vec<TrialResult>> {
         let mut results = Vec::with_capacity(jobs.len());
         for wave in &plan.waves {
@@ -67,13 +71,15 @@ impl Kernel {
                 );
                 continue;
             }
-            let mut batches = batches
-                .iter()
-                .map(|range| Batch::new(self, gpu, &jobs[range.clone()], plan, drains, options))
-                .collect::<Result<Vec<_>>>()?;
+            let mut batches = setup.time(|| {
+                batches
+                    .iter()
+                    .map(|range| Batch::new(self, gpu, &jobs[range.clone()], plan, options))
+                    .collect::<Result<Vec<_>>>()
+            })?;
             self.drain_until_done(gpu, &mut batches, progress, options)?;
             for batch in batches {
-                results.extend(batch.finish(gpu, &self.shape, options)?);
+                results.extend(setup.time(|| batch.finish(gpu, &self.shape, options))?);
             }
         }
         Ok(results)
@@ -166,13 +172,12 @@ impl<'a> Batch<'a> {
         gpu: &Gpu,
         jobs: &'a [&'a TrialJob<'a>],
         plan: &Plan,
-        drains: &Drains,
         options: &GpuOptions,
     ) -> Result<Self> {
         let shape = &kernel.shape;
         let device = &gpu.device;
         let trials = jobs.len();
-        let drains = *drains;
+        let drains = kernel.drains;
         let capacity = drains.records_per_drain as usize;
         let max_steps = jobs
             .iter()

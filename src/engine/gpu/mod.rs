@@ -37,7 +37,7 @@ use profile::Target;
 pub use staging::WEIGHT_STAGING_BYTES;
 
 use super::cost::Roofline;
-use super::{TrialJob, TrialResult};
+use super::{SetupClock, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 
 /// Which kernel layout runs a group of trials (`layout::KernelLayout`).
@@ -339,14 +339,27 @@ pub fn run_on(
     progress: &(dyn Fn(u64) + Sync),
     options: &GpuOptions,
 ) -> Result<Vec<TrialResult>> {
+    run_on_timed(gpu, jobs, progress, options, &SetupClock::default())
+}
+
+/// `run_on`, counting on `setup` the time outside the dispatches: compiling each kernel, making
+/// each batch's buffers and uploading its starts, reading its weights back.
+pub fn run_on_timed(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+    setup: &SetupClock,
+) -> Result<Vec<TrialResult>> {
     options.check()?;
+    setup.add_timeline();
     let target = gpu.target();
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
         let (variant, drains, plan) = plan_group(&target, options, &shape, &group_jobs)?;
-        let kernel = kernel::Kernel::new(gpu, shape, variant)?;
-        let group_results = kernel.run(gpu, &group_jobs, &plan, &drains, progress, options)?;
+        let kernel = setup.time(|| kernel::Kernel::new(gpu, shape, variant, drains))?;
+        let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options, setup)?;
         for (i, result) in members.into_iter().zip(group_results) {
             results[i] = Some(result);
         }
