@@ -310,6 +310,30 @@ impl AtomicFile {
         &self.path
     }
 
+    /// Starts writing `len` bytes from `offset` to the disk, without waiting (Linux; elsewhere
+    /// nothing), so that the disk works while the caller writes the next bytes and `commit`
+    /// waits only for the last. A hint: an error here would come back from `commit`.
+    pub fn start_writeback(&self, offset: u64, len: u64) {
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::fd::AsRawFd;
+            let (Ok(offset), Ok(len)) = (i64::try_from(offset), i64::try_from(len)) else {
+                return;
+            };
+            // SAFETY: sync_file_range reads no memory of ours; the descriptor is our open file.
+            unsafe {
+                libc::sync_file_range(
+                    self.file.as_raw_fd(),
+                    offset,
+                    len,
+                    libc::SYNC_FILE_RANGE_WRITE,
+                )
+            };
+        }
+        #[cfg(not(target_os = "linux"))]
+        let _ = (offset, len);
+    }
+
     /// Makes the bytes durable, then puts the file in place.
     pub fn commit(mut self) -> Result<()> {
         self.file.sync_all().map_err(|e| Error::io(&self.path, e))?;

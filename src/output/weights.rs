@@ -256,6 +256,10 @@ impl WeightWriter {
                     file.write_all_at(bytemuck::cast_slice(&weights.critic), critic_at + row)
                 })
                 .map_err(|e| Error::io(self.file.path(), e))?;
+            // The disk takes these rows while the next are copied (commit syncs the rest).
+            for at in [actor_at, critic_at] {
+                self.file.start_writeback(at + row, 4 * rules as u64);
+            }
         }
         Ok(())
     }
