@@ -376,6 +376,7 @@ fn stats_of(sweep: &Sweep, best: &[Option<f64>], escape_rate: f64) -> facl::swee
         reached: vec![0],
         estimates,
         per_trial,
+        survival: None,
     }
 }
 

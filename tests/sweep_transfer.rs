@@ -139,6 +139,18 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         }
     }
     assert!(compared > 60, "{compared}");
+    // The Kaplan–Meier medians and the log-rank test are the experiment's too.
+    let survival = &metrics["survival"];
+    for condition in ["frt", "scratch"] {
+        for (json, csv) in [("median", "median"), ("lo", "lo"), ("hi", "hi")] {
+            let expected = survival[condition][json].as_f64();
+            let got = cell(&table, 1, &format!("{condition}_km_{csv}"));
+            assert_eq!(got, expected, "{condition}_km_{csv}");
+        }
+    }
+    let p = cell(&table, 1, "log_rank_p");
+    assert!(p.is_some());
+    assert_eq!(p, survival["log_rank"]["p"].as_f64());
     // ... and its episodes are the experiment's, row for row (a sweep runs no controls).
     let (_, sweep_rows) = csv_file(&out_dir.join("episodes.csv"));
     let (_, experiment_rows) = csv_file(&experiment_dir.join("episodes.csv"));

@@ -5,7 +5,8 @@ use super::chunks::Collected;
 use super::grid::value_text;
 use crate::engine::TrialResult;
 use crate::error::{Error, Result};
-use crate::metrics::{self, Estimate, Evaluation, MetricsOptions};
+use crate::experiment::Condition;
+use crate::metrics::{self, Estimate, Evaluation, MetricsOptions, Survival};
 
 /// One point's statistics: each metric's estimate, and its per-trial values (by trial index,
 /// `None` where a trial diverged or has no value) for the paired best-point bootstrap.
@@ -21,6 +22,9 @@ pub struct PointStats {
     pub reached: Vec<usize>,
     pub estimates: Vec<Option<Estimate>>,
     pub per_trial: Vec<Vec<Option<f64>>>,
+    /// An experiment sweep's time to threshold as survival data: each condition's Kaplan–Meier
+    /// median and the log-rank test, as `facl experiment` reports them.
+    pub survival: Option<Survival>,
 }
 
 /// The statistics of every point from the collected episodes.
@@ -76,6 +80,7 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
         reached: vec![reached],
         estimates: estimates(&per_trial, options),
         per_trial,
+        survival: None,
     }
 }
 
@@ -102,6 +107,21 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
         Some(c) => format!("threshold_reached_{}", c.name()),
         None => "threshold_reached".to_string(),
     }));
+    // An experiment sweep: each condition's Kaplan–Meier median time to threshold with its
+    // interval (an open end is empty), and with both conditions the log-rank test.
+    let survival_conditions: Vec<Condition> = match sweep.experiment {
+        Some(_) => sweep.conditions().into_iter().flatten().collect(),
+        None => Vec::new(),
+    };
+    for c in &survival_conditions {
+        for part in ["median", "lo", "hi"] {
+            header.push(format!("{}_km_{part}", c.name()));
+        }
+    }
+    let log_rank = survival_conditions.len() == Condition::BOTH.len();
+    if log_rank {
+        header.extend(["log_rank_chi2", "log_rank_p"].map(String::from));
+    }
     for m in &sweep.metrics {
         for part in ["mean", "lo", "hi"] {
             header.push(format!("{}_{part}", m.key));
@@ -120,6 +140,20 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
             s.threshold.to_string(),
         ]);
         row.extend(s.reached.iter().map(usize::to_string));
+        let text = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+        if let Some(survival) = &s.survival {
+            for c in &survival_conditions {
+                let median = match c {
+                    Condition::Frt => &survival.frt,
+                    Condition::Scratch => &survival.scratch,
+                };
+                row.extend([median.median, median.lo, median.hi].map(text));
+            }
+            if log_rank {
+                let test = survival.log_rank.as_ref();
+                row.extend([test.map(|t| t.chi_square), test.map(|t| t.p)].map(text));
+            }
+        }
         for (m, e) in sweep.metrics.iter().zip(&s.estimates) {
             match e {
                 Some(e) => row.extend([e.mean, e.lo, e.hi].map(|v| v.to_string())),

@@ -279,6 +279,7 @@ impl TransferSetup {
             reached,
             estimates,
             per_trial,
+            survival: Some(report.survival),
         })
     }
 }
