@@ -73,14 +73,14 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         "",
         "[grid]\n\"target.game.penalty\" = [0.2, 0.6]",
     );
-    let common = ["--episodes", "60", "--seed", "5", "--backend", "cpu"];
+    let common = ["--episodes", "150", "--seed", "5", "--backend", "cpu"];
 
     // Both points share one source task: it is trained once per trial.
     // Overrides reach the experiment table with both tasks inlined, as `--episodes`/`--seed` do.
     let edit = |_: &Path, table: &mut toml::Table| {
         for task in ["source", "target"] {
             let key = |k: &str| format!("{task}.run.{k}");
-            facl::config::set_key(table, &key("episodes"), toml::Value::Integer(60)).unwrap();
+            facl::config::set_key(table, &key("episodes"), toml::Value::Integer(150)).unwrap();
             facl::config::set_key(table, &key("seed"), toml::Value::Integer(5)).unwrap();
         }
         Ok(())
@@ -149,7 +149,10 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         }
     }
     let p = cell(&table, 1, "log_rank_p");
-    assert!(p.is_some());
+    assert!(
+        p.is_some(),
+        "a trial reaches the threshold in 150 episodes: {survival}"
+    );
     assert_eq!(p, survival["log_rank"]["p"].as_f64());
     // ... and its episodes are the experiment's, row for row (a sweep runs no controls).
     let (_, sweep_rows) = csv_file(&out_dir.join("episodes.csv"));
