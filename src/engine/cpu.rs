@@ -27,6 +27,22 @@ use crate::noise;
 /// The most trials one worker steps together: 8 f32 lanes fill an AVX2 register (two SSE ones).
 /// Fewer trials per thread take a narrower batch (`batch_width`), whose step costs less.
 pub const LANES: usize = 8;
+/// On a CPU with AVX-512, 16 lanes fill one of its registers (`WIDE_LANES`-lane batches).
+pub const WIDE_LANES: usize = 16;
+
+/// Whether this CPU runs `WIDE_LANES`-lane batches: it has AVX-512 (F, with the BW, DQ and VL
+/// extensions every AVX-512 CPU since Skylake-SP has).
+fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
 
 /// Runs every job; `progress(episodes)` is called as episodes finish, from any thread. Results
 /// come back in the order of `jobs`; a job paused before it started comes back not started.
@@ -44,13 +60,14 @@ pub fn run_timed(
 ) -> Result<Vec<TrialResult>> {
     let threads = rayon::current_num_threads();
     let queues = task_queues(jobs);
+    let wide = has_avx512();
     // As many batches per task as there are threads, each with an equal share of the lanes, so
     // that a few trials still spread over every core.
     let batches: Vec<(&TaskQueue, usize)> = queues
         .iter()
         .flat_map(|queue| {
             let count = threads.min(queue.order.len());
-            let width = batch_width(queue.order.len().div_ceil(count));
+            let width = batch_width(queue.order.len().div_ceil(count), wide);
             std::iter::repeat_n((queue, width), count)
         })
         .collect();
@@ -62,7 +79,8 @@ pub fn run_timed(
                 1 => Batch::<1>::new(jobs, queue, setup).run(progress),
                 2 => Batch::<2>::new(jobs, queue, setup).run(progress),
                 4 => Batch::<4>::new(jobs, queue, setup).run(progress),
-                _ => Batch::<LANES>::new(jobs, queue, setup).run(progress),
+                LANES => Batch::<LANES>::new(jobs, queue, setup).run(progress),
+                _ => Batch::<WIDE_LANES>::new(jobs, queue, setup).run(progress),
             }
         })
         .collect::<Result<_>>()?;
@@ -77,17 +95,26 @@ pub fn run_timed(
         .collect())
 }
 
-/// The lane count (1, 2, 4 or `LANES`) of a batch that runs `trials` trials: the one that takes
-/// the least time when its lanes run the trials in waves, `⌈trials / width⌉ · cost(width)`, an
-/// idle lane costing as much as a busy one. The relative cost of one step of 1, 2, 4 and 8
-/// lanes, 1 : 1.9 : 2.5 : 4, is measured on pursuit 1v1 (`facl bench`, 1 thread, AVX2): 10
-/// trials take two 4-lane waves and a half rather than two 8-lane ones, of which one is mostly
-/// idle.
-fn batch_width(trials: usize) -> usize {
-    const STEP_COST: [(usize, f64); 4] = [(LANES, 4.0), (4, 2.5), (2, 1.9), (1, 1.0)];
+/// The lane count (1, 2, 4, `LANES`, or with `wide` AVX-512 `WIDE_LANES`) of a batch that runs
+/// `trials` trials: the one that takes the least time when its lanes run the trials in waves,
+/// `⌈trials / width⌉ · cost(width)`, an idle lane costing as much as a busy one. The relative
+/// cost of one step of 1, 2, 4 and 8 lanes, 1 : 1.9 : 2.5 : 4, is measured on pursuit 1v1
+/// (`facl bench`, 1 thread, AVX2): 10 trials take two 4-lane waves and a half rather than two
+/// 8-lane ones, of which one is mostly idle. 16 lanes at 6 is an estimate, not a measurement
+/// (no AVX-512 machine has run the bench yet): each lane loop is one 16-wide instruction where
+/// AVX2 takes two 8-wide ones, and the gathers of the rule tables stay one per lane.
+fn batch_width(trials: usize, wide: bool) -> usize {
+    const STEP_COST: [(usize, f64); 5] = [
+        (WIDE_LANES, 6.0),
+        (LANES, 4.0),
+        (4, 2.5),
+        (2, 1.9),
+        (1, 1.0),
+    ];
     let time = |&(width, cost): &(usize, f64)| trials.div_ceil(width) as f64 * cost;
     STEP_COST
         .iter()
+        .filter(|&&(width, _)| wide || width != WIDE_LANES)
         .min_by(|a, b| time(a).total_cmp(&time(b)))
         .map_or(1, |&(width, _)| width)
 }
@@ -247,6 +274,12 @@ impl<'a, const W: usize> Batch<'a, W> {
             self.load(lane);
         }
         #[cfg(target_arch = "x86_64")]
+        if W == WIDE_LANES && has_avx512() {
+            // SAFETY: the CPU has AVX-512 F, BW, DQ and VL, checked just above.
+            unsafe { self.step_all_avx512(progress) };
+            return self.results();
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             unsafe { self.step_all_avx2(progress) };
@@ -270,6 +303,16 @@ impl<'a, const W: usize> Batch<'a, W> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn step_all_avx2(&mut self, progress: &(dyn Fn(u64) + Sync)) {
+        self.step_all(progress);
+    }
+
+    /// `step_all` compiled for AVX-512, for `WIDE_LANES`-lane batches: every lane loop is one
+    /// 16-wide instruction. As with AVX2, the same IEEE arithmetic (fused multiply-adds only
+    /// where the code asks for `mul_add`, which is exactly rounded either way), so the results
+    /// are bit for bit those of `step_all`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl")]
+    unsafe fn step_all_avx512(&mut self, progress: &(dyn Fn(u64) + Sync)) {
         self.step_all(progress);
     }
 
@@ -669,10 +712,46 @@ mod tests {
 
     #[test]
     fn batch_width_fills_its_lanes() {
-        let widths: Vec<usize> = [1, 2, 3, 4, 5, 8, 10, 12, 16, 17, 32, 1000]
-            .into_iter()
-            .map(batch_width)
-            .collect();
-        assert_eq!(widths, [1, 2, 4, 4, 8, 8, 4, 4, 8, 8, 8, 8]);
+        let trials = [1, 2, 3, 4, 5, 8, 10, 12, 16, 17, 32, 1000];
+        let widths =
+            |wide| -> Vec<usize> { trials.iter().map(|&t| batch_width(t, wide)).collect() };
+        assert_eq!(widths(false), [1, 2, 4, 4, 8, 8, 4, 4, 8, 8, 8, 8]);
+        assert_eq!(widths(true), [1, 2, 4, 4, 8, 8, 16, 16, 16, 16, 16, 16]);
+    }
+
+    /// A 16-lane batch (AVX-512's) trains every trial as 8-lane and 1-lane batches do, bit
+    /// for bit; here it runs as compiled for this CPU, on an AVX-512 CPU as `step_all_avx512`.
+    #[test]
+    fn sixteen_lanes_train_as_eight_and_one() {
+        let task = Task::load(std::path::Path::new("configs/pursuit_1v1.toml")).unwrap();
+        let mut spec = task.spec.clone();
+        spec.run.episodes = 30;
+        let task = Task::from_spec(&task.file, spec).unwrap();
+        let jobs: Vec<TrialJob> = (0..20).map(|t| TrialJob::new(&task, t)).collect();
+        let queue = || TaskQueue {
+            task: &task,
+            order: (0..jobs.len()).collect(),
+            next: AtomicUsize::new(0),
+        };
+        let setup = SetupClock::default();
+        let sorted = |mut results: Vec<(usize, TrialResult)>| {
+            results.sort_by_key(|r| r.0);
+            results
+        };
+        let (q16, q8, q1) = (queue(), queue(), queue());
+        let wide = sorted(
+            Batch::<WIDE_LANES>::new(&jobs, &q16, &setup)
+                .run(&|_| {})
+                .unwrap(),
+        );
+        let eight = sorted(
+            Batch::<LANES>::new(&jobs, &q8, &setup)
+                .run(&|_| {})
+                .unwrap(),
+        );
+        let one = sorted(Batch::<1>::new(&jobs, &q1, &setup).run(&|_| {}).unwrap());
+        assert_eq!(wide.len(), 20);
+        assert_eq!(wide, eight);
+        assert_eq!(wide, one);
     }
 }
