@@ -244,9 +244,9 @@ fn steady_episodes(episodes: u32, measured: &Repetition) -> u32 {
 }
 
 /// A point's timed repetitions, after an untimed warm-up: the episodes per trial they ran, and
-/// the repetitions. The first repetition at `episodes` also sizes them: if setup took more than a
-/// tenth of it, it is dropped and every repetition runs the episodes `steady_episodes`
-/// asks. (The warm-up cannot size them: its first touch of fresh memory is slower than that of
+/// the repetitions. Unless `fixed`, the first repetition at `episodes` also sizes them: if setup
+/// took more than a tenth of it, it is dropped and every repetition runs the episodes
+/// `steady_episodes` asks. (The warm-up cannot size them: its first touch of fresh memory is slower than that of
 /// the repetitions, which reuse what the one before freed.)
 fn time_point(
     path: &Path,
@@ -256,6 +256,7 @@ fn time_point(
     gpu: Option<&Gpu>,
     gpu_options: &GpuOptions,
     repetitions: usize,
+    fixed: bool,
 ) -> Result<(u32, Vec<Repetition>)> {
     let threads = match engine {
         EnginePath::Cpu(threads) => *threads,
@@ -269,7 +270,11 @@ fn time_point(
     let task = sized(path, trials, episodes)?;
     once(&task)?;
     let first = once(&task)?;
-    let steady = steady_episodes(episodes, &first);
+    let steady = if fixed {
+        episodes
+    } else {
+        steady_episodes(episodes, &first)
+    };
     let (task, mut reps) = if steady == episodes {
         (task, vec![first])
     } else {
@@ -397,63 +402,68 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 roofline: gpu_roofline(&probe, g),
             })
             .collect();
-        let timed = |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions| {
-            let episodes = episodes_for(&probe, trials, options.min_agent_steps);
-            let gpu = device(engine);
-            let steps_per_dispatch = gpu.map(|_| gpu_options.steps_per_dispatch);
-            let label = engine.label(gpu.map(|g| &g.report));
-            progress(&match steps_per_dispatch {
-                Some(steps) => format!(
-                    "{} · {label} · {trials} trials · {steps} steps per dispatch",
-                    path.display()
-                ),
-                None => format!("{} · {label} · {trials} trials", path.display()),
-            });
-            let (episodes, reps) = time_point(
-                path,
-                trials,
-                episodes,
-                engine,
-                gpu,
-                gpu_options,
-                options.repetitions,
-            )?;
-            let sorted = |value: fn(&Repetition) -> f64| {
-                let mut values: Vec<f64> = reps.iter().map(value).collect();
-                values.sort_by(f64::total_cmp);
-                values
+        // `fixed`: run these episodes per trial, unsized (the dispatch sweep compares steps per
+        // dispatch on equal work: the episodes of its trial count's point).
+        let timed =
+            |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions, fixed: Option<u32>| {
+                let episodes =
+                    fixed.unwrap_or_else(|| episodes_for(&probe, trials, options.min_agent_steps));
+                let gpu = device(engine);
+                let steps_per_dispatch = gpu.map(|_| gpu_options.steps_per_dispatch);
+                let label = engine.label(gpu.map(|g| &g.report));
+                progress(&match steps_per_dispatch {
+                    Some(steps) => format!(
+                        "{} · {label} · {trials} trials · {steps} steps per dispatch",
+                        path.display()
+                    ),
+                    None => format!("{} · {label} · {trials} trials", path.display()),
+                });
+                let (episodes, reps) = time_point(
+                    path,
+                    trials,
+                    episodes,
+                    engine,
+                    gpu,
+                    gpu_options,
+                    options.repetitions,
+                    fixed.is_some(),
+                )?;
+                let sorted = |value: fn(&Repetition) -> f64| {
+                    let mut values: Vec<f64> = reps.iter().map(value).collect();
+                    values.sort_by(f64::total_cmp);
+                    values
+                };
+                let rates = sorted(|r| r.agent_steps as f64 / r.steps_s());
+                let median = median(&rates);
+                let bound = match engine {
+                    EnginePath::Cpu(_) => roof.bound,
+                    EnginePath::Gpu(_) => {
+                        gpu_rooflines
+                            .iter()
+                            .find(|r| r.path == label)
+                            .expect("every GPU path's adapter is measured before the tasks")
+                            .roofline
+                            .bound
+                    }
+                };
+                Ok::<_, Error>(Point {
+                    trials,
+                    steps_per_dispatch,
+                    episodes,
+                    agent_steps: reps[reps.len() - 1].agent_steps,
+                    agent_steps_per_s: median,
+                    agent_steps_per_s_min: rates[0],
+                    agent_steps_per_s_max: rates[rates.len() - 1],
+                    setup_s: self::median(&sorted(|r| r.setup_s)),
+                    steps_s: self::median(&sorted(Repetition::steps_s)),
+                    agent_steps_per_s_with_setup: self::median(&sorted(|r| {
+                        r.agent_steps as f64 / r.wall_s
+                    })),
+                    fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
+                    fraction_of_bound: median / bound,
+                    path: label,
+                })
             };
-            let rates = sorted(|r| r.agent_steps as f64 / r.steps_s());
-            let median = median(&rates);
-            let bound = match engine {
-                EnginePath::Cpu(_) => roof.bound,
-                EnginePath::Gpu(_) => {
-                    gpu_rooflines
-                        .iter()
-                        .find(|r| r.path == label)
-                        .expect("every GPU path's adapter is measured before the tasks")
-                        .roofline
-                        .bound
-                }
-            };
-            Ok::<_, Error>(Point {
-                trials,
-                steps_per_dispatch,
-                episodes,
-                agent_steps: reps[reps.len() - 1].agent_steps,
-                agent_steps_per_s: median,
-                agent_steps_per_s_min: rates[0],
-                agent_steps_per_s_max: rates[rates.len() - 1],
-                setup_s: self::median(&sorted(|r| r.setup_s)),
-                steps_s: self::median(&sorted(Repetition::steps_s)),
-                agent_steps_per_s_with_setup: self::median(&sorted(|r| {
-                    r.agent_steps as f64 / r.wall_s
-                })),
-                fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
-                fraction_of_bound: median / bound,
-                path: label,
-            })
-        };
         let counts = options.trial_counts.clone().unwrap_or_else(|| {
             std::iter::successors(Some(1u32), |t| t.checked_mul(4))
                 .take_while(|&t| t <= options.max_trials)
@@ -462,7 +472,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         let mut points = Vec::new();
         for trials in counts.into_iter().filter(|&t| fits(t)) {
             for engine in &options.paths {
-                points.push(timed(trials, engine, &GpuOptions::default())?);
+                points.push(timed(trials, engine, &GpuOptions::default(), None)?);
             }
         }
         let mut dispatch_points = Vec::new();
@@ -472,12 +482,19 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 .iter()
                 .filter(|e| matches!(e, EnginePath::Gpu(_)))
             {
+                let label = engine.label(device(engine).map(|g| &g.report));
+                let mut episodes = points
+                    .iter()
+                    .find(|p: &&Point| p.trials == options.dispatch_trials && p.path == label)
+                    .map(|p| p.episodes);
                 for &steps_per_dispatch in &options.dispatch_steps {
                     let gpu_options = GpuOptions {
                         steps_per_dispatch,
                         ..GpuOptions::default()
                     };
-                    dispatch_points.push(timed(options.dispatch_trials, engine, &gpu_options)?);
+                    let point = timed(options.dispatch_trials, engine, &gpu_options, episodes)?;
+                    episodes = Some(point.episodes);
+                    dispatch_points.push(point);
                 }
             }
         }
