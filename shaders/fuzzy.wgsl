@@ -9,10 +9,12 @@
 
 const MAX_INPUTS: u32 = 8u;
 
+// `periodic`: the range is one period and MF `mfs − 1` neighbours MF 0 (Rust's `InputGrid`).
 struct InputGrid {
     mfs: u32,
     lo: f32,
     hi: f32,
+    periodic: bool,
 }
 
 struct RuleBase {
@@ -31,10 +33,35 @@ struct Membership {
     upper_degree: f32,
 }
 
+// Clamped to the range, or wrapped into it when periodic. `periodic` comes from the structure,
+// a constant: the compiler folds the branch.
 fn membership(input: InputGrid, x: f32) -> Membership {
+    if input.periodic {
+        return periodic_membership(input, x);
+    }
+    return bounded_membership(input, x);
+}
+
+fn bounded_membership(input: InputGrid, x: f32) -> Membership {
     let t = (clamp(x, input.lo, input.hi) - input.lo) * f32(input.mfs - 1u) / (input.hi - input.lo);
     let lower = min(u32(floor(t)), input.mfs - 2u);
     return Membership(lower, clamp(t - f32(lower), 0.0, 1.0));
+}
+
+// `x` wrapped into [lo, hi) by whole periods, then on the ring of `mfs` MFs (Rust's order).
+fn periodic_membership(input: InputGrid, x: f32) -> Membership {
+    let period = input.hi - input.lo;
+    let wrapped = x - period * floor((x - input.lo) / period);
+    let t = (clamp(wrapped, input.lo, input.hi) - input.lo) * f32(input.mfs) / period;
+    let lower = min(u32(floor(t)), input.mfs - 1u);
+    return Membership(lower, clamp(t - f32(lower), 0.0, 1.0));
+}
+
+// The rule offset of the upper MF from the lower one's: `stride`, or `stride·(1 − mfs)` (wrapping
+// u32 arithmetic) across a periodic input's seam.
+fn upper_offset(input: InputGrid, lower: u32, stride: u32) -> u32 {
+    let seam = stride * (1u - input.mfs);
+    return select(stride, seam, input.periodic && lower == input.mfs - 1u);
 }
 
 // One fired rule: its index and firing strength (eq. 5).
@@ -65,17 +92,19 @@ fn corner_index(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u
     for (var i = 0u; i < INPUTS; i += 1u) {
         if i < n {
             let upper = ((corner >> (n - 1u - i)) & 1u) == 1u;
-            index += (m[i].lower + select(0u, 1u, upper)) * rule_base.strides[i];
+            let stride = rule_base.strides[i];
+            index += m[i].lower * stride + select(0u, upper_offset(rule_base.grids[i], m[i].lower, stride), upper);
         }
     }
     return index;
 }
 
-// The rule index of corner `corner + 1` from corner `corner`'s: the inputs whose bit flips
-// move one MF up or down. A loop over the corners carries the index this way instead of
+// The rule index of corner `corner + 1` from corner `corner`'s (memberships `m`): the inputs
+// whose bit flips move one MF up or down (by `upper_offset`: across a periodic input's seam,
+// from MF mfs − 1 to MF 0 and back). A loop over the corners carries the index this way instead of
 // recomputing it: a software adapter computes the address of every per-lane access once per
 // SIMD lane, so an index computed from the n memberships there costs n multiplies per lane.
-fn next_corner_index(rule_base: RuleBase, index: u32, corner: u32) -> u32 {
+fn next_corner_index(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, index: u32, corner: u32) -> u32 {
     let n = rule_base.inputs;
     let flipped = corner ^ (corner + 1u);
     var next = index;
@@ -83,7 +112,8 @@ fn next_corner_index(rule_base: RuleBase, index: u32, corner: u32) -> u32 {
         if i < n {
             let bit = 1u << (n - 1u - i);
             if (flipped & bit) != 0u {
-                next = select(next - rule_base.strides[i], next + rule_base.strides[i], ((corner + 1u) & bit) != 0u);
+                let step = upper_offset(rule_base.grids[i], m[i].lower, rule_base.strides[i]);
+                next = select(next - step, next + step, ((corner + 1u) & bit) != 0u);
             }
         }
     }

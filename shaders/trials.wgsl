@@ -72,7 +72,7 @@ fn learner_rule_base(l: u32) -> RuleBase {
     rule_base.inputs = learner_layout(l, L_INPUT_COUNT);
     for (var i = 0u; i < MAX_INPUTS; i += 1u) {
         let ranges = P_LEARNERS + l * P_LEARNER_STRIDE + P_RANGES + 2u * i;
-        rule_base.grids[i] = InputGrid(input_layout(l, i, I_MFS), trial_f32(ranges), trial_f32(ranges + 1u));
+        rule_base.grids[i] = InputGrid(input_layout(l, i, I_MFS), trial_f32(ranges), trial_f32(ranges + 1u), input_layout(l, i, I_PERIODIC) == 1u);
         rule_base.strides[i] = input_layout(l, i, I_STRIDE);
     }
     return rule_base;

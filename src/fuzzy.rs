@@ -1,5 +1,6 @@
 //! Zero-order TSK fuzzy controller on a full grid of uniform triangular membership functions
-//! (paper §2.3, §3.2). Twin: `shaders/fuzzy.wgsl`, with the same `membership`; there `fire` is
+//! (paper §2.3, §3.2). Twin: `shaders/fuzzy.wgsl`, with the same `membership` (and its
+//! `bounded_membership`, `periodic_membership`) and `upper_offset`; there `fire` is
 //! split into `memberships` + `corner_rule` (one corner at a time, for one lane; a loop over the
 //! corners carries the index with `next_corner_index` and computes `corner_strength`; same
 //! indices and product order) and `evaluate` is a lane reduction (`evaluate_lanes`).
@@ -13,25 +14,46 @@
 //! user can `reshape(trials, *mf_counts)` a saved weight tensor. Because each input is clamped to
 //! its range and has two adjacent MFs whose degrees sum to 1, exactly `2^n` rules fire and their
 //! strengths sum to 1 (so eq. 4's normaliser is 1 and eq. 5 holds).
+//!
+//! A periodic input (an angle) has no ends: its range `[lo, hi)` is one period, `hi` is `lo`, the
+//! state is wrapped into the range instead of clamped, and its MFs lie on a ring, centres
+//! `lo + k·(hi − lo)/mfs`: the last MF and the first are neighbours across the seam, where the
+//! fired pair is `(mfs − 1, 0)`.
 
 use serde::{Deserialize, Serialize};
+
+use crate::math;
 
 /// Largest number of inputs a controller may have: `2^8 = 256` fired rules per state.
 pub const MAX_INPUTS: usize = 8;
 
-/// One input variable: `mfs` uniform triangular MFs with centres `lo + k·(hi − lo)/(mfs − 1)`.
+/// One input variable: `mfs` uniform triangular MFs with centres `lo + k·(hi − lo)/(mfs − 1)`,
+/// or, periodic, `lo + k·(hi − lo)/mfs` on a ring whose period is the range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InputGrid {
     pub name: String,
     pub mfs: u32,
     pub lo: f32,
     pub hi: f32,
+    /// The range is one period (`hi` is `lo`) and MF `mfs − 1` neighbours MF 0.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub periodic: bool,
 }
 
 impl InputGrid {
+    /// Gaps between adjacent MF centres: `mfs − 1` on a line, `mfs` (the seam's included) on a
+    /// ring.
+    pub fn gaps(&self) -> u32 {
+        if self.periodic {
+            self.mfs
+        } else {
+            self.mfs - 1
+        }
+    }
+
     /// Distance between adjacent MF centres.
     pub fn spacing(&self) -> f32 {
-        (self.hi - self.lo) / (self.mfs - 1) as f32
+        (self.hi - self.lo) / self.gaps() as f32
     }
 
     pub fn centres(&self) -> Vec<f32> {
@@ -92,16 +114,53 @@ impl RuleBase {
     }
 }
 
-/// Lower MF index and the degree of the upper MF for one clamped input.
-/// Degrees: MF `lower` has `1 − upper_degree`, MF `lower + 1` has `upper_degree`.
+/// Lower MF index and the degree of the upper MF for one input, clamped to its range (or, periodic,
+/// wrapped into it). Degrees: MF `lower` has `1 − upper_degree`, the upper MF (`lower + 1`; MF 0
+/// across a periodic input's seam) has `upper_degree`.
 #[inline]
 pub fn membership(input: &InputGrid, x: f32) -> (u32, f32) {
+    if input.periodic {
+        periodic_membership(input, x)
+    } else {
+        bounded_membership(input, x)
+    }
+}
+
+/// `membership` of an input with ends: clamped to `[lo, hi]`.
+#[inline(always)]
+pub fn bounded_membership(input: &InputGrid, x: f32) -> (u32, f32) {
     // In units of the MF spacing, with one division (not two through `spacing`).
     let t =
         (x.clamp(input.lo, input.hi) - input.lo) * (input.mfs - 1) as f32 / (input.hi - input.lo);
     // t ≥ 0 after clamping, so truncation is the floor (and cheaper than `floorf` on x86-64).
     let lower = (t as u32).min(input.mfs - 2);
     (lower, (t - lower as f32).clamp(0.0, 1.0))
+}
+
+/// `membership` of a periodic input: `x` wrapped into `[lo, hi)` by whole periods `hi − lo` (an
+/// `x` already in the range is unchanged), then on the ring of `mfs` MFs; a state in the last gap
+/// fires MFs `mfs − 1` and 0.
+#[inline(always)]
+pub fn periodic_membership(input: &InputGrid, x: f32) -> (u32, f32) {
+    let period = input.hi - input.lo;
+    let wrapped = x - period * math::floor((x - input.lo) / period);
+    // Rounding may leave `wrapped` a hair outside the range: the clamp keeps `t` in [0, mfs].
+    let t = (wrapped.clamp(input.lo, input.hi) - input.lo) * input.mfs as f32 / period;
+    let lower = (t as u32).min(input.mfs - 1);
+    (lower, (t - lower as f32).clamp(0.0, 1.0))
+}
+
+/// The rule offset of the upper MF from the lower one's, for an input of rule stride `stride`:
+/// `stride`, except across a periodic input's seam (lower MF `mfs − 1`, upper MF 0), where it is
+/// `stride·(1 − mfs)` (in wrapping `u32` arithmetic, as rule indices are added).
+#[inline(always)]
+pub fn upper_offset(input: &InputGrid, lower: u32, stride: u32) -> u32 {
+    let seam = stride.wrapping_mul(1u32.wrapping_sub(input.mfs));
+    if input.periodic && lower == input.mfs - 1 {
+        seam
+    } else {
+        stride
+    }
 }
 
 /// The `2^n` fired rules of one state in each of `W` lanes (trials stepped together by the CPU
@@ -153,10 +212,23 @@ pub fn fire<const W: usize>(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRu
     for ((input, &stride), x) in inputs.rev() {
         let mut base = [0u32; W];
         let mut upper_degree = [0f32; W];
-        for l in 0..W {
-            let (lower, degree) = membership(input, x[l]);
-            base[l] = lower * stride;
-            upper_degree[l] = degree;
+        // The upper MF's rule offset: `stride` but across a periodic input's seam.
+        let mut upper = [stride; W];
+        // The branch is per input, outside the lane loops: an input with ends computes what it
+        // always has, and both loops vectorise.
+        if input.periodic {
+            for l in 0..W {
+                let (lower, degree) = periodic_membership(input, x[l]);
+                base[l] = lower * stride;
+                upper_degree[l] = degree;
+                upper[l] = upper_offset(input, lower, stride);
+            }
+        } else {
+            for l in 0..W {
+                let (lower, degree) = bounded_membership(input, x[l]);
+                base[l] = lower * stride;
+                upper_degree[l] = degree;
+            }
         }
         let (low_index, high_index) = index[..2 * filled].split_at_mut(filled);
         let (low_strength, high_strength) = strength[..2 * filled].split_at_mut(filled);
@@ -170,7 +242,7 @@ pub fn fire<const W: usize>(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRu
             let (mut low_mu, mut high_mu) = ([0f32; W], [0f32; W]);
             for l in 0..W {
                 low[l] = i[l] + base[l];
-                high[l] = low[l] + stride;
+                high[l] = low[l].wrapping_add(upper[l]);
                 low_mu[l] = s[l] * (1.0 - upper_degree[l]);
                 high_mu[l] = s[l] * upper_degree[l];
             }

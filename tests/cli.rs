@@ -221,6 +221,35 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
             "game.start_jitter",
         ),
         (
+            "periodic input with ends",
+            swap(
+                "mfs = 7, range = [-40.0, 40.0] }",
+                "mfs = 7, range = [-40.0, 40.0], periodic = true }",
+            ),
+            "learners.evader.inputs[0].periodic: only an angle feature (bearing, heading, relative_bearing) is periodic",
+        ),
+        (
+            "periodic input over less than a turn",
+            swap(
+                "range = [-3.141592653589793, 3.141592653589793] }",
+                "range = [-1.5, 1.5], periodic = true }",
+            ),
+            "learners.evader.inputs[2].periodic: a periodic input's range is one turn",
+        ),
+        (
+            "periodic not a boolean",
+            swap(
+                "range = [-3.141592653589793, 3.141592653589793] }",
+                "range = [-3.141592653589793, 3.141592653589793], periodic = \"yes\" }",
+            ),
+            "learners.evader.inputs[2].periodic",
+        ),
+        (
+            "relative bearing of nothing",
+            swap("feature = \"heading\"", "feature = \"relative_bearing\""),
+            "learners.evader.inputs[2].of: this feature needs `of`",
+        ),
+        (
             "too many inputs",
             swap(
                 "inputs = [",

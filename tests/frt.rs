@@ -18,6 +18,7 @@ fn grid(name: &str, mfs: u32, lo: f32, hi: f32) -> InputGrid {
         mfs,
         lo,
         hi,
+        periodic: false,
     }
 }
 
@@ -430,6 +431,73 @@ fn centre_distance_matches_refined_mf_sets_by_position() {
     assert!((plan.similarity(0, 4, 2) - 1.0 / 3.0).abs() < 1e-12);
 }
 
+fn ring(name: &str, mfs: u32) -> InputGrid {
+    let pi = std::f32::consts::PI;
+    InputGrid {
+        periodic: true,
+        ..grid(name, mfs, -pi, pi)
+    }
+}
+
+#[test]
+fn periodic_inputs_measure_similarity_the_short_way_round() {
+    // 8 MFs on a ring: MF 0 and MF 7 are neighbours (distance 1, S = 1/2), MF 0 and MF 4 are the
+    // farthest apart (distance 4), on indices and on centres alike.
+    let source = RuleBase::new(vec![ring("angle", 8)]);
+    let target = source.clone();
+    for distance in [Distance::MfIndex, Distance::Centre] {
+        let options = FrtOptions {
+            distance,
+            ..FrtOptions::default()
+        };
+        let plan = Plan::new(&source, &target, &options).unwrap();
+        assert!(plan.fast_path(0));
+        for (t, s, d) in [
+            (0, 7, 1.0),
+            (7, 0, 1.0),
+            (0, 4, 4.0),
+            (1, 6, 3.0),
+            (2, 2, 0.0),
+        ] {
+            let expected = 1.0 / (1.0 + d);
+            assert!(
+                (plan.similarity(0, t, s) - expected).abs() < 1e-12,
+                "{distance:?}: MFs {t}, {s}"
+            );
+        }
+    }
+    // On a line the same indices are 7 apart.
+    let line = RuleBase::new(vec![grid("angle", 8, -3.0, 3.0)]);
+    let plan = Plan::new(&line, &line, &FrtOptions::default()).unwrap();
+    assert!((plan.similarity(0, 0, 7) - 1.0 / 8.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_periodic_target_from_a_source_with_ends_uses_the_target_ring() {
+    // Source: 5 MFs on a line over [−π, π] (centres −π, −π/2, 0, π/2, π); target: 4 MFs on the
+    // ring (centres −π, −π/2, 0, π/2). By centres, target MF 0 (−π) is at distance 0 from source
+    // MFs 0 (−π) and 4 (π, the same angle on the target's ring): a tie, which `mean` averages.
+    let pi = std::f32::consts::PI;
+    let source = RuleBase::new(vec![grid("angle", 5, -pi, pi)]);
+    let target = RuleBase::new(vec![ring("angle", 4)]);
+    let weights = labelled(source.rules);
+    let options = FrtOptions {
+        distance: Distance::Centre,
+        ties: TiePolicy::Mean,
+        ..FrtOptions::default()
+    };
+    let plan = Plan::new(&source, &target, &options).unwrap();
+    assert!(!plan.fast_path(0), "the MF sets differ in periodicity");
+    let critic = plan.apply(&weights).unwrap().critic;
+    assert_eq!(critic, vec![3.0, 2.0, 3.0, 4.0]);
+    // The reverse: a target with ends measures on its line, so π is far from −π.
+    let plan = Plan::new(&target, &source, &options).unwrap();
+    assert_eq!(
+        plan.apply(&labelled(target.rules)).unwrap().critic,
+        vec![1.0, 2.0, 3.0, 4.0, 4.0]
+    );
+}
+
 fn key_error(result: Result<Plan, KeyError>) -> KeyError {
     result.expect_err("expected a validation error")
 }
@@ -592,6 +660,28 @@ fn pursuit_three_pursuer_views_validate_on_the_shipped_configs() {
 /// A variable pool: per name, (MF count, lo, width).
 type Pool = Vec<(u32, i32, u32)>;
 
+/// A pool whose variables may be periodic: per name, (MF count, lo, width, periodic).
+type RingPool = Vec<(u32, i32, u32, bool)>;
+
+fn ring_pool() -> impl Strategy<Value = RingPool> {
+    prop::collection::vec((2u32..=4, -2i32..=2, 1u32..=4, any::<bool>()), NAMES.len())
+}
+
+fn build_rings(pool: &RingPool, picked: &[usize]) -> RuleBase {
+    RuleBase::new(
+        picked
+            .iter()
+            .map(|&i| {
+                let (mfs, lo, width, periodic) = pool[i];
+                InputGrid {
+                    periodic,
+                    ..grid(NAMES[i], mfs, lo as f32, (lo + width as i32) as f32)
+                }
+            })
+            .collect(),
+    )
+}
+
 const NAMES: [&str; 4] = ["a", "b", "c", "d"];
 
 fn pool() -> impl Strategy<Value = Pool> {
@@ -689,6 +779,33 @@ proptest! {
     ) {
         prop_assume!(source.iter().any(|i| target.contains(i)));
         let (source, target) = (build(&source_pool, &source), build(&target_pool, &target));
+        let [auto, general, naive] = transfer_all_ways(&source, &target, &w, s);
+        prop_assert_eq!(&auto, &general);
+        prop_assert_eq!(&general, &naive);
+    }
+
+    /// Periodic variables among the shared ones, with identical MF sets: the fast path, the general
+    /// search and the literal loop agree bit for bit (circular distances on the ring).
+    #[test]
+    fn fast_path_equals_general_search_and_naive_loop_with_periodic_inputs(
+        pool in ring_pool(), source in pick(), target in pick(), w in weights(), s in settings()
+    ) {
+        prop_assume!(source.iter().any(|i| target.contains(i)));
+        let (source, target) = (build_rings(&pool, &source), build_rings(&pool, &target));
+        prop_assert!(Plan::new(&source, &target, &FrtOptions::default()).unwrap().fast_path(0));
+        let [auto, general, naive] = transfer_all_ways(&source, &target, &w, s);
+        prop_assert_eq!(&auto, &general);
+        prop_assert_eq!(&general, &naive);
+    }
+
+    /// Periodic variables whose MF sets (or periodicity) differ between source and target: the
+    /// general search agrees with the literal loop.
+    #[test]
+    fn general_search_equals_naive_loop_with_periodic_inputs_on_differing_mf_sets(
+        source_pool in ring_pool(), target_pool in ring_pool(), source in pick(), target in pick(), w in weights(), s in settings()
+    ) {
+        prop_assume!(source.iter().any(|i| target.contains(i)));
+        let (source, target) = (build_rings(&source_pool, &source), build_rings(&target_pool, &target));
         let [auto, general, naive] = transfer_all_ways(&source, &target, &w, s);
         prop_assert_eq!(&auto, &general);
         prop_assert_eq!(&general, &naive);

@@ -84,6 +84,7 @@ fn outer_mfs_act_as_shoulders() {
         mfs: 7,
         lo: -40.0,
         hi: 40.0,
+        periodic: false,
     }]);
     let mut fired = FiredRules::for_rule_base(&rb);
     for (x, rule, degree) in [
@@ -122,6 +123,7 @@ fn arb_rule_base() -> impl Strategy<Value = RuleBase> {
                     mfs,
                     lo,
                     hi: lo + width,
+                    periodic: false,
                 })
                 .collect(),
         )
@@ -176,5 +178,174 @@ proptest! {
         let [outputs] = fuzzy::evaluate(&fired, &rules);
         prop_assert!((outputs.actor - expected).abs() < 1e-4 * scale);
         prop_assert!((outputs.critic + expected).abs() < 1e-4 * scale);
+    }
+}
+
+fn periodic_grid(mfs: u32) -> InputGrid {
+    let pi = std::f32::consts::PI;
+    InputGrid {
+        name: "angle".into(),
+        mfs,
+        lo: -pi,
+        hi: pi,
+        periodic: true,
+    }
+}
+
+#[test]
+fn a_periodic_input_is_a_ring_of_mfs() {
+    let pi = std::f32::consts::PI;
+    let grid = periodic_grid(8);
+    // Centres lo + k·(hi − lo)/mfs: π is −π, at MF 0; the spacing is 2π/8.
+    assert_eq!(grid.gaps(), 8);
+    assert_eq!(grid.spacing(), 2.0 * pi / 8.0);
+    let centres = grid.centres();
+    assert_eq!(centres.len(), 8);
+    assert_eq!(centres[0], -pi);
+    assert!((centres[7] - (pi - pi / 4.0)).abs() < 1e-6);
+    // −π and π (and −π ± 2π) are MF 0 with degree 1: the same point.
+    for x in [-pi, pi, 3.0 * pi, -3.0 * pi] {
+        let (lower, upper) = fuzzy::membership(&grid, x);
+        let degree_of_0 = if lower == 0 { 1.0 - upper } else { upper };
+        assert!(lower == 0 || lower == 7, "x = {x}: lower {lower}");
+        assert!(
+            (degree_of_0 - 1.0).abs() < 1e-6,
+            "x = {x}: MF 0 at {degree_of_0}"
+        );
+    }
+    // Across the seam the fired pair is (mfs − 1, 0): halfway between MF 7's centre and π.
+    let x = pi - pi / 8.0;
+    assert_eq!(fuzzy::membership(&grid, x).0, 7);
+    let rb = RuleBase::new(vec![grid.clone()]);
+    let mut fired = FiredRules::for_rule_base(&rb);
+    fuzzy::fire(&rb, &[x], &mut fired);
+    assert_eq!(fired.index, vec![7, 0]);
+    assert!((fired.strength[0] - 0.5).abs() < 1e-6 && (fired.strength[1] - 0.5).abs() < 1e-6);
+    // A state wrapped by whole turns fires what the state itself fires.
+    let mut wrapped = FiredRules::for_rule_base(&rb);
+    fuzzy::fire(&rb, &[x - 2.0 * pi], &mut wrapped);
+    assert_eq!(wrapped.index, fired.index);
+    assert!((wrapped.strength[0] - fired.strength[0]).abs() < 1e-6);
+}
+
+#[test]
+fn a_periodic_input_among_others_fires_across_the_seam_with_its_stride() {
+    // Inputs (x: 3 MFs with ends, angle: 6 MFs on a ring, y: 4 MFs with ends): the angle's stride
+    // is 4, so across its seam the upper MF's rule is 5·4 below the lower one's.
+    let pi = std::f32::consts::PI;
+    let line = |name: &str, mfs| InputGrid {
+        name: name.into(),
+        mfs,
+        lo: 0.0,
+        hi: 1.0,
+        periodic: false,
+    };
+    let rb = RuleBase::new(vec![line("x", 3), periodic_grid(6), line("y", 4)]);
+    assert_eq!(rb.strides, vec![24, 4, 1]);
+    let mut fired = FiredRules::for_rule_base(&rb);
+    let angle = pi - 0.1; // in the seam's gap: MFs 5 and 0
+    fuzzy::fire(&rb, &[0.25, angle, 0.5], &mut fired);
+    for (corner, &index) in fired.index.iter().enumerate() {
+        let bits = [(corner >> 2) & 1, (corner >> 1) & 1, corner & 1];
+        let mf = [bits[0] as u32, [5, 0][bits[1]], 1 + bits[2] as u32];
+        assert_eq!(index as usize, rb.rule_index(&mf), "corner {corner}");
+    }
+    assert!((fired.strength.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+}
+
+fn arb_mixed_rule_base() -> impl Strategy<Value = RuleBase> {
+    prop::collection::vec(
+        (2u32..12, -50.0f32..50.0, 0.1f32..80.0, any::<bool>()),
+        1..=7,
+    )
+    .prop_map(|inputs| {
+        RuleBase::new(
+            inputs
+                .into_iter()
+                .enumerate()
+                .map(|(i, (mfs, lo, width, periodic))| InputGrid {
+                    name: format!("x{i}"),
+                    mfs,
+                    lo,
+                    hi: lo + width,
+                    periodic,
+                })
+                .collect(),
+        )
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// With periodic inputs among the others: exactly 2^n distinct rules fire, strengths sum to
+    /// 1, each fired MF is the state's lower MF or the next one on the ring, and a periodic
+    /// input's state moved by whole periods fires the same rules.
+    #[test]
+    fn periodic_inputs_partition_unity_on_the_ring(
+        rb in arb_mixed_rule_base(),
+        xs in prop::collection::vec(-200.0f32..200.0, 7),
+        turns in -3i32..=3,
+    ) {
+        let mut fired = FiredRules::for_rule_base(&rb);
+        fuzzy::fire(&rb, &xs[..rb.inputs.len()], &mut fired);
+        let mut sorted = fired.index.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        prop_assert_eq!(sorted.len(), fired.index.len());
+        prop_assert!(fired.index.iter().all(|&i| (i as usize) < rb.rules));
+        let sum: f32 = fired.strength.iter().sum();
+        prop_assert!((sum - 1.0).abs() < 1e-5, "sum {}", sum);
+        for &rule in &fired.index {
+            for (i, m) in rb.mf_indices(rule as usize).into_iter().enumerate() {
+                let input = &rb.inputs[i];
+                let (lower, _) = fuzzy::membership(input, xs[i]);
+                let upper = if input.periodic { (lower + 1) % input.mfs } else { lower + 1 };
+                prop_assert!(m == lower || m == upper);
+            }
+        }
+        // Whole periods on the periodic inputs inside their range: the same fired rules.
+        let inside: Vec<f32> = rb.inputs.iter().zip(&xs).map(|(g, &x)| {
+            g.lo + (x + 200.0) / 400.0 * (g.hi - g.lo) * 0.999
+        }).collect();
+        let moved: Vec<f32> = rb.inputs.iter().zip(&inside).map(|(g, &x)| {
+            if g.periodic { x + turns as f32 * (g.hi - g.lo) } else { x }
+        }).collect();
+        let (mut a, mut b) = (FiredRules::for_rule_base(&rb), FiredRules::for_rule_base(&rb));
+        fuzzy::fire(&rb, &inside, &mut a);
+        fuzzy::fire(&rb, &moved, &mut b);
+        for (k, (sa, sb)) in a.strength.iter().zip(&b.strength).enumerate() {
+            // Rounding of x + k·period may move a state on a centre to the neighbouring pair,
+            // with the rule that differs at degree 0.
+            if a.index[k] == b.index[k] {
+                prop_assert!((sa - sb).abs() < 1e-3, "corner {} {} vs {}", k, sa, sb);
+            } else {
+                prop_assert!(sa.abs() < 1e-3 && sb.abs() < 1e-3);
+            }
+        }
+    }
+
+    /// The CPU engine's lanes: `fire` over 8 lanes, periodic inputs among them, equals each lane
+    /// fired alone, bit for bit.
+    #[test]
+    fn periodic_lanes_equal_single_states(rb in arb_mixed_rule_base(), xs in prop::collection::vec(-200.0f32..200.0, 56)) {
+        let n = rb.inputs.len();
+        let mut lanes = FiredRules::<8>::for_lanes(&rb);
+        let mut x = vec![0f32; n * 8];
+        for i in 0..n {
+            for l in 0..8 {
+                x[i * 8 + l] = xs[l * 7 + i];
+            }
+        }
+        fuzzy::fire::<8>(&rb, &x, &mut lanes);
+        for l in 0..8 {
+            let state: Vec<f32> = (0..n).map(|i| xs[l * 7 + i]).collect();
+            let mut one = FiredRules::for_rule_base(&rb);
+            fuzzy::fire(&rb, &state, &mut one);
+            for c in 0..rb.fired_count() {
+                prop_assert_eq!(lanes.index[c * 8 + l], one.index[c]);
+                prop_assert_eq!(lanes.strength[c * 8 + l].to_bits(), one.strength[c].to_bits());
+            }
+        }
     }
 }

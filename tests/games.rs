@@ -1,10 +1,14 @@
 //! The games against analytic results: pure-pursuit distance growth, RK2 accuracy, the reward
-//! equations on hand-made transitions, outcomes, and the Apollonius capture point.
+//! equations on hand-made transitions, outcomes, the Apollonius capture point, and the capture
+//! point with a capture radius against a brute-force search of the plane.
 
 use std::path::Path;
 
 use facl::config::{GameInstance, Task};
-use facl::games::territory::{TerritoryParams, apollonius_circle, rational_capture_point};
+use facl::games::territory::{
+    CapturePoint, TerritoryParams, apollonius_capture_point, apollonius_circle, oval_capture_point,
+    rational_capture_point,
+};
 use facl::games::{self, Body, BodyLanes, Drive, Game, Outcome};
 use nalgebra::Vector2;
 
@@ -291,4 +295,294 @@ fn apollonius_capture_point_of_the_default_territory_game() {
         ..params
     };
     assert!(rational_capture_point(&far_guard).is_none());
+}
+
+/// The territory games the capture-point tests try: 1 and 2 guards, a faster and a slower invader.
+fn capture_geometries() -> Vec<(String, TerritoryParams)> {
+    let mut games = Vec::new();
+    for (guards, starts) in [
+        ("1 guard", vec![[2.0, 0.0]]),
+        ("2 guards", vec![[2.0, 0.0], [0.0, 2.0]]),
+        ("2 guards apart", vec![[3.0, -4.0], [-6.0, -1.0]]),
+    ] {
+        for (speeds, v_i, v_g) in [("faster invader", 1.3, 1.0), ("slower invader", 0.8, 1.0)] {
+            games.push((
+                format!("{guards}, {speeds}"),
+                TerritoryParams {
+                    invader_speed: v_i,
+                    guard_speed: v_g,
+                    invader_guard_weights: vec![1.0; starts.len()],
+                    guard_starts: starts.clone(),
+                    ..TerritoryParams::default()
+                },
+            ));
+        }
+    }
+    games
+}
+
+fn vector(p: [f32; 2]) -> Vector2<f64> {
+    Vector2::new(f64::from(p[0]), f64::from(p[1]))
+}
+
+/// The dominance inequality itself: the invader reaches `p` before every guard comes within
+/// `r_c` of it, `|p − I|/v_I < (|p − G_k| − r_c)/v_G`.
+fn invader_first(params: &TerritoryParams, r_c: f64, p: Vector2<f64>) -> bool {
+    let (v_i, v_g) = (
+        f64::from(params.invader_speed),
+        f64::from(params.guard_speed),
+    );
+    let invader_time = (p - vector(params.invader_start)).norm() / v_i;
+    params
+        .guard_starts
+        .iter()
+        .all(|&g| invader_time < ((p - vector(g)).norm() - r_c) / v_g)
+}
+
+#[test]
+fn capture_point_with_no_capture_radius_is_the_apollonius_point() {
+    let mut compared = 0;
+    for (what, params) in capture_geometries() {
+        for territory in [[0.0, 0.0], [-3.0, 1.5], [5.0, 5.0]] {
+            let params = TerritoryParams {
+                territory_centre: territory,
+                ..params.clone()
+            };
+            let (oval, circles) = (
+                oval_capture_point(&params, 0.0),
+                apollonius_capture_point(&params),
+            );
+            match (oval, circles) {
+                (Some(a), Some(b)) => {
+                    assert!(
+                        (a - b).norm() < 1e-9,
+                        "{what}, T {territory:?}: {a:?} vs {b:?}"
+                    );
+                    compared += 1;
+                }
+                (None, None) => {}
+                _ => panic!("{what}, T {territory:?}: {oval:?} vs {circles:?}"),
+            }
+        }
+    }
+    assert!(
+        compared >= 12,
+        "only {compared} geometries had a capture point"
+    );
+}
+
+#[test]
+fn capture_point_with_a_capture_radius_matches_a_brute_force_search() {
+    // Every grid point (spacing h) of a square around the territory where the invader gets there
+    // first; the nearest to the territory is within the grid spacing of the computed point.
+    let h = 0.02;
+    let half = 20.0;
+    let steps = (2.0 * half / h) as i32;
+    for (what, params) in capture_geometries() {
+        let territory = vector(params.territory_centre);
+        for r_c in [0.0, 0.5, 1.0, 2.0] {
+            let computed = oval_capture_point(&params, r_c)
+                .unwrap_or_else(|| panic!("{what}, r_c {r_c}: the guards hold the territory"));
+            let mut best: Option<(f64, Vector2<f64>)> = None;
+            for i in 0..=steps {
+                for j in 0..=steps {
+                    let p = territory
+                        + Vector2::new(-half + f64::from(i) * h, -half + f64::from(j) * h);
+                    let d = (p - territory).norm();
+                    if best.is_none_or(|(b, _)| d < b) && invader_first(&params, r_c, p) {
+                        best = Some((d, p));
+                    }
+                }
+            }
+            let (grid_distance, grid_point) =
+                best.unwrap_or_else(|| panic!("{what}, r_c {r_c}: no grid point in the region"));
+            let distance = (computed - territory).norm();
+            let context = format!(
+                "{what}, r_c {r_c}: computed {computed:?} at {distance}, grid {grid_point:?} at {grid_distance}"
+            );
+            assert!(grid_distance >= distance - 1e-9, "{context}");
+            assert!(grid_distance <= distance + h * 2f64.sqrt(), "{context}");
+            // Where the oval touches the circle about the territory the distance is flat along it,
+            // so the position is less well determined than the distance: 0.1 apart at 1e-3 in
+            // distance for one guard and r_c = 2.
+            assert!((grid_point - computed).norm() < 15.0 * h, "{context}");
+            assert!(
+                distance < half - 1.0,
+                "{context}: the square holds the point"
+            );
+            // On the boundary: the nearest guard comes within r_c exactly as the invader arrives.
+            let (v_i, v_g) = (
+                f64::from(params.invader_speed),
+                f64::from(params.guard_speed),
+            );
+            let slack = params
+                .guard_starts
+                .iter()
+                .map(|&g| {
+                    ((computed - vector(g)).norm() - r_c) / v_g
+                        - (computed - vector(params.invader_start)).norm() / v_i
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(slack.abs() < 1e-7, "{context}: slack {slack}");
+        }
+    }
+}
+
+#[test]
+fn the_capture_point_accounts_for_the_capture_radius_when_configured() {
+    let params = TerritoryParams {
+        capture_radius: 1.5,
+        ..TerritoryParams::default()
+    };
+    // The default: the Apollonius point, whatever the capture radius.
+    assert_eq!(
+        rational_capture_point(&params),
+        apollonius_capture_point(&params)
+    );
+    let with_radius = TerritoryParams {
+        capture_point: CapturePoint::CaptureRadius,
+        ..params.clone()
+    };
+    let point = rational_capture_point(&with_radius).unwrap();
+    assert_eq!(Some(point), oval_capture_point(&params, 1.5));
+    // A guard that captures from farther holds more: the point lies farther from the territory.
+    assert!(point.norm() > apollonius_capture_point(&params).unwrap().norm() + 0.5);
+    // A guard that starts within the capture radius of the invader: no region to reach.
+    let captured = TerritoryParams {
+        guard_starts: vec![[-14.0, 10.0]],
+        ..with_radius.clone()
+    };
+    assert!(rational_capture_point(&captured).is_none());
+    // A territory the invader reaches first: no capture point.
+    let far_guard = TerritoryParams {
+        guard_starts: vec![[-40.0, 40.0]],
+        ..with_radius
+    };
+    assert!(rational_capture_point(&far_guard).is_none());
+}
+
+#[test]
+fn relative_bearing_is_the_line_of_sight_from_the_own_heading() {
+    use games::{Feature, Landmark, Target, observe};
+    let pi = std::f32::consts::PI;
+    let landmarks = [Landmark {
+        name: "territory".into(),
+        x: 1.0,
+        y: 0.0,
+    }];
+    // (own heading, target offset, expected): dead ahead 0, to the right −π/2, to the left
+    // +π/2, and across ±π (bearing −3.04, heading 3.0) wrapped to +0.24.
+    let bearing = (-0.1f32).atan2(-1.0);
+    for (heading, (dx, dy), expected) in [
+        (0.0f32, (1.0f32, 0.0f32), 0.0f32),
+        (pi / 2.0, (1.0, 0.0), -pi / 2.0),
+        (-pi / 2.0, (1.0, 0.0), pi / 2.0),
+        (3.0, (-1.0, -0.1), bearing - 3.0 + 2.0 * pi),
+    ] {
+        let me = Body {
+            x: 5.0,
+            y: -2.0,
+            heading,
+        };
+        let other = Body {
+            x: 5.0 + dx,
+            y: -2.0 + dy,
+            heading: 0.0,
+        };
+        let lanes = single_lane(&[me, other]);
+        let [got] = observe(
+            Feature::RelativeBearing(Target::Body(1)),
+            0,
+            &lanes,
+            &landmarks,
+        );
+        assert!(
+            (got - expected).abs() < 1e-5,
+            "heading {heading}: {got} vs {expected}"
+        );
+        assert!((-pi..=pi).contains(&got));
+    }
+    // Against a landmark: the territory at (1, 0) from the origin, heading π/4.
+    let lanes = single_lane(&[Body {
+        x: 0.0,
+        y: 0.0,
+        heading: pi / 4.0,
+    }]);
+    let [got] = observe(
+        Feature::RelativeBearing(Target::Landmark(0)),
+        0,
+        &lanes,
+        &landmarks,
+    );
+    assert!((got + pi / 4.0).abs() < 1e-6);
+}
+
+#[test]
+fn territory_options_are_configuration() {
+    // The turn-rate variant: turn-rate actions, relative bearings on periodic grids, the capture
+    // point with the capture radius; 700 rules per source learner, 49,000 for the target invader.
+    let source = task("territory_1v1_turn_rate.toml");
+    let target = task("territory_1v2_turn_rate.toml");
+    assert!(
+        source
+            .drives
+            .iter()
+            .all(|d| matches!(d, Drive::TurnRate { .. }))
+    );
+    assert_eq!(source.learner("invader").unwrap().rule_base.rules, 700);
+    assert_eq!(target.learner("invader").unwrap().rule_base.rules, 49_000);
+    let invader = target.learner("invader").unwrap();
+    assert!(invader.rule_base.inputs.iter().any(|i| i.periodic));
+    assert!(matches!(
+        invader.features[1],
+        games::Feature::RelativeBearing(games::Target::Body(1))
+    ));
+    let GameInstance::Territory(game) = &target.game else {
+        panic!("territory config")
+    };
+    assert_eq!(game.params.capture_point, CapturePoint::CaptureRadius);
+    assert_eq!(
+        target.game.as_game().capture_point(),
+        oval_capture_point(&game.params, 1.0).map(|p| [p.x, p.y])
+    );
+    // The capture radius and the territory radius are separate: a capture needs the guard
+    // within capture_radius, a reach the invader within territory_radius.
+    let text = std::fs::read_to_string("configs/territory_1v1.toml").unwrap();
+    let with = |from: &str, to: &str| {
+        let table: toml::Table = text.replacen(from, to, 1).parse().unwrap();
+        Task::from_table(Path::new("t.toml"), table)
+    };
+    let wide = with("capture_radius = 1.0 ", "capture_radius = 3.0 ").unwrap();
+    let game = wide.game.as_game();
+    let mut bodies = start(game);
+    bodies[0] = Body {
+        x: 2.0,
+        y: 2.5,
+        heading: 0.0,
+    }; // 2.5 from guard1, 3.2 from the territory
+    assert_eq!(game.outcome(&bodies), Outcome::Capture);
+    let narrow = with("capture_radius = 1.0 ", "capture_radius = 0.5 ").unwrap();
+    assert_eq!(narrow.game.as_game().outcome(&bodies), Outcome::Running);
+    let big = with("territory_radius = 1.0 ", "territory_radius = 4.0 ").unwrap();
+    assert_eq!(big.game.as_game().outcome(&bodies), Outcome::Reach);
+    // An unknown capture point geometry names the key and the choices.
+    let error = with(
+        "capture_radius = 1.0 ",
+        "capture_point = \"nearest\"\ncapture_radius = 1.0 ",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        error.contains("game.capture_point")
+            && error.contains("apollonius")
+            && error.contains("capture_radius"),
+        "{error}"
+    );
+    // The default is unchanged and left out of what a run writes.
+    let plain = with("capture_radius = 1.0 ", "capture_radius = 1.0 ").unwrap();
+    let written = toml::to_string(&plain.spec).unwrap();
+    assert!(
+        !written.contains("capture_point") && !written.contains("periodic"),
+        "{written}"
+    );
 }

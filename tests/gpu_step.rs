@@ -12,17 +12,20 @@ use common::wgsl_accuracy::{
     ROUNDED_ULPS, ULP, degree_error, multiply_add_error, strength_error, weighted_mean_error,
 };
 
-fn rule_base() -> RuleBase {
-    let grid = |name: &str, mfs, lo, hi| InputGrid {
+/// The pursuit evader's rule base; `periodic`: its heading input is periodic.
+fn rule_base(periodic: bool) -> RuleBase {
+    let grid = |name: &str, mfs, lo, hi, periodic| InputGrid {
         name: name.into(),
         mfs,
         lo,
         hi,
+        periodic,
     };
+    let pi = std::f32::consts::PI;
     RuleBase::new(vec![
-        grid("dx", 7, -40.0, 40.0),
-        grid("dy", 7, -40.0, 40.0),
-        grid("heading", 10, -std::f32::consts::PI, std::f32::consts::PI),
+        grid("dx", 7, -40.0, 40.0, false),
+        grid("dy", 7, -40.0, 40.0, false),
+        grid("heading", 10, -pi, pi, periodic),
     ])
 }
 
@@ -47,19 +50,39 @@ fn one_step_matches_the_cpu() {
     let generic = ([5.3f32, -12.25, 0.7], [5.1f32, -12.0, 0.95]);
     let on_centres = ([0.0f32, 80.0 / 6.0 - 40.0, pi], [40.0f32, 0.0, -pi]);
     for (x, x_next) in [generic, on_centres] {
-        for layout in KernelLayout::all(rule_base().fired_count()) {
-            one_step_matches_the_cpu_in(&gpu, layout, x, x_next);
+        for layout in KernelLayout::all(rule_base(false).fired_count()) {
+            one_step_matches_the_cpu_in(&gpu, &rule_base(false), layout, x, x_next);
+        }
+    }
+}
+
+/// A periodic heading (10 MFs on the ring, centres −π + k·π/5): states in the seam's gap, where
+/// MFs 9 and 0 fire, at ±π (MF 0's centre) and past π (wrapped), in every layout.
+#[test]
+fn one_step_matches_the_cpu_with_a_periodic_input() {
+    let Some(gpu) = common::gpu() else { return };
+    let pi = std::f32::consts::PI;
+    let seam = ([5.3f32, -12.25, 3.0], [5.1f32, -12.0, -3.05]);
+    let ends = ([0.0f32, 80.0 / 6.0 - 40.0, pi], [40.0f32, 0.0, -pi]);
+    let wrapped = (
+        [-7.5f32, 30.0, 0.7 + 2.0 * pi],
+        [12.0f32, 3.5, -2.9 - 2.0 * pi],
+    );
+    for (x, x_next) in [seam, ends, wrapped] {
+        for layout in KernelLayout::all(rule_base(true).fired_count()) {
+            one_step_matches_the_cpu_in(&gpu, &rule_base(true), layout, x, x_next);
         }
     }
 }
 
 fn one_step_matches_the_cpu_in(
     gpu: &facl::engine::gpu::Gpu,
+    rb: &RuleBase,
     layout: KernelLayout,
     x: [f32; 3],
     x_next: [f32; 3],
 ) {
-    let rb = rule_base();
+    let rb = rb.clone();
     let n = rb.inputs.len();
     let fired_count = rb.fired_count();
     let lanes = layout.lanes_per_trial();
@@ -95,7 +118,13 @@ fn one_step_matches_the_cpu_in(
     let mut input = vec![n as u32];
     for i in 0..MAX_INPUTS {
         match rb.inputs.get(i) {
-            Some(g) => input.extend([g.mfs, rb.strides[i], g.lo.to_bits(), g.hi.to_bits()]),
+            // The MF count with the periodic flag in its top bit.
+            Some(g) => input.extend([
+                g.mfs | u32::from(g.periodic) << 31,
+                rb.strides[i],
+                g.lo.to_bits(),
+                g.hi.to_bits(),
+            ]),
             None => input.extend([2, 0, 0f32.to_bits(), 1f32.to_bits()]),
         }
     }
@@ -123,7 +152,7 @@ fn one_step_matches_the_cpu_in(
     let t_max = rb
         .inputs
         .iter()
-        .map(|g| (g.mfs - 1) as f32)
+        .map(|g| g.gaps() as f32)
         .fold(0.0, f32::max);
     let strength = strength_error(n, degree_error(t_max));
     let mean_error = |fired: &FiredRules, value: fn(&Consequents) -> f32| {

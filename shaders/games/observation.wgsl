@@ -36,6 +36,9 @@ fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>
         case FEATURE_DISTANCE: {
             return length(point - vec2<f32>(own.x, own.y));
         }
+        case FEATURE_RELATIVE_BEARING: {
+            return wrap_angle(line_of_sight(own, point.x, point.y) - own.heading);
+        }
         case FEATURE_BEARING, default: {
             return line_of_sight(own, point.x, point.y);
         }

@@ -27,7 +27,7 @@ fn fired_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, rules_at: u3
             break;
         }
         sum += corner_strength(rule_base, m, k) * consequents_load(rules_at + index);
-        index = next_corner_index(rule_base, index, k);
+        index = next_corner_index(rule_base, m, index, k);
     }
     return sum;
 }
@@ -59,7 +59,7 @@ fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noi
             break;
         }
         update_rule(FiredRule(index, corner_strength(rule_base, held[l], k)), steps, rules_at);
-        index = next_corner_index(rule_base, index, k);
+        index = next_corner_index(rule_base, held[l], index, k);
     }
 }
 

@@ -158,6 +158,16 @@ pub enum FeatureKind {
     Distance,
     Bearing,
     Heading,
+    /// The line of sight to `of` w.r.t. the learner's own heading, wrapped to [−π, π].
+    RelativeBearing,
+}
+
+impl FeatureKind {
+    /// Whether the feature is an angle (radians, wrapped to [−π, π]), which an input may treat as
+    /// periodic.
+    pub fn is_angle(self) -> bool {
+        matches!(self, Self::Bearing | Self::Heading | Self::RelativeBearing)
+    }
 }
 
 /// One input of a learner: what it measures, against which body or landmark, and its MF grid.
@@ -172,6 +182,11 @@ pub struct InputSection {
     pub of: Option<String>,
     pub mfs: u32,
     pub range: [f32; 2],
+    /// An angle whose range is one turn: the state wraps into `[lo, hi)` instead of being clamped
+    /// and the MFs lie on a ring (centres `lo + k·(hi − lo)/mfs`, the last next to the first).
+    /// Written only when true, so files without it read and write as before.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub periodic: bool,
 }
 
 impl InputSection {
@@ -182,9 +197,15 @@ impl InputSection {
             mfs: self.mfs,
             lo: self.range[0],
             hi: self.range[1],
+            periodic: self.periodic,
         }
     }
 }
+
+/// How far a periodic input's range may be from one turn, `hi − lo = 2π`, in radians: the f32
+/// rounding of the ends as a config writes them (`[-3.141592653589793, 3.141592653589793]` is
+/// 2π to 2e-7) with room for ends written to six digits.
+pub const PERIODIC_SPAN_TOLERANCE: f64 = 1e-5;
 
 /// `[learners.NAME]`: one learning body's controllers.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -536,7 +557,8 @@ fn resolve_learner(
 }
 
 /// The rule base of a list of inputs, checked: 1 to `MAX_INPUTS` inputs with distinct names, at
-/// least 2 MFs each, finite `lo < hi`, at most `MAX_RULES` rules. `key` names the list.
+/// least 2 MFs each, finite `lo < hi`, a periodic input an angle whose range is one turn, at most
+/// `MAX_RULES` rules. `key` names the list.
 pub fn rule_base_of(key: &str, inputs: &[InputSection]) -> Result<RuleBase, KeyError> {
     if inputs.is_empty() || inputs.len() > MAX_INPUTS {
         return Err(KeyError::new(
@@ -566,6 +588,9 @@ pub fn rule_base_of(key: &str, inputs: &[InputSection]) -> Result<RuleBase, KeyE
                 format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]"),
             ));
         }
+        if input.periodic {
+            check_periodic(input).map_err(|m| KeyError::new(key("periodic"), m))?;
+        }
         grids.push(input.grid());
     }
     let rules = grids
@@ -580,6 +605,36 @@ pub fn rule_base_of(key: &str, inputs: &[InputSection]) -> Result<RuleBase, KeyE
         ));
     }
     Ok(RuleBase::new(grids))
+}
+
+/// A periodic input is an angle feature whose range spans one turn (within
+/// `PERIODIC_SPAN_TOLERANCE`): its values are angles wrapped to [−π, π], which `[lo, hi)` then
+/// holds once, whatever `lo`.
+fn check_periodic(input: &InputSection) -> Result<(), String> {
+    if !input.feature.is_angle() {
+        return Err(format!(
+            "only an angle feature (bearing, heading, relative_bearing) is periodic; `{}` has \
+             ends, leave `periodic` out",
+            serde_plain_name(input.feature)
+        ));
+    }
+    let [lo, hi] = input.range.map(f64::from);
+    let span = hi - lo;
+    if (span - std::f64::consts::TAU).abs() > PERIODIC_SPAN_TOLERANCE {
+        return Err(format!(
+            "a periodic input's range is one turn, hi − lo = 2π (6.283185…, e.g. [-3.141592653589793, \
+             3.141592653589793]); got [{lo}, {hi}], a span of {span}"
+        ));
+    }
+    Ok(())
+}
+
+/// A feature kind as a task file spells it.
+fn serde_plain_name(feature: FeatureKind) -> String {
+    serde_json::to_value(feature)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{feature:?}"))
 }
 
 fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<Feature, String> {
@@ -616,6 +671,7 @@ fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<F
         FeatureKind::Dy => Feature::Dy(target),
         FeatureKind::Distance => Feature::Distance(target),
         FeatureKind::Bearing => Feature::Bearing(target),
+        FeatureKind::RelativeBearing => Feature::RelativeBearing(target),
         FeatureKind::Heading => Feature::Heading,
     })
 }

@@ -75,7 +75,7 @@ impl ActorOrCritic {
 pub fn feature_unit(feature: FeatureKind) -> &'static str {
     match feature {
         FeatureKind::Dx | FeatureKind::Dy | FeatureKind::Distance => "m",
-        FeatureKind::Bearing | FeatureKind::Heading => "rad",
+        FeatureKind::Bearing | FeatureKind::Heading | FeatureKind::RelativeBearing => "rad",
     }
 }
 
@@ -302,6 +302,13 @@ impl Controller {
         check_name("learner", &self.agent)?;
         for input in &self.inputs {
             check_name("input", &input.name)?;
+            if input.periodic {
+                return Err(Error::Run(format!(
+                    "input `{}` of `{}` is periodic (its first and last MFs meet across ±π), which \
+                     neither fuzzylite nor MATLAB's .fis can express: their MFs lie on a line",
+                    input.name, self.agent
+                )));
+            }
         }
         Ok(())
     }

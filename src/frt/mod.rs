@@ -2,7 +2,8 @@
 //! trained source task. Every target rule takes the critic and actor consequents of the source rule
 //! most similar to it, `S = 1/(1 + ‖v'_target − v'_source‖₂)` (eq. 23), where `v'` is a rule's
 //! zero-based MF-index vector restricted to the variables that source and target share (eq. 21),
-//! matched by name.
+//! matched by name. On a variable that is periodic in the target (an angle on a ring of MFs) the
+//! distance is circular, on the target's ring: the last MF and the first are 1 apart.
 //!
 //! `S` depends on a target rule only through its projection `v'_target`, and there are only
 //! `Π h_i` of those over the shared variables (490 for pursuit 1v1 → 1v3, against 1,176,490 target

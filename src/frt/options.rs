@@ -56,6 +56,10 @@ pub enum Distance {
     /// The distance of the MF centres, per variable in units of the target's MF spacing. Where the
     /// MF sets are identical this equals `mf_index` exactly; where they differ it compares what
     /// the MFs mean, not where they sit in their lists.
+    ///
+    /// Either distance is circular on a variable that is periodic in the target: on the ring of the
+    /// target's `m` MFs, `min(|d| mod m, m − |d| mod m)` (for centres, the angular distance in
+    /// target spacings), whether or not the source's variable is periodic.
     Centre,
 }
 

@@ -26,11 +26,15 @@ pub(crate) struct ViewPlan {
     /// Row-major strides of the grid of target projections (the target's shared MFs only).
     cell_strides: Vec<usize>,
     pub cells: usize,
-    /// Every shared variable has the same MF count and range in source and target.
+    /// Every shared variable has the same MF count, range and periodicity in source and target.
     pub identical: bool,
 }
 
-/// Squared distance of target MF `i` and source MF `j` of one shared variable.
+/// Squared distance of target MF `i` and source MF `j` of one shared variable. On a periodic target
+/// input the distance is circular: on the ring of the target's `m` MFs, `min(|d| mod m, m − |d|
+/// mod m)` of the index difference or of the centres' offset in target spacings (for the centres,
+/// the angular distance: the period is `m` spacings), whether or not the source's input is
+/// periodic too — the target's geometry says what is near.
 fn squared_distance(
     distance: Distance,
     target: &InputGrid,
@@ -43,14 +47,25 @@ fn squared_distance(
         Distance::Centre => {
             // In units of the target's spacing: for identical MF sets the offset is exactly 0 and the
             // ratio exactly 1, so this is the MF-index distance without rounding.
-            let spacing = |g: &InputGrid| (g.hi as f64 - g.lo as f64) / (g.mfs - 1) as f64;
+            let spacing = |g: &InputGrid| (g.hi as f64 - g.lo as f64) / g.gaps() as f64;
             let target_spacing = spacing(target);
             let offset = (source.lo as f64 - target.lo as f64) / target_spacing;
             let ratio = spacing(source) / target_spacing;
             i as f64 - offset - j as f64 * ratio
         }
     };
+    let d = if target.periodic {
+        circular(d, target.mfs as f64)
+    } else {
+        d
+    };
     d * d
+}
+
+/// `|d|` on a ring of circumference `m`: the shorter way round. Exact for integers `d`.
+fn circular(d: f64, m: f64) -> f64 {
+    let r = d.abs() % m;
+    r.min(m - r)
 }
 
 impl ViewPlan {
@@ -79,7 +94,7 @@ impl ViewPlan {
         let cells = target_mfs.iter().product();
         let identical = pairs.iter().all(|p| {
             let (t, s) = (&target.inputs[p.target], &source.inputs[p.source]);
-            t.mfs == s.mfs && t.lo == s.lo && t.hi == s.hi
+            t.mfs == s.mfs && t.lo == s.lo && t.hi == s.hi && t.periodic == s.periodic
         });
         Self {
             pairs,

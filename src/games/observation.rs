@@ -2,7 +2,7 @@
 //! distances, bearings and headings), against a body or a landmark. The twin of
 //! `shaders/games/observation.wgsl`.
 
-use super::body::{BodyLanes, Landmark, length};
+use super::body::{BodyLanes, Landmark, length, wrap_angle};
 use crate::math;
 
 /// What an observation feature is measured against.
@@ -25,6 +25,9 @@ pub enum Feature {
     Bearing(Target),
     /// Own heading w.r.t. the x-axis (θ_hd of §4.1).
     Heading,
+    /// Angle of the line of sight to the target w.r.t. the learner's own heading, `bearing −
+    /// heading` wrapped to [−π, π] (`wrap_angle`): 0 dead ahead, positive to the left.
+    RelativeBearing(Target),
 }
 
 /// Value of one observation feature of body `me` in each lane.
@@ -63,6 +66,12 @@ pub fn observe<const W: usize>(
             let (dx, dy) = offsets(t);
             for l in 0..W {
                 out[l] = math::polar_angle(dx[l], dy[l]);
+            }
+        }
+        Feature::RelativeBearing(t) => {
+            let (dx, dy) = offsets(t);
+            for l in 0..W {
+                out[l] = wrap_angle(math::polar_angle(dx[l], dy[l]) - own.heading[l]);
             }
         }
     }

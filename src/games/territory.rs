@@ -33,6 +33,29 @@ pub struct TerritoryParams {
     /// Weight `M` of a guard's approach to the territory (eq. 40).
     pub guard_territory_weight: f32,
     pub start_jitter: f32,
+    /// Which rational capture point reports measure captures from (`rational_capture_point`):
+    /// capture at a point (Apollonius circles, the default) or within `capture_radius`.
+    #[serde(skip_serializing_if = "CapturePoint::is_default")]
+    pub capture_point: CapturePoint,
+}
+
+/// The geometry of `rational_capture_point`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CapturePoint {
+    /// A guard captures at a point: the invader's dominance region is bounded by Apollonius
+    /// circles (the paper's §4.2 analysis; `capture_radius` plays no part).
+    #[default]
+    Apollonius,
+    /// A guard captures within `capture_radius`: the region is bounded by Cartesian ovals
+    /// (`oval_capture_point`).
+    CaptureRadius,
+}
+
+impl CapturePoint {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 impl Default for TerritoryParams {
@@ -50,6 +73,7 @@ impl Default for TerritoryParams {
             guard_invader_weight: 1.1,
             guard_territory_weight: 1.0,
             start_jitter: 0.0,
+            capture_point: CapturePoint::Apollonius,
         }
     }
 }
@@ -278,6 +302,16 @@ pub fn apollonius_circle(
     (centre, ratio * (near - far).norm() / (1.0 - a2))
 }
 
+/// The capture point of rational play for the configured starts (jitter ignored), in the geometry
+/// `params.capture_point` names: `apollonius_capture_point` (capture at a point) or
+/// `oval_capture_point` with the configured `capture_radius`.
+pub fn rational_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> {
+    match params.capture_point {
+        CapturePoint::Apollonius => apollonius_capture_point(params),
+        CapturePoint::CaptureRadius => oval_capture_point(params, f64::from(params.capture_radius)),
+    }
+}
+
 /// The capture point of rational play for the configured starts (jitter ignored, point capture):
 /// the point of the invader's dominance region nearest the territory centre, or `None` when the
 /// territory itself lies in that region (rational play ends in a reach) or the speeds are equal
@@ -292,7 +326,7 @@ pub fn apollonius_circle(
 /// arc is least either at the circle's own nearest point or at an arc's end, an intersection of
 /// two circles. So the candidates are each circle's nearest point and every pairwise
 /// intersection, kept when they lie in the region, and the nearest one wins.
-pub fn rational_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> {
+pub fn apollonius_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> {
     let v_i = f64::from(params.invader_speed);
     let v_g = f64::from(params.guard_speed);
     if v_i == v_g {
@@ -351,4 +385,188 @@ fn circle_intersections(c1: Vector2<f64>, r1: f64, c2: Vector2<f64>, r2: f64) ->
     let normal = Vector2::new(-axis.y, axis.x);
     let foot = c1 + axis * along;
     vec![foot + normal * half_chord, foot - normal * half_chord]
+}
+
+/// The capture point of rational play when a guard captures within `capture_radius` `r_c` of the
+/// invader (jitter ignored): the point of the closure of the invader's dominance region nearest
+/// the territory centre `T`, or `None` when `T` lies in the region (rational play ends in a
+/// reach), the speeds are equal, or a guard starts within `r_c` of the invader (the region is
+/// empty). With `r_c = 0` it is `apollonius_capture_point`'s (to rounding).
+///
+/// The invader at `I` (speed `v_I`) reaches `p` before guard `G_k` (speed `v_G`) comes within
+/// `r_c` of it iff
+///
+/// ```text
+/// |p − I| / v_I  <  (|p − G_k| − r_c) / v_G        for every guard k,
+/// ```
+///
+/// the dominance region. Its boundary for one guard, `|p − G_k| = r_c + κ|p − I|` with
+/// `κ = v_G / v_I`, is a Cartesian oval (the Apollonius circle when `r_c = 0`). In polar
+/// coordinates about the slower body it is one radius per direction `u = (cos θ, sin θ)`:
+///
+/// - invader faster (`κ < 1`), about the guard, `p = G + ρu`, `b = u·(I − G)`, `D = |I − G|`:
+///   `(1 − κ²)ρ² − 2(r_c − κ²b)ρ + (r_c² − κ²D²) = 0`, the larger root (the guard's zone is
+///   `ρ < ρ(θ)`, the invader owns the outside);
+/// - invader slower (`κ > 1`), about the invader, `p = I + su`, `b = u·(G − I)`:
+///   `(κ² − 1)s² + 2(b + κr_c)s − (D² − r_c²) = 0`, the positive root (the invader owns
+///   `s < s(θ)`).
+///
+/// (Along each such ray the margin `(|p − G| − r_c)/v_G − |p − I|/v_I` is monotonic, so the root
+/// is unique; squaring adds only a root with `|p − G| − r_c < 0` or `s < 0`.) With several guards
+/// the region is the intersection, and its nearest point to `T` lies on its boundary: at a point
+/// of one oval where the distance to `T` is stationary along it (`(p − T)` normal to the oval) or
+/// at a corner where two ovals cross. Each oval is sampled at 4,096 directions; every sign change
+/// of the stationarity condition `(p − T)·t(p)` (`t` the tangent) and of another guard's margin is
+/// refined by bisection in `θ` to rounding, and the candidates in the closed region (every margin
+/// ≥ −1e-9 of the geometry's time scale) compete by distance to `T`, with the best sample.
+pub fn oval_capture_point(params: &TerritoryParams, capture_radius: f64) -> Option<Vector2<f64>> {
+    let v_i = f64::from(params.invader_speed);
+    let v_g = f64::from(params.guard_speed);
+    if v_i == v_g {
+        return None;
+    }
+    let point = |p: [f32; 2]| Vector2::new(f64::from(p[0]), f64::from(p[1]));
+    let invader = point(params.invader_start);
+    let territory = point(params.territory_centre);
+    let guards: Vec<Vector2<f64>> = params.guard_starts.iter().map(|&g| point(g)).collect();
+    let r_c = capture_radius;
+    if guards.iter().any(|g| (invader - g).norm() <= r_c) {
+        return None;
+    }
+    let ovals: Vec<Oval> = guards
+        .iter()
+        .map(|&guard| Oval {
+            invader,
+            guard,
+            v_i,
+            v_g,
+            r_c,
+        })
+        .collect();
+    let scale = guards
+        .iter()
+        .chain([&territory])
+        .map(|g| (invader - g).norm() + r_c)
+        .fold(1.0, f64::max);
+    let tolerance = 1e-9 * scale / v_i.min(v_g);
+    let owns = |p: Vector2<f64>, margin: f64| ovals.iter().all(|o| o.margin(p) > margin);
+    if owns(territory, tolerance) {
+        return None;
+    }
+    const SAMPLES: usize = 4096;
+    let mut candidates = Vec::new();
+    for (k, oval) in ovals.iter().enumerate() {
+        let theta = |n: usize| std::f64::consts::TAU * n as f64 / SAMPLES as f64;
+        let points: Vec<Vector2<f64>> = (0..=SAMPLES).map(|n| oval.at(theta(n))).collect();
+        candidates.extend(points.iter().copied());
+        // Where the distance to T is stationary along the oval, and where the other ovals cross it.
+        let stationary = |t: f64| oval.stationarity(oval.at(t), territory);
+        candidates.extend(sign_changes(SAMPLES, theta, &stationary).map(|t| oval.at(t)));
+        for (j, other) in ovals.iter().enumerate() {
+            if j != k {
+                let crossing = |t: f64| other.margin(oval.at(t));
+                candidates.extend(sign_changes(SAMPLES, theta, &crossing).map(|t| oval.at(t)));
+            }
+        }
+    }
+    candidates
+        .into_iter()
+        .filter(|&p| owns(p, -tolerance))
+        .min_by(|a, b| (a - territory).norm().total_cmp(&(b - territory).norm()))
+}
+
+/// The dominance boundary of the invader against one guard (`oval_capture_point`).
+struct Oval {
+    invader: Vector2<f64>,
+    guard: Vector2<f64>,
+    v_i: f64,
+    v_g: f64,
+    r_c: f64,
+}
+
+impl Oval {
+    /// The guard's time to come within `r_c` of `p` less the invader's time to reach it:
+    /// positive where the invader gets there first.
+    fn margin(&self, p: Vector2<f64>) -> f64 {
+        ((p - self.guard).norm() - self.r_c) / self.v_g - (p - self.invader).norm() / self.v_i
+    }
+
+    /// The boundary point in direction `theta` from the slower body (the larger root of the guard's
+    /// quadratic, or the positive root of the invader's; see `oval_capture_point`), each root in
+    /// the form without cancellation.
+    fn at(&self, theta: f64) -> Vector2<f64> {
+        let u = Vector2::new(theta.cos(), theta.sin());
+        let d2 = (self.invader - self.guard).norm_squared();
+        let r_c = self.r_c;
+        if self.v_i > self.v_g {
+            let k2 = (self.v_g / self.v_i).powi(2);
+            let (a, h, c) = (
+                1.0 - k2,
+                r_c - k2 * u.dot(&(self.invader - self.guard)),
+                r_c * r_c - k2 * d2,
+            );
+            let root = (h * h - a * c).max(0.0).sqrt();
+            let rho = if h >= 0.0 {
+                (h + root) / a
+            } else {
+                c / (h - root)
+            };
+            self.guard + u * rho
+        } else {
+            let k = self.v_g / self.v_i;
+            let (a, h, c) = (
+                k * k - 1.0,
+                u.dot(&(self.guard - self.invader)) + k * r_c,
+                d2 - r_c * r_c,
+            );
+            let root = (h * h + a * c).max(0.0).sqrt();
+            let s = if h > 0.0 {
+                c / (h + root)
+            } else {
+                (root - h) / a
+            };
+            self.invader + u * s
+        }
+    }
+
+    /// `(p − T)` along the oval's tangent at `p`: zero where the distance to `T` is stationary.
+    fn stationarity(&self, p: Vector2<f64>, territory: Vector2<f64>) -> f64 {
+        let to_guard = p - self.guard;
+        let to_invader = p - self.invader;
+        let normal =
+            to_guard / (to_guard.norm() * self.v_g) - to_invader / (to_invader.norm() * self.v_i);
+        (p - territory).dot(&Vector2::new(-normal.y, normal.x))
+    }
+}
+
+/// The roots of `f` between consecutive samples `theta(n)`, `theta(n + 1)` where its sign
+/// changes, each refined by bisection until the interval stops shrinking.
+fn sign_changes<'a>(
+    samples: usize,
+    theta: impl Fn(usize) -> f64 + 'a,
+    f: &'a dyn Fn(f64) -> f64,
+) -> impl Iterator<Item = f64> + 'a {
+    (0..samples).filter_map(move |n| {
+        let (mut a, mut b) = (theta(n), theta(n + 1));
+        let (fa, fb) = (f(a), f(b));
+        if fa == 0.0 {
+            return Some(a);
+        }
+        if fa.signum() == fb.signum() {
+            return None;
+        }
+        let negative_at_a = fa < 0.0;
+        for _ in 0..100 {
+            let mid = 0.5 * (a + b);
+            if mid <= a || mid >= b {
+                break;
+            }
+            if (f(mid) < 0.0) == negative_at_a {
+                a = mid;
+            } else {
+                b = mid;
+            }
+        }
+        Some(0.5 * (a + b))
+    })
 }

@@ -3,7 +3,7 @@
 // (WORKGROUP_SIZE = LANES_PER_TRIAL, INPUTS, LEARNERS = 1), shaders/fuzzy.wgsl,
 // shaders/facl.wgsl and one of shaders/layouts/*.wgsl.
 //
-// input: n, then per input (mfs, stride, lo, hi), then x_t[8], x_{t+1}[8], reward, gamma,
+// input: n, then per input (mfs | periodic << 31, stride, lo, hi), then x_t[8], x_{t+1}[8], reward, gamma,
 // alpha, beta, noise (floats as bits). weights: (actor, critic) of each rule, updated in place.
 // out: u, V, V(x_{t+1}), δ.
 
@@ -32,7 +32,7 @@ fn main(@builtin(local_invocation_index) lane: u32) {
     var x_next: array<f32, MAX_INPUTS>;
     for (var i = 0u; i < MAX_INPUTS; i += 1u) {
         let at = 1u + 4u * i;
-        rule_base.grids[i] = InputGrid(input[at], input_f32(at + 2u), input_f32(at + 3u));
+        rule_base.grids[i] = InputGrid(input[at] & 0x7fffffffu, input_f32(at + 2u), input_f32(at + 3u), (input[at] >> 31u) == 1u);
         rule_base.strides[i] = input[at + 1u];
         x[i] = input_f32(1u + 4u * MAX_INPUTS + i);
         x_next[i] = input_f32(1u + 5u * MAX_INPUTS + i);

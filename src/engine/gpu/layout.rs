@@ -40,8 +40,9 @@ const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 pub const STEPS_PER_BURST: u32 = 32;
 /// Words per learner of the structural layout: body, input count, weight offset, inputs.
 const LEARNER_LAYOUT_STRIDE: usize = 3 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
-/// Words per input of the structural layout: MF count, stride, feature, target kind, target.
-const INPUT_LAYOUT_STRIDE: usize = 5;
+/// Words per input of the structural layout: MF count, stride, feature, target kind, target,
+/// periodic (1) or not (0).
+const INPUT_LAYOUT_STRIDE: usize = 6;
 /// Defines the codes as Rust constants and lists them, by name, for the header.
 macro_rules! kernel_codes {
     ($($name:ident = $value:literal),+ $(,)?) => {
@@ -60,6 +61,7 @@ kernel_codes! {
     FEATURE_DISTANCE = 2,
     FEATURE_BEARING = 3,
     FEATURE_HEADING = 4,
+    FEATURE_RELATIVE_BEARING = 5,
     TARGET_BODY = 0,
     TARGET_LANDMARK = 1,
     STATUS_RUNNING = 0,
@@ -172,9 +174,16 @@ impl Shape {
                     (Some(input), Some(&feature)) => {
                         let (kind, target) = feature_code(feature);
                         let (target_kind, target) = target_code(target);
-                        structure.extend([input.mfs, rb.strides[i], kind, target_kind, target]);
+                        structure.extend([
+                            input.mfs,
+                            rb.strides[i],
+                            kind,
+                            target_kind,
+                            target,
+                            u32::from(input.periodic),
+                        ]);
                     }
-                    _ => structure.extend([2, 0, FEATURE_DX, TARGET_BODY, 0]),
+                    _ => structure.extend([2, 0, FEATURE_DX, TARGET_BODY, 0, 0]),
                 }
             }
             weight_offset += 2 * rb.rules as u32;
@@ -297,6 +306,7 @@ impl Shape {
             ("I_FEATURE", 2),
             ("I_TARGET_KIND", 3),
             ("I_TARGET", 4),
+            ("I_PERIODIC", 5),
             ("TRIAL_PARAM_STRIDE", self.trial_param_stride()),
             ("P_BODIES", self.p_bodies()),
             ("P_LANDMARKS", self.p_landmarks()),
@@ -453,6 +463,7 @@ fn feature_code(feature: Feature) -> (u32, Target) {
         Feature::Distance(t) => (FEATURE_DISTANCE, t),
         Feature::Bearing(t) => (FEATURE_BEARING, t),
         Feature::Heading => (FEATURE_HEADING, Target::Body(0)),
+        Feature::RelativeBearing(t) => (FEATURE_RELATIVE_BEARING, t),
     }
 }
 
