@@ -212,43 +212,60 @@ pub fn fire<const W: usize>(rule_base: &RuleBase, x: &[f32], fired: &mut FiredRu
     for ((input, &stride), x) in inputs.rev() {
         let mut base = [0u32; W];
         let mut upper_degree = [0f32; W];
-        // The upper MF's rule offset: `stride` but across a periodic input's seam.
-        let mut upper = [stride; W];
         // The branch is per input, outside the lane loops: an input with ends computes what it
-        // always has, and both loops vectorise.
+        // always has (the upper MF `stride` on, a constant the compiler broadcasts), and every
+        // loop vectorises.
         if input.periodic {
+            // The upper MF's rule offset: `stride` but across the seam.
+            let mut upper = [0u32; W];
             for l in 0..W {
                 let (lower, degree) = periodic_membership(input, x[l]);
                 base[l] = lower * stride;
                 upper_degree[l] = degree;
                 upper[l] = upper_offset(input, lower, stride);
             }
+            double_corners(index, strength, filled, &base, &upper_degree, &upper);
         } else {
             for l in 0..W {
                 let (lower, degree) = bounded_membership(input, x[l]);
                 base[l] = lower * stride;
                 upper_degree[l] = degree;
             }
-        }
-        let (low_index, high_index) = index[..2 * filled].split_at_mut(filled);
-        let (low_strength, high_strength) = strength[..2 * filled].split_at_mut(filled);
-        let corners = low_index
-            .iter_mut()
-            .zip(high_index)
-            .zip(low_strength.iter_mut().zip(high_strength));
-        for ((low_i, high_i), (low_s, high_s)) in corners {
-            let (i, s) = (*low_i, *low_s);
-            let (mut low, mut high) = ([0u32; W], [0u32; W]);
-            let (mut low_mu, mut high_mu) = ([0f32; W], [0f32; W]);
-            for l in 0..W {
-                low[l] = i[l] + base[l];
-                high[l] = low[l].wrapping_add(upper[l]);
-                low_mu[l] = s[l] * (1.0 - upper_degree[l]);
-                high_mu[l] = s[l] * upper_degree[l];
-            }
-            (*low_i, *high_i, *low_s, *high_s) = (low, high, low_mu, high_mu);
+            double_corners(index, strength, filled, &base, &upper_degree, &[stride; W]);
         }
         filled *= 2;
+    }
+}
+
+/// One doubling step of `fire`: the `filled` corners so far take one more input's lower MF (rule
+/// offset `base`, degree `1 − upper_degree`) in place and its upper MF (offset `base + upper`,
+/// degree `upper_degree`) in the next `filled` corners.
+#[inline(always)]
+fn double_corners<const W: usize>(
+    index: &mut [[u32; W]],
+    strength: &mut [[f32; W]],
+    filled: usize,
+    base: &[u32; W],
+    upper_degree: &[f32; W],
+    upper: &[u32; W],
+) {
+    let (low_index, high_index) = index[..2 * filled].split_at_mut(filled);
+    let (low_strength, high_strength) = strength[..2 * filled].split_at_mut(filled);
+    let corners = low_index
+        .iter_mut()
+        .zip(high_index)
+        .zip(low_strength.iter_mut().zip(high_strength));
+    for ((low_i, high_i), (low_s, high_s)) in corners {
+        let (i, s) = (*low_i, *low_s);
+        let (mut low, mut high) = ([0u32; W], [0u32; W]);
+        let (mut low_mu, mut high_mu) = ([0f32; W], [0f32; W]);
+        for l in 0..W {
+            low[l] = i[l] + base[l];
+            high[l] = low[l].wrapping_add(upper[l]);
+            low_mu[l] = s[l] * (1.0 - upper_degree[l]);
+            high_mu[l] = s[l] * upper_degree[l];
+        }
+        (*low_i, *high_i, *low_s, *high_s) = (low, high, low_mu, high_mu);
     }
 }
 

@@ -491,3 +491,52 @@ fn a_surface_samples_the_controller_with_the_other_inputs_held() {
          dy_pursuer1, heading\n"
     );
 }
+
+#[test]
+fn a_periodic_input_is_kept_in_the_schema_evaluated_on_its_ring_and_not_exported() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = trained(
+        dir.path(),
+        "configs/territory_1v1_turn_rate.toml",
+        "2",
+        "20",
+        &[],
+    );
+    // The schema says which inputs are periodic; a file without periodic inputs never has the
+    // key (the shipped heading configs' files are unchanged).
+    let reader = facl::output::weights::WeightReader::open(&weights).unwrap();
+    let inputs = &reader.schema.learners["invader"].inputs;
+    assert_eq!(
+        inputs.iter().map(|i| i.periodic).collect::<Vec<_>>(),
+        vec![false, true, true]
+    );
+    let plain = trained(dir.path(), "configs/territory_1v1.toml", "1", "2", &[]);
+    let header = std::fs::read(&plain).unwrap();
+    assert!(!String::from_utf8_lossy(&header[..4096.min(header.len())]).contains("periodic"));
+    // Read back, the controller fires on the ring: −π and π are one state.
+    let controller = Controller::read(&weights, "invader", TrialChoice::Index(0)).unwrap();
+    let mut fired = controller.fired_rules();
+    let pi = std::f32::consts::PI;
+    let at = |fired: &mut _, angle: f32| controller.output(&[10.0, 0.3, angle], fired);
+    let (minus, plus) = (at(&mut fired, -pi), at(&mut fired, pi));
+    assert!((minus.actor - plus.actor).abs() < 1e-5 && (minus.critic - plus.critic).abs() < 1e-5);
+    // fuzzylite and MATLAB cannot express a ring of MFs: the export says so and writes nothing.
+    let out = dir.path().join("invader.fll");
+    let export = facl(&[
+        "export",
+        weights.to_str().unwrap(),
+        "--agent",
+        "invader",
+        "--format",
+        "fll",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(export.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&export.stderr);
+    assert!(
+        stderr.contains("input `rel_bearing_guard1` of `invader` is periodic"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}
