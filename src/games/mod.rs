@@ -115,6 +115,12 @@ pub trait Game: Send + Sync {
         None
     }
 
+    /// How `capture_point` is found, in words, for a report's definition of the capture
+    /// distance.
+    fn capture_point_rule(&self) -> &'static str {
+        ""
+    }
+
     /// Discs of the arena drawn in trajectory plots.
     fn zones(&self) -> Vec<Zone> {
         Vec::new()

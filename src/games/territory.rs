@@ -235,6 +235,24 @@ impl Game for Territory {
         rational_capture_point(&self.params).map(|p| [p.x, p.y])
     }
 
+    fn capture_point_rule(&self) -> &'static str {
+        match self.params.capture_point {
+            CapturePoint::Apollonius => {
+                "the point of the invader's dominance region (where it arrives before every guard: \
+                 outside each guard's Apollonius disc when the invader is faster) nearest the \
+                 territory centre, for the configured starts, ignoring start jitter and the capture \
+                 radius; with several guards it is found on the boundary of the union of their \
+                 discs, not per guard"
+            }
+            CapturePoint::CaptureRadius => {
+                "the point of the invader's dominance region (where it arrives before any guard \
+                 comes within the capture radius: |p − I|/v_I < (|p − G| − r_c)/v_G for every guard, \
+                 bounded by Cartesian ovals) nearest the territory centre, for the configured \
+                 starts, ignoring start jitter (`[game] capture_point = \"capture_radius\"`)"
+            }
+        }
+    }
+
     fn zones(&self) -> Vec<Zone> {
         let [x, y] = self.params.territory_centre;
         vec![Zone {

@@ -92,6 +92,9 @@ pub struct TransferReport {
     /// The game's capture point of rational play (`Game::capture_point`), for the capture-distance
     /// row.
     pub capture_point: Option<[f64; 2]>,
+    /// How the game finds it (`Game::capture_point_rule`), for the report's definition.
+    #[serde(skip)]
+    pub capture_point_rule: &'static str,
     pub rows: Vec<MetricRow>,
 }
 
@@ -284,6 +287,7 @@ pub fn compare(
         survival,
         ratio_baseline,
         capture_point: task.game.as_game().capture_point(),
+        capture_point_rule: task.game.as_game().capture_point_rule(),
         curve,
         episodes,
         rows,

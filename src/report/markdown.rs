@@ -261,13 +261,10 @@ pub fn render(report: &TransferReport) -> String {
         definitions.push(format!(
             "**Capture position** (territory game). The mean distance of the invader's position at capture from \
              the capture point of rational play, over the capture episodes among the last {w} of a trial (trials \
-             without a capture there have no value). That point, here ({}, {}), is the point of the invader's \
-             dominance region (where it arrives before every guard: outside each guard's Apollonius disc when the \
-             invader is faster) nearest the territory centre, for the configured starts, ignoring start jitter and \
-             the capture radius; with several guards it is found on the boundary of the union of their discs, not \
-             per guard.",
+             without a capture there have no value). That point, here ({}, {}), is {}.",
             number(p[0]),
-            number(p[1])
+            number(p[1]),
+            report.capture_point_rule
         ));
     }
     for d in definitions {
