@@ -251,12 +251,11 @@ fn steady_episodes(episodes: u32, measured: &Repetition) -> u32 {
 fn time_point(
     path: &Path,
     trials: u32,
-    episodes: u32,
+    episodes: Episodes,
     engine: &EnginePath,
     gpu: Option<&Gpu>,
     gpu_options: &GpuOptions,
     repetitions: usize,
-    fixed: bool,
 ) -> Result<(u32, Vec<Repetition>)> {
     let threads = match engine {
         EnginePath::Cpu(threads) => *threads,
@@ -267,13 +266,15 @@ fn time_point(
         .build()
         .map_err(|e| Error::Run(format!("thread pool: {e}")))?;
     let once = |task: &Task| run_once(task, engine, gpu, gpu_options, &pool);
-    let task = sized(path, trials, episodes)?;
+    let asked = match episodes {
+        Episodes::Exactly(e) | Episodes::AtLeast(e) => e,
+    };
+    let task = sized(path, trials, asked)?;
     once(&task)?;
     let first = once(&task)?;
-    let steady = if fixed {
-        episodes
-    } else {
-        steady_episodes(episodes, &first)
+    let (episodes, steady) = match episodes {
+        Episodes::Exactly(e) => (e, e),
+        Episodes::AtLeast(e) => (e, steady_episodes(e, &first)),
     };
     let (task, mut reps) = if steady == episodes {
         (task, vec![first])
@@ -284,6 +285,15 @@ fn time_point(
         reps.push(once(&task)?);
     }
     Ok((steady, reps))
+}
+
+/// Episodes per trial of a point's repetitions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Episodes {
+    /// At least these, more where setup would take over a tenth of a repetition.
+    AtLeast(u32),
+    /// These, unsized (points compared on equal work).
+    Exactly(u32),
 }
 
 /// Times FRT between the first learners of two tasks.
@@ -404,66 +414,69 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             .collect();
         // `fixed`: run these episodes per trial, unsized (the dispatch sweep compares steps per
         // dispatch on equal work: the episodes of its trial count's point).
-        let timed =
-            |trials: u32, engine: &EnginePath, gpu_options: &GpuOptions, fixed: Option<u32>| {
-                let episodes =
-                    fixed.unwrap_or_else(|| episodes_for(&probe, trials, options.min_agent_steps));
-                let gpu = device(engine);
-                let steps_per_dispatch = gpu.map(|_| gpu_options.steps_per_dispatch);
-                let label = engine.label(gpu.map(|g| &g.report));
-                progress(&match steps_per_dispatch {
-                    Some(steps) => format!(
-                        "{} · {label} · {trials} trials · {steps} steps per dispatch",
-                        path.display()
-                    ),
-                    None => format!("{} · {label} · {trials} trials", path.display()),
-                });
-                let (episodes, reps) = time_point(
-                    path,
-                    trials,
-                    episodes,
-                    engine,
-                    gpu,
-                    gpu_options,
-                    options.repetitions,
-                    fixed.is_some(),
-                )?;
-                let sorted = |value: fn(&Repetition) -> f64| {
-                    let mut values: Vec<f64> = reps.iter().map(value).collect();
-                    values.sort_by(f64::total_cmp);
-                    values
-                };
-                let rates = sorted(|r| r.agent_steps as f64 / r.steps_s());
-                let median = median(&rates);
-                let bound = match engine {
-                    EnginePath::Cpu(_) => roof.bound,
-                    EnginePath::Gpu(_) => {
-                        gpu_rooflines
-                            .iter()
-                            .find(|r| r.path == label)
-                            .expect("every GPU path's adapter is measured before the tasks")
-                            .roofline
-                            .bound
-                    }
-                };
-                Ok::<_, Error>(Point {
-                    trials,
-                    steps_per_dispatch,
-                    episodes,
-                    agent_steps: reps[reps.len() - 1].agent_steps,
-                    agent_steps_per_s: median,
-                    agent_steps_per_s_min: rates[0],
-                    agent_steps_per_s_max: rates[rates.len() - 1],
-                    setup_s: self::median(&sorted(|r| r.setup_s)),
-                    steps_s: self::median(&sorted(Repetition::steps_s)),
-                    agent_steps_per_s_with_setup: self::median(&sorted(|r| {
-                        r.agent_steps as f64 / r.wall_s
-                    })),
-                    fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
-                    fraction_of_bound: median / bound,
-                    path: label,
-                })
+        let timed = |trials: u32,
+                     engine: &EnginePath,
+                     gpu_options: &GpuOptions,
+                     fixed: Option<u32>| {
+            let episodes = match fixed {
+                Some(e) => Episodes::Exactly(e),
+                None => Episodes::AtLeast(episodes_for(&probe, trials, options.min_agent_steps)),
             };
+            let gpu = device(engine);
+            let steps_per_dispatch = gpu.map(|_| gpu_options.steps_per_dispatch);
+            let label = engine.label(gpu.map(|g| &g.report));
+            progress(&match steps_per_dispatch {
+                Some(steps) => format!(
+                    "{} · {label} · {trials} trials · {steps} steps per dispatch",
+                    path.display()
+                ),
+                None => format!("{} · {label} · {trials} trials", path.display()),
+            });
+            let (episodes, reps) = time_point(
+                path,
+                trials,
+                episodes,
+                engine,
+                gpu,
+                gpu_options,
+                options.repetitions,
+            )?;
+            let sorted = |value: fn(&Repetition) -> f64| {
+                let mut values: Vec<f64> = reps.iter().map(value).collect();
+                values.sort_by(f64::total_cmp);
+                values
+            };
+            let rates = sorted(|r| r.agent_steps as f64 / r.steps_s());
+            let median = median(&rates);
+            let bound = match engine {
+                EnginePath::Cpu(_) => roof.bound,
+                EnginePath::Gpu(_) => {
+                    gpu_rooflines
+                        .iter()
+                        .find(|r| r.path == label)
+                        .expect("every GPU path's adapter is measured before the tasks")
+                        .roofline
+                        .bound
+                }
+            };
+            Ok::<_, Error>(Point {
+                trials,
+                steps_per_dispatch,
+                episodes,
+                agent_steps: reps[reps.len() - 1].agent_steps,
+                agent_steps_per_s: median,
+                agent_steps_per_s_min: rates[0],
+                agent_steps_per_s_max: rates[rates.len() - 1],
+                setup_s: self::median(&sorted(|r| r.setup_s)),
+                steps_s: self::median(&sorted(Repetition::steps_s)),
+                agent_steps_per_s_with_setup: self::median(&sorted(|r| {
+                    r.agent_steps as f64 / r.wall_s
+                })),
+                fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
+                fraction_of_bound: median / bound,
+                path: label,
+            })
+        };
         let counts = options.trial_counts.clone().unwrap_or_else(|| {
             std::iter::successors(Some(1u32), |t| t.checked_mul(4))
                 .take_while(|&t| t <= options.max_trials)
