@@ -111,8 +111,11 @@ fn an_experiment_holds_each_condition_once_and_maps_frt_per_trial() {
         (spec.run.trials, spec.run.episodes) = (trials, episodes);
         Task::from_spec(path, spec).unwrap()
     };
-    // Both conditions' target trials train together, beside the source's final weights.
+    // Both conditions' target trials and their no-learning controls (`[controls] no_learning`
+    // is on in the shipped experiment) train together, beside the source's final weights.
     let jobs: Vec<TrialJob> = [
+        TrialJob::every_trial(&target),
+        TrialJob::every_trial(&target),
         TrialJob::every_trial(&target),
         TrialJob::every_trial(&target),
     ]
