@@ -334,6 +334,33 @@ pub fn rational_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> 
     }
 }
 
+/// The speeds and unjittered starts the rational capture points are found from, in f64;
+/// `None` when the speeds are equal (no dominance region has a boundary).
+struct Starts {
+    v_i: f64,
+    v_g: f64,
+    invader: Vector2<f64>,
+    territory: Vector2<f64>,
+    guards: Vec<Vector2<f64>>,
+}
+
+impl Starts {
+    fn of(params: &TerritoryParams) -> Option<Self> {
+        let (v_i, v_g) = (
+            f64::from(params.invader_speed),
+            f64::from(params.guard_speed),
+        );
+        let point = |p: [f32; 2]| Vector2::new(f64::from(p[0]), f64::from(p[1]));
+        (v_i != v_g).then(|| Self {
+            v_i,
+            v_g,
+            invader: point(params.invader_start),
+            territory: point(params.territory_centre),
+            guards: params.guard_starts.iter().map(|&g| point(g)).collect(),
+        })
+    }
+}
+
 /// The capture point of rational play for the configured starts (jitter ignored, point capture):
 /// the point of the invader's dominance region nearest the territory centre, or `None` when the
 /// territory itself lies in that region (rational play ends in a reach) or the speeds are equal
@@ -349,18 +376,16 @@ pub fn rational_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> 
 /// two circles. So the candidates are each circle's nearest point and every pairwise
 /// intersection, kept when they lie in the region, and the nearest one wins.
 pub fn apollonius_capture_point(params: &TerritoryParams) -> Option<Vector2<f64>> {
-    let v_i = f64::from(params.invader_speed);
-    let v_g = f64::from(params.guard_speed);
-    if v_i == v_g {
-        return None;
-    }
-    let point = |p: [f32; 2]| Vector2::new(f64::from(p[0]), f64::from(p[1]));
-    let invader = point(params.invader_start);
-    let territory = point(params.territory_centre);
-    let circles: Vec<_> = params
-        .guard_starts
+    let Starts {
+        v_i,
+        v_g,
+        invader,
+        territory,
+        guards,
+    } = Starts::of(params)?;
+    let circles: Vec<_> = guards
         .iter()
-        .map(|&g| apollonius_circle(invader, v_i, point(g), v_g))
+        .map(|&g| apollonius_circle(invader, v_i, g, v_g))
         .collect();
     let tolerance = 1e-9 * circles.iter().map(|c| c.1).fold(1.0, f64::max);
     // A faster invader owns the outside of each disc, a slower one the inside.
@@ -442,15 +467,13 @@ fn circle_intersections(c1: Vector2<f64>, r1: f64, c2: Vector2<f64>, r2: f64) ->
 /// refined by bisection in `θ` to rounding, and the candidates in the closed region (every margin
 /// ≥ −1e-9 of the geometry's time scale) compete by distance to `T`, with the best sample.
 pub fn oval_capture_point(params: &TerritoryParams, capture_radius: f64) -> Option<Vector2<f64>> {
-    let v_i = f64::from(params.invader_speed);
-    let v_g = f64::from(params.guard_speed);
-    if v_i == v_g {
-        return None;
-    }
-    let point = |p: [f32; 2]| Vector2::new(f64::from(p[0]), f64::from(p[1]));
-    let invader = point(params.invader_start);
-    let territory = point(params.territory_centre);
-    let guards: Vec<Vector2<f64>> = params.guard_starts.iter().map(|&g| point(g)).collect();
+    let Starts {
+        v_i,
+        v_g,
+        invader,
+        territory,
+        guards,
+    } = Starts::of(params)?;
     let r_c = capture_radius;
     if guards.iter().any(|g| (invader - g).norm() <= r_c) {
         return None;
