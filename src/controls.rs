@@ -222,7 +222,7 @@ pub fn window_line(label: &str, stats: &WindowStats, outcomes: &[Outcome]) -> St
             format!(
                 "{} {}%",
                 o.name(),
-                crate::text::short(100.0 * stats.rate(o))
+                crate::text::number(100.0 * stats.rate(o))
             )
         })
         .collect();

@@ -16,6 +16,7 @@ use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
+use crate::summary::{self, WindowStats};
 use crate::train::{self, Backend, EngineMemory, Training};
 
 /// `[experiment]`: the two task files, relative to the experiment file.
@@ -339,6 +340,16 @@ pub struct ExperimentResults {
 pub struct NoLearning {
     pub frt: Vec<TrialResult>,
     pub scratch: Vec<TrialResult>,
+}
+
+impl NoLearning {
+    /// Each condition's statistics over the last `[metrics] window` target episodes: FRT's,
+    /// then scratch's.
+    pub fn last_windows(&self, experiment: &Experiment) -> [WindowStats; 2] {
+        let episodes = experiment.target.run().episodes;
+        let last = episodes.saturating_sub(experiment.spec.metrics.window as u32)..episodes;
+        [&self.frt, &self.scratch].map(|trials| summary::window(trials, last.clone()))
+    }
 }
 
 /// Runs the study. `progress(stage, episodes)` reports finished episodes per stage.

@@ -31,14 +31,18 @@ pub fn si(x: f64, decimals: usize) -> String {
     }
 }
 
-/// A value with at most three decimals and no trailing zeros: `-5.0` → `-5`, `1.23456` →
-/// `1.235`.
-pub fn short(x: f64) -> String {
-    let text = format!("{x:.3}");
-    let text = text.trim_end_matches('0').trim_end_matches('.');
-    match text {
-        "-0" => "0".to_string(),
-        _ => text.to_string(),
+/// Four significant digits (trailing zeros dropped), without an exponent for the magnitudes a
+/// report holds.
+pub fn number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
+    let text = format!("{x:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
     }
 }
 
@@ -73,9 +77,10 @@ mod tests {
         assert_eq!(bytes(512), "512 B");
         assert_eq!(bytes(9 << 20), "9.0 MiB");
         assert_eq!(bytes(150 << 20), "150 MiB");
-        assert_eq!(short(-5.0), "-5");
-        assert_eq!(short(1.234_56), "1.235");
-        assert_eq!(short(-0.0001), "0");
-        assert_eq!(short(40.0), "40");
+        assert_eq!(number(-5.0), "-5");
+        assert_eq!(number(1.234_56), "1.235");
+        assert_eq!(number(-0.000_123_4), "-0.000123");
+        assert_eq!(number(40.0), "40");
+        assert_eq!(number(100.0), "100");
     }
 }

@@ -9,9 +9,10 @@ use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::experiment::{Experiment, ExperimentResults};
-use crate::report::markdown::{self, number};
+use crate::report::markdown;
 use crate::runs::{self, Finished};
-use crate::{controls, metrics, summary};
+use crate::text::number;
+use crate::{controls, metrics};
 
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
@@ -74,14 +75,12 @@ fn references(exp: &Experiment, results: &ExperimentResults) -> String {
     let mut out = String::new();
     let outcomes = exp.target.game.as_game().outcomes();
     if let Some(controls) = &results.no_learning {
-        let episodes = exp.target.run().episodes;
-        let window = exp.spec.metrics.window as u32;
         let _ = writeln!(
             out,
-            "no-learning control (β0 = 0, same seeds), last {window} episodes:"
+            "no-learning control (β0 = 0, same seeds), last {} episodes:",
+            exp.spec.metrics.window
         );
-        for (name, trials) in [("FRT", &controls.frt), ("scratch", &controls.scratch)] {
-            let stats = summary::window(trials, episodes.saturating_sub(window)..episodes);
+        for (name, stats) in ["FRT", "scratch"].iter().zip(controls.last_windows(exp)) {
             out.push_str(&controls::window_line(
                 &format!("  {name}"),
                 &stats,

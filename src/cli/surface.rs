@@ -110,8 +110,8 @@ pub fn main(args: SurfaceArgs) -> Result<()> {
         "{} of {} from {} to {} → {}\n",
         output.symbol(),
         controller.agent,
-        crate::text::short(lo),
-        crate::text::short(hi),
+        crate::text::number(lo),
+        crate::text::number(hi),
         args.out.display()
     ));
     Ok(())

@@ -118,7 +118,7 @@ impl Surface {
                     .iter()
                     .find(|i| &i.name == name)
                     .map_or("", |i| feature_unit(i.feature));
-                format!("{name} = {} {unit}", crate::text::short(f64::from(*value)))
+                format!("{name} = {} {unit}", crate::text::number(f64::from(*value)))
             })
             .collect::<Vec<_>>()
             .join(", ")

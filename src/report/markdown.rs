@@ -6,21 +6,7 @@ use std::fmt::Write;
 use crate::metrics::{
     Better, Effect, Estimate, MetricRow, SurvivalMedian, Threshold, ThresholdBase, TransferReport,
 };
-
-/// Four significant digits (trailing zeros dropped), without an exponent for the magnitudes a
-/// report holds.
-pub fn number(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
-    let text = format!("{x:.decimals$}");
-    if text.contains('.') {
-        text.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        text
-    }
-}
+use crate::text::number;
 
 fn estimate(e: Option<Estimate>, signed: bool) -> String {
     match e {

@@ -280,20 +280,14 @@ fn draw_figures(
 /// `references.json`: the target's straight lines and the no-learning control's last window,
 /// where the experiment has them.
 fn references_json(exp: &Experiment, results: &ExperimentResults) -> Option<Vec<u8>> {
-    let window = exp.spec.metrics.window as u32;
-    let episodes = exp.target.run().episodes;
-    let last = |r: &[TrialResult]| {
-        controls::window_json(
-            &summary::window(r, episodes.saturating_sub(window)..episodes),
-            exp.target.game.as_game().outcomes(),
-        )
-    };
+    let outcomes = exp.target.game.as_game().outcomes();
     let no_learning = results.no_learning.as_ref().map(|c| {
+        let [frt, scratch] = c.last_windows(exp);
         serde_json::json!({
             "beta0": 0.0,
-            "last_episodes": window,
-            "frt": last(&c.frt),
-            "scratch": last(&c.scratch),
+            "last_episodes": exp.spec.metrics.window,
+            "frt": controls::window_json(&frt, outcomes),
+            "scratch": controls::window_json(&scratch, outcomes),
         })
     });
     if no_learning.is_none() && results.straight_lines.is_none() {

@@ -16,8 +16,8 @@ use super::stats::{PointStats, statistics, sweep_csv};
 use crate::error::Result;
 use crate::metrics::{Estimate, Measure};
 use crate::output::write_atomic;
-use crate::report::markdown::number;
 use crate::report::plots;
+use crate::text::number;
 /// Writes `sweep.csv` and `episodes.csv` from the chunk files; returns the statistics and choice.
 pub fn write_results(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<(Vec<PointStats>, Choice)> {
     let collected = collect(sweep, plan, dir)?;

@@ -140,10 +140,7 @@ pub fn learning_curves(
                         grey.stroke_width(1),
                     ))
                     .map_err(&error)?
-                    .label(format!(
-                        "threshold {}",
-                        crate::report::markdown::number(t.level)
-                    ))
+                    .label(format!("threshold {}", crate::text::number(t.level)))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey));
                 for series in panel.series.iter().filter(|s| s.shaded) {
                     let Some(x) = t.reached(series.band) else {
