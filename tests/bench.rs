@@ -7,7 +7,8 @@ mod common;
 use std::path::PathBuf;
 
 use facl::bench::{self, BenchOptions, BenchReport, EnginePath};
-use facl::engine::{TrialJob, cpu, gpu};
+use facl::engine::cpu::{self, StepBuild};
+use facl::engine::{TrialJob, gpu};
 
 fn options(tasks: &[&str], paths: Vec<EnginePath>, dispatch_steps: Vec<u32>) -> BenchOptions {
     BenchOptions {
@@ -35,7 +36,10 @@ fn run(options: &BenchOptions) -> BenchReport {
 fn the_roofline_counts_each_learners_fired_rules() {
     let report = run(&options(
         &["pursuit_1v1.toml", "pursuit_1v2.toml", "territory_1v2.toml"],
-        vec![EnginePath::Cpu(Some(1))],
+        vec![EnginePath::Cpu {
+            threads: Some(1),
+            build: StepBuild::best(),
+        }],
         Vec::new(),
     ));
     // (inputs, rules, fired rules per agent-step): 2^3; 2^5; territory's invader fires 2^5
@@ -77,7 +81,16 @@ fn the_roofline_counts_each_learners_fired_rules() {
 fn a_cpu_point_counts_the_agent_steps_it_trained() {
     let report = run(&options(
         &["territory_1v2.toml"],
-        vec![EnginePath::Cpu(Some(1)), EnginePath::Cpu(None)],
+        vec![
+            EnginePath::Cpu {
+                threads: Some(1),
+                build: StepBuild::best(),
+            },
+            EnginePath::Cpu {
+                threads: None,
+                build: StepBuild::best(),
+            },
+        ],
         vec![10],
     ));
     let task = &report.tasks[0];
@@ -124,7 +137,13 @@ fn gpu_points_train_the_same_episodes_at_any_steps_per_dispatch() {
         .expect("the engine picks an adapter");
     let report = run(&options(
         &["pursuit_1v1.toml"],
-        vec![EnginePath::Cpu(Some(1)), EnginePath::Gpu(adapter)],
+        vec![
+            EnginePath::Cpu {
+                threads: Some(1),
+                build: StepBuild::best(),
+            },
+            EnginePath::Gpu(adapter),
+        ],
         vec![7, 64, 250],
     ));
     let task = &report.tasks[0];

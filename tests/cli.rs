@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use facl::engine::cpu::StepBuild;
 use facl::output::weights::WeightFile;
 
 fn facl(args: &[&str]) -> Output {
@@ -1193,7 +1194,13 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let out = facl(
         &[
             &small[..],
-            &["--cpu-only", "--json-out", json.to_str().unwrap()],
+            &[
+                "--cpu-only",
+                "--cpu-builds",
+                "baseline",
+                "--json-out",
+                json.to_str().unwrap(),
+            ],
         ]
         .concat(),
     );
@@ -1205,8 +1212,17 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let tables = String::from_utf8_lossy(&out.stdout);
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let points = report["tasks"][0]["points"].as_array().unwrap();
-    // Two trial counts × the two CPU paths, each a row of the printed table.
-    assert_eq!(points.len(), 4);
+    // Two trial counts × the CPU paths (one thread, all threads, and all threads with the
+    // baseline build where the step runs a wider one), each a row of the printed table.
+    let best = StepBuild::best();
+    let extra = usize::from(best != StepBuild::Baseline);
+    assert_eq!(points.len(), 2 * (2 + extra));
+    assert_eq!(report["machine"]["step_build"], best.name());
+    let baseline_rows = points
+        .iter()
+        .filter(|p| p["path"].as_str().unwrap().ends_with(" baseline"))
+        .count();
+    assert_eq!(baseline_rows, 2 * extra);
     for point in points {
         let path = point["path"].as_str().unwrap();
         assert!(path.starts_with("cpu-"), "{path}");
@@ -1232,7 +1248,11 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
 
 #[test]
 fn bench_refuses_bad_flags_and_unwritable_outputs_before_measuring() {
-    let cases: [(&[&str], &str); 8] = [
+    let cases: [(&[&str], &str); 9] = [
+        (
+            &["--cpu-builds", "avx2,sse9"],
+            "'sse9' for '--cpu-builds <CPU_BUILDS>': allowed: baseline, avx2, avx512",
+        ),
         (
             &["--frt-source", "absent.toml"],
             "absent.toml: --frt-source: cannot read",

@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use facl::config::Task;
-use facl::engine::{TrialJob, TrialResult, cpu};
+use facl::engine::cpu::{self, StepBuild};
+use facl::engine::{SetupClock, TrialJob, TrialResult};
 use facl::facl::{Hyper, episode_rates, td_error, td_steps, update};
 use facl::fuzzy::{self, Consequents, FiredRules};
 use facl::games::Outcome;
@@ -247,6 +248,48 @@ fn a_trial_is_the_same_in_any_lane_and_batch() {
         }
     }
     assert!(all.iter().all(|r| r.episodes.len() == 12));
+}
+
+/// The step is compiled for every instruction set the CPU may have (`StepBuild`), and each
+/// build this CPU runs trains the same bits as the baseline: pursuit 1v3 (7 inputs, three
+/// learners) and territory 1v2 (every agent learning), 20 trials on one thread (a batch of
+/// 16 lanes on AVX-512, 8 below it) and on all. A build this CPU cannot run is refused.
+#[test]
+fn every_step_build_this_cpu_runs_trains_the_same_bits() {
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for t in [
+        task("pursuit_1v3.toml", 20, 3),
+        task("territory_1v2.toml", 20, 12),
+    ] {
+        let jobs = TrialJob::every_trial(&t);
+        let run = |build| cpu::run_timed(&jobs, &|_| {}, &SetupClock::default(), build).unwrap();
+        let baseline = single.install(|| run(StepBuild::Baseline));
+        for build in StepBuild::available() {
+            assert!(
+                single.install(|| run(build)) == baseline,
+                "{}, one thread",
+                build.name()
+            );
+            assert!(run(build) == baseline, "{}, all threads", build.name());
+        }
+    }
+    if !StepBuild::available().contains(&StepBuild::Avx512) {
+        let t = task("pursuit_1v1.toml", 1, 1);
+        let refused = cpu::run_timed(
+            &TrialJob::every_trial(&t),
+            &|_| {},
+            &SetupClock::default(),
+            StepBuild::Avx512,
+        );
+        let error = refused.unwrap_err().to_string();
+        assert!(
+            error.contains("cannot run the step's avx512 build"),
+            "{error}"
+        );
+    }
 }
 
 /// SPEC §4: learning is judged against a no-learning control (β0 = 0) and the straight-line

@@ -7,6 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::engine::cpu::StepBuild;
 use crate::engine::gpu::Gpu;
 use crate::engine::gpu::device::buffer;
 use crate::error::{Error, Result};
@@ -15,6 +16,8 @@ use crate::error::{Error, Result};
 pub struct Machine {
     pub cpu: String,
     pub threads: usize,
+    /// The instruction set the CPU path's step is compiled for in a run (`StepBuild::best`).
+    pub step_build: String,
     /// STREAM-style triad over three 64 MiB arrays, GB/s.
     pub bandwidth_one_thread_gbs: f64,
     pub bandwidth_all_threads_gbs: f64,
@@ -121,6 +124,7 @@ pub fn measure_machine() -> Machine {
     Machine {
         cpu: cpu_name(),
         threads,
+        step_build: StepBuild::best().name().to_string(),
         bandwidth_one_thread_gbs: one.install(|| triad_gbs(1)),
         bandwidth_all_threads_gbs: triad_gbs(threads),
         gflops_one_thread: one.install(|| gflops(1)),

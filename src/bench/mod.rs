@@ -22,8 +22,9 @@ pub use machine::{GpuMachine, Machine, measure_gpu, measure_machine};
 
 use crate::config::Task;
 pub use crate::engine::cost::Roofline;
+use crate::engine::cpu::{self, StepBuild};
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
-use crate::engine::{LearnerWeights, SetupClock, TrialJob, cpu};
+use crate::engine::{LearnerWeights, SetupClock, TrialJob};
 use crate::error::{Error, NamedBy, Result};
 use crate::frt::{FrtOptions, Plan, Search};
 use crate::train::trial_weight_bytes;
@@ -62,8 +63,11 @@ pub struct BenchOptions {
 /// One engine configuration to measure.
 #[derive(Clone, Debug, PartialEq)]
 pub enum EnginePath {
-    /// The CPU path on this many threads (`None`: all).
-    Cpu(Option<usize>),
+    /// The CPU path on this many threads (`None`: all), with the step compiled as `build`.
+    Cpu {
+        threads: Option<usize>,
+        build: StepBuild,
+    },
     /// The GPU path on adapter `i` of `gpu::list_adapters()`.
     Gpu(usize),
 }
@@ -71,9 +75,17 @@ pub enum EnginePath {
 impl EnginePath {
     fn label(&self, adapter: Option<&AdapterReport>) -> String {
         match self {
-            Self::Cpu(Some(1)) => "cpu-1-thread".into(),
-            Self::Cpu(Some(n)) => format!("cpu-{n}-threads"),
-            Self::Cpu(None) => format!("cpu-{}-threads", rayon::current_num_threads()),
+            Self::Cpu { threads, build } => {
+                let threads = match threads.unwrap_or_else(rayon::current_num_threads) {
+                    1 => "cpu-1-thread".to_string(),
+                    n => format!("cpu-{n}-threads"),
+                };
+                // The best build is what a run uses, and goes unnamed.
+                match *build == StepBuild::best() {
+                    true => threads,
+                    false => format!("{threads} {}", build.name()),
+                }
+            }
             Self::Gpu(_) => match adapter {
                 Some(a) => format!("gpu {} ({})", a.name, a.backend),
                 None => "gpu (no adapter)".into(),
@@ -82,10 +94,27 @@ impl EnginePath {
     }
 }
 
-/// The paths this machine offers: the CPU on one and on all threads, and the GPU path on every
-/// usable adapter wgpu offers.
-pub fn default_paths() -> Vec<EnginePath> {
-    let mut paths = vec![EnginePath::Cpu(Some(1)), EnginePath::Cpu(None)];
+/// The paths this machine offers: the CPU on one and on all threads with the step's best build
+/// and on all threads with each of `cpu_builds` narrower than the best, and the GPU path on
+/// every usable adapter wgpu offers.
+pub fn default_paths(cpu_builds: &[StepBuild]) -> Vec<EnginePath> {
+    let best = StepBuild::best();
+    let mut paths = vec![
+        EnginePath::Cpu {
+            threads: Some(1),
+            build: best,
+        },
+        EnginePath::Cpu {
+            threads: None,
+            build: best,
+        },
+    ];
+    for &build in cpu_builds.iter().filter(|&&b| b < best) {
+        paths.push(EnginePath::Cpu {
+            threads: None,
+            build,
+        });
+    }
     for (i, adapter) in gpu::list_adapters().iter().enumerate() {
         if adapter.unusable.is_none() {
             paths.push(EnginePath::Gpu(i));
@@ -220,7 +249,9 @@ fn run_once(
             gpu::run_on_timed(gpu, &jobs, &|_| {}, gpu_options, &setup)?
         }
         (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
-        (EnginePath::Cpu(_), _) => pool.install(|| cpu::run_timed(&jobs, &|_| {}, &setup))?,
+        (EnginePath::Cpu { build, .. }, _) => {
+            pool.install(|| cpu::run_timed(&jobs, &|_| {}, &setup, *build))?
+        }
     };
     let wall_s = start.elapsed().as_secs_f64();
     let agent_steps = results
@@ -258,7 +289,7 @@ fn time_point(
     repetitions: usize,
 ) -> Result<(u32, Vec<Repetition>)> {
     let threads = match engine {
-        EnginePath::Cpu(threads) => *threads,
+        EnginePath::Cpu { threads, .. } => *threads,
         EnginePath::Gpu(_) => None,
     };
     let pool = rayon::ThreadPoolBuilder::new()
@@ -397,7 +428,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
     }
     let device = |path: &EnginePath| match path {
         EnginePath::Gpu(i) => devices.iter().find(|(j, _)| j == i).map(|(_, g)| g),
-        EnginePath::Cpu(_) => None,
+        EnginePath::Cpu { .. } => None,
     };
     let mut tasks = Vec::new();
     for (path, probe) in options.tasks.iter().zip(probes) {
@@ -449,7 +480,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             let rates = sorted(|r| r.agent_steps as f64 / r.steps_s());
             let median = median(&rates);
             let bound = match engine {
-                EnginePath::Cpu(_) => roof.bound,
+                EnginePath::Cpu { .. } => roof.bound,
                 EnginePath::Gpu(_) => {
                     gpu_rooflines
                         .iter()

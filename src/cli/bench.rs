@@ -7,6 +7,7 @@ use clap::Args;
 
 use super::{json_error, print};
 use crate::bench::{self, BenchOptions, BenchReport};
+use crate::engine::cpu::StepBuild;
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
 use crate::report::plots;
@@ -41,6 +42,11 @@ pub struct BenchArgs {
     /// Measure only the CPU paths.
     #[arg(long)]
     pub cpu_only: bool,
+    /// Also measure the CPU path on all threads with the step compiled for these instruction
+    /// sets (`baseline`, `avx2`, `avx512`; default: `avx2` on a CPU with AVX-512, where a run
+    /// uses AVX-512, so that the two are compared in one bench).
+    #[arg(long, value_delimiter = ',', value_parser = step_build)]
+    pub cpu_builds: Option<Vec<StepBuild>>,
     /// Measure only the GPU paths (every usable adapter).
     #[arg(long, conflicts_with = "cpu_only")]
     pub gpu_only: bool,
@@ -78,6 +84,26 @@ fn positive_gib(text: &str) -> std::result::Result<f64, String> {
     }
 }
 
+fn step_build(name: &str) -> std::result::Result<StepBuild, String> {
+    let builds = [StepBuild::Baseline, StepBuild::Avx2, StepBuild::Avx512];
+    let build = builds
+        .into_iter()
+        .find(|b| b.name() == name)
+        .ok_or_else(|| "allowed: baseline, avx2, avx512".to_string())?;
+    let available = StepBuild::available();
+    match available.contains(&build) {
+        true => Ok(build),
+        false => Err(format!(
+            "this CPU cannot run it (it runs: {})",
+            available
+                .iter()
+                .map(|b| b.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+    }
+}
+
 /// Refuses an output path whose directory does not exist or cannot be written, before the
 /// measurements (minutes) rather than after them.
 fn check_writable(path: &Path, arg: &str) -> Result<()> {
@@ -105,7 +131,11 @@ pub fn main(args: BenchArgs) -> Result<()> {
         repetitions: args.repetitions,
         min_agent_steps: args.min_agent_steps,
         memory_budget: (args.memory_gib * (1u64 << 30) as f64) as u64,
-        paths: paths(args.cpu_only, args.gpu_only)?,
+        paths: paths(
+            &args.cpu_builds.unwrap_or_else(|| vec![StepBuild::Avx2]),
+            args.cpu_only,
+            args.gpu_only,
+        )?,
         dispatch_steps: if args.skip_dispatch_scaling {
             Vec::new()
         } else {
@@ -136,11 +166,15 @@ pub fn main(args: BenchArgs) -> Result<()> {
 }
 
 /// The engine paths asked for: the CPU's, the GPU's, or all this machine offers.
-fn paths(cpu_only: bool, gpu_only: bool) -> Result<Vec<bench::EnginePath>> {
-    let paths: Vec<_> = bench::default_paths()
+fn paths(
+    cpu_builds: &[StepBuild],
+    cpu_only: bool,
+    gpu_only: bool,
+) -> Result<Vec<bench::EnginePath>> {
+    let paths: Vec<_> = bench::default_paths(cpu_builds)
         .into_iter()
         .filter(|p| match p {
-            bench::EnginePath::Cpu(_) => !gpu_only,
+            bench::EnginePath::Cpu { .. } => !gpu_only,
             bench::EnginePath::Gpu(_) => !cpu_only,
         })
         .collect();
@@ -187,10 +221,11 @@ pub fn tables(report: &BenchReport) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "machine: {} ({} threads); triad bandwidth {:.1} GB/s (1 thread) / {:.1} GB/s (all); \
+        "machine: {} ({} threads, step built for {}); triad bandwidth {:.1} GB/s (1 thread) / {:.1} GB/s (all); \
          multiply-add {:.1} / {:.1} GFLOP/s; last-level cache {} MiB\n",
         m.cpu,
         m.threads,
+        m.step_build,
         m.bandwidth_one_thread_gbs,
         m.bandwidth_all_threads_gbs,
         m.gflops_one_thread,

@@ -30,37 +30,86 @@ pub const LANES: usize = 8;
 /// On a CPU with AVX-512, 16 lanes fill one of its registers (`WIDE_LANES`-lane batches).
 pub const WIDE_LANES: usize = 16;
 
-/// Whether this CPU runs `WIDE_LANES`-lane batches: it has AVX-512 (F, with the BW, DQ and VL
-/// extensions every AVX-512 CPU since Skylake-SP has).
-fn has_avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512bw")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl")
+/// The instruction sets `step_all` is compiled for, narrowest first. Every build computes the
+/// same IEEE arithmetic, so all train the same bits; `best` is what a run uses, and `facl bench`
+/// measures the others beside it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum StepBuild {
+    /// The target's baseline (SSE2 on x86_64): 4-wide lane loops.
+    Baseline,
+    /// AVX2: 8-wide lane loops.
+    Avx2,
+    /// AVX-512 (F, with the BW, DQ and VL extensions every AVX-512 CPU since Skylake-SP has):
+    /// 16-wide lane loops, in `WIDE_LANES`-lane batches.
+    Avx512,
+}
+
+impl StepBuild {
+    /// Every build this CPU runs, narrowest first.
+    pub fn available() -> Vec<Self> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            let avx2 = has!("avx2");
+            let avx512 =
+                avx2 && has!("avx512f") && has!("avx512bw") && has!("avx512dq") && has!("avx512vl");
+            [
+                (Self::Baseline, true),
+                (Self::Avx2, avx2),
+                (Self::Avx512, avx512),
+            ]
+            .into_iter()
+            .filter_map(|(build, runs)| runs.then_some(build))
+            .collect()
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        vec![Self::Baseline]
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
+
+    /// The widest build this CPU runs.
+    pub fn best() -> Self {
+        Self::available().pop().unwrap_or(Self::Baseline)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Baseline => "baseline",
+            Self::Avx2 => "avx2",
+            Self::Avx512 => "avx512",
+        }
+    }
 }
 
 /// Runs every job; `progress(episodes)` is called as episodes finish, from any thread. Results
 /// come back in the order of `jobs`; a job paused before it started comes back not started.
 /// Fails only where a job's starting weights cannot be had.
 pub fn run(jobs: &[TrialJob], progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<TrialResult>> {
-    run_timed(jobs, progress, &SetupClock::default())
+    run_timed(jobs, progress, &SetupClock::default(), StepBuild::best())
 }
 
-/// `run`, counting on `setup` each batch's time outside its steps (its allocation, the trials'
-/// starts written into its lanes, their results handed over).
+/// `run` with the step compiled as `build`, counting on `setup` each batch's time outside its
+/// steps (its allocation, the trials' starts written into its lanes, their results handed
+/// over). Fails if this CPU cannot run `build`.
 pub fn run_timed(
     jobs: &[TrialJob],
     progress: &(dyn Fn(u64) + Sync),
     setup: &SetupClock,
+    build: StepBuild,
 ) -> Result<Vec<TrialResult>> {
+    if !StepBuild::available().contains(&build) {
+        return Err(Error::Run(format!(
+            "this CPU cannot run the step's {} build (it runs: {})",
+            build.name(),
+            StepBuild::available()
+                .iter()
+                .map(|b| b.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
     let threads = rayon::current_num_threads();
     let queues = task_queues(jobs);
-    let wide = has_avx512();
+    let wide = build == StepBuild::Avx512;
     // As many batches per task as there are threads, each with an equal share of the lanes, so
     // that a few trials still spread over every core.
     let batches: Vec<(&TaskQueue, usize)> = queues
@@ -76,11 +125,11 @@ pub fn run_timed(
         .map(|(queue, width)| {
             setup.add_timeline();
             match width {
-                1 => Batch::<1>::new(jobs, queue, setup).run(progress),
-                2 => Batch::<2>::new(jobs, queue, setup).run(progress),
-                4 => Batch::<4>::new(jobs, queue, setup).run(progress),
-                LANES => Batch::<LANES>::new(jobs, queue, setup).run(progress),
-                _ => Batch::<WIDE_LANES>::new(jobs, queue, setup).run(progress),
+                1 => Batch::<1>::new(jobs, queue, setup).run(progress, build),
+                2 => Batch::<2>::new(jobs, queue, setup).run(progress, build),
+                4 => Batch::<4>::new(jobs, queue, setup).run(progress, build),
+                LANES => Batch::<LANES>::new(jobs, queue, setup).run(progress, build),
+                _ => Batch::<WIDE_LANES>::new(jobs, queue, setup).run(progress, build),
             }
         })
         .collect::<Result<_>>()?;
@@ -267,25 +316,27 @@ impl<'a, const W: usize> Batch<'a, W> {
         }
     }
 
-    /// Steps the trials of the queue until the queue is empty and every lane has finished; the
-    /// results with their job indices.
-    fn run(mut self, progress: &(dyn Fn(u64) + Sync)) -> Result<Vec<(usize, TrialResult)>> {
+    /// Steps the trials of the queue until the queue is empty and every lane has finished, with
+    /// the step compiled as `build` (AVX-512 for `WIDE_LANES`-lane batches only, AVX2 below
+    /// them), which this CPU runs; the results with their job indices.
+    fn run(
+        mut self,
+        progress: &(dyn Fn(u64) + Sync),
+        build: StepBuild,
+    ) -> Result<Vec<(usize, TrialResult)>> {
+        debug_assert!(StepBuild::available().contains(&build));
         for lane in 0..W {
             self.load(lane);
         }
-        #[cfg(target_arch = "x86_64")]
-        if W == WIDE_LANES && has_avx512() {
-            // SAFETY: the CPU has AVX-512 F, BW, DQ and VL, checked just above.
-            unsafe { self.step_all_avx512(progress) };
-            return self.results();
+        match build {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `run_timed` checked that the CPU has AVX-512 F, BW, DQ and VL.
+            StepBuild::Avx512 if W == WIDE_LANES => unsafe { self.step_all_avx512(progress) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `run_timed` checked that the CPU has AVX2 (every AVX-512 CPU has it).
+            StepBuild::Avx2 | StepBuild::Avx512 => unsafe { self.step_all_avx2(progress) },
+            _ => self.step_all(progress),
         }
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { self.step_all_avx2(progress) };
-            return self.results();
-        }
-        self.step_all(progress);
         self.results()
     }
 
@@ -719,10 +770,11 @@ mod tests {
         assert_eq!(widths(true), [1, 2, 4, 4, 8, 8, 16, 16, 16, 16, 16, 16]);
     }
 
-    /// A 16-lane batch (AVX-512's) trains every trial as 8-lane and 1-lane batches do, bit
-    /// for bit; here it runs as compiled for this CPU, on an AVX-512 CPU as `step_all_avx512`.
+    /// 16-, 8- and 1-lane batches train every trial bit for bit as a 1-lane batch of the
+    /// baseline build does, with the step compiled as each build this CPU runs (on an AVX-512
+    /// CPU the 16-lane batch runs `step_all_avx512`).
     #[test]
-    fn sixteen_lanes_train_as_eight_and_one() {
+    fn every_width_and_build_trains_as_one_baseline_lane() {
         let task = Task::load(std::path::Path::new("configs/pursuit_1v1.toml")).unwrap();
         let mut spec = task.spec.clone();
         spec.run.episodes = 30;
@@ -738,20 +790,32 @@ mod tests {
             results.sort_by_key(|r| r.0);
             results
         };
-        let (q16, q8, q1) = (queue(), queue(), queue());
-        let wide = sorted(
-            Batch::<WIDE_LANES>::new(&jobs, &q16, &setup)
-                .run(&|_| {})
+        let reference = sorted(
+            Batch::<1>::new(&jobs, &queue(), &setup)
+                .run(&|_| {}, StepBuild::Baseline)
                 .unwrap(),
         );
-        let eight = sorted(
-            Batch::<LANES>::new(&jobs, &q8, &setup)
-                .run(&|_| {})
-                .unwrap(),
-        );
-        let one = sorted(Batch::<1>::new(&jobs, &q1, &setup).run(&|_| {}).unwrap());
-        assert_eq!(wide.len(), 20);
-        assert_eq!(wide, eight);
-        assert_eq!(wide, one);
+        assert_eq!(reference.len(), 20);
+        for build in StepBuild::available() {
+            let (q16, q8, q1) = (queue(), queue(), queue());
+            let widths = [
+                (
+                    WIDE_LANES,
+                    Batch::<WIDE_LANES>::new(&jobs, &q16, &setup).run(&|_| {}, build),
+                ),
+                (
+                    LANES,
+                    Batch::<LANES>::new(&jobs, &q8, &setup).run(&|_| {}, build),
+                ),
+                (1, Batch::<1>::new(&jobs, &q1, &setup).run(&|_| {}, build)),
+            ];
+            for (width, results) in widths {
+                assert!(
+                    sorted(results.unwrap()) == reference,
+                    "{width}-lane batches of the {} build",
+                    build.name()
+                );
+            }
+        }
     }
 }
