@@ -111,3 +111,55 @@ fn trials_read_one_at_a_time_are_the_trials_written() {
     // No temporary file is left beside it.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }
+
+/// Blocks of zeros (an untrained rule's weights) are left unwritten, holes of the new file: the
+/// file reads back the same bytes, every nonzero value in place (−0.0 among them, whose bits are
+/// not zero), and where the filesystem keeps holes it takes a fraction of its length on disk.
+#[test]
+fn blocks_of_zeros_are_holes_and_read_back_as_written() {
+    let task = Task::load(Path::new("configs/pursuit_1v3.toml")).unwrap();
+    let rules = task.learners[0].rule_base.rules;
+    let trials: Vec<Vec<LearnerWeights>> = (0..2)
+        .map(|t| {
+            let mut actor = vec![0.0f32; rules];
+            let mut critic = vec![0.0f32; rules];
+            // Both ends, both sides of a 4 KiB block boundary, a dense stretch and −0.0.
+            for r in [0, 1023, 1024, 500_000, rules - 1] {
+                actor[r] = 1.0 + (t * rules + r) as f32;
+                critic[r] = -actor[r];
+            }
+            for (r, value) in actor.iter_mut().enumerate().skip(700_000).take(10_000) {
+                *value = r as f32;
+            }
+            critic[900_001] = -0.0;
+            vec![LearnerWeights { actor, critic }]
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("w.safetensors");
+    let file = WeightFile::from_trials(&task, trials.clone());
+    file.save(&path).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), serialized_in_memory(&file));
+    let read = WeightFile::load(&path).unwrap();
+    for (t, trial) in trials.iter().enumerate() {
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&read.per_trial[t][0].actor), bits(&trial[0].actor));
+        assert_eq!(bits(&read.per_trial[t][0].critic), bits(&trial[0].critic));
+    }
+    // A file only sized, never written, tells whether this filesystem keeps holes.
+    use std::os::unix::fs::MetadataExt;
+    let probe = dir.path().join("probe");
+    std::fs::File::create(&probe)
+        .unwrap()
+        .set_len(1 << 20)
+        .unwrap();
+    if std::fs::metadata(&probe).unwrap().blocks() == 0 {
+        let meta = std::fs::metadata(&path).unwrap();
+        let on_disk = meta.blocks() * 512;
+        assert!(
+            on_disk * 20 < meta.len(),
+            "{on_disk} bytes on disk for a file of {}",
+            meta.len()
+        );
+    }
+}

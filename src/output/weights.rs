@@ -235,15 +235,15 @@ impl WeightWriter {
         })
     }
 
-    /// Writes trial `t`'s rows.
+    /// Writes trial `t`'s rows, each trial once (blocks of zeros stay holes of the new file).
     pub fn write_trial(&self, t: usize, weights: &[LearnerWeights]) -> Result<()> {
         for (&(rules, [actor_at, critic_at]), &l) in self.learners.iter().zip(&self.order) {
             let row = 4 * (t * rules) as u64;
-            let file = self.file.file();
             let weights = &weights[l];
-            file.write_all_at(bytemuck::cast_slice(&weights.actor), actor_at + row)
+            let file = &self.file;
+            file.write_new_at(bytemuck::cast_slice(&weights.actor), actor_at + row)
                 .and_then(|()| {
-                    file.write_all_at(bytemuck::cast_slice(&weights.critic), critic_at + row)
+                    file.write_new_at(bytemuck::cast_slice(&weights.critic), critic_at + row)
                 })
                 .map_err(|e| Error::io(self.file.path(), e))?;
             // The disk takes these rows while the next are copied (commit syncs the rest).
