@@ -3,7 +3,7 @@
 //! at once with `safetensors::serialize`, and reading gives back the values written.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use facl::config::Task;
@@ -40,6 +40,15 @@ fn serialized_in_memory(file: &WeightFile) -> Vec<u8> {
     });
     let schema = serde_json::to_string(&file.schema).unwrap();
     safetensors::serialize(views, Some(HashMap::from([("schema".to_string(), schema)]))).unwrap()
+}
+
+/// `trials` saved in `dir` as `w.safetensors`, checked to be the bytes `safetensors` serialises.
+fn saved_as_serialized(dir: &Path, task: &Task, trials: &[Vec<LearnerWeights>]) -> PathBuf {
+    let path = dir.join("w.safetensors");
+    let file = WeightFile::from_trials(task, trials.to_vec());
+    file.save(&path).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), serialized_in_memory(&file));
+    path
 }
 
 #[test]
@@ -99,10 +108,7 @@ fn trials_read_one_at_a_time_are_the_trials_written() {
         })
         .collect();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("w.safetensors");
-    let file = WeightFile::from_trials(&task, trials.clone());
-    file.save(&path).unwrap();
-    assert_eq!(std::fs::read(&path).unwrap(), serialized_in_memory(&file));
+    let path = saved_as_serialized(dir.path(), &task, &trials);
     let reader = WeightReader::open(&path).unwrap();
     let columns = reader.schema.columns_for(&path, &task).unwrap();
     for t in [2, 0, 3, 1] {
@@ -136,10 +142,7 @@ fn blocks_of_zeros_are_holes_and_read_back_as_written() {
         })
         .collect();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("w.safetensors");
-    let file = WeightFile::from_trials(&task, trials.clone());
-    file.save(&path).unwrap();
-    assert_eq!(std::fs::read(&path).unwrap(), serialized_in_memory(&file));
+    let path = saved_as_serialized(dir.path(), &task, &trials);
     let read = WeightFile::load(&path).unwrap();
     for (t, trial) in trials.iter().enumerate() {
         let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
