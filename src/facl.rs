@@ -69,7 +69,9 @@ pub fn td_steps(rates: &Rates, delta: f32, noise: f32) -> Consequents {
 
 /// Critic and actor updates on the fired rules of `x_t` only, in each lane: rule `k` moves by
 /// `steps · Φ_k`. `rules` holds the lanes' rule tables one after another
-/// (`fuzzy::lane_rules`); the fired rules of one lane are distinct, so no update is lost.
+/// (`fuzzy::lane_rules`); the fired rules of one lane are distinct, so no update is lost. Where
+/// the fired rules come in adjacent pairs, each lane reads and writes a pair's two rules (16
+/// bytes) at once: the same sums, half the accesses.
 #[inline(always)] // into the engine's AVX2 build of the step (engine::cpu)
 pub fn update<const W: usize>(
     fired: &FiredRules<W>,
@@ -79,11 +81,29 @@ pub fn update<const W: usize>(
     let per_lane = rules.len() / W;
     let (index, _) = fired.index.as_chunks::<W>();
     let (strength, _) = fired.strength.as_chunks::<W>();
+    let moved = |k: Consequents, step: Consequents, strength: f32| Consequents {
+        actor: k.actor + step.actor * strength,
+        critic: k.critic + step.critic * strength,
+    };
+    if fired.adjacent_pairs {
+        let (index, _) = index.as_chunks::<2>();
+        let (strength, _) = strength.as_chunks::<2>();
+        for ([lower, _], [s0, s1]) in index.iter().zip(strength) {
+            for l in 0..W {
+                let at = l * per_lane + lower[l] as usize;
+                let pair: &mut [Consequents; 2] = (&mut rules[at..at + 2]).try_into().unwrap();
+                *pair = [
+                    moved(pair[0], steps[l], s0[l]),
+                    moved(pair[1], steps[l], s1[l]),
+                ];
+            }
+        }
+        return;
+    }
     for (index, strength) in index.iter().zip(strength) {
         for l in 0..W {
             let k = &mut rules[l * per_lane + index[l] as usize];
-            k.actor += steps[l].actor * strength[l];
-            k.critic += steps[l].critic * strength[l];
+            *k = moved(*k, steps[l], strength[l]);
         }
     }
 }

@@ -171,6 +171,11 @@ pub fn upper_offset(input: &InputGrid, lower: u32, stride: u32) -> u32 {
 pub struct FiredRules<const W: usize = 1> {
     pub index: Vec<u32>,
     pub strength: Vec<f32>,
+    /// Corners `2j` and `2j + 1` fire rules `r` and `r + 1` in every lane: they differ in the
+    /// last input, whose stride is 1, and that input has ends (a periodic one's upper MF across
+    /// the seam is rule `r − (m − 1)`). Then the CPU engine moves both rules' consequents in one
+    /// access (`facl::update`).
+    pub adjacent_pairs: bool,
 }
 
 impl FiredRules {
@@ -187,6 +192,7 @@ impl<const W: usize> FiredRules<W> {
         Self {
             index: vec![0; count],
             strength: vec![0.0; count],
+            adjacent_pairs: rule_base.inputs.last().is_some_and(|last| !last.periodic),
         }
     }
 }

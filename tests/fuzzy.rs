@@ -254,9 +254,17 @@ fn a_periodic_input_among_others_fires_across_the_seam_with_its_stride() {
 }
 
 fn arb_mixed_rule_base() -> impl Strategy<Value = RuleBase> {
+    arb_mixed_rule_base_of(2..12, 7)
+}
+
+/// Rule bases of 1 to `inputs` inputs of `mfs` MFs each, some periodic.
+fn arb_mixed_rule_base_of(
+    mfs: std::ops::Range<u32>,
+    inputs: usize,
+) -> impl Strategy<Value = RuleBase> {
     prop::collection::vec(
-        (2u32..12, -50.0f32..50.0, 0.1f32..80.0, any::<bool>()),
-        1..=7,
+        (mfs, -50.0f32..50.0, 0.1f32..80.0, any::<bool>()),
+        1..=inputs,
     )
     .prop_map(|inputs| {
         RuleBase::new(
@@ -347,5 +355,49 @@ proptest! {
                 prop_assert_eq!(lanes.strength[c * 8 + l].to_bits(), one.strength[c].to_bits());
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(1000))]
+
+    /// Corners 2j and 2j + 1 fire adjacent rules whenever the last input has ends, in every
+    /// lane (`FiredRules::adjacent_pairs`), and `facl::update` over such pairs moves every rule
+    /// by the bits of the one-rule-at-a-time update; with a periodic last input it is not
+    /// claimed, and the update goes rule by rule.
+    #[test]
+    fn adjacent_pairs_fire_adjacent_rules_and_update_as_single_rules(
+        // At most 5^7 = 78,125 rules in each of the 8 lanes' tables.
+        rb in arb_mixed_rule_base_of(2..6, 7),
+        xs in prop::collection::vec(-200.0f32..200.0, 56),
+        steps in prop::collection::vec(-3.0f32..3.0, 16),
+        start in -1.0f32..1.0,
+    ) {
+        let n = rb.inputs.len();
+        let mut lanes = FiredRules::<8>::for_lanes(&rb);
+        let x: Vec<f32> = (0..n * 8).map(|k| xs[(k % 8) * 7 + k / 8]).collect();
+        fuzzy::fire::<8>(&rb, &x, &mut lanes);
+        prop_assert_eq!(lanes.adjacent_pairs, !rb.inputs[n - 1].periodic);
+        if lanes.adjacent_pairs {
+            for (c, pair) in lanes.index.chunks(16).enumerate() {
+                for l in 0..8 {
+                    prop_assert_eq!(pair[8 + l], pair[l] + 1, "corners {} and {}, lane {}", 2 * c, 2 * c + 1, l);
+                }
+            }
+        }
+        let steps: [Consequents; 8] =
+            std::array::from_fn(|l| Consequents { actor: steps[2 * l], critic: steps[2 * l + 1] });
+        let table: Vec<Consequents> = (0..8 * rb.rules)
+            .map(|k| Consequents { actor: start * k as f32, critic: -start / (1 + k) as f32 })
+            .collect();
+        let (mut paired, mut single) = (table.clone(), table);
+        let mut one_by_one = lanes.clone();
+        one_by_one.adjacent_pairs = false;
+        facl::facl::update(&lanes, &steps, &mut paired);
+        facl::facl::update(&one_by_one, &steps, &mut single);
+        let bits = |t: &[Consequents]| -> Vec<(u32, u32)> {
+            t.iter().map(|k| (k.actor.to_bits(), k.critic.to_bits())).collect()
+        };
+        prop_assert_eq!(bits(&paired), bits(&single));
     }
 }

@@ -245,7 +245,7 @@ struct Batch<'a, const W: usize> {
     /// Lanes that learn this step: a trial is loaded and has not diverged.
     learning: [bool; W],
     /// Lanes without a trial. They step in lockstep with the others with every fired rule on
-    /// rule 0 (`park_idle`), so that an idle lane touches one page of its released table.
+    /// rule 0 or 1 (`park_idle`), so that an idle lane touches one page of its released table.
     idle: [bool; W],
     /// Some lane started an episode, so the fired rules of the present state are stale.
     refire: bool,
@@ -745,13 +745,14 @@ fn observe_and_fire<const W: usize>(
     }
 }
 
-/// Points every fired rule of the `idle` lanes at rule 0.
+/// Points the fired rules of the `idle` lanes at rules 0 and 1, corner by corner, so that
+/// adjacent corners still fire adjacent rules (`FiredRules::adjacent_pairs`).
 fn park_idle<const W: usize>(idle: &[bool; W], fired: &mut FiredRules<W>) {
     let (index, _) = fired.index.as_chunks_mut::<W>();
-    for corner in index {
-        for (rule, &idle) in corner.iter_mut().zip(idle) {
+    for (corner, rules) in index.iter_mut().enumerate() {
+        for (rule, &idle) in rules.iter_mut().zip(idle) {
             if idle {
-                *rule = 0;
+                *rule = (corner % 2) as u32;
             }
         }
     }
