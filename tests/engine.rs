@@ -251,8 +251,8 @@ fn a_trial_is_the_same_in_any_lane_and_batch() {
 }
 
 /// The step is compiled for every instruction set the CPU may have (`StepBuild`), and each
-/// build this CPU runs trains the same bits as the baseline: pursuit 1v3 (7 inputs, three
-/// learners) and territory 1v2 (every agent learning), 20 trials on one thread (a batch of
+/// build this CPU runs trains the same bits as the baseline: pursuit 1v3 (7 inputs) and
+/// territory 1v2 (three learners, every agent learning), 16 trials on one thread (a batch of
 /// 16 lanes on AVX-512, 8 below it) and on all. A build this CPU cannot run is refused.
 #[test]
 fn every_step_build_this_cpu_runs_trains_the_same_bits() {

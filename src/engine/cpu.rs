@@ -149,12 +149,15 @@ pub fn run_timed(
 /// `⌈trials / width⌉ · cost(width)`, an idle lane costing as much as a busy one. The relative
 /// cost of one step of 1, 2, 4 and 8 lanes, 1 : 1.9 : 2.5 : 4, is measured on pursuit 1v1
 /// (`facl bench`, 1 thread, AVX2): 10 trials take two 4-lane waves and a half rather than two
-/// 8-lane ones, of which one is mostly idle. 16 lanes at 6 is an estimate, not a measurement
-/// (no AVX-512 machine has run the bench yet): each lane loop is one 16-wide instruction where
-/// AVX2 takes two 8-wide ones, and the gathers of the rule tables stay one per lane.
+/// 8-lane ones, of which one is mostly idle. 16 lanes (AVX-512) at 7.8 is measured in
+/// instructions, not time: no AVX-512 CPU has run the bench yet, so it ran in Bochs's
+/// Skylake-X (`scripts/avx512/run-under-bochs`), whose clock is its instruction count. 32
+/// trials on one thread took 2 waves of 16 lanes at 8.4 (pursuit 1v1) and 7.2 (territory 1v2)
+/// against 4 waves of 8 at 4: the lane loops halve, the gathers of the rule tables and the
+/// games' scalar code per lane do not.
 fn batch_width(trials: usize, wide: bool) -> usize {
     const STEP_COST: [(usize, f64); 5] = [
-        (WIDE_LANES, 6.0),
+        (WIDE_LANES, 7.8),
         (LANES, 4.0),
         (4, 2.5),
         (2, 1.9),
@@ -768,7 +771,7 @@ mod tests {
         let widths =
             |wide| -> Vec<usize> { trials.iter().map(|&t| batch_width(t, wide)).collect() };
         assert_eq!(widths(false), [1, 2, 4, 4, 8, 8, 4, 4, 8, 8, 8, 8]);
-        assert_eq!(widths(true), [1, 2, 4, 4, 8, 8, 16, 16, 16, 16, 16, 16]);
+        assert_eq!(widths(true), [1, 2, 4, 4, 8, 8, 4, 4, 16, 8, 16, 16]);
     }
 
     /// 16-, 8- and 1-lane batches train every trial bit for bit as a 1-lane batch of the
