@@ -1212,11 +1212,13 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let tables = String::from_utf8_lossy(&out.stdout);
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let points = report["tasks"][0]["points"].as_array().unwrap();
-    // Two trial counts × the CPU paths (one thread, all threads, and all threads with the
-    // baseline build where the step runs a wider one), each a row of the printed table.
+    // Two trial counts × the CPU paths (one thread, all threads where there are more, and all
+    // threads with the baseline build where the step runs a wider one), each a row of the
+    // printed table.
     let best = StepBuild::best();
     let extra = usize::from(best != StepBuild::Baseline);
-    assert_eq!(points.len(), 2 * (2 + extra));
+    let threads = report["machine"]["threads"].as_u64().unwrap();
+    assert_eq!(points.len(), 2 * (1 + usize::from(threads > 1) + extra));
     assert_eq!(report["machine"]["step_build"], best.name());
     let baseline_rows = points
         .iter()

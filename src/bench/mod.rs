@@ -94,21 +94,22 @@ impl EnginePath {
     }
 }
 
-/// The paths this machine offers: the CPU on one and on all threads with the step's best build
-/// and on all threads with each of `cpu_builds` narrower than the best, and the GPU path on
-/// every usable adapter wgpu offers.
+/// The paths this machine offers: the CPU on one and on all threads (where there are more) with
+/// the step's best build and on all threads with each of `cpu_builds` narrower than the best,
+/// and the GPU path on every usable adapter wgpu offers.
 pub fn default_paths(cpu_builds: &[StepBuild]) -> Vec<EnginePath> {
     let best = StepBuild::best();
-    let mut paths = vec![
-        EnginePath::Cpu {
-            threads: Some(1),
-            build: best,
-        },
-        EnginePath::Cpu {
+    let mut paths = vec![EnginePath::Cpu {
+        threads: Some(1),
+        build: best,
+    }];
+    // On one core, all threads is one thread.
+    if rayon::current_num_threads() > 1 {
+        paths.push(EnginePath::Cpu {
             threads: None,
             build: best,
-        },
-    ];
+        });
+    }
     for &build in cpu_builds.iter().filter(|&&b| b < best) {
         paths.push(EnginePath::Cpu {
             threads: None,
