@@ -81,9 +81,10 @@ impl EnginePath {
                     n => format!("cpu-{n}-threads"),
                 };
                 // The best build is what a run uses, and goes unnamed.
-                match *build == StepBuild::best() {
-                    true => threads,
-                    false => format!("{threads} {}", build.name()),
+                if *build == StepBuild::best() {
+                    threads
+                } else {
+                    format!("{threads} {}", build.name())
                 }
             }
             Self::Gpu(_) => match adapter {

@@ -85,23 +85,10 @@ fn positive_gib(text: &str) -> std::result::Result<f64, String> {
 }
 
 fn step_build(name: &str) -> std::result::Result<StepBuild, String> {
-    let builds = [StepBuild::Baseline, StepBuild::Avx2, StepBuild::Avx512];
-    let build = builds
-        .into_iter()
-        .find(|b| b.name() == name)
-        .ok_or_else(|| "allowed: baseline, avx2, avx512".to_string())?;
-    let available = StepBuild::available();
-    match available.contains(&build) {
-        true => Ok(build),
-        false => Err(format!(
-            "this CPU cannot run it (it runs: {})",
-            available
-                .iter()
-                .map(|b| b.name())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )),
-    }
+    let allowed: Vec<&str> = StepBuild::ALL.iter().map(|b| b.name()).collect();
+    StepBuild::named(name)
+        .ok_or_else(|| format!("allowed: {}", allowed.join(", ")))?
+        .check()
 }
 
 /// Refuses an output path whose directory does not exist or cannot be written, before the

@@ -45,30 +45,44 @@ pub enum StepBuild {
 }
 
 impl StepBuild {
-    /// Every build this CPU runs, narrowest first.
-    pub fn available() -> Vec<Self> {
+    pub const ALL: [Self; 3] = [Self::Baseline, Self::Avx2, Self::Avx512];
+
+    /// Whether this CPU has the build's instruction set.
+    fn runs_here(self) -> bool {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
-            let avx2 = has!("avx2");
-            let avx512 =
-                avx2 && has!("avx512f") && has!("avx512bw") && has!("avx512dq") && has!("avx512vl");
-            [
-                (Self::Baseline, true),
-                (Self::Avx2, avx2),
-                (Self::Avx512, avx512),
-            ]
-            .into_iter()
-            .filter_map(|(build, runs)| runs.then_some(build))
-            .collect()
+            match self {
+                Self::Baseline => true,
+                Self::Avx2 => has!("avx2"),
+                Self::Avx512 => {
+                    has!("avx2")
+                        && has!("avx512f")
+                        && has!("avx512bw")
+                        && has!("avx512dq")
+                        && has!("avx512vl")
+                }
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        vec![Self::Baseline]
+        {
+            self == Self::Baseline
+        }
+    }
+
+    /// Every build this CPU runs, narrowest first.
+    pub fn available() -> Vec<Self> {
+        Self::ALL.into_iter().filter(|b| b.runs_here()).collect()
     }
 
     /// The widest build this CPU runs.
     pub fn best() -> Self {
         Self::available().pop().unwrap_or(Self::Baseline)
+    }
+
+    /// The build called `name` (`StepBuild::name`).
+    pub fn named(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|b| b.name() == name)
     }
 
     pub fn name(self) -> &'static str {
@@ -77,6 +91,19 @@ impl StepBuild {
             Self::Avx2 => "avx2",
             Self::Avx512 => "avx512",
         }
+    }
+
+    /// This build, or why this CPU cannot run it (with the builds it runs).
+    pub fn check(self) -> std::result::Result<Self, String> {
+        if self.runs_here() {
+            return Ok(self);
+        }
+        let runs: Vec<&str> = Self::available().iter().map(|b| b.name()).collect();
+        Err(format!(
+            "this CPU cannot run the step's {} build (it runs: {})",
+            self.name(),
+            runs.join(", ")
+        ))
     }
 }
 
@@ -96,17 +123,7 @@ pub fn run_timed(
     setup: &SetupClock,
     build: StepBuild,
 ) -> Result<Vec<TrialResult>> {
-    if !StepBuild::available().contains(&build) {
-        return Err(Error::Run(format!(
-            "this CPU cannot run the step's {} build (it runs: {})",
-            build.name(),
-            StepBuild::available()
-                .iter()
-                .map(|b| b.name())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
-    }
+    build.check().map_err(Error::Run)?;
     let threads = rayon::current_num_threads();
     let queues = task_queues(jobs);
     let wide = build == StepBuild::Avx512;
@@ -327,7 +344,7 @@ impl<'a, const W: usize> Batch<'a, W> {
         progress: &(dyn Fn(u64) + Sync),
         build: StepBuild,
     ) -> Result<Vec<(usize, TrialResult)>> {
-        debug_assert!(StepBuild::available().contains(&build));
+        debug_assert!(build.check().is_ok());
         for lane in 0..W {
             self.load(lane);
         }
