@@ -22,7 +22,7 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
@@ -32,7 +32,7 @@ use crate::engine::gpu::{AdapterReport, GpuOptions};
 use crate::engine::{StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::output::weights::{FileRow, FileStarts, Schema, WeightReader, WeightWriter};
-use crate::output::write_atomic;
+use crate::output::{OutDir, write_atomic};
 use crate::train::{self, Backend, Training};
 
 pub use crate::output::CHECKPOINT_DIR;
@@ -75,6 +75,8 @@ impl FromStr for Interval {
 /// process at once.
 pub struct Preemption {
     signalled: Arc<AtomicBool>,
+    /// The signal that came first (0: none).
+    signal: Arc<AtomicUsize>,
     /// Raised by a signal or by the interval's timer; what trials watch (`TrialJob::pause`).
     pause: Arc<AtomicBool>,
 }
@@ -90,6 +92,20 @@ impl Preemption {
                 Arc::clone(&preemption.signalled),
             )
             .and_then(|_| signal_hook::flag::register(signal, Arc::clone(&preemption.signalled)))
+            .and_then(|_| {
+                let first = Arc::clone(&preemption.signal);
+                // SAFETY: the action only stores to an atomic, which is async-signal-safe.
+                unsafe {
+                    signal_hook::low_level::register(signal, move || {
+                        let _ = first.compare_exchange(
+                            0,
+                            signal as usize,
+                            Ordering::SeqCst,
+                            Ordering::SeqCst,
+                        );
+                    })
+                }
+            })
             .and_then(|_| signal_hook::flag::register(signal, Arc::clone(&preemption.pause)));
             registered.map_err(|e| Error::Run(format!("catching signal {signal}: {e}")))?;
         }
@@ -100,7 +116,17 @@ impl Preemption {
     pub fn none() -> Self {
         Self {
             signalled: Arc::new(AtomicBool::new(false)),
+            signal: Arc::new(AtomicUsize::new(0)),
             pause: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    /// The name of the signal that stopped the command (`SIGTERM`, `SIGINT`), if one did.
+    pub fn signal_name(&self) -> Option<&'static str> {
+        match self.signal.load(Ordering::SeqCst) as i32 {
+            signal_hook::consts::SIGTERM => Some("SIGTERM"),
+            signal_hook::consts::SIGINT => Some("SIGINT"),
+            _ => None,
         }
     }
 
@@ -108,6 +134,11 @@ impl Preemption {
     pub fn stop(&self) {
         self.signalled.store(true, Ordering::SeqCst);
         self.pause.store(true, Ordering::SeqCst);
+    }
+
+    /// What trials watch to stop at the end of their episodes (`TrialJob::pause`).
+    pub fn pause(&self) -> &AtomicBool {
+        &self.pause
     }
 
     fn signalled(&self) -> bool {
@@ -124,6 +155,9 @@ pub struct Checkpoints<'a> {
     /// Go on from the stage's checkpoint where there is one.
     pub resume: bool,
     pub preemption: &'a Preemption,
+    /// The directory's record, told of each checkpoint's episodes (for what a later command
+    /// says a `--force` would discard).
+    pub record: Option<&'a OutDir>,
 }
 
 /// One stage of training, every job of one task.
@@ -240,7 +274,7 @@ pub fn train_stage(
         }
         if preemption.signalled() {
             if stand.unsaved {
-                save(&dir, stage, &identity, &mut stand)?;
+                save(&dir, stage, &identity, &mut stand, checkpoints.record)?;
             }
             let total: u64 = jobs.iter().map(|j| j.episodes.len() as u64).sum();
             return Err(Error::Interrupted(format!(
@@ -279,7 +313,7 @@ pub fn train_stage(
             checkpoints.every.is_some()
         };
         if keep && stand.unsaved {
-            save(&dir, stage, &identity, &mut stand)?;
+            save(&dir, stage, &identity, &mut stand, checkpoints.record)?;
             if !finished {
                 // The next segment reads the starts from the file: the weights are held once.
                 for (result, saved) in stand.results.iter_mut().zip(&mut stand.saved) {
@@ -394,8 +428,14 @@ fn weights_path(dir: &Path, generation: u64) -> PathBuf {
 }
 
 /// Writes the stand as checkpoint `generation + 1`: its weight file, then `progress.bin` (the
-/// commit), then removes the earlier weight files.
-fn save(dir: &Path, stage: &Stage, identity: &str, stand: &mut Stand) -> Result<()> {
+/// commit), then removes the earlier weight files, and tells `record`.
+fn save(
+    dir: &Path,
+    stage: &Stage,
+    identity: &str,
+    stand: &mut Stand,
+    record: Option<&OutDir>,
+) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let generation = stand.generation + 1;
     let path = weights_path(dir, generation);
@@ -428,7 +468,10 @@ fn save(dir: &Path, stage: &Stage, identity: &str, stand: &mut Stand) -> Result<
     stand.generation = generation;
     stand.unsaved = false;
     remove_other_weights(dir, generation);
-    Ok(())
+    match record {
+        Some(record) => record.saved(stage.name, stand.episodes()),
+        None => Ok(()),
+    }
 }
 
 /// Makes the renames in `dir` durable.
@@ -483,15 +526,17 @@ fn load(
         ));
     }
     if progress.identity != identity {
-        let key = first_difference(
+        let difference = crate::output::first_difference(
             &serde_json::from_str(&progress.identity).unwrap_or_default(),
             &serde_json::from_str(identity).unwrap_or_default(),
         );
+        let difference =
+            difference.map_or("the whole configuration differs".into(), |d| d.to_string());
         return Err(Error::bad_input(
             dir,
             "--resume",
             format!(
-                "this checkpoint of `{}` was written for another configuration ({key} differs); run the command that wrote it, or start over with --force",
+                "this checkpoint of `{}` was written for another configuration ({difference}); run the command that wrote it, or start over with --force",
                 stage.name
             ),
         ));
@@ -527,46 +572,6 @@ fn load(
     }))
 }
 
-/// The path of the first key at which two JSON values differ (`config.run.episodes`).
-fn first_difference(a: &serde_json::Value, b: &serde_json::Value) -> String {
-    use serde_json::Value;
-    fn walk(a: &Value, b: &Value, path: &mut Vec<String>) -> bool {
-        match (a, b) {
-            (Value::Object(x), Value::Object(y)) => {
-                let keys = x.keys().chain(y.keys().filter(|k| !x.contains_key(*k)));
-                for key in keys {
-                    path.push(key.clone());
-                    match (x.get(key), y.get(key)) {
-                        (Some(p), Some(q)) if walk(p, q, path) => return true,
-                        (Some(_), Some(_)) => {}
-                        _ => return true,
-                    }
-                    path.pop();
-                }
-                false
-            }
-            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
-                for (i, (p, q)) in x.iter().zip(y).enumerate() {
-                    path.push(i.to_string());
-                    if walk(p, q, path) {
-                        return true;
-                    }
-                    path.pop();
-                }
-                false
-            }
-            _ => a != b,
-        }
-    }
-    let mut path = Vec::new();
-    walk(a, b, &mut path);
-    if path.is_empty() {
-        "the whole configuration".into()
-    } else {
-        path.join(".")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -582,17 +587,5 @@ mod tests {
         for bad in ["0ep", "-3ep", "0s", "soon", ""] {
             assert!(bad.parse::<Interval>().is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn the_first_difference_names_the_key() {
-        let a =
-            serde_json::json!({"config": {"run": {"episodes": 100, "seed": 1}}, "jobs": [1, 2]});
-        let b =
-            serde_json::json!({"config": {"run": {"episodes": 200, "seed": 1}}, "jobs": [1, 2]});
-        assert_eq!(first_difference(&a, &b), "config.run.episodes");
-        let c =
-            serde_json::json!({"config": {"run": {"episodes": 100, "seed": 1}}, "jobs": [1, 3]});
-        assert_eq!(first_difference(&a, &c), "jobs.1");
     }
 }

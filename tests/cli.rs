@@ -1158,19 +1158,26 @@ fn a_killed_run_leaves_no_partial_file() {
         left.sort();
         // SIGINT is caught: the run saves a checkpoint and exits with status 75; SIGKILL
         // cannot be.
-        let expected: &[&str] = if signal == "-INT" {
+        let (expected, state): (&[&str], _) = if signal == "-INT" {
             assert_eq!(
                 status.code(),
                 Some(facl::error::INTERRUPTED_EXIT),
                 "{signal}"
             );
-            &["checkpoint", "status.json"]
+            (
+                &[".facl.lock", "checkpoint", "status.json"],
+                facl::output::State::Interrupted,
+            )
         } else {
-            &["status.json"]
+            // The record still says running; its lock, free, says the process is gone.
+            (&[".facl.lock", "status.json"], facl::output::State::Running)
         };
         assert_eq!(left, expected, "{signal}: a killed run left {left:?}");
-        let status = facl::output::Status::load(&out).unwrap();
-        assert_eq!(status.state, facl::output::RunState::Running, "{signal}");
+        let record = facl::output::Record::load(&out).unwrap();
+        assert_eq!(record.state, state, "{signal}");
+        if signal == "-INT" {
+            assert_eq!(record.signal.as_deref(), Some("SIGINT"));
+        }
     }
 }
 

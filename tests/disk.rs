@@ -136,8 +136,8 @@ fn a_write_that_fails_leaves_no_partial_file_and_says_what_to_do() {
         "a partial file is left: {left:?}"
     );
     assert!(!left.iter().any(|name| name == "weights.safetensors"));
-    let status = facl::output::Status::load(&out).unwrap();
-    assert_eq!(status.state, facl::output::RunState::Running);
+    let status = facl::output::Record::load(&out).unwrap();
+    assert_eq!(status.state, facl::output::State::Running);
     // With space again, `--force` recognises the directory and the run completes.
     std::fs::remove_file(&filler).unwrap();
     let again = facl(&[
@@ -158,8 +158,8 @@ fn a_write_that_fails_leaves_no_partial_file_and_says_what_to_do() {
         "{}",
         String::from_utf8_lossy(&again.stderr)
     );
-    let status = facl::output::Status::load(&out).unwrap();
-    assert_eq!(status.state, facl::output::RunState::Complete);
+    let status = facl::output::Record::load(&out).unwrap();
+    assert_eq!(status.state, facl::output::State::Complete);
 }
 
 /// A filesystem that fills up while a run writes its checkpoints: the checkpoint that does not

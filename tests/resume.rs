@@ -86,8 +86,8 @@ fn assert_same_files(expected: &Path, got: &Path, context: &str) {
             std::fs::read(expected.join(name)).unwrap() == std::fs::read(got.join(name)).unwrap();
         assert!(same, "{context}: {} differs", name.display());
     }
-    let status = facl::output::Status::load(got).unwrap();
-    assert_eq!(status.state, facl::output::RunState::Complete, "{context}");
+    let status = facl::output::Record::load(got).unwrap();
+    assert_eq!(status.state, facl::output::State::Complete, "{context}");
 }
 
 /// SIGKILL at ten moments spread at random over an uninterrupted run of `args`, each followed by

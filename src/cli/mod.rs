@@ -278,8 +278,9 @@ pub struct OutArgs {
     /// Output directory (default: `runs/<config name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Start over in an existing non-empty output directory: empty it first. Refused for a
-    /// directory facl did not write (one without run.json or sweep.json).
+    /// Start over in an existing output directory facl wrote: first remove the files its
+    /// record (status.json) lists, and nothing else. Refused for a directory without facl's
+    /// record, and for one another command is writing.
     #[arg(long)]
     pub force: bool,
 }
@@ -316,7 +317,7 @@ impl CheckpointArgs {
 /// What a resume of a completed run says.
 pub fn completed(out: &runs::Output) {
     eprintln!(
-        "note: {} holds a completed run; nothing to resume",
+        "note: {} holds this command's completed work, of the same configuration; nothing to resume",
         out.dir.display()
     );
 }

@@ -227,6 +227,10 @@ impl Progress for Display {
             self.say(line);
         }
     }
+
+    fn warn(&self, line: &str) {
+        self.say(&format!("warning: {line}"));
+    }
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@ use clap::Args;
 use super::progress::Display;
 use super::{OutArgs, TrainArgs, print};
 use crate::error::Result;
-use crate::runs::{self, SweepRequest};
+use crate::runs::{self, Finished, SweepRequest};
 use crate::sweep::{self, Shard, Sweep};
 
 #[derive(Args, Debug)]
@@ -60,11 +60,15 @@ pub fn main(args: SweepArgs) -> Result<()> {
         resume: args.resume,
         shard: args.shard,
     };
-    let ran = runs::run_sweep(
+    let finished = runs::run_sweep(
         &request,
         &args.train.engine(),
         &Display::new(&args.train.display),
     )?;
+    let Finished::Ran(ran) = finished else {
+        super::completed(&out);
+        return Ok(());
+    };
     if let Some(note) = &ran.note {
         eprintln!("note: {note}");
     }

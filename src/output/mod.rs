@@ -1,26 +1,24 @@
-//! What a run writes: `status.json` first (so that the directory is known as facl's however the
-//! run ends), then `episodes.csv`, `weights.safetensors`, `run.json`, and `status.json` again
-//! saying the run completed. Every file is written to a temporary name in the same directory and
-//! renamed into place, so a killed run leaves a file either complete or absent; an existing
-//! non-empty output directory is kept unless the user asks to start over (`--force`), which
-//! empties it only when facl wrote it. Before any work, a command checks that its files fit in
-//! the free space of their filesystem (`check_space`).
+//! What a command writes. A directory's record (`status.json`, the `record` module) is its first
+//! file and lists every entry facl writes there; then a run's `episodes.csv`,
+//! `weights.safetensors` and `run.json`, and the record again saying how the command ended.
+//! Every file is written to a temporary name in the same directory and renamed into place, so a
+//! killed command leaves a file either complete or absent. Before any work, a command checks
+//! that its files fit in the free space of their filesystem (`check_space`).
 
 pub mod episodes;
+mod record;
 pub mod run_info;
 pub mod weights;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use crate::error::{Error, Result};
 
-/// The files by which a directory is known to be facl's: a run or experiment writes
-/// `status.json` before anything else (and `run.json` at its end); a sweep (and a merge) writes
-/// `sweep.json` before anything else.
-pub const MARKERS: [&str; 3] = [STATUS, run_info::RUN_INFO, SWEEP_MANIFEST];
+pub use record::{
+    Command, Difference, LOCK, Opened, OutDir, Record, Request, STATUS, Start, State,
+    first_difference,
+};
 
 /// A sweep's manifest (the `sweep` module writes and reads it).
 pub const SWEEP_MANIFEST: &str = "sweep.json";
@@ -29,115 +27,9 @@ pub const SWEEP_MANIFEST: &str = "sweep.json";
 /// `checkpoint` module writes and reads them).
 pub const CHECKPOINT_DIR: &str = "checkpoint";
 
-/// The name of a run's or experiment's status file.
-pub const STATUS: &str = "status.json";
-
-/// Whether the run that writes a directory has finished writing it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RunState {
-    /// Started and not finished: still running, or interrupted.
-    Running,
-    /// Every file is written.
-    Complete,
-}
-
-/// `status.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Status {
-    pub state: RunState,
-    pub command: String,
-}
-
-impl Status {
-    pub fn load(dir: &Path) -> Result<Self> {
-        let path = dir.join(STATUS);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        serde_json::from_str(&text)
-            .map_err(|e| Error::bad_input(&path, crate::error::WHOLE_FILE, e.to_string()))
-    }
-
-    /// The status of this invocation's run.
-    fn of_this_command(state: RunState) -> Self {
-        Self {
-            state,
-            command: std::env::args().collect::<Vec<_>>().join(" "),
-        }
-    }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
-        write_atomic(&dir.join(STATUS), |out| out.write_all(&json))
-    }
-}
-
-/// Makes `dir` ready for a run (`prepare_dir`) and marks it as facl's, running, before any other
-/// file is written.
-pub fn start_run_dir(dir: &Path, force: bool) -> Result<()> {
-    prepare_dir(dir, force)?;
-    Status::of_this_command(RunState::Running).save(dir)
-}
-
-/// Makes `dir` ready for a run that goes on where an earlier one stopped: a directory that does
-/// not exist or is empty is started; one holding a run facl started goes on (the state its
-/// `status.json` gives); any other is refused.
-pub fn resume_run_dir(dir: &Path) -> Result<RunState> {
-    let empty = std::fs::read_dir(dir).map_or(true, |mut entries| entries.next().is_none());
-    if empty {
-        start_run_dir(dir, false)?;
-        return Ok(RunState::Running);
-    }
-    if !dir.join(STATUS).is_file() {
-        return Err(Error::bad_input(
-            dir,
-            "--resume",
-            format!("holds no {STATUS}, so no run or experiment of facl's to go on with"),
-        ));
-    }
-    let status = Status::load(dir)?;
-    remove_temporaries(dir)?;
-    match status.state {
-        RunState::Running => Status::of_this_command(RunState::Running).save(dir)?,
-        // Killed after it was marked complete, before its checkpoints were removed.
-        RunState::Complete => remove_checkpoints(dir)?,
-    }
-    Ok(status.state)
-}
-
 /// Whether `name` is an `AtomicFile`'s temporary name: a file a killed command was writing.
 pub fn is_temporary(name: &std::ffi::OsStr) -> bool {
     name.to_str().is_some_and(|n| n.contains(".tmp-"))
-}
-
-/// Removes, in `dir` and below, the temporary files a killed command was writing (a kill
-/// leaves them; every other exit removes them), so that a resumed run leaves none.
-fn remove_temporaries(dir: &Path) -> Result<()> {
-    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
-        let path = entry.path();
-        let kind = entry.file_type().map_err(|e| Error::io(&path, e))?;
-        if kind.is_dir() {
-            remove_temporaries(&path)?;
-        } else if kind.is_file() && is_temporary(&entry.file_name()) {
-            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
-        }
-    }
-    Ok(())
-}
-
-/// Marks `dir`'s run complete, then removes its checkpoints: a run killed between the two is
-/// complete, with a checkpoint left over, which `resume_run_dir` removes.
-pub fn complete_run_dir(dir: &Path) -> Result<()> {
-    Status::of_this_command(RunState::Complete).save(dir)?;
-    remove_checkpoints(dir)
-}
-
-fn remove_checkpoints(dir: &Path) -> Result<()> {
-    let checkpoints = dir.join(CHECKPOINT_DIR);
-    if checkpoints.exists() {
-        std::fs::remove_dir_all(&checkpoints).map_err(|e| Error::io(&checkpoints, e))?;
-    }
-    Ok(())
 }
 
 /// Room for a command's small files (`status.json`, `run.json`, `metrics.json`, reports) in the
@@ -149,13 +41,13 @@ pub const FIGURE_BYTES: u64 = 1 << 20;
 
 /// Refuses, before any work, a command whose files (`needed` bytes) do not fit in the free space
 /// of the filesystem that will hold `dir` (with `force`, what emptying a directory facl wrote
-/// would free counts as free). Where the free space cannot be known, nothing is refused.
+/// would remove counts as free). Where the free space cannot be known, nothing is refused.
 pub fn check_space(dir: &Path, force: bool, needed: u64) -> Result<()> {
     let Some(free) = free_bytes(dir) else {
         return Ok(());
     };
-    let reclaimable = if force && MARKERS.iter().any(|m| dir.join(m).is_file()) {
-        bytes_below(dir)
+    let reclaimable = if force {
+        record::removable_bytes(dir)
     } else {
         0
     };
@@ -205,75 +97,26 @@ fn free_bytes(path: &Path) -> Option<u64> {
     }
 }
 
-/// Bytes of the files below `dir` (links not followed).
-fn bytes_below(dir: &Path) -> u64 {
-    let Ok(entries) = std::fs::read_dir(dir) else {
+/// Bytes of the file at `path`, or of the files below it where it is a directory (links not
+/// followed).
+fn bytes_below_or_of(path: &Path) -> u64 {
+    let Ok(metadata) = path.symlink_metadata() else {
+        return 0;
+    };
+    if !metadata.is_dir() {
+        return if metadata.is_file() {
+            metadata.len()
+        } else {
+            0
+        };
+    }
+    let Ok(entries) = std::fs::read_dir(path) else {
         return 0;
     };
     entries
         .flatten()
-        .map(|entry| match entry.file_type() {
-            Ok(t) if t.is_dir() => bytes_below(&entry.path()),
-            Ok(t) if t.is_file() => entry.metadata().map_or(0, |m| m.len()),
-            _ => 0,
-        })
+        .map(|entry| bytes_below_or_of(&entry.path()))
         .sum()
-}
-
-/// Makes `dir` ready for a run's files: created if missing; refused if it is a file, or if it
-/// holds anything and `force` is not set. `force` starts over: a directory facl wrote (it holds
-/// one of [`MARKERS`]) is emptied, so no file of an earlier run is left beside the new ones; any
-/// other non-empty directory is refused, so `--force` never deletes files facl did not write.
-pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
-    if dir.exists() {
-        if !dir.is_dir() {
-            return Err(Error::bad_input(
-                dir,
-                "--out",
-                "exists and is not a directory",
-            ));
-        }
-        let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-        if entries.next().is_some() {
-            if !force {
-                return Err(Error::bad_input(
-                    dir,
-                    "--out",
-                    "directory exists and is not empty; pass --force to replace its contents",
-                ));
-            }
-            if !MARKERS.iter().any(|m| dir.join(m).is_file()) {
-                return Err(Error::bad_input(
-                    dir,
-                    "--force",
-                    format!(
-                        "directory is not empty and holds no {}, so facl did not write it; \
-                         --force only empties facl's own output directories: choose another \
-                         --out or empty it yourself",
-                        MARKERS.join(" or ")
-                    ),
-                ));
-            }
-            empty_dir(dir)?;
-        }
-    }
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
-}
-
-/// Removes everything inside `dir` (a link is removed, never followed), keeping `dir` itself.
-fn empty_dir(dir: &Path) -> Result<()> {
-    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
-        let path = entry.path();
-        let is_dir = entry.file_type().map_err(|e| Error::io(&path, e))?.is_dir();
-        let removed = if is_dir {
-            std::fs::remove_dir_all(&path)
-        } else {
-            std::fs::remove_file(&path)
-        };
-        removed.map_err(|e| Error::io(&path, e))?;
-    }
-    Ok(())
 }
 
 /// A file written under a temporary name beside `path` (`path.<ext>.tmp-<pid>`) and renamed

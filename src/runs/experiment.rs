@@ -4,7 +4,7 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::{Checkpointing, Engine, Finished, Output, Progress};
+use super::{Checkpointing, Engine, Finished, Output, Progress, to_json};
 use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::controller::{ActorOrCritic, Controller, Surface};
@@ -15,7 +15,7 @@ use crate::experiment::{self, Experiment, ExperimentResults};
 use crate::games::{self, ActionMode};
 use crate::metrics;
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
-use crate::output::{self, episodes, weights, write_atomic};
+use crate::output::{self, Command, OutDir, episodes, weights, write_atomic};
 use crate::report::{markdown, plots};
 use crate::summary;
 
@@ -80,9 +80,32 @@ pub fn run_experiment(
     // Caught before the directory exists, so a signal that finds a run directory always
     // finds a run that saves its checkpoint and exits 75.
     let preemption = Preemption::install()?;
-    if !checkpointing.open_dir(out)? {
+    let identity = serde_json::json!({
+        "experiment": to_json(&exp.spec)?,
+        "source": to_json(&exp.source.spec)?,
+        "target": to_json(&exp.target.spec)?,
+    });
+    let episodes = u64::from(source_run.trials) * u64::from(source_run.episodes)
+        + exp.target_conditions() as u64
+            * u64::from(target_run.trials)
+            * u64::from(target_run.episodes);
+    let Some(dir) = checkpointing.open_dir(out, Command::Experiment, identity, episodes)? else {
         return Ok(Finished::AlreadyComplete);
-    }
+    };
+    let ran = train_into(&dir, exp, engine, checkpointing, &preemption, progress);
+    dir.close(ran, &preemption).map(Finished::Ran)
+}
+
+/// Trains `exp`'s stages with checkpoints in `dir` and writes the study's files.
+fn train_into(
+    dir: &OutDir,
+    exp: &Experiment,
+    engine: &Engine,
+    checkpointing: &Checkpointing,
+    preemption: &Preemption,
+    progress: &dyn Progress,
+) -> Result<ExperimentRun> {
+    let (source_run, target_run) = (exp.source.run(), exp.target.run());
     progress.start(
         "source",
         source_run.trials as u64 * source_run.episodes as u64,
@@ -95,15 +118,15 @@ pub fn run_experiment(
         exp,
         engine.backend,
         &engine.gpu,
-        Some(&checkpointing.checkpoints(dir, &preemption)),
+        Some(&checkpointing.checkpoints(dir, preemption)),
         &|stage, n| progress.advance(stage, n),
     );
     progress.finish();
     let results = results?;
 
-    write_condition(&dir.join("source"), &exp.source, &results.source.results)?;
-    write_condition(&dir.join("frt"), &exp.target, &results.transfer)?;
-    write_condition(&dir.join("scratch"), &exp.target, &results.scratch)?;
+    write_condition(&dir.file("source")?, &exp.source, &results.source.results)?;
+    write_condition(&dir.file("frt")?, &exp.target, &results.transfer)?;
+    write_condition(&dir.file("scratch")?, &exp.target, &results.scratch)?;
     let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
     if let Some(controls) = &results.no_learning {
         conditions.extend([
@@ -119,19 +142,21 @@ pub fn run_experiment(
             results,
         })
         .collect();
-    episodes::write(&dir.join("episodes.csv"), &conditions)?;
+    episodes::write(&dir.file("episodes.csv")?, &conditions)?;
     if let Some(references) = references_json(exp, &results) {
-        write_atomic(&dir.join("references.json"), |out| {
+        write_atomic(&dir.file("references.json")?, |out| {
             out.write_all(&references)
         })?;
     }
 
     let json =
         serde_json::to_vec_pretty(&results.report).map_err(|e| Error::Run(format!("JSON: {e}")))?;
-    write_atomic(&dir.join("metrics.json"), |out| out.write_all(&json))?;
+    write_atomic(&dir.file("metrics.json")?, |out| out.write_all(&json))?;
     let figures = draw_figures(dir, exp, &results)?;
     let text = report_markdown(exp, &results, &figures);
-    write_atomic(&dir.join("report.md"), |out| out.write_all(text.as_bytes()))?;
+    write_atomic(&dir.file("report.md")?, |out| {
+        out.write_all(text.as_bytes())
+    })?;
 
     let mut diverged = summary::diverged(Some("source"), &results.source.results);
     diverged.extend(summary::diverged(Some("frt"), &results.transfer));
@@ -170,19 +195,18 @@ pub fn run_experiment(
         },
         diverged.clone(),
     )
-    .save(&dir.join(run_info::RUN_INFO))?;
-    output::complete_run_dir(dir)?;
-    Ok(Finished::Ran(ExperimentRun {
+    .save(&dir.file(run_info::RUN_INFO)?)?;
+    Ok(ExperimentRun {
         results,
         wall_seconds,
         agent_steps,
         diverged,
-    }))
+    })
 }
 
 /// The figures drawn, as (file name, caption).
 fn draw_figures(
-    dir: &Path,
+    dir: &OutDir,
     exp: &Experiment,
     results: &ExperimentResults,
 ) -> Result<Vec<(String, String)>> {
@@ -209,7 +233,7 @@ fn draw_figures(
         better: curve.better,
     };
     plots::transfer_curves(
-        &dir.join("learning_curves.png"),
+        &dir.file("learning_curves.png")?,
         &title,
         &y_label,
         &transfer,
@@ -252,7 +276,7 @@ fn draw_figures(
                 );
                 let name = format!("trajectory_{condition}_episode{}.png", trajectory.episode);
                 plots::trajectory(
-                    &dir.join(&name),
+                    &dir.file(&name)?,
                     &plots::TrajectoryFigure::for_task(task, trajectory, title.clone()),
                     (800, 800),
                 )?;
@@ -310,7 +334,7 @@ const SURFACE_SAMPLES: usize = 120;
 /// condition ended, on one colour scale; every other input is held at its value at the game's
 /// start. A runner the source lacks, or whose two inputs it lacks, has no source panel.
 fn draw_surfaces(
-    dir: &Path,
+    dir: &OutDir,
     exp: &Experiment,
     results: &ExperimentResults,
 ) -> Result<Option<(String, String)>> {
@@ -390,7 +414,7 @@ fn draw_surfaces(
     );
     let name = "surfaces.png";
     plots::surfaces(
-        &dir.join(name),
+        &dir.file(name)?,
         &title,
         &panels,
         &format!("u ({})", action_unit(learner.action)),

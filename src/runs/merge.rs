@@ -5,8 +5,10 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::checkpoint::Preemption;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
+use crate::output::{self, Command, Opened, OutDir, Request, Start};
 use crate::sweep::{self, Choice, Manifest, PointStats, Sweep, Timing};
 
 /// The merged sweep and what it found.
@@ -49,7 +51,7 @@ fn shard_run(dir: &Path) -> Result<Option<ShardRun>> {
 
 /// The merged directory's run.json: the shards' engines, adapters and diverged trials, with the
 /// wall time and agent-steps of every invocation on every shard (the merged timing.json).
-fn write_run_info(dirs: &[PathBuf], sweep: &sweep::Sweep, out: &Path) -> Result<()> {
+fn write_run_info(dirs: &[PathBuf], sweep: &sweep::Sweep, out: &OutDir) -> Result<()> {
     let mut backends: Vec<String> = Vec::new();
     let mut adapters: Vec<String> = Vec::new();
     let mut without = Vec::new();
@@ -79,12 +81,12 @@ fn write_run_info(dirs: &[PathBuf], sweep: &sweep::Sweep, out: &Path) -> Result<
             without.join(", ")
         );
     }
-    let manifest = Manifest::load(out)?;
+    let manifest = Manifest::load(out.path())?;
     if backends.is_empty() {
         // No shard says what ran it: the backend the sweep was started with.
         backends.extend(manifest.identity["backend"].as_str().map(String::from));
     }
-    let timing = Timing::load(out)?;
+    let timing = Timing::load(out.path())?;
     RunInfo::of_this_command(
         &manifest.config_file,
         &manifest.identity,
@@ -99,11 +101,13 @@ fn write_run_info(dirs: &[PathBuf], sweep: &sweep::Sweep, out: &Path) -> Result<
         },
         diverged,
     )
-    .save(&out.join(RUN_INFO))
+    .save(&out.file(RUN_INFO)?)
 }
 
 /// Merges the shard directories `dirs` of one sweep into `out` (default: `runs/<sweep config
-/// name>`), replacing what it holds with `force`.
+/// name>`), replacing what facl wrote there with `force`. Every input is checked before anything
+/// is written, and the merged directory is built beside `out` and put in its place whole, so a
+/// merge that fails leaves `out` as it was.
 pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result<Merged> {
     let out = match out {
         Some(out) => out.to_path_buf(),
@@ -121,14 +125,94 @@ pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result
             PathBuf::from("runs").join(stem)
         }
     };
-    let (sweep, plan) = sweep::merge(dirs, &out, force)?;
-    let (stats, choice) = sweep::finish(&sweep, &plan, &out)?;
-    write_run_info(dirs, &sweep, &out)?;
+    // --force empties the output directory: it must not be, or hold, a directory being merged.
+    if dirs.iter().any(|d| lies_within(d, &out)) {
+        return Err(Error::bad_input(
+            &out,
+            "--out",
+            "is, or holds, one of the directories being merged; name a new directory",
+        ));
+    }
+    let gathered = sweep::gather_shards(dirs)?;
+    let figures = 4 + gathered.sweep.points.len() as u64;
+    let needed =
+        2 * gathered.chunk_bytes() + figures * output::FIGURE_BYTES + output::SMALL_FILES_BYTES;
+    output::check_space(&out, force, needed)?;
+    let request = |start| Request {
+        command: Command::Merge,
+        identity: sweep::record_identity(&gathered.manifest),
+        total_episodes: gathered.episodes(),
+        start,
+        entries: &[],
+        work_missing: false,
+    };
+    let open = |dir: &Path, start| match OutDir::open(dir, request(start))? {
+        Opened::Ready { dir, .. } => Ok(*dir),
+        // Only a resume finds its work complete; a merge starts fresh.
+        Opened::Complete => Err(Error::Run(format!("{}: already complete", dir.display()))),
+    };
+    // An existing directory is opened (locked, and emptied of facl's files with --force) first.
+    let empty = std::fs::read_dir(&out).map_or(true, |mut entries| entries.next().is_none());
+    let existing = match empty {
+        true => None,
+        false => Some(open(&out, Start::Fresh { force })?),
+    };
+    let name = out
+        .file_name()
+        .map_or("merged".into(), |n| n.to_string_lossy());
+    let staging_path = out.with_file_name(format!(".{name}.merging-{}", std::process::id()));
+    let staging = open(&staging_path, Start::Fresh { force: false })?;
+    let written = (|| {
+        gathered.write_into(&staging)?;
+        let found = sweep::finish(&gathered.sweep, &gathered.plan, &staging)?;
+        write_run_info(dirs, &gathered.sweep, &staging)?;
+        Ok(found)
+    })();
+    let (stats, choice) = match staging.close(written, &Preemption::none()) {
+        Ok(found) => found,
+        Err(e) => {
+            // Nothing of it is the user's: the inputs are untouched and `out` as it was.
+            let _ = std::fs::remove_dir_all(&staging_path);
+            return Err(e);
+        }
+    };
+    put_in_place(&staging_path, &out, existing)?;
     Ok(Merged {
         dir: out,
-        sweep,
-        chunks: plan.chunks.len(),
+        chunks: gathered.plan.chunks.len(),
+        sweep: gathered.sweep,
         stats,
         choice,
     })
+}
+
+/// Moves the merged directory `staging` to `out`: renamed whole where `out` is missing or empty;
+/// else entry by entry into `existing`, the opened `out`, each listed in its record first.
+fn put_in_place(staging: &Path, out: &Path, existing: Option<OutDir>) -> Result<()> {
+    let Some(existing) = existing else {
+        if out.exists() {
+            std::fs::remove_dir(out).map_err(|e| Error::io(out, e))?;
+        }
+        return std::fs::rename(staging, out).map_err(|e| Error::io(out, e));
+    };
+    let entries = std::fs::read_dir(staging).map_err(|e| Error::io(staging, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(staging, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name == output::STATUS || name == output::LOCK {
+            continue;
+        }
+        let to = existing.file(&name)?;
+        std::fs::rename(entry.path(), &to).map_err(|e| Error::io(&to, e))?;
+    }
+    existing.close(Ok(()), &Preemption::none())?;
+    std::fs::remove_dir_all(staging).map_err(|e| Error::io(staging, e))
+}
+
+/// Whether `inner` is `outer` or lies inside it.
+fn lies_within(inner: &Path, outer: &Path) -> bool {
+    match (inner.canonicalize(), outer.canonicalize()) {
+        (Ok(inner), Ok(outer)) => inner.starts_with(outer),
+        _ => inner.starts_with(outer),
+    }
 }

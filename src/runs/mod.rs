@@ -20,7 +20,7 @@ use crate::checkpoint::{Checkpoints, Interval, Preemption};
 use crate::config::Task;
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
-use crate::output::{self, run_info::Ran};
+use crate::output::{self, Command, Opened, OutDir, Request, Start, run_info::Ran};
 use crate::train::{Backend, Training};
 
 /// Which engine trains, and how the GPU engine runs.
@@ -57,14 +57,31 @@ pub struct Checkpointing {
 }
 
 impl Checkpointing {
-    /// Prepares the directory, started or resumed; false when it holds a completed run, which a
-    /// resume leaves as it is.
-    fn open_dir(&self, out: &Output) -> Result<bool> {
-        if !self.resume {
-            output::start_run_dir(&out.dir, out.force)?;
-            return Ok(true);
-        }
-        Ok(output::resume_run_dir(&out.dir)? == output::RunState::Running)
+    /// Opens the directory for `command`'s work (`identity`, `episodes` in all), started or
+    /// resumed; `None` where a resume finds that work complete, which it leaves as it is.
+    fn open_dir(
+        &self,
+        out: &Output,
+        command: Command,
+        identity: serde_json::Value,
+        episodes: u64,
+    ) -> Result<Option<OutDir>> {
+        let start = match self.resume {
+            true => Start::Resume,
+            false => Start::Fresh { force: out.force },
+        };
+        let request = Request {
+            command,
+            identity,
+            total_episodes: episodes,
+            start,
+            entries: &[output::CHECKPOINT_DIR],
+            work_missing: false,
+        };
+        Ok(match OutDir::open(&out.dir, request)? {
+            Opened::Ready { dir, .. } => Some(*dir),
+            Opened::Complete => None,
+        })
     }
 
     /// Bytes the checkpoints of a stage of `jobs` jobs of `task` take, when they are written.
@@ -75,12 +92,13 @@ impl Checkpointing {
         }
     }
 
-    fn checkpoints<'a>(&self, dir: &'a Path, preemption: &'a Preemption) -> Checkpoints<'a> {
+    fn checkpoints<'a>(&self, dir: &'a OutDir, preemption: &'a Preemption) -> Checkpoints<'a> {
         Checkpoints {
-            dir,
+            dir: dir.path(),
             every: self.every,
             resume: self.resume,
             preemption,
+            record: Some(dir),
         }
     }
 }
@@ -100,6 +118,8 @@ pub trait Progress: Sync {
     fn note(&self, line: &str);
     /// A line of detail a user asks for (how the work is laid out on the device).
     fn detail(&self, line: &str);
+    /// Something the user should know even when asking for quiet (a file set aside).
+    fn warn(&self, line: &str);
 }
 
 /// Shows nothing: for library callers and tests.
@@ -112,6 +132,7 @@ impl Progress for Silent {
     fn finish(&self) {}
     fn note(&self, _: &str) {}
     fn detail(&self, _: &str) {}
+    fn warn(&self, _: &str) {}
 }
 
 /// A run or an experiment, unless the directory already held the completed one (a resume of a

@@ -5,13 +5,15 @@
 use std::path::Path;
 use std::time::Instant;
 
-use super::{Engine, Progress};
+use super::{Engine, Finished, Progress};
+use crate::checkpoint::Preemption;
 use crate::engine::gpu;
 use crate::error::{Error, Result};
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
-use crate::output::{self, episodes};
+use crate::output::{self, Command, Opened, OutDir, Request, Start, episodes};
 use crate::sweep::{
-    self, Choice, Invocation, Manifest, PointStats, Shard, Stage, Start, Sweep, Timing,
+    self, CHUNKS, Choice, ChunkIndex, ChunkState, Invocation, MANIFEST, Manifest, PointStats,
+    Shard, Stage, Sweep, TIMING, Timing,
 };
 use crate::text::{self, counted};
 use crate::train::{self, Backend};
@@ -106,11 +108,12 @@ fn device_batches(sweep: &Sweep, plan: &sweep::Plan, engine: &Engine) -> Option<
 }
 
 /// Runs the request's chunks that its directory lacks; finishes the sweep when they complete it.
+/// A resume that finds the directory's work complete leaves it as it is.
 pub fn run_sweep(
     request: &SweepRequest,
     engine: &Engine,
     progress: &dyn Progress,
-) -> Result<SweepRun> {
+) -> Result<Finished<SweepRun>> {
     let SweepRequest {
         sweep, dir, shard, ..
     } = *request;
@@ -134,20 +137,116 @@ pub fn run_sweep(
     // `cpu`, so that either resumes the other.
     let settled = train::settled(engine.backend);
     let manifest = Manifest::new(sweep, settled, &plan, shard);
-    let start = if request.resume {
-        Start::Resume
-    } else {
-        Start::Fresh {
-            force: request.force,
-        }
+    let hash = sweep::sweep_hash(&manifest);
+    // What this invocation would write, from what a resumed directory holds, checked before
+    // anything is written.
+    let index = match request.resume {
+        true => ChunkIndex::load(dir, &hash)?,
+        false => ChunkIndex::new(&hash),
     };
-    sweep::open_dir(dir, &manifest, start)?;
+    let (todo, sources) = remaining(sweep, &plan, &mine, dir, &index);
+    let source_jobs: Vec<usize> = sources
+        .iter()
+        .flat_map(|&c| plan.source_chunks[c].clone())
+        .collect();
+    output::check_space(
+        dir,
+        request.force,
+        written_bytes(sweep, &plan, &todo, &source_jobs),
+    )?;
+    // Caught before the directory is opened, so a signal that finds a sweep directory always
+    // finds a sweep that records where it stopped and exits 75.
+    let preemption = Preemption::install()?;
+    let all_sources = sweep::sources_to_run(sweep, &plan, dir, &ChunkIndex::new(&hash), &mine);
+    let start = match request.resume {
+        true => Start::Resume,
+        false => Start::Fresh {
+            force: request.force,
+        },
+    };
+    let opened = OutDir::open(
+        dir,
+        Request {
+            command: Command::Sweep,
+            identity: sweep::record_identity(&manifest),
+            total_episodes: sweep.episodes_of(&plan, &mine)
+                + sweep.source_episodes_of(&plan, &all_sources),
+            start,
+            entries: &[MANIFEST, TIMING, CHUNKS],
+            work_missing: !todo.is_empty(),
+        },
+    )?;
+    let Opened::Ready { dir: out, .. } = opened else {
+        return Ok(Finished::AlreadyComplete);
+    };
+    let context = Invoked {
+        request,
+        engine,
+        plan: &plan,
+        manifest: &manifest,
+        mine: &mine,
+        preemption: &preemption,
+        progress,
+    };
+    let ran = run_chunks(&out, &context);
+    out.close(ran, &preemption).map(Finished::Ran)
+}
+
+/// The chunks of `mine` that `dir` lacks, and the source chunks they need that it lacks.
+fn remaining(
+    sweep: &Sweep,
+    plan: &sweep::Plan,
+    mine: &[usize],
+    dir: &Path,
+    index: &ChunkIndex,
+) -> (Vec<usize>, Vec<usize>) {
+    let states = sweep::chunk_states(dir, plan, index);
+    let todo: Vec<usize> = mine
+        .iter()
+        .copied()
+        .filter(|&c| states[c] != ChunkState::Done)
+        .collect();
+    let sources = sweep::sources_to_run(sweep, plan, dir, index, &todo);
+    (todo, sources)
+}
+
+/// One invocation of `facl sweep` on its opened directory.
+struct Invoked<'a> {
+    request: &'a SweepRequest<'a>,
+    engine: &'a Engine,
+    plan: &'a sweep::Plan,
+    manifest: &'a Manifest,
+    mine: &'a [usize],
+    preemption: &'a Preemption,
+    progress: &'a dyn Progress,
+}
+
+/// Runs the chunks of `context` that `out` lacks (setting aside any that are not what they are
+/// named for), then writes `run.json` and, where the sweep is complete, its results.
+fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
+    let Invoked {
+        request,
+        engine,
+        plan,
+        manifest,
+        mine,
+        preemption,
+        progress,
+    } = *context;
+    let SweepRequest { sweep, shard, .. } = *request;
+    let dir = out.path();
+    manifest.save(&out.file(MANIFEST)?)?;
+    let chunks = out.file(CHUNKS)?;
+    std::fs::create_dir_all(&chunks).map_err(|e| Error::io(&chunks, e))?;
+    let mut index = ChunkIndex::load(dir, &sweep::sweep_hash(manifest))?;
+    for line in sweep::set_aside_bad_chunks(dir, plan, &index)? {
+        progress.warn(&line);
+    }
     progress.note(&plan.describe(sweep, shard));
-    if let Some(line) = device_batches(sweep, &plan, engine) {
+    if let Some(line) = device_batches(sweep, plan, engine) {
         progress.detail(&line);
     }
-    let done = sweep::finished_chunks(dir, &plan);
-    let todo: Vec<usize> = mine.iter().copied().filter(|&c| !done[c]).collect();
+    let (todo, sources) = remaining(sweep, plan, mine, dir, &index);
     if request.resume {
         progress.note(&format!(
             "resume: {} of {} chunks already done, {} to run",
@@ -156,27 +255,17 @@ pub fn run_sweep(
             todo.len()
         ));
     }
-    let source_jobs: Vec<usize> = sweep::chunks::sources_to_run(sweep, &plan, dir, &todo)
-        .into_iter()
-        .flat_map(|c| plan.source_chunks[c].clone())
-        .collect();
-    let source_episodes: u64 = source_jobs
-        .iter()
-        .map(|&i| u64::from(sweep.source_task(i).run().episodes))
-        .sum();
-    let episodes: u64 = todo
-        .iter()
-        .map(|&c| plan.chunks[c].len() as u64 * u64::from(sweep.episodes))
-        .sum::<u64>()
-        + source_episodes;
-    output::check_space(dir, false, written_bytes(sweep, &plan, &todo, &source_jobs))?;
+    let source_trials: usize = sources.iter().map(|&c| plan.source_chunks[c].len()).sum();
+    let episodes = sweep.episodes_of(plan, &todo) + sweep.source_episodes_of(plan, &sources);
+    let all_sources = sweep::sources_to_run(sweep, plan, dir, &ChunkIndex::new(""), mine);
+    let mut saved =
+        sweep.episodes_of(plan, mine) + sweep.source_episodes_of(plan, &all_sources) - episodes;
     progress.start("sweep", episodes);
     let started = Instant::now();
     // Every invocation is kept, so a resumed sweep's run.json reports all of its work.
-    let mut timing = if request.resume {
-        Timing::load(dir)?
-    } else {
-        Timing::default()
+    let mut timing = match request.resume {
+        true => Timing::load(dir)?,
+        false => Timing::default(),
     };
     timing.invocations.push(Invocation::default());
     let mut diverged = Vec::new();
@@ -184,45 +273,61 @@ pub fn run_sweep(
     let mut ran_on = None;
     let runner = sweep::Runner {
         sweep,
-        plan: &plan,
+        plan,
         dir,
         backend: engine.backend,
         gpu_options: &engine.gpu,
+        pause: Some(preemption.pause()),
     };
-    let ran = runner.run(&todo, &|n| progress.advance("sweep", n), &mut |run| {
-        if run.stage == Stage::Target {
-            finished += 1;
-        }
-        ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
-        diverged.extend(run.diverged.iter().cloned());
-        let this = timing.invocations.last_mut().expect("pushed above");
-        *this = Invocation {
-            wall_seconds: started.elapsed().as_secs_f64(),
-            agent_steps: this.agent_steps + run.agent_steps,
-            chunks: this.chunks + 1,
-        };
-        let total = this.agent_steps;
-        timing.save(dir)?;
-        progress.status(
-            "sweep",
-            format!(
-                "chunk {finished}/{}  {:.2} M agent-steps/s",
-                todo.len(),
-                total as f64 / started.elapsed().as_secs_f64() / 1e6
-            ),
-        );
-        Ok(())
-    });
+    let timing_path = out.file(TIMING)?;
+    let ran = runner.run(
+        &todo,
+        &mut index,
+        &|n| progress.advance("sweep", n),
+        &mut |run| {
+            if run.stage == Stage::Target {
+                finished += 1;
+            }
+            ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
+            diverged.extend(run.diverged.iter().cloned());
+            let this = timing.invocations.last_mut().expect("pushed above");
+            *this = Invocation {
+                wall_seconds: started.elapsed().as_secs_f64(),
+                agent_steps: this.agent_steps + run.agent_steps,
+                chunks: this.chunks + 1,
+            };
+            let total = this.agent_steps;
+            timing.save(&timing_path)?;
+            saved += run.episodes;
+            out.saved("chunks", saved)?;
+            progress.status(
+                "sweep",
+                format!(
+                    "chunk {finished}/{}  {:.2} M agent-steps/s",
+                    todo.len(),
+                    total as f64 / started.elapsed().as_secs_f64() / 1e6
+                ),
+            );
+            Ok(())
+        },
+    );
     progress.finish();
+    if let Err(Error::Interrupted(_)) = ran {
+        return Err(Error::Interrupted(format!(
+            "stopped by a signal after {finished} of {} chunks (the chunk in progress runs again); \
+             run the same command with --resume to go on",
+            todo.len()
+        )));
+    }
     ran?;
     let (backend, adapter, note) = ran_on.unwrap_or((engine.backend, None, None));
     let wall_seconds = started.elapsed().as_secs_f64();
     let this = timing.invocations.last_mut().expect("pushed above");
     this.wall_seconds = wall_seconds;
     let agent_steps = this.agent_steps;
-    timing.save(dir)?;
+    timing.save(&timing_path)?;
     // Written by every invocation, a shard's too: merging combines the shards' run.json.
-    let identity = sweep.identity(settled);
+    let identity = sweep.identity(train::settled(engine.backend));
     RunInfo::of_this_command(
         &sweep.file,
         &identity,
@@ -237,25 +342,25 @@ pub fn run_sweep(
         },
         diverged.clone(),
     )
-    .save(&dir.join(run_info::RUN_INFO))?;
-    let complete = sweep::finished_chunks(dir, &plan).iter().all(|&d| d);
-    let results = if complete {
-        Some(sweep::finish(sweep, &plan, dir)?)
-    } else {
-        None
+    .save(&out.file(run_info::RUN_INFO)?)?;
+    let complete = sweep::chunk_states(dir, plan, &index)
+        .iter()
+        .all(|state| *state == ChunkState::Done);
+    let results = match complete {
+        true => Some(sweep::finish(sweep, plan, out)?),
+        false => None,
     };
-    let shards = manifest.sibling_shards(dir);
     Ok(SweepRun {
         chunks: todo.len(),
         trials: todo.iter().map(|&c| plan.chunks[c].len()).sum(),
-        source_trials: source_jobs.len(),
-        plan,
+        source_trials,
+        plan: plan.clone(),
         backend,
         note,
         wall_seconds,
         agent_steps,
         diverged,
         results,
-        shards,
+        shards: manifest.sibling_shards(dir),
     })
 }

@@ -9,7 +9,7 @@ use crate::config::Task;
 use crate::engine::{StartWeights, TrialJob};
 use crate::error::{NamedBy, Result};
 use crate::output::run_info::{self, DivergedTrial, RunInfo};
-use crate::output::{self, episodes, weights};
+use crate::output::{self, Command, OutDir, episodes, weights};
 use crate::summary;
 use crate::train::{self, Training};
 
@@ -63,9 +63,39 @@ pub fn run_task(
     // Caught before the directory exists, so a signal that finds a run directory always
     // finds a run that saves its checkpoint and exits 75.
     let preemption = Preemption::install()?;
-    if !checkpointing.open_dir(out)? {
+    let identity = serde_json::json!({"task": to_json(&task.spec)?, "init": to_json(&init)?});
+    let episodes = u64::from(run.trials) * u64::from(run.episodes);
+    let Some(dir) = checkpointing.open_dir(out, Command::Run, identity, episodes)? else {
         return Ok(Finished::AlreadyComplete);
-    }
+    };
+    let ran = train_into(
+        &dir,
+        config,
+        task,
+        init,
+        &jobs,
+        engine,
+        checkpointing,
+        &preemption,
+        progress,
+    );
+    dir.close(ran, &preemption).map(Finished::Ran)
+}
+
+/// Trains `jobs` (every trial of `task`) with checkpoints in `dir` and writes the run's files.
+#[allow(clippy::too_many_arguments)]
+fn train_into(
+    dir: &OutDir,
+    config: &Path,
+    task: &Task,
+    init: Option<&Path>,
+    jobs: &[TrialJob],
+    engine: &Engine,
+    checkpointing: &Checkpointing,
+    preemption: &Preemption,
+    progress: &dyn Progress,
+) -> Result<TaskRun> {
+    let run = task.run();
     let stage = Stage {
         name: "run",
         task,
@@ -79,29 +109,28 @@ pub fn run_task(
     progress.start("train", run.trials as u64 * run.episodes as u64);
     let training = checkpoint::train_stage(
         &stage,
-        &jobs,
+        jobs,
         engine.backend,
         &engine.gpu,
-        &checkpointing.checkpoints(&out.dir, &preemption),
+        &checkpointing.checkpoints(dir, preemption),
         &|n| progress.advance("train", n),
     );
     progress.finish();
     let training = training?;
-    let dir = &out.dir;
     let condition = episodes::Condition {
         name: None,
         task,
         results: &training.results,
     };
-    episodes::write(&dir.join("episodes.csv"), &[condition])?;
+    episodes::write(&dir.file("episodes.csv")?, &[condition])?;
     let trial_weights: Vec<_> = training
         .results
         .iter()
         .map(|r| r.weights.as_slice())
         .collect();
-    weights::write(&dir.join("weights.safetensors"), task, &trial_weights)?;
+    weights::write(&dir.file("weights.safetensors")?, task, &trial_weights)?;
     let diverged = summary::diverged(None, &training.results);
-    let agent_steps = training.agent_steps(&jobs);
+    let agent_steps = training.agent_steps(jobs);
     RunInfo::of_this_command(
         config,
         &task.resolved_spec(),
@@ -109,11 +138,10 @@ pub fn run_task(
         ran(&training, training.wall.as_secs_f64(), agent_steps),
         diverged.clone(),
     )
-    .save(&dir.join(run_info::RUN_INFO))?;
-    output::complete_run_dir(dir)?;
-    Ok(Finished::Ran(TaskRun {
+    .save(&dir.file(run_info::RUN_INFO)?)?;
+    Ok(TaskRun {
         training,
         agent_steps,
         diverged,
-    }))
+    })
 }

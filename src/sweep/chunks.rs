@@ -3,6 +3,9 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use serde::{Deserialize, Serialize};
 
 use super::grid::{describe_point, value_text};
 use super::plan::Plan;
@@ -26,19 +29,202 @@ pub fn source_path(dir: &Path, chunk: usize) -> PathBuf {
         .join(format!("source-{chunk:05}.safetensors"))
 }
 
-/// Which chunks have their file in `dir`.
-pub fn finished_chunks(dir: &Path, plan: &Plan) -> Vec<bool> {
+/// `chunks/index.json`: what each finished chunk file is, written after the file (the commit
+/// point of a chunk), so that a file cut short, copied over another chunk's or brought from
+/// another sweep is told from a finished chunk: its sweep, stage, chunk, rows and SHA-256.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ChunkIndex {
+    /// SHA-256 of the sweep's identity (`sweep.json`'s `identity`).
+    pub sweep: String,
+    /// Each finished chunk file, by file name.
+    pub files: BTreeMap<String, ChunkEntry>,
+}
+
+/// One finished chunk file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChunkEntry {
+    pub stage: Stage,
+    pub chunk: usize,
+    /// Episode rows of a target chunk; trials of a source chunk.
+    pub rows: u64,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+/// What a chunk's file in a directory is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ChunkState {
+    /// The finished chunk, as its index entry says.
+    Done,
+    /// No file, or a file the index does not list (a kill before the index was written).
+    Absent,
+    /// A file that is not the finished chunk: why.
+    Bad(String),
+}
+
+const INDEX: &str = "index.json";
+
+/// The SHA-256 of `bytes`, in hex.
+pub fn sha256(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    format!("{:x}", Sha256::digest(bytes))
+}
+
+impl ChunkIndex {
+    /// An index of no chunks of the sweep `sweep`.
+    pub fn new(sweep: &str) -> Self {
+        Self {
+            sweep: sweep.to_string(),
+            files: BTreeMap::new(),
+        }
+    }
+
+    /// The index of `dir`'s chunks for the sweep `sweep` (an identity's SHA-256): empty where
+    /// there is none; an index of another sweep lists nothing of this one.
+    pub fn load(dir: &Path, sweep: &str) -> Result<Self> {
+        let path = dir.join(CHUNKS).join(INDEX);
+        let empty = Self::new(sweep);
+        let bytes = match std::fs::read(&path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(empty),
+            Err(e) => return Err(Error::io(&path, e)),
+        };
+        let index: Self = serde_json::from_slice(&bytes).map_err(|e| {
+            Error::bad_input(
+                &path,
+                crate::error::WHOLE_FILE,
+                format!("not a chunk index: {e}"),
+            )
+        })?;
+        Ok(if index.sweep == sweep { index } else { empty })
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
+        write_atomic(&dir.join(CHUNKS).join(INDEX), |out| out.write_all(&json))
+    }
+
+    /// Lists the chunk file just written at `path` (the commit of the chunk), of `trials`
+    /// trials.
+    fn add(
+        &mut self,
+        dir: &Path,
+        path: &Path,
+        (stage, chunk): (Stage, usize),
+        trials: usize,
+    ) -> Result<()> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let entry = ChunkEntry {
+            stage,
+            chunk,
+            rows: match stage {
+                Stage::Target => csv_rows(&bytes),
+                Stage::Source => trials as u64,
+            },
+            bytes: bytes.len() as u64,
+            sha256: sha256(&bytes),
+        };
+        self.files.insert(file_name(path), entry);
+        self.save(dir)
+    }
+
+    /// What the file at `path` is, against its entry: the chunk `chunk` of `stage`.
+    pub fn state(&self, path: &Path, stage: Stage, chunk: usize) -> ChunkState {
+        let Some(entry) = self.files.get(&file_name(path)) else {
+            return ChunkState::Absent;
+        };
+        let bytes = match std::fs::read(path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return ChunkState::Absent,
+            Err(e) => return ChunkState::Bad(format!("cannot be read: {e}")),
+        };
+        if (entry.stage, entry.chunk) != (stage, chunk) {
+            return ChunkState::Bad(format!(
+                "the index lists it as {:?} chunk {}",
+                entry.stage, entry.chunk
+            ));
+        }
+        if bytes.len() as u64 != entry.bytes || sha256(&bytes) != entry.sha256 {
+            let rows = match stage {
+                Stage::Target => format!(" and {} of {} rows", csv_rows(&bytes), entry.rows),
+                Stage::Source => String::new(),
+            };
+            return ChunkState::Bad(format!(
+                "its bytes differ from those the chunk was written with ({} of {} bytes{rows}; \
+                 cut short, changed, or another chunk's file copied over it)",
+                bytes.len(),
+                entry.bytes,
+            ));
+        }
+        ChunkState::Done
+    }
+
+    /// The entry of the file at `path`, for a merged index.
+    pub fn entry(&self, path: &Path) -> Option<&ChunkEntry> {
+        self.files.get(&file_name(path))
+    }
+
+    /// Adds an entry checked in another directory (`facl merge`) and saves the index in `dir`.
+    pub fn adopt(&mut self, dir: &Path, path: &Path, entry: ChunkEntry) -> Result<()> {
+        self.files.insert(file_name(path), entry);
+        self.save(dir)
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+}
+
+/// Episode rows of a target chunk's CSV: its lines after the header.
+fn csv_rows(bytes: &[u8]) -> u64 {
+    (bytes.iter().filter(|&&b| b == b'\n').count() as u64).saturating_sub(1)
+}
+
+/// The state of every chunk of `plan` in `dir`.
+pub fn chunk_states(dir: &Path, plan: &Plan, index: &ChunkIndex) -> Vec<ChunkState> {
     (0..plan.chunks.len())
-        .map(|c| chunk_path(dir, c).is_file())
+        .map(|c| index.state(&chunk_path(dir, c), Stage::Target, c))
         .collect()
 }
 
+/// Renames every chunk file of `dir` that is not the finished chunk it is named for (cut short,
+/// copied over, of another sweep) to `<name>.rejected`, so that it is run again and nothing is
+/// lost; returns a line about each.
+pub fn set_aside_bad_chunks(dir: &Path, plan: &Plan, index: &ChunkIndex) -> Result<Vec<String>> {
+    let files = (0..plan.chunks.len())
+        .map(|c| (chunk_path(dir, c), Stage::Target, c))
+        .chain((0..plan.source_chunks.len()).map(|c| (source_path(dir, c), Stage::Source, c)));
+    let mut lines = Vec::new();
+    for (path, stage, chunk) in files {
+        if let ChunkState::Bad(why) = index.state(&path, stage, chunk) {
+            let aside = path.with_extension(format!(
+                "{}.rejected",
+                path.extension().and_then(|e| e.to_str()).unwrap_or("")
+            ));
+            std::fs::rename(&path, &aside).map_err(|e| Error::io(&path, e))?;
+            lines.push(format!(
+                "{} is not the finished chunk: {why}; it is kept as {} and the chunk runs again",
+                path.display(),
+                aside.display()
+            ));
+        }
+    }
+    Ok(lines)
+}
+
 /// The source chunks that `chunks` start from and `dir` lacks, in order.
-pub fn sources_to_run(sweep: &Sweep, plan: &Plan, dir: &Path, chunks: &[usize]) -> Vec<usize> {
+pub fn sources_to_run(
+    sweep: &Sweep,
+    plan: &Plan,
+    dir: &Path,
+    index: &ChunkIndex,
+    chunks: &[usize],
+) -> Vec<usize> {
     let mut needed: Vec<usize> = chunks
         .iter()
         .flat_map(|&c| plan.sources_needed(sweep, c))
-        .filter(|&s| !source_path(dir, s).is_file())
+        .filter(|&s| index.state(&source_path(dir, s), Stage::Source, s) != ChunkState::Done)
         .collect();
     needed.sort_unstable();
     needed.dedup();
@@ -59,7 +245,8 @@ pub fn sweep_header(sweep: &Sweep) -> Vec<String> {
 }
 
 /// Which stage a chunk belongs to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Stage {
     /// Source runs of an experiment sweep.
     Source,
@@ -70,6 +257,7 @@ pub enum Stage {
 /// What one chunk's training took.
 pub struct ChunkRun {
     pub stage: Stage,
+    pub episodes: u64,
     pub agent_steps: u64,
     /// Trials stopped because they diverged, each named by its point (or source).
     pub diverged: Vec<DivergedTrial>,
@@ -88,6 +276,11 @@ impl ChunkRun {
     ) -> Self {
         Self {
             stage,
+            episodes: training
+                .results
+                .iter()
+                .map(|r| r.episodes.len() as u64)
+                .sum(),
             agent_steps: training.agent_steps(jobs),
             diverged: training
                 .results
@@ -111,25 +304,52 @@ pub struct Runner<'a> {
     pub dir: &'a Path,
     pub backend: Backend,
     pub gpu_options: &'a GpuOptions,
+    /// Raised by SIGTERM or SIGINT: trials stop at the end of their episodes, and the chunk
+    /// they were in is not written (it runs again on resume).
+    pub pause: Option<&'a AtomicBool>,
+}
+
+/// Whether `training` ran every episode of `jobs` (a pause stops trials short).
+fn ran_whole(jobs: &[TrialJob], training: &train::Training) -> bool {
+    jobs.iter().zip(&training.results).all(|(job, result)| {
+        result.diverged.is_some() || result.episodes.len() as u32 == job.episodes.len() as u32
+    })
+}
+
+fn paused(chunk: usize) -> Error {
+    Error::Interrupted(format!("stopped by a signal in chunk {chunk}"))
 }
 
 impl Runner<'_> {
     /// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
-    fn source_chunk(&self, chunk: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<ChunkRun> {
+    fn source_chunk(
+        &self,
+        chunk: usize,
+        index: &mut ChunkIndex,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<ChunkRun> {
         let (sweep, plan) = (self.sweep, self.plan);
         let t = sweep.trials as usize;
         let range = plan.source_chunks[chunk].clone();
         let jobs: Vec<TrialJob> = range
             .clone()
-            .map(|i| TrialJob::new(sweep.source_task(i), (i % t) as u32))
+            .map(|i| TrialJob {
+                pause: self.pause,
+                ..TrialJob::new(sweep.source_task(i), (i % t) as u32)
+            })
             .collect();
         let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
+        if !ran_whole(&jobs, &training) {
+            return Err(paused(chunk));
+        }
         let trials: Vec<_> = training
             .results
             .iter()
             .map(|r| r.weights.as_slice())
             .collect();
-        weights::write(&source_path(self.dir, chunk), jobs[0].task, &trials)?;
+        let path = source_path(self.dir, chunk);
+        weights::write(&path, jobs[0].task, &trials)?;
+        index.add(self.dir, &path, (Stage::Source, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
             format!("source {}", (range.start + i) / t)
         }))
@@ -176,7 +396,12 @@ impl Runner<'_> {
 
     /// Trains one chunk in one `train::train` call and writes its rows atomically. An FRT job starts
     /// from its source trial's weights (read from the source chunk files) mapped by its point's plan.
-    pub fn target_chunk(&self, chunk: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<ChunkRun> {
+    pub fn target_chunk(
+        &self,
+        chunk: usize,
+        index: &mut ChunkIndex,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<ChunkRun> {
         let (sweep, plan, dir) = (self.sweep, self.plan, self.dir);
         let range = plan.chunks[chunk].clone();
         let sources = self.load_sources(&plan.sources_needed(sweep, chunk))?;
@@ -194,12 +419,17 @@ impl Runner<'_> {
             .zip(&initial)
             .map(|(j, start)| TrialJob {
                 initial: start.as_ref().map(|s| s as &dyn StartWeights),
+                pause: self.pause,
                 ..sweep.job(j)
             })
             .collect();
         let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
+        if !ran_whole(&jobs, &training) {
+            return Err(paused(chunk));
+        }
         let header = sweep_header(sweep);
-        write_atomic(&chunk_path(dir, chunk), |out| {
+        let path = chunk_path(dir, chunk);
+        write_atomic(&path, |out| {
             let mut writer = csv::Writer::from_writer(out);
             writer.write_record(&header)?;
             for (j, result) in range.clone().zip(&training.results) {
@@ -217,6 +447,7 @@ impl Runner<'_> {
             }
             writer.flush()
         })?;
+        index.add(dir, &path, (Stage::Target, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Target, &jobs, &training, &|i| {
             let slot = sweep.slot(range.start + i);
             let point = describe_point(sweep, slot.point);
@@ -232,17 +463,20 @@ impl Runner<'_> {
     pub fn run(
         &self,
         chunks: &[usize],
+        index: &mut ChunkIndex,
         progress: &(dyn Fn(u64) + Sync),
         finished: &mut dyn FnMut(&ChunkRun) -> Result<()>,
     ) -> Result<()> {
         for &chunk in chunks {
-            if chunk_path(self.dir, chunk).is_file() {
+            if index.state(&chunk_path(self.dir, chunk), Stage::Target, chunk) == ChunkState::Done {
                 continue;
             }
-            for source in sources_to_run(self.sweep, self.plan, self.dir, &[chunk]) {
-                finished(&self.source_chunk(source, progress)?)?;
+            for source in sources_to_run(self.sweep, self.plan, self.dir, index, &[chunk]) {
+                let run = self.source_chunk(source, index, progress)?;
+                finished(&run)?;
             }
-            finished(&self.target_chunk(chunk, progress)?)?;
+            let run = self.target_chunk(chunk, index, progress)?;
+            finished(&run)?;
         }
         Ok(())
     }

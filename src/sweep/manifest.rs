@@ -5,12 +5,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::chunks::{chunk_path, source_path};
+use super::chunks::{ChunkEntry, ChunkIndex, ChunkState, Stage, chunk_path, source_path};
 use super::plan::{Plan, Shard};
 use super::spec::SweepFile;
 use super::{CHUNKS, FORMAT, MANIFEST, Sweep};
 use crate::error::{Error, Result};
-use crate::output::write_atomic;
+use crate::output::{OutDir, write_atomic};
 use crate::train::Backend;
 
 pub const TIMING: &str = "timing.json";
@@ -104,9 +104,10 @@ impl Manifest {
         found.into_iter().map(|(_, path)| path).collect()
     }
 
-    pub fn save(&self, dir: &Path) -> Result<()> {
+    /// Writes the manifest to `path` (a directory's `sweep.json`).
+    pub fn save(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
-        write_atomic(&dir.join(MANIFEST), |out| out.write_all(&json))
+        write_atomic(path, |out| out.write_all(&json))
     }
 
     /// Rebuilds the sweep this manifest describes, without its original files.
@@ -125,106 +126,25 @@ impl Manifest {
     }
 }
 
-/// The first place two JSON values differ, as `path: a vs b`.
-pub fn first_difference(
-    a: &serde_json::Value,
-    b: &serde_json::Value,
-    path: &str,
-) -> Option<String> {
-    use serde_json::Value;
-    let join = |k: &str| {
-        if path.is_empty() {
-            k.to_string()
-        } else {
-            format!("{path}.{k}")
-        }
-    };
-    match (a, b) {
-        (Value::Object(x), Value::Object(y)) => {
-            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-            keys.sort();
-            keys.dedup();
-            keys.into_iter().find_map(|k| match (x.get(k), y.get(k)) {
-                (Some(u), Some(v)) => first_difference(u, v, &join(k)),
-                (u, v) => Some(format!(
-                    "{}: {} vs {}",
-                    join(k),
-                    u.map_or("(absent)".into(), Value::to_string),
-                    v.map_or("(absent)".into(), Value::to_string)
-                )),
-            })
-        }
-        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
-            .iter()
-            .zip(y)
-            .enumerate()
-            .find_map(|(i, (u, v))| first_difference(u, v, &format!("{path}[{i}]"))),
-        _ if a == b => None,
-        _ => Some(format!("{path}: {a} vs {b}")),
-    }
-}
-/// How a sweep starts in its directory.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Start {
-    /// A new sweep; an existing non-empty directory is refused unless `force`.
-    Fresh { force: bool },
-    /// Continue the sweep the directory holds, which must be this one.
-    Resume,
+/// The directory record's identity of a sweep directory holding `manifest`'s chunks: the sweep,
+/// how it is cut into chunks and which shard.
+pub fn record_identity(manifest: &Manifest) -> serde_json::Value {
+    serde_json::json!({
+        "sweep": manifest.identity,
+        "chunks": manifest.chunks,
+        "source_chunks": manifest.source_chunks,
+        "shard": manifest.shard,
+    })
 }
 
-/// Makes `dir` ready for `manifest`'s chunks: a fresh start writes the manifest (clearing the
-/// chunks of an overwritten sweep); a resume checks that the directory holds the same sweep and
-/// names the first difference when it does not.
-pub fn open_dir(dir: &Path, manifest: &Manifest, start: Start) -> Result<()> {
-    let manifest_path = dir.join(MANIFEST);
-    match start {
-        // Nothing to resume yet (e.g. a requeued job that never started): start fresh.
-        Start::Resume if !manifest_path.is_file() => {
-            crate::output::prepare_dir(dir, false).map_err(|_| {
-                Error::bad_input(
-                    dir,
-                    "--resume",
-                    format!("holds files but no {MANIFEST}: not a sweep directory"),
-                )
-            })?;
-        }
-        Start::Resume => {
-            let existing = Manifest::load(dir)?;
-            check_same(&manifest_path, &existing, manifest)?;
-            remove_partial_chunks(&dir.join(CHUNKS))?;
-            if existing.shard != manifest.shard {
-                let show = |s: Option<Shard>| s.map_or("none".to_string(), |s| s.to_string());
-                return Err(Error::bad_input(
-                    &manifest_path,
-                    "shard",
-                    format!(
-                        "the directory holds shard {}, this command runs shard {}",
-                        show(existing.shard),
-                        show(manifest.shard)
-                    ),
-                ));
-            }
-        }
-        Start::Fresh { force } => {
-            if manifest_path.is_file() && !force {
-                return Err(Error::bad_input(
-                    dir,
-                    "--out",
-                    "holds a sweep already: pass --resume to continue it or --force to start over",
-                ));
-            }
-            // With --force this empties the directory, the chunks of an earlier sweep included.
-            crate::output::prepare_dir(dir, force)?;
-        }
-    }
-    let chunks = dir.join(CHUNKS);
-    std::fs::create_dir_all(&chunks).map_err(|e| Error::io(&chunks, e))?;
-    manifest.save(dir)
+/// The SHA-256 of the sweep's identity, by which its chunk index is known (`ChunkIndex`).
+pub fn sweep_hash(manifest: &Manifest) -> String {
+    super::chunks::sha256(manifest.identity.to_string().as_bytes())
 }
 
 /// Refuses `theirs` (read from `path`) unless it describes the same sweep as `ours`.
 pub fn check_same(path: &Path, theirs: &Manifest, ours: &Manifest) -> Result<()> {
-    match first_difference(&theirs.identity, &ours.identity, "") {
+    match crate::output::first_difference(&theirs.identity, &ours.identity) {
         None if (theirs.chunks, theirs.source_chunks) == (ours.chunks, ours.source_chunks) => {
             Ok(())
         }
@@ -241,17 +161,26 @@ pub fn check_same(path: &Path, theirs: &Manifest, ours: &Manifest) -> Result<()>
             path,
             "identity",
             format!(
-                "holds a different sweep configuration: {difference} (there vs here); \
-                 use another --out, or the same configuration and overrides"
+                "holds a different sweep configuration ({difference}); merge only the shards \
+                 of one sweep"
             ),
         )),
     }
 }
 
-/// Combines shard directories into `out`: every directory must hold the same sweep, and together
-/// they must hold every chunk (a chunk found twice must be the same bytes). Source chunks are
-/// copied where present; the invocations of every directory's `timing.json` are kept.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)> {
+/// A sweep's shard directories, checked for merging: every chunk found once or in identical
+/// copies, none cut short or foreign, no directory named twice, no shard given twice.
+pub struct Gathered {
+    pub sweep: Sweep,
+    pub plan: Plan,
+    pub manifest: Manifest,
+    /// Each chunk file (by its path inside a sweep directory), where it is and its entry.
+    files: Vec<(PathBuf, Option<(PathBuf, ChunkEntry)>)>,
+    timing: Timing,
+}
+
+/// Checks the shard directories `dirs` of one sweep for `facl merge`, writing nothing.
+pub fn gather_shards(dirs: &[PathBuf]) -> Result<Gathered> {
     let Some(first) = dirs.first() else {
         return Err(Error::bad_input(
             Path::new("."),
@@ -259,67 +188,122 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
             "name at least one directory",
         ));
     };
-    // --force empties the output directory: it must not be, or hold, a directory being merged.
-    if dirs.iter().any(|d| lies_within(d, out)) {
-        return Err(Error::bad_input(
-            out,
-            "--out",
-            "is, or holds, one of the directories being merged; name a new directory",
-        ));
-    }
-    if out.join(MANIFEST).is_file() && !force {
-        return Err(Error::bad_input(
-            out,
-            "--out",
-            "holds a sweep already: name another --out, or pass --force to replace it",
-        ));
+    let mut seen: Vec<(PathBuf, &PathBuf)> = Vec::new();
+    for dir in dirs {
+        let real = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
+        if let Some((_, earlier)) = seen.iter().find(|(r, _)| *r == real) {
+            return Err(Error::bad_input(
+                dir,
+                "DIR",
+                format!(
+                    "is named twice (also as {}); its work would count twice",
+                    earlier.display()
+                ),
+            ));
+        }
+        seen.push((real, dir));
     }
     let manifest = Manifest::load_shard(first)?;
     let sweep = manifest.sweep(first)?;
     let plan = sweep.plan()?;
-    // The chunks as this machine cuts them: every directory (the first one included, checked
-    // first in the loop below) must hold the same.
+    // The chunks as this machine cuts them: every directory (the first one included) must hold
+    // the same.
     let merged = Manifest {
         shard: None,
         chunks: plan.chunks.len(),
         source_chunks: plan.source_chunks.len(),
         ..manifest
     };
-    let files: Vec<PathBuf> = (0..plan.chunks.len())
-        .map(|c| chunk_path(Path::new(""), c))
-        .chain((0..plan.source_chunks.len()).map(|c| source_path(Path::new(""), c)))
+    let hash = sweep_hash(&merged);
+    let names: Vec<(PathBuf, Stage, usize)> = (0..plan.chunks.len())
+        .map(|c| (chunk_path(Path::new(""), c), Stage::Target, c))
+        .chain(
+            (0..plan.source_chunks.len())
+                .map(|c| (source_path(Path::new(""), c), Stage::Source, c)),
+        )
         .collect();
-    let mut found: Vec<Option<PathBuf>> = vec![None; files.len()];
+    let mut files: Vec<(PathBuf, Option<(PathBuf, ChunkEntry)>)> = names
+        .iter()
+        .map(|(name, _, _)| (name.clone(), None))
+        .collect();
     let mut timing = Timing::default();
+    let mut shards: Vec<(usize, &PathBuf)> = Vec::new();
     for dir in dirs {
         let theirs = Manifest::load_shard(dir)?;
         check_same(&dir.join(MANIFEST), &theirs, &merged)?;
-        timing.invocations.extend(Timing::load(dir)?.invocations);
-        for (file, source) in files.iter().zip(found.iter_mut()) {
-            let path = dir.join(file);
-            if !path.is_file() {
-                continue;
+        match theirs.shard {
+            None if dirs.len() > 1 => {
+                return Err(Error::bad_input(
+                    dir,
+                    "DIR",
+                    "holds the whole sweep, not a shard: merged with other directories its \
+                     work would count twice; merge the shards alone",
+                ));
             }
-            match source {
-                Some(earlier) => {
-                    let same = std::fs::read(&path).map_err(|e| Error::io(&path, e))?
-                        == std::fs::read(&*earlier).map_err(|e| Error::io(earlier, e))?;
-                    if !same {
-                        return Err(Error::bad_input(
-                            &path,
-                            "(chunk)",
-                            format!("differs from {} of the same chunk", earlier.display()),
-                        ));
+            None => {}
+            Some(shard) => {
+                if let Some((_, other)) = shards.iter().find(|(i, _)| *i == shard.index) {
+                    return Err(Error::bad_input(
+                        dir,
+                        "DIR",
+                        format!(
+                            "holds shard {shard}, as {} does; name each shard's directory once",
+                            other.display()
+                        ),
+                    ));
+                }
+                if let Some(&(_, other)) = shards.first()
+                    && Manifest::load_shard(other)?.shard.map(|s| s.count) != Some(shard.count)
+                {
+                    return Err(Error::bad_input(
+                        dir,
+                        "DIR",
+                        format!(
+                            "holds shard {shard}, of another shard count than {}",
+                            other.display()
+                        ),
+                    ));
+                }
+                shards.push((shard.index, dir));
+            }
+        }
+        timing.invocations.extend(Timing::load(dir)?.invocations);
+        let index = ChunkIndex::load(dir, &hash)?;
+        for ((name, stage, chunk), (_, found)) in names.iter().zip(files.iter_mut()) {
+            let path = dir.join(name);
+            match index.state(&path, *stage, *chunk) {
+                ChunkState::Absent => {}
+                ChunkState::Bad(why) => {
+                    return Err(Error::bad_input(
+                        &path,
+                        "(chunk)",
+                        format!(
+                            "is not the finished chunk: {why}; run that directory's sweep \
+                             command again with --resume, which runs the chunk again"
+                        ),
+                    ));
+                }
+                ChunkState::Done => {
+                    let entry = index.entry(&path).expect("a done chunk is listed").clone();
+                    match found {
+                        Some((earlier, theirs)) if theirs.sha256 != entry.sha256 => {
+                            return Err(Error::bad_input(
+                                &path,
+                                "(chunk)",
+                                format!("differs from {} of the same chunk", earlier.display()),
+                            ));
+                        }
+                        Some(_) => {}
+                        None => *found = Some((path, entry)),
                     }
                 }
-                None => *source = Some(path),
             }
         }
     }
-    let missing: Vec<String> = found[..plan.chunks.len()]
+    let missing: Vec<String> = files[..plan.chunks.len()]
         .iter()
         .enumerate()
-        .filter(|(_, s)| s.is_none())
+        .filter(|(_, (_, found))| found.is_none())
         .map(|(c, _)| c.to_string())
         .collect();
     if !missing.is_empty() {
@@ -333,42 +317,58 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<(Sweep, Plan)>
             ),
         ));
     }
-    open_dir(out, &merged, Start::Fresh { force })?;
-    for (file, source) in files.iter().zip(&found) {
-        if let Some(source) = source {
+    Ok(Gathered {
+        sweep,
+        plan,
+        manifest: merged,
+        files,
+        timing,
+    })
+}
+
+impl Gathered {
+    /// Episodes the whole sweep trains, its source runs included.
+    pub fn episodes(&self) -> u64 {
+        self.sweep
+            .episodes_of(&self.plan, &(0..self.plan.chunks.len()).collect::<Vec<_>>())
+            + self.sweep.source_episodes_of(
+                &self.plan,
+                &(0..self.plan.source_chunks.len()).collect::<Vec<_>>(),
+            )
+    }
+
+    /// Bytes the merged directory's chunk files take.
+    pub fn chunk_bytes(&self) -> u64 {
+        self.files
+            .iter()
+            .filter_map(|(_, found)| found.as_ref().map(|(_, entry)| entry.bytes))
+            .sum()
+    }
+
+    /// The manifest, chunk files (checked again as they are copied), chunk index and timing
+    /// of the merged sweep, into `dir`.
+    pub fn write_into(&self, dir: &OutDir) -> Result<()> {
+        self.manifest.save(&dir.file(MANIFEST)?)?;
+        let chunks = dir.file(CHUNKS)?;
+        std::fs::create_dir_all(&chunks).map_err(|e| Error::io(&chunks, e))?;
+        let mut index = ChunkIndex::load(dir.path(), &sweep_hash(&self.manifest))?;
+        for (name, found) in &self.files {
+            let Some((source, entry)) = found else {
+                continue;
+            };
             let bytes = std::fs::read(source).map_err(|e| Error::io(source, e))?;
-            write_atomic(&out.join(file), |w| w.write_all(&bytes))?;
+            if super::chunks::sha256(&bytes) != entry.sha256 {
+                return Err(Error::Run(format!(
+                    "{} changed while it was merged; run the merge again",
+                    source.display()
+                )));
+            }
+            let path = dir.path().join(name);
+            write_atomic(&path, |w| w.write_all(&bytes))?;
+            index.adopt(dir.path(), &path, entry.clone())?;
         }
+        self.timing.save(&dir.file(TIMING)?)
     }
-    timing.save(out)?;
-    Ok((sweep, plan))
-}
-
-/// Whether `inner` is `outer` or lies inside it.
-fn lies_within(inner: &Path, outer: &Path) -> bool {
-    match (inner.canonicalize(), outer.canonicalize()) {
-        (Ok(inner), Ok(outer)) => inner.starts_with(outer),
-        _ => inner.starts_with(outer),
-    }
-}
-
-/// Removes the temporary files of chunks a killed sweep was writing (never a finished chunk).
-fn remove_partial_chunks(chunks: &Path) -> Result<()> {
-    let Ok(entries) = std::fs::read_dir(chunks) else {
-        return Ok(());
-    };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        let name = entry.file_name();
-        let chunk = name
-            .to_str()
-            .is_some_and(|n| n.starts_with("chunk-") || n.starts_with("source-"));
-        let partial = chunk && crate::output::is_temporary(&name);
-        if partial {
-            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
-        }
-    }
-    Ok(())
 }
 
 /// What one invocation of `facl sweep` on a directory took (updated as its chunks finish, so a
@@ -404,9 +404,10 @@ impl Timing {
         })
     }
 
-    pub fn save(&self, dir: &Path) -> Result<()> {
+    /// Writes the timing to `path` (a directory's `timing.json`).
+    pub fn save(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Run(e.to_string()))?;
-        write_atomic(&dir.join(TIMING), |out| out.write_all(&json))
+        write_atomic(path, |out| out.write_all(&json))
     }
 
     pub fn wall_seconds(&self) -> f64 {

@@ -40,10 +40,14 @@ pub mod transfer;
 use std::path::{Path, PathBuf};
 
 pub use best::{Choice, choose, metric_index};
-pub use chunks::{ChunkRun, Runner, Stage, chunk_path, finished_chunks};
+pub use chunks::{
+    ChunkIndex, ChunkRun, ChunkState, Runner, Stage, chunk_path, chunk_states,
+    set_aside_bad_chunks, sources_to_run,
+};
 pub use grid::{cartesian, describe_point, numeric_axis, value_text};
 pub use manifest::{
-    Invocation, Manifest, Start, Timing, check_same, first_difference, merge, open_dir,
+    Gathered, Invocation, Manifest, TIMING, Timing, check_same, gather_shards, record_identity,
+    sweep_hash,
 };
 pub use metric::SweepMetric;
 pub use plan::{Plan, Shard};
@@ -395,6 +399,21 @@ impl Sweep {
 
     /// What identifies this sweep's results: its file, the base after every override, and the
     /// backend. A directory holding another identity is refused on resume and merge.
+    /// Episodes the target chunks `chunks` of `plan` train.
+    pub fn episodes_of(&self, plan: &Plan, chunks: &[usize]) -> u64 {
+        let jobs: usize = chunks.iter().map(|&c| plan.chunks[c].len()).sum();
+        jobs as u64 * u64::from(self.episodes)
+    }
+
+    /// Episodes the source chunks `chunks` of `plan` train.
+    pub fn source_episodes_of(&self, plan: &Plan, chunks: &[usize]) -> u64 {
+        chunks
+            .iter()
+            .flat_map(|&c| plan.source_chunks[c].clone())
+            .map(|i| u64::from(self.source_task(i).run().episodes))
+            .sum()
+    }
+
     pub fn identity(&self, backend: Backend) -> serde_json::Value {
         serde_json::json!({
             "sweep": self.spec,

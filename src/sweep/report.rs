@@ -2,7 +2,6 @@
 //! `report.md`, all computed from the chunk files alone.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use plotters::style::full_palette::GREEN_800;
 
@@ -15,16 +14,20 @@ use super::spec::Goal;
 use super::stats::{PointStats, statistics, sweep_csv};
 use crate::error::Result;
 use crate::metrics::{Estimate, Measure};
-use crate::output::write_atomic;
+use crate::output::{OutDir, write_atomic};
 use crate::report::plots;
 use crate::text::number;
 /// Writes `sweep.csv` and `episodes.csv` from the chunk files; returns the statistics and choice.
-pub fn write_results(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<(Vec<PointStats>, Choice)> {
-    let collected = collect(sweep, plan, dir)?;
+pub fn write_results(
+    sweep: &Sweep,
+    plan: &Plan,
+    dir: &OutDir,
+) -> Result<(Vec<PointStats>, Choice)> {
+    let collected = collect(sweep, plan, dir.path())?;
     let stats = statistics(sweep, &collected)?;
     let table = sweep_csv(sweep, &stats)?;
-    write_atomic(&dir.join("sweep.csv"), |out| out.write_all(&table))?;
-    write_atomic(&dir.join("episodes.csv"), |out| {
+    write_atomic(&dir.file("sweep.csv")?, |out| out.write_all(&table))?;
+    write_atomic(&dir.file("episodes.csv")?, |out| {
         out.write_all(collected.header.as_bytes())?;
         out.write_all(b"\n")?;
         out.write_all(&collected.body)
@@ -110,7 +113,7 @@ pub fn figures(
     sweep: &Sweep,
     stats: &[PointStats],
     choice: &Choice,
-    dir: &Path,
+    dir: &OutDir,
 ) -> Result<Vec<(String, String)>> {
     let name = |key: &str| sweep.metrics[metric_index(sweep, key)].name.clone();
     let ticks = |k: usize| -> Vec<String> {
@@ -180,7 +183,7 @@ pub fn figures(
             let tick_names = ticks(0);
             let file = "sweep.png".to_string();
             plots::metric_vs_parameter(
-                &dir.join(&file),
+                &dir.file(&file)?,
                 &format!(
                     "{} per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
                     crate::text::counted(sweep.trials as usize, "trial")
@@ -213,7 +216,7 @@ pub fn figures(
                 let file = format!("heatmap_{key}.png");
                 let unit = sweep.metrics[m].metric.unit(&sweep.curve);
                 plots::heatmap(
-                    &dir.join(&file),
+                    &dir.file(&file)?,
                     &format!(
                         "{} ({unit})\nmean over {}; framed: the best point",
                         sweep.metrics[m].title(),
@@ -473,10 +476,12 @@ pub fn report_markdown(
 }
 
 /// Writes every result of a complete sweep directory: tables, figures and the report.
-pub fn finish(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<(Vec<PointStats>, Choice)> {
+pub fn finish(sweep: &Sweep, plan: &Plan, dir: &OutDir) -> Result<(Vec<PointStats>, Choice)> {
     let (stats, choice) = write_results(sweep, plan, dir)?;
     let drawn = figures(sweep, &stats, &choice, dir)?;
     let text = report_markdown(sweep, &stats, &choice, &drawn);
-    write_atomic(&dir.join("report.md"), |out| out.write_all(text.as_bytes()))?;
+    write_atomic(&dir.file("report.md")?, |out| {
+        out.write_all(text.as_bytes())
+    })?;
     Ok((stats, choice))
 }
