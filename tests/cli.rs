@@ -525,9 +525,7 @@ fn inputs_that_cannot_be_read_are_bad_input_naming_path_argument_and_reason() {
             [
                 here.clone(),
                 "--out".into(),
-                format!(
-                    "is a directory; --out names the weights file to write (e.g. {here}/weights.safetensors)"
-                ),
+                "is a directory; --out names the file to write".into(),
             ],
         ),
         (
@@ -1261,11 +1259,11 @@ fn bench_refuses_bad_flags_and_unwritable_outputs_before_measuring() {
         ),
         (
             &["--plot", "/nonexistent-dir/x.png"],
-            "--plot: cannot write in /nonexistent-dir",
+            "--plot: directory /nonexistent-dir does not exist",
         ),
         (
             &["--json-out", "/nonexistent-dir/x.json"],
-            "--json-out: cannot write in",
+            "--json-out: directory /nonexistent-dir does not exist",
         ),
         (&["--repetitions", "0"], "--repetitions"),
         (&["--memory-gib", "0"], "must be above 0"),
@@ -1873,5 +1871,378 @@ fn fis_with_weights_shows_the_learned_outputs() {
             "error: --trial 3: {} holds 3 trials: give 0 to 2 or `mean`",
             weights_path.display()
         )
+    );
+}
+
+/// Trains pursuit 1v1 briefly (2 trials) into `dir/run` and returns its weights file.
+fn small_weights(dir: &Path) -> PathBuf {
+    let out = dir.join("run");
+    let run = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "2",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{run:?}");
+    out.join("weights.safetensors")
+}
+
+/// The one error line of a refused command, after checking it exited with status 2.
+fn refused(args: &[&str]) -> String {
+    let output = facl(args);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+    stderr.trim_end().to_string()
+}
+
+#[test]
+fn a_single_file_output_never_replaces_an_input_and_another_file_only_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let original = std::fs::read(&weights).unwrap();
+    let links = [dir.path().join("symlink"), dir.path().join("hardlink")];
+    std::os::unix::fs::symlink(&weights, &links[0]).unwrap();
+    std::fs::hard_link(&weights, &links[1]).unwrap();
+    // Onto its own input, by its path or through a link: refused, --force or not.
+    for out in [w, links[0].to_str().unwrap(), links[1].to_str().unwrap()] {
+        for force in [&[][..], &["--force"]] {
+            let mut export = vec![
+                "export", w, "--agent", "evader", "--format", "fll", "--out", out,
+            ];
+            export.extend(force);
+            assert_eq!(
+                refused(&export),
+                format!(
+                    "error: {out}: --out: is the command's own input (WEIGHTS {w}); write to another file"
+                )
+            );
+            let mut surface = vec![
+                "surface",
+                w,
+                "--agent",
+                "evader",
+                "--x",
+                "dx_pursuer1",
+                "--out",
+                out,
+            ];
+            surface.extend(force);
+            assert!(refused(&surface).contains("--out: is the command's own input (WEIGHTS"));
+        }
+    }
+    assert_eq!(std::fs::read(&weights).unwrap(), original);
+
+    // Another existing file: kept without --force, replaced with it.
+    let other = write(dir.path(), "other.fll", "mine\n");
+    let o = other.to_str().unwrap();
+    let export = [
+        "export", w, "--agent", "evader", "--format", "fll", "--out", o,
+    ];
+    assert_eq!(
+        refused(&export),
+        format!("error: {o}: --out: exists; pass --force to replace it, or choose another --out")
+    );
+    assert_eq!(std::fs::read_to_string(&other).unwrap(), "mine\n");
+    let forced = facl(&[&export[..], &["--force"]].concat());
+    assert!(forced.status.success(), "{forced:?}");
+    assert!(
+        std::fs::read_to_string(&other)
+            .unwrap()
+            .starts_with("Engine: evader")
+    );
+
+    // Where no file can go: a directory, a missing directory, a file in the directory's place.
+    let here = dir.path().to_str().unwrap();
+    let absent = dir.path().join("absent/x.fll");
+    let under_file = other.join("x.fll");
+    for (out, message) in [
+        (
+            here.to_string(),
+            "is a directory; --out names the file to write".to_string(),
+        ),
+        (
+            absent.display().to_string(),
+            format!("directory {here}/absent does not exist; create it or choose another --out"),
+        ),
+        (
+            under_file.display().to_string(),
+            format!("{o} is a file, not a directory"),
+        ),
+    ] {
+        let line = refused(&[
+            "export", w, "--agent", "evader", "--format", "fll", "--out", &out, "--force",
+        ]);
+        assert_eq!(line, format!("error: {out}: --out: {message}"));
+    }
+
+    // plan --wgsl onto its task file.
+    let task = write(dir.path(), "task.toml", &base_config());
+    let t = task.to_str().unwrap();
+    for force in [&[][..], &["--force"]] {
+        let plan = [&["plan", t, "--profile", "h100", "--wgsl", t][..], force].concat();
+        assert_eq!(
+            refused(&plan),
+            format!(
+                "error: {t}: --wgsl: is the command's own input (CONFIG {t}); write to another file"
+            )
+        );
+    }
+    assert_eq!(std::fs::read_to_string(&task).unwrap(), base_config());
+
+    // transfer --out onto any of its inputs.
+    let options = write(dir.path(), "options.toml", "[transfer]\nties = \"mean\"\n");
+    let options = options.to_str().unwrap();
+    for (flag, input) in [("--source", w), ("--target", t), ("--options", options)] {
+        let line = refused(&[
+            "transfer",
+            "--source",
+            w,
+            "--target",
+            t,
+            "--options",
+            options,
+            "--out",
+            input,
+            "--force",
+        ]);
+        assert_eq!(
+            line,
+            format!(
+                "error: {input}: --out: is the command's own input ({flag} {input}); write to another file"
+            )
+        );
+    }
+    assert_eq!(std::fs::read(&weights).unwrap(), original);
+    assert_eq!(std::fs::read_to_string(&task).unwrap(), base_config());
+}
+
+#[test]
+fn bench_refuses_an_output_onto_its_own_task_before_measuring() {
+    let dir = tempfile::tempdir().unwrap();
+    let task = write(dir.path(), "task.toml", &base_config());
+    let t = task.to_str().unwrap();
+    for flag in ["--json-out", "--plot"] {
+        let line = refused(&[
+            "bench",
+            "--cpu-only",
+            "--skip-frt",
+            "--tasks",
+            t,
+            flag,
+            t,
+            "--force",
+        ]);
+        assert_eq!(
+            line,
+            format!(
+                "error: {t}: {flag}: is the command's own input (--tasks {t}); write to another file"
+            )
+        );
+    }
+    let existing = write(dir.path(), "bench.json", "{}");
+    let line = refused(&[
+        "bench",
+        "--cpu-only",
+        "--skip-frt",
+        "--tasks",
+        t,
+        "--json-out",
+        existing.to_str().unwrap(),
+    ]);
+    assert!(
+        line.ends_with(
+            "--json-out: exists; pass --force to replace it, or choose another --json-out"
+        ),
+        "{line}"
+    );
+    assert_eq!(std::fs::read_to_string(&task).unwrap(), base_config());
+    assert_eq!(std::fs::read_to_string(&existing).unwrap(), "{}");
+}
+
+#[test]
+fn a_set_with_a_newline_is_refused_as_typed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let line = refused(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--set",
+        "game.penalty=0.4\nrun.trials=7",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        line,
+        "error: --set game.penalty=0.4\\nrun.trials=7: holds a newline or other control character; \
+         give one KEY=VALUE per --set (repeat --set for several)"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn transfer_options_refuse_an_unknown_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let options = write(dir.path(), "options.toml", "[transfr]\nties = \"mean\"\n");
+    let out = dir.path().join("target.safetensors");
+    let line = refused(&[
+        "transfer",
+        "--source",
+        weights.to_str().unwrap(),
+        "--target",
+        "configs/pursuit_1v1.toml",
+        "--options",
+        options.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        line,
+        format!(
+            "error: {}: transfr: unknown field `transfr`, expected `transfer`",
+            options.display()
+        )
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn weights_that_are_not_finite_or_hold_no_trials_are_refused_by_every_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let mut file = WeightFile::load(&weights).unwrap();
+    let evader = file.learner_index("evader").unwrap();
+    file.per_trial[1][evader].actor[7] = f32::NAN;
+    let nan = dir.path().join("nan.safetensors");
+    file.save(&nan).unwrap();
+    let n = nan.to_str().unwrap();
+    let not_finite = format!(
+        "error: {n}: evader.actor: trial 1, rule 7 is NaN, not a finite weight (the trial \
+         diverged?); give another trial or file"
+    );
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    let (out_weights, out_fll, out_png, out_run) = (
+        path("t.safetensors"),
+        path("x.fll"),
+        path("x.png"),
+        path("init"),
+    );
+    let config = "configs/pursuit_1v1.toml";
+    let cases: [&[&str]; 6] = [
+        &[
+            "transfer",
+            "--source",
+            n,
+            "--target",
+            config,
+            "--out",
+            &out_weights,
+        ],
+        &[
+            "export", n, "--agent", "evader", "--trial", "mean", "--format", "fll", "--out",
+            &out_fll,
+        ],
+        &[
+            "surface",
+            n,
+            "--agent",
+            "evader",
+            "--x",
+            "dx_pursuer1",
+            "--trial",
+            "1",
+            "--out",
+            &out_png,
+        ],
+        &[
+            "fis",
+            config,
+            "--agent",
+            "evader",
+            "--state",
+            "1,2,0",
+            "--weights",
+            n,
+            "--trial",
+            "mean",
+        ],
+        &[
+            "fis",
+            config,
+            "--agent",
+            "evader",
+            "--weights",
+            n,
+            "--trial",
+            "1",
+        ],
+        &[
+            "run",
+            config,
+            "--trials",
+            "2",
+            "--episodes",
+            "2",
+            "--init",
+            n,
+            "--out",
+            &out_run,
+        ],
+    ];
+    for args in cases {
+        assert_eq!(refused(args), not_finite, "{args:?}");
+    }
+    for written in [&out_weights, &out_fll, &out_png, &out_run] {
+        assert!(!Path::new(written).exists(), "{written}");
+    }
+    // The file's finite trial is still the user's to read.
+    let trial0 = facl(&[
+        "export", n, "--agent", "evader", "--trial", "0", "--format", "fll", "--out", &out_fll,
+    ]);
+    assert!(trial0.status.success(), "{trial0:?}");
+
+    // A file of no trials has no mean.
+    file.schema.trials = 0;
+    file.per_trial.clear();
+    let empty = dir.path().join("empty.safetensors");
+    file.save(&empty).unwrap();
+    let e = empty.to_str().unwrap();
+    assert_eq!(
+        refused(&[
+            "fis",
+            config,
+            "--agent",
+            "evader",
+            "--state",
+            "1,2,0",
+            "--weights",
+            e,
+            "--trial",
+            "mean"
+        ]),
+        format!(
+            "error: {e}: schema.trials: holds no trials, so no weights to read; give the weights of a run of at least one trial"
+        )
+    );
+    assert!(
+        refused(&[
+            "transfer",
+            "--source",
+            e,
+            "--target",
+            config,
+            "--out",
+            &out_weights
+        ])
+        .contains("schema.trials: holds no trials")
     );
 }

@@ -395,11 +395,11 @@ fn a_rule_base_too_large_for_text_is_refused_with_its_size() {
         "--out",
         dir.path().join("evader.fll").to_str().unwrap(),
     ]);
-    assert_eq!(export.status.code(), Some(1));
+    assert_eq!(export.status.code(), Some(2));
     assert_eq!(
         String::from_utf8_lossy(&export.stderr),
-        "error: `evader` has 1,176,490 rules, over the 100,000 a text format is written with; \
-         pass --force to write them anyway\n"
+        "error: --agent evader: `evader` has 1,176,490 rules, over the 100,000 a text format is \
+         written with; pass --allow-large to write them anyway\n"
     );
     assert!(!dir.path().join("evader.fll").exists());
 }

@@ -9,7 +9,7 @@ use super::{json_error, print};
 use crate::bench::{self, BenchOptions, BenchReport};
 use crate::engine::cpu::StepBuild;
 use crate::error::{Error, Result};
-use crate::output::write_atomic;
+use crate::output::{NewFile, write_atomic};
 use crate::report::plots;
 
 #[derive(Args, Debug)]
@@ -74,6 +74,9 @@ pub struct BenchArgs {
     /// Also draw agent-steps per second against trials, per task and path, to this PNG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Replace an existing --json-out or --plot file (never one of the task files read).
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn positive_gib(text: &str) -> std::result::Result<f64, String> {
@@ -91,25 +94,31 @@ fn step_build(name: &str) -> std::result::Result<StepBuild, String> {
         .check()
 }
 
-/// Refuses an output path whose directory does not exist or cannot be written, before the
-/// measurements (minutes) rather than after them.
-fn check_writable(path: &Path, arg: &str) -> Result<()> {
-    let dir = match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => dir,
-        _ => Path::new("."),
-    };
-    let probe = dir.join(format!(".facl-write-check-{}", std::process::id()));
-    std::fs::File::create(&probe)
-        .and_then(|_| std::fs::remove_file(&probe))
-        .map_err(|e| Error::bad_input(path, arg, format!("cannot write in {}: {e}", dir.display())))
-}
-
 pub fn main(args: BenchArgs) -> Result<()> {
-    if let Some(path) = &args.plot {
-        check_writable(path, "--plot")?;
+    // Before the measurements (minutes) rather than after them.
+    let mut inputs: Vec<(&str, &Path)> = args
+        .tasks
+        .iter()
+        .map(|t| ("--tasks", t.as_path()))
+        .collect();
+    if !args.skip_frt {
+        inputs.push(("--frt-source", args.frt_source.as_path()));
+        inputs.push(("--frt-target", args.frt_target.as_path()));
     }
-    if let Some(path) = &args.json_out {
-        check_writable(path, "--json-out")?;
+    let outputs = [("--plot", &args.plot), ("--json-out", &args.json_out)];
+    for (flag, path) in outputs {
+        if let Some(path) = path {
+            NewFile::new(flag, path).check(args.force, &inputs)?;
+        }
+    }
+    if let (Some(plot), Some(json)) = (&args.plot, &args.json_out)
+        && plot == json
+    {
+        return Err(Error::bad_input(
+            json,
+            "--json-out",
+            "is also the --plot; give the two files different names",
+        ));
     }
     let options = BenchOptions {
         tasks: args.tasks,

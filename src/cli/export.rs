@@ -1,4 +1,5 @@
-//! `facl export WEIGHTS --agent NAME [--trial K|mean] --format fll|fis --out FILE [--force]`: a
+//! `facl export WEIGHTS --agent NAME [--trial K|mean] --format fll|fis --out FILE [--force]
+//! [--allow-large]`: a
 //! learned controller as fuzzylite's FLL or MATLAB's `.fis`, for the fuzzy tools a researcher
 //! already uses.
 
@@ -9,6 +10,7 @@ use clap::{Args, ValueEnum};
 use super::print;
 use crate::controller::{self, Controller, TrialChoice};
 use crate::error::Result;
+use crate::output::NewFile;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Format {
@@ -33,14 +35,18 @@ pub struct ExportArgs {
     /// The file to write.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
-    /// Write a rule base over 100,000 rules too (one line per rule).
+    /// Replace an existing --out (never the WEIGHTS read).
     #[arg(long)]
     pub force: bool,
+    /// Write a rule base over 100,000 rules too (one line per rule).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 pub fn main(args: ExportArgs) -> Result<()> {
+    NewFile::new("--out", &args.out).check(args.force, &[("WEIGHTS", args.weights.as_path())])?;
     let controller = Controller::read(&args.weights, &args.agent, args.trial)?;
-    controller.check_exportable(args.force)?;
+    controller.check_exportable(args.allow_large)?;
     crate::output::write_atomic(&args.out, |out| match args.format {
         Format::Fll => controller::fll(&controller, out),
         Format::Fis => controller::matlab_fis(&controller, out),

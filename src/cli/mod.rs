@@ -217,11 +217,23 @@ impl TaskArgs {
         Ok(())
     }
 
-    /// The `--set` assignments as (key, value); `path` names the config in errors.
+    /// The `--set` assignments as (key, value); `path` names the config in errors. One with a
+    /// control character is refused as typed: TOML would read a newline's second line as
+    /// another key and drop it.
     pub fn assignments(&self, path: &Path) -> Result<Vec<(String, toml::Value)>> {
         self.set
             .iter()
-            .map(|a| config::parse_assignment(a).map_err(|e| e.in_file(path)))
+            .map(|a| {
+                if a.chars().any(char::is_control) {
+                    return Err(Error::BadArgument {
+                        argument: format!("--set {}", a.escape_debug()),
+                        message: "holds a newline or other control character; give one \
+                                  KEY=VALUE per --set (repeat --set for several)"
+                            .into(),
+                    });
+                }
+                config::parse_assignment(a).map_err(|e| e.in_file(path))
+            })
             .collect()
     }
 

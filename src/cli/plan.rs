@@ -10,7 +10,7 @@ use super::{GpuArgs, TaskArgs, json_error, print};
 use crate::engine::TrialJob;
 use crate::engine::gpu::{self, Gpu, profile};
 use crate::error::{Error, Result};
-use crate::output::write_atomic;
+use crate::output::{NewFile, write_atomic};
 
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -30,6 +30,9 @@ pub struct PlanArgs {
     /// Write the kernel the plan would compile to FILE.
     #[arg(long, value_name = "FILE")]
     pub wgsl: Option<PathBuf>,
+    /// Replace an existing --wgsl file (never the CONFIG read).
+    #[arg(long, requires = "wgsl")]
+    pub force: bool,
 }
 
 #[derive(serde::Serialize)]
@@ -41,6 +44,9 @@ struct PlanReport<'a> {
 }
 
 pub fn main(args: PlanArgs) -> Result<()> {
+    if let Some(path) = &args.wgsl {
+        NewFile::new("--wgsl", path).check(args.force, &[("CONFIG", args.config.as_path())])?;
+    }
     let task = args.task.load_task(&args.config, "facl plan")?;
     let target = match &args.profile {
         Some(name) => profile::named(name)

@@ -1,5 +1,5 @@
 //! `facl surface WEIGHTS --agent NAME --x INPUT [--y INPUT] [--at INPUT=VALUE]… [--trial K|mean]
-//! [--critic] --out PNG`: a learned controller's output over one or two inputs, the others held
+//! [--critic] --out PNG [--force]`: a learned controller's output over one or two inputs, the others held
 //! (MATLAB's `gensurf` view).
 
 use std::path::PathBuf;
@@ -9,6 +9,7 @@ use clap::Args;
 use super::print;
 use crate::controller::{ActorOrCritic, Controller, Surface, TrialChoice};
 use crate::error::{Error, Result};
+use crate::output::NewFile;
 use crate::report::plots;
 
 /// Samples per axis: fine enough that the heat map's cells are smaller than the contours' bends
@@ -41,9 +42,13 @@ pub struct SurfaceArgs {
     /// The PNG to write.
     #[arg(long, value_name = "PNG")]
     pub out: PathBuf,
+    /// Replace an existing --out (never the WEIGHTS read).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn main(args: SurfaceArgs) -> Result<()> {
+    NewFile::new("--out", &args.out).check(args.force, &[("WEIGHTS", args.weights.as_path())])?;
     let controller = Controller::read(&args.weights, &args.agent, args.trial)?;
     let x = controller.input("--x", &args.x)?;
     let y = match &args.y {

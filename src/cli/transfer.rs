@@ -1,4 +1,5 @@
-//! `facl transfer --source WEIGHTS --target CONFIG --out WEIGHTS`: Fuzzy Rule Transfer alone.
+//! `facl transfer --source WEIGHTS --target CONFIG --out WEIGHTS [--options FILE] [--force]`:
+//! Fuzzy Rule Transfer alone.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -8,7 +9,8 @@ use clap::Args;
 use super::print;
 use crate::config::{self, Task};
 use crate::error::{Error, NamedBy, Result};
-use crate::frt::{TaskPlan, TransferSection};
+use crate::frt::{OptionsFile, TaskPlan, TransferSection};
+use crate::output::NewFile;
 use crate::output::weights::{Schema, WeightReader, WeightWriter};
 
 #[derive(Args, Debug)]
@@ -25,51 +27,25 @@ pub struct TransferArgs {
     /// A TOML file whose `[transfer]` table sets the FRT options (an experiment file will do).
     #[arg(long)]
     pub options: Option<PathBuf>,
-    /// Overwrite an existing output file.
+    /// Replace an existing --out (never one of the files read).
     #[arg(long)]
     pub force: bool,
 }
 
 pub fn main(args: TransferArgs) -> Result<()> {
-    if args.out.is_dir() {
-        return Err(Error::bad_input(
-            &args.out,
-            "--out",
-            format!(
-                "is a directory; --out names the weights file to write (e.g. {})",
-                args.out.join("weights.safetensors").display()
-            ),
-        ));
+    let mut inputs = vec![
+        ("--source", args.source.as_path()),
+        ("--target", args.target.as_path()),
+    ];
+    if let Some(options) = &args.options {
+        inputs.push(("--options", options.as_path()));
     }
-    if args.out.exists() && !args.force {
-        return Err(Error::bad_input(
-            &args.out,
-            "--out",
-            "file exists; pass --force to overwrite it",
-        ));
-    }
-    let section: TransferSection = match &args.options {
-        Some(path) => {
-            let mut table =
-                config::read_table(path).map_err(|e| e.named_by(NamedBy::Arg("--options")))?;
-            let transfer = match table.remove("transfer") {
-                Some(toml::Value::Table(t)) => t,
-                Some(_) => return Err(Error::bad_input(path, "transfer", "must be a table")),
-                None => toml::Table::new(),
-            };
-            config::deserialize(path, transfer).map_err(|e| match e {
-                Error::BadInput { file, key, message } => Error::BadInput {
-                    file,
-                    key: format!("transfer.{key}"),
-                    message,
-                },
-                other => other,
-            })?
-        }
+    NewFile::new("--out", &args.out).check(args.force, &inputs)?;
+    let section = match &args.options {
+        Some(path) => options(path).map_err(|e| e.named_by(NamedBy::Arg("--options")))?,
         None => TransferSection::default(),
     };
-    let source =
-        WeightReader::open(&args.source).map_err(|e| e.named_by(NamedBy::Arg("--source")))?;
+    let source = WeightReader::open_input(&args.source, NamedBy::Arg("--source"))?;
     let target = Task::load(&args.target).map_err(|e| e.named_by(NamedBy::Arg("--target")))?;
     let source_bases: Vec<(String, _)> = source
         .schema
@@ -135,4 +111,15 @@ pub fn main(args: TransferArgs) -> Result<()> {
     }
     print(&lines);
     Ok(())
+}
+
+/// The `[transfer]` table of an `--options` file: an experiment file is read (and checked) as
+/// one, any other file may hold `[transfer]` alone.
+fn options(path: &std::path::Path) -> Result<TransferSection> {
+    let table = config::read_table(path)?;
+    if crate::experiment::is_experiment(&table) {
+        let file: crate::experiment::ExperimentFile = config::deserialize(path, table)?;
+        return Ok(file.transfer);
+    }
+    Ok(config::deserialize::<OptionsFile>(path, table)?.transfer)
 }

@@ -79,8 +79,8 @@ pub fn feature_unit(feature: FeatureKind) -> &'static str {
     }
 }
 
-/// Largest rule base `facl export` writes as text without `--force`: each rule is a line, and a
-/// million lines is more than the fuzzy tools load in reasonable time.
+/// Largest rule base `facl export` writes as text without `--allow-large`: each rule is a line,
+/// and a million lines is more than the fuzzy tools load in reasonable time.
 pub const MAX_TEXT_RULES: usize = 100_000;
 
 /// One membership function of an exported input. The outer two are shoulders (full degree from
@@ -181,7 +181,7 @@ impl Controller {
     /// `agent`'s controller in the weights file `path`: trial `choice`'s, or the mean over every
     /// trial (read a trial at a time).
     pub fn read(path: &Path, agent: &str, choice: TrialChoice) -> Result<Self> {
-        let reader = WeightReader::open(path).map_err(|e| e.named_by(NamedBy::Arg("WEIGHTS")))?;
+        let reader = WeightReader::open_input(path, NamedBy::Arg("WEIGHTS"))?;
         Self::from_reader(&reader, agent, choice)
     }
 
@@ -192,7 +192,7 @@ impl Controller {
         agent: &str,
         choice: TrialChoice,
     ) -> Result<Self> {
-        let reader = WeightReader::open(path).map_err(|e| e.named_by(NamedBy::Arg("--weights")))?;
+        let reader = WeightReader::open_input(path, NamedBy::Arg("--weights"))?;
         reader.schema.columns_for(path, task)?;
         Self::from_reader(&reader, agent, choice)
     }
@@ -235,7 +235,8 @@ impl Controller {
                         s.critic += k.critic;
                     }
                 }
-                let n = trials.max(1) as f32;
+                // `open_input` refused a file of no trials, so this mean is of one or more.
+                let n = trials as f32;
                 let mean = sum
                     .into_iter()
                     .map(|k| Consequents {
@@ -288,16 +289,20 @@ impl Controller {
         fuzzy::evaluate::<1>(fired, &self.rules)[0]
     }
 
-    /// Refuses a rule base too large for a text format unless `force`, and names the fuzzy
-    /// tools cannot read.
-    pub fn check_exportable(&self, force: bool) -> Result<()> {
-        if self.rule_base.rules > MAX_TEXT_RULES && !force {
-            return Err(Error::Run(format!(
-                "`{}` has {} rules, over the {} a text format is written with; pass --force to write them anyway",
-                self.agent,
-                crate::text::grouped(self.rule_base.rules as u64),
-                crate::text::grouped(MAX_TEXT_RULES as u64)
-            )));
+    /// Refuses a rule base too large for a text format unless `allow_large` (`--allow-large`),
+    /// and names the fuzzy tools cannot read.
+    pub fn check_exportable(&self, allow_large: bool) -> Result<()> {
+        if self.rule_base.rules > MAX_TEXT_RULES && !allow_large {
+            return Err(Error::BadArgument {
+                argument: format!("--agent {}", self.agent),
+                message: format!(
+                    "`{}` has {} rules, over the {} a text format is written with; pass \
+                     --allow-large to write them anyway",
+                    self.agent,
+                    crate::text::grouped(self.rule_base.rules as u64),
+                    crate::text::grouped(MAX_TEXT_RULES as u64)
+                ),
+            });
         }
         check_name("learner", &self.agent)?;
         for input in &self.inputs {

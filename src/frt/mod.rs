@@ -21,7 +21,8 @@ mod options;
 mod search;
 
 pub use options::{
-    Distance, FrtOptions, LearnerTransfer, Search, Selection, TiePolicy, TransferSection, View,
+    Distance, FrtOptions, LearnerTransfer, OptionsFile, Search, Selection, TiePolicy,
+    TransferSection, View,
 };
 
 use crate::engine::LearnerWeights;

@@ -124,6 +124,15 @@ pub struct TransferSection {
     pub learners: BTreeMap<String, LearnerTransfer>,
 }
 
+/// A file of FRT options alone (`facl transfer --options`): its one table, `[transfer]`; any
+/// other table is refused, so a misspelt one is not silently left out.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptionsFile {
+    #[serde(default)]
+    pub transfer: TransferSection,
+}
+
 /// `[transfer.learners.NAME]`: where one target learner's weights come from; any key left out takes
 /// the value of `[transfer]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

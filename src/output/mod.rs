@@ -7,8 +7,11 @@
 //! the free space of their filesystem (`check_space`).
 
 pub mod episodes;
+pub mod new_file;
 pub mod run_info;
 pub mod weights;
+
+pub use new_file::NewFile;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use super::AtomicFile;
 use crate::config::{self, InputSection, Task};
 use crate::engine::{LearnerWeights, StartWeights};
-use crate::error::{Error, Result};
+use crate::error::{Error, NamedBy, Result};
 use crate::fuzzy::RuleBase;
 
 // safetensors stores little-endian values; rows go to and from the file as they lie in memory.
@@ -277,9 +277,30 @@ pub struct WeightReader {
     pub schema: Schema,
     /// Per schema learner: its tensors' (actor, critic) byte offsets.
     tensors: Vec<[u64; 2]>,
+    /// Whether every row read must be finite (`open_input`).
+    finite: bool,
 }
 
 impl WeightReader {
+    /// A weight file the user gave, named by `named_by` where it cannot be read: one of no
+    /// trials is refused, and so is every row read that holds a value that is not finite (a
+    /// diverged trial's), naming its tensor, trial and rule, so that no NaN is transferred,
+    /// exported, drawn or trained from. Other trials of the file stay usable.
+    pub fn open_input(path: &Path, named_by: NamedBy) -> Result<Self> {
+        let mut reader = Self::open(path).map_err(|e| e.named_by(named_by))?;
+        if reader.schema.trials == 0 {
+            return Err(Error::bad_input(
+                path,
+                "schema.trials",
+                "holds no trials, so no weights to read; give the weights of a run of at least one trial",
+            ));
+        }
+        reader.finite = true;
+        Ok(reader)
+    }
+
+    /// The weights of a file that facl wrote itself (a checkpoint's, a sweep chunk's), read as
+    /// they are: a diverged trial's are kept as it left them.
     pub fn open(path: &Path) -> Result<Self> {
         let file = File::open(path).map_err(|e| Error::io(path, e))?;
         let bad = |key: &str, message: String| Error::bad_input(path, key, message);
@@ -375,6 +396,7 @@ impl WeightReader {
             file,
             schema,
             tensors,
+            finite: false,
         })
     }
 
@@ -407,7 +429,34 @@ impl WeightReader {
             )
         })
         .map_err(|e| Error::io(&self.path, e))?;
+        if self.finite {
+            self.check_finite(t, s, &weights)?;
+        }
         Ok(weights)
+    }
+
+    /// Refuses schema learner `s`'s weights of trial `t` if one is not finite, naming the first.
+    fn check_finite(&self, t: usize, s: usize, weights: &LearnerWeights) -> Result<()> {
+        let name = self
+            .schema
+            .learners
+            .keys()
+            .nth(s)
+            .expect("a schema learner");
+        for (part, values) in [("actor", &weights.actor), ("critic", &weights.critic)] {
+            if let Some(rule) = values.iter().position(|v| !v.is_finite()) {
+                return Err(Error::bad_input(
+                    &self.path,
+                    format!("{name}.{part}"),
+                    format!(
+                        "trial {t}, rule {rule} is {}, not a finite weight (the trial diverged?); \
+                         give another trial or file",
+                        values[rule]
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Trial `t`'s weights of the learners at `columns` (schema indices), in that order.
@@ -434,6 +483,13 @@ impl WeightReader {
             ));
         }
         let columns = self.schema.columns_for(&self.path, task)?;
+        // A user's file is read through once now, so that a run refuses a row that is not
+        // finite before it makes its directory rather than when that trial starts.
+        if self.finite {
+            for t in 0..trials {
+                self.read_trial(t, &columns)?;
+            }
+        }
         Ok(FileStarts {
             reader: self,
             columns,

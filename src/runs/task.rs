@@ -37,9 +37,7 @@ pub fn run_task(
     // the weights of the run being continued there (an open file stays readable).
     let initial = match init {
         Some(path) => Some(
-            weights::WeightReader::open(path)
-                .map_err(|e| e.named_by(NamedBy::Arg("--init")))?
-                .starts_for(task)?,
+            weights::WeightReader::open_input(path, NamedBy::Arg("--init"))?.starts_for(task)?,
         ),
         None => None,
     };
