@@ -2064,6 +2064,24 @@ fn bench_refuses_an_output_onto_its_own_task_before_measuring() {
         ),
         "{line}"
     );
+    let both = dir.path().join("bench.out").display().to_string();
+    let line = refused(&[
+        "bench",
+        "--cpu-only",
+        "--skip-frt",
+        "--tasks",
+        t,
+        "--json-out",
+        &both,
+        "--plot",
+        &both,
+    ]);
+    assert_eq!(
+        line,
+        format!(
+            "error: {both}: --json-out: is also the --plot; give the two files different names"
+        )
+    );
     assert_eq!(std::fs::read_to_string(&task).unwrap(), base_config());
     assert_eq!(std::fs::read_to_string(&existing).unwrap(), "{}");
 }

@@ -402,6 +402,21 @@ fn a_rule_base_too_large_for_text_is_refused_with_its_size() {
          written with; pass --allow-large to write them anyway\n"
     );
     assert!(!dir.path().join("evader.fll").exists());
+    // --force replaces an existing --out; it no longer lets a large rule base through.
+    let forced = facl(&[
+        "export",
+        weights.to_str().unwrap(),
+        "--agent",
+        "evader",
+        "--format",
+        "fll",
+        "--force",
+        "--out",
+        dir.path().join("evader.fll").to_str().unwrap(),
+    ]);
+    assert_eq!(forced.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&forced.stderr).contains("pass --allow-large"));
+    assert!(!dir.path().join("evader.fll").exists());
 }
 
 #[test]
@@ -475,6 +490,7 @@ fn a_surface_samples_the_controller_with_the_other_inputs_held() {
         String::from_utf8_lossy(&drawn.stderr)
     );
     assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    let unwritten = dir.path().join("wrong.png");
     let wrong = facl(&[
         "surface",
         weights.to_str().unwrap(),
@@ -483,13 +499,14 @@ fn a_surface_samples_the_controller_with_the_other_inputs_held() {
         "--x",
         "dx_pursuer9",
         "--out",
-        png.to_str().unwrap(),
+        unwritten.to_str().unwrap(),
     ]);
     assert_eq!(
         String::from_utf8_lossy(&wrong.stderr),
         "error: --x dx_pursuer9: `evader` has no input `dx_pursuer9`; allowed: dx_pursuer1, \
          dy_pursuer1, heading\n"
     );
+    assert!(!unwritten.exists());
 }
 
 #[test]
