@@ -1,6 +1,6 @@
 //! `facl surface WEIGHTS --agent NAME --x INPUT [--y INPUT] [--at INPUT=VALUE]… [--trial K|mean]
-//! [--critic] --out PNG [--force]`: a learned controller's output over one or two inputs, the others held
-//! (MATLAB's `gensurf` view).
+//! [--critic] --out PNG [--force]`: a learned controller's output over one or two inputs, the
+//! others held (MATLAB's `gensurf` view).
 
 use std::path::PathBuf;
 
