@@ -6,6 +6,7 @@
 //! that its files fit in the free space of their filesystem (`check_space`).
 
 pub mod episodes;
+mod new_file;
 mod record;
 pub mod run_info;
 pub mod weights;
@@ -15,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
+pub use new_file::NewFile;
 pub use record::{
     Command, Difference, LOCK, Opened, OutDir, Record, Request, STATUS, Start, State,
     first_difference,
