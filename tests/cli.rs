@@ -627,8 +627,8 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
         std::fs::read_to_string(out_dir.join("episodes.csv")).unwrap(),
         csv
     );
-    // --force starts over: nothing of the earlier run is left beside the new files.
-    std::fs::write(out_dir.join("trajectory_old.png"), "stale").unwrap();
+    // --force starts over: facl's files of the earlier run go, a file the user put there stays.
+    std::fs::write(out_dir.join("notes_old.txt"), "mine").unwrap();
     let forced = facl(&[
         "run",
         "configs/territory_1v2.toml",
@@ -648,7 +648,10 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
             .count(),
         2
     );
-    assert!(!out_dir.join("trajectory_old.png").exists());
+    assert_eq!(
+        std::fs::read_to_string(out_dir.join("notes_old.txt")).unwrap(),
+        "mine"
+    );
 
     // --force never empties a directory facl did not write.
     let foreign = dir.path().join("foreign");
@@ -668,7 +671,8 @@ fn run_writes_readable_outputs_and_keeps_existing_results() {
     assert_eq!(refused.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(
-        stderr.contains("foreign") && stderr.contains("facl did not write it"),
+        stderr.contains("--force: directory is not empty and it holds no status.json")
+            && stderr.contains("empties no directory facl did not write"),
         "{stderr}"
     );
     assert_eq!(
@@ -1695,7 +1699,9 @@ fn shards_name_their_merge_and_resume_across_auto_and_cpu() {
     if auto_is_cpu {
         assert_eq!(code, Some(0), "{stderr}");
         assert!(
-            stderr.contains("resume: 3 of 3 chunks already done, 0 to run"),
+            stderr.contains(
+                "holds this command's completed work, of the same configuration; nothing to resume"
+            ),
             "{stderr}"
         );
     } else {

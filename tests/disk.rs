@@ -85,14 +85,21 @@ fn a_run_that_does_not_fit_is_refused_before_training() {
         fs.path().join("experiment").to_str().unwrap(),
     ]);
     assert_eq!(experiment.status.code(), Some(2));
-    let sweep = facl(&[
-        "sweep",
-        "configs/sweep_penalty.toml",
-        "--out",
-        fs.path().join("sweep").to_str().unwrap(),
-    ]);
-    assert_eq!(sweep.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&sweep.stderr).contains("free space there"));
+    // A sweep refused for space writes nothing either, so the same retry is refused the same
+    // way (not as a directory holding a sweep already).
+    let sweep_out = fs.path().join("sweep");
+    for _ in 0..2 {
+        let sweep = facl(&[
+            "sweep",
+            "configs/sweep_penalty.toml",
+            "--out",
+            sweep_out.to_str().unwrap(),
+        ]);
+        assert_eq!(sweep.status.code(), Some(2));
+        let stderr = String::from_utf8_lossy(&sweep.stderr);
+        assert!(stderr.contains("free space there"), "{stderr}");
+        assert!(!sweep_out.exists());
+    }
 }
 
 #[test]

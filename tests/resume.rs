@@ -196,7 +196,7 @@ fn stopped_by_sigterm_resumes_to_the_same_files(args: &[&str]) {
     assert_same_files(&whole, &out, &format!("{args:?} after SIGTERM"));
     assert!(!out.join(facl::checkpoint::CHECKPOINT_DIR).exists());
     let again = finish(&resume, &out);
-    assert!(String::from_utf8_lossy(&again.stderr).contains("holds a completed run"));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("holds this command's completed work"));
     assert_same_files(&whole, &out, &format!("{args:?} resumed twice"));
 }
 
@@ -261,7 +261,7 @@ fn a_checkpoint_of_another_configuration_is_refused() {
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert_eq!(refused.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("--resume: this checkpoint of `run` was written for another configuration (task.run.seed differs)"),
+        stderr.contains("of another configuration (task.run.seed: 1 there, 9 here)"),
         "{stderr}"
     );
     let mut gpu: Vec<&str> = args.to_vec();
@@ -289,6 +289,283 @@ fn resuming_a_completed_run_removes_a_leftover_checkpoint() {
     std::fs::write(leftover.join("progress.bin"), b"left by a kill").unwrap();
     let resume: Vec<&str> = args.iter().copied().chain(["--resume"]).collect();
     let again = finish(&resume, &out);
-    assert!(String::from_utf8_lossy(&again.stderr).contains("holds a completed run"));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("holds this command's completed work"));
     assert!(!out.join(facl::checkpoint::CHECKPOINT_DIR).exists());
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// Every file below `dir`, with its bytes: what a refused command must leave as it was.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut files: Vec<(PathBuf, Vec<u8>)> = files(dir, &[])
+        .into_iter()
+        .map(|name| {
+            let bytes = std::fs::read(dir.join(&name)).unwrap();
+            (name, bytes)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+const SMALL_RUN: [&str; 8] = [
+    "run",
+    "configs/pursuit_1v1.toml",
+    "--backend",
+    "cpu",
+    "--trials",
+    "2",
+    "--episodes",
+    "20",
+];
+
+/// Work is resumed only by the command and the configuration that wrote it: `--resume` by the
+/// other command, or with other arguments (on interrupted or completed work), is refused and
+/// touches nothing; the same command without `--resume` offers it first and says how much work
+/// `--force` discards.
+#[test]
+fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let experiment = dir.path().join("experiment");
+    let stopped = interrupt(
+        &EXPERIMENT,
+        &experiment,
+        Duration::from_millis(1500),
+        libc::SIGTERM,
+    );
+    assert_eq!(
+        stopped.status.code(),
+        Some(INTERRUPTED),
+        "{}",
+        stderr(&stopped)
+    );
+    let record = facl::output::Record::load(&experiment).unwrap();
+    assert_eq!(record.state, facl::output::State::Interrupted);
+    assert_eq!(record.signal.as_deref(), Some("SIGTERM"));
+    assert_eq!(record.command, facl::output::Command::Experiment);
+    let saved: u64 = record.saved_episodes.values().sum();
+    assert!(saved > 0, "{record:?}");
+    let before = snapshot(&experiment);
+    assert!(
+        before
+            .iter()
+            .any(|(name, _)| name.starts_with("checkpoint"))
+    );
+
+    let resume = |args: &[&str]| -> Vec<String> {
+        args.iter()
+            .copied()
+            .chain(["--resume"])
+            .map(String::from)
+            .collect()
+    };
+    let run = |args: &[String], out: &Path| {
+        facl(&args.iter().map(|a| a.as_str()).collect::<Vec<_>>(), out)
+            .output()
+            .unwrap()
+    };
+    // The other command's --resume.
+    let refused = run(&resume(&SMALL_RUN), &experiment);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains(&format!(
+            "--resume: holds an interrupted `facl experiment` (stopped by SIGTERM; {} of {} \
+             episodes saved), not the work of `facl run`",
+            facl::text::grouped(saved),
+            facl::text::grouped(record.total_episodes)
+        )),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(
+        snapshot(&experiment) == before,
+        "the refused run changed the directory"
+    );
+    // The same command without --resume.
+    let again = facl(&EXPERIMENT, &experiment).output().unwrap();
+    assert_eq!(again.status.code(), Some(2));
+    assert!(
+        stderr(&again).contains(&format!(
+            "run the same command with --resume to go on; --force starts over and discards {} \
+             episodes of work",
+            facl::text::grouped(saved)
+        )),
+        "{}",
+        stderr(&again)
+    );
+    // Its --resume with other arguments.
+    let mut other = resume(&EXPERIMENT);
+    other[7] = "300".into();
+    let refused = run(&other, &experiment);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        stderr(&refused)
+            .contains("of another configuration (source.run.episodes: 200 there, 300 here)"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(
+        snapshot(&experiment) == before,
+        "a refused command changed the directory"
+    );
+    // The right one goes on.
+    finish(
+        &resume(&EXPERIMENT)
+            .iter()
+            .map(|a| a.as_str())
+            .collect::<Vec<_>>(),
+        &experiment,
+    );
+    assert_eq!(
+        facl::output::Record::load(&experiment).unwrap().state,
+        facl::output::State::Complete
+    );
+
+    // An interrupted run is not an experiment's to resume.
+    let stopped_run = dir.path().join("run");
+    let stopped = interrupt(
+        &RUN[..8],
+        &stopped_run,
+        Duration::from_millis(600),
+        libc::SIGTERM,
+    );
+    assert_eq!(stopped.status.code(), Some(INTERRUPTED));
+    let before = snapshot(&stopped_run);
+    let refused = run(&resume(&EXPERIMENT), &stopped_run);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        stderr(&refused)
+            .contains("not the work of `facl experiment`: go on with it by facl run … --resume"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(snapshot(&stopped_run) == before);
+
+    // A completed run and a --resume of another task: refused, the results kept.
+    let done = dir.path().join("done");
+    finish(&SMALL_RUN, &done);
+    let before = snapshot(&done);
+    let other = [
+        "run",
+        "configs/territory_1v2.toml",
+        "--backend",
+        "cpu",
+        "--trials",
+        "64",
+        "--resume",
+    ];
+    let refused = facl(&other, &done).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        stderr(&refused)
+            .contains("--resume: holds a completed `facl run` of another configuration"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(snapshot(&done) == before);
+}
+
+/// `--force` removes what facl's record lists and nothing else: a file the user put beside a
+/// run's outputs stays, and a directory whose status.json is not facl's record is refused whole.
+#[test]
+fn force_removes_only_what_facl_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    // The reproduction: a user's own run.json beside their notes and a folder.
+    let theirs = dir.path().join("f2");
+    std::fs::create_dir_all(theirs.join("thesis")).unwrap();
+    std::fs::write(theirs.join("notes.txt"), "precious").unwrap();
+    std::fs::write(theirs.join("thesis").join("ch1.tex"), "chapter").unwrap();
+    std::fs::write(theirs.join("run.json"), r#"{"my":"own"}"#).unwrap();
+    std::fs::write(theirs.join("status.json"), r#"{"state":"complete"}"#).unwrap();
+    let before = snapshot(&theirs);
+    let forced: Vec<&str> = SMALL_RUN.iter().copied().chain(["--force"]).collect();
+    let refused = facl(&forced, &theirs).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("its status.json is not a record of this version of facl"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(
+        snapshot(&theirs) == before,
+        "--force touched a directory facl did not write"
+    );
+
+    // facl's directory with the user's notes in it.
+    let mine = dir.path().join("run");
+    finish(&SMALL_RUN, &mine);
+    std::fs::write(mine.join("notes.txt"), "precious").unwrap();
+    std::fs::create_dir(mine.join("figures")).unwrap();
+    std::fs::write(mine.join("figures").join("fig1.png"), "mine").unwrap();
+    let mut other: Vec<&str> = forced.clone();
+    other[7] = "5";
+    finish(&other, &mine);
+    assert_eq!(std::fs::read(mine.join("notes.txt")).unwrap(), b"precious");
+    assert_eq!(
+        std::fs::read(mine.join("figures").join("fig1.png")).unwrap(),
+        b"mine"
+    );
+    let lines = std::fs::read_to_string(mine.join("episodes.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(lines, 1 + 2 * 5, "the new run's episodes");
+    let record = facl::output::Record::load(&mine).unwrap();
+    assert!(
+        !record.entries.contains("notes.txt"),
+        "{:?}",
+        record.entries
+    );
+    assert!(record.entries.contains("episodes.csv"));
+}
+
+/// A second command on a directory a command is writing is refused, naming the process, and the
+/// first one's results are its own; a record left `running` by a killed process is read as
+/// interrupted.
+#[test]
+fn a_directory_being_written_is_locked_and_a_killed_one_is_read_as_interrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("busy");
+    let first = facl(&RUN[..8], &out).spawn().unwrap();
+    let started = Instant::now();
+    while !out.join("status.json").exists() && started.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pid = first.id();
+    for extra in [&["--resume"][..], &["--force"][..], &[][..]] {
+        let args: Vec<&str> = RUN[..8]
+            .iter()
+            .copied()
+            .chain(extra.iter().copied())
+            .collect();
+        let second = facl(&args, &out).output().unwrap();
+        assert_eq!(
+            second.status.code(),
+            Some(2),
+            "{extra:?}: {}",
+            stderr(&second)
+        );
+        assert!(
+            stderr(&second).contains(&format!("--out: is being written by `facl run` pid {pid}")),
+            "{extra:?}: {}",
+            stderr(&second)
+        );
+    }
+    // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    let killed = first.wait_with_output().unwrap();
+    assert!(killed.status.code().is_none());
+    let again = facl(&RUN[..8], &out).output().unwrap();
+    assert_eq!(again.status.code(), Some(2));
+    assert!(
+        stderr(&again).contains(
+            "holds an interrupted `facl run` (killed while running, by SIGKILL or a crash;"
+        ),
+        "{}",
+        stderr(&again)
+    );
+    let resume: Vec<&str> = RUN[..8].iter().copied().chain(["--resume"]).collect();
+    finish(&resume, &out);
 }

@@ -296,7 +296,7 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(
-        text(&out).contains("base.run.seed: 3 vs 4"),
+        text(&out).contains("sweep.base.run.seed: 3 there, 4 here"),
         "{}",
         text(&out)
     );
@@ -353,6 +353,127 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
         "{}",
         text(&out)
     );
+}
+
+/// SIGTERM (as Slurm sends before it preempts a job) stops a sweep at the end of its episodes:
+/// exit 75, the record says so, and `--resume` gives the uninterrupted sweep's bytes. A chunk
+/// file cut short at a line boundary, or another chunk's file copied over it, is set aside on
+/// resume and run again; `facl merge` refuses it, a directory named twice and the whole sweep
+/// beside its shards, writing nothing.
+#[test]
+fn stopped_sweeps_say_so_and_chunk_files_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = "\"game.penalty\" = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]";
+    let path = sweep_file(dir.path(), "s.toml", "chunk_trials = 1", grid);
+    let config = path.to_str().unwrap();
+    let common = [
+        "--episodes",
+        "300",
+        "--seed",
+        "3",
+        "--backend",
+        "cpu",
+        "--threads",
+        "1",
+    ];
+    let whole = dir.path().join("whole");
+    sweep(config, &whole, &common);
+
+    let stopped = dir.path().join("stopped");
+    let mut args = vec!["sweep", config, "--out", stopped.to_str().unwrap()];
+    args.extend(common);
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(&args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while chunk_files(&stopped).len() < 2 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no chunk written in time"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(facl::error::INTERRUPTED_EXIT),
+        "{stderr}"
+    );
+    assert!(stderr.contains("stopped by a signal after"), "{stderr}");
+    let record = facl::output::Record::load(&stopped).unwrap();
+    assert_eq!(record.state, facl::output::State::Interrupted);
+    assert_eq!(record.signal.as_deref(), Some("SIGTERM"));
+    assert!(!stopped.join("sweep.csv").exists());
+
+    // Damage a finished chunk: cut it at a line boundary.
+    let chunks = chunk_files(&stopped);
+    let cut = std::fs::read_to_string(&chunks[1]).unwrap();
+    let kept: String = cut.lines().take(100).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&chunks[1], kept).unwrap();
+    let mut resume = common.to_vec();
+    resume.push("--resume");
+    let out = sweep(config, &stopped, &resume);
+    assert!(
+        text(&out).contains(&format!(
+            "warning: {} is not the finished chunk: its bytes differ",
+            chunks[1].display()
+        )),
+        "{}",
+        text(&out)
+    );
+    assert!(chunks[1].with_extension("csv.rejected").is_file());
+    assert_same_outputs(&stopped, &whole, "after resuming past a cut chunk");
+
+    // Shards; one of them damaged.
+    let shards = run_shards(config, dir.path(), &common, 3);
+    let merged = dir.path().join("merged");
+    let shard_chunks = chunk_files(&shards[1]);
+    let original = std::fs::read(&shard_chunks[1]).unwrap();
+    std::fs::copy(&shard_chunks[0], &shard_chunks[1]).unwrap();
+    let out = merge(&shards, &merged);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains(&format!(
+            "{}: (chunk): is not the finished chunk",
+            shard_chunks[1].display()
+        )),
+        "{}",
+        text(&out)
+    );
+    assert!(!merged.exists(), "a refused merge wrote its --out");
+    std::fs::write(&shard_chunks[1], original).unwrap();
+    let twice = [
+        shards[0].clone(),
+        shards[0].clone(),
+        shards[1].clone(),
+        shards[2].clone(),
+    ];
+    let out = merge(&twice, &merged);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("is named twice"), "{}", text(&out));
+    let beside = [
+        whole.clone(),
+        shards[0].clone(),
+        shards[1].clone(),
+        shards[2].clone(),
+    ];
+    let out = merge(&beside, &merged);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("holds the whole sweep, not a shard"),
+        "{}",
+        text(&out)
+    );
+    assert!(!merged.exists(), "a refused merge wrote its --out");
+    let out = merge(&shards, &merged);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_same_outputs(&merged, &whole, "after merge");
 }
 
 /// Statistics of one point whose only values are the best metric's (per trial) and the escape rate.

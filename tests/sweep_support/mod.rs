@@ -97,7 +97,7 @@ pub fn modified(files: &[PathBuf]) -> Vec<SystemTime> {
 
 /// Starts `facl sweep CONFIG --out DIR EXTRA…`, kills it (SIGKILL) once `after` chunks are
 /// written, and checks that it was killed before its `total` chunks and its results; returns
-/// the chunks it left.
+/// the finished chunks it left.
 pub fn kill_sweep(
     config: &str,
     dir: &Path,
@@ -121,7 +121,17 @@ pub fn kill_sweep(
     child.kill().unwrap();
     let status = child.wait().unwrap();
     assert!(!status.success(), "the sweep finished before it was killed");
-    let written = chunk_files(dir);
+    // A chunk is finished once its index lists it (a kill can fall between its file and that).
+    let index: serde_json::Value =
+        serde_json::from_slice(&read(&dir.join("chunks").join("index.json"))).unwrap();
+    let written: Vec<PathBuf> = chunk_files(dir)
+        .into_iter()
+        .filter(|p| {
+            index["files"]
+                .get(p.file_name().unwrap().to_str().unwrap())
+                .is_some()
+        })
+        .collect();
     assert!(written.len() < total, "killed after the last chunk");
     assert!(!dir.join("sweep.csv").exists());
     written
