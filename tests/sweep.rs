@@ -411,6 +411,39 @@ fn stopped_sweeps_say_so_and_chunk_files_are_checked() {
     assert_eq!(record.signal.as_deref(), Some("SIGTERM"));
     assert!(!stopped.join("sweep.csv").exists());
 
+    // Started with SIGINT ignored (a non-interactive shell's background job), Ctrl-C's signal
+    // still stops it the same way.
+    let ignoring = dir.path().join("ignoring");
+    let mut args = vec!["sweep", config, "--out", ignoring.to_str().unwrap()];
+    args.extend(common);
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_facl"));
+    // SAFETY: signal() is async-signal-safe, as a pre_exec closure must be.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(&mut command, || {
+            libc::signal(libc::SIGINT, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let child = command
+        .args(&args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    while chunk_files(&ignoring).is_empty() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no chunk written in time"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    // SAFETY: as above.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(facl::error::INTERRUPTED_EXIT));
+    let record = facl::output::Record::load(&ignoring).unwrap();
+    assert_eq!(record.signal.as_deref(), Some("SIGINT"));
+
     // Damage a finished chunk: cut it at a line boundary.
     let chunks = chunk_files(&stopped);
     let cut = std::fs::read_to_string(&chunks[1]).unwrap();
