@@ -211,7 +211,7 @@ fn found(dir: &Path) -> Result<Found> {
     let entries = match std::fs::read_dir(dir) {
         Ok(entries) => entries,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Found::Empty),
-        Err(e) => return Err(Error::io(dir, e)),
+        Err(e) => return Err(unwritable(dir, e)),
     };
     let mut any = false;
     for entry in entries {
@@ -393,8 +393,11 @@ impl OutDir {
                 format!("directory is not empty and {why}; {advice}"),
             ));
         }
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let lock = lock(dir)?;
+        std::fs::create_dir_all(dir).map_err(|e| unwritable(dir, e))?;
+        let lock = lock(dir).map_err(|e| match e {
+            Error::Io { source, .. } => unwritable(dir, source),
+            other => other,
+        })?;
         // Read again under the lock: another command may have written it meanwhile.
         let theirs = match found(dir)? {
             Found::Foreign(why) => {
@@ -538,6 +541,22 @@ fn lock(dir: &Path) -> Result<Option<File>> {
         }
     }
     Ok(Some(file))
+}
+
+/// An output directory that cannot be made or written is the user's to fix (bad input, naming
+/// `--out`); any other I/O error is a failure.
+fn unwritable(dir: &Path, error: std::io::Error) -> Error {
+    use std::io::ErrorKind;
+    match error.kind() {
+        ErrorKind::PermissionDenied | ErrorKind::ReadOnlyFilesystem | ErrorKind::NotADirectory => {
+            Error::bad_input(
+                dir,
+                "--out",
+                format!("cannot be written ({error}); choose another --out"),
+            )
+        }
+        _ => Error::io(dir, error),
+    }
 }
 
 /// The refusal of a directory another process is writing.
