@@ -17,7 +17,7 @@ use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
 use crate::summary::{self, WindowStats};
-use crate::train::{self, Backend, EngineMemory, Training};
+use crate::train::{self, Backend, EngineMemory, Training, TrialCounts};
 
 /// `[experiment]`: the two task files, relative to the experiment file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -126,13 +126,25 @@ impl Condition {
 }
 
 impl Experiment {
-    /// Refuses, before anything is written, an experiment whose target conditions (trained
-    /// together, the larger stage) cannot fit in memory on any engine.
-    pub fn check_memory(&self) -> Result<()> {
-        let target = TrialJob::every_trial(&self.target);
-        let conditions = self.target_conditions();
-        let jobs: Vec<TrialJob> = (0..conditions).flat_map(|_| target.clone()).collect();
-        train::check_memory(&jobs, EngineMemory::least())
+    /// Refuses, before anything is written or any job is built, an experiment whose source
+    /// stage, or target conditions (trained together beside the source's results, the larger
+    /// stage), cannot fit in memory on `engine`: from the counts alone.
+    pub fn check_memory(&self, engine: EngineMemory) -> Result<()> {
+        // The source records the last episode of the plotted trial; the target both learning
+        // conditions' plotted episodes of it.
+        let source = TrialCounts {
+            recorded: 1,
+            ..TrialCounts::of(&self.source)
+        };
+        train::check_counts(&source, engine)?;
+        let target = TrialCounts {
+            conditions: self.target_conditions() as u64,
+            recorded: 2 * self.plot_episodes.len() as u64,
+            held_per_trial: train::trial_bytes(&self.source),
+            held: train::trajectory_bytes(&self.source),
+            ..TrialCounts::of(&self.target)
+        };
+        train::check_counts(&target, engine)
     }
 
     /// Target conditions trained together: FRT and scratch, and with `[controls] no_learning`

@@ -1,11 +1,12 @@
 //! Trains a set of trial jobs on the chosen backend and says what ran them.
 
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use crate::config::Task;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{EpisodeRecord, TrialJob, TrialResult, cpu};
-use crate::error::{Error, Result};
+use crate::error::{KeyError, Result};
 use crate::games::Body;
 use crate::text::{self, counted, grouped};
 
@@ -68,22 +69,190 @@ pub fn trial_weight_bytes(task: &Task) -> u64 {
         .sum()
 }
 
-/// Memory the operating system says is available, when it says (Linux).
-pub fn available_memory() -> Option<u64> {
-    let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
+/// What bounds the memory a command may take.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    /// The kernel's estimate of memory available without swapping.
+    MemAvailable,
+    /// The process's cgroup (v2) or one above it: `memory.max` − `memory.current`.
+    CgroupV2,
+    /// The process's memory cgroup (v1) or one above it: `memory.limit_in_bytes` −
+    /// `memory.usage_in_bytes`.
+    CgroupV1,
+    /// The address space limit (`ulimit -v`) less the process's virtual size.
+    AddressSpace,
 }
 
-/// Bytes one trial's episode records hold once it has run every episode: the record and its
-/// returns, distances and final bodies.
-pub fn trial_record_bytes(task: &Task) -> u64 {
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::MemAvailable => "the kernel's MemAvailable",
+            Self::CgroupV2 => "the cgroup's memory.max",
+            Self::CgroupV1 => "the cgroup's memory.limit_in_bytes",
+            Self::AddressSpace => "ulimit -v (RLIMIT_AS)",
+        })
+    }
+}
+
+/// The memory a command may still take, and the limit that binds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Available {
+    pub bytes: u64,
+    pub limit: Limit,
+}
+
+impl std::fmt::Display for Available {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} are available ({})",
+            text::bytes(self.bytes),
+            self.limit
+        )
+    }
+}
+
+/// The least of what the kernel, the cgroups and `ulimit -v` leave this process, when any says
+/// (Linux): a Slurm job's `--mem` is its cgroup's limit, which `MemAvailable` does not see.
+pub fn available_memory() -> Option<Available> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok();
+    let own = std::fs::read_to_string("/proc/self/cgroup").unwrap_or_default();
+    let in_hierarchy = |mount: &str, relative: Option<&str>, files: [&str; 2]| {
+        let room = |dir: &Path| {
+            let read = |name| std::fs::read_to_string(dir.join(name)).ok();
+            Some((read(files[0])?, read(files[1])?))
+        };
+        relative.and_then(|r| cgroup_room(Path::new(mount), r, room))
+    };
+    let v2 = in_hierarchy(
+        "/sys/fs/cgroup",
+        cgroup_path(&own, None),
+        ["memory.max", "memory.current"],
+    )
+    .map(|bytes| (bytes, Limit::CgroupV2));
+    let v1 = in_hierarchy(
+        "/sys/fs/cgroup/memory",
+        cgroup_path(&own, Some("memory")),
+        ["memory.limit_in_bytes", "memory.usage_in_bytes"],
+    )
+    .map(|bytes| (bytes, Limit::CgroupV1));
+    let kernel = meminfo
+        .as_deref()
+        .and_then(mem_available)
+        .map(|bytes| (bytes, Limit::MemAvailable));
+    [
+        kernel,
+        v2,
+        v1,
+        address_space_room().map(|b| (b, Limit::AddressSpace)),
+    ]
+    .into_iter()
+    .flatten()
+    .min_by_key(|&(bytes, _)| bytes)
+    .map(|(bytes, limit)| Available { bytes, limit })
+}
+
+/// `MemAvailable` of `/proc/meminfo`'s text, in bytes.
+fn mem_available(meminfo: &str) -> Option<u64> {
+    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib.saturating_mul(1024))
+}
+
+/// The process's cgroup path in `/proc/self/cgroup`'s text: the v2 line (`0::/path`) without a
+/// controller, else the v1 line whose controllers include `controller`.
+fn cgroup_path<'a>(own: &'a str, controller: Option<&str>) -> Option<&'a str> {
+    own.lines().find_map(|line| {
+        let mut parts = line.splitn(3, ':');
+        let (_, controllers, path) = (parts.next()?, parts.next()?, parts.next()?);
+        let matches = match controller {
+            None => controllers.is_empty(),
+            Some(c) => controllers.split(',').any(|name| name == c),
+        };
+        matches.then_some(path)
+    })
+}
+
+/// The least room (limit − usage) of the cgroup at `relative` under `mount` and of every cgroup
+/// above it (a limit set on a Slurm job binds its steps below); `read(dir)` gives a cgroup's
+/// (limit, usage) file texts, `None` where it has none.
+fn cgroup_room(
+    mount: &Path,
+    relative: &str,
+    read: impl Fn(&Path) -> Option<(String, String)>,
+) -> Option<u64> {
+    let leaf = mount.join(relative.trim_start_matches('/'));
+    leaf.ancestors()
+        .take_while(|dir| dir.starts_with(mount))
+        .filter_map(|dir| read(dir))
+        .filter_map(|(limit, usage)| limit_room(&limit, &usage))
+        .min()
+}
+
+/// Limit − usage from a cgroup's files; `None` without a limit: v2 writes `max`, v1 a number
+/// near 2^63.
+fn limit_room(limit: &str, usage: &str) -> Option<u64> {
+    let limit: u64 = limit.trim().parse().ok()?;
+    let usage: u64 = usage.trim().parse().ok()?;
+    (limit < 1 << 62).then(|| limit.saturating_sub(usage))
+}
+
+/// `ulimit -v` (RLIMIT_AS) less the process's virtual size, its worker threads started, when a
+/// limit is set.
+fn address_space_room() -> Option<u64> {
+    let mut limit = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes only into `limit`.
+    if unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut limit) } != 0
+        || limit.rlim_cur == libc::RLIM_INFINITY
+    {
+        return None;
+    }
+    // A worker thread's first allocation reserves its malloc arena (64 MiB with glibc), which
+    // `ulimit -v` counts though little of it is ever resident: each thread of the pool
+    // allocates once before the process is measured, so that its arena is in the size.
+    rayon::broadcast(|_| drop(std::hint::black_box(Box::new(0u8))));
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: u64 = statm.split_whitespace().next()?.parse().ok()?;
+    // SAFETY: sysconf reads a constant of the system.
+    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as u64;
+    Some((limit.rlim_cur as u64).saturating_sub(pages.saturating_mul(page)))
+}
+
+/// Bytes one episode record holds: the record and its returns, distances and final bodies.
+pub fn episode_record_bytes(task: &Task) -> u64 {
     let game = task.game.as_game();
-    let per_episode = size_of::<EpisodeRecord>()
+    (size_of::<EpisodeRecord>()
         + size_of::<f32>() * (task.learners.len() + game.distance_names().len())
-        + size_of::<Body>() * game.bodies().len();
-    per_episode as u64 * task.run().episodes as u64
+        + size_of::<Body>() * game.bodies().len()) as u64
+}
+
+/// Bytes one trial's episode records hold once it has run every episode.
+pub fn trial_record_bytes(task: &Task) -> u64 {
+    episode_record_bytes(task).saturating_mul(u64::from(task.run().episodes))
+}
+
+/// Bytes one step of a recorded trajectory holds: every body, in a vector of its own.
+pub fn trajectory_step_bytes(task: &Task) -> u64 {
+    (size_of::<Vec<Body>>() + size_of::<Body>() * task.game.as_game().bodies().len()) as u64
+}
+
+/// Bytes one recorded episode's trajectory holds at most: its start and every step to the cap.
+pub fn trajectory_bytes(task: &Task) -> u64 {
+    trajectory_step_bytes(task).saturating_mul(u64::from(task.run().max_steps) + 1)
+}
+
+/// What a trial holds beside its weights and records, whatever its size: its job, its result,
+/// its start (a row of an `--init` file, an FRT mapping) and their vectors' headers.
+pub const TRIAL_BOOKKEEPING_BYTES: u64 = 512;
+
+/// Bytes one trial of `task` holds once it has run: weights, episode records and bookkeeping.
+pub fn trial_bytes(task: &Task) -> u64 {
+    trial_weight_bytes(task)
+        .saturating_add(trial_record_bytes(task))
+        .saturating_add(TRIAL_BOOKKEEPING_BYTES)
 }
 
 /// The program itself, its libraries and the allocator's slack, measured as the peak resident
@@ -109,6 +278,15 @@ impl EngineMemory {
         Self::Cpu { threads: 1 }
     }
 
+    /// What is known of the engine before it is chosen: the CPU path's threads when `backend`
+    /// asks for it, else the least (a GPU is opened only to train).
+    pub fn before(backend: Backend) -> Self {
+        match backend {
+            Backend::Cpu => Self::cpu(),
+            Backend::Auto | Backend::Gpu => Self::least(),
+        }
+    }
+
     /// The CPU path on the threads of the current rayon pool.
     pub fn cpu() -> Self {
         Self::Cpu {
@@ -127,14 +305,15 @@ impl EngineMemory {
 }
 
 /// The peak resident memory of training a set of jobs and writing their results: every trial's
-/// weights and episode records (held until written; files are written from them, a trial at a
-/// time), and what does not grow with the trials: the engine's working copies (a trial's start
-/// being built, a finished trial's table being handed over), staging, and the program.
+/// weights, episode records, recorded trajectories and bookkeeping (held until written; files
+/// are written from them, a trial at a time), and what does not grow with the trials: the
+/// engine's working copies (a trial's start being built, a finished trial's table being handed
+/// over), staging, and the program.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MemoryNeed {
-    /// Weights and records of every job.
+    /// What every job holds.
     pub trials_bytes: u64,
-    /// Weights and records of the largest job.
+    /// What the largest job holds.
     pub per_trial: u64,
     /// What does not grow with the trials.
     pub fixed: u64,
@@ -142,8 +321,11 @@ pub struct MemoryNeed {
 
 impl MemoryNeed {
     pub fn of(jobs: &[TrialJob], engine: EngineMemory) -> Self {
-        let trial = |job: &TrialJob| trial_weight_bytes(job.task) + trial_record_bytes(job.task);
-        let trials_bytes = jobs.iter().map(trial).sum();
+        let trial = |job: &TrialJob| {
+            trial_bytes(job.task)
+                .saturating_add(trajectory_bytes(job.task).saturating_mul(job.record.len() as u64))
+        };
+        let trials_bytes = jobs.iter().map(trial).fold(0, u64::saturating_add);
         let per_trial = jobs.iter().map(trial).max().unwrap_or(0);
         let largest_weights = jobs
             .iter()
@@ -159,7 +341,7 @@ impl MemoryNeed {
     }
 
     pub fn peak(&self) -> u64 {
-        self.trials_bytes + self.fixed
+        self.trials_bytes.saturating_add(self.fixed)
     }
 
     /// The most trials like the largest that fit in `available` bytes.
@@ -174,51 +356,224 @@ pub fn fixed_bytes(engine: EngineMemory, largest_weights: u64, jobs: usize, weig
     match engine {
         // Each running batch builds one trial's start (read or mapped, then laid out) or hands
         // one finished table over at a time.
-        EngineMemory::Cpu { threads } => {
-            PROGRAM_BYTES + 2 * largest_weights * threads.min(jobs) as u64
-        }
-        EngineMemory::Gpu { host_device_bytes } => {
-            GPU_PROGRAM_BYTES
-                + 2 * gpu::WEIGHT_STAGING_BYTES
-                + 2 * largest_weights
-                + host_device_bytes.min(weights)
+        EngineMemory::Cpu { threads } => PROGRAM_BYTES
+            .saturating_add(largest_weights.saturating_mul(2 * threads.min(jobs) as u64)),
+        EngineMemory::Gpu { host_device_bytes } => (GPU_PROGRAM_BYTES
+            + 2 * gpu::WEIGHT_STAGING_BYTES)
+            .saturating_add(largest_weights.saturating_mul(2))
+            .saturating_add(host_device_bytes.min(weights)),
+    }
+}
+
+/// One count a user sets, as the memory check weighs it: `value` units of `per_unit` bytes
+/// beside `rest` bytes that do not grow with it.
+#[derive(Clone, Copy, Debug)]
+pub struct Count<'a> {
+    pub key: &'a str,
+    pub value: u64,
+    pub per_unit: u64,
+    pub rest: u64,
+}
+
+impl Count<'_> {
+    pub fn need(&self) -> u64 {
+        self.value
+            .saturating_mul(self.per_unit)
+            .saturating_add(self.rest)
+    }
+
+    /// The largest value that fits in `available` bytes.
+    pub fn fitting(&self, available: u64) -> u64 {
+        available.saturating_sub(self.rest) / self.per_unit.max(1)
+    }
+}
+
+/// Refuses, from the counts alone and before anything that grows with them is allocated, a
+/// request that needs more memory than is available. `counts` are the ways of asking for the
+/// same bytes (trials, episodes, steps), each with what it costs given the others; the one that
+/// would change least to fit is named, with its largest value that fits. `what` names the
+/// request ("4 trials of 1,000 episodes"), `parts` what its `need` bytes are.
+pub fn refuse_counts(
+    file: &Path,
+    what: &str,
+    parts: &str,
+    need: u64,
+    counts: &[Count],
+) -> Result<()> {
+    match count_refusal(what, parts, need, counts) {
+        Some(e) => Err(e.in_file(file)),
+        None => Ok(()),
+    }
+}
+
+/// `refuse_counts`'s refusal, keyed by the count it names, for a caller that names the file.
+pub fn count_refusal(what: &str, parts: &str, need: u64, counts: &[Count]) -> Option<KeyError> {
+    let available = available_memory()?;
+    let first = counts.first()?;
+    if need <= available.bytes {
+        return None;
+    }
+    let change = |c: &Count| c.fitting(available.bytes) as f64 / c.value.max(1) as f64;
+    let named = counts
+        .iter()
+        .max_by(|a, b| change(a).total_cmp(&change(b)))
+        .unwrap_or(first);
+    let fits = match named.fitting(available.bytes) {
+        0 => format!("even {} = 1 does not fit", named.key),
+        n => format!("{} can be at most {}", named.key, grouped(n)),
+    };
+    Some(KeyError::new(
+        named.key,
+        format!(
+            "{what} need {} ({parts}) but {available}; {fits}",
+            text::bytes(need)
+        ),
+    ))
+}
+
+/// The trials a command will train, by count: `run.trials` of `task` times `conditions` trained
+/// together (an experiment's target conditions), `recorded` episodes of them whose trajectories
+/// are recorded, and `held_per_trial` bytes held beside each value of `run.trials` (an
+/// experiment's source results) and `held` bytes more.
+#[derive(Clone, Copy, Debug)]
+pub struct TrialCounts<'a> {
+    pub task: &'a Task,
+    pub conditions: u64,
+    pub recorded: u64,
+    pub held_per_trial: u64,
+    pub held: u64,
+}
+
+impl<'a> TrialCounts<'a> {
+    /// Every trial of `task`, recording nothing, holding nothing else.
+    pub fn of(task: &'a Task) -> Self {
+        Self {
+            task,
+            conditions: 1,
+            recorded: 0,
+            held_per_trial: 0,
+            held: 0,
         }
     }
 }
 
-/// Refuses, before allocating, a set of jobs whose peak memory (`MemoryNeed`) on `engine`
-/// exceeds the memory available.
+/// Refuses, before any job is built, trials whose memory on `engine` (as `MemoryNeed` counts it)
+/// does not fit: computed from `run.trials`, `run.episodes` and `run.max_steps` alone, so a
+/// request of 2^32 − 1 trials is refused as fast as one of 10^5.
+pub fn check_counts(counts: &TrialCounts, engine: EngineMemory) -> Result<()> {
+    let TrialCounts {
+        task,
+        conditions,
+        recorded,
+        held_per_trial,
+        held,
+    } = *counts;
+    let run = task.run();
+    let trials = u64::from(run.trials);
+    let jobs = trials.saturating_mul(conditions);
+    let weights = trial_weight_bytes(task);
+    let records = trial_record_bytes(task);
+    let per_condition_trial = trial_bytes(task);
+    let per_trial = per_condition_trial
+        .saturating_mul(conditions)
+        .saturating_add(held_per_trial);
+    let trajectories = trajectory_bytes(task).saturating_mul(recorded);
+    let fixed = fixed_bytes(
+        engine,
+        weights,
+        usize::try_from(jobs).unwrap_or(usize::MAX),
+        weights.saturating_mul(jobs),
+    )
+    .saturating_add(held);
+    let all_trials = per_trial.saturating_mul(trials);
+    let episode_bytes = episode_record_bytes(task).saturating_mul(jobs);
+    let step_bytes = trajectory_step_bytes(task).saturating_mul(recorded);
+    let mut ways = vec![
+        Count {
+            key: "run.trials",
+            value: trials,
+            per_unit: per_trial,
+            rest: fixed.saturating_add(trajectories),
+        },
+        Count {
+            key: "run.episodes",
+            value: u64::from(run.episodes),
+            per_unit: episode_bytes,
+            rest: (all_trials - records.saturating_mul(jobs).min(all_trials))
+                .saturating_add(fixed)
+                .saturating_add(trajectories),
+        },
+    ];
+    if recorded > 0 {
+        // A recorded episode holds its start and up to `max_steps` steps.
+        ways.push(Count {
+            key: "run.max_steps",
+            value: u64::from(run.max_steps),
+            per_unit: step_bytes,
+            rest: all_trials.saturating_add(fixed).saturating_add(step_bytes),
+        });
+    }
+    let mut parts = format!(
+        "{} of weights, {} of episode records, ",
+        text::bytes(weights.saturating_mul(jobs)),
+        text::bytes(records.saturating_mul(jobs))
+    );
+    if recorded > 0 {
+        parts += &format!("{} of recorded trajectories, ", text::bytes(trajectories));
+    }
+    if held > 0 || held_per_trial > 0 {
+        parts += &format!(
+            "{} of results held meanwhile, ",
+            text::bytes(held_per_trial.saturating_mul(trials).saturating_add(held))
+        );
+    }
+    parts += &format!("{} of working memory", text::bytes(fixed - held.min(fixed)));
+    let what = format!(
+        "{} of {} episodes",
+        counted(usize::try_from(jobs).unwrap_or(usize::MAX), "trial"),
+        grouped(u64::from(run.episodes))
+    );
+    let need = ways[0].need();
+    refuse_counts(&task.file, &what, &parts, need, &ways)
+}
+
+/// Refuses, before training, a set of jobs whose peak memory (`MemoryNeed`) on `engine`
+/// exceeds the memory available: the check for the engine that runs, the jobs built after
+/// `check_counts` passed.
 pub fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
-    let (Some(first), Some(available)) = (jobs.first(), available_memory()) else {
+    let Some(first) = jobs.first() else {
         return Ok(());
     };
     let need = MemoryNeed::of(jobs, engine);
-    if need.peak() > available {
-        let records: u64 = jobs.iter().map(|job| trial_record_bytes(job.task)).sum();
-        let weights = weight_bytes(jobs);
-        return Err(Error::bad_input(
-            &first.task.file,
-            if records > weights {
-                "run.episodes"
-            } else {
-                "run.trials"
-            },
-            format!(
-                "{} of {} episodes need {} ({} of weights, {} of episode records, {} of working memory) but {} are available; at most {} such trials fit",
-                counted(jobs.len(), "trial"),
-                grouped(u64::from(first.task.run().episodes)),
-                text::bytes(need.peak()),
-                text::bytes(weights),
-                text::bytes(records),
-                text::bytes(need.fixed),
-                text::bytes(available),
-                grouped(need.trials_fitting(available))
-            ),
-        ));
-    }
-    Ok(())
+    let records: u64 = jobs.iter().map(|job| trial_record_bytes(job.task)).sum();
+    let per_episode: u64 = jobs.iter().map(|job| episode_record_bytes(job.task)).sum();
+    let ways = [
+        Count {
+            key: "run.trials",
+            value: jobs.len() as u64,
+            per_unit: need.per_trial,
+            rest: need.fixed,
+        },
+        Count {
+            key: "run.episodes",
+            value: u64::from(first.task.run().episodes),
+            per_unit: per_episode,
+            rest: need.peak() - records.min(need.peak()),
+        },
+    ];
+    let parts = format!(
+        "{} of weights, {} of episode records, {} of working memory",
+        text::bytes(weight_bytes(jobs)),
+        text::bytes(records),
+        text::bytes(need.fixed)
+    );
+    let what = format!(
+        "{} of {} episodes",
+        counted(jobs.len(), "trial"),
+        grouped(u64::from(first.task.run().episodes))
+    );
+    refuse_counts(&first.task.file, &what, &parts, need.peak(), &ways)
 }
-
 pub fn train(
     jobs: &[TrialJob],
     backend: Backend,

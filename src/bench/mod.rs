@@ -27,7 +27,7 @@ use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{LearnerWeights, SetupClock, TrialJob};
 use crate::error::{Error, NamedBy, Result};
 use crate::frt::{FrtOptions, Plan, Search};
-use crate::train::trial_weight_bytes;
+use crate::train::{self, trial_weight_bytes};
 
 /// Fewest episodes per trial of a benchmark point.
 const MIN_EPISODES: u64 = 10;
@@ -303,6 +303,9 @@ fn time_point(
         Episodes::Exactly(e) | Episodes::AtLeast(e) => e,
     };
     let task = sized(path, trials, asked)?;
+    // From the counts, before the point's jobs are built (`--trials` and `--max-trials` are
+    // bounded by `--memory-budget` in weights only).
+    train::check_counts(&train::TrialCounts::of(&task), train::EngineMemory::least())?;
     once(&task)?;
     let first = once(&task)?;
     let (episodes, steady) = match episodes {

@@ -11,6 +11,8 @@ use crate::engine::TrialJob;
 use crate::engine::gpu::{self, Gpu, profile};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
+use crate::text::{self, counted};
+use crate::train;
 
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -59,6 +61,7 @@ pub fn main(args: PlanArgs) -> Result<()> {
             .target(),
         None => Gpu::open()?.target(),
     };
+    check_trials(&task)?;
     let jobs = TrialJob::every_trial(&task);
     let groups = gpu::describe(&target, &jobs, &args.gpu.options())?;
     if let Some(path) = &args.wgsl {
@@ -79,6 +82,28 @@ pub fn main(args: PlanArgs) -> Result<()> {
         print(&describe(&report));
     }
     Ok(())
+}
+
+/// What the plan holds per trial beside its job: the trial's place in its group, its batch and
+/// its wave.
+const PLAN_BYTES_PER_TRIAL: u64 = 64;
+
+/// Refuses, from `run.trials` alone and before the trials are listed, a plan whose list of
+/// trials cannot fit in memory. (The plan trains nothing: the trials' weights are the memory of
+/// the machine that will run them, which `facl run` checks there.)
+fn check_trials(task: &crate::config::Task) -> Result<()> {
+    let trials = train::Count {
+        key: "run.trials",
+        value: u64::from(task.run().trials),
+        per_unit: size_of::<TrialJob>() as u64 + PLAN_BYTES_PER_TRIAL,
+        rest: train::fixed_bytes(train::EngineMemory::least(), 0, 0, 0),
+    };
+    let what = format!(
+        "the plan's {}",
+        counted(task.run().trials as usize, "trial")
+    );
+    let parts = format!("{} per trial and the program", text::bytes(trials.per_unit));
+    train::refuse_counts(&task.file, &what, &parts, trials.need(), &[trials])
 }
 
 fn describe(report: &PlanReport) -> String {

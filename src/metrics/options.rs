@@ -7,6 +7,13 @@ use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::KeyError;
 use crate::games::DefaultCurve;
+use crate::text::grouped;
+use crate::train;
+
+/// Most bootstrap resamples per interval: the work bound. At 10^6 the resampling error of a 95%
+/// bound is far below the sampling error of any trial count, and one interval over 1,000 trials
+/// is already 10^9 draws (seconds); the default is 10,000.
+pub const MAX_RESAMPLES: usize = 1_000_000;
 
 /// Settings of the metrics, embeddable as a table of an experiment config; every key has a default.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -75,8 +82,29 @@ impl MetricsOptions {
         };
         within("window", self.window)?;
         within("smoothing", self.smoothing)?;
-        if self.resamples == 0 {
-            return Err(KeyError::new("resamples", "must be at least 1"));
+        if self.resamples == 0 || self.resamples > MAX_RESAMPLES {
+            return Err(KeyError::new(
+                "resamples",
+                format!(
+                    "{} is not allowed: must be between 1 and {} (set metrics.resamples to at \
+                     most {})",
+                    self.resamples,
+                    grouped(MAX_RESAMPLES as u64),
+                    grouped(MAX_RESAMPLES as u64)
+                ),
+            ));
+        }
+        // Each resample holds its mean (a bootstrap interval) or its winner (a sweep's best
+        // point) until the quantiles are taken.
+        let resamples = train::Count {
+            key: "resamples",
+            value: self.resamples as u64,
+            per_unit: size_of::<f64>() as u64,
+            rest: 0,
+        };
+        let what = format!("{} bootstrap resamples", grouped(resamples.value));
+        if let Some(e) = train::count_refusal(&what, "8 B each", resamples.need(), &[resamples]) {
+            return Err(e);
         }
         if !(self.confidence > 0.0 && self.confidence < 1.0) {
             return Err(KeyError::new(

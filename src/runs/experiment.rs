@@ -72,7 +72,7 @@ pub fn run_experiment(
 ) -> Result<Finished<ExperimentRun>> {
     let dir = &out.dir;
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
-    exp.check_memory()?;
+    exp.check_memory(crate::train::EngineMemory::before(engine.backend))?;
     let trials = source_run.trials as usize;
     let checkpoint_bytes =
         checkpointing.bytes(&exp.source, trials)? + checkpointing.bytes(&exp.target, 2 * trials)?;

@@ -31,6 +31,11 @@ pub fn run_task(
     checkpointing: &Checkpointing,
     progress: &dyn Progress,
 ) -> Result<Finished<TaskRun>> {
+    // From the counts, before anything that grows with them is built.
+    train::check_counts(
+        &train::TrialCounts::of(task),
+        train::EngineMemory::before(engine.backend),
+    )?;
     let run = task.run();
     let trials = run.trials as usize;
     // Opened before the output directory is prepared: `force` empties it, and `init` may name
@@ -58,7 +63,6 @@ pub fn run_task(
         + episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false)
         + checkpointing.bytes(task, trials)?
         + output::SMALL_FILES_BYTES;
-    train::check_memory(&jobs, train::EngineMemory::least())?;
     output::check_space(&out.dir, out.force, needed)?;
     // Caught before the directory exists, so a signal that finds a run directory always
     // finds a run that saves its checkpoint and exits 75.

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::Sweep;
 use crate::config::Task;
 use crate::error::{Error, Result};
+use crate::output::episodes;
 use crate::text::{bytes, counted, grouped};
 use crate::train;
 
@@ -80,6 +81,7 @@ impl Sweep {
     /// likewise, a new source chunk wherever the source's inputs change (a weight file holds
     /// one schema). Refuses a sweep of which not even one trial fits.
     pub fn plan(&self) -> Result<Plan> {
+        self.check_counts()?;
         let jobs = self.job_count();
         let t = self.trials as usize;
         let sources: &[Task] = self
@@ -109,7 +111,8 @@ impl Sweep {
             .map(|j| train::trial_record_bytes(self.job(j).task))
             .max()
             .unwrap_or(0);
-        let available = train::available_memory();
+        let limit = train::available_memory();
+        let available = limit.map(|a| a.bytes);
         // The estimate of `train::train`'s memory check, for a chunk of `chunk_trials` trials.
         let need = train::MemoryNeed {
             trials_bytes: 0,
@@ -127,11 +130,11 @@ impl Sweep {
                 &self.file,
                 "grid",
                 format!(
-                    "one trial needs {:.1} MiB of weights and episode records, and training {:.1} MiB more, but only {:.1} MiB of memory is available; \
+                    "one trial needs {} of weights and episode records, and training {} more, but {}; \
                      use fewer membership functions or inputs, or a machine with more memory",
-                    need.per_trial as f64 / (1u64 << 20) as f64,
-                    need.fixed as f64 / (1u64 << 20) as f64,
-                    available.unwrap_or(0) as f64 / (1u64 << 20) as f64
+                    crate::text::bytes(need.per_trial),
+                    crate::text::bytes(need.fixed),
+                    limit.expect("a fit was computed"),
                 ),
             ));
         }
@@ -158,6 +161,68 @@ impl Sweep {
             chunks: cut(jobs, batch, shape),
             source_chunks: cut(source_jobs, batch, source_inputs),
         })
+    }
+}
+
+impl Sweep {
+    /// Refuses, from the counts alone and before any job or chunk is listed, a sweep whose
+    /// results cannot fit in memory when it finishes: every job's episode records and its rows
+    /// of `episodes.csv` are held together then (`report::write_results`), and every job and
+    /// source job has its place in the chunk lists.
+    fn check_counts(&self) -> Result<()> {
+        let conditions = self.condition_count() as u64;
+        let sources = self
+            .experiment
+            .as_ref()
+            .map_or(0, |stage| stage.sources_trained().len()) as u64;
+        let grid_columns = self.keys.len() as u64;
+        let per_episode = self
+            .points
+            .iter()
+            .map(|p| {
+                train::episode_record_bytes(&p.task) + episodes::estimated_bytes(&p.task, 1, true)
+                    - episodes::estimated_bytes(&p.task, 0, true)
+                    + 17 * grid_columns
+            })
+            .max()
+            .unwrap_or(0);
+        let per_trial_job = per_episode
+            .saturating_mul(u64::from(self.episodes))
+            .saturating_add(train::TRIAL_BOOKKEEPING_BYTES);
+        let per_point_trial = (self.points.len() as u64)
+            .saturating_mul(conditions)
+            .saturating_mul(per_trial_job)
+            .saturating_add(sources.saturating_mul(train::TRIAL_BOOKKEEPING_BYTES));
+        let trials = u64::from(self.trials);
+        let jobs = trials.saturating_mul(self.points.len() as u64 * conditions);
+        let program = train::fixed_bytes(train::EngineMemory::least(), 0, 0, 0);
+        let ways = [
+            train::Count {
+                key: "sweep.trials",
+                value: trials,
+                per_unit: per_point_trial,
+                rest: program,
+            },
+            train::Count {
+                key: "run.episodes",
+                value: u64::from(self.episodes),
+                per_unit: per_episode.saturating_mul(jobs),
+                rest: program.saturating_add(
+                    (train::TRIAL_BOOKKEEPING_BYTES).saturating_mul(jobs + sources * trials),
+                ),
+            },
+        ];
+        let what = format!(
+            "{} of {} episodes",
+            counted(usize::try_from(jobs).unwrap_or(usize::MAX), "trial"),
+            grouped(u64::from(self.episodes))
+        );
+        let parts = format!(
+            "their episode records and rows, held together to write sweep.csv and episodes.csv, \
+             and {} of the program",
+            bytes(program)
+        );
+        train::refuse_counts(&self.file, &what, &parts, ways[0].need(), &ways)
     }
 }
 
