@@ -677,6 +677,46 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_cgroup_files_give_the_least_room_of_the_process_and_its_ancestors() {
+        // /proc/self/cgroup on a hybrid host: v1 controllers, then the v2 line.
+        let own = "12:pids:/user.slice\n4:cpuset,memory:/slurm/uid_1/job_7/step_0\n0::/slurm/job_7/step_0\n";
+        assert_eq!(cgroup_path(own, None), Some("/slurm/job_7/step_0"));
+        assert_eq!(
+            cgroup_path(own, Some("memory")),
+            Some("/slurm/uid_1/job_7/step_0")
+        );
+        assert_eq!(cgroup_path("0::/\n", Some("memory")), None);
+        // v2: `max` is no limit; v1 writes a number near 2^63 for none.
+        assert_eq!(limit_room("max\n", "123\n"), None);
+        assert_eq!(
+            limit_room("1073741824\n", "73741824\n"),
+            Some(1_000_000_000)
+        );
+        assert_eq!(limit_room("9223372036854771712\n", "4096\n"), None);
+        assert_eq!(limit_room("4096\n", "8192\n"), Some(0));
+        // The job's limit (8 GiB, 1 GiB used) binds its step (no limit of its own); the root
+        // holds no files.
+        let files = |dir: &Path| -> Option<(String, String)> {
+            let dir = dir.to_str().unwrap();
+            match dir {
+                "/cg/slurm/job_7/step_0" => Some(("max".into(), "1024".into())),
+                "/cg/slurm/job_7" => Some(((8u64 << 30).to_string(), (1u64 << 30).to_string())),
+                "/cg/slurm" => Some(("max".into(), "0".into())),
+                _ => None,
+            }
+        };
+        let mount = Path::new("/cg");
+        assert_eq!(
+            cgroup_room(mount, "/slurm/job_7/step_0", files),
+            Some(7 << 30)
+        );
+        assert_eq!(cgroup_room(mount, "/", files), None);
+        // /proc/meminfo in KiB.
+        let meminfo = "MemTotal:       24000000 kB\nMemAvailable:   1000 kB\n";
+        assert_eq!(mem_available(meminfo), Some(1_024_000));
+    }
+
+    #[test]
     fn auto_leaves_a_gpu_that_would_run_fewer_lanes_than_the_cpu() {
         let h100 = gpu::profile::named("h100").unwrap().target();
         let task = |config: &str, trials: u32| {

@@ -144,3 +144,125 @@ fn an_experiment_holds_each_condition_once_and_maps_frt_per_trial() {
         + train::weight_bytes(&TrialJob::every_trial(&source));
     check("experiment, CPU", peak, held, estimate);
 }
+
+/// Runs `facl args…` (with `limit` bytes of address space, `ulimit -v`, when given) and returns
+/// its exit status and stderr.
+fn refused(args: &[&str], address_space: Option<u64>) -> (Option<i32>, String) {
+    use std::os::unix::process::CommandExt;
+    let mut command = Command::new(env!("CARGO_BIN_EXE_facl"));
+    command.args(args).stdout(Stdio::null());
+    if let Some(bytes) = address_space {
+        let limit = libc::rlimit {
+            rlim_cur: bytes,
+            rlim_max: bytes,
+        };
+        // SAFETY: setrlimit is async-signal-safe and touches nothing of the parent's.
+        unsafe {
+            command.pre_exec(move || {
+                if libc::setrlimit(libc::RLIMIT_AS, &limit) == 0 {
+                    Ok(())
+                } else {
+                    Err(std::io::Error::last_os_error())
+                }
+            });
+        }
+    }
+    let output = command.output().unwrap();
+    (
+        output.status.code(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
+/// Asserts a refusal: exit status 2 and one line on stderr naming `key`.
+fn assert_refused((code, stderr): (Option<i32>, String), key: &str) -> String {
+    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
+    assert!(stderr.contains(&format!(": {key}: ")), "{stderr}");
+    stderr
+}
+
+#[test]
+fn trials_beyond_memory_are_refused_from_the_count_for_run_and_plan() {
+    let out = tempfile::tempdir().unwrap();
+    let out = out.path().join("run");
+    let run = [
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "4294967295",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let stderr = assert_refused(refused(&run, None), "run.trials");
+    assert!(stderr.contains("run.trials can be at most"), "{stderr}");
+    assert!(!out.exists(), "refused before the directory is made");
+    let plan = [
+        "plan",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "4294967295",
+        "--profile",
+        "h100",
+    ];
+    assert_refused(refused(&plan, None), "run.trials");
+}
+
+#[test]
+fn trials_beyond_memory_in_a_task_file_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/pursuit_1v1.toml").unwrap();
+    let mut table: toml::Table = text.parse().unwrap();
+    table["run"]["trials"] = toml::Value::Integer(1_000_000_000);
+    let file = dir.path().join("big.toml");
+    std::fs::write(&file, toml::to_string(&table).unwrap()).unwrap();
+    let out = dir.path().join("run");
+    let args = [
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert_refused(refused(&args, None), "run.trials");
+}
+
+#[test]
+fn a_run_beyond_ulimit_v_is_refused_up_front_naming_the_limit() {
+    // 200 trials of pursuit 1v3 hold 1.8 GiB of weights; in 1 GiB of address space the run
+    // is refused before training, and the refusal itself must fit there (an allocation that
+    // grows with the trials would abort the process instead).
+    let out = tempfile::tempdir().unwrap();
+    let out = out.path().join("run");
+    let args = [
+        "run",
+        "configs/pursuit_1v3.toml",
+        "--trials",
+        "200",
+        "--episodes",
+        "2",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let stderr = assert_refused(refused(&args, Some(1 << 30)), "run.trials");
+    assert!(stderr.contains("ulimit -v (RLIMIT_AS)"), "{stderr}");
+    assert!(!out.exists(), "refused before the directory is made");
+}
+
+#[test]
+fn resamples_beyond_the_bound_are_refused_at_validation() {
+    let out = tempfile::tempdir().unwrap();
+    let out = out.path().join("experiment");
+    let args = [
+        "experiment",
+        "configs/experiment_pursuit.toml",
+        "--set",
+        "metrics.resamples=4000000000000",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let stderr = assert_refused(refused(&args, None), "metrics.resamples");
+    assert!(stderr.contains("at most 1,000,000"), "{stderr}");
+    assert!(!out.exists());
+}

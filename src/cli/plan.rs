@@ -84,6 +84,11 @@ pub fn main(args: PlanArgs) -> Result<()> {
     Ok(())
 }
 
+/// Most trials a plan lists: its work grows with them (10^7 take about 17 s and 0.8 GB on a
+/// 2-core EPYC), and 10^7 is more trials than any machine's memory holds of a real task's
+/// weights and records.
+const MAX_PLAN_TRIALS: u32 = 10_000_000;
+
 /// What the plan holds per trial beside its job: the trial's place in its group, its batch and
 /// its wave.
 const PLAN_BYTES_PER_TRIAL: u64 = 64;
@@ -92,6 +97,17 @@ const PLAN_BYTES_PER_TRIAL: u64 = 64;
 /// trials cannot fit in memory. (The plan trains nothing: the trials' weights are the memory of
 /// the machine that will run them, which `facl run` checks there.)
 fn check_trials(task: &crate::config::Task) -> Result<()> {
+    if task.run().trials > MAX_PLAN_TRIALS {
+        return Err(Error::bad_input(
+            &task.file,
+            "run.trials",
+            format!(
+                "{} is not allowed in a plan, which lists every trial: at most {}",
+                text::grouped(task.run().trials.into()),
+                text::grouped(MAX_PLAN_TRIALS.into())
+            ),
+        ));
+    }
     let trials = train::Count {
         key: "run.trials",
         value: u64::from(task.run().trials),
