@@ -184,7 +184,7 @@ fn cgroup_room(
     let leaf = mount.join(relative.trim_start_matches('/'));
     leaf.ancestors()
         .take_while(|dir| dir.starts_with(mount))
-        .filter_map(|dir| read(dir))
+        .filter_map(read)
         .filter_map(|(limit, usage)| limit_room(&limit, &usage))
         .min()
 }
@@ -218,7 +218,7 @@ fn address_space_room() -> Option<u64> {
     let pages: u64 = statm.split_whitespace().next()?.parse().ok()?;
     // SAFETY: sysconf reads a constant of the system.
     let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as u64;
-    Some((limit.rlim_cur as u64).saturating_sub(pages.saturating_mul(page)))
+    Some(limit.rlim_cur.saturating_sub(pages.saturating_mul(page)))
 }
 
 /// Bytes one episode record holds: the record and its returns, distances and final bodies.

@@ -44,6 +44,7 @@ struct PlanReport<'a> {
 
 pub fn main(args: PlanArgs) -> Result<()> {
     let task = args.task.load_task(&args.config, "facl plan")?;
+    check_trials(&task)?;
     let target = match &args.profile {
         Some(name) => profile::named(name)
             .ok_or_else(|| {
@@ -61,7 +62,6 @@ pub fn main(args: PlanArgs) -> Result<()> {
             .target(),
         None => Gpu::open()?.target(),
     };
-    check_trials(&task)?;
     let jobs = TrialJob::every_trial(&task);
     let groups = gpu::describe(&target, &jobs, &args.gpu.options())?;
     if let Some(path) = &args.wgsl {
