@@ -266,3 +266,35 @@ fn resamples_beyond_the_bound_are_refused_at_validation() {
     assert!(stderr.contains("at most 1,000,000"), "{stderr}");
     assert!(!out.exists());
 }
+
+#[test]
+fn an_experiment_and_a_sweep_of_too_many_trials_are_refused_from_the_count() {
+    let dir = tempfile::tempdir().unwrap();
+    for (command, config, key) in [
+        (
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "run.trials",
+        ),
+        ("sweep", "configs/sweep_transfer.toml", "sweep.trials"),
+    ] {
+        let out = dir.path().join(command);
+        let args = [
+            command,
+            config,
+            "--trials",
+            "4294967295",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        let stderr = assert_refused(refused(&args, None), key);
+        assert!(
+            stderr.contains(&format!("{key} can be at most")),
+            "{stderr}"
+        );
+        assert!(
+            !out.exists(),
+            "{command}: refused before the directory is made"
+        );
+    }
+}
