@@ -51,6 +51,37 @@ fn interrupt(args: &[&str], out: &Path, delay: Duration, signal: i32) -> Output 
     child.wait_with_output().unwrap()
 }
 
+/// A run long enough that no machine finishes it while a test waits, saving every 200 episodes.
+const LONG_RUN: [&str; 10] = [
+    "run",
+    "configs/pursuit_1v1.toml",
+    "--backend",
+    "cpu",
+    "--trials",
+    "8",
+    "--episodes",
+    "1000000",
+    "--checkpoint-every",
+    "200ep",
+];
+
+/// Starts `args` and stops it with SIGTERM once its record says it has saved work: the moment
+/// depends on the work done, not on this machine's speed.
+fn stop_after_first_save(args: &[&str], out: &Path) -> Output {
+    let child = facl(args, out).spawn().unwrap();
+    let started = Instant::now();
+    let saved = || {
+        facl::output::Record::load(out)
+            .is_ok_and(|record| record.saved_episodes.values().any(|&n| n > 0))
+    };
+    while !saved() && started.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    child.wait_with_output().unwrap()
+}
+
 /// The training time a finished run's `run.json` reports (without its setup and file writing).
 fn training_time(dir: &Path) -> Duration {
     let text = std::fs::read_to_string(dir.join("run.json")).unwrap();
@@ -249,8 +280,8 @@ fn a_gpu_run_stopped_by_sigterm_resumes_to_the_same_files() {
 fn a_checkpoint_of_another_configuration_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");
-    let args = &RUN[..8];
-    let stopped = interrupt(args, &out, Duration::from_millis(600), libc::SIGTERM);
+    let args = &LONG_RUN[..];
+    let stopped = stop_after_first_save(&LONG_RUN, &out);
     assert_eq!(stopped.status.code(), Some(INTERRUPTED));
     let other: Vec<&str> = args
         .iter()
@@ -329,12 +360,7 @@ const SMALL_RUN: [&str; 8] = [
 fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
     let dir = tempfile::tempdir().unwrap();
     let experiment = dir.path().join("experiment");
-    let stopped = interrupt(
-        &EXPERIMENT,
-        &experiment,
-        Duration::from_millis(1500),
-        libc::SIGTERM,
-    );
+    let stopped = stop_after_first_save(&EXPERIMENT, &experiment);
     assert_eq!(
         stopped.status.code(),
         Some(INTERRUPTED),
@@ -425,12 +451,7 @@ fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
 
     // An interrupted run is not an experiment's to resume.
     let stopped_run = dir.path().join("run");
-    let stopped = interrupt(
-        &RUN[..8],
-        &stopped_run,
-        Duration::from_millis(600),
-        libc::SIGTERM,
-    );
+    let stopped = stop_after_first_save(&LONG_RUN, &stopped_run);
     assert_eq!(stopped.status.code(), Some(INTERRUPTED));
     let before = snapshot(&stopped_run);
     let refused = run(&resume(&EXPERIMENT), &stopped_run);

@@ -11,6 +11,8 @@ use crate::engine::TrialJob;
 use crate::engine::gpu::{self, Gpu, profile};
 use crate::error::{Error, Result};
 use crate::output::{NewFile, write_atomic};
+use crate::text::{self, counted};
+use crate::train;
 
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -48,6 +50,7 @@ pub fn main(args: PlanArgs) -> Result<()> {
         NewFile::new("--wgsl", path).check(args.force, &[("CONFIG", args.config.as_path())])?;
     }
     let task = args.task.load_task(&args.config, "facl plan")?;
+    check_trials(&task)?;
     let target = match &args.profile {
         Some(name) => profile::named(name)
             .ok_or_else(|| {
@@ -85,6 +88,44 @@ pub fn main(args: PlanArgs) -> Result<()> {
         print(&describe(&report));
     }
     Ok(())
+}
+
+/// Most trials a plan lists: its work grows with them (10^7 take about 17 s and 0.8 GB on a
+/// 2-core EPYC), and 10^7 is more trials than any machine's memory holds of a real task's
+/// weights and records.
+const MAX_PLAN_TRIALS: u32 = 10_000_000;
+
+/// What the plan holds per trial beside its job: the trial's place in its group, its batch and
+/// its wave.
+const PLAN_BYTES_PER_TRIAL: u64 = 64;
+
+/// Refuses, from `run.trials` alone and before the trials are listed, a plan whose list of
+/// trials cannot fit in memory. (The plan trains nothing: the trials' weights are the memory of
+/// the machine that will run them, which `facl run` checks there.)
+fn check_trials(task: &crate::config::Task) -> Result<()> {
+    if task.run().trials > MAX_PLAN_TRIALS {
+        return Err(Error::bad_input(
+            &task.file,
+            "run.trials",
+            format!(
+                "{} is not allowed in a plan, which lists every trial: at most {}",
+                text::grouped(task.run().trials.into()),
+                text::grouped(MAX_PLAN_TRIALS.into())
+            ),
+        ));
+    }
+    let trials = train::Count {
+        key: "run.trials",
+        value: u64::from(task.run().trials),
+        per_unit: size_of::<TrialJob>() as u64 + PLAN_BYTES_PER_TRIAL,
+        rest: train::fixed_bytes(train::EngineMemory::least(), 0, 0, 0),
+    };
+    let what = format!(
+        "the plan's {}",
+        counted(task.run().trials as usize, "trial")
+    );
+    let parts = format!("{} per trial and the program", text::bytes(trials.per_unit));
+    train::refuse_counts(&task.file, &what, &parts, trials.need(), &[trials])
 }
 
 fn describe(report: &PlanReport) -> String {
