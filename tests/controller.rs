@@ -514,7 +514,7 @@ fn a_periodic_input_is_kept_in_the_schema_evaluated_on_its_ring_and_not_exported
     let dir = tempfile::tempdir().unwrap();
     let weights = trained(
         dir.path(),
-        "configs/territory_1v1_turn_rate.toml",
+        "configs/territory_1v1_relative.toml",
         "2",
         "20",
         &[],

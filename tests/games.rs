@@ -521,8 +521,8 @@ fn relative_bearing_is_the_line_of_sight_from_the_own_heading() {
 fn territory_options_are_configuration() {
     // The turn-rate variant: turn-rate actions, relative bearings on periodic grids, the capture
     // point with the capture radius; 700 rules per source learner, 49,000 for the target invader.
-    let source = task("territory_1v1_turn_rate.toml");
-    let target = task("territory_1v2_turn_rate.toml");
+    let source = task("territory_1v1_relative.toml");
+    let target = task("territory_1v2_relative.toml");
     assert!(
         source
             .drives

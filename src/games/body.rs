@@ -73,9 +73,11 @@ pub fn lane_bodies<const W: usize>(lanes: &[BodyLanes<W>], l: usize, out: &mut [
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionMode {
-    /// The output is a turn rate ω (rad/s), held over the step (§4.1).
+    /// The output is a turn rate ω (rad/s), held over the step: eq. 33, the paper's dynamics
+    /// for both games (§4.1, §4.2).
     TurnRate,
-    /// The output is the heading to run in (rad), set at the start of the step (§4.2).
+    /// The output is the heading to run in (rad), set at the start of the step: not in the
+    /// paper, a variant (territory_1v1_heading.toml) where an agent may reverse at once.
     Heading,
 }
 

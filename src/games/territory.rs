@@ -44,7 +44,8 @@ pub struct TerritoryParams {
 #[serde(rename_all = "snake_case")]
 pub enum CapturePoint {
     /// A guard captures at a point: the invader's dominance region is bounded by Apollonius
-    /// circles (the paper's §4.2 analysis; `capture_radius` plays no part).
+    /// circles (the analysis of the paper's ref. 32, cited in §4.2; `capture_radius` plays no
+    /// part).
     #[default]
     Apollonius,
     /// A guard captures within `capture_radius`: the region is bounded by Cartesian ovals
