@@ -170,7 +170,9 @@ fn headline(report: &metrics::TransferReport) -> String {
     if report.rows.iter().any(|r| r.significant) {
         let _ = writeln!(
             out,
-            "* the interval of the paired difference excludes 0: FRT's trial k against\n  scratch's, on the same seeds. Definitions and every row: report.md"
+            "* Holm-adjusted paired sign-flip p ≤ {}: FRT's trial k against scratch's, on the\n  same seeds, adjusted over the report's {} tested rows. Every p: report.md",
+            number(1.0 - report.options.confidence),
+            report.rows.iter().filter(|r| r.p.is_some()).count()
         );
     }
     out

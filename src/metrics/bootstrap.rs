@@ -1,5 +1,7 @@
-//! Estimates over trials: the mean with its percentile-bootstrap interval, and the fewest
-//! trial pairs an effect may be called significant with.
+//! Inference over trials: the mean with its studentized-bootstrap (bootstrap-t) interval, the
+//! paired sign-flip test, Holm's adjustment across a report's rows, and the fewest trial pairs
+//! an effect may be called significant with. Why these methods: docs/statistics.md, whose
+//! coverage table `tests/metrics.rs` (`interval_coverage`) measures.
 
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -17,44 +19,177 @@ pub struct Estimate {
     pub n: usize,
 }
 
-/// The fewest trial pairs whose bootstrap interval may mark an effect significant. Below it the
-/// percentile bootstrap cannot be trusted: one pair's interval is a single point and two pairs'
-/// resample means take three values, so an effect of one or two trials would always look certain.
+/// The fewest trial pairs an effect may be called significant with. The sign-flip test cannot
+/// go below p = 2 / 2ⁿ, so with fewer than 6 pairs no effect reaches p ≤ 0.05 anyway; the
+/// guard keeps a lower `confidence` from marking effects of a handful of trials.
 pub const MIN_PAIRS: usize = 5;
 
-impl Estimate {
-    /// The interval excludes `null` and rests on at least `MIN_PAIRS` pairs.
-    pub fn significant_against(&self, null: f64) -> bool {
-        self.n >= MIN_PAIRS && self.excludes(null)
-    }
+/// Trial pairs up to which the sign-flip test enumerates every relabelling (2ⁿ of them); above,
+/// it draws `resamples` relabellings at random.
+pub const EXACT_PAIRS: usize = 20;
 
+impl Estimate {
     pub fn excludes(&self, value: f64) -> bool {
         value < self.lo || value > self.hi
     }
 }
 
-/// Mean of `values` with its percentile-bootstrap interval: `resamples` resamples of the values
-/// with replacement, the interval being the (1 − c)/2 and (1 + c)/2 quantiles of their means
-/// (linear interpolation between order statistics). `None` for no values. The generator is
-/// seeded afresh from `options.seed` on every call, so an interval depends only on its values.
-pub fn bootstrap_mean(values: &[f64], options: &MetricsOptions) -> Option<Estimate> {
+/// Mean and standard error of `values` (`None` for no values; a single value has error 0).
+fn mean_and_error(values: &[f64]) -> Option<(f64, f64)> {
     let n = values.len();
     if n == 0 {
         return None;
     }
-    let mean = values.iter().sum::<f64>() / n as f64;
+    let m = mean(values);
+    if n == 1 {
+        return Some((m, 0.0));
+    }
+    let variance = values.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64;
+    Some((m, (variance / n as f64).sqrt()))
+}
+
+/// Mean of `values` with its studentized-bootstrap interval; see [`studentized`].
+pub fn bootstrap_mean(values: &[f64], options: &MetricsOptions) -> Option<Estimate> {
+    studentized(
+        values.len(),
+        |drawn| drawn.iter().map(|&i| values[i]).collect(),
+        options,
+    )
+}
+
+/// The mean of `values_of(0..n)` with its studentized-bootstrap (bootstrap-t) interval.
+/// `values_of(drawn)` gives the per-unit values of a resample of the `n` units (indices drawn
+/// with replacement): a row whose values depend on a level estimated from the data (the time
+/// to threshold) re-estimates it there, so its interval carries that uncertainty too.
+///
+/// Each resample gives t* = (m* − m) / se*; the interval is [m − t*₍₁₊c₎/₂ · se, m − t*₍₁₋c₎/₂ ·
+/// se]. Unlike the percentile bootstrap (which covers a mean 91% of the time at n = 10) it
+/// corrects for skew; see docs/statistics.md. A resample without spread (se* = 0, possible when
+/// values tie) is studentized by se / √n, so it counts as a large but finite t. The generator is
+/// seeded afresh from `options.seed` on every call, so an interval depends only on its values.
+pub fn studentized(
+    n: usize,
+    values_of: impl Fn(&[usize]) -> Vec<f64>,
+    options: &MetricsOptions,
+) -> Option<Estimate> {
+    let all: Vec<usize> = (0..n).collect();
+    let (m, se) = mean_and_error(&values_of(&all))?;
+    if se == 0.0 {
+        // Every unit the same (or just one): no resample can differ.
+        return Some(Estimate {
+            mean: m,
+            lo: m,
+            hi: m,
+            n,
+        });
+    }
+    let floor = se / (n as f64).sqrt();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(options.seed);
-    let mut means: Vec<f64> = (0..options.resamples)
-        .map(|_| (0..n).map(|_| values[rng.random_range(0..n)]).sum::<f64>() / n as f64)
+    let mut drawn = vec![0; n];
+    let mut ts: Vec<f64> = (0..options.resamples)
+        .filter_map(|_| {
+            drawn.iter_mut().for_each(|i| *i = rng.random_range(0..n));
+            let (m_star, se_star) = mean_and_error(&values_of(&drawn))?;
+            let scale = if se_star > 0.0 { se_star } else { floor };
+            (scale > 0.0 && m_star.is_finite()).then(|| (m_star - m) / scale)
+        })
         .collect();
-    means.sort_by(f64::total_cmp);
+    if ts.is_empty() {
+        return Some(Estimate {
+            mean: m,
+            lo: m,
+            hi: m,
+            n,
+        });
+    }
+    ts.sort_by(f64::total_cmp);
     let tail = (1.0 - options.confidence) / 2.0;
     Some(Estimate {
-        mean,
-        lo: quantile(&means, tail),
-        hi: quantile(&means, 1.0 - tail),
+        mean: m,
+        lo: m - quantile(&ts, 1.0 - tail) * se,
+        hi: m - quantile(&ts, tail) * se,
         n,
     })
+}
+
+/// Two-sided p of the paired sign-flip (permutation) test of "no effect": under it the two
+/// conditions of a pair are exchangeable, so relabelling a pair (swapping which trial is FRT)
+/// is as likely as not. `mean_of(swapped)` is the statistic (a mean of per-pair effects) with
+/// the pairs marked `true` relabelled, recomputing any level estimated from the data. p is the
+/// share of relabellings whose |statistic| is at least the observed one: all 2ⁿ of them up to
+/// `EXACT_PAIRS` pairs (`exact_pairs` may lower that where each costs more), else
+/// `options.resamples` drawn at random, p = (1 + hits) / (1 + draws). `None` for no pairs or a
+/// statistic that is not finite.
+pub fn sign_flip_p(
+    n: usize,
+    mean_of: impl Fn(&[bool]) -> f64,
+    exact_pairs: usize,
+    options: &MetricsOptions,
+) -> Option<f64> {
+    let mut swapped = vec![false; n];
+    let observed = mean_of(&swapped).abs();
+    if n == 0 || !observed.is_finite() {
+        return None;
+    }
+    // Ties in |statistic| (common: flips of equal magnitudes) count as at least as extreme,
+    // allowing for rounding in the sums.
+    let at_least = |value: f64| value.abs() >= observed - 1e-9 * observed.max(1.0);
+    if n <= exact_pairs.min(EXACT_PAIRS) {
+        let total = 1u64 << n;
+        let hits = (0..total)
+            .filter(|mask| {
+                swapped
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(k, s)| *s = mask >> k & 1 == 1);
+                at_least(mean_of(&swapped))
+            })
+            .count();
+        return Some(hits as f64 / total as f64);
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(options.seed);
+    let hits = (0..options.resamples)
+        .filter(|_| {
+            swapped.iter_mut().for_each(|s| *s = rng.random_bool(0.5));
+            at_least(mean_of(&swapped))
+        })
+        .count();
+    Some((1 + hits) as f64 / (1 + options.resamples) as f64)
+}
+
+/// The sign-flip p of the mean of paired `values` whose "no effect" is 0 (a relabelled pair's
+/// value is its negative).
+pub fn sign_flip_mean_p(values: &[f64], options: &MetricsOptions) -> Option<f64> {
+    sign_flip_p(
+        values.len(),
+        |swapped| {
+            values
+                .iter()
+                .zip(swapped)
+                .map(|(v, &s)| if s { -v } else { *v })
+                .sum::<f64>()
+                / values.len() as f64
+        },
+        EXACT_PAIRS,
+        options,
+    )
+}
+
+/// Holm's step-down adjustment of `p` (family-wise error control over every p given; `None`s
+/// are not tested and stay `None`): the k-th smallest of m becomes max over j ≤ k of
+/// min(1, (m − j + 1) p₍ⱼ₎).
+pub fn holm(p: &[Option<f64>]) -> Vec<Option<f64>> {
+    let mut order: Vec<usize> = (0..p.len()).filter(|&i| p[i].is_some()).collect();
+    order.sort_by(|&a, &b| p[a].unwrap_or(1.0).total_cmp(&p[b].unwrap_or(1.0)));
+    let m = order.len();
+    let mut adjusted = vec![None; p.len()];
+    let mut running = 0.0_f64;
+    for (j, &i) in order.iter().enumerate() {
+        let scaled = ((m - j) as f64 * p[i].unwrap_or(1.0)).min(1.0);
+        running = running.max(scaled);
+        adjusted[i] = Some(running);
+    }
+    adjusted
 }
 
 /// Quantile `p` of sorted values, interpolating linearly between order statistics.

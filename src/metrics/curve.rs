@@ -41,8 +41,13 @@ pub fn time_to_threshold(
     threshold: f64,
     better: Better,
 ) -> Option<usize> {
-    let smoothed = moving_average(curve, smoothing);
-    stays_from(&smoothed, threshold, better).map(|i| i + smoothing)
+    reached_at(&moving_average(curve, smoothing), smoothing, threshold, better)
+}
+
+/// The episode count at which a curve smoothed with width `smoothing` reaches `threshold` and
+/// stays (the first window ends `smoothing` episodes in).
+fn reached_at(smoothed: &[f64], smoothing: usize, threshold: f64, better: Better) -> Option<usize> {
+    stays_from(smoothed, threshold, better).map(|i| i + smoothing)
 }
 
 /// The first index from which every value of `values` is at `threshold` or better; `None` if
@@ -56,6 +61,33 @@ pub fn stays_from(values: &[f64], threshold: f64, better: Better) -> Option<usiz
     (from < values.len()).then_some(from)
 }
 
+/// What a fraction threshold reads of one reference trial, computed once so that a resample or
+/// relabelling of trials re-estimates the threshold from these alone.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurveSummary {
+    /// Mean of the first `window` episodes.
+    pub initial: f64,
+    /// Mean of the last `window` episodes.
+    pub asymptotic: f64,
+    /// The trailing moving average of width `smoothing`.
+    pub smoothed: Vec<f64>,
+}
+
+impl CurveSummary {
+    pub fn of(curve: &[f64], options: &MetricsOptions) -> Self {
+        Self {
+            initial: initial_performance(curve, options.window),
+            asymptotic: asymptotic_performance(curve, options.window),
+            smoothed: moving_average(curve, options.smoothing),
+        }
+    }
+
+    /// [`time_to_threshold`] of the curve this summarises.
+    pub fn time_to(&self, threshold: f64, better: Better, options: &MetricsOptions) -> Option<usize> {
+        reached_at(&self.smoothed, options.smoothing, threshold, better)
+    }
+}
+
 impl MetricsOptions {
     /// The threshold level in the curve's units, from the reference trials' `curves` (the
     /// scratch condition in a transfer study, a task sweep point's own trials), by
@@ -66,53 +98,44 @@ impl MetricsOptions {
         better: Better,
         transfer_study: bool,
     ) -> f64 {
+        let summaries: Vec<CurveSummary> = curves
+            .iter()
+            .map(|c| CurveSummary::of(c.as_ref(), self))
+            .collect();
+        self.threshold_of(&summaries.iter().collect::<Vec<_>>(), better, transfer_study)
+    }
+
+    /// [`Self::threshold_level`] from the references' summaries (NaN for a fraction of none).
+    pub fn threshold_of(
+        &self,
+        references: &[&CurveSummary],
+        better: Better,
+        transfer_study: bool,
+    ) -> f64 {
+        let f = match self.threshold {
+            Threshold::Value(v) => return v,
+            Threshold::Fraction(_) if references.is_empty() => return f64::NAN,
+            Threshold::Fraction(f) => f,
+        };
+        let over = |value: fn(&CurveSummary) -> f64| {
+            references.iter().map(|r| value(r)).sum::<f64>() / references.len() as f64
+        };
         let base = self
             .threshold_from
             .unwrap_or(ThresholdBase::default_for(transfer_study));
-        self.threshold.level(base, curves, better, self)
-    }
-}
-
-impl Threshold {
-    /// The level in the curve's units, from the reference trials' `curves` (NaN for a fraction
-    /// of no trials).
-    fn level<C: AsRef<[f64]>>(
-        self,
-        base: ThresholdBase,
-        curves: &[C],
-        better: Better,
-        options: &MetricsOptions,
-    ) -> f64 {
-        let f = match self {
-            Self::Value(v) => return v,
-            Self::Fraction(_) if curves.is_empty() => return f64::NAN,
-            Self::Fraction(f) => f,
-        };
-        let w = options.window;
-        let level = |metric: fn(&[f64], usize) -> f64| {
-            mean(
-                &curves
-                    .iter()
-                    .map(|c| metric(c.as_ref(), w))
-                    .collect::<Vec<_>>(),
-            )
-        };
         let start = match base {
-            ThresholdBase::First => level(initial_performance),
+            ThresholdBase::First => over(|r| r.initial),
             ThresholdBase::Worst => {
                 let sign = better.sign();
-                let smoothed: Vec<Vec<f64>> = curves
-                    .iter()
-                    .map(|c| moving_average(c.as_ref(), options.smoothing))
-                    .collect();
-                let length = smoothed.iter().map(Vec::len).min().unwrap_or(0);
+                let length = references.iter().map(|r| r.smoothed.len()).min().unwrap_or(0);
+                let count = references.len() as f64;
                 (0..length)
-                    .map(|e| sign * mean(&smoothed.iter().map(|c| c[e]).collect::<Vec<_>>()))
+                    .map(|e| sign * references.iter().map(|r| r.smoothed[e]).sum::<f64>() / count)
                     .fold(f64::INFINITY, f64::min)
                     * sign
             }
         };
-        start + f * (level(asymptotic_performance) - start)
+        start + f * (over(|r| r.asymptotic) - start)
     }
 }
 

@@ -3,11 +3,14 @@
 
 use serde::Serialize;
 
-use super::bootstrap::{Estimate, bootstrap_mean};
-use super::catalogue::{Evaluation, Metric, Window, transfer_metrics};
-use super::curve::time_to_threshold;
+use super::bootstrap::{
+    EXACT_PAIRS, Estimate, MIN_PAIRS, bootstrap_mean, holm, mean, sign_flip_mean_p, sign_flip_p,
+    studentized,
+};
+use super::catalogue::{Evaluation, Measure, Metric, Window, transfer_metrics};
+use super::curve::{CurveSummary, time_to_threshold};
 use super::options::{Better, CurveSpec, MetricsOptions, resolve_curve};
-use super::survival::{self, LogRank, SurvivalMedian, TrialTime};
+use super::survival::{self, SurvivalMedian, TrialTime};
 use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::KeyError;
@@ -56,8 +59,12 @@ pub struct MetricRow {
     pub scratch: Option<Estimate>,
     pub effect_kind: Effect,
     pub effect: Option<Estimate>,
-    /// The effect's interval excludes its null value (0 for a difference, 1 for a ratio) and
-    /// rests on at least `MIN_PAIRS` trial pairs.
+    /// Two-sided p of the paired sign-flip test of no effect (of the log ratio for a ratio).
+    pub p: Option<f64>,
+    /// `p` adjusted by Holm over every row of the report that has one.
+    pub p_holm: Option<f64>,
+    /// `p_holm` is at most 1 − `confidence` and the effect rests on at least `MIN_PAIRS` pairs.
+    /// The interval is reported beside it but does not decide it.
     pub significant: bool,
     #[serde(rename = "frt_values")]
     pub transfer_values: Vec<TrialValue>,
@@ -85,7 +92,7 @@ pub struct TransferReport {
     pub reached_transfer: usize,
     pub reached_scratch: usize,
     /// Time to threshold as survival data (trials that never reach it censored at the run's
-    /// length): each condition's Kaplan–Meier median and the log-rank test between them.
+    /// length): each condition's Kaplan–Meier median and the paired restricted-mean test.
     pub survival: Survival,
     /// The common baseline `b` of the transfer ratio, in the curve's units.
     pub ratio_baseline: f64,
@@ -103,7 +110,20 @@ pub struct TransferReport {
 pub struct Survival {
     pub frt: SurvivalMedian,
     pub scratch: SurvivalMedian,
-    pub log_rank: Option<LogRank>,
+    /// The paired test of the restricted mean survival time at the run's length: a trial's time
+    /// to threshold capped at the run's length is its restricted survival time, so this is the
+    /// `time_to_threshold` row's effect and sign-flip test, pairs kept by seed.
+    pub rmst: Option<RmstTest>,
+}
+
+/// The paired RMST comparison (FRT − scratch, episodes).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RmstTest {
+    /// The restriction: the run's length.
+    pub horizon: f64,
+    pub difference: Estimate,
+    pub p: f64,
+    pub p_holm: Option<f64>,
 }
 
 /// The trials whose curves are complete, and the indices of those that diverged.
@@ -131,9 +151,9 @@ fn values_of(
 }
 
 impl MetricRow {
-    /// The row of `metric` with its effect (significant when the interval excludes the effect's
-    /// null value), before any per-condition estimate or value is filled in.
-    fn of(metric: &Metric, effect_kind: Effect, effect: Option<Estimate>) -> Self {
+    /// The row of `metric` with its effect and test (marked later, from Holm's p), before any
+    /// per-condition estimate or value is filled in.
+    fn of(metric: &Metric, effect_kind: Effect, effect: Option<Estimate>, p: Option<f64>) -> Self {
         Self {
             key: metric.key.clone(),
             name: metric.name.clone(),
@@ -143,20 +163,24 @@ impl MetricRow {
             transfer: None,
             scratch: None,
             effect_kind,
-            significant: effect.is_some_and(|e| e.significant_against(effect_kind.null())),
             effect,
+            p,
+            p_holm: None,
+            significant: false,
             transfer_values: Vec::new(),
             scratch_values: Vec::new(),
         }
     }
 }
 
-/// A row compared by the paired difference of per-trial values.
+/// A row compared by the paired difference of per-trial values; `times` gives the time to
+/// threshold's effect and test with the threshold re-estimated in every resample.
 fn difference_row(
     metric: &Metric,
     transfer: &[&TrialResult],
     scratch: &[&TrialResult],
     evaluation: &Evaluation,
+    times: &PairedTimes,
 ) -> MetricRow {
     let transfer_values = values_of(transfer, |t| evaluation.value(metric, t));
     let scratch_values = values_of(scratch, |t| evaluation.value(metric, t));
@@ -171,13 +195,20 @@ fn difference_row(
         .collect();
     let options = evaluation.options;
     let plain = |v: &[TrialValue]| v.iter().map(|t| t.value).collect::<Vec<_>>();
-    let effect = bootstrap_mean(&differences, options);
+    let (effect, p) = if metric.measure == Measure::TimeToThreshold {
+        (times.effect(options), times.p(options))
+    } else {
+        (
+            bootstrap_mean(&differences, options),
+            sign_flip_mean_p(&differences, options),
+        )
+    };
     MetricRow {
         transfer: bootstrap_mean(&plain(&transfer_values), options),
         scratch: bootstrap_mean(&plain(&scratch_values), options),
         transfer_values,
         scratch_values,
-        ..MetricRow::of(metric, Effect::Difference, effect)
+        ..MetricRow::of(metric, Effect::Difference, effect, p)
     }
 }
 
@@ -192,13 +223,73 @@ fn ratio_row(
         let s = scratch.iter().find(|s| s.trial == t.trial)?;
         evaluation.pair_value(metric, t, s)
     });
-    let effect = bootstrap_mean(
-        &ratios.iter().map(|r| r.value).collect::<Vec<_>>(),
-        evaluation.options,
-    );
+    let values: Vec<f64> = ratios.iter().map(|r| r.value).collect();
+    let effect = bootstrap_mean(&values, evaluation.options);
+    // Relabelling a pair inverts its ratio, so the test is of the log ratios (symmetric about 0
+    // under no effect); a ratio of 0 has no log and leaves the row untested.
+    let p = values
+        .iter()
+        .all(|&r| r > 0.0)
+        .then(|| values.iter().map(|r| r.ln()).collect::<Vec<_>>())
+        .and_then(|logs| sign_flip_mean_p(&logs, evaluation.options));
     MetricRow {
         transfer_values: ratios,
-        ..MetricRow::of(metric, Effect::Ratio, effect)
+        ..MetricRow::of(metric, Effect::Ratio, effect, p)
+    }
+}
+
+/// The time to threshold of each trial pair, as what its threshold is estimated from: the
+/// threshold comes from the scratch trials, so a resample of pairs or a relabelling of FRT and
+/// scratch within pairs changes it, and every resample and relabelling re-estimates it.
+struct PairedTimes<'a> {
+    pairs: Vec<(CurveSummary, CurveSummary)>,
+    better: Better,
+    episodes: usize,
+    options: &'a MetricsOptions,
+}
+
+/// Relabellings per pair of the time-to-threshold test are enumerated up to this many pairs:
+/// each re-estimates the threshold over every pair's smoothed curve, so 2ⁿ of them would cost
+/// n · episodes · 2ⁿ; above it the test draws `resamples` relabellings.
+const EXACT_PAIRS_TIMES: usize = 16;
+
+impl PairedTimes<'_> {
+    /// FRT − scratch times of the `drawn` pairs (by index, `true` relabelled), the threshold
+    /// estimated from the trials labelled scratch among them.
+    fn differences(&self, drawn: impl Iterator<Item = (usize, bool)> + Clone) -> Vec<f64> {
+        let labelled = |i: usize, swapped: bool| {
+            let (t, s) = &self.pairs[i];
+            if swapped { (s, t) } else { (t, s) }
+        };
+        let references: Vec<&CurveSummary> = drawn.clone().map(|(i, w)| labelled(i, w).1).collect();
+        let threshold = self.options.threshold_of(&references, self.better, true);
+        let time = |c: &CurveSummary| {
+            c.time_to(threshold, self.better, self.options)
+                .unwrap_or(self.episodes) as f64
+        };
+        drawn
+            .map(|(i, w)| {
+                let (t, s) = labelled(i, w);
+                time(t) - time(s)
+            })
+            .collect()
+    }
+
+    fn effect(&self, options: &MetricsOptions) -> Option<Estimate> {
+        studentized(
+            self.pairs.len(),
+            |drawn| self.differences(drawn.iter().map(|&i| (i, false))),
+            options,
+        )
+    }
+
+    fn p(&self, options: &MetricsOptions) -> Option<f64> {
+        sign_flip_p(
+            self.pairs.len(),
+            |swapped| mean(&self.differences(swapped.iter().copied().enumerate())),
+            EXACT_PAIRS_TIMES.min(EXACT_PAIRS),
+            options,
+        )
     }
 }
 
@@ -246,12 +337,24 @@ pub fn compare(
             .collect()
     };
     let (frt_times, scratch_times) = (times(&transfer_curves), times(&scratch_curves));
-    let survival = Survival {
-        frt: survival::median(&frt_times),
-        scratch: survival::median(&scratch_times),
-        log_rank: survival::log_rank(&frt_times, &scratch_times),
+    let (frt_median, scratch_median) = (survival::median(&frt_times), survival::median(&scratch_times));
+    let (reached_transfer, reached_scratch) = (frt_median.reached, scratch_median.reached);
+    let paired_times = PairedTimes {
+        pairs: transfer
+            .iter()
+            .zip(&transfer_curves)
+            .filter_map(|(t, tc)| {
+                let k = scratch.iter().position(|s| s.trial == t.trial)?;
+                Some((
+                    CurveSummary::of(tc, options),
+                    CurveSummary::of(&scratch_curves[k], options),
+                ))
+            })
+            .collect(),
+        better: curve.better,
+        episodes,
+        options,
     };
-    let (reached_transfer, reached_scratch) = (survival.frt.reached, survival.scratch.reached);
 
     let evaluation = Evaluation {
         curve: &curve,
@@ -260,16 +363,33 @@ pub fn compare(
         threshold,
         ratio_baseline,
     };
-    let rows = transfer_metrics(task, &curve, options)
+    let mut rows: Vec<MetricRow> = transfer_metrics(task, &curve, options)
         .iter()
         .map(|metric| {
             if metric.paired() {
                 ratio_row(metric, &transfer, &scratch, &evaluation)
             } else {
-                difference_row(metric, &transfer, &scratch, &evaluation)
+                difference_row(metric, &transfer, &scratch, &evaluation, &paired_times)
             }
         })
         .collect();
+    mark(&mut rows, options);
+    let rmst = rows
+        .iter()
+        .find(|r| r.key == "time_to_threshold")
+        .and_then(|r| {
+            Some(RmstTest {
+                horizon: episodes as f64,
+                difference: r.effect?,
+                p: r.p?,
+                p_holm: r.p_holm,
+            })
+        });
+    let survival = Survival {
+        frt: frt_median,
+        scratch: scratch_median,
+        rmst,
+    };
 
     Ok(TransferReport {
         options: options.clone(),
@@ -292,4 +412,15 @@ pub fn compare(
         episodes,
         rows,
     })
+}
+
+/// Holm's adjustment over every row with a test, and the marks from the adjusted p alone.
+fn mark(rows: &mut [MetricRow], options: &MetricsOptions) {
+    let adjusted = holm(&rows.iter().map(|r| r.p).collect::<Vec<_>>());
+    let alpha = 1.0 - options.confidence;
+    for (row, p_holm) in rows.iter_mut().zip(adjusted) {
+        row.p_holm = p_holm;
+        row.significant =
+            p_holm.is_some_and(|p| p <= alpha) && row.effect.is_some_and(|e| e.n >= MIN_PAIRS);
+    }
 }

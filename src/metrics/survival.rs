@@ -1,6 +1,9 @@
 //! Time to threshold as survival data: a trial that never reaches the threshold is
 //! right-censored at the run's length, not counted as reaching it there. Kaplan–Meier medians
-//! per condition with a 95% interval, and the log-rank test of FRT against scratch.
+//! per condition with a 95% interval. The paired test of FRT against scratch is not here: a
+//! trial's time capped at the run's length is its restricted survival time, so the
+//! time-to-threshold row's sign-flip test (report.rs) is the paired test of the restricted mean
+//! survival time; the log-rank test would treat the seed-paired trials as independent.
 
 use serde::Serialize;
 
@@ -18,21 +21,15 @@ pub struct SurvivalMedian {
     /// The first time at which the estimated share of trials yet to reach the threshold is at
     /// most one half; `None` when more than half never reached it.
     pub median: Option<f64>,
-    /// Its 95% interval (Brookmeyer–Crowley, from the log-transformed pointwise interval of the
-    /// Kaplan–Meier estimate with Greenwood's variance: R's `survfit` default); an open end is
-    /// `None`.
+    /// Its 95% interval (Brookmeyer–Crowley: every time whose pointwise log-log interval of the
+    /// Kaplan–Meier estimate, with Greenwood's variance, holds one half; R's `survfit` with
+    /// `conf.type = "log-log"`); an open end is `None`. The log transform's upper end cannot
+    /// close at n = 10 (S · exp(z√Greenwood) stays above one half until S = 0); the log-log one
+    /// does once S is small enough.
     pub lo: Option<f64>,
     pub hi: Option<f64>,
     pub reached: usize,
     pub trials: usize,
-}
-
-/// The log-rank test of two conditions' times.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct LogRank {
-    /// Chi-square statistic on one degree of freedom.
-    pub chi_square: f64,
-    pub p: f64,
 }
 
 /// The Kaplan–Meier estimate at each distinct time at which some trial reached the threshold:
@@ -76,15 +73,19 @@ pub fn median(times: &[TrialTime]) -> SurvivalMedian {
             .find(|&&(_, s, g)| bound(s, g) <= 0.5 + 1e-12)
             .map(|&(t, ..)| t)
     };
-    // The pointwise interval of S on the log scale: S · exp(±z √greenwood), capped at 1.
-    let upper = |s: f64, g: f64| (s * (Z95 * g.sqrt()).exp()).min(1.0);
-    let lower = |s: f64, g: f64| {
-        if s > 0.0 {
-            s * (-Z95 * g.sqrt()).exp()
-        } else {
+    // The pointwise interval of S on the log(−log) scale: S^exp(∓z √v), v = greenwood / ln²S;
+    // it stays inside (0, 1). S = 0 (every trial left has reached) is the point 0.
+    let bound = |s: f64, g: f64, sign: f64| {
+        if s <= 0.0 {
             0.0
+        } else if s >= 1.0 {
+            1.0
+        } else {
+            s.powf((sign * Z95 * (g.sqrt() / s.ln().abs())).exp())
         }
     };
+    let upper = |s: f64, g: f64| bound(s, g, -1.0);
+    let lower = |s: f64, g: f64| bound(s, g, 1.0);
     // The interval holds every time whose pointwise interval of S holds one half: it starts
     // where the lower bound falls to one half and ends where the upper bound does.
     SurvivalMedian {
@@ -105,38 +106,4 @@ fn median_time(steps: &[(f64, f64, f64)]) -> Option<f64> {
         Some(&(next, ..)) if (s - 0.5).abs() <= 1e-12 => Some((t + next) / 2.0),
         _ => Some(t),
     }
-}
-
-/// The log-rank test of `a` against `b` (`None` when no trial of either reached the threshold).
-pub fn log_rank(a: &[TrialTime], b: &[TrialTime]) -> Option<LogRank> {
-    let mut event_times: Vec<f64> = a
-        .iter()
-        .chain(b)
-        .filter(|t| t.reached)
-        .map(|t| t.time)
-        .collect();
-    event_times.sort_by(f64::total_cmp);
-    event_times.dedup();
-    let at_risk = |group: &[TrialTime], t: f64| group.iter().filter(|x| x.time >= t).count() as f64;
-    let reached_at = |group: &[TrialTime], t: f64| {
-        group.iter().filter(|x| x.reached && x.time == t).count() as f64
-    };
-    let (mut observed_minus_expected, mut variance) = (0.0, 0.0);
-    for &t in &event_times {
-        let (n1, n2) = (at_risk(a, t), at_risk(b, t));
-        let (d1, d2) = (reached_at(a, t), reached_at(b, t));
-        let (n, d) = (n1 + n2, d1 + d2);
-        observed_minus_expected += d1 - d * n1 / n;
-        if n > 1.0 {
-            variance += d * (n1 / n) * (n2 / n) * (n - d) / (n - 1.0);
-        }
-    }
-    (variance > 0.0).then(|| {
-        let chi_square = observed_minus_expected * observed_minus_expected / variance;
-        LogRank {
-            chi_square,
-            // The upper tail of a chi-square of one degree of freedom.
-            p: libm::erfc((chi_square / 2.0).sqrt()),
-        }
-    })
 }

@@ -47,20 +47,32 @@ fn row(out: &mut String, r: &MetricRow) {
             },
         ),
     };
+    let p = |p: Option<f64>| p.map_or("—".to_string(), p_text);
     let n = |e: Option<Estimate>| e.map_or(0, |e| e.n);
     let _ = writeln!(
         out,
-        "| {} | {} | {} | {} | {} | {} | {}/{}/{} |",
+        "| {} | {} | {} | {} | {} | {} | {} | {} | {}/{}/{} |",
         r.name,
         better(r.better),
         estimate(r.transfer, false),
         estimate(r.scratch, false),
         effect,
+        p(r.p),
+        p(r.p_holm),
         verdict,
         n(r.transfer),
         n(r.scratch),
         n(r.effect),
     );
+}
+
+/// A p value: four significant digits, small ones in exponent form.
+pub fn p_text(p: f64) -> String {
+    if p < 1e-4 {
+        format!("{p:.1e}")
+    } else {
+        number(p)
+    }
 }
 
 /// A median with its interval: `186 [170, 210]`, an open end as `…`, none as `not reached`.
@@ -86,15 +98,15 @@ fn median_text(m: &SurvivalMedian) -> String {
 /// are censored at the run's length, not counted as reaching it there.
 pub fn survival_text(report: &TransferReport) -> String {
     let s = &report.survival;
-    let test = match s.log_rank {
+    let test = match s.rmst {
         Some(t) => format!(
-            "; log-rank χ² = {}, p = {}",
-            number(t.chi_square),
-            if t.p < 1e-4 {
-                format!("{:.1e}", t.p)
-            } else {
-                number(t.p)
-            }
+            "; restricted mean time to threshold (at {} episodes), FRT − scratch {}, paired \
+             sign-flip p = {}{}",
+            number(t.horizon),
+            estimate(Some(t.difference), true),
+            p_text(t.p),
+            t.p_holm
+                .map_or(String::new(), |p| format!(" (Holm {})", p_text(p)))
         ),
         None => String::new(),
     };
@@ -104,6 +116,34 @@ pub fn survival_text(report: &TransferReport) -> String {
         report.episodes,
         median_text(&s.frt),
         median_text(&s.scratch)
+    )
+}
+
+/// What the report's trial count can and cannot show: the smallest p the sign-flip test can
+/// give, and whether that survives Holm over the report's rows.
+pub fn what_n_can_show(report: &TransferReport) -> String {
+    let n = report.pairs;
+    let m = report.rows.iter().filter(|r| r.p.is_some()).count().max(1);
+    let alpha = 1.0 - report.options.confidence;
+    let exact = n <= crate::metrics::EXACT_PAIRS;
+    let smallest = if exact {
+        2.0 / 2f64.powi(n as i32)
+    } else {
+        1.0 / (1.0 + report.options.resamples as f64)
+    };
+    let verdict = if smallest * m as f64 <= alpha {
+        "an effect can be marked"
+    } else {
+        "no effect can be marked however large"
+    };
+    format!(
+        "With {n} pairs the smallest p is {} (every pair favouring one side{}); Holm over {m} rows \
+         needs p ≤ {} for the first mark, so {verdict}. An interval at this n is measured to cover \
+         a mean within a point or two of its nominal level (docs/statistics.md); a null result \
+         says the effect is smaller than n can resolve, not that there is none.",
+        p_text(smallest),
+        if exact { "" } else { ", Monte Carlo floor" },
+        p_text(alpha / m as f64)
     )
 }
 
@@ -159,18 +199,27 @@ pub fn render(report: &TransferReport) -> String {
         report.scratch_trials,
     );
     let _ = writeln!(out, "{}\n", survival_text(report));
+    let alpha = 1.0 - o.confidence;
     let _ = writeln!(
         out,
-        "Each cell is the mean over trials [{percent}% percentile-bootstrap interval]. \
+        "Each cell is the mean over trials [{percent}% studentized-bootstrap interval]. \
          \"FRT vs scratch\" is the mean of the per-trial differences FRT − scratch (pairs by trial index), or for \
-         the transfer ratio the mean of the per-pair ratios; \"excludes\" says whether its interval excludes no effect \
-         (0 for a difference, 1 for a ratio). n counts trials with FRT / from scratch / pairs.\n"
+         the transfer ratio the mean of the per-pair ratios. p is the paired sign-flip test of no effect (exact \
+         over all 2ⁿ relabellings up to {} pairs, else {} random ones; for the ratio, of the log ratios; for time \
+         to threshold the threshold is re-estimated in every relabelling and resample); \"Holm p\" adjusts it over \
+         the {} rows with a test, and \"significant\" marks Holm p ≤ {} only. n counts trials with FRT / from \
+         scratch / pairs.\n",
+        crate::metrics::EXACT_PAIRS,
+        o.resamples,
+        report.rows.iter().filter(|r| r.p.is_some()).count(),
+        number(alpha),
     );
+    let _ = writeln!(out, "{}\n", what_n_can_show(report));
     let _ = writeln!(
         out,
-        "| Metric | Better | With FRT | Without FRT | FRT vs scratch | Excludes no effect | n |"
+        "| Metric | Better | With FRT | Without FRT | FRT vs scratch | p | Holm p | Significant | n |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
     for r in &report.rows {
         row(&mut out, r);
     }

@@ -23,7 +23,7 @@ pub struct PointStats {
     pub estimates: Vec<Option<Estimate>>,
     pub per_trial: Vec<Vec<Option<f64>>>,
     /// An experiment sweep's time to threshold as survival data: each condition's Kaplan–Meier
-    /// median and the log-rank test, as `facl experiment` reports them.
+    /// median and the paired RMST test, as `facl experiment` reports them.
     pub survival: Option<Survival>,
 }
 
@@ -108,7 +108,8 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
         None => "threshold_reached".to_string(),
     }));
     // An experiment sweep: each condition's Kaplan–Meier median time to threshold with its
-    // interval (an open end is empty), and with both conditions the log-rank test.
+    // interval (an open end is empty), and with both conditions the paired RMST test
+    // (unadjusted p: a sweep's points are not one report's family).
     let survival_conditions: Vec<Condition> = match sweep.experiment {
         Some(_) => sweep.conditions().into_iter().flatten().collect(),
         None => Vec::new(),
@@ -118,9 +119,9 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
             header.push(format!("{}_km_{part}", c.name()));
         }
     }
-    let log_rank = survival_conditions.len() == Condition::BOTH.len();
-    if log_rank {
-        header.extend(["log_rank_chi2", "log_rank_p"].map(String::from));
+    let paired = survival_conditions.len() == Condition::BOTH.len();
+    if paired {
+        header.extend(["rmst_difference", "rmst_p"].map(String::from));
     }
     for m in &sweep.metrics {
         for part in ["mean", "lo", "hi"] {
@@ -149,9 +150,9 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
                 };
                 row.extend([median.median, median.lo, median.hi].map(text));
             }
-            if log_rank {
-                let test = survival.log_rank.as_ref();
-                row.extend([test.map(|t| t.chi_square), test.map(|t| t.p)].map(text));
+            if paired {
+                let test = survival.rmst.as_ref();
+                row.extend([test.map(|t| t.difference.mean), test.map(|t| t.p)].map(text));
             }
         }
         for (m, e) in sweep.metrics.iter().zip(&s.estimates) {
