@@ -237,11 +237,12 @@ fn identical_conditions_have_no_effect() {
     ));
 
     let text = markdown::render(&report);
-    // Three pairs are too few for a verdict either way.
+    // Three pairs are too few for a verdict either way; identical conditions give p = 1.
     assert!(
-        text.contains("| 1 [1, 1] (ratio) | too few pairs |"),
+        text.contains("| 1 [1, 1] (ratio) | 1 | 1 | too few pairs |"),
         "{text}"
     );
+    assert!(text.contains("no effect can be marked however large"), "{text}");
     assert!(!text.contains("Capture position"));
     let json: serde_json::Value = serde_json::to_value(&report).unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), report.rows.len());
@@ -250,7 +251,8 @@ fn identical_conditions_have_no_effect() {
 
 #[test]
 fn a_paired_improvement_is_significant() {
-    let task = task("configs/pursuit_1v1.toml", metrics::MIN_PAIRS as i64, 40);
+    // Ten pairs: the sign-flip test's smallest p, 2 / 2¹⁰, survives Holm over the rows.
+    let task = task("configs/pursuit_1v1.toml", 10, 40);
     let scratch = train(&task, &[]);
     // The same trials, every return raised by 2 from episode 10 on: a known effect on each metric.
     let mut transfer = scratch.clone();
@@ -270,11 +272,14 @@ fn a_paired_improvement_is_significant() {
     assert!(close(effect("jumpstart").effect.unwrap().mean, 0.0));
     let asymptotic = effect("asymptotic");
     assert!((asymptotic.effect.unwrap().mean - 2.0).abs() < 1e-4 && asymptotic.significant);
+    assert_eq!(asymptotic.p, Some(2.0 / 1024.0));
+    let p_holm = asymptotic.p_holm.unwrap();
+    assert!(p_holm > 2.0 / 1024.0 && p_holm <= 0.05, "{p_holm}");
     let total = effect("total");
     assert!((total.effect.unwrap().mean - 60.0).abs() < 1e-3 && total.significant);
     assert!(effect("transfer_ratio").effect.unwrap().mean > 1.0);
-    // The same effect on fewer pairs than `MIN_PAIRS` is shown but never marked: two pairs'
-    // bootstrap interval is as narrow as their spread, whatever the truth.
+    // The same effect on two pairs is shown but never marked: their interval is as narrow as
+    // their spread, whatever the truth, and the sign-flip p cannot fall below 1/2.
     let (few_transfer, few_scratch) = (&transfer[..2], &scratch[..2]);
     let few = metrics::compare(&task, few_transfer, few_scratch, &options).unwrap();
     let total = few.rows.iter().find(|r| r.key == "total").unwrap();
@@ -484,11 +489,12 @@ fn territory_report_and_figures() {
     assert!(left.is_empty(), "left behind: {left:?}");
 }
 
-/// Kaplan–Meier medians and the log-rank test on the classic two-arm remission data of
-/// Freireich et al. (1963; `gehan` in R's MASS), whose results R's `survival` package prints as
-/// `survfit`: 6-MP median 23 weeks [16, NA], placebo 8 [4, 12]; `survdiff`: χ² = 16.8, p = 4e-5.
+/// Kaplan–Meier medians with the log-log Brookmeyer–Crowley interval on the classic two-arm
+/// remission data of Freireich et al. (1963; `gehan` in R's MASS), as R's `survfit(...,
+/// conf.type = "log-log")` gives them (and an independent computation checked): 6-MP median 23
+/// weeks [13, NA], placebo 8 [4, 11].
 #[test]
-fn kaplan_meier_and_log_rank_match_the_remission_data() {
+fn kaplan_meier_medians_match_the_remission_data() {
     let times = |data: &[(f64, bool)]| -> Vec<metrics::TrialTime> {
         data.iter()
             .map(|&(time, reached)| metrics::TrialTime { time, reached })
@@ -524,13 +530,15 @@ fn kaplan_meier_and_log_rank_match_the_remission_data() {
         .map(|t| (f64::from(t), true)),
     );
     let m = metrics::survival_median(&drug);
-    assert_eq!((m.median, m.lo, m.hi), (Some(23.0), Some(16.0), None));
+    assert_eq!((m.median, m.lo, m.hi), (Some(23.0), Some(13.0), None));
     assert_eq!((m.reached, m.trials), (9, 21));
     let m = metrics::survival_median(&placebo);
-    assert_eq!((m.median, m.lo, m.hi), (Some(8.0), Some(4.0), Some(12.0)));
-    let test = metrics::log_rank(&drug, &placebo).unwrap();
-    assert!((test.chi_square - 16.79).abs() < 0.01, "{test:?}");
-    assert!((test.p - 4.17e-5).abs() < 0.02e-5, "{test:?}");
+    assert_eq!((m.median, m.lo, m.hi), (Some(8.0), Some(4.0), Some(11.0)));
+    // Ten trials all reaching, at 1, 2, …, 10: the interval closes (the log transform's upper
+    // end would stay open until S = 0). S(8) = 0.2, v = 0.4 / ln²0.2, 0.2^exp(−z√v) = 0.475.
+    let ten = times(&(1..=10).map(|t| (f64::from(t), true)).collect::<Vec<_>>());
+    let m = metrics::survival_median(&ten);
+    assert_eq!((m.median, m.lo, m.hi), (Some(5.5), Some(1.0), Some(8.0)));
     // A median over a flat half (3 of 6 reached, the rest censored later): the midpoint.
     let half = times(&[
         (2.0, true),
@@ -589,4 +597,163 @@ fn a_fixed_reference_gives_a_second_transfer_ratio() {
     }
     let fixed: MetricsOptions = toml::from_str("ratio_reference = -1000.0").unwrap();
     assert_eq!(fixed.ratio_reference, Some(-1000.0));
+}
+
+/// The exact sign-flip test and Holm's adjustment on values with known answers.
+#[test]
+fn sign_flip_and_holm_give_known_p() {
+    let options = MetricsOptions::default();
+    // Ten positive differences: only the identity and the all-flipped relabelling are as extreme.
+    let all_up: Vec<f64> = (1..=10).map(f64::from).collect();
+    assert_eq!(metrics::sign_flip_mean_p(&all_up, &options), Some(2.0 / 1024.0));
+    // 1, 2, 3 with the 1 negative: |sum| = 4 is reached by sums ±4 and ±6 of the 8 relabellings.
+    assert_eq!(metrics::sign_flip_mean_p(&[-1.0, 2.0, 3.0], &options), Some(0.5));
+    // Above `EXACT_PAIRS` the test draws relabellings: 30 positive values give (1 + 0)/(1 + B).
+    let many: Vec<f64> = (1..=30).map(f64::from).collect();
+    let p = metrics::sign_flip_mean_p(&many, &options).unwrap();
+    assert!(close(p, 1.0 / (1.0 + options.resamples as f64)), "{p}");
+    let adjusted = metrics::holm(&[Some(0.01), Some(0.04), Some(0.03), None]);
+    let expected = [Some(0.03), Some(0.06), Some(0.06), None];
+    for (a, e) in adjusted.iter().zip(expected) {
+        assert!(a.zip(e).is_none_or(|(a, e)| close(a, e)) && a.is_some() == e.is_some());
+    }
+}
+
+/// Coverage of the intervals the reports print, by simulation: for each distribution and trial
+/// count, the share of 4,000 samples whose 95% interval holds the true mean (true median for
+/// the Kaplan–Meier interval; the sign-flip test's rejection rate under no effect). The studentized bootstrap is what `bootstrap_mean` computes; the
+/// percentile bootstrap and Student's t are computed here only to show why it was chosen. The
+/// table is docs/statistics.md's (`cargo test --release --test metrics interval_coverage --
+/// --nocapture`). With 4,000 samples a coverage's standard error is 0.34 points.
+#[test]
+fn interval_coverage() {
+    use rand::rngs::Xoshiro256PlusPlus;
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Exp, LogNormal, Normal};
+
+    const SAMPLES: usize = 4000;
+    let options = MetricsOptions {
+        resamples: 1999,
+        ..Default::default()
+    };
+    // (name, draw, true mean, true median). "censored-like": an exponential time capped at 1.5
+    // (22% of draws sit at the cap), as time to threshold is capped at the run's length.
+    type Draw = Box<dyn Fn(&mut Xoshiro256PlusPlus) -> f64>;
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    let lognormal = LogNormal::new(0.0, 1.0).unwrap();
+    let mild = LogNormal::new(0.0, 0.5).unwrap();
+    let exponential = Exp::new(1.0).unwrap();
+    let cap = 1.5_f64;
+    // lognormal(0, 1) (skewness 6.2) is shown but not held to the band: no interval for a mean
+    // reaches 93% at n = 10 there, and docs/statistics.md says so.
+    let distributions: Vec<(&str, Draw, f64, bool)> = vec![
+        ("normal", Box::new(move |r| normal.sample(r)), 0.0, true),
+        ("lognormal(0, 0.5)", Box::new(move |r| mild.sample(r)), 0.125_f64.exp(), true),
+        ("exponential", Box::new(move |r| exponential.sample(r)), 1.0, true),
+        (
+            "exponential capped at 1.5",
+            Box::new(move |r| exponential.sample(r).min(cap)),
+            1.0 - (-cap).exp(),
+            true,
+        ),
+        ("lognormal(0, 1)", Box::new(move |r| lognormal.sample(r)), 0.5_f64.exp(), false),
+    ];
+    // The band 93–97%, widened by two Monte Carlo standard errors of a 95% coverage.
+    let slack = 200.0 * (0.95 * 0.05 / SAMPLES as f64).sqrt();
+    let band = 93.0 - slack..=97.0 + slack;
+    // Student's t quantiles t(0.975, n − 1) for the two trial counts.
+    let student = |n: usize| if n == 10 { 2.262_157 } else { 2.045_230 };
+    let percentile = |values: &[f64], rng: &mut Xoshiro256PlusPlus| {
+        let n = values.len();
+        let mut means: Vec<f64> = (0..options.resamples)
+            .map(|_| (0..n).map(|_| values[rng.random_range(0..n)]).sum::<f64>() / n as f64)
+            .collect();
+        means.sort_by(f64::total_cmp);
+        let at = |p: f64| means[(p * (means.len() - 1) as f64).round() as usize];
+        (at(0.025), at(0.975))
+    };
+    println!("| distribution | n | studentized bootstrap | percentile bootstrap | Student t |");
+    println!("|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for (name, draw, truth, held) in &distributions {
+        for n in [10, 30] {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(n as u64);
+            let mut hits = [0usize; 3];
+            for _ in 0..SAMPLES {
+                let values: Vec<f64> = (0..n).map(|_| draw(&mut rng)).collect();
+                let e = metrics::bootstrap_mean(&values, &options).unwrap();
+                hits[0] += usize::from(e.lo <= *truth && *truth <= e.hi);
+                let (lo, hi) = percentile(&values, &mut rng);
+                hits[1] += usize::from(lo <= *truth && *truth <= hi);
+                let m = values.iter().sum::<f64>() / n as f64;
+                let sd = (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64)
+                    .sqrt();
+                let half = student(n) * sd / (n as f64).sqrt();
+                hits[2] += usize::from((m - truth).abs() <= half);
+            }
+            let share = hits.map(|h| 100.0 * h as f64 / SAMPLES as f64);
+            println!(
+                "| {name} | {n} | {:.1}% | {:.1}% | {:.1}% |",
+                share[0], share[1], share[2]
+            );
+            if *held && !band.contains(&share[0]) {
+                failures.push(format!("{name}, n = {n}: {:.1}%", share[0]));
+            }
+        }
+    }
+    // The Kaplan–Meier median interval: exponential times (median ln 2) censored at 1.5.
+    println!("\n| Kaplan–Meier median, exponential censored at 1.5 | n | log-log interval |");
+    println!("|---|---|---|");
+    let exponential = Exp::new(1.0).unwrap();
+    let median = std::f64::consts::LN_2;
+    for n in [10, 30] {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(100 + n as u64);
+        let (mut hits, mut closed) = (0, 0);
+        for _ in 0..SAMPLES {
+            let times: Vec<metrics::TrialTime> = (0..n)
+                .map(|_| {
+                    let t: f64 = exponential.sample(&mut rng);
+                    metrics::TrialTime {
+                        time: t.min(cap),
+                        reached: t < cap,
+                    }
+                })
+                .collect();
+            let m = metrics::survival_median(&times);
+            closed += usize::from(m.hi.is_some());
+            let (lo, hi) = (m.lo.unwrap_or(0.0), m.hi.unwrap_or(f64::INFINITY));
+            hits += usize::from(lo <= median && median <= hi);
+        }
+        let share = 100.0 * hits as f64 / SAMPLES as f64;
+        println!(
+            "| | {n} | {share:.1}% (upper end closed in {:.1}%) |",
+            100.0 * closed as f64 / SAMPLES as f64
+        );
+        if !band.contains(&share) {
+            failures.push(format!("Kaplan–Meier, n = {n}: {share:.1}%"));
+        }
+    }
+    // The sign-flip test's size: symmetric differences with no effect, rejected at 0.05.
+    println!("\n| sign-flip test, no effect | n | rejected at p ≤ 0.05 |");
+    println!("|---|---|---|");
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    for n in [10, 30] {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(200 + n as u64);
+        let test_options = MetricsOptions {
+            resamples: 999,
+            ..options.clone()
+        };
+        let rejected = (0..SAMPLES)
+            .filter(|_| {
+                let values: Vec<f64> = (0..n).map(|_| normal.sample(&mut rng)).collect();
+                metrics::sign_flip_mean_p(&values, &test_options).unwrap() <= 0.05
+            })
+            .count();
+        let share = 100.0 * rejected as f64 / SAMPLES as f64;
+        println!("| | {n} | {share:.1}% |");
+        if share > 6.0 {
+            failures.push(format!("sign-flip size, n = {n}: {share:.1}%"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
 }

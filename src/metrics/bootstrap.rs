@@ -62,11 +62,14 @@ pub fn bootstrap_mean(values: &[f64], options: &MetricsOptions) -> Option<Estima
 /// with replacement): a row whose values depend on a level estimated from the data (the time
 /// to threshold) re-estimates it there, so its interval carries that uncertainty too.
 ///
-/// Each resample gives t* = (m* − m) / se*; the interval is [m − t*₍₁₊c₎/₂ · se, m − t*₍₁₋c₎/₂ ·
-/// se]. Unlike the percentile bootstrap (which covers a mean 91% of the time at n = 10) it
-/// corrects for skew; see docs/statistics.md. A resample without spread (se* = 0, possible when
-/// values tie) is studentized by se / √n, so it counts as a large but finite t. The generator is
-/// seeded afresh from `options.seed` on every call, so an interval depends only on its values.
+/// Each resample gives t* = (m* − m) / se*; the interval is the symmetric m ± q · se, q the
+/// `confidence` quantile of |t*| (Hall 1988: its two-sided coverage error is O(n⁻²), the
+/// equal-tailed one's O(n⁻¹), and it over-covered capped data at n = 10). Unlike the percentile
+/// bootstrap (which covers a mean 89% of the time at n = 10 for normal data) it corrects for
+/// the spread's uncertainty and for skew; coverage measured in docs/statistics.md. A resample
+/// without spread (se* = 0, possible when values tie) is studentized by se / √n, so it counts as
+/// a large but finite t. The generator is seeded afresh from `options.seed` on every call, so an
+/// interval depends only on its values.
 pub fn studentized(
     n: usize,
     values_of: impl Fn(&[usize]) -> Vec<f64>,
@@ -102,12 +105,13 @@ pub fn studentized(
             n,
         });
     }
+    ts.iter_mut().for_each(|t| *t = t.abs());
     ts.sort_by(f64::total_cmp);
-    let tail = (1.0 - options.confidence) / 2.0;
+    let q = quantile(&ts, options.confidence);
     Some(Estimate {
         mean: m,
-        lo: m - quantile(&ts, 1.0 - tail) * se,
-        hi: m - quantile(&ts, tail) * se,
+        lo: m - q * se,
+        hi: m + q * se,
         n,
     })
 }
