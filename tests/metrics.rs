@@ -242,7 +242,10 @@ fn identical_conditions_have_no_effect() {
         text.contains("| 1 [1, 1] (ratio) | 1 | 1 | too few pairs |"),
         "{text}"
     );
-    assert!(text.contains("no effect can be marked however large"), "{text}");
+    assert!(
+        text.contains("no effect can be marked however large"),
+        "{text}"
+    );
     assert!(!text.contains("Capture position"));
     let json: serde_json::Value = serde_json::to_value(&report).unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), report.rows.len());
@@ -605,9 +608,15 @@ fn sign_flip_and_holm_give_known_p() {
     let options = MetricsOptions::default();
     // Ten positive differences: only the identity and the all-flipped relabelling are as extreme.
     let all_up: Vec<f64> = (1..=10).map(f64::from).collect();
-    assert_eq!(metrics::sign_flip_mean_p(&all_up, &options), Some(2.0 / 1024.0));
+    assert_eq!(
+        metrics::sign_flip_mean_p(&all_up, &options),
+        Some(2.0 / 1024.0)
+    );
     // 1, 2, 3 with the 1 negative: |sum| = 4 is reached by sums ±4 and ±6 of the 8 relabellings.
-    assert_eq!(metrics::sign_flip_mean_p(&[-1.0, 2.0, 3.0], &options), Some(0.5));
+    assert_eq!(
+        metrics::sign_flip_mean_p(&[-1.0, 2.0, 3.0], &options),
+        Some(0.5)
+    );
     // Above `EXACT_PAIRS` the test draws relabellings: 30 positive values give (1 + 0)/(1 + B).
     let many: Vec<f64> = (1..=30).map(f64::from).collect();
     let p = metrics::sign_flip_mean_p(&many, &options).unwrap();
@@ -648,15 +657,30 @@ fn interval_coverage() {
     // reaches 93% at n = 10 there, and docs/statistics.md says so.
     let distributions: Vec<(&str, Draw, f64, bool)> = vec![
         ("normal", Box::new(move |r| normal.sample(r)), 0.0, true),
-        ("lognormal(0, 0.5)", Box::new(move |r| mild.sample(r)), 0.125_f64.exp(), true),
-        ("exponential", Box::new(move |r| exponential.sample(r)), 1.0, true),
+        (
+            "lognormal(0, 0.5)",
+            Box::new(move |r| mild.sample(r)),
+            0.125_f64.exp(),
+            true,
+        ),
+        (
+            "exponential",
+            Box::new(move |r| exponential.sample(r)),
+            1.0,
+            true,
+        ),
         (
             "exponential capped at 1.5",
             Box::new(move |r| exponential.sample(r).min(cap)),
             1.0 - (-cap).exp(),
             true,
         ),
-        ("lognormal(0, 1)", Box::new(move |r| lognormal.sample(r)), 0.5_f64.exp(), false),
+        (
+            "lognormal(0, 1)",
+            Box::new(move |r| lognormal.sample(r)),
+            0.5_f64.exp(),
+            false,
+        ),
     ];
     // The band 93–97%, widened by two Monte Carlo standard errors of a 95% coverage.
     let slack = 200.0 * (0.95 * 0.05 / SAMPLES as f64).sqrt();
@@ -686,8 +710,8 @@ fn interval_coverage() {
                 let (lo, hi) = percentile(&values, &mut rng);
                 hits[1] += usize::from(lo <= *truth && *truth <= hi);
                 let m = values.iter().sum::<f64>() / n as f64;
-                let sd = (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64)
-                    .sqrt();
+                let sd =
+                    (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
                 let half = student(n) * sd / (n as f64).sqrt();
                 hits[2] += usize::from((m - truth).abs() <= half);
             }

@@ -328,6 +328,12 @@ fn stderr(output: &Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
 
+/// `output` is a refusal for bad input (exit 2) whose message holds `needle`.
+fn assert_refused(output: &Output, needle: &str) {
+    assert_eq!(output.status.code(), Some(2), "{}", stderr(output));
+    assert!(stderr(output).contains(needle), "{}", stderr(output));
+}
+
 /// Every file below `dir`, with its bytes: what a refused command must leave as it was.
 fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut files: Vec<(PathBuf, Vec<u8>)> = files(dir, &[])
@@ -394,16 +400,14 @@ fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
     };
     // The other command's --resume.
     let refused = run(&resume(&SMALL_RUN), &experiment);
-    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
-    assert!(
-        stderr(&refused).contains(&format!(
+    assert_refused(
+        &refused,
+        &format!(
             "--resume: holds an interrupted `facl experiment` (stopped by SIGTERM; {} of {} \
              episodes saved), not the work of `facl run`",
             facl::text::grouped(saved),
             facl::text::grouped(record.total_episodes)
-        )),
-        "{}",
-        stderr(&refused)
+        ),
     );
     assert!(
         snapshot(&experiment) == before,
@@ -411,26 +415,21 @@ fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
     );
     // The same command without --resume.
     let again = facl(&EXPERIMENT, &experiment).output().unwrap();
-    assert_eq!(again.status.code(), Some(2));
-    assert!(
-        stderr(&again).contains(&format!(
+    assert_refused(
+        &again,
+        &format!(
             "run the same command with --resume to go on; --force starts over and discards {} \
              episodes of work",
             facl::text::grouped(saved)
-        )),
-        "{}",
-        stderr(&again)
+        ),
     );
     // Its --resume with other arguments.
     let mut other = resume(&EXPERIMENT);
     other[7] = "300".into();
     let refused = run(&other, &experiment);
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(
-        stderr(&refused)
-            .contains("of another configuration (source.run.episodes: 200 there, 300 here)"),
-        "{}",
-        stderr(&refused)
+    assert_refused(
+        &refused,
+        "of another configuration (source.run.episodes: 200 there, 300 here)",
     );
     assert!(
         snapshot(&experiment) == before,
@@ -455,12 +454,9 @@ fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
     assert_eq!(stopped.status.code(), Some(INTERRUPTED));
     let before = snapshot(&stopped_run);
     let refused = run(&resume(&EXPERIMENT), &stopped_run);
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(
-        stderr(&refused)
-            .contains("not the work of `facl experiment`: go on with it by facl run … --resume"),
-        "{}",
-        stderr(&refused)
+    assert_refused(
+        &refused,
+        "not the work of `facl experiment`: go on with it by facl run … --resume",
     );
     assert!(snapshot(&stopped_run) == before);
 
@@ -478,12 +474,9 @@ fn work_is_resumed_only_by_the_command_and_configuration_that_wrote_it() {
         "--resume",
     ];
     let refused = facl(&other, &done).output().unwrap();
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(
-        stderr(&refused)
-            .contains("--resume: holds a completed `facl run` of another configuration"),
-        "{}",
-        stderr(&refused)
+    assert_refused(
+        &refused,
+        "--resume: holds a completed `facl run` of another configuration",
     );
     assert!(snapshot(&done) == before);
 }
@@ -503,11 +496,9 @@ fn force_removes_only_what_facl_recorded() {
     let before = snapshot(&theirs);
     let forced: Vec<&str> = SMALL_RUN.iter().copied().chain(["--force"]).collect();
     let refused = facl(&forced, &theirs).output().unwrap();
-    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
-    assert!(
-        stderr(&refused).contains("its status.json is not a record of this version of facl"),
-        "{}",
-        stderr(&refused)
+    assert_refused(
+        &refused,
+        "its status.json is not a record of this version of facl",
     );
     assert!(
         snapshot(&theirs) == before,
@@ -579,13 +570,9 @@ fn a_directory_being_written_is_locked_and_a_killed_one_is_read_as_interrupted()
     let killed = first.wait_with_output().unwrap();
     assert!(killed.status.code().is_none());
     let again = facl(&RUN[..8], &out).output().unwrap();
-    assert_eq!(again.status.code(), Some(2));
-    assert!(
-        stderr(&again).contains(
-            "holds an interrupted `facl run` (killed while running, by SIGKILL or a crash;"
-        ),
-        "{}",
-        stderr(&again)
+    assert_refused(
+        &again,
+        "holds an interrupted `facl run` (killed while running, by SIGKILL or a crash;",
     );
     let resume: Vec<&str> = RUN[..8].iter().copied().chain(["--resume"]).collect();
     finish(&resume, &out);

@@ -41,7 +41,12 @@ pub fn time_to_threshold(
     threshold: f64,
     better: Better,
 ) -> Option<usize> {
-    reached_at(&moving_average(curve, smoothing), smoothing, threshold, better)
+    reached_at(
+        &moving_average(curve, smoothing),
+        smoothing,
+        threshold,
+        better,
+    )
 }
 
 /// The episode count at which a curve smoothed with width `smoothing` reaches `threshold` and
@@ -83,7 +88,12 @@ impl CurveSummary {
     }
 
     /// [`time_to_threshold`] of the curve this summarises.
-    pub fn time_to(&self, threshold: f64, better: Better, options: &MetricsOptions) -> Option<usize> {
+    pub fn time_to(
+        &self,
+        threshold: f64,
+        better: Better,
+        options: &MetricsOptions,
+    ) -> Option<usize> {
         reached_at(&self.smoothed, options.smoothing, threshold, better)
     }
 }
@@ -102,7 +112,11 @@ impl MetricsOptions {
             .iter()
             .map(|c| CurveSummary::of(c.as_ref(), self))
             .collect();
-        self.threshold_of(&summaries.iter().collect::<Vec<_>>(), better, transfer_study)
+        self.threshold_of(
+            &summaries.iter().collect::<Vec<_>>(),
+            better,
+            transfer_study,
+        )
     }
 
     /// [`Self::threshold_level`] from the references' summaries (NaN for a fraction of none).
@@ -127,7 +141,11 @@ impl MetricsOptions {
             ThresholdBase::First => over(|r| r.initial),
             ThresholdBase::Worst => {
                 let sign = better.sign();
-                let length = references.iter().map(|r| r.smoothed.len()).min().unwrap_or(0);
+                let length = references
+                    .iter()
+                    .map(|r| r.smoothed.len())
+                    .min()
+                    .unwrap_or(0);
                 let count = references.len() as f64;
                 (0..length)
                     .map(|e| sign * references.iter().map(|r| r.smoothed[e]).sum::<f64>() / count)

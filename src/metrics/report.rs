@@ -337,7 +337,10 @@ pub fn compare(
             .collect()
     };
     let (frt_times, scratch_times) = (times(&transfer_curves), times(&scratch_curves));
-    let (frt_median, scratch_median) = (survival::median(&frt_times), survival::median(&scratch_times));
+    let (frt_median, scratch_median) = (
+        survival::median(&frt_times),
+        survival::median(&scratch_times),
+    );
     let (reached_transfer, reached_scratch) = (frt_median.reached, scratch_median.reached);
     let paired_times = PairedTimes {
         pairs: transfer
