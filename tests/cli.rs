@@ -34,22 +34,22 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
     vec![
         (
             "syntax error",
-            swap("trials = 10", "trials = = 10"),
+            swap("trials = 30", "trials = = 10"),
             "line 6",
         ),
         (
             "unknown key",
-            swap("trials = 10", "trials = 10\ntrails = 3"),
+            swap("trials = 30", "trials = 10\ntrails = 3"),
             "unknown field `trails`",
         ),
         (
             "wrong type",
-            swap("trials = 10", "trials = \"ten\""),
+            swap("trials = 30", "trials = \"ten\""),
             "run.trials",
         ),
         (
             "zero trials",
-            swap("trials = 10", "trials = 0"),
+            swap("trials = 30", "trials = 0"),
             "run.trials: must be at least 1",
         ),
         (

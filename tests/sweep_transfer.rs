@@ -139,7 +139,7 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
         }
     }
     assert!(compared > 60, "{compared}");
-    // The Kaplan–Meier medians and the log-rank test are the experiment's too.
+    // The Kaplan–Meier medians and the paired restricted-mean test are the experiment's too.
     let survival = &metrics["survival"];
     for condition in ["frt", "scratch"] {
         for (json, csv) in [("median", "median"), ("lo", "lo"), ("hi", "hi")] {
@@ -148,12 +148,14 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
             assert_eq!(got, expected, "{condition}_km_{csv}");
         }
     }
-    let p = cell(&table, 1, "log_rank_p");
+    let p = cell(&table, 1, "rmst_p");
     assert!(
         p.is_some(),
         "a trial reaches the threshold in 150 episodes: {survival}"
     );
-    assert_eq!(p, survival["log_rank"]["p"].as_f64());
+    assert_eq!(p, survival["rmst"]["p"].as_f64());
+    let difference = cell(&table, 1, "rmst_difference");
+    assert_eq!(difference, survival["rmst"]["difference"]["mean"].as_f64());
     // ... and its episodes are the experiment's, row for row (a sweep runs no controls).
     let (_, sweep_rows) = csv_file(&out_dir.join("episodes.csv"));
     let (_, experiment_rows) = csv_file(&experiment_dir.join("episodes.csv"));

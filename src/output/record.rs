@@ -18,7 +18,6 @@ use std::sync::Mutex;
 use serde::{Deserialize, Serialize};
 
 use super::{CHECKPOINT_DIR, is_temporary, write_atomic};
-use crate::checkpoint::Preemption;
 use crate::error::{Error, Result};
 use crate::text::grouped;
 
@@ -488,9 +487,9 @@ impl OutDir {
 
     /// Records how the command ended: complete (then its checkpoints go: a kill in between
     /// leaves a complete directory with a checkpoint, which a resume removes), interrupted by
-    /// `preemption`'s signal, or failed with the error. The result passes through; where the
+    /// `signal` (the name of the one that stopped it), or failed with the error. The result passes through; where the
     /// record cannot be written, a completed command's error is that.
-    pub fn close<T>(self, result: Result<T>, preemption: &Preemption) -> Result<T> {
+    pub fn close<T>(self, result: Result<T>, signal: Option<&str>) -> Result<T> {
         let mut record = self.record.lock().expect("record lock").clone();
         record.pid = None;
         record.host = None;
@@ -504,7 +503,7 @@ impl OutDir {
                 match error {
                     Error::Interrupted(_) => {
                         record.state = State::Interrupted;
-                        record.signal = preemption.signal_name().map(String::from);
+                        record.signal = signal.map(String::from);
                     }
                     other => {
                         record.state = State::Failed;

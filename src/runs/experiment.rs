@@ -93,7 +93,7 @@ pub fn run_experiment(
         return Ok(Finished::AlreadyComplete);
     };
     let ran = train_into(&dir, exp, engine, checkpointing, &preemption, progress);
-    dir.close(ran, &preemption).map(Finished::Ran)
+    dir.close(ran, preemption.signal_name()).map(Finished::Ran)
 }
 
 /// Trains `exp`'s stages with checkpoints in `dir` and writes the study's files.

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::checkpoint::Preemption;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
 use crate::output::{self, Command, Opened, OutDir, Request, Start};
@@ -168,7 +167,7 @@ pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result
         write_run_info(dirs, &gathered.sweep, &staging)?;
         Ok(found)
     })();
-    let (stats, choice) = match staging.close(written, &Preemption::none()) {
+    let (stats, choice) = match staging.close(written, None) {
         Ok(found) => found,
         Err(e) => {
             // Nothing of it is the user's: the inputs are untouched and `out` as it was.
@@ -205,7 +204,7 @@ fn put_in_place(staging: &Path, out: &Path, existing: Option<OutDir>) -> Result<
         let to = existing.file(&name)?;
         std::fs::rename(entry.path(), &to).map_err(|e| Error::io(&to, e))?;
     }
-    existing.close(Ok(()), &Preemption::none())?;
+    existing.close(Ok(()), None)?;
     std::fs::remove_dir_all(staging).map_err(|e| Error::io(staging, e))
 }
 

@@ -189,7 +189,7 @@ pub fn run_sweep(
         progress,
     };
     let ran = run_chunks(&out, &context);
-    out.close(ran, &preemption).map(Finished::Ran)
+    out.close(ran, preemption.signal_name()).map(Finished::Ran)
 }
 
 /// The chunks of `mine` that `dir` lacks, and the source chunks they need that it lacks.

@@ -81,7 +81,7 @@ pub fn run_task(
         &preemption,
         progress,
     );
-    dir.close(ran, &preemption).map(Finished::Ran)
+    dir.close(ran, preemption.signal_name()).map(Finished::Ran)
 }
 
 /// Trains `jobs` (every trial of `task`) with checkpoints in `dir` and writes the run's files.
