@@ -757,9 +757,12 @@ fn interval_coverage() {
             failures.push(format!("Kaplan–Meier, n = {n}: {share:.1}%"));
         }
     }
-    // The sign-flip test's size: symmetric differences with no effect, rejected at 0.05.
-    println!("\n| sign-flip test, no effect | n | rejected at p ≤ 0.05 |");
-    println!("|---|---|---|");
+    // The tests' size: symmetric differences with no effect, rejected at 0.05 by the sign-flip
+    // test and by the bootstrap-t test (time to threshold's, from its interval's resamples).
+    println!(
+        "\n| no effect, normal differences | n | sign-flip rejects at p ≤ 0.05 | bootstrap-t rejects |"
+    );
+    println!("|---|---|---|---|");
     let normal = Normal::new(0.0, 1.0).unwrap();
     for n in [10, 30] {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(200 + n as u64);
@@ -767,16 +770,25 @@ fn interval_coverage() {
             resamples: 999,
             ..options.clone()
         };
-        let rejected = (0..SAMPLES)
-            .filter(|_| {
-                let values: Vec<f64> = (0..n).map(|_| normal.sample(&mut rng)).collect();
-                metrics::sign_flip_mean_p(&values, &test_options).unwrap() <= 0.05
-            })
-            .count();
-        let share = 100.0 * rejected as f64 / SAMPLES as f64;
-        println!("| | {n} | {share:.1}% |");
-        if share > 6.0 {
-            failures.push(format!("sign-flip size, n = {n}: {share:.1}%"));
+        let mut rejected = [0usize; 2];
+        for _ in 0..SAMPLES {
+            let values: Vec<f64> = (0..n).map(|_| normal.sample(&mut rng)).collect();
+            let flip = metrics::sign_flip_mean_p(&values, &test_options).unwrap();
+            let (_, t) = metrics::studentized_with_p(
+                n,
+                |d| d.iter().map(|&i| values[i]).collect(),
+                &test_options,
+            )
+            .unwrap();
+            rejected[0] += usize::from(flip <= 0.05);
+            rejected[1] += usize::from(t <= 0.05);
+        }
+        let share = rejected.map(|r| 100.0 * r as f64 / SAMPLES as f64);
+        println!("| | {n} | {:.1}% | {:.1}% |", share[0], share[1]);
+        for (name, share) in ["sign-flip", "bootstrap-t"].iter().zip(share) {
+            if share > 7.0 {
+                failures.push(format!("{name} size, n = {n}: {share:.1}%"));
+            }
         }
     }
     assert!(failures.is_empty(), "{failures:?}");

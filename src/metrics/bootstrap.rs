@@ -75,16 +75,44 @@ pub fn studentized(
     values_of: impl Fn(&[usize]) -> Vec<f64>,
     options: &MetricsOptions,
 ) -> Option<Estimate> {
+    bootstrap_t(n, values_of, options).map(|(estimate, _)| estimate)
+}
+
+/// `studentized`'s interval with the two-sided p of the bootstrap-t test of a zero mean, from
+/// the same resamples: p = (1 + #{|t*| ≥ |m| / se}) / (1 + resamples), so p ≤ 1 − `confidence`
+/// exactly when the interval excludes 0. For a statistic whose level is estimated from the data
+/// (time to threshold) this is the test that carries the level's uncertainty without
+/// relabelling it: a sign flip recomputes the threshold from a mix of both conditions' curves,
+/// which can lie beyond both asymptotes and so leaves many relabelled trials censored.
+pub fn studentized_with_p(
+    n: usize,
+    values_of: impl Fn(&[usize]) -> Vec<f64>,
+    options: &MetricsOptions,
+) -> Option<(Estimate, f64)> {
+    bootstrap_t(n, values_of, options)
+}
+
+fn bootstrap_t(
+    n: usize,
+    values_of: impl Fn(&[usize]) -> Vec<f64>,
+    options: &MetricsOptions,
+) -> Option<(Estimate, f64)> {
     let all: Vec<usize> = (0..n).collect();
     let (m, se) = mean_and_error(&values_of(&all))?;
+    let point = Estimate {
+        mean: m,
+        lo: m,
+        hi: m,
+        n,
+    };
+    // Every unit the same (or just one): no resample can differ, and every one agrees.
+    let agreed = if m == 0.0 {
+        1.0
+    } else {
+        1.0 / (1.0 + options.resamples as f64)
+    };
     if se == 0.0 {
-        // Every unit the same (or just one): no resample can differ.
-        return Some(Estimate {
-            mean: m,
-            lo: m,
-            hi: m,
-            n,
-        });
+        return Some((point, agreed));
     }
     let floor = se / (n as f64).sqrt();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(options.seed);
@@ -98,47 +126,47 @@ pub fn studentized(
         })
         .collect();
     if ts.is_empty() {
-        return Some(Estimate {
-            mean: m,
-            lo: m,
-            hi: m,
-            n,
-        });
+        return Some((point, agreed));
     }
     ts.iter_mut().for_each(|t| *t = t.abs());
     ts.sort_by(f64::total_cmp);
     let q = quantile(&ts, options.confidence);
-    Some(Estimate {
-        mean: m,
+    let observed = m.abs() / se;
+    let beyond = ts.len() - ts.partition_point(|&t| t < observed);
+    let p = (1.0 + beyond as f64) / (1.0 + ts.len() as f64);
+    let estimate = Estimate {
         lo: m - q * se,
         hi: m + q * se,
-        n,
-    })
+        ..point
+    };
+    Some((estimate, p))
 }
 
-/// Two-sided p of the paired sign-flip (permutation) test of "no effect": under it the two
-/// conditions of a pair are exchangeable, so relabelling a pair (swapping which trial is FRT)
-/// is as likely as not. `mean_of(swapped)` is the statistic (a mean of per-pair effects) with
-/// the pairs marked `true` relabelled, recomputing any level estimated from the data. p is the
-/// share of relabellings whose |statistic| is at least the observed one: all 2ⁿ of them up to
-/// `EXACT_PAIRS` pairs (`exact_pairs` may lower that where each costs more), else
-/// `options.resamples` drawn at random, p = (1 + hits) / (1 + draws). `None` for no pairs or a
-/// statistic that is not finite.
-pub fn sign_flip_p(
-    n: usize,
-    mean_of: impl Fn(&[bool]) -> f64,
-    exact_pairs: usize,
-    options: &MetricsOptions,
-) -> Option<f64> {
+/// Two-sided p of the paired sign-flip (permutation) test of "no effect" on the mean of paired
+/// `values` whose null is 0: under it the two conditions of a pair are exchangeable, so
+/// relabelling a pair (swapping which trial is FRT, which negates its value) is as likely as
+/// not. p is the share of relabellings whose |mean| is at least the observed one: all 2ⁿ of
+/// them up to `EXACT_PAIRS` pairs, else `options.resamples` drawn at random, p = (1 + hits) /
+/// (1 + draws). `None` for no pairs or a mean that is not finite.
+pub fn sign_flip_mean_p(values: &[f64], options: &MetricsOptions) -> Option<f64> {
+    let n = values.len();
+    let relabelled = |swapped: &[bool]| {
+        values
+            .iter()
+            .zip(swapped)
+            .map(|(v, &s)| if s { -v } else { *v })
+            .sum::<f64>()
+            / n as f64
+    };
     let mut swapped = vec![false; n];
-    let observed = mean_of(&swapped).abs();
+    let observed = relabelled(&swapped).abs();
     if n == 0 || !observed.is_finite() {
         return None;
     }
-    // Ties in |statistic| (common: flips of equal magnitudes) count as at least as extreme,
-    // allowing for rounding in the sums.
+    // Ties in |mean| (common: flips of equal magnitudes) count as at least as extreme, allowing
+    // for rounding in the sums.
     let at_least = |value: f64| value.abs() >= observed - 1e-9 * observed.max(1.0);
-    if n <= exact_pairs.min(EXACT_PAIRS) {
+    if n <= EXACT_PAIRS {
         let total = 1u64 << n;
         let hits = (0..total)
             .filter(|mask| {
@@ -146,7 +174,7 @@ pub fn sign_flip_p(
                     .iter_mut()
                     .enumerate()
                     .for_each(|(k, s)| *s = mask >> k & 1 == 1);
-                at_least(mean_of(&swapped))
+                at_least(relabelled(&swapped))
             })
             .count();
         return Some(hits as f64 / total as f64);
@@ -155,28 +183,10 @@ pub fn sign_flip_p(
     let hits = (0..options.resamples)
         .filter(|_| {
             swapped.iter_mut().for_each(|s| *s = rng.random_bool(0.5));
-            at_least(mean_of(&swapped))
+            at_least(relabelled(&swapped))
         })
         .count();
     Some((1 + hits) as f64 / (1 + options.resamples) as f64)
-}
-
-/// The sign-flip p of the mean of paired `values` whose "no effect" is 0 (a relabelled pair's
-/// value is its negative).
-pub fn sign_flip_mean_p(values: &[f64], options: &MetricsOptions) -> Option<f64> {
-    sign_flip_p(
-        values.len(),
-        |swapped| {
-            values
-                .iter()
-                .zip(swapped)
-                .map(|(v, &s)| if s { -v } else { *v })
-                .sum::<f64>()
-                / values.len() as f64
-        },
-        EXACT_PAIRS,
-        options,
-    )
 }
 
 /// Holm's step-down adjustment of `p` (family-wise error control over every p given; `None`s

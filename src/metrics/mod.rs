@@ -20,8 +20,8 @@ mod report;
 mod survival;
 
 pub use bootstrap::{
-    EXACT_PAIRS, Estimate, MIN_PAIRS, bootstrap_mean, holm, sign_flip_mean_p, sign_flip_p,
-    studentized,
+    EXACT_PAIRS, Estimate, MIN_PAIRS, bootstrap_mean, holm, sign_flip_mean_p, studentized,
+    studentized_with_p,
 };
 pub use catalogue::{Evaluation, Measure, Metric, Window, task_metrics, transfer_metrics};
 pub use curve::{

@@ -4,8 +4,7 @@
 use serde::Serialize;
 
 use super::bootstrap::{
-    EXACT_PAIRS, Estimate, MIN_PAIRS, bootstrap_mean, holm, mean, sign_flip_mean_p, sign_flip_p,
-    studentized,
+    Estimate, MIN_PAIRS, bootstrap_mean, holm, sign_flip_mean_p, studentized_with_p,
 };
 use super::catalogue::{Evaluation, Measure, Metric, Window, transfer_metrics};
 use super::curve::{CurveSummary, time_to_threshold};
@@ -196,7 +195,7 @@ fn difference_row(
     let options = evaluation.options;
     let plain = |v: &[TrialValue]| v.iter().map(|t| t.value).collect::<Vec<_>>();
     let (effect, p) = if metric.measure == Measure::TimeToThreshold {
-        (times.effect(options), times.p(options))
+        times.effect_and_p(options)
     } else {
         (
             bootstrap_mean(&differences, options),
@@ -248,48 +247,26 @@ struct PairedTimes<'a> {
     options: &'a MetricsOptions,
 }
 
-/// Relabellings per pair of the time-to-threshold test are enumerated up to this many pairs:
-/// each re-estimates the threshold over every pair's smoothed curve, so 2ⁿ of them would cost
-/// n · episodes · 2ⁿ; above it the test draws `resamples` relabellings.
-const EXACT_PAIRS_TIMES: usize = 16;
-
 impl PairedTimes<'_> {
-    /// FRT − scratch times of the `drawn` pairs (by index, `true` relabelled), the threshold
-    /// estimated from the trials labelled scratch among them.
-    fn differences(&self, drawn: impl Iterator<Item = (usize, bool)> + Clone) -> Vec<f64> {
-        let labelled = |i: usize, swapped: bool| {
-            let (t, s) = &self.pairs[i];
-            if swapped { (s, t) } else { (t, s) }
-        };
-        let references: Vec<&CurveSummary> = drawn.clone().map(|(i, w)| labelled(i, w).1).collect();
+    /// FRT − scratch times of the `drawn` pairs (by index), the threshold estimated from their
+    /// scratch trials.
+    fn differences(&self, drawn: &[usize]) -> Vec<f64> {
+        let references: Vec<&CurveSummary> = drawn.iter().map(|&i| &self.pairs[i].1).collect();
         let threshold = self.options.threshold_of(&references, self.better, true);
         let time = |c: &CurveSummary| {
             c.time_to(threshold, self.better, self.options)
                 .unwrap_or(self.episodes) as f64
         };
         drawn
-            .map(|(i, w)| {
-                let (t, s) = labelled(i, w);
-                time(t) - time(s)
-            })
+            .iter()
+            .map(|&i| time(&self.pairs[i].0) - time(&self.pairs[i].1))
             .collect()
     }
 
-    fn effect(&self, options: &MetricsOptions) -> Option<Estimate> {
-        studentized(
-            self.pairs.len(),
-            |drawn| self.differences(drawn.iter().map(|&i| (i, false))),
-            options,
-        )
-    }
-
-    fn p(&self, options: &MetricsOptions) -> Option<f64> {
-        sign_flip_p(
-            self.pairs.len(),
-            |swapped| mean(&self.differences(swapped.iter().copied().enumerate())),
-            EXACT_PAIRS_TIMES.min(EXACT_PAIRS),
-            options,
-        )
+    /// The effect with its interval and the bootstrap-t p, the threshold re-estimated in every
+    /// resample (`studentized_with_p` says why not a sign flip).
+    fn effect_and_p(&self, options: &MetricsOptions) -> (Option<Estimate>, Option<f64>) {
+        studentized_with_p(self.pairs.len(), |drawn| self.differences(drawn), options).unzip()
     }
 }
 

@@ -101,7 +101,7 @@ pub fn survival_text(report: &TransferReport) -> String {
     let test = match s.rmst {
         Some(t) => format!(
             "; restricted mean time to threshold (at {} episodes), FRT − scratch {}, paired \
-             sign-flip p = {}{}",
+             bootstrap-t p = {}{}",
             number(t.horizon),
             estimate(Some(t.difference), true),
             p_text(t.p),
@@ -206,7 +206,7 @@ pub fn render(report: &TransferReport) -> String {
          \"FRT vs scratch\" is the mean of the per-trial differences FRT − scratch (pairs by trial index), or for \
          the transfer ratio the mean of the per-pair ratios. p is the paired sign-flip test of no effect (exact \
          over all 2ⁿ relabellings up to {} pairs, else {} random ones; for the ratio, of the log ratios; for time \
-         to threshold the threshold is re-estimated in every relabelling and resample); \"Holm p\" adjusts it over \
+         to threshold, the bootstrap-t test of 0 from its interval's resamples, each re-estimating the threshold); \"Holm p\" adjusts it over \
          the {} rows with a test, and \"significant\" marks Holm p ≤ {} only. n counts trials with FRT / from \
          scratch / pairs.\n",
         crate::metrics::EXACT_PAIRS,
