@@ -98,7 +98,13 @@ fn bootstrap_t(
     options: &MetricsOptions,
 ) -> Option<(Estimate, f64)> {
     let all: Vec<usize> = (0..n).collect();
-    let (m, se) = mean_and_error(&values_of(&all))?;
+    let values = values_of(&all);
+    let (m, se) = mean_and_error(&values)?;
+    // A symmetric interval can reach past every value (a rate below 0, a step count below 0,
+    // where one trial is far out): a mean lies within its values' range, so the interval is
+    // clipped to it (coverage with the clip: docs/statistics.md).
+    let lowest = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let highest = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let point = Estimate {
         mean: m,
         lo: m,
@@ -135,8 +141,8 @@ fn bootstrap_t(
     let beyond = ts.len() - ts.partition_point(|&t| t < observed);
     let p = (1.0 + beyond as f64) / (1.0 + ts.len() as f64);
     let estimate = Estimate {
-        lo: m - q * se,
-        hi: m + q * se,
+        lo: (m - q * se).max(lowest),
+        hi: (m + q * se).min(highest),
         ..point
     };
     Some((estimate, p))
