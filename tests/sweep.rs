@@ -566,3 +566,122 @@ fn best_point_probability_is_the_paired_bootstrap_share_of_wins() {
     assert!((choice.probability[0] + choice.probability[1] - 1.0).abs() < 1e-12);
     assert_eq!(choice.overlapping, [1]);
 }
+
+/// Mean steps of the escape episodes among the last `window` episodes of each of `trials`, from
+/// a run's `episodes.csv` (`None` for a trial without an escape there).
+fn steps_per_escape_last(
+    dir: &Path,
+    trials: std::ops::Range<u32>,
+    episodes: u32,
+    window: u32,
+) -> Vec<Option<f64>> {
+    let (header, rows) = csv_file(&dir.join("episodes.csv"));
+    let at = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (trial, episode, steps, outcome) = (at("trial"), at("episode"), at("steps"), at("outcome"));
+    trials
+        .map(|k| {
+            let escapes: Vec<f64> = rows
+                .iter()
+                .filter(|r| r[trial].parse::<u32>().unwrap() == k)
+                .filter(|r| r[episode].parse::<u32>().unwrap() >= episodes - window)
+                .filter(|r| &r[outcome] == "escape")
+                .map(|r| r[steps].parse().unwrap())
+                .collect();
+            (!escapes.is_empty()).then(|| escapes.iter().sum::<f64>() / escapes.len() as f64)
+        })
+        .collect()
+}
+
+/// The best point is trained again beside the runner-up on fresh trials (stream indices after
+/// the search's), and the report names it the best only when it still leads there: a faster
+/// evader is confirmed, a difference the search saw by chance is not. The fresh trials are
+/// exactly `facl run`'s trials 10–19 of those points.
+#[test]
+fn the_best_point_is_confirmed_on_fresh_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = "\"game.evader_speed\" = [1.2, 1.6]";
+    let path = sweep_file(dir.path(), "s.toml", "", grid);
+    let out_dir = dir.path().join("sweep");
+    let episodes = "60";
+    let args = |out: &Path| {
+        vec![
+            "sweep".to_string(),
+            path.display().to_string(),
+            "--trials".into(),
+            "10".into(),
+            "--episodes".into(),
+            episodes.into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let out = facl(
+        &args(&out_dir)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("confirmed on 10 fresh trials against game.evader_speed = 1.2"),
+        "{}",
+        text(&out)
+    );
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(report.contains("**Confirmed on fresh trials**: trained again beside the runner-up, game.evader_speed = 1.2, on trials 10–19"), "{report}");
+    // Ten pairs all favouring the faster evader: the exact sign-flip p is 2/2¹⁰.
+    assert!(report.contains("sign-flip p = 0.001953"), "{report}");
+
+    // The lead is runner-up − best (a min goal) of `facl run`'s trials 10–19 of each point.
+    let mut per_point = Vec::new();
+    for speed in ["1.6", "1.2"] {
+        let run_dir = dir.path().join(format!("run{speed}"));
+        let set = format!("game.evader_speed={speed}");
+        let run = facl(&[
+            "run",
+            &base(),
+            "--trials",
+            "20",
+            "--episodes",
+            episodes,
+            "--backend",
+            "cpu",
+            "--set",
+            &set,
+            "--out",
+            run_dir.to_str().unwrap(),
+        ]);
+        assert!(run.status.success(), "{}", text(&run));
+        per_point.push(steps_per_escape_last(&run_dir, 10..20, 60, 5));
+    }
+    let leads: Vec<f64> = per_point[0]
+        .iter()
+        .zip(&per_point[1])
+        .filter_map(|(b, r)| Some(r.as_ref()? - b.as_ref()?))
+        .collect();
+    let mean = leads.iter().sum::<f64>() / leads.len() as f64;
+    let expected = format!("it leads by {}", facl::text::number(mean));
+    assert!(report.contains(&expected), "{expected}\n{report}");
+
+    // Two points that differ by a hair: whatever the search picks, fresh trials do not confirm it.
+    let path = sweep_file(
+        dir.path(),
+        "t.toml",
+        "",
+        "\"game.escape_radius\" = [15.0, 15.0001]",
+    );
+    let tie_dir = dir.path().join("tie");
+    let mut tie = args(&tie_dir);
+    tie[1] = path.display().to_string();
+    let out = facl(&tie.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success(), "{}", text(&out));
+    let report = std::fs::read_to_string(tie_dir.join("report.md")).unwrap();
+    assert!(
+        report.contains(
+            "**Not confirmed on fresh trials** (read it as one of the best points, not the best)"
+        ),
+        "{report}"
+    );
+}

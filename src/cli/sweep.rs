@@ -182,6 +182,23 @@ pub fn best_line(sweep: &Sweep, stats: &[sweep::PointStats], choice: &sweep::Cho
                 e.hi,
                 100.0 * choice.probability[position]
             );
+            if let Some(c) = &choice.confirmation {
+                line += &format!(
+                    "  {} on {} fresh trials against {}: lead {}, p = {}\n",
+                    if c.confirmed {
+                        "confirmed"
+                    } else {
+                        "NOT confirmed"
+                    },
+                    c.trials,
+                    sweep::describe_point(sweep, c.runner_up),
+                    c.lead.map_or("—".into(), |l| format!(
+                        "{:.3} [{:.3}, {:.3}]",
+                        l.mean, l.lo, l.hi
+                    )),
+                    c.p.map_or("—".into(), |p| format!("{p:.3}")),
+                );
+            }
             // A bootstrap of one or two trials resamples the same few values: it is as sure as
             // they are alike, not as the sweep is.
             if (sweep.trials as usize) < crate::metrics::MIN_PAIRS {

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
 use crate::output::{self, Command, Opened, OutDir, Request, Start};
@@ -163,7 +164,14 @@ pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result
     let staging = open(&staging_path, Start::Fresh { force: false })?;
     let written = (|| {
         gathered.write_into(&staging)?;
-        let found = sweep::finish(&gathered.sweep, &gathered.plan, &staging)?;
+        // The best point's confirmation trains on the engine the sweep was started on.
+        let found = sweep::finish(
+            &gathered.sweep,
+            &gathered.plan,
+            &staging,
+            gathered.manifest.backend(),
+            &GpuOptions::default(),
+        )?;
         write_run_info(dirs, &gathered.sweep, &staging)?;
         Ok(found)
     })();

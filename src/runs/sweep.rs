@@ -347,7 +347,13 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         .iter()
         .all(|state| *state == ChunkState::Done);
     let results = match complete {
-        true => Some(sweep::finish(sweep, plan, out)?),
+        true => Some(sweep::finish(
+            sweep,
+            plan,
+            out,
+            train::settled(engine.backend),
+            &engine.gpu,
+        )?),
         false => None,
     };
     Ok(SweepRun {

@@ -4,6 +4,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
 use super::Sweep;
+use super::confirm::Confirmation;
 use super::spec::Goal;
 use super::stats::PointStats;
 use crate::metrics::Measure;
@@ -18,6 +19,9 @@ pub struct Choice {
     pub probability: Vec<f64>,
     /// Eligible points whose interval of the metric overlaps the best one's.
     pub overlapping: Vec<usize>,
+    /// The best point against the runner-up on fresh trials, once the sweep is complete
+    /// (`confirm::confirm`); `None` until then, or where there is nothing to confirm.
+    pub confirmation: Option<Confirmation>,
 }
 
 pub fn metric_index(sweep: &Sweep, key: &str) -> usize {
@@ -100,5 +104,6 @@ pub fn choose(sweep: &Sweep, stats: &[PointStats]) -> Choice {
         best: chosen,
         probability,
         overlapping,
+        confirmation: None,
     }
 }

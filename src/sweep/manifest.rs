@@ -32,6 +32,12 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The engine the sweep was started on (as settled: `auto` is already `cpu` or `gpu`),
+    /// which also trains its best point's confirmation when shards are merged.
+    pub fn backend(&self) -> Backend {
+        serde_json::from_value(self.identity["backend"].clone()).unwrap_or(Backend::Auto)
+    }
+
     pub fn new(sweep: &Sweep, backend: Backend, plan: &Plan, shard: Option<Shard>) -> Self {
         Self {
             format: FORMAT.into(),

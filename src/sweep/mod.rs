@@ -28,6 +28,7 @@
 
 pub mod best;
 pub mod chunks;
+pub mod confirm;
 pub mod grid;
 pub mod manifest;
 pub mod metric;
@@ -44,6 +45,7 @@ pub use chunks::{
     ChunkIndex, ChunkRun, ChunkState, Runner, Stage, chunk_path, chunk_states,
     set_aside_bad_chunks, sources_to_run,
 };
+pub use confirm::{Confirmation, confirm};
 pub use grid::{cartesian, describe_point, numeric_axis, value_text};
 pub use manifest::{
     Gathered, Invocation, Manifest, TIMING, Timing, check_same, gather_shards, record_identity,

@@ -8,15 +8,18 @@ use plotters::style::full_palette::GREEN_800;
 use super::Sweep;
 use super::best::{Choice, choose, metric_index};
 use super::chunks::collect;
+use super::confirm::{Confirmation, confirm};
 use super::grid::{describe_point, numeric_axis, value_text};
 use super::plan::Plan;
 use super::spec::Goal;
 use super::stats::{PointStats, statistics, sweep_csv};
+use crate::engine::gpu::GpuOptions;
 use crate::error::Result;
 use crate::metrics::{Estimate, Measure};
 use crate::output::{OutDir, write_atomic};
 use crate::report::plots;
 use crate::text::number;
+use crate::train::Backend;
 /// Writes `sweep.csv` and `episodes.csv` from the chunk files; returns the statistics and choice.
 pub fn write_results(
     sweep: &Sweep,
@@ -310,8 +313,8 @@ pub fn report_markdown(
     }
     let _ = writeln!(
         out,
-        "Intervals are {percent:.0}% percentile-bootstrap intervals of the mean over trials \
-         ({} resamples, seed {}); diverged trials are left out.\n",
+        "Intervals are {percent:.0}% studentized-bootstrap intervals of the mean over trials \
+         ({} resamples, seed {}; docs/statistics.md); diverged trials are left out.\n",
         options.resamples, options.seed
     );
     let best = &sweep.best;
@@ -392,6 +395,7 @@ pub fn report_markdown(
                     100.0 * q
                 );
             }
+            let _ = writeln!(out, "\n{}", confirmation_text(sweep, choice));
             if choice.overlapping.is_empty() {
                 let _ = writeln!(
                     out,
@@ -475,9 +479,64 @@ pub fn report_markdown(
     out
 }
 
-/// Writes every result of a complete sweep directory: tables, figures and the report.
-pub fn finish(sweep: &Sweep, plan: &Plan, dir: &OutDir) -> Result<(Vec<PointStats>, Choice)> {
-    let (stats, choice) = write_results(sweep, plan, dir)?;
+/// Whether the best point held on fresh trials, in one paragraph: the search chose it on its
+/// own trials, so only this says it is the best rather than the luckiest.
+fn confirmation_text(sweep: &Sweep, choice: &Choice) -> String {
+    let Some(c) = &choice.confirmation else {
+        return if sweep.experiment.is_some() {
+            "**Not confirmed on fresh trials:** an experiment sweep does not train its points \
+             again; train the best point with `facl experiment` and another `--seed` before \
+             relying on it."
+        } else {
+            "**Not confirmed on fresh trials:** no other point is eligible to compare it with."
+        }
+        .to_string();
+    };
+    let Confirmation {
+        runner_up,
+        first_trial,
+        trials,
+        lead,
+        p,
+        meets_requirement,
+        confirmed,
+        ..
+    } = c;
+    let verdict = if *confirmed {
+        "**Confirmed on fresh trials**".to_string()
+    } else {
+        "**Not confirmed on fresh trials** (read it as one of the best points, not the best)"
+            .to_string()
+    };
+    let requirement = match (sweep.best.require.as_ref(), meets_requirement) {
+        (Some(_), false) => " It no longer meets the requirement there.",
+        _ => "",
+    };
+    format!(
+        "{verdict}: trained again beside the runner-up, {}, on trials {}–{} (stream indices the \
+         search never used, {} each), it leads by {} in {} (paired by trial; positive favours it), \
+         sign-flip p = {}.{requirement}",
+        describe_point(sweep, *runner_up),
+        first_trial,
+        first_trial + trials - 1,
+        trials,
+        estimate_text(*lead),
+        sweep.best.metric,
+        p.map_or("—".to_string(), number),
+    )
+}
+
+/// Writes every result of a complete sweep directory: tables, figures and the report, with the
+/// best point confirmed on fresh trials trained on `backend`.
+pub fn finish(
+    sweep: &Sweep,
+    plan: &Plan,
+    dir: &OutDir,
+    backend: Backend,
+    gpu_options: &GpuOptions,
+) -> Result<(Vec<PointStats>, Choice)> {
+    let (stats, mut choice) = write_results(sweep, plan, dir)?;
+    choice.confirmation = confirm(sweep, &stats, &choice, backend, gpu_options)?;
     let drawn = figures(sweep, &stats, &choice, dir)?;
     let text = report_markdown(sweep, &stats, &choice, &drawn);
     write_atomic(&dir.file("report.md")?, |out| {

@@ -41,7 +41,7 @@ pub fn statistics(sweep: &Sweep, collected: &Collected) -> Result<Vec<PointStats
 }
 
 /// The statistics of a task sweep's point from its trials.
-fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
+pub(super) fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
     let (options, curve) = (&sweep.options, &sweep.curve);
     let episodes = sweep.episodes as usize;
     let complete: Vec<Option<&TrialResult>> = trials

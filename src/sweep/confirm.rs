@@ -1,0 +1,106 @@
+//! The best point judged again on fresh trials. The search chose it on its own trials, so its
+//! lead there is biased upwards (the winner's curse); the report names it the best point only
+//! when it still beats the runner-up on trials the search never saw.
+
+use super::Sweep;
+use super::best::{Choice, metric_index};
+use super::spec::Goal;
+use super::stats::{PointStats, task_point_stats};
+use crate::engine::TrialJob;
+use crate::engine::gpu::GpuOptions;
+use crate::error::Result;
+use crate::metrics::{self, Estimate};
+use crate::train::{self, Backend};
+
+/// The best point against the runner-up on fresh trials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Confirmation {
+    pub best: usize,
+    pub runner_up: usize,
+    /// The fresh trials' stream indices: `first_trial..first_trial + trials`, after the search's.
+    pub first_trial: u32,
+    pub trials: u32,
+    /// Best − runner-up on the fresh trials, paired by trial index, signed so that a positive
+    /// difference favours the best point (for a `min` goal, runner-up − best).
+    pub lead: Option<Estimate>,
+    /// Two-sided sign-flip p of no lead.
+    pub p: Option<f64>,
+    /// The best point still meets the requirement on the fresh trials.
+    pub meets_requirement: bool,
+    pub confirmed: bool,
+}
+
+/// Trains the chosen best point and the runner-up (the eligible point with the next best mean)
+/// on `sweep.trials` fresh trials each, common to both, and tests the best point's lead there.
+/// `None` when there is no best point or no other eligible point, or for an experiment sweep,
+/// whose points would need their sources trained again (the report says so).
+pub fn confirm(
+    sweep: &Sweep,
+    stats: &[PointStats],
+    choice: &Choice,
+    backend: Backend,
+    gpu_options: &GpuOptions,
+) -> Result<Option<Confirmation>> {
+    let Some(best) = choice.best else {
+        return Ok(None);
+    };
+    if sweep.experiment.is_some() {
+        return Ok(None);
+    }
+    let m = metric_index(sweep, &sweep.best.metric);
+    let sign = if sweep.best.goal == Goal::Min {
+        -1.0
+    } else {
+        1.0
+    };
+    let score = |p: usize| sign * stats[p].estimates[m].map_or(f64::NAN, |e| e.mean);
+    let Some(runner_up) = choice
+        .eligible
+        .iter()
+        .copied()
+        .filter(|&p| p != best)
+        .max_by(|&a, &b| score(a).total_cmp(&score(b)).then(b.cmp(&a)))
+    else {
+        return Ok(None);
+    };
+    let first_trial = sweep.trials;
+    let points = [best, runner_up];
+    let jobs: Vec<TrialJob> = points
+        .iter()
+        .flat_map(|&p| {
+            (first_trial..first_trial + sweep.trials)
+                .map(move |trial| TrialJob::new(&sweep.points[p].task, trial))
+        })
+        .collect();
+    let training = train::train_with(&jobs, backend, gpu_options, &|_| {})?;
+    let (best_trials, runner_trials) = training.results.split_at(sweep.trials as usize);
+    let fresh = [
+        task_point_stats(sweep, best_trials),
+        task_point_stats(sweep, runner_trials),
+    ];
+    let leads: Vec<f64> = fresh[0].per_trial[m]
+        .iter()
+        .zip(&fresh[1].per_trial[m])
+        .filter_map(|(b, r)| Some(sign * (b.as_ref()? - r.as_ref()?)))
+        .collect();
+    let options = &sweep.options;
+    let lead = metrics::bootstrap_mean(&leads, options);
+    let p = metrics::sign_flip_mean_p(&leads, options);
+    let meets_requirement = sweep.best.require.as_ref().is_none_or(|r| {
+        fresh[0].estimates[metric_index(sweep, &r.metric)].is_some_and(|e| e.mean >= r.at_least)
+    });
+    let confirmed = meets_requirement
+        && leads.len() >= metrics::MIN_PAIRS
+        && lead.is_some_and(|l| l.mean > 0.0)
+        && p.is_some_and(|p| p <= 1.0 - options.confidence);
+    Ok(Some(Confirmation {
+        best,
+        runner_up,
+        first_trial,
+        trials: sweep.trials,
+        lead,
+        p,
+        meets_requirement,
+        confirmed,
+    }))
+}
