@@ -418,10 +418,11 @@ def main():
 
     # Sweeps.
     w("## Sweeps\n")
-    for name, title, figure in [
-        ("sweep_penalty", "The step penalty of the 1v1 task", "sweep.png"),
-        ("sweep_territory_sigma", "Guarding a territory: the target's exploration noise σ0", None),
-        ("sweep_pursuit_gamma", "Pursuit: the target's γ and σ decay", None),
+    for name, title in [
+        ("sweep_penalty", "The step penalty of the 1v1 task"),
+        ("sweep_territory_sigma", "Guarding a territory: the target's exploration noise σ0"),
+        ("sweep_pursuit_gamma", "Pursuit: the target's γ and σ decay"),
+        ("sweep_transfer", "Pursuit: the target's step penalty"),
     ]:
         report = (RUNS / name / "report.md").read_text()
         best = report.split("## Best point", 1)[1].split("## Points", 1)[0].strip()
