@@ -5,6 +5,10 @@
 //!   weights (zeros from scratch, FRT's from the source) while exploring as the learner does;
 //!   an experiment's `[controls] no_learning = true` trains it beside both target conditions,
 //!   on the same seeds, in the same batch;
+//! - the partial and shuffled transfers (`actor_only`, `critic_only`, `shuffled`): FRT's
+//!   initial weights with the critic or the actor left at zeros, or with each learner's
+//!   transferred rules placed on a seeded random permutation of its rules, so that a gain can
+//!   be traced to the actor, the critic, or to the mapping itself rather than to the values;
 //! - where the runner (the evader, the invader) is the task's only learner, its straight
 //!   lines: never turning (a turn-rate runner with ω = 0) and every fixed heading on a 0.5°
 //!   grid, without noise, from the starts of the task's first `REFERENCE_EPISODES` episodes,
@@ -15,6 +19,9 @@
 use std::borrow::Cow;
 use std::f32::consts::PI;
 
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{LearningSection, Task};
@@ -30,6 +37,125 @@ use crate::train::{self, Backend};
 pub struct ControlsSection {
     /// Train both target conditions a second time with β0 = 0.
     pub no_learning: bool,
+    /// FRT's actor with the critic from zeros. The later keys are left out of the written
+    /// configuration when off, so an experiment without them keeps its checkpoint identity.
+    #[serde(skip_serializing_if = "is_false")]
+    pub actor_only: bool,
+    /// FRT's critic with the actor from zeros.
+    #[serde(skip_serializing_if = "is_false")]
+    pub critic_only: bool,
+    /// FRT's values on a seeded random permutation of each learner's rules.
+    #[serde(skip_serializing_if = "is_false")]
+    pub shuffled: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+impl ControlsSection {
+    /// The control conditions switched on, in training and report order.
+    pub fn conditions(&self) -> Vec<Control> {
+        let mut on = Vec::new();
+        if self.no_learning {
+            on.extend([Control::FrtNoLearning, Control::ScratchNoLearning]);
+        }
+        for (key, control) in [
+            (self.actor_only, Control::ActorOnly),
+            (self.critic_only, Control::CriticOnly),
+            (self.shuffled, Control::Shuffled),
+        ] {
+            if key {
+                on.push(control);
+            }
+        }
+        on
+    }
+}
+
+/// A control condition of an experiment's target, trained beside FRT and scratch on the same
+/// seeds and compared with FRT with learning.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Control {
+    FrtNoLearning,
+    ScratchNoLearning,
+    ActorOnly,
+    CriticOnly,
+    Shuffled,
+}
+
+impl Control {
+    /// The condition's name: its directory and its `condition` in `episodes.csv`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::FrtNoLearning => "frt_no_learning",
+            Self::ScratchNoLearning => "scratch_no_learning",
+            Self::ActorOnly => "actor_only",
+            Self::CriticOnly => "critic_only",
+            Self::Shuffled => "shuffled",
+        }
+    }
+
+    /// How a report names it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::FrtNoLearning => "frt, no learning (β0 = 0)",
+            Self::ScratchNoLearning => "scratch, no learning (β0 = 0)",
+            Self::ActorOnly => "actor-only transfer (critic from zeros)",
+            Self::CriticOnly => "critic-only transfer (actor from zeros)",
+            Self::Shuffled => "shuffled mapping (FRT's values on permuted rules)",
+        }
+    }
+
+    /// Trained on `without_learning(task)` rather than the task itself.
+    pub fn frozen(self) -> bool {
+        matches!(self, Self::FrtNoLearning | Self::ScratchNoLearning)
+    }
+
+    /// Starts from FRT's mapped weights (altered by [`Self::alter`]) rather than zeros.
+    pub fn transferred(self) -> bool {
+        self != Self::ScratchNoLearning
+    }
+
+    /// FRT's initial weights of target trial `trial` as this control starts from them; `seed`
+    /// is the target's `run.seed`, which the shuffled mapping's permutations derive from.
+    pub fn alter(self, weights: &mut [LearnerWeights], seed: u64, trial: u32) {
+        for (learner, w) in weights.iter_mut().enumerate() {
+            match self {
+                Self::ActorOnly => w.critic.fill(0.0),
+                Self::CriticOnly => w.actor.fill(0.0),
+                Self::Shuffled => {
+                    *w = shuffled(w, shuffle_seed(seed, trial, learner as u32));
+                }
+                Self::FrtNoLearning | Self::ScratchNoLearning => {}
+            }
+        }
+    }
+}
+
+/// The counter word that derives the shuffled mapping's seeds ("shuf").
+const SHUFFLE_STREAM: u32 = 0x7368_7566;
+
+/// The seed of the permutation of one learner's rules in one target trial: drawn from the run's
+/// seed, so each trial (and each learner) gets its own mapping, the same on every rerun.
+pub fn shuffle_seed(seed: u64, trial: u32, learner: u32) -> u64 {
+    let trial_seed = crate::noise::derived_seed(seed, [SHUFFLE_STREAM, trial]);
+    crate::noise::derived_seed(trial_seed, [SHUFFLE_STREAM, learner])
+}
+
+/// `weights` with rule i's (critic, actor) pair moved to rule `permutation[i]`, a uniform
+/// permutation drawn from `seed`: the same values, each on a rule FRT did not choose for it.
+pub fn shuffled(weights: &LearnerWeights, seed: u64) -> LearnerWeights {
+    let rules = weights.actor.len();
+    let mut permutation: Vec<usize> = (0..rules).collect();
+    permutation.shuffle(&mut Xoshiro256PlusPlus::seed_from_u64(seed));
+    let mut out = LearnerWeights::zeros(rules);
+    for (from, &to) in permutation.iter().enumerate() {
+        out.actor[to] = weights.actor[from];
+        out.critic[to] = weights.critic[from];
+    }
+    out
 }
 
 /// `task` with every learner's actor frozen (β0 = 0); everything else as given.

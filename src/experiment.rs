@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Checkpoints, Stage};
 use crate::config::{self, Task};
-use crate::controls::{self, ControlsSection, StraightLine};
+use crate::controls::{self, Control, ControlsSection, StraightLine};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, NamedBy, Result};
@@ -147,10 +147,9 @@ impl Experiment {
         train::check_counts(&target, engine)
     }
 
-    /// Target conditions trained together: FRT and scratch, and with `[controls] no_learning`
-    /// both again with β0 = 0.
+    /// Target conditions trained together: FRT, scratch and every control of `[controls]`.
     pub fn target_conditions(&self) -> usize {
-        if self.spec.controls.no_learning { 4 } else { 2 }
+        2 + self.spec.controls.conditions().len()
     }
 }
 
@@ -182,6 +181,24 @@ impl StartWeights for Transferred<'_> {
     }
 }
 
+/// A control's start: FRT's mapped weights altered as the control says (`Control::alter`),
+/// computed when the trial starts as [`Transferred`]'s are.
+pub struct ControlStart<'a> {
+    pub transferred: &'a Transferred<'a>,
+    pub control: Control,
+    /// The target's `run.seed`.
+    pub seed: u64,
+    pub trial: u32,
+}
+
+impl StartWeights for ControlStart<'_> {
+    fn weights(&self) -> Result<Cow<'_, [LearnerWeights]>> {
+        let mut weights = self.transferred.weights()?.into_owned();
+        self.control.alter(&mut weights, self.seed, self.trial);
+        Ok(Cow::Owned(weights))
+    }
+}
+
 /// The transfer metrics of `target` trained with FRT and from scratch; `file` (the experiment
 /// or sweep file) names the `metrics` table in errors.
 pub fn compare(
@@ -191,7 +208,27 @@ pub fn compare(
     scratch: &[TrialResult],
     options: &MetricsOptions,
 ) -> Result<TransferReport> {
-    metrics::compare(target, transfer, scratch, options)
+    compare_with_controls(file, target, transfer, scratch, &[], options)
+}
+
+/// [`compare`] with each control's rows and its effect against FRT with learning.
+pub fn compare_with_controls(
+    file: &Path,
+    target: &Task,
+    transfer: &[TrialResult],
+    scratch: &[TrialResult],
+    controls: &[(Control, &[TrialResult])],
+    options: &MetricsOptions,
+) -> Result<TransferReport> {
+    let controls: Vec<metrics::ControlTrials> = controls
+        .iter()
+        .map(|&(control, trials)| metrics::ControlTrials {
+            name: control.name(),
+            label: control.label(),
+            trials,
+        })
+        .collect();
+    metrics::compare_all(target, transfer, scratch, &controls, options)
         .map_err(|e| prefixed("metrics", e).in_file(file))
 }
 
@@ -338,8 +375,8 @@ pub struct ExperimentResults {
     /// Target trials trained with FRT, then from scratch, each in trial order.
     pub transfer: Vec<TrialResult>,
     pub scratch: Vec<TrialResult>,
-    /// With `[controls] no_learning`: both conditions again with β0 = 0, same seeds.
-    pub no_learning: Option<NoLearning>,
+    /// Every control of `[controls]`, in `ControlsSection::conditions` order, same seeds.
+    pub controls: Vec<(Control, Vec<TrialResult>)>,
     /// The target runner's straight lines, where it is the only learner.
     pub straight_lines: Option<Vec<StraightLine>>,
     pub target_wall: std::time::Duration,
@@ -348,19 +385,23 @@ pub struct ExperimentResults {
     pub report: TransferReport,
 }
 
-/// The no-learning control of both target conditions (`controls::without_learning`).
-pub struct NoLearning {
-    pub frt: Vec<TrialResult>,
-    pub scratch: Vec<TrialResult>,
-}
+impl ExperimentResults {
+    /// The trials of `control`, when `[controls]` trained it.
+    pub fn control(&self, control: Control) -> Option<&[TrialResult]> {
+        self.controls
+            .iter()
+            .find(|(c, _)| *c == control)
+            .map(|(_, trials)| trials.as_slice())
+    }
 
-impl NoLearning {
-    /// Each condition's statistics over the last `[metrics] window` target episodes: FRT's,
-    /// then scratch's.
-    pub fn last_windows(&self, experiment: &Experiment) -> [WindowStats; 2] {
+    /// With `[controls] no_learning`, both no-learning conditions' statistics over the last
+    /// `[metrics] window` target episodes: FRT's, then scratch's.
+    pub fn no_learning_windows(&self, experiment: &Experiment) -> Option<[WindowStats; 2]> {
         let episodes = experiment.target.run().episodes;
         let last = episodes.saturating_sub(experiment.spec.metrics.window as u32)..episodes;
-        [&self.frt, &self.scratch].map(|trials| summary::window(trials, last.clone()))
+        let frt = self.control(Control::FrtNoLearning)?;
+        let scratch = self.control(Control::ScratchNoLearning)?;
+        Some([frt, scratch].map(|trials| summary::window(trials, last.clone())))
     }
 }
 
@@ -451,24 +492,46 @@ pub fn run_with(
             &[]
         }
     };
-    // Both target conditions (and their no-learning controls) train in one batch: the GPU
-    // steps them in the same dispatches.
+    // Both target conditions and their controls train in one batch: the GPU steps them in the
+    // same dispatches. Only the learning conditions record trajectories.
     let frozen = controls::without_learning(&experiment.target);
-    let mut tasks = vec![&experiment.target];
-    if experiment.spec.controls.no_learning {
-        tasks.push(&frozen);
-    }
+    let control_list = experiment.spec.controls.conditions();
+    let seed = experiment.target.run().seed;
+    let starts: Vec<Vec<ControlStart>> = control_list
+        .iter()
+        .map(|&control| {
+            (0..trials)
+                .zip(&initial)
+                .map(|(trial, transferred)| ControlStart {
+                    transferred,
+                    control,
+                    seed,
+                    trial,
+                })
+                .collect()
+        })
+        .collect();
     let mut jobs = Vec::with_capacity(experiment.target_conditions() * trials as usize);
-    for &task in &tasks {
-        let learning = std::ptr::eq(task, &experiment.target);
-        for condition in Condition::BOTH {
-            for (trial, weights) in (0..trials).zip(&initial) {
-                jobs.push(TrialJob {
-                    initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
-                    record: if learning { record(trial) } else { &[] },
-                    ..TrialJob::new(task, trial)
-                });
-            }
+    for condition in Condition::BOTH {
+        for (trial, weights) in (0..trials).zip(&initial) {
+            jobs.push(TrialJob {
+                initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
+                record: record(trial),
+                ..TrialJob::new(&experiment.target, trial)
+            });
+        }
+    }
+    for (&control, starts) in control_list.iter().zip(&starts) {
+        let task = if control.frozen() {
+            &frozen
+        } else {
+            &experiment.target
+        };
+        for (trial, start) in (0..trials).zip(starts) {
+            jobs.push(TrialJob {
+                initial: control.transferred().then_some(start as &dyn StartWeights),
+                ..TrialJob::new(task, trial)
+            });
         }
     }
     let started = Instant::now();
@@ -476,27 +539,28 @@ pub fn run_with(
     let target_wall = started.elapsed();
     let target_agent_steps = target.agent_steps(&jobs);
     let target_backend = target.backend;
-    let mut results = target.results;
-    let no_learning = experiment.spec.controls.no_learning.then(|| {
-        let scratch = results.split_off(3 * trials as usize);
-        let frt = results.split_off(2 * trials as usize);
-        NoLearning { frt, scratch }
-    });
-    let scratch = results.split_off(trials as usize);
-    let transfer = results;
+    let mut results = target.results.into_iter();
+    let mut take = || results.by_ref().take(trials as usize).collect::<Vec<_>>();
+    let transfer = take();
+    let scratch = take();
+    let controls: Vec<(Control, Vec<TrialResult>)> =
+        control_list.iter().map(|&c| (c, take())).collect();
     let straight_lines = controls::straight_lines(&experiment.target)?;
-    let report = compare(
+    let named: Vec<(Control, &[TrialResult])> =
+        controls.iter().map(|(c, t)| (*c, t.as_slice())).collect();
+    let report = compare_with_controls(
         &experiment.file,
         &experiment.target,
         &transfer,
         &scratch,
+        &named,
         &experiment.spec.metrics,
     )?;
     Ok(ExperimentResults {
         source,
         transfer,
         scratch,
-        no_learning,
+        controls,
         straight_lines,
         target_wall,
         target_agent_steps,

@@ -74,13 +74,13 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
 fn references(exp: &Experiment, results: &ExperimentResults) -> String {
     let mut out = String::new();
     let outcomes = exp.target.game.as_game().outcomes();
-    if let Some(controls) = &results.no_learning {
+    if let Some(windows) = results.no_learning_windows(exp) {
         let _ = writeln!(
             out,
             "no-learning control (β0 = 0, same seeds), last {} episodes:",
             exp.spec.metrics.window
         );
-        for (name, stats) in ["FRT", "scratch"].iter().zip(controls.last_windows(exp)) {
+        for (name, stats) in ["FRT", "scratch"].iter().zip(windows) {
             out.push_str(&controls::window_line(
                 &format!("  {name}"),
                 &stats,
@@ -170,9 +170,9 @@ fn headline(report: &metrics::TransferReport) -> String {
     if report.rows.iter().any(|r| r.significant) {
         let _ = writeln!(
             out,
-            "* Holm-adjusted paired sign-flip p ≤ {}: FRT's trial k against scratch's, on the\n  same seeds, adjusted over the report's {} tested rows. Every p: report.md",
+            "* Holm-adjusted paired sign-flip p ≤ {}: FRT's trial k against scratch's, on the\n  same seeds, adjusted over the report's {} tested rows (its controls' included). Every p:\n  report.md",
             number(1.0 - report.options.confidence),
-            report.rows.iter().filter(|r| r.p.is_some()).count()
+            report.holm_family
         );
     }
     out

@@ -152,15 +152,18 @@ impl Evaluation<'_> {
             Measure::Initial => Some(initial_performance(&self.curve.values(t), w)),
             Measure::Asymptotic => Some(asymptotic_performance(&self.curve.values(t), w)),
             Measure::Total => Some(total_reward(&self.curve.values(t))),
-            Measure::TimeToThreshold => Some(
-                time_to_threshold(
-                    &self.curve.values(t),
-                    self.options.smoothing,
-                    self.threshold,
-                    self.curve.better,
+            Measure::TimeToThreshold => {
+                let curve = self.curve.for_threshold(self.options);
+                Some(
+                    time_to_threshold(
+                        &curve.values(t),
+                        self.options.smoothing,
+                        self.threshold,
+                        curve.better,
+                    )
+                    .unwrap_or(self.episodes) as f64,
                 )
-                .unwrap_or(self.episodes) as f64,
-            ),
+            }
             Measure::TransferRatio | Measure::TransferRatioFixed { .. } => None,
             Measure::Rate { outcome, window } => {
                 let episodes = &t.episodes[window.episodes(self.episodes, w)];

@@ -4,9 +4,10 @@
 
 use serde::Serialize;
 
-use super::bootstrap::{bootstrap_mean, mean};
+use super::bootstrap::{Estimate, bootstrap_mean, mean};
 use super::options::{Better, CurveSpec, MetricsOptions, Threshold, ThresholdBase};
 use crate::engine::TrialResult;
+use crate::games::Outcome;
 
 /// Mean of the first `window` values: initial performance (its FRT − scratch difference is the
 /// jumpstart).
@@ -127,7 +128,7 @@ impl MetricsOptions {
         transfer_study: bool,
     ) -> f64 {
         let f = match self.threshold {
-            Threshold::Value(v) => return v,
+            Threshold::Value(v) | Threshold::Outcome { rate: v, .. } => return v,
             Threshold::Fraction(_) if references.is_empty() => return f64::NAN,
             Threshold::Fraction(f) => f,
         };
@@ -184,12 +185,65 @@ pub fn transfer_ratio(
 /// smoothed by the trailing moving average of width `options.smoothing`, then, episode by episode,
 /// the mean over trials and its interval are taken. `episode[i]` is the (0-based) last episode of
 /// window i.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct CurveBand {
     pub episode: Vec<f64>,
     pub mean: Vec<f64>,
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
+}
+
+/// The rate of each outcome of a condition, per block of `options.smoothing` episodes, with
+/// its bootstrap band over trials: the share of the block's episodes that end so.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct OutcomeRates {
+    pub condition: String,
+    pub outcome: Outcome,
+    /// `episode[i]` is the (0-based) last episode of block i.
+    #[serde(flatten)]
+    pub band: CurveBand,
+}
+
+/// The outcome-rate bands of one condition's complete trials, one per outcome of the game. Non-
+/// overlapping blocks, so each point rests on its own episodes (and the figure on a few dozen
+/// bootstrap intervals per outcome, not one per episode).
+pub fn outcome_rates(
+    condition: &str,
+    trials: &[&TrialResult],
+    outcomes: &[Outcome],
+    options: &MetricsOptions,
+) -> Vec<OutcomeRates> {
+    let width = options.smoothing;
+    let episodes = trials.iter().map(|t| t.episodes.len()).min().unwrap_or(0);
+    outcomes
+        .iter()
+        .map(|&outcome| {
+            let indicator = CurveSpec::rate_of(outcome);
+            let curves: Vec<Vec<f64>> = trials.iter().map(|t| indicator.values(t)).collect();
+            let mut band = CurveBand::default();
+            for block in 0..episodes / width {
+                let span = block * width..(block + 1) * width;
+                let rates: Vec<f64> = curves.iter().map(|c| mean(&c[span.clone()])).collect();
+                if let Some(e) = bootstrap_mean(&rates, options) {
+                    band.push(span.end as f64 - 1.0, e);
+                }
+            }
+            OutcomeRates {
+                condition: condition.to_string(),
+                outcome,
+                band,
+            }
+        })
+        .collect()
+}
+
+impl CurveBand {
+    fn push(&mut self, episode: f64, e: Estimate) {
+        self.episode.push(episode);
+        self.mean.push(e.mean);
+        self.lo.push(e.lo);
+        self.hi.push(e.hi);
+    }
 }
 
 /// The band of one condition's complete (non-diverged) trials; see [`CurveBand`].
@@ -204,19 +258,11 @@ pub fn learning_curve(
         .map(|t| moving_average(&curve.values(t), options.smoothing))
         .collect();
     let length = smoothed.iter().map(Vec::len).min().unwrap_or(0);
-    let mut band = CurveBand {
-        episode: Vec::with_capacity(length),
-        mean: Vec::with_capacity(length),
-        lo: Vec::with_capacity(length),
-        hi: Vec::with_capacity(length),
-    };
+    let mut band = CurveBand::default();
     for i in 0..length {
         let column: Vec<f64> = smoothed.iter().map(|c| c[i]).collect();
         if let Some(e) = bootstrap_mean(&column, options) {
-            band.episode.push((i + options.smoothing - 1) as f64);
-            band.mean.push(e.mean);
-            band.lo.push(e.lo);
-            band.hi.push(e.hi);
+            band.push((i + options.smoothing - 1) as f64, e);
         }
     }
     band

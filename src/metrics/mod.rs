@@ -25,11 +25,15 @@ pub use bootstrap::{
 };
 pub use catalogue::{Evaluation, Measure, Metric, Window, task_metrics, transfer_metrics};
 pub use curve::{
-    CurveBand, CurveSummary, asymptotic_performance, initial_performance, learning_curve,
-    moving_average, stays_from, time_to_threshold, total_reward, transfer_ratio,
+    CurveBand, CurveSummary, OutcomeRates, asymptotic_performance, initial_performance,
+    learning_curve, moving_average, outcome_rates, stays_from, time_to_threshold, total_reward,
+    transfer_ratio,
 };
 pub use options::{
     Better, Curve, CurveSpec, MetricsOptions, Threshold, ThresholdBase, resolve_curve,
 };
-pub use report::{Effect, MetricRow, RmstTest, Survival, TransferReport, TrialValue, compare};
+pub use report::{
+    ControlReport, ControlTrials, Effect, MetricRow, RmstTest, Survival, TransferReport,
+    TrialValue, compare, compare_all,
+};
 pub use survival::{SurvivalMedian, TrialTime, median as survival_median};

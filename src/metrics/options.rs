@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::Task;
 use crate::engine::TrialResult;
 use crate::error::KeyError;
-use crate::games::DefaultCurve;
+use crate::games::{DefaultCurve, Outcome};
 use crate::text::grouped;
 use crate::train;
 
@@ -128,14 +128,22 @@ impl MetricsOptions {
         {
             return Err(KeyError::new("threshold.value", "must be a finite number"));
         }
+        if let Threshold::Outcome { rate, .. } = self.threshold
+            && !(0.0..=1.0).contains(&rate)
+        {
+            return Err(KeyError::new(
+                "threshold.rate",
+                format!("{rate} is not allowed: must lie between 0 and 1 (a share of episodes)"),
+            ));
+        }
         if self.ratio_reference.is_some_and(|r| !r.is_finite()) {
             return Err(KeyError::new("ratio_reference", "must be a finite number"));
         }
-        if matches!(self.threshold, Threshold::Value(_)) && self.threshold_from.is_some() {
+        if !matches!(self.threshold, Threshold::Fraction(_)) && self.threshold_from.is_some() {
             return Err(KeyError::new(
                 "threshold_from",
-                "applies to a fraction threshold only; a fixed level (threshold = { value = … }) \
-                 has no way to start from",
+                "applies to a fraction threshold only; a fixed level (threshold = { value = … } \
+                 or { outcome = …, rate = … }) has no way to start from",
             ));
         }
         Ok(())
@@ -154,7 +162,7 @@ pub enum Curve {
 
 /// The performance level that "time to threshold" waits for.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(try_from = "ThresholdTable", into = "ThresholdTable")]
 pub enum Threshold {
     /// `B + f·(F − B)` over a reference set of trials (the scratch condition in a transfer
     /// study, the point's own trials in a task sweep): `F` their asymptotic performance averaged
@@ -163,6 +171,58 @@ pub enum Threshold {
     Fraction(f64),
     /// A fixed level in the curve's units.
     Value(f64),
+    /// A share of episodes ending in `outcome`: time to threshold then reads that outcome's
+    /// per-episode indicator, smoothed as the curve is, instead of the learning curve.
+    Outcome { outcome: Outcome, rate: f64 },
+}
+
+/// `threshold` as written: one of `{ fraction }`, `{ value }`, `{ outcome, rate }`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ThresholdTable {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fraction: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    value: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    outcome: Option<Outcome>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rate: Option<f64>,
+}
+
+impl TryFrom<ThresholdTable> for Threshold {
+    type Error = String;
+
+    fn try_from(t: ThresholdTable) -> Result<Self, String> {
+        match (t.fraction, t.value, t.outcome, t.rate) {
+            (Some(f), None, None, None) => Ok(Self::Fraction(f)),
+            (None, Some(v), None, None) => Ok(Self::Value(v)),
+            (None, None, Some(outcome), Some(rate)) => Ok(Self::Outcome { outcome, rate }),
+            _ => Err("give exactly one of { fraction = F }, { value = V } or \
+                      { outcome = \"escape\", rate = R } (outcome and rate together)"
+                .into()),
+        }
+    }
+}
+
+impl From<Threshold> for ThresholdTable {
+    fn from(t: Threshold) -> Self {
+        let mut table = Self {
+            fraction: None,
+            value: None,
+            outcome: None,
+            rate: None,
+        };
+        match t {
+            Threshold::Fraction(f) => table.fraction = Some(f),
+            Threshold::Value(v) => table.value = Some(v),
+            Threshold::Outcome { outcome, rate } => {
+                table.outcome = Some(outcome);
+                table.rate = Some(rate);
+            }
+        }
+        table
+    }
 }
 
 /// Where a fraction threshold's way starts.
@@ -213,6 +273,10 @@ pub struct CurveSpec {
     /// Learner index for a return curve; `None` for steps per episode.
     #[serde(skip)]
     pub learner: Option<usize>,
+    /// For an outcome's curve (1 where an episode ends so, else 0) the outcome; it overrides
+    /// `learner`.
+    #[serde(skip)]
+    pub outcome: Option<Outcome>,
     pub label: String,
     pub better: Better,
 }
@@ -223,16 +287,51 @@ impl CurveSpec {
         trial
             .episodes
             .iter()
-            .map(|e| match self.learner {
-                Some(l) => f64::from(e.returns[l]),
-                None => f64::from(e.steps),
+            .map(|e| match (self.outcome, self.learner) {
+                (Some(o), _) => f64::from(u8::from(e.outcome == o)),
+                (None, Some(l)) => f64::from(e.returns[l]),
+                (None, None) => f64::from(e.steps),
             })
             .collect()
     }
+
+    /// The per-episode indicator of `outcome`, whose moving average is its rate.
+    pub fn rate_of(outcome: Outcome) -> Self {
+        Self {
+            learner: None,
+            outcome: Some(outcome),
+            label: format!("{} rate", outcome.name()),
+            better: Better::Higher,
+        }
+    }
+
+    /// The curve time to threshold reads: this learning curve, or with an outcome threshold
+    /// that outcome's indicator.
+    pub fn for_threshold(&self, options: &MetricsOptions) -> Self {
+        match options.threshold {
+            Threshold::Outcome { outcome, .. } => Self::rate_of(outcome),
+            _ => self.clone(),
+        }
+    }
 }
 
-/// Resolves `options.curve` (or the game's default) against the target task.
+/// Resolves `options.curve` (or the game's default) against the target task, and checks that
+/// an outcome threshold names an outcome of its game.
 pub fn resolve_curve(task: &Task, options: &MetricsOptions) -> Result<CurveSpec, KeyError> {
+    let outcomes = task.game.as_game().outcomes();
+    if let Threshold::Outcome { outcome, .. } = options.threshold
+        && !outcomes.contains(&outcome)
+    {
+        let names: Vec<_> = outcomes.iter().map(|o| o.name()).collect();
+        return Err(KeyError::new(
+            "threshold.outcome",
+            format!(
+                "\"{}\" is not an outcome of this game; allowed: {}",
+                outcome.name(),
+                names.join(", ")
+            ),
+        ));
+    }
     let default = match task.game.as_game().default_curve() {
         DefaultCurve::FirstLearnerReturn => Curve::Return {
             learner: task.learners[0].name.clone(),
@@ -242,6 +341,7 @@ pub fn resolve_curve(task: &Task, options: &MetricsOptions) -> Result<CurveSpec,
     match options.curve.clone().unwrap_or(default) {
         Curve::Steps => Ok(CurveSpec {
             learner: None,
+            outcome: None,
             label: "steps per episode".into(),
             better: Better::Lower,
         }),
@@ -262,6 +362,7 @@ pub fn resolve_curve(task: &Task, options: &MetricsOptions) -> Result<CurveSpec,
                 })?;
             Ok(CurveSpec {
                 learner: Some(index),
+                outcome: None,
                 label: format!("return of {learner}"),
                 better: Better::Higher,
             })

@@ -1,5 +1,6 @@
 //! The transfer report: each metric per condition and the paired FRT-vs-scratch effect, one row
-//! per metric.
+//! per metric; each control's rows with its paired effect against FRT with learning; and every
+//! condition's outcome rates over the run.
 
 use serde::Serialize;
 
@@ -8,7 +9,7 @@ use super::bootstrap::{
     studentized,
 };
 use super::catalogue::{Evaluation, Measure, Metric, Window, transfer_metrics};
-use super::curve::{CurveSummary, time_to_threshold};
+use super::curve::{CurveSummary, OutcomeRates, outcome_rates, time_to_threshold};
 use super::options::{Better, CurveSpec, MetricsOptions, resolve_curve};
 use super::survival::{self, SurvivalMedian, TrialTime};
 use crate::config::Task;
@@ -103,6 +104,79 @@ pub struct TransferReport {
     #[serde(skip)]
     pub capture_point_rule: &'static str,
     pub rows: Vec<MetricRow>,
+    /// Each control's table against FRT with learning (none without `[controls]`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub controls: Vec<ControlReport>,
+    /// Rows with a test over all tables, the family Holm adjusts over.
+    pub holm_family: usize,
+    /// Per condition and outcome of the game, its rate per block of `smoothing` episodes.
+    pub outcome_rates: Vec<OutcomeRates>,
+}
+
+/// A control condition's trials, to be compared with FRT with learning.
+pub struct ControlTrials<'a> {
+    /// The condition's name (`actor_only`), and how a report names it.
+    pub name: &'a str,
+    pub label: &'a str,
+    pub trials: &'a [TrialResult],
+}
+
+/// One control's table: every metric of the FRT-vs-scratch table, for the control and for FRT
+/// with learning, and the paired effect control − FRT (a ratio row: the control's area over
+/// FRT's, above their common worst level). Time to threshold uses the report's threshold (from
+/// the scratch condition).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ControlReport {
+    pub name: String,
+    pub label: String,
+    pub trials: usize,
+    /// Trial indices present in the control and with FRT.
+    pub pairs: usize,
+    pub diverged: Vec<u32>,
+    pub reached: usize,
+    pub survival: SurvivalMedian,
+    /// Rows as `MetricRow`s whose first condition is the control and whose second is FRT with
+    /// learning; written with those names.
+    #[serde(serialize_with = "control_rows")]
+    pub rows: Vec<MetricRow>,
+}
+
+/// A control's row as `metrics.json` names it.
+#[derive(Serialize)]
+struct ControlRow<'a> {
+    key: &'a str,
+    name: &'a str,
+    better: Better,
+    control: Option<Estimate>,
+    frt: Option<Estimate>,
+    effect_kind: Effect,
+    /// Control − FRT with learning.
+    effect: Option<Estimate>,
+    p: Option<f64>,
+    p_holm: Option<f64>,
+    significant: bool,
+    control_values: &'a [TrialValue],
+    frt_values: &'a [TrialValue],
+}
+
+fn control_rows<S: serde::Serializer>(
+    rows: &[MetricRow],
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    s.collect_seq(rows.iter().map(|r| ControlRow {
+        key: &r.key,
+        name: &r.name,
+        better: r.better,
+        control: r.transfer,
+        frt: r.scratch,
+        effect_kind: r.effect_kind,
+        effect: r.effect,
+        p: r.p,
+        p_holm: r.p_holm,
+        significant: r.significant,
+        control_values: &r.transfer_values,
+        frt_values: &r.scratch_values,
+    }))
 }
 
 /// Time to threshold of both conditions as survival data.
@@ -243,6 +317,10 @@ fn ratio_row(
 /// scratch within pairs changes it, and every resample and relabelling re-estimates it.
 struct PairedTimes<'a> {
     pairs: Vec<(CurveSummary, CurveSummary)>,
+    /// Where neither member of a pair is the scratch trial (a control against FRT), the scratch
+    /// trial of each pair's index (if complete): a resample re-estimates the threshold from
+    /// those it draws, a relabelling leaves it.
+    references: Option<Vec<Option<CurveSummary>>>,
     better: Better,
     episodes: usize,
     options: &'a MetricsOptions,
@@ -261,7 +339,13 @@ impl PairedTimes<'_> {
             let (t, s) = &self.pairs[i];
             if swapped { (s, t) } else { (t, s) }
         };
-        let references: Vec<&CurveSummary> = drawn.clone().map(|(i, w)| labelled(i, w).1).collect();
+        let references: Vec<&CurveSummary> = match &self.references {
+            None => drawn.clone().map(|(i, w)| labelled(i, w).1).collect(),
+            Some(scratch) => drawn
+                .clone()
+                .filter_map(|(i, _)| scratch[i].as_ref())
+                .collect(),
+        };
         let threshold = self.options.threshold_of(&references, self.better, true);
         let time = |c: &CurveSummary| {
             c.time_to(threshold, self.better, self.options)
@@ -301,82 +385,184 @@ pub fn compare(
     scratch: &[TrialResult],
     options: &MetricsOptions,
 ) -> Result<TransferReport, KeyError> {
+    compare_all(task, transfer, scratch, &[], options)
+}
+
+/// The trial of each of `trials` with the same index in `others`.
+fn matched<'a>(
+    trials: &[&TrialResult],
+    others: &[&'a TrialResult],
+) -> Vec<Option<&'a TrialResult>> {
+    trials
+        .iter()
+        .map(|t| others.iter().find(|o| o.trial == t.trial).copied())
+        .collect()
+}
+
+/// What one table compares: trials `a` against `b`, paired by index.
+struct Table<'a> {
+    a: &'a [&'a TrialResult],
+    b: &'a [&'a TrialResult],
+    /// The scratch trials the threshold is re-estimated from when neither `a` nor `b` is scratch.
+    references: Option<&'a [&'a TrialResult]>,
+}
+
+/// Everything every table of one report shares.
+struct Study<'a> {
+    task: &'a Task,
+    curve: &'a CurveSpec,
+    /// The curve time to threshold reads (`CurveSpec::for_threshold`).
+    threshold_curve: CurveSpec,
+    options: &'a MetricsOptions,
+    episodes: usize,
+    threshold: f64,
+}
+
+impl Study<'_> {
+    /// Each trial's time to threshold as survival data: censored at the run's length.
+    fn times(&self, trials: &[&TrialResult]) -> Vec<TrialTime> {
+        trials
+            .iter()
+            .map(|t| {
+                let reached = time_to_threshold(
+                    &self.threshold_curve.values(t),
+                    self.options.smoothing,
+                    self.threshold,
+                    self.threshold_curve.better,
+                );
+                TrialTime {
+                    time: reached.unwrap_or(self.episodes) as f64,
+                    reached: reached.is_some(),
+                }
+            })
+            .collect()
+    }
+
+    /// The worst oriented value of any episode of `a` or `b`: their transfer ratio's baseline.
+    fn ratio_baseline(&self, table: &Table) -> f64 {
+        let sign = self.curve.better.sign();
+        sign * table
+            .a
+            .iter()
+            .chain(table.b)
+            .flat_map(|t| self.curve.values(t))
+            .map(|y| sign * y)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The rows of every metric of `table`, with their tests (marked later, over all tables).
+    fn rows(&self, table: &Table) -> (Vec<MetricRow>, f64) {
+        let summary =
+            |t: &TrialResult| CurveSummary::of(&self.threshold_curve.values(t), self.options);
+        let partners = matched(table.a, table.b);
+        let paired: Vec<(&TrialResult, &TrialResult)> = table
+            .a
+            .iter()
+            .zip(&partners)
+            .filter_map(|(a, b)| Some((*a, (*b)?)))
+            .collect();
+        let paired_a: Vec<&TrialResult> = paired.iter().map(|p| p.0).collect();
+        let times = PairedTimes {
+            pairs: paired
+                .iter()
+                .map(|(a, b)| (summary(a), summary(b)))
+                .collect(),
+            references: table.references.map(|scratch| {
+                matched(&paired_a, scratch)
+                    .into_iter()
+                    .map(|s| s.map(summary))
+                    .collect()
+            }),
+            better: self.threshold_curve.better,
+            episodes: self.episodes,
+            options: self.options,
+        };
+        let ratio_baseline = self.ratio_baseline(table);
+        let evaluation = Evaluation {
+            curve: self.curve,
+            options: self.options,
+            episodes: self.episodes,
+            threshold: self.threshold,
+            ratio_baseline,
+        };
+        let rows = transfer_metrics(self.task, self.curve, self.options)
+            .iter()
+            .map(|metric| {
+                if metric.paired() {
+                    ratio_row(metric, table.a, table.b, &evaluation)
+                } else {
+                    difference_row(metric, table.a, table.b, &evaluation, &times)
+                }
+            })
+            .collect();
+        (rows, ratio_baseline)
+    }
+}
+
+/// [`compare`] with each control's table against FRT with learning; Holm adjusts over the
+/// rows of every table together.
+pub fn compare_all(
+    task: &Task,
+    transfer: &[TrialResult],
+    scratch: &[TrialResult],
+    controls: &[ControlTrials],
+    options: &MetricsOptions,
+) -> Result<TransferReport, KeyError> {
     let episodes = task.run().episodes as usize;
     options.validate(episodes)?;
     let curve = resolve_curve(task, options)?;
+    let threshold_curve = curve.for_threshold(options);
     let (transfer, diverged_transfer) = complete(transfer, episodes);
     let (scratch, diverged_scratch) = complete(scratch, episodes);
-    let curves =
-        |trials: &[&TrialResult]| trials.iter().map(|t| curve.values(t)).collect::<Vec<_>>();
-    let (transfer_curves, scratch_curves) = (curves(&transfer), curves(&scratch));
-
-    let threshold = options.threshold_level(&scratch_curves, curve.better, true);
-    let sign = curve.better.sign();
-    let ratio_baseline = sign
-        * transfer_curves
-            .iter()
-            .chain(&scratch_curves)
-            .flatten()
-            .map(|&y| sign * y)
-            .fold(f64::INFINITY, f64::min);
-    let times = |curves: &[Vec<f64>]| -> Vec<TrialTime> {
-        curves
-            .iter()
-            .map(
-                |c| match time_to_threshold(c, options.smoothing, threshold, curve.better) {
-                    Some(e) => TrialTime {
-                        time: e as f64,
-                        reached: true,
-                    },
-                    None => TrialTime {
-                        time: episodes as f64,
-                        reached: false,
-                    },
-                },
-            )
-            .collect()
-    };
-    let (frt_times, scratch_times) = (times(&transfer_curves), times(&scratch_curves));
-    let (frt_median, scratch_median) = (
-        survival::median(&frt_times),
-        survival::median(&scratch_times),
-    );
-    let (reached_transfer, reached_scratch) = (frt_median.reached, scratch_median.reached);
-    let paired_times = PairedTimes {
-        pairs: transfer
-            .iter()
-            .zip(&transfer_curves)
-            .filter_map(|(t, tc)| {
-                let k = scratch.iter().position(|s| s.trial == t.trial)?;
-                Some((
-                    CurveSummary::of(tc, options),
-                    CurveSummary::of(&scratch_curves[k], options),
-                ))
-            })
-            .collect(),
-        better: curve.better,
-        episodes,
-        options,
-    };
-
-    let evaluation = Evaluation {
+    let scratch_curves: Vec<Vec<f64>> = scratch.iter().map(|t| threshold_curve.values(t)).collect();
+    let threshold = options.threshold_level(&scratch_curves, threshold_curve.better, true);
+    let study = Study {
+        task,
         curve: &curve,
+        threshold_curve,
         options,
         episodes,
         threshold,
-        ratio_baseline,
     };
-    let mut rows: Vec<MetricRow> = transfer_metrics(task, &curve, options)
-        .iter()
-        .map(|metric| {
-            if metric.paired() {
-                ratio_row(metric, &transfer, &scratch, &evaluation)
-            } else {
-                difference_row(metric, &transfer, &scratch, &evaluation, &paired_times)
-            }
-        })
-        .collect();
-    mark(&mut rows, options);
+    let (frt_median, scratch_median) = (
+        survival::median(&study.times(&transfer)),
+        survival::median(&study.times(&scratch)),
+    );
+    let (reached_transfer, reached_scratch) = (frt_median.reached, scratch_median.reached);
+    let (mut rows, ratio_baseline) = study.rows(&Table {
+        a: &transfer,
+        b: &scratch,
+        references: None,
+    });
+    let outcomes = task.game.as_game().outcomes();
+    let mut rates = outcome_rates("frt", &transfer, outcomes, options);
+    rates.extend(outcome_rates("scratch", &scratch, outcomes, options));
+    let mut control_reports = Vec::with_capacity(controls.len());
+    for control in controls {
+        let (trials, diverged) = complete(control.trials, episodes);
+        let (control_rows, _) = study.rows(&Table {
+            a: &trials,
+            b: &transfer,
+            references: Some(&scratch),
+        });
+        let survival = survival::median(&study.times(&trials));
+        rates.extend(outcome_rates(control.name, &trials, outcomes, options));
+        control_reports.push(ControlReport {
+            name: control.name.into(),
+            label: control.label.into(),
+            trials: trials.len(),
+            pairs: matched(&trials, &transfer).iter().flatten().count(),
+            diverged,
+            reached: survival.reached,
+            survival,
+            rows: control_rows,
+        });
+    }
+    let holm_family = mark(
+        rows.iter_mut()
+            .chain(control_reports.iter_mut().flat_map(|c| c.rows.iter_mut())),
+        options,
+    );
     let rmst = rows
         .iter()
         .find(|r| r.key == "time_to_threshold")
@@ -398,10 +584,7 @@ pub fn compare(
         options: options.clone(),
         transfer_trials: transfer.len(),
         scratch_trials: scratch.len(),
-        pairs: transfer
-            .iter()
-            .filter(|t| scratch.iter().any(|s| s.trial == t.trial))
-            .count(),
+        pairs: matched(&transfer, &scratch).iter().flatten().count(),
         diverged_transfer,
         diverged_scratch,
         threshold,
@@ -414,11 +597,16 @@ pub fn compare(
         curve,
         episodes,
         rows,
+        controls: control_reports,
+        holm_family,
+        outcome_rates: rates,
     })
 }
 
-/// Holm's adjustment over every row with a test, and the marks from the adjusted p alone.
-fn mark(rows: &mut [MetricRow], options: &MetricsOptions) {
+/// Holm's adjustment over every row with a test, and the marks from the adjusted p alone;
+/// returns the family's size.
+fn mark<'a>(rows: impl Iterator<Item = &'a mut MetricRow>, options: &MetricsOptions) -> usize {
+    let mut rows: Vec<&mut MetricRow> = rows.collect();
     let adjusted = holm(&rows.iter().map(|r| r.p).collect::<Vec<_>>());
     let alpha = 1.0 - options.confidence;
     for (row, p_holm) in rows.iter_mut().zip(adjusted) {
@@ -426,4 +614,5 @@ fn mark(rows: &mut [MetricRow], options: &MetricsOptions) {
         row.significant =
             p_holm.is_some_and(|p| p <= alpha) && row.effect.is_some_and(|e| e.n >= MIN_PAIRS);
     }
+    rows.iter().filter(|r| r.p.is_some()).count()
 }

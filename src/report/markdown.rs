@@ -123,7 +123,7 @@ pub fn survival_text(report: &TransferReport) -> String {
 /// give, and whether that survives Holm over the report's rows.
 pub fn what_n_can_show(report: &TransferReport) -> String {
     let n = report.pairs;
-    let m = report.rows.iter().filter(|r| r.p.is_some()).count().max(1);
+    let m = report.holm_family.max(1);
     let alpha = 1.0 - report.options.confidence;
     let exact = n <= crate::metrics::EXACT_PAIRS;
     let smallest = if exact {
@@ -145,6 +145,74 @@ pub fn what_n_can_show(report: &TransferReport) -> String {
         if exact { "" } else { ", Monte Carlo floor" },
         p_text(alpha / m as f64)
     )
+}
+
+/// Which rows Holm adjusts over, in words.
+fn holm_family_text(report: &TransferReport) -> String {
+    let tested = |rows: &[MetricRow]| rows.iter().filter(|r| r.p.is_some()).count();
+    if report.controls.is_empty() {
+        return format!("{} rows with a test", report.holm_family);
+    }
+    let controls: Vec<String> = report
+        .controls
+        .iter()
+        .map(|c| format!("{} of `{}` − FRT", tested(&c.rows), c.name))
+        .collect();
+    format!(
+        "{} rows with a test of every table of this report together ({} of FRT vs scratch, {})",
+        report.holm_family,
+        tested(&report.rows),
+        controls.join(", ")
+    )
+}
+
+/// Each control's table against FRT with learning.
+fn controls(out: &mut String, report: &TransferReport) {
+    if report.controls.is_empty() {
+        return;
+    }
+    let _ = writeln!(out, "\n### Controls against FRT with learning\n");
+    let _ = writeln!(
+        out,
+        "Each control trains on the same seeds as FRT and scratch. \"Control − FRT\" is the mean of \
+         the per-trial differences control − FRT with learning (trial k with trial k), for the ratio \
+         the mean of the per-pair ratios of the control's area over FRT's above their common worst \
+         level; time to threshold uses the threshold above (re-estimated from the scratch trials of \
+         every resample). p and Holm p as above: Holm is over the {}.\n",
+        holm_family_text(report)
+    );
+    for c in &report.controls {
+        let _ = writeln!(
+            out,
+            "**{}** (`{}`): {} trials, {} pairs with FRT; threshold reached by {} of {}; Kaplan–Meier \
+             median {}.{}\n",
+            c.label,
+            c.name,
+            c.trials,
+            c.pairs,
+            c.reached,
+            c.trials,
+            median_text(&c.survival),
+            if c.diverged.is_empty() {
+                String::new()
+            } else {
+                let list: Vec<_> = c.diverged.iter().map(u32::to_string).collect();
+                format!(
+                    " Left out because they diverged: trials {}.",
+                    list.join(", ")
+                )
+            }
+        );
+        let _ = writeln!(
+            out,
+            "| Metric | Better | Control | With FRT | Control − FRT | p | Holm p | Significant | n |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+        for r in &c.rows {
+            row(out, r);
+        }
+        let _ = writeln!(out);
+    }
 }
 
 /// The metrics section: summary of the comparison, the table, then the definitions.
@@ -192,6 +260,11 @@ pub fn render(report: &TransferReport) -> String {
                 }
             ),
             Threshold::Value(_) => "configured value".into(),
+            Threshold::Outcome { outcome, .. } => format!(
+                "the configured {} rate of the trailing {}-episode window",
+                outcome.name(),
+                o.smoothing
+            ),
         },
         report.reached_transfer,
         report.transfer_trials,
@@ -207,11 +280,11 @@ pub fn render(report: &TransferReport) -> String {
          the transfer ratio the mean of the per-pair ratios. p is the paired sign-flip test of no effect (exact \
          over all 2ⁿ relabellings up to {} pairs, else {} random ones; for the ratio, of the log ratios; for time \
          to threshold the threshold is re-estimated in every relabelling and resample); \"Holm p\" adjusts it over \
-         the {} rows with a test, and \"significant\" marks Holm p ≤ {} only. n counts trials with FRT / from \
+         the {}, and \"significant\" marks Holm p ≤ {} only. n counts trials with FRT / from \
          scratch / pairs.\n",
         crate::metrics::EXACT_PAIRS,
         o.resamples,
-        report.rows.iter().filter(|r| r.p.is_some()).count(),
+        holm_family_text(report),
         number(alpha),
     );
     let _ = writeln!(out, "{}\n", what_n_can_show(report));
@@ -223,6 +296,7 @@ pub fn render(report: &TransferReport) -> String {
     for r in &report.rows {
         row(&mut out, r);
     }
+    controls(&mut out, report);
 
     let _ = writeln!(out, "\n### Definitions\n");
     let label = &report.curve.label;
@@ -271,6 +345,13 @@ pub fn render(report: &TransferReport) -> String {
                     number(f)
                 ),
                 Threshold::Value(v) => format!("The threshold is the configured value {}.", number(v)),
+                Threshold::Outcome { outcome, rate } => format!(
+                    "Here the curve read is not the learning curve but each episode's {0} indicator (1 where it \
+                     ends in {0}, else 0), so the moving average is the {0} rate and the threshold is the \
+                     configured rate {1}: the first episode from which the rate stays at {1} or above.",
+                    outcome.name(),
+                    number(rate)
+                ),
             },
             report.episodes
         ),

@@ -45,7 +45,10 @@ fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<(
 /// the target's episodes again in the combined `episodes.csv`, the figures and the reports.
 fn written_bytes(exp: &Experiment) -> Result<u64> {
     let mut bytes = output::SMALL_FILES_BYTES;
-    for (task, conditions) in [(&exp.source, 1), (&exp.target, 2)] {
+    for (task, conditions) in [
+        (&exp.source, 1),
+        (&exp.target, exp.target_conditions() as u64),
+    ] {
         let run = task.run();
         let episodes = run.trials as u64 * run.episodes as u64;
         let weights = weights::Schema::of(task, run.trials as usize)
@@ -57,8 +60,9 @@ fn written_bytes(exp: &Experiment) -> Result<u64> {
     let target_episodes =
         exp.target_conditions() as u64 * target.trials as u64 * target.episodes as u64;
     bytes += episodes::estimated_bytes(&exp.target, target_episodes, true);
-    // Learning curves, and the trajectories of the plotted episodes in each condition.
-    let figures = 2 + 3 * exp.plot_episodes.len() as u64;
+    // Learning curves, outcome rates, and the trajectories of the plotted episodes in each
+    // condition.
+    let figures = 3 + 3 * exp.plot_episodes.len() as u64;
     Ok(bytes + figures * output::FIGURE_BYTES)
 }
 
@@ -74,8 +78,8 @@ pub fn run_experiment(
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
     exp.check_memory(crate::train::EngineMemory::before(engine.backend))?;
     let trials = source_run.trials as usize;
-    let checkpoint_bytes =
-        checkpointing.bytes(&exp.source, trials)? + checkpointing.bytes(&exp.target, 2 * trials)?;
+    let checkpoint_bytes = checkpointing.bytes(&exp.source, trials)?
+        + checkpointing.bytes(&exp.target, exp.target_conditions() * trials)?;
     output::check_space(dir, out.force, written_bytes(exp)? + checkpoint_bytes)?;
     // Caught before the directory exists, so a signal that finds a run directory always
     // finds a run that saves its checkpoint and exits 75.
@@ -112,7 +116,7 @@ fn train_into(
     );
     progress.start(
         "target",
-        2 * target_run.trials as u64 * target_run.episodes as u64,
+        exp.target_conditions() as u64 * target_run.trials as u64 * target_run.episodes as u64,
     );
     let results = experiment::run_with(
         exp,
@@ -127,13 +131,12 @@ fn train_into(
     write_condition(&dir.file("source")?, &exp.source, &results.source.results)?;
     write_condition(&dir.file("frt")?, &exp.target, &results.transfer)?;
     write_condition(&dir.file("scratch")?, &exp.target, &results.scratch)?;
-    let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
-    if let Some(controls) = &results.no_learning {
-        conditions.extend([
-            ("frt_no_learning", &controls.frt),
-            ("scratch_no_learning", &controls.scratch),
-        ]);
+    // A frozen control's weights are those of β0 = 0 training: the task's layout all the same.
+    for (control, trials) in &results.controls {
+        write_condition(&dir.file(control.name())?, &exp.target, trials)?;
     }
+    let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
+    conditions.extend(results.controls.iter().map(|(c, t)| (c.name(), t)));
     let conditions: Vec<episodes::Condition> = conditions
         .into_iter()
         .map(|(name, results)| episodes::Condition {
@@ -161,6 +164,9 @@ fn train_into(
     let mut diverged = summary::diverged(Some("source"), &results.source.results);
     diverged.extend(summary::diverged(Some("frt"), &results.transfer));
     diverged.extend(summary::diverged(Some("scratch"), &results.scratch));
+    for (control, trials) in &results.controls {
+        diverged.extend(summary::diverged(Some(control.name()), trials));
+    }
     let wall_seconds = (results.source.wall + results.target_wall).as_secs_f64();
     let agent_steps = results.target_agent_steps
         + results
@@ -228,22 +234,46 @@ fn draw_figures(
         Some(_) => format!("{} (sum of rewards)", curve.label),
         None => format!("{} (1 step = {dt} s)", curve.label),
     };
-    let threshold = plots::ThresholdLine {
+    // An outcome threshold is a rate: drawn on the outcome-rate figure, not on this curve.
+    let outcome_threshold = match options.threshold {
+        metrics::Threshold::Outcome { outcome, rate } => Some((outcome, rate)),
+        _ => None,
+    };
+    let threshold = outcome_threshold.is_none().then_some(plots::ThresholdLine {
         level: results.report.threshold,
         better: curve.better,
-    };
+    });
     plots::transfer_curves(
         &dir.file("learning_curves.png")?,
         &title,
         &y_label,
         &transfer,
         &scratch,
-        Some(threshold),
+        threshold,
         (1400, 560),
     )?;
     figures.push((
         "learning_curves.png".to_string(),
         "Learning curves with FRT (left) and from scratch (right), as the paper's Figs. 7/8 and 13/14".to_string(),
+    ));
+    let rates = &results.report.outcome_rates;
+    let panels = target.outcomes().len().max(1) as u32;
+    plots::outcome_rates(
+        &dir.file("outcome_rates.png")?,
+        &format!(
+            "Outcome rates per {}-episode block, mean of {} trials with {}% CI bands\nTarget task: {}",
+            options.smoothing,
+            exp.target.run().trials,
+            crate::text::number(100.0 * options.confidence),
+            target.describe(),
+        ),
+        rates,
+        outcome_threshold,
+        (480 * panels, 620),
+    )?;
+    figures.push((
+        "outcome_rates.png".to_string(),
+        "How the episodes end: the share of each block's episodes ending in each outcome, per condition".to_string(),
     ));
     let trial = exp.spec.plots.trial;
     // Each condition's trajectories, as `trajectory_{condition}_episode{e}.png`, titled in words.
@@ -305,8 +335,7 @@ fn draw_figures(
 /// where the experiment has them.
 fn references_json(exp: &Experiment, results: &ExperimentResults) -> Option<Vec<u8>> {
     let outcomes = exp.target.game.as_game().outcomes();
-    let no_learning = results.no_learning.as_ref().map(|c| {
-        let [frt, scratch] = c.last_windows(exp);
+    let no_learning = results.no_learning_windows(exp).map(|[frt, scratch]| {
         serde_json::json!({
             "beta0": 0.0,
             "last_episodes": exp.spec.metrics.window,
@@ -484,16 +513,12 @@ fn report_markdown(
         ("frt", &exp.target, &results.transfer),
         ("scratch", &exp.target, &results.scratch),
     ];
-    if let Some(controls) = &results.no_learning {
-        conditions.extend([
-            ("frt, no learning (β0 = 0)", &exp.target, &controls.frt),
-            (
-                "scratch, no learning (β0 = 0)",
-                &exp.target,
-                &controls.scratch,
-            ),
-        ]);
-    }
+    conditions.extend(
+        results
+            .controls
+            .iter()
+            .map(|(c, t)| (c.label(), &exp.target, t)),
+    );
     for (name, task, results) in conditions {
         let _ = writeln!(
             out,

@@ -7,8 +7,8 @@ use plotters::style::full_palette::GREY_500;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, tick_formatter, titled,
-    write_figure,
+    CONTROL_COLOURS, FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, tick_formatter,
+    titled, write_figure,
 };
 use crate::error::{Error, Result};
 use crate::metrics::{self, Better, CurveBand};
@@ -24,6 +24,9 @@ pub struct CurveSeries<'a> {
 pub struct CurvePanel<'a> {
     pub title: String,
     pub series: Vec<CurveSeries<'a>>,
+    /// Drawn across the panel; where the panel shades one series, with the episode it reaches
+    /// the level for good (several such marks would overlap).
+    pub threshold: Option<ThresholdLine>,
 }
 
 /// The time-to-threshold level, drawn across every panel, with the episode where each shaded
@@ -48,7 +51,6 @@ pub fn learning_curves(
     title: &str,
     y_label: &str,
     panels: &[CurvePanel],
-    threshold: Option<ThresholdLine>,
     size: (u32, u32),
 ) -> Result<()> {
     write_figure(path, size, |root| {
@@ -66,7 +68,11 @@ pub fn learning_curves(
                 path.display()
             )));
         }
-        if let Some(t) = threshold.filter(|t| t.level.is_finite()) {
+        for t in panels
+            .iter()
+            .filter_map(|p| p.threshold)
+            .filter(|t| t.level.is_finite())
+        {
             (y_lo, y_hi) = (y_lo.min(t.level), y_hi.max(t.level));
         }
         let pad = ((y_hi - y_lo) * 0.05).max(1e-6);
@@ -130,7 +136,7 @@ pub fn learning_curves(
                     .label(&series.label)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
             }
-            if let Some(t) = threshold.filter(|t| t.level.is_finite()) {
+            if let Some(t) = panel.threshold.filter(|t| t.level.is_finite()) {
                 let grey = GREY_500;
                 chart
                     .draw_series(DashedLineSeries::new(
@@ -142,7 +148,8 @@ pub fn learning_curves(
                     .map_err(&error)?
                     .label(format!("threshold {}", crate::text::number(t.level)))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey));
-                for series in panel.series.iter().filter(|s| s.shaded) {
+                let shaded: Vec<&CurveSeries> = panel.series.iter().filter(|s| s.shaded).collect();
+                for series in shaded.iter().filter(|_| shaded.len() == 1) {
                     let Some(x) = t.reached(series.band) else {
                         continue;
                     };
@@ -211,6 +218,7 @@ pub fn transfer_curves(
                 band("with FRT", transfer, TRANSFER_COLOUR),
                 other("without FRT", scratch),
             ],
+            threshold,
         },
         CurvePanel {
             title: "without FRT (from scratch)".into(),
@@ -218,7 +226,61 @@ pub fn transfer_curves(
                 band("without FRT", scratch, SCRATCH_COLOUR),
                 other("with FRT", transfer),
             ],
+            threshold,
         },
     ];
-    learning_curves(path, title, y_label, &panels, threshold, size)
+    learning_curves(path, title, y_label, &panels, size)
+}
+
+/// One panel per outcome of the game, each with every condition's rate per block and its band
+/// (`metrics::outcome_rates`, in the order given; FRT and scratch in their colours, the
+/// controls in others); `threshold` draws an outcome threshold's rate on its outcome's panel.
+pub fn outcome_rates(
+    path: &Path,
+    title: &str,
+    rates: &[metrics::OutcomeRates],
+    threshold: Option<(crate::games::Outcome, f64)>,
+    size: (u32, u32),
+) -> Result<()> {
+    let mut outcomes: Vec<crate::games::Outcome> = Vec::new();
+    let mut conditions: Vec<&str> = Vec::new();
+    for r in rates {
+        if !outcomes.contains(&r.outcome) {
+            outcomes.push(r.outcome);
+        }
+        if !conditions.contains(&r.condition.as_str()) {
+            conditions.push(&r.condition);
+        }
+    }
+    let colour = |condition: &str| match condition {
+        "frt" => TRANSFER_COLOUR,
+        "scratch" => SCRATCH_COLOUR,
+        _ => {
+            let k = conditions.iter().position(|&c| c == condition).unwrap_or(0);
+            CONTROL_COLOURS[k % CONTROL_COLOURS.len()]
+        }
+    };
+    let panels: Vec<CurvePanel> = outcomes
+        .iter()
+        .map(|&outcome| CurvePanel {
+            title: format!("{} rate", outcome.name()),
+            series: rates
+                .iter()
+                .filter(|r| r.outcome == outcome)
+                .map(|r| CurveSeries {
+                    label: r.condition.clone(),
+                    band: &r.band,
+                    colour: colour(&r.condition),
+                    shaded: true,
+                })
+                .collect(),
+            threshold: threshold
+                .filter(|(o, _)| *o == outcome)
+                .map(|(_, level)| ThresholdLine {
+                    level,
+                    better: Better::Higher,
+                }),
+        })
+        .collect();
+    learning_curves(path, title, "share of episodes", &panels, size)
 }

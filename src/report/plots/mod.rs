@@ -13,7 +13,9 @@ use std::sync::Once;
 use plotters::chart::SeriesLabelStyle;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::full_palette::ORANGE_800;
+use plotters::style::full_palette::{
+    BROWN_500, GREEN_700, ORANGE_800, PINK_500, PURPLE_500, RED_700, TEAL_700,
+};
 
 use crate::error::{Error, Result};
 
@@ -23,7 +25,9 @@ mod sweep;
 mod throughput;
 mod trajectory;
 
-pub use curves::{CurvePanel, CurveSeries, ThresholdLine, learning_curves, transfer_curves};
+pub use curves::{
+    CurvePanel, CurveSeries, ThresholdLine, learning_curves, outcome_rates, transfer_curves,
+};
 pub use surface::{SurfacePanel, surfaces};
 pub use sweep::{IntervalPanel, IntervalSeries, heatmap, metric_vs_parameter};
 pub use throughput::{ThroughputSeries, throughput};
@@ -121,3 +125,7 @@ fn write_figure(
 /// The blue of the transfer condition and the orange of the scratch condition.
 pub const TRANSFER_COLOUR: RGBColor = RGBColor(31, 96, 180);
 pub const SCRATCH_COLOUR: RGBColor = ORANGE_800;
+/// The colours of the control conditions, in their order.
+pub const CONTROL_COLOURS: [RGBColor; 6] = [
+    GREEN_700, PURPLE_500, RED_700, BROWN_500, TEAL_700, PINK_500,
+];
