@@ -170,9 +170,14 @@ fn headline(report: &metrics::TransferReport) -> String {
     if report.rows.iter().any(|r| r.significant) {
         let _ = writeln!(
             out,
-            "* Holm-adjusted paired sign-flip p ≤ {}: FRT's trial k against scratch's, on the\n  same seeds, adjusted over the report's {} tested rows (its controls' included). Every p:\n  report.md",
+            "* Holm-adjusted paired sign-flip p ≤ {}: FRT's trial k against scratch's, on the\n  same seeds, adjusted over the report's {} tested rows{}. Every p: report.md",
             number(1.0 - report.options.confidence),
-            report.holm_family
+            report.holm_family,
+            if report.controls.is_empty() {
+                ""
+            } else {
+                " (its controls' rows included)"
+            }
         );
     }
     out

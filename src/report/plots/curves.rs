@@ -252,24 +252,39 @@ pub fn outcome_rates(
             conditions.push(&r.condition);
         }
     }
+    let controls: Vec<&str> = conditions
+        .iter()
+        .copied()
+        .filter(|&c| c != "frt" && c != "scratch")
+        .collect();
     let colour = |condition: &str| match condition {
         "frt" => TRANSFER_COLOUR,
         "scratch" => SCRATCH_COLOUR,
         _ => {
-            let k = conditions.iter().position(|&c| c == condition).unwrap_or(0);
+            let k = controls.iter().position(|&c| c == condition).unwrap_or(0);
             CONTROL_COLOURS[k % CONTROL_COLOURS.len()]
         }
     };
+    // A share lies in [0, 1]: an interval's end beyond it is drawn at the bound.
+    let clamped: Vec<CurveBand> = rates
+        .iter()
+        .map(|r| CurveBand {
+            lo: r.band.lo.iter().map(|v| v.clamp(0.0, 1.0)).collect(),
+            hi: r.band.hi.iter().map(|v| v.clamp(0.0, 1.0)).collect(),
+            ..r.band.clone()
+        })
+        .collect();
     let panels: Vec<CurvePanel> = outcomes
         .iter()
         .map(|&outcome| CurvePanel {
             title: format!("{} rate", outcome.name()),
             series: rates
                 .iter()
-                .filter(|r| r.outcome == outcome)
-                .map(|r| CurveSeries {
+                .zip(&clamped)
+                .filter(|(r, _)| r.outcome == outcome)
+                .map(|(r, band)| CurveSeries {
                     label: r.condition.clone(),
-                    band: &r.band,
+                    band,
                     colour: colour(&r.condition),
                     shaded: true,
                 })
