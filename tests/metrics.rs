@@ -781,3 +781,138 @@ fn interval_coverage() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// `trial`'s episodes ending in an escape from episode `from` on (none for `None`), in a capture
+/// before it, except the `blips` (captures among the escapes); the returns are the engine's.
+fn with_outcomes(mut trial: TrialResult, from: Option<usize>, blips: &[usize]) -> TrialResult {
+    for (e, record) in trial.episodes.iter_mut().enumerate() {
+        let escaped = from.is_some_and(|f| e >= f) && !blips.contains(&e);
+        record.outcome = if escaped {
+            Outcome::Escape
+        } else {
+            Outcome::Capture
+        };
+    }
+    trial
+}
+
+#[test]
+fn an_outcome_threshold_waits_for_the_smoothed_rate_to_stay_at_the_level() {
+    let task = task("configs/pursuit_1v1.toml", 6, 20);
+    let trials = train(&task, &[]);
+    let options = MetricsOptions {
+        window: 5,
+        smoothing: 5,
+        threshold: toml::from_str::<MetricsOptions>(
+            "threshold = { outcome = \"escape\", rate = 0.8 }",
+        )
+        .unwrap()
+        .threshold,
+        resamples: 1000,
+        ..Default::default()
+    };
+    assert_eq!(
+        options.threshold,
+        Threshold::Outcome {
+            outcome: Outcome::Escape,
+            rate: 0.8
+        }
+    );
+    // Escaping from episode e on, the 5-episode rate first holds 4 escapes in the window ending
+    // at e + 3: reached after e + 4 episodes. FRT's trial 0 escapes from 1 but is caught at 12
+    // and 13, so the windows ending 13..16 hold 3 (0.6): it stays only from the window ending at
+    // 17, after 18 episodes. Scratch's last trial never escapes: it counts all 20.
+    let frt: Vec<TrialResult> = trials
+        .iter()
+        .enumerate()
+        .map(|(k, t)| with_outcomes(t.clone(), Some(k + 1), if k == 0 { &[12, 13] } else { &[] }))
+        .collect();
+    let scratch: Vec<TrialResult> = trials
+        .iter()
+        .enumerate()
+        .map(|(k, t)| with_outcomes(t.clone(), (k < 5).then_some(k + 8), &[]))
+        .collect();
+    let report = metrics::compare(&task, &frt, &scratch, &options).unwrap();
+    assert_eq!(report.threshold, 0.8);
+    assert_eq!((report.reached_transfer, report.reached_scratch), (6, 5));
+    let row = report
+        .rows
+        .iter()
+        .find(|r| r.key == "time_to_threshold")
+        .unwrap();
+    let values = |v: &[metrics::TrialValue]| v.iter().map(|t| t.value).collect::<Vec<_>>();
+    assert_eq!(
+        values(&row.transfer_values),
+        [18.0, 6.0, 7.0, 8.0, 9.0, 10.0]
+    );
+    assert_eq!(
+        values(&row.scratch_values),
+        [12.0, 13.0, 14.0, 15.0, 16.0, 20.0]
+    );
+    assert!(close(row.effect.unwrap().mean, -32.0 / 6.0));
+    assert_eq!(report.survival.scratch.reached, 5);
+    // The outcome rates per 5-episode block: FRT's first block holds 4, 3, 2, 1, 0, 0 escapes.
+    let rates = |condition: &str, outcome: Outcome| {
+        report
+            .outcome_rates
+            .iter()
+            .find(|r| r.condition == condition && r.outcome == outcome)
+            .unwrap()
+            .band
+            .clone()
+    };
+    let escapes = rates("frt", Outcome::Escape);
+    assert_eq!(escapes.episode, [4.0, 9.0, 14.0, 19.0]);
+    assert!(close(escapes.mean[0], 10.0 / 30.0));
+    assert!(close(escapes.mean[2], (5.0 + 3.0 / 5.0) / 6.0));
+    assert!(close(escapes.mean[3], 1.0));
+    // Scratch's episodes 5..9: trials escaping from 8 and 9 are caught 3 and 4 times, the rest 5.
+    let captures = rates("scratch", Outcome::Capture);
+    assert!(close(captures.mean[1], (3.0 + 4.0 + 4.0 * 5.0) / 30.0));
+    assert!(
+        rates("scratch", Outcome::Cap)
+            .mean
+            .iter()
+            .all(|&m| m == 0.0)
+    );
+
+    // Written as it is read; malformed, out of range or foreign outcomes name their key.
+    assert_eq!(
+        serde_json::to_value(options.threshold).unwrap(),
+        serde_json::json!({"outcome": "escape", "rate": 0.8})
+    );
+    for bad in [
+        "threshold = { outcome = \"escape\" }",
+        "threshold = { fraction = 0.9, rate = 0.5 }",
+        "threshold = { outcome = \"escaped\", rate = 0.5 }",
+    ] {
+        assert!(toml::from_str::<MetricsOptions>(bad).is_err(), "{bad}");
+    }
+    let too_high = MetricsOptions {
+        threshold: Threshold::Outcome {
+            outcome: Outcome::Escape,
+            rate: 1.5,
+        },
+        ..options.clone()
+    };
+    assert_eq!(too_high.validate(20).unwrap_err().key, "threshold.rate");
+    let with_from = MetricsOptions {
+        threshold_from: Some(ThresholdBase::First),
+        ..options.clone()
+    };
+    assert_eq!(with_from.validate(20).unwrap_err().key, "threshold_from");
+    let reach = MetricsOptions {
+        threshold: Threshold::Outcome {
+            outcome: Outcome::Reach,
+            rate: 0.5,
+        },
+        ..options
+    };
+    let error = metrics::resolve_curve(&task, &reach).unwrap_err();
+    assert_eq!(error.key, "threshold.outcome");
+    assert!(
+        error.message.contains("allowed: escape, capture, cap"),
+        "{}",
+        error.message
+    );
+}
