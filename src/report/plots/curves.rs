@@ -265,26 +265,16 @@ pub fn outcome_rates(
             CONTROL_COLOURS[k % CONTROL_COLOURS.len()]
         }
     };
-    // A share lies in [0, 1]: an interval's end beyond it is drawn at the bound.
-    let clamped: Vec<CurveBand> = rates
-        .iter()
-        .map(|r| CurveBand {
-            lo: r.band.lo.iter().map(|v| v.clamp(0.0, 1.0)).collect(),
-            hi: r.band.hi.iter().map(|v| v.clamp(0.0, 1.0)).collect(),
-            ..r.band.clone()
-        })
-        .collect();
     let panels: Vec<CurvePanel> = outcomes
         .iter()
         .map(|&outcome| CurvePanel {
             title: format!("{} rate", outcome.name()),
             series: rates
                 .iter()
-                .zip(&clamped)
-                .filter(|(r, _)| r.outcome == outcome)
-                .map(|(r, band)| CurveSeries {
+                .filter(|r| r.outcome == outcome)
+                .map(|r| CurveSeries {
                     label: r.condition.clone(),
-                    band,
+                    band: &r.band,
                     colour: colour(&r.condition),
                     shaded: true,
                 })
