@@ -241,6 +241,20 @@ fn an_experiment_stopped_by_sigterm_resumes_to_the_same_files() {
     stopped_by_sigterm_resumes_to_the_same_files(&EXPERIMENT[..8]);
 }
 
+/// The new controls train in the target's stage: a stopped experiment resumes them with the
+/// others, to the same files (their condition directories included).
+#[test]
+fn an_experiment_with_every_control_stopped_by_sigterm_resumes_to_the_same_files() {
+    let args: Vec<&str> = EXPERIMENT[..8]
+        .iter()
+        .copied()
+        .chain(["--set", "controls.actor_only=true"])
+        .chain(["--set", "controls.critic_only=true"])
+        .chain(["--set", "controls.shuffled=true"])
+        .collect();
+    stopped_by_sigterm_resumes_to_the_same_files(&args);
+}
+
 /// The GPU path pauses its trials at their episodes' ends as the CPU path does (lavapipe in CI;
 /// elsewhere skipped without an adapter).
 #[test]
