@@ -86,24 +86,47 @@ fn straight_lines_are_those_of_an_independent_simulation() {
     assert!(controls::straight_lines(&territory).unwrap().is_none());
 }
 
-#[test]
-fn the_no_learning_control_without_noise_is_the_never_turning_line() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("exp");
-    let run = Command::new(env!("CARGO_BIN_EXE_facl"))
+/// `facl experiment` of the shipped pursuit experiment on the CPU, `[trials, episodes]`, each
+/// of `sets` a `--set`, into `out`; its standard output once it has succeeded.
+fn experiment(out: &std::path::Path, [trials, episodes]: [&str; 2], sets: &[&str]) -> String {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_facl"));
+    command
         .args(["experiment", "configs/experiment_pursuit.toml"])
-        .args(["--trials", "2", "--episodes", "4", "--backend", "cpu", "-q"])
-        .args(["--set", "controls.no_learning=true"])
-        .args(["--set", "target.learning.sigma0=0"])
-        .args(["--set", "metrics.window=2", "--set", "metrics.smoothing=1"])
-        .args(["--out", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
+        .args([
+            "--trials",
+            trials,
+            "--episodes",
+            episodes,
+            "--backend",
+            "cpu",
+            "-q",
+        ])
+        .args(["--out", out.to_str().unwrap()]);
+    for set in sets {
+        command.args(["--set", set]);
+    }
+    let run = command.output().unwrap();
     assert!(
         run.status.success(),
         "{}",
         String::from_utf8_lossy(&run.stderr)
+    );
+    String::from_utf8_lossy(&run.stdout).into_owned()
+}
+
+#[test]
+fn the_no_learning_control_without_noise_is_the_never_turning_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let stdout = experiment(
+        &out,
+        ["2", "4"],
+        &[
+            "controls.no_learning=true",
+            "target.learning.sigma0=0",
+            "metrics.window=2",
+            "metrics.smoothing=1",
+        ],
     );
     assert!(stdout.contains("no-learning control (β0 = 0, same seeds), last 2 episodes:"));
     assert!(stdout.contains("  never turning: escape 100%, 699.0 steps, return -394.40"));
@@ -206,31 +229,19 @@ fn number(v: &serde_json::Value) -> f64 {
 fn controls_train_in_the_batch_start_as_defined_and_get_their_table_against_frt() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
-    let run = Command::new(env!("CARGO_BIN_EXE_facl"))
-        .args(["experiment", "configs/experiment_pursuit.toml"])
-        .args([
-            "--trials",
-            "6",
-            "--episodes",
-            "10",
-            "--backend",
-            "cpu",
-            "-q",
-        ])
-        .args(["--set", "controls.no_learning=false"])
-        .args(["--set", "controls.actor_only=true"])
-        .args(["--set", "controls.critic_only=true"])
-        .args(["--set", "controls.shuffled=true"])
-        .args(["--set", "target.learning.alpha0=0"])
-        .args(["--set", "target.learning.beta0=0"])
-        .args(["--set", "metrics.window=5", "--set", "metrics.smoothing=5"])
-        .args(["--out", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    experiment(
+        &out,
+        ["6", "10"],
+        &[
+            "controls.no_learning=false",
+            "controls.actor_only=true",
+            "controls.critic_only=true",
+            "controls.shuffled=true",
+            "target.learning.alpha0=0",
+            "target.learning.beta0=0",
+            "metrics.window=5",
+            "metrics.smoothing=5",
+        ],
     );
     let load = |condition: &str| {
         WeightFile::load(&out.join(condition).join("weights.safetensors")).unwrap()
