@@ -1008,6 +1008,7 @@ fn experiment_writes_every_condition_the_metrics_and_the_figures() {
         "report.md",
         "run.json",
         "learning_curves.png",
+        "outcome_rates.png",
         "trajectory_source_episode59.png",
         "trajectory_frt_episode30.png",
         "trajectory_scratch_episode0.png",

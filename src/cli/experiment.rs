@@ -144,10 +144,6 @@ fn headline(report: &metrics::TransferReport) -> String {
                 let _ = writeln!(out, "{} {} episodes:", window.name(), report.options.window);
             }
         }
-        let signed = |x: f64| {
-            let text = number(x);
-            if x > 0.0 { format!("+{text}") } else { text }
-        };
         let effect = row
             .effect
             .map(|e| format!("{} [{}, {}]", signed(e.mean), signed(e.lo), signed(e.hi)))
@@ -167,18 +163,67 @@ fn headline(report: &metrics::TransferReport) -> String {
         "{}",
         textwrap::fill(&markdown::survival_text(report), 80)
     );
-    if report.rows.iter().any(|r| r.significant) {
+    out.push_str(&controls_headline(report));
+    let mut rows = report
+        .rows
+        .iter()
+        .chain(report.controls.iter().flat_map(|c| &c.rows));
+    if rows.any(|r| r.significant) {
         let _ = writeln!(
             out,
-            "* Holm-adjusted paired sign-flip p ≤ {}: FRT's trial k against scratch's, on the\n  same seeds, adjusted over the report's {} tested rows{}. Every p: report.md",
+            "* Holm-adjusted paired p ≤ {}: trial k against trial k, on the same seeds, adjusted\n  \
+             over the report's {} tested rows{}. Every p and its test: report.md",
             number(1.0 - report.options.confidence),
             report.holm_family,
             if report.controls.is_empty() {
                 ""
             } else {
-                " (its controls' rows included)"
+                " (its controls' included)"
             }
         );
     }
     out
+}
+
+/// Each control's effect against FRT with learning on the two rows that tell a head start from
+/// learning: time to threshold and asymptotic performance.
+fn controls_headline(report: &metrics::TransferReport) -> String {
+    let mut out = String::new();
+    if report.controls.is_empty() {
+        return out;
+    }
+    let _ = writeln!(
+        out,
+        "controls − FRT with learning, same seeds (every row: report.md):\n{:<21} {:>30} {:>30}",
+        "", "time to threshold", "asymptotic performance"
+    );
+    for control in &report.controls {
+        let effect = |key: &str| {
+            let Some(row) = control.rows.iter().find(|r| r.key == key) else {
+                return String::new();
+            };
+            row.effect.map_or("—".into(), |e| {
+                format!(
+                    "{} [{}, {}]{}",
+                    signed(e.mean),
+                    signed(e.lo),
+                    signed(e.hi),
+                    if row.significant { " *" } else { "" }
+                )
+            })
+        };
+        let _ = writeln!(
+            out,
+            "  {:<19} {:>30} {:>30}",
+            control.name,
+            effect("time_to_threshold"),
+            effect("asymptotic")
+        );
+    }
+    out
+}
+
+fn signed(x: f64) -> String {
+    let text = number(x);
+    if x > 0.0 { format!("+{text}") } else { text }
 }

@@ -178,7 +178,8 @@ fn controls(out: &mut String, report: &TransferReport) {
          the per-trial differences control − FRT with learning (trial k with trial k), for the ratio \
          the mean of the per-pair ratios of the control's area over FRT's above their common worst \
          level; time to threshold uses the threshold above (re-estimated from the scratch trials of \
-         every resample). p and Holm p as above: Holm is over the {}.\n",
+         every resample). p and Holm p as above: Holm is over the {}. n counts the control's \
+         trials / FRT's / pairs.\n",
         holm_family_text(report)
     );
     for c in &report.controls {
