@@ -48,8 +48,14 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
         .iter()
         .map(|t| (t.episodes.len() == episodes).then_some(t))
         .collect();
-    let curves: Vec<Vec<f64>> = complete.iter().flatten().map(|t| curve.values(t)).collect();
-    let threshold = options.threshold_level(&curves, curve.better, false);
+    // What time to threshold reads: the curve, or an outcome threshold's indicator.
+    let threshold_curve = curve.for_threshold(options);
+    let curves: Vec<Vec<f64>> = complete
+        .iter()
+        .flatten()
+        .map(|t| threshold_curve.values(t))
+        .collect();
+    let threshold = options.threshold_level(&curves, threshold_curve.better, false);
     let evaluation = Evaluation {
         curve,
         options,
@@ -70,7 +76,8 @@ fn task_point_stats(sweep: &Sweep, trials: &[TrialResult]) -> PointStats {
     let reached = curves
         .iter()
         .filter(|c| {
-            metrics::time_to_threshold(c, options.smoothing, threshold, curve.better).is_some()
+            metrics::time_to_threshold(c, options.smoothing, threshold, threshold_curve.better)
+                .is_some()
         })
         .count();
     PointStats {
