@@ -380,14 +380,17 @@ def main():
 
     # The paper's n.
     w("## At the paper's 10 trials\n")
+    families = []
     for name, label in [("pursuit_n10", "Pursuit"), ("territory_n10", "Territory")]:
         m = metrics(name)
         r = row(m, "time_to_threshold")
         marked = sum(x["significant"] for x in m["rows"])
+        families.append(m["holm_family"])
         w(f"- {label} (`{command(name)}`): time to threshold {estimate(r['effect'], True)}, Holm p "
           f"{p_text(r['p_holm'])}; {marked} of {len(m['rows'])} rows marked.")
-    w("\nWith 10 pairs the smallest sign-flip p is 2/2¹⁰ = 0.002, so Holm over a report's 14–16 "
-      "rows can mark only effects on which almost every pair agrees (docs/statistics.md).\n")
+    w(f"\nWith 10 pairs the smallest sign-flip p is 2/2¹⁰ = 0.002, so Holm over a report's "
+      f"{min(families)}–{max(families)} tested rows (its controls' tables included) can mark only "
+      "effects on which almost every pair agrees (docs/statistics.md).\n")
 
     # Variants.
     w("## Territory variants (not the paper's game)\n")
