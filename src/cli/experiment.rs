@@ -144,10 +144,7 @@ fn headline(report: &metrics::TransferReport) -> String {
                 let _ = writeln!(out, "{} {} episodes:", window.name(), report.options.window);
             }
         }
-        let effect = row
-            .effect
-            .map(|e| format!("{} [{}, {}]", signed(e.mean), signed(e.lo), signed(e.hi)))
-            .unwrap_or_default();
+        let effect = row.effect.map(effect_text).unwrap_or_default();
         let indent = if section.is_some() { "  " } else { "" };
         let name = format!("{indent}{}", row.label);
         let _ = writeln!(
@@ -204,10 +201,8 @@ fn controls_headline(report: &metrics::TransferReport) -> String {
             };
             row.effect.map_or("—".into(), |e| {
                 format!(
-                    "{} [{}, {}]{}",
-                    signed(e.mean),
-                    signed(e.lo),
-                    signed(e.hi),
+                    "{}{}",
+                    effect_text(e),
                     if row.significant { " *" } else { "" }
                 )
             })
@@ -221,6 +216,11 @@ fn controls_headline(report: &metrics::TransferReport) -> String {
         );
     }
     out
+}
+
+/// An effect with its interval, every number signed: `+2.6 [+1.25, +3.95]`.
+fn effect_text(e: metrics::Estimate) -> String {
+    format!("{} [{}, {}]", signed(e.mean), signed(e.lo), signed(e.hi))
 }
 
 fn signed(x: f64) -> String {
