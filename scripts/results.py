@@ -165,11 +165,35 @@ def controls_table(name, conditions, outcome_keys):
     return "\n".join(lines)
 
 
+def controls_effects(m):
+    """Each control against FRT with learning: control − FRT of the headline rows, Holm p."""
+    keys = ["time_to_threshold", "jumpstart", "asymptotic", "total"]
+    lines = [
+        "| control | " + " | ".join(f"{HEADLINE_NAMES[k]}, control − FRT (Holm p)" for k in keys) + " |",
+        "|---|" + "---:|" * len(keys),
+    ]
+    for c in m.get("controls", []):
+        cells = []
+        for k in keys:
+            r = next((r for r in c["rows"] if r["key"] == k), None)
+            cells.append("—" if r is None else f"{estimate(r['effect'], True)} ({p_text(r['p_holm'])})")
+        lines.append(f"| {c['label']} | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
+def control_row(m, control, key):
+    c = next(c for c in m["controls"] if c["name"] == control)
+    return next(r for r in c["rows"] if r["key"] == key)
+
+
 CONDITIONS = [
     ("frt", "FRT, learning"),
     ("scratch", "scratch, learning"),
     ("frt_no_learning", "FRT's initial weights, no learning (β0 = 0)"),
     ("scratch_no_learning", "zeros, no learning (β0 = 0)"),
+    ("actor_only", "FRT's actor, critic from zeros"),
+    ("critic_only", "FRT's critic, actor from zeros"),
+    ("shuffled", "FRT's values on permuted rules"),
 ]
 
 
@@ -341,6 +365,37 @@ def main():
           f"weights (straight ahead with decaying noise) and 656 for the fastest straight line. "
           "The return threshold rewards escaping at all, which FRT's start already does "
           "(the controls below measure how much of the saved time is learning in the target).\n")
+    w("**What explains the gain.** Each control against FRT with learning, paired by trial "
+      "(positive time: the control is slower to the threshold):\n")
+    w(controls_effects(p1) + "\n")
+    frozen_tt = control_row(p1, "frt_no_learning", "time_to_threshold")
+    actor_tt = control_row(p1, "actor_only", "time_to_threshold")
+    critic_tt = control_row(p1, "critic_only", "time_to_threshold")
+    w(f"Frozen FRT (the target's actor never learns) reaches the return threshold "
+      f"{num(frozen_tt['effect']['mean'])} episodes after FRT with learning (Holm p "
+      f"{p_text(frozen_tt['p_holm'])}), of the {num(-tt['effect']['mean'])} FRT saves against scratch: "
+      f"{'most' if frozen_tt['effect']['mean'] < -0.5 * tt['effect']['mean'] else 'little'} of the "
+      "speed-up is the source's head start, not learning in the target. FRT's actor alone gives "
+      f"{estimate(actor_tt['effect'], True)} episodes against full FRT, its critic alone "
+      f"{estimate(critic_tt['effect'], True)}: the transferred actor carries the gain. The outcome "
+      "threshold below asks instead when the escape rate reaches 0.9 and stays there.\n")
+    po = metrics("pursuit_outcome_threshold")
+    po_tt = row(po, "time_to_threshold")
+    po_frozen = control_row(po, "frt_no_learning", "time_to_threshold")
+    w(f"With the outcome threshold (`{command('pursuit_outcome_threshold')}`): FRT − scratch "
+      f"{estimate(po_tt['effect'], True)} episodes (Holm p {p_text(po_tt['p_holm'])}); frozen FRT − "
+      f"FRT {estimate(po_frozen['effect'], True)} (Holm p {p_text(po_frozen['p_holm'])}).\n")
+    w("Frozen FRT − FRT, time to the return threshold, over the independent runs:\n")
+    w("| seed | frozen FRT − FRT (Holm p) | FRT − scratch (Holm p) |")
+    w("|---|---:|---:|")
+    for seed in pursuit_seeds:
+        m = metrics(f"pursuit_seed{seed}")
+        f, t = control_row(m, "frt_no_learning", "time_to_threshold"), row(m, "time_to_threshold")
+        w(f"| {seed} | {estimate(f['effect'], True)} ({p_text(f['p_holm'])}) | "
+          f"{estimate(t['effect'], True)} ({p_text(t['p_holm'])}) |")
+    w("")
+    rates = copy_figure("pursuit_seed1", "outcome_rates.png", "pursuit_outcome_rates.png")
+    w(f"![pursuit outcome rates per block of episodes, every condition]({rates})\n")
     curves = copy_figure("pursuit_seed1", "learning_curves.png", "pursuit_learning_curves.png")
     frt500 = copy_figure("pursuit_seed1", "trajectory_frt_episode500.png", "pursuit_frt_episode500.png")
     scr500 = copy_figure("pursuit_seed1", "trajectory_scratch_episode500.png", "pursuit_scratch_episode500.png")
@@ -363,6 +418,10 @@ def main():
           f"episodes in {num(frozen)} steps on average over the last 50 episodes, learning FRT in "
           f"{num(learned)}. Read the territory speed-up with the capture rate and the distance from "
           "the rational capture point beside it.\n")
+    w("**What explains the gain**, each control against FRT with learning:\n")
+    w(controls_effects(t1) + "\n")
+    rates = copy_figure("territory_seed1", "outcome_rates.png", "territory_outcome_rates.png")
+    w(f"![territory outcome rates per block of episodes, every condition]({rates})\n")
     curves = copy_figure("territory_seed1", "learning_curves.png", "territory_learning_curves.png")
     frt300 = copy_figure("territory_seed1", "trajectory_frt_episode300.png", "territory_frt_episode300.png")
     src = copy_figure("territory_seed1", "trajectory_source_episode599.png", "territory_source_episode599.png")

@@ -461,9 +461,9 @@ fn territory_report_and_figures() {
         "steps per episode",
         &band,
         &band,
-        Some(plots::ThresholdLine {
+        Some(plots::ThresholdMarks {
             level: 500.0,
-            better: Better::Lower,
+            reached: [None, None],
         }),
         (1200, 500),
     )

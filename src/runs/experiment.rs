@@ -239,9 +239,29 @@ fn draw_figures(
         metrics::Threshold::Outcome { outcome, rate } => Some((outcome, rate)),
         _ => None,
     };
-    let threshold = outcome_threshold.is_none().then_some(plots::ThresholdLine {
+    // The Kaplan–Meier median the report gives, on the curve that carries the threshold (an
+    // outcome threshold is drawn on the outcome-rate figure instead).
+    let marker = |median: &metrics::SurvivalMedian, colour| {
+        let at = median.median?;
+        let bound = |b: Option<f64>| b.map_or("…".to_string(), crate::text::number);
+        Some(plots::TimeMarker {
+            episode: at,
+            label: format!(
+                "Kaplan–Meier median {} [{}, {}]",
+                crate::text::number(at),
+                bound(median.lo),
+                bound(median.hi)
+            ),
+            colour,
+        })
+    };
+    let survival = &results.report.survival;
+    let threshold = outcome_threshold.is_none().then(|| plots::ThresholdMarks {
         level: results.report.threshold,
-        better: curve.better,
+        reached: [
+            marker(&survival.frt, plots::TRANSFER_COLOUR),
+            marker(&survival.scratch, plots::SCRATCH_COLOUR),
+        ],
     });
     plots::transfer_curves(
         &dir.file("learning_curves.png")?,

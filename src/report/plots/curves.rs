@@ -11,7 +11,7 @@ use super::{
     titled, write_figure,
 };
 use crate::error::{Error, Result};
-use crate::metrics::{self, Better, CurveBand};
+use crate::metrics::{self, CurveBand};
 
 /// One line of a learning-curve panel, with its band drawn when `shaded`.
 pub struct CurveSeries<'a> {
@@ -24,25 +24,24 @@ pub struct CurveSeries<'a> {
 pub struct CurvePanel<'a> {
     pub title: String,
     pub series: Vec<CurveSeries<'a>>,
-    /// Drawn across the panel; where the panel shades one series, with the episode it reaches
-    /// the level for good (several such marks would overlap).
-    pub threshold: Option<ThresholdLine>,
+    /// The time-to-threshold level, drawn dashed across the panel.
+    pub threshold: Option<f64>,
+    /// A dashed vertical at the episode the report gives for the panel's shaded series (its
+    /// Kaplan–Meier median time to threshold), labelled as the report says it, so the figure
+    /// shows the table's number rather than a third one read off the mean curve.
+    pub marker: Option<TimeMarker>,
 }
 
-/// The time-to-threshold level, drawn across every panel, with the episode where each shaded
-/// curve reaches it for good.
-#[derive(Clone, Copy, Debug)]
-pub struct ThresholdLine {
+/// A transfer figure's threshold: its level, and where each condition reaches it (FRT, scratch).
+pub struct ThresholdMarks {
     pub level: f64,
-    pub better: Better,
+    pub reached: [Option<TimeMarker>; 2],
 }
 
-impl ThresholdLine {
-    /// The first episode from which the (smoothed) mean curve stays at the level or better.
-    fn reached(&self, band: &CurveBand) -> Option<f64> {
-        let from = metrics::stays_from(&band.mean, self.level, self.better)?;
-        band.episode.get(from).copied()
-    }
+pub struct TimeMarker {
+    pub episode: f64,
+    pub label: String,
+    pub colour: RGBColor,
 }
 
 /// Panels side by side under one title, sharing their x and y ranges.
@@ -71,9 +70,9 @@ pub fn learning_curves(
         for t in panels
             .iter()
             .filter_map(|p| p.threshold)
-            .filter(|t| t.level.is_finite())
+            .filter(|t| t.is_finite())
         {
-            (y_lo, y_hi) = (y_lo.min(t.level), y_hi.max(t.level));
+            (y_lo, y_hi) = (y_lo.min(t), y_hi.max(t));
         }
         let pad = ((y_hi - y_lo) * 0.05).max(1e-6);
         // Room above the data for the legend, so that it covers no curve.
@@ -136,34 +135,35 @@ pub fn learning_curves(
                     .label(&series.label)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
             }
-            if let Some(t) = panel.threshold.filter(|t| t.level.is_finite()) {
+            if let Some(level) = panel.threshold.filter(|t| t.is_finite()) {
                 let grey = GREY_500;
                 chart
                     .draw_series(DashedLineSeries::new(
-                        [(0.0, t.level), (x_hi, t.level)],
+                        [(0.0, level), (x_hi, level)],
                         6,
                         4,
                         grey.stroke_width(1),
                     ))
                     .map_err(&error)?
-                    .label(format!("threshold {}", crate::text::number(t.level)))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey));
-                let shaded: Vec<&CurveSeries> = panel.series.iter().filter(|s| s.shaded).collect();
-                for series in shaded.iter().filter(|_| shaded.len() == 1) {
-                    let Some(x) = t.reached(series.band) else {
-                        continue;
-                    };
-                    let colour = series.colour;
+                    .label(format!("threshold {}", crate::text::number(level)))
+                    // Dashed in the legend too, as on the chart.
+                    .legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (9, 0)], grey)
+                            + PathElement::new(vec![(15, 0), (24, 0)], grey)
+                    });
+                if let Some(marker) = &panel.marker {
+                    let (x, colour) = (marker.episode, marker.colour);
                     chart
                         .draw_series(DashedLineSeries::new(
-                            [(x, y_lo), (x, t.level)],
+                            [(x, y_lo), (x, level)],
                             4,
                             3,
                             colour.stroke_width(1),
                         ))
                         .map_err(&error)?;
                     // Beside the marker, on the side with room for the words.
-                    let side = if x > 0.7 * x_hi {
+                    let side = if x > 0.6 * x_hi {
                         HPos::Right
                     } else {
                         HPos::Left
@@ -172,10 +172,13 @@ pub fn learning_curves(
                         .into_font()
                         .color(&colour)
                         .pos(Pos::new(side, VPos::Bottom));
-                    let label = format!(" reached at episode {x:.0} ");
                     let at = (x, y_lo + 0.03 * (y_hi - y_lo));
                     chart
-                        .draw_series(std::iter::once(Text::new(label, at, style)))
+                        .draw_series(std::iter::once(Text::new(
+                            format!(" {} ", marker.label),
+                            at,
+                            style,
+                        )))
                         .map_err(&error)?;
                 }
             }
@@ -196,7 +199,7 @@ pub fn transfer_curves(
     y_label: &str,
     transfer: &CurveBand,
     scratch: &CurveBand,
-    threshold: Option<ThresholdLine>,
+    threshold: Option<ThresholdMarks>,
     size: (u32, u32),
 ) -> Result<()> {
     let band = |label: &str, band, colour| CurveSeries {
@@ -211,6 +214,8 @@ pub fn transfer_curves(
         colour: GREY_500,
         shaded: false,
     };
+    let level = threshold.as_ref().map(|t| t.level);
+    let [transfer_marker, scratch_marker] = threshold.map_or([None, None], |t| t.reached);
     let panels = [
         CurvePanel {
             title: "with FRT".into(),
@@ -218,7 +223,8 @@ pub fn transfer_curves(
                 band("with FRT", transfer, TRANSFER_COLOUR),
                 other("without FRT", scratch),
             ],
-            threshold,
+            threshold: level,
+            marker: transfer_marker,
         },
         CurvePanel {
             title: "without FRT (from scratch)".into(),
@@ -226,7 +232,8 @@ pub fn transfer_curves(
                 band("without FRT", scratch, SCRATCH_COLOUR),
                 other("with FRT", transfer),
             ],
-            threshold,
+            threshold: level,
+            marker: scratch_marker,
         },
     ];
     learning_curves(path, title, y_label, &panels, size)
@@ -281,10 +288,8 @@ pub fn outcome_rates(
                 .collect(),
             threshold: threshold
                 .filter(|(o, _)| *o == outcome)
-                .map(|(_, level)| ThresholdLine {
-                    level,
-                    better: Better::Higher,
-                }),
+                .map(|(_, level)| level),
+            marker: None,
         })
         .collect();
     learning_curves(path, title, "share of episodes", &panels, size)

@@ -26,7 +26,8 @@ mod throughput;
 mod trajectory;
 
 pub use curves::{
-    CurvePanel, CurveSeries, ThresholdLine, learning_curves, outcome_rates, transfer_curves,
+    CurvePanel, CurveSeries, ThresholdMarks, TimeMarker, learning_curves, outcome_rates,
+    transfer_curves,
 };
 pub use surface::{SurfacePanel, surfaces};
 pub use sweep::{IntervalPanel, IntervalSeries, heatmap, metric_vs_parameter};
