@@ -332,3 +332,82 @@ fn a_killed_experiment_sweep_resumes_to_the_uninterrupted_result_and_shards_merg
         3
     );
 }
+
+/// An experiment sweep's best point is confirmed on fresh trials as a task sweep's is: the best
+/// point and the runner-up are trained again, sources, FRT and both conditions, on stream indices
+/// after the search's, and the lead is exactly what `facl experiment` gives on those trials.
+#[test]
+fn an_experiment_sweeps_best_point_is_confirmed_on_fresh_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = sweep_file(
+        dir.path(),
+        "s.toml",
+        "",
+        "[grid]\n\"target.game.penalty\" = [0.2, 0.6]\n[best]\nmetric = \"effect_jumpstart\"\ngoal = \"max\"",
+    );
+    let out_dir = dir.path().join("sweep");
+    sweep(
+        path.to_str().unwrap(),
+        &out_dir,
+        &["--episodes", "60", "--seed", "5", "--backend", "cpu"],
+    );
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    let marker = "trained again beside the runner-up, target.game.penalty = ";
+    let at = report.find(marker).unwrap_or_else(|| panic!("{report}")) + marker.len();
+    let runner_up = &report[at..at + 3];
+    let best = if runner_up == "0.2" { "0.6" } else { "0.2" };
+    assert!(
+        report[at..].starts_with(&format!("{runner_up}, on trials 2–3")),
+        "{report}"
+    );
+
+    // The same points by `facl experiment` with four trials: trials 2 and 3 are the fresh ones.
+    let experiment_file = configs().join("experiment_pursuit.toml");
+    let jumpstart_effects = |penalty: &str| -> Vec<f64> {
+        let out = dir.path().join(format!("experiment{penalty}"));
+        let set = format!("target.game.penalty={penalty}");
+        let ran = facl(&[
+            "experiment",
+            experiment_file.to_str().unwrap(),
+            "--trials",
+            "4",
+            "--episodes",
+            "60",
+            "--seed",
+            "5",
+            "--backend",
+            "cpu",
+            "--set",
+            &set,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ran.status.success(), "{}", text(&ran));
+        let metrics: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        let row = metrics["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["key"] == "jumpstart")
+            .unwrap();
+        let value = |side: &str, trial: u64| {
+            row[side]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|v| v["trial"] == trial)
+                .unwrap()["value"]
+                .as_f64()
+                .unwrap()
+        };
+        [2, 3]
+            .map(|k| value("frt_values", k) - value("scratch_values", k))
+            .to_vec()
+    };
+    let (b, r) = (jumpstart_effects(best), jumpstart_effects(runner_up));
+    let lead = (b[0] - r[0] + b[1] - r[1]) / 2.0;
+    let expected = format!("it leads by {}", facl::text::number(lead));
+    assert!(report.contains(&expected), "{expected}\n{report}");
+}

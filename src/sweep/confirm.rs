@@ -6,9 +6,10 @@ use super::Sweep;
 use super::best::{Choice, metric_index};
 use super::spec::Goal;
 use super::stats::{PointStats, task_point_stats};
-use crate::engine::TrialJob;
 use crate::engine::gpu::GpuOptions;
+use crate::engine::{StartWeights, TrialJob, TrialResult};
 use crate::error::Result;
+use crate::experiment::{Condition, Transferred};
 use crate::metrics::{self, Estimate};
 use crate::train::{self, Backend};
 
@@ -32,8 +33,7 @@ pub struct Confirmation {
 
 /// Trains the chosen best point and the runner-up (the eligible point with the next best mean)
 /// on `sweep.trials` fresh trials each, common to both, and tests the best point's lead there.
-/// `None` when there is no best point or no other eligible point, or for an experiment sweep,
-/// whose points would need their sources trained again (the report says so).
+/// `None` when there is no best point or no other eligible point.
 pub fn confirm(
     sweep: &Sweep,
     stats: &[PointStats],
@@ -44,9 +44,6 @@ pub fn confirm(
     let Some(best) = choice.best else {
         return Ok(None);
     };
-    if sweep.experiment.is_some() {
-        return Ok(None);
-    }
     let m = metric_index(sweep, &sweep.best.metric);
     let sign = if sweep.best.goal == Goal::Min {
         -1.0
@@ -64,20 +61,9 @@ pub fn confirm(
         return Ok(None);
     };
     let first_trial = sweep.trials;
-    let points = [best, runner_up];
-    let jobs: Vec<TrialJob> = points
-        .iter()
-        .flat_map(|&p| {
-            (first_trial..first_trial + sweep.trials)
-                .map(move |trial| TrialJob::new(&sweep.points[p].task, trial))
-        })
-        .collect();
-    let training = train::train_with(&jobs, backend, gpu_options, &|_| {})?;
-    let (best_trials, runner_trials) = training.results.split_at(sweep.trials as usize);
-    let fresh = [
-        task_point_stats(sweep, best_trials),
-        task_point_stats(sweep, runner_trials),
-    ];
+    let fresh = [best, runner_up].map(|p| fresh_stats(sweep, p, first_trial, backend, gpu_options));
+    let [best_stats, runner_stats] = fresh;
+    let fresh = [best_stats?, runner_stats?];
     let leads: Vec<f64> = fresh[0].per_trial[m]
         .iter()
         .zip(&fresh[1].per_trial[m])
@@ -103,4 +89,59 @@ pub fn confirm(
         meets_requirement,
         confirmed,
     }))
+}
+
+/// Point `p`'s statistics over `sweep.trials` trials from stream index `first` on: for an
+/// experiment sweep, its source trained on them, FRT from each source trial, and each condition
+/// of the target, as the sweep trains its points.
+fn fresh_stats(
+    sweep: &Sweep,
+    p: usize,
+    first: u32,
+    backend: Backend,
+    gpu_options: &GpuOptions,
+) -> Result<PointStats> {
+    let point = &sweep.points[p];
+    let trials = first..first + sweep.trials;
+    let train = |jobs: &[TrialJob]| train::train_with(jobs, backend, gpu_options, &|_| {});
+    let (Some(stage), Some(transfer)) = (&sweep.experiment, &point.transfer) else {
+        let jobs: Vec<TrialJob> = trials.map(|k| TrialJob::new(&point.task, k)).collect();
+        return Ok(task_point_stats(sweep, &train(&jobs)?.results));
+    };
+    let sources = match stage.conditions.contains(&Condition::Frt) {
+        true => {
+            let source = &stage.sources[transfer.source];
+            let jobs: Vec<TrialJob> = trials.clone().map(|k| TrialJob::new(source, k)).collect();
+            train(&jobs)?.results
+        }
+        false => Vec::new(),
+    };
+    let starts: Vec<Transferred> = sources
+        .iter()
+        .map(|r| Transferred {
+            plan: &transfer.plan,
+            source: &r.weights,
+        })
+        .collect();
+    let mut jobs = Vec::new();
+    for &condition in &stage.conditions {
+        for (i, k) in trials.clone().enumerate() {
+            jobs.push(TrialJob {
+                initial: (condition == Condition::Frt).then(|| &starts[i] as &dyn StartWeights),
+                ..TrialJob::new(&point.task, k)
+            });
+        }
+    }
+    // The statistics index trials from 0, as the search's are.
+    let renumbered = |mut r: TrialResult| {
+        r.trial -= first;
+        r
+    };
+    let mut results = train(&jobs)?.results.into_iter().map(renumbered);
+    let per_condition: Vec<Vec<TrialResult>> = stage
+        .conditions
+        .iter()
+        .map(|_| results.by_ref().take(sweep.trials as usize).collect())
+        .collect();
+    stage.point_stats(sweep, p, &per_condition)
 }

@@ -483,14 +483,8 @@ pub fn report_markdown(
 /// own trials, so only this says it is the best rather than the luckiest.
 fn confirmation_text(sweep: &Sweep, choice: &Choice) -> String {
     let Some(c) = &choice.confirmation else {
-        return if sweep.experiment.is_some() {
-            "**Not confirmed on fresh trials:** an experiment sweep does not train its points \
-             again; train the best point with `facl experiment` and another `--seed` before \
-             relying on it."
-        } else {
-            "**Not confirmed on fresh trials:** no other point is eligible to compare it with."
-        }
-        .to_string();
+        return "**Not confirmed on fresh trials:** no other point is eligible to compare it with."
+            .to_string();
     };
     let Confirmation {
         runner_up,
