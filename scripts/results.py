@@ -371,13 +371,14 @@ def main():
     frozen_tt = control_row(p1, "frt_no_learning", "time_to_threshold")
     actor_tt = control_row(p1, "actor_only", "time_to_threshold")
     critic_tt = control_row(p1, "critic_only", "time_to_threshold")
-    w(f"Frozen FRT (the target's actor never learns) reaches the return threshold "
-      f"{num(frozen_tt['effect']['mean'])} episodes after FRT with learning (Holm p "
-      f"{p_text(frozen_tt['p_holm'])}), of the {num(-tt['effect']['mean'])} FRT saves against scratch: "
-      f"{'most' if frozen_tt['effect']['mean'] < -0.5 * tt['effect']['mean'] else 'little'} of the "
-      "speed-up is the source's head start, not learning in the target. FRT's actor alone gives "
-      f"{estimate(actor_tt['effect'], True)} episodes against full FRT, its critic alone "
-      f"{estimate(critic_tt['effect'], True)}: the transferred actor carries the gain. The outcome "
+    w(f"Frozen FRT (the target's actor never learns) − FRT with learning: "
+      f"{estimate(frozen_tt['effect'], True)} episodes to the return threshold (Holm p "
+      f"{p_text(frozen_tt['p_holm'])}), against the {num(-tt['effect']['mean'])} episodes FRT saves "
+      f"over scratch: {'most' if frozen_tt['effect']['mean'] < -0.5 * tt['effect']['mean'] else 'little'} "
+      "of the speed-up to this threshold is the source's head start, not learning in the target. "
+      f"FRT's actor alone − full FRT: {estimate(actor_tt['effect'], True)} episodes; its critic "
+      f"alone: {estimate(critic_tt['effect'], True)}; the source's values on shuffled rules: "
+      f"{estimate(control_row(p1, 'shuffled', 'time_to_threshold')['effect'], True)}. The outcome "
       "threshold below asks instead when the escape rate reaches 0.9 and stays there.\n")
     po = metrics("pursuit_outcome_threshold")
     po_tt = row(po, "time_to_threshold")
