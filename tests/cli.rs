@@ -1608,7 +1608,7 @@ fn a_terminal_shows_progress_and_keeps_no_stale_bar() {
         let output = Command::new("script")
             .args([
                 "-qfec",
-                &format!("stty cols 80 rows 40; {bin} {args}"),
+                &format!("stty cols 80 rows 100; {bin} {args}"),
                 "/dev/null",
             ])
             .output()
@@ -1619,7 +1619,7 @@ fn a_terminal_shows_progress_and_keeps_no_stale_bar() {
             assert!(raw.contains(bar), "{args}: no {bar:?} drawn: {raw:?}");
         }
         let size = |n| std::num::NonZero::new(n).unwrap();
-        let mut terminal = vt100::Parser::new(size(40), size(80), 0);
+        let mut terminal = vt100::Parser::new(size(100), size(80), 0);
         terminal.process(&output.stdout);
         let screen = terminal.screen().contents();
         assert!(screen.contains(result), "{args}: {screen}");

@@ -111,15 +111,12 @@ fn an_experiment_holds_each_condition_once_and_maps_frt_per_trial() {
         (spec.run.trials, spec.run.episodes) = (trials, episodes);
         Task::from_spec(path, spec).unwrap()
     };
-    // Both conditions' target trials and their no-learning controls (`[controls] no_learning`
-    // is on in the shipped experiment) train together, beside the source's final weights.
-    let jobs: Vec<TrialJob> = [
-        TrialJob::every_trial(&target),
-        TrialJob::every_trial(&target),
-        TrialJob::every_trial(&target),
-        TrialJob::every_trial(&target),
-    ]
-    .concat();
+    // Both conditions' target trials and the five controls the shipped experiment runs (no
+    // learning for each condition, actor-only, critic-only, shuffled) train together, beside the
+    // source's final weights.
+    let jobs: Vec<TrialJob> = std::iter::repeat_n(TrialJob::every_trial(&target), 7)
+        .flatten()
+        .collect();
     let held = train::weight_bytes(&jobs) + train::weight_bytes(&TrialJob::every_trial(&source));
     let out = tempfile::tempdir().unwrap();
     let out = out.path().join("experiment");

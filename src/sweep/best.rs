@@ -4,10 +4,9 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
 use super::Sweep;
-use super::confirm::Confirmation;
 use super::spec::Goal;
 use super::stats::PointStats;
-use crate::metrics::Measure;
+use crate::metrics::{Estimate, Measure};
 /// The best point and how sure the choice is.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Choice {
@@ -22,6 +21,24 @@ pub struct Choice {
     /// The best point against the runner-up on fresh trials, once the sweep is complete
     /// (`confirm::confirm`); `None` until then, or where there is nothing to confirm.
     pub confirmation: Option<Confirmation>,
+}
+
+/// The best point against the runner-up on fresh trials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Confirmation {
+    pub best: usize,
+    pub runner_up: usize,
+    /// The fresh trials' stream indices: `first_trial..first_trial + trials`, after the search's.
+    pub first_trial: u32,
+    pub trials: u32,
+    /// Best − runner-up on the fresh trials, paired by trial index, signed so that a positive
+    /// difference favours the best point (for a `min` goal, runner-up − best).
+    pub lead: Option<Estimate>,
+    /// Two-sided sign-flip p of no lead.
+    pub p: Option<f64>,
+    /// The best point still meets the requirement on the fresh trials.
+    pub meets_requirement: bool,
+    pub confirmed: bool,
 }
 
 pub fn metric_index(sweep: &Sweep, key: &str) -> usize {

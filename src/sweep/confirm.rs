@@ -3,33 +3,15 @@
 //! when it still beats the runner-up on trials the search never saw.
 
 use super::Sweep;
-use super::best::{Choice, metric_index};
+use super::best::{Choice, Confirmation, metric_index};
 use super::spec::Goal;
 use super::stats::{PointStats, task_point_stats};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{StartWeights, TrialJob, TrialResult};
 use crate::error::Result;
 use crate::experiment::{Condition, Transferred};
-use crate::metrics::{self, Estimate};
+use crate::metrics;
 use crate::train::{self, Backend};
-
-/// The best point against the runner-up on fresh trials.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Confirmation {
-    pub best: usize,
-    pub runner_up: usize,
-    /// The fresh trials' stream indices: `first_trial..first_trial + trials`, after the search's.
-    pub first_trial: u32,
-    pub trials: u32,
-    /// Best − runner-up on the fresh trials, paired by trial index, signed so that a positive
-    /// difference favours the best point (for a `min` goal, runner-up − best).
-    pub lead: Option<Estimate>,
-    /// Two-sided sign-flip p of no lead.
-    pub p: Option<f64>,
-    /// The best point still meets the requirement on the fresh trials.
-    pub meets_requirement: bool,
-    pub confirmed: bool,
-}
 
 /// Trains the chosen best point and the runner-up (the eligible point with the next best mean)
 /// on `sweep.trials` fresh trials each, common to both, and tests the best point's lead there.

@@ -40,12 +40,12 @@ pub mod transfer;
 
 use std::path::{Path, PathBuf};
 
-pub use best::{Choice, choose, metric_index};
+pub use best::{Choice, Confirmation, choose, metric_index};
 pub use chunks::{
     ChunkIndex, ChunkRun, ChunkState, Runner, Stage, chunk_path, chunk_states,
     set_aside_bad_chunks, sources_to_run,
 };
-pub use confirm::{Confirmation, confirm};
+pub use confirm::confirm;
 pub use grid::{cartesian, describe_point, numeric_axis, value_text};
 pub use manifest::{
     Gathered, Invocation, Manifest, TIMING, Timing, check_same, gather_shards, record_identity,

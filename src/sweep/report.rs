@@ -6,9 +6,9 @@ use std::fmt::Write as _;
 use plotters::style::full_palette::GREEN_800;
 
 use super::Sweep;
-use super::best::{Choice, choose, metric_index};
+use super::best::{Choice, Confirmation, choose, metric_index};
 use super::chunks::collect;
-use super::confirm::{Confirmation, confirm};
+use super::confirm::confirm;
 use super::grid::{describe_point, numeric_axis, value_text};
 use super::plan::Plan;
 use super::spec::Goal;
