@@ -57,3 +57,33 @@ fn wgsl_math_equals_rust_math() {
     }
     eprintln!("largest difference: {worst:e}");
 }
+
+/// A test process without a desktop session (as `cargo test` on a server or in CI) enumerates
+/// adapters without libwayland's "error: XDG_RUNTIME_DIR is invalid…" line, and lavapipe gets
+/// the process's cores when `LP_NUM_THREADS` is unset: the library settles both, not `main`.
+#[test]
+fn enumerating_adapters_in_a_test_prints_no_error_and_lavapipe_gets_the_cores() {
+    if std::env::var_os("FACL_ENUMERATE_CHILD").is_some() {
+        let _ = facl::engine::gpu::list_adapters();
+        let cores = std::thread::available_parallelism().unwrap().get();
+        assert_eq!(std::env::var("LP_NUM_THREADS").unwrap(), cores.to_string());
+        return;
+    }
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "enumerating_adapters_in_a_test_prints_no_error_and_lavapipe_gets_the_cores",
+            "--nocapture",
+        ])
+        .env("FACL_ENUMERATE_CHILD", "1")
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("LP_NUM_THREADS")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{stderr}");
+    let alarms: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
+    assert!(alarms.is_empty(), "{alarms:?}");
+}

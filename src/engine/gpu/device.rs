@@ -61,7 +61,44 @@ impl AdapterReport {
     }
 }
 
+/// Settles, once per process and before the first instance, the environment the drivers read
+/// when wgpu enumerates adapters; the binary, the tests and the examples all come through here.
+///
+/// - Without a desktop session (`WAYLAND_DISPLAY` unset and `XDG_RUNTIME_DIR` unset or not an
+///   absolute path), the drivers' probe of Wayland presentation makes libwayland print "error:
+///   XDG_RUNTIME_DIR is invalid or not set in the environment." per enumeration, though the
+///   engine presents nothing. An absolute `WAYLAND_DISPLAY` naming no socket makes the probe fail
+///   quietly.
+/// - lavapipe runs compute on one thread unless `LP_NUM_THREADS` says otherwise; an unset one is
+///   set to the cores this process may use. A value the user set is kept.
+fn settle_driver_environment() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let absolute =
+            |name| std::env::var_os(name).is_some_and(|v| v.to_string_lossy().starts_with('/'));
+        let mut settings = Vec::new();
+        if std::env::var_os("WAYLAND_DISPLAY").is_none() && !absolute("XDG_RUNTIME_DIR") {
+            settings.push((
+                "WAYLAND_DISPLAY",
+                "/nonexistent/facl-no-wayland-session".to_string(),
+            ));
+        }
+        if std::env::var_os("LP_NUM_THREADS").is_none() {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            settings.push(("LP_NUM_THREADS", cores.to_string()));
+        }
+        for (name, value) in settings {
+            // SAFETY: no driver has been loaded yet (this runs before the first wgpu instance),
+            // and Rust's own environment reads take the same lock as `set_var`; what could race
+            // is a C library's `getenv` on another thread, which the engine does not start
+            // before it opens a device.
+            unsafe { std::env::set_var(name, value) };
+        }
+    });
+}
+
 fn instance() -> wgpu::Instance {
+    settle_driver_environment();
     let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle();
     descriptor.backends = wgpu::Backends::all();
     // `with_env` narrows the backends to WGPU_BACKEND when it is set.
