@@ -9,7 +9,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Checkpoints, Stage};
-use crate::config::{self, Task};
+use crate::config::{self, FileKind, Task};
 use crate::controls::{self, ControlsSection, StraightLine};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
@@ -225,8 +225,7 @@ pub fn read_inlined(path: &Path) -> Result<toml::Table> {
     ] {
         let key = format!("experiment.{name}");
         let task_file = task_path(path, relative);
-        let task =
-            config::read_table(&task_file).map_err(|e| e.named_by(NamedBy::Key(path, &key)))?;
+        let task = FileKind::read(&[FileKind::Task], &task_file, NamedBy::Key(path, &key))?;
         Task::check_as_written(&task_file, &task)?;
         table.insert(name.into(), toml::Value::Table(task));
     }

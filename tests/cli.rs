@@ -2277,3 +2277,89 @@ fn weights_that_are_not_finite_or_hold_no_trials_are_refused_by_every_reader() {
         .contains("schema.trials: holds no trials")
     );
 }
+
+/// A file of another kind where a configuration is wanted is refused as what it is: weights as
+/// weights (not "stream did not contain valid UTF-8"), an experiment or sweep file by its table
+/// (not by the first key a task does not have), naming what the slot takes.
+#[test]
+fn a_file_of_another_kind_is_named_as_what_it_is_and_what_was_wanted() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let t = &dir
+        .path()
+        .join("t.safetensors")
+        .to_str()
+        .unwrap()
+        .to_string();
+    let is_weights = "is safetensors weights (a run's weights.safetensors), not";
+    for (args, line) in [
+        (
+            vec!["run", w],
+            format!("error: {w}: CONFIG: {is_weights} a task file"),
+        ),
+        (
+            vec!["plan", w],
+            format!("error: {w}: CONFIG: {is_weights} a task file"),
+        ),
+        (
+            vec!["fis", w, "--agent", "evader"],
+            format!("error: {w}: CONFIG: {is_weights} a task file"),
+        ),
+        (
+            vec!["experiment", w],
+            format!("error: {w}: CONFIG: {is_weights} an experiment file"),
+        ),
+        (
+            vec!["transfer", "--source", w, "--target", w, "--out", t],
+            format!("error: {w}: --target: {is_weights} a task file"),
+        ),
+        (
+            vec![
+                "transfer",
+                "--source",
+                w,
+                "--target",
+                "configs/experiment_territory.toml",
+                "--out",
+                t,
+            ],
+            "error: configs/experiment_territory.toml: --target: is an experiment file (it has \
+             [experiment]), not a task file"
+                .to_string(),
+        ),
+    ] {
+        assert_eq!(refused(&args), line);
+    }
+    let configs = Path::new("configs").canonicalize().unwrap();
+    let experiment = std::fs::read_to_string("configs/experiment_pursuit.toml")
+        .unwrap()
+        .replace(
+            "source = \"pursuit_1v1.toml\"",
+            &format!("source = {:?}", configs.join("experiment_territory.toml")),
+        );
+    let experiment = write(dir.path(), "experiment.toml", &experiment);
+    let sweep = std::fs::read_to_string("configs/sweep_penalty.toml")
+        .unwrap()
+        .replace(
+            "base = \"pursuit_1v1.toml\"",
+            &format!("base = {:?}", configs.join("sweep_transfer.toml")),
+        );
+    let sweep = write(dir.path(), "sweep.toml", &sweep);
+    let (e, s) = (experiment.to_str().unwrap(), sweep.to_str().unwrap());
+    let root = configs.display();
+    assert_eq!(
+        refused(&["experiment", e]),
+        format!(
+            "error: {e}: experiment.source: {root}/experiment_territory.toml: is an experiment \
+             file (it has [experiment]), not a task file"
+        )
+    );
+    assert_eq!(
+        refused(&["sweep", s]),
+        format!(
+            "error: {s}: sweep.base: {root}/sweep_transfer.toml: is a sweep file (it has \
+             [sweep]), not a task file or an experiment file"
+        )
+    );
+}

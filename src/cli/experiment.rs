@@ -29,9 +29,7 @@ pub struct ExperimentArgs {
 pub fn main(args: ExperimentArgs) -> Result<()> {
     args.train.set_threads()?;
     let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
-    let table =
-        crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
-    crate::config::FileKind::Experiment.expect(&args.config, &table, "facl experiment")?;
+    crate::config::FileKind::Experiment.read_config(&args.config, "facl experiment")?;
     let exp = Experiment::load(&args.config, &edit)
         .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
     let out = args.out.output(&args.config);

@@ -69,9 +69,7 @@ struct FisReport<'a> {
 }
 
 pub fn main(args: FisArgs) -> Result<()> {
-    let table =
-        crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
-    crate::config::FileKind::Task.expect(&args.config, &table, "facl fis")?;
+    let table = crate::config::FileKind::Task.read_config(&args.config, "facl fis")?;
     let task = Task::from_table(&args.config, table)?;
     let learner = task.learner(&args.agent).ok_or_else(|| {
         let names: Vec<&str> = task.learners.iter().map(|l| l.name.as_str()).collect();

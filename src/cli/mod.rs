@@ -19,7 +19,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::config::{self, Task};
 use crate::engine::gpu::GpuOptions;
-use crate::error::{Error, NamedBy, Result};
+use crate::error::{Error, Result};
 use crate::runs;
 use crate::train::Backend;
 
@@ -239,8 +239,7 @@ impl TaskArgs {
 
     /// The task file `path` for `command`, validated as written, then with the overrides.
     pub fn load_task(&self, path: &Path, command: &str) -> Result<Task> {
-        let mut table = config::read_table(path).map_err(|e| e.named_by(CONFIG_ARG))?;
-        config::FileKind::Task.expect(path, &table, command)?;
+        let mut table = config::FileKind::Task.read_config(path, command)?;
         Task::check_as_written(path, &table)?;
         self.apply(path, &mut table)
             .and_then(|()| Task::from_table(path, table))
@@ -282,7 +281,7 @@ impl TaskArgs {
 }
 
 /// How errors name the positional input file of `run`, `fis`, `experiment` and `sweep`.
-pub const CONFIG_ARG: NamedBy = NamedBy::Arg("CONFIG");
+pub use crate::config::CONFIG_ARG;
 
 /// Output directory and whether existing files may be overwritten.
 #[derive(Args, Debug, Clone)]

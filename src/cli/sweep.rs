@@ -46,9 +46,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
     }
     .assignments(&args.config)?;
     let edit = |path: &std::path::Path, table: &mut toml::Table| base_args.apply(path, table);
-    let table =
-        crate::config::read_table(&args.config).map_err(|e| e.named_by(super::CONFIG_ARG))?;
-    crate::config::FileKind::Sweep.expect(&args.config, &table, "facl sweep")?;
+    crate::config::FileKind::Sweep.read_config(&args.config, "facl sweep")?;
     let sweep = Sweep::load(&args.config, &own, &edit)
         .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;

@@ -46,7 +46,9 @@ pub fn main(args: TransferArgs) -> Result<()> {
         None => TransferSection::default(),
     };
     let source = WeightReader::open_input(&args.source, NamedBy::Arg("--source"))?;
-    let target = Task::load(&args.target).map_err(|e| e.named_by(NamedBy::Arg("--target")))?;
+    let by = NamedBy::Arg("--target");
+    let table = config::FileKind::read(&[config::FileKind::Task], &args.target, by)?;
+    let target = Task::from_table(&args.target, table).map_err(|e| e.named_by(by))?;
     let source_bases: Vec<(String, _)> = source
         .schema
         .learners

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, KeyError, Result, check};
+use crate::error::{Error, KeyError, NamedBy, Result, WHOLE_FILE, check};
 use crate::facl::Hyper;
 use crate::fuzzy::{InputGrid, MAX_INPUTS, RuleBase};
 pub use crate::games::registry::{GameInstance, GameSection};
@@ -56,16 +56,17 @@ impl FileKind {
         }
     }
 
-    /// Refuses a file of another kind than `self` (the kind `command` takes), naming what it is
-    /// and the command that takes it.
-    pub fn expect(self, path: &Path, table: &toml::Table, command: &str) -> Result<()> {
-        let kind = Self::of(table);
+    /// Reads `command`'s CONFIG, which must be of the kind `self`: weights or a file of another
+    /// kind are refused naming what the file is and the command that takes it.
+    pub fn read_config(self, path: &Path, command: &str) -> Result<toml::Table> {
+        let table = read_table_of(path, &[self]).map_err(|e| e.named_by(CONFIG_ARG))?;
+        let kind = Self::of(&table);
         if kind == self {
-            return Ok(());
+            return Ok(table);
         }
         Err(Error::bad_input(
             path,
-            "CONFIG",
+            CONFIG,
             format!(
                 "is {} {}, and `{command}` takes {}; run it with `{} {}`",
                 kind.name(),
@@ -76,6 +77,48 @@ impl FileKind {
             ),
         ))
     }
+
+    /// Reads a file that `by` names (`experiment.source`, `sweep.base`, `--target`), which must
+    /// be of one of `kinds`: weights or a file of another kind are refused naming what the file
+    /// is and what `by` takes, before any of its keys is judged as a task's.
+    pub fn read(kinds: &[Self], path: &Path, by: NamedBy) -> Result<toml::Table> {
+        let table = read_table_of(path, kinds).map_err(|e| e.named_by(by))?;
+        let kind = Self::of(&table);
+        if kinds.contains(&kind) {
+            return Ok(table);
+        }
+        let message = format!(
+            "is {} {}, not {}",
+            kind.name(),
+            kind.evidence(),
+            Self::names(kinds)
+        );
+        Err(Error::bad_input(path, WHOLE_FILE, message).named_by(by))
+    }
+
+    /// "a task file or an experiment file".
+    fn names(kinds: &[Self]) -> String {
+        let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+        names.join(" or ")
+    }
+}
+
+/// The argument name of a command's configuration file.
+const CONFIG: &str = "CONFIG";
+pub const CONFIG_ARG: NamedBy = NamedBy::Arg(CONFIG);
+
+/// Reads a configuration file of one of `kinds` into a table, as [`read_table`].
+fn read_table_of(path: &Path, kinds: &[FileKind]) -> Result<toml::Table> {
+    read_toml(path, &FileKind::names(kinds))
+}
+
+/// A safetensors file begins with its JSON header's length (8 bytes, little-endian), then `{`.
+fn is_safetensors(path: &Path) -> bool {
+    use std::io::Read;
+    let mut start = [0u8; 9];
+    let read = std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut start));
+    let length = u64::from_le_bytes(start[..8].try_into().expect("8 bytes"));
+    read.is_ok() && start[8] == b'{' && std::fs::metadata(path).is_ok_and(|m| m.len() >= 8 + length)
 }
 
 /// Largest rule base of one controller: 2^24 rules (64 MiB of f32 per controller and trial,
@@ -314,7 +357,20 @@ impl Task {
 
 /// Reads a TOML file into a table, with syntax errors named by file, line and column.
 pub fn read_table(path: &Path) -> Result<toml::Table> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    read_toml(path, "a TOML file")
+}
+
+/// Reads a TOML file that should be `wanted`; a safetensors file (weights given where a
+/// configuration was wanted) is refused as one, not as text that is not UTF-8.
+fn read_toml(path: &Path, wanted: &str) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::InvalidData && is_safetensors(path) {
+            let message =
+                format!("is safetensors weights (a run's weights.safetensors), not {wanted}");
+            return Error::bad_input(path, WHOLE_FILE, message);
+        }
+        Error::io(path, e)
+    })?;
     text.parse::<toml::Table>().map_err(|e| {
         let key = match e.span() {
             Some(span) => {

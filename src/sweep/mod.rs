@@ -55,7 +55,7 @@ pub use report::{figures, finish, report_markdown, write_results};
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
 
-use crate::config::{self, Task};
+use crate::config::{self, FileKind, Task};
 use crate::engine::TrialJob;
 use crate::error::{Error, NamedBy, Result};
 use crate::experiment::{self, Condition};
@@ -164,8 +164,11 @@ impl Sweep {
             .parent()
             .unwrap_or(Path::new("."))
             .join(&spec.sweep.base);
-        let mut base = config::read_table(&base_file)
-            .map_err(|e| e.named_by(NamedBy::Key(path, "sweep.base")))?;
+        let mut base = FileKind::read(
+            &[FileKind::Task, FileKind::Experiment],
+            &base_file,
+            NamedBy::Key(path, "sweep.base"),
+        )?;
         let trials = toml::Value::Integer(i64::from(spec.sweep.trials));
         let over_experiment = experiment::is_experiment(&base);
         if over_experiment {
