@@ -390,9 +390,11 @@ impl Count<'_> {
 
 /// Refuses, from the counts alone and before anything that grows with them is allocated, a
 /// request that needs more memory than is available. `counts` are the ways of asking for the
-/// same bytes (trials, episodes, steps), each with what it costs given the others; the one that
-/// would change least to fit is named, with its largest value that fits. `what` names the
-/// request ("4 trials of 1,000 episodes"), `parts` what its `need` bytes are.
+/// same bytes (trials, episodes, steps), each with what it costs given the others, the one a
+/// user scales first (trials) first: the first that can fit is named, with its largest value
+/// that fits, and the others after it (a `--trials 10000000` names `run.trials`, not the
+/// episodes it did not change). `what` names the request ("4 trials of 1,000 episodes"),
+/// `parts` what its `need` bytes are.
 pub fn refuse_counts(
     file: &Path,
     what: &str,
@@ -413,15 +415,18 @@ pub fn count_refusal(what: &str, parts: &str, need: u64, counts: &[Count]) -> Op
     if need <= available.bytes {
         return None;
     }
-    let change = |c: &Count| c.fitting(available.bytes) as f64 / c.value.max(1) as f64;
-    let named = counts
-        .iter()
-        .max_by(|a, b| change(a).total_cmp(&change(b)))
-        .unwrap_or(first);
-    let fits = match named.fitting(available.bytes) {
+    let fitting = |c: &Count| c.fitting(available.bytes);
+    let named = counts.iter().find(|c| fitting(c) > 0).unwrap_or(first);
+    let mut fits = match fitting(named) {
         0 => format!("even {} = 1 does not fit", named.key),
         n => format!("{} can be at most {}", named.key, grouped(n)),
     };
+    for other in counts
+        .iter()
+        .filter(|c| c.key != named.key && fitting(c) > 0)
+    {
+        fits += &format!(", or {} at most {}", other.key, grouped(fitting(other)));
+    }
     Some(KeyError::new(
         named.key,
         format!(
@@ -528,9 +533,18 @@ pub fn check_counts(counts: &TrialCounts, engine: EngineMemory) -> Result<()> {
         );
     }
     parts += &format!("{} of working memory", text::bytes(fixed - held.min(fixed)));
+    let trials_named = if conditions > 1 {
+        // An experiment trains `run.trials` in each target condition at once.
+        format!(
+            "{} in each of {conditions} conditions ({})",
+            counted(usize::try_from(trials).unwrap_or(usize::MAX), "trial"),
+            counted(usize::try_from(jobs).unwrap_or(usize::MAX), "trial")
+        )
+    } else {
+        counted(usize::try_from(jobs).unwrap_or(usize::MAX), "trial")
+    };
     let what = format!(
-        "{} of {} episodes",
-        counted(usize::try_from(jobs).unwrap_or(usize::MAX), "trial"),
+        "{trials_named} of {} episodes",
         grouped(u64::from(run.episodes))
     );
     let need = ways[0].need();

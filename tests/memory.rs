@@ -298,3 +298,41 @@ fn an_experiment_and_a_sweep_of_too_many_trials_are_refused_from_the_count() {
         );
     }
 }
+
+/// Too many trials are blamed on the trials, not on the episodes the user did not change, and an
+/// experiment's refusal says its trials are per condition (the `--trials` typed, not 4× it).
+#[test]
+fn a_refusal_for_trials_names_the_trials_and_an_experiments_conditions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = [
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "10000000",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    // 2 GiB of address space: 10^7 trials' 37 GiB of weights fit in no memory the test runs on.
+    let stderr = assert_refused(refused(&run, Some(2 << 30)), "run.trials");
+    assert!(
+        stderr.contains("10,000,000 trials of 1,000 episodes need"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("; run.trials can be at most"), "{stderr}");
+    let experiment = [
+        "experiment",
+        "configs/experiment_pursuit.toml",
+        "--trials",
+        "5000",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let stderr = assert_refused(refused(&experiment, Some(2 << 30)), "run.trials");
+    assert!(
+        stderr.contains(
+            "5,000 trials in each of 4 conditions (20,000 trials) of 1,000 episodes need"
+        ),
+        "{stderr}"
+    );
+}
