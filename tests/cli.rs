@@ -2363,3 +2363,41 @@ fn a_file_of_another_kind_is_named_as_what_it_is_and_what_was_wanted() {
         )
     );
 }
+
+/// A count or seed flag out of range is refused as the flag's value, saying what it takes: not
+/// clap's advice to write `-- -1`, not a seed wrapped to `-1` in the config file.
+#[test]
+fn a_count_or_seed_out_of_range_is_refused_naming_the_flag_and_what_it_takes() {
+    let counts = "must be a positive integer (1 to 4,294,967,295)";
+    for (args, line) in [
+        (
+            vec!["run", "configs/pursuit_1v1.toml", "--trials", "-1"],
+            format!("error: invalid value '-1' for '--trials <TRIALS>': {counts}"),
+        ),
+        (
+            vec![
+                "experiment",
+                "configs/experiment_pursuit.toml",
+                "--episodes",
+                "0",
+            ],
+            format!("error: invalid value '0' for '--episodes <EPISODES>': {counts}"),
+        ),
+        (
+            vec![
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--seed",
+                "18446744073709551615",
+            ],
+            "error: invalid value '18446744073709551615' for '--seed <SEED>': must be a whole \
+             number from 0 to 9,223,372,036,854,775,807 (the largest a TOML file holds)"
+                .to_string(),
+        ),
+    ] {
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert_eq!(stderr.lines().next(), Some(line.as_str()), "{stderr}");
+    }
+}

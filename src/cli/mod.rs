@@ -107,13 +107,13 @@ pub fn dispatch(cli: Cli) -> Result<()> {
 #[derive(Args, Debug, Clone)]
 pub struct TaskArgs {
     /// Trials (overrides run.trials).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_count, allow_negative_numbers = true)]
     pub trials: Option<u32>,
     /// Episodes per trial (overrides run.episodes).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_count, allow_negative_numbers = true)]
     pub episodes: Option<u32>,
     /// Seed of the random stream (overrides run.seed).
-    #[arg(long)]
+    #[arg(long, value_parser = seed, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Set any key of the task file, e.g. `--set learning.beta0=0` (the no-learning control) or
     /// `--set game.penalty=0.4`; may repeat. VALUE is TOML (`0.4`, `true`, `"text"`, `[1.0,
@@ -122,6 +122,30 @@ pub struct TaskArgs {
     /// (`learners.evader.inputs.0.mfs=5`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+}
+
+/// A count flag's value (`--trials 64`): a whole number from 1. `--trials -1` reaches this (not
+/// clap's advice to write `-- -1`), so that the refusal says what the flag takes.
+pub fn positive_count(text: &str) -> std::result::Result<u32, String> {
+    match text.trim().parse::<i128>() {
+        Ok(n) if (1..=i128::from(u32::MAX)).contains(&n) => Ok(n as u32),
+        _ => Err(format!(
+            "must be a positive integer (1 to {})",
+            crate::text::grouped(u32::MAX.into())
+        )),
+    }
+}
+
+/// `--seed`'s value: a whole number TOML can hold (up to 2^63 − 1), as `run.seed` in the file
+/// and in run.json; a larger one would wrap to a negative seed.
+pub fn seed(text: &str) -> std::result::Result<u64, String> {
+    match text.trim().parse::<i128>() {
+        Ok(n) if (0..=i128::from(i64::MAX)).contains(&n) => Ok(n as u64),
+        _ => Err(format!(
+            "must be a whole number from 0 to {} (the largest a TOML file holds)",
+            crate::text::grouped(i64::MAX as u64)
+        )),
+    }
 }
 
 /// Overrides and engine choices shared by every command that trains.
