@@ -14,6 +14,45 @@ pub fn grouped(n: u64) -> String {
     out
 }
 
+/// Longest text typed by a user that a message repeats whole.
+pub const ECHO_LIMIT: usize = 80;
+
+/// Typed text as a message repeats it: whole up to [`ECHO_LIMIT`] characters, else its start and
+/// its size (`xxxx… (50,000,088 bytes)`), so a pasted file in a value does not flood stderr.
+pub fn echo(typed: &str) -> std::borrow::Cow<'_, str> {
+    match typed.char_indices().nth(ECHO_LIMIT) {
+        None => typed.into(),
+        Some((end, _)) => {
+            format!("{}… ({} bytes)", &typed[..end], grouped(typed.len() as u64)).into()
+        }
+    }
+}
+
+/// `message` with each long `typed` text in it as [`echo`] repeats it.
+pub fn echo_within(message: &str, typed: &[&str]) -> String {
+    typed
+        .iter()
+        .filter(|t| t.chars().nth(ECHO_LIMIT).is_some())
+        .fold(message.to_string(), |m, t| m.replace(t, &echo(t)))
+}
+
+/// `message` with each long quoted text in it (`"…"`, `` `…` ``: a value serde repeats) as
+/// [`echo`] repeats it.
+pub fn echo_quoted(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(1024));
+    let mut rest = message;
+    while let Some(open) = rest.find(['"', '`']) {
+        let quote = &rest[open..=open];
+        out += &rest[..=open];
+        rest = &rest[open + 1..];
+        let Some(close) = rest.find(quote) else { break };
+        out += &echo(&rest[..close]);
+        out += quote;
+        rest = &rest[close + 1..];
+    }
+    out + rest
+}
+
 /// `1 chunk`, `3 chunks`, `1,024 trials`.
 pub fn counted(n: usize, noun: &str) -> String {
     let plural = if n == 1 { "" } else { "s" };

@@ -2401,3 +2401,50 @@ fn a_count_or_seed_out_of_range_is_refused_naming_the_flag_and_what_it_takes() {
         assert_eq!(stderr.lines().next(), Some(line.as_str()), "{stderr}");
     }
 }
+
+/// A `--set` is blamed for what it did: another game's kind for the keys it leaves in `[game]`
+/// (not the file's `escape_radius`), a misspelt learner as unknown (not as a new learner missing
+/// its inputs); a long value is repeated by its start and size, in a file or a `--set`.
+#[test]
+fn a_set_is_blamed_for_what_it_did_and_a_long_value_is_not_repeated_whole() {
+    let task = "configs/pursuit_1v1.toml";
+    assert_eq!(
+        refused(&["run", task, "--set", "game.kind=territory"]),
+        "error: --set game.kind=territory: game.kind: \"territory\" does not take [game]'s \
+         `escape_radius`, a key of pursuit: another game is another task file, with that game's \
+         [game] table"
+    );
+    assert_eq!(
+        refused(&["run", task, "--set", "learners.évader.action=heading"]),
+        "error: --set learners.évader.action=heading: learners.évader: no learning body of that \
+         name; this game's learners are: evader"
+    );
+    let long = "x".repeat(100);
+    let x80 = "x".repeat(80);
+    assert_eq!(
+        refused(&["run", task, "--set", &format!("game.penalty={long}")]),
+        format!(
+            "error: --set game.penalty={}… (113 bytes): game.penalty: invalid type: string \
+             \"{x80}… (100 bytes)\", expected a number",
+            "x".repeat(67)
+        )
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(
+        dir.path(),
+        "long.toml",
+        &base_config().replace(
+            "penalty = 0.2",
+            &format!("penalty = \"{}\"", "x".repeat(1 << 20)),
+        ),
+    );
+    let f = file.to_str().unwrap();
+    let out = dir.path().join("out");
+    assert_eq!(
+        refused(&["run", f, "--out", out.to_str().unwrap()]),
+        format!(
+            "error: {f}: game.penalty: invalid type: string \"{x80}… (1,048,576 bytes)\", \
+             expected a number"
+        )
+    );
+}

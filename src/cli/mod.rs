@@ -250,7 +250,10 @@ impl TaskArgs {
             .map(|a| {
                 if a.chars().any(char::is_control) {
                     return Err(Error::BadArgument {
-                        argument: format!("--set {}", a.escape_debug()),
+                        argument: format!(
+                            "--set {}",
+                            crate::text::echo(&a.escape_debug().to_string())
+                        ),
                         message: "holds a newline or other control character; give one \
                                   KEY=VALUE per --set (repeat --set for several)"
                             .into(),
@@ -294,9 +297,13 @@ impl TaskArgs {
                 _ => None,
             };
             if let Some(typed) = covers(set).then(|| key.clone()).or(within_task) {
+                let (set, value) = text.split_once('=').unwrap_or((text, ""));
                 return Error::BadArgument {
-                    argument: format!("--set {text}"),
-                    message: format!("{typed}: {message}"),
+                    argument: format!("--set {}", crate::text::echo(text)),
+                    message: crate::text::echo_within(
+                        &format!("{typed}: {message}"),
+                        &[set, value],
+                    ),
                 };
             }
         }

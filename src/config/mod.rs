@@ -328,7 +328,13 @@ impl Task {
     /// Validates a parsed table (after any overrides were applied to it).
     pub fn from_table(path: &Path, table: toml::Table) -> Result<Self> {
         if let Some(toml::Value::Table(game)) = table.get("game") {
-            GameSection::parse(game.clone()).map_err(|e| e.in_file(path))?;
+            let game = GameSection::parse(game.clone()).map_err(|e| e.in_file(path))?;
+            // Before the learners' tables are read: a misspelt learner of `--set` is unknown,
+            // not a new learner missing its inputs.
+            if let Some(toml::Value::Table(learners)) = table.get("learners") {
+                check_learner_names(&game.instance(), learners.keys())
+                    .map_err(|e| e.in_file(path))?;
+            }
         }
         let spec: TaskFile = deserialize(path, table)?;
         Self::from_spec(path, spec)
@@ -381,6 +387,29 @@ fn read_toml(path: &Path, wanted: &str) -> Result<toml::Table> {
         };
         Error::bad_input(path, key, e.message().trim())
     })
+}
+
+/// Refuses a `[learners.NAME]` whose NAME is none of the game's learning bodies.
+fn check_learner_names<'a>(
+    game: &GameInstance,
+    names: impl IntoIterator<Item = &'a String>,
+) -> Result<(), KeyError> {
+    let bodies = game.as_game().bodies();
+    let learners: Vec<&str> = bodies
+        .iter()
+        .filter(|b| b.role == Role::Learner)
+        .map(|b| b.name.as_str())
+        .collect();
+    match names.into_iter().find(|n| !learners.contains(&n.as_str())) {
+        Some(name) => Err(KeyError::new(
+            format!("learners.{name}"),
+            format!(
+                "no learning body of that name; this game's learners are: {}",
+                learners.join(", ")
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Deserializes a table, naming the key path of the first problem.
@@ -463,9 +492,12 @@ fn set_in(root: &mut toml::Value, parts: &[&str], value: toml::Value) -> Result<
 /// Parses `key=value` with a TOML value (`0.4`, `"heading"`, `[1.0, 2.0]`); a bare word that is
 /// no TOML value (`heading`) is the string it spells, so a shell user needs no nested quotes.
 pub fn parse_assignment(text: &str) -> Result<(String, toml::Value), KeyError> {
-    let (key, value) = text
-        .split_once('=')
-        .ok_or_else(|| KeyError::new("--set", format!("expected KEY=VALUE, got `{text}`")))?;
+    let (key, value) = text.split_once('=').ok_or_else(|| {
+        KeyError::new(
+            "--set",
+            format!("expected KEY=VALUE, got `{}`", crate::text::echo(text)),
+        )
+    })?;
     let key = key.trim().to_string();
     let value = value.trim();
     let parsed = format!("value = {value}")
@@ -527,23 +559,8 @@ fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
     let global = spec.learning.over(Hyper::default());
     check_hyper("learning", &global)?;
 
+    check_learner_names(&game, spec.learners.keys())?;
     let bodies = g.bodies();
-    let learner_bodies: Vec<&str> = bodies
-        .iter()
-        .filter(|b| b.role == Role::Learner)
-        .map(|b| b.name.as_str())
-        .collect();
-    for name in spec.learners.keys() {
-        if !learner_bodies.contains(&name.as_str()) {
-            return Err(KeyError::new(
-                format!("learners.{name}"),
-                format!(
-                    "no learning body of that name; this game's learners are: {}",
-                    learner_bodies.join(", ")
-                ),
-            ));
-        }
-    }
     let mut learners = Vec::new();
     let mut drives = Vec::new();
     for (b, body) in bodies.iter().enumerate() {

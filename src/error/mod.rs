@@ -148,9 +148,10 @@ impl Error {
     }
 }
 
-/// serde's type names in a user's words: "expected f32" → "expected a number".
+/// serde's type names in a user's words: "expected f32" → "expected a number"; a long value it
+/// repeats is shortened (`crate::text::echo`).
 pub fn plain_types(message: &str) -> String {
-    let mut out = message.to_string();
+    let mut out = crate::text::echo_quoted(message);
     for (rust, words) in [
         ("f32", "a number"),
         ("f64", "a number"),

@@ -32,6 +32,15 @@ macro_rules! games {
                 }
             }
 
+            /// The keys of a game `kind`'s parameter table (its defaults' keys).
+            fn keys_of(kind: &str) -> Vec<String> {
+                let table = match kind {
+                    $($kind => toml::Table::try_from(<$params>::default()).unwrap_or_default(),)+
+                    _ => toml::Table::new(),
+                };
+                table.keys().cloned().collect()
+            }
+
             pub fn instance(&self) -> GameInstance {
                 match self {
                     $(Self::$variant(p) => GameInstance::$variant(<$game>::new(p.clone())),)+
@@ -82,18 +91,44 @@ impl GameSection {
     pub fn parse(mut table: toml::Table) -> Result<Self, KeyError> {
         let allowed = format!("allowed: {}", Self::KINDS.join(", "));
         match table.remove("kind") {
-            Some(toml::Value::String(kind)) => Self::of_kind(&kind, table).unwrap_or_else(|| {
-                Err(KeyError::new(
-                    "game.kind",
-                    format!("unknown game \"{kind}\"; {allowed}"),
-                ))
-            }),
+            Some(toml::Value::String(kind)) => {
+                let keys: Vec<String> = table.keys().cloned().collect();
+                let parsed = Self::of_kind(&kind, table).unwrap_or_else(|| {
+                    Err(KeyError::new(
+                        "game.kind",
+                        format!("unknown game \"{kind}\"; {allowed}"),
+                    ))
+                });
+                parsed.map_err(|e| Self::of_another_kind(&kind, &keys).unwrap_or(e))
+            }
             Some(other) => Err(KeyError::new(
                 "game.kind",
                 format!("unknown game {other}; {allowed}"),
             )),
             None => Err(KeyError::new("game.kind", format!("missing; {allowed}"))),
         }
+    }
+}
+
+impl GameSection {
+    /// A `[game]` table of another game than its `kind` (as `--set game.kind=territory` on a
+    /// pursuit task makes) is the kind's error, not that of the first key the kind lacks.
+    fn of_another_kind(kind: &str, keys: &[String]) -> Option<KeyError> {
+        if !Self::KINDS.contains(&kind) {
+            return None;
+        }
+        let own = Self::keys_of(kind);
+        let foreign = keys.iter().find(|k| !own.contains(k))?;
+        let other = Self::KINDS
+            .iter()
+            .find(|other| **other != kind && Self::keys_of(other).contains(foreign))?;
+        Some(KeyError::new(
+            "game.kind",
+            format!(
+                "\"{kind}\" does not take [game]'s `{foreign}`, a key of {other}: another game \
+                 is another task file, with that game's [game] table"
+            ),
+        ))
     }
 }
 
