@@ -278,8 +278,9 @@ pub fn train_stage(
             }
             let total: u64 = jobs.iter().map(|j| j.episodes.len() as u64).sum();
             return Err(Error::Interrupted(format!(
-                "stopped by a signal after {} of {total} episodes of `{}`, saved in {}; run the same command with --resume to go on",
-                stand.episodes(),
+                "stopped by a signal after {} of {} episodes of `{}`, saved in {}; run the same command with --resume to go on",
+                crate::text::grouped(stand.episodes()),
+                crate::text::grouped(total),
                 stage.name,
                 dir.display()
             )));

@@ -2448,3 +2448,43 @@ fn a_set_is_blamed_for_what_it_did_and_a_long_value_is_not_repeated_whole() {
         )
     );
 }
+
+/// An output the filesystem cannot hold is bad input naming --out and why: a missing directory
+/// for a single file, a filesystem of the kernel's (not "0 B free", not a raw OS error).
+#[test]
+fn an_out_that_cannot_hold_files_is_refused_naming_out_and_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let missing = dir.path().join("missing/x.fll");
+    let m = missing.to_str().unwrap();
+    assert_eq!(
+        refused(&[
+            "export", w, "--agent", "evader", "--format", "fll", "--out", m
+        ]),
+        format!(
+            "error: {m}: --out: directory {} does not exist; create it or choose another --out",
+            missing.parent().unwrap().display()
+        )
+    );
+    let no_files = "/proc is on a filesystem that holds no files (its size is 0, as /proc's and \
+                    /sys's); choose another --out";
+    for args in [
+        vec!["run", "configs/pursuit_1v1.toml", "--out", "/proc/facl-out"],
+        vec![
+            "export",
+            w,
+            "--agent",
+            "evader",
+            "--format",
+            "fll",
+            "--out",
+            "/proc/facl-out",
+        ],
+    ] {
+        assert_eq!(
+            refused(&args),
+            format!("error: /proc/facl-out: --out: {no_files}")
+        );
+    }
+}

@@ -45,9 +45,12 @@ pub const FIGURE_BYTES: u64 = 1 << 20;
 /// of the filesystem that will hold `dir` (with `force`, what emptying a directory facl wrote
 /// would remove counts as free). Where the free space cannot be known, nothing is refused.
 pub fn check_space(dir: &Path, force: bool, needed: u64) -> Result<()> {
-    let Some(free) = free_bytes(dir) else {
+    let Some(Filesystem { free, size, below }) = filesystem(dir) else {
         return Ok(());
     };
+    if size == 0 {
+        return Err(Error::bad_input(dir, "--out", holds_no_files(&below)));
+    }
     let reclaimable = if force {
         record::removable_bytes(dir)
     } else {
@@ -74,9 +77,38 @@ pub fn check_space(dir: &Path, force: bool, needed: u64) -> Result<()> {
     Ok(())
 }
 
-/// Free bytes (for an unprivileged user) of the filesystem holding `path` or, where `path` does
-/// not exist yet, its nearest existing ancestor.
-fn free_bytes(path: &Path) -> Option<u64> {
+/// What `statvfs` says of the filesystem holding a path.
+struct Filesystem {
+    /// Bytes free for an unprivileged user.
+    free: u64,
+    /// Bytes in all: 0 for a filesystem of the kernel's (`/proc`, `/sys`), which holds no files.
+    size: u64,
+    /// The path or, where it does not exist yet, its nearest existing ancestor.
+    below: PathBuf,
+}
+
+/// Why an output cannot go below `dir`, on a filesystem of size 0 ("0 B free" would send the
+/// user to free space that does not exist).
+fn holds_no_files(dir: &Path) -> String {
+    format!(
+        "{} is on a filesystem that holds no files (its size is 0, as /proc's and /sys's); choose \
+         another --out",
+        dir.display()
+    )
+}
+
+/// Refuses an output below a filesystem that holds no files (`check_space` refuses a
+/// directory's, `NewFile` a single file's).
+pub fn check_storage(dir: &Path) -> std::result::Result<(), String> {
+    match filesystem(dir) {
+        Some(fs) if fs.size == 0 => Err(holds_no_files(&fs.below)),
+        _ => Ok(()),
+    }
+}
+
+/// The filesystem holding `path` or, where `path` does not exist yet, its nearest existing
+/// ancestor.
+fn filesystem(path: &Path) -> Option<Filesystem> {
     #[cfg(unix)]
     {
         use std::os::unix::ffi::OsStrExt;
@@ -90,7 +122,12 @@ fn free_bytes(path: &Path) -> Option<u64> {
         if unsafe { libc::statvfs(name.as_ptr(), &mut stats) } != 0 {
             return None;
         }
-        Some(stats.f_bavail as u64 * stats.f_frsize as u64)
+        let frsize = stats.f_frsize as u64;
+        Some(Filesystem {
+            free: stats.f_bavail as u64 * frsize,
+            size: stats.f_blocks as u64 * frsize,
+            below: existing.to_path_buf(),
+        })
     }
     #[cfg(not(unix))]
     {

@@ -62,6 +62,7 @@ impl<'a> NewFile<'a> {
                 self.flag
             )));
         }
+        super::check_storage(dir).map_err(bad)?;
         // Found now rather than after the work (a bench takes minutes).
         let probe = dir.join(format!(".facl-write-check-{}", std::process::id()));
         std::fs::File::create(&probe)
