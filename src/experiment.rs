@@ -92,6 +92,61 @@ pub struct Experiment {
     pub plan: TaskPlan,
     /// Target episodes whose trajectories are recorded for the plots.
     pub plot_episodes: Vec<u32>,
+    /// What the loading changed that the user did not ask for, for stderr: a default metrics
+    /// window shortened to the episodes ([`DefaultWindows::fit`]).
+    pub note: Option<String>,
+}
+
+/// Which `[metrics]` windows (`window`, `smoothing`) a file leaves to their defaults. Those are
+/// fitted to the episodes asked for (`--episodes 30` is a quick try, not an error); a window
+/// written in the file or by `--set` is validated as written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DefaultWindows {
+    pub window: bool,
+    pub smoothing: bool,
+}
+
+impl DefaultWindows {
+    /// Every window written: nothing is fitted (a sweep rebuilt from its sweep.json).
+    pub const NONE: Self = Self {
+        window: false,
+        smoothing: false,
+    };
+
+    /// Of the `metrics` table of a file (after `--set`); `None`: the file has no `[metrics]`.
+    pub fn of(metrics: Option<&toml::Value>) -> Self {
+        let unset = |key| {
+            !metrics
+                .and_then(toml::Value::as_table)
+                .is_some_and(|m| m.contains_key(key))
+        };
+        Self {
+            window: unset("window"),
+            smoothing: unset("smoothing"),
+        }
+    }
+
+    /// Shortens each default window longer than `episodes` to `episodes`, and says so.
+    pub fn fit(self, options: &mut MetricsOptions, episodes: u32) -> Option<String> {
+        let episodes = episodes as usize;
+        let mut shortened = Vec::new();
+        for (key, default, value) in [
+            ("window", self.window, &mut options.window),
+            ("smoothing", self.smoothing, &mut options.smoothing),
+        ] {
+            if default && *value > episodes {
+                shortened.push(format!("metrics.{key} from its default {value}"));
+                *value = episodes;
+            }
+        }
+        (!shortened.is_empty()).then(|| {
+            format!(
+                "{} shortened to the {episodes} episodes per trial (--set metrics.window=N \
+                 chooses)",
+                shortened.join(" and ")
+            )
+        })
+    }
 }
 
 /// (name, rule base) of every learner, in learner order, as FRT takes them.
@@ -277,13 +332,15 @@ impl Experiment {
         edit(path, &mut table)?;
         let source_table = take_task_table(path, &mut table, "source")?;
         let target_table = take_task_table(path, &mut table, "target")?;
-        let spec: ExperimentFile = config::deserialize(path, table)?;
+        let defaults = DefaultWindows::of(table.get("metrics"));
+        let mut spec: ExperimentFile = config::deserialize(path, table)?;
         let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)?;
         let mut target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)?;
         spec.experiment.target_seed.apply(&source, &mut target);
         let bad = |e: KeyError| e.in_file(path);
         let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;
+        let note = defaults.fit(&mut spec.metrics, episodes);
         spec.metrics
             .validate(episodes as usize)
             .map_err(|e| bad(prefixed("metrics", e)))?;
@@ -327,6 +384,7 @@ impl Experiment {
             target,
             plan,
             plot_episodes,
+            note,
         })
     }
 }

@@ -34,22 +34,22 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
     vec![
         (
             "syntax error",
-            swap("trials = 10", "trials = = 10"),
+            swap("trials = 30", "trials = = 10"),
             "line 6",
         ),
         (
             "unknown key",
-            swap("trials = 10", "trials = 10\ntrails = 3"),
+            swap("trials = 30", "trials = 30\ntrails = 3"),
             "unknown field `trails`",
         ),
         (
             "wrong type",
-            swap("trials = 10", "trials = \"ten\""),
+            swap("trials = 30", "trials = \"ten\""),
             "run.trials",
         ),
         (
             "zero trials",
-            swap("trials = 10", "trials = 0"),
+            swap("trials = 30", "trials = 0"),
             "run.trials: must be at least 1",
         ),
         (
@@ -1503,8 +1503,15 @@ fn every_mistake_names_what_the_user_typed() {
             "error: --set target.gam.penalty=0.3: target.gam: unknown field `gam`, expected one of `run`, `game`, `learning`, `learners`",
         ),
         (
-            &["sweep", "configs/sweep_penalty.toml", "--episodes", "40"],
-            "error: configs/sweep_penalty.toml: metrics.window: 50 is not allowed: must be between 1 and the 40 episodes per trial (set metrics.window to at most 40)",
+            &[
+                "sweep",
+                "configs/sweep_penalty.toml",
+                "--episodes",
+                "40",
+                "--set",
+                "metrics.smoothing=45",
+            ],
+            "error: --set metrics.smoothing=45: metrics.smoothing: 45 is not allowed: must be between 1 and the 40 episodes per trial (e.g. --set metrics.smoothing=40)",
         ),
         (
             &[
@@ -2487,4 +2494,62 @@ fn an_out_that_cannot_hold_files_is_refused_naming_out_and_why() {
             format!("error: /proc/facl-out: --out: {no_files}")
         );
     }
+}
+
+/// A quick try with fewer episodes than the default windows runs, the windows shortened with one
+/// note; a window written is judged as written.
+#[test]
+fn a_quick_try_fits_the_default_windows_with_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    for (command, config, episodes, note) in [
+        (
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "30",
+            "note: metrics.window from its default 50 shortened to the 30 episodes per trial \
+             (--set metrics.window=N chooses)",
+        ),
+        (
+            "sweep",
+            "configs/sweep_penalty.toml",
+            "5",
+            "note: metrics.window from its default 50 and metrics.smoothing from its default 20 \
+             shortened to the 5 episodes per trial (--set metrics.window=N chooses)",
+        ),
+    ] {
+        let out = dir.path().join(command);
+        let args = [
+            command,
+            config,
+            "--trials",
+            "2",
+            "--episodes",
+            episodes,
+            "--backend",
+            "cpu",
+            "-q",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{stderr}");
+        let notes: Vec<&str> = stderr.lines().filter(|l| l.contains("metrics.")).collect();
+        assert_eq!(notes, [note], "{stderr}");
+    }
+    let out = dir.path().join("written");
+    assert_eq!(
+        refused(&[
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "--episodes",
+            "30",
+            "--set",
+            "metrics.window=40",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "error: --set metrics.window=40: metrics.window: 40 is not allowed: must be between 1 \
+         and the 30 episodes per trial (e.g. --set metrics.window=30)"
+    );
 }

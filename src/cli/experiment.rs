@@ -32,6 +32,9 @@ pub fn main(args: ExperimentArgs) -> Result<()> {
     crate::config::FileKind::Experiment.read_config(&args.config, "facl experiment")?;
     let exp = Experiment::load(&args.config, &edit)
         .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
+    if let Some(note) = &exp.note {
+        eprintln!("note: {note}");
+    }
     let out = args.out.output(&args.config);
     let finished = runs::run_experiment(
         &exp,

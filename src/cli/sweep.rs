@@ -50,6 +50,9 @@ pub fn main(args: SweepArgs) -> Result<()> {
     let sweep = Sweep::load(&args.config, &own, &edit)
         .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
     refuse_set_of_grid_keys(&sweep, &args.train)?;
+    if let Some(note) = &sweep.note {
+        eprintln!("note: {note}");
+    }
     let out = args.out.output(&args.config);
     let request = SweepRequest {
         sweep: &sweep,

@@ -73,7 +73,7 @@ impl MetricsOptions {
                     key,
                     format!(
                         "{value} is not allowed: must be between 1 and the {episodes} episodes per \
-                         trial (set metrics.{key} to at most {episodes})"
+                         trial (e.g. --set metrics.{key}={episodes})"
                     ),
                 ))
             } else {

@@ -122,7 +122,13 @@ impl Manifest {
             .map_err(|e| Error::bad_input(&path, "identity.sweep", e.to_string()))?;
         let base: toml::Table = serde_json::from_value(part("base")?)
             .map_err(|e| Error::bad_input(&path, "identity.base", e.to_string()))?;
-        Sweep::build(&self.config_file, spec, &self.base_file, base)
+        Sweep::build(
+            &self.config_file,
+            spec,
+            &self.base_file,
+            base,
+            crate::experiment::DefaultWindows::NONE,
+        )
     }
 }
 

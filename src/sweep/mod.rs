@@ -58,7 +58,7 @@ pub use stats::{PointStats, statistics, sweep_csv};
 use crate::config::{self, FileKind, Task};
 use crate::engine::TrialJob;
 use crate::error::{Error, NamedBy, Result};
-use crate::experiment::{self, Condition};
+use crate::experiment::{self, Condition, DefaultWindows};
 use crate::metrics::{self, MetricsOptions};
 use crate::output::episodes;
 use crate::train::Backend;
@@ -99,6 +99,8 @@ pub struct Sweep {
     pub metrics: Vec<SweepMetric>,
     /// With an experiment base: the distinct source tasks and the target conditions.
     pub experiment: Option<transfer::TransferSetup>,
+    /// A default metrics window shortened to the episodes, for stderr.
+    pub note: Option<String>,
 }
 
 /// Which target job a job index is.
@@ -179,27 +181,34 @@ impl Sweep {
         }
         // A metrics key sets the metrics the sweep uses: its own `[metrics]`, or with none the
         // experiment's it falls back on.
-        if over_experiment && !written.contains_key("metrics") {
+        let defaults = if over_experiment && !written.contains_key("metrics") {
             for (key, value) in metrics {
                 config::set_key(&mut base, key, value.clone()).map_err(|e| e.in_file(path))?;
             }
-        } else if !metrics.is_empty() {
-            set_all(&mut table, &metrics)?;
-            spec = config::deserialize(path, table)?;
-        }
+            DefaultWindows::of(base.get("metrics"))
+        } else {
+            if !metrics.is_empty() {
+                set_all(&mut table, &metrics)?;
+                spec = config::deserialize(path, table.clone())?;
+            }
+            DefaultWindows::of(table.get("metrics"))
+        };
         edit(&base_file, &mut base)?;
-        Self::build(path, spec, &base_file, base)
+        Self::build(path, spec, &base_file, base, defaults)
     }
 
     /// The prefixes of the keys of a sweep file's own tables, which `--set` reaches.
     pub const OWN_KEYS: [&str; 4] = ["sweep.", "grid.", "metrics.", "best."];
 
-    /// Validates a sweep from its parts (also how `facl merge` rebuilds one from `sweep.json`).
+    /// Validates a sweep from its parts (also how `facl merge` rebuilds one from `sweep.json`,
+    /// with every window as recorded: `DefaultWindows::NONE`); the `defaults` windows are fitted
+    /// to the episodes.
     pub fn build(
         path: &Path,
-        spec: SweepFile,
+        mut spec: SweepFile,
         base_file: &Path,
         base: toml::Table,
+        defaults: DefaultWindows,
     ) -> Result<Self> {
         let bad = |key: &str, message: String| Error::bad_input(path, key, message);
         if spec.sweep.trials == 0 {
@@ -288,11 +297,16 @@ impl Sweep {
         }
         let run = first.run();
         let (trials, episodes) = (run.trials, run.episodes);
-        let options = match (&spec.metrics, &stage) {
+        let mut options = match (&spec.metrics, &stage) {
             (Some(options), _) => options.clone(),
             (None, Some(stage)) => stage.metrics.clone(),
             (None, None) => MetricsOptions::default(),
         };
+        let note = defaults.fit(&mut options, episodes);
+        if note.is_some() {
+            // Recorded as the sweep's own, so that sweep.json rebuilds the sweep that ran.
+            spec.metrics = Some(options.clone());
+        }
         options
             .validate(episodes as usize)
             .map_err(|e| bad(&format!("metrics.{}", e.key), e.message))?;
@@ -341,6 +355,7 @@ impl Sweep {
             best,
             metrics: metric_defs,
             experiment: stage,
+            note,
         })
     }
 
