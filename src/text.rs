@@ -53,9 +53,15 @@ pub fn echo_quoted(message: &str) -> String {
     out + rest
 }
 
-/// `1 chunk`, `3 chunks`, `1,024 trials`.
+/// `1 chunk`, `3 chunks`, `1,024 trials`, `5 batches`, `2 submission series`.
 pub fn counted(n: usize, noun: &str) -> String {
-    let plural = if n == 1 { "" } else { "s" };
+    let plural = if n == 1 || noun.ends_with("series") {
+        ""
+    } else if ["s", "x", "ch", "sh"].iter().any(|end| noun.ends_with(end)) {
+        "es"
+    } else {
+        "s"
+    };
     format!("{} {noun}{plural}", grouped(n as u64))
 }
 
@@ -112,6 +118,14 @@ mod tests {
         assert_eq!(grouped(1000), "1,000");
         assert_eq!(counted(1, "chunk"), "1 chunk");
         assert_eq!(counted(1024, "trial"), "1,024 trials");
+        assert_eq!(counted(1, "lane"), "1 lane");
+        assert_eq!(counted(5, "batch"), "5 batches");
+        assert_eq!(counted(2, "submission series"), "2 submission series");
+        assert_eq!(
+            echo(&"x".repeat(81)),
+            format!("{}… (81 bytes)", "x".repeat(80))
+        );
+        assert_eq!(echo_quoted("a `short` \"value\""), "a `short` \"value\"");
         assert_eq!(bytes(3920), "3.8 KiB");
         assert_eq!(bytes(512), "512 B");
         assert_eq!(bytes(9 << 20), "9.0 MiB");

@@ -2553,3 +2553,55 @@ fn a_quick_try_fits_the_default_windows_with_a_note() {
          and the 30 episodes per trial (e.g. --set metrics.window=30)"
     );
 }
+
+/// `-v` on the GPU path says how the work is laid out on the device, as `facl plan` does, in
+/// proper plurals ("1 lane", "5 batches").
+#[test]
+fn verbose_on_the_gpu_path_shows_the_device_layout_as_plan_does() {
+    let plan = facl(&[
+        "plan",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "1",
+        "--profile",
+        "h100",
+    ]);
+    let stdout = String::from_utf8_lossy(&plan.stdout);
+    assert!(plan.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("\n1 trial: layout ")
+            && stdout.contains("  1 batch in 1 submission series, 1 weight binding per batch, "),
+        "{stdout}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "4",
+        "--episodes",
+        "2",
+        "--backend",
+        "gpu",
+        "-v",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    if !run.status.success()
+        && stderr.contains("no usable GPU adapter")
+        && std::env::var("CI").is_err()
+    {
+        eprintln!("skipping the run: no GPU adapter");
+        return;
+    }
+    assert!(run.status.success(), "{stderr}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert!(lines[0].starts_with("device: "), "{stderr}");
+    assert!(lines[1].starts_with("4 trials: layout "), "{stderr}");
+    assert!(
+        lines[2].starts_with("  1 batch in 1 submission series"),
+        "{stderr}"
+    );
+}

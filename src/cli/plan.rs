@@ -1,7 +1,6 @@
 //! `facl plan CONFIG`: how the GPU engine would run a task's trials, on this machine's adapter or
 //! on a profiled device, without training.
 
-use std::fmt::Write;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -141,41 +140,7 @@ fn describe(report: &PlanReport) -> String {
         profile.gflops
     );
     for g in report.groups {
-        let _ = writeln!(
-            out,
-            "{} trials: layout {} ({} lanes per trial, {} trials per workgroup of {}), {} workgroups: {:.0}% of compute units given work, {:.0}% of resident invocations busy",
-            g.trials,
-            g.layout,
-            g.lanes_per_trial,
-            g.trials_per_workgroup,
-            g.workgroup_size,
-            g.workgroups,
-            100.0 * g.sm_busy_fraction,
-            100.0 * g.resident_fraction
-        );
-        let _ = writeln!(
-            out,
-            "  {} batch(es) in {} submission series, {} weight binding(s) per batch{}, {} of device buffers at once; {} steps per dispatch, {} dispatches per drain, {} records per trial and drain",
-            g.batches,
-            g.submissions,
-            g.weight_bindings,
-            if g.split_weights {
-                " (a division and a switch at every weight access)"
-            } else {
-                ""
-            },
-            bytesize::ByteSize::b(g.device_bytes).display().iec(),
-            g.steps_per_dispatch,
-            g.dispatches_per_drain,
-            g.records_per_drain
-        );
-        let _ = writeln!(
-            out,
-            "  cost model: at most {:.1} M agent-steps/s ({} bound × {:.1}% of resident invocations busy)",
-            g.predicted_agent_steps_per_s / 1e6,
-            g.bound,
-            100.0 * g.resident_fraction
-        );
+        out += &g.describe();
     }
     out
 }

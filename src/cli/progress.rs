@@ -231,6 +231,10 @@ impl Progress for Display {
     fn warn(&self, line: &str) {
         self.say(&format!("warning: {line}"));
     }
+
+    fn wants_detail(&self) -> bool {
+        self.verbose
+    }
 }
 
 #[cfg(test)]

@@ -120,6 +120,44 @@ pub trait Progress: Sync {
     fn detail(&self, line: &str);
     /// Something the user should know even when asking for quiet (a file set aside).
     fn warn(&self, line: &str);
+    /// Whether `detail` shows anything: a detail that costs work (opening the device to plan
+    /// its layout) is made only then.
+    fn wants_detail(&self) -> bool {
+        false
+    }
+}
+
+/// The device the GPU path would train on with `engine`, or `None` where the CPU path trains
+/// (`--backend cpu`, or `auto` with only a software adapter) or there is no adapter.
+fn device_that_trains(engine: &Engine) -> Option<crate::engine::gpu::Gpu> {
+    if engine.backend == Backend::Cpu {
+        return None;
+    }
+    let gpu = crate::engine::gpu::Gpu::open().ok()?;
+    if engine.backend == Backend::Auto && gpu.is_cpu() {
+        return None;
+    }
+    Some(gpu)
+}
+
+/// How `jobs` are laid out on the device that trains them (`-v`), as `facl plan` says it.
+fn device_layout(jobs: &[crate::engine::TrialJob], engine: &Engine, progress: &dyn Progress) {
+    if !progress.wants_detail() {
+        return;
+    }
+    let Some(gpu) = device_that_trains(engine) else {
+        return;
+    };
+    let Ok(groups) = crate::engine::gpu::describe(&gpu.target(), jobs, &engine.gpu) else {
+        return;
+    };
+    progress.detail(&format!("device: {}", gpu.report.name));
+    for line in groups
+        .iter()
+        .flat_map(|g| g.describe().lines().map(String::from).collect::<Vec<_>>())
+    {
+        progress.detail(&line);
+    }
 }
 
 /// Shows nothing: for library callers and tests.

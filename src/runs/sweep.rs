@@ -81,13 +81,7 @@ fn written_bytes(
 /// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
 /// path or without a usable adapter).
 fn device_batches(sweep: &Sweep, plan: &sweep::Plan, engine: &Engine) -> Option<String> {
-    if engine.backend == Backend::Cpu {
-        return None;
-    }
-    let gpu = gpu::Gpu::open().ok()?;
-    if engine.backend == Backend::Auto && gpu.is_cpu() {
-        return None;
-    }
+    let gpu = super::device_that_trains(engine)?;
     let first = plan.chunks.first()?;
     let jobs: Vec<_> = first.clone().map(|j| sweep.job(j)).collect();
     let plans = gpu::plans(&gpu, &jobs, &engine.gpu).ok()?;

@@ -108,6 +108,7 @@ fn train_into(
         ]),
         keep_when_done: false,
     };
+    super::device_layout(jobs, engine, progress);
     progress.start("train", run.trials as u64 * run.episodes as u64);
     let training = checkpoint::train_stage(
         &stage,

@@ -332,6 +332,43 @@ pub fn describe(
         .collect()
 }
 
+impl GroupPlan {
+    /// The group's layout in words, three lines (`facl plan`, and `-v` of a run on the GPU).
+    pub fn describe(&self) -> String {
+        use crate::text::counted;
+        format!(
+            "{}: layout {} ({} per trial, {} per workgroup of {}), {}: {:.0}% of compute \
+             units given work, {:.0}% of resident invocations busy\n  {} in {}, {} per \
+             batch{}, {} of device buffers at once; {} steps per dispatch, {} per drain, {} per \
+             trial and drain\n  cost model: at most {:.1} M agent-steps/s ({} bound × {:.1}% of \
+             resident invocations busy)\n",
+            counted(self.trials, "trial"),
+            self.layout,
+            counted(self.lanes_per_trial, "lane"),
+            counted(self.trials_per_workgroup, "trial"),
+            self.workgroup_size,
+            counted(self.workgroups, "workgroup"),
+            100.0 * self.sm_busy_fraction,
+            100.0 * self.resident_fraction,
+            counted(self.batches, "batch"),
+            counted(self.submissions, "submission series"),
+            counted(self.weight_bindings as usize, "weight binding"),
+            if self.split_weights {
+                " (a division and a switch at every weight access)"
+            } else {
+                ""
+            },
+            bytesize::ByteSize::b(self.device_bytes).display().iec(),
+            self.steps_per_dispatch,
+            counted(self.dispatches_per_drain as usize, "dispatch"),
+            counted(self.records_per_drain as usize, "record"),
+            self.predicted_agent_steps_per_s / 1e6,
+            self.bound,
+            100.0 * self.resident_fraction
+        )
+    }
+}
+
 /// `run` on an open device.
 pub fn run_on(
     gpu: &Gpu,
