@@ -264,6 +264,11 @@ pub fn train_stage(
     });
     progress(stand.episodes());
     let preemption = checkpoints.preemption;
+    // A stage resumed with `auto` trains on its checkpoint's engine; where that is the CPU
+    // path for want of a hardware GPU, run.json keeps saying why, as the first invocation did.
+    let resumed_note = (backend == Backend::Auto && stand.engine == Some(Backend::Cpu))
+        .then(train::why_auto_is_cpu)
+        .flatten();
     let (mut adapter, mut note) = (None::<AdapterReport>, None);
     loop {
         let todo: Vec<usize> = (0..jobs.len())
@@ -339,7 +344,7 @@ pub fn train_stage(
         results,
         backend: stand.engine.unwrap_or(backend),
         adapter,
-        note,
+        note: note.or(resumed_note),
         wall: stand.wall,
     })
 }

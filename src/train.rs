@@ -627,13 +627,12 @@ pub fn train_with(
     match backend {
         Backend::Cpu => on_cpu(None),
         Backend::Gpu => on_gpu(&Gpu::open()?),
-        Backend::Auto => match Gpu::open() {
-            // A software adapter (lavapipe, llvmpipe) runs on the same cores, far slower.
-            Ok(gpu) if gpu.is_cpu() => on_cpu(Some(format!(
-                "the only adapter is the software one `{}`; trained on the CPU path (--backend gpu uses it)",
-                gpu.report.name
-            ))),
-            Ok(gpu) => match too_little_for_the_gpu(
+        Backend::Auto => {
+            let gpu = match Gpu::open() {
+                Ok(gpu) if !gpu.is_cpu() => gpu,
+                device => return on_cpu(without_hardware_gpu(&device)),
+            };
+            match too_little_for_the_gpu(
                 &gpu.target(),
                 jobs,
                 gpu_options,
@@ -645,12 +644,29 @@ pub fn train_with(
                         "the GPU path failed ({e}); trained on the CPU path"
                     )))
                 }),
-            },
-            Err(e) => on_cpu(Some(format!(
-                "no usable GPU ({e}); trained on the CPU path"
-            ))),
-        },
+            }
+        }
     }
+}
+
+/// Why `auto` trains on the CPU path whatever the jobs, given what opening the device gave:
+/// no usable GPU, or only a software adapter (lavapipe, llvmpipe: the same cores, far slower).
+/// `None` where a hardware GPU is there.
+fn without_hardware_gpu(device: &Result<Gpu>) -> Option<String> {
+    match device {
+        Ok(gpu) if gpu.is_cpu() => Some(format!(
+            "the only adapter is the software one `{}`; trained on the CPU path (--backend gpu uses it)",
+            gpu.report.name
+        )),
+        Ok(_) => None,
+        Err(e) => Some(format!("no usable GPU ({e}); trained on the CPU path")),
+    }
+}
+
+/// [`without_hardware_gpu`] of this machine's device: what `auto` says of a stage it resumes on
+/// the CPU path.
+pub fn why_auto_is_cpu() -> Option<String> {
+    without_hardware_gpu(&Gpu::open())
 }
 
 /// The engine `backend` settles on wherever that does not depend on the jobs: `auto` without a

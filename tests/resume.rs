@@ -577,3 +577,41 @@ fn a_directory_being_written_is_locked_and_a_killed_one_is_read_as_interrupted()
     let resume: Vec<&str> = RUN[..8].iter().copied().chain(["--resume"]).collect();
     finish(&resume, &out);
 }
+
+/// A run resumed with `--backend auto` keeps its run.json's `backend_note` (why the CPU path,
+/// on a machine without a hardware GPU): the resumed stage trains on the checkpoint's engine,
+/// which said nothing of why.
+#[test]
+fn a_resumed_run_keeps_its_backend_note() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let args = [
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "20000",
+        "--checkpoint-every",
+        "200ep",
+    ];
+    let stopped = stop_after_first_save(&args, &out);
+    if stopped.status.success() {
+        eprintln!("skipping: the run finished before the signal");
+        return;
+    }
+    assert_eq!(
+        stopped.status.code(),
+        Some(INTERRUPTED),
+        "{}",
+        stderr(&stopped)
+    );
+    let resume: Vec<&str> = args.iter().copied().chain(["--resume"]).collect();
+    finish(&resume, &out);
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let note = facl::train::why_auto_is_cpu();
+    if info["backend"] == "cpu" {
+        assert_eq!(info["backend_note"].as_str(), note.as_deref(), "{info}");
+    }
+}
