@@ -2605,3 +2605,41 @@ fn verbose_on_the_gpu_path_shows_the_device_layout_as_plan_does() {
         "{stderr}"
     );
 }
+
+/// `surface` writes PNG under a PNG name only, and holds an input only within its range (the
+/// controller would clamp it under a label saying otherwise).
+#[test]
+fn surface_refuses_another_format_and_a_value_outside_the_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let jpg = dir.path().join("s.jpg");
+    let j = jpg.to_str().unwrap();
+    let png = dir.path().join("s.png");
+    let p = png.to_str().unwrap();
+    let surface = |at: &str, out: &str| {
+        refused(&[
+            "surface",
+            w,
+            "--agent",
+            "evader",
+            "--x",
+            "dx_pursuer1",
+            "--at",
+            at,
+            "--out",
+            out,
+        ])
+    };
+    assert_eq!(
+        surface("heading=0", j),
+        format!(
+            "error: {j}: --out: facl writes figures as PNG only; give --out a name ending in .png"
+        )
+    );
+    assert_eq!(
+        surface("heading=9", p),
+        "error: --at heading=9: outside the range of `heading`, -3.142 to 3.142"
+    );
+    assert!(!jpg.exists() && !png.exists());
+}

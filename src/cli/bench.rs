@@ -108,7 +108,9 @@ pub fn main(args: BenchArgs) -> Result<()> {
     let outputs = [("--plot", &args.plot), ("--json-out", &args.json_out)];
     for (flag, path) in outputs {
         if let Some(path) = path {
-            NewFile::new(flag, path).check(args.force, &inputs)?;
+            let file = NewFile::new(flag, path);
+            let file = if flag == "--plot" { file.png()? } else { file };
+            file.check(args.force, &inputs)?;
         }
     }
     if let (Some(plot), Some(json)) = (&args.plot, &args.json_out)

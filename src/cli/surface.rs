@@ -48,7 +48,9 @@ pub struct SurfaceArgs {
 }
 
 pub fn main(args: SurfaceArgs) -> Result<()> {
-    NewFile::new("--out", &args.out).check(args.force, &[("WEIGHTS", args.weights.as_path())])?;
+    NewFile::new("--out", &args.out)
+        .png()?
+        .check(args.force, &[("WEIGHTS", args.weights.as_path())])?;
     let controller = Controller::read(&args.weights, &args.agent, args.trial)?;
     let x = controller.input("--x", &args.x)?;
     let y = match &args.y {
@@ -71,12 +73,23 @@ pub fn main(args: SurfaceArgs) -> Result<()> {
             .split_once('=')
             .ok_or_else(|| bad("needs INPUT=VALUE".into()))?;
         let input = controller.input("--at", name)?;
-        at[input] = value
+        let value = value
             .trim()
             .parse::<f32>()
             .ok()
             .filter(|v| v.is_finite())
             .ok_or_else(|| bad(format!("`{value}` is not a finite number")))?;
+        // The controller clamps a state to the input's range: a value outside would draw the
+        // surface at the range's end under a label saying otherwise.
+        let [lo, hi] = controller.inputs[input].range;
+        if !(lo..=hi).contains(&value) {
+            return Err(bad(format!(
+                "outside the range of `{name}`, {} to {}",
+                crate::text::number(lo.into()),
+                crate::text::number(hi.into())
+            )));
+        }
+        at[input] = value;
     }
     let output = if args.critic {
         ActorOrCritic::Critic

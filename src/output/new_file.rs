@@ -19,6 +19,26 @@ impl<'a> NewFile<'a> {
         Self { flag, path }
     }
 
+    /// Refuses a name without the `.png` extension: the figures are PNG only, and bytes of one
+    /// format under another's name (`s.jpg`) mislead every viewer.
+    pub fn png(self) -> Result<Self> {
+        let is_png = self
+            .path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        if is_png {
+            return Ok(self);
+        }
+        Err(Error::bad_input(
+            self.path,
+            self.flag,
+            format!(
+                "facl writes figures as PNG only; give {} a name ending in .png",
+                self.flag
+            ),
+        ))
+    }
+
     /// Refuses, as bad input naming the flag: a path that is a directory, whose directory does
     /// not exist, is a file or cannot be written in; a path that is one of `inputs` (flag and
     /// path of each, compared as files: a link to an input is the input), `force` or not; and
