@@ -16,7 +16,9 @@ pub struct MergeArgs {
     /// Directory of the merged sweep (default: runs/<sweep config name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Replace the sweep or files an existing non-empty output directory holds.
+    /// Start over in an existing output directory facl wrote: first remove the files its
+    /// record (status.json) lists, and nothing else. Refused for a directory without facl's
+    /// record, and for one another command is writing.
     #[arg(long)]
     pub force: bool,
 }
