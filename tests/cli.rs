@@ -2339,20 +2339,21 @@ fn a_file_of_another_kind_is_named_as_what_it_is_and_what_was_wanted() {
         assert_eq!(refused(&args), line);
     }
     let configs = Path::new("configs").canonicalize().unwrap();
-    let experiment = std::fs::read_to_string("configs/experiment_pursuit.toml")
-        .unwrap()
-        .replace(
-            "source = \"pursuit_1v1.toml\"",
-            &format!("source = {:?}", configs.join("experiment_territory.toml")),
+    // A shipped file whose `key` names `other` (a shipped file) instead of pursuit_1v1.toml.
+    let pointing = |file: &str, key: &str, other: &str| {
+        let text = std::fs::read_to_string(format!("configs/{file}")).unwrap();
+        let text = text.replace(
+            &format!("{key} = \"pursuit_1v1.toml\""),
+            &format!("{key} = {:?}", configs.join(other)),
         );
-    let experiment = write(dir.path(), "experiment.toml", &experiment);
-    let sweep = std::fs::read_to_string("configs/sweep_penalty.toml")
-        .unwrap()
-        .replace(
-            "base = \"pursuit_1v1.toml\"",
-            &format!("base = {:?}", configs.join("sweep_transfer.toml")),
-        );
-    let sweep = write(dir.path(), "sweep.toml", &sweep);
+        write(dir.path(), file, &text)
+    };
+    let experiment = pointing(
+        "experiment_pursuit.toml",
+        "source",
+        "experiment_territory.toml",
+    );
+    let sweep = pointing("sweep_penalty.toml", "base", "sweep_transfer.toml");
     let (e, s) = (experiment.to_str().unwrap(), sweep.to_str().unwrap());
     let root = configs.display();
     assert_eq!(
