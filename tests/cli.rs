@@ -2644,3 +2644,53 @@ fn surface_refuses_another_format_and_a_value_outside_the_range() {
     );
     assert!(!jpg.exists() && !png.exists());
 }
+
+/// A sweep over two keys draws its heat maps with a colour bar beside the grid (the PNG is wider
+/// by it than the cells alone), as docs/figures/sweep_pursuit_gamma_effect.png shows.
+#[test]
+fn a_two_key_sweep_draws_heat_maps_with_a_colour_bar() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let output = facl(&[
+        "sweep",
+        "configs/sweep_pursuit_gamma.toml",
+        "--trials",
+        "2",
+        "--episodes",
+        "60",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let file = std::fs::File::open(out.join("heatmap_effect_time_to_threshold.png")).unwrap();
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut pixels).unwrap();
+    let channels = frame.line_size / frame.width as usize;
+    // The bar's top is (within a step of) the darkest shade, RGB(8, 48, 107), in the figure's last 120 pixels
+    // (right of every cell).
+    let darkest = (0..frame.height as usize).any(|y| {
+        (frame.width as usize - 60..frame.width as usize - 10).any(|x| {
+            let at = y * frame.line_size + x * channels;
+            pixels[at..at + 3]
+                .iter()
+                .zip([8u8, 48, 107])
+                .all(|(&got, want)| got.abs_diff(want) <= 4)
+        })
+    });
+    // Between the cells and the bar a white margin runs from below the title to the bottom.
+    let margin = (70..frame.height as usize).all(|y| {
+        let at = y * frame.line_size + (frame.width as usize - 128) * channels;
+        pixels[at..at + 3] == [255, 255, 255]
+    });
+    assert!(darkest && margin, "no colour bar right of the cells");
+}

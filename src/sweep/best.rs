@@ -28,6 +28,13 @@ pub fn metric_index(sweep: &Sweep, key: &str) -> usize {
         .expect("metric keys are checked when the sweep is built")
 }
 
+/// Whether metric `m` of a point leaves out trials: a time to threshold of a trial that never
+/// reached it is censored, not a value, so the point's mean is over the trials that did.
+pub fn censored(sweep: &Sweep, point: &PointStats, m: usize) -> bool {
+    sweep.metrics[m].metric.measure == Measure::TimeToThreshold
+        && point.reached.iter().any(|&r| r < point.complete)
+}
+
 /// Picks the best point by `sweep.best`. The probability that it is best is a paired bootstrap:
 /// each resample draws trial indices with replacement and uses the same indices at every point
 /// (trial k shares its random numbers across points), then finds the best eligible point by the
@@ -36,12 +43,10 @@ pub fn choose(sweep: &Sweep, stats: &[PointStats]) -> Choice {
     let best = &sweep.best;
     let m = metric_index(sweep, &best.metric);
     let sign = if best.goal == Goal::Min { -1.0 } else { 1.0 };
-    // A time to threshold of a trial that never reached it is censored, not a value: a point
-    // with such trials is not ranked on it.
-    let censoring = sweep.metrics[m].metric.measure == Measure::TimeToThreshold;
+    // A point with censored trials is not ranked on the metric.
     let eligible: Vec<usize> = (0..stats.len())
         .filter(|&p| stats[p].estimates[m].is_some())
-        .filter(|&p| !censoring || stats[p].reached.iter().all(|&r| r >= stats[p].complete))
+        .filter(|&p| !censored(sweep, &stats[p], m))
         .filter(|&p| {
             best.require.as_ref().is_none_or(|r| {
                 stats[p].estimates[metric_index(sweep, &r.metric)]

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use plotters::style::full_palette::GREEN_800;
 
 use super::Sweep;
-use super::best::{Choice, choose, metric_index};
+use super::best::{Choice, censored, choose, metric_index};
 use super::chunks::collect;
 use super::grid::{describe_point, numeric_axis, value_text};
 use super::plan::Plan;
@@ -209,22 +209,40 @@ pub fn figures(
             for key in shown_metrics(sweep).iter().take(2) {
                 let m = metric_index(sweep, key);
                 // Points are key-0-major: row r holds the points of the r-th value of key 0.
-                let values: Vec<Vec<Option<f64>>> = stats
+                let cells: Vec<Vec<plots::HeatCell>> = stats
                     .chunks(xs.len())
-                    .map(|row| row.iter().map(|s| s.estimates[m].map(|e| e.mean)).collect())
+                    .map(|row| {
+                        row.iter()
+                            .map(|s| plots::HeatCell {
+                                value: s.estimates[m].map(|e| e.mean),
+                                censored: censored(sweep, s, m),
+                            })
+                            .collect()
+                    })
                     .collect();
                 let file = format!("heatmap_{key}.png");
                 let unit = sweep.metrics[m].metric.unit(&sweep.curve);
+                let mut notes = vec![format!(
+                    "mean over {}",
+                    crate::text::counted(sweep.trials as usize, "trial")
+                )];
+                if cells.iter().flatten().any(|c| c.censored) {
+                    notes.push("*: over the trials that reached it".into());
+                }
+                if choice.best.is_some() {
+                    notes.push("framed: the best point".into());
+                }
                 plots::heatmap(
                     &dir.file(&file)?,
                     &format!(
-                        "{} ({unit})\nmean over {}; framed: the best point",
+                        "{} ({unit})\n{}",
                         sweep.metrics[m].title(),
-                        crate::text::counted(sweep.trials as usize, "trial")
+                        notes.join("; ")
                     ),
                     (&sweep.keys[1], &xs),
                     (&sweep.keys[0], &ys),
-                    &values,
+                    &cells,
+                    unit,
                     choice.best.map(|b| (b / xs.len(), b % xs.len())),
                 )?;
                 out.push((file, format!("Mean {} per point", name(key))));

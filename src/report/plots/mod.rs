@@ -25,7 +25,7 @@ mod trajectory;
 
 pub use curves::{CurvePanel, CurveSeries, ThresholdLine, learning_curves, transfer_curves};
 pub use surface::{SurfacePanel, surfaces};
-pub use sweep::{IntervalPanel, IntervalSeries, heatmap, metric_vs_parameter};
+pub use sweep::{HeatCell, IntervalPanel, IntervalSeries, heatmap, metric_vs_parameter};
 pub use throughput::{ThroughputSeries, throughput};
 pub use trajectory::{BodyStyle, Side, TrajectoryFigure, trajectory};
 

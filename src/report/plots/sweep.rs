@@ -172,17 +172,28 @@ pub fn metric_vs_parameter(
     )
 }
 
+/// One cell of a [`heatmap`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct HeatCell {
+    pub value: Option<f64>,
+    /// The value leaves out trials that never got there (a time to threshold some trials never
+    /// reached): drawn with an asterisk, as a bound rather than a mean of every trial.
+    pub censored: bool,
+}
+
 /// A grid of cells coloured by value (light for low, dark for high), each labelled with its
-/// value; `values[row][column]`, rows along y. Missing values are grey and say so; `marked`
-/// (row, column) is framed: the best point.
+/// value, with a colour bar in `unit` beside it; `cells[row][column]`, rows along y. Missing
+/// values are grey and say so; `marked` (row, column) is framed: the best point.
 pub fn heatmap(
     path: &Path,
     title: &str,
     x: (&str, &[String]),
     y: (&str, &[String]),
-    values: &[Vec<Option<f64>>],
+    cells: &[Vec<HeatCell>],
+    unit: &str,
     marked: Option<(usize, usize)>,
 ) -> Result<()> {
+    const BAR_WIDTH: u32 = 120;
     let (x_label, x_ticks) = x;
     let (y_label, y_ticks) = y;
     register_font();
@@ -193,7 +204,7 @@ pub fn heatmap(
         .max()
         .unwrap_or(0);
     let size = (
-        (160 + 90 * x_ticks.len() as u32)
+        (160 + BAR_WIDTH + 90 * x_ticks.len() as u32)
             .max(500)
             .max(title_width + 40),
         (140 + 60 * y_ticks.len() as u32).max(400),
@@ -201,11 +212,12 @@ pub fn heatmap(
     write_figure(path, size, |root| {
         let error = drawing_error(path);
         let body = titled(root, title, 20, path)?;
-        let (lo, hi) = values
+        let (body, bar) = body.split_horizontally(body.dim_in_pixel().0 - BAR_WIDTH);
+        let (lo, hi) = cells
             .iter()
             .flatten()
-            .flatten()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            .filter_map(|c| c.value)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                 (lo.min(v), hi.max(v))
             });
         let (nx, ny) = (x_ticks.len() as f64, y_ticks.len() as f64);
@@ -246,8 +258,43 @@ pub fn heatmap(
             RGBColor(mix(235, 8), mix(244, 48), mix(252, 107))
         };
         let decimals = tick_formatter(span);
-        for (r, row) in values.iter().enumerate() {
-            for (c, value) in row.iter().enumerate() {
+        if lo.is_finite() {
+            // The colour bar: what a shade means, in the metric's unit.
+            let (bar_lo, bar_hi) = if hi > lo {
+                (lo, hi)
+            } else {
+                (lo - 0.5, lo + 0.5)
+            };
+            let mut scale = ChartBuilder::on(&bar)
+                .margin_top(15)
+                .margin_bottom(60)
+                .margin_right(10)
+                .y_label_area_size(70)
+                .build_cartesian_2d(0.0..1.0, bar_lo..bar_hi)
+                .map_err(&error)?;
+            scale
+                .configure_mesh()
+                .disable_mesh()
+                .disable_x_axis()
+                .y_desc(unit)
+                .y_labels(6)
+                .y_label_formatter(&tick_formatter(bar_hi - bar_lo))
+                .label_style((FONT, 13))
+                .axis_desc_style((FONT, 14))
+                .draw()
+                .map_err(&error)?;
+            let steps = 100;
+            let step = (bar_hi - bar_lo) / f64::from(steps);
+            scale
+                .draw_series((0..steps).map(|i| {
+                    let v = bar_lo + step * f64::from(i);
+                    Rectangle::new([(0.0, v), (1.0, v + step)], shade(v + step / 2.0).filled())
+                }))
+                .map_err(&error)?;
+        }
+        for (r, row) in cells.iter().enumerate() {
+            for (c, cell) in row.iter().enumerate() {
+                let value = &cell.value;
                 let (x, y) = (c as f64, r as f64);
                 let fill = value.map_or(GREY_500, shade);
                 chart
@@ -281,7 +328,7 @@ pub fn heatmap(
                 }
                 if let Some(v) = value {
                     let dark = (v - lo) / span > 0.5;
-                    let text = decimals(v);
+                    let text = format!("{}{}", decimals(v), if cell.censored { "*" } else { "" });
                     let style = TextStyle::from((FONT, 14).into_font())
                         .color(if dark { &WHITE } else { &BLACK })
                         .pos(plotters::style::text_anchor::Pos::new(
