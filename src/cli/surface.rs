@@ -110,7 +110,7 @@ pub fn main(args: SurfaceArgs) -> Result<()> {
         "{} of {}, {}{}",
         what,
         controller.agent,
-        controller.provenance,
+        controller.whose,
         if held.is_empty() {
             String::new()
         } else {

@@ -159,6 +159,8 @@ pub struct Controller {
     pub rules: Vec<Consequents>,
     /// Whose weights, in words: `trial 3 of runs/x/weights.safetensors`.
     pub provenance: String,
+    /// The same without the file, for a figure's title: `trial 3`, `mean of 30 trials`.
+    pub whose: String,
 }
 
 impl Controller {
@@ -174,6 +176,7 @@ impl Controller {
             inputs: inputs.to_vec(),
             rule_base: RuleBase::new(inputs.iter().map(InputSection::grid).collect()),
             rules: weights.consequents(),
+            whose: provenance.clone(),
             provenance,
         }
     }
@@ -256,6 +259,7 @@ impl Controller {
             rule_base: learner.rule_base(),
             rules,
             provenance: format!("{which} of {}", path.display()),
+            whose: which,
         })
     }
 
