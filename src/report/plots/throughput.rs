@@ -40,10 +40,14 @@ pub fn throughput(
             let all = || series.iter().flat_map(|s| s.points.iter());
             let x_hi = all().map(|p| p.0).fold(1.0, f64::max) * 2.0;
             let y_lo = all().map(|p| p.2).fold(f64::INFINITY, f64::min).max(1.0) / 2.0;
-            let y_hi = all().map(|p| p.3).fold(1.0, f64::max) * 2.0;
+            let y_top = all().map(|p| p.3).fold(1.0, f64::max) * 2.0;
             if !y_lo.is_finite() {
                 continue;
             }
+            // Room above the data for the legend (a row of about 5% of the height per line),
+            // so that it covers no line: on the log axis the top is raised by that share.
+            let legend_share = (0.055 * series.len() as f64).min(0.5);
+            let y_hi = y_lo * (y_top / y_lo).powf(1.0 / (1.0 - legend_share));
             let mut chart = ChartBuilder::on(&area)
                 .caption(task, (FONT, 16))
                 .margin(12)
@@ -55,10 +59,14 @@ pub fn throughput(
                 .configure_mesh()
                 .x_desc("trials")
                 .y_desc("agent-steps per second")
+                .x_labels(8)
+                .y_labels(6)
                 .x_label_formatter(&|x| format!("{x:.0}"))
                 .y_label_formatter(&|y| crate::text::si(*y, 0))
                 .label_style((FONT, 14))
                 .axis_desc_style((FONT, 15))
+                // A log axis's minor lines, packed near each decade, read as grey bands.
+                .light_line_style(WHITE.mix(0.0))
                 .draw()
                 .map_err(&error)?;
             for (s, colour) in series.iter().zip(colours.iter().cycle()) {
@@ -77,7 +85,7 @@ pub fn throughput(
                     .map_err(&error)?;
             }
             legend(&mut chart)
-                .position(SeriesLabelPosition::LowerRight)
+                .position(SeriesLabelPosition::UpperLeft)
                 .draw()
                 .map_err(&error)?;
         }
