@@ -35,6 +35,36 @@ pub fn cartesian(lists: &[Vec<toml::Value>]) -> Vec<Vec<toml::Value>> {
     })
 }
 
+/// A grid key as a figure's axis names it: the quantity in the paper's words with its symbol
+/// and the key after it (`step penalty p (game.penalty)`); an experiment's task prefix says
+/// whose (`target's discount γ`). A key without a name is the key.
+pub fn axis_name(key: &str) -> String {
+    const NAMES: [(&str, &str); 11] = [
+        ("game.penalty", "step penalty p"),
+        ("learning.gamma", "discount γ"),
+        ("learning.alpha0", "critic rate α0"),
+        ("learning.beta0", "actor rate β0"),
+        ("learning.sigma0", "exploration noise σ0"),
+        ("learning.alpha_decay", "critic rate decay"),
+        ("learning.beta_decay", "actor rate decay"),
+        ("learning.sigma_decay", "noise decay"),
+        ("run.max_steps", "step cap"),
+        ("run.dt", "time step dt"),
+        ("transfer.ties", "FRT ties"),
+    ];
+    let (whose, task_key) = match key.split_once('.') {
+        Some((prefix @ ("source" | "target"), rest)) => (Some(prefix), rest),
+        _ => (None, key),
+    };
+    match NAMES.iter().find(|(k, _)| *k == task_key) {
+        Some((_, name)) => match whose {
+            Some(whose) => format!("{whose}'s {name} ({key})"),
+            None => format!("{name} ({key})"),
+        },
+        None => key.to_string(),
+    }
+}
+
 /// `key = value, …` of a point.
 pub fn describe_point(sweep: &Sweep, p: usize) -> String {
     sweep
@@ -61,5 +91,20 @@ pub fn episodes_text(sources: &[Task]) -> String {
     match (episodes.clone().min(), episodes.max()) {
         (Some(lo), Some(hi)) if lo != hi => format!("{lo}–{hi}"),
         (lo, _) => lo.unwrap_or(0).to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::axis_name;
+
+    #[test]
+    fn axes_are_named_in_the_papers_words_with_their_key() {
+        assert_eq!(axis_name("game.penalty"), "step penalty p (game.penalty)");
+        assert_eq!(
+            axis_name("target.learning.gamma"),
+            "target's discount γ (target.learning.gamma)"
+        );
+        assert_eq!(axis_name("game.escape_radius"), "game.escape_radius");
     }
 }

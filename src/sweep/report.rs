@@ -8,7 +8,7 @@ use plotters::style::full_palette::GREEN_800;
 use super::Sweep;
 use super::best::{Choice, censored, choose, metric_index};
 use super::chunks::collect;
-use super::grid::{describe_point, numeric_axis, value_text};
+use super::grid::{axis_name, describe_point, numeric_axis, value_text};
 use super::plan::Plan;
 use super::spec::Goal;
 use super::stats::{PointStats, statistics, sweep_csv};
@@ -188,7 +188,7 @@ pub fn figures(
                     "{} per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
                     crate::text::counted(sweep.trials as usize, "trial")
                 ),
-                &sweep.keys[0],
+                &axis_name(&sweep.keys[0]),
                 numeric.is_none().then_some(tick_names.as_slice()),
                 &panels,
                 choice.best.map(x),
@@ -239,8 +239,8 @@ pub fn figures(
                         sweep.metrics[m].title(),
                         notes.join("; ")
                     ),
-                    (&sweep.keys[1], &xs),
-                    (&sweep.keys[0], &ys),
+                    (&axis_name(&sweep.keys[1]), &xs),
+                    (&axis_name(&sweep.keys[0]), &ys),
                     &cells,
                     unit,
                     choice.best.map(|b| (b / xs.len(), b % xs.len())),
