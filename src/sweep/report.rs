@@ -99,11 +99,24 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
     effects.dedup();
     for key in effects {
         if sweep.metrics.iter().any(|m| m.key == key) {
-            let label = sweep.metrics[metric_index(sweep, &key)].title();
-            panels.push((label, vec![("FRT − scratch".into(), key)]));
+            let metric = &sweep.metrics[metric_index(sweep, &key)];
+            panels.push((metric.title(), vec![(effect_label(metric).into(), key)]));
         }
     }
     panels
+}
+
+/// The series label of an effect: a difference of FRT and scratch, or (a transfer ratio) their
+/// ratio.
+const DIFFERENCE: &str = "FRT − scratch";
+const RATIO: &str = "FRT / scratch";
+
+fn effect_label(metric: &super::SweepMetric) -> &'static str {
+    if metric.metric.paired() {
+        RATIO
+    } else {
+        DIFFERENCE
+    }
 }
 
 /// Draws the figures: the main metrics against the parameter (one key; one line per condition
@@ -124,7 +137,7 @@ pub fn figures(
     };
     let colour = |label: &str| match label {
         "scratch" => plots::SCRATCH_COLOUR,
-        "FRT − scratch" => GREEN_800,
+        DIFFERENCE | RATIO => GREEN_800,
         _ => plots::TRANSFER_COLOUR,
     };
     let percent = sweep.options.confidence * 100.0;
@@ -138,7 +151,13 @@ pub fn figures(
             let mut left_out: Vec<String> = Vec::new();
             for (title, series) in panel_metrics(sweep) {
                 let first = metric_index(sweep, &series[0].1);
+                let reference = series.iter().find_map(|(label, _)| match label.as_str() {
+                    DIFFERENCE => Some(0.0),
+                    RATIO => Some(1.0),
+                    _ => None,
+                });
                 let panel = plots::IntervalPanel {
+                    reference,
                     title: title.clone(),
                     y_label: sweep.metrics[first].metric.unit(&sweep.curve).to_string(),
                     rings_best: series
@@ -185,8 +204,13 @@ pub fn figures(
             plots::metric_vs_parameter(
                 &dir.file(&file)?,
                 &format!(
-                    "{} per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
-                    crate::text::counted(sweep.trials as usize, "trial")
+                    "{} per point: mean and {percent:.0}% bootstrap interval{}",
+                    crate::text::counted(sweep.trials as usize, "trial"),
+                    if choice.best.is_some() {
+                        " (ring: best point)"
+                    } else {
+                        ""
+                    }
                 ),
                 &axis_name(&sweep.keys[0]),
                 numeric.is_none().then_some(tick_names.as_slice()),
@@ -195,9 +219,13 @@ pub fn figures(
                 if panels.len() > 4 { 3 } else { 2 },
             )?;
             let mut caption = format!(
-                "Per-point metrics against {} with {percent:.0}% intervals; the ring marks the \
-                 best point",
-                sweep.keys[0]
+                "Per-point metrics against {} with {percent:.0}% intervals{}",
+                sweep.keys[0],
+                if choice.best.is_some() {
+                    "; the ring marks the best point"
+                } else {
+                    ""
+                }
             );
             if !left_out.is_empty() {
                 caption += &format!(" (not drawn: {})", left_out.join("; "));

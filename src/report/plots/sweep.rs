@@ -25,6 +25,8 @@ pub struct IntervalPanel {
     pub series: Vec<IntervalSeries>,
     /// The panel of the metric the best point is chosen by: it alone rings that point.
     pub rings_best: bool,
+    /// A level drawn dashed across the panel: no effect (0 for a difference, 1 for a ratio).
+    pub reference: Option<f64>,
 }
 
 /// Panels in a grid of `columns`, each a metric against one swept parameter: per series the
@@ -58,6 +60,11 @@ pub fn metric_vs_parameter(
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, e)| {
                         (lo.min(e.lo), hi.max(e.hi))
                     });
+                // The reference level is always in view: where the intervals stand from it.
+                let (y_lo, y_hi) = match panel.reference {
+                    Some(r) if y_lo.is_finite() => (y_lo.min(r), y_hi.max(r)),
+                    _ => (y_lo, y_hi),
+                };
                 if !(x_lo.is_finite() && y_lo.is_finite() && y_hi.is_finite()) {
                     continue;
                 }
@@ -107,6 +114,15 @@ pub fn metric_vs_parameter(
                     .light_line_style(WHITE.mix(0.0))
                     .draw()
                     .map_err(&error)?;
+                if let Some(r) = panel.reference {
+                    let dashes = DashedLineSeries::new(
+                        [(x_lo - x_pad, r), (x_hi + x_pad, r)],
+                        6,
+                        4,
+                        GREY_500.stroke_width(1),
+                    );
+                    chart.draw_series(dashes).map_err(&error)?;
+                }
                 let span = (x_hi - x_lo).max(if x_ticks.is_some() { 1.0 } else { 1e-9 });
                 let cap = span * 0.01;
                 let count = panel.series.len();
