@@ -2687,8 +2687,9 @@ fn a_two_key_sweep_draws_heat_maps_with_a_colour_bar() {
                 .all(|(&got, want)| got.abs_diff(want) <= 4)
         })
     });
-    // Between the cells and the bar a white margin runs from below the title to the bottom.
-    let margin = (70..frame.height as usize).all(|y| {
+    // Between the cells and the bar a white margin runs from below the title to the axis
+    // (under it, the axis's name may be wider than the cells).
+    let margin = (70..frame.height as usize - 60).all(|y| {
         let at = y * frame.line_size + (frame.width as usize - 128) * channels;
         pixels[at..at + 3] == [255, 255, 255]
     });

@@ -108,9 +108,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
     let outputs = [("--plot", &args.plot), ("--json-out", &args.json_out)];
     for (flag, path) in outputs {
         if let Some(path) = path {
-            let file = NewFile::new(flag, path);
-            let file = if flag == "--plot" { file.png()? } else { file };
-            file.check(args.force, &inputs)?;
+            NewFile::new(flag, path).check(args.force, &inputs)?;
         }
     }
     if let (Some(plot), Some(json)) = (&args.plot, &args.json_out)
@@ -121,6 +119,9 @@ pub fn main(args: BenchArgs) -> Result<()> {
             "--json-out",
             "is also the --plot; give the two files different names",
         ));
+    }
+    if let Some(plot) = &args.plot {
+        NewFile::new("--plot", plot).png()?;
     }
     let options = BenchOptions {
         tasks: args.tasks,

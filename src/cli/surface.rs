@@ -48,9 +48,9 @@ pub struct SurfaceArgs {
 }
 
 pub fn main(args: SurfaceArgs) -> Result<()> {
-    NewFile::new("--out", &args.out)
-        .png()?
-        .check(args.force, &[("WEIGHTS", args.weights.as_path())])?;
+    let out = NewFile::new("--out", &args.out);
+    out.check(args.force, &[("WEIGHTS", args.weights.as_path())])?;
+    out.png()?;
     let controller = Controller::read(&args.weights, &args.agent, args.trial)?;
     let x = controller.input("--x", &args.x)?;
     let y = match &args.y {

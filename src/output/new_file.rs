@@ -21,13 +21,13 @@ impl<'a> NewFile<'a> {
 
     /// Refuses a name without the `.png` extension: the figures are PNG only, and bytes of one
     /// format under another's name (`s.jpg`) mislead every viewer.
-    pub fn png(self) -> Result<Self> {
+    pub fn png(&self) -> Result<()> {
         let is_png = self
             .path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("png"));
         if is_png {
-            return Ok(self);
+            return Ok(());
         }
         Err(Error::bad_input(
             self.path,
