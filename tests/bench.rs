@@ -206,38 +206,3 @@ fn gpu_points_train_the_same_episodes_at_any_steps_per_dispatch() {
         );
     }
 }
-
-/// `bench --plot` draws its figure (looked at: the legend sits in room above the data, no grey
-/// bands of minor grid lines on the log axes).
-#[test]
-fn the_bench_plot_is_drawn() {
-    let dir = tempfile::tempdir().unwrap();
-    let png = dir.path().join("bench.png");
-    let output = std::process::Command::new(env!("CARGO_BIN_EXE_facl"))
-        .args([
-            "bench",
-            "--cpu-only",
-            "--tasks",
-            "configs/pursuit_1v1.toml",
-            "--trial-counts",
-            "1,4",
-            "--repetitions",
-            "1",
-            "--min-agent-steps",
-            "1",
-            "--skip-frt",
-            "--skip-dispatch-scaling",
-            "--cpu-builds",
-            "baseline",
-            "--plot",
-        ])
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
-}

@@ -1187,6 +1187,7 @@ fn a_killed_run_leaves_no_partial_file() {
 fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("bench.json");
+    let plot = dir.path().join("bench.png");
     let small = [
         "bench",
         "--tasks",
@@ -1209,6 +1210,8 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
                 "baseline",
                 "--json-out",
                 json.to_str().unwrap(),
+                "--plot",
+                plot.to_str().unwrap(),
             ],
         ]
         .concat(),
@@ -1218,6 +1221,9 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // Drawn (and looked at: the legend sits in room above the data, no grey bands of minor
+    // grid lines on the log axes).
+    assert!(std::fs::metadata(&plot).unwrap().len() > 10_000);
     let tables = String::from_utf8_lossy(&out.stdout);
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let points = report["tasks"][0]["points"].as_array().unwrap();
