@@ -2503,6 +2503,28 @@ fn an_out_that_cannot_hold_files_is_refused_naming_out_and_why() {
     }
 }
 
+/// `command config --trials 2 --episodes EPISODES` on the CPU into `out`, which must succeed;
+/// its stderr.
+fn quick_try(command: &str, config: &str, episodes: &str, out: &Path) -> String {
+    let args = [
+        command,
+        config,
+        "--trials",
+        "2",
+        "--episodes",
+        episodes,
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let output = facl(&args);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "{args:?}: {stderr}");
+    stderr
+}
+
 /// A quick try with fewer episodes than the default windows runs, the windows shortened with one
 /// note; a window written is judged as written.
 #[test]
@@ -2524,23 +2546,7 @@ fn a_quick_try_fits_the_default_windows_with_a_note() {
              shortened to the 5 episodes per trial (--set metrics.window=N chooses)",
         ),
     ] {
-        let out = dir.path().join(command);
-        let args = [
-            command,
-            config,
-            "--trials",
-            "2",
-            "--episodes",
-            episodes,
-            "--backend",
-            "cpu",
-            "-q",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        let output = facl(&args);
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert!(output.status.success(), "{stderr}");
+        let stderr = quick_try(command, config, episodes, &dir.path().join(command));
         let notes: Vec<&str> = stderr.lines().filter(|l| l.contains("metrics.")).collect();
         assert_eq!(notes, [note], "{stderr}");
     }
@@ -2657,24 +2663,7 @@ fn surface_refuses_another_format_and_a_value_outside_the_range() {
 fn a_two_key_sweep_draws_heat_maps_with_a_colour_bar() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sweep");
-    let output = facl(&[
-        "sweep",
-        "configs/sweep_pursuit_gamma.toml",
-        "--trials",
-        "2",
-        "--episodes",
-        "60",
-        "--backend",
-        "cpu",
-        "-q",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    quick_try("sweep", "configs/sweep_pursuit_gamma.toml", "60", &out);
     let file = std::fs::File::open(out.join("heatmap_effect_time_to_threshold.png")).unwrap();
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
         .read_info()
