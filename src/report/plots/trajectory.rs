@@ -129,8 +129,8 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
             .map_err(&error)?;
         chart
             .configure_mesh()
-            .x_desc("x (units)")
-            .y_desc("y (units)")
+            .x_desc("x (m)")
+            .y_desc("y (m)")
             .x_label_formatter(&ticks)
             .y_label_formatter(&ticks)
             .label_style((FONT, 14))
@@ -160,14 +160,22 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
         }
 
         let mut chasers = 0;
-        for (i, style) in figure.bodies.iter().enumerate() {
-            let colour = match style.side {
+        let colours: Vec<RGBColor> = figure
+            .bodies
+            .iter()
+            .map(|style| match style.side {
                 Side::Runner => TRANSFER_COLOUR,
                 Side::Chaser => {
                     chasers += 1;
                     CHASER_COLOURS[(chasers - 1) % CHASER_COLOURS.len()]
                 }
-            };
+            })
+            .collect();
+        // The runner (evader, invader) is drawn last, over the chasers that close in on it.
+        let mut order: Vec<usize> = (0..figure.bodies.len()).collect();
+        order.sort_by_key(|&i| figure.bodies[i].side == Side::Runner);
+        for i in order {
+            let (style, colour) = (&figure.bodies[i], colours[i]);
             let path_points: Vec<(f64, f64)> = steps
                 .iter()
                 .map(|s| (f64::from(s[i].x), f64::from(s[i].y)))
