@@ -89,9 +89,10 @@ fn settle_driver_environment() {
         }
         for (name, value) in settings {
             // SAFETY: no driver has been loaded yet (this runs before the first wgpu instance),
-            // and Rust's own environment reads take the same lock as `set_var`; what could race
-            // is a C library's `getenv` on another thread, which the engine does not start
-            // before it opens a device.
+            // and Rust's own environment reads take the same lock as `set_var`. What could race
+            // is C code calling `getenv` on another thread; the threads alive by then (a test
+            // harness's, rayon's workers, a progress bar's) run Rust only, and any other that
+            // opens a device waits on this `Once`.
             unsafe { std::env::set_var(name, value) };
         }
     });
