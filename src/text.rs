@@ -14,9 +14,54 @@ pub fn grouped(n: u64) -> String {
     out
 }
 
-/// `1 chunk`, `3 chunks`, `1,024 trials`.
+/// Longest text typed by a user that a message repeats whole.
+pub const ECHO_LIMIT: usize = 80;
+
+/// Typed text as a message repeats it: whole up to [`ECHO_LIMIT`] characters, else its start and
+/// its size (`xxxx… (50,000,088 bytes)`), so a pasted file in a value does not flood stderr.
+pub fn echo(typed: &str) -> std::borrow::Cow<'_, str> {
+    match typed.char_indices().nth(ECHO_LIMIT) {
+        None => typed.into(),
+        Some((end, _)) => {
+            format!("{}… ({} bytes)", &typed[..end], grouped(typed.len() as u64)).into()
+        }
+    }
+}
+
+/// `message` with each long `typed` text in it as [`echo`] repeats it.
+pub fn echo_within(message: &str, typed: &[&str]) -> String {
+    typed
+        .iter()
+        .filter(|t| t.chars().nth(ECHO_LIMIT).is_some())
+        .fold(message.to_string(), |m, t| m.replace(t, &echo(t)))
+}
+
+/// `message` with each long quoted text in it (`"…"`, `` `…` ``: a value serde repeats) as
+/// [`echo`] repeats it.
+pub fn echo_quoted(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(1024));
+    let mut rest = message;
+    while let Some(open) = rest.find(['"', '`']) {
+        let quote = &rest[open..=open];
+        out += &rest[..=open];
+        rest = &rest[open + 1..];
+        let Some(close) = rest.find(quote) else { break };
+        out += &echo(&rest[..close]);
+        out += quote;
+        rest = &rest[close + 1..];
+    }
+    out + rest
+}
+
+/// `1 chunk`, `3 chunks`, `1,024 trials`, `5 batches`, `2 submission series`.
 pub fn counted(n: usize, noun: &str) -> String {
-    let plural = if n == 1 { "" } else { "s" };
+    let plural = if n == 1 || noun.ends_with("series") {
+        ""
+    } else if ["s", "x", "ch", "sh"].iter().any(|end| noun.ends_with(end)) {
+        "es"
+    } else {
+        "s"
+    };
     format!("{} {noun}{plural}", grouped(n as u64))
 }
 
@@ -73,6 +118,14 @@ mod tests {
         assert_eq!(grouped(1000), "1,000");
         assert_eq!(counted(1, "chunk"), "1 chunk");
         assert_eq!(counted(1024, "trial"), "1,024 trials");
+        assert_eq!(counted(1, "lane"), "1 lane");
+        assert_eq!(counted(5, "batch"), "5 batches");
+        assert_eq!(counted(2, "submission series"), "2 submission series");
+        assert_eq!(
+            echo(&"x".repeat(81)),
+            format!("{}… (81 bytes)", "x".repeat(80))
+        );
+        assert_eq!(echo_quoted("a `short` \"value\""), "a `short` \"value\"");
         assert_eq!(bytes(3920), "3.8 KiB");
         assert_eq!(bytes(512), "512 B");
         assert_eq!(bytes(9 << 20), "9.0 MiB");

@@ -39,7 +39,7 @@ fn bad_configs() -> Vec<(&'static str, String, &'static str)> {
         ),
         (
             "unknown key",
-            swap("trials = 30", "trials = 10\ntrails = 3"),
+            swap("trials = 30", "trials = 30\ntrails = 3"),
             "unknown field `trails`",
         ),
         (
@@ -1188,6 +1188,7 @@ fn a_killed_run_leaves_no_partial_file() {
 fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("bench.json");
+    let plot = dir.path().join("bench.png");
     let small = [
         "bench",
         "--tasks",
@@ -1210,6 +1211,8 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
                 "baseline",
                 "--json-out",
                 json.to_str().unwrap(),
+                "--plot",
+                plot.to_str().unwrap(),
             ],
         ]
         .concat(),
@@ -1219,6 +1222,9 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // Drawn (and looked at: the legend sits in room above the data, no grey bands of minor
+    // grid lines on the log axes).
+    assert!(std::fs::metadata(&plot).unwrap().len() > 10_000);
     let tables = String::from_utf8_lossy(&out.stdout);
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let points = report["tasks"][0]["points"].as_array().unwrap();
@@ -1504,8 +1510,15 @@ fn every_mistake_names_what_the_user_typed() {
             "error: --set target.gam.penalty=0.3: target.gam: unknown field `gam`, expected one of `run`, `game`, `learning`, `learners`",
         ),
         (
-            &["sweep", "configs/sweep_penalty.toml", "--episodes", "40"],
-            "error: configs/sweep_penalty.toml: metrics.window: 50 is not allowed: must be between 1 and the 40 episodes per trial (set metrics.window to at most 40)",
+            &[
+                "sweep",
+                "configs/sweep_penalty.toml",
+                "--episodes",
+                "40",
+                "--set",
+                "metrics.smoothing=45",
+            ],
+            "error: --set metrics.smoothing=45: metrics.smoothing: 45 is not allowed: must be between 1 and the 40 episodes per trial (e.g. --set metrics.smoothing=40)",
         ),
         (
             &[
@@ -2277,4 +2290,404 @@ fn weights_that_are_not_finite_or_hold_no_trials_are_refused_by_every_reader() {
         ])
         .contains("schema.trials: holds no trials")
     );
+}
+
+/// A file of another kind where a configuration is wanted is refused as what it is: weights as
+/// weights (not "stream did not contain valid UTF-8"), an experiment or sweep file by its table
+/// (not by the first key a task does not have), naming what the slot takes.
+#[test]
+fn a_file_of_another_kind_is_named_as_what_it_is_and_what_was_wanted() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let t = &dir
+        .path()
+        .join("t.safetensors")
+        .to_str()
+        .unwrap()
+        .to_string();
+    let is_weights = "is safetensors weights (a run's weights.safetensors), not";
+    for (args, line) in [
+        (
+            vec!["run", w],
+            format!("error: {w}: CONFIG: {is_weights} a task file"),
+        ),
+        (
+            vec!["plan", w],
+            format!("error: {w}: CONFIG: {is_weights} a task file"),
+        ),
+        (
+            vec!["fis", w, "--agent", "evader"],
+            format!("error: {w}: CONFIG: {is_weights} a task file"),
+        ),
+        (
+            vec!["experiment", w],
+            format!("error: {w}: CONFIG: {is_weights} an experiment file"),
+        ),
+        (
+            vec!["transfer", "--source", w, "--target", w, "--out", t],
+            format!("error: {w}: --target: {is_weights} a task file"),
+        ),
+        (
+            vec![
+                "transfer",
+                "--source",
+                w,
+                "--target",
+                "configs/experiment_territory.toml",
+                "--out",
+                t,
+            ],
+            "error: configs/experiment_territory.toml: --target: is an experiment file (it has \
+             [experiment]), not a task file"
+                .to_string(),
+        ),
+    ] {
+        assert_eq!(refused(&args), line);
+    }
+    let configs = Path::new("configs").canonicalize().unwrap();
+    // A shipped file whose `key` names `other` (a shipped file) instead of pursuit_1v1.toml.
+    let pointing = |file: &str, key: &str, other: &str| {
+        let text = std::fs::read_to_string(format!("configs/{file}")).unwrap();
+        let text = text.replace(
+            &format!("{key} = \"pursuit_1v1.toml\""),
+            &format!("{key} = {:?}", configs.join(other)),
+        );
+        write(dir.path(), file, &text)
+    };
+    let experiment = pointing(
+        "experiment_pursuit.toml",
+        "source",
+        "experiment_territory.toml",
+    );
+    let sweep = pointing("sweep_penalty.toml", "base", "sweep_transfer.toml");
+    let (e, s) = (experiment.to_str().unwrap(), sweep.to_str().unwrap());
+    let root = configs.display();
+    assert_eq!(
+        refused(&["experiment", e]),
+        format!(
+            "error: {e}: experiment.source: {root}/experiment_territory.toml: is an experiment \
+             file (it has [experiment]), not a task file"
+        )
+    );
+    assert_eq!(
+        refused(&["sweep", s]),
+        format!(
+            "error: {s}: sweep.base: {root}/sweep_transfer.toml: is a sweep file (it has \
+             [sweep]), not a task file or an experiment file"
+        )
+    );
+}
+
+/// A count or seed flag out of range is refused as the flag's value, saying what it takes: not
+/// clap's advice to write `-- -1`, not a seed wrapped to `-1` in the config file.
+#[test]
+fn a_count_or_seed_out_of_range_is_refused_naming_the_flag_and_what_it_takes() {
+    let counts = "must be a positive integer (1 to 4,294,967,295)";
+    for (args, line) in [
+        (
+            vec!["run", "configs/pursuit_1v1.toml", "--trials", "-1"],
+            format!("error: invalid value '-1' for '--trials <TRIALS>': {counts}"),
+        ),
+        (
+            vec![
+                "experiment",
+                "configs/experiment_pursuit.toml",
+                "--episodes",
+                "0",
+            ],
+            format!("error: invalid value '0' for '--episodes <EPISODES>': {counts}"),
+        ),
+        (
+            vec![
+                "run",
+                "configs/pursuit_1v1.toml",
+                "--seed",
+                "18446744073709551615",
+            ],
+            "error: invalid value '18446744073709551615' for '--seed <SEED>': must be a whole \
+             number from 0 to 9,223,372,036,854,775,807 (the largest a TOML file holds)"
+                .to_string(),
+        ),
+    ] {
+        let output = facl(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert_eq!(stderr.lines().next(), Some(line.as_str()), "{stderr}");
+    }
+}
+
+/// A `--set` is blamed for what it did: another game's kind for the keys it leaves in `[game]`
+/// (not the file's `escape_radius`), a misspelt learner as unknown (not as a new learner missing
+/// its inputs); a long value is repeated by its start and size, in a file or a `--set`.
+#[test]
+fn a_set_is_blamed_for_what_it_did_and_a_long_value_is_not_repeated_whole() {
+    let task = "configs/pursuit_1v1.toml";
+    assert_eq!(
+        refused(&["run", task, "--set", "game.kind=territory"]),
+        "error: --set game.kind=territory: game.kind: \"territory\" does not take [game]'s \
+         `escape_radius`, a key of pursuit: another game is another task file, with that game's \
+         [game] table"
+    );
+    assert_eq!(
+        refused(&["run", task, "--set", "learners.évader.action=heading"]),
+        "error: --set learners.évader.action=heading: learners.évader: no learning body of that \
+         name; this game's learners are: evader"
+    );
+    let long = "x".repeat(100);
+    let x80 = "x".repeat(80);
+    assert_eq!(
+        refused(&["run", task, "--set", &format!("game.penalty={long}")]),
+        format!(
+            "error: --set game.penalty={}… (113 bytes): game.penalty: invalid type: string \
+             \"{x80}… (100 bytes)\", expected a number",
+            "x".repeat(67)
+        )
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(
+        dir.path(),
+        "long.toml",
+        &base_config().replace(
+            "penalty = 0.2",
+            &format!("penalty = \"{}\"", "x".repeat(1 << 20)),
+        ),
+    );
+    let f = file.to_str().unwrap();
+    let out = dir.path().join("out");
+    assert_eq!(
+        refused(&["run", f, "--out", out.to_str().unwrap()]),
+        format!(
+            "error: {f}: game.penalty: invalid type: string \"{x80}… (1,048,576 bytes)\", \
+             expected a number"
+        )
+    );
+}
+
+/// An output the filesystem cannot hold is bad input naming --out and why: a missing directory
+/// for a single file, a filesystem of the kernel's (not "0 B free", not a raw OS error).
+#[test]
+fn an_out_that_cannot_hold_files_is_refused_naming_out_and_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let missing = dir.path().join("missing/x.fll");
+    let m = missing.to_str().unwrap();
+    assert_eq!(
+        refused(&[
+            "export", w, "--agent", "evader", "--format", "fll", "--out", m
+        ]),
+        format!(
+            "error: {m}: --out: directory {} does not exist; create it or choose another --out",
+            missing.parent().unwrap().display()
+        )
+    );
+    let no_files = "/proc is on a filesystem that holds no files (its size is 0, as /proc's and \
+                    /sys's); choose another --out";
+    for args in [
+        vec!["run", "configs/pursuit_1v1.toml", "--out", "/proc/facl-out"],
+        vec![
+            "export",
+            w,
+            "--agent",
+            "evader",
+            "--format",
+            "fll",
+            "--out",
+            "/proc/facl-out",
+        ],
+    ] {
+        assert_eq!(
+            refused(&args),
+            format!("error: /proc/facl-out: --out: {no_files}")
+        );
+    }
+}
+
+/// `command config --trials 2 --episodes EPISODES` on the CPU into `out`, which must succeed;
+/// its stderr.
+fn quick_try(command: &str, config: &str, episodes: &str, out: &Path) -> String {
+    let args = [
+        command,
+        config,
+        "--trials",
+        "2",
+        "--episodes",
+        episodes,
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let output = facl(&args);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "{args:?}: {stderr}");
+    stderr
+}
+
+/// A quick try with fewer episodes than the default windows runs, the windows shortened with one
+/// note; a window written is judged as written.
+#[test]
+fn a_quick_try_fits_the_default_windows_with_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    for (command, config, episodes, note) in [
+        (
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "30",
+            "note: metrics.window from its default 50 shortened to the 30 episodes per trial \
+             (--set metrics.window=N chooses)",
+        ),
+        (
+            "sweep",
+            "configs/sweep_penalty.toml",
+            "5",
+            "note: metrics.window from its default 50 and metrics.smoothing from its default 20 \
+             shortened to the 5 episodes per trial (--set metrics.window=N chooses)",
+        ),
+    ] {
+        let stderr = quick_try(command, config, episodes, &dir.path().join(command));
+        let notes: Vec<&str> = stderr.lines().filter(|l| l.contains("metrics.")).collect();
+        assert_eq!(notes, [note], "{stderr}");
+    }
+    let out = dir.path().join("written");
+    assert_eq!(
+        refused(&[
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "--episodes",
+            "30",
+            "--set",
+            "metrics.window=40",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "error: --set metrics.window=40: metrics.window: 40 is not allowed: must be between 1 \
+         and the 30 episodes per trial (e.g. --set metrics.window=30)"
+    );
+}
+
+/// `-v` on the GPU path says how the work is laid out on the device, as `facl plan` does, in
+/// proper plurals ("1 lane", "5 batches").
+#[test]
+fn verbose_on_the_gpu_path_shows_the_device_layout_as_plan_does() {
+    let plan = facl(&[
+        "plan",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "1",
+        "--profile",
+        "h100",
+    ]);
+    let stdout = String::from_utf8_lossy(&plan.stdout);
+    assert!(plan.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("\n1 trial: layout ")
+            && stdout.contains("  1 batch in 1 submission series, 1 weight binding per batch, "),
+        "{stdout}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = facl(&[
+        "run",
+        "configs/pursuit_1v1.toml",
+        "--trials",
+        "4",
+        "--episodes",
+        "2",
+        "--backend",
+        "gpu",
+        "-v",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    if !run.status.success()
+        && stderr.contains("no usable GPU adapter")
+        && std::env::var("CI").is_err()
+    {
+        eprintln!("skipping the run: no GPU adapter");
+        return;
+    }
+    assert!(run.status.success(), "{stderr}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert!(lines[0].starts_with("device: "), "{stderr}");
+    assert!(lines[1].starts_with("4 trials: layout "), "{stderr}");
+    assert!(
+        lines[2].starts_with("  1 batch in 1 submission series"),
+        "{stderr}"
+    );
+}
+
+/// `surface` writes PNG under a PNG name only, and holds an input only within its range (the
+/// controller would clamp it under a label saying otherwise).
+#[test]
+fn surface_refuses_another_format_and_a_value_outside_the_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let weights = small_weights(dir.path());
+    let w = weights.to_str().unwrap();
+    let jpg = dir.path().join("s.jpg");
+    let j = jpg.to_str().unwrap();
+    let png = dir.path().join("s.png");
+    let p = png.to_str().unwrap();
+    let surface = |at: &str, out: &str| {
+        refused(&[
+            "surface",
+            w,
+            "--agent",
+            "evader",
+            "--x",
+            "dx_pursuer1",
+            "--at",
+            at,
+            "--out",
+            out,
+        ])
+    };
+    assert_eq!(
+        surface("heading=0", j),
+        format!(
+            "error: {j}: --out: facl writes figures as PNG only; give --out a name ending in .png"
+        )
+    );
+    assert_eq!(
+        surface("heading=9", p),
+        "error: --at heading=9: outside the range of `heading`, -3.142 to 3.142"
+    );
+    assert!(!jpg.exists() && !png.exists());
+}
+
+/// A sweep over two keys draws its heat maps with a colour bar beside the grid (the PNG is wider
+/// by it than the cells alone), as docs/figures/sweep_pursuit_gamma_effect.png shows.
+#[test]
+fn a_two_key_sweep_draws_heat_maps_with_a_colour_bar() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    quick_try("sweep", "configs/sweep_pursuit_gamma.toml", "60", &out);
+    let file = std::fs::File::open(out.join("heatmap_effect_time_to_threshold.png")).unwrap();
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut pixels).unwrap();
+    let channels = frame.line_size / frame.width as usize;
+    // The bar's top is (within a step of) the darkest shade, RGB(8, 48, 107), in the figure's last 120 pixels
+    // (right of every cell).
+    let darkest = (0..frame.height as usize).any(|y| {
+        (frame.width as usize - 60..frame.width as usize - 10).any(|x| {
+            let at = y * frame.line_size + x * channels;
+            pixels[at..at + 3]
+                .iter()
+                .zip([8u8, 48, 107])
+                .all(|(&got, want)| got.abs_diff(want) <= 4)
+        })
+    });
+    // Between the cells and the bar a white margin runs from below the title to the axis
+    // (under it, the axis's name may be wider than the cells).
+    let margin = (70..frame.height as usize - 60).all(|y| {
+        let at = y * frame.line_size + (frame.width as usize - 128) * channels;
+        pixels[at..at + 3] == [255, 255, 255]
+    });
+    assert!(darkest && margin, "no colour bar right of the cells");
 }

@@ -120,6 +120,9 @@ pub fn main(args: BenchArgs) -> Result<()> {
             "is also the --plot; give the two files different names",
         ));
     }
+    if let Some(plot) = &args.plot {
+        NewFile::new("--plot", plot).png()?;
+    }
     let options = BenchOptions {
         tasks: args.tasks,
         max_trials: args.max_trials,

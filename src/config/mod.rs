@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, KeyError, Result, check};
+use crate::error::{Error, KeyError, NamedBy, Result, WHOLE_FILE, check};
 use crate::facl::Hyper;
 use crate::fuzzy::{InputGrid, MAX_INPUTS, RuleBase};
 pub use crate::games::registry::{GameInstance, GameSection};
@@ -56,16 +56,17 @@ impl FileKind {
         }
     }
 
-    /// Refuses a file of another kind than `self` (the kind `command` takes), naming what it is
-    /// and the command that takes it.
-    pub fn expect(self, path: &Path, table: &toml::Table, command: &str) -> Result<()> {
-        let kind = Self::of(table);
+    /// Reads `command`'s CONFIG, which must be of the kind `self`: weights or a file of another
+    /// kind are refused naming what the file is and the command that takes it.
+    pub fn read_config(self, path: &Path, command: &str) -> Result<toml::Table> {
+        let table = read_table_of(path, &[self]).map_err(|e| e.named_by(CONFIG_ARG))?;
+        let kind = Self::of(&table);
         if kind == self {
-            return Ok(());
+            return Ok(table);
         }
         Err(Error::bad_input(
             path,
-            "CONFIG",
+            CONFIG,
             format!(
                 "is {} {}, and `{command}` takes {}; run it with `{} {}`",
                 kind.name(),
@@ -76,6 +77,48 @@ impl FileKind {
             ),
         ))
     }
+
+    /// Reads a file that `by` names (`experiment.source`, `sweep.base`, `--target`), which must
+    /// be of one of `kinds`: weights or a file of another kind are refused naming what the file
+    /// is and what `by` takes, before any of its keys is judged as a task's.
+    pub fn read(kinds: &[Self], path: &Path, by: NamedBy) -> Result<toml::Table> {
+        let table = read_table_of(path, kinds).map_err(|e| e.named_by(by))?;
+        let kind = Self::of(&table);
+        if kinds.contains(&kind) {
+            return Ok(table);
+        }
+        let message = format!(
+            "is {} {}, not {}",
+            kind.name(),
+            kind.evidence(),
+            Self::names(kinds)
+        );
+        Err(Error::bad_input(path, WHOLE_FILE, message).named_by(by))
+    }
+
+    /// "a task file or an experiment file".
+    fn names(kinds: &[Self]) -> String {
+        let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+        names.join(" or ")
+    }
+}
+
+/// The argument name of a command's configuration file.
+const CONFIG: &str = "CONFIG";
+pub const CONFIG_ARG: NamedBy = NamedBy::Arg(CONFIG);
+
+/// Reads a configuration file of one of `kinds` into a table, as [`read_table`].
+fn read_table_of(path: &Path, kinds: &[FileKind]) -> Result<toml::Table> {
+    read_toml(path, &FileKind::names(kinds))
+}
+
+/// A safetensors file begins with its JSON header's length (8 bytes, little-endian), then `{`.
+fn is_safetensors(path: &Path) -> bool {
+    use std::io::Read;
+    let mut start = [0u8; 9];
+    let read = std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut start));
+    let length = u64::from_le_bytes(start[..8].try_into().expect("8 bytes"));
+    read.is_ok() && start[8] == b'{' && std::fs::metadata(path).is_ok_and(|m| m.len() >= 8 + length)
 }
 
 /// Largest rule base of one controller: 2^24 rules (64 MiB of f32 per controller and trial,
@@ -285,7 +328,13 @@ impl Task {
     /// Validates a parsed table (after any overrides were applied to it).
     pub fn from_table(path: &Path, table: toml::Table) -> Result<Self> {
         if let Some(toml::Value::Table(game)) = table.get("game") {
-            GameSection::parse(game.clone()).map_err(|e| e.in_file(path))?;
+            let game = GameSection::parse(game.clone()).map_err(|e| e.in_file(path))?;
+            // Before the learners' tables are read: a misspelt learner of `--set` is unknown,
+            // not a new learner missing its inputs.
+            if let Some(toml::Value::Table(learners)) = table.get("learners") {
+                check_learner_names(&game.instance(), learners.keys())
+                    .map_err(|e| e.in_file(path))?;
+            }
         }
         let spec: TaskFile = deserialize(path, table)?;
         Self::from_spec(path, spec)
@@ -314,7 +363,20 @@ impl Task {
 
 /// Reads a TOML file into a table, with syntax errors named by file, line and column.
 pub fn read_table(path: &Path) -> Result<toml::Table> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    read_toml(path, "a TOML file")
+}
+
+/// Reads a TOML file that should be `wanted`; a safetensors file (weights given where a
+/// configuration was wanted) is refused as one, not as text that is not UTF-8.
+fn read_toml(path: &Path, wanted: &str) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::InvalidData && is_safetensors(path) {
+            let message =
+                format!("is safetensors weights (a run's weights.safetensors), not {wanted}");
+            return Error::bad_input(path, WHOLE_FILE, message);
+        }
+        Error::io(path, e)
+    })?;
     text.parse::<toml::Table>().map_err(|e| {
         let key = match e.span() {
             Some(span) => {
@@ -325,6 +387,29 @@ pub fn read_table(path: &Path) -> Result<toml::Table> {
         };
         Error::bad_input(path, key, e.message().trim())
     })
+}
+
+/// Refuses a `[learners.NAME]` whose NAME is none of the game's learning bodies.
+fn check_learner_names<'a>(
+    game: &GameInstance,
+    names: impl IntoIterator<Item = &'a String>,
+) -> Result<(), KeyError> {
+    let bodies = game.as_game().bodies();
+    let learners: Vec<&str> = bodies
+        .iter()
+        .filter(|b| b.role == Role::Learner)
+        .map(|b| b.name.as_str())
+        .collect();
+    match names.into_iter().find(|n| !learners.contains(&n.as_str())) {
+        Some(name) => Err(KeyError::new(
+            format!("learners.{name}"),
+            format!(
+                "no learning body of that name; this game's learners are: {}",
+                learners.join(", ")
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Deserializes a table, naming the key path of the first problem.
@@ -407,9 +492,12 @@ fn set_in(root: &mut toml::Value, parts: &[&str], value: toml::Value) -> Result<
 /// Parses `key=value` with a TOML value (`0.4`, `"heading"`, `[1.0, 2.0]`); a bare word that is
 /// no TOML value (`heading`) is the string it spells, so a shell user needs no nested quotes.
 pub fn parse_assignment(text: &str) -> Result<(String, toml::Value), KeyError> {
-    let (key, value) = text
-        .split_once('=')
-        .ok_or_else(|| KeyError::new("--set", format!("expected KEY=VALUE, got `{text}`")))?;
+    let (key, value) = text.split_once('=').ok_or_else(|| {
+        KeyError::new(
+            "--set",
+            format!("expected KEY=VALUE, got `{}`", crate::text::echo(text)),
+        )
+    })?;
     let key = key.trim().to_string();
     let value = value.trim();
     let parsed = format!("value = {value}")
@@ -471,23 +559,8 @@ fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
     let global = spec.learning.over(Hyper::default());
     check_hyper("learning", &global)?;
 
+    check_learner_names(&game, spec.learners.keys())?;
     let bodies = g.bodies();
-    let learner_bodies: Vec<&str> = bodies
-        .iter()
-        .filter(|b| b.role == Role::Learner)
-        .map(|b| b.name.as_str())
-        .collect();
-    for name in spec.learners.keys() {
-        if !learner_bodies.contains(&name.as_str()) {
-            return Err(KeyError::new(
-                format!("learners.{name}"),
-                format!(
-                    "no learning body of that name; this game's learners are: {}",
-                    learner_bodies.join(", ")
-                ),
-            ));
-        }
-    }
     let mut learners = Vec::new();
     let mut drives = Vec::new();
     for (b, body) in bodies.iter().enumerate() {

@@ -6,10 +6,10 @@ use std::fmt::Write as _;
 use plotters::style::full_palette::GREEN_800;
 
 use super::Sweep;
-use super::best::{Choice, Confirmation, choose, metric_index};
+use super::best::{Choice, Confirmation, censored, choose, metric_index};
 use super::chunks::collect;
 use super::confirm::confirm;
-use super::grid::{describe_point, numeric_axis, value_text};
+use super::grid::{axis_name, describe_point, numeric_axis, value_text};
 use super::plan::Plan;
 use super::spec::Goal;
 use super::stats::{PointStats, statistics, sweep_csv};
@@ -102,11 +102,24 @@ fn panel_metrics(sweep: &Sweep) -> Vec<(String, Vec<(String, String)>)> {
     effects.dedup();
     for key in effects {
         if sweep.metrics.iter().any(|m| m.key == key) {
-            let label = sweep.metrics[metric_index(sweep, &key)].title();
-            panels.push((label, vec![("FRT − scratch".into(), key)]));
+            let metric = &sweep.metrics[metric_index(sweep, &key)];
+            panels.push((metric.title(), vec![(effect_label(metric).into(), key)]));
         }
     }
     panels
+}
+
+/// The series label of an effect: a difference of FRT and scratch, or (a transfer ratio) their
+/// ratio.
+const DIFFERENCE: &str = "FRT − scratch";
+const RATIO: &str = "FRT / scratch";
+
+fn effect_label(metric: &super::SweepMetric) -> &'static str {
+    if metric.metric.paired() {
+        RATIO
+    } else {
+        DIFFERENCE
+    }
 }
 
 /// Draws the figures: the main metrics against the parameter (one key; one line per condition
@@ -127,7 +140,7 @@ pub fn figures(
     };
     let colour = |label: &str| match label {
         "scratch" => plots::SCRATCH_COLOUR,
-        "FRT − scratch" => GREEN_800,
+        DIFFERENCE | RATIO => GREEN_800,
         _ => plots::TRANSFER_COLOUR,
     };
     let percent = sweep.options.confidence * 100.0;
@@ -141,7 +154,13 @@ pub fn figures(
             let mut left_out: Vec<String> = Vec::new();
             for (title, series) in panel_metrics(sweep) {
                 let first = metric_index(sweep, &series[0].1);
+                let reference = series.iter().find_map(|(label, _)| match label.as_str() {
+                    DIFFERENCE => Some(0.0),
+                    RATIO => Some(1.0),
+                    _ => None,
+                });
                 let panel = plots::IntervalPanel {
+                    reference,
                     title: title.clone(),
                     y_label: sweep.metrics[first].metric.unit(&sweep.curve).to_string(),
                     rings_best: series
@@ -188,19 +207,28 @@ pub fn figures(
             plots::metric_vs_parameter(
                 &dir.file(&file)?,
                 &format!(
-                    "{} per point: mean and {percent:.0}% bootstrap interval (ring: best point)",
-                    crate::text::counted(sweep.trials as usize, "trial")
+                    "{} per point: mean and {percent:.0}% bootstrap interval{}",
+                    crate::text::counted(sweep.trials as usize, "trial"),
+                    if choice.best.is_some() {
+                        " (ring: best point)"
+                    } else {
+                        ""
+                    }
                 ),
-                &sweep.keys[0],
+                &axis_name(&sweep.keys[0]),
                 numeric.is_none().then_some(tick_names.as_slice()),
                 &panels,
                 choice.best.map(x),
                 if panels.len() > 4 { 3 } else { 2 },
             )?;
             let mut caption = format!(
-                "Per-point metrics against {} with {percent:.0}% intervals; the ring marks the \
-                 best point",
-                sweep.keys[0]
+                "Per-point metrics against {} with {percent:.0}% intervals{}",
+                sweep.keys[0],
+                if choice.best.is_some() {
+                    "; the ring marks the best point"
+                } else {
+                    ""
+                }
             );
             if !left_out.is_empty() {
                 caption += &format!(" (not drawn: {})", left_out.join("; "));
@@ -212,22 +240,40 @@ pub fn figures(
             for key in shown_metrics(sweep).iter().take(2) {
                 let m = metric_index(sweep, key);
                 // Points are key-0-major: row r holds the points of the r-th value of key 0.
-                let values: Vec<Vec<Option<f64>>> = stats
+                let cells: Vec<Vec<plots::HeatCell>> = stats
                     .chunks(xs.len())
-                    .map(|row| row.iter().map(|s| s.estimates[m].map(|e| e.mean)).collect())
+                    .map(|row| {
+                        row.iter()
+                            .map(|s| plots::HeatCell {
+                                value: s.estimates[m].map(|e| e.mean),
+                                censored: censored(sweep, s, m),
+                            })
+                            .collect()
+                    })
                     .collect();
                 let file = format!("heatmap_{key}.png");
                 let unit = sweep.metrics[m].metric.unit(&sweep.curve);
+                let mut notes = vec![format!(
+                    "mean over {}",
+                    crate::text::counted(sweep.trials as usize, "trial")
+                )];
+                if cells.iter().flatten().any(|c| c.censored) {
+                    notes.push("*: over the trials that reached it".into());
+                }
+                if choice.best.is_some() {
+                    notes.push("framed: the best point".into());
+                }
                 plots::heatmap(
                     &dir.file(&file)?,
                     &format!(
-                        "{} ({unit})\nmean over {}; framed: the best point",
+                        "{} ({unit})\n{}",
                         sweep.metrics[m].title(),
-                        crate::text::counted(sweep.trials as usize, "trial")
+                        notes.join("; ")
                     ),
-                    (&sweep.keys[1], &xs),
-                    (&sweep.keys[0], &ys),
-                    &values,
+                    (&axis_name(&sweep.keys[1]), &xs),
+                    (&axis_name(&sweep.keys[0]), &ys),
+                    &cells,
+                    unit,
                     choice.best.map(|b| (b / xs.len(), b % xs.len())),
                 )?;
                 out.push((file, format!("Mean {} per point", name(key))));
