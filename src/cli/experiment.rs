@@ -192,7 +192,7 @@ fn controls_headline(report: &metrics::TransferReport) -> String {
     }
     let _ = writeln!(
         out,
-        "controls − FRT with learning, same seeds (every row: report.md):\n{:<21} {:>30} {:>30}",
+        "controls − FRT with learning, same seeds (every row: report.md):\n{:<21} {:>28} {:>28}",
         "", "time to threshold", "asymptotic performance"
     );
     for control in &report.controls {
@@ -210,7 +210,7 @@ fn controls_headline(report: &metrics::TransferReport) -> String {
         };
         let _ = writeln!(
             out,
-            "  {:<19} {:>30} {:>30}",
+            "  {:<19} {:>28} {:>28}",
             control.name,
             effect("time_to_threshold"),
             effect("asymptotic")
