@@ -328,7 +328,7 @@ fn a_refusal_for_trials_names_the_trials_and_an_experiments_conditions() {
     let stderr = assert_refused(refused(&experiment, Some(2 << 30)), "run.trials");
     assert!(
         stderr.contains(
-            "5,000 trials in each of 4 conditions (20,000 trials) of 1,000 episodes need"
+            "5,000 trials in each of 7 conditions (35,000 trials) of 1,000 episodes need"
         ),
         "{stderr}"
     );

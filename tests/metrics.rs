@@ -246,6 +246,18 @@ fn identical_conditions_have_no_effect() {
         text.contains("no effect can be marked however large"),
         "{text}"
     );
+    let verdict = markdown::verdict(&report);
+    assert!(
+        verdict.starts_with(
+            "**Verdict.** No difference in time to threshold that these trials can resolve: FRT − \
+             scratch 0 [0, 0] episodes, 3 pairs"
+        ),
+        "{verdict}"
+    );
+    assert!(
+        verdict.contains("Its final level is not distinguishable from scratch's over the last"),
+        "{verdict}"
+    );
     assert!(!text.contains("Capture position"));
     let json: serde_json::Value = serde_json::to_value(&report).unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), report.rows.len());

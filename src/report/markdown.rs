@@ -217,6 +217,76 @@ fn controls(out: &mut String, report: &TransferReport) {
 }
 
 /// The metrics section: summary of the comparison, the table, then the definitions.
+/// The report's answer to its headline question in a few plain sentences: does FRT reach the
+/// threshold sooner, by how much, how sure (Holm's p, the interval), whether it ends at the same
+/// level, and, where the frozen control ran, how much of the gain is learning in the target.
+pub fn verdict(report: &TransferReport) -> String {
+    let find = |rows: &[MetricRow], key: &str| rows.iter().find(|r| r.key == key).cloned();
+    let sure = |r: &MetricRow| {
+        format!(
+            "{} episodes, {} pairs, Holm p = {}",
+            estimate(r.effect, true),
+            r.effect.map_or(0, |e| e.n),
+            r.p_holm.map_or("—".into(), p_text)
+        )
+    };
+    let mut out = String::from("**Verdict.** ");
+    match find(&report.rows, "time_to_threshold") {
+        Some(r) if r.significant && r.effect.is_some_and(|e| e.mean < 0.0) => {
+            let _ = write!(
+                out,
+                "FRT reaches the threshold sooner than learning from scratch: FRT − scratch {}.",
+                sure(&r)
+            );
+        }
+        Some(r) if r.significant => {
+            let _ = write!(
+                out,
+                "FRT reaches the threshold later than learning from scratch: FRT − scratch {}.",
+                sure(&r)
+            );
+        }
+        Some(r) => {
+            let _ = write!(
+                out,
+                "No difference in time to threshold that these trials can resolve: FRT − scratch {}.",
+                sure(&r)
+            );
+        }
+        None => out.push_str("No time to threshold was measured."),
+    }
+    if let Some(r) = find(&report.rows, "asymptotic") {
+        let ending = match (r.significant, r.effect.map(|e| e.mean)) {
+            (true, Some(d)) if (d > 0.0) == (report.curve.better == Better::Higher) => {
+                "It ends at a better level than scratch"
+            }
+            (true, Some(_)) => "It ends at a worse level than scratch",
+            _ => "Its final level is not distinguishable from scratch's",
+        };
+        let _ = write!(
+            out,
+            " {ending} over the last {} episodes (FRT − scratch {}, Holm p = {}).",
+            report.options.window,
+            estimate(r.effect, true),
+            r.p_holm.map_or("—".into(), p_text)
+        );
+    }
+    let frozen = report.controls.iter().find(|c| c.name == "frt_no_learning");
+    if let Some(r) = frozen.and_then(|c| find(&c.rows, "time_to_threshold")) {
+        let learning = if r.significant && r.effect.is_some_and(|e| e.mean > 0.0) {
+            "learning in the target adds to the head start FRT's initial weights give"
+        } else {
+            "a gain from learning in the target beyond that head start is not resolved at Holm's level"
+        };
+        let _ = write!(
+            out,
+            " Against FRT's weights frozen (β0 = 0): frozen − FRT {}; {learning}.",
+            sure(&r)
+        );
+    }
+    out
+}
+
 pub fn render(report: &TransferReport) -> String {
     let o = &report.options;
     let percent = o.confidence * 100.0;

@@ -502,10 +502,11 @@ fn report_markdown(
     let mut out = String::new();
     let run = exp.target.run();
     let _ = writeln!(out, "# Transfer experiment: {}\n", exp.file.display());
+    let _ = writeln!(out, "{}\n", markdown::verdict(&results.report));
     let _ = writeln!(
         out,
         "Source `{}` → target `{}`; {} trials; {} source and {} target episodes per trial; seed {}; \
-         trained on `{}` in {:.1} s (source) + {:.1} s (both target conditions).\n",
+         trained on `{}` in {:.1} s (source) + {:.1} s (the target conditions, side by side).\n",
         exp.spec.experiment.source.display(),
         exp.spec.experiment.target.display(),
         run.trials,
