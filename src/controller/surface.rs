@@ -57,6 +57,12 @@ pub struct Surface {
 }
 
 impl Surface {
+    /// Every sample the same value: over this slice the controller's rules were never updated
+    /// (still zero from scratch, or never visited), so a plot shows one colour.
+    pub fn is_flat(&self) -> bool {
+        self.values.windows(2).all(|w| w[0] == w[1])
+    }
+
     /// `output` of `controller` over input `x` (and `y`), `samples` points per axis, the other
     /// inputs held at their values in `at` (one per input; those of `x` and `y` are ignored).
     pub fn sample(

@@ -9,7 +9,7 @@ use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::controller::{ActorOrCritic, Controller, Surface};
 use crate::controls;
-use crate::engine::{LearnerWeights, TrialResult};
+use crate::engine::{LearnerWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment::{self, Experiment, ExperimentResults};
 use crate::games::{self, ActionMode};
@@ -110,6 +110,12 @@ fn train_into(
     progress: &dyn Progress,
 ) -> Result<ExperimentRun> {
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
+    // The target conditions train side by side, the larger stage: its layout is what -v shows.
+    let target_jobs: Vec<TrialJob> =
+        std::iter::repeat_n(TrialJob::every_trial(&exp.target), exp.target_conditions())
+            .flatten()
+            .collect();
+    super::device_layout(&target_jobs, engine, progress);
     progress.start(
         "source",
         source_run.trials as u64 * source_run.episodes as u64,
@@ -443,7 +449,15 @@ fn draw_surfaces(
         .iter()
         .zip(&sampled)
         .map(|((c, ..), surface)| plots::SurfacePanel {
-            caption: capitalised(&c.provenance),
+            // A flat panel is not a drawing error: say why it has one colour.
+            caption: if surface.is_flat() {
+                format!(
+                    "{} (flat: no rule of this slice was updated)",
+                    capitalised(&c.provenance)
+                )
+            } else {
+                capitalised(&c.provenance)
+            },
             surface,
         })
         .collect();
