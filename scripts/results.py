@@ -102,6 +102,21 @@ def copy_figure(name, file, as_name):
     return f"figures/{as_name}"
 
 
+def figures_block(name, prefix, trajectories, caption):
+    """Experiment `name`'s outcome rates and learning curves, then two of its trajectory figures
+    side by side, copied into the figures folder as PREFIX_*.png."""
+    rates = copy_figure(name, "outcome_rates.png", f"{prefix}_outcome_rates.png")
+    curves = copy_figure(name, "learning_curves.png", f"{prefix}_learning_curves.png")
+    left, right = (
+        copy_figure(name, f"trajectory_{t}.png", f"{prefix}_{t}.png") for t in trajectories
+    )
+    return (
+        f"![{prefix} outcome rates per block of episodes, every condition]({rates})\n\n"
+        f"![{prefix} learning curves]({curves})\n\n"
+        f'<img src="{left}" width="45%"> <img src="{right}" width="45%">\n\n*{caption}*\n'
+    )
+
+
 HEADLINE = ["jumpstart", "asymptotic", "total", "time_to_threshold", "transfer_ratio"]
 HEADLINE_NAMES = {
     "jumpstart": "jumpstart",
@@ -395,14 +410,8 @@ def main():
         w(f"| {seed} | {estimate(f['effect'], True)} ({p_text(f['p_holm'])}) | "
           f"{estimate(t['effect'], True)} ({p_text(t['p_holm'])}) |")
     w("")
-    rates = copy_figure("pursuit_seed1", "outcome_rates.png", "pursuit_outcome_rates.png")
-    w(f"![pursuit outcome rates per block of episodes, every condition]({rates})\n")
-    curves = copy_figure("pursuit_seed1", "learning_curves.png", "pursuit_learning_curves.png")
-    frt500 = copy_figure("pursuit_seed1", "trajectory_frt_episode500.png", "pursuit_frt_episode500.png")
-    scr500 = copy_figure("pursuit_seed1", "trajectory_scratch_episode500.png", "pursuit_scratch_episode500.png")
-    w(f"![pursuit learning curves]({curves})\n")
-    w(f'<img src="{frt500}" width="45%"> <img src="{scr500}" width="45%">\n')
-    w("*Trial 0 at episode 500, with FRT (left) and from scratch (right).*\n")
+    w(figures_block("pursuit_seed1", "pursuit", ("frt_episode500", "scratch_episode500"),
+                    "Trial 0 at episode 500, with FRT (left) and from scratch (right)."))
 
     # Territory.
     w("## Guarding a territory: invader 490 → 24,010 rules, the paper's game (turn rate)\n")
@@ -421,14 +430,9 @@ def main():
           "the rational capture point beside it.\n")
     w("**What explains the gain**, each control against FRT with learning:\n")
     w(controls_effects(t1) + "\n")
-    rates = copy_figure("territory_seed1", "outcome_rates.png", "territory_outcome_rates.png")
-    w(f"![territory outcome rates per block of episodes, every condition]({rates})\n")
-    curves = copy_figure("territory_seed1", "learning_curves.png", "territory_learning_curves.png")
-    frt300 = copy_figure("territory_seed1", "trajectory_frt_episode300.png", "territory_frt_episode300.png")
-    src = copy_figure("territory_seed1", "trajectory_source_episode599.png", "territory_source_episode599.png")
-    w(f"![territory learning curves]({curves})\n")
-    w(f'<img src="{src}" width="45%"> <img src="{frt300}" width="45%">\n')
-    w("*The 1v1 source at its last episode (left) and the 1v2 target with FRT at episode 300 (right), trial 0.*\n")
+    w(figures_block("territory_seed1", "territory", ("source_episode599", "frt_episode300"),
+                    "The 1v1 source at its last episode (left) and the 1v2 target with FRT at "
+                    "episode 300 (right), trial 0."))
 
     # Spread.
     w("## The headline effects over independent runs\n")
