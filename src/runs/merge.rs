@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::engine::gpu::GpuOptions;
+use crate::train::Backend;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
 use crate::output::{self, Command, Opened, OutDir, Request, Start};
@@ -164,12 +165,18 @@ pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result
     let staging = open(&staging_path, Start::Fresh { force: false })?;
     let written = (|| {
         gathered.write_into(&staging)?;
-        // The best point's confirmation trains on the engine the sweep was started on.
+        // The best point's confirmation trains on the engine the sweep was started on, so the
+        // merged report is the whole sweep's; a GPU sweep merged where there is no GPU (a login
+        // node) confirms on the CPU path instead of failing.
+        let backend = match gathered.manifest.backend() {
+            Backend::Gpu => Backend::Auto,
+            other => other,
+        };
         let found = sweep::finish(
             &gathered.sweep,
             &gathered.plan,
             &staging,
-            gathered.manifest.backend(),
+            backend,
             &GpuOptions::default(),
         )?;
         write_run_info(dirs, &gathered.sweep, &staging)?;
