@@ -104,8 +104,10 @@ fn assert_close(what: &str, state: &[f32], a: f64, b: f32) {
 }
 
 fn pyfuzzylite() -> bool {
+    // Quietly: a missing module's traceback is an answer here, not an error to print.
     Command::new("python3")
         .args(["-c", "import fuzzylite, numpy"])
+        .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|s| s.success())
 }

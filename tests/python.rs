@@ -5,8 +5,10 @@
 use std::process::Command;
 
 fn python_has_safetensors() -> bool {
+    // Quietly: a missing module's traceback is an answer here, not an error to print.
     Command::new("python3")
         .args(["-c", "import numpy, safetensors"])
+        .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|s| s.success())
 }
