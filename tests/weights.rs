@@ -114,6 +114,16 @@ fn trials_read_one_at_a_time_are_the_trials_written() {
     for t in [2, 0, 3, 1] {
         assert_eq!(reader.read_trial(t, &columns).unwrap(), trials[t]);
     }
+    // Each learner's action is recorded (the unit of its actor's output); a schema of an
+    // earlier version, without it, still reads.
+    let actions: Vec<_> = reader.schema.learners.values().map(|l| l.action).collect();
+    assert_eq!(actions, vec![Some(facl::games::ActionMode::TurnRate); 3]);
+    let mut earlier = serde_json::to_value(&reader.schema).unwrap();
+    for learner in earlier["learners"].as_object_mut().unwrap().values_mut() {
+        learner.as_object_mut().unwrap().remove("action");
+    }
+    let earlier: facl::output::weights::Schema = serde_json::from_value(earlier).unwrap();
+    assert!(earlier.learners.values().all(|l| l.action.is_none()));
     // No temporary file is left beside it.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }

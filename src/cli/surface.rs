@@ -106,6 +106,13 @@ pub fn main(args: SurfaceArgs) -> Result<()> {
         ActorOrCritic::Actor => "actor output u",
         ActorOrCritic::Critic => "critic value V",
     };
+    // The colour bar's unit: the actor's from the file (earlier files do not say), the
+    // critic's is the learner's return.
+    let bar = match (output, controller.action) {
+        (ActorOrCritic::Actor, Some(action)) => format!("u ({})", action.unit()),
+        (ActorOrCritic::Actor, None) => "u".to_string(),
+        (ActorOrCritic::Critic, _) => "V (return)".to_string(),
+    };
     let title = format!(
         "{} of {}, {}{}",
         what,
@@ -122,7 +129,7 @@ pub fn main(args: SurfaceArgs) -> Result<()> {
         surface: &surface,
     };
     let size = if y.is_some() { (640, 560) } else { (720, 480) };
-    plots::surfaces(&args.out, &title, &[panel], what, size)?;
+    plots::surfaces(&args.out, &title, &[panel], &bar, size)?;
     let (lo, hi) = surface.extent();
     print(&format!(
         "{} of {} from {} to {} → {}\n",

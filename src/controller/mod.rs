@@ -22,6 +22,7 @@ use crate::config::{FeatureKind, InputSection, Task};
 use crate::engine::LearnerWeights;
 use crate::error::{Error, NamedBy, Result};
 use crate::fuzzy::{self, Consequents, FiredRules, RuleBase};
+use crate::games::ActionMode;
 use crate::output::weights::WeightReader;
 
 /// Which trial's weights of a file: one trial, or the mean over every trial.
@@ -161,6 +162,9 @@ pub struct Controller {
     pub provenance: String,
     /// The same without the file, for a figure's title: `trial 3`, `mean of 30 trials`.
     pub whose: String,
+    /// What the actor's output drives, where known (weights files record it since it mattered
+    /// for a figure's unit).
+    pub action: Option<ActionMode>,
 }
 
 impl Controller {
@@ -178,6 +182,7 @@ impl Controller {
             rules: weights.consequents(),
             whose: provenance.clone(),
             provenance,
+            action: None,
         }
     }
 
@@ -260,6 +265,7 @@ impl Controller {
             rules,
             provenance: format!("{which} of {}", path.display()),
             whose: which,
+            action: learner.action,
         })
     }
 

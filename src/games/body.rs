@@ -81,6 +81,16 @@ pub enum ActionMode {
     Heading,
 }
 
+impl ActionMode {
+    /// The unit of the actor's output.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::TurnRate => "rad/s",
+            Self::Heading => "rad",
+        }
+    }
+}
+
 /// Who steers a body, as the game declares it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Role {

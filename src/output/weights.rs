@@ -23,6 +23,7 @@ use crate::config::{self, InputSection, Task};
 use crate::engine::{LearnerWeights, StartWeights};
 use crate::error::{Error, NamedBy, Result};
 use crate::fuzzy::RuleBase;
+use crate::games::ActionMode;
 
 // safetensors stores little-endian values; rows go to and from the file as they lie in memory.
 const _: () = assert!(cfg!(target_endian = "little"));
@@ -41,6 +42,9 @@ pub struct LearnerSchema {
     pub inputs: Vec<InputSection>,
     pub strides: Vec<u32>,
     pub rules: usize,
+    /// What the actor's output drives (its unit): absent in files of earlier versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action: Option<ActionMode>,
 }
 
 impl LearnerSchema {
@@ -74,6 +78,7 @@ impl Schema {
                         inputs: section.inputs.clone(),
                         strides: l.rule_base.strides.clone(),
                         rules: l.rule_base.rules,
+                        action: Some(l.action),
                     },
                 )
             })

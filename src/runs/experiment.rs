@@ -12,7 +12,7 @@ use crate::controls;
 use crate::engine::{LearnerWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment::{self, Experiment, ExperimentResults};
-use crate::games::{self, ActionMode};
+use crate::games;
 use crate::metrics;
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
 use crate::output::{self, Command, OutDir, episodes, weights, write_atomic};
@@ -468,7 +468,7 @@ fn draw_surfaces(
     let title = format!(
         "Actor of the {} (u, {}), trial {trial}; other inputs held at the start\n{}",
         learner.name,
-        action_unit(learner.action),
+        learner.action.unit(),
         if held.is_empty() {
             target.game.as_game().describe()
         } else {
@@ -480,7 +480,7 @@ fn draw_surfaces(
         &dir.file(name)?,
         &title,
         &panels,
-        &format!("u ({})", action_unit(learner.action)),
+        &format!("u ({})", learner.action.unit()),
         SURFACE_PANEL,
     )?;
     Ok(Some((name.to_string(), title)))
@@ -491,14 +491,6 @@ fn trial_weights(results: &[TrialResult], trial: u32) -> Option<&[LearnerWeights
         .iter()
         .find(|r| r.trial == trial)
         .map(|r| r.weights.as_slice())
-}
-
-/// The unit of an actor's output.
-fn action_unit(action: ActionMode) -> &'static str {
-    match action {
-        ActionMode::TurnRate => "rad/s",
-        ActionMode::Heading => "rad",
-    }
 }
 
 fn capitalised(text: &str) -> String {

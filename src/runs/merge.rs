@@ -6,11 +6,11 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::engine::gpu::GpuOptions;
-use crate::train::Backend;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
 use crate::output::{self, Command, Opened, OutDir, Request, Start};
 use crate::sweep::{self, Choice, Manifest, PointStats, Sweep, Timing};
+use crate::train::Backend;
 
 /// The merged sweep and what it found.
 pub struct Merged {
