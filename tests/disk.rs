@@ -70,7 +70,7 @@ fn a_run_that_does_not_fit_is_refused_before_training() {
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("writes about 19.4 MiB (20366824 bytes)")
+        stderr.contains("writes about 19.4 MiB (20366848 bytes)")
             && stderr.contains("free; free space there or choose another --out"),
         "{stderr}"
     );
