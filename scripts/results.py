@@ -161,22 +161,35 @@ def survival_line(m):
     )
 
 
-def controls_table(name, conditions, outcome_keys):
-    """Last-50-episode outcomes of every target condition of an experiment, from episodes.csv."""
-    by = episodes(name)
-    last = max(int(r["episode"]) for r in by["frt"])
+def last_window(m, condition, key):
+    """`condition`'s mean over trials of the report row `key`, from metrics.json: FRT's and
+    scratch's from the report's rows, a control's from its own table."""
+    if condition in ("frt", "scratch"):
+        r = row(m, key)
+        return r[condition]["mean"] if r and r[condition] else None
+    table = next((c for c in m.get("controls", []) if c["name"] == condition), None)
+    r = table and next((r for r in table["rows"] if r["key"] == key), None)
+    return r["control"]["mean"] if r and r["control"] else None
+
+
+def controls_table(m, conditions, outcome_keys):
+    """Every target condition's outcome rates, steps and (for a return curve) return over the
+    report's last window, as the engine measured them."""
+    keys = [f"rate_{o}_last" for o in outcome_keys] + ["steps_last"]
+    names = [f"{o} rate" for o in outcome_keys] + ["steps"]
+    if m["curve"]["label"] != "steps per episode":
+        keys.append("asymptotic")
+        names.append(m["curve"]["label"])
     lines = [
-        "| condition (last 50 episodes) | "
-        + " | ".join(f"{o} rate" for o in outcome_keys)
-        + " | steps | return |",
-        "|---|" + "---:|" * (len(outcome_keys) + 2),
+        f"| condition (last {m['options']['window']} episodes) | " + " | ".join(names) + " |",
+        "|---|" + "---:|" * len(keys),
     ]
     for condition, label in conditions:
-        if condition not in by:
+        values = [last_window(m, condition, k) for k in keys]
+        if all(v is None for v in values):
             continue
-        w = window_summary(by[condition], last - 49, last)
-        cells = [num(w["rate"].get(o, 0.0), 3) for o in outcome_keys]
-        lines.append(f"| {label} | {' | '.join(cells)} | {num(w['steps'])} | {num(w['return'])} |")
+        cells = [num(v, 3) if k.startswith("rate_") else num(v) for k, v in zip(keys, values)]
+        lines.append(f"| {label} | {' | '.join(cells)} |")
     return "\n".join(lines)
 
 
@@ -370,9 +383,9 @@ def main():
     w(survival_line(p1) + "\n")
     w("Every target condition, last 50 episodes (the no-learning controls train both conditions "
       "again with β0 = 0 on the same seeds):\n")
-    w(controls_table("pursuit_seed1", CONDITIONS, ["escape", "capture", "cap"]) + "\n")
-    last = {c: window_summary(pe[c], 950, 999)["steps"] for c, _ in CONDITIONS if c in pe}
-    if "scratch_no_learning" in last:
+    w(controls_table(p1, CONDITIONS, ["escape", "capture", "cap"]) + "\n")
+    last = {c: last_window(p1, c, "steps_last") for c, _ in CONDITIONS}
+    if last["scratch_no_learning"] is not None:
         slowest_learner = max(last["frt"], last["scratch"])
         w(f"{'Neither learner' if slowest_learner > last['scratch_no_learning'] else 'Not every learner'} "
           f"ends as fast as the evader that never learns: {num(last['frt'])} steps with FRT and "
@@ -420,12 +433,13 @@ def main():
       f"{t1['reached_scratch']} from scratch).\n")
     w(rows_table(t1) + "\n")
     w(survival_line(t1) + "\n")
-    w(controls_table("territory_seed1", CONDITIONS, ["capture", "reach", "cap"]) + "\n")
-    frozen = window_summary(te["frt_no_learning"], 550, 599)["steps"] if "frt_no_learning" in te else None
-    learned = window_summary(te["frt"], 550, 599)["steps"]
+    w(controls_table(t1, CONDITIONS, ["capture", "reach", "cap"]) + "\n")
+    frozen = last_window(t1, "frt_no_learning", "steps_last")
+    learned = last_window(t1, "frt", "steps_last")
     if frozen is not None:
         w(f"Steps per episode reward ending the game, not playing it well: the frozen FRT weights end "
-          f"episodes in {num(frozen)} steps on average over the last 50 episodes, learning FRT in "
+          f"episodes in {num(frozen)} steps on average over the last {t1['options']['window']} "
+          f"episodes, learning FRT in "
           f"{num(learned)}. Read the territory speed-up with the capture rate and the distance from "
           "the rational capture point beside it.\n")
     w("**What explains the gain**, each control against FRT with learning:\n")
