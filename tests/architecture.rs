@@ -1,6 +1,7 @@
-//! The module graph of `src/` has no cycles, between top-level modules (`crate::X`) nor between
-//! the files of one module (`super::x`, `crate::top::x`): each module builds only on modules
-//! below it, so a reader can take them bottom up.
+//! The module graph of each crate (`src/`, `crates/facl-core/src/`) has no cycles, between
+//! top-level modules (`crate::X`) nor between the files of one module (`super::x`,
+//! `crate::top::x`): each module builds only on modules below it, so a reader can take them
+//! bottom up. The engine crate depends on nothing of the layers above it.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -9,13 +10,13 @@ type Graph = BTreeMap<String, BTreeSet<String>>;
 
 /// `module.rs` or `module/mod.rs` → `module`; the text before `#[cfg(test)]`, whose tests may
 /// reach anywhere.
-fn sources(dir: &Path, out: &mut Vec<(Vec<String>, String)>) {
+fn sources(root: &Path, dir: &Path, out: &mut Vec<(Vec<String>, String)>) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.is_dir() {
-            sources(&path, out);
+            sources(root, &path, out);
         } else if path.extension().is_some_and(|e| e == "rs") {
-            let relative = path.strip_prefix("src").unwrap().with_extension("");
+            let relative = path.strip_prefix(root).unwrap().with_extension("");
             let mut parts: Vec<String> = relative
                 .iter()
                 .map(|p| p.to_string_lossy().into_owned())
@@ -78,8 +79,14 @@ fn cycle(graph: &Graph) -> Option<Vec<String>> {
 
 #[test]
 fn modules_import_without_cycles() {
+    for root in ["src", "crates/facl-core/src"] {
+        modules_of_crate_import_without_cycles(Path::new(root));
+    }
+}
+
+fn modules_of_crate_import_without_cycles(root: &Path) {
     let mut files = Vec::new();
-    sources(Path::new("src"), &mut files);
+    sources(root, root, &mut files);
     let mut top = Graph::new();
     let mut inner: BTreeMap<String, Graph> = BTreeMap::new();
     for (parts, code) in &files {
@@ -98,7 +105,7 @@ fn modules_import_without_cycles() {
             let siblings = inner.entry(module.clone()).or_default();
             let own = format!("crate::{module}::");
             for used in after(code, "super::").chain(after(code, &own)) {
-                let sibling = Path::new("src").join(module).join(used);
+                let sibling = root.join(module).join(used);
                 let is_file = sibling.with_extension("rs").is_file() || sibling.is_dir();
                 if used != file && is_file {
                     siblings
@@ -109,13 +116,43 @@ fn modules_import_without_cycles() {
             }
         }
     }
-    assert!(top.len() > 10, "read the modules of src/: {top:?}");
+    assert!(
+        top.len() > 8,
+        "read the modules of {}: {top:?}",
+        root.display()
+    );
     assert_eq!(cycle(&top), None, "top-level modules import in a cycle");
     for (module, graph) in &inner {
         assert_eq!(
             cycle(graph),
             None,
             "the files of `{module}` import in a cycle"
+        );
+    }
+}
+
+/// The engine crate builds without the command line's, the reports' and the tables' crates, so
+/// a program that embeds the engine (the Python package, another study tool) does not link them.
+#[test]
+fn the_engine_crate_links_no_cli_plot_or_table_crate() {
+    let manifest = std::fs::read_to_string("crates/facl-core/Cargo.toml").unwrap();
+    let manifest: toml::Table = manifest.parse().unwrap();
+    let dependencies = manifest["dependencies"].as_table().unwrap();
+    assert!(
+        dependencies.contains_key("wgpu"),
+        "read the engine's dependencies"
+    );
+    for crate_above in [
+        "clap",
+        "plotters",
+        "csv",
+        "indicatif",
+        "safetensors",
+        "facl",
+    ] {
+        assert!(
+            !dependencies.contains_key(crate_above),
+            "facl-core depends on {crate_above}"
         );
     }
 }

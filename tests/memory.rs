@@ -3,6 +3,7 @@
 //! weights the command holds + 256 MiB, and never above the estimate of the memory check
 //! (`train::MemoryNeed`), on both engines.
 
+#[path = "../crates/facl-core/tests/common/mod.rs"]
 mod common;
 
 use std::path::Path;

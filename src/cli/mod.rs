@@ -153,7 +153,7 @@ pub fn seed(text: &str) -> std::result::Result<u64, String> {
 pub struct TrainArgs {
     #[command(flatten)]
     pub task: TaskArgs,
-    #[arg(long, value_enum, default_value = "auto")]
+    #[arg(long, default_value = "auto", value_parser = backend_parser())]
     pub backend: Backend,
     /// CPU path: worker threads (default: one per core, or RAYON_NUM_THREADS); on a shared
     /// machine or a Slurm node, the cores given to the job.
@@ -163,6 +163,18 @@ pub struct TrainArgs {
     pub gpu: GpuArgs,
     #[command(flatten)]
     pub display: progress::DisplayArgs,
+}
+
+/// `--backend`'s values, named and explained by the engine's [`Backend`].
+fn backend_parser() -> impl clap::builder::TypedValueParser<Value = Backend> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(Backend::ALL.map(|b| PossibleValue::new(b.name()).help(b.help())))
+        .map(|name| {
+            *Backend::ALL
+                .iter()
+                .find(|b| b.name() == name)
+                .expect("the parser accepts only the backends' names")
+        })
 }
 
 /// How the GPU path runs.

@@ -95,10 +95,10 @@ pub fn write(path: &Path, conditions: &[Condition]) -> Result<()> {
     write_atomic(path, |out| {
         let mut writer = csv::Writer::from_writer(out);
         if let Some(first) = conditions.first() {
-            writer.write_record(header(first))?;
+            writer.write_record(header(first)).map_err(csv_io)?;
         }
         for condition in conditions {
-            write_rows(&mut writer, condition)?;
+            write_rows(&mut writer, condition).map_err(csv_io)?;
         }
         writer.flush()
     })
@@ -248,6 +248,15 @@ pub fn read(path: &Path, task: &Task) -> Result<Vec<Row>> {
         .records()
         .map(|record| columns.row(path, &record.map_err(|e| csv_error(path, e))?))
         .collect()
+}
+
+/// A CSV writer's error as the I/O error it carries, so a full disk reads as one (and gets its
+/// hint); any other kind (never met when writing strings) wrapped as it is.
+pub fn csv_io(e: csv::Error) -> std::io::Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(io) => io,
+        other => std::io::Error::other(format!("{other:?}")),
+    }
 }
 
 fn csv_error(path: &Path, e: csv::Error) -> Error {

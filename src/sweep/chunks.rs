@@ -431,7 +431,7 @@ impl Runner<'_> {
         let path = chunk_path(dir, chunk);
         write_atomic(&path, |out| {
             let mut writer = csv::Writer::from_writer(out);
-            writer.write_record(&header)?;
+            writer.write_record(&header).map_err(episodes::csv_io)?;
             for (j, result) in range.clone().zip(&training.results) {
                 let slot = sweep.slot(j);
                 let point = &sweep.points[slot.point];
@@ -442,7 +442,7 @@ impl Runner<'_> {
                 for e in &result.episodes {
                     let mut row = prefix.clone();
                     row.extend(episodes::fields(multi, result.trial, e));
-                    writer.write_record(&row)?;
+                    writer.write_record(&row).map_err(episodes::csv_io)?;
                 }
             }
             writer.flush()

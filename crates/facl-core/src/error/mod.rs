@@ -85,8 +85,7 @@ fn io_hint(source: &std::io::Error) -> &'static str {
     }
 }
 
-/// A full filesystem or quota, also where the error comes wrapped (a CSV writer's, inside an
-/// `io::Error`).
+/// A full filesystem or quota, also where the error comes wrapped in another `io::Error`.
 fn is_disk_full(error: &std::io::Error) -> bool {
     use std::io::ErrorKind;
     matches!(
@@ -94,8 +93,8 @@ fn is_disk_full(error: &std::io::Error) -> bool {
         ErrorKind::StorageFull | ErrorKind::QuotaExceeded
     ) || error
         .get_ref()
-        .and_then(|inner| inner.downcast_ref::<csv::Error>())
-        .is_some_and(|csv| matches!(csv.kind(), csv::ErrorKind::Io(io) if is_disk_full(io)))
+        .and_then(|inner| inner.downcast_ref::<std::io::Error>())
+        .is_some_and(is_disk_full)
 }
 
 impl Error {

@@ -11,24 +11,43 @@ use crate::games::Body;
 use crate::text::{self, counted, grouped};
 
 /// Which engine trains the trials.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
     /// A hardware GPU when wgpu finds one, else the CPU path (saying why).
     Auto,
+    /// The CPU path.
     Cpu,
     /// The GPU path on whatever adapter wgpu picks, software adapters included.
     Gpu,
 }
 
+impl Backend {
+    /// Every backend, in the order the command line lists them.
+    pub const ALL: [Backend; 3] = [Backend::Auto, Backend::Cpu, Backend::Gpu];
+
+    /// The name the command line and `run.json` use (`auto`, `cpu`, `gpu`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
+
+    /// What choosing it does, in a line (the command line's help).
+    pub fn help(self) -> &'static str {
+        match self {
+            Backend::Auto => "a hardware GPU when wgpu finds one, else the CPU path (saying why)",
+            Backend::Cpu => "the CPU path",
+            Backend::Gpu => "the GPU path on whatever adapter wgpu picks, software ones included",
+        }
+    }
+}
+
 impl std::fmt::Display for Backend {
-    /// The name the command line and `run.json` use (`cpu`, `gpu`, `auto`).
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        use clap::ValueEnum;
-        let value = self.to_possible_value().expect("every backend has a name");
-        f.write_str(value.get_name())
+        f.write_str(self.name())
     }
 }
 

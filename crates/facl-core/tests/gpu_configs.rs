@@ -3,8 +3,8 @@
 
 mod common;
 
-use facl::engine::gpu;
-use facl::games::Outcome;
+use facl_core::engine::gpu;
+use facl_core::games::Outcome;
 
 /// naga parses and validates each composed kernel (every variant the engine can compile, for
 /// every task file of `configs/`), so a broken shader fails here with the WGSL error and its

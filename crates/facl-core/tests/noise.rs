@@ -1,7 +1,7 @@
 //! The exploration stream: pinned first values (the WGSL twin must give the same words) and the
 //! Gaussian transform's moments.
 
-use facl::noise::{gaussian, seed_key, stream_block};
+use facl_core::noise::{gaussian, seed_key, stream_block};
 
 #[test]
 fn stream_first_values_are_pinned() {

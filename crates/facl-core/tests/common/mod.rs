@@ -3,10 +3,20 @@
 
 pub mod wgsl_accuracy;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use facl::config::Task;
-use facl::engine::gpu::{Gpu, GpuOptions, Layout};
+use facl_core::config::Task;
+use facl_core::engine::gpu::{Gpu, GpuOptions, Layout};
+
+/// The task files: `configs/` of the working directory where it has one (a GPU bundle's run),
+/// else the repository's.
+pub fn configs() -> PathBuf {
+    let here = Path::new("configs");
+    match here.is_dir() {
+        true => here.to_path_buf(),
+        false => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs"),
+    }
+}
 
 /// The adapter the engine picks. Without one the test is skipped, except in CI (`CI=true`),
 /// where a missing adapter (lavapipe is installed there) is a failure.
@@ -49,7 +59,7 @@ pub fn layouts() -> impl Iterator<Item = (Layout, GpuOptions)> {
 pub fn task(config: &str, trials: u32, episodes: u32, max_steps: u32) -> Task {
     // Relative to the package root, where cargo runs tests (and where a test binary carried to
     // another machine is run: scripts/gpu-bench).
-    let path = Path::new("configs").join(config);
+    let path = configs().join(config);
     let mut spec = Task::load(&path).expect("config loads").spec;
     spec.run.trials = trials;
     spec.run.episodes = episodes;
@@ -60,7 +70,7 @@ pub fn task(config: &str, trials: u32, episodes: u32, max_steps: u32) -> Task {
 /// The task files of `configs/` (file names, sorted): every `.toml` there that is not an
 /// experiment (`[experiment]`) or a sweep (`[sweep]`) over tasks.
 pub fn task_configs() -> Vec<String> {
-    let mut configs: Vec<String> = std::fs::read_dir("configs")
+    let mut configs: Vec<String> = std::fs::read_dir(configs())
         .expect("configs/ lists")
         .map(|entry| entry.expect("configs/ entry").path())
         .filter(|path| path.extension().is_some_and(|e| e == "toml"))
@@ -85,7 +95,7 @@ pub fn composed_kernels() -> Vec<(String, String)> {
     for config in task_configs() {
         let task = task(&config, 1, 1, 10);
         let stem = config.trim_end_matches(".toml");
-        for variant in facl::engine::gpu::kernel_variants(&task) {
+        for variant in facl_core::engine::gpu::kernel_variants(&task) {
             let layout = variant.layout.name();
             let name = format!(
                 "{stem}-{layout}-{}trials-{}-{}.wgsl",
@@ -101,17 +111,17 @@ pub fn composed_kernels() -> Vec<(String, String)> {
                     "no_trajectories"
                 },
             );
-            kernels.push((name, facl::engine::gpu::kernel_source(&task, variant)));
+            kernels.push((name, facl_core::engine::gpu::kernel_source(&task, variant)));
         }
     }
     kernels
 }
 
 /// One job per trial of `task`.
-pub fn jobs<'a>(task: &'a Task, record: &'a [u32]) -> Vec<facl::engine::TrialJob<'a>> {
-    facl::engine::TrialJob::every_trial(task)
+pub fn jobs<'a>(task: &'a Task, record: &'a [u32]) -> Vec<facl_core::engine::TrialJob<'a>> {
+    facl_core::engine::TrialJob::every_trial(task)
         .into_iter()
-        .map(|job| facl::engine::TrialJob { record, ..job })
+        .map(|job| facl_core::engine::TrialJob { record, ..job })
         .collect()
 }
 

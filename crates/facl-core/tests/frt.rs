@@ -1,15 +1,17 @@
 //! Fuzzy Rule Transfer: the paper's worked examples, the tie policies, copies, selective and
 //! multi-source transfer, validation, and the three searches against each other on random cases.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
-use facl::config::Task;
-use facl::engine::LearnerWeights;
-use facl::error::{Error, KeyError};
-use facl::frt::{
+use facl_core::config::Task;
+use facl_core::engine::LearnerWeights;
+use facl_core::error::{Error, KeyError};
+use facl_core::frt::{
     Distance, FrtOptions, Plan, Search, Selection, TaskPlan, TiePolicy, TransferSection,
 };
-use facl::fuzzy::{InputGrid, RuleBase};
+use facl_core::fuzzy::{InputGrid, RuleBase};
 use proptest::prelude::*;
 
 fn grid(name: &str, mfs: u32, lo: f32, hi: f32) -> InputGrid {
@@ -51,7 +53,7 @@ fn options(ties: TiePolicy, selection: Selection, search: Search) -> FrtOptions 
 const SEARCHES: [Search; 3] = [Search::Auto, Search::General, Search::Naive];
 
 fn config(name: &str) -> PathBuf {
-    Path::new("configs").join(name)
+    common::configs().join(name)
 }
 
 fn learner_rule_base(file: &str, learner: &str) -> RuleBase {
@@ -607,7 +609,8 @@ fn invalid_transfer_sections_name_the_key() {
     // Unknown keys and values are refused with the key path and the allowed values.
     let bad = |text: &str| -> (String, String) {
         let table: toml::Table = text.parse().unwrap();
-        match facl::config::deserialize::<TransferSection>(Path::new("experiment.toml"), table) {
+        match facl_core::config::deserialize::<TransferSection>(Path::new("experiment.toml"), table)
+        {
             Err(Error::BadInput { key, message, .. }) => (key, message),
             other => panic!("expected bad input, got {other:?}"),
         }

@@ -2,18 +2,20 @@
 //! equations on hand-made transitions, outcomes, the Apollonius capture point, and the capture
 //! point with a capture radius against a brute-force search of the plane.
 
+mod common;
+
 use std::path::Path;
 
-use facl::config::{GameInstance, Task};
-use facl::games::territory::{
+use facl_core::config::{GameInstance, Task};
+use facl_core::games::territory::{
     CapturePoint, TerritoryParams, apollonius_capture_point, apollonius_circle, oval_capture_point,
     rational_capture_point,
 };
-use facl::games::{self, Body, BodyLanes, Drive, Game, Outcome};
+use facl_core::games::{self, Body, BodyLanes, Drive, Game, Outcome};
 use nalgebra::Vector2;
 
 fn task(name: &str) -> Task {
-    Task::load(&Path::new("configs").join(name)).expect("shipped config loads")
+    Task::load(&common::configs().join(name)).expect("shipped config loads")
 }
 
 /// `bodies` as lane 0 of a one-lane batch.
@@ -547,7 +549,7 @@ fn territory_options_are_configuration() {
     );
     // The capture radius and the territory radius are separate: a capture needs the guard
     // within capture_radius, a reach the invader within territory_radius.
-    let text = std::fs::read_to_string("configs/territory_1v1.toml").unwrap();
+    let text = std::fs::read_to_string(common::configs().join("territory_1v1.toml")).unwrap();
     let with = |from: &str, to: &str| {
         let table: toml::Table = text.replacen(from, to, 1).parse().unwrap();
         Task::from_table(Path::new("t.toml"), table)

@@ -3,10 +3,10 @@
 
 mod common;
 
-use facl::engine::gpu::KernelLayout;
-use facl::facl::{self as learning, Rates};
-use facl::fuzzy::{self, Consequents, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
-use facl::noise;
+use facl_core::engine::gpu::KernelLayout;
+use facl_core::facl::{self as learning, Rates};
+use facl_core::fuzzy::{self, Consequents, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
+use facl_core::noise;
 
 use common::wgsl_accuracy::{
     ROUNDED_ULPS, ULP, degree_error, multiply_add_error, strength_error, weighted_mean_error,
@@ -76,7 +76,7 @@ fn one_step_matches_the_cpu_with_a_periodic_input() {
 }
 
 fn one_step_matches_the_cpu_in(
-    gpu: &facl::engine::gpu::Gpu,
+    gpu: &facl_core::engine::gpu::Gpu,
     rb: &RuleBase,
     layout: KernelLayout,
     x: [f32; 3],

@@ -4,18 +4,14 @@
 
 mod common;
 
-use std::path::PathBuf;
 
-use facl::bench::{self, BenchOptions, BenchReport, EnginePath};
-use facl::engine::cpu::{self, StepBuild};
-use facl::engine::{TrialJob, gpu};
+use facl_core::bench::{self, BenchOptions, BenchReport, EnginePath};
+use facl_core::engine::cpu::{self, StepBuild};
+use facl_core::engine::{TrialJob, gpu};
 
 fn options(tasks: &[&str], paths: Vec<EnginePath>, dispatch_steps: Vec<u32>) -> BenchOptions {
     BenchOptions {
-        tasks: tasks
-            .iter()
-            .map(|t| PathBuf::from("configs").join(t))
-            .collect(),
+        tasks: tasks.iter().map(|t| common::configs().join(t)).collect(),
         max_trials: 4,
         trial_counts: Some(vec![1, 4]),
         repetitions: 2,

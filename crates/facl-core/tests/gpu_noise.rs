@@ -2,7 +2,7 @@
 
 mod common;
 
-use facl::noise;
+use facl_core::noise;
 
 const DRAWS: usize = 100_000;
 

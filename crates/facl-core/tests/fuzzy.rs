@@ -1,14 +1,15 @@
 //! The fuzzy controller against the paper's rule counts, hand-computed strengths, and the
 //! partition-of-unity property that makes eq. 4's normaliser 1.
 
-use std::path::Path;
+mod common;
 
-use facl::config::Task;
-use facl::fuzzy::{self, Consequents, FiredRules, InputGrid, RuleBase};
+
+use facl_core::config::Task;
+use facl_core::fuzzy::{self, Consequents, FiredRules, InputGrid, RuleBase};
 use proptest::prelude::*;
 
 fn task(name: &str) -> Task {
-    Task::load(&Path::new("configs").join(name)).expect("shipped config loads")
+    Task::load(&common::configs().join(name)).expect("shipped config loads")
 }
 
 #[test]
@@ -362,7 +363,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(1000))]
 
     /// Corners 2j and 2j + 1 fire adjacent rules whenever the last input has ends, in every
-    /// lane (`FiredRules::adjacent_pairs`), and `facl::update` over such pairs moves every rule
+    /// lane (`FiredRules::adjacent_pairs`), and `facl_core::update` over such pairs moves every rule
     /// by the bits of the one-rule-at-a-time update; with a periodic last input it is not
     /// claimed, and the update goes rule by rule.
     #[test]
@@ -393,8 +394,8 @@ proptest! {
         let (mut paired, mut single) = (table.clone(), table);
         let mut one_by_one = lanes.clone();
         one_by_one.adjacent_pairs = false;
-        facl::facl::update(&lanes, &steps, &mut paired);
-        facl::facl::update(&one_by_one, &steps, &mut single);
+        facl_core::facl::update(&lanes, &steps, &mut paired);
+        facl_core::facl::update(&one_by_one, &steps, &mut single);
         let bits = |t: &[Consequents]| -> Vec<(u32, u32)> {
             t.iter().map(|k| (k.actor.to_bits(), k.critic.to_bits())).collect()
         };

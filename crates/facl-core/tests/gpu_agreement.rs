@@ -3,8 +3,8 @@
 
 mod common;
 
-use facl::engine::cpu;
-use facl::engine::gpu::{self, GpuOptions};
+use facl_core::engine::cpu;
+use facl_core::engine::gpu::{self, GpuOptions};
 
 /// Positions agree within 1e-4 (absolute, in arena units of ±40; lavapipe gives about 4e-6)
 /// for the first 50 steps of recorded episodes, also with turn-rate actions, relative bearings
@@ -139,7 +139,7 @@ fn learning_curves_agree_statistically() {
         let jobs = common::jobs(&task, &[]);
         let cpu_results = cpu::run(&jobs, &|_| {}).unwrap();
         let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
-        let block_means = |results: &[facl::engine::TrialResult], b: usize| -> Vec<f64> {
+        let block_means = |results: &[facl_core::engine::TrialResult], b: usize| -> Vec<f64> {
             results
                 .iter()
                 .map(|r| {
@@ -189,7 +189,7 @@ fn divergence_stops_the_trial_like_the_cpu() {
         let mut spec = task.spec.clone();
         spec.learning.alpha0 = Some(1e30);
         spec.learning.beta0 = Some(1e30);
-        task = facl::config::Task::from_spec(&task.file, spec).unwrap();
+        task = facl_core::config::Task::from_spec(&task.file, spec).unwrap();
         let jobs = common::jobs(&task, &[]);
         let expected = cpu::run(&jobs, &|_| {}).unwrap();
         let got = gpu::run_on(&gpu, &jobs, &|_| {}, &options).unwrap();
@@ -209,7 +209,7 @@ fn initial_weights_are_used() {
         eprintln!("layout {layout:?}");
         let task = common::task("pursuit_1v1.toml", 2, 2, 80);
         let rules = task.learners[0].rule_base.rules;
-        let initial = vec![facl::engine::LearnerWeights {
+        let initial = vec![facl_core::engine::LearnerWeights {
             critic: (0..rules).map(|r| (r % 7) as f32 - 3.0).collect(),
             actor: vec![2.0; rules],
         }];
@@ -252,13 +252,13 @@ fn mixed_tasks_keep_their_parameters_and_order() {
         eprintln!("layout {layout:?}");
         let low = common::task("pursuit_1v1.toml", 1, 3, 120);
         let mut spec = low.spec.clone();
-        if let facl::config::GameSection::Pursuit(p) = &mut spec.game {
+        if let facl_core::config::GameSection::Pursuit(p) = &mut spec.game {
             p.penalty = 0.9;
             p.evader_speed = 1.5;
         }
-        let high = facl::config::Task::from_spec(&low.file, spec).unwrap();
+        let high = facl_core::config::Task::from_spec(&low.file, spec).unwrap();
         let territory = common::task("territory_1v1.toml", 1, 3, 120);
-        let job = facl::engine::TrialJob::new;
+        let job = facl_core::engine::TrialJob::new;
         let jobs = [
             job(&low, 0),
             job(&territory, 5),
@@ -301,16 +301,16 @@ fn a_trial_does_not_depend_on_the_other_trials_of_its_batch() {
     let Some(gpu) = common::gpu() else { return };
     let task = common::task("pursuit_1v3.toml", 2, 4, 1000);
     let rules = task.learners[0].rule_base.rules;
-    let busy = [facl::engine::LearnerWeights {
+    let busy = [facl_core::engine::LearnerWeights {
         critic: vec![1e6; rules],
         actor: vec![3.0; rules],
     }];
-    let alone = [facl::engine::TrialJob::new(&task, 0)];
+    let alone = [facl_core::engine::TrialJob::new(&task, 0)];
     let beside_busy = [
-        facl::engine::TrialJob::new(&task, 0),
-        facl::engine::TrialJob {
+        facl_core::engine::TrialJob::new(&task, 0),
+        facl_core::engine::TrialJob {
             initial: Some(&busy),
-            ..facl::engine::TrialJob::new(&task, 1)
+            ..facl_core::engine::TrialJob::new(&task, 1)
         },
     ];
     for (layout, options) in common::layouts() {
@@ -336,7 +336,7 @@ fn a_dispatch_past_the_adapters_loop_limit_fails() {
         steps_per_dispatch: 1000,
         ..GpuOptions::default()
     };
-    let jobs = facl::engine::TrialJob::every_trial(&task);
+    let jobs = facl_core::engine::TrialJob::every_trial(&task);
     let Err(error) = gpu::run_on(&gpu, &jobs, &|_| {}, &options) else {
         panic!("a dispatch past the loop limit returned results");
     };

@@ -2,7 +2,7 @@
 
 mod common;
 
-use facl::math;
+use facl_core::math;
 
 /// 20,000 points covering the headings and noise angles (x in [−4π, 4π]) and every quadrant
 /// (y of both signs, small and large). Vulkan lets a driver fuse multiply-adds and round a
@@ -64,7 +64,7 @@ fn wgsl_math_equals_rust_math() {
 #[test]
 fn enumerating_adapters_in_a_test_prints_no_error_and_lavapipe_gets_the_cores() {
     if std::env::var_os("FACL_ENUMERATE_CHILD").is_some() {
-        let _ = facl::engine::gpu::list_adapters();
+        let _ = facl_core::engine::gpu::list_adapters();
         let cores = std::thread::available_parallelism().unwrap().get();
         assert_eq!(std::env::var("LP_NUM_THREADS").unwrap(), cores.to_string());
         return;
