@@ -17,3 +17,16 @@ pub mod math;
 pub mod noise;
 pub mod text;
 pub mod train;
+
+/// The shipped task file `name` for unit tests: in `configs/` of the working directory where it
+/// has one (a test binary run elsewhere with the configs beside it), else the repository's.
+#[cfg(test)]
+fn shipped_config(name: &str) -> std::path::PathBuf {
+    let here = std::path::Path::new("configs");
+    match here.is_dir() {
+        true => here.join(name),
+        false => std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../configs")
+            .join(name),
+    }
+}

@@ -769,16 +769,17 @@ mod tests {
     fn auto_leaves_a_gpu_that_would_run_fewer_lanes_than_the_cpu() {
         let h100 = gpu::profile::named("h100").unwrap().target();
         let task = |config: &str, trials: u32| {
-            let mut spec = Task::load(std::path::Path::new(config)).unwrap().spec;
+            let path = crate::shipped_config(config);
+            let mut spec = Task::load(&path).unwrap().spec;
             spec.run.trials = trials;
-            Task::from_spec(std::path::Path::new(config), spec).unwrap()
+            Task::from_spec(&path, spec).unwrap()
         };
         let options = GpuOptions::default();
         let verdict = |task: &Task, threads| {
             too_little_for_the_gpu(&h100, &TrialJob::every_trial(task), &options, threads)
         };
         // 10 trials of 1v1: 80 invocations (8 lanes each) against 128 lanes on 16 threads.
-        let few = task("configs/pursuit_1v1.toml", 10);
+        let few = task("pursuit_1v1.toml", 10);
         let why = verdict(&few, 16).expect("the CPU path");
         assert!(
             why.contains("keep 80 invocations busy, fewer than the CPU path's 128"),
@@ -786,7 +787,7 @@ mod tests {
         );
         assert_eq!(verdict(&few, 8), None);
         // 64 trials of 1v1 (512 invocations) and 10 of 1v3 (1,280) go to the GPU.
-        assert_eq!(verdict(&task("configs/pursuit_1v1.toml", 64), 16), None);
-        assert_eq!(verdict(&task("configs/pursuit_1v3.toml", 10), 16), None);
+        assert_eq!(verdict(&task("pursuit_1v1.toml", 64), 16), None);
+        assert_eq!(verdict(&task("pursuit_1v3.toml", 10), 16), None);
     }
 }

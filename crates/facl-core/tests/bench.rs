@@ -4,7 +4,6 @@
 
 mod common;
 
-
 use facl_core::bench::{self, BenchOptions, BenchReport, EnginePath};
 use facl_core::engine::cpu::{self, StepBuild};
 use facl_core::engine::{TrialJob, gpu};

@@ -3,7 +3,6 @@
 
 mod common;
 
-
 use facl_core::config::Task;
 use facl_core::fuzzy::{self, Consequents, FiredRules, InputGrid, RuleBase};
 use proptest::prelude::*;

@@ -796,7 +796,7 @@ mod tests {
     /// CPU the 16-lane batch runs `step_all_avx512`).
     #[test]
     fn every_width_and_build_trains_as_one_baseline_lane() {
-        let task = Task::load(std::path::Path::new("configs/pursuit_1v1.toml")).unwrap();
+        let task = Task::load(&crate::shipped_config("pursuit_1v1.toml")).unwrap();
         let mut spec = task.spec.clone();
         spec.run.episodes = 30;
         let task = Task::from_spec(&task.file, spec).unwrap();
