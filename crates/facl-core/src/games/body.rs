@@ -10,8 +10,13 @@ use crate::math;
 /// Position and heading of one body. Headings are wrapped to [−π, π].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Body {
+    /// x coordinate of the position, in the arena's distance units (speeds are these units per
+    /// second).
     pub x: f32,
+    /// y coordinate of the position, in the same units as `x`.
     pub y: f32,
+    /// Direction of travel in rad, counter-clockwise from the x-axis: the unicycle heading of
+    /// eq. 33.
     pub heading: f32,
 }
 
@@ -19,8 +24,11 @@ pub struct Body {
 /// coordinate so that a loop over the lanes is a SIMD operation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyLanes<const W: usize> {
+    /// `Body::x` of every lane, lane `l` at index `l`.
     pub x: [f32; W],
+    /// `Body::y` of every lane, lane `l` at index `l`.
     pub y: [f32; W],
+    /// `Body::heading` of every lane (rad, in [−π, π]), lane `l` at index `l`.
     pub heading: [f32; W],
 }
 
@@ -35,6 +43,7 @@ impl<const W: usize> Default for BodyLanes<W> {
 }
 
 impl<const W: usize> BodyLanes<W> {
+    /// The body of lane `l`, gathered from the three coordinate arrays.
     #[inline]
     pub fn lane(&self, l: usize) -> Body {
         Body {
@@ -44,6 +53,7 @@ impl<const W: usize> BodyLanes<W> {
         }
     }
 
+    /// Writes `body` into lane `l`: the inverse of `lane`.
     #[inline]
     pub fn set_lane(&mut self, l: usize, body: Body) {
         self.x[l] = body.x;
@@ -97,13 +107,23 @@ pub enum Role {
     /// A FACL agent; its config gives its inputs and action mode.
     Learner,
     /// Pure pursuit of another body: heading set each step to the line of sight at its start.
-    PurePursuit { target: usize },
+    PurePursuit {
+        /// Index in `Game::bodies` of the body chased (the evader, for §4.1's pursuers).
+        target: usize,
+    },
 }
 
+/// One body as its game declares it (`Game::bodies`): name, speed and who steers it. The config
+/// adds a learner's inputs and action mode, which give its `Drive`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BodySpec {
+    /// How task files, learners and output columns name the body: `evader`, `pursuer1`, `guard2`, …
+    /// (a learner's `[learners.NAME]` table is its body's).
     pub name: String,
+    /// Constant forward speed of eq. 33, in distance units per second: a body never slows or stops,
+    /// it only turns.
     pub speed: f32,
+    /// Whether a FACL agent or a scripted pursuer steers it.
     pub role: Role,
 }
 
@@ -112,11 +132,16 @@ pub struct BodySpec {
 pub enum Drive {
     /// Turn rate from the actor, limited to `±max_turn_rate` (infinite when unlimited).
     TurnRate {
+        /// Largest |ω| in rad/s the actor's output is clamped to (`learners.NAME.max_turn_rate`;
+        /// `f32::INFINITY` when the task sets none).
         max_turn_rate: f32,
     },
     /// Heading from the actor.
     Heading,
+    /// Pure pursuit of another body (`Role::PurePursuit`): the heading is set to the line of sight
+    /// at the start of each step; the body takes no action.
     PurePursuit {
+        /// Index in `Game::bodies` of the body chased.
         target: usize,
     },
 }
@@ -124,16 +149,22 @@ pub enum Drive {
 /// A fixed named point of the arena, e.g. the territory's centre.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Landmark {
+    /// How a learner's inputs name the point as their target (`of = "territory"` in a task file).
     pub name: String,
+    /// x coordinate of the point, in the arena's distance units.
     pub x: f32,
+    /// y coordinate of the point, in the arena's distance units.
     pub y: f32,
 }
 
 /// A disc of the arena drawn in trajectory plots, e.g. the territory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Zone {
+    /// The zone's label in trajectory plots (`territory`).
     pub name: String,
+    /// Centre `[x, y]` of the disc, in the arena's distance units.
     pub centre: [f64; 2],
+    /// Radius of the disc, in the arena's distance units (the territory's `territory_radius`).
     pub radius: f64,
 }
 
@@ -152,6 +183,8 @@ pub fn length(dx: f32, dy: f32) -> f32 {
     (dx * dx + dy * dy).sqrt()
 }
 
+/// Euclidean distance between the positions of `a` and `b` (headings play no part): what capture
+/// and escape radii are compared with.
 #[inline]
 pub fn distance(a: &Body, b: &Body) -> f32 {
     length(b.x - a.x, b.y - a.y)

@@ -58,6 +58,7 @@ impl GpuParams {
         self
     }
 
+    /// Every block's values, one after another: the words the shader's `game_param(i)` reads.
     pub fn values(&self) -> &[f32] {
         &self.values
     }
@@ -73,12 +74,16 @@ impl GpuParams {
 
 /// The science of one game. Bodies are indexed in `bodies()` order everywhere.
 pub trait Game: Send + Sync {
+    /// Every body of the game, in the order that every body index means: name, speed and role of
+    /// each, learners and scripted bodies alike.
     fn bodies(&self) -> &[BodySpec];
 
     /// The task in words, for the titles of figures: `pursuit–evasion, 1 evader against 3
     /// pursuers`.
     fn describe(&self) -> String;
 
+    /// Fixed points that observation features may measure against (`Target::Landmark` indexes
+    /// these); none by default.
     fn landmarks(&self) -> &[Landmark] {
         &[]
     }
@@ -100,6 +105,8 @@ pub trait Game: Send + Sync {
     /// one a sweep optimises by default.
     fn outcomes(&self) -> &'static [Outcome];
 
+    /// The learning curve reports judge learning by (the curve the transfer metrics are computed
+    /// on) unless `metrics.curve` names another.
     fn default_curve(&self) -> DefaultCurve;
 
     /// The body plotted and measured as the one being chased (the others chase it).

@@ -8,7 +8,9 @@ use crate::math;
 /// What an observation feature is measured against.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Target {
+    /// The body of this index in `Game::bodies` (an opponent, a fellow guard).
     Body(usize),
+    /// The landmark of this index in `Game::landmarks` (the territory's centre).
     Landmark(usize),
 }
 

@@ -10,10 +10,19 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 #[repr(u32)]
 pub enum Outcome {
+    /// The episode goes on: no terminal condition holds and the step cap is not reached.
     Running = 0,
+    /// Pursuit: every pursuer is farther than `escape_radius` from the evader, a win for the
+    /// evader.
     Escape = 1,
+    /// A pursuer or guard came within `capture_radius` of the runner; in the territory game it wins
+    /// over a reach in the same step.
     Capture = 2,
+    /// Territory: the invader came within `territory_radius` of the territory's centre, a win for
+    /// the invader.
     Reach = 3,
+    /// The episode ran `run.max_steps` steps without a terminal outcome: a truncation, where the
+    /// critic bootstraps, not a win for either side.
     Cap = 4,
 }
 
@@ -35,6 +44,8 @@ impl Outcome {
             .unwrap_or(Self::Running)
     }
 
+    /// The outcome's code in the kernel's episode records and its generated `OUTCOME_*` constants:
+    /// 0 (`Running`) to 4 (`Cap`).
     pub fn code(self) -> u32 {
         self as u32
     }
@@ -44,6 +55,8 @@ impl Outcome {
         Self::ALL.into_iter().find(|o| o.name() == name)
     }
 
+    /// The outcome's word in `episodes.csv` and reports: `running`, `escape`, `capture`, `reach`,
+    /// `cap`.
     pub fn name(self) -> &'static str {
         match self {
             Self::Running => "running",

@@ -13,9 +13,15 @@ use crate::error::{KeyError, check};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PursuitParams {
+    /// The evader's constant speed, distance units per second; above `pursuer_speed`, so that an
+    /// escape is possible.
     pub evader_speed: f32,
+    /// Every pursuer's constant speed, distance units per second.
     pub pursuer_speed: f32,
+    /// The evader is captured when a pursuer comes closer than this (distance units).
     pub capture_radius: f32,
+    /// The evader has escaped when every pursuer is farther than this (distance units); must exceed
+    /// `capture_radius`.
     pub escape_radius: f32,
     /// Step penalty `p` of eqs. 34 and 35.
     pub penalty: f32,
@@ -44,13 +50,18 @@ impl Default for PursuitParams {
 
 const EVADER: usize = 0;
 
+/// Pursuit–evasion (§4.1): body 0 is the learning evader, bodies 1, 2, … the pure-pursuit pursuers,
+/// all chasing it; the evader's reward is eqs. 34/35.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pursuit {
+    /// The `[game]` table the game was built from.
     pub params: PursuitParams,
     bodies: Vec<BodySpec>,
 }
 
 impl Pursuit {
+    /// The game of a `[game]` table: the evader (body 0), then one pursuer per `pursuer_starts`
+    /// entry, named `pursuer1`, `pursuer2`, …
     pub fn new(params: PursuitParams) -> Self {
         let mut bodies = vec![BodySpec {
             name: "evader".into(),

@@ -18,10 +18,15 @@ macro_rules! games {
         #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
         #[serde(tag = "kind", try_from = "toml::Table")]
         pub enum GameSection {
-            $(#[serde(rename = $kind)] $variant($params)),+
+            $(
+                /// The parameter table of the game of this `kind` (its `[game]` less `kind`).
+                #[serde(rename = $kind)] $variant($params)
+            ),+
         }
 
         impl GameSection {
+            /// Every game's `kind`, in `games!` order: the values `[game] kind` accepts, listed in
+            /// its errors.
             pub const KINDS: &[&str] = &[$($kind),+];
 
             /// The section of a game `kind` from the rest of its table; `None` for an unknown kind.
@@ -41,6 +46,7 @@ macro_rules! games {
                 table.keys().cloned().collect()
             }
 
+            /// The game these parameters build (`Pursuit::new`, `Territory::new`).
             pub fn instance(&self) -> GameInstance {
                 match self {
                     $(Self::$variant(p) => GameInstance::$variant(<$game>::new(p.clone())),)+
@@ -51,16 +57,21 @@ macro_rules! games {
         /// The game of a task.
         #[derive(Clone, Debug, PartialEq)]
         pub enum GameInstance {
-            $($variant($game)),+
+            $(
+                /// The game of this `kind`, built from its parameter table.
+                $variant($game)
+            ),+
         }
 
         impl GameInstance {
+            /// The game behind the `Game` trait, as the engines and reports use it.
             pub fn as_game(&self) -> &dyn Game {
                 match self {
                     $(Self::$variant(g) => g,)+
                 }
             }
 
+            /// The game's `kind`, as its task file's `[game]` table names it.
             pub fn kind(&self) -> &'static str {
                 match self {
                     $(Self::$variant(_) => $kind,)+

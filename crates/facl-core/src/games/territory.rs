@@ -14,13 +14,19 @@ use crate::error::{KeyError, check};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TerritoryParams {
+    /// The invader's constant speed, distance units per second; faster than the guards in the
+    /// paper's tasks, which makes the game non-trivial.
     pub invader_speed: f32,
+    /// Every guard's constant speed, distance units per second.
     pub guard_speed: f32,
+    /// Centre `[x, y]` of the territory disc: the landmark `territory` that inputs and rewards
+    /// measure to.
     pub territory_centre: [f32; 2],
     /// The invader reaches the territory when inside this radius of its centre.
     pub territory_radius: f32,
     /// A guard captures the invader when within this distance.
     pub capture_radius: f32,
+    /// The invader's start `[x, y]`; its heading starts toward guard 1.
     pub invader_start: [f32; 2],
     /// One `[x, y]` per guard; guards are named `guard1`, `guard2`, … in this order.
     pub guard_starts: Vec<[f32; 2]>,
@@ -32,6 +38,8 @@ pub struct TerritoryParams {
     pub guard_invader_weight: f32,
     /// Weight `M` of a guard's approach to the territory (eq. 40).
     pub guard_territory_weight: f32,
+    /// Half-width of the uniform square jitter added to every start position per episode (0: the
+    /// same starts every episode).
     pub start_jitter: f32,
     /// Which rational capture point reports measure captures from (`rational_capture_point`):
     /// capture at a point (Apollonius circles, the default) or within `capture_radius`.
@@ -81,14 +89,19 @@ impl Default for TerritoryParams {
 
 const INVADER: usize = 0;
 
+/// Guarding a territory (§4.2): body 0 is the learning invader, bodies 1, 2, … the learning guards,
+/// and the territory's centre is a landmark; rewards are eqs. 39–41.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Territory {
+    /// The `[game]` table the game was built from.
     pub params: TerritoryParams,
     bodies: Vec<BodySpec>,
     landmarks: Vec<Landmark>,
 }
 
 impl Territory {
+    /// The game of a `[game]` table: the invader (body 0), then one guard per `guard_starts` entry
+    /// (`guard1`, `guard2`, …), and the landmark `territory`.
     pub fn new(params: TerritoryParams) -> Self {
         let mut bodies = vec![BodySpec {
             name: "invader".into(),
