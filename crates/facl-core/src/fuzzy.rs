@@ -31,9 +31,15 @@ pub const MAX_INPUTS: usize = 8;
 /// or, periodic, `lo + k·(hi − lo)/mfs` on a ring whose period is the range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InputGrid {
+    /// The input's name in the task file (`dx_pursuer1`): how FRT matches variables between tasks,
+    /// and the variable's name in exported FLL and .fis files.
     pub name: String,
+    /// Number of triangular MFs on this input, `h_i` of eq. 14 (at least 2).
     pub mfs: u32,
+    /// Lower end of the input's range and the first MF's centre; a state below it is clamped to it
+    /// (periodic: wrapped by whole periods).
     pub lo: f32,
+    /// Upper end of the range: the last MF's centre (periodic: `lo` again, one period on).
     pub hi: f32,
     /// The range is one period (`hi` is `lo`) and MF `mfs − 1` neighbours MF 0.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -56,6 +62,7 @@ impl InputGrid {
         (self.hi - self.lo) / self.gaps() as f32
     }
 
+    /// The MFs' centres in MF-index order, `lo + k·spacing` for `k = 0 … mfs − 1`.
     pub fn centres(&self) -> Vec<f32> {
         (0..self.mfs)
             .map(|k| self.lo + k as f32 * self.spacing())
@@ -66,8 +73,12 @@ impl InputGrid {
 /// The rule-base schema: inputs in order and the row-major strides. Saved with every weight file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RuleBase {
+    /// The input variables in rule order: the last varies fastest in the rule index.
     pub inputs: Vec<InputGrid>,
+    /// Rule-index stride of each input: the product of the MF counts of the inputs after it (1 for
+    /// the last).
     pub strides: Vec<u32>,
+    /// Rules of the full grid, `L = Π h_i` (eq. 14): the length of each controller's weight table.
     pub rules: usize,
 }
 
@@ -87,6 +98,7 @@ impl RuleBase {
         }
     }
 
+    /// Rules that fire for any state, `2^n` for n inputs: the two adjacent MFs of each input.
     pub fn fired_count(&self) -> usize {
         1 << self.inputs.len()
     }
@@ -109,6 +121,7 @@ impl RuleBase {
             .collect()
     }
 
+    /// Position in `inputs` of the input called `name`, if any: how FRT pairs variables by name.
     pub fn input_position(&self, name: &str) -> Option<usize> {
         self.inputs.iter().position(|input| input.name == name)
     }
@@ -169,7 +182,9 @@ pub fn upper_offset(input: &InputGrid, lower: u32, stride: u32) -> u32 {
 /// Allocated once per controller and refilled every step.
 #[derive(Clone, Debug)]
 pub struct FiredRules<const W: usize = 1> {
+    /// Rule index of each fired rule, corner `c` of lane `l` at `c·W + l`.
     pub index: Vec<u32>,
+    /// Firing strength of each fired rule (eq. 5), beside its index; one lane's strengths sum to 1.
     pub strength: Vec<f32>,
     /// Corners `2j` and `2j + 1` fire rules `r` and `r + 1` in every lane: they differ in the
     /// last input, whose stride is 1, and that input has ends (a periodic one's upper MF across
@@ -281,7 +296,9 @@ fn double_corners<const W: usize>(
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Consequents {
+    /// The actor's consequent `w_l`: the rule's contribution to the action u, in rad/s or rad.
     pub actor: f32,
+    /// The critic's consequent `ζ_l`: the rule's contribution to the value estimate V.
     pub critic: f32,
 }
 

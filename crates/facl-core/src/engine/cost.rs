@@ -21,7 +21,10 @@ const FLOPS_PER_FIRED_RULE: f64 = 12.0;
 pub struct Roofline {
     /// Mean over the task's learners (each makes one agent-step per game step) of 2^n.
     pub fired_rules_per_agent_step: f64,
+    /// Least bytes one agent-step moves: 16 per fired rule (its critic and actor read once and
+    /// written once).
     pub bytes_per_agent_step: f64,
+    /// Least flops of one agent-step's fuzzy work: 12 per fired rule.
     pub flops_per_agent_step: f64,
     /// Bound from the device's memory bandwidth.
     pub memory_bound: f64,
@@ -30,6 +33,8 @@ pub struct Roofline {
     /// The weights fit the device's last-level cache, so the memory bound does not bind
     /// (never set for a GPU: wgpu reports no cache sizes).
     pub cache_resident: bool,
+    /// The ceiling in agent-steps per second: the lower of the two bounds, or `compute_bound` alone
+    /// when the weights are cache-resident.
     pub bound: f64,
 }
 

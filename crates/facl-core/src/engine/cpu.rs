@@ -45,6 +45,8 @@ pub enum StepBuild {
 }
 
 impl StepBuild {
+    /// Every build, narrowest first, whether or not this CPU runs it (`available` keeps those it
+    /// does).
     pub const ALL: [Self; 3] = [Self::Baseline, Self::Avx2, Self::Avx512];
 
     /// Whether this CPU has the build's instruction set.
@@ -85,6 +87,8 @@ impl StepBuild {
         Self::ALL.into_iter().find(|b| b.name() == name)
     }
 
+    /// The build's name in `--cpu-builds`, `facl bench`'s path labels and its machine line:
+    /// `baseline`, `avx2`, `avx512`.
     pub fn name(self) -> &'static str {
         match self {
             Self::Baseline => "baseline",

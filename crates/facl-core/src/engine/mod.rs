@@ -21,11 +21,16 @@ use crate::games::{Body, Outcome};
 /// The learned consequents of one learner: critic `ζ` and actor `w`, one value per rule.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LearnerWeights {
+    /// Critic consequents `ζ_l`, one per rule in row-major rule order (`RuleBase::rule_index`).
     pub critic: Vec<f32>,
+    /// Actor consequents `w_l`, one per rule in the same order, in the unit of the learner's action
+    /// (rad/s or rad).
     pub actor: Vec<f32>,
 }
 
 impl LearnerWeights {
+    /// Every consequent of `rules` rules zero: Algorithm 1's start, a learner that knows nothing
+    /// yet.
     pub fn zeros(rules: usize) -> Self {
         Self {
             critic: vec![0.0; rules],
@@ -42,6 +47,8 @@ impl LearnerWeights {
             .collect()
     }
 
+    /// Splits the engines' (actor, critic) pairs into the two tables of the weight files: the
+    /// inverse of `consequents`.
     pub fn from_consequents(rules: &[Consequents]) -> Self {
         let part = |of: fn(&Consequents) -> f32| {
             let mut values = Vec::with_capacity(rules.len());
@@ -82,7 +89,10 @@ impl<const N: usize> StartWeights for [LearnerWeights; N] {
 /// boundary with the weights it had there goes on exactly as if it had never stopped.
 #[derive(Clone)]
 pub struct TrialJob<'a> {
+    /// The task the trial belongs to: its game, learners, seed and run settings.
     pub task: &'a Task,
+    /// The trial's index in its task; with the task's seed it keys the random stream (start jitter,
+    /// exploration noise), so the same index replays the same stream.
     pub trial: u32,
     /// Weights per learner at `episodes.start` (FRT, a file, a checkpoint); zeros (Algorithm 1)
     /// when `None`.
@@ -165,10 +175,16 @@ pub type PerEpisode<T> = smallvec::SmallVec<[T; PER_EPISODE_INLINE]>;
 /// Bodies (and so learners and distances) of the paper's largest task, pursuit 1 vs 3.
 pub const PER_EPISODE_INLINE: usize = 4;
 
+/// How one episode of a trial went: its length, how it ended, each learner's return and the game's
+/// distances at its end (a row of `episodes.csv`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
+    /// Index of the episode in its trial, from 0 (the `k` the rates decay by), counted across
+    /// checkpoints.
     pub episode: u32,
+    /// Steps the episode ran, 1 to `run.max_steps`.
     pub steps: u32,
+    /// How it ended: one of the game's terminal outcomes, or `Cap` at the step limit.
     pub outcome: Outcome,
     /// Undiscounted return of each learner, in learner order.
     pub returns: PerEpisode<f32>,
@@ -181,15 +197,21 @@ pub struct EpisodeRecord {
 /// Positions of every body at every step of one episode, start included.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
+    /// Index of the recorded episode in its trial, from 0 (one of `TrialJob::record`).
     pub episode: u32,
+    /// Every body, in `Game::bodies` order, at each step: `steps[0]` is the start, so there is one
+    /// entry more than the episode's steps.
     pub steps: Vec<Vec<Body>>,
 }
 
 /// A trial stopped because a learner's values stopped being finite.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Divergence {
+    /// Name of the learner whose TD error, return or action was not finite.
     pub learner: String,
+    /// Episode of the trial, from 0, in which it happened.
     pub episode: u32,
+    /// Step of that episode, counted from 1, at which it happened; the trial stopped there.
     pub step: u32,
 }
 
@@ -197,11 +219,19 @@ pub struct Divergence {
 /// last of them. A job paused before it started has neither (`started`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrialResult {
+    /// The job's trial index (`TrialJob::trial`).
     pub trial: u32,
+    /// The episodes of the job's range that ran, in order; fewer than the range when a pause or a
+    /// divergence stopped the trial.
     pub episodes: Vec<EpisodeRecord>,
+    /// Each learner's weights after the last episode that ran, in learner order; left out of
+    /// serialised results (the weight file holds them).
     #[serde(skip)]
     pub weights: Vec<LearnerWeights>,
+    /// The trajectories of the episodes that ran among `TrialJob::record`, in episode order.
     pub trajectories: Vec<Trajectory>,
+    /// Where the trial stopped because a value was no longer finite; `None` when it did not
+    /// diverge.
     pub diverged: Option<Divergence>,
 }
 

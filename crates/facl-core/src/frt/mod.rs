@@ -61,6 +61,8 @@ impl Plan {
         })
     }
 
+    /// Views searched: one when variables are matched by name, else as many as `FrtOptions::views`
+    /// lists (a target rule takes the mean over them).
     pub fn view_count(&self) -> usize {
         self.views.len()
     }

@@ -103,9 +103,16 @@ pub type View = BTreeMap<String, String>;
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FrtOptions {
+    /// What a target rule takes when several source rules are equally similar: the first (Algorithm
+    /// 2) or their mean.
     pub ties: TiePolicy,
+    /// The distance inside eq. 23's similarity: between MF indices (the paper) or between MF
+    /// centres.
     pub distance: Distance,
+    /// The source rules searched: all of them (the paper) or only those ever updated.
     pub selection: Selection,
+    /// The implementation that searches: the grid fast path where it applies, the general search,
+    /// or Algorithm 2's naive loop; all give the same bits.
     pub search: Search,
     /// Empty: one view that matches variables by name (the paper). Several: each view is searched on
     /// its own and a target rule gets the mean, over the views, of what each view gives it; e.g. each
@@ -117,10 +124,16 @@ pub struct FrtOptions {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TransferSection {
+    /// Tie policy of every target learner whose own table sets none.
     pub ties: TiePolicy,
+    /// Distance of every target learner whose own table sets none.
     pub distance: Distance,
+    /// Source-rule selection of every target learner whose own table sets none.
     pub selection: Selection,
+    /// Search implementation for every target learner (a learner's own table cannot set one).
     pub search: Search,
+    /// Per target learner, by name: its source learner and overrides (`[transfer.learners.NAME]`).
+    /// A learner not listed takes these defaults and the source learner of its own name.
     pub learners: BTreeMap<String, LearnerTransfer>,
 }
 
@@ -129,6 +142,7 @@ pub struct TransferSection {
 #[derive(Clone, Debug, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptionsFile {
+    /// The `[transfer]` table; the defaults when the file has none.
     #[serde(default)]
     pub transfer: TransferSection,
 }
@@ -140,9 +154,14 @@ pub struct OptionsFile {
 pub struct LearnerTransfer {
     /// The source learner; by default the one of the same name.
     pub source: Option<String>,
+    /// This learner's tie policy; `None` takes `[transfer]`'s.
     pub ties: Option<TiePolicy>,
+    /// This learner's distance; `None` takes `[transfer]`'s.
     pub distance: Option<Distance>,
+    /// This learner's source-rule selection; `None` takes `[transfer]`'s.
     pub selection: Option<Selection>,
+    /// This learner's views (target variable → source variable, see `FrtOptions::views`); empty
+    /// matches variables by name.
     pub views: Vec<View>,
 }
 

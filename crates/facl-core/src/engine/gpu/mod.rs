@@ -49,6 +49,8 @@ pub enum Layout {
     Auto,
     /// One lane per fired rule.
     RulePerLane,
+    /// One invocation per trial, looping over all its fired rules with no barriers
+    /// (`trial_per_invocation.wgsl`).
     TrialPerInvocation,
     /// This many lanes per trial (a power of two; at most one per fired rule).
     LanesPerTrial(usize),
@@ -139,7 +141,9 @@ impl Default for GpuOptions {
 /// Results in job order, as `engine::cpu::run` gives them, and the adapter that produced them.
 #[derive(Clone, Debug)]
 pub struct GpuRun {
+    /// One result per job, in job order.
     pub results: Vec<TrialResult>,
+    /// The adapter that trained them: name, backend, driver and limits.
     pub adapter: AdapterReport,
 }
 
@@ -237,16 +241,24 @@ fn plan_group(
 /// of its waves (the batches dispatched together).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct GroupPlan {
+    /// Trials of the group, all its waves together.
     pub trials: usize,
+    /// The kernel layout's name: `trial_per_invocation`, or `rule_lanes_L` with L lanes per trial.
     pub layout: String,
+    /// Invocations that step one trial: 1, or L, a power of two up to the 2^n fired rules.
     pub lanes_per_trial: usize,
+    /// Trials that share one workgroup (several when L is small).
     pub trials_per_workgroup: usize,
+    /// Invocations per workgroup: `trials_per_workgroup × lanes_per_trial`.
     pub workgroup_size: usize,
+    /// Workgroups dispatched for the largest wave, over all its batches.
     pub workgroups: usize,
     /// Compute units (SMs, CUs) given at least one workgroup.
     pub sm_busy_fraction: f64,
     /// Resident invocations the lanes occupy (lanes beyond them wait: at most 1).
     pub resident_fraction: f64,
+    /// Batches the group's trials are split into, each as many whole trials as one storage binding
+    /// holds, with its own buffers and bind group.
     pub batches: usize,
     /// Waves run one after another, each its own series of queue submissions; the batches of
     /// a wave share its submissions.
@@ -257,7 +269,11 @@ pub struct GroupPlan {
     pub split_weights: bool,
     /// Bytes of the wave's device buffers.
     pub device_bytes: u64,
+    /// Steps one dispatch runs at most: `--steps-per-dispatch`, or fewer within a software
+    /// adapter's loop limit.
     pub steps_per_dispatch: u32,
+    /// Dispatches submitted between two drains of the episode records: more where a loop limit
+    /// shortens each dispatch, so that a drain still covers the steps asked.
     pub dispatches_per_drain: u32,
     /// Episode records a trial can leave per drain (one per burst of steps).
     pub records_per_drain: u32,

@@ -128,10 +128,16 @@ pub const UNKNOWN_GPU: DeviceProfile = DeviceProfile {
 /// profile; from an open adapter (`Gpu::target`) or from a profile alone (`facl plan --profile`).
 #[derive(Clone, Debug)]
 pub struct Target {
+    /// The adapter's name as wgpu reports it, or the profile's name for a device planned without
+    /// opening it (`facl plan --profile`).
     pub name: String,
+    /// The limits batches and workgroups are sized by: the open adapter's, or those
+    /// `DeviceProfile::target` assumes for the profile.
     pub limits: wgpu::Limits,
     /// A CPU-type (software) adapter: one invocation per trial, and llvmpipe's loop limit.
     pub software: bool,
+    /// The device's profile (compute units, resident invocations, bandwidth, arithmetic rate),
+    /// matched by adapter name; `UNKNOWN_GPU` for a device not in the table.
     pub profile: &'static DeviceProfile,
 }
 
