@@ -39,7 +39,8 @@ pub struct InputGrid {
     /// Lower end of the input's range and the first MF's centre; a state below it is clamped to it
     /// (periodic: wrapped by whole periods).
     pub lo: f32,
-    /// Upper end of the range: the last MF's centre (periodic: `lo` again, one period on).
+    /// Upper end of the range: the last MF's centre, or, periodic, the end of the period, where
+    /// MF 0 fires again.
     pub hi: f32,
     /// The range is one period (`hi` is `lo`) and MF `mfs − 1` neighbours MF 0.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]

@@ -12,18 +12,27 @@ use crate::engine::gpu::Gpu;
 use crate::engine::gpu::device::buffer;
 use crate::error::{Error, Result};
 
+/// The machine `facl bench` ran on and its measured limits: what the CPU paths' roofline divides
+/// by, and each GPU path's adapter.
 #[derive(Clone, Debug, Serialize)]
 pub struct Machine {
+    /// The CPU's model name (`/proc/cpuinfo`), or the architecture where there is none.
     pub cpu: String,
+    /// Threads of the all-threads measurements and CPU path (rayon's pool size).
     pub threads: usize,
     /// The instruction set the CPU path's step is compiled for in a run (`StepBuild::best`).
     pub step_build: String,
     /// STREAM-style triad over three 64 MiB arrays, GB/s.
     pub bandwidth_one_thread_gbs: f64,
+    /// The same triad on every thread at once, each over its own arrays, GB/s: the CPU roofline's
+    /// bandwidth.
     pub bandwidth_all_threads_gbs: f64,
     /// Independent multiply-add chains in f32, GFLOP/s.
     pub gflops_one_thread: f64,
+    /// The same chains on every thread at once, GFLOP/s: the CPU roofline's arithmetic rate.
     pub gflops_all_threads: f64,
+    /// Largest cache of CPU 0 (sysfs; 32 MiB where unreadable): when every thread's trial fits it
+    /// together, the CPU roofline drops the memory bound.
     pub last_level_cache_bytes: u64,
     /// Each GPU path's adapter, measured by its own probes.
     pub gpus: Vec<GpuMachine>,
@@ -36,8 +45,13 @@ pub struct Machine {
 pub struct GpuMachine {
     /// The GPU path it bounds (`EnginePath` label).
     pub path: String,
+    /// Bytes of each of the triad's three arrays: 64 MiB, less where the adapter's binding or
+    /// buffer limit is smaller.
     pub triad_array_bytes: u64,
+    /// Triad bandwidth, GB/s (three arrays' bytes per dispatch): the GPU path's roofline bandwidth.
     pub bandwidth_gbs: f64,
+    /// Multiply-add rate in f32, GFLOP/s (two flops per multiply-add): the GPU path's roofline
+    /// arithmetic rate.
     pub gflops: f64,
 }
 

@@ -37,8 +37,12 @@ const MAX_EPISODES: u64 = 1000;
 /// most 10% of it): a point whose first repetition spent more on setup runs more episodes.
 const STEPS_PER_SETUP: f64 = 9.0;
 
+/// What `facl bench` measures: the tasks, engine paths and trial counts, and how long and how often
+/// each point runs.
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
+    /// Task files to measure, in order, each at every trial count on every path (`pursuit_1v1`,
+    /// `_1v2`, `_1v3` give the scaling with the inputs n).
     pub tasks: Vec<PathBuf>,
     /// Largest trial count measured (powers of 4 from 1).
     pub max_trials: u32,
@@ -55,6 +59,8 @@ pub struct BenchOptions {
     /// Steps per dispatch to measure the GPU paths at, with `dispatch_trials` trials (empty:
     /// none; the trial sweep runs at the engine's default).
     pub dispatch_steps: Vec<u32>,
+    /// Trial count of the steps-per-dispatch sweep (`dispatch_steps`); skipped when their weights
+    /// exceed `memory_budget`.
     pub dispatch_trials: u32,
     /// Time FRT from `frt_source` to `frt_target` (task files), fast path and, if set, naive.
     pub frt: Option<(PathBuf, PathBuf, bool)>,
@@ -65,7 +71,9 @@ pub struct BenchOptions {
 pub enum EnginePath {
     /// The CPU path on this many threads (`None`: all), with the step compiled as `build`.
     Cpu {
+        /// Threads of the path's pool; `None`: all of rayon's.
         threads: Option<usize>,
+        /// The instruction set the step is compiled for; `StepBuild::best` is what a run uses.
         build: StepBuild,
     },
     /// The GPU path on adapter `i` of `gpu::list_adapters()`.
@@ -125,18 +133,28 @@ pub fn default_paths(cpu_builds: &[StepBuild]) -> Vec<EnginePath> {
     paths
 }
 
+/// One measurement: one path at one trial count (and, on a GPU path, one steps per dispatch), over
+/// its timed repetitions.
 #[derive(Clone, Debug, Serialize)]
 pub struct Point {
+    /// The engine path's label: `cpu-1-thread`, `cpu-16-threads avx2`, `gpu NAME (BACKEND)`.
     pub path: String,
+    /// Trials trained together in each repetition.
     pub trials: u32,
     /// GPU paths only.
     pub steps_per_dispatch: Option<u32>,
+    /// Episodes per trial of each repetition: enough for `min_agent_steps`, more where setup would
+    /// take over a tenth of a repetition.
     pub episodes: u32,
+    /// Agent-steps of the last repetition: each episode's steps times the learners, summed over
+    /// trials.
     pub agent_steps: u64,
     /// The steady state: agent-steps over the time of the steps (a repetition's wall clock less
     /// its setup), median over repetitions, with the slowest and fastest.
     pub agent_steps_per_s: f64,
+    /// The slowest repetition's agent-steps per second of stepping (setup excluded).
     pub agent_steps_per_s_min: f64,
+    /// The fastest repetition's agent-steps per second of stepping (setup excluded).
     pub agent_steps_per_s_max: f64,
     /// Seconds of a repetition (median) spent on setup (`engine::SetupClock`: allocation,
     /// first touch and starts, handing weights over, kernel compilation, upload, readback).
@@ -146,19 +164,30 @@ pub struct Point {
     /// Agent-steps over a repetition's whole wall clock, setup included (median): what a run
     /// of these trials and episodes trains at.
     pub agent_steps_per_s_with_setup: f64,
+    /// `agent_steps_per_s` times the task's fired rules per agent-step (2^n): rule consequents
+    /// updated per second.
     pub fired_rule_updates_per_s: f64,
+    /// `agent_steps_per_s` over the path's roofline bound (the CPU's, or its adapter's for a GPU
+    /// path): at most about 1.
     pub fraction_of_bound: f64,
 }
 
+/// One task's measurements: its size, every path's roofline, and its points against trials and
+/// against steps per dispatch.
 #[derive(Clone, Debug, Serialize)]
 pub struct TaskBench {
+    /// The task file, as given on the command line.
     pub task: String,
     /// The task in words (`Game::describe`), for the figure.
     pub description: String,
+    /// Learners of the task; each makes one agent-step per game step.
     pub learners: usize,
     /// Per learner: inputs n and rules.
     pub inputs: Vec<usize>,
+    /// Per learner: the rules `Π h_i` of its full grid.
     pub rules: Vec<usize>,
+    /// Bytes of weights one trial holds, 8 per rule (actor and critic, f32) of every learner: what
+    /// `memory_budget` is divided by.
     pub weight_bytes_per_trial: u64,
     /// The CPU paths' bound.
     pub roofline: Roofline,
@@ -170,29 +199,41 @@ pub struct TaskBench {
     pub dispatch_points: Vec<Point>,
 }
 
+/// A GPU path's roofline for one task, from its adapter's measured limits.
 #[derive(Clone, Debug, Serialize)]
 pub struct PathRoofline {
+    /// The GPU path's label, as in `Point::path`.
     pub path: String,
+    /// The bound that adapter's triad bandwidth and multiply-add rate put on the task.
     pub roofline: Roofline,
 }
 
 /// The FRT pass of the paper's largest transfer (pursuit evader, 490 → 1,176,490 rules).
 #[derive(Clone, Debug, Serialize)]
 pub struct FrtBench {
+    /// Rules of the source learner's rule base (`L_source`).
     pub source_rules: usize,
+    /// Rules of the target learner's rule base (`L_target`).
     pub target_rules: usize,
     /// Median of five runs, seconds.
     pub fast_path_s: f64,
     /// One run of Algorithm 2's literal `L_source × L_target` loop, seconds (`None` if skipped).
     pub naive_s: Option<f64>,
+    /// Whether the naive loop gave the fast path's weights bit for bit (`None` if skipped).
     pub identical: Option<bool>,
 }
 
+/// Everything a `facl bench` run measured: the machine, the adapters wgpu sees, each task's points
+/// and the FRT pass.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
+    /// The CPU's and the measured GPU adapters' bandwidth and arithmetic rate.
     pub machine: Machine,
+    /// Every adapter wgpu lists, usable or not, as `facl adapters` shows them.
     pub adapters: Vec<AdapterReport>,
+    /// One entry per task file, in `BenchOptions::tasks` order.
     pub tasks: Vec<TaskBench>,
+    /// The FRT pass, when `BenchOptions::frt` asks for one.
     pub frt: Option<FrtBench>,
 }
 
@@ -400,6 +441,9 @@ fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
         .clamp(MIN_EPISODES, MAX_EPISODES) as u32
 }
 
+/// Runs the benchmark: reads every task file, measures the machine and each GPU path's adapter,
+/// then times every task at every trial count on every path, the steps-per-dispatch sweep and the
+/// FRT pass. `progress` gets a line before each stage.
 pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     // Every task file is read and validated before the machine is measured (seconds).
     let probes = options

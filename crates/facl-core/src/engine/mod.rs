@@ -224,8 +224,8 @@ pub struct TrialResult {
     /// The episodes of the job's range that ran, in order; fewer than the range when a pause or a
     /// divergence stopped the trial.
     pub episodes: Vec<EpisodeRecord>,
-    /// Each learner's weights after the last episode that ran, in learner order; left out of
-    /// serialised results (the weight file holds them).
+    /// Each learner's weights where the trial stopped (after its last episode, or at a
+    /// divergence), in learner order; not serialised with the rest (the weight file holds them).
     #[serde(skip)]
     pub weights: Vec<LearnerWeights>,
     /// The trajectories of the episodes that ran among `TrialJob::record`, in episode order.

@@ -103,8 +103,8 @@ pub type View = BTreeMap<String, String>;
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FrtOptions {
-    /// What a target rule takes when several source rules are equally similar: the first (Algorithm
-    /// 2) or their mean.
+    /// What a target rule takes when several source rules are equally similar: the first
+    /// (Algorithm 2) or their mean.
     pub ties: TiePolicy,
     /// The distance inside eq. 23's similarity: between MF indices (the paper) or between MF
     /// centres.

@@ -13,8 +13,8 @@ use crate::error::{KeyError, check};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PursuitParams {
-    /// The evader's constant speed, distance units per second; above `pursuer_speed`, so that an
-    /// escape is possible.
+    /// The evader's constant speed, distance units per second; by default faster than the
+    /// pursuers: a slower evader could not outrun pure pursuit.
     pub evader_speed: f32,
     /// Every pursuer's constant speed, distance units per second.
     pub pursuer_speed: f32,

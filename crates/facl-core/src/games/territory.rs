@@ -14,8 +14,8 @@ use crate::error::{KeyError, check};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TerritoryParams {
-    /// The invader's constant speed, distance units per second; faster than the guards in the
-    /// paper's tasks, which makes the game non-trivial.
+    /// The invader's constant speed, distance units per second; by default faster than the
+    /// guards, without which the game would be trivial.
     pub invader_speed: f32,
     /// Every guard's constant speed, distance units per second.
     pub guard_speed: f32,
