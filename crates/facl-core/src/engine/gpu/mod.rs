@@ -257,8 +257,8 @@ pub struct GroupPlan {
     pub sm_busy_fraction: f64,
     /// Resident invocations the lanes occupy (lanes beyond them wait: at most 1).
     pub resident_fraction: f64,
-    /// Batches the group's trials are split into, each as many whole trials as one storage binding
-    /// holds, with its own buffers and bind group.
+    /// Batches the group's trials are split into, sized by the adapter's binding limits, each with
+    /// its own buffers and bind group.
     pub batches: usize,
     /// Waves run one after another, each its own series of queue submissions; the batches of
     /// a wave share its submissions.
