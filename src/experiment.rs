@@ -9,6 +9,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Checkpoints, Stage};
+use crate::config::keys::{Layered, Overrides};
 use crate::config::{self, FileKind, Task};
 use crate::controls::{self, Control, ControlsSection, StraightLine};
 use crate::engine::gpu::GpuOptions;
@@ -287,12 +288,6 @@ pub fn compare_with_controls(
         .map_err(|e| prefixed("metrics", e).in_file(file))
 }
 
-/// The tables `--set` reaches in an experiment: one task each (`source`, `target`) and the
-/// experiment file's own (its `[experiment]` names the task files, read before any override).
-pub const SETTABLE: [&str; 6] = [
-    "source", "target", "transfer", "metrics", "plots", "controls",
-];
-
 /// An experiment file holds an `[experiment]` table; a task file never does.
 pub fn is_experiment(table: &toml::Table) -> bool {
     table.contains_key("experiment")
@@ -307,10 +302,12 @@ pub fn task_path(experiment_file: &Path, relative: &Path) -> PathBuf {
 }
 
 /// An experiment file as one table: its own tables with its two task files' tables inlined as
-/// `source` and `target`, the key space of `--set` and of a sweep grid over an experiment.
-pub fn read_inlined(path: &Path) -> Result<toml::Table> {
-    let mut table = config::read_table(path)?;
+/// `source` and `target`, the key space of `--set` and of a sweep grid over an experiment, each
+/// value recorded as its file's.
+pub fn read_inlined(path: &Path) -> Result<Layered> {
+    let table = config::read_table(path)?;
     let spec: ExperimentFile = config::deserialize(path, table.clone())?;
+    let mut inlined = Layered::new(path, table);
     for (name, relative) in [
         ("source", &spec.experiment.source),
         ("target", &spec.experiment.target),
@@ -319,62 +316,41 @@ pub fn read_inlined(path: &Path) -> Result<toml::Table> {
         let task_file = task_path(path, relative);
         let task = FileKind::read(&[FileKind::Task], &task_file, NamedBy::Key(path, &key))?;
         Task::check_as_written(&task_file, &task)?;
-        table.insert(name.into(), toml::Value::Table(task));
+        inlined.inline(name, &task_file, task);
     }
-    Ok(table)
-}
-
-/// Refuses a `--set` key of an experiment that is not under one of [`SETTABLE`]; a task key
-/// must say which task it sets, as a sweep grid over an experiment does.
-pub fn check_set_key(path: &Path, key: &str) -> Result<()> {
-    let table = key.split('.').next().unwrap_or_default();
-    // `[experiment]`'s task paths are not settable (the tasks are read before overrides), its
-    // seed rule is.
-    if key.contains('.') && SETTABLE.contains(&table) || key == "experiment.target_seed" {
-        return Ok(());
-    }
-    Err(Error::bad_input(
-        path,
-        key,
-        format!(
-            "with an experiment a --set key starts with `source.` or `target.` (one task, e.g. \
-             target.game.penalty; give both to set both), names a table of the experiment \
-             file: {}, or is experiment.target_seed",
-            SETTABLE[2..]
-                .iter()
-                .map(|t| format!("`{t}.`"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    ))
+    Ok(inlined)
 }
 
 /// Takes the inlined task table `name` out of an experiment table from [`read_inlined`].
-pub fn take_task_table(path: &Path, table: &mut toml::Table, name: &str) -> Result<toml::Table> {
-    match table.remove(name) {
-        Some(toml::Value::Table(t)) => Ok(t),
-        _ => Err(Error::bad_input(
+pub fn take_task_table(path: &Path, inlined: &mut Layered, name: &str) -> Result<toml::Table> {
+    inlined.take_table(name).ok_or_else(|| {
+        Error::bad_input(
             path,
             name,
             "missing task table (not an experiment with its tasks inlined)",
-        )),
-    }
+        )
+    })
 }
 
 impl Experiment {
-    /// Loads the experiment and its two tasks; `edit` applies command-line overrides to the
-    /// experiment table with its tasks inlined ([`read_inlined`]), before validation.
-    pub fn load(path: &Path, edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>) -> Result<Self> {
+    /// Loads the experiment and its two tasks with the command line's `overrides`, set in the
+    /// experiment table with its tasks inlined ([`read_inlined`]) before validation; an error
+    /// in a key an override set names the override.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Self> {
         let mut table = read_inlined(path)?;
-        edit(path, &mut table)?;
+        overrides.apply(FileKind::Experiment, &mut table)?;
         let source_table = take_task_table(path, &mut table, "source")?;
         let target_table = take_task_table(path, &mut table, "target")?;
-        let defaults = DefaultWindows::of(table.get("metrics"));
-        let mut spec: ExperimentFile = config::deserialize(path, table)?;
-        let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)?;
-        let mut target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)?;
+        let defaults = DefaultWindows::of(table.table().get("metrics"));
+        // Every key error of the experiment file's own keys is an override's where one set it.
+        let bad = |e: KeyError| table.blame("", e.in_file(path));
+        let mut spec: ExperimentFile =
+            config::deserialize(path, table.table().clone()).map_err(|e| table.blame("", e))?;
+        let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)
+            .map_err(|e| table.blame("source", e))?;
+        let mut target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)
+            .map_err(|e| table.blame("target", e))?;
         spec.experiment.target_seed.apply(&source, &mut target);
-        let bad = |e: KeyError| e.in_file(path);
         let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;
         let note = defaults.fit(&mut spec.metrics, episodes);
@@ -394,11 +370,8 @@ impl Experiment {
             ));
         }
         if spec.plots.trial >= target.run().trials {
-            return Err(Error::bad_input(
-                path,
-                "plots.trial",
-                format!("must be below the {} trials", target.run().trials),
-            ));
+            let message = format!("must be below the {} trials", target.run().trials);
+            return Err(bad(KeyError::new("plots.trial", message)));
         }
         let plot_episodes = if spec.plots.episodes.is_empty() {
             let mut e = vec![0, episodes / 2, episodes - 1];
@@ -408,11 +381,8 @@ impl Experiment {
             spec.plots.episodes.clone()
         };
         if let Some(e) = plot_episodes.iter().find(|&&e| e >= episodes) {
-            return Err(Error::bad_input(
-                path,
-                "plots.episodes",
-                format!("episode {e} is not below the {episodes} target episodes"),
-            ));
+            let message = format!("episode {e} is not below the {episodes} target episodes");
+            return Err(bad(KeyError::new("plots.episodes", message)));
         }
         Ok(Self {
             file: path.to_path_buf(),

@@ -7,9 +7,10 @@ mod sweep_support;
 use std::path::{Path, PathBuf};
 
 use facl::config::GameSection;
+use facl::config::keys::Overrides;
 use facl::sweep::{Shard, Sweep};
 use sweep_support::{
-    assert_refused, assert_same_outputs, chunk_files, csv_file, facl, kill_sweep, merge, no_edit,
+    assert_refused, assert_same_outputs, chunk_files, csv_file, facl, kill_sweep, merge,
     resume_matches, run_shards, sweep, text,
 };
 
@@ -41,7 +42,7 @@ fn grid_is_the_cartesian_product_with_the_last_key_fastest() {
         "",
         "\"learning.sigma0\" = [1.0, 2.0, 3.0]\n\"game.penalty\" = [0.1, 0.7]",
     );
-    let sweep = Sweep::load(&path, &[], &no_edit).unwrap();
+    let sweep = Sweep::load(&path, &Overrides::default()).unwrap();
     assert_eq!(sweep.keys, ["game.penalty", "learning.sigma0"]);
     let seen: Vec<(f32, f32)> = sweep
         .points
@@ -76,7 +77,7 @@ fn plan_cuts_point_major_chunks_and_shards_take_every_nth() {
         "chunk_trials = 3",
         "\"game.penalty\" = [0.0, 0.5, 1.0, 1.5]",
     );
-    let sweep = Sweep::load(&path, &[], &no_edit).unwrap();
+    let sweep = Sweep::load(&path, &Overrides::default()).unwrap();
     let plan = sweep.plan().unwrap();
     assert_eq!(plan.jobs, 8);
     assert_eq!(plan.chunks, [0..3, 3..6, 6..8]);
@@ -546,7 +547,7 @@ fn best_point_probability_is_the_paired_bootstrap_share_of_wins() {
         ),
     )
     .unwrap();
-    let sweep = Sweep::load(&path, &[], &no_edit).unwrap();
+    let sweep = Sweep::load(&path, &Overrides::default()).unwrap();
     // Point 0 wins when both resampled trials are trial 0, and on the tie of a mixed pair (2.5
     // each; the earlier point wins ties); point 1 only when both are trial 1: P = 3/4 and 1/4.
     // Point 2 is fastest but escapes too rarely to be eligible.

@@ -6,6 +6,7 @@ mod sweep_support;
 
 use std::path::{Path, PathBuf};
 
+use facl::config::keys::{Definition, KeyPath, Overrides, Value};
 use facl::experiment::{self, Experiment};
 use facl::sweep::Sweep;
 use facl::train::Backend;
@@ -77,15 +78,18 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
 
     // Both points share one source task: it is trained once per trial.
     // Overrides reach the experiment table with both tasks inlined, as `--episodes`/`--seed` do.
-    let edit = |_: &Path, table: &mut toml::Table| {
-        for task in ["source", "target"] {
-            let key = |k: &str| format!("{task}.run.{k}");
-            facl::config::set_key(table, &key("episodes"), toml::Value::Integer(150)).unwrap();
-            facl::config::set_key(table, &key("seed"), toml::Value::Integer(5)).unwrap();
-        }
-        Ok(())
+    let flags = vec![
+        (
+            KeyPath::parse("run.episodes"),
+            Value::flag("--episodes", 150),
+        ),
+        (KeyPath::parse("run.seed"), Value::flag("--seed", 5)),
+    ];
+    let overrides = Overrides {
+        every_task: flags.clone(),
+        set: Vec::new(),
     };
-    let loaded = Sweep::load(&path, &[], &edit).unwrap();
+    let loaded = Sweep::load(&path, &overrides).unwrap();
     let plan = loaded.plan().unwrap();
     assert_eq!(loaded.experiment.as_ref().unwrap().sources.len(), 1);
     assert_eq!(plan.source_jobs, 2);
@@ -174,15 +178,20 @@ fn experiment_sweep_points_are_facl_experiment_on_the_same_seed() {
     // Both points are `experiment::run` (what `facl experiment` calls) with the point's target
     // penalty, to the bit: p = 0.2 in the target only, and the shipped p = 0.6.
     for (point, penalty) in [(0, 0.2), (1, 0.6)] {
-        let target_only = |path: &Path, table: &mut toml::Table| {
-            edit(path, table)?;
-            for task in ["source", "target"] {
-                let trials = format!("{task}.run.trials");
-                facl::config::set_key(table, &trials, toml::Value::Integer(2)).unwrap();
-            }
-            let penalty = toml::Value::Float(penalty);
-            facl::config::set_key(table, "target.game.penalty", penalty).unwrap();
-            Ok(())
+        let text = format!("target.game.penalty={penalty}");
+        let (key, val) = facl::config::parse_assignment(&text).unwrap();
+        let target_only = Overrides {
+            every_task: [(KeyPath::parse("run.trials"), Value::flag("--trials", 2))]
+                .into_iter()
+                .chain(flags.clone())
+                .collect(),
+            set: vec![(
+                KeyPath::parse(&key),
+                Value {
+                    val,
+                    definition: Definition::Set { text, position: 1 },
+                },
+            )],
         };
         let experiment =
             Experiment::load(&configs().join("experiment_pursuit.toml"), &target_only).unwrap();

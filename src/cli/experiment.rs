@@ -1,7 +1,7 @@
 //! `facl experiment CONFIG`: source → FRT → target with and without transfer, then the report.
 
 use std::fmt::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 
@@ -28,10 +28,10 @@ pub struct ExperimentArgs {
 
 pub fn main(args: ExperimentArgs) -> Result<()> {
     args.train.set_threads()?;
-    let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
     crate::config::FileKind::Experiment.read_config(&args.config, "facl experiment")?;
-    let exp = Experiment::load(&args.config, &edit)
-        .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
+    let overrides = args.train.task.overrides(&args.config)?;
+    let exp =
+        Experiment::load(&args.config, &overrides).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     if let Some(note) = &exp.note {
         eprintln!("note: {note}");
     }

@@ -17,7 +17,8 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::config::{self, Task};
+use crate::config::keys::{Definition, KeyPath, Layered, Overrides, Value};
+use crate::config::{self, FileKind, Task};
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
 use crate::runs;
@@ -219,107 +220,66 @@ impl TrainArgs {
 }
 
 impl TaskArgs {
-    /// Applies the overrides to a parsed task table, or to an experiment table with its tasks
-    /// inlined (`--trials`, `--episodes`, `--seed` then set both tasks), before validation.
-    pub fn apply(&self, path: &Path, table: &mut toml::Table) -> Result<()> {
-        let over_experiment = crate::experiment::is_experiment(table);
-        let task_prefixes: &[&str] = if over_experiment {
-            &["source.", "target."]
-        } else {
-            &[""]
-        };
-        let overrides = [
-            ("run.trials", self.trials.map(i64::from)),
-            ("run.episodes", self.episodes.map(i64::from)),
-            ("run.seed", self.seed.map(|s| s as i64)),
-        ];
-        for (key, value) in overrides {
-            let Some(value) = value else { continue };
-            for prefix in task_prefixes {
-                config::set_key(
-                    table,
-                    &format!("{prefix}{key}"),
-                    toml::Value::Integer(value),
-                )
-                .map_err(|e| e.in_file(path))?;
-            }
-        }
-        for (key, value) in self.assignments(path)? {
-            if over_experiment {
-                crate::experiment::check_set_key(path, &key)?;
-            }
-            config::set_key(table, &key, value).map_err(|e| e.in_file(path))?;
-        }
-        Ok(())
-    }
-
-    /// The `--set` assignments as (key, value); `path` names the config in errors. One with a
-    /// control character is refused as typed: TOML would read a newline's second line as
+    /// The overrides as typed, each with its flag or `--set` (and its position): `--trials`,
+    /// `--episodes` and `--seed` set every task of the file `config`, then the `--set`s in order. A `--set`
+    /// with a control character is refused as typed: TOML would read a newline's second line as
     /// another key and drop it.
-    pub fn assignments(&self, path: &Path) -> Result<Vec<(String, toml::Value)>> {
-        self.set
+    pub fn overrides(&self, config: &Path) -> Result<Overrides> {
+        let flags = [
+            ("--trials", "run.trials", self.trials.map(i64::from)),
+            ("--episodes", "run.episodes", self.episodes.map(i64::from)),
+            ("--seed", "run.seed", self.seed.map(|s| s as i64)),
+        ];
+        let every_task = flags
+            .into_iter()
+            .filter_map(|(flag, key, value)| Some((KeyPath::parse(key), Value::flag(flag, value?))))
+            .collect();
+        let set = self
+            .set
             .iter()
-            .map(|a| {
-                if a.chars().any(char::is_control) {
+            .enumerate()
+            .map(|(i, text)| {
+                let argument = || {
+                    format!(
+                        "--set {}",
+                        crate::text::echo(&text.escape_debug().to_string())
+                    )
+                };
+                if text.chars().any(char::is_control) {
                     return Err(Error::BadArgument {
-                        argument: format!(
-                            "--set {}",
-                            crate::text::echo(&a.escape_debug().to_string())
-                        ),
+                        argument: argument(),
                         message: "holds a newline or other control character; give one \
                                   KEY=VALUE per --set (repeat --set for several)"
                             .into(),
                     });
                 }
-                config::parse_assignment(a).map_err(|e| e.in_file(path))
+                let definition = Definition::Set {
+                    text: text.clone(),
+                    position: i + 1,
+                };
+                let (key, val) = config::parse_assignment(text).map_err(|e| {
+                    if text.contains('=') {
+                        definition.blame(e, config)
+                    } else {
+                        Error::BadArgument {
+                            argument: argument(),
+                            message: e.message,
+                        }
+                    }
+                })?;
+                Ok((KeyPath::parse(&key), Value { val, definition }))
             })
-            .collect()
+            .collect::<Result<_>>()?;
+        Ok(Overrides { every_task, set })
     }
 
     /// The task file `path` for `command`, validated as written, then with the overrides.
     pub fn load_task(&self, path: &Path, command: &str) -> Result<Task> {
-        let mut table = config::FileKind::Task.read_config(path, command)?;
+        let table = config::FileKind::Task.read_config(path, command)?;
         Task::check_as_written(path, &table)?;
-        self.apply(path, &mut table)
-            .and_then(|()| Task::from_table(path, table))
-            .map_err(|e| self.blame_set(e))
-    }
-
-    /// An error in a key a `--set` gave is the `--set`'s: the file was valid as written, so the
-    /// error names the assignment as typed, and the key in its terms (an experiment's task keys
-    /// reach their task file without their `source.` or `target.`).
-    pub fn blame_set(&self, error: Error) -> Error {
-        let Error::BadInput { key, message, .. } = &error else {
-            return error;
-        };
-        // serde names a list item `inputs[0]`; `--set` names it `inputs.0`.
-        let key = key.replace('[', ".").replace(']', "");
-        let covers = |set: &str| {
-            set == key || set.starts_with(&format!("{key}.")) || key.starts_with(&format!("{set}."))
-        };
-        for text in &self.set {
-            let Some((set, _)) = text.split_once('=') else {
-                continue;
-            };
-            let set = set.trim();
-            let within_task = match set.split_once('.') {
-                Some((prefix @ ("source" | "target"), rest)) if covers(rest) => {
-                    Some(format!("{prefix}.{key}"))
-                }
-                _ => None,
-            };
-            if let Some(typed) = covers(set).then(|| key.clone()).or(within_task) {
-                let (set, value) = text.split_once('=').unwrap_or((text, ""));
-                return Error::BadArgument {
-                    argument: format!("--set {}", crate::text::echo(text)),
-                    message: crate::text::echo_within(
-                        &format!("{typed}: {message}"),
-                        &[set, value],
-                    ),
-                };
-            }
-        }
-        error
+        let mut task = Layered::new(path, table);
+        self.overrides(path)?.apply(FileKind::Task, &mut task)?;
+        Task::from_table(path, task.table().clone()).map_err(|e| task.blame("", e))
     }
 }
 

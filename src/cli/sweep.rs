@@ -29,27 +29,9 @@ pub struct SweepArgs {
 
 pub fn main(args: SweepArgs) -> Result<()> {
     args.train.set_threads()?;
-    // `--set` of the sweep file's own tables goes to the sweep file, the rest to its base.
-    let (own, base): (Vec<String>, Vec<String>) =
-        args.train.task.set.iter().cloned().partition(|a| {
-            Sweep::OWN_KEYS
-                .iter()
-                .any(|prefix| a.trim_start().starts_with(prefix))
-        });
-    let base_args = super::TaskArgs {
-        set: base,
-        ..args.train.task.clone()
-    };
-    let own = super::TaskArgs {
-        set: own,
-        ..args.train.task.clone()
-    }
-    .assignments(&args.config)?;
-    let edit = |path: &std::path::Path, table: &mut toml::Table| base_args.apply(path, table);
     crate::config::FileKind::Sweep.read_config(&args.config, "facl sweep")?;
-    let sweep = Sweep::load(&args.config, &own, &edit)
-        .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
-    refuse_set_of_grid_keys(&sweep, &args.train)?;
+    let overrides = args.train.task.overrides(&args.config)?;
+    let sweep = Sweep::load(&args.config, &overrides).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     if let Some(note) = &sweep.note {
         eprintln!("note: {note}");
     }
@@ -133,33 +115,6 @@ fn shard_done(args: &SweepArgs, ran: &runs::SweepRun) -> String {
             dirs.join(", ")
         )
     }
-}
-
-/// Refuses a `--set` of a key the grid sets (or of a table holding one, or a key inside one):
-/// every point's value would override it without a word.
-fn refuse_set_of_grid_keys(sweep: &Sweep, train: &super::TrainArgs) -> Result<()> {
-    let nested = |outer: &str, inner: &str| {
-        inner
-            .strip_prefix(outer)
-            .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
-    };
-    for (key, value) in train.task.assignments(&sweep.file)? {
-        if let Some(grid_key) = sweep
-            .keys
-            .iter()
-            .find(|g| nested(g, &key) || nested(&key, g))
-        {
-            return Err(crate::error::Error::bad_input(
-                &sweep.file,
-                format!("grid.\"{grid_key}\""),
-                format!(
-                    "is also set by --set {key}={value}; the grid's values would override it at \
-                     every point: drop the --set or the grid key"
-                ),
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// The chosen point in one line, for the terminal.

@@ -9,6 +9,7 @@ use super::chunks::{ChunkEntry, ChunkIndex, ChunkState, Stage, chunk_path, sourc
 use super::plan::{Plan, Shard};
 use super::spec::SweepFile;
 use super::{CHUNKS, FORMAT, MANIFEST, Sweep};
+use crate::config::keys::{Layered, Origins};
 use crate::error::{Error, Result};
 use crate::output::{OutDir, write_atomic};
 use crate::train::Backend;
@@ -128,11 +129,11 @@ impl Manifest {
             .map_err(|e| Error::bad_input(&path, "identity.sweep", e.to_string()))?;
         let base: toml::Table = serde_json::from_value(part("base")?)
             .map_err(|e| Error::bad_input(&path, "identity.base", e.to_string()))?;
+        // Every value as sweep.json records it, with no override to name.
         Sweep::build(
-            &self.config_file,
             spec,
-            &self.base_file,
-            base,
+            &Origins::of(&self.config_file),
+            Layered::new(&self.base_file, base),
             crate::experiment::DefaultWindows::NONE,
         )
     }

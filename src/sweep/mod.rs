@@ -57,9 +57,10 @@ pub use report::{figures, finish, report_markdown, write_results};
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
 
+use crate::config::keys::{self, Definition, KeyPath, Layered, Origins, Overrides, Value};
 use crate::config::{self, FileKind, Task};
 use crate::engine::TrialJob;
-use crate::error::{Error, NamedBy, Result};
+use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::experiment::{self, Condition, DefaultWindows};
 use crate::metrics::{self, MetricsOptions};
 use crate::output::episodes;
@@ -68,10 +69,6 @@ use crate::train::Backend;
 pub const FORMAT: &str = "facl-sweep/1";
 pub use crate::output::SWEEP_MANIFEST as MANIFEST;
 pub const CHUNKS: &str = "chunks";
-
-/// Keys the sweep itself sets (trials, episodes) or must keep shared (the seed: common random
-/// numbers across points).
-const RESERVED_KEYS: [&str; 3] = ["run.trials", "run.episodes", "run.seed"];
 
 /// One grid point: its values (in key order) and its validated task.
 pub struct Point {
@@ -114,105 +111,112 @@ pub struct Slot {
     pub trial: u32,
 }
 
-/// An error at a point, keyed by the grid key it most likely comes from: the one the invalid
-/// key lies under (`key_prefix` is the part of the grid keys before the task key, e.g. `target.`).
-fn point_error(
-    path: &Path,
-    keys: &[String],
-    values: &[toml::Value],
-    key_prefix: &str,
-    e: Error,
-) -> Error {
-    let describe = keys
-        .iter()
-        .zip(values)
-        .map(|(k, v)| format!("{k} = {v}"))
-        .collect::<Vec<_>>()
-        .join(", ");
-    let key = match &e {
-        Error::BadInput { key, .. } => keys
-            .iter()
-            .find(|k| {
-                // The invalid key lies under the grid key, or (an unknown field) the grid key
-                // under the table that holds it.
-                k.strip_prefix(key_prefix)
-                    .is_some_and(|rest| key.starts_with(rest) || rest.starts_with(key.as_str()))
-            })
-            .map_or("grid".to_string(), |k| format!("grid.\"{k}\"")),
-        _ => "grid".to_string(),
-    };
-    Error::bad_input(path, key, format!("at the point {describe}: {e}"))
+/// An error at a point, named by what set the key it is about (`within` is the part of the
+/// base the error's keys are relative to, e.g. `target`): the grid entry, under its key; a
+/// `--set` or flag, as typed; anything else (a value valid alone, not with the point's) is the
+/// grid's.
+fn point_error(path: &Path, point: &Layered, describe: &str, within: &str, e: Error) -> Error {
+    match point.origins().origin_of_error(within, &e) {
+        Some(Definition::Grid { file, key, .. }) => Error::bad_input(
+            file,
+            format!("grid.\"{key}\""),
+            format!("at the point {describe}: {e}"),
+        ),
+        Some(_) => match point.blame(within, e) {
+            Error::BadArgument { argument, message } => Error::BadArgument {
+                argument,
+                message: format!("{message}, at the point {describe}"),
+            },
+            other => other,
+        },
+        None => Error::bad_input(path, "grid", format!("at the point {describe}: {e}")),
+    }
 }
 
 impl Sweep {
-    /// Reads a sweep file and its base task or experiment; `edit` applies command-line overrides
-    /// to the base table (an experiment's with its tasks inlined, the grid's key space) before
-    /// the points are made from it.
-    pub fn load(
-        path: &Path,
-        own: &[(String, toml::Value)],
-        edit: &dyn Fn(&Path, &mut toml::Table) -> Result<()>,
-    ) -> Result<Self> {
+    /// Reads a sweep file and its base task or experiment with the command line's `overrides`:
+    /// a `--set` of the sweep file's own tables sets them, the rest set the base (an
+    /// experiment's with its tasks inlined, the grid's key space) before the points are made
+    /// from it. An error in a key an override set names the override.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Self> {
+        let (own, base_overrides) = overrides.split_sweep();
         let written = config::read_table(path)?;
-        let set_all = |table: &mut toml::Table, keys: &[&(String, toml::Value)]| {
-            keys.iter().try_for_each(|(key, value)| {
-                config::set_key(table, key, value.clone()).map_err(|e| e.in_file(path))
-            })
+        let mut sweep = Layered::new(path, written.clone());
+        let (metrics, rest): (Vec<_>, Vec<_>) = own
+            .into_iter()
+            .partition(|(key, _)| key.starts_with(&KeyPath::parse("metrics")));
+        for (key, value) in rest {
+            sweep.set(&key, value)?;
+        }
+        let deserialize = |sweep: &Layered| {
+            config::deserialize(path, sweep.table().clone()).map_err(|e| sweep.blame("", e))
         };
-        let (metrics, rest): (Vec<_>, Vec<_>) =
-            own.iter().partition(|(key, _)| key.starts_with("metrics."));
-        let mut table = written.clone();
-        set_all(&mut table, &rest)?;
-        let mut spec: SweepFile = config::deserialize(path, table.clone())?;
+        let mut spec: SweepFile = deserialize(&sweep)?;
         let base_file = path
             .parent()
             .unwrap_or(Path::new("."))
             .join(&spec.sweep.base);
-        let mut base = FileKind::read(
+        let base_table = FileKind::read(
             &[FileKind::Task, FileKind::Experiment],
             &base_file,
             NamedBy::Key(path, "sweep.base"),
         )?;
-        let trials = toml::Value::Integer(i64::from(spec.sweep.trials));
-        let over_experiment = experiment::is_experiment(&base);
-        if over_experiment {
-            base = transfer::read_base(&base_file, &trials)?;
+        let base_kind = FileKind::of(&base_table);
+        let mut base = if base_kind == FileKind::Experiment {
+            experiment::read_inlined(&base_file)?
         } else {
-            Task::check_as_written(&base_file, &base)?;
-            config::set_key(&mut base, "run.trials", trials).map_err(|e| e.in_file(&base_file))?;
+            Task::check_as_written(&base_file, &base_table)?;
+            Layered::new(&base_file, base_table)
+        };
+        let trials = Value {
+            val: toml::Value::Integer(i64::from(spec.sweep.trials)),
+            definition: sweep.definition("sweep.trials"),
+        };
+        let trials_key = KeyPath::parse(keys::TRIALS.key);
+        for region in base_kind.task_regions() {
+            base.set(&region.path().join(&trials_key), trials.clone())?;
         }
         // A metrics key sets the metrics the sweep uses: its own `[metrics]`, or with none the
         // experiment's it falls back on.
-        let defaults = if over_experiment && !written.contains_key("metrics") {
+        let defaults = if base_kind == FileKind::Experiment && !written.contains_key("metrics") {
             for (key, value) in metrics {
-                config::set_key(&mut base, key, value.clone()).map_err(|e| e.in_file(path))?;
+                base.set(&key, value)?;
             }
-            DefaultWindows::of(base.get("metrics"))
+            DefaultWindows::of(base.table().get("metrics"))
         } else {
             if !metrics.is_empty() {
-                set_all(&mut table, &metrics)?;
-                spec = config::deserialize(path, table.clone())?;
+                for (key, value) in metrics {
+                    sweep.set(&key, value)?;
+                }
+                spec = deserialize(&sweep)?;
             }
-            DefaultWindows::of(table.get("metrics"))
+            DefaultWindows::of(sweep.table().get("metrics"))
         };
-        edit(&base_file, &mut base)?;
-        Self::build(path, spec, &base_file, base, defaults)
+        base_overrides.apply(base_kind, &mut base)?;
+        Self::build(spec, sweep.origins(), base, defaults)
     }
 
-    /// The prefixes of the keys of a sweep file's own tables, which `--set` reaches.
-    pub const OWN_KEYS: [&str; 4] = ["sweep.", "grid.", "metrics.", "best."];
-
-    /// Validates a sweep from its parts (also how `facl merge` rebuilds one from `sweep.json`,
-    /// with every window as recorded: `DefaultWindows::NONE`); the `defaults` windows are fitted
-    /// to the episodes.
+    /// Validates a sweep from its parts: its file's table as `sweep` says where its values came
+    /// from, and its base (also how `facl merge` rebuilds one from `sweep.json`, with every
+    /// window as recorded: `DefaultWindows::NONE`); the `defaults` windows are fitted to the
+    /// episodes. An error in a key an override set names the override.
     pub fn build(
-        path: &Path,
         mut spec: SweepFile,
-        base_file: &Path,
-        base: toml::Table,
+        sweep: &Origins,
+        base: Layered,
         defaults: DefaultWindows,
     ) -> Result<Self> {
-        let bad = |key: &str, message: String| Error::bad_input(path, key, message);
+        let path = sweep.file();
+        let base_file = base.origins().file();
+        let bad =
+            |key: &str, message: String| sweep.blame("", Error::bad_input(path, key, message));
+        // The metrics a sweep over an experiment without its own `[metrics]` uses are the
+        // experiment's, which the overrides of metrics keys set.
+        let metrics_of_base = spec.metrics.is_none() && experiment::is_experiment(base.table());
+        let bad_metrics = |e: Error| match metrics_of_base {
+            true => base.blame("", e),
+            false => sweep.blame("", e),
+        };
         if spec.sweep.trials == 0 {
             return Err(bad("sweep.trials", "must be at least 1".into()));
         }
@@ -225,7 +229,8 @@ impl Sweep {
                 "needs at least one key, e.g. \"game.penalty\" = [0.0, 0.5, 1.0]".into(),
             ));
         }
-        let over_experiment = experiment::is_experiment(&base);
+        let base_kind = FileKind::of(base.table());
+        let over_experiment = base_kind == FileKind::Experiment;
         if spec.sweep.conditions.is_some() && !over_experiment {
             return Err(bad(
                 "sweep.conditions",
@@ -233,42 +238,59 @@ impl Sweep {
             ));
         }
         for (key, values) in &spec.grid {
-            if over_experiment {
-                transfer::check_key(path, key)?;
-            } else if RESERVED_KEYS.contains(&key.as_str()) {
-                return Err(bad(
-                    &format!("grid.\"{key}\""),
-                    format!(
-                        "cannot be swept: the sweep sets {} itself (trials per point: sweep.trials; \
-                         one seed for all points gives them common random numbers)",
-                        RESERVED_KEYS.join(", ")
-                    ),
-                ));
-            }
+            let grid_key = format!("grid.\"{key}\"");
+            base_kind
+                .check_grid_key(key)
+                .map_err(|message| bad(&grid_key, message))?;
             if values.is_empty() {
+                return Err(bad(&grid_key, "needs at least one value".into()));
+            }
+            // Every point's value would override it without a word.
+            if let Some(set) = base.origins().overriding(&KeyPath::parse(key)) {
                 return Err(bad(
-                    &format!("grid.\"{key}\""),
-                    "needs at least one value".into(),
+                    &grid_key,
+                    format!(
+                        "is also set by {set}; the grid's values would override it at every \
+                         point: drop the one or the other"
+                    ),
                 ));
             }
         }
         let keys: Vec<String> = spec.grid.keys().cloned().collect();
         let lists: Vec<Vec<toml::Value>> = spec.grid.values().cloned().collect();
         let mut stage = over_experiment
-            .then(|| transfer::TransferSetup::new(path, &spec, base_file, &base))
-            .transpose()?;
+            .then(|| transfer::TransferSetup::new(path, &spec, &base))
+            .transpose()
+            .map_err(|e| match &e {
+                Error::BadInput { file, .. } if file == path => sweep.blame("", e),
+                _ => base.blame("", e),
+            })?;
         let mut points = Vec::new();
         for values in cartesian(&lists) {
-            let mut table = base.clone();
+            let mut point = base.clone();
             for (key, value) in keys.iter().zip(&values) {
-                config::set_key(&mut table, key, value.clone())
-                    .map_err(|e| bad(&format!("grid.\"{key}\""), e.message))?;
+                let definition = Definition::Grid {
+                    file: path.to_path_buf(),
+                    key: key.clone(),
+                    value: value.clone(),
+                };
+                let value = Value {
+                    val: value.clone(),
+                    definition,
+                };
+                point.set(&KeyPath::parse(key), value)?;
             }
+            let describe = keys
+                .iter()
+                .zip(&values)
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ");
             let point = match stage.as_mut() {
-                Some(stage) => stage.point(path, base_file, table, &keys, &values)?,
+                Some(stage) => stage.point(path, point, &describe, values)?,
                 None => Point {
-                    task: Task::from_table(base_file, table)
-                        .map_err(|e| point_error(path, &keys, &values, "", e))?,
+                    task: Task::from_table(base_file, point.table().clone())
+                        .map_err(|e| point_error(path, &point, &describe, "", e))?,
                     values,
                     transfer: None,
                 },
@@ -309,14 +331,18 @@ impl Sweep {
             // Recorded as the sweep's own, so that sweep.json rebuilds the sweep that ran.
             spec.metrics = Some(options.clone());
         }
-        options
-            .validate(episodes as usize)
-            .map_err(|e| bad(&format!("metrics.{}", e.key), e.message))?;
-        let curve = metrics::resolve_curve(first, &options)
-            .map_err(|e| bad(&format!("metrics.{}", e.key), e.message))?;
+        let metrics_error = |e: KeyError| {
+            bad_metrics(Error::bad_input(
+                path,
+                format!("metrics.{}", e.key),
+                e.message,
+            ))
+        };
+        options.validate(episodes as usize).map_err(metrics_error)?;
+        let curve = metrics::resolve_curve(first, &options).map_err(metrics_error)?;
         let (metric_defs, default_best) = match &stage {
             Some(stage) => {
-                stage.check_threshold(path, &options)?;
+                stage.check_threshold(path, &options).map_err(bad_metrics)?;
                 (
                     transfer::sweep_metrics(first, &curve, &options, &stage.conditions),
                     transfer::default_best(&stage.conditions),
@@ -347,7 +373,7 @@ impl Sweep {
             file: path.to_path_buf(),
             spec,
             base_file: base_file.to_path_buf(),
-            base,
+            base: base.table().clone(),
             keys,
             points,
             trials,

@@ -12,6 +12,7 @@ use super::metric::{Part, SweepMetric};
 use super::spec::{BestSection, Goal, SweepFile};
 use super::stats::PointStats;
 use super::{Point, Sweep, point_error};
+use crate::config::keys::Layered;
 use crate::config::{self, Task};
 use crate::engine::TrialResult;
 use crate::error::{Error, Result};
@@ -19,67 +20,12 @@ use crate::experiment::{self, Condition, ExperimentFile};
 use crate::frt::TaskPlan;
 use crate::metrics::{self, CurveSpec, Effect, MetricsOptions, Threshold};
 
-/// The prefixes of an experiment sweep's grid keys.
-const PREFIXES: [&str; 3] = ["source", "target", "transfer"];
-
-/// Keys the sweep sets itself: trials per point, one seed (common random numbers), and the
-/// target's episodes (every point's metrics use the same windows).
-const RESERVED_KEYS: [&str; 5] = [
-    "source.run.trials",
-    "source.run.seed",
-    "target.run.trials",
-    "target.run.seed",
-    "target.run.episodes",
-];
-
 /// The experiment settings of a base table (without its inlined task tables).
 fn experiment_file(base_file: &Path, base: &toml::Table) -> Result<ExperimentFile> {
     let mut table = base.clone();
     table.remove("source");
     table.remove("target");
     config::deserialize(base_file, table)
-}
-
-/// Reads the experiment with its two task tables inlined as `source` and `target`, each with
-/// the sweep's trials.
-pub fn read_base(base_file: &Path, trials: &toml::Value) -> Result<toml::Table> {
-    let mut base = experiment::read_inlined(base_file)?;
-    for name in ["source", "target"] {
-        config::set_key(&mut base, &format!("{name}.run.trials"), trials.clone())
-            .map_err(|e| e.in_file(base_file))?;
-    }
-    Ok(base)
-}
-
-/// Refuses a grid key that is not `source.KEY`, `target.KEY` or `transfer.KEY`, or that the
-/// sweep sets itself.
-pub fn check_key(path: &Path, key: &str) -> Result<()> {
-    let grid_key = format!("grid.\"{key}\"");
-    let prefix = key.split_once('.').map(|(p, _)| p);
-    if !prefix.is_some_and(|p| PREFIXES.contains(&p)) {
-        return Err(Error::bad_input(
-            path,
-            grid_key,
-            format!(
-                "with an experiment base a key starts with one of {}, e.g. \"target.game.penalty\" \
-                 or \"transfer.ties\"",
-                PREFIXES.map(|p| format!("`{p}.`")).join(", ")
-            ),
-        ));
-    }
-    if RESERVED_KEYS.contains(&key) {
-        return Err(Error::bad_input(
-            path,
-            grid_key,
-            format!(
-                "cannot be swept: the sweep sets {} itself (trials per point: sweep.trials; one seed \
-                 gives every point common random numbers; one target length gives every point the \
-                 same metric windows)",
-                RESERVED_KEYS.join(", ")
-            ),
-        ));
-    }
-    Ok(())
 }
 
 /// Where one point's FRT starts from.
@@ -100,12 +46,7 @@ pub struct TransferSetup {
 }
 
 impl TransferSetup {
-    pub fn new(
-        path: &Path,
-        spec: &SweepFile,
-        base_file: &Path,
-        base: &toml::Table,
-    ) -> Result<Self> {
+    pub fn new(path: &Path, spec: &SweepFile, base: &Layered) -> Result<Self> {
         let conditions = spec
             .sweep
             .conditions
@@ -126,7 +67,7 @@ impl TransferSetup {
             conditions,
             sources: Vec::new(),
             source_tables: Vec::new(),
-            metrics: experiment_file(base_file, base)?.metrics,
+            metrics: experiment_file(base.origins().file(), base.table())?.metrics,
         })
     }
 
@@ -139,20 +80,22 @@ impl TransferSetup {
         }
     }
 
-    /// Validates one point from the base table with its values set.
+    /// Validates one point from the base with its grid values set; `describe` names the point.
     pub fn point(
         &mut self,
         path: &Path,
-        base_file: &Path,
-        mut table: toml::Table,
-        keys: &[String],
-        values: &[toml::Value],
+        mut point: Layered,
+        describe: &str,
+        values: Vec<toml::Value>,
     ) -> Result<Point> {
+        let base_file = &point.origins().file().to_path_buf();
+        let source_table = experiment::take_task_table(base_file, &mut point, "source")?;
+        let target_table = experiment::take_task_table(base_file, &mut point, "target")?;
+        let point = &point;
         let at_point =
-            |prefix: &'static str| move |e: Error| point_error(path, keys, values, prefix, e);
-        let source_table = experiment::take_task_table(base_file, &mut table, "source")?;
-        let target_table = experiment::take_task_table(base_file, &mut table, "target")?;
-        let spec: ExperimentFile = config::deserialize(base_file, table).map_err(at_point(""))?;
+            |within: &'static str| move |e: Error| point_error(path, point, describe, within, e);
+        let spec: ExperimentFile =
+            config::deserialize(base_file, point.table().clone()).map_err(at_point(""))?;
         let source = match self.source_tables.iter().position(|t| *t == source_table) {
             Some(s) => s,
             None => {
@@ -160,7 +103,7 @@ impl TransferSetup {
                     &experiment::task_path(base_file, &spec.experiment.source),
                     source_table.clone(),
                 )
-                .map_err(at_point("source."))?;
+                .map_err(at_point("source"))?;
                 self.sources.push(task);
                 self.source_tables.push(source_table);
                 self.sources.len() - 1
@@ -170,14 +113,14 @@ impl TransferSetup {
             &experiment::task_path(base_file, &spec.experiment.target),
             target_table,
         )
-        .map_err(at_point("target."))?;
+        .map_err(at_point("target"))?;
         spec.experiment
             .target_seed
             .apply(&self.sources[source], &mut task);
         let plan = experiment::transfer_plan(&self.sources[source], &task, &spec.transfer)
             .map_err(|e| at_point("")(e.in_file(base_file)))?;
         Ok(Point {
-            values: values.to_vec(),
+            values,
             task,
             transfer: Some(PointTransfer { source, plan }),
         })

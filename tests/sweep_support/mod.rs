@@ -55,10 +55,6 @@ pub fn assert_refused(file: &Path, out: &Path, expected: &str) {
     assert!(message.contains(expected), "{expected} not in {message}");
 }
 
-pub fn no_edit(_: &Path, _: &mut toml::Table) -> facl::error::Result<()> {
-    Ok(())
-}
-
 pub fn read(path: &Path) -> Vec<u8> {
     std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

@@ -1,6 +1,8 @@
 //! Task files (TOML): serde structs with defaults, then validation that names the file, the key
 //! path and what is allowed. Every key is documented in `configs/pursuit_1v1.toml`.
 
+pub mod keys;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
