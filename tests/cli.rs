@@ -2417,6 +2417,110 @@ fn a_count_or_seed_out_of_range_is_refused_naming_the_flag_and_what_it_takes() {
     }
 }
 
+/// Where a key is set more than once, the error names the one that won: the later `--set` over
+/// an earlier one or a flag, the target's `--set` over the source's, and at a sweep's point the
+/// `--set` of the base rather than the grid (matching the `--set`s' text against the key named
+/// the first `--set` that mentioned it, and the grid for a `--set` of a sweep's base).
+#[test]
+fn an_error_names_the_override_that_won() {
+    let task = "configs/pursuit_1v1.toml";
+    assert_eq!(
+        refused(&[
+            "run",
+            task,
+            "--set",
+            "game.penalty=0.1",
+            "--set",
+            "game.penalty=abc"
+        ]),
+        "error: --set game.penalty=abc: game.penalty: invalid type: string \"abc\", expected a \
+         number (this is --set number 2, which wins over --set game.penalty=0.1)"
+    );
+    assert_eq!(
+        refused(&["run", task, "--trials", "3", "--set", "run.trials=1.5"]),
+        "error: --set run.trials=1.5: run.trials: invalid type: floating point `1.5`, expected a \
+         whole number ≥ 0 (this is --set number 1, which wins over --trials 3)"
+    );
+    assert_eq!(
+        refused(&[
+            "experiment",
+            "configs/experiment_pursuit.toml",
+            "--set",
+            "source.learning.gamma=0.5",
+            "--set",
+            "target.learning.gamma=2",
+        ]),
+        "error: --set target.learning.gamma=2: target.learning.gamma: must be in [0, 1), got 2"
+    );
+    assert_eq!(
+        refused(&[
+            "sweep",
+            "configs/sweep_penalty.toml",
+            "--set",
+            "learning.gamma=2"
+        ]),
+        "error: --set learning.gamma=2: learning.gamma: must be in [0, 1), got 2, at the point \
+         game.penalty = 0.0"
+    );
+    assert_eq!(
+        refused(&[
+            "sweep",
+            "configs/sweep_transfer.toml",
+            "--set",
+            "source.learning.gamma=0.5",
+            "--set",
+            "target.learning.gamma=2",
+        ]),
+        "error: --set target.learning.gamma=2: target.learning.gamma: must be in [0, 1), got 2, \
+         at the point target.game.penalty = 0.2"
+    );
+    // A sweep's own key that a `--set` gave, and the experiment's window a sweep without
+    // `[metrics]` falls back on.
+    assert_eq!(
+        refused(&[
+            "sweep",
+            "configs/sweep_penalty.toml",
+            "--set",
+            "sweep.trials=0"
+        ]),
+        "error: --set sweep.trials=0: sweep.trials: must be at least 1"
+    );
+    assert_eq!(
+        refused(&[
+            "sweep",
+            "configs/sweep_transfer.toml",
+            "--set",
+            "metrics.window=2000"
+        ]),
+        "error: --set metrics.window=2000: metrics.window: 2000 is not allowed: must be between 1 \
+         and the 1000 episodes per trial (e.g. --set metrics.window=1000)"
+    );
+    // The grid's value wins over the base file's, and the error says which point.
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::env::current_dir().unwrap().join(task);
+    let sweep = write(
+        dir.path(),
+        "s.toml",
+        &format!(
+            "[sweep]\nbase = \"{}\"\ntrials = 2\n[grid]\n\"learning.gamma\" = [0.5, 1.5]\n",
+            base.display()
+        ),
+    );
+    let refusal = refused(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--set",
+        "game.penalty=0.3",
+    ]);
+    assert!(
+        refusal.starts_with(&format!(
+            "error: {}: grid.\"learning.gamma\": at the point learning.gamma = 1.5: ",
+            sweep.display()
+        )) && refusal.ends_with("learning.gamma: must be in [0, 1), got 1.5"),
+        "{refusal}"
+    );
+}
+
 /// A `--set` is blamed for what it did: another game's kind for the keys it leaves in `[game]`
 /// (not the file's `escape_radius`), a misspelt learner as unknown (not as a new learner missing
 /// its inputs); a long value is repeated by its start and size, in a file or a `--set`.

@@ -19,15 +19,14 @@ use crate::error::{Error, KeyError, Result};
 pub struct KeyPath(Vec<String>);
 
 impl KeyPath {
+    /// The parts of `dotted`; empty: the whole document. An empty part is kept, for the
+    /// table it is set in to refuse.
     pub fn parse(dotted: &str) -> Self {
+        if dotted.is_empty() {
+            return Self::default();
+        }
         let spelled = dotted.replace('[', ".").replace(']', "");
-        Self(
-            spelled
-                .split('.')
-                .filter(|p| !p.is_empty())
-                .map(str::to_string)
-                .collect(),
-        )
+        Self(spelled.split('.').map(str::to_string).collect())
     }
 
     /// `self.key`, or `key` itself where `self` is the whole document.
@@ -242,7 +241,10 @@ impl Region {
         let path = self.path();
         match self.holds {
             Holds::Key => *key == path,
-            Holds::Task { .. } | Holds::Table => key.starts_with(&path) && *key != path,
+            // The whole document holds every key; a table those in it, not itself.
+            Holds::Task { .. } | Holds::Table => {
+                key.starts_with(&path) && (path.0.is_empty() || *key != path)
+            }
         }
     }
 }
@@ -355,7 +357,9 @@ impl FileKind {
         })
     }
 
-    /// What a `--set` of this kind of file takes, for the refusal of one that names none of it.
+    /// What a `--set` of this kind of file takes, for the refusal of one that names none of it
+    /// (only an experiment's regions leave keys out: a task's is the whole file, and a sweep's
+    /// other keys go to its base).
     fn set_advice(self) -> String {
         let tasks: Vec<String> = self
             .task_regions()
@@ -646,6 +650,24 @@ mod tests {
         assert_eq!(doc.definition("run.trials").to_string(), "--trials 5");
         assert_eq!(doc.definition("game").to_string(), "task.toml's game");
         assert_eq!(doc.definition("run.seed"), Definition::Default);
+    }
+
+    #[test]
+    fn a_key_with_an_empty_part_is_refused_as_typed() {
+        for text in ["game..penalty=1", "=1"] {
+            let overrides = Overrides {
+                every_task: Vec::new(),
+                set: vec![set(text, 1)],
+            };
+            let error = overrides.apply(FileKind::Task, &mut task()).unwrap_err();
+            assert_eq!(
+                error.to_string(),
+                format!(
+                    "--set {text}: {}: a key has no empty parts",
+                    text.split_once('=').unwrap().0
+                )
+            );
+        }
     }
 
     #[test]
