@@ -34,6 +34,7 @@ impl KeyPath {
         Self(self.0.iter().chain(&key.0).cloned().collect())
     }
 
+    /// Whether `prefix` is this key or a table holding it.
     pub fn starts_with(&self, prefix: &KeyPath) -> bool {
         self.0.starts_with(&prefix.0)
     }
@@ -63,15 +64,33 @@ pub enum Definition {
     /// Nothing set it: the default of the key.
     Default,
     /// A key of a task, experiment or sweep file.
-    File { path: PathBuf, key: KeyPath },
-    /// A command-line flag and its value as typed: `--trials 64`.
-    Flag { flag: &'static str, value: String },
-    /// A `--set` as typed, the `position`-th (from 1) of its command line.
-    Set { text: String, position: usize },
-    /// A sweep grid's value at one point: the sweep file, its `[grid]` key and the value.
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The key in the file's own terms (a task's, not `target.` of an experiment's).
+        key: KeyPath,
+    },
+    /// A command-line flag and its value: `--trials 64`.
+    Flag {
+        /// The flag, `--trials`.
+        flag: &'static str,
+        /// Its value as the command line gave it.
+        value: String,
+    },
+    /// A `--set` as typed.
+    Set {
+        /// `KEY=VALUE`.
+        text: String,
+        /// Which `--set` of its command line it is, from 1.
+        position: usize,
+    },
+    /// A sweep grid's value at one point.
     Grid {
+        /// The sweep file.
         file: PathBuf,
+        /// The `[grid]` key.
         key: String,
+        /// The point's value of it.
         value: toml::Value,
     },
 }
@@ -127,7 +146,9 @@ impl Definition {
 /// A value with where it came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Value<T> {
+    /// The value.
     pub val: T,
+    /// Where it came from.
     pub definition: Definition,
 }
 
@@ -149,7 +170,9 @@ impl Value<toml::Value> {
 /// order given (a later one wins).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Overrides {
+    /// Task keys (`run.trials`) set in every task of the document.
     pub every_task: Vec<(KeyPath, Value<toml::Value>)>,
+    /// Keys of the document.
     pub set: Vec<(KeyPath, Value<toml::Value>)>,
 }
 
@@ -193,10 +216,13 @@ impl Overrides {
 /// A sweep sets these keys of every task of its base itself.
 #[derive(Debug)]
 pub struct Reserved {
+    /// The task key.
     pub key: &'static str,
+    /// Why the sweep sets it, for the refusal of a grid key of it.
     pub why: &'static str,
 }
 
+/// The trials per point, `sweep.trials`.
 pub const TRIALS: Reserved = Reserved {
     key: "run.trials",
     why: "trials per point: sweep.trials",
@@ -214,7 +240,10 @@ const EPISODES: Reserved = Reserved {
 #[derive(Debug)]
 pub enum Holds {
     /// A task: every key of a task file, less `reserved` in a sweep.
-    Task { reserved: &'static [Reserved] },
+    Task {
+        /// What a sweep sets itself.
+        reserved: &'static [Reserved],
+    },
     /// A table of the document's own.
     Table,
     /// One key.
@@ -227,11 +256,14 @@ pub struct Region {
     /// Its key in the document (`source`, `metrics`, `experiment.target_seed`); empty: the
     /// whole document.
     pub key: &'static str,
+    /// What it holds.
     pub holds: Holds,
+    /// Whether a sweep's grid reaches it.
     pub grid: bool,
 }
 
 impl Region {
+    /// Its key as a path.
     pub fn path(&self) -> KeyPath {
         KeyPath::parse(self.key)
     }
@@ -335,10 +367,12 @@ impl FileKind {
         }
     }
 
+    /// The region that holds `key`; `None`: `--set` does not reach it.
     pub fn region_of(self, key: &KeyPath) -> Option<&'static Region> {
         self.regions().iter().find(|r| r.holds(key))
     }
 
+    /// The tasks of a file of this kind: a task's one, an experiment's two.
     pub fn task_regions(self) -> impl Iterator<Item = &'static Region> {
         self.regions()
             .iter()
@@ -441,6 +475,7 @@ impl Origins {
         }
     }
 
+    /// The document's file.
     pub fn file(&self) -> &Path {
         &self.file
     }
@@ -568,10 +603,12 @@ impl Layered {
         self.origins.definition(&key, present)
     }
 
+    /// The table, every override set.
     pub fn table(&self) -> &toml::Table {
         &self.table
     }
 
+    /// Where its values came from.
     pub fn origins(&self) -> &Origins {
         &self.origins
     }
