@@ -221,9 +221,9 @@ impl TrainArgs {
 
 impl TaskArgs {
     /// The overrides as typed, each with its flag or `--set` (and its position): `--trials`,
-    /// `--episodes` and `--seed` set every task of the file `config`, then the `--set`s in order. A `--set`
-    /// with a control character is refused as typed: TOML would read a newline's second line as
-    /// another key and drop it.
+    /// `--episodes` and `--seed` set every task of the file `config`, then the `--set`s in
+    /// order. A `--set` with a control character is refused as typed: TOML would read a
+    /// newline's second line as another key and drop it.
     pub fn overrides(&self, config: &Path) -> Result<Overrides> {
         let flags = [
             ("--trials", "run.trials", self.trials.map(i64::from)),
@@ -239,15 +239,10 @@ impl TaskArgs {
             .iter()
             .enumerate()
             .map(|(i, text)| {
-                let argument = || {
-                    format!(
-                        "--set {}",
-                        crate::text::echo(&text.escape_debug().to_string())
-                    )
-                };
                 if text.chars().any(char::is_control) {
+                    let typed = text.escape_debug().to_string();
                     return Err(Error::BadArgument {
-                        argument: argument(),
+                        argument: format!("--set {}", crate::text::echo(&typed)),
                         message: "holds a newline or other control character; give one \
                                   KEY=VALUE per --set (repeat --set for several)"
                             .into(),
@@ -262,7 +257,7 @@ impl TaskArgs {
                         definition.blame(e, config)
                     } else {
                         Error::BadArgument {
-                            argument: argument(),
+                            argument: definition.to_string(),
                             message: e.message,
                         }
                     }

@@ -1,7 +1,7 @@
 //! Grid values: the cartesian product of the value lists and how a point is named.
 
 use super::Sweep;
-use crate::config::Task;
+use crate::config::{FileKind, Task};
 
 /// A grid value as a CSV field and report text: strings bare, anything else as TOML writes it.
 pub fn value_text(value: &toml::Value) -> String {
@@ -52,9 +52,13 @@ pub fn axis_name(key: &str) -> String {
         ("run.dt", "time step dt"),
         ("transfer.ties", "FRT ties"),
     ];
-    let (whose, task_key) = match key.split_once('.') {
-        Some((prefix @ ("source" | "target"), rest)) => (Some(prefix), rest),
-        _ => (None, key),
+    let task = FileKind::Experiment.task_regions().find_map(|region| {
+        let rest = key.strip_prefix(region.key)?.strip_prefix('.')?;
+        Some((region.key, rest))
+    });
+    let (whose, task_key) = match task {
+        Some((whose, rest)) => (Some(whose), rest),
+        None => (None, key),
     };
     match NAMES.iter().find(|(k, _)| *k == task_key) {
         Some((_, name)) => match whose {

@@ -213,9 +213,12 @@ impl Sweep {
         // The metrics a sweep over an experiment without its own `[metrics]` uses are the
         // experiment's, which the overrides of metrics keys set.
         let metrics_of_base = spec.metrics.is_none() && experiment::is_experiment(base.table());
-        let bad_metrics = |e: Error| match metrics_of_base {
-            true => base.blame("", e),
-            false => sweep.blame("", e),
+        let bad_metrics = |e: Error| {
+            if metrics_of_base {
+                base.blame("", e)
+            } else {
+                sweep.blame("", e)
+            }
         };
         if spec.sweep.trials == 0 {
             return Err(bad("sweep.trials", "must be at least 1".into()));
@@ -251,7 +254,7 @@ impl Sweep {
                     &grid_key,
                     format!(
                         "is also set by {set}; the grid's values would override it at every \
-                         point: drop the one or the other"
+                         point: drop it or the grid key"
                     ),
                 ));
             }
@@ -261,6 +264,7 @@ impl Sweep {
         let mut stage = over_experiment
             .then(|| transfer::TransferSetup::new(path, &spec, &base))
             .transpose()
+            // The sweep file's `sweep.conditions`, or the base's own tables.
             .map_err(|e| match &e {
                 Error::BadInput { file, .. } if file == path => sweep.blame("", e),
                 _ => base.blame("", e),
