@@ -1107,6 +1107,7 @@ fn without_a_usable_adapter_gpu_fails_clearly_and_auto_falls_back_to_the_same_re
 /// one its checkpoint too); `--force` (given to every try here) recognises the directory and
 /// starts over.
 #[test]
+#[cfg(unix)] // killed by signals sent with `kill`
 fn a_killed_run_leaves_no_partial_file() {
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
@@ -1931,6 +1932,7 @@ fn refused(args: &[&str]) -> String {
 }
 
 #[test]
+#[cfg(unix)] // a symbolic link needs a privilege on Windows
 fn a_single_file_output_never_replaces_an_input_and_another_file_only_with_force() {
     let dir = tempfile::tempdir().unwrap();
     let weights = small_weights(dir.path());

@@ -2,6 +2,9 @@
 //! weights per trial) with few trials, measured by `wait4` of the child: at most 1.25 × the
 //! weights the command holds + 256 MiB, and never above the estimate of the memory check
 //! (`train::MemoryNeed`), on both engines.
+//!
+//! Unix only: the measure is `wait4`'s and the limit `setrlimit`'s.
+#![cfg(unix)]
 
 #[path = "../crates/facl-core/tests/common/mod.rs"]
 mod common;

@@ -2,6 +2,9 @@
 //! experiment` killed (SIGKILL) at random moments, stopped by SIGTERM (and on the GPU path), and
 //! resumed with `--resume`, which also starts a run that has no directory yet and leaves a
 //! completed one as it is.
+//!
+//! Unix only: the interruptions are signals sent with `kill`.
+#![cfg(unix)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

@@ -361,6 +361,7 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result_and_shards_merge_to_it() {
 /// resume and run again; `facl merge` refuses it, a directory named twice and the whole sweep
 /// beside its shards, writing nothing.
 #[test]
+#[cfg(unix)] // stopped by signals sent with `kill`
 fn stopped_sweeps_say_so_and_chunk_files_are_checked() {
     let dir = tempfile::tempdir().unwrap();
     let grid = "\"game.penalty\" = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]";

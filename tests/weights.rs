@@ -159,20 +159,24 @@ fn blocks_of_zeros_are_holes_and_read_back_as_written() {
         assert_eq!(bits(&read.per_trial[t][0].actor), bits(&trial[0].actor));
         assert_eq!(bits(&read.per_trial[t][0].critic), bits(&trial[0].critic));
     }
-    // A file only sized, never written, tells whether this filesystem keeps holes.
-    use std::os::unix::fs::MetadataExt;
-    let probe = dir.path().join("probe");
-    std::fs::File::create(&probe)
-        .unwrap()
-        .set_len(1 << 20)
-        .unwrap();
-    if std::fs::metadata(&probe).unwrap().blocks() == 0 {
-        let meta = std::fs::metadata(&path).unwrap();
-        let on_disk = meta.blocks() * 512;
-        assert!(
-            on_disk * 20 < meta.len(),
-            "{on_disk} bytes on disk for a file of {}",
-            meta.len()
-        );
+    // A file only sized, never written, tells whether this filesystem keeps holes (the blocks
+    // a file holds are Unix's metadata).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        let probe = dir.path().join("probe");
+        std::fs::File::create(&probe)
+            .unwrap()
+            .set_len(1 << 20)
+            .unwrap();
+        if std::fs::metadata(&probe).unwrap().blocks() == 0 {
+            let meta = std::fs::metadata(&path).unwrap();
+            let on_disk = meta.blocks() * 512;
+            assert!(
+                on_disk * 20 < meta.len(),
+                "{on_disk} bytes on disk for a file of {}",
+                meta.len()
+            );
+        }
     }
 }

@@ -8,7 +8,7 @@ use clap::Args;
 use super::{json_error, print};
 use crate::bench::{self, BenchOptions, BenchReport};
 use crate::engine::cpu::StepBuild;
-use crate::error::{Error, Result};
+use crate::error::{Error, GpuError, GpuErrorKind, Result};
 use crate::output::{NewFile, write_atomic};
 use crate::report::plots;
 
@@ -178,9 +178,10 @@ fn paths(
         })
         .collect();
     if paths.is_empty() {
-        return Err(Error::Run(
-            "--gpu-only: no usable GPU adapter (facl adapters lists what wgpu sees)".into(),
-        ));
+        let none = GpuErrorKind::NoAdapter(
+            "no usable GPU adapter (facl adapters lists what wgpu sees)".into(),
+        );
+        return Err(GpuError::new(none).doing("--gpu-only").into());
     }
     Ok(paths)
 }

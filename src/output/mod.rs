@@ -7,6 +7,7 @@
 
 pub mod episodes;
 mod new_file;
+mod positioned;
 mod record;
 pub mod run_info;
 pub mod weights;
@@ -198,11 +199,7 @@ impl AtomicFile {
     /// disk (an untrained rule's weights are 0, 91% of pursuit 1v3's blocks after 200
     /// episodes). The bytes read back are the same.
     pub fn write_new_at(&self, bytes: &[u8], offset: u64) -> std::io::Result<()> {
-        use std::os::unix::fs::{FileExt, MetadataExt};
-        let block = match self.file.metadata()?.blksize() {
-            size @ 512..=1_048_576 if size.is_power_of_two() => size,
-            _ => 4096,
-        };
+        let block = positioned::block_size(&self.file)?;
         // In 256-byte steps, so that a block of weights is told from zeros by its first bytes.
         let is_zero = |piece: &[u8]| {
             piece
@@ -227,7 +224,7 @@ impl AtomicFile {
                 }
                 end += next;
             }
-            self.file.write_all_at(&bytes[start..end], file_at)?;
+            positioned::write_all_at(&self.file, &bytes[start..end], file_at)?;
             start = end;
         }
         Ok(())

@@ -249,8 +249,9 @@ fn hostname() -> Option<String> {
         let end = name.iter().position(|&b| b == 0).unwrap_or(name.len());
         Some(String::from_utf8_lossy(&name[..end]).into_owned())
     }
+    // Windows names the machine in the environment of every process.
     #[cfg(not(unix))]
-    None
+    std::env::var("COMPUTERNAME").ok()
 }
 
 /// The first place two JSON values differ: its key path (`run.episodes`, `jobs.1`) and both
@@ -527,19 +528,12 @@ fn lock(dir: &Path) -> Result<Option<File>> {
         .write(true)
         .open(&path)
         .map_err(|e| Error::io(&path, e))?;
-    #[cfg(unix)]
-    {
-        use std::os::fd::AsRawFd;
-        // SAFETY: flock takes our open descriptor and reads no memory.
-        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-            let error = std::io::Error::last_os_error();
-            if error.kind() == std::io::ErrorKind::WouldBlock {
-                return Ok(None);
-            }
-            return Err(Error::io(&path, error));
-        }
+    // `flock` on Unix, `LockFileEx` on Windows: released when the process ends, however.
+    match file.try_lock() {
+        Ok(()) => Ok(Some(file)),
+        Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+        Err(std::fs::TryLockError::Error(error)) => Err(Error::io(&path, error)),
     }
-    Ok(Some(file))
 }
 
 /// An output directory that cannot be made or written is the user's to fix (bad input, naming

@@ -11,7 +11,6 @@
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 
 use safetensors::Dtype;
@@ -19,6 +18,7 @@ use safetensors::tensor::{Metadata, TensorInfo};
 use serde::{Deserialize, Serialize};
 
 use super::AtomicFile;
+use super::positioned::{read_exact_at, write_all_at};
 use crate::config::{self, InputSection, Task};
 use crate::engine::{LearnerWeights, StartWeights};
 use crate::error::{Error, NamedBy, Result};
@@ -230,7 +230,7 @@ impl WeightWriter {
         let io = |e| Error::io(path, e);
         let total = header.len() as u64 + schema.data_bytes();
         file.file().set_len(total).map_err(io)?;
-        file.file().write_all_at(&header, 0).map_err(io)?;
+        write_all_at(file.file(), &header, 0).map_err(io)?;
         let offsets = tensor_offsets(schema, &metadata, header.len() as u64);
         let learners = schema.learners.values().map(|l| l.rules).zip(offsets);
         Ok(Self {
@@ -317,7 +317,7 @@ impl WeightReader {
         };
         let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         let mut length = [0u8; 8];
-        read_at(&file, &mut length, 0).map_err(|_| unreadable("no header length".into()))?;
+        read_exact_at(&file, &mut length, 0).map_err(|_| unreadable("no header length".into()))?;
         let header_len = u64::from_le_bytes(length);
         if length.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
             return Err(unreadable(format!(
@@ -333,7 +333,7 @@ impl WeightReader {
             )));
         }
         let mut header = vec![0u8; header_len as usize];
-        read_at(&file, &mut header, 8).map_err(|e| Error::io(path, e))?;
+        read_exact_at(&file, &mut header, 8).map_err(|e| Error::io(path, e))?;
         let metadata: Metadata =
             serde_json::from_slice(&header).map_err(|e| unreadable(e.to_string()))?;
         if 8 + header_len + metadata.data_len() as u64 != file_len {
@@ -421,13 +421,13 @@ impl WeightReader {
         let row = 4 * (t * rules) as u64;
         let [actor_at, critic_at] = self.tensors[s];
         let mut weights = LearnerWeights::zeros(rules);
-        read_at(
+        read_exact_at(
             &self.file,
             bytemuck::cast_slice_mut(&mut weights.actor),
             actor_at + row,
         )
         .and_then(|()| {
-            read_at(
+            read_exact_at(
                 &self.file,
                 bytemuck::cast_slice_mut(&mut weights.critic),
                 critic_at + row,
@@ -500,11 +500,6 @@ impl WeightReader {
             columns,
         })
     }
-}
-
-/// `read_exact_at`, for the whole buffer from `offset`.
-fn read_at(file: &File, buffer: &mut [u8], offset: u64) -> std::io::Result<()> {
-    file.read_exact_at(buffer, offset)
 }
 
 /// Starting weights read from a weight file, a trial at a time, in a task's learner order.

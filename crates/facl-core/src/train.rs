@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use crate::config::Task;
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{EpisodeRecord, TrialJob, TrialResult, cpu};
-use crate::error::{KeyError, Result};
+use crate::error::{Error, KeyError, Result};
 use crate::games::Body;
 use crate::text::{self, counted, grouped};
 
@@ -217,7 +217,8 @@ fn limit_room(limit: &str, usage: &str) -> Option<u64> {
 }
 
 /// `ulimit -v` (RLIMIT_AS) less the process's virtual size, its worker threads started, when a
-/// limit is set.
+/// limit is set (Unix; Windows has no such limit).
+#[cfg(unix)]
 fn address_space_room() -> Option<u64> {
     let mut limit = libc::rlimit {
         rlim_cur: 0,
@@ -238,6 +239,11 @@ fn address_space_room() -> Option<u64> {
     // SAFETY: sysconf reads a constant of the system.
     let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as u64;
     Some(limit.rlim_cur.saturating_sub(pages.saturating_mul(page)))
+}
+
+#[cfg(not(unix))]
+fn address_space_room() -> Option<u64> {
+    None
 }
 
 /// Bytes one episode record holds: the record and its returns, distances and final bodies.
@@ -622,50 +628,106 @@ pub fn train_with(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Training> {
     let start = Instant::now();
-    let on_cpu = |note: Option<String>| -> Result<Training> {
-        check_memory(jobs, EngineMemory::cpu())?;
-        Ok(Training {
-            results: cpu::run(jobs, progress)?,
-            backend: Backend::Cpu,
-            adapter: None,
-            note,
-            wall: start.elapsed(),
-        })
-    };
-    let on_gpu = |gpu: &Gpu| -> Result<Training> {
-        check_memory(jobs, EngineMemory::gpu(gpu))?;
-        let results = gpu::run_on(gpu, jobs, progress, gpu_options)?;
-        Ok(Training {
-            results,
-            backend: Backend::Gpu,
-            adapter: Some(gpu.report.clone()),
-            note: None,
-            wall: start.elapsed(),
-        })
-    };
     match backend {
-        Backend::Cpu => on_cpu(None),
-        Backend::Gpu => on_gpu(&Gpu::open()?),
-        Backend::Auto => {
-            let gpu = match Gpu::open() {
-                Ok(gpu) if !gpu.is_cpu() => gpu,
-                device => return on_cpu(without_hardware_gpu(&device)),
-            };
-            match too_little_for_the_gpu(
-                &gpu.target(),
-                jobs,
-                gpu_options,
-                rayon::current_num_threads(),
-            ) {
-                Some(why) => on_cpu(Some(why)),
-                None => on_gpu(&gpu).or_else(|e| {
-                    on_cpu(Some(format!(
-                        "the GPU path failed ({e}); trained on the CPU path"
-                    )))
-                }),
-            }
-        }
+        Backend::Cpu => on_cpu(jobs, progress, start, None),
+        Backend::Gpu => on_gpu(&Gpu::open()?, jobs, gpu_options, progress, start),
+        Backend::Auto => match Gpu::open() {
+            Ok(gpu) if !gpu.is_cpu() => auto_on(&gpu, jobs, gpu_options, progress, start),
+            device => on_cpu(jobs, progress, start, without_hardware_gpu(&device)),
+        },
     }
+}
+
+/// What `auto` does with the hardware GPU it found, `gpu`: the jobs train there unless they
+/// would keep too few of its invocations busy or the GPU path's memory would not fit, and train
+/// again on the CPU path if the GPU path fails for a reason of the device
+/// ([`retries_on_cpu`]). Public so that a test can hand it a software adapter.
+pub fn train_auto_on(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    gpu_options: &GpuOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Training> {
+    auto_on(gpu, jobs, gpu_options, progress, Instant::now())
+}
+
+fn auto_on(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    gpu_options: &GpuOptions,
+    progress: &(dyn Fn(u64) + Sync),
+    start: Instant,
+) -> Result<Training> {
+    let threads = rayon::current_num_threads();
+    if let Some(why) = too_little_for_the_gpu(&gpu.target(), jobs, gpu_options, threads) {
+        return on_cpu(jobs, progress, start, Some(why));
+    }
+    // The GPU path holds more of the host's memory than the CPU path: too little for it is a
+    // reason to choose the CPU path, which checks its own need.
+    if let Err(e) = check_memory(jobs, EngineMemory::gpu(gpu)) {
+        let why = format!("the GPU path needs more memory ({e}); trained on the CPU path");
+        return on_cpu(jobs, progress, start, Some(why));
+    }
+    match on_gpu(gpu, jobs, gpu_options, progress, start) {
+        Err(e) if retries_on_cpu(&e) => on_cpu(
+            jobs,
+            progress,
+            start,
+            Some(format!(
+                "the GPU path failed ({e}); trained on the CPU path"
+            )),
+        ),
+        trained => trained,
+    }
+}
+
+/// Whether `auto` trains on the CPU path after the GPU path failed with `error`: only where the
+/// device is to blame (no adapter, too little memory, a lost device, its loops cut, a kernel it
+/// refused, its limits). What the CPU path would meet as well (bad input, an unreadable file, an
+/// interruption, a GPU option of 0) is the request's, and is reported instead.
+pub fn retries_on_cpu(error: &Error) -> bool {
+    match error {
+        Error::Gpu(gpu) => gpu.kind.is_device_problem(),
+        Error::BadInput { .. }
+        | Error::BadArgument { .. }
+        | Error::Io { .. }
+        | Error::Run(_)
+        | Error::Interrupted(_) => false,
+    }
+}
+
+fn on_cpu(
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    start: Instant,
+    note: Option<String>,
+) -> Result<Training> {
+    check_memory(jobs, EngineMemory::cpu())?;
+    Ok(Training {
+        results: cpu::run(jobs, progress)?,
+        backend: Backend::Cpu,
+        adapter: None,
+        note,
+        wall: start.elapsed(),
+    })
+}
+
+fn on_gpu(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    gpu_options: &GpuOptions,
+    progress: &(dyn Fn(u64) + Sync),
+    start: Instant,
+) -> Result<Training> {
+    check_memory(jobs, EngineMemory::gpu(gpu))?;
+    let results = gpu::run_on(gpu, jobs, progress, gpu_options)?;
+    Ok(Training {
+        results,
+        backend: Backend::Gpu,
+        adapter: Some(gpu.report.clone()),
+        note: None,
+        wall: start.elapsed(),
+    })
 }
 
 /// Why `auto` trains on the CPU path whatever the jobs, given what opening the device gave:
@@ -763,6 +825,53 @@ mod tests {
         // /proc/meminfo in KiB.
         let meminfo = "MemTotal:       24000000 kB\nMemAvailable:   1000 kB\n";
         assert_eq!(mem_available(meminfo), Some(1_024_000));
+    }
+
+    #[test]
+    fn auto_retrains_on_the_cpu_only_for_a_problem_of_the_device() {
+        use crate::error::{GpuError, GpuErrorKind as Kind};
+        let on_gpu = |kind| Error::Gpu(GpuError::new(kind).on("NVIDIA H100 80GB HBM3"));
+        for device in [
+            Kind::NoAdapter("no usable GPU adapter; adapters seen: none".into()),
+            Kind::OutOfMemory {
+                bytes: Some(3 << 30),
+                message: "Out of Memory".into(),
+            },
+            Kind::DeviceLost("Unknown: the driver reset the device".into()),
+            Kind::Timeout {
+                after: Duration::from_secs(600),
+            },
+            Kind::LoopsCut {
+                steps_per_dispatch: 250,
+            },
+            Kind::Validation("Validation Error: Caused by: In a pass".into()),
+            Kind::Limits("one trial holds 9 GiB of weights".into()),
+        ] {
+            assert!(retries_on_cpu(&on_gpu(device.clone())), "{device:?}");
+        }
+        let file = Path::new("configs/pursuit_1v1.toml");
+        for request in [
+            on_gpu(Kind::BadOption {
+                option: "steps_per_dispatch",
+            }),
+            Error::bad_input(
+                file,
+                "run.trials",
+                "4 trials need 9 GiB but 1 GiB are available",
+            ),
+            Error::BadArgument {
+                argument: "--set run.trials=x".into(),
+                message: "expected a whole number ≥ 0".into(),
+            },
+            Error::io(
+                Path::new("init.safetensors"),
+                std::io::ErrorKind::UnexpectedEof.into(),
+            ),
+            Error::Run("FRT: target.inputs: no source input".into()),
+            Error::Interrupted("stopped by a signal after 10 of 20 episodes".into()),
+        ] {
+            assert!(!retries_on_cpu(&request), "{request}");
+        }
     }
 
     #[test]

@@ -99,6 +99,16 @@ fn device_errors_outside_a_scope_are_errors_not_panics() {
         usage: wgpu::BufferUsages::STORAGE,
         mapped_at_creation: false,
     });
-    let error = gpu.check().unwrap_err().to_string();
-    assert!(error.starts_with("GPU error: "), "{error}");
+    let Err(facl::error::Error::Gpu(error)) = gpu.check() else {
+        panic!("the buffer past the device's limit was not a GPU error");
+    };
+    assert!(
+        matches!(error.kind, facl::error::GpuErrorKind::Validation(_)),
+        "{error:?}"
+    );
+    assert_eq!(error.adapter.as_deref(), Some(gpu.report.name.as_str()));
+    // wgpu's message of several lines ("Caused by:") is one line of the error.
+    let message = error.to_string();
+    assert!(!message.contains('\n'), "{message}");
+    assert!(message.contains("Caused by: "), "{message}");
 }

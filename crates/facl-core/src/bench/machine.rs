@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::engine::cpu::StepBuild;
 use crate::engine::gpu::Gpu;
 use crate::engine::gpu::device::buffer;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// The machine `facl bench` ran on and its measured limits: what the CPU paths' roofline divides
 /// by, and each GPU path's adapter.
@@ -173,9 +173,7 @@ fn time_dispatches(
     }
     let start = Instant::now();
     gpu.queue.submit([encoder.finish()]);
-    gpu.device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| Error::Run(format!("waiting for the GPU probe: {e}")))?;
+    gpu.wait(None, None)?;
     Ok(start.elapsed().as_secs_f64())
 }
 

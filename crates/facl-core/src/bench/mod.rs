@@ -25,7 +25,7 @@ pub use crate::engine::cost::Roofline;
 use crate::engine::cpu::{self, StepBuild};
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{LearnerWeights, SetupClock, TrialJob};
-use crate::error::{Error, NamedBy, Result};
+use crate::error::{Error, GpuErrorKind, NamedBy, Result};
 use crate::frt::{FrtOptions, Plan, Search};
 use crate::train::{self, trial_weight_bytes};
 
@@ -291,7 +291,9 @@ fn run_once(
         (EnginePath::Gpu(_), Some(gpu)) => {
             gpu::run_on_timed(gpu, &jobs, &|_| {}, gpu_options, &setup)?
         }
-        (EnginePath::Gpu(_), None) => return Err(Error::Run("no GPU adapter".into())),
+        (EnginePath::Gpu(_), None) => {
+            return Err(GpuErrorKind::NoAdapter("no GPU adapter".into()).into());
+        }
         (EnginePath::Cpu { build, .. }, _) => {
             pool.install(|| cpu::run_timed(&jobs, &|_| {}, &setup, *build))?
         }

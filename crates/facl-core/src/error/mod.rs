@@ -3,6 +3,9 @@
 //! saving a checkpoint exits with status 75.
 
 pub mod check;
+pub mod gpu;
+
+pub use gpu::{GpuError, GpuErrorKind};
 
 use std::path::{Path, PathBuf};
 
@@ -63,10 +66,20 @@ pub enum Error {
     },
     #[error("{0}")]
     Run(String),
+    /// The GPU path failed; its kind says whether the device is to blame (`--backend auto`
+    /// then trains on the CPU path).
+    #[error("{0}")]
+    Gpu(#[from] GpuError),
     /// A signal stopped the command after it saved its work; the same command with `--resume`
     /// goes on from there (exit status [`INTERRUPTED_EXIT`]).
     #[error("{0}")]
     Interrupted(String),
+}
+
+impl From<GpuErrorKind> for Error {
+    fn from(kind: GpuErrorKind) -> Self {
+        Self::Gpu(kind.into())
+    }
 }
 
 /// Exit status of a command stopped by SIGTERM or SIGINT after writing a checkpoint: sysexits'
@@ -137,11 +150,25 @@ impl Error {
         }
     }
 
+    /// A GPU error said to be on adapter `name` (where it names none yet); any other error
+    /// passes through.
+    pub fn on_adapter(self, name: &str) -> Self {
+        match self {
+            Self::Gpu(error) => Self::Gpu(error.on(name)),
+            other => other,
+        }
+    }
+
     /// Exit status of the CLI for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Self::BadInput { .. } | Self::BadArgument { .. } => 2,
-            Self::Io { .. } | Self::Run(_) => 1,
+            Self::BadInput { .. }
+            | Self::BadArgument { .. }
+            | Self::Gpu(GpuError {
+                kind: GpuErrorKind::BadOption { .. },
+                ..
+            }) => 2,
+            Self::Io { .. } | Self::Run(_) | Self::Gpu(_) => 1,
             Self::Interrupted(_) => INTERRUPTED_EXIT,
         }
     }

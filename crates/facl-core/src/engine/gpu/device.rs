@@ -5,10 +5,12 @@
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use serde::Serialize;
 
-use crate::error::{Error, Result};
+use crate::error::gpu::one_line;
+use crate::error::{GpuError, GpuErrorKind, Result};
 
 /// Storage buffers the kernel binds in one shader stage (see `shaders/trials.wgsl`).
 pub const STORAGE_BUFFERS: u32 = 8;
@@ -227,33 +229,49 @@ pub struct Gpu {
     pipelines: Mutex<HashMap<String, wgpu::ComputePipeline>>,
     /// The first error no error scope caught, or the device's loss: wgpu's default handler would
     /// panic; the engine reports it as an error instead (`check`).
-    failure: Arc<Mutex<Option<String>>>,
+    failure: Arc<Mutex<Option<GpuError>>>,
+}
+
+/// What wgpu reported (outside an error scope, or when one is popped) as a [`GpuError`].
+fn reported(error: &wgpu::Error) -> GpuError {
+    let message = one_line(&error.to_string());
+    GpuError::new(match error {
+        wgpu::Error::OutOfMemory { .. } => GpuErrorKind::OutOfMemory {
+            bytes: None,
+            message,
+        },
+        wgpu::Error::Validation { .. } | wgpu::Error::Internal { .. } => {
+            GpuErrorKind::Validation(message)
+        }
+    })
 }
 
 impl Gpu {
-    /// Opens the adapter the engine picks; `Error::Run` says why when there is none.
+    /// Opens the adapter the engine picks; a `NoAdapter` error says why when there is none.
     pub fn open() -> Result<Self> {
         let adapters = enumerate();
-        let index = choose(&adapters).map_err(Error::Run)?;
+        let index = choose(&adapters).map_err(GpuErrorKind::NoAdapter)?;
         Self::open_adapter(&adapters[index], true)
     }
 
     /// Opens adapter `index` of `list_adapters()` (to measure every adapter, not only the
-    /// engine's pick); `Error::Run` when there is no such adapter or the engine cannot use it.
+    /// engine's pick); a `NoAdapter` error when there is no such adapter or the engine cannot
+    /// use it.
     pub fn open_index(index: usize) -> Result<Self> {
         let adapters = enumerate();
         let chosen = choose(&adapters).ok();
         let adapter = adapters.get(index).ok_or_else(|| {
-            Error::Run(format!(
+            GpuErrorKind::NoAdapter(format!(
                 "no GPU adapter {index}: wgpu sees {} (facl adapters lists them)",
                 adapters.len()
             ))
         })?;
         if let Some(why) = unusable(adapter) {
-            return Err(Error::Run(format!(
+            return Err(GpuErrorKind::NoAdapter(format!(
                 "GPU adapter {index} ({}) is unusable: {why}",
                 adapter.get_info().name
-            )));
+            ))
+            .into());
         }
         Self::open_adapter(adapter, chosen == Some(index))
     }
@@ -266,26 +284,21 @@ impl Gpu {
             ..Default::default()
         }))
         .map_err(|e| {
-            Error::Run(format!(
-                "opening GPU device {}: {e}",
-                adapter.get_info().name
-            ))
+            GpuError::new(GpuErrorKind::NoAdapter(one_line(&e.to_string())))
+                .doing("opening the device")
+                .on(&adapter.get_info().name)
         })?;
-        let failure: Arc<Mutex<Option<String>>> = Arc::default();
-        let first = |failure: &Arc<Mutex<Option<String>>>, what: String| {
+        let failure: Arc<Mutex<Option<GpuError>>> = Arc::default();
+        let first = |failure: &Arc<Mutex<Option<GpuError>>>, what: GpuError| {
             let mut slot = failure.lock().unwrap_or_else(|e| e.into_inner());
             slot.get_or_insert(what);
         };
         let uncaptured = failure.clone();
-        device.on_uncaptured_error(Arc::new(move |error| {
-            first(&uncaptured, format!("GPU error: {error}"))
-        }));
+        device.on_uncaptured_error(Arc::new(move |error| first(&uncaptured, reported(&error))));
         let lost = failure.clone();
         device.set_device_lost_callback(move |reason, message| {
-            first(
-                &lost,
-                format!("the GPU device was lost ({reason:?}): {message}"),
-            )
+            let message = one_line(&format!("{reason:?}: {message}"));
+            first(&lost, GpuErrorKind::DeviceLost(message).into())
         });
         Ok(Self {
             device,
@@ -301,9 +314,35 @@ impl Gpu {
     pub fn check(&self) -> Result<()> {
         let failure = self.failure.lock().unwrap_or_else(|e| e.into_inner());
         match failure.as_ref() {
-            Some(what) => Err(Error::Run(what.clone())),
+            Some(error) => Err(error.clone().on(&self.report.name).into()),
             None => Ok(()),
         }
+    }
+
+    /// Waits until the device has finished `submission` (everything submitted when `None`), at
+    /// most `timeout` (`None`: as long as it takes); fails if it did not, or if the device
+    /// reported an error or was lost meanwhile.
+    pub fn wait(
+        &self,
+        submission: Option<wgpu::SubmissionIndex>,
+        timeout: Option<Duration>,
+    ) -> Result<()> {
+        let polled = self.device.poll(wgpu::PollType::Wait {
+            submission_index: submission,
+            timeout,
+        });
+        // A device lost meanwhile is the cause of a failed wait: its error comes first.
+        self.check()?;
+        polled.map_err(|e| {
+            let kind = match (e, timeout) {
+                (wgpu::PollError::Timeout, Some(after)) => GpuErrorKind::Timeout { after },
+                (e, _) => GpuErrorKind::Validation(one_line(&e.to_string())),
+            };
+            GpuError::new(kind)
+                .doing("waiting for the device")
+                .on(&self.report.name)
+        })?;
+        Ok(())
     }
 
     /// Whether the adapter is a CPU-type (software) one, such as lavapipe or llvmpipe.
@@ -349,7 +388,7 @@ impl Gpu {
     }
 
     /// The compute pipeline of `source` (compiled once per source and entry point), turning
-    /// WGSL and validation errors into `Error::Run`.
+    /// WGSL and validation errors into `Validation` errors.
     pub fn compute_pipeline(
         &self,
         label: &str,
@@ -390,7 +429,10 @@ impl Gpu {
                 cache: None,
             });
         match pollster::block_on(scope.pop()) {
-            Some(error) => Err(Error::Run(format!("compiling the {label} shader: {error}"))),
+            Some(error) => Err(reported(&error)
+                .doing(format!("compiling the {label} shader"))
+                .on(&self.report.name)
+                .into()),
             None => Ok(pipeline),
         }
     }

@@ -14,7 +14,8 @@ use super::layout::{STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
 use super::plan::{Drains, Plan, WEIGHT_BINDINGS};
 use super::staging::{Readback, WeightBindings, map_read};
 use crate::engine::{Divergence, EpisodeRecord, SetupClock, Trajectory, TrialJob, TrialResult};
-use crate::error::{Error, Result};
+use crate::error::gpu::one_line;
+use crate::error::{GpuError, GpuErrorKind, Result};
 use crate::games::{Body, Outcome};
 
 /// Iterations of the kernel's end-of-dispatch loop check.
@@ -281,9 +282,16 @@ impl<'a> Batch<'a> {
         if let Some(error) = pollster::block_on(out_of_memory.pop()) {
             let bytes: u64 = weight_buffers.iter().map(|b| b.size()).sum::<u64>()
                 + 4 * (params.len() + state_words + 2 * record_words + trajectory_words) as u64;
-            return Err(Error::Run(format!(
-                "the GPU has too little memory for a batch of {trials} trials ({bytes} bytes of buffers): {error}"
-            )));
+            return Err(GpuError::new(GpuErrorKind::OutOfMemory {
+                bytes: Some(bytes),
+                message: one_line(&error.to_string()),
+            })
+            .doing(format!(
+                "making a batch of {}",
+                crate::text::counted(trials, "trial")
+            ))
+            .on(&gpu.report.name)
+            .into());
         }
         let batch = Self {
             jobs,
@@ -387,10 +395,11 @@ impl<'a> Batch<'a> {
             finished += count as u64;
             let state = StateHeader::read(&state_words[t * shape.state_stride()..]);
             if state.loops_cut != 0 {
-                return Err(Error::Run(format!(
-                    "the adapter `{}` ended the kernel's loops early ({} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",
-                    gpu.report.name, self.drains.steps_per_dispatch
-                )));
+                return Err(GpuError::new(GpuErrorKind::LoopsCut {
+                    steps_per_dispatch: self.drains.steps_per_dispatch,
+                })
+                .on(&gpu.report.name)
+                .into());
             }
             match state.status {
                 // A paused trial waits between episodes.

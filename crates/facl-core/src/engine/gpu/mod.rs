@@ -38,7 +38,7 @@ pub use staging::WEIGHT_STAGING_BYTES;
 
 use super::cost::Roofline;
 use super::{SetupClock, TrialJob, TrialResult};
-use crate::error::{Error, Result};
+use crate::error::{GpuErrorKind, Result};
 
 /// Which kernel layout runs a group of trials (`layout::KernelLayout`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -188,7 +188,17 @@ pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<p
 }
 
 /// The kernel variant, drains and batches of one shape group's jobs on `target`.
+/// A task the adapter's limits refuse is an error naming the adapter.
 fn plan_group(
+    target: &Target,
+    options: &GpuOptions,
+    shape: &Shape,
+    jobs: &[&TrialJob],
+) -> Result<(Variant, plan::Drains, plan::Plan)> {
+    plan_group_within_limits(target, options, shape, jobs).map_err(|e| e.on_adapter(&target.name))
+}
+
+fn plan_group_within_limits(
     target: &Target,
     options: &GpuOptions,
     shape: &Shape,
@@ -470,7 +480,7 @@ impl GpuOptions {
             ("records_per_drain", self.records_per_drain.unwrap_or(1)),
         ] {
             if value == 0 {
-                return Err(Error::Run(format!("GPU option {name} must be at least 1")));
+                return Err(GpuErrorKind::BadOption { option: name }.into());
             }
         }
         Ok(())

@@ -15,7 +15,7 @@ use super::GpuOptions;
 use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
 use super::profile::Target;
 use crate::engine::TrialJob;
-use crate::error::{Error, Result};
+use crate::error::{GpuErrorKind, Result};
 
 /// Weight bindings of the kernel (`weights0` … `weights3` in `shaders/trials.wgsl`).
 pub const WEIGHT_BINDINGS: u64 = 4;
@@ -77,23 +77,25 @@ pub fn plan(
     let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS) & !1;
     let weight_capacity = WEIGHT_BINDINGS * words_per_binding;
     if footprint.weight_words > weight_capacity {
-        return Err(Error::Run(format!(
+        return Err(GpuErrorKind::Limits(format!(
             "one trial holds {} MiB of weights, more than the {} weight bindings of this adapter can hold ({} MiB each); \
              use the CPU backend for this rule base",
             (footprint.weight_words * 4) >> 20,
             WEIGHT_BINDINGS,
             (words_per_binding * 4) >> 20
-        )));
+        ))
+        .into());
     }
     let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
     if one_weight_binding && footprint.weight_words <= words_per_binding {
         per_batch = per_batch.min((words_per_binding / footprint.weight_words.max(1)) as usize);
     }
     if footprint.param_bytes > binding_bytes {
-        return Err(Error::Run(format!(
+        return Err(GpuErrorKind::Limits(format!(
             "one trial's parameters take {} bytes, more than one storage binding of this adapter holds",
             footprint.param_bytes
-        )));
+        ))
+        .into());
     }
     per_batch = per_batch.min((binding_bytes / footprint.param_bytes.max(1)) as usize);
     for (what, bytes) in [
@@ -105,9 +107,10 @@ pub fn plan(
             continue;
         }
         if bytes > binding_bytes {
-            return Err(Error::Run(format!(
+            return Err(GpuErrorKind::Limits(format!(
                 "one trial's {what} take {bytes} bytes, more than one storage binding of this adapter ({binding_bytes} bytes)"
-            )));
+            ))
+            .into());
         }
         per_batch = per_batch.min((binding_bytes / bytes) as usize);
     }
@@ -262,9 +265,10 @@ pub fn most_trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Res
     let lanes_per_trial = layout.lanes_per_trial();
     let max_lanes = max_lanes(limits);
     if lanes_per_trial > max_lanes {
-        return Err(Error::Run(format!(
+        return Err(GpuErrorKind::Limits(format!(
             "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
-        )));
+        ))
+        .into());
     }
     Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }

@@ -7,7 +7,7 @@ use super::GpuOptions;
 use super::device::{Gpu, buffer};
 use super::layout::Shape;
 use crate::engine::{LearnerWeights, TrialJob, TrialResult};
-use crate::error::{Error, Result};
+use crate::error::{GpuError, GpuErrorKind, Result};
 use crate::fuzzy::Consequents;
 
 /// Most bytes of weights staged on the host at once on their way to or from the device, so that
@@ -78,7 +78,7 @@ impl WeightBindings {
                 .write_buffer(&self.buffers[b], 4 * offset, bytemuck::cast_slice(piece));
         }
         gpu.queue.submit([]);
-        wait(gpu, options, None)
+        gpu.wait(None, Some(options.poll_timeout))
     }
 
     /// Reads every trial's final weights into its result, through one mappable buffer of at most
@@ -127,23 +127,6 @@ impl WeightBindings {
     }
 }
 
-/// Waits, with the configured timeout, until the device has finished `submission` (everything
-/// submitted when `None`); fails if the device reported an error or was lost meanwhile.
-fn wait(gpu: &Gpu, options: &GpuOptions, submission: Option<wgpu::SubmissionIndex>) -> Result<()> {
-    gpu.device
-        .poll(wgpu::PollType::Wait {
-            submission_index: submission,
-            timeout: Some(options.poll_timeout),
-        })
-        .map_err(|e| {
-            Error::Run(format!(
-                "waiting for the GPU (timeout {:?}): {e}",
-                options.poll_timeout
-            ))
-        })?;
-    gpu.check()
-}
-
 /// Maps the first `bytes` of each buffer for reading once the device has finished
 /// `submission` (everything submitted when `None`).
 pub(super) fn map_read(
@@ -160,12 +143,23 @@ pub(super) fn map_read(
             let _ = sender.send((i, result));
         });
     }
-    wait(gpu, options, submission)?;
+    gpu.wait(submission, Some(options.poll_timeout))?;
+    let reading = |error: GpuErrorKind| {
+        GpuError::new(error)
+            .doing("reading the results back")
+            .on(&gpu.report.name)
+    };
     for _ in buffers {
-        let (i, result) = receiver
-            .recv_timeout(options.poll_timeout)
-            .map_err(|_| Error::Run("GPU readback did not complete".into()))?;
-        result.map_err(|e| Error::Run(format!("mapping GPU readback buffer {i}: {e}")))?;
+        let (i, result) = receiver.recv_timeout(options.poll_timeout).map_err(|_| {
+            reading(GpuErrorKind::Timeout {
+                after: options.poll_timeout,
+            })
+        })?;
+        result.map_err(|e| {
+            reading(GpuErrorKind::Validation(format!(
+                "mapping readback buffer {i}: {e}"
+            )))
+        })?;
     }
     Ok(())
 }
