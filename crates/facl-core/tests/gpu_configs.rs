@@ -1,10 +1,17 @@
 //! Every task file of `configs/` composes into a valid kernel and trains end to end on the GPU
-//! path (a new game's task file is picked up by reading the folder).
+//! path (a new game's task file is picked up by reading the folder); the GPU path's failures are
+//! typed errors, and `--backend auto` trains on the CPU path only for a problem of the device.
 
 mod common;
 
-use facl_core::engine::gpu;
+use std::borrow::Cow;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use facl_core::engine::gpu::{self, GpuOptions};
+use facl_core::engine::{LearnerWeights, StartWeights, TrialJob, cpu};
+use facl_core::error::{Error, GpuErrorKind};
 use facl_core::games::Outcome;
+use facl_core::train::{self, Backend};
 
 /// naga parses and validates each composed kernel (every variant the engine can compile, for
 /// every task file of `configs/`), so a broken shader fails here with the WGSL error and its
@@ -99,11 +106,11 @@ fn device_errors_outside_a_scope_are_errors_not_panics() {
         usage: wgpu::BufferUsages::STORAGE,
         mapped_at_creation: false,
     });
-    let Err(facl::error::Error::Gpu(error)) = gpu.check() else {
+    let Err(facl_core::error::Error::Gpu(error)) = gpu.check() else {
         panic!("the buffer past the device's limit was not a GPU error");
     };
     assert!(
-        matches!(error.kind, facl::error::GpuErrorKind::Validation(_)),
+        matches!(error.kind, facl_core::error::GpuErrorKind::Validation(_)),
         "{error:?}"
     );
     assert_eq!(error.adapter.as_deref(), Some(gpu.report.name.as_str()));
@@ -111,4 +118,143 @@ fn device_errors_outside_a_scope_are_errors_not_panics() {
     let message = error.to_string();
     assert!(!message.contains('\n'), "{message}");
     assert!(message.contains("Caused by: "), "{message}");
+}
+
+/// `train_auto_on` with one CPU thread, whose 8 SIMD lanes the 8 trials' invocations of the
+/// tests below match: `auto` then takes the adapter, as it would a hardware GPU.
+fn auto_on_one_thread(
+    gpu: &gpu::Gpu,
+    jobs: &[TrialJob],
+    options: &GpuOptions,
+) -> facl_core::error::Result<train::Training> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    pool.install(|| train::train_auto_on(gpu, jobs, options, &|_| {}))
+}
+
+/// llvmpipe cutting the kernel's loops is the device's problem: `auto` trains the same jobs on
+/// the CPU path, says why, and gives the CPU path's results.
+#[test]
+fn auto_trains_on_the_cpu_when_the_adapter_cuts_the_kernels_loops() {
+    let Some(gpu) = common::gpu() else { return };
+    if !gpu.is_cpu() {
+        return;
+    }
+    let task = common::task("pursuit_1v3.toml", 8, 2, 1000);
+    let options = GpuOptions {
+        layout: gpu::Layout::TrialPerInvocation,
+        // As if the limit were far higher: dispatches of the full 1,000 steps.
+        loop_limit: Some(1 << 40),
+        steps_per_dispatch: 1000,
+        ..GpuOptions::default()
+    };
+    let jobs = TrialJob::every_trial(&task);
+    let training = auto_on_one_thread(&gpu, &jobs, &options).unwrap();
+    assert_eq!(training.backend, Backend::Cpu);
+    let note = training.note.expect("auto says why it left the GPU");
+    assert!(
+        note.starts_with(&format!("the GPU path failed (GPU `{}`: ", gpu.report.name)),
+        "{note}"
+    );
+    assert!(note.contains("ended the kernel's loops early"), "{note}");
+    assert!(note.ends_with("; trained on the CPU path"), "{note}");
+    assert_eq!(training.results, cpu::run(&jobs, &|_| {}).unwrap());
+}
+
+/// A trial's start read from a file of f32s (critic and actor of each rule) when an engine asks
+/// for it, as `--init` reads a row of a weight file; counts the asks.
+struct FromFile<'a> {
+    path: std::path::PathBuf,
+    rules: usize,
+    asked: &'a AtomicUsize,
+}
+
+impl StartWeights for FromFile<'_> {
+    fn weights(&self) -> facl_core::error::Result<Cow<'_, [LearnerWeights]>> {
+        use std::io::Read;
+        self.asked.fetch_add(1, Ordering::SeqCst);
+        let mut bytes = vec![0u8; 8 * self.rules];
+        std::fs::File::open(&self.path)
+            .and_then(|mut file| file.read_exact(&mut bytes))
+            .map_err(|e| Error::io(&self.path, e))?;
+        let values: Vec<f32> = bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect();
+        let (critic, actor) = values.split_at(self.rules);
+        Ok(Cow::Owned(vec![LearnerWeights {
+            critic: critic.to_vec(),
+            actor: actor.to_vec(),
+        }]))
+    }
+}
+
+/// A start file cut short (after a run checked it, say) fails the GPU path as it would the CPU
+/// path: `auto` reports the file, and the CPU path never asks for a start again.
+#[test]
+fn auto_reports_an_unreadable_start_file_instead_of_retrying_it_on_the_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let task = common::task("pursuit_1v1.toml", 8, 2, 100);
+    let rules = task.learners[0].rule_base.rules;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("init.f32");
+    // Half of one trial's weights: the critic, not the actor.
+    std::fs::write(&path, vec![0u8; 4 * rules]).unwrap();
+    let asked = AtomicUsize::new(0);
+    let starts: Vec<FromFile> = (0..8)
+        .map(|_| FromFile {
+            path: path.clone(),
+            rules,
+            asked: &asked,
+        })
+        .collect();
+    let jobs: Vec<TrialJob> = starts
+        .iter()
+        .enumerate()
+        .map(|(t, start)| TrialJob {
+            initial: Some(start),
+            ..TrialJob::new(&task, t as u32)
+        })
+        .collect();
+    let Err(error) = auto_on_one_thread(&gpu, &jobs, &GpuOptions::default()) else {
+        panic!("a run from a cut start file trained");
+    };
+    assert!(
+        matches!(&error, Error::Io { path: at, source } if at == &path
+            && source.kind() == std::io::ErrorKind::UnexpectedEof),
+        "{error:?}"
+    );
+    assert_eq!(error.exit_code(), 1);
+    // The GPU path asked for the first trial's start, and nothing asked again.
+    assert_eq!(asked.load(Ordering::SeqCst), 1);
+}
+
+/// A GPU option of 0, which would never finish a batch, is the request's fault on any device:
+/// `auto` reports it as bad input rather than training on the CPU path without it.
+#[test]
+fn auto_reports_a_gpu_option_of_zero_instead_of_training_on_the_cpu() {
+    let Some(gpu) = common::gpu() else { return };
+    let task = common::task("pursuit_1v1.toml", 8, 2, 100);
+    let jobs = TrialJob::every_trial(&task);
+    let options = GpuOptions {
+        steps_per_dispatch: 0,
+        ..GpuOptions::default()
+    };
+    let Err(error) = auto_on_one_thread(&gpu, &jobs, &options) else {
+        panic!("auto trained with 0 steps per dispatch");
+    };
+    assert!(
+        matches!(
+            &error,
+            Error::Gpu(e) if e.kind == GpuErrorKind::BadOption { option: "steps_per_dispatch" }
+        ),
+        "{error:?}"
+    );
+    assert_eq!(error.exit_code(), 2);
+    assert_eq!(
+        error.to_string(),
+        "GPU option steps_per_dispatch must be at least 1"
+    );
 }
