@@ -7,6 +7,7 @@ use std::time::Duration;
 /// A failure of the GPU path: what went wrong, on which adapter, while doing what.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GpuError {
+    /// What went wrong.
     pub kind: GpuErrorKind,
     /// The adapter's name, once one was chosen.
     pub adapter: Option<String>,
@@ -20,14 +21,25 @@ pub enum GpuErrorKind {
     /// No adapter the engine can use, or one that would not open a device: why, in words.
     NoAdapter(String),
     /// The device had too little memory for `bytes` bytes (when the engine knows them).
-    OutOfMemory { bytes: Option<u64>, message: String },
+    OutOfMemory {
+        /// The bytes of buffers asked for.
+        bytes: Option<u64>,
+        /// wgpu's words.
+        message: String,
+    },
     /// The device was lost (a driver reset, a GPU gone), or lost what it held.
     DeviceLost(String),
     /// The device did not finish its work within `after`.
-    Timeout { after: Duration },
+    Timeout {
+        /// How long the engine waited.
+        after: Duration,
+    },
     /// The adapter ended the kernel's loops early (llvmpipe's limit on one invocation's loop
     /// iterations), so the results would be wrong.
-    LoopsCut { steps_per_dispatch: u32 },
+    LoopsCut {
+        /// The steps of the dispatch that ran past the limit.
+        steps_per_dispatch: u32,
+    },
     /// wgpu or the driver refused a shader, a pipeline or a command (validation, an internal
     /// error): a defect of the engine or the driver, not of the task.
     Validation(String),
@@ -35,7 +47,10 @@ pub enum GpuErrorKind {
     Limits(String),
     /// A count among the GPU engine's options that is 0, which would never finish a batch: the
     /// request's fault, on any device.
-    BadOption { option: &'static str },
+    BadOption {
+        /// The option's name in `GpuOptions`.
+        option: &'static str,
+    },
 }
 
 impl GpuErrorKind {
@@ -56,6 +71,7 @@ impl GpuErrorKind {
 }
 
 impl GpuError {
+    /// An error of `kind`, its adapter and what it was doing not yet said.
     pub fn new(kind: GpuErrorKind) -> Self {
         Self {
             kind,
@@ -95,11 +111,7 @@ impl std::fmt::Display for GpuErrorKind {
                 message,
             } => write!(f, "the GPU ran out of memory: {message}"),
             Self::DeviceLost(message) => write!(f, "the GPU device was lost: {message}"),
-            Self::Timeout { after } => write!(
-                f,
-                "the GPU did not finish within {}",
-                humantime::format_duration(*after)
-            ),
+            Self::Timeout { after } => write!(f, "the GPU did not finish within {after:?}"),
             Self::LoopsCut { steps_per_dispatch } => write!(
                 f,
                 "the adapter ended the kernel's loops early ({steps_per_dispatch} steps per \
@@ -176,7 +188,7 @@ mod tests {
         let timeout = GpuError::new(GpuErrorKind::Timeout {
             after: Duration::from_secs(600),
         });
-        assert_eq!(timeout.to_string(), "the GPU did not finish within 10m");
+        assert_eq!(timeout.to_string(), "the GPU did not finish within 600s");
     }
 
     #[test]
