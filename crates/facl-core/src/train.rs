@@ -613,6 +613,8 @@ pub fn check_memory(jobs: &[TrialJob], engine: EngineMemory) -> Result<()> {
     );
     refuse_counts(&first.task.file, &what, &parts, need.peak(), &ways)
 }
+
+/// [`train_with`] with the default GPU options.
 pub fn train(
     jobs: &[TrialJob],
     backend: Backend,
@@ -621,6 +623,8 @@ pub fn train(
     train_with(jobs, backend, &GpuOptions::default(), progress)
 }
 
+/// Trains `jobs` on `backend`: `cpu` and `gpu` as asked; `auto` on a hardware GPU where there is
+/// one and it pays ([`train_auto_on`]), else on the CPU path, saying why in the note.
 pub fn train_with(
     jobs: &[TrialJob],
     backend: Backend,

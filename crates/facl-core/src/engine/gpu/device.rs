@@ -345,7 +345,6 @@ impl Gpu {
         Ok(())
     }
 
-    /// Whether the adapter is a CPU-type (software) one, such as lavapipe or llvmpipe.
     /// What the planner knows of this device (matched by the adapter's name).
     pub fn profile(&self) -> &'static super::profile::DeviceProfile {
         super::profile::for_adapter(&self.report.name)
@@ -361,6 +360,7 @@ impl Gpu {
         }
     }
 
+    /// Whether the adapter is a CPU-type (software) one, such as lavapipe or llvmpipe.
     pub fn is_cpu(&self) -> bool {
         self.report.is_software()
     }
