@@ -666,8 +666,9 @@ fn auto_on(
     if let Some(why) = too_little_for_the_gpu(&gpu.target(), jobs, gpu_options, threads) {
         return on_cpu(jobs, progress, start, Some(why));
     }
-    // The GPU path holds more of the host's memory than the CPU path: too little for it is a
-    // reason to choose the CPU path, which checks its own need.
+    // The two paths hold different amounts of the host's memory (the GPU path its program and
+    // staging, the CPU path a table per thread): too little for the GPU path is a reason to
+    // choose the CPU path, which checks its own need, not an error of the request.
     if let Err(e) = check_memory(jobs, EngineMemory::gpu(gpu)) {
         let why = format!("the GPU path needs more memory ({e}); trained on the CPU path");
         return on_cpu(jobs, progress, start, Some(why));
