@@ -110,13 +110,13 @@ pub fn check_storage(dir: &Path) -> std::result::Result<(), String> {
 /// The filesystem holding `path` or, where `path` does not exist yet, its nearest existing
 /// ancestor.
 fn filesystem(path: &Path) -> Option<Filesystem> {
+    let existing = path
+        .ancestors()
+        .find(|p| p.exists() && !p.as_os_str().is_empty());
+    let existing = existing.unwrap_or(Path::new("."));
     #[cfg(unix)]
     {
         use std::os::unix::ffi::OsStrExt;
-        let existing = path
-            .ancestors()
-            .find(|p| p.exists() && !p.as_os_str().is_empty());
-        let existing = existing.unwrap_or(Path::new("."));
         let name = std::ffi::CString::new(existing.as_os_str().as_bytes()).ok()?;
         // SAFETY: an all-zero statvfs is valid; statvfs writes only into it.
         let mut stats: libc::statvfs = unsafe { std::mem::zeroed() };
@@ -130,10 +130,31 @@ fn filesystem(path: &Path) -> Option<Filesystem> {
             below: existing.to_path_buf(),
         })
     }
-    #[cfg(not(unix))]
+    #[cfg(windows)]
     {
-        let _ = path;
-        None
+        use std::os::windows::ffi::OsStrExt;
+        // Windows asks of a directory, not a file.
+        let directory = match existing.parent() {
+            Some(parent) if existing.is_file() && !parent.as_os_str().is_empty() => parent,
+            _ if existing.is_file() => Path::new("."),
+            _ => existing,
+        };
+        let name: Vec<u16> = directory.as_os_str().encode_wide().chain([0]).collect();
+        let (mut free, mut size) = (0u64, 0u64);
+        // SAFETY: the name is NUL-terminated; the call writes only the counts it is given.
+        let asked = unsafe {
+            windows_sys::Win32::Storage::FileSystem::GetDiskFreeSpaceExW(
+                name.as_ptr(),
+                &mut free,
+                &mut size,
+                std::ptr::null_mut(),
+            )
+        };
+        (asked != 0).then(|| Filesystem {
+            free,
+            size,
+            below: existing.to_path_buf(),
+        })
     }
 }
 
