@@ -8,7 +8,7 @@ use facl::engine::{TrialJob, TrialResult, cpu};
 use facl::games::Outcome;
 use facl::games::territory::{self, TerritoryParams, apollonius_circle};
 use facl::metrics::{self, Better, Curve, Effect, MetricsOptions, Threshold, ThresholdBase};
-use facl::report::{markdown, plots};
+use facl::report::{Document, plots, transfer_metrics};
 use nalgebra::Vector2;
 
 fn task(path: &str, trials: i64, episodes: i64) -> Task {
@@ -236,7 +236,7 @@ fn identical_conditions_have_no_effect() {
         per_escape.iter().sum::<f64>() / per_escape.len() as f64
     ));
 
-    let text = markdown::render(&report);
+    let text = metrics_section(&report);
     // Three pairs are too few for a verdict either way; identical conditions give p = 1.
     assert!(
         text.contains("| 1 [1, 1] (ratio) | 1 | 1 | too few pairs |"),
@@ -246,7 +246,7 @@ fn identical_conditions_have_no_effect() {
         text.contains("no effect can be marked however large"),
         "{text}"
     );
-    let verdict = markdown::verdict(&report);
+    let verdict = transfer_metrics::verdict(&report);
     assert!(
         verdict.starts_with(
             "**Verdict.** No difference in time to threshold that these trials can resolve: FRT − \
@@ -445,7 +445,7 @@ fn territory_report_and_figures() {
     let point = territory::rational_capture_point(&game.params).unwrap();
     assert_eq!(report.capture_point, Some([point.x, point.y]));
 
-    let text = markdown::render(&report);
+    let text = metrics_section(&report);
     assert!(text.contains("### Definitions"));
     assert!(text.contains("| time to threshold (episodes; a trial that never reaches it counts the run's length) | lower |"));
     assert_eq!(
@@ -939,4 +939,11 @@ fn an_outcome_threshold_waits_for_the_smoothed_rate_to_stay_at_the_level() {
         "{}",
         error.message
     );
+}
+
+/// The report's transfer metrics section alone, as markdown.
+fn metrics_section(report: &metrics::TransferReport) -> String {
+    let mut doc = Document::new();
+    transfer_metrics::section(&mut doc, report);
+    doc.into_markdown()
 }

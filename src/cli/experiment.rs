@@ -9,7 +9,7 @@ use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::experiment::{Experiment, ExperimentResults};
-use crate::report::markdown;
+use crate::report::transfer_metrics;
 use crate::runs::{self, Finished};
 use crate::text::number;
 use crate::{controls, metrics};
@@ -159,7 +159,7 @@ fn headline(report: &metrics::TransferReport) -> String {
     let _ = writeln!(
         out,
         "{}",
-        textwrap::fill(&markdown::survival_text(report), 80)
+        textwrap::fill(&transfer_metrics::survival_text(report), 80)
     );
     out.push_str(&controls_headline(report));
     let mut rows = report

@@ -53,7 +53,7 @@ pub use manifest::{
 };
 pub use metric::SweepMetric;
 pub use plan::{Plan, Shard};
-pub use report::{figures, finish, report_markdown, write_results};
+pub use report::{finish, write_results};
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
 

@@ -1,10 +1,13 @@
-//! The metrics section of `report.md`: a table of every metric per condition with the paired
-//! FRT-vs-scratch effect, and the definitions a reader needs to interpret it.
+//! The transfer metrics section of an experiment's `report.md`: a table of every metric per
+//! condition with the paired FRT-vs-scratch effect, each control's table against FRT, and the
+//! definitions a reader needs to interpret them.
 
 use std::fmt::Write;
 
+use super::document::{Document, Table};
 use crate::metrics::{
-    Better, Effect, Estimate, MetricRow, SurvivalMedian, Threshold, ThresholdBase, TransferReport,
+    Better, ControlReport, Effect, Estimate, MetricRow, SurvivalMedian, Threshold, ThresholdBase,
+    TransferReport,
 };
 use crate::text::number;
 
@@ -30,7 +33,16 @@ fn better(b: Better) -> &'static str {
     }
 }
 
-fn row(out: &mut String, r: &MetricRow) {
+/// A table of metric rows under `header`, one row per metric.
+fn metrics_table(header: [&str; 9], rows: &[MetricRow]) -> Table {
+    let mut table = Table::new(header);
+    for r in rows {
+        table.row(row(r));
+    }
+    table
+}
+
+fn row(r: &MetricRow) -> Vec<String> {
     let (effect, verdict) = match (r.effect_kind, r.effect) {
         (_, None) => ("—".to_string(), "—"),
         (kind, Some(e)) => (
@@ -49,21 +61,17 @@ fn row(out: &mut String, r: &MetricRow) {
     };
     let p = |p: Option<f64>| p.map_or("—".to_string(), p_text);
     let n = |e: Option<Estimate>| e.map_or(0, |e| e.n);
-    let _ = writeln!(
-        out,
-        "| {} | {} | {} | {} | {} | {} | {} | {} | {}/{}/{} |",
-        r.name,
-        better(r.better),
+    vec![
+        r.name.clone(),
+        better(r.better).to_string(),
         estimate(r.transfer, false),
         estimate(r.scratch, false),
         effect,
         p(r.p),
         p(r.p_holm),
-        verdict,
-        n(r.transfer),
-        n(r.scratch),
-        n(r.effect),
-    );
+        verdict.to_string(),
+        format!("{}/{}/{}", n(r.transfer), n(r.scratch), n(r.effect)),
+    ]
 }
 
 /// A p value: four significant digits, small ones in exponent form.
@@ -167,56 +175,68 @@ fn holm_family_text(report: &TransferReport) -> String {
 }
 
 /// Each control's table against FRT with learning.
-fn controls(out: &mut String, report: &TransferReport) {
+fn controls(doc: &mut Document, report: &TransferReport) {
     if report.controls.is_empty() {
         return;
     }
-    let _ = writeln!(out, "\n### Controls against FRT with learning\n");
-    let _ = writeln!(
-        out,
+    doc.heading(3, "Controls against FRT with learning");
+    doc.paragraph(&format!(
         "Each control trains on the same seeds as FRT and scratch. \"Control − FRT\" is the mean of \
          the per-trial differences control − FRT with learning (trial k with trial k), for the ratio \
          the mean of the per-pair ratios of the control's area over FRT's above their common worst \
          level; time to threshold uses the threshold above (re-estimated from the scratch trials of \
          every resample). p and Holm p as above: Holm is over the {}. n counts the control's \
-         trials / FRT's / pairs.\n",
+         trials / FRT's / pairs.",
         holm_family_text(report)
-    );
+    ));
     for c in &report.controls {
-        let _ = writeln!(
-            out,
-            "**{}** (`{}`): {} trials, {} pairs with FRT; threshold reached by {} of {}; Kaplan–Meier \
-             median {}.{}\n",
-            c.label,
-            c.name,
-            c.trials,
-            c.pairs,
-            c.reached,
-            c.trials,
-            median_text(&c.survival),
-            if c.diverged.is_empty() {
-                String::new()
-            } else {
-                let list: Vec<_> = c.diverged.iter().map(u32::to_string).collect();
-                format!(
-                    " Left out because they diverged: trials {}.",
-                    list.join(", ")
-                )
-            }
-        );
-        let _ = writeln!(
-            out,
-            "| Metric | Better | Control | With FRT | Control − FRT | p | Holm p | Significant | n |"
-        );
-        let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
-        for r in &c.rows {
-            row(out, r);
-        }
-        let _ = writeln!(out);
+        doc.paragraph(&control_summary(c));
+        doc.table(&metrics_table(
+            [
+                "Metric",
+                "Better",
+                "Control",
+                "With FRT",
+                "Control − FRT",
+                "p",
+                "Holm p",
+                "Significant",
+                "n",
+            ],
+            &c.rows,
+        ));
     }
+    doc.extra_blank_line();
 }
 
-/// The metrics section: summary of the comparison, the table, then the definitions.
+/// A control's trials, pairs, threshold and median, and the trials left out.
+fn control_summary(c: &ControlReport) -> String {
+    format!(
+        "**{}** (`{}`): {} trials, {} pairs with FRT; threshold reached by {} of {}; Kaplan–Meier \
+         median {}.{}",
+        c.label,
+        c.name,
+        c.trials,
+        c.pairs,
+        c.reached,
+        c.trials,
+        median_text(&c.survival),
+        if c.diverged.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " Left out because they diverged: trials {}.",
+                trial_list(&c.diverged)
+            )
+        }
+    )
+}
+
+fn trial_list(trials: &[u32]) -> String {
+    let list: Vec<_> = trials.iter().map(u32::to_string).collect();
+    list.join(", ")
+}
+
 /// The report's answer to its headline question in a few plain sentences: does FRT reach the
 /// threshold sooner, by how much, how sure (Holm's p, the interval), whether it ends at the same
 /// level, and, where the frozen control ran, how much of the gain is learning in the target.
@@ -287,39 +307,65 @@ pub fn verdict(report: &TransferReport) -> String {
     out
 }
 
-pub fn render(report: &TransferReport) -> String {
-    let o = &report.options;
-    let percent = o.confidence * 100.0;
-    let w = o.window;
-    let mut out = String::new();
-    let _ = writeln!(out, "## Transfer metrics\n");
-    let _ = writeln!(
-        out,
-        "Learning curve: **{}** ({} is better). {} episodes per trial; {} trials with FRT, {} from scratch, \
-         {} pairs of the same trial index.",
+/// The metrics section: what was compared, the threshold, how to read the table, the table,
+/// each control's table, then the definitions.
+pub fn section(doc: &mut Document, report: &TransferReport) {
+    doc.heading(2, "Transfer metrics");
+    doc.lines(compared(report));
+    doc.paragraph(&threshold_text(report));
+    doc.paragraph(&survival_text(report));
+    doc.paragraph(&reading_text(report));
+    doc.paragraph(&what_n_can_show(report));
+    doc.table(&metrics_table(
+        [
+            "Metric",
+            "Better",
+            "With FRT",
+            "Without FRT",
+            "FRT vs scratch",
+            "p",
+            "Holm p",
+            "Significant",
+            "n",
+        ],
+        &report.rows,
+    ));
+    controls(doc, report);
+    doc.heading(3, "Definitions");
+    doc.list(definitions(report));
+}
+
+/// The curve, the trial counts, and the trials left out of each condition, a line each.
+fn compared(report: &TransferReport) -> Vec<String> {
+    let mut lines = vec![format!(
+        "Learning curve: **{}** ({} is better). {} episodes per trial; {} trials with FRT, {} from \
+         scratch, {} pairs of the same trial index.",
         report.curve.label,
         better(report.curve.better),
         report.episodes,
         report.transfer_trials,
         report.scratch_trials,
         report.pairs
-    );
+    )];
     for (condition, diverged) in [
         ("with FRT", &report.diverged_transfer),
         ("from scratch", &report.diverged_scratch),
     ] {
         if !diverged.is_empty() {
-            let list: Vec<_> = diverged.iter().map(u32::to_string).collect();
-            let _ = writeln!(
-                out,
+            lines.push(format!(
                 "Left out because they diverged ({condition}): trials {}.",
-                list.join(", ")
-            );
+                trial_list(diverged)
+            ));
         }
     }
-    let _ = writeln!(
-        out,
-        "\nThreshold: {} ({}); reached by {} of {} trials with FRT and {} of {} from scratch.\n",
+    lines
+}
+
+/// The threshold's level, how it is set, and how many trials reached it.
+fn threshold_text(report: &TransferReport) -> String {
+    let o = &report.options;
+    format!(
+        "Threshold: {} ({}); reached by {} of {} trials with FRT and {} of {} from scratch.",
         number(report.threshold),
         match o.threshold {
             Threshold::Fraction(f) => format!(
@@ -341,35 +387,33 @@ pub fn render(report: &TransferReport) -> String {
         report.transfer_trials,
         report.reached_scratch,
         report.scratch_trials,
-    );
-    let _ = writeln!(out, "{}\n", survival_text(report));
+    )
+}
+
+/// How to read a cell, an effect, p and Holm p, and n.
+fn reading_text(report: &TransferReport) -> String {
+    let o = &report.options;
+    let percent = o.confidence * 100.0;
     let alpha = 1.0 - o.confidence;
-    let _ = writeln!(
-        out,
+    format!(
         "Each cell is the mean over trials [{percent}% studentized-bootstrap interval]. \
          \"FRT vs scratch\" is the mean of the per-trial differences FRT − scratch (pairs by trial index), or for \
          the transfer ratio the mean of the per-pair ratios. p is the paired sign-flip test of no effect (exact \
          over all 2ⁿ relabellings up to {} pairs, else {} random ones; for the ratio, of the log ratios; for time \
          to threshold, the bootstrap-t test of 0 from its interval's resamples, each re-estimating the threshold); \"Holm p\" adjusts it over \
          the {}, and \"significant\" marks Holm p ≤ {} only. n counts trials with FRT / from \
-         scratch / pairs.\n",
+         scratch / pairs.",
         crate::metrics::EXACT_PAIRS,
         o.resamples,
         holm_family_text(report),
         number(alpha),
-    );
-    let _ = writeln!(out, "{}\n", what_n_can_show(report));
-    let _ = writeln!(
-        out,
-        "| Metric | Better | With FRT | Without FRT | FRT vs scratch | p | Holm p | Significant | n |"
-    );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
-    for r in &report.rows {
-        row(&mut out, r);
-    }
-    controls(&mut out, report);
+    )
+}
 
-    let _ = writeln!(out, "\n### Definitions\n");
+/// Each metric's definition, a list item each.
+fn definitions(report: &TransferReport) -> Vec<String> {
+    let o = &report.options;
+    let w = o.window;
     let label = &report.curve.label;
     let mut definitions = vec![
         format!(
@@ -454,8 +498,5 @@ pub fn render(report: &TransferReport) -> String {
             report.capture_point_rule
         ));
     }
-    for d in definitions {
-        let _ = writeln!(out, "- {d}");
-    }
-    out
+    definitions
 }

@@ -1,0 +1,173 @@
+//! A small markdown builder: the blocks `report.md` is made of (headings, paragraphs, lists,
+//! tables, code blocks, figures), each followed by a blank line.
+
+/// A markdown document under construction.
+#[derive(Debug, Default)]
+pub struct Document {
+    markdown: String,
+}
+
+/// A pipe table: a header row and rows of as many cells.
+#[derive(Debug)]
+pub struct Table {
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+/// A figure of a report: the PNG's file name in the report's directory and its caption.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    pub file: String,
+    pub caption: String,
+}
+
+impl Document {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// `# text` for level 1, `## text` for level 2, and so on.
+    pub fn heading(&mut self, level: usize, text: &str) {
+        self.markdown.push_str(&"#".repeat(level));
+        self.markdown.push(' ');
+        self.block(text);
+    }
+
+    pub fn paragraph(&mut self, text: &str) {
+        self.block(text);
+    }
+
+    /// One paragraph of several lines, each on its own line of the file.
+    pub fn lines<S: AsRef<str>>(&mut self, lines: impl IntoIterator<Item = S>) {
+        let lines: Vec<S> = lines.into_iter().collect();
+        let text: Vec<&str> = lines.iter().map(AsRef::as_ref).collect();
+        self.block(&text.join("\n"));
+    }
+
+    /// A bulleted list, one item per line.
+    pub fn list<S: AsRef<str>>(&mut self, items: impl IntoIterator<Item = S>) {
+        self.lines(items.into_iter().map(|item| format!("- {}", item.as_ref())));
+    }
+
+    /// A fenced code block of preformatted text (a column-aligned table, say).
+    pub fn code(&mut self, text: &str) {
+        self.markdown.push_str("```\n");
+        self.markdown.push_str(text);
+        if !text.is_empty() && !text.ends_with('\n') {
+            self.markdown.push('\n');
+        }
+        self.block("```");
+    }
+
+    pub fn table(&mut self, table: &Table) {
+        let line = |cells: &[String]| format!("| {} |", cells.join(" | "));
+        let mut lines = vec![
+            line(&table.header),
+            format!("|{}", "---|".repeat(table.header.len())),
+        ];
+        lines.extend(table.rows.iter().map(|row| line(row)));
+        self.lines(lines);
+    }
+
+    /// The image, then its caption in italics below it.
+    pub fn figure(&mut self, figure: &Figure) {
+        let Figure { file, caption } = figure;
+        self.paragraph(&format!("![{caption}]({file})"));
+        self.paragraph(&format!("*{caption}*"));
+    }
+
+    /// One more blank line after the last block. Markdown renders it as the one blank line
+    /// already there; it is kept where reports have always had two, so that they stay byte for
+    /// byte what earlier versions wrote.
+    pub fn extra_blank_line(&mut self) {
+        self.markdown.push('\n');
+    }
+
+    /// Takes away the blank line after the last block, so that the next follows on the line
+    /// below (a list right after the sentence that introduces it) or the document ends there;
+    /// as `extra_blank_line`, where reports have always been written so.
+    pub fn no_blank_line(&mut self) {
+        if self.markdown.ends_with("\n\n") {
+            self.markdown.pop();
+        }
+    }
+
+    pub fn into_markdown(self) -> String {
+        self.markdown
+    }
+
+    fn block(&mut self, text: &str) {
+        self.markdown.push_str(text);
+        self.markdown.push_str("\n\n");
+    }
+}
+
+impl Table {
+    pub fn new<S: Into<String>>(header: impl IntoIterator<Item = S>) -> Self {
+        Self {
+            header: header.into_iter().map(Into::into).collect(),
+            rows: Vec::new(),
+        }
+    }
+
+    /// Appends a row; it has a cell per column of the header.
+    pub fn row(&mut self, cells: Vec<String>) {
+        debug_assert_eq!(
+            cells.len(),
+            self.header.len(),
+            "a row of {} cells in a table of {} columns",
+            cells.len(),
+            self.header.len()
+        );
+        self.rows.push(cells);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_are_followed_by_a_blank_line() {
+        let mut doc = Document::new();
+        doc.heading(2, "Points");
+        doc.paragraph("A sentence.");
+        doc.lines(["first", "second"]);
+        doc.list(["a", "b"]);
+        doc.code("x  y\n1  2\n");
+        let mut table = Table::new(["k", "v"]);
+        table.row(vec!["1".into(), "2".into()]);
+        doc.table(&table);
+        doc.figure(&Figure {
+            file: "f.png".into(),
+            caption: "A figure".into(),
+        });
+        assert_eq!(
+            doc.into_markdown(),
+            "## Points\n\nA sentence.\n\nfirst\nsecond\n\n- a\n- b\n\n```\nx  y\n1  2\n```\n\n\
+             | k | v |\n|---|---|\n| 1 | 2 |\n\n![A figure](f.png)\n\n*A figure*\n\n"
+        );
+    }
+
+    #[test]
+    fn spacing_can_be_widened_and_taken_away() {
+        let mut doc = Document::new();
+        doc.paragraph("Rivals:");
+        doc.no_blank_line();
+        doc.list(["one"]);
+        doc.extra_blank_line();
+        doc.paragraph("End.");
+        doc.no_blank_line();
+        // Only a blank line is taken away, never a block's own line end.
+        doc.no_blank_line();
+        assert_eq!(doc.into_markdown(), "Rivals:\n- one\n\n\nEnd.\n");
+    }
+
+    #[test]
+    fn a_code_block_closes_on_its_own_line() {
+        let mut doc = Document::new();
+        doc.code("no line end");
+        doc.code("");
+        assert_eq!(doc.into_markdown(), "```\nno line end\n```\n\n```\n```\n\n");
+    }
+}
