@@ -7,8 +7,8 @@ use plotters::style::full_palette::GREY_500;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    CONTROL_COLOURS, FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, tick_formatter,
-    titled, write_figure,
+    Axis, CONTROL_COLOURS, FONT, Frame, SCRATCH_COLOUR, TRANSFER_COLOUR, chart_in, draw_legend,
+    drawing_error, tick_formatter, whole, write_figure,
 };
 use crate::error::{Error, Result};
 use crate::metrics::{self, CurveBand};
@@ -52,9 +52,8 @@ pub fn learning_curves(
     panels: &[CurvePanel],
     size: (u32, u32),
 ) -> Result<()> {
-    write_figure(path, size, |root| {
+    write_figure(path, size, (title, 24), |body| {
         let error = drawing_error(path);
-        let body = titled(root, title, 24, path)?;
         let bands = || panels.iter().flat_map(|p| p.series.iter().map(|s| s.band));
         let (mut y_lo, mut y_hi) = bands()
             .flat_map(|b| b.lo.iter().chain(&b.hi))
@@ -83,24 +82,13 @@ pub fn learning_curves(
 
         let y_ticks = tick_formatter(y_hi - y_lo);
         for (panel, area) in panels.iter().zip(body.split_evenly((1, panels.len()))) {
-            let mut chart = ChartBuilder::on(&area)
-                .caption(&panel.title, (FONT, 18))
-                .margin(12)
-                .x_label_area_size(45)
-                .y_label_area_size(70)
-                .build_cartesian_2d(0.0..x_hi, y_lo..y_hi)
-                .map_err(&error)?;
-            chart
-                .configure_mesh()
-                .x_desc("episode")
-                .x_label_formatter(&|x| format!("{x:.0}"))
-                .y_label_formatter(&y_ticks)
-                .y_desc(y_label)
-                .label_style((FONT, 14))
-                .axis_desc_style((FONT, 15))
-                .light_line_style(WHITE.mix(0.0))
-                .draw()
-                .map_err(&error)?;
+            let frame = Frame {
+                caption: Some((&panel.title, 18)),
+                x: Axis::described("episode").format(&whole),
+                y: Axis::described(y_label).format(&y_ticks),
+                ..Frame::default()
+            };
+            let mut chart = chart_in(&area, &frame, 0.0..x_hi, y_lo..y_hi, path)?;
             for series in &panel.series {
                 let band = series.band;
                 if series.shaded {
@@ -182,10 +170,7 @@ pub fn learning_curves(
                         .map_err(&error)?;
                 }
             }
-            legend(&mut chart)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(&error)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
         }
         Ok(())
     })

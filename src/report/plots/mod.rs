@@ -1,8 +1,10 @@
 //! PNG figures, one file per family: mean learning curves with confidence bands (`curves`: the
 //! paper's Figs. 7/8 and 13/14), game trajectories of single episodes (`trajectory`: Figs. 5, 6,
 //! 9–12, 15, 16), the benchmark's throughput (`throughput`), a sweep's panels and heat maps
-//! (`sweep`) and learned controllers' control surfaces (`surface`). This file holds what they share: the font, the figure writer, ticks, the legend
-//! and the conditions' colours.
+//! (`sweep`) and learned controllers' control surfaces (`surface`). This file holds what they
+//! share, so that each figure is its own data and styling: the font, the figure writer (canvas,
+//! title, PNG), the chart frame (caption, margins, axes, grid), ticks, the legend and the
+//! conditions' colours.
 //!
 //! Text is drawn with the DejaVu Sans font compiled into the binary (`assets/fonts/`) through
 //! plotters' `ab_glyph` backend, so figures render identically on machines without system fonts.
@@ -10,8 +12,9 @@
 use std::path::Path;
 use std::sync::Once;
 
-use plotters::chart::SeriesLabelStyle;
 use plotters::coord::Shift;
+use plotters::coord::cartesian::Cartesian2d;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use plotters::style::full_palette::{
     BROWN_500, GREEN_700, ORANGE_800, PINK_500, PURPLE_500, RED_700, TEAL_700,
@@ -63,43 +66,18 @@ fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
     move |v| format!("{v:.decimals$}")
 }
 
-/// Draws a title of one or more lines (`\n` between them; the first in `size`, the rest
-/// smaller) above the figure and returns the area below it.
-fn titled<'a>(
-    root: &DrawingArea<BitMapBackend<'a>, Shift>,
-    title: &str,
-    size: u32,
-    path: &Path,
-) -> Result<DrawingArea<BitMapBackend<'a>, Shift>> {
-    let error = drawing_error(path);
-    let mut lines = title.lines();
-    let mut body = root
-        .titled(lines.next().unwrap_or(""), (FONT, size))
-        .map_err(&error)?;
-    for line in lines {
-        body = body.titled(line, (FONT, size * 3 / 4)).map_err(&error)?;
-    }
-    Ok(body)
-}
+/// The area a figure draws in, a panel or the whole figure below its title.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
-/// The legend box every figure uses; the caller places and draws it.
-fn legend<'a, 'b, DB: DrawingBackend + 'a, CT: CoordTranslate>(
-    chart: &'b mut ChartContext<'a, DB, CT>,
-) -> SeriesLabelStyle<'a, 'b, DB, CT> {
-    let mut labels = chart.configure_series_labels();
-    labels
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK);
-    labels
-}
-
-/// Draws a white figure of `size` pixels with `draw` into memory and writes it to `path` as a
-/// PNG through `output::write_atomic`, so a killed run leaves each figure complete or absent.
+/// Draws a white figure of `size` pixels under `title` (lines split at `\n`, the first in the
+/// font size given, the rest smaller) with `draw`, which gets the area below the title, and
+/// writes it to `path` as a PNG through `output::write_atomic`, so a killed run leaves each
+/// figure complete or absent.
 fn write_figure(
     path: &Path,
     size: (u32, u32),
-    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
+    (title, title_size): (&str, u32),
+    draw: impl FnOnce(&Area<'_>) -> Result<()>,
 ) -> Result<()> {
     register_font();
     let (width, height) = size;
@@ -108,7 +86,16 @@ fn write_figure(
         let error = drawing_error(path);
         let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
         root.fill(&WHITE).map_err(&error)?;
-        draw(&root)?;
+        let mut lines = title.lines();
+        let mut body = root
+            .titled(lines.next().unwrap_or(""), (FONT, title_size))
+            .map_err(&error)?;
+        for line in lines {
+            body = body
+                .titled(line, (FONT, title_size * 3 / 4))
+                .map_err(&error)?;
+        }
+        draw(&body)?;
         root.present().map_err(&error)?;
     }
     crate::output::write_atomic(path, |out| {
@@ -121,6 +108,198 @@ fn write_figure(
             .map_err(std::io::Error::other)?;
         writer.finish().map_err(std::io::Error::other)
     })
+}
+
+/// Pixels around a chart's frame in its area.
+#[derive(Clone, Copy, Debug)]
+struct Margin {
+    top: u32,
+    bottom: u32,
+    left: u32,
+    right: u32,
+}
+
+impl Margin {
+    const fn all(pixels: u32) -> Self {
+        Self {
+            top: pixels,
+            bottom: pixels,
+            left: pixels,
+            right: pixels,
+        }
+    }
+}
+
+/// One axis of a [`Frame`]: its description, how many tick labels and how they read.
+#[derive(Clone, Copy, Default)]
+struct Axis<'a> {
+    desc: Option<&'a str>,
+    /// Tick labels wanted (plotters' default when `None`).
+    labels: Option<usize>,
+    format: Option<&'a dyn Fn(&f64) -> String>,
+    /// No ticks or labels at all (a colour bar's width).
+    hidden: bool,
+}
+
+impl<'a> Axis<'a> {
+    fn described(desc: &'a str) -> Self {
+        Self {
+            desc: Some(desc),
+            ..Self::default()
+        }
+    }
+
+    fn labels(self, labels: usize) -> Self {
+        Self {
+            labels: Some(labels),
+            ..self
+        }
+    }
+
+    fn format(self, format: &'a dyn Fn(&f64) -> String) -> Self {
+        Self {
+            format: Some(format),
+            ..self
+        }
+    }
+}
+
+/// A chart's frame: where it sits in its area, its caption, axes and grid. What every figure
+/// shares is the default (12 px margin, 45 px under the x axis, 70 px left of the y axis, tick
+/// labels at 14 px, axis descriptions at 15, the major grid lines); each sets what differs.
+struct Frame<'a> {
+    /// The caption above the chart and its font size.
+    caption: Option<(&'a str, u32)>,
+    margin: Margin,
+    /// Pixels for the labels under the x axis and left of the y axis.
+    label_areas: (u32, u32),
+    x: Axis<'a>,
+    y: Axis<'a>,
+    /// Font sizes of the tick labels and of the axis descriptions.
+    font_sizes: (u32, u32),
+    /// The major grid lines; never the minor ones, which read as grey bands on a log axis.
+    grid: bool,
+}
+
+impl Default for Frame<'_> {
+    fn default() -> Self {
+        Self {
+            caption: None,
+            margin: Margin::all(12),
+            label_areas: (45, 70),
+            x: Axis::default(),
+            y: Axis::default(),
+            font_sizes: (14, 15),
+            grid: true,
+        }
+    }
+}
+
+/// A chart over `x` × `y` (ranges, or log-scaled ranges) in `area`, framed as `frame` says,
+/// its axes and grid drawn.
+fn chart_in<'a, DB, X, Y>(
+    area: &DrawingArea<DB, Shift>,
+    frame: &Frame,
+    x: X,
+    y: Y,
+    path: &Path,
+) -> Result<ChartContext<'a, DB, Cartesian2d<X::CoordDescType, Y::CoordDescType>>>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let error = drawing_error(path);
+    let mut builder = ChartBuilder::on(area);
+    if let Some((caption, size)) = frame.caption {
+        builder.caption(caption, (FONT, size));
+    }
+    let Margin {
+        top,
+        bottom,
+        left,
+        right,
+    } = frame.margin;
+    let mut chart = builder
+        .margin_top(top)
+        .margin_bottom(bottom)
+        .margin_left(left)
+        .margin_right(right)
+        .x_label_area_size(frame.label_areas.0)
+        .y_label_area_size(frame.label_areas.1)
+        .build_cartesian_2d(x, y)
+        .map_err(&error)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.label_style((FONT, frame.font_sizes.0))
+        .axis_desc_style((FONT, frame.font_sizes.1));
+    if frame.grid {
+        // Invisible minor lines: only the major ones are drawn.
+        mesh.light_line_style(WHITE.mix(0.0));
+    } else {
+        mesh.disable_mesh();
+    }
+    let (x, y) = (&frame.x, &frame.y);
+    if let Some(desc) = x.desc {
+        mesh.x_desc(desc);
+    }
+    if let Some(desc) = y.desc {
+        mesh.y_desc(desc);
+    }
+    if let Some(labels) = x.labels {
+        mesh.x_labels(labels);
+    }
+    if let Some(labels) = y.labels {
+        mesh.y_labels(labels);
+    }
+    if let Some(format) = x.format {
+        mesh.x_label_formatter(format);
+    }
+    if let Some(format) = y.format {
+        mesh.y_label_formatter(format);
+    }
+    if x.hidden {
+        mesh.disable_x_axis();
+    }
+    if y.hidden {
+        mesh.disable_y_axis();
+    }
+    mesh.draw().map_err(&error)?;
+    Ok(chart)
+}
+
+/// Draws the legend box every figure uses at `position`, listing the chart's labelled series.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(drawing_error(path))
+}
+
+/// A tick label without decimals.
+fn whole(v: &f64) -> String {
+    format!("{v:.0}")
+}
+
+/// Tick labels naming positions 0, 1, … of an axis by `names`; none between them.
+fn position_names(names: &[String]) -> impl Fn(&f64) -> String + '_ {
+    move |v| {
+        if (v - v.round()).abs() < 1e-9 && *v >= 0.0 {
+            names.get(v.round() as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    }
 }
 
 /// The blue of the transfer condition and the orange of the scratch condition.

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{FONT, drawing_error, tick_formatter, titled, write_figure};
+use super::{Axis, Frame, Margin, chart_in, drawing_error, tick_formatter, write_figure};
 use crate::controller::Surface;
 use crate::error::{Error, Result};
 
@@ -90,8 +90,7 @@ pub fn surfaces(
         panel_size.1 + 30 * title_lines,
     );
     let scale = ColourScale::over(panels);
-    write_figure(path, size, |root| {
-        let body = titled(root, title, 20, path)?;
+    write_figure(path, size, (title, 20), |body| {
         let (panel_area, bar_area) = body.split_horizontally(size.0 - bar);
         let areas = panel_area.split_evenly((1, panels.len().max(1)));
         for (panel, area) in panels.iter().zip(&areas) {
@@ -105,6 +104,15 @@ pub fn surfaces(
         }
         Ok(())
     })
+}
+
+/// What the surface figure's charts share: a 10 px margin, text a size smaller than elsewhere.
+fn surface_frame<'a>() -> Frame<'a> {
+    Frame {
+        margin: Margin::all(10),
+        font_sizes: (13, 14),
+        ..Frame::default()
+    }
 }
 
 fn heat_map<DB: DrawingBackend>(
@@ -131,24 +139,18 @@ where
         f64::from(x.lo)..f64::from(x.hi),
         f64::from(y.lo)..f64::from(y.hi),
     );
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.caption, (FONT, 15))
-        .margin(10)
-        .x_label_area_size(42)
-        .y_label_area_size(58)
-        .build_cartesian_2d(x_range.clone(), y_range.clone())
-        .map_err(&error)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(x.label())
-        .y_desc(y.label())
-        .x_label_formatter(&tick_formatter(x_range.end - x_range.start))
-        .y_label_formatter(&tick_formatter(y_range.end - y_range.start))
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 14))
-        .draw()
-        .map_err(&error)?;
+    let (x_label, y_label) = (x.label(), y.label());
+    let x_format = tick_formatter(x_range.end - x_range.start);
+    let y_format = tick_formatter(y_range.end - y_range.start);
+    let frame = Frame {
+        caption: Some((&panel.caption, 15)),
+        label_areas: (42, 58),
+        x: Axis::described(&x_label).format(&x_format),
+        y: Axis::described(&y_label).format(&y_format),
+        grid: false,
+        ..surface_frame()
+    };
+    let mut chart = chart_in(area, &frame, x_range.clone(), y_range.clone(), path)?;
     let cells = (0..ny).flat_map(|j| {
         (0..nx).map(move |i| {
             let (x0, y0) = (x_range.start + i as f64 * dx, y_range.start + j as f64 * dy);
@@ -205,24 +207,23 @@ where
 {
     let error = drawing_error(path);
     let x = &panel.surface.x;
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.caption, (FONT, 15))
-        .margin(10)
-        .x_label_area_size(42)
-        .y_label_area_size(70)
-        .build_cartesian_2d(f64::from(x.lo)..f64::from(x.hi), scale.lo..scale.hi)
-        .map_err(&error)?;
-    chart
-        .configure_mesh()
-        .light_line_style(TRANSPARENT)
-        .x_desc(x.label())
-        .y_desc(value_label)
-        .x_label_formatter(&tick_formatter(f64::from(x.hi - x.lo)))
-        .y_label_formatter(&tick_formatter(scale.hi - scale.lo))
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 14))
-        .draw()
-        .map_err(&error)?;
+    let x_label = x.label();
+    let x_format = tick_formatter(f64::from(x.hi - x.lo));
+    let y_format = tick_formatter(scale.hi - scale.lo);
+    let frame = Frame {
+        caption: Some((&panel.caption, 15)),
+        label_areas: (42, 70),
+        x: Axis::described(&x_label).format(&x_format),
+        y: Axis::described(value_label).format(&y_format),
+        ..surface_frame()
+    };
+    let mut chart = chart_in(
+        area,
+        &frame,
+        f64::from(x.lo)..f64::from(x.hi),
+        scale.lo..scale.hi,
+        path,
+    )?;
     let points = x
         .points
         .iter()
@@ -248,23 +249,24 @@ where
     DB::ErrorType: 'static,
 {
     let error = drawing_error(path);
-    let mut chart = ChartBuilder::on(area)
-        .margin_top(34)
-        .margin_bottom(52)
-        .margin_right(8)
-        .y_label_area_size(66)
-        .build_cartesian_2d(0.0..1.0, scale.lo..scale.hi)
-        .map_err(&error)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_desc(value_label)
-        .y_label_formatter(&tick_formatter(scale.hi - scale.lo))
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 14))
-        .draw()
-        .map_err(&error)?;
+    let y_format = tick_formatter(scale.hi - scale.lo);
+    let frame = Frame {
+        margin: Margin {
+            top: 34,
+            bottom: 52,
+            left: 0,
+            right: 8,
+        },
+        label_areas: (0, 66),
+        x: Axis {
+            hidden: true,
+            ..Axis::default()
+        },
+        y: Axis::described(value_label).format(&y_format),
+        grid: false,
+        ..surface_frame()
+    };
+    let mut chart = chart_in(area, &frame, 0.0..1.0, scale.lo..scale.hi, path)?;
     const SLICES: usize = 200;
     let step = (scale.hi - scale.lo) / SLICES as f64;
     chart

@@ -5,7 +5,10 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::full_palette::GREY_500;
 
-use super::{FONT, drawing_error, legend, register_font, tick_formatter, titled, write_figure};
+use super::{
+    Axis, FONT, Frame, Margin, chart_in, draw_legend, drawing_error, position_names, register_font,
+    tick_formatter, write_figure,
+};
 use crate::error::Result;
 use crate::metrics::{self};
 
@@ -47,9 +50,9 @@ pub fn metric_vs_parameter(
     write_figure(
         path,
         (560 * columns as u32, 420 * rows as u32 + 40),
-        |root| {
+        (title, 22),
+        |body| {
             let error = drawing_error(path);
-            let body = root.titled(title, (FONT, 22)).map_err(&error)?;
             for (panel, area) in panels.iter().zip(body.split_evenly((rows, columns))) {
                 let all = || panel.series.iter().flat_map(|s| &s.points);
                 let (x_lo, x_hi) = all()
@@ -84,36 +87,28 @@ pub fn metric_vs_parameter(
                 } else {
                     0.0
                 };
-                let mut chart = ChartBuilder::on(&area)
-                    .caption(&panel.title, (FONT, 16))
-                    .margin(12)
-                    .x_label_area_size(45)
-                    .y_label_area_size(70)
-                    .build_cartesian_2d(
-                        x_lo - x_pad..x_hi + x_pad,
-                        y_lo - y_pad..y_hi + y_pad + legend_room,
-                    )
-                    .map_err(&error)?;
                 let x_format = tick_formatter(x_hi - x_lo);
-                let x_labels = |x: &f64| match x_ticks {
-                    Some(ticks) if (x - x.round()).abs() < 1e-9 && *x >= 0.0 => {
-                        ticks.get(x.round() as usize).cloned().unwrap_or_default()
-                    }
-                    Some(_) => String::new(),
+                let named = x_ticks.map(position_names);
+                let x_labels = |x: &f64| match &named {
+                    Some(names) => names(x),
                     None => x_format(x),
                 };
-                chart
-                    .configure_mesh()
-                    .x_desc(x_label)
-                    .y_desc(&panel.y_label)
-                    .x_labels(x_ticks.map_or(10, |t| t.len()))
-                    .x_label_formatter(&x_labels)
-                    .y_label_formatter(&tick_formatter(y_hi - y_lo + 2.0 * y_pad))
-                    .label_style((FONT, 14))
-                    .axis_desc_style((FONT, 15))
-                    .light_line_style(WHITE.mix(0.0))
-                    .draw()
-                    .map_err(&error)?;
+                let y_format = tick_formatter(y_hi - y_lo + 2.0 * y_pad);
+                let frame = Frame {
+                    caption: Some((&panel.title, 16)),
+                    x: Axis::described(x_label)
+                        .labels(x_ticks.map_or(10, |t| t.len()))
+                        .format(&x_labels),
+                    y: Axis::described(&panel.y_label).format(&y_format),
+                    ..Frame::default()
+                };
+                let mut chart = chart_in(
+                    &area,
+                    &frame,
+                    x_lo - x_pad..x_hi + x_pad,
+                    y_lo - y_pad..y_hi + y_pad + legend_room,
+                    path,
+                )?;
                 if let Some(r) = panel.reference {
                     let dashes = DashedLineSeries::new(
                         [(x_lo - x_pad, r), (x_hi + x_pad, r)],
@@ -177,10 +172,7 @@ pub fn metric_vs_parameter(
                     }
                 }
                 if labelled {
-                    legend(&mut chart)
-                        .position(SeriesLabelPosition::UpperRight)
-                        .draw()
-                        .map_err(&error)?;
+                    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
                 }
             }
             Ok(())
@@ -225,9 +217,8 @@ pub fn heatmap(
             .max(title_width + 40),
         (140 + 60 * y_ticks.len() as u32).max(400),
     );
-    write_figure(path, size, |root| {
+    write_figure(path, size, (title, 20), |body| {
         let error = drawing_error(path);
-        let body = titled(root, title, 20, path)?;
         let (body, bar) = body.split_horizontally(body.dim_in_pixel().0 - BAR_WIDTH);
         let (lo, hi) = cells
             .iter()
@@ -237,35 +228,20 @@ pub fn heatmap(
                 (lo.min(v), hi.max(v))
             });
         let (nx, ny) = (x_ticks.len() as f64, y_ticks.len() as f64);
-        let mut chart = ChartBuilder::on(&body)
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d(-0.5..nx - 0.5, -0.5..ny - 0.5)
-            .map_err(&error)?;
-        let label = |ticks: &[String]| {
-            let ticks = ticks.to_vec();
-            move |v: &f64| {
-                if (v - v.round()).abs() < 1e-9 && *v >= 0.0 {
-                    ticks.get(v.round() as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            }
+        let (x_names, y_names) = (position_names(x_ticks), position_names(y_ticks));
+        let frame = Frame {
+            margin: Margin::all(15),
+            label_areas: (45, 80),
+            x: Axis::described(x_label)
+                .labels(x_ticks.len())
+                .format(&x_names),
+            y: Axis::described(y_label)
+                .labels(y_ticks.len())
+                .format(&y_names),
+            grid: false,
+            ..Frame::default()
         };
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .x_labels(x_ticks.len())
-            .y_labels(y_ticks.len())
-            .x_label_formatter(&label(x_ticks))
-            .y_label_formatter(&label(y_ticks))
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 15))
-            .draw()
-            .map_err(&error)?;
+        let mut chart = chart_in(&body, &frame, -0.5..nx - 0.5, -0.5..ny - 0.5, path)?;
         let span = (hi - lo).max(1e-12);
         let shade = |v: f64| {
             let t = ((v - lo) / span).clamp(0.0, 1.0);
@@ -281,24 +257,25 @@ pub fn heatmap(
             } else {
                 (lo - 0.5, lo + 0.5)
             };
-            let mut scale = ChartBuilder::on(&bar)
-                .margin_top(15)
-                .margin_bottom(60)
-                .margin_right(10)
-                .y_label_area_size(70)
-                .build_cartesian_2d(0.0..1.0, bar_lo..bar_hi)
-                .map_err(&error)?;
-            scale
-                .configure_mesh()
-                .disable_mesh()
-                .disable_x_axis()
-                .y_desc(unit)
-                .y_labels(6)
-                .y_label_formatter(&tick_formatter(bar_hi - bar_lo))
-                .label_style((FONT, 13))
-                .axis_desc_style((FONT, 14))
-                .draw()
-                .map_err(&error)?;
+            let bar_format = tick_formatter(bar_hi - bar_lo);
+            let frame = Frame {
+                margin: Margin {
+                    top: 15,
+                    bottom: 60,
+                    left: 0,
+                    right: 10,
+                },
+                label_areas: (0, 70),
+                x: Axis {
+                    hidden: true,
+                    ..Axis::default()
+                },
+                y: Axis::described(unit).labels(6).format(&bar_format),
+                font_sizes: (13, 14),
+                grid: false,
+                ..Frame::default()
+            };
+            let mut scale = chart_in(&bar, &frame, 0.0..1.0, bar_lo..bar_hi, path)?;
             let steps = 100;
             let step = (bar_hi - bar_lo) / f64::from(steps);
             scale

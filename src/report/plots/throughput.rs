@@ -5,7 +5,10 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::full_palette::{PURPLE_600, TEAL_700};
 
-use super::{FONT, SCRATCH_COLOUR, TRANSFER_COLOUR, drawing_error, legend, titled, write_figure};
+use super::{
+    Axis, Frame, SCRATCH_COLOUR, TRANSFER_COLOUR, chart_in, draw_legend, drawing_error, whole,
+    write_figure,
+};
 use crate::error::Result;
 
 /// One engine path's throughput over trial counts, for `throughput`.
@@ -23,9 +26,7 @@ pub fn throughput(
     panels: &[(String, Vec<ThroughputSeries>)],
     size: (u32, u32),
 ) -> Result<()> {
-    write_figure(path, size, |root| {
-        let error = drawing_error(path);
-        let body = titled(root, title, 24, path)?;
+    write_figure(path, size, (title, 24), |body| {
         let colours = [
             TRANSFER_COLOUR,
             SCRATCH_COLOUR,
@@ -33,6 +34,8 @@ pub fn throughput(
             PURPLE_600,
             TEAL_700,
         ];
+        let error = drawing_error(path);
+        let si = |y: &f64| crate::text::si(*y, 0);
         for ((task, series), area) in panels
             .iter()
             .zip(body.split_evenly((1, panels.len().max(1))))
@@ -48,27 +51,21 @@ pub fn throughput(
             // so that it covers no line: on the log axis the top is raised by that share.
             let legend_share = (0.055 * series.len() as f64).min(0.5);
             let y_hi = y_lo * (y_top / y_lo).powf(1.0 / (1.0 - legend_share));
-            let mut chart = ChartBuilder::on(&area)
-                .caption(task, (FONT, 16))
-                .margin(12)
-                .x_label_area_size(45)
-                .y_label_area_size(70)
-                .build_cartesian_2d((0.5..x_hi).log_scale(), (y_lo..y_hi).log_scale())
-                .map_err(&error)?;
-            chart
-                .configure_mesh()
-                .x_desc("trials")
-                .y_desc("agent-steps per second")
-                .x_labels(8)
-                .y_labels(6)
-                .x_label_formatter(&|x| format!("{x:.0}"))
-                .y_label_formatter(&|y| crate::text::si(*y, 0))
-                .label_style((FONT, 14))
-                .axis_desc_style((FONT, 15))
-                // A log axis's minor lines, packed near each decade, read as grey bands.
-                .light_line_style(WHITE.mix(0.0))
-                .draw()
-                .map_err(&error)?;
+            let frame = Frame {
+                caption: Some((task, 16)),
+                x: Axis::described("trials").labels(8).format(&whole),
+                y: Axis::described("agent-steps per second")
+                    .labels(6)
+                    .format(&si),
+                ..Frame::default()
+            };
+            let mut chart = chart_in(
+                &area,
+                &frame,
+                (0.5..x_hi).log_scale(),
+                (y_lo..y_hi).log_scale(),
+                path,
+            )?;
             for (s, colour) in series.iter().zip(colours.iter().cycle()) {
                 let style = colour.stroke_width(2);
                 chart
@@ -84,10 +81,7 @@ pub fn throughput(
                     )
                     .map_err(&error)?;
             }
-            legend(&mut chart)
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(&error)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
         }
         Ok(())
     })

@@ -5,7 +5,10 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::full_palette::{GREEN_800, ORANGE_800, PURPLE_600, TEAL_700};
 
-use super::{FONT, TRANSFER_COLOUR, drawing_error, legend, tick_formatter, titled, write_figure};
+use super::{
+    Axis, Frame, Margin, TRANSFER_COLOUR, chart_in, draw_legend, drawing_error, tick_formatter,
+    write_figure,
+};
 use crate::config::Task;
 use crate::engine::Trajectory;
 use crate::error::{Error, Result};
@@ -67,7 +70,7 @@ const CHASER_COLOURS: [RGBColor; 4] = [RGBColor(200, 30, 30), PURPLE_600, TEAL_7
 
 /// The paths of every body, start (○) and end (×) marked, with equal scales on both axes.
 pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> Result<()> {
-    write_figure(path, size, |root| {
+    write_figure(path, size, (&figure.title, 20), |body| {
         let error = drawing_error(path);
         let steps = &figure.trajectory.steps;
         if steps.is_empty() {
@@ -106,7 +109,6 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
             (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
         }
 
-        let body = titled(root, &figure.title, 20, path)?;
         const MARGIN: u32 = 15;
         const X_LABELS: u32 = 45;
         const Y_LABELS: u32 = 55;
@@ -121,23 +123,20 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
         let (half_w, half_h) = (per_pixel * plot_w / 2.0, per_pixel * plot_h / 2.0);
 
         let ticks = tick_formatter(2.0 * half_w.min(half_h));
-        let mut chart = ChartBuilder::on(&body)
-            .margin(MARGIN)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS)
-            .build_cartesian_2d(cx - half_w..cx + half_w, cy - half_h..cy + half_h)
-            .map_err(&error)?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .x_label_formatter(&ticks)
-            .y_label_formatter(&ticks)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 15))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(&error)?;
+        let frame = Frame {
+            margin: Margin::all(MARGIN),
+            label_areas: (X_LABELS, Y_LABELS),
+            x: Axis::described("x (m)").format(&ticks),
+            y: Axis::described("y (m)").format(&ticks),
+            ..Frame::default()
+        };
+        let mut chart = chart_in(
+            body,
+            &frame,
+            cx - half_w..cx + half_w,
+            cy - half_h..cy + half_h,
+            path,
+        )?;
 
         for (name, outline) in &outlines {
             chart
@@ -220,10 +219,6 @@ pub fn trajectory(path: &Path, figure: &TrajectoryFigure, size: (u32, u32)) -> R
                 .label("capture point of rational play")
                 .legend(|(x, y)| TriangleMarker::new((x + 12, y), 8, BLACK.filled()));
         }
-        legend(&mut chart)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(&error)?;
-        Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)
     })
 }
