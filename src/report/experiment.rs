@@ -113,27 +113,27 @@ fn draw_figures(
         learning_curves(dir, exp, results)?,
         outcome_rates(dir, exp, results)?,
     ];
-    figures.extend(trajectories(
-        dir,
-        &exp.source,
-        &results.source.results,
-        exp.spec.plots.trial,
-        ("source", "source task"),
-    )?);
-    figures.extend(trajectories(
-        dir,
-        &exp.target,
-        &results.transfer,
-        exp.spec.plots.trial,
-        ("frt", "target with FRT"),
-    )?);
-    figures.extend(trajectories(
-        dir,
-        &exp.target,
-        &results.scratch,
-        exp.spec.plots.trial,
-        ("scratch", "target from scratch"),
-    )?);
+    for (task, trials, condition) in [
+        (
+            &exp.source,
+            &results.source.results,
+            ("source", "source task"),
+        ),
+        (&exp.target, &results.transfer, ("frt", "target with FRT")),
+        (
+            &exp.target,
+            &results.scratch,
+            ("scratch", "target from scratch"),
+        ),
+    ] {
+        figures.extend(trajectories(
+            dir,
+            task,
+            trials,
+            exp.spec.plots.trial,
+            condition,
+        )?);
+    }
     figures.extend(surfaces(dir, exp, results)?);
     Ok(figures)
 }

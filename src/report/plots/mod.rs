@@ -15,6 +15,7 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::coord::cartesian::Cartesian2d;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::full_palette::{
     BROWN_500, GREEN_700, ORANGE_800, PINK_500, PURPLE_500, RED_700, TEAL_700,
@@ -68,6 +69,9 @@ fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
 
 /// The area a figure draws in, a panel or the whole figure below its title.
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// A chart drawn on `DB` over `X` × `Y`.
+type Chart<'a, DB, X, Y> = ChartContext<'a, DB, Cartesian2d<X, Y>>;
 
 /// Draws a white figure of `size` pixels under `title` (lines split at `\n`, the first in the
 /// font size given, the rest smaller) with `draw`, which gets the area below the title, and
@@ -167,6 +171,7 @@ impl<'a> Axis<'a> {
 /// A chart's frame: where it sits in its area, its caption, axes and grid. What every figure
 /// shares is the default (12 px margin, 45 px under the x axis, 70 px left of the y axis, tick
 /// labels at 14 px, axis descriptions at 15, the major grid lines); each sets what differs.
+#[derive(Clone, Copy)]
 struct Frame<'a> {
     /// The caption above the chart and its font size.
     caption: Option<(&'a str, u32)>,
@@ -203,7 +208,7 @@ fn chart_in<'a, DB, X, Y>(
     x: X,
     y: Y,
     path: &Path,
-) -> Result<ChartContext<'a, DB, Cartesian2d<X::CoordDescType, Y::CoordDescType>>>
+) -> Result<Chart<'a, DB, X::CoordDescType, Y::CoordDescType>>
 where
     DB: DrawingBackend + 'a,
     DB::ErrorType: 'static,
@@ -267,6 +272,39 @@ where
         mesh.disable_y_axis();
     }
     mesh.draw().map_err(&error)?;
+    Ok(chart)
+}
+
+/// A colour bar: `range` from bottom to top in `slices` bands, each coloured by `colour` at
+/// its middle, in a chart framed by `frame` without grid or x axis; returned for marks on it.
+fn colour_bar<'a, DB>(
+    area: &DrawingArea<DB, Shift>,
+    frame: &Frame,
+    (lo, hi): (f64, f64),
+    slices: u32,
+    colour: impl Fn(f64) -> RGBColor,
+    path: &Path,
+) -> Result<Chart<'a, DB, RangedCoordf64, RangedCoordf64>>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+{
+    let frame = Frame {
+        x: Axis {
+            hidden: true,
+            ..Axis::default()
+        },
+        grid: false,
+        ..*frame
+    };
+    let mut chart = chart_in(area, &frame, 0.0..1.0, lo..hi, path)?;
+    let step = (hi - lo) / f64::from(slices);
+    chart
+        .draw_series((0..slices).map(|k| {
+            let v = lo + f64::from(k) * step;
+            Rectangle::new([(0.0, v), (1.0, v + step)], colour(v + 0.5 * step).filled())
+        }))
+        .map_err(drawing_error(path))?;
     Ok(chart)
 }
 

@@ -6,7 +6,9 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{Axis, Frame, Margin, chart_in, drawing_error, tick_formatter, write_figure};
+use super::{
+    Axis, Frame, Margin, chart_in, colour_bar, drawing_error, tick_formatter, write_figure,
+};
 use crate::controller::Surface;
 use crate::error::{Error, Result};
 
@@ -100,7 +102,7 @@ pub fn surfaces(
             }
         }
         if two_inputs {
-            colour_bar(&bar_area, &scale, value_label, path)?;
+            scale_bar(&bar_area, &scale, value_label, path)?;
         }
         Ok(())
     })
@@ -239,7 +241,7 @@ where
 }
 
 /// The colour scale from low (bottom) to high, with the contour levels marked across it.
-fn colour_bar<DB: DrawingBackend>(
+fn scale_bar<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     scale: &ColourScale,
     value_label: &str,
@@ -258,26 +260,11 @@ where
             right: 8,
         },
         label_areas: (0, 66),
-        x: Axis {
-            hidden: true,
-            ..Axis::default()
-        },
         y: Axis::described(value_label).format(&y_format),
-        grid: false,
         ..surface_frame()
     };
-    let mut chart = chart_in(area, &frame, 0.0..1.0, scale.lo..scale.hi, path)?;
-    const SLICES: usize = 200;
-    let step = (scale.hi - scale.lo) / SLICES as f64;
-    chart
-        .draw_series((0..SLICES).map(|k| {
-            let v = scale.lo + k as f64 * step;
-            Rectangle::new(
-                [(0.0, v), (1.0, v + step)],
-                scale.colour(v + 0.5 * step).filled(),
-            )
-        }))
-        .map_err(&error)?;
+    let colour = |v| scale.colour(v);
+    let mut chart = colour_bar(area, &frame, (scale.lo, scale.hi), 200, colour, path)?;
     chart
         .draw_series(
             scale

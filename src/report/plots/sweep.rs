@@ -6,8 +6,8 @@ use plotters::prelude::*;
 use plotters::style::full_palette::GREY_500;
 
 use super::{
-    Axis, FONT, Frame, Margin, chart_in, draw_legend, drawing_error, position_names, register_font,
-    tick_formatter, write_figure,
+    Axis, FONT, Frame, Margin, chart_in, colour_bar, draw_legend, drawing_error, position_names,
+    register_font, tick_formatter, write_figure,
 };
 use crate::error::Result;
 use crate::metrics::{self};
@@ -266,24 +266,11 @@ pub fn heatmap(
                     right: 10,
                 },
                 label_areas: (0, 70),
-                x: Axis {
-                    hidden: true,
-                    ..Axis::default()
-                },
                 y: Axis::described(unit).labels(6).format(&bar_format),
                 font_sizes: (13, 14),
-                grid: false,
                 ..Frame::default()
             };
-            let mut scale = chart_in(&bar, &frame, 0.0..1.0, bar_lo..bar_hi, path)?;
-            let steps = 100;
-            let step = (bar_hi - bar_lo) / f64::from(steps);
-            scale
-                .draw_series((0..steps).map(|i| {
-                    let v = bar_lo + step * f64::from(i);
-                    Rectangle::new([(0.0, v), (1.0, v + step)], shade(v + step / 2.0).filled())
-                }))
-                .map_err(&error)?;
+            colour_bar(&bar, &frame, (bar_lo, bar_hi), 100, shade, path)?;
         }
         for (r, row) in cells.iter().enumerate() {
             for (c, cell) in row.iter().enumerate() {
