@@ -1,16 +1,15 @@
 //! `facl bench [--json]`: throughput of every engine path on this machine.
 
-use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 
 use super::{json_error, print};
-use crate::bench::{self, BenchOptions, BenchReport};
+use crate::bench::{self, BenchOptions};
 use crate::engine::cpu::StepBuild;
 use crate::error::{Error, Result};
 use crate::output::{NewFile, write_atomic};
-use crate::report::plots;
+use crate::report;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -145,12 +144,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
     };
     let report = bench::run(&options, &|what| eprintln!("bench: {what}"))?;
     if let Some(path) = &args.plot {
-        plots::throughput(
-            path,
-            "facl bench: throughput against trials",
-            &series(&report),
-            (600 * report.tasks.len().max(1) as u32, 520),
-        )?;
+        report::bench::throughput_figure(path, &report)?;
     }
     let json = serde_json::to_string_pretty(&report).map_err(json_error)? + "\n";
     if let Some(path) = &args.json_out {
@@ -159,7 +153,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
     if args.json {
         print(&json);
     } else {
-        print(&tables(&report));
+        print(&report::bench::markdown(&report));
     }
     Ok(())
 }
@@ -183,185 +177,4 @@ fn paths(
         ));
     }
     Ok(paths)
-}
-
-/// Per task, one series per engine path.
-fn series(report: &BenchReport) -> Vec<(String, Vec<plots::ThroughputSeries>)> {
-    report
-        .tasks
-        .iter()
-        .map(|task| {
-            let mut series: Vec<plots::ThroughputSeries> = Vec::new();
-            for p in &task.points {
-                let point = (
-                    p.trials as f64,
-                    p.agent_steps_per_s,
-                    p.agent_steps_per_s_min,
-                    p.agent_steps_per_s_max,
-                );
-                match series.iter_mut().find(|s| s.label == p.path) {
-                    Some(s) => s.points.push(point),
-                    None => series.push(plots::ThroughputSeries {
-                        label: p.path.clone(),
-                        points: vec![point],
-                    }),
-                }
-            }
-            let inputs: Vec<String> = task.inputs.iter().map(usize::to_string).collect();
-            let caption = format!("{} (n = {})", task.description, inputs.join(" + "));
-            (caption, series)
-        })
-        .collect()
-}
-
-/// Markdown tables: the machine, then one table per task.
-pub fn tables(report: &BenchReport) -> String {
-    let m = &report.machine;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "machine: {} ({} threads, step built for {}); triad bandwidth {:.1} GB/s (1 thread) / {:.1} GB/s (all); \
-         multiply-add {:.1} / {:.1} GFLOP/s; last-level cache {} MiB\n",
-        m.cpu,
-        m.threads,
-        m.step_build,
-        m.bandwidth_one_thread_gbs,
-        m.bandwidth_all_threads_gbs,
-        m.gflops_one_thread,
-        m.gflops_all_threads,
-        m.last_level_cache_bytes >> 20
-    );
-    for g in &m.gpus {
-        let _ = writeln!(
-            out,
-            "{}: triad bandwidth {:.1} GB/s ({} MiB arrays); multiply-add {:.1} GFLOP/s\n",
-            g.path,
-            g.bandwidth_gbs,
-            g.triad_array_bytes >> 20,
-            g.gflops
-        );
-    }
-    for task in &report.tasks {
-        let r = &task.roofline;
-        let _ = writeln!(
-            out,
-            "### {} — inputs {:?}, rules {:?}, {} fired per agent-step, {:.1} KiB of weights per trial\n\nroofline: {} B and {} flop per agent-step → CPU bound {:.1} M agent-steps/s ({})\n",
-            task.task,
-            task.inputs,
-            task.rules,
-            r.fired_rules_per_agent_step,
-            task.weight_bytes_per_trial as f64 / 1024.0,
-            r.bytes_per_agent_step,
-            r.flops_per_agent_step,
-            r.bound / 1e6,
-            if r.cache_resident {
-                "weights cache-resident: compute bound"
-            } else {
-                "min of memory and compute bounds"
-            }
-        );
-        for g in &task.gpu_rooflines {
-            let _ = writeln!(
-                out,
-                "roofline of {}: bound {:.1} M agent-steps/s (memory {:.1}, compute {:.1})\n",
-                g.path,
-                g.roofline.bound / 1e6,
-                g.roofline.memory_bound / 1e6,
-                g.roofline.compute_bound / 1e6
-            );
-        }
-        // The same trials and steps can be a point of both scalings; each table says which.
-        for (caption, points) in [
-            ("against trials", &task.points),
-            ("against steps per dispatch", &task.dispatch_points),
-        ] {
-            if points.is_empty() {
-                continue;
-            }
-            let _ = writeln!(
-                out,
-                "{caption} (steady state: the steps' time, setup apart):\n\n| path | trials | steps per dispatch | episodes | M agent-steps/s (median) | min–max | setup s | steps s | M agent-steps/s with setup | M fired-rule updates/s | of bound |"
-            );
-            let _ = writeln!(
-                out,
-                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
-            );
-            for p in points {
-                let _ = writeln!(
-                    out,
-                    "| {} | {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.3} | {:.3} | {:.2} | {:.1} | {:.1}% |",
-                    p.path,
-                    p.trials,
-                    p.steps_per_dispatch.map_or("—".into(), |s| s.to_string()),
-                    p.episodes,
-                    p.agent_steps_per_s / 1e6,
-                    p.agent_steps_per_s_min / 1e6,
-                    p.agent_steps_per_s_max / 1e6,
-                    p.setup_s,
-                    p.steps_s,
-                    p.agent_steps_per_s_with_setup / 1e6,
-                    p.fired_rule_updates_per_s / 1e6,
-                    100.0 * p.fraction_of_bound
-                );
-            }
-            let _ = writeln!(out);
-        }
-    }
-    let _ = write!(out, "{}", inputs_table(report));
-    if let Some(f) = &report.frt {
-        let _ = writeln!(
-            out,
-            "FRT {} → {} rules: fast path {:.4} s{}",
-            f.source_rules,
-            f.target_rules,
-            f.fast_path_s,
-            match (f.naive_s, f.identical) {
-                (Some(n), Some(same)) => format!(
-                    ", naive L_source × L_target loop {n:.2} s ({:.0}× slower; results {})",
-                    n / f.fast_path_s,
-                    if same { "identical" } else { "DIFFER" }
-                ),
-                _ => String::new(),
-            }
-        );
-    }
-    out
-}
-
-/// Scaling with the controllers' inputs: each path's peak over trial counts, task by task in
-/// order of fired rules per agent-step.
-fn inputs_table(report: &BenchReport) -> String {
-    let mut tasks: Vec<_> = report.tasks.iter().zip(series(report)).collect();
-    tasks.sort_by(|(a, _), (b, _)| {
-        a.roofline
-            .fired_rules_per_agent_step
-            .total_cmp(&b.roofline.fired_rules_per_agent_step)
-    });
-    let mut out = String::from(
-        "### scaling with inputs n (peak over trial counts)\n\n\
-         | task | inputs n | fired per agent-step | path | trials | M agent-steps/s | M fired-rule updates/s |\n\
-         |---|---|---:|---|---:|---:|---:|\n",
-    );
-    for (task, (_, paths)) in tasks {
-        let fired = task.roofline.fired_rules_per_agent_step;
-        for path in paths {
-            let Some(&(trials, rate, _, _)) = path.points.iter().max_by(|a, b| a.1.total_cmp(&b.1))
-            else {
-                continue;
-            };
-            let _ = writeln!(
-                out,
-                "| {} | {:?} | {} | {} | {} | {:.2} | {:.1} |",
-                task.task,
-                task.inputs,
-                fired,
-                path.label,
-                trials,
-                rate / 1e6,
-                rate * fired / 1e6
-            );
-        }
-    }
-    out.push('\n');
-    out
 }

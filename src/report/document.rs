@@ -1,5 +1,5 @@
-//! A small markdown builder: the blocks `report.md` is made of (headings, paragraphs, lists,
-//! tables, code blocks, figures), each followed by a blank line.
+//! A small markdown builder: the blocks reports are made of (headings, paragraphs, lists, tables
+//! with aligned columns, code blocks, figures), each followed by a blank line.
 
 /// A markdown document under construction.
 #[derive(Debug, Default)]
@@ -7,15 +7,26 @@ pub struct Document {
     markdown: String,
 }
 
-/// A pipe table: a header row and rows of as many cells.
+/// A pipe table: a header row, each column's alignment, and rows of as many cells.
 #[derive(Debug)]
 pub struct Table {
     header: Vec<String>,
+    align: Vec<Align>,
     rows: Vec<Vec<String>>,
 }
 
+/// How a table column's cells are aligned.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Align {
+    /// As the renderer aligns text (to the left).
+    #[default]
+    Text,
+    /// To the right, as numbers are.
+    Right,
+}
+
 /// A figure of a report: the PNG's file name in the report's directory and its caption.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug)]
 pub struct Figure {
     pub file: String,
     pub caption: String,
@@ -61,10 +72,15 @@ impl Document {
 
     pub fn table(&mut self, table: &Table) {
         let line = |cells: &[String]| format!("| {} |", cells.join(" | "));
-        let mut lines = vec![
-            line(&table.header),
-            format!("|{}", "---|".repeat(table.header.len())),
-        ];
+        let rule: String = table
+            .align
+            .iter()
+            .map(|align| match align {
+                Align::Text => "---|",
+                Align::Right => "---:|",
+            })
+            .collect();
+        let mut lines = vec![line(&table.header), format!("|{rule}")];
         lines.extend(table.rows.iter().map(|row| line(row)));
         self.lines(lines);
     }
@@ -103,9 +119,20 @@ impl Document {
 }
 
 impl Table {
+    /// A table of columns aligned as text.
     pub fn new<S: Into<String>>(header: impl IntoIterator<Item = S>) -> Self {
+        Self::aligned(header.into_iter().map(|name| (name, Align::Text)))
+    }
+
+    /// A table of columns each aligned as given.
+    pub fn aligned<S: Into<String>>(columns: impl IntoIterator<Item = (S, Align)>) -> Self {
+        let (header, align) = columns
+            .into_iter()
+            .map(|(name, align)| (name.into(), align))
+            .unzip();
         Self {
-            header: header.into_iter().map(Into::into).collect(),
+            header,
+            align,
             rows: Vec::new(),
         }
     }
@@ -138,6 +165,9 @@ mod tests {
         let mut table = Table::new(["k", "v"]);
         table.row(vec!["1".into(), "2".into()]);
         doc.table(&table);
+        let mut numbers = Table::aligned([("path", Align::Text), ("trials", Align::Right)]);
+        numbers.row(vec!["cpu".into(), "16".into()]);
+        doc.table(&numbers);
         doc.figure(&Figure {
             file: "f.png".into(),
             caption: "A figure".into(),
@@ -145,7 +175,8 @@ mod tests {
         assert_eq!(
             doc.into_markdown(),
             "## Points\n\nA sentence.\n\nfirst\nsecond\n\n- a\n- b\n\n```\nx  y\n1  2\n```\n\n\
-             | k | v |\n|---|---|\n| 1 | 2 |\n\n![A figure](f.png)\n\n*A figure*\n\n"
+             | k | v |\n|---|---|\n| 1 | 2 |\n\n| path | trials |\n|---|---:|\n| cpu | 16 |\n\n\
+             ![A figure](f.png)\n\n*A figure*\n\n"
         );
     }
 
