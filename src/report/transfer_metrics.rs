@@ -2,8 +2,6 @@
 //! condition with the paired FRT-vs-scratch effect, each control's table against FRT, and the
 //! definitions a reader needs to interpret them.
 
-use std::fmt::Write;
-
 use super::document::{Document, Table};
 use crate::metrics::{
     Better, ControlReport, Effect, Estimate, MetricRow, SurvivalMedian, Threshold, ThresholdBase,
@@ -250,31 +248,21 @@ pub fn verdict(report: &TransferReport) -> String {
             r.p_holm.map_or("—".into(), p_text)
         )
     };
-    let mut out = String::from("**Verdict.** ");
-    match find(&report.rows, "time_to_threshold") {
-        Some(r) if r.significant && r.effect.is_some_and(|e| e.mean < 0.0) => {
-            let _ = write!(
-                out,
-                "FRT reaches the threshold sooner than learning from scratch: FRT − scratch {}.",
-                sure(&r)
-            );
-        }
-        Some(r) if r.significant => {
-            let _ = write!(
-                out,
-                "FRT reaches the threshold later than learning from scratch: FRT − scratch {}.",
-                sure(&r)
-            );
-        }
-        Some(r) => {
-            let _ = write!(
-                out,
-                "No difference in time to threshold that these trials can resolve: FRT − scratch {}.",
-                sure(&r)
-            );
-        }
-        None => out.push_str("No time to threshold was measured."),
-    }
+    let mut sentences = vec![match find(&report.rows, "time_to_threshold") {
+        Some(r) if r.significant && r.effect.is_some_and(|e| e.mean < 0.0) => format!(
+            "FRT reaches the threshold sooner than learning from scratch: FRT − scratch {}.",
+            sure(&r)
+        ),
+        Some(r) if r.significant => format!(
+            "FRT reaches the threshold later than learning from scratch: FRT − scratch {}.",
+            sure(&r)
+        ),
+        Some(r) => format!(
+            "No difference in time to threshold that these trials can resolve: FRT − scratch {}.",
+            sure(&r)
+        ),
+        None => "No time to threshold was measured.".into(),
+    }];
     if let Some(r) = find(&report.rows, "asymptotic") {
         let ending = match (r.significant, r.effect.map(|e| e.mean)) {
             (true, Some(d)) if (d > 0.0) == (report.curve.better == Better::Higher) => {
@@ -283,13 +271,12 @@ pub fn verdict(report: &TransferReport) -> String {
             (true, Some(_)) => "It ends at a worse level than scratch",
             _ => "Its final level is not distinguishable from scratch's",
         };
-        let _ = write!(
-            out,
-            " {ending} over the last {} episodes (FRT − scratch {}, Holm p = {}).",
+        sentences.push(format!(
+            "{ending} over the last {} episodes (FRT − scratch {}, Holm p = {}).",
             report.options.window,
             estimate(r.effect, true),
             r.p_holm.map_or("—".into(), p_text)
-        );
+        ));
     }
     let frozen = report.controls.iter().find(|c| c.name == "frt_no_learning");
     if let Some(r) = frozen.and_then(|c| find(&c.rows, "time_to_threshold")) {
@@ -298,13 +285,12 @@ pub fn verdict(report: &TransferReport) -> String {
         } else {
             "a gain from learning in the target beyond that head start is not resolved at Holm's level"
         };
-        let _ = write!(
-            out,
-            " Against FRT's weights frozen (β0 = 0): frozen − FRT {}; {learning}.",
+        sentences.push(format!(
+            "Against FRT's weights frozen (β0 = 0): frozen − FRT {}; {learning}.",
             sure(&r)
-        );
+        ));
     }
-    out
+    format!("**Verdict.** {}", sentences.join(" "))
 }
 
 /// The metrics section: what was compared, the threshold, how to read the table, the table,
