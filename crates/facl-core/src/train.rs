@@ -51,13 +51,17 @@ impl std::fmt::Display for Backend {
     }
 }
 
+/// What trained a set of jobs, and what came of them.
 pub struct Training {
+    /// One result per job, in job order.
     pub results: Vec<TrialResult>,
     /// The engine that ran: `Cpu` or `Gpu`, never `Auto`.
     pub backend: Backend,
+    /// The adapter of the GPU path, when it ran.
     pub adapter: Option<AdapterReport>,
     /// Why `Auto` chose or fell back to the CPU, for the user to see.
     pub note: Option<String>,
+    /// Wall time of the training.
     pub wall: Duration,
 }
 
@@ -116,7 +120,9 @@ impl std::fmt::Display for Limit {
 /// The memory a command may still take, and the limit that binds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Available {
+    /// Bytes still free to the command.
     pub bytes: u64,
+    /// What sets that number (memory, a cgroup, `ulimit -v`).
     pub limit: Limit,
 }
 
@@ -289,11 +295,17 @@ const GPU_PROGRAM_BYTES: u64 = 192 << 20;
 /// The engine a memory estimate is for.
 #[derive(Clone, Copy, Debug)]
 pub enum EngineMemory {
-    /// The CPU path, with this many worker threads.
-    Cpu { threads: usize },
-    /// The GPU path; `host_device_bytes` is what one batch's device buffers take of host memory
-    /// (a software adapter's device memory is host memory; a GPU's is not: 0).
-    Gpu { host_device_bytes: u64 },
+    /// The CPU path.
+    Cpu {
+        /// Its worker threads.
+        threads: usize,
+    },
+    /// The GPU path.
+    Gpu {
+        /// What one batch's device buffers take of host memory (a software adapter's device
+        /// memory is host memory; a GPU's is not: 0).
+        host_device_bytes: u64,
+    },
 }
 
 impl EngineMemory {
@@ -345,6 +357,7 @@ pub struct MemoryNeed {
 }
 
 impl MemoryNeed {
+    /// The memory `jobs` need on `engine`.
     pub fn of(jobs: &[TrialJob], engine: EngineMemory) -> Self {
         let trial = |job: &TrialJob| {
             trial_bytes(job.task)
@@ -365,6 +378,7 @@ impl MemoryNeed {
         }
     }
 
+    /// The most the jobs hold at once: every trial's state and what does not grow with them.
     pub fn peak(&self) -> u64 {
         self.trials_bytes.saturating_add(self.fixed)
     }
@@ -394,13 +408,18 @@ pub fn fixed_bytes(engine: EngineMemory, largest_weights: u64, jobs: usize, weig
 /// beside `rest` bytes that do not grow with it.
 #[derive(Clone, Copy, Debug)]
 pub struct Count<'a> {
+    /// The key or flag that sets the count (`run.trials`, `--trials`).
     pub key: &'a str,
+    /// Its value.
     pub value: u64,
+    /// Bytes each unit of it takes.
     pub per_unit: u64,
+    /// Bytes beside it that do not grow with it.
     pub rest: u64,
 }
 
 impl Count<'_> {
+    /// Bytes in all: `value × per_unit + rest`, saturating.
     pub fn need(&self) -> u64 {
         self.value
             .saturating_mul(self.per_unit)
@@ -467,10 +486,15 @@ pub fn count_refusal(what: &str, parts: &str, need: u64, counts: &[Count]) -> Op
 /// experiment's source results) and `held` bytes more.
 #[derive(Clone, Copy, Debug)]
 pub struct TrialCounts<'a> {
+    /// The task trained.
     pub task: &'a Task,
+    /// Conditions trained side by side (an experiment's target conditions), each `run.trials`.
     pub conditions: u64,
+    /// Episodes whose trajectories are recorded.
     pub recorded: u64,
+    /// Bytes held beside each trial (an experiment's source results).
     pub held_per_trial: u64,
+    /// Bytes held beside all of them.
     pub held: u64,
 }
 

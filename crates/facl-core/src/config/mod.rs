@@ -18,12 +18,16 @@ use crate::games::{ActionMode, Drive, Feature, Game, Role, Target};
 /// experiment `[experiment]`, anything else is a task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FileKind {
+    /// A task file: one game, its bodies and learners.
     Task,
+    /// An experiment file: a source and a target task and FRT between them.
     Experiment,
+    /// A sweep file: a grid over the keys of a task or experiment base.
     Sweep,
 }
 
 impl FileKind {
+    /// The kind of the file whose top-level tables are `table`.
     pub fn of(table: &toml::Table) -> Self {
         if table.contains_key("sweep") {
             Self::Sweep
@@ -107,6 +111,7 @@ impl FileKind {
 
 /// The argument name of a command's configuration file.
 const CONFIG: &str = "CONFIG";
+/// How a command names its configuration file in an error about reading it.
 pub const CONFIG_ARG: NamedBy = NamedBy::Arg(CONFIG);
 
 /// Reads a configuration file of one of `kinds` into a table, as [`read_table`].
@@ -131,12 +136,16 @@ pub const MAX_RULES: usize = 1 << 24;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSection {
+    /// Independent learning trials; trial k draws the random stream of (`seed`, k), in every
+    /// task and condition alike.
     pub trials: u32,
+    /// Episodes each trial trains.
     pub episodes: u32,
     /// Step cap of an episode; reaching it is the outcome `cap`, never an escape.
     pub max_steps: u32,
     /// Integration time step in seconds.
     pub dt: f32,
+    /// Key of the counter-based random stream (Philox4x32-10) every trial draws from.
     pub seed: u64,
 }
 
@@ -157,12 +166,19 @@ impl Default for RunSection {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearningSection {
+    /// Critic learning rate at episode 0 (eq. 8).
     pub alpha0: Option<f32>,
+    /// Actor learning rate at episode 0 (eq. 12); 0 freezes the actor.
     pub beta0: Option<f32>,
+    /// Discount factor of the TD error (eq. 2), in [0, 1).
     pub gamma: Option<f32>,
+    /// Standard deviation of the exploration noise at episode 0, in the action's unit.
     pub sigma0: Option<f32>,
+    /// Factor the critic's rate is multiplied by after each episode.
     pub alpha_decay: Option<f32>,
+    /// Factor the actor's rate is multiplied by after each episode.
     pub beta_decay: Option<f32>,
+    /// Factor the noise's standard deviation is multiplied by after each episode.
     pub sigma_decay: Option<f32>,
 }
 
@@ -197,11 +213,17 @@ impl LearningSection {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+/// What an input measures, from the learner's own body.
 pub enum FeatureKind {
+    /// `x_other − x_self`.
     Dx,
+    /// `y_other − y_self`.
     Dy,
+    /// Euclidean distance to the other body or landmark.
     Distance,
+    /// Polar angle of the line of sight to the other, in [−π, π].
     Bearing,
+    /// The learner's own heading, in [−π, π] (no `of`).
     Heading,
     /// The line of sight to `of` w.r.t. the learner's own heading, wrapped to [−π, π].
     RelativeBearing,
@@ -221,11 +243,14 @@ impl FeatureKind {
 pub struct InputSection {
     /// The variable's name; FRT matches variables between tasks by it.
     pub name: String,
+    /// What the input measures.
     pub feature: FeatureKind,
     /// The body or landmark measured against (not for `heading`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub of: Option<String>,
+    /// Triangular membership functions over the range (the grid's points, ends included).
     pub mfs: u32,
+    /// `[lo, hi]`: the ends of the MF grid; a state outside is clamped to it (unless periodic).
     pub range: [f32; 2],
     /// An angle whose range is one turn: the state wraps into `[lo, hi)` instead of being clamped
     /// and the MFs lie on a ring (centres `lo + k·(hi − lo)/mfs`, the last next to the first).
@@ -256,12 +281,15 @@ pub const PERIODIC_SPAN_TOLERANCE: f64 = 1e-5;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearnerSection {
+    /// What the actor's output drives: a heading or a turn rate.
     pub action: ActionMode,
     /// Limit on a turn-rate action, in rad/s; unlimited when left out.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_turn_rate: Option<f32>,
+    /// The controllers' inputs, in rule-grid order (the last varies fastest).
     pub inputs: Vec<InputSection>,
     #[serde(default)]
+    /// Hyperparameters of this learner, over the task's `[learning]`.
     pub learning: LearningSection,
 }
 
@@ -270,29 +298,42 @@ pub struct LearnerSection {
 #[serde(deny_unknown_fields)]
 pub struct TaskFile {
     #[serde(default)]
+    /// `[run]`: trials, episodes, step cap, time step and seed.
     pub run: RunSection,
+    /// `[game]`: which game and its parameters.
     pub game: GameSection,
     #[serde(default)]
+    /// `[learning]`: hyperparameters every learner takes unless its own section sets them.
     pub learning: LearningSection,
+    /// `[learners.NAME]`: the learning bodies, by the game's body names.
     pub learners: BTreeMap<String, LearnerSection>,
 }
 
 /// One learning body, resolved: its observation features, rule base and hyperparameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Learner {
+    /// The body's name in the game (`evader`, `guard1`, …).
     pub name: String,
+    /// Index of the body among the game's bodies.
     pub body: usize,
+    /// What the actor's output drives.
     pub action: ActionMode,
+    /// The observation features of its inputs, in input order.
     pub features: Vec<Feature>,
+    /// Its rule base: the MF grids of its inputs and the 2^n rules fired at a state.
     pub rule_base: RuleBase,
+    /// Its resolved hyperparameters.
     pub hyper: Hyper,
 }
 
 /// A validated task, ready for an engine.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Task {
+    /// The file it was read from (named in errors and reports).
     pub file: PathBuf,
+    /// The file's contents after every override, as written back to `run.json`.
     pub spec: TaskFile,
+    /// The game with its validated parameters.
     pub game: GameInstance,
     /// One per body, in body order.
     pub drives: Vec<Drive>,
@@ -342,6 +383,7 @@ impl Task {
         Self::from_spec(path, spec)
     }
 
+    /// Validates `spec` (read from `path`) into a task; errors name `path` and the key.
     pub fn from_spec(path: &Path, spec: TaskFile) -> Result<Self> {
         resolve(spec)
             .map_err(|e| e.in_file(path))
@@ -354,10 +396,12 @@ impl Task {
             })
     }
 
+    /// The `[run]` table.
     pub fn run(&self) -> &RunSection {
         &self.spec.run
     }
 
+    /// The learner on the body named `name`.
     pub fn learner(&self, name: &str) -> Option<&Learner> {
         self.learners.iter().find(|l| l.name == name)
     }

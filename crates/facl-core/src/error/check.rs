@@ -2,6 +2,7 @@
 
 use super::KeyError;
 
+/// `value` is a finite number.
 pub fn finite(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() {
         Ok(())
@@ -13,10 +14,12 @@ pub fn finite(key: &str, value: f32) -> Result<(), KeyError> {
     }
 }
 
+/// Every one of `values` is a finite number.
 pub fn all_finite(key: &str, values: &[f32]) -> Result<(), KeyError> {
     values.iter().try_for_each(|&v| finite(key, v))
 }
 
+/// `value` is a finite number > 0.
 pub fn positive(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
@@ -28,6 +31,7 @@ pub fn positive(key: &str, value: f32) -> Result<(), KeyError> {
     }
 }
 
+/// `value` is a finite number ≥ 0.
 pub fn non_negative(key: &str, value: f32) -> Result<(), KeyError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())

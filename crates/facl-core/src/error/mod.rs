@@ -9,16 +9,20 @@ pub use gpu::{GpuError, GpuErrorKind};
 
 use std::path::{Path, PathBuf};
 
+/// The engine's results: an [`Error`] unless said otherwise.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// A problem with one key of an input, before the file it came from is known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeyError {
+    /// The key, dotted as a user writes it (`learning.gamma`, `inputs[0].range`).
     pub key: String,
+    /// What is wrong and what is allowed.
     pub message: String,
 }
 
 impl KeyError {
+    /// An error about `key`.
     pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             key: key.into(),
@@ -26,6 +30,7 @@ impl KeyError {
         }
     }
 
+    /// The error as one of `file`'s.
     pub fn in_file(self, file: &Path) -> Error {
         Error::BadInput {
             file: file.to_path_buf(),
@@ -48,23 +53,38 @@ pub enum NamedBy<'a> {
 }
 
 #[derive(Debug, thiserror::Error)]
+/// Everything that can go wrong, each with the context a user needs to act on it; its kind
+/// sets the CLI's exit status ([`Error::exit_code`]).
 pub enum Error {
     #[error("{}: {key}: {message}", file.display())]
+    /// A key of an input file that is wrong: its file, key and what is allowed.
     BadInput {
+        /// The file the key is in.
         file: PathBuf,
+        /// The dotted key.
         key: String,
+        /// What is wrong and what is allowed.
         message: String,
     },
     /// A command-line argument the command cannot take, named as typed (`--set game.penalt=0.3`).
     #[error("{argument}: {message}")]
-    BadArgument { argument: String, message: String },
+    BadArgument {
+        /// The argument as typed.
+        argument: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
     #[error("{}: {source}{}", path.display(), io_hint(source))]
+    /// A file that cannot be read or written.
     Io {
+        /// The file.
         path: PathBuf,
         #[source]
+        /// What the operating system said.
         source: std::io::Error,
     },
     #[error("{0}")]
+    /// A failure of the work itself, in a sentence (not the input's fault).
     Run(String),
     /// The GPU path failed; its kind says whether the device is to blame (`--backend auto`
     /// then trains on the CPU path).
@@ -111,10 +131,12 @@ fn is_disk_full(error: &std::io::Error) -> bool {
 }
 
 impl Error {
+    /// An error about `key` of `file`.
     pub fn bad_input(file: &Path, key: impl Into<String>, message: impl Into<String>) -> Self {
         KeyError::new(key, message).in_file(file)
     }
 
+    /// An I/O error on `path`.
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         Self::Io {
             path: path.to_path_buf(),

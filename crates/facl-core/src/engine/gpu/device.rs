@@ -18,12 +18,19 @@ pub const STORAGE_BUFFERS: u32 = 8;
 /// The limits the engine plans with.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AdapterLimits {
+    /// Bytes one storage binding may span (lavapipe: 128 MiB; a GPU: often 2 GiB or more).
     pub max_storage_buffer_binding_size: u64,
+    /// Bytes one buffer may hold.
     pub max_buffer_size: u64,
+    /// Storage buffers a compute shader may bind.
     pub max_storage_buffers_per_shader_stage: u32,
+    /// Invocations a workgroup may hold.
     pub max_compute_invocations_per_workgroup: u32,
+    /// Largest workgroup along x (the kernel's workgroups are one-dimensional).
     pub max_compute_workgroup_size_x: u32,
+    /// Workgroups one dispatch may launch along a dimension.
     pub max_compute_workgroups_per_dimension: u32,
+    /// Bytes of workgroup memory (the rule lanes' reduction).
     pub max_compute_workgroup_storage_size: u32,
 }
 
@@ -44,11 +51,17 @@ impl AdapterLimits {
 /// What wgpu reports about one adapter and what the engine makes of it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AdapterReport {
+    /// The adapter's name as the driver gives it (profiles are matched by it).
     pub name: String,
+    /// The graphics API wgpu reaches it through (`vulkan`, `gl`, `metal`, `dx12`).
     pub backend: String,
+    /// `DiscreteGpu`, `IntegratedGpu`, `Cpu` (a software adapter), …
     pub device_type: String,
+    /// The driver's name.
     pub driver: String,
+    /// The driver's version and build, as it reports them.
     pub driver_info: String,
+    /// The limits the engine plans by.
     pub limits: AdapterLimits,
     /// Why the engine cannot use it, if it cannot.
     pub unusable: Option<String>,
@@ -220,9 +233,13 @@ pub fn buffer(
 
 /// An open device on the chosen adapter, with the adapter's full limits granted.
 pub struct Gpu {
+    /// The wgpu device every buffer and pipeline lives on.
     pub device: wgpu::Device,
+    /// Its queue, which every submission goes through.
     pub queue: wgpu::Queue,
+    /// The limits granted (the adapter's own).
     pub limits: wgpu::Limits,
+    /// What the adapter is, for reports and `run.json`.
     pub report: AdapterReport,
     /// Pipelines compiled so far, by their WGSL source: a sweep's chunks and a benchmark's
     /// repetitions compose the same kernel, and a software adapter takes seconds to compile it.
