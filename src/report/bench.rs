@@ -32,8 +32,6 @@ pub fn markdown(report: &BenchReport) -> String {
                 _ => String::new(),
             }
         ));
-        // Printed, the tables have always ended on the FRT line.
-        doc.no_blank_line();
     }
     doc.into_markdown()
 }

@@ -92,24 +92,11 @@ impl Document {
         self.paragraph(&format!("*{caption}*"));
     }
 
-    /// One more blank line after the last block. Markdown renders it as the one blank line
-    /// already there; it is kept where reports have always had two, so that they stay byte for
-    /// byte what earlier versions wrote.
-    pub fn extra_blank_line(&mut self) {
-        self.markdown.push('\n');
-    }
-
-    /// Takes away the blank line after the last block, so that the next follows on the line
-    /// below (a list right after the sentence that introduces it) or the document ends there;
-    /// as `extra_blank_line`, where reports have always been written so.
-    pub fn no_blank_line(&mut self) {
-        if self.markdown.ends_with("\n\n") {
-            self.markdown.pop();
-        }
-    }
-
+    /// The document, ending on its last line.
     pub fn into_markdown(self) -> String {
-        self.markdown
+        let mut text = self.markdown.trim_end().to_string();
+        text.push('\n');
+        text
     }
 
     fn block(&mut self, text: &str) {
@@ -176,22 +163,8 @@ mod tests {
             doc.into_markdown(),
             "## Points\n\nA sentence.\n\nfirst\nsecond\n\n- a\n- b\n\n```\nx  y\n1  2\n```\n\n\
              | k | v |\n|---|---|\n| 1 | 2 |\n\n| path | trials |\n|---|---:|\n| cpu | 16 |\n\n\
-             ![A figure](f.png)\n\n*A figure*\n\n"
+             ![A figure](f.png)\n\n*A figure*\n"
         );
-    }
-
-    #[test]
-    fn spacing_can_be_widened_and_taken_away() {
-        let mut doc = Document::new();
-        doc.paragraph("Rivals:");
-        doc.no_blank_line();
-        doc.list(["one"]);
-        doc.extra_blank_line();
-        doc.paragraph("End.");
-        doc.no_blank_line();
-        // Only a blank line is taken away, never a block's own line end.
-        doc.no_blank_line();
-        assert_eq!(doc.into_markdown(), "Rivals:\n- one\n\n\nEnd.\n");
     }
 
     #[test]
@@ -199,6 +172,6 @@ mod tests {
         let mut doc = Document::new();
         doc.code("no line end");
         doc.code("");
-        assert_eq!(doc.into_markdown(), "```\nno line end\n```\n\n```\n```\n\n");
+        assert_eq!(doc.into_markdown(), "```\nno line end\n```\n\n```\n```\n");
     }
 }

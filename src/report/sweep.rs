@@ -33,10 +33,6 @@ fn markdown(sweep: &Sweep, stats: &[PointStats], choice: &Choice, figures: &[Fig
     best_point(&mut doc, sweep, stats, choice);
     points(&mut doc, sweep, stats, choice);
     figures_section(&mut doc, figures);
-    if figures.is_empty() {
-        // A report without figures has always ended on the line of its last sentence.
-        doc.no_blank_line();
-    }
     doc.into_markdown()
 }
 
@@ -165,16 +161,7 @@ fn best_point(doc: &mut Document, sweep: &Sweep, stats: &[PointStats], choice: &
         ));
     }
     let rivals = rivals(sweep, choice, b);
-    // The spacing report.md has always had: the rivals right under "How sure", and two blank
-    // lines between the warning and the confirmation where no rival comes between them.
-    if rivals.is_empty() {
-        if too_few {
-            doc.extra_blank_line();
-        }
-    } else {
-        if !too_few {
-            doc.no_blank_line();
-        }
+    if !rivals.is_empty() {
         doc.list(rivals);
     }
     doc.paragraph(&confirmation_text(sweep, choice));

@@ -204,7 +204,6 @@ fn controls(doc: &mut Document, report: &TransferReport) {
             &c.rows,
         ));
     }
-    doc.extra_blank_line();
 }
 
 /// A control's trials, pairs, threshold and median, and the trials left out.
