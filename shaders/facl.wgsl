@@ -1,17 +1,8 @@
 // Fuzzy Actor-Critic Learning (Algorithm 1, eqs. 2, 8, 12) and the per-episode decay, the twin
 // of `src/facl.rs`. `update_rule` is one rule of one lane of Rust's `update` loop; a kernel layout
 // calls it for each fired rule an invocation holds. Needs `consequents_load` and `consequents_store`
-// from the composition (shaders/weights/*.wgsl).
-
-struct Hyper {
-    alpha0: f32,
-    beta0: f32,
-    gamma: f32,
-    sigma0: f32,
-    alpha_decay: f32,
-    beta_decay: f32,
-    sigma_decay: f32,
-}
+// from the composition (shaders/weights/*.wgsl), and `Hyper`, which the generated header defines
+// from Rust's `facl::Hyper`.
 
 struct Rates {
     alpha: f32,

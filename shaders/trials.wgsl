@@ -3,8 +3,7 @@
 // fuzzy.wgsl, facl.wgsl, games/{body,observation,kinematics}.wgsl, one game's shader, one
 // kernel layout of layouts/*.wgsl (`act`, `next_value`, `learn`, `await_weight_updates`,
 // `leaves_early`: how a trial's fired rules are spread over invocations, and whether its lanes
-// may leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`
-// and the weight bindings from binding 5 on).
+// may leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
 // layout says). Every lane of a trial steps the same game state in its own registers (same
@@ -16,14 +15,9 @@
 // The outcome codes OUTCOME_*, `is_terminal(outcome)` and the trial statuses STATUS_* come from
 // the header.
 
-// `Control` (the uniform of one dispatch) and the word offsets of the headers come from the
-// generated header too (`src/engine/gpu/buffers.rs`).
-
-@group(0) @binding(0) var<uniform> control: Control;
-@group(0) @binding(1) var<storage, read> params: array<u32>;
-@group(0) @binding(2) var<storage, read_write> states: array<u32>;
-@group(0) @binding(3) var<storage, read_write> records: array<u32>;
-@group(0) @binding(4) var<storage, read_write> trajectories: array<f32>;
+// So do the bindings (`control`, the uniform of one dispatch; `params`, `states`, `records`,
+// `trajectories`, the weights), the word offsets of the headers and of their blocks' sections,
+// and `read_hyper` (`src/engine/gpu/buffers.rs`, `layout.rs`).
 // First word of the parameters of this lane's trial.
 var<private> trial_block: u32;
 
@@ -79,8 +73,7 @@ fn learner_rule_base(l: u32) -> RuleBase {
 }
 
 fn learner_hyper(l: u32) -> Hyper {
-    let at = P_LEARNERS + l * P_LEARNER_STRIDE;
-    return Hyper(trial_f32(at + P_ALPHA0), trial_f32(at + P_BETA0), trial_f32(at + P_GAMMA), trial_f32(at + P_SIGMA0), trial_f32(at + P_ALPHA_DECAY), trial_f32(at + P_BETA_DECAY), trial_f32(at + P_SIGMA_DECAY));
+    return read_hyper(P_LEARNERS + l * P_LEARNER_STRIDE + P_HYPER);
 }
 
 // What learner `l` observes: its body and its input features. Read from the structure once per
@@ -152,7 +145,8 @@ fn body_speeds() -> array<f32, BODIES> {
 fn body_drives() -> array<Drive, BODIES> {
     var drives: array<Drive, BODIES>;
     for (var b = 0u; b < BODIES; b += 1u) {
-        drives[b] = Drive(STRUCTURE[LAYOUT_DRIVES + 2u * b], STRUCTURE[LAYOUT_DRIVES + 2u * b + 1u], trial_f32(P_BODIES + 2u * b + 1u));
+        let at = LAYOUT_DRIVES + b * DRIVE_LAYOUT_STRIDE;
+        drives[b] = Drive(STRUCTURE[at + D_KIND], STRUCTURE[at + D_TARGET], trial_f32(P_BODIES + 2u * b + 1u));
     }
     return drives;
 }

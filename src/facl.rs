@@ -1,35 +1,55 @@
 //! Fuzzy Actor-Critic Learning (paper Algorithm 1, eqs. 2, 8, 12) and the per-episode decay of
 //! the learning rates and exploration noise. Mirrored function for function by `shaders/facl.wgsl`.
 
+use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
 
 use crate::fuzzy::{Consequents, FiredRules};
 
-/// The hyperparameters of one learning agent. `sigma0` is the standard deviation of the
-/// exploration noise (the paper calls it a variance, in rad/s).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Hyper {
-    pub alpha0: f32,
-    pub beta0: f32,
-    pub gamma: f32,
-    pub sigma0: f32,
-    pub alpha_decay: f32,
-    pub beta_decay: f32,
-    pub sigma_decay: f32,
+/// Defines `Hyper` from one list of (field = the paper's default), so that its GPU twin (the
+/// kernel's WGSL struct and the reader of a trial's parameter block, `engine::gpu::buffers`) is
+/// generated from `Hyper::FIELDS` and a new hyperparameter is one line here.
+macro_rules! hyperparameters {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident {
+            $($(#[$field_meta:meta])* $field:ident = $default:literal),+ $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Pod, Zeroable)]
+        pub struct $name {
+            $($(#[$field_meta])* pub $field: f32),+
+        }
+
+        impl Default for $name {
+            /// The paper's values (§4.1.1).
+            fn default() -> Self {
+                Self { $($field: $default),+ }
+            }
+        }
+
+        impl $name {
+            /// The fields' names in memory order, one f32 word each.
+            pub const FIELDS: &[&str] = &[$(stringify!($field)),+];
+        }
+
+        const _: () = assert!(size_of::<$name>() == 4 * $name::FIELDS.len());
+    };
 }
 
-impl Default for Hyper {
-    /// The paper's values (§4.1.1).
-    fn default() -> Self {
-        Self {
-            alpha0: 0.1,
-            beta0: 0.05,
-            gamma: 0.25,
-            sigma0: 3.0,
-            alpha_decay: 0.999,
-            beta_decay: 0.995,
-            sigma_decay: 0.994,
-        }
+hyperparameters! {
+    /// The hyperparameters of one learning agent. `sigma0` is the standard deviation of the
+    /// exploration noise (the paper calls it a variance, in rad/s).
+    pub struct Hyper {
+        alpha0 = 0.1,
+        beta0 = 0.05,
+        gamma = 0.25,
+        sigma0 = 3.0,
+        alpha_decay = 0.999,
+        beta_decay = 0.995,
+        sigma_decay = 0.994,
     }
 }
 

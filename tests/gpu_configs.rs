@@ -25,6 +25,92 @@ fn every_composed_kernel_is_valid_wgsl() {
     eprintln!("naga validated {} kernels", kernels.len());
 }
 
+/// The bindings each composed kernel declares, as naga reflects them (group, binding, variable,
+/// access, type), are those the host binds (`Variant::bindings`), in every variant of every
+/// task file.
+#[test]
+fn every_composed_kernel_declares_the_bindings_the_host_binds() {
+    let kernels = common::composed_kernel_variants();
+    let mut split = 0;
+    for (name, variant, source) in &kernels {
+        let module = naga::front::wgsl::parse_str(source)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+        let mut reflected: Vec<(u32, u32, String, gpu::Access, String)> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, var)| {
+                let binding = var.binding.as_ref()?;
+                let access = match var.space {
+                    naga::AddressSpace::Uniform => gpu::Access::Uniform,
+                    naga::AddressSpace::Storage { access }
+                        if access == naga::StorageAccess::LOAD =>
+                    {
+                        gpu::Access::Read
+                    }
+                    naga::AddressSpace::Storage { access }
+                        if access == naga::StorageAccess::LOAD | naga::StorageAccess::STORE =>
+                    {
+                        gpu::Access::ReadWrite
+                    }
+                    ref other => panic!("{name}: a binding in {other:?}"),
+                };
+                let name = var.name.clone().expect("bindings are named");
+                Some((
+                    binding.group,
+                    binding.binding,
+                    name,
+                    access,
+                    wgsl_type(&module, var.ty),
+                ))
+            })
+            .collect();
+        reflected.sort_by_key(|b| (b.0, b.1));
+        let generated: Vec<(u32, u32, String, gpu::Access, String)> = variant
+            .bindings()
+            .into_iter()
+            .map(|b| {
+                (
+                    b.group,
+                    b.binding,
+                    b.name,
+                    b.access,
+                    b.wgsl_type.to_string(),
+                )
+            })
+            .collect();
+        assert_eq!(reflected, generated, "{name}");
+        split += usize::from(variant.split_weights);
+    }
+    // Both weight accessors are among them: 6 bindings with one weight binding, 9 with four.
+    assert!(
+        split > 0 && split < kernels.len(),
+        "{split} of {}",
+        kernels.len()
+    );
+}
+
+/// The WGSL spelling of a binding's type: a struct's name, a scalar, a vector, a runtime array.
+fn wgsl_type(module: &naga::Module, ty: naga::Handle<naga::Type>) -> String {
+    let scalar = |s: naga::Scalar| match (s.kind, s.width) {
+        (naga::ScalarKind::Uint, 4) => "u32",
+        (naga::ScalarKind::Float, 4) => "f32",
+        other => panic!("a binding of scalars {other:?}"),
+    };
+    match &module.types[ty].inner {
+        naga::TypeInner::Struct { .. } => module.types[ty].name.clone().expect("a named struct"),
+        naga::TypeInner::Scalar(s) => scalar(*s).to_string(),
+        naga::TypeInner::Vector { size, scalar: s } => {
+            format!("vec{}<{}>", *size as u8, scalar(*s))
+        }
+        naga::TypeInner::Array {
+            base,
+            size: naga::ArraySize::Dynamic,
+            ..
+        } => format!("array<{}>", wgsl_type(module, *base)),
+        other => panic!("a binding of type {other:?}"),
+    }
+}
+
 #[test]
 fn every_task_file_trains_on_the_gpu() {
     let Some(gpu) = common::gpu() else { return };

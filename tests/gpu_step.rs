@@ -90,8 +90,10 @@ fn one_step_matches_the_cpu_in(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
          const INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\nconst LEARNERS: u32 = 1u;\n"
     );
+    let hyper = facl::engine::gpu::hyper_wgsl();
     let source = [
         header.as_str(),
+        hyper.as_str(),
         include_str!("../shaders/fuzzy.wgsl"),
         include_str!("../shaders/facl.wgsl"),
         layout.wgsl(),

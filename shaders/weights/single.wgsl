@@ -1,8 +1,6 @@
 // A batch's weights in one binding (the common case: the batch fits the adapter's limit).
 // Rules are interleaved: slot s holds one rule's (actor, critic) consequents, so that one access
-// moves both.
-
-@group(0) @binding(5) var<storage, read_write> weights0: array<vec2<f32>>;
+// moves both. The binding `weights0` is declared by the generated header.
 
 fn consequents_load(slot: u32) -> vec2<f32> {
     return weights0[slot];

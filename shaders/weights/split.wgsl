@@ -2,12 +2,8 @@
 // slot s (one rule's (actor, critic) pair, two words) lives in binding s / slots_per_binding,
 // with slots_per_binding = words_per_binding / 2 (the host keeps it even). Used only when a
 // batch needs it (a wave of single-binding batches is the default): lavapipe executes the whole
-// switch at every access, which made territory 1v2 at 1,024 trials take 2.6× as long.
-
-@group(0) @binding(5) var<storage, read_write> weights0: array<vec2<f32>>;
-@group(0) @binding(6) var<storage, read_write> weights1: array<vec2<f32>>;
-@group(0) @binding(7) var<storage, read_write> weights2: array<vec2<f32>>;
-@group(0) @binding(8) var<storage, read_write> weights3: array<vec2<f32>>;
+// switch at every access, which made territory 1v2 at 1,024 trials take 2.6× as long. The
+// bindings `weights0` … `weights3` are declared by the generated header.
 
 fn consequents_load(slot: u32) -> vec2<f32> {
     let slots_per_binding = control.words_per_binding / 2u;

@@ -1,15 +1,23 @@
-//! The fixed headers the host and the kernel exchange, one `#[repr(C)]` Pod struct each, and
-//! their WGSL twins generated from them (as vello keeps `ConfigUniform` and `config.wgsl`):
-//! `Control` becomes the kernel's uniform struct; every header's fields become word offsets
-//! (`offset_of!` / 4) named `PREFIX_FIELD`, which the kernel indexes its `array<u32>` buffers
-//! with (a trial's parameters, state and episode records are a header and then arrays whose
-//! lengths depend on the task). The host writes and decodes them with bytemuck.
+//! What the host and the kernel exchange, each defined once in Rust with its WGSL twin generated
+//! from it (as vello keeps `ConfigUniform` and `config.wgsl`): the kernel's bindings
+//! (`bindings`); the fixed headers, one `#[repr(C)]` Pod struct each (`kernel_header!`), of
+//! which `Control` becomes the kernel's uniform struct and every header's fields become word
+//! offsets (`offset_of!` / 4) named `PREFIX_FIELD`, which the kernel indexes its `array<u32>`
+//! buffers and its `STRUCTURE` with; `Hyper`, a learner's parameters; and the blocks whose
+//! sections' lengths depend on the task (`kernel_block!`: a trial's parameters, state and
+//! episode records are a header and then such sections). The host writes and decodes them with
+//! bytemuck.
 
 use std::fmt::Write;
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::facl::Hyper;
 use crate::fuzzy::MAX_INPUTS;
+
+/// Weight bindings of a kernel whose weights are split (`weights0` … `weights3`,
+/// `shaders/weights/split.wgsl`).
+pub const WEIGHT_BINDINGS: u64 = 4;
 
 /// A field type's WGSL name.
 pub trait WgslType {
@@ -24,17 +32,22 @@ impl WgslType for f32 {
     const WGSL: &'static str = "f32";
 }
 
+impl WgslType for Hyper {
+    const WGSL: &'static str = "Hyper";
+}
+
 impl<T: WgslType, const N: usize> WgslType for [T; N] {
     // Only offsets are generated for headers with arrays; a struct twin of one is never made.
     const WGSL: &'static str = "array";
 }
 
 /// Defines a Pod header struct and its WGSL twin: `wgsl_offsets()` (a `PREFIX_FIELD` constant
-/// per field), `wgsl_struct()` (the struct, for a uniform) and `WORDS`.
+/// per field, and with `words "NAME"` a constant `NAME` of its words, for arrays of it),
+/// `wgsl_struct()` (the struct, for a uniform) and `WORDS`.
 macro_rules! kernel_header {
     (
         $(#[$meta:meta])*
-        pub struct $name:ident, prefix $prefix:literal {
+        pub struct $name:ident, prefix $prefix:literal $(, words $words:literal)? {
             $($(#[$field_meta:meta])* $field:ident: $ty:ty),+ $(,)?
         }
     ) => {
@@ -58,6 +71,10 @@ macro_rules! kernel_header {
                     let offset = std::mem::offset_of!($name, $field) / 4;
                     writeln!(wgsl, "const {name}: u32 = {offset}u;").expect("writing to a String");
                 )+
+                $(
+                    writeln!(wgsl, "const {}: u32 = {}u;", $words, Self::WORDS)
+                        .expect("writing to a String");
+                )?
                 wgsl
             }
 
@@ -82,8 +99,61 @@ macro_rules! kernel_header {
                 bytemuck::cast_slice(std::slice::from_ref(self))
             }
         }
+
+        impl WgslType for $name {
+            const WGSL: &'static str = stringify!($name);
+        }
     };
 }
+
+/// Defines a block of words that starts with `after` header words and goes on with sections
+/// whose lengths depend on the task's shape, one after another: `of(shape)` gives each
+/// section's word range and the block's `words`; `wgsl()` a constant `PREFIX_SECTION` of each
+/// section's first word, and the block's words named `stride`.
+macro_rules! kernel_block {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident of $shape:ident: $input:ty,
+            prefix $prefix:literal, stride $stride:literal {
+            after $header:expr;
+            $($(#[$field_meta:meta])* $field:ident: $len:expr),+ $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct $name {
+            $($(#[$field_meta])* pub $field: std::ops::Range<usize>,)+
+            /// Words of the whole block.
+            pub words: usize,
+        }
+
+        impl $name {
+            pub fn of($shape: &$input) -> Self {
+                let mut words = $header;
+                $(
+                    let start = words;
+                    words += $len;
+                    let $field = start..words;
+                )+
+                Self { $($field,)+ words }
+            }
+
+            /// The WGSL constants of the sections' first words and of the block's words.
+            pub fn wgsl(&self) -> String {
+                let mut wgsl = String::new();
+                $(
+                    let name = format!("{}_{}", $prefix, stringify!($field).to_uppercase());
+                    writeln!(wgsl, "const {name}: u32 = {}u;", self.$field.start)
+                        .expect("writing to a String");
+                )+
+                writeln!(wgsl, "const {}: u32 = {}u;", $stride, self.words)
+                    .expect("writing to a String");
+                wgsl
+            }
+        }
+    };
+}
+pub(super) use kernel_block;
 
 kernel_header! {
     /// The kernel's uniform: what one dispatch of a batch runs.
@@ -123,14 +193,8 @@ kernel_header! {
 
 kernel_header! {
     /// One learner's parameters in a trial's block.
-    pub struct LearnerParams, prefix "P" {
-        alpha0: f32,
-        beta0: f32,
-        gamma: f32,
-        sigma0: f32,
-        alpha_decay: f32,
-        beta_decay: f32,
-        sigma_decay: f32,
+    pub struct LearnerParams, prefix "P", words "P_LEARNER_STRIDE" {
+        hyper: Hyper,
         /// (lo, hi) of each input's grid.
         ranges: [[f32; 2]; MAX_INPUTS],
     }
@@ -163,14 +227,181 @@ kernel_header! {
     }
 }
 
-/// Every header's offsets, and the uniform's struct, for the kernel's generated header.
-pub fn wgsl() -> String {
+kernel_header! {
+    /// How a body moves, in the task's structure (`STRUCTURE`, a constant of the kernel).
+    pub struct DriveLayout, prefix "D", words "DRIVE_LAYOUT_STRIDE" {
+        /// `DRIVE_*`.
+        kind: u32,
+        /// The body a pure pursuer chases.
+        target: u32,
+    }
+}
+
+kernel_header! {
+    /// One learner in the task's structure: its body, its inputs, and the word offset of its
+    /// weights inside a trial's.
+    pub struct LearnerLayout, prefix "L", words "LEARNER_LAYOUT_STRIDE" {
+        body: u32,
+        input_count: u32,
+        weight_offset: u32,
+        inputs: [InputLayout; MAX_INPUTS],
+    }
+}
+
+kernel_header! {
+    /// One input of a learner in the task's structure.
+    pub struct InputLayout, prefix "I", words "INPUT_LAYOUT_STRIDE" {
+        mfs: u32,
+        stride: u32,
+        /// `FEATURE_*`.
+        feature: u32,
+        /// `TARGET_*`, and which body or landmark.
+        target_kind: u32,
+        target: u32,
+        /// 1 for a periodic input, else 0.
+        periodic: u32,
+    }
+}
+
+/// A buffer of a batch that the kernel binds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BatchBuffer {
+    Control,
+    Params,
+    States,
+    Records,
+    Trajectories,
+    /// The k-th weight binding.
+    Weights(usize),
+}
+
+/// How the kernel accesses a binding: its WGSL address space and access mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// One binding of the kernel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Binding {
+    pub buffer: BatchBuffer,
+    pub group: u32,
+    pub binding: u32,
+    /// The WGSL variable.
+    pub name: String,
+    pub access: Access,
+    /// The WGSL type of the variable.
+    pub wgsl_type: &'static str,
+}
+
+impl Binding {
+    fn wgsl(&self) -> String {
+        let space = match self.access {
+            Access::Uniform => "uniform",
+            Access::Read => "storage, read",
+            Access::ReadWrite => "storage, read_write",
+        };
+        format!(
+            "@group({}) @binding({}) var<{space}> {}: {};\n",
+            self.group, self.binding, self.name, self.wgsl_type
+        )
+    }
+}
+
+/// The kernel's bindings, all in group 0 and numbered in order from 0 (as
+/// `Gpu::bind_buffers` binds them): the uniform, the batch's buffers, then `weight_bindings`
+/// weight bindings (1, or `WEIGHT_BINDINGS` when split).
+pub fn bindings(weight_bindings: u64) -> Vec<Binding> {
+    let fixed = [
+        (BatchBuffer::Control, "control", Access::Uniform, "Control"),
+        (BatchBuffer::Params, "params", Access::Read, "array<u32>"),
+        (
+            BatchBuffer::States,
+            "states",
+            Access::ReadWrite,
+            "array<u32>",
+        ),
+        (
+            BatchBuffer::Records,
+            "records",
+            Access::ReadWrite,
+            "array<u32>",
+        ),
+        (
+            BatchBuffer::Trajectories,
+            "trajectories",
+            Access::ReadWrite,
+            "array<f32>",
+        ),
+    ]
+    .map(|(buffer, name, access, wgsl_type)| (buffer, name.to_string(), access, wgsl_type));
+    let weights = (0..weight_bindings as usize).map(|k| {
+        let name = format!("weights{k}");
+        (
+            BatchBuffer::Weights(k),
+            name,
+            Access::ReadWrite,
+            "array<vec2<f32>>",
+        )
+    });
+    fixed
+        .into_iter()
+        .chain(weights)
+        .enumerate()
+        .map(|(binding, (buffer, name, access, wgsl_type))| Binding {
+            buffer,
+            group: 0,
+            binding: binding as u32,
+            name,
+            access,
+            wgsl_type,
+        })
+        .collect()
+}
+
+/// `Hyper`'s WGSL struct, from its Rust fields (facl.wgsl's `episode_rates` reads it).
+pub fn hyper_struct() -> String {
+    let mut wgsl = String::from("struct Hyper {\n");
+    for field in Hyper::FIELDS {
+        writeln!(wgsl, "    {field}: f32,").expect("writing to a String");
+    }
+    wgsl.push_str("}\n");
+    wgsl
+}
+
+/// The kernel's `read_hyper(at)`: the `Hyper` at word `at` of the trial's parameter block
+/// (`trial_f32` of trials.wgsl), its f32 fields one word each, in order.
+fn hyper_reader() -> String {
+    let fields: Vec<String> = (0..Hyper::FIELDS.len())
+        .map(|k| format!("trial_f32(at + {k}u)"))
+        .collect();
+    format!(
+        "fn read_hyper(at: u32) -> Hyper {{\n    return Hyper({});\n}}\n",
+        fields.join(", ")
+    )
+}
+
+/// The bindings, the uniform's and `Hyper`'s structs, the reader of a `Hyper` and every
+/// header's offsets, for the kernel's generated header.
+pub fn wgsl(weight_bindings: u64) -> String {
+    let bindings: String = bindings(weight_bindings)
+        .iter()
+        .map(Binding::wgsl)
+        .collect();
     [
         Control::wgsl_struct(),
+        bindings,
+        hyper_struct(),
+        hyper_reader(),
         TrialHeader::wgsl_offsets(),
         LearnerParams::wgsl_offsets(),
         StateHeader::wgsl_offsets(),
         RecordHeader::wgsl_offsets(),
+        DriveLayout::wgsl_offsets(),
+        LearnerLayout::wgsl_offsets(),
+        InputLayout::wgsl_offsets(),
     ]
     .concat()
 }
@@ -181,12 +412,22 @@ mod tests {
 
     #[test]
     fn offsets_and_the_uniform_struct_follow_the_rust_fields() {
-        let wgsl = wgsl();
+        let wgsl = wgsl(1);
         for line in [
             "const P_SEED: u32 = 1u;",
             "const P_MAX_STEPS: u32 = 3u;",
             "const P_TRAJECTORY_SLOT: u32 = 8u;",
+            "const P_HYPER: u32 = 0u;",
             "const P_RANGES: u32 = 7u;",
+            "const P_LEARNER_STRIDE: u32 = 23u;",
+            "const L_INPUTS: u32 = 3u;",
+            "const LEARNER_LAYOUT_STRIDE: u32 = 51u;",
+            "const I_PERIODIC: u32 = 5u;",
+            "const INPUT_LAYOUT_STRIDE: u32 = 6u;",
+            "const DRIVE_LAYOUT_STRIDE: u32 = 2u;",
+            "    sigma_decay: f32,\n}",
+            "return Hyper(trial_f32(at + 0u), trial_f32(at + 1u),",
+            "trial_f32(at + 6u));",
             "const S_LOOPS_CUT: u32 = 6u;",
             "const R_OUTCOME: u32 = 2u;",
             "    loop_check: u32,\n}",
@@ -201,5 +442,34 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(StateHeader::read(state.words()), state);
+    }
+
+    #[test]
+    fn bindings_are_numbered_in_order_with_the_weights_last() {
+        let split = bindings(WEIGHT_BINDINGS);
+        let named: Vec<(u32, &str)> = split.iter().map(|b| (b.binding, b.name.as_str())).collect();
+        assert_eq!(
+            named,
+            [
+                (0, "control"),
+                (1, "params"),
+                (2, "states"),
+                (3, "records"),
+                (4, "trajectories"),
+                (5, "weights0"),
+                (6, "weights1"),
+                (7, "weights2"),
+                (8, "weights3"),
+            ]
+        );
+        assert_eq!(split[8].buffer, BatchBuffer::Weights(3));
+        assert_eq!(bindings(1).len(), 6);
+        let wgsl = wgsl(1);
+        assert!(wgsl.contains("@group(0) @binding(0) var<uniform> control: Control;\n"));
+        assert!(wgsl.contains("@group(0) @binding(1) var<storage, read> params: array<u32>;\n"));
+        assert!(wgsl.contains(
+            "@group(0) @binding(5) var<storage, read_write> weights0: array<vec2<f32>>;\n"
+        ));
+        assert!(!wgsl.contains("weights1"));
     }
 }

@@ -8,10 +8,10 @@
 //! host–device copies are `staging`'s.
 
 use super::GpuOptions;
-use super::buffers::{Control, RecordHeader, StateHeader};
+use super::buffers::{BatchBuffer, Binding, Control, RecordHeader, StateHeader};
 use super::device::{Gpu, buffer};
-use super::layout::{STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
-use super::plan::{Drains, Plan, WEIGHT_BINDINGS};
+use super::layout::{RecordLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
+use super::plan::{BatchLayout, Drains, Plan, RECORD_SETS};
 use super::staging::{Readback, WeightBindings, map_read};
 use crate::engine::{Divergence, EpisodeRecord, SetupClock, Trajectory, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -23,9 +23,11 @@ const LOOP_CHECK: u32 = 2;
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
     shape: Shape,
+    /// Where an episode record's sections lie.
+    record: RecordLayout,
     trials_per_group: usize,
-    /// Weight bindings the pipeline declares: 1, or `WEIGHT_BINDINGS` when split.
-    weight_bindings: u64,
+    /// The bindings the pipeline declares, the weights' last.
+    bindings: Vec<Binding>,
     /// How its batches' steps are submitted and drained.
     drains: Drains,
 }
@@ -36,13 +38,10 @@ impl Kernel {
         let pipeline = gpu.compute_pipeline("trials", &source, "main")?;
         Ok(Self {
             pipeline,
+            record: shape.record_layout(),
             shape,
             trials_per_group: variant.trials_per_group,
-            weight_bindings: if variant.split_weights {
-                WEIGHT_BINDINGS
-            } else {
-                1
-            },
+            bindings: variant.bindings(),
             drains,
         })
     }
@@ -117,19 +116,16 @@ impl Kernel {
     }
 
     fn episode_record(&self, words: &[u32]) -> EpisodeRecord {
-        let shape = &self.shape;
+        let layout = &self.record;
         let floats: &[f32] = bytemuck::cast_slice(words);
         let header = RecordHeader::read(words);
-        let returns_at = RecordHeader::WORDS;
-        let distances_at = returns_at + shape.learners;
-        let bodies_at = shape.record_stride() - 3 * shape.bodies;
         EpisodeRecord {
             episode: header.episode,
             steps: header.steps,
             outcome: Outcome::from_code(header.outcome),
-            returns: floats[returns_at..distances_at].into(),
-            distances: floats[distances_at..bodies_at].into(),
-            final_bodies: bodies(&floats[bodies_at..]).collect(),
+            returns: floats[layout.returns.clone()].into(),
+            distances: floats[layout.distances.clone()].into(),
+            final_bodies: bodies(&floats[layout.bodies.clone()]).collect(),
         }
     }
 }
@@ -143,12 +139,13 @@ struct Batch<'a> {
     states: wgpu::Buffer,
     trajectories: wgpu::Buffer,
     weights: WeightBindings,
-    sets: [RecordSet; 2],
+    sets: [RecordSet; RECORD_SETS],
     workgroups: (u32, u32),
     drains: Drains,
+    /// The words of its buffers.
+    layout: BatchLayout,
     /// Each trial's slot in `trajectories`, `u32::MAX` for one that records none.
     slots: Vec<u32>,
-    trajectory_stride: usize,
     results: Vec<TrialResult>,
     /// Some trial was left mid-run by the last drain parsed.
     running: bool,
@@ -175,16 +172,11 @@ impl<'a> Batch<'a> {
         options: &GpuOptions,
     ) -> Result<Self> {
         let shape = &kernel.shape;
+        let layout = &plan.layout;
         let device = &gpu.device;
         let trials = jobs.len();
         let drains = kernel.drains;
-        let capacity = drains.records_per_drain as usize;
-        let max_steps = jobs
-            .iter()
-            .map(|j| j.task.run().max_steps)
-            .max()
-            .unwrap_or(1);
-        let trajectory_stride = shape.trajectory_stride(max_steps);
+        let trajectory_stride = layout.trajectory_words;
         let mut slots = Vec::with_capacity(trials);
         let mut recorded_trials = 0u32;
         for job in jobs {
@@ -196,15 +188,14 @@ impl<'a> Batch<'a> {
             }
         }
         let params = shape.params(jobs, &slots);
-        let state_words = trials * shape.state_stride();
-        // Record counts and pause flags precede the records (see `shaders/trials.wgsl`).
-        let records_base = (2 * trials).next_multiple_of(4);
-        let record_words = records_base + trials * capacity * shape.record_stride();
+        let state_words = trials * layout.state_words;
+        let records_base = layout.records_base(trials);
+        let record_words = layout.record_set_words(trials);
         let trajectory_words = recorded_trials as usize * trajectory_stride;
         let control = Control {
             steps: drains.steps_per_dispatch,
             batch_trials: trials as u32,
-            record_capacity: drains.records_per_drain,
+            record_capacity: layout.record_slots as u32,
             words_per_binding: plan.words_per_binding as u32,
             trajectory_stride: trajectory_stride as u32,
             records_base: records_base as u32,
@@ -230,10 +221,7 @@ impl<'a> Batch<'a> {
         let states = buffer(device, "states", 4 * state_words as u64, storage);
         // Each trial starts at the first episode of its range, at step 0, running.
         let mut start_states = vec![0u32; state_words];
-        for (state, job) in start_states
-            .chunks_exact_mut(shape.state_stride())
-            .zip(jobs)
-        {
+        for (state, job) in start_states.chunks_exact_mut(layout.state_words).zip(jobs) {
             let header = StateHeader {
                 episode: job.episodes.start,
                 ..StateHeader::default()
@@ -245,8 +233,13 @@ impl<'a> Batch<'a> {
         drop(start_states);
         let trajectory_bytes = 4 * trajectory_words.max(1) as u64;
         let trajectories = buffer(device, "trajectories", trajectory_bytes, storage);
-        let batch_words = trials as u64 * shape.trial_weight_words();
-        let weight_buffers: Vec<wgpu::Buffer> = (0..kernel.weight_bindings)
+        let batch_words = trials as u64 * layout.trial_weight_words;
+        let weight_count = kernel
+            .bindings
+            .iter()
+            .filter(|b| matches!(b.buffer, BatchBuffer::Weights(_)))
+            .count();
+        let weight_buffers: Vec<wgpu::Buffer> = (0..weight_count as u64)
             .map(|b| {
                 let start = (b * plan.words_per_binding).min(batch_words);
                 let end = ((b + 1) * plan.words_per_binding).min(batch_words);
@@ -259,18 +252,20 @@ impl<'a> Batch<'a> {
             4 * record_words as u64,
             trajectory_bytes,
         ];
-        let sets = [0, 1].map(|_| {
+        let sets = [(); RECORD_SETS].map(|_| {
             let records = buffer(device, "records", 4 * record_words as u64, storage);
-            let bindings: Vec<&wgpu::Buffer> = [
-                &control_buffer,
-                &params_buffer,
-                &states,
-                &records,
-                &trajectories,
-            ]
-            .into_iter()
-            .chain(&weight_buffers)
-            .collect();
+            let bindings: Vec<&wgpu::Buffer> = kernel
+                .bindings
+                .iter()
+                .map(|binding| match binding.buffer {
+                    BatchBuffer::Control => &control_buffer,
+                    BatchBuffer::Params => &params_buffer,
+                    BatchBuffer::States => &states,
+                    BatchBuffer::Records => &records,
+                    BatchBuffer::Trajectories => &trajectories,
+                    BatchBuffer::Weights(k) => &weight_buffers[k],
+                })
+                .collect();
             RecordSet {
                 bind_group: gpu.bind_buffers("trials", &kernel.pipeline, &bindings),
                 records,
@@ -298,8 +293,8 @@ impl<'a> Batch<'a> {
             sets,
             workgroups: workgroups(trials.div_ceil(kernel.trials_per_group), &gpu.limits),
             drains,
+            layout: layout.clone(),
             slots,
-            trajectory_stride,
             results: jobs
                 .iter()
                 .map(|job| TrialResult {
@@ -357,8 +352,9 @@ impl<'a> Batch<'a> {
     /// straight into the trials' preallocated results; a record allocates nothing.
     fn parse(&mut self, kernel: &Kernel, gpu: &Gpu, words: &[&[u32]], pausing: u32) -> Result<u64> {
         let shape = &kernel.shape;
+        let (record_stride, state_stride) = (self.layout.record_words, self.layout.state_words);
         let (state_words, record_words, trajectory_words) = (words[0], words[1], words[2]);
-        let capacity = self.drains.records_per_drain as usize;
+        let capacity = self.layout.record_slots;
         let records_base = self.control.records_base as usize;
         let mut finished = 0u64;
         self.running = false;
@@ -366,10 +362,10 @@ impl<'a> Batch<'a> {
             // The counts come first: only the records a trial wrote are read.
             let count = record_words[t] as usize;
             for k in 0..count {
-                let at = records_base + (t * capacity + k) * shape.record_stride();
-                let record = kernel.episode_record(&record_words[at..at + shape.record_stride()]);
+                let at = records_base + (t * capacity + k) * record_stride;
+                let record = kernel.episode_record(&record_words[at..at + record_stride]);
                 if job.record.contains(&record.episode) {
-                    let base = self.slots[t] as usize * self.trajectory_stride;
+                    let base = self.slots[t] as usize * self.layout.trajectory_words;
                     let points: &[f32] = bytemuck::cast_slice(
                         &trajectory_words
                             [base..base + (record.steps as usize + 1) * 3 * shape.bodies],
@@ -385,7 +381,7 @@ impl<'a> Batch<'a> {
                 result.episodes.push(record);
             }
             finished += count as u64;
-            let state = StateHeader::read(&state_words[t * shape.state_stride()..]);
+            let state = StateHeader::read(&state_words[t * state_stride..]);
             if state.loops_cut != 0 {
                 return Err(Error::Run(format!(
                     "the adapter `{}` ended the kernel's loops early ({} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",

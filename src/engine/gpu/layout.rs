@@ -13,7 +13,10 @@ use crate::fuzzy::MAX_INPUTS;
 use crate::games::{Drive, Feature, Outcome, Target};
 use crate::noise;
 
-use super::buffers::{self, LearnerParams, RecordHeader, StateHeader, TrialHeader};
+use super::buffers::{
+    self, Binding, DriveLayout, InputLayout, LearnerLayout, LearnerParams, RecordHeader,
+    StateHeader, TrialHeader, WEIGHT_BINDINGS, kernel_block,
+};
 
 /// The shader files in composition order; the game's own shader follows them.
 const SHADERS: [&str; 7] = [
@@ -38,11 +41,6 @@ const WEIGHTS_SPLIT: &str = include_str!("../../../shaders/weights/split.wgsl");
 /// episode ends waits for the burst's end, so short bursts waste little; the bookkeeping runs
 /// once per burst, so long bursts cost little. Measured on lavapipe (docs/performance.md).
 pub const STEPS_PER_BURST: u32 = 32;
-/// Words per learner of the structural layout: body, input count, weight offset, inputs.
-const LEARNER_LAYOUT_STRIDE: usize = 3 + INPUT_LAYOUT_STRIDE * MAX_INPUTS;
-/// Words per input of the structural layout: MF count, stride, feature, target kind, target,
-/// periodic (1) or not (0).
-const INPUT_LAYOUT_STRIDE: usize = 6;
 /// Defines the codes as Rust constants and lists them, by name, for the header.
 macro_rules! kernel_codes {
     ($($name:ident = $value:literal),+ $(,)?) => {
@@ -133,6 +131,69 @@ pub struct Variant {
     pub trajectories: bool,
 }
 
+impl Variant {
+    /// Weight bindings the kernel declares: 1, or `WEIGHT_BINDINGS` when split.
+    pub fn weight_bindings(self) -> u64 {
+        if self.split_weights {
+            WEIGHT_BINDINGS
+        } else {
+            1
+        }
+    }
+
+    /// The kernel's bindings, as its header declares them.
+    pub fn bindings(self) -> Vec<Binding> {
+        buffers::bindings(self.weight_bindings())
+    }
+}
+
+kernel_block! {
+    /// The task's structure (the kernel's constant `STRUCTURE`): a `DriveLayout` per body, then
+    /// a `LearnerLayout` per learner.
+    pub struct StructureLayout of shape: Shape,
+        prefix "LAYOUT", stride "STRUCTURE_WORDS" {
+        after 0;
+        drives: DriveLayout::WORDS * shape.bodies,
+        learners: LearnerLayout::WORDS * shape.learners,
+    }
+}
+
+kernel_block! {
+    /// A trial's parameter block: its `TrialHeader`, each body's (speed, turn-rate limit), the
+    /// landmarks' points, a `LearnerParams` per learner, the game's parameters.
+    pub struct ParamsLayout of shape: Shape,
+        prefix "P", stride "TRIAL_PARAM_STRIDE" {
+        after TrialHeader::WORDS;
+        bodies: 2 * shape.bodies,
+        landmarks: 2 * shape.landmark_slots(),
+        learners: LearnerParams::WORDS * shape.learners,
+        game: shape.game_params,
+    }
+}
+
+kernel_block! {
+    /// A trial's state: its `StateHeader`, each body's (x, y, heading), each learner's return
+    /// so far in the episode.
+    pub struct StateLayout of shape: Shape,
+        prefix "S", stride "STATE_STRIDE" {
+        after StateHeader::WORDS;
+        bodies: 3 * shape.bodies,
+        returns: shape.learners,
+    }
+}
+
+kernel_block! {
+    /// An episode record: its `RecordHeader`, each learner's return, the game's distances at
+    /// the end, each body's final (x, y, heading).
+    pub struct RecordLayout of shape: Shape,
+        prefix "R", stride "RECORD_STRIDE" {
+        after RecordHeader::WORDS;
+        returns: shape.learners,
+        distances: shape.distances,
+        bodies: 3 * shape.bodies,
+    }
+}
+
 /// What a compiled kernel depends on. Jobs whose tasks give equal shapes share one kernel and
 /// one set of buffers; any numeric value (speeds, ranges, rates, rewards) may differ per trial.
 #[derive(Clone, Debug, PartialEq)]
@@ -159,33 +220,44 @@ impl Shape {
         let game = task.game.as_game();
         let mut structure = Vec::new();
         for drive in &task.drives {
-            structure.extend(match *drive {
-                Drive::TurnRate { .. } => [DRIVE_TURN_RATE, 0],
-                Drive::Heading => [DRIVE_HEADING, 0],
-                Drive::PurePursuit { target } => [DRIVE_PURE_PURSUIT, target as u32],
-            });
+            let (kind, target) = match *drive {
+                Drive::TurnRate { .. } => (DRIVE_TURN_RATE, 0),
+                Drive::Heading => (DRIVE_HEADING, 0),
+                Drive::PurePursuit { target } => (DRIVE_PURE_PURSUIT, target as u32),
+            };
+            structure.extend_from_slice(DriveLayout { kind, target }.words());
         }
         let mut weight_offset = 0u32;
         for learner in &task.learners {
             let rb = &learner.rule_base;
-            structure.extend([learner.body as u32, rb.inputs.len() as u32, weight_offset]);
-            for i in 0..MAX_INPUTS {
+            let inputs = std::array::from_fn(|i| {
                 match (rb.inputs.get(i), learner.features.get(i)) {
                     (Some(input), Some(&feature)) => {
-                        let (kind, target) = feature_code(feature);
+                        let (feature, target) = feature_code(feature);
                         let (target_kind, target) = target_code(target);
-                        structure.extend([
-                            input.mfs,
-                            rb.strides[i],
-                            kind,
+                        InputLayout {
+                            mfs: input.mfs,
+                            stride: rb.strides[i],
+                            feature,
                             target_kind,
                             target,
-                            u32::from(input.periodic),
-                        ]);
+                            periodic: u32::from(input.periodic),
+                        }
                     }
-                    _ => structure.extend([2, 0, FEATURE_DX, TARGET_BODY, 0, 0]),
+                    // An unused input: a grid of two MFs, never fired.
+                    _ => InputLayout {
+                        mfs: 2,
+                        ..InputLayout::default()
+                    },
                 }
-            }
+            });
+            let layout = LearnerLayout {
+                body: learner.body as u32,
+                input_count: rb.inputs.len() as u32,
+                weight_offset,
+                inputs,
+            };
+            structure.extend_from_slice(layout.words());
             weight_offset += 2 * rb.rules as u32;
         }
         let fired_rules = task
@@ -222,24 +294,16 @@ impl Shape {
         self.landmarks.max(1)
     }
 
-    fn p_bodies(&self) -> usize {
-        TrialHeader::WORDS
+    pub fn params_layout(&self) -> ParamsLayout {
+        ParamsLayout::of(self)
     }
 
-    fn p_landmarks(&self) -> usize {
-        self.p_bodies() + 2 * self.bodies
+    pub fn state_layout(&self) -> StateLayout {
+        StateLayout::of(self)
     }
 
-    fn p_learners(&self) -> usize {
-        self.p_landmarks() + 2 * self.landmark_slots()
-    }
-
-    fn p_game(&self) -> usize {
-        self.p_learners() + self.learners * LearnerParams::WORDS
-    }
-
-    pub fn trial_param_stride(&self) -> usize {
-        self.p_game() + self.game_params
+    pub fn record_layout(&self) -> RecordLayout {
+        RecordLayout::of(self)
     }
 
     /// An upper bound on the loop iterations one invocation runs per step in `layout` (loops
@@ -252,22 +316,6 @@ impl Shape {
         let per_learner =
             3 * self.fired_rules.div_ceil(lanes) + 2 * lanes.trailing_zeros() as usize;
         (self.learners * (per_learner + 4 * MAX_INPUTS) + 4 * self.bodies + 2) as u64
-    }
-
-    pub fn state_stride(&self) -> usize {
-        StateHeader::WORDS + 3 * self.bodies + self.learners
-    }
-
-    fn r_distances(&self) -> usize {
-        RecordHeader::WORDS + self.learners
-    }
-
-    fn r_bodies(&self) -> usize {
-        self.r_distances() + self.distances
-    }
-
-    pub fn record_stride(&self) -> usize {
-        self.r_bodies() + 3 * self.bodies
     }
 
     pub fn trajectory_stride(&self, max_steps: u32) -> usize {
@@ -293,41 +341,24 @@ impl Shape {
             ("LEARNERS", self.learners),
             ("LANDMARK_SLOTS", self.landmark_slots()),
             ("DISTANCES", self.distances),
-            ("LAYOUT_DRIVES", 0),
-            ("LAYOUT_LEARNERS", 2 * self.bodies),
-            ("LEARNER_LAYOUT_STRIDE", LEARNER_LAYOUT_STRIDE),
-            ("L_BODY", 0),
-            ("L_INPUT_COUNT", 1),
-            ("L_WEIGHT_OFFSET", 2),
-            ("L_INPUTS", 3),
-            ("INPUT_LAYOUT_STRIDE", INPUT_LAYOUT_STRIDE),
-            ("I_MFS", 0),
-            ("I_STRIDE", 1),
-            ("I_FEATURE", 2),
-            ("I_TARGET_KIND", 3),
-            ("I_TARGET", 4),
-            ("I_PERIODIC", 5),
-            ("TRIAL_PARAM_STRIDE", self.trial_param_stride()),
-            ("P_BODIES", self.p_bodies()),
-            ("P_LANDMARKS", self.p_landmarks()),
-            ("P_LEARNERS", self.p_learners()),
-            ("P_LEARNER_STRIDE", LearnerParams::WORDS),
-            ("P_GAME", self.p_game()),
             ("TRIAL_WEIGHT_WORDS", self.trial_weight_words() as usize),
-            ("STATE_STRIDE", self.state_stride()),
-            ("S_BODIES", StateHeader::WORDS),
-            ("S_RETURNS", StateHeader::WORDS + 3 * self.bodies),
-            ("RECORD_STRIDE", self.record_stride()),
-            ("R_RETURNS", RecordHeader::WORDS),
-            ("R_DISTANCES", self.r_distances()),
-            ("R_BODIES", self.r_bodies()),
         ];
         let mut header =
             String::from("// Generated by src/engine/gpu/layout.rs for one task shape.\n");
         for (name, value) in consts {
             writeln!(header, "const {name}: u32 = {value}u;").expect("writing to a String");
         }
-        header.push_str(&buffers::wgsl());
+        header.push_str(&buffers::wgsl(variant.weight_bindings()));
+        let structure = StructureLayout::of(self);
+        debug_assert_eq!(structure.words, self.structure.len());
+        for block in [
+            structure.wgsl(),
+            self.params_layout().wgsl(),
+            self.state_layout().wgsl(),
+            self.record_layout().wgsl(),
+        ] {
+            header.push_str(&block);
+        }
         header.push_str(&self.game_param_offsets);
         header.push_str(&codes_wgsl());
         // The structure is a constant, not a buffer: the shader compiler then folds every
@@ -338,8 +369,7 @@ impl Shape {
         let words: Vec<String> = self.structure.iter().map(|w| format!("{w}u")).collect();
         writeln!(
             header,
-            "const STRUCTURE = array<u32, {}>({});",
-            words.len(),
+            "const STRUCTURE = array<u32, STRUCTURE_WORDS>({});",
             words.join(", ")
         )
         .expect("writing to a String");
@@ -369,7 +399,7 @@ impl Shape {
     /// The parameter buffer of a batch: one block per trial, then the lists of
     /// recorded episodes. `trajectory_slots[k]` is trial k's slot (`u32::MAX`: none).
     pub fn params(&self, jobs: &[&TrialJob], trajectory_slots: &[u32]) -> Vec<u32> {
-        let stride = self.trial_param_stride();
+        let stride = self.params_layout().words;
         let blocks_end = jobs.len() * stride;
         let mut words = Vec::with_capacity(blocks_end);
         let mut lists = Vec::new();
@@ -405,16 +435,9 @@ impl Shape {
                 block.extend(point.map(f32::to_bits));
             }
             for learner in &task.learners {
-                let h = &learner.hyper;
                 let grids = &learner.rule_base.inputs;
                 let params = LearnerParams {
-                    alpha0: h.alpha0,
-                    beta0: h.beta0,
-                    gamma: h.gamma,
-                    sigma0: h.sigma0,
-                    alpha_decay: h.alpha_decay,
-                    beta_decay: h.beta_decay,
-                    sigma_decay: h.sigma_decay,
+                    hyper: learner.hyper,
                     ranges: std::array::from_fn(|i| {
                         grids.get(i).map_or([0.0, 1.0], |g| [g.lo, g.hi])
                     }),

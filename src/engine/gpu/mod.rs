@@ -29,6 +29,7 @@ mod staging;
 
 use std::time::Duration;
 
+pub use buffers::{Access, BatchBuffer, Binding};
 pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
 use layout::Shape;
 pub use layout::{KernelLayout, Variant};
@@ -298,7 +299,6 @@ pub fn describe(
                 .map(|b| b.len().div_ceil(variant.trials_per_group))
                 .sum();
             let profile = target.profile;
-            let footprint = plan::trial_footprint(&shape, &group_jobs, &drains);
             let resident_fraction =
                 ((trials * lanes) as f64 / profile.resident_invocations() as f64).min(1.0);
             let roofline = Roofline::of(
@@ -320,7 +320,7 @@ pub fn describe(
                 submissions: plan.waves.len(),
                 weight_bindings: plan.weight_bindings,
                 split_weights: variant.split_weights,
-                device_bytes: trials as u64 * footprint.bytes(),
+                device_bytes: trials as u64 * plan.layout.trial_bytes(),
                 steps_per_dispatch: drains.steps_per_dispatch,
                 dispatches_per_drain: drains.dispatches_per_drain,
                 records_per_drain: drains.records_per_drain,
@@ -405,6 +405,11 @@ pub fn run_on_timed(
         .into_iter()
         .map(|r| r.expect("every job belongs to one group"))
         .collect())
+}
+
+/// `Hyper`'s WGSL struct, generated from `facl::Hyper` (for probes of `shaders/facl.wgsl`).
+pub fn hyper_wgsl() -> String {
+    buffers::hyper_struct()
 }
 
 /// The composed kernel source for a task, as the engine would compile it (for validation).

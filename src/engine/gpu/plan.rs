@@ -12,34 +12,99 @@
 use std::ops::Range;
 
 use super::GpuOptions;
+pub use super::buffers::WEIGHT_BINDINGS;
 use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
 use super::profile::Target;
 use crate::engine::TrialJob;
 use crate::error::{Error, Result};
 
-/// Weight bindings of the kernel (`weights0` … `weights3` in `shaders/trials.wgsl`).
-pub const WEIGHT_BINDINGS: u64 = 4;
+/// Record sets of a batch, which take turns: the device runs a drain on one while the host
+/// parses the other.
+pub const RECORD_SETS: usize = 2;
+/// Words of a record set's head per trial, before the records: the trial's record count and
+/// its pause flag (`shaders/trials.wgsl`).
+const RECORD_HEAD_WORDS: usize = 2;
 
-/// What one trial needs, in bytes, besides its weights.
-#[derive(Clone, Copy, Debug)]
-pub struct TrialFootprint {
-    pub weight_words: u64,
-    pub param_bytes: u64,
-    pub state_bytes: u64,
-    pub record_bytes: u64,
-    /// Copies of the record buffer (drains in flight at once).
-    pub record_sets: u64,
-    pub trajectory_bytes: u64,
+/// The words of a batch's buffers for the trials of one shape group, drained as `Drains` says:
+/// derived once, read by the planner (each trial's share, before the batches are formed) and by
+/// the allocator (`kernel::Batch::new`, the buffers of a batch of so many trials).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BatchLayout {
+    /// f32 words of one trial's weights.
+    pub trial_weight_words: u64,
+    /// Words of one trial's parameter block, and of the longest list of recorded episodes.
+    pub param_words: usize,
+    pub longest_record_list: usize,
+    /// Words of one trial's state.
+    pub state_words: usize,
+    /// Record slots of one trial per drain, and words of one record.
+    pub record_slots: usize,
+    pub record_words: usize,
+    /// Words of one recorded trial's trajectory, and whether any trial records one.
+    pub trajectory_words: usize,
+    pub trajectories: bool,
 }
 
-impl TrialFootprint {
+impl BatchLayout {
+    /// The layout of `jobs` (all of `shape`) drained as `drains` says.
+    pub fn of(shape: &Shape, jobs: &[&TrialJob], drains: &Drains) -> Self {
+        let max_steps = jobs
+            .iter()
+            .map(|j| j.task.run().max_steps)
+            .max()
+            .unwrap_or(1);
+        Self {
+            trial_weight_words: shape.trial_weight_words(),
+            param_words: shape.params_layout().words,
+            longest_record_list: jobs.iter().map(|j| j.record.len()).max().unwrap_or(0),
+            state_words: shape.state_layout().words,
+            record_slots: drains.records_per_drain as usize,
+            record_words: shape.record_layout().words,
+            trajectory_words: shape.trajectory_stride(max_steps),
+            trajectories: records_trajectories(jobs),
+        }
+    }
+
+    /// Words of the record sets' heads of `trials` trials, padded to 16 bytes: where their
+    /// records begin (`Control::records_base`).
+    pub fn records_base(&self, trials: usize) -> usize {
+        (RECORD_HEAD_WORDS * trials).next_multiple_of(4)
+    }
+
+    /// Words of one record set of `trials` trials.
+    pub fn record_set_words(&self, trials: usize) -> usize {
+        self.records_base(trials) + trials * self.record_slots * self.record_words
+    }
+
+    /// Bytes of one trial's parameters, with the longest list of recorded episodes.
+    fn trial_param_bytes(&self) -> u64 {
+        4 * (self.param_words + self.longest_record_list) as u64
+    }
+
+    fn trial_state_bytes(&self) -> u64 {
+        4 * self.state_words as u64
+    }
+
+    /// Bytes of one trial's share of one record set.
+    fn trial_record_bytes(&self) -> u64 {
+        4 * (RECORD_HEAD_WORDS + self.record_slots * self.record_words) as u64
+    }
+
+    fn trial_trajectory_bytes(&self) -> u64 {
+        if self.trajectories {
+            4 * self.trajectory_words as u64
+        } else {
+            0
+        }
+    }
+
     /// Device bytes of one trial, weights included.
-    pub fn bytes(&self) -> u64 {
-        4 * self.weight_words
-            + self.param_bytes
-            + self.state_bytes
-            + self.record_sets * self.record_bytes
-            + self.trajectory_bytes
+    pub fn trial_bytes(&self) -> u64 {
+        4 * self.trial_weight_words
+            + self.trial_param_bytes()
+            + self.trial_state_bytes()
+            + RECORD_SETS as u64 * self.trial_record_bytes()
+            + self.trial_trajectory_bytes()
     }
 }
 
@@ -53,9 +118,11 @@ pub struct Plan {
     pub weight_bindings: u64,
     /// Batch ranges (indices into `batches`) run together, in the same submissions.
     pub waves: Vec<Range<usize>>,
+    /// The words of the batches' buffers.
+    pub layout: BatchLayout,
 }
 
-/// Splits `trials` trials into batches and the batches into waves. `binding_bytes` is the most
+/// Splits `trials` trials of `layout` into batches and the batches into waves. `binding_bytes` is the most
 /// one storage binding may hold (the adapter's limit, or less to force splitting);
 /// `max_trials_per_batch` is the most trials one dispatch can reach (workgroups per dimension²
 /// × trials per workgroup); `device_trials` the most the device's memory holds at once, or
@@ -66,7 +133,7 @@ pub struct Plan {
 /// divides and switches at every access (a SIMD adapter executes all four arms).
 pub fn plan(
     trials: usize,
-    footprint: TrialFootprint,
+    layout: &BatchLayout,
     binding_bytes: u64,
     max_trials_per_batch: usize,
     device_trials: Option<usize>,
@@ -76,30 +143,31 @@ pub fn plan(
     // Even, so that no rule's (actor, critic) pair straddles two bindings.
     let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS) & !1;
     let weight_capacity = WEIGHT_BINDINGS * words_per_binding;
-    if footprint.weight_words > weight_capacity {
+    let weight_words = layout.trial_weight_words;
+    if weight_words > weight_capacity {
         return Err(Error::Run(format!(
             "one trial holds {} MiB of weights, more than the {} weight bindings of this adapter can hold ({} MiB each); \
              use the CPU backend for this rule base",
-            (footprint.weight_words * 4) >> 20,
+            (weight_words * 4) >> 20,
             WEIGHT_BINDINGS,
             (words_per_binding * 4) >> 20
         )));
     }
-    let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
-    if one_weight_binding && footprint.weight_words <= words_per_binding {
-        per_batch = per_batch.min((words_per_binding / footprint.weight_words.max(1)) as usize);
+    let mut per_batch = (weight_capacity / weight_words.max(1)) as usize;
+    if one_weight_binding && weight_words <= words_per_binding {
+        per_batch = per_batch.min((words_per_binding / weight_words.max(1)) as usize);
     }
-    if footprint.param_bytes > binding_bytes {
+    let param_bytes = layout.trial_param_bytes();
+    if param_bytes > binding_bytes {
         return Err(Error::Run(format!(
-            "one trial's parameters take {} bytes, more than one storage binding of this adapter holds",
-            footprint.param_bytes
+            "one trial's parameters take {param_bytes} bytes, more than one storage binding of this adapter holds",
         )));
     }
-    per_batch = per_batch.min((binding_bytes / footprint.param_bytes.max(1)) as usize);
+    per_batch = per_batch.min((binding_bytes / param_bytes.max(1)) as usize);
     for (what, bytes) in [
-        ("state", footprint.state_bytes),
-        ("episode records", footprint.record_bytes),
-        ("trajectory", footprint.trajectory_bytes),
+        ("state", layout.trial_state_bytes()),
+        ("episode records", layout.trial_record_bytes()),
+        ("trajectory", layout.trial_trajectory_bytes()),
     ] {
         if bytes == 0 {
             continue;
@@ -124,12 +192,13 @@ pub fn plan(
         .step_by(batches_per_wave)
         .map(|start| start..(start + batches_per_wave).min(batches.len()))
         .collect();
-    let batch_words = per_batch.min(trials) as u64 * footprint.weight_words;
+    let batch_words = per_batch.min(trials) as u64 * weight_words;
     Ok(Plan {
         batches,
         words_per_binding,
         weight_bindings: batch_words.div_ceil(words_per_binding).max(1),
         waves,
+        layout: layout.clone(),
     })
 }
 
@@ -183,31 +252,6 @@ pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
     jobs.iter().any(|job| !job.record.is_empty())
 }
 
-/// What one trial of `jobs` (all of `shape`) takes of the device's buffers, drained as
-/// `drains` says.
-pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], drains: &Drains) -> TrialFootprint {
-    let max_steps = jobs
-        .iter()
-        .map(|j| j.task.run().max_steps)
-        .max()
-        .unwrap_or(1);
-    let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
-    TrialFootprint {
-        weight_words: shape.trial_weight_words(),
-        param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
-        state_bytes: 4 * shape.state_stride() as u64,
-        // Two head words per trial (record count, pause flag), then its record slots; one
-        // record set per drain in flight.
-        record_bytes: 4 * (2 + drains.records_per_drain as usize * shape.record_stride()) as u64,
-        record_sets: 2,
-        trajectory_bytes: if records_trajectories(jobs) {
-            4 * shape.trajectory_stride(max_steps) as u64
-        } else {
-            0
-        },
-    }
-}
-
 /// The batches and waves of `jobs` (all of `shape`) on this adapter.
 pub fn plan_batches(
     shape: &Shape,
@@ -217,7 +261,7 @@ pub fn plan_batches(
     drains: &Drains,
     options: &GpuOptions,
 ) -> Result<Plan> {
-    let footprint = trial_footprint(shape, jobs, drains);
+    let layout = BatchLayout::of(shape, jobs, drains);
     let mut binding = target
         .limits
         .max_storage_buffer_binding_size
@@ -231,7 +275,7 @@ pub fn plan_batches(
     // of 9.6 GB that fails. A software adapter's memory is the host's, which `check_memory`
     // covers.
     let device_trials = (!target.software).then(|| {
-        ((target.profile.memory_gib << 30) / 5 * 4 / footprint.bytes().max(1)).max(1) as usize
+        ((target.profile.memory_gib << 30) / 5 * 4 / layout.trial_bytes().max(1)).max(1) as usize
     });
     let device_trials = match options.max_wave_trials {
         Some(cap) => Some(device_trials.map_or(cap, |n| n.min(cap)).max(1)),
@@ -239,7 +283,7 @@ pub fn plan_batches(
     };
     plan(
         jobs.len(),
-        footprint,
+        &layout,
         binding,
         max_dim * max_dim * trials_per_group,
         device_trials,
@@ -289,15 +333,34 @@ pub fn trials_per_group(
 mod tests {
     use super::*;
 
-    fn footprint(weight_words: u64) -> TrialFootprint {
-        TrialFootprint {
-            weight_words,
-            param_bytes: 400,
-            state_bytes: 60,
-            record_bytes: 1_000,
-            record_sets: 2,
-            trajectory_bytes: 0,
+    /// 400 bytes of parameters, 60 of state, 1,000 per record set.
+    fn batch_layout(trial_weight_words: u64) -> BatchLayout {
+        BatchLayout {
+            trial_weight_words,
+            param_words: 100,
+            longest_record_list: 0,
+            state_words: 15,
+            record_slots: 2,
+            record_words: 124,
+            trajectory_words: 40,
+            trajectories: false,
         }
+    }
+
+    #[test]
+    fn a_trial_takes_its_share_of_every_buffer() {
+        let layout = batch_layout(1_000);
+        assert_eq!(layout.trial_record_bytes(), 1_000);
+        assert_eq!(layout.trial_bytes(), 4_000 + 400 + 60 + 2 * 1_000);
+        let recording = BatchLayout {
+            trajectories: true,
+            longest_record_list: 3,
+            ..layout
+        };
+        assert_eq!(recording.trial_bytes(), 4_000 + 412 + 60 + 2 * 1_000 + 160);
+        // Three trials' heads (6 words) padded to 16 bytes, then their 2 × 124-word slots.
+        assert_eq!(layout.records_base(3), 8);
+        assert_eq!(layout.record_set_words(3), 8 + 3 * 248);
     }
 
     #[test]
@@ -305,7 +368,7 @@ mod tests {
         // 2 × 1,176,490 f32 per trial; 128 MiB per binding → 14 trials per binding, 57 in four.
         let plan = plan(
             100,
-            footprint(2 * 1_176_490),
+            &batch_layout(2 * 1_176_490),
             128 << 20,
             usize::MAX,
             None,
@@ -319,12 +382,12 @@ mod tests {
 
     #[test]
     fn small_bindings_split_into_more_batches_without_losing_trials() {
-        let plan = plan(20, footprint(980), 8_000, usize::MAX, None, false).unwrap();
+        let plan = plan(20, &batch_layout(980), 8_000, usize::MAX, None, false).unwrap();
         // 2,000 words per binding, 8,000 in four: 8 trials by weights, 8 by records.
         assert_eq!(plan.batches, vec![0..8, 8..16, 16..20]);
         assert_eq!(plan.weight_bindings, 4);
         assert_eq!(
-            super::plan(8, footprint(980), 64_000, usize::MAX, None, false)
+            super::plan(8, &batch_layout(980), 64_000, usize::MAX, None, false)
                 .unwrap()
                 .weight_bindings,
             1
@@ -335,16 +398,32 @@ mod tests {
     fn software_adapters_keep_each_batch_in_one_weight_binding() {
         // Territory 1v2: 2 × 25,000 f32 per trial; 128 MiB per binding → 671 trials per
         // binding: 1,024 trials run as two single-binding batches instead of one split batch.
-        let split = plan(1024, footprint(50_000), 128 << 20, usize::MAX, None, false).unwrap();
+        let split = plan(
+            1024,
+            &batch_layout(50_000),
+            128 << 20,
+            usize::MAX,
+            None,
+            false,
+        )
+        .unwrap();
         assert_eq!((split.batches.len(), split.weight_bindings), (1, 2));
-        let one = plan(1024, footprint(50_000), 128 << 20, usize::MAX, None, true).unwrap();
+        let one = plan(
+            1024,
+            &batch_layout(50_000),
+            128 << 20,
+            usize::MAX,
+            None,
+            true,
+        )
+        .unwrap();
         assert_eq!(one.batches, vec![0..671, 671..1024]);
         assert_eq!(one.waves, vec![0..1, 1..2]);
         assert_eq!(one.weight_bindings, 1);
         // A trial larger than one binding still splits.
         let big = plan(
             100,
-            footprint(2 * 1_176_490),
+            &batch_layout(2 * 1_176_490),
             8 << 20,
             usize::MAX,
             None,
@@ -358,23 +437,23 @@ mod tests {
     fn batches_run_together_as_far_as_the_device_memory_allows() {
         // Pursuit 1v3 on an H100: 2 GiB per binding holds 228 trials; 1,024 trials are five
         // batches, one wave, when the memory holds them all.
-        let trial = footprint(2 * 1_176_490);
-        let one = plan(1024, trial, 2 << 30, usize::MAX, Some(usize::MAX), true).unwrap();
+        let trial = batch_layout(2 * 1_176_490);
+        let one = plan(1024, &trial, 2 << 30, usize::MAX, Some(usize::MAX), true).unwrap();
         assert_eq!(one.batches.len(), 5);
         assert_eq!(one.batches[0], 0..228);
         assert_eq!((one.weight_bindings, one.waves.len()), (1, 1));
         assert_eq!(one.waves[0], 0..5);
         // Memory for 500 trials at once: two batches per wave.
-        let two = plan(1024, trial, 2 << 30, usize::MAX, Some(500), true).unwrap();
+        let two = plan(1024, &trial, 2 << 30, usize::MAX, Some(500), true).unwrap();
         assert_eq!(two.waves, vec![0..2, 2..4, 4..5]);
         // Less than one binding's worth: batches shrink to the memory.
-        let small = plan(1024, trial, 2 << 30, usize::MAX, Some(100), true).unwrap();
+        let small = plan(1024, &trial, 2 << 30, usize::MAX, Some(100), true).unwrap();
         assert_eq!(small.batches[0], 0..100);
         assert_eq!(small.waves.len(), 11);
     }
 
     #[test]
     fn a_trial_larger_than_all_weight_bindings_is_an_error() {
-        assert!(plan(1, footprint(10_000), 8_000, usize::MAX, None, false).is_err());
+        assert!(plan(1, &batch_layout(10_000), 8_000, usize::MAX, None, false).is_err());
     }
 }
