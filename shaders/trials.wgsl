@@ -1,8 +1,8 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/{body,observation,kinematics}.wgsl, one game's shader, one
-// kernel layout of layouts/*.wgsl (`act`, `next_value`, `learn`, `await_weight_updates`,
-// `leaves_early`: how a trial's fired rules are spread over invocations, and whether its lanes
+// kernel layout of layouts/*.wgsl (`fire_and_evaluate`, `next_value`, `update_fired_rules`,
+// `await_weight_updates`, `leaves_early`: how a trial's fired rules are spread over invocations, and whether its lanes
 // may leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
@@ -11,6 +11,10 @@
 // finished episodes start the next one in place and leave a record for the host, which drains
 // the records between dispatch batches. A trial pauses until the next drain when its record
 // slots are full or a recorded episode (trajectory) just ended.
+//
+// `main` is cpu.rs `Batch` for one trial, function for function: `load`, then per step `act`,
+// `advance`, `learn` and `end_step`, `start_episode` and `record_episode` where an episode
+// starts and ends, and `finish`.
 
 // The outcome codes OUTCOME_*, `is_terminal(outcome)` and the trial statuses STATUS_* come from
 // the header.
@@ -18,6 +22,7 @@
 // So do the bindings (`control`, the uniform of one dispatch; `params`, `states`, `records`,
 // `trajectories`, the weights), the word offsets of the headers and of their blocks' sections,
 // and `read_hyper` (`src/engine/gpu/buffers.rs`, `layout.rs`).
+
 // First word of the parameters of this lane's trial.
 var<private> trial_block: u32;
 
@@ -177,33 +182,211 @@ fn load_returns(state: u32) -> array<f32, LEARNERS> {
     return returns;
 }
 
-// cpu.rs `start_episode`: the episode's start, its decayed rates, its returns cleared.
-fn start_episode(stream: TrialStream, episode: u32, hypers: ptr<function, array<Hyper, LEARNERS>>, bodies: ptr<function, array<Body, BODIES>>, rates: ptr<function, array<Rates, LEARNERS>>, returns: ptr<function, array<f32, LEARNERS>>) {
-    start(stream, episode, bodies);
+// One trial as an invocation steps it through a dispatch (a lane of cpu.rs `Batch`): the
+// constants its steps read, its state, and what a step hands from one function to the next.
+// The bodies, and the arrays the game's functions take by pointer (speeds, drives, landmarks,
+// a step's actions, next bodies and rewards), are `main`'s own variables: WGSL passes a pointer
+// only to a whole variable.
+struct Trial {
+    t: u32,
+    stream: TrialStream,
+    max_steps: u32,
+    // The end of the trial's episode range.
+    episodes: u32,
+    dt: f32,
+    rule_bases: array<RuleBase, LEARNERS>,
+    hypers: array<Hyper, LEARNERS>,
+    observers: array<Observer, LEARNERS>,
+    // The weight slot of each learner's first rule.
+    slots: array<u32, LEARNERS>,
+    episode: u32,
+    step: u32,
+    status: u32,
+    rates: array<Rates, LEARNERS>,
+    returns: array<f32, LEARNERS>,
+    // The head of `records`: the trial's record count, then its pause flag (set when a
+    // recorded episode ended, so that its trajectory survives until the host drains it).
+    record_count: u32,
+    paused: bool,
+    recorded: bool,
+    // Steps in this dispatch; in this burst.
+    live: bool,
+    stepping: bool,
+    // The step's V and exploration noise per learner (cpu.rs `LearnerLanes::value`, `noise`),
+    // its outcome, and whether a learner diverged in it.
+    values: array<f32, LEARNERS>,
+    noises: array<f32, LEARNERS>,
+    outcome: u32,
+    diverged: bool,
+    // The episode ended in this burst, with this outcome: recorded at the burst's end.
+    ended: bool,
+    end_outcome: u32,
+    // Learner, episode and step of a divergence in this dispatch, stored once at its end.
+    divergence: vec3<u32>,
+    diverged_now: bool,
+}
+
+// cpu.rs `load`: trial `t` where the last dispatch left it, with its constants (`speeds`,
+// `drives` and `landmarks` into the caller's variables); it steps in this dispatch if it is in
+// the batch, running, not paused, not waiting for a checkpoint and has record slots left.
+fn load(t: u32, in_batch: bool, speeds: ptr<function, array<f32, BODIES>>, drives: ptr<function, array<Drive, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, bodies: ptr<function, array<Body, BODIES>>) -> Trial {
+    trial_block = t * TRIAL_PARAM_STRIDE;
+    var trial: Trial;
+    trial.t = t;
+    trial.stream = TrialStream(vec2<u32>(trial_u32(P_SEED), trial_u32(P_SEED + 1u)), trial_u32(P_TRIAL));
+    trial.max_steps = trial_u32(P_MAX_STEPS);
+    trial.episodes = trial_u32(P_EPISODES);
+    trial.dt = trial_f32(P_DT);
+    *speeds = body_speeds();
+    *drives = body_drives();
+    *landmarks = trial_landmarks();
     for (var l = 0u; l < LEARNERS; l += 1u) {
-        (*rates)[l] = episode_rates((*hypers)[l], episode);
-        (*returns)[l] = 0.0;
+        trial.rule_bases[l] = learner_rule_base(l);
+        trial.hypers[l] = learner_hyper(l);
+        trial.observers[l] = learner_observer(l);
+        trial.slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
+    }
+
+    let state = t * STATE_STRIDE;
+    trial.episode = states[state + S_EPISODE];
+    trial.step = states[state + S_STEP];
+    trial.status = states[state + S_STATUS];
+    *bodies = load_bodies(state);
+    trial.returns = load_returns(state);
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        trial.rates[l] = episode_rates(trial.hypers[l], trial.episode);
+    }
+    trial.record_count = records[t];
+    trial.paused = records[control.batch_trials + t] != 0u;
+    trial.recorded = is_recorded(trial.episode);
+    let waits_for_checkpoint = control.pausing != 0u && trial.step == 0u;
+    trial.live = in_batch && trial.status == STATUS_RUNNING && !trial.paused && !waits_for_checkpoint && trial.record_count < control.record_capacity;
+    trial.end_outcome = OUTCOME_CAP;
+    return trial;
+}
+
+// cpu.rs `start_episode`: the episode's start, its decayed rates, its returns cleared, and the
+// first point of its trajectory if it is recorded.
+fn start_episode(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    start((*trial).stream, (*trial).episode, bodies);
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        (*trial).rates[l] = episode_rates((*trial).hypers[l], (*trial).episode);
+        (*trial).returns[l] = 0.0;
+    }
+    (*trial).recorded = is_recorded((*trial).episode);
+    if TRAJECTORIES && (*trial).recorded && corner == 0u {
+        write_trajectory_point(0u, bodies);
     }
 }
 
-// cpu.rs `record_episode`: the ended episode's record in slot `slot` of trial `t`.
-fn record_episode(t: u32, slot: u32, episode: u32, steps: u32, outcome: u32, returns: ptr<function, array<f32, LEARNERS>>, bodies: ptr<function, array<Body, BODIES>>) {
-    let at = control.records_base + (t * control.record_capacity + slot) * RECORD_STRIDE;
-    records[at + R_EPISODE] = episode;
-    records[at + R_STEPS] = steps;
-    records[at + R_OUTCOME] = outcome;
+// cpu.rs `act`: u and V with the current weights and the exploration noise, all learners at
+// once: the actions of the step.
+fn act(trial: ptr<function, Trial>, lane: u32, corner: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>) {
     for (var l = 0u; l < LEARNERS; l += 1u) {
-        records[at + R_RETURNS + l] = bitcast<u32>((*returns)[l]);
+        var x: array<f32, MAX_INPUTS>;
+        if (*trial).stepping {
+            x = observe_inputs((*trial).observers[l], bodies, landmarks);
+        }
+        let output = fire_and_evaluate(lane, corner, l, (*trial).rule_bases[l], x, (*trial).slots[l], (*trial).stepping);
+        let body = (*trial).observers[l].me;
+        (*trial).values[l] = output.y;
+        (*trial).noises[l] = (*trial).rates[l].sigma * exploration((*trial).stream, body, (*trial).episode, (*trial).step);
+        (*actions)[body] = output.x + (*trial).noises[l];
     }
-    var ends: array<f32, DISTANCES>;
-    distances(bodies, &ends);
-    for (var k = 0u; k < DISTANCES; k += 1u) {
-        records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
+}
+
+// cpu.rs `advance`: the bodies moved into `next`; the rewards and the outcome of the transition.
+fn advance(trial: ptr<function, Trial>, speeds: ptr<function, array<f32, BODIES>>, drives: ptr<function, array<Drive, BODIES>>, actions: ptr<function, array<f32, BODIES>>, bodies: ptr<function, array<Body, BODIES>>, next: ptr<function, array<Body, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
+    advance_bodies(speeds, drives, actions, (*trial).dt, bodies, next);
+    rewards(bodies, next, reward);
+    (*trial).outcome = outcome(next);
+    if (*trial).stepping {
+        (*trial).step += 1u;
     }
-    for (var b = 0u; b < BODIES; b += 1u) {
-        records[at + R_BODIES + 3u * b] = bitcast<u32>((*bodies)[b].x);
-        records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>((*bodies)[b].y);
-        records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>((*bodies)[b].heading);
+}
+
+// cpu.rs `learn`: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules of x_t.
+// A trial stops at its first non-finite δ, return or action; its later learners keep their
+// weights.
+fn learn(trial: ptr<function, Trial>, lane: u32, corner: u32, next: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
+    let bootstraps = (*trial).stepping && !is_terminal((*trial).outcome);
+    (*trial).diverged = false;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        var x_next: array<f32, MAX_INPUTS>;
+        if bootstraps {
+            x_next = observe_inputs((*trial).observers[l], next, landmarks);
+        }
+        let value_next = next_value(lane, corner, (*trial).rule_bases[l], x_next, (*trial).slots[l], bootstraps);
+        if (*trial).stepping && !(*trial).diverged {
+            let delta = td_error((*reward)[l], (*trial).hypers[l].gamma, value_next, (*trial).values[l]);
+            update_fired_rules(corner, l, (*trial).rule_bases[l], (*trial).rates[l], delta, (*trial).noises[l], (*trial).slots[l]);
+            (*trial).returns[l] += (*reward)[l];
+            let action = (*actions)[(*trial).observers[l].me];
+            if !(is_finite(delta) && is_finite((*trial).returns[l]) && is_finite(action)) {
+                (*trial).diverged = true;
+                (*trial).divergence = vec3<u32>(l, (*trial).episode, (*trial).step);
+            }
+        }
+    }
+}
+
+// cpu.rs `end_step`: takes the step. A trial that diverged stops; else its bodies move on, a
+// recorded episode's trajectory gets its point, and an episode that ended stops the burst for
+// the trial, to be recorded at the burst's end (`record_episode`).
+fn end_step(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, array<Body, BODIES>>, next: ptr<function, array<Body, BODIES>>) {
+    if (*trial).stepping && (*trial).diverged {
+        (*trial).status = STATUS_DIVERGED;
+        (*trial).diverged_now = true;
+        (*trial).live = false;
+        (*trial).stepping = false;
+    } else if (*trial).stepping {
+        *bodies = *next;
+        if TRAJECTORIES && (*trial).recorded && corner == 0u {
+            write_trajectory_point((*trial).step, bodies);
+        }
+        let terminal = is_terminal((*trial).outcome);
+        if terminal || (*trial).step >= (*trial).max_steps {
+            (*trial).ended = true;
+            (*trial).end_outcome = select(OUTCOME_CAP, (*trial).outcome, terminal);
+            (*trial).stepping = false;
+        }
+    }
+}
+
+// cpu.rs `record_episode`, and what `end_step` does after it there, which the kernel does at the
+// end of the burst: the ended episode's record in the trial's next slot, then the next episode
+// (which starts at the next burst), or the trial stops: finished, paused after a recorded
+// episode, out of record slots, or for a checkpoint.
+fn record_episode(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    (*trial).ended = false;
+    if corner == 0u {
+        let at = control.records_base + ((*trial).t * control.record_capacity + (*trial).record_count) * RECORD_STRIDE;
+        records[at + R_EPISODE] = (*trial).episode;
+        records[at + R_STEPS] = (*trial).step;
+        records[at + R_OUTCOME] = (*trial).end_outcome;
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            records[at + R_RETURNS + l] = bitcast<u32>((*trial).returns[l]);
+        }
+        var ends: array<f32, DISTANCES>;
+        distances(bodies, &ends);
+        for (var k = 0u; k < DISTANCES; k += 1u) {
+            records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
+        }
+        for (var b = 0u; b < BODIES; b += 1u) {
+            records[at + R_BODIES + 3u * b] = bitcast<u32>((*bodies)[b].x);
+            records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>((*bodies)[b].y);
+            records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>((*bodies)[b].heading);
+        }
+    }
+    (*trial).record_count += 1u;
+    (*trial).episode += 1u;
+    (*trial).step = 0u;
+    if (*trial).episode >= (*trial).episodes {
+        (*trial).status = STATUS_FINISHED;
+        (*trial).live = false;
+    } else if (*trial).recorded || (*trial).record_count >= control.record_capacity || control.pausing != 0u {
+        (*trial).paused = (*trial).recorded;
+        (*trial).live = false;
     }
 }
 
@@ -222,13 +405,28 @@ fn loops_ran_in_full() -> bool {
     return loop_check == control.loop_check;
 }
 
-// cpu.rs `finish` and what the next dispatch loads: the trial's position, status and returns,
-// its record count and pause flag.
-fn store_trial(t: u32, episode: u32, step: u32, status: u32, bodies: ptr<function, array<Body, BODIES>>, returns: ptr<function, array<f32, LEARNERS>>, record_count: u32, paused: bool) {
+// cpu.rs `finish`, and what the next dispatch loads: the trial's position, status and returns,
+// its record count and pause flag, a divergence, and whether its loops were cut (the check runs
+// in every invocation, last).
+fn finish(trial: ptr<function, Trial>, in_batch: bool, corner: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    let loops_cut = !loops_ran_in_full();
+    if !in_batch || corner != 0u {
+        return;
+    }
+    let t = (*trial).t;
     let state = t * STATE_STRIDE;
-    states[state + S_EPISODE] = episode;
-    states[state + S_STEP] = step;
-    states[state + S_STATUS] = status;
+    // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
+    if loops_cut {
+        states[state + S_LOOPS_CUT] = 1u;
+    }
+    if (*trial).diverged_now {
+        states[state + S_DIVERGED_LEARNER] = (*trial).divergence.x;
+        states[state + S_DIVERGED_EPISODE] = (*trial).divergence.y;
+        states[state + S_DIVERGED_STEP] = (*trial).divergence.z;
+    }
+    states[state + S_EPISODE] = (*trial).episode;
+    states[state + S_STEP] = (*trial).step;
+    states[state + S_STATUS] = (*trial).status;
     for (var b = 0u; b < BODIES; b += 1u) {
         let at = state + S_BODIES + 3u * b;
         states[at] = bitcast<u32>((*bodies)[b].x);
@@ -236,10 +434,10 @@ fn store_trial(t: u32, episode: u32, step: u32, status: u32, bodies: ptr<functio
         states[at + 2u] = bitcast<u32>((*bodies)[b].heading);
     }
     for (var l = 0u; l < LEARNERS; l += 1u) {
-        states[state + S_RETURNS + l] = bitcast<u32>((*returns)[l]);
+        states[state + S_RETURNS + l] = bitcast<u32>((*trial).returns[l]);
     }
-    records[t] = record_count;
-    records[control.batch_trials + t] = select(0u, 1u, paused);
+    records[t] = (*trial).record_count;
+    records[control.batch_trials + t] = select(0u, 1u, (*trial).paused);
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -253,172 +451,46 @@ fn main(
     let in_batch = local_trial < control.batch_trials;
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
     // the barriers of the rule-lanes layout.
-    let t = min(local_trial, control.batch_trials - 1u);
-    trial_block = t * TRIAL_PARAM_STRIDE;
-
-    let stream = TrialStream(vec2<u32>(trial_u32(P_SEED), trial_u32(P_SEED + 1u)), trial_u32(P_TRIAL));
-    let max_steps = trial_u32(P_MAX_STEPS);
-    let episodes = trial_u32(P_EPISODES);
-    let dt = trial_f32(P_DT);
-    var speeds = body_speeds();
-    var drives = body_drives();
-    var landmarks = trial_landmarks();
-    var rule_bases: array<RuleBase, LEARNERS>;
-    var hypers: array<Hyper, LEARNERS>;
-    var observers: array<Observer, LEARNERS>;
-    for (var l = 0u; l < LEARNERS; l += 1u) {
-        rule_bases[l] = learner_rule_base(l);
-        hypers[l] = learner_hyper(l);
-        observers[l] = learner_observer(l);
-    }
-
-    let state = t * STATE_STRIDE;
-    var episode = states[state + S_EPISODE];
-    var step = states[state + S_STEP];
-    var status = states[state + S_STATUS];
-    var bodies = load_bodies(state);
-    var returns = load_returns(state);
-    var rates: array<Rates, LEARNERS>;
-    for (var l = 0u; l < LEARNERS; l += 1u) {
-        rates[l] = episode_rates(hypers[l], episode);
-    }
-    // The head of `records`: each trial's record count, then its pause flag (set when a
-    // recorded episode ended, so that its trajectory survives until the host drains it).
-    var record_count = records[t];
-    var paused = records[control.batch_trials + t] != 0u;
-    var recorded = is_recorded(episode);
-    var slots: array<u32, LEARNERS>;
-    for (var l = 0u; l < LEARNERS; l += 1u) {
-        slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
-    }
-    let waits_for_checkpoint = control.pausing != 0u && step == 0u;
-    var live = in_batch && status == STATUS_RUNNING && !paused && !waits_for_checkpoint && record_count < control.record_capacity;
+    var speeds: array<f32, BODIES>;
+    var drives: array<Drive, BODIES>;
+    var landmarks: array<vec2<f32>, LANDMARK_SLOTS>;
+    var bodies: array<Body, BODIES>;
+    var trial = load(min(local_trial, control.batch_trials - 1u), in_batch, &speeds, &drives, &landmarks, &bodies);
 
     // Steps run in bursts of STEPS_PER_BURST with only the hot path inside; starting an
     // episode and recording the end of one happen between bursts. A SIMD adapter (lavapipe,
     // and a GPU within a warp) executes every arm of a divergent branch, so rare work inside
     // the step loop would cost every step; a trial whose episode ended waits for the burst's
     // end instead (half a burst per episode on average).
-    var ended = false;
-    var end_outcome = OUTCOME_CAP;
-    // Learner, episode and step of a divergence in this dispatch, stored once at its end.
-    var divergence = vec3<u32>(0u);
-    var diverged_now = false;
     for (var s = 0u; s < control.steps; s += STEPS_PER_BURST) {
         // A trial that stopped (finished, diverged, paused) stays stopped until the next
         // dispatch; it leaves now unless its lanes must keep meeting the layout's barriers
         // (the layout's `leaves_early`: a constant false where the loops hold barriers, so that
         // these loops stay uniform by construction, as WGSL's uniformity analysis requires).
-        if leaves_early(!live) {
+        if leaves_early(!trial.live) {
             break;
         }
-        if live && step == 0u {
-            start_episode(stream, episode, &hypers, &bodies, &rates, &returns);
-            recorded = is_recorded(episode);
-            if TRAJECTORIES && recorded && corner == 0u {
-                write_trajectory_point(0u, &bodies);
-            }
+        if trial.live && trial.step == 0u {
+            start_episode(&trial, corner, &bodies);
         }
-        var stepping = live;
+        trial.stepping = trial.live;
         for (var k = 0u; k < STEPS_PER_BURST; k += 1u) {
-            if leaves_early(!stepping || s + k >= control.steps) {
+            if leaves_early(!trial.stepping || s + k >= control.steps) {
                 break;
             }
-            stepping = stepping && s + k < control.steps;
-
-            // Act: u and V with the current weights, exploration noise, all learners at once.
-            var values: array<f32, LEARNERS>;
-            var noises: array<f32, LEARNERS>;
+            trial.stepping = trial.stepping && s + k < control.steps;
             var actions: array<f32, BODIES>;
-            for (var l = 0u; l < LEARNERS; l += 1u) {
-                var x: array<f32, MAX_INPUTS>;
-                if stepping {
-                    x = observe_inputs(observers[l], &bodies, &landmarks);
-                }
-                let output = act(lane, corner, l, rule_bases[l], x, slots[l], stepping);
-                let body = observers[l].me;
-                values[l] = output.y;
-                noises[l] = rates[l].sigma * exploration(stream, body, episode, step);
-                actions[body] = output.x + noises[l];
-            }
             var next: array<Body, BODIES>;
-            advance_bodies(&speeds, &drives, &actions, dt, &bodies, &next);
             var reward: array<f32, LEARNERS>;
-            rewards(&bodies, &next, &reward);
-            let result = outcome(&next);
-            let terminal = is_terminal(result);
-            if stepping {
-                step += 1u;
-            }
-
-            // Learn: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules.
-            var diverged = false;
-            for (var l = 0u; l < LEARNERS; l += 1u) {
-                var x_next: array<f32, MAX_INPUTS>;
-                if stepping && !terminal {
-                    x_next = observe_inputs(observers[l], &next, &landmarks);
-                }
-                let value_next = next_value(lane, corner, rule_bases[l], x_next, slots[l], stepping && !terminal);
-                if stepping && !diverged {
-                    let delta = td_error(reward[l], hypers[l].gamma, value_next, values[l]);
-                    learn(corner, l, rule_bases[l], rates[l], delta, noises[l], slots[l]);
-                    returns[l] += reward[l];
-                    let action = actions[observers[l].me];
-                    if !(is_finite(delta) && is_finite(returns[l]) && is_finite(action)) {
-                        diverged = true;
-                        divergence = vec3<u32>(l, episode, step);
-                    }
-                }
-            }
+            act(&trial, lane, corner, &bodies, &landmarks, &actions);
+            advance(&trial, &speeds, &drives, &actions, &bodies, &next, &reward);
+            learn(&trial, lane, corner, &next, &landmarks, &actions, &reward);
             await_weight_updates();
-
-            if stepping && diverged {
-                status = STATUS_DIVERGED;
-                diverged_now = true;
-                live = false;
-                stepping = false;
-            } else if stepping {
-                bodies = next;
-                if TRAJECTORIES && recorded && corner == 0u {
-                    write_trajectory_point(step, &bodies);
-                }
-                if terminal || step >= max_steps {
-                    ended = true;
-                    end_outcome = select(OUTCOME_CAP, result, terminal);
-                    stepping = false;
-                }
-            }
+            end_step(&trial, corner, &bodies, &next);
         }
-
-        if live && ended {
-            ended = false;
-            if corner == 0u {
-                record_episode(t, record_count, episode, step, end_outcome, &returns, &bodies);
-            }
-            record_count += 1u;
-            episode += 1u;
-            step = 0u;
-            if episode >= episodes {
-                status = STATUS_FINISHED;
-                live = false;
-            } else if recorded || record_count >= control.record_capacity || control.pausing != 0u {
-                paused = recorded;
-                live = false;
-            }
+        if trial.live && trial.ended {
+            record_episode(&trial, corner, &bodies);
         }
     }
-
-    let loops_cut = !loops_ran_in_full();
-    if in_batch && corner == 0u {
-        // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
-        if loops_cut {
-            states[state + S_LOOPS_CUT] = 1u;
-        }
-        if diverged_now {
-            states[state + S_DIVERGED_LEARNER] = divergence.x;
-            states[state + S_DIVERGED_EPISODE] = divergence.y;
-            states[state + S_DIVERGED_STEP] = divergence.z;
-        }
-        store_trial(t, episode, step, status, &bodies, &returns, record_count, paused);
-    }
+    finish(&trial, in_batch, corner, &bodies);
 }

@@ -4,10 +4,10 @@
 // them), and u, V are summed over the segment in shared memory (fuzzy.wgsl `evaluate_lanes`).
 // With L = 2^n each lane holds one fired rule: few trials of a many-input task fill a large GPU;
 // a smaller L (the planner's choice for more trials) spreads a trial over fewer lanes. Every lane
-// steps the same game state in its own registers. `act` and `next_value` hold barriers: every
+// steps the same game state in its own registers. `fire_and_evaluate` and `next_value` hold barriers: every
 // lane of the workgroup calls them.
 
-// Every lane of a workgroup runs every step: `act`, `next_value` and `await_weight_updates` hold barriers.
+// Every lane of a workgroup runs every step: `fire_and_evaluate`, `next_value` and `await_weight_updates` hold barriers.
 // A lane whose trial stopped never leaves the step loops early, whatever `stopped` says. The
 // result is a constant, so the loops stay in uniform control flow by construction: WGSL's
 // uniformity analysis (Tint enforces it) sees that the result does not depend on `stopped`,
@@ -17,7 +17,7 @@ fn leaves_early(stopped: bool) -> bool {
     return false;
 }
 
-// The memberships of each learner's state x_t, whose rules `learn` updates.
+// The memberships of each learner's state x_t, whose rules `update_fired_rules` updates.
 var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;
 
 // This lane's part of (u, V): its corners' consequents (from weight slot `rules_at`) summed,
@@ -36,7 +36,7 @@ fn lane_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32, 
 
 // Fires learner `l`'s rules (from weight slot `rules_at`) at `x` and returns (u, V) with the
 // current weights.
-fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
+fn fire_and_evaluate(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
     var contribution = vec2<f32>(0.0);
     if live {
         held[l] = memberships(rule_base, x);
@@ -54,8 +54,8 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
     return evaluate_lanes(lane, contribution).y;
 }
 
-// Updates the rules of learner `l` that `act` fired on this lane.
-fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+// Updates the rules of learner `l` that `fire_and_evaluate` fired on this lane.
+fn update_fired_rules(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
     let steps = td_steps(rates, delta, noise);
     for (var k = corner; k < FIRED_RULES; k += LANES_PER_TRIAL) {
         if k >= fired_count(rule_base) {

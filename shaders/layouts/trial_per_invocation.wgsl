@@ -14,7 +14,7 @@ fn leaves_early(stopped: bool) -> bool {
     return stopped;
 }
 
-// The memberships of each learner's state x_t, whose rules `learn` updates.
+// The memberships of each learner's state x_t, whose rules `update_fired_rules` updates.
 var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;
 
 // (u, V): the fired rules' consequents (from weight slot `rules_at`) summed, weighted by their
@@ -34,7 +34,7 @@ fn fired_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, rules_at: u3
 
 // Fires learner `l`'s rules (from weight slot `rules_at`) at `x` and returns (u, V) with the
 // current weights.
-fn act(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
+fn fire_and_evaluate(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
     if !live {
         return vec2<f32>(0.0);
     }
@@ -50,8 +50,8 @@ fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INP
     return fired_sum(rule_base, memberships(rule_base, x), rules_at).y;
 }
 
-// Updates every rule of learner `l` that `act` fired.
-fn learn(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
+// Updates every rule of learner `l` that `fire_and_evaluate` fired.
+fn update_fired_rules(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
     let steps = td_steps(rates, delta, noise);
     var index = corner_index(rule_base, held[l], 0u);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {

@@ -39,13 +39,13 @@ fn main(@builtin(local_invocation_index) lane: u32) {
     }
     let scalars = 1u + 6u * MAX_INPUTS;
 
-    let output = act(lane, corner, 0u, rule_base, x, 0u, true);
+    let output = fire_and_evaluate(lane, corner, 0u, rule_base, x, 0u, true);
     let next = next_value(lane, corner, rule_base, x_next, 0u, true);
     let delta = td_error(input_f32(scalars), input_f32(scalars + 1u), next, output.y);
     let rates = Rates(input_f32(scalars + 2u), input_f32(scalars + 3u), 0.0);
     // Every lane has read what it needs (the barriers of the rule-lanes layout's sums)
     // before any lane writes.
-    learn(corner, 0u, rule_base, rates, delta, input_f32(scalars + 4u), 0u);
+    update_fired_rules(corner, 0u, rule_base, rates, delta, input_f32(scalars + 4u), 0u);
 
     if lane == 0u {
         out[0] = bitcast<u32>(output.x);

@@ -102,7 +102,8 @@ impl KernelLayout {
         }
     }
 
-    /// The layout's shader (`act`, `next_value`, `learn`, `await_weight_updates`, `leaves_early`).
+    /// The layout's shader (`fire_and_evaluate`, `next_value`, `update_fired_rules`,
+    /// `await_weight_updates`, `leaves_early`).
     pub fn wgsl(self) -> &'static str {
         match self {
             Self::RuleLanes(_) => RULE_LANES,
