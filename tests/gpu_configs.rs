@@ -26,67 +26,55 @@ fn every_composed_kernel_is_valid_wgsl() {
 }
 
 /// The bindings each composed kernel declares, as naga reflects them (group, binding, variable,
-/// access, type), are those the host binds (`Variant::bindings`), in every variant of every
-/// task file.
+/// access, type), are those the host binds (`Variant::bindings`), in every variant the engine
+/// can compile for every task file: no shader file declares one of its own.
 #[test]
 fn every_composed_kernel_declares_the_bindings_the_host_binds() {
-    let kernels = common::composed_kernel_variants();
-    let mut split = 0;
-    for (name, variant, source) in &kernels {
-        let module = naga::front::wgsl::parse_str(source)
-            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
-        let mut reflected: Vec<(u32, u32, String, gpu::Access, String)> = module
-            .global_variables
-            .iter()
-            .filter_map(|(_, var)| {
-                let binding = var.binding.as_ref()?;
-                let access = match var.space {
-                    naga::AddressSpace::Uniform => gpu::Access::Uniform,
-                    naga::AddressSpace::Storage { access }
-                        if access == naga::StorageAccess::LOAD =>
-                    {
-                        gpu::Access::Read
-                    }
-                    naga::AddressSpace::Storage { access }
-                        if access == naga::StorageAccess::LOAD | naga::StorageAccess::STORE =>
-                    {
-                        gpu::Access::ReadWrite
-                    }
-                    ref other => panic!("{name}: a binding in {other:?}"),
-                };
-                let name = var.name.clone().expect("bindings are named");
-                Some((
-                    binding.group,
-                    binding.binding,
-                    name,
-                    access,
-                    wgsl_type(&module, var.ty),
-                ))
-            })
-            .collect();
-        reflected.sort_by_key(|b| (b.0, b.1));
-        let generated: Vec<(u32, u32, String, gpu::Access, String)> = variant
-            .bindings()
-            .into_iter()
-            .map(|b| {
-                (
-                    b.group,
-                    b.binding,
-                    b.name,
-                    b.access,
-                    b.wgsl_type.to_string(),
-                )
-            })
-            .collect();
-        assert_eq!(reflected, generated, "{name}");
-        split += usize::from(variant.split_weights);
+    type Row = (u32, u32, String, gpu::Access, String);
+    let (mut kernels, mut split) = (0, 0);
+    for config in common::task_configs() {
+        let task = common::task(&config, 1, 1, 10);
+        for variant in gpu::kernel_variants(&task) {
+            let source = gpu::kernel_source(&task, variant);
+            let kernel = format!("{config} {variant:?}");
+            let module = naga::front::wgsl::parse_str(&source)
+                .unwrap_or_else(|e| panic!("{kernel}: {}", e.emit_to_string(&source)));
+            let mut reflected: Vec<Row> = module
+                .global_variables
+                .iter()
+                .filter_map(|(_, var)| {
+                    let binding = var.binding.as_ref()?;
+                    let name = var.name.clone().expect("bindings are named");
+                    let ty = wgsl_type(&module, var.ty);
+                    Some((binding.group, binding.binding, name, access(var.space), ty))
+                })
+                .collect();
+            reflected.sort_by_key(|row| (row.0, row.1));
+            let generated: Vec<Row> = variant
+                .bindings()
+                .into_iter()
+                .map(|b| (b.group, b.binding, b.name, b.access, b.wgsl_type.into()))
+                .collect();
+            assert_eq!(reflected, generated, "{kernel}");
+            kernels += 1;
+            split += usize::from(variant.split_weights);
+        }
     }
     // Both weight accessors are among them: 6 bindings with one weight binding, 9 with four.
-    assert!(
-        split > 0 && split < kernels.len(),
-        "{split} of {}",
-        kernels.len()
-    );
+    assert!(split > 0 && split < kernels, "{split} of {kernels}");
+}
+
+/// A binding's access, from naga's address space.
+fn access(space: naga::AddressSpace) -> gpu::Access {
+    let read_write = naga::StorageAccess::LOAD | naga::StorageAccess::STORE;
+    match space {
+        naga::AddressSpace::Uniform => gpu::Access::Uniform,
+        naga::AddressSpace::Storage { access } if access == naga::StorageAccess::LOAD => {
+            gpu::Access::Read
+        }
+        naga::AddressSpace::Storage { access } if access == read_write => gpu::Access::ReadWrite,
+        other => panic!("a binding in {other:?}"),
+    }
 }
 
 /// The WGSL spelling of a binding's type: a struct's name, a scalar, a vector, a runtime array.

@@ -3,7 +3,7 @@
 
 mod common;
 
-use facl::engine::gpu::KernelLayout;
+use facl::engine::gpu::{self, KernelLayout};
 use facl::facl::{self as learning, Rates};
 use facl::fuzzy::{self, Consequents, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
 use facl::noise;
@@ -90,7 +90,7 @@ fn one_step_matches_the_cpu_in(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
          const INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\nconst LEARNERS: u32 = 1u;\n"
     );
-    let hyper = facl::engine::gpu::hyper_wgsl();
+    let hyper = gpu::hyper_wgsl();
     let source = [
         header.as_str(),
         hyper.as_str(),

@@ -81,14 +81,6 @@ pub fn task_configs() -> Vec<String> {
 /// Every kernel the engine can compile for the task files of `configs/`
 /// (`gpu::kernel_variants`), as (name, source); names are distinct and end in `.wgsl`.
 pub fn composed_kernels() -> Vec<(String, String)> {
-    composed_kernel_variants()
-        .into_iter()
-        .map(|(name, _, source)| (name, source))
-        .collect()
-}
-
-/// `composed_kernels`, each with the variant it was composed for.
-pub fn composed_kernel_variants() -> Vec<(String, facl::engine::gpu::Variant, String)> {
     let mut kernels = Vec::new();
     for config in task_configs() {
         let task = task(&config, 1, 1, 10);
@@ -109,8 +101,7 @@ pub fn composed_kernel_variants() -> Vec<(String, facl::engine::gpu::Variant, St
                     "no_trajectories"
                 },
             );
-            let source = facl::engine::gpu::kernel_source(&task, variant);
-            kernels.push((name, variant, source));
+            kernels.push((name, facl::engine::gpu::kernel_source(&task, variant)));
         }
     }
     kernels
