@@ -128,6 +128,7 @@ macro_rules! kernel_block {
         }
 
         impl $name {
+            /// The block's sections for `shape`.
             pub fn of($shape: &$input) -> Self {
                 let mut words = $header;
                 $(
@@ -266,10 +267,15 @@ kernel_header! {
 /// A buffer of a batch that the kernel binds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BatchBuffer {
+    /// The uniform `Control` of a dispatch.
     Control,
+    /// The trials' parameter blocks and lists of recorded episodes.
     Params,
+    /// The trials' states.
     States,
+    /// The episode records of the drain in flight (one of the record sets).
     Records,
+    /// The recorded episodes' trajectories.
     Trajectories,
     /// The k-th weight binding.
     Weights(usize),
@@ -278,16 +284,22 @@ pub enum BatchBuffer {
 /// How the kernel accesses a binding: its WGSL address space and access mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Access {
+    /// `var<uniform>`.
     Uniform,
+    /// `var<storage, read>`.
     Read,
+    /// `var<storage, read_write>`.
     ReadWrite,
 }
 
 /// One binding of the kernel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Binding {
+    /// The batch's buffer bound there.
     pub buffer: BatchBuffer,
+    /// `@group`, always 0.
     pub group: u32,
+    /// `@binding`, its index in the list.
     pub binding: u32,
     /// The WGSL variable.
     pub name: String,

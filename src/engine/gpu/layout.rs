@@ -149,48 +149,55 @@ impl Variant {
 }
 
 kernel_block! {
-    /// The task's structure (the kernel's constant `STRUCTURE`): a `DriveLayout` per body, then
-    /// a `LearnerLayout` per learner.
+    /// The task's structure: the words of the kernel's constant `STRUCTURE`.
     pub struct StructureLayout of shape: Shape,
         prefix "LAYOUT", stride "STRUCTURE_WORDS" {
         after 0;
+        /// A `DriveLayout` per body.
         drives: DriveLayout::WORDS * shape.bodies,
+        /// A `LearnerLayout` per learner.
         learners: LearnerLayout::WORDS * shape.learners,
     }
 }
 
 kernel_block! {
-    /// A trial's parameter block: its `TrialHeader`, each body's (speed, turn-rate limit), the
-    /// landmarks' points, a `LearnerParams` per learner, the game's parameters.
+    /// A trial's parameter block: its `TrialHeader`, then the sections below.
     pub struct ParamsLayout of shape: Shape,
         prefix "P", stride "TRIAL_PARAM_STRIDE" {
         after TrialHeader::WORDS;
+        /// Each body's speed and turn-rate limit.
         bodies: 2 * shape.bodies,
+        /// Each landmark's (x, y); one unused slot where the game has none.
         landmarks: 2 * shape.landmark_slots(),
+        /// A `LearnerParams` per learner.
         learners: LearnerParams::WORDS * shape.learners,
+        /// The game's parameters (`GpuParams`).
         game: shape.game_params,
     }
 }
 
 kernel_block! {
-    /// A trial's state: its `StateHeader`, each body's (x, y, heading), each learner's return
-    /// so far in the episode.
+    /// A trial's state: its `StateHeader`, then the sections below.
     pub struct StateLayout of shape: Shape,
         prefix "S", stride "STATE_STRIDE" {
         after StateHeader::WORDS;
+        /// Each body's (x, y, heading).
         bodies: 3 * shape.bodies,
+        /// Each learner's return so far in the episode.
         returns: shape.learners,
     }
 }
 
 kernel_block! {
-    /// An episode record: its `RecordHeader`, each learner's return, the game's distances at
-    /// the end, each body's final (x, y, heading).
+    /// An episode record: its `RecordHeader`, then the sections below.
     pub struct RecordLayout of shape: Shape,
         prefix "R", stride "RECORD_STRIDE" {
         after RecordHeader::WORDS;
+        /// Each learner's return.
         returns: shape.learners,
+        /// The game's distances at the episode's end.
         distances: shape.distances,
+        /// Each body's final (x, y, heading).
         bodies: 3 * shape.bodies,
     }
 }
@@ -295,14 +302,17 @@ impl Shape {
         self.landmarks.max(1)
     }
 
+    /// Where the sections of a trial's parameter block lie.
     pub fn params_layout(&self) -> ParamsLayout {
         ParamsLayout::of(self)
     }
 
+    /// Where the sections of a trial's state lie.
     pub fn state_layout(&self) -> StateLayout {
         StateLayout::of(self)
     }
 
+    /// Where the sections of an episode record lie.
     pub fn record_layout(&self) -> RecordLayout {
         RecordLayout::of(self)
     }

@@ -32,16 +32,19 @@ const RECORD_HEAD_WORDS: usize = 2;
 pub struct BatchLayout {
     /// f32 words of one trial's weights.
     pub trial_weight_words: u64,
-    /// Words of one trial's parameter block, and of the longest list of recorded episodes.
+    /// Words of one trial's parameter block.
     pub param_words: usize,
+    /// Words of the longest list of a trial's recorded episodes.
     pub longest_record_list: usize,
     /// Words of one trial's state.
     pub state_words: usize,
-    /// Record slots of one trial per drain, and words of one record.
+    /// Record slots of one trial per drain.
     pub record_slots: usize,
+    /// Words of one episode record.
     pub record_words: usize,
-    /// Words of one recorded trial's trajectory, and whether any trial records one.
+    /// Words of one recorded trial's trajectory (the longest episode's).
     pub trajectory_words: usize,
+    /// Whether any trial records a trajectory.
     pub trajectories: bool,
 }
 
