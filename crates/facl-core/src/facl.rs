@@ -43,12 +43,19 @@ hyperparameters! {
     /// The hyperparameters of one learning agent. `sigma0` is the standard deviation of the
     /// exploration noise (the paper calls it a variance, in rad/s).
     pub struct Hyper {
+        /// The critic's rate α at episode 0 (eq. 12).
         alpha0 = 0.1,
+        /// The actor's rate β at episode 0 (eq. 8).
         beta0 = 0.05,
+        /// The discount γ of the TD error (eq. 2).
         gamma = 0.25,
+        /// The exploration noise's standard deviation at episode 0.
         sigma0 = 3.0,
+        /// α's factor per episode.
         alpha_decay = 0.999,
+        /// β's factor per episode.
         beta_decay = 0.995,
+        /// σ's factor per episode.
         sigma_decay = 0.994,
     }
 }

@@ -303,6 +303,7 @@ pub struct Binding {
     pub binding: u32,
     /// The WGSL variable.
     pub name: String,
+    /// How the kernel accesses it.
     pub access: Access,
     /// The WGSL type of the variable.
     pub wgsl_type: &'static str,

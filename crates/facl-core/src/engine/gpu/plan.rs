@@ -111,6 +111,8 @@ impl BatchLayout {
     }
 }
 
+/// How the trials of one shape group run: their batches, the batches' weight bindings and
+/// buffers, and the waves of batches dispatched together.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
     /// Trial ranges, in job order, one per batch.
