@@ -14,7 +14,8 @@ use super::layout::{RecordLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Varian
 use super::plan::{BatchLayout, Drains, Plan, RECORD_SETS};
 use super::staging::{Readback, WeightBindings, map_read};
 use crate::engine::{Divergence, EpisodeRecord, SetupClock, Trajectory, TrialJob, TrialResult};
-use crate::error::{Error, Result};
+use crate::error::gpu::one_line;
+use crate::error::{GpuError, GpuErrorKind, Result};
 use crate::games::{Body, Outcome};
 
 /// Iterations of the kernel's end-of-dispatch loop check.
@@ -276,9 +277,16 @@ impl<'a> Batch<'a> {
         if let Some(error) = pollster::block_on(out_of_memory.pop()) {
             let bytes: u64 = weight_buffers.iter().map(|b| b.size()).sum::<u64>()
                 + 4 * (params.len() + state_words + 2 * record_words + trajectory_words) as u64;
-            return Err(Error::Run(format!(
-                "the GPU has too little memory for a batch of {trials} trials ({bytes} bytes of buffers): {error}"
-            )));
+            return Err(GpuError::new(GpuErrorKind::OutOfMemory {
+                bytes: Some(bytes),
+                message: one_line(&error.to_string()),
+            })
+            .doing(format!(
+                "making a batch of {}",
+                crate::text::counted(trials, "trial")
+            ))
+            .on(&gpu.report.name)
+            .into());
         }
         let batch = Self {
             jobs,
@@ -383,10 +391,11 @@ impl<'a> Batch<'a> {
             finished += count as u64;
             let state = StateHeader::read(&state_words[t * state_stride..]);
             if state.loops_cut != 0 {
-                return Err(Error::Run(format!(
-                    "the adapter `{}` ended the kernel's loops early ({} steps per dispatch ran past its limit on loop iterations), so the results would be wrong; pass a smaller --steps-per-dispatch",
-                    gpu.report.name, self.drains.steps_per_dispatch
-                )));
+                return Err(GpuError::new(GpuErrorKind::LoopsCut {
+                    steps_per_dispatch: self.drains.steps_per_dispatch,
+                })
+                .on(&gpu.report.name)
+                .into());
             }
             match state.status {
                 // A paused trial waits between episodes.

@@ -16,7 +16,7 @@ pub use super::buffers::WEIGHT_BINDINGS;
 use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
 use super::profile::Target;
 use crate::engine::TrialJob;
-use crate::error::{Error, Result};
+use crate::error::{GpuErrorKind, Result};
 
 /// Record sets of a batch, which take turns: the device runs a drain on one while the host
 /// parses the other.
@@ -150,13 +150,14 @@ pub fn plan(
     let weight_capacity = WEIGHT_BINDINGS * words_per_binding;
     let weight_words = layout.trial_weight_words;
     if weight_words > weight_capacity {
-        return Err(Error::Run(format!(
+        return Err(GpuErrorKind::Limits(format!(
             "one trial holds {} MiB of weights, more than the {} weight bindings of this adapter can hold ({} MiB each); \
              use the CPU backend for this rule base",
             (weight_words * 4) >> 20,
             WEIGHT_BINDINGS,
             (words_per_binding * 4) >> 20
-        )));
+        ))
+        .into());
     }
     let mut per_batch = (weight_capacity / weight_words.max(1)) as usize;
     if one_weight_binding && weight_words <= words_per_binding {
@@ -164,9 +165,10 @@ pub fn plan(
     }
     let param_bytes = layout.trial_param_bytes();
     if param_bytes > binding_bytes {
-        return Err(Error::Run(format!(
+        return Err(GpuErrorKind::Limits(format!(
             "one trial's parameters take {param_bytes} bytes, more than one storage binding of this adapter holds",
-        )));
+        ))
+        .into());
     }
     per_batch = per_batch.min((binding_bytes / param_bytes.max(1)) as usize);
     for (what, bytes) in [
@@ -178,9 +180,10 @@ pub fn plan(
             continue;
         }
         if bytes > binding_bytes {
-            return Err(Error::Run(format!(
+            return Err(GpuErrorKind::Limits(format!(
                 "one trial's {what} take {bytes} bytes, more than one storage binding of this adapter ({binding_bytes} bytes)"
-            )));
+            ))
+            .into());
         }
         per_batch = per_batch.min((binding_bytes / bytes) as usize);
     }
@@ -311,9 +314,10 @@ pub fn most_trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Res
     let lanes_per_trial = layout.lanes_per_trial();
     let max_lanes = max_lanes(limits);
     if lanes_per_trial > max_lanes {
-        return Err(Error::Run(format!(
+        return Err(GpuErrorKind::Limits(format!(
             "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
-        )));
+        ))
+        .into());
     }
     Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }
