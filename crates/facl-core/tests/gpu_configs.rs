@@ -32,6 +32,80 @@ fn every_composed_kernel_is_valid_wgsl() {
     eprintln!("naga validated {} kernels", kernels.len());
 }
 
+/// The bindings each composed kernel declares, as naga reflects them (group, binding, variable,
+/// access, type), are those the host binds (`Variant::bindings`), in every variant the engine
+/// can compile for every task file: no shader file declares one of its own.
+#[test]
+fn every_composed_kernel_declares_the_bindings_the_host_binds() {
+    type Row = (u32, u32, String, gpu::Access, String);
+    let (mut kernels, mut split) = (0, 0);
+    for config in common::task_configs() {
+        let task = common::task(&config, 1, 1, 10);
+        for variant in gpu::kernel_variants(&task) {
+            let source = gpu::kernel_source(&task, variant);
+            let kernel = format!("{config} {variant:?}");
+            let module = naga::front::wgsl::parse_str(&source)
+                .unwrap_or_else(|e| panic!("{kernel}: {}", e.emit_to_string(&source)));
+            let mut reflected: Vec<Row> = module
+                .global_variables
+                .iter()
+                .filter_map(|(_, var)| {
+                    let binding = var.binding.as_ref()?;
+                    let name = var.name.clone().expect("bindings are named");
+                    let ty = wgsl_type(&module, var.ty);
+                    Some((binding.group, binding.binding, name, access(var.space), ty))
+                })
+                .collect();
+            reflected.sort_by_key(|row| (row.0, row.1));
+            let generated: Vec<Row> = variant
+                .bindings()
+                .into_iter()
+                .map(|b| (b.group, b.binding, b.name, b.access, b.wgsl_type.into()))
+                .collect();
+            assert_eq!(reflected, generated, "{kernel}");
+            kernels += 1;
+            split += usize::from(variant.split_weights);
+        }
+    }
+    // Both weight accessors are among them: 6 bindings with one weight binding, 9 with four.
+    assert!(split > 0 && split < kernels, "{split} of {kernels}");
+}
+
+/// A binding's access, from naga's address space.
+fn access(space: naga::AddressSpace) -> gpu::Access {
+    let read_write = naga::StorageAccess::LOAD | naga::StorageAccess::STORE;
+    match space {
+        naga::AddressSpace::Uniform => gpu::Access::Uniform,
+        naga::AddressSpace::Storage { access } if access == naga::StorageAccess::LOAD => {
+            gpu::Access::Read
+        }
+        naga::AddressSpace::Storage { access } if access == read_write => gpu::Access::ReadWrite,
+        other => panic!("a binding in {other:?}"),
+    }
+}
+
+/// The WGSL spelling of a binding's type: a struct's name, a scalar, a vector, a runtime array.
+fn wgsl_type(module: &naga::Module, ty: naga::Handle<naga::Type>) -> String {
+    let scalar = |s: naga::Scalar| match (s.kind, s.width) {
+        (naga::ScalarKind::Uint, 4) => "u32",
+        (naga::ScalarKind::Float, 4) => "f32",
+        other => panic!("a binding of scalars {other:?}"),
+    };
+    match &module.types[ty].inner {
+        naga::TypeInner::Struct { .. } => module.types[ty].name.clone().expect("a named struct"),
+        naga::TypeInner::Scalar(s) => scalar(*s).to_string(),
+        naga::TypeInner::Vector { size, scalar: s } => {
+            format!("vec{}<{}>", *size as u8, scalar(*s))
+        }
+        naga::TypeInner::Array {
+            base,
+            size: naga::ArraySize::Dynamic,
+            ..
+        } => format!("array<{}>", wgsl_type(module, *base)),
+        other => panic!("a binding of type {other:?}"),
+    }
+}
+
 #[test]
 fn every_task_file_trains_on_the_gpu() {
     let Some(gpu) = common::gpu() else { return };
