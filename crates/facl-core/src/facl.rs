@@ -63,11 +63,16 @@ hyperparameters! {
 /// Rates in force during one episode: `α_k = α0·decay^k` with `k` the episode index from 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rates {
+    /// Critic learning rate α_k (eq. 12).
     pub alpha: f32,
+    /// Actor learning rate β_k (eq. 8).
     pub beta: f32,
+    /// Exploration noise's standard deviation σ_k.
     pub sigma: f32,
 }
 
+/// The rates of episode `episode` (from 0): each initial value times its decay to the k-th
+/// power.
 pub fn episode_rates(hyper: &Hyper, episode: u32) -> Rates {
     let k = episode as i32;
     Rates {

@@ -3,7 +3,7 @@
 //! many independent trials at once: the CPU reference (SIMD lanes on all cores) and the WGSL
 //! compute kernels, twins file for file. Studies, reports and the command line build on it in the
 //! `facl` crate; docs/design.md maps both.
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 pub mod bench;
 pub mod config;

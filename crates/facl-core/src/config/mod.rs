@@ -166,9 +166,9 @@ impl Default for RunSection {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearningSection {
-    /// Critic learning rate at episode 0 (eq. 8).
+    /// Critic learning rate at episode 0 (eq. 12).
     pub alpha0: Option<f32>,
-    /// Actor learning rate at episode 0 (eq. 12); 0 freezes the actor.
+    /// Actor learning rate at episode 0 (eq. 8); 0 freezes the actor.
     pub beta0: Option<f32>,
     /// Discount factor of the TD error (eq. 2), in [0, 1).
     pub gamma: Option<f32>,

@@ -125,10 +125,13 @@ impl KernelLayout {
 /// compiled out; a SIMD software adapter would otherwise execute them, masked, every step).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Variant {
+    /// How a trial's step is spread over lanes.
     pub layout: KernelLayout,
+    /// Trials one workgroup steps.
     pub trials_per_group: usize,
     /// Weights split over four bindings (`shaders/weights/split.wgsl`).
     pub split_weights: bool,
+    /// Whether any trial of the kernel records trajectories.
     pub trajectories: bool,
 }
 
@@ -215,7 +218,9 @@ pub struct Shape {
     /// The structural words (the header's `STRUCTURE`): drives per body, then per learner its
     /// inputs and rule grid.
     structure: Vec<u32>,
+    /// Bodies of the game.
     pub bodies: usize,
+    /// Learners of the task.
     pub learners: usize,
     /// Rules of each learner's controllers.
     pub rules: Vec<usize>,
@@ -224,6 +229,7 @@ pub struct Shape {
 }
 
 impl Shape {
+    /// The shape of `task`: what its kernel is compiled for.
     pub fn of(task: &Task) -> Self {
         let game = task.game.as_game();
         let mut structure = Vec::new();
@@ -329,6 +335,8 @@ impl Shape {
         (self.learners * (per_learner + 4 * MAX_INPUTS) + 4 * self.bodies + 2) as u64
     }
 
+    /// f32 words of one episode's trajectory of at most `max_steps` steps: (x, y, heading) per
+    /// body, start included.
     pub fn trajectory_stride(&self, max_steps: u32) -> usize {
         (max_steps as usize + 1) * 3 * self.bodies
     }

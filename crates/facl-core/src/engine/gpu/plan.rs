@@ -221,8 +221,11 @@ pub const SOFTWARE_LOOP_LIMIT: u64 = 65_535;
 /// records a trial can leave between two drains.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Drains {
+    /// Steps one dispatch runs (bounds a dispatch's duration).
     pub steps_per_dispatch: u32,
+    /// Dispatches between two drains of the records.
     pub dispatches_per_drain: u32,
+    /// Episode records a trial can leave between two drains.
     pub records_per_drain: u32,
 }
 
