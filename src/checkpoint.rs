@@ -1,8 +1,8 @@
 //! Checkpoints: training that a signal, a time limit or a crash interrupts goes on later from
 //! where it was, to the same bytes.
 //!
-//! A stage of training (a run; an experiment's source, then its two target conditions) trains
-//! its jobs in segments. Between segments every trial is at an episode boundary, where its state
+//! A stage of training (a run; an experiment's source, then its two target conditions; a sweep's
+//! chunk) trains its jobs in segments. Between segments every trial is at an episode boundary, where its state
 //! is its weights and the episodes it has produced; a checkpoint holds both. The random stream is
 //! keyed by trial, episode and step and the rates are a function of the episode, so a trial
 //! resumed there goes on exactly as if it had not stopped (`TrialJob`): a resumed stage ends with
@@ -158,11 +158,28 @@ pub struct Checkpoints<'a> {
     /// The directory's record, told of each checkpoint's episodes (for what a later command
     /// says a `--force` would discard).
     pub record: Option<&'a OutDir>,
+    /// Hears a line when a stage goes on from its checkpoint.
+    pub note: &'a (dyn Fn(&str) + Sync),
+}
+
+impl Checkpoints<'_> {
+    /// Removes the checkpoint of the stage `name`, whose results are now in files of their own
+    /// (a sweep's chunk), and tells the record that it holds no saved work any more.
+    pub fn discard(&self, name: &str) -> Result<()> {
+        let dir = self.dir.join(CHECKPOINT_DIR).join(name);
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        }
+        match self.record {
+            Some(record) => record.saved(name, 0),
+            None => Ok(()),
+        }
+    }
 }
 
 /// One stage of training, every job of one task.
 pub struct Stage<'a> {
-    /// Its checkpoint's directory name (`run`, `source`, `target`).
+    /// Its checkpoint's directory name (`run`, `source`, `target`, a sweep's `chunk-00003`).
     pub name: &'a str,
     pub task: &'a Task,
     /// The configuration the jobs come from, after every override (`task`, or `experiment`,
@@ -246,11 +263,20 @@ pub fn train_stage(
 ) -> Result<Training> {
     let dir = checkpoints.dir.join(CHECKPOINT_DIR).join(stage.name);
     let identity = identity(stage, jobs);
-    let mut stand = match checkpoints.resume {
+    let total: u64 = jobs.iter().map(|j| j.episodes.len() as u64).sum();
+    let loaded = match checkpoints.resume {
         true => load(&dir, stage, &identity, jobs.len(), backend)?,
         false => None,
+    };
+    if let Some(stand) = &loaded {
+        (checkpoints.note)(&format!(
+            "resume: `{}` goes on from its checkpoint, {} of {} episodes saved",
+            stage.name,
+            crate::text::grouped(stand.episodes()),
+            crate::text::grouped(total)
+        ));
     }
-    .unwrap_or_else(|| Stand {
+    let mut stand = loaded.unwrap_or_else(|| Stand {
         results: jobs
             .iter()
             .map(|j| TrialResult::not_started(j.trial))
@@ -281,7 +307,6 @@ pub fn train_stage(
             if stand.unsaved {
                 save(&dir, stage, &identity, &mut stand, checkpoints.record)?;
             }
-            let total: u64 = jobs.iter().map(|j| j.episodes.len() as u64).sum();
             return Err(Error::Interrupted(format!(
                 "stopped by a signal after {} of {} episodes of `{}`, saved in {}; run the same command with --resume to go on",
                 crate::text::grouped(stand.episodes()),

@@ -1,7 +1,7 @@
 //! Interrupted work resumes to the files an uninterrupted run writes: `facl run` and `facl
-//! experiment` killed (SIGKILL) at random moments, stopped by SIGTERM (and on the GPU path), and
-//! resumed with `--resume`, which also starts a run that has no directory yet and leaves a
-//! completed one as it is.
+//! experiment` killed (SIGKILL) at random moments, stopped by SIGTERM (and on the GPU path), a
+//! `facl sweep` stopped by SIGTERM in the middle of a chunk, and resumed with `--resume`, which
+//! also starts a run that has no directory yet and leaves a completed one as it is.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -286,6 +286,95 @@ fn a_gpu_run_stopped_by_sigterm_resumes_to_the_same_files() {
         return;
     }
     stopped_by_sigterm_resumes_to_the_same_files(&args);
+}
+
+/// A sweep stopped by SIGTERM in the middle of a chunk saves that chunk's checkpoint and exits
+/// 75; `--resume` goes on from the checkpoint, not from the chunk's start, to the bytes of the
+/// uninterrupted sweep: `sweep.csv`, `episodes.csv`, every chunk file and the chunk index.
+#[test]
+fn a_sweep_stopped_mid_chunk_by_sigterm_resumes_from_the_chunks_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("sweep.toml");
+    let base = std::env::current_dir()
+        .unwrap()
+        .join("configs/pursuit_1v1.toml");
+    // 3 points × 2 trials in chunks of 4 trials: chunk 0 holds points 0 and 1, chunk 1 point 2.
+    std::fs::write(
+        &file,
+        format!(
+            "[sweep]\nbase = \"{}\"\ntrials = 2\nchunk_trials = 4\n\
+             [grid]\n\"game.penalty\" = [0.0, 0.5, 1.0]\n\
+             [metrics]\nwindow = 5\nsmoothing = 3\nresamples = 200\n",
+            base.display()
+        ),
+    )
+    .unwrap();
+    let args = [
+        "sweep",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--threads",
+        "1",
+        "--episodes",
+        "4000",
+        "--seed",
+        "3",
+        "--checkpoint-every",
+        "100ep",
+    ];
+    let whole = dir.path().join("whole");
+    finish(&args, &whole);
+    let out = dir.path().join("stopped");
+    let stopped = stop_after_first_save(&args, &out);
+    assert_eq!(
+        stopped.status.code(),
+        Some(INTERRUPTED),
+        "{}",
+        stderr(&stopped)
+    );
+    assert!(
+        stderr(&stopped).contains("0 of 2 chunks finished, then stopped by a signal after"),
+        "{}",
+        stderr(&stopped)
+    );
+    // Stopped inside chunk 0: no chunk file yet, its checkpoint holding part of its episodes.
+    assert!(!out.join("chunks").join("chunk-00000.csv").exists());
+    let checkpoint = out
+        .join(facl::checkpoint::CHECKPOINT_DIR)
+        .join("chunk-00000");
+    assert!(checkpoint.join("progress.bin").is_file());
+    let record = facl::output::Record::load(&out).unwrap();
+    let saved = record.saved_episodes["chunk-00000"];
+    assert!(saved > 0 && saved < 4 * 4000, "{record:?}");
+
+    let resume: Vec<&str> = args.iter().copied().chain(["--resume"]).collect();
+    let resumed = finish(&resume, &out);
+    assert!(
+        stderr(&resumed).contains(&format!(
+            "resume: `chunk-00000` goes on from its checkpoint, {} of 16,000 episodes saved",
+            facl::text::grouped(saved)
+        )),
+        "{}",
+        stderr(&resumed)
+    );
+    let chunks = std::path::Path::new("chunks");
+    for name in [
+        "sweep.csv".into(),
+        "episodes.csv".into(),
+        chunks.join("chunk-00000.csv"),
+        chunks.join("chunk-00001.csv"),
+        chunks.join("index.json"),
+    ] {
+        let same =
+            std::fs::read(whole.join(&name)).unwrap() == std::fs::read(out.join(&name)).unwrap();
+        assert!(same, "{} differs after the resume", name.display());
+    }
+    assert!(!out.join(facl::checkpoint::CHECKPOINT_DIR).exists());
+    assert_eq!(
+        facl::output::Record::load(&out).unwrap().state,
+        facl::output::State::Complete
+    );
 }
 
 /// A checkpoint is for the command that wrote it: another configuration is refused, naming the

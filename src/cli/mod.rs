@@ -333,7 +333,7 @@ impl OutArgs {
     }
 }
 
-/// Checkpoints of `run` and `experiment`.
+/// Checkpoints of `run`, `experiment` and `sweep` (its chunk in progress).
 #[derive(Args, Debug, Clone)]
 pub struct CheckpointArgs {
     /// Write a checkpoint this often: a duration (`90s`, `10m`, `1h 30m`) or a count of

@@ -22,9 +22,10 @@ pub struct SweepArgs {
     /// combine the shard directories with `facl merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
-    /// Continue the sweep in the output directory: finished chunks are kept, the rest are run.
-    #[arg(long, conflicts_with = "force")]
-    pub resume: bool,
+    // The chunk in progress is checkpointed as a run is; `--resume` keeps the finished chunks
+    // and goes on from that checkpoint.
+    #[command(flatten)]
+    pub checkpoint: super::CheckpointArgs,
 }
 
 pub fn main(args: SweepArgs) -> Result<()> {
@@ -58,7 +59,7 @@ pub fn main(args: SweepArgs) -> Result<()> {
         sweep: &sweep,
         dir: &out.dir,
         force: out.force,
-        resume: args.resume,
+        checkpointing: args.checkpoint.checkpointing(),
         shard: args.shard,
     };
     let finished = runs::run_sweep(

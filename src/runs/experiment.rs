@@ -4,7 +4,7 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::{Checkpointing, Engine, Finished, Output, Progress, to_json};
+use super::{Checkpointing, Engine, Finished, Output, Outputs, Progress, to_json};
 use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::controller::{ActorOrCritic, Controller, Surface};
@@ -41,29 +41,48 @@ fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<(
     weights::write(&dir.join("weights.safetensors"), task, &trials)
 }
 
-/// An upper estimate of the bytes an experiment writes: each condition's weights and episodes,
-/// the target's episodes again in the combined `episodes.csv`, the figures and the reports.
-fn written_bytes(exp: &Experiment) -> Result<u64> {
-    let mut bytes = output::SMALL_FILES_BYTES;
-    for (task, conditions) in [
-        (&exp.source, 1),
-        (&exp.target, exp.target_conditions() as u64),
-    ] {
+/// What an experiment writes: each condition's weights and episodes, the target's episodes again
+/// in the combined `episodes.csv`, the figures, the reports and its stages' checkpoints.
+fn planned_outputs(exp: &Experiment, checkpointing: &Checkpointing) -> Result<Outputs> {
+    let mut outputs = Outputs::new();
+    let controls = exp.spec.controls.conditions();
+    let targets = ["frt", "scratch"]
+        .into_iter()
+        .chain(controls.iter().map(|c| c.name()))
+        .map(|name| (name, &exp.target));
+    for (name, task) in std::iter::once(("source", &exp.source)).chain(targets) {
         let run = task.run();
+        let weights = weights::Schema::of(task, run.trials as usize).0;
+        outputs.add(format!("{name}/weights.safetensors"), weights.file_bytes()?);
         let episodes = run.trials as u64 * run.episodes as u64;
-        let weights = weights::Schema::of(task, run.trials as usize)
-            .0
-            .file_bytes()?;
-        bytes += conditions * (weights + episodes::estimated_bytes(task, episodes, false));
+        outputs.add(
+            format!("{name}/episodes.csv"),
+            episodes::estimated_bytes(task, episodes, false),
+        );
     }
     let target = exp.target.run();
     let target_episodes =
         exp.target_conditions() as u64 * target.trials as u64 * target.episodes as u64;
-    bytes += episodes::estimated_bytes(&exp.target, target_episodes, true);
+    outputs.add(
+        "episodes.csv",
+        episodes::estimated_bytes(&exp.target, target_episodes, true),
+    );
     // Learning curves, outcome rates, and the trajectories of the plotted episodes in each
     // condition.
-    let figures = 3 + 3 * exp.plot_episodes.len() as u64;
-    Ok(bytes + figures * output::FIGURE_BYTES)
+    outputs.figures(3 + 3 * exp.plot_episodes.len() as u64);
+    let trials = exp.source.run().trials as usize;
+    // The source's checkpoint is kept when it finishes, interval or not: the target builds on it.
+    outputs.add(
+        format!("{}/source", output::CHECKPOINT_DIR),
+        crate::checkpoint::estimated_bytes(&exp.source, trials)?,
+    );
+    checkpointing.plan(
+        &mut outputs,
+        "target",
+        &exp.target,
+        exp.target_conditions() * trials,
+    )?;
+    Ok(outputs)
 }
 
 /// Runs `exp` into `out`, with checkpoints stage by stage as `checkpointing` says.
@@ -77,10 +96,7 @@ pub fn run_experiment(
     let dir = &out.dir;
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
     exp.check_memory(crate::train::EngineMemory::before(engine.backend))?;
-    let trials = source_run.trials as usize;
-    let checkpoint_bytes = checkpointing.bytes(&exp.source, trials)?
-        + checkpointing.bytes(&exp.target, exp.target_conditions() * trials)?;
-    output::check_space(dir, out.force, written_bytes(exp)? + checkpoint_bytes)?;
+    planned_outputs(exp, checkpointing)?.check_space(dir, out.force)?;
     // Caught before the directory exists, so a signal that finds a run directory always
     // finds a run that saves its checkpoint and exits 75.
     let preemption = Preemption::install()?;
@@ -128,7 +144,7 @@ fn train_into(
         exp,
         engine.backend,
         &engine.gpu,
-        Some(&checkpointing.checkpoints(dir, preemption)),
+        Some(&checkpointing.checkpoints(dir, preemption, &|line| progress.note(line))),
         &|stage, n| progress.advance(stage, n),
     );
     progress.finish();

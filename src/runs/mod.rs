@@ -6,6 +6,7 @@
 
 mod experiment;
 mod merge;
+mod outputs;
 mod sweep;
 mod task;
 
@@ -13,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 pub use experiment::{ExperimentRun, run_experiment};
 pub use merge::{Merged, merge_shards};
+pub use outputs::{Outputs, Planned};
 pub use sweep::{SweepRequest, SweepRun, run_sweep};
 pub use task::{TaskRun, run_task};
 
@@ -49,7 +51,7 @@ impl Output {
     }
 }
 
-/// Checkpoints of a run or an experiment, and whether to go on from the last one.
+/// Checkpoints of a run, an experiment or a sweep's chunks, and whether to go on from the last one.
 #[derive(Clone, Debug, Default)]
 pub struct Checkpointing {
     pub every: Option<Interval>,
@@ -84,21 +86,31 @@ impl Checkpointing {
         })
     }
 
-    /// Bytes the checkpoints of a stage of `jobs` jobs of `task` take, when they are written.
-    fn bytes(&self, task: &Task, jobs: usize) -> Result<u64> {
-        match self.every {
-            Some(_) => crate::checkpoint::estimated_bytes(task, jobs),
-            None => Ok(0),
+    /// Plans the checkpoint of the stage `stage` (`jobs` jobs of `task`), which an interval
+    /// writes as the stage trains (a signal's checkpoint replaces the work it saves).
+    fn plan(&self, outputs: &mut Outputs, stage: &str, task: &Task, jobs: usize) -> Result<()> {
+        if self.every.is_some() {
+            outputs.add(
+                format!("{}/{stage}", output::CHECKPOINT_DIR),
+                crate::checkpoint::estimated_bytes(task, jobs)?,
+            );
         }
+        Ok(())
     }
 
-    fn checkpoints<'a>(&self, dir: &'a OutDir, preemption: &'a Preemption) -> Checkpoints<'a> {
+    fn checkpoints<'a>(
+        &self,
+        dir: &'a OutDir,
+        preemption: &'a Preemption,
+        note: &'a (dyn Fn(&str) + Sync),
+    ) -> Checkpoints<'a> {
         Checkpoints {
             dir: dir.path(),
             every: self.every,
             resume: self.resume,
             preemption,
             record: Some(dir),
+            note,
         }
     }
 }

@@ -5,8 +5,9 @@
 use std::path::Path;
 use std::time::Instant;
 
-use super::{Engine, Finished, Progress};
-use crate::checkpoint::Preemption;
+use super::{Checkpointing, Engine, Finished, Outputs, Progress};
+use crate::checkpoint::{self, Preemption};
+use crate::config::Task;
 use crate::engine::gpu;
 use crate::error::{Error, Result};
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
@@ -24,8 +25,9 @@ pub struct SweepRequest<'a> {
     pub dir: &'a Path,
     /// Empty a non-empty directory facl wrote (a fresh start only).
     pub force: bool,
-    /// Keep the directory's finished chunks and run the rest.
-    pub resume: bool,
+    /// How often the chunk in progress is checkpointed, and whether to keep the directory's
+    /// finished chunks and go on from the checkpoint of the one in progress.
+    pub checkpointing: Checkpointing,
     /// Only the chunks of this shard.
     pub shard: Option<Shard>,
 }
@@ -50,32 +52,77 @@ pub struct SweepRun {
     pub shards: Vec<std::path::PathBuf>,
 }
 
-/// An upper estimate of the bytes this invocation writes: the rows of its chunks (in their chunk
-/// files and again in the final `episodes.csv`), the weights of its source chunks, the figures
-/// and the reports.
-fn written_bytes(
+/// What this invocation writes: the files of the chunks `chunks` and the source chunks
+/// `sources` it trains, the checkpoint of the chunk in progress (one at a time: each goes once
+/// its chunk file is written), the rows of those chunks again in the final `episodes.csv`, the
+/// figures and the reports.
+fn planned_outputs(
     sweep: &Sweep,
     plan: &sweep::Plan,
-    chunks: &[usize],
-    source_jobs: &[usize],
-) -> u64 {
+    (chunks, sources): (&[usize], &[usize]),
+    checkpointing: &Checkpointing,
+) -> Result<Outputs> {
     let grid_columns = sweep.points.first().map_or(0, |p| p.values.len() as u64);
-    let mut rows = 0;
+    let episodes = u64::from(sweep.episodes);
+    let row_bytes = |c: usize| -> u64 {
+        plan.chunks[c]
+            .clone()
+            .map(|j| {
+                episodes::estimated_bytes(sweep.job(j).task, episodes, true)
+                    + 17 * grid_columns * episodes
+            })
+            .sum()
+    };
+    let mut outputs = Outputs::new();
+    let here = Path::new("");
     for &c in chunks {
-        for j in plan.chunks[c].clone() {
-            let task = sweep.job(j).task;
-            let episodes = u64::from(sweep.episodes);
-            rows += episodes::estimated_bytes(task, episodes, true) + 17 * grid_columns * episodes;
+        outputs.add(
+            sweep::chunk_path(here, c).display().to_string(),
+            row_bytes(c),
+        );
+    }
+    for &c in sources {
+        // A weight file's header takes a few KiB besides its rows.
+        let weights: u64 = plan.source_chunks[c]
+            .clone()
+            .map(|i| train::trial_weight_bytes(sweep.source_task(i)))
+            .sum();
+        outputs.add(
+            sweep::source_path(here, c).display().to_string(),
+            weights + 16 * 1024,
+        );
+    }
+    outputs.add("episodes.csv", chunks.iter().map(|&c| row_bytes(c)).sum());
+    outputs.figures(4 + sweep.points.len() as u64);
+    let stages = chunks
+        .iter()
+        .map(|&c| {
+            (
+                sweep::chunk_path(here, c),
+                sweep.job(plan.chunks[c].start).task,
+                plan.chunks[c].len(),
+            )
+        })
+        .chain(sources.iter().map(|&c| {
+            let range = plan.source_chunks[c].clone();
+            (
+                sweep::source_path(here, c),
+                sweep.source_task(range.start),
+                range.len(),
+            )
+        }));
+    let mut largest: Option<(u64, String, &Task, usize)> = None;
+    for (path, task, jobs) in stages {
+        let bytes = checkpoint::estimated_bytes(task, jobs)?;
+        if largest.as_ref().is_none_or(|(most, ..)| bytes > *most) {
+            let name = sweep::stage_name(&path);
+            largest = Some((bytes, name, task, jobs));
         }
     }
-    // Each source chunk file adds a header of a few KiB to its rows.
-    let weights: u64 = source_jobs
-        .iter()
-        .map(|&i| train::trial_weight_bytes(sweep.source_task(i)))
-        .sum::<u64>()
-        + 16 * 1024 * plan.source_chunks.len() as u64;
-    let figures = 4 + sweep.points.len() as u64;
-    2 * rows + weights + figures * output::FIGURE_BYTES + output::SMALL_FILES_BYTES
+    if let Some((_, name, task, jobs)) = largest {
+        checkpointing.plan(&mut outputs, &name, task, jobs)?;
+    }
+    Ok(outputs)
 }
 
 /// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
@@ -134,25 +181,18 @@ pub fn run_sweep(
     let hash = sweep::sweep_hash(&manifest);
     // What this invocation would write, from what a resumed directory holds, checked before
     // anything is written.
-    let index = match request.resume {
+    let index = match request.checkpointing.resume {
         true => ChunkIndex::load(dir, &hash)?,
         false => ChunkIndex::new(&hash),
     };
     let (todo, sources) = remaining(sweep, &plan, &mine, dir, &index);
-    let source_jobs: Vec<usize> = sources
-        .iter()
-        .flat_map(|&c| plan.source_chunks[c].clone())
-        .collect();
-    output::check_space(
-        dir,
-        request.force,
-        written_bytes(sweep, &plan, &todo, &source_jobs),
-    )?;
+    planned_outputs(sweep, &plan, (&todo, &sources), &request.checkpointing)?
+        .check_space(dir, request.force)?;
     // Caught before the directory is opened, so a signal that finds a sweep directory always
     // finds a sweep that records where it stopped and exits 75.
     let preemption = Preemption::install()?;
     let all_sources = sweep::sources_to_run(sweep, &plan, dir, &ChunkIndex::new(&hash), &mine);
-    let start = match request.resume {
+    let start = match request.checkpointing.resume {
         true => Start::Resume,
         false => Start::Fresh {
             force: request.force,
@@ -166,7 +206,7 @@ pub fn run_sweep(
             total_episodes: sweep.episodes_of(&plan, &mine)
                 + sweep.source_episodes_of(&plan, &all_sources),
             start,
-            entries: &[MANIFEST, TIMING, CHUNKS],
+            entries: &[MANIFEST, TIMING, CHUNKS, output::CHECKPOINT_DIR],
             work_missing: !todo.is_empty(),
         },
     )?;
@@ -241,7 +281,7 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         progress.detail(&line);
     }
     let (todo, sources) = remaining(sweep, plan, mine, dir, &index);
-    if request.resume {
+    if request.checkpointing.resume {
         progress.note(&format!(
             "resume: {} of {} chunks already done, {} to run",
             mine.len() - todo.len(),
@@ -257,7 +297,7 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
     progress.start("sweep", episodes);
     let started = Instant::now();
     // Every invocation is kept, so a resumed sweep's run.json reports all of its work.
-    let mut timing = match request.resume {
+    let mut timing = match request.checkpointing.resume {
         true => Timing::load(dir)?,
         false => Timing::default(),
     };
@@ -265,13 +305,15 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
     let mut diverged = Vec::new();
     let mut finished = 0;
     let mut ran_on = None;
+    let note = |line: &str| progress.note(line);
     let runner = sweep::Runner {
         sweep,
         plan,
         dir,
         backend: engine.backend,
         gpu_options: &engine.gpu,
-        pause: Some(preemption.pause()),
+        checkpoints: &request.checkpointing.checkpoints(out, preemption, &note),
+        identity: &manifest.identity,
     };
     let timing_path = out.file(TIMING)?;
     let ran = runner.run(
@@ -306,10 +348,9 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         },
     );
     progress.finish();
-    if let Err(Error::Interrupted(_)) = ran {
+    if let Err(Error::Interrupted(stopped)) = ran {
         return Err(Error::Interrupted(format!(
-            "stopped by a signal after {finished} of {} chunks (the chunk in progress runs again); \
-             run the same command with --resume to go on",
+            "{finished} of {} chunks finished, then {stopped}",
             todo.len()
         )));
     }

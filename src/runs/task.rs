@@ -3,13 +3,13 @@
 
 use std::path::Path;
 
-use super::{Checkpointing, Engine, Finished, Output, Progress, ran, to_json};
+use super::{Checkpointing, Engine, Finished, Output, Outputs, Progress, ran, to_json};
 use crate::checkpoint::{self, Preemption, Stage};
 use crate::config::Task;
 use crate::engine::{StartWeights, TrialJob};
 use crate::error::{NamedBy, Result};
 use crate::output::run_info::{self, DivergedTrial, RunInfo};
-use crate::output::{self, Command, OutDir, episodes, weights};
+use crate::output::{Command, OutDir, episodes, weights};
 use crate::summary;
 use crate::train::{self, Training};
 
@@ -57,11 +57,17 @@ pub fn run_task(
             ..TrialJob::new(task, trial)
         })
         .collect();
-    let needed = weights::Schema::of(task, trials).0.file_bytes()?
-        + episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false)
-        + checkpointing.bytes(task, trials)?
-        + output::SMALL_FILES_BYTES;
-    output::check_space(&out.dir, out.force, needed)?;
+    let mut outputs = Outputs::new();
+    outputs.add(
+        "weights.safetensors",
+        weights::Schema::of(task, trials).0.file_bytes()?,
+    );
+    outputs.add(
+        "episodes.csv",
+        episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false),
+    );
+    checkpointing.plan(&mut outputs, "run", task, trials)?;
+    outputs.check_space(&out.dir, out.force)?;
     // Caught before the directory exists, so a signal that finds a run directory always
     // finds a run that saves its checkpoint and exits 75.
     let preemption = Preemption::install()?;
@@ -115,7 +121,7 @@ fn train_into(
         jobs,
         engine.backend,
         &engine.gpu,
-        &checkpointing.checkpoints(dir, preemption),
+        &checkpointing.checkpoints(dir, preemption, &|line| progress.note(line)),
         &|n| progress.advance("train", n),
     );
     progress.finish();

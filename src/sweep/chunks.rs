@@ -1,15 +1,16 @@
-//! Training chunks and reading them back: a chunk is one batched engine call whose episode rows
-//! (or, for a source chunk, final weights) are written atomically when it finishes.
+//! Training chunks and reading them back: a chunk is one stage of batched training, checkpointed
+//! and resumed as a run is (`checkpoint::train_stage`), whose episode rows (or, for a source
+//! chunk, final weights) are written atomically when it finishes.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 
 use serde::{Deserialize, Serialize};
 
 use super::grid::{describe_point, value_text};
 use super::plan::Plan;
 use super::{CHUNKS, Sweep};
+use crate::checkpoint::{self, Checkpoints};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
@@ -304,24 +305,65 @@ pub struct Runner<'a> {
     pub dir: &'a Path,
     pub backend: Backend,
     pub gpu_options: &'a GpuOptions,
-    /// Raised by SIGTERM or SIGINT: trials stop at the end of their episodes, and the chunk
-    /// they were in is not written (it runs again on resume).
-    pub pause: Option<&'a AtomicBool>,
+    /// Where and how often the chunk in progress is checkpointed; SIGTERM or SIGINT saves it
+    /// and stops the sweep, and `--resume` goes on from that checkpoint.
+    pub checkpoints: &'a Checkpoints<'a>,
+    /// The sweep's identity (`sweep.json`'s): a chunk's checkpoint written for another sweep is
+    /// refused, naming the first key that differs.
+    pub identity: &'a serde_json::Value,
 }
 
-/// Whether `training` ran every episode of `jobs` (a pause stops trials short).
-fn ran_whole(jobs: &[TrialJob], training: &train::Training) -> bool {
-    jobs.iter().zip(&training.results).all(|(job, result)| {
-        result.diverged.is_some() || result.episodes.len() as u32 == job.episodes.len() as u32
-    })
-}
-
-fn paused(chunk: usize) -> Error {
-    Error::Interrupted(format!("stopped by a signal in chunk {chunk}"))
+/// The checkpoint stage of the chunk whose file is `path`: its file name's stem
+/// (`chunk-00003`, `source-00001`).
+pub fn stage_name(path: &Path) -> String {
+    path.file_stem()
+        .map_or(String::new(), |n| n.to_string_lossy().into_owned())
 }
 
 impl Runner<'_> {
-    /// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
+    /// Trains `jobs`, the chunk whose file is `path`, as a checkpointed stage of its own.
+    fn train_chunk(
+        &self,
+        path: &Path,
+        jobs: &[TrialJob],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<train::Training> {
+        let name = stage_name(path);
+        let stage = checkpoint::Stage {
+            name: &name,
+            // A chunk never mixes rule-base shapes, so its first task lays out every row of its
+            // checkpoint's weight file.
+            task: jobs[0].task,
+            identity: serde_json::Map::from_iter([
+                ("version".into(), env!("CARGO_PKG_VERSION").into()),
+                ("sweep".into(), self.identity.clone()),
+            ]),
+            keep_when_done: false,
+        };
+        checkpoint::train_stage(
+            &stage,
+            jobs,
+            self.backend,
+            self.gpu_options,
+            self.checkpoints,
+            progress,
+        )
+    }
+
+    /// Lists the chunk file just written at `path` in the index (the chunk's commit), then
+    /// removes the chunk's checkpoint, which the file now supersedes.
+    fn commit(
+        &self,
+        index: &mut ChunkIndex,
+        path: &Path,
+        chunk: (Stage, usize),
+        trials: usize,
+    ) -> Result<()> {
+        index.add(self.dir, path, chunk, trials)?;
+        self.checkpoints.discard(&stage_name(path))
+    }
+
+    /// Trains source chunk `chunk` as one stage and writes its final weights atomically.
     fn source_chunk(
         &self,
         chunk: usize,
@@ -333,23 +375,17 @@ impl Runner<'_> {
         let range = plan.source_chunks[chunk].clone();
         let jobs: Vec<TrialJob> = range
             .clone()
-            .map(|i| TrialJob {
-                pause: self.pause,
-                ..TrialJob::new(sweep.source_task(i), (i % t) as u32)
-            })
+            .map(|i| TrialJob::new(sweep.source_task(i), (i % t) as u32))
             .collect();
-        let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
-        if !ran_whole(&jobs, &training) {
-            return Err(paused(chunk));
-        }
+        let path = source_path(self.dir, chunk);
+        let training = self.train_chunk(&path, &jobs, progress)?;
         let trials: Vec<_> = training
             .results
             .iter()
             .map(|r| r.weights.as_slice())
             .collect();
-        let path = source_path(self.dir, chunk);
         weights::write(&path, jobs[0].task, &trials)?;
-        index.add(self.dir, &path, (Stage::Source, chunk), jobs.len())?;
+        self.commit(index, &path, (Stage::Source, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
             format!("source {}", (range.start + i) / t)
         }))
@@ -394,9 +430,9 @@ impl Runner<'_> {
         Ok(weights)
     }
 
-    /// Trains one chunk in one `train::train` call and writes its rows atomically. An FRT job starts
+    /// Trains target chunk `chunk` as one stage and writes its rows atomically. An FRT job starts
     /// from its source trial's weights (read from the source chunk files) mapped by its point's plan.
-    pub fn target_chunk(
+    fn target_chunk(
         &self,
         chunk: usize,
         index: &mut ChunkIndex,
@@ -419,16 +455,12 @@ impl Runner<'_> {
             .zip(&initial)
             .map(|(j, start)| TrialJob {
                 initial: start.as_ref().map(|s| s as &dyn StartWeights),
-                pause: self.pause,
                 ..sweep.job(j)
             })
             .collect();
-        let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
-        if !ran_whole(&jobs, &training) {
-            return Err(paused(chunk));
-        }
-        let header = sweep_header(sweep);
         let path = chunk_path(dir, chunk);
+        let training = self.train_chunk(&path, &jobs, progress)?;
+        let header = sweep_header(sweep);
         write_atomic(&path, |out| {
             let mut writer = csv::Writer::from_writer(out);
             writer.write_record(&header)?;
@@ -447,7 +479,7 @@ impl Runner<'_> {
             }
             writer.flush()
         })?;
-        index.add(dir, &path, (Stage::Target, chunk), jobs.len())?;
+        self.commit(index, &path, (Stage::Target, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Target, &jobs, &training, &|i| {
             let slot = sweep.slot(range.start + i);
             let point = describe_point(sweep, slot.point);

@@ -43,7 +43,7 @@ use std::path::{Path, PathBuf};
 pub use best::{Choice, Confirmation, choose, metric_index};
 pub use chunks::{
     ChunkIndex, ChunkRun, ChunkState, Runner, Stage, chunk_path, chunk_states,
-    set_aside_bad_chunks, sources_to_run,
+    set_aside_bad_chunks, source_path, sources_to_run, stage_name,
 };
 pub use confirm::confirm;
 pub use grid::{cartesian, describe_point, numeric_axis, value_text};
