@@ -16,6 +16,7 @@ use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, KeyError, NamedBy, Result};
 use crate::frt::{TaskPlan, TransferSection};
 use crate::metrics::{self, MetricsOptions, TransferReport};
+use crate::study::JobGrid;
 use crate::summary::{self, WindowStats};
 use crate::train::{self, Backend, EngineMemory, Training, TrialCounts};
 
@@ -167,6 +168,13 @@ fn prefixed(prefix: &str, e: KeyError) -> KeyError {
 pub enum Condition {
     Frt,
     Scratch,
+}
+
+/// A target condition of the experiment's batch: a learning condition, or a control beside them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Arm {
+    Learning(Condition),
+    Control(Control),
 }
 
 impl Condition {
@@ -554,54 +562,66 @@ pub fn run_with(
     let frozen = controls::without_learning(&experiment.target);
     let control_list = experiment.spec.controls.conditions();
     let seed = experiment.target.run().seed;
-    let starts: Vec<Vec<ControlStart>> = control_list
-        .iter()
-        .map(|&control| {
-            (0..trials)
-                .zip(&initial)
-                .map(|(trial, transferred)| ControlStart {
-                    transferred,
-                    control,
-                    seed,
-                    trial,
-                })
-                .collect()
+    let arms: Vec<Arm> = Condition::BOTH
+        .into_iter()
+        .map(Arm::Learning)
+        .chain(control_list.iter().copied().map(Arm::Control))
+        .collect();
+    let grid = JobGrid::new(1, arms, trials);
+    let starts: Vec<Option<ControlStart>> = grid
+        .keys()
+        .map(|key| match key.condition {
+            Arm::Control(control) => Some(ControlStart {
+                transferred: &initial[key.trial as usize],
+                control,
+                seed,
+                trial: key.trial,
+            }),
+            Arm::Learning(_) => None,
         })
         .collect();
-    let mut jobs = Vec::with_capacity(experiment.target_conditions() * trials as usize);
-    for condition in Condition::BOTH {
-        for (trial, weights) in (0..trials).zip(&initial) {
-            jobs.push(TrialJob {
-                initial: (condition == Condition::Frt).then_some(weights as &dyn StartWeights),
-                record: record(trial),
-                ..TrialJob::new(&experiment.target, trial)
-            });
-        }
-    }
-    for (&control, starts) in control_list.iter().zip(&starts) {
-        let task = if control.frozen() {
-            &frozen
-        } else {
-            &experiment.target
-        };
-        for (trial, start) in (0..trials).zip(starts) {
-            jobs.push(TrialJob {
-                initial: control.transferred().then_some(start as &dyn StartWeights),
-                ..TrialJob::new(task, trial)
-            });
-        }
-    }
+    let jobs: Vec<TrialJob> = grid
+        .keys()
+        .zip(&starts)
+        .map(|(key, start)| {
+            let trial = key.trial;
+            match key.condition {
+                Arm::Learning(condition) => TrialJob {
+                    initial: (condition == Condition::Frt)
+                        .then_some(&initial[trial as usize] as &dyn StartWeights),
+                    record: record(trial),
+                    ..TrialJob::new(&experiment.target, trial)
+                },
+                Arm::Control(control) => {
+                    let task = if control.frozen() {
+                        &frozen
+                    } else {
+                        &experiment.target
+                    };
+                    TrialJob {
+                        initial: start
+                            .as_ref()
+                            .filter(|_| control.transferred())
+                            .map(|s| s as &dyn StartWeights),
+                        ..TrialJob::new(task, trial)
+                    }
+                }
+            }
+        })
+        .collect();
     let started = Instant::now();
     let target = train_stage("target", &experiment.target, &jobs)?;
     let target_wall = started.elapsed();
     let target_agent_steps = target.agent_steps(&jobs);
     let target_backend = target.backend;
-    let mut results = target.results.into_iter();
-    let mut take = || results.by_ref().take(trials as usize).collect::<Vec<_>>();
-    let transfer = take();
-    let scratch = take();
-    let controls: Vec<(Control, Vec<TrialResult>)> =
-        control_list.iter().map(|&c| (c, take())).collect();
+    let mut cells = grid.cells(target.results);
+    let mut take = |arm: Arm| cells.take(0, arm).expect("an arm of the grid");
+    let transfer = take(Arm::Learning(Condition::Frt));
+    let scratch = take(Arm::Learning(Condition::Scratch));
+    let controls: Vec<(Control, Vec<TrialResult>)> = control_list
+        .iter()
+        .map(|&c| (c, take(Arm::Control(c))))
+        .collect();
     let straight_lines = controls::straight_lines(&experiment.target)?;
     let named: Vec<(Control, &[TrialResult])> =
         controls.iter().map(|(c, t)| (*c, t.as_slice())).collect();

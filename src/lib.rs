@@ -20,6 +20,7 @@ pub mod noise;
 pub mod output;
 pub mod report;
 pub mod runs;
+pub mod study;
 pub mod summary;
 pub mod sweep;
 pub mod text;

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::Outputs;
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
@@ -135,10 +136,12 @@ pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result
         ));
     }
     let gathered = sweep::gather_shards(dirs)?;
-    let figures = 4 + gathered.sweep.points.len() as u64;
-    let needed =
-        2 * gathered.chunk_bytes() + figures * output::FIGURE_BYTES + output::SMALL_FILES_BYTES;
-    output::check_space(&out, force, needed)?;
+    let mut outputs = Outputs::new();
+    outputs.add(sweep::CHUNKS, gathered.chunk_bytes());
+    // The target chunks' rows again: at most the bytes of every chunk file.
+    outputs.add("episodes.csv", gathered.chunk_bytes());
+    outputs.figures(4 + gathered.sweep.points.len() as u64);
+    outputs.check_space(&out, force)?;
     let request = |start| Request {
         command: Command::Merge,
         identity: sweep::record_identity(&gathered.manifest),

@@ -14,10 +14,11 @@ use crate::checkpoint::{self, Checkpoints};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
-use crate::experiment::Transferred;
+use crate::experiment::{Condition, Transferred};
 use crate::output::run_info::DivergedTrial;
 use crate::output::weights::{self, WeightReader};
 use crate::output::{episodes, write_atomic};
+use crate::study::Cells;
 use crate::train::{self, Backend};
 
 pub fn chunk_path(dir: &Path, chunk: usize) -> PathBuf {
@@ -371,11 +372,10 @@ impl Runner<'_> {
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<ChunkRun> {
         let (sweep, plan) = (self.sweep, self.plan);
-        let t = sweep.trials as usize;
         let range = plan.source_chunks[chunk].clone();
         let jobs: Vec<TrialJob> = range
             .clone()
-            .map(|i| TrialJob::new(sweep.source_task(i), (i % t) as u32))
+            .map(|i| TrialJob::new(sweep.source_task(i), sweep.source_grid.key(i).trial))
             .collect();
         let path = source_path(self.dir, chunk);
         let training = self.train_chunk(&path, &jobs, progress)?;
@@ -387,7 +387,7 @@ impl Runner<'_> {
         weights::write(&path, jobs[0].task, &trials)?;
         self.commit(index, &path, (Stage::Source, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
-            format!("source {}", (range.start + i) / t)
+            format!("source {}", sweep.source_grid.key(range.start + i).point)
         }))
     }
 
@@ -397,7 +397,6 @@ impl Runner<'_> {
         let Self {
             sweep, plan, dir, ..
         } = *self;
-        let t = sweep.trials as usize;
         let mut weights = BTreeMap::new();
         for &chunk in chunks {
             let path = source_path(dir, chunk);
@@ -418,7 +417,7 @@ impl Runner<'_> {
             // per source task of the chunk (a chunk spans sources of the same inputs).
             let mut columns: Option<(usize, Vec<usize>)> = None;
             for (row, i) in range.enumerate() {
-                let source = i / t;
+                let source = sweep.source_grid.key(i).point;
                 if columns.as_ref().is_none_or(|(s, _)| *s != source) {
                     let task = sweep.source_task(i);
                     columns = Some((source, file.schema.columns_for(&path, task)?));
@@ -465,12 +464,12 @@ impl Runner<'_> {
             let mut writer = csv::Writer::from_writer(out);
             writer.write_record(&header)?;
             for (j, result) in range.clone().zip(&training.results) {
-                let slot = sweep.slot(j);
-                let point = &sweep.points[slot.point];
+                let key = sweep.grid.key(j);
+                let point = &sweep.points[key.point];
                 let multi = point.task.learners.len() > 1;
-                let mut prefix = vec![slot.point.to_string()];
+                let mut prefix = vec![key.point.to_string()];
                 prefix.extend(point.values.iter().map(value_text));
-                prefix.extend(slot.condition.map(|c| c.name().to_string()));
+                prefix.extend(key.condition.map(|c| c.name().to_string()));
                 for e in &result.episodes {
                     let mut row = prefix.clone();
                     row.extend(episodes::fields(multi, result.trial, e));
@@ -481,9 +480,9 @@ impl Runner<'_> {
         })?;
         self.commit(index, &path, (Stage::Target, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Target, &jobs, &training, &|i| {
-            let slot = sweep.slot(range.start + i);
-            let point = describe_point(sweep, slot.point);
-            match slot.condition {
+            let key = sweep.grid.key(range.start + i);
+            let point = describe_point(sweep, key.point);
+            match key.condition {
                 Some(c) => format!("{point} ({})", c.name()),
                 None => point,
             }
@@ -519,27 +518,23 @@ impl Runner<'_> {
 pub struct Collected {
     pub header: String,
     pub body: Vec<u8>,
-    /// `trials[point × conditions + condition][trial]`: the episodes in order (fewer than the
-    /// run's episodes where the trial diverged).
-    pub trials: Vec<Vec<TrialResult>>,
+    /// Each (point, condition)'s trials, by trial: the episodes in order (fewer than the run's
+    /// episodes where the trial diverged).
+    pub trials: Cells<Option<Condition>, TrialResult>,
 }
 
 /// Reads every chunk file of `dir` (all must be present).
 pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
     let header_fields = sweep_header(sweep);
-    let conditions = sweep.conditions();
     let mut header = String::new();
     let mut body = Vec::new();
-    let empty = |trial: usize| TrialResult {
-        trial: trial as u32,
+    let mut trials = sweep.grid.cells(sweep.grid.keys().map(|key| TrialResult {
+        trial: key.trial,
         episodes: Vec::with_capacity(sweep.episodes as usize),
         weights: Vec::new(),
         trajectories: Vec::new(),
         diverged: None,
-    };
-    let mut trials: Vec<Vec<TrialResult>> = (0..sweep.points.len() * conditions.len())
-        .map(|_| (0..sweep.trials as usize).map(empty).collect())
-        .collect();
+    }));
     for chunk in 0..plan.chunks.len() {
         let path = chunk_path(dir, chunk);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
@@ -568,20 +563,30 @@ pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
             let record = record.map_err(|e| Error::bad_input(&path, "(row)", e.to_string()))?;
             let row = columns.row(&path, &record)?;
             let condition = match &row.condition {
-                Some(name) => conditions
-                    .iter()
-                    .position(|k| k.is_some_and(|k| k.name() == name))
-                    .ok_or_else(|| {
-                        Error::bad_input(&path, "condition", format!("unknown condition `{name}`"))
-                    })?,
-                None => 0,
+                Some(name) => Some(
+                    sweep
+                        .grid
+                        .conditions
+                        .iter()
+                        .flatten()
+                        .copied()
+                        .find(|k| k.name() == name)
+                        .ok_or_else(|| {
+                            Error::bad_input(
+                                &path,
+                                "condition",
+                                format!("unknown condition `{name}`"),
+                            )
+                        })?,
+                ),
+                None => None,
             };
             let point = columns.integer(&path, &record, point_column)? as usize;
-            let slot = trials
-                .get_mut(point * conditions.len() + condition)
+            let trial = trials
+                .get_mut(point, condition)
                 .and_then(|p| p.get_mut(row.trial as usize))
                 .ok_or_else(|| columns.unreadable(&path, &record, point_column))?;
-            slot.episodes.push(row.record);
+            trial.episodes.push(row.record);
         }
     }
     Ok(Collected {

@@ -63,6 +63,7 @@ use crate::error::{Error, NamedBy, Result};
 use crate::experiment::{self, Condition, DefaultWindows};
 use crate::metrics::{self, MetricsOptions};
 use crate::output::episodes;
+use crate::study::{JobGrid, JobKey};
 use crate::train::Backend;
 
 pub const FORMAT: &str = "facl-sweep/1";
@@ -103,15 +104,10 @@ pub struct Sweep {
     pub experiment: Option<transfer::TransferSetup>,
     /// A default metrics window shortened to the episodes, for stderr.
     pub note: Option<String>,
-}
-
-/// Which target job a job index is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Slot {
-    pub point: usize,
-    /// `None` for a task sweep.
-    pub condition: Option<Condition>,
-    pub trial: u32,
+    /// The target jobs: (point, condition, trial), the condition `None` for a task sweep.
+    pub grid: JobGrid<Option<Condition>>,
+    /// The source jobs of an experiment sweep: (trained source, trial); none without one.
+    pub source_grid: JobGrid<()>,
 }
 
 /// An error at a point, keyed by the grid key it most likely comes from: the one the invalid
@@ -343,6 +339,13 @@ impl Sweep {
         if let Some(r) = &best.require {
             check_metric("best.require.metric", &r.metric)?;
         }
+        let conditions = match &stage {
+            Some(stage) => stage.conditions.iter().copied().map(Some).collect(),
+            None => vec![None],
+        };
+        let grid = JobGrid::new(points.len(), conditions, trials);
+        let sources = stage.as_ref().map_or(0, |s| s.sources_trained().len());
+        let source_grid = JobGrid::new(sources, vec![()], trials);
         Ok(Self {
             file: path.to_path_buf(),
             spec,
@@ -358,63 +361,37 @@ impl Sweep {
             metrics: metric_defs,
             experiment: stage,
             note,
+            grid,
+            source_grid,
         })
     }
 
-    /// The target conditions of each point: `[None]` for a task sweep.
-    pub fn conditions(&self) -> Vec<Option<Condition>> {
-        match &self.experiment {
-            Some(stage) => stage.conditions.iter().copied().map(Some).collect(),
-            None => vec![None],
-        }
-    }
-
-    /// How many target conditions each point has: 1 for a task sweep.
-    pub fn condition_count(&self) -> usize {
-        self.experiment.as_ref().map_or(1, |s| s.conditions.len())
-    }
-
-    /// The task of source job `i` (trial `i % trials` of the `i / trials`-th trained source).
+    /// The task of source job `i`.
     pub fn source_task(&self, i: usize) -> &Task {
         let stage = self.experiment.as_ref().expect("an experiment sweep");
-        &stage.sources_trained()[i / self.trials as usize]
+        &stage.sources_trained()[self.source_grid.key(i).point]
     }
 
     /// The source job that target job `j` starts from, with its point's transfer: `None` unless
     /// `j` is an FRT job of an experiment sweep.
     pub fn frt_source(&self, j: usize) -> Option<(usize, &transfer::PointTransfer)> {
-        let slot = self.slot(j);
-        let transfer = self.points[slot.point].transfer.as_ref()?;
-        (slot.condition == Some(Condition::Frt)).then(|| {
-            (
-                transfer.source * self.trials as usize + slot.trial as usize,
-                transfer,
-            )
-        })
-    }
-
-    /// The jobs, point-major, then condition, then trial.
-    pub fn job_count(&self) -> usize {
-        self.points.len() * self.condition_count() * self.trials as usize
-    }
-
-    pub fn slot(&self, j: usize) -> Slot {
-        let t = self.trials as usize;
-        let count = self.condition_count();
-        Slot {
-            point: j / (t * count),
-            condition: self
-                .experiment
-                .as_ref()
-                .map(|s| s.conditions[(j / t) % count]),
-            trial: (j % t) as u32,
+        let key = self.grid.key(j);
+        let transfer = self.points[key.point].transfer.as_ref()?;
+        if key.condition != Some(Condition::Frt) {
+            return None;
         }
+        let source = self.source_grid.index(JobKey {
+            point: transfer.source,
+            condition: (),
+            trial: key.trial,
+        })?;
+        Some((source, transfer))
     }
 
     /// Job `j` from zeros (an FRT job's initial weights come from its source chunk).
     pub fn job(&self, j: usize) -> TrialJob<'_> {
-        let slot = self.slot(j);
-        TrialJob::new(&self.points[slot.point].task, slot.trial)
+        let key = self.grid.key(j);
+        TrialJob::new(&self.points[key.point].task, key.trial)
     }
 
     /// What identifies this sweep's results: its file, the base after every override, and the

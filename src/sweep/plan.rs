@@ -82,13 +82,13 @@ impl Sweep {
     /// one schema). Refuses a sweep of which not even one trial fits.
     pub fn plan(&self) -> Result<Plan> {
         self.check_counts()?;
-        let jobs = self.job_count();
+        let jobs = self.grid.len();
         let t = self.trials as usize;
         let sources: &[Task] = self
             .experiment
             .as_ref()
             .map_or(&[], |stage| stage.sources_trained());
-        let source_jobs = sources.len() * t;
+        let source_jobs = self.source_grid.len();
         let source_bytes_per_trial = sources
             .iter()
             .map(train::trial_weight_bytes)
@@ -170,7 +170,7 @@ impl Sweep {
     /// of `episodes.csv` are held together then (`report::write_results`), and every job and
     /// source job has its place in the chunk lists.
     fn check_counts(&self) -> Result<()> {
-        let conditions = self.condition_count() as u64;
+        let conditions = self.grid.conditions.len() as u64;
         let sources = self
             .experiment
             .as_ref()

@@ -31,7 +31,7 @@ pub struct PointStats {
 pub fn statistics(sweep: &Sweep, collected: &Collected) -> Result<Vec<PointStats>> {
     collected
         .trials
-        .chunks(sweep.condition_count())
+        .points()
         .enumerate()
         .map(|(p, trials)| match &sweep.experiment {
             Some(stage) => stage.point_stats(sweep, p, trials),
@@ -110,7 +110,7 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     let mut header: Vec<String> = sweep.keys.clone();
     header.extend(["trials", "diverged", "threshold"].map(String::from));
-    header.extend(sweep.conditions().iter().map(|c| match c {
+    header.extend(sweep.grid.conditions.iter().map(|c| match c {
         Some(c) => format!("threshold_reached_{}", c.name()),
         None => "threshold_reached".to_string(),
     }));
@@ -118,7 +118,7 @@ pub fn sweep_csv(sweep: &Sweep, stats: &[PointStats]) -> Result<Vec<u8>> {
     // interval (an open end is empty), and with both conditions the paired RMST test
     // (unadjusted p: a sweep's points are not one report's family).
     let survival_conditions: Vec<Condition> = match sweep.experiment {
-        Some(_) => sweep.conditions().into_iter().flatten().collect(),
+        Some(_) => sweep.grid.conditions.iter().flatten().copied().collect(),
         None => Vec::new(),
     };
     for c in &survival_conditions {
