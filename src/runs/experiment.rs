@@ -4,7 +4,7 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::{Checkpointing, Engine, Finished, Output, Outputs, Progress, to_json};
+use super::{Checkpointing, Engine, Finished, Output, Progress, to_json};
 use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::controller::{ActorOrCritic, Controller, Surface};
@@ -17,6 +17,7 @@ use crate::metrics;
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
 use crate::output::{self, Command, OutDir, episodes, weights, write_atomic};
 use crate::report::{markdown, plots};
+use crate::study::{Outputs, Study};
 use crate::summary;
 
 /// What a transfer study trained and found.
@@ -93,27 +94,35 @@ pub fn run_experiment(
     checkpointing: &Checkpointing,
     progress: &dyn Progress,
 ) -> Result<Finished<ExperimentRun>> {
-    let dir = &out.dir;
     let (source_run, target_run) = (exp.source.run(), exp.target.run());
     exp.check_memory(crate::train::EngineMemory::before(engine.backend))?;
-    planned_outputs(exp, checkpointing)?.check_space(dir, out.force)?;
-    // Caught before the directory exists, so a signal that finds a run directory always
-    // finds a run that saves its checkpoint and exits 75.
-    let preemption = Preemption::install()?;
-    let identity = serde_json::json!({
-        "experiment": to_json(&exp.spec)?,
-        "source": to_json(&exp.source.spec)?,
-        "target": to_json(&exp.target.spec)?,
-    });
-    let episodes = u64::from(source_run.trials) * u64::from(source_run.episodes)
-        + exp.target_conditions() as u64
-            * u64::from(target_run.trials)
-            * u64::from(target_run.episodes);
-    let Some(dir) = checkpointing.open_dir(out, Command::Experiment, identity, episodes)? else {
+    let study = Study {
+        command: Command::Experiment,
+        identity: serde_json::json!({
+            "experiment": to_json(&exp.spec)?,
+            "source": to_json(&exp.source.spec)?,
+            "target": to_json(&exp.target.spec)?,
+        }),
+        total_episodes: u64::from(source_run.trials) * u64::from(source_run.episodes)
+            + exp.target_conditions() as u64
+                * u64::from(target_run.trials)
+                * u64::from(target_run.episodes),
+        outputs: planned_outputs(exp, checkpointing)?,
+        entries: &[],
+        work_missing: false,
+    };
+    let Some(opened) = study.open(&out.dir, out.force, checkpointing.resume)? else {
         return Ok(Finished::AlreadyComplete);
     };
-    let ran = train_into(&dir, exp, engine, checkpointing, &preemption, progress);
-    dir.close(ran, preemption.signal_name()).map(Finished::Ran)
+    let ran = train_into(
+        &opened.dir,
+        exp,
+        engine,
+        checkpointing,
+        &opened.preemption,
+        progress,
+    );
+    opened.close(ran).map(Finished::Ran)
 }
 
 /// Trains `exp`'s stages with checkpoints in `dir` and writes the study's files.

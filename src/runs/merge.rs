@@ -5,11 +5,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::Outputs;
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
 use crate::output::run_info::{DivergedTrial, RUN_INFO, Ran, RunInfo};
 use crate::output::{self, Command, Opened, OutDir, Request, Start};
+use crate::study::Outputs;
 use crate::sweep::{self, Choice, Manifest, PointStats, Sweep, Timing};
 use crate::train::Backend;
 

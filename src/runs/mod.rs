@@ -6,7 +6,6 @@
 
 mod experiment;
 mod merge;
-mod outputs;
 mod sweep;
 mod task;
 
@@ -14,7 +13,6 @@ use std::path::{Path, PathBuf};
 
 pub use experiment::{ExperimentRun, run_experiment};
 pub use merge::{Merged, merge_shards};
-pub use outputs::{Outputs, Planned};
 pub use sweep::{SweepRequest, SweepRun, run_sweep};
 pub use task::{TaskRun, run_task};
 
@@ -22,7 +20,8 @@ use crate::checkpoint::{Checkpoints, Interval, Preemption};
 use crate::config::Task;
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
-use crate::output::{self, Command, Opened, OutDir, Request, Start, run_info::Ran};
+use crate::output::{self, OutDir, run_info::Ran};
+use crate::study::Outputs;
 use crate::train::{Backend, Training};
 
 /// Which engine trains, and how the GPU engine runs.
@@ -59,33 +58,6 @@ pub struct Checkpointing {
 }
 
 impl Checkpointing {
-    /// Opens the directory for `command`'s work (`identity`, `episodes` in all), started or
-    /// resumed; `None` where a resume finds that work complete, which it leaves as it is.
-    fn open_dir(
-        &self,
-        out: &Output,
-        command: Command,
-        identity: serde_json::Value,
-        episodes: u64,
-    ) -> Result<Option<OutDir>> {
-        let start = match self.resume {
-            true => Start::Resume,
-            false => Start::Fresh { force: out.force },
-        };
-        let request = Request {
-            command,
-            identity,
-            total_episodes: episodes,
-            start,
-            entries: &[output::CHECKPOINT_DIR],
-            work_missing: false,
-        };
-        Ok(match OutDir::open(&out.dir, request)? {
-            Opened::Ready { dir, .. } => Some(*dir),
-            Opened::Complete => None,
-        })
-    }
-
     /// Plans the checkpoint of the stage `stage` (`jobs` jobs of `task`), which an interval
     /// writes as the stage trains (a signal's checkpoint replaces the work it saves).
     fn plan(&self, outputs: &mut Outputs, stage: &str, task: &Task, jobs: usize) -> Result<()> {

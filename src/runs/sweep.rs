@@ -5,13 +5,14 @@
 use std::path::Path;
 use std::time::Instant;
 
-use super::{Checkpointing, Engine, Finished, Outputs, Progress};
+use super::{Checkpointing, Engine, Finished, Progress};
 use crate::checkpoint::{self, Preemption};
 use crate::config::Task;
 use crate::engine::gpu;
 use crate::error::{Error, Result};
 use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
-use crate::output::{self, Command, Opened, OutDir, Request, Start, episodes};
+use crate::output::{Command, OutDir, episodes};
+use crate::study::{Outputs, Study};
 use crate::sweep::{
     self, CHUNKS, Choice, ChunkIndex, ChunkState, Invocation, MANIFEST, Manifest, PointStats,
     Shard, Stage, Sweep, TIMING, Timing,
@@ -186,31 +187,18 @@ pub fn run_sweep(
         false => ChunkIndex::new(&hash),
     };
     let (todo, sources) = remaining(sweep, &plan, &mine, dir, &index);
-    planned_outputs(sweep, &plan, (&todo, &sources), &request.checkpointing)?
-        .check_space(dir, request.force)?;
-    // Caught before the directory is opened, so a signal that finds a sweep directory always
-    // finds a sweep that records where it stopped and exits 75.
-    let preemption = Preemption::install()?;
     let all_sources = sweep::sources_to_run(sweep, &plan, dir, &ChunkIndex::new(&hash), &mine);
-    let start = match request.checkpointing.resume {
-        true => Start::Resume,
-        false => Start::Fresh {
-            force: request.force,
-        },
+    let study = Study {
+        command: Command::Sweep,
+        identity: sweep::record_identity(&manifest),
+        total_episodes: sweep.episodes_of(&plan, &mine)
+            + sweep.source_episodes_of(&plan, &all_sources),
+        outputs: planned_outputs(sweep, &plan, (&todo, &sources), &request.checkpointing)?,
+        entries: &[MANIFEST, TIMING, CHUNKS],
+        work_missing: !todo.is_empty(),
     };
-    let opened = OutDir::open(
-        dir,
-        Request {
-            command: Command::Sweep,
-            identity: sweep::record_identity(&manifest),
-            total_episodes: sweep.episodes_of(&plan, &mine)
-                + sweep.source_episodes_of(&plan, &all_sources),
-            start,
-            entries: &[MANIFEST, TIMING, CHUNKS, output::CHECKPOINT_DIR],
-            work_missing: !todo.is_empty(),
-        },
-    )?;
-    let Opened::Ready { dir: out, .. } = opened else {
+    let resume = request.checkpointing.resume;
+    let Some(opened) = study.open(dir, request.force, resume)? else {
         return Ok(Finished::AlreadyComplete);
     };
     let context = Invoked {
@@ -219,11 +207,11 @@ pub fn run_sweep(
         plan: &plan,
         manifest: &manifest,
         mine: &mine,
-        preemption: &preemption,
+        preemption: &opened.preemption,
         progress,
     };
-    let ran = run_chunks(&out, &context);
-    out.close(ran, preemption.signal_name()).map(Finished::Ran)
+    let ran = run_chunks(&opened.dir, &context);
+    opened.close(ran).map(Finished::Ran)
 }
 
 /// The chunks of `mine` that `dir` lacks, and the source chunks they need that it lacks.

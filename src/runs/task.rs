@@ -3,13 +3,14 @@
 
 use std::path::Path;
 
-use super::{Checkpointing, Engine, Finished, Output, Outputs, Progress, ran, to_json};
+use super::{Checkpointing, Engine, Finished, Output, Progress, ran, to_json};
 use crate::checkpoint::{self, Preemption, Stage};
 use crate::config::Task;
 use crate::engine::{StartWeights, TrialJob};
 use crate::error::{NamedBy, Result};
 use crate::output::run_info::{self, DivergedTrial, RunInfo};
 use crate::output::{Command, OutDir, episodes, weights};
+use crate::study::{Outputs, Study};
 use crate::summary;
 use crate::train::{self, Training};
 
@@ -67,27 +68,29 @@ pub fn run_task(
         episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false),
     );
     checkpointing.plan(&mut outputs, "run", task, trials)?;
-    outputs.check_space(&out.dir, out.force)?;
-    // Caught before the directory exists, so a signal that finds a run directory always
-    // finds a run that saves its checkpoint and exits 75.
-    let preemption = Preemption::install()?;
-    let identity = serde_json::json!({"task": to_json(&task.spec)?, "init": to_json(&init)?});
-    let episodes = u64::from(run.trials) * u64::from(run.episodes);
-    let Some(dir) = checkpointing.open_dir(out, Command::Run, identity, episodes)? else {
+    let study = Study {
+        command: Command::Run,
+        identity: serde_json::json!({"task": to_json(&task.spec)?, "init": to_json(&init)?}),
+        total_episodes: u64::from(run.trials) * u64::from(run.episodes),
+        outputs,
+        entries: &[],
+        work_missing: false,
+    };
+    let Some(opened) = study.open(&out.dir, out.force, checkpointing.resume)? else {
         return Ok(Finished::AlreadyComplete);
     };
     let ran = train_into(
-        &dir,
+        &opened.dir,
         config,
         task,
         init,
         &jobs,
         engine,
         checkpointing,
-        &preemption,
+        &opened.preemption,
         progress,
     );
-    dir.close(ran, preemption.signal_name()).map(Finished::Ran)
+    opened.close(ran).map(Finished::Ran)
 }
 
 /// Trains `jobs` (every trial of `task`) with checkpoints in `dir` and writes the run's files.
