@@ -337,6 +337,11 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
     );
     progress.finish();
     if let Err(Error::Interrupted(stopped)) = ran {
+        // The chunk in progress went into its checkpoint: its time counts now, its agent-steps
+        // when it finishes (they are counted from every episode it holds then).
+        let this = timing.invocations.last_mut().expect("pushed above");
+        this.wall_seconds = started.elapsed().as_secs_f64();
+        timing.save(&timing_path)?;
         return Err(Error::Interrupted(format!(
             "{finished} of {} chunks finished, then {stopped}",
             todo.len()

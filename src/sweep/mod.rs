@@ -1,5 +1,6 @@
 //! Parameter sweeps: a grid over any task keys × trials per point, trained in batches through
-//! `train::train`, resumable chunk by chunk and shardable over machines.
+//! `train::train`, resumable (a chunk is a checkpointed stage, as a run is) and shardable over
+//! machines.
 //!
 //! A sweep file names a base task (or experiment), the trials per point and a grid
 //! (`"game.penalty" = [0.0, 0.5]`). The points are the cartesian product of the grid's value
@@ -19,12 +20,14 @@
 //! across points.
 //!
 //! Output directory: `sweep.json` (what is being swept, to refuse resuming a different sweep),
-//! `chunks/chunk-NNNNN.csv` (the episode rows of one chunk, written atomically when it finishes,
-//! so a chunk file present is a chunk done; `chunks/source-NNNNN.safetensors` likewise holds a
-//! source chunk's final weights), `timing.json` (wall time and agent-steps of every invocation),
-//! and, once every chunk is present, `sweep.csv`, `episodes.csv`, `report.md` and figures, which
-//! are computed from the chunk files alone: a resumed, an uninterrupted and a merged sweep give
-//! the same bytes.
+//! `chunks/chunk-NNNNN.csv` (the episode rows of one chunk, written atomically when it finishes
+//! and committed by `chunks/index.json`; `chunks/source-NNNNN.safetensors` likewise holds a
+//! source chunk's final weights), `checkpoint/chunk-NNNNN/` (the chunk in progress, as
+//! `checkpoint::train_stage` saves a stage: at `--checkpoint-every` and on SIGTERM or SIGINT;
+//! removed once its chunk file is committed), `timing.json` (wall time and agent-steps of every
+//! invocation), and, once every chunk is present, `sweep.csv`, `episodes.csv`, `report.md` and
+//! figures, which are computed from the chunk files alone: a resumed, an uninterrupted and a
+//! merged sweep give the same bytes.
 
 pub mod best;
 pub mod chunks;
