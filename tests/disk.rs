@@ -71,7 +71,8 @@ fn a_run_that_does_not_fit_is_refused_before_training() {
     assert_eq!(run.status.code(), Some(2), "{stderr}");
     assert!(
         stderr.contains("writes about 19.4 MiB (20366848 bytes)")
-            && stderr.contains("free; free space there or choose another --out"),
+            && stderr.contains("free; free space there or choose another --out")
+            && stderr.contains("(the largest outputs: `weights.safetensors` 18 MiB, "),
         "{stderr}"
     );
     // Refused up front: 1,000 episodes of training never started, nothing was written.

@@ -41,10 +41,11 @@ pub const SMALL_FILES_BYTES: u64 = 1 << 20;
 /// Room for one figure: the engine's PNGs take 40–120 KiB.
 pub const FIGURE_BYTES: u64 = 1 << 20;
 
-/// Refuses, before any work, a command whose files (`needed` bytes) do not fit in the free space
-/// of the filesystem that will hold `dir` (with `force`, what emptying a directory facl wrote
-/// would remove counts as free). Where the free space cannot be known, nothing is refused.
-pub fn check_space(dir: &Path, force: bool, needed: u64) -> Result<()> {
+/// Refuses, before any work, a command whose files (`needed` bytes, of which `largest` says what
+/// takes the most) do not fit in the free space of the filesystem that will hold `dir` (with
+/// `force`, what emptying a directory facl wrote would remove counts as free). Where the free
+/// space cannot be known, nothing is refused.
+pub fn check_space(dir: &Path, force: bool, needed: u64, largest: &str) -> Result<()> {
     let Some(Filesystem { free, size, below }) = filesystem(dir) else {
         return Ok(());
     };
@@ -62,7 +63,7 @@ pub fn check_space(dir: &Path, force: bool, needed: u64) -> Result<()> {
             dir,
             "--out",
             format!(
-                "the command writes about {} ({needed} bytes) but its filesystem has {} ({} bytes) free{}; free space there or choose another --out",
+                "the command writes about {} ({needed} bytes) but its filesystem has {} ({} bytes) free{}; free space there or choose another --out (the largest outputs: {largest})",
                 size(needed),
                 size(free + reclaimable),
                 free + reclaimable,

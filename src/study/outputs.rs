@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::output;
 use crate::text;
 
@@ -64,14 +64,7 @@ impl Outputs {
     /// The disk pre-flight: refuses, before any work, outputs that do not fit in the free space
     /// of the filesystem that will hold `dir` (`output::check_space`), naming the largest.
     pub fn check_space(&self, dir: &Path, force: bool) -> Result<()> {
-        output::check_space(dir, force, self.bytes()).map_err(|e| match e {
-            Error::BadInput { file, key, message } => Error::BadInput {
-                file,
-                key,
-                message: format!("{message} (the largest: {})", self.describe_largest()),
-            },
-            other => other,
-        })
+        output::check_space(dir, force, self.bytes(), &self.describe_largest())
     }
 
     /// The largest outputs in words: "`weights.safetensors` 18.0 MiB, `episodes.csv` 1.2 MiB".
