@@ -1,7 +1,7 @@
 //! `facl experiment CONFIG`: source → FRT → target with and without transfer, then the report.
 
 use std::fmt::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 
@@ -9,7 +9,7 @@ use super::progress::Display;
 use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::experiment::{Experiment, ExperimentResults};
-use crate::report::markdown;
+use crate::report::transfer_metrics;
 use crate::runs::{self, Finished};
 use crate::text::number;
 use crate::{controls, metrics};
@@ -28,10 +28,10 @@ pub struct ExperimentArgs {
 
 pub fn main(args: ExperimentArgs) -> Result<()> {
     args.train.set_threads()?;
-    let edit = |path: &Path, table: &mut toml::Table| args.train.task.apply(path, table);
     crate::config::FileKind::Experiment.read_config(&args.config, "facl experiment")?;
-    let exp = Experiment::load(&args.config, &edit)
-        .map_err(|e| args.train.task.blame_set(e.named_by(super::CONFIG_ARG)))?;
+    let overrides = args.train.task.overrides(&args.config)?;
+    let exp =
+        Experiment::load(&args.config, &overrides).map_err(|e| e.named_by(super::CONFIG_ARG))?;
     if let Some(note) = &exp.note {
         eprintln!("note: {note}");
     }
@@ -159,7 +159,7 @@ fn headline(report: &metrics::TransferReport) -> String {
     let _ = writeln!(
         out,
         "{}",
-        textwrap::fill(&markdown::survival_text(report), 80)
+        textwrap::fill(&transfer_metrics::survival_text(report), 80)
     );
     out.push_str(&controls_headline(report));
     let mut rows = report

@@ -462,7 +462,7 @@ impl Runner<'_> {
         let header = sweep_header(sweep);
         write_atomic(&path, |out| {
             let mut writer = csv::Writer::from_writer(out);
-            writer.write_record(&header)?;
+            writer.write_record(&header).map_err(episodes::csv_io)?;
             for (j, result) in range.clone().zip(&training.results) {
                 let key = sweep.grid.key(j);
                 let point = &sweep.points[key.point];
@@ -473,7 +473,7 @@ impl Runner<'_> {
                 for e in &result.episodes {
                     let mut row = prefix.clone();
                     row.extend(episodes::fields(multi, result.trial, e));
-                    writer.write_record(&row)?;
+                    writer.write_record(&row).map_err(episodes::csv_io)?;
                 }
             }
             writer.flush()

@@ -1,0 +1,519 @@
+//! The GPU engine: the same algorithm as `engine::cpu`, in WGSL compute shaders (`shaders/`),
+//! on whatever adapter wgpu finds (software adapters included).
+//!
+//! Jobs are grouped by kernel shape (same game, bodies, drives, learner inputs and MF counts;
+//! numbers such as ranges, rates, speeds and rewards may differ per trial). Each group gets one
+//! kernel; its trials are split into batches that fit the adapter's binding limits
+//! (`plan`), and each batch runs to the end of its episodes on the device (`kernel`).
+//!
+//! Kernel layouts (`Layout`, `shaders/layouts/`): L lanes per trial, L a power of two from 2 to
+//! the 2^n fired rules, each lane looping over 2^n / L of them (u and V summed over the L lanes
+//! in shared memory), or one invocation per trial looping over them all. On a GPU the planner
+//! picks the fewest lanes with which the trials fill the device's resident invocations
+//! (`profile`); on a software adapter, one invocation per trial. Every layout composes the same
+//! shader functions and shares all host code.
+//!
+//! Agreement with the CPU path (tests `gpu_*`, on lavapipe, every layout): the random stream is
+//! bit-exact (Gaussians within 2e-6: shared polynomials, a driver may fuse multiply-adds); one step's fired rules are exact and its
+//! strengths, u, V, δ and weights agree to 1e-5 relative; trajectories agree to 1e-4 for 50
+//! steps (4e-6 measured); learning curves agree within the trials' 95% confidence interval;
+//! divergence stops a trial at the same learner, episode and step.
+
+mod buffers;
+pub mod device;
+mod kernel;
+pub mod layout;
+pub mod plan;
+pub mod profile;
+mod staging;
+
+use std::time::Duration;
+
+pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
+use layout::Shape;
+pub use layout::{KernelLayout, Variant};
+pub use plan::SOFTWARE_LOOP_LIMIT;
+use profile::Target;
+pub use staging::WEIGHT_STAGING_BYTES;
+
+use super::cost::Roofline;
+use super::{SetupClock, TrialJob, TrialResult};
+use crate::error::{GpuErrorKind, Result};
+
+/// Which kernel layout runs a group of trials (`layout::KernelLayout`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Layout {
+    /// One invocation per trial on a CPU adapter; on a GPU, the fewest lanes per trial with
+    /// which the trials fill the device's resident invocations (its `profile`).
+    #[default]
+    Auto,
+    /// One lane per fired rule.
+    RulePerLane,
+    /// One invocation per trial, looping over all its fired rules with no barriers
+    /// (`trial_per_invocation.wgsl`).
+    TrialPerInvocation,
+    /// This many lanes per trial (a power of two; at most one per fired rule).
+    LanesPerTrial(usize),
+}
+
+impl From<KernelLayout> for Layout {
+    fn from(layout: KernelLayout) -> Self {
+        match layout {
+            KernelLayout::RuleLanes(lanes) => Self::LanesPerTrial(lanes),
+            KernelLayout::TrialPerInvocation => Self::TrialPerInvocation,
+        }
+    }
+}
+
+impl Layout {
+    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules on a
+    /// device with `resident` resident invocations (`None`: a CPU-type adapter) and workgroups
+    /// of at most `max_lanes` invocations. A software adapter runs each workgroup as SIMD loops
+    /// and spills all lanes' state at every barrier, so sharing a trial among lanes is 5–11×
+    /// slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024 trials).
+    pub fn resolve(
+        self,
+        resident: Option<usize>,
+        fired_rules: usize,
+        trials: usize,
+        max_lanes: usize,
+    ) -> KernelLayout {
+        let most = fired_rules.min(max_lanes);
+        match (self, resident) {
+            (Self::RulePerLane, _) => KernelLayout::with_lanes(most),
+            (Self::TrialPerInvocation, _) | (Self::Auto, None) => KernelLayout::TrialPerInvocation,
+            (Self::LanesPerTrial(lanes), _) => KernelLayout::with_lanes(lanes.min(most)),
+            (Self::Auto, Some(resident)) => KernelLayout::with_lanes(profile::lanes_per_trial(
+                resident,
+                trials,
+                fired_rules,
+                max_lanes,
+            )),
+        }
+    }
+}
+
+/// How the GPU engine runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GpuOptions {
+    /// How trials are spread over invocations.
+    pub layout: Layout,
+    /// Steps one dispatch runs at most. Bounds a dispatch's duration (desktop drivers reset a
+    /// GPU that is busy for seconds).
+    pub steps_per_dispatch: u32,
+    /// Dispatches submitted between two drains of the episode records.
+    pub dispatches_per_drain: u32,
+    /// Episode records each trial can hold between drains; a trial waits when its slots are
+    /// full. `None`: one per burst of steps of a drain, so that none ever waits.
+    pub records_per_drain: Option<u32>,
+    /// Caps the bytes of one storage binding below the adapter's limit (forces splitting).
+    pub max_binding_bytes: Option<u64>,
+    /// Caps the trials dispatched side by side (in batches of one wave). `None`: as many as
+    /// the device's memory holds; one batch at a time on a software adapter.
+    pub max_wave_trials: Option<usize>,
+    /// Keep each batch's weights in one binding when a trial fits one (more batches, run side
+    /// by side, instead of the split accessor's division and switch at every access). `false`
+    /// spreads a batch over four bindings wherever it exceeds one.
+    pub one_weight_binding: bool,
+    /// Longest wait for the device at one drain.
+    pub poll_timeout: Duration,
+    /// The adapter's limit on one invocation's loop iterations, which bounds the steps of a
+    /// dispatch. `None`: llvmpipe's (`SOFTWARE_LOOP_LIMIT`) on software adapters, none on GPUs.
+    pub loop_limit: Option<u64>,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self {
+            layout: Layout::Auto,
+            steps_per_dispatch: 250,
+            dispatches_per_drain: 4,
+            records_per_drain: None,
+            max_binding_bytes: None,
+            max_wave_trials: None,
+            one_weight_binding: true,
+            poll_timeout: Duration::from_secs(600),
+            loop_limit: None,
+        }
+    }
+}
+
+/// Results in job order, as `engine::cpu::run` gives them, and the adapter that produced them.
+#[derive(Clone, Debug)]
+pub struct GpuRun {
+    /// One result per job, in job order.
+    pub results: Vec<TrialResult>,
+    /// The adapter that trained them: name, backend, driver and limits.
+    pub adapter: AdapterReport,
+}
+
+/// Trains every job on the adapter the engine picks; `progress(episodes)` is called as episode
+/// records are drained.
+pub fn run(
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<GpuRun> {
+    let gpu = Gpu::open()?;
+    let results = run_on(&gpu, jobs, progress, options)?;
+    Ok(GpuRun {
+        results,
+        adapter: gpu.report.clone(),
+    })
+}
+
+/// Jobs grouped by kernel shape, in order of first appearance; members are job indices.
+fn group_by_shape(jobs: &[TrialJob]) -> Vec<(Shape, Vec<usize>)> {
+    let mut groups: Vec<(Shape, Vec<usize>)> = Vec::new();
+    for (i, job) in jobs.iter().enumerate() {
+        let shape = Shape::of(job.task);
+        match groups.iter_mut().find(|(s, _)| *s == shape) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((shape, vec![i])),
+        }
+    }
+    groups
+}
+
+/// The batches `run_on` would use, one plan per shape group (for tests and benchmarks).
+pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<plan::Plan>> {
+    let target = gpu.target();
+    group_by_shape(jobs)
+        .into_iter()
+        .map(|(shape, members)| {
+            let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+            Ok(plan_group(&target, options, &shape, &group_jobs)?.2)
+        })
+        .collect()
+}
+
+/// The kernel variant, drains and batches of one shape group's jobs on `target`.
+/// A task the adapter's limits refuse is an error naming the adapter.
+fn plan_group(
+    target: &Target,
+    options: &GpuOptions,
+    shape: &Shape,
+    jobs: &[&TrialJob],
+) -> Result<(Variant, plan::Drains, plan::Plan)> {
+    plan_group_within_limits(target, options, shape, jobs).map_err(|e| e.on_adapter(&target.name))
+}
+
+fn plan_group_within_limits(
+    target: &Target,
+    options: &GpuOptions,
+    shape: &Shape,
+    jobs: &[&TrialJob],
+) -> Result<(Variant, plan::Drains, plan::Plan)> {
+    let layout = options.layout.resolve(
+        target.resident(),
+        shape.fired_rules,
+        jobs.len(),
+        plan::max_lanes(&target.limits),
+    );
+    let trials_per_group = plan::trials_per_group(
+        layout,
+        &target.limits,
+        jobs.len(),
+        target.profile.compute_units as usize,
+    )?;
+    let drains = plan::drains(shape, layout, target.software, options);
+    let mut plan = plan::plan_batches(shape, trials_per_group, target, jobs, &drains, options)?;
+    // Workgroups spread over the compute units by the trials dispatched together, which a
+    // wave may hold fewer of than the jobs (1,024 trials of 1v3 on lavapipe are waves of 14).
+    let wave_trials = plan
+        .waves
+        .iter()
+        .map(|wave| plan.batches[wave.clone()].iter().map(|b| b.len()).sum())
+        .max()
+        .unwrap_or(jobs.len());
+    let spread = plan::trials_per_group(
+        layout,
+        &target.limits,
+        wave_trials,
+        target.profile.compute_units as usize,
+    )?;
+    let trials_per_group = if spread < trials_per_group {
+        plan = plan::plan_batches(shape, spread, target, jobs, &drains, options)?;
+        spread
+    } else {
+        trials_per_group
+    };
+    let variant = Variant {
+        layout,
+        trials_per_group,
+        split_weights: plan.weight_bindings > 1,
+        trajectories: plan::records_trajectories(jobs),
+    };
+    Ok((variant, drains, plan))
+}
+
+/// How the engine runs one shape group's trials on a device (`facl plan`), for the largest
+/// of its waves (the batches dispatched together).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct GroupPlan {
+    /// Trials of the group, all its waves together.
+    pub trials: usize,
+    /// The kernel layout's name: `trial_per_invocation`, or `rule_lanes_L` with L lanes per trial.
+    pub layout: String,
+    /// Invocations that step one trial: 1, or L, a power of two up to the 2^n fired rules.
+    pub lanes_per_trial: usize,
+    /// Trials that share one workgroup (several when L is small).
+    pub trials_per_workgroup: usize,
+    /// Invocations per workgroup: `trials_per_workgroup × lanes_per_trial`.
+    pub workgroup_size: usize,
+    /// Workgroups dispatched for the largest wave, over all its batches.
+    pub workgroups: usize,
+    /// Compute units (SMs, CUs) given at least one workgroup.
+    pub sm_busy_fraction: f64,
+    /// Resident invocations the lanes occupy (lanes beyond them wait: at most 1).
+    pub resident_fraction: f64,
+    /// Batches the group's trials are split into, sized by the adapter's binding limits, each with
+    /// its own buffers and bind group.
+    pub batches: usize,
+    /// Waves run one after another, each its own series of queue submissions; the batches of
+    /// a wave share its submissions.
+    pub submissions: usize,
+    /// Weight bindings of one batch.
+    pub weight_bindings: u64,
+    /// A weight access divides by the binding size and switches on the binding.
+    pub split_weights: bool,
+    /// Bytes of the wave's device buffers.
+    pub device_bytes: u64,
+    /// Steps one dispatch runs at most: `--steps-per-dispatch`, or fewer within a software
+    /// adapter's loop limit.
+    pub steps_per_dispatch: u32,
+    /// Dispatches submitted between two drains of the episode records: more where a loop limit
+    /// shortens each dispatch, so that a drain still covers the steps asked.
+    pub dispatches_per_drain: u32,
+    /// Episode records a trial can leave per drain (one per burst of steps).
+    pub records_per_drain: u32,
+    /// The cost model's agent-steps per second: the profile's roofline (`engine::cost`) times
+    /// the fraction of resident invocations busy. A ceiling: the game step, the noise and the
+    /// fuzzification are not in it.
+    pub predicted_agent_steps_per_s: f64,
+    /// What sets the roofline: `memory` (bandwidth) or `compute` (arithmetic rate).
+    pub bound: &'static str,
+    /// The kernel compiled for it (`kernel_source` composes it: `facl plan --wgsl`).
+    #[serde(skip)]
+    pub variant: Variant,
+}
+
+/// The plan of every shape group of `jobs` on `target`.
+pub fn describe(
+    target: &Target,
+    jobs: &[TrialJob],
+    options: &GpuOptions,
+) -> Result<Vec<GroupPlan>> {
+    options.check()?;
+    group_by_shape(jobs)
+        .into_iter()
+        .map(|(shape, members)| {
+            let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+            let (variant, drains, plan) = plan_group(target, options, &shape, &group_jobs)?;
+            let wave_batches = |wave: &std::ops::Range<usize>| &plan.batches[wave.clone()];
+            let largest = plan
+                .waves
+                .iter()
+                .max_by_key(|wave| wave_batches(wave).iter().map(|b| b.len()).sum::<usize>())
+                .map(wave_batches)
+                .unwrap_or_default();
+            let trials: usize = largest.iter().map(|b| b.len()).sum();
+            let lanes = variant.layout.lanes_per_trial();
+            let workgroups: usize = largest
+                .iter()
+                .map(|b| b.len().div_ceil(variant.trials_per_group))
+                .sum();
+            let profile = target.profile;
+            let footprint = plan::trial_footprint(&shape, &group_jobs, &drains);
+            let resident_fraction =
+                ((trials * lanes) as f64 / profile.resident_invocations() as f64).min(1.0);
+            let roofline = Roofline::of(
+                group_jobs[0].task,
+                profile.bandwidth_gb_s,
+                profile.gflops,
+                false,
+            );
+            Ok(GroupPlan {
+                trials: members.len(),
+                layout: variant.layout.name(),
+                lanes_per_trial: lanes,
+                trials_per_workgroup: variant.trials_per_group,
+                workgroup_size: variant.trials_per_group * lanes,
+                workgroups,
+                sm_busy_fraction: (workgroups as f64 / profile.compute_units as f64).min(1.0),
+                resident_fraction,
+                batches: plan.batches.len(),
+                submissions: plan.waves.len(),
+                weight_bindings: plan.weight_bindings,
+                split_weights: variant.split_weights,
+                device_bytes: trials as u64 * footprint.bytes(),
+                steps_per_dispatch: drains.steps_per_dispatch,
+                dispatches_per_drain: drains.dispatches_per_drain,
+                records_per_drain: drains.records_per_drain,
+                predicted_agent_steps_per_s: roofline.bound * resident_fraction,
+                bound: roofline.limit(),
+                variant,
+            })
+        })
+        .collect()
+}
+
+impl GroupPlan {
+    /// The group's layout in words, three lines (`facl plan`, and `-v` of a run on the GPU).
+    pub fn describe(&self) -> String {
+        use crate::text::counted;
+        format!(
+            "{}: layout {} ({} per trial, {} per workgroup of {}), {}: {:.0}% of compute \
+             units given work, {:.0}% of resident invocations busy\n  {} in {}, {} per \
+             batch{}, {} of device buffers at once; {} steps per dispatch, {} per drain, {} per \
+             trial and drain\n  cost model: at most {:.1} M agent-steps/s ({} bound × {:.1}% of \
+             resident invocations busy)\n",
+            counted(self.trials, "trial"),
+            self.layout,
+            counted(self.lanes_per_trial, "lane"),
+            counted(self.trials_per_workgroup, "trial"),
+            self.workgroup_size,
+            counted(self.workgroups, "workgroup"),
+            100.0 * self.sm_busy_fraction,
+            100.0 * self.resident_fraction,
+            counted(self.batches, "batch"),
+            counted(self.submissions, "submission series"),
+            counted(self.weight_bindings as usize, "weight binding"),
+            if self.split_weights {
+                " (a division and a switch at every weight access)"
+            } else {
+                ""
+            },
+            bytesize::ByteSize::b(self.device_bytes).display().iec(),
+            self.steps_per_dispatch,
+            counted(self.dispatches_per_drain as usize, "dispatch"),
+            counted(self.records_per_drain as usize, "record"),
+            self.predicted_agent_steps_per_s / 1e6,
+            self.bound,
+            100.0 * self.resident_fraction
+        )
+    }
+}
+
+/// `run` on an open device.
+pub fn run_on(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+) -> Result<Vec<TrialResult>> {
+    run_on_timed(gpu, jobs, progress, options, &SetupClock::default())
+}
+
+/// `run_on`, counting on `setup` the time outside the dispatches: compiling each kernel, making
+/// each batch's buffers and uploading its starts, reading its weights back.
+pub fn run_on_timed(
+    gpu: &Gpu,
+    jobs: &[TrialJob],
+    progress: &(dyn Fn(u64) + Sync),
+    options: &GpuOptions,
+    setup: &SetupClock,
+) -> Result<Vec<TrialResult>> {
+    options.check()?;
+    setup.add_timeline();
+    let target = gpu.target();
+    let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
+    for (shape, members) in group_by_shape(jobs) {
+        let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
+        let (variant, drains, plan) = plan_group(&target, options, &shape, &group_jobs)?;
+        let kernel = setup.time(|| kernel::Kernel::new(gpu, shape, variant, drains))?;
+        let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options, setup)?;
+        for (i, result) in members.into_iter().zip(group_results) {
+            results[i] = Some(result);
+        }
+    }
+    Ok(results
+        .into_iter()
+        .map(|r| r.expect("every job belongs to one group"))
+        .collect())
+}
+
+/// The composed kernel source for a task, as the engine would compile it (for validation).
+pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
+    Shape::of(task).kernel_source(variant)
+}
+
+/// Every kernel variant the engine can compile for `task` (for validation): every layout (1, 2,
+/// 4, … 2^n lanes per trial), every power of two of trials per workgroup up to what fits an
+/// adapter with WebGPU's default limits or wgpu's downlevel ones (every adapter has at least
+/// these; more invocations per workgroup give the same packings), one weight binding or four,
+/// with and without trajectories.
+pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
+    let shape = Shape::of(task);
+    let mut variants = Vec::new();
+    for layout in KernelLayout::all(shape.fired_rules) {
+        for limits in [wgpu::Limits::default(), wgpu::Limits::downlevel_defaults()] {
+            let Ok(most) = plan::most_trials_per_group(layout, &limits) else {
+                continue;
+            };
+            let packings = (0..=most.ilog2()).map(|k| 1 << k);
+            for (trials_per_group, split_weights) in packings.flat_map(|p| [(p, false), (p, true)])
+            {
+                for trajectories in [false, true] {
+                    let variant = Variant {
+                        layout,
+                        trials_per_group,
+                        split_weights,
+                        trajectories,
+                    };
+                    if !variants.contains(&variant) {
+                        variants.push(variant);
+                    }
+                }
+            }
+        }
+    }
+    variants
+}
+
+impl GpuOptions {
+    /// Every count must be at least 1: a zero would never finish a batch.
+    fn check(&self) -> Result<()> {
+        for (name, value) in [
+            ("steps_per_dispatch", self.steps_per_dispatch),
+            ("dispatches_per_drain", self.dispatches_per_drain),
+            ("records_per_drain", self.records_per_drain.unwrap_or(1)),
+        ] {
+            if value == 0 {
+                return Err(GpuErrorKind::BadOption { option: name }.into());
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_layout_fills_the_device_and_is_per_trial_on_cpu_adapters() {
+        let h100 = Some(profile::named("h100").unwrap().resident_invocations());
+        let lanes = |layout: Layout, resident, fired, trials| {
+            layout
+                .resolve(resident, fired, trials, 1024)
+                .lanes_per_trial()
+        };
+        // (fired rules, trials, lanes per trial on an H100): trials × lanes fill its 270,336
+        // resident invocations, at most one lane per fired rule.
+        for (fired, trials, expected) in [
+            (8, 64, 8),
+            (8, 65_536, 8),
+            (8, 1 << 19, 1),
+            (128, 1_024, 128),
+            (128, 4_096, 128),
+            (128, 8_192, 64),
+        ] {
+            assert_eq!(lanes(Layout::Auto, h100, fired, trials), expected);
+        }
+        assert_eq!(lanes(Layout::Auto, None, 8, 1), 1);
+        assert_eq!(lanes(Layout::RulePerLane, None, 8, 1 << 20), 8);
+        assert_eq!(lanes(Layout::LanesPerTrial(4), None, 8, 1), 4);
+        assert_eq!(lanes(Layout::TrialPerInvocation, h100, 8, 1), 1);
+    }
+}

@@ -1,0 +1,384 @@
+//! Memory planning: how many trials go into one batch so that every buffer of the batch fits
+//! the adapter's binding and buffer limits, how a batch's weights are spread over the kernel's
+//! weight bindings, and which batches run together. A batch too large for one binding is
+//! split, never truncated.
+//!
+//! A batch whose trials' weights fit one binding holds as many whole trials as that binding
+//! takes: its kernel addresses weights with no division and no switch. The batches of one wave
+//! (as many as the device's memory holds) are dispatched side by side in the same submissions,
+//! each with its own buffers and bind group, so that a task too large for one binding still
+//! fills the device at once. Only a trial larger than one binding needs the split accessor.
+
+use std::ops::Range;
+
+use super::GpuOptions;
+use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
+use super::profile::Target;
+use crate::engine::TrialJob;
+use crate::error::{GpuErrorKind, Result};
+
+/// Weight bindings of the kernel (`weights0` … `weights3` in `shaders/trials.wgsl`).
+pub const WEIGHT_BINDINGS: u64 = 4;
+
+/// What one trial needs, in bytes, besides its weights.
+#[derive(Clone, Copy, Debug)]
+pub struct TrialFootprint {
+    pub weight_words: u64,
+    pub param_bytes: u64,
+    pub state_bytes: u64,
+    pub record_bytes: u64,
+    /// Copies of the record buffer (drains in flight at once).
+    pub record_sets: u64,
+    pub trajectory_bytes: u64,
+}
+
+impl TrialFootprint {
+    /// Device bytes of one trial, weights included.
+    pub fn bytes(&self) -> u64 {
+        4 * self.weight_words
+            + self.param_bytes
+            + self.state_bytes
+            + self.record_sets * self.record_bytes
+            + self.trajectory_bytes
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Trial ranges, in job order, one per batch.
+    pub batches: Vec<Range<usize>>,
+    /// f32 words per weight binding; a batch's weights fill binding 0 first, then 1, …
+    pub words_per_binding: u64,
+    /// Weight bindings the largest batch fills (1 to `WEIGHT_BINDINGS`).
+    pub weight_bindings: u64,
+    /// Batch ranges (indices into `batches`) run together, in the same submissions.
+    pub waves: Vec<Range<usize>>,
+}
+
+/// Splits `trials` trials into batches and the batches into waves. `binding_bytes` is the most
+/// one storage binding may hold (the adapter's limit, or less to force splitting);
+/// `max_trials_per_batch` is the most trials one dispatch can reach (workgroups per dimension²
+/// × trials per workgroup); `device_trials` the most the device's memory holds at once, or
+/// `None` for a software adapter, whose memory is the host's: there each wave is one batch, as
+/// its dispatches run one after another anyway and each batch held at once costs host memory.
+/// With `one_weight_binding`, a batch's weights stay in one
+/// binding whenever a trial fits one: more batches instead of the split accessor, which
+/// divides and switches at every access (a SIMD adapter executes all four arms).
+pub fn plan(
+    trials: usize,
+    footprint: TrialFootprint,
+    binding_bytes: u64,
+    max_trials_per_batch: usize,
+    device_trials: Option<usize>,
+    one_weight_binding: bool,
+) -> Result<Plan> {
+    // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
+    // Even, so that no rule's (actor, critic) pair straddles two bindings.
+    let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS) & !1;
+    let weight_capacity = WEIGHT_BINDINGS * words_per_binding;
+    if footprint.weight_words > weight_capacity {
+        return Err(GpuErrorKind::Limits(format!(
+            "one trial holds {} MiB of weights, more than the {} weight bindings of this adapter can hold ({} MiB each); \
+             use the CPU backend for this rule base",
+            (footprint.weight_words * 4) >> 20,
+            WEIGHT_BINDINGS,
+            (words_per_binding * 4) >> 20
+        ))
+        .into());
+    }
+    let mut per_batch = (weight_capacity / footprint.weight_words.max(1)) as usize;
+    if one_weight_binding && footprint.weight_words <= words_per_binding {
+        per_batch = per_batch.min((words_per_binding / footprint.weight_words.max(1)) as usize);
+    }
+    if footprint.param_bytes > binding_bytes {
+        return Err(GpuErrorKind::Limits(format!(
+            "one trial's parameters take {} bytes, more than one storage binding of this adapter holds",
+            footprint.param_bytes
+        ))
+        .into());
+    }
+    per_batch = per_batch.min((binding_bytes / footprint.param_bytes.max(1)) as usize);
+    for (what, bytes) in [
+        ("state", footprint.state_bytes),
+        ("episode records", footprint.record_bytes),
+        ("trajectory", footprint.trajectory_bytes),
+    ] {
+        if bytes == 0 {
+            continue;
+        }
+        if bytes > binding_bytes {
+            return Err(GpuErrorKind::Limits(format!(
+                "one trial's {what} take {bytes} bytes, more than one storage binding of this adapter ({binding_bytes} bytes)"
+            ))
+            .into());
+        }
+        per_batch = per_batch.min((binding_bytes / bytes) as usize);
+    }
+    let per_batch = per_batch
+        .min(max_trials_per_batch)
+        .min(device_trials.unwrap_or(usize::MAX))
+        .max(1);
+    let batches: Vec<Range<usize>> = (0..trials)
+        .step_by(per_batch)
+        .map(|start| start..(start + per_batch).min(trials))
+        .collect();
+    let batches_per_wave = device_trials.map_or(1, |n| (n / per_batch).max(1));
+    let waves = (0..batches.len())
+        .step_by(batches_per_wave)
+        .map(|start| start..(start + batches_per_wave).min(batches.len()))
+        .collect();
+    let batch_words = per_batch.min(trials) as u64 * footprint.weight_words;
+    Ok(Plan {
+        batches,
+        words_per_binding,
+        weight_bindings: batch_words.div_ceil(words_per_binding).max(1),
+        waves,
+    })
+}
+
+/// Workgroup size the engine aims for when it packs several small trials into one workgroup.
+const TARGET_WORKGROUP: usize = 64;
+
+/// llvmpipe's limit on an invocation's loop iterations in all (gallivm's
+/// `LP_MAX_TGSI_LOOP_ITERATIONS`), past which it ends every loop.
+pub const SOFTWARE_LOOP_LIMIT: u64 = 65_535;
+
+/// How a batch's steps are submitted: steps per dispatch, dispatches per drain, and the episode
+/// records a trial can leave between two drains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drains {
+    pub steps_per_dispatch: u32,
+    pub dispatches_per_drain: u32,
+    pub records_per_drain: u32,
+}
+
+/// The drains of `shape` in `layout`. On a software adapter, a dispatch's steps stay within
+/// half of llvmpipe's limit on loop iterations (a 1v3 step of one invocation per trial runs
+/// about 400), and dispatches per drain grow to keep the steps per drain. A trial ends at most
+/// one episode per burst of steps (the next starts at the burst's end), so one record slot per
+/// burst of the drain means that no trial ever waits for record space.
+pub fn drains(shape: &Shape, layout: KernelLayout, software: bool, options: &GpuOptions) -> Drains {
+    let requested = options.steps_per_dispatch;
+    let limit = options
+        .loop_limit
+        .or(software.then_some(SOFTWARE_LOOP_LIMIT));
+    let (steps_per_dispatch, dispatches_per_drain) = match limit {
+        None => (requested, options.dispatches_per_drain),
+        Some(limit) => {
+            let per_step = shape.loop_iterations_per_step(layout);
+            let fitting = (limit / 2 / per_step).clamp(1, u64::from(u32::MAX)) as u32;
+            let steps = requested.min(fitting);
+            let per_drain = u64::from(requested) * u64::from(options.dispatches_per_drain);
+            (steps, per_drain.div_ceil(u64::from(steps)) as u32)
+        }
+    };
+    let bursts = steps_per_dispatch.div_ceil(STEPS_PER_BURST) * dispatches_per_drain;
+    Drains {
+        steps_per_dispatch,
+        dispatches_per_drain,
+        records_per_drain: options.records_per_drain.unwrap_or(bursts),
+    }
+}
+
+/// Whether any of `jobs` records a trajectory: the kernel then has trajectory writes and a
+/// trajectory buffer.
+pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
+    jobs.iter().any(|job| !job.record.is_empty())
+}
+
+/// What one trial of `jobs` (all of `shape`) takes of the device's buffers, drained as
+/// `drains` says.
+pub fn trial_footprint(shape: &Shape, jobs: &[&TrialJob], drains: &Drains) -> TrialFootprint {
+    let max_steps = jobs
+        .iter()
+        .map(|j| j.task.run().max_steps)
+        .max()
+        .unwrap_or(1);
+    let longest_record_list = jobs.iter().map(|j| j.record.len()).max().unwrap_or(0);
+    TrialFootprint {
+        weight_words: shape.trial_weight_words(),
+        param_bytes: 4 * (shape.trial_param_stride() + longest_record_list) as u64,
+        state_bytes: 4 * shape.state_stride() as u64,
+        // Two head words per trial (record count, pause flag), then its record slots; one
+        // record set per drain in flight.
+        record_bytes: 4 * (2 + drains.records_per_drain as usize * shape.record_stride()) as u64,
+        record_sets: 2,
+        trajectory_bytes: if records_trajectories(jobs) {
+            4 * shape.trajectory_stride(max_steps) as u64
+        } else {
+            0
+        },
+    }
+}
+
+/// The batches and waves of `jobs` (all of `shape`) on this adapter.
+pub fn plan_batches(
+    shape: &Shape,
+    trials_per_group: usize,
+    target: &Target,
+    jobs: &[&TrialJob],
+    drains: &Drains,
+    options: &GpuOptions,
+) -> Result<Plan> {
+    let footprint = trial_footprint(shape, jobs, drains);
+    let mut binding = target
+        .limits
+        .max_storage_buffer_binding_size
+        .min(target.limits.max_buffer_size);
+    if let Some(forced) = options.max_binding_bytes {
+        binding = binding.min(forced);
+    }
+    let max_dim = target.limits.max_compute_workgroups_per_dimension as usize;
+    // A wave's buffers take at most 80% of the device's memory (its profile's: wgpu does not
+    // report it), the rest left to the driver; an 8 GiB card gets waves of 6.4 GiB, not one
+    // of 9.6 GB that fails. A software adapter's memory is the host's, which `check_memory`
+    // covers.
+    let device_trials = (!target.software).then(|| {
+        ((target.profile.memory_gib << 30) / 5 * 4 / footprint.bytes().max(1)).max(1) as usize
+    });
+    let device_trials = match options.max_wave_trials {
+        Some(cap) => Some(device_trials.map_or(cap, |n| n.min(cap)).max(1)),
+        None => device_trials,
+    };
+    plan(
+        jobs.len(),
+        footprint,
+        binding,
+        max_dim * max_dim * trials_per_group,
+        device_trials,
+        options.one_weight_binding,
+    )
+}
+
+/// The most invocations a workgroup of the kernel may have on an adapter with `limits` (each
+/// holds a (u, V) pair of the reduction in workgroup memory).
+pub fn max_lanes(limits: &wgpu::Limits) -> usize {
+    (limits
+        .max_compute_invocations_per_workgroup
+        .min(limits.max_compute_workgroup_size_x) as usize)
+        .min(limits.max_compute_workgroup_storage_size as usize / 8)
+}
+
+/// The most trials a workgroup holds: as many as fit `TARGET_WORKGROUP` lanes and the
+/// adapter's limits, at least one.
+pub fn most_trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Result<usize> {
+    let lanes_per_trial = layout.lanes_per_trial();
+    let max_lanes = max_lanes(limits);
+    if lanes_per_trial > max_lanes {
+        return Err(GpuErrorKind::Limits(format!(
+            "a controller fires {lanes_per_trial} rules per state, more than this adapter's {max_lanes} invocations per workgroup",
+        ))
+        .into());
+    }
+    Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
+}
+
+/// How many of `trials` trials share a workgroup on a device of `compute_units` units: at most
+/// `most_trials_per_group`, and few enough that every unit gets a workgroup where the trials
+/// allow (a workgroup runs on one unit: 10 trials of 1v1 packed 8 to a workgroup would use two
+/// of an H100's 132 SMs, or one of lavapipe's two threads). A power of two, so that the kernels
+/// the planner can choose are few enough to validate.
+pub fn trials_per_group(
+    layout: KernelLayout,
+    limits: &wgpu::Limits,
+    trials: usize,
+    compute_units: usize,
+) -> Result<usize> {
+    let most = most_trials_per_group(layout, limits)?;
+    let spread = (trials / compute_units.max(1)).clamp(1, most);
+    Ok(1 << spread.ilog2())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn footprint(weight_words: u64) -> TrialFootprint {
+        TrialFootprint {
+            weight_words,
+            param_bytes: 400,
+            state_bytes: 60,
+            record_bytes: 1_000,
+            record_sets: 2,
+            trajectory_bytes: 0,
+        }
+    }
+
+    #[test]
+    fn pursuit_1v3_on_lavapipe_fits_fourteen_trials_per_binding() {
+        // 2 × 1,176,490 f32 per trial; 128 MiB per binding → 14 trials per binding, 57 in four.
+        let plan = plan(
+            100,
+            footprint(2 * 1_176_490),
+            128 << 20,
+            usize::MAX,
+            None,
+            false,
+        )
+        .unwrap();
+        assert_eq!(plan.words_per_binding, 32 << 20);
+        assert_eq!(plan.batches, vec![0..57, 57..100]);
+        assert_eq!(plan.weight_bindings, 4);
+    }
+
+    #[test]
+    fn small_bindings_split_into_more_batches_without_losing_trials() {
+        let plan = plan(20, footprint(980), 8_000, usize::MAX, None, false).unwrap();
+        // 2,000 words per binding, 8,000 in four: 8 trials by weights, 8 by records.
+        assert_eq!(plan.batches, vec![0..8, 8..16, 16..20]);
+        assert_eq!(plan.weight_bindings, 4);
+        assert_eq!(
+            super::plan(8, footprint(980), 64_000, usize::MAX, None, false)
+                .unwrap()
+                .weight_bindings,
+            1
+        );
+    }
+
+    #[test]
+    fn software_adapters_keep_each_batch_in_one_weight_binding() {
+        // Territory 1v2: 2 × 25,000 f32 per trial; 128 MiB per binding → 671 trials per
+        // binding: 1,024 trials run as two single-binding batches instead of one split batch.
+        let split = plan(1024, footprint(50_000), 128 << 20, usize::MAX, None, false).unwrap();
+        assert_eq!((split.batches.len(), split.weight_bindings), (1, 2));
+        let one = plan(1024, footprint(50_000), 128 << 20, usize::MAX, None, true).unwrap();
+        assert_eq!(one.batches, vec![0..671, 671..1024]);
+        assert_eq!(one.waves, vec![0..1, 1..2]);
+        assert_eq!(one.weight_bindings, 1);
+        // A trial larger than one binding still splits.
+        let big = plan(
+            100,
+            footprint(2 * 1_176_490),
+            8 << 20,
+            usize::MAX,
+            None,
+            true,
+        )
+        .unwrap();
+        assert_eq!(big.weight_bindings, 4);
+    }
+
+    #[test]
+    fn batches_run_together_as_far_as_the_device_memory_allows() {
+        // Pursuit 1v3 on an H100: 2 GiB per binding holds 228 trials; 1,024 trials are five
+        // batches, one wave, when the memory holds them all.
+        let trial = footprint(2 * 1_176_490);
+        let one = plan(1024, trial, 2 << 30, usize::MAX, Some(usize::MAX), true).unwrap();
+        assert_eq!(one.batches.len(), 5);
+        assert_eq!(one.batches[0], 0..228);
+        assert_eq!((one.weight_bindings, one.waves.len()), (1, 1));
+        assert_eq!(one.waves[0], 0..5);
+        // Memory for 500 trials at once: two batches per wave.
+        let two = plan(1024, trial, 2 << 30, usize::MAX, Some(500), true).unwrap();
+        assert_eq!(two.waves, vec![0..2, 2..4, 4..5]);
+        // Less than one binding's worth: batches shrink to the memory.
+        let small = plan(1024, trial, 2 << 30, usize::MAX, Some(100), true).unwrap();
+        assert_eq!(small.batches[0], 0..100);
+        assert_eq!(small.waves.len(), 11);
+    }
+
+    #[test]
+    fn a_trial_larger_than_all_weight_bindings_is_an_error() {
+        assert!(plan(1, footprint(10_000), 8_000, usize::MAX, None, false).is_err());
+    }
+}
