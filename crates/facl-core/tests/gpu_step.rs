@@ -3,7 +3,7 @@
 
 mod common;
 
-use facl_core::engine::gpu::KernelLayout;
+use facl_core::engine::gpu::{self, KernelLayout};
 use facl_core::facl::{self as learning, Rates};
 use facl_core::fuzzy::{self, Consequents, FiredRules, InputGrid, MAX_INPUTS, RuleBase};
 use facl_core::noise;
@@ -90,8 +90,10 @@ fn one_step_matches_the_cpu_in(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
          const INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\nconst LEARNERS: u32 = 1u;\n"
     );
+    let hyper = gpu::hyper_wgsl();
     let source = [
         header.as_str(),
+        hyper.as_str(),
         include_str!("../shaders/fuzzy.wgsl"),
         include_str!("../shaders/facl.wgsl"),
         layout.wgsl(),
