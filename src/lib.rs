@@ -18,5 +18,6 @@ pub mod metrics;
 pub mod output;
 pub mod report;
 pub mod runs;
+pub mod study;
 pub mod summary;
 pub mod sweep;

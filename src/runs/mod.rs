@@ -20,7 +20,8 @@ use crate::checkpoint::{Checkpoints, Interval, Preemption};
 use crate::config::Task;
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
-use crate::output::{self, Command, Opened, OutDir, Request, Start, run_info::Ran};
+use crate::output::{self, OutDir, run_info::Ran};
+use crate::study::Outputs;
 use crate::train::{Backend, Training};
 
 /// Which engine trains, and how the GPU engine runs.
@@ -49,7 +50,7 @@ impl Output {
     }
 }
 
-/// Checkpoints of a run or an experiment, and whether to go on from the last one.
+/// Checkpoints of a run, an experiment or a sweep's chunks, and whether to go on from the last one.
 #[derive(Clone, Debug, Default)]
 pub struct Checkpointing {
     pub every: Option<Interval>,
@@ -57,48 +58,31 @@ pub struct Checkpointing {
 }
 
 impl Checkpointing {
-    /// Opens the directory for `command`'s work (`identity`, `episodes` in all), started or
-    /// resumed; `None` where a resume finds that work complete, which it leaves as it is.
-    fn open_dir(
-        &self,
-        out: &Output,
-        command: Command,
-        identity: serde_json::Value,
-        episodes: u64,
-    ) -> Result<Option<OutDir>> {
-        let start = match self.resume {
-            true => Start::Resume,
-            false => Start::Fresh { force: out.force },
-        };
-        let request = Request {
-            command,
-            identity,
-            total_episodes: episodes,
-            start,
-            entries: &[output::CHECKPOINT_DIR],
-            work_missing: false,
-        };
-        Ok(match OutDir::open(&out.dir, request)? {
-            Opened::Ready { dir, .. } => Some(*dir),
-            Opened::Complete => None,
-        })
-    }
-
-    /// Bytes the checkpoints of a stage of `jobs` jobs of `task` take, when they are written.
-    fn bytes(&self, task: &Task, jobs: usize) -> Result<u64> {
-        match self.every {
-            Some(_) => crate::checkpoint::estimated_bytes(task, jobs),
-            None => Ok(0),
+    /// Plans the checkpoint of the stage `stage` (`jobs` jobs of `task`), which an interval
+    /// writes as the stage trains (a signal's checkpoint replaces the work it saves).
+    fn plan(&self, outputs: &mut Outputs, stage: &str, task: &Task, jobs: usize) -> Result<()> {
+        if self.every.is_some() {
+            outputs.add(
+                format!("{}/{stage}", output::CHECKPOINT_DIR),
+                crate::checkpoint::estimated_bytes(task, jobs)?,
+            );
         }
+        Ok(())
     }
 
-    fn checkpoints<'a>(&self, dir: &'a OutDir, preemption: &'a Preemption) -> Checkpoints<'a> {
+    fn checkpoints<'a>(
+        &self,
+        dir: &'a OutDir,
+        preemption: &'a Preemption,
+        note: &'a (dyn Fn(&str) + Sync),
+    ) -> Checkpoints<'a> {
         Checkpoints {
             dir: dir.path(),
             every: self.every,
             resume: self.resume,
             preemption,
             record: Some(dir),
+            note,
         }
     }
 }

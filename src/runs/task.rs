@@ -9,7 +9,8 @@ use crate::config::Task;
 use crate::engine::{StartWeights, TrialJob};
 use crate::error::{NamedBy, Result};
 use crate::output::run_info::{self, DivergedTrial, RunInfo};
-use crate::output::{self, Command, OutDir, episodes, weights};
+use crate::output::{Command, OutDir, episodes, weights};
+use crate::study::{Outputs, Study};
 use crate::summary;
 use crate::train::{self, Training};
 
@@ -57,31 +58,39 @@ pub fn run_task(
             ..TrialJob::new(task, trial)
         })
         .collect();
-    let needed = weights::Schema::of(task, trials).0.file_bytes()?
-        + episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false)
-        + checkpointing.bytes(task, trials)?
-        + output::SMALL_FILES_BYTES;
-    output::check_space(&out.dir, out.force, needed)?;
-    // Caught before the directory exists, so a signal that finds a run directory always
-    // finds a run that saves its checkpoint and exits 75.
-    let preemption = Preemption::install()?;
-    let identity = serde_json::json!({"task": to_json(&task.spec)?, "init": to_json(&init)?});
-    let episodes = u64::from(run.trials) * u64::from(run.episodes);
-    let Some(dir) = checkpointing.open_dir(out, Command::Run, identity, episodes)? else {
+    let mut outputs = Outputs::new();
+    outputs.add(
+        "weights.safetensors",
+        weights::Schema::of(task, trials).0.file_bytes()?,
+    );
+    outputs.add(
+        "episodes.csv",
+        episodes::estimated_bytes(task, trials as u64 * run.episodes as u64, false),
+    );
+    checkpointing.plan(&mut outputs, "run", task, trials)?;
+    let study = Study {
+        command: Command::Run,
+        identity: serde_json::json!({"task": to_json(&task.spec)?, "init": to_json(&init)?}),
+        total_episodes: u64::from(run.trials) * u64::from(run.episodes),
+        outputs,
+        entries: &[],
+        work_missing: false,
+    };
+    let Some(opened) = study.open(&out.dir, out.force, checkpointing.resume)? else {
         return Ok(Finished::AlreadyComplete);
     };
     let ran = train_into(
-        &dir,
+        &opened.dir,
         config,
         task,
         init,
         &jobs,
         engine,
         checkpointing,
-        &preemption,
+        &opened.preemption,
         progress,
     );
-    dir.close(ran, preemption.signal_name()).map(Finished::Ran)
+    opened.close(ran).map(Finished::Ran)
 }
 
 /// Trains `jobs` (every trial of `task`) with checkpoints in `dir` and writes the run's files.
@@ -115,7 +124,7 @@ fn train_into(
         jobs,
         engine.backend,
         &engine.gpu,
-        &checkpointing.checkpoints(dir, preemption),
+        &checkpointing.checkpoints(dir, preemption, &|line| progress.note(line)),
         &|n| progress.advance("train", n),
     );
     progress.finish();

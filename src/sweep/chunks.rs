@@ -1,22 +1,24 @@
-//! Training chunks and reading them back: a chunk is one batched engine call whose episode rows
-//! (or, for a source chunk, final weights) are written atomically when it finishes.
+//! Training chunks and reading them back: a chunk is one stage of batched training, checkpointed
+//! and resumed as a run is (`checkpoint::train_stage`), whose episode rows (or, for a source
+//! chunk, final weights) are written atomically when it finishes.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 
 use serde::{Deserialize, Serialize};
 
 use super::grid::{describe_point, value_text};
 use super::plan::Plan;
 use super::{CHUNKS, Sweep};
+use crate::checkpoint::{self, Checkpoints};
 use crate::engine::gpu::GpuOptions;
 use crate::engine::{LearnerWeights, StartWeights, TrialJob, TrialResult};
 use crate::error::{Error, Result};
-use crate::experiment::Transferred;
+use crate::experiment::{Condition, Transferred};
 use crate::output::run_info::DivergedTrial;
 use crate::output::weights::{self, WeightReader};
 use crate::output::{episodes, write_atomic};
+use crate::study::Cells;
 use crate::train::{self, Backend};
 
 pub fn chunk_path(dir: &Path, chunk: usize) -> PathBuf {
@@ -304,24 +306,65 @@ pub struct Runner<'a> {
     pub dir: &'a Path,
     pub backend: Backend,
     pub gpu_options: &'a GpuOptions,
-    /// Raised by SIGTERM or SIGINT: trials stop at the end of their episodes, and the chunk
-    /// they were in is not written (it runs again on resume).
-    pub pause: Option<&'a AtomicBool>,
+    /// Where and how often the chunk in progress is checkpointed; SIGTERM or SIGINT saves it
+    /// and stops the sweep, and `--resume` goes on from that checkpoint.
+    pub checkpoints: &'a Checkpoints<'a>,
+    /// The sweep's identity (`sweep.json`'s): a chunk's checkpoint written for another sweep is
+    /// refused, naming the first key that differs.
+    pub identity: &'a serde_json::Value,
 }
 
-/// Whether `training` ran every episode of `jobs` (a pause stops trials short).
-fn ran_whole(jobs: &[TrialJob], training: &train::Training) -> bool {
-    jobs.iter().zip(&training.results).all(|(job, result)| {
-        result.diverged.is_some() || result.episodes.len() as u32 == job.episodes.len() as u32
-    })
-}
-
-fn paused(chunk: usize) -> Error {
-    Error::Interrupted(format!("stopped by a signal in chunk {chunk}"))
+/// The checkpoint stage of the chunk whose file is `path`: its file name's stem
+/// (`chunk-00003`, `source-00001`).
+pub fn stage_name(path: &Path) -> String {
+    path.file_stem()
+        .map_or(String::new(), |n| n.to_string_lossy().into_owned())
 }
 
 impl Runner<'_> {
-    /// Trains source chunk `chunk` in one engine call and writes its final weights atomically.
+    /// Trains `jobs`, the chunk whose file is `path`, as a checkpointed stage of its own.
+    fn train_chunk(
+        &self,
+        path: &Path,
+        jobs: &[TrialJob],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<train::Training> {
+        let name = stage_name(path);
+        let stage = checkpoint::Stage {
+            name: &name,
+            // A chunk never mixes rule-base shapes, so its first task lays out every row of its
+            // checkpoint's weight file.
+            task: jobs[0].task,
+            identity: serde_json::Map::from_iter([
+                ("version".into(), env!("CARGO_PKG_VERSION").into()),
+                ("sweep".into(), self.identity.clone()),
+            ]),
+            keep_when_done: false,
+        };
+        checkpoint::train_stage(
+            &stage,
+            jobs,
+            self.backend,
+            self.gpu_options,
+            self.checkpoints,
+            progress,
+        )
+    }
+
+    /// Lists the chunk file just written at `path` in the index (the chunk's commit), then
+    /// removes the chunk's checkpoint, which the file now supersedes.
+    fn commit(
+        &self,
+        index: &mut ChunkIndex,
+        path: &Path,
+        chunk: (Stage, usize),
+        trials: usize,
+    ) -> Result<()> {
+        index.add(self.dir, path, chunk, trials)?;
+        self.checkpoints.discard(&stage_name(path))
+    }
+
+    /// Trains source chunk `chunk` as one stage and writes its final weights atomically.
     fn source_chunk(
         &self,
         chunk: usize,
@@ -329,29 +372,22 @@ impl Runner<'_> {
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<ChunkRun> {
         let (sweep, plan) = (self.sweep, self.plan);
-        let t = sweep.trials as usize;
         let range = plan.source_chunks[chunk].clone();
         let jobs: Vec<TrialJob> = range
             .clone()
-            .map(|i| TrialJob {
-                pause: self.pause,
-                ..TrialJob::new(sweep.source_task(i), (i % t) as u32)
-            })
+            .map(|i| TrialJob::new(sweep.source_task(i), sweep.source_grid.key(i).trial))
             .collect();
-        let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
-        if !ran_whole(&jobs, &training) {
-            return Err(paused(chunk));
-        }
+        let path = source_path(self.dir, chunk);
+        let training = self.train_chunk(&path, &jobs, progress)?;
         let trials: Vec<_> = training
             .results
             .iter()
             .map(|r| r.weights.as_slice())
             .collect();
-        let path = source_path(self.dir, chunk);
         weights::write(&path, jobs[0].task, &trials)?;
-        index.add(self.dir, &path, (Stage::Source, chunk), jobs.len())?;
+        self.commit(index, &path, (Stage::Source, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
-            format!("source {}", (range.start + i) / t)
+            format!("source {}", sweep.source_grid.key(range.start + i).point)
         }))
     }
 
@@ -361,7 +397,6 @@ impl Runner<'_> {
         let Self {
             sweep, plan, dir, ..
         } = *self;
-        let t = sweep.trials as usize;
         let mut weights = BTreeMap::new();
         for &chunk in chunks {
             let path = source_path(dir, chunk);
@@ -382,7 +417,7 @@ impl Runner<'_> {
             // per source task of the chunk (a chunk spans sources of the same inputs).
             let mut columns: Option<(usize, Vec<usize>)> = None;
             for (row, i) in range.enumerate() {
-                let source = i / t;
+                let source = sweep.source_grid.key(i).point;
                 if columns.as_ref().is_none_or(|(s, _)| *s != source) {
                     let task = sweep.source_task(i);
                     columns = Some((source, file.schema.columns_for(&path, task)?));
@@ -394,9 +429,9 @@ impl Runner<'_> {
         Ok(weights)
     }
 
-    /// Trains one chunk in one `train::train` call and writes its rows atomically. An FRT job starts
+    /// Trains target chunk `chunk` as one stage and writes its rows atomically. An FRT job starts
     /// from its source trial's weights (read from the source chunk files) mapped by its point's plan.
-    pub fn target_chunk(
+    fn target_chunk(
         &self,
         chunk: usize,
         index: &mut ChunkIndex,
@@ -419,26 +454,22 @@ impl Runner<'_> {
             .zip(&initial)
             .map(|(j, start)| TrialJob {
                 initial: start.as_ref().map(|s| s as &dyn StartWeights),
-                pause: self.pause,
                 ..sweep.job(j)
             })
             .collect();
-        let training = train::train_with(&jobs, self.backend, self.gpu_options, progress)?;
-        if !ran_whole(&jobs, &training) {
-            return Err(paused(chunk));
-        }
-        let header = sweep_header(sweep);
         let path = chunk_path(dir, chunk);
+        let training = self.train_chunk(&path, &jobs, progress)?;
+        let header = sweep_header(sweep);
         write_atomic(&path, |out| {
             let mut writer = csv::Writer::from_writer(out);
             writer.write_record(&header).map_err(episodes::csv_io)?;
             for (j, result) in range.clone().zip(&training.results) {
-                let slot = sweep.slot(j);
-                let point = &sweep.points[slot.point];
+                let key = sweep.grid.key(j);
+                let point = &sweep.points[key.point];
                 let multi = point.task.learners.len() > 1;
-                let mut prefix = vec![slot.point.to_string()];
+                let mut prefix = vec![key.point.to_string()];
                 prefix.extend(point.values.iter().map(value_text));
-                prefix.extend(slot.condition.map(|c| c.name().to_string()));
+                prefix.extend(key.condition.map(|c| c.name().to_string()));
                 for e in &result.episodes {
                     let mut row = prefix.clone();
                     row.extend(episodes::fields(multi, result.trial, e));
@@ -447,11 +478,11 @@ impl Runner<'_> {
             }
             writer.flush()
         })?;
-        index.add(dir, &path, (Stage::Target, chunk), jobs.len())?;
+        self.commit(index, &path, (Stage::Target, chunk), jobs.len())?;
         Ok(ChunkRun::new(Stage::Target, &jobs, &training, &|i| {
-            let slot = sweep.slot(range.start + i);
-            let point = describe_point(sweep, slot.point);
-            match slot.condition {
+            let key = sweep.grid.key(range.start + i);
+            let point = describe_point(sweep, key.point);
+            match key.condition {
                 Some(c) => format!("{point} ({})", c.name()),
                 None => point,
             }
@@ -487,27 +518,23 @@ impl Runner<'_> {
 pub struct Collected {
     pub header: String,
     pub body: Vec<u8>,
-    /// `trials[point × conditions + condition][trial]`: the episodes in order (fewer than the
-    /// run's episodes where the trial diverged).
-    pub trials: Vec<Vec<TrialResult>>,
+    /// Each (point, condition)'s trials, by trial: the episodes in order (fewer than the run's
+    /// episodes where the trial diverged).
+    pub trials: Cells<Option<Condition>, TrialResult>,
 }
 
 /// Reads every chunk file of `dir` (all must be present).
 pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
     let header_fields = sweep_header(sweep);
-    let conditions = sweep.conditions();
     let mut header = String::new();
     let mut body = Vec::new();
-    let empty = |trial: usize| TrialResult {
-        trial: trial as u32,
+    let mut trials = sweep.grid.cells(sweep.grid.keys().map(|key| TrialResult {
+        trial: key.trial,
         episodes: Vec::with_capacity(sweep.episodes as usize),
         weights: Vec::new(),
         trajectories: Vec::new(),
         diverged: None,
-    };
-    let mut trials: Vec<Vec<TrialResult>> = (0..sweep.points.len() * conditions.len())
-        .map(|_| (0..sweep.trials as usize).map(empty).collect())
-        .collect();
+    }));
     for chunk in 0..plan.chunks.len() {
         let path = chunk_path(dir, chunk);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
@@ -536,20 +563,30 @@ pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
             let record = record.map_err(|e| Error::bad_input(&path, "(row)", e.to_string()))?;
             let row = columns.row(&path, &record)?;
             let condition = match &row.condition {
-                Some(name) => conditions
-                    .iter()
-                    .position(|k| k.is_some_and(|k| k.name() == name))
-                    .ok_or_else(|| {
-                        Error::bad_input(&path, "condition", format!("unknown condition `{name}`"))
-                    })?,
-                None => 0,
+                Some(name) => Some(
+                    sweep
+                        .grid
+                        .conditions
+                        .iter()
+                        .flatten()
+                        .copied()
+                        .find(|k| k.name() == name)
+                        .ok_or_else(|| {
+                            Error::bad_input(
+                                &path,
+                                "condition",
+                                format!("unknown condition `{name}`"),
+                            )
+                        })?,
+                ),
+                None => None,
             };
             let point = columns.integer(&path, &record, point_column)? as usize;
-            let slot = trials
-                .get_mut(point * conditions.len() + condition)
+            let trial = trials
+                .get_mut(point, condition)
                 .and_then(|p| p.get_mut(row.trial as usize))
                 .ok_or_else(|| columns.unreadable(&path, &record, point_column))?;
-            slot.episodes.push(row.record);
+            trial.episodes.push(row.record);
         }
     }
     Ok(Collected {
