@@ -175,7 +175,7 @@ pub fn merge_shards(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> Result
             Backend::Gpu => Backend::Auto,
             other => other,
         };
-        let found = sweep::finish(
+        let found = super::sweep::finish(
             &gathered.sweep,
             &gathered.plan,
             &staging,

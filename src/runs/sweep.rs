@@ -375,7 +375,7 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         .iter()
         .all(|state| *state == ChunkState::Done);
     let results = match complete {
-        true => Some(sweep::finish(
+        true => Some(finish(
             sweep,
             plan,
             out,
@@ -397,4 +397,19 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         results,
         shards: manifest.sibling_shards(dir),
     })
+}
+
+/// Writes every result of a complete sweep directory: tables, figures and the report, with the
+/// best point confirmed on fresh trials trained on `backend`.
+pub(super) fn finish(
+    sweep: &Sweep,
+    plan: &crate::sweep::Plan,
+    dir: &OutDir,
+    backend: Backend,
+    gpu_options: &crate::engine::gpu::GpuOptions,
+) -> Result<(Vec<PointStats>, Choice)> {
+    let (stats, mut choice) = crate::sweep::write_results(sweep, plan, dir)?;
+    choice.confirmation = crate::sweep::confirm(sweep, &stats, &choice, backend, gpu_options)?;
+    crate::report::sweep::write(dir, sweep, &stats, &choice)?;
+    Ok((stats, choice))
 }

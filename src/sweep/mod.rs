@@ -36,7 +36,7 @@ pub mod grid;
 pub mod manifest;
 pub mod metric;
 pub mod plan;
-pub mod report;
+pub mod results;
 pub mod spec;
 pub mod stats;
 pub mod transfer;
@@ -56,7 +56,7 @@ pub use manifest::{
 };
 pub use metric::SweepMetric;
 pub use plan::{Plan, Shard};
-pub use report::{finish, write_results};
+pub use results::write_results;
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
 
