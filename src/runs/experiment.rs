@@ -4,16 +4,15 @@
 use std::path::Path;
 
 use super::{Checkpointing, Engine, Finished, Output, Progress, to_json};
-use crate::checkpoint::Preemption;
 use crate::config::Task;
 use crate::controls;
 use crate::engine::{TrialJob, TrialResult};
 use crate::error::{Error, Result};
 use crate::experiment::{self, Experiment, ExperimentResults};
-use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
+use crate::output::run_info::{DivergedTrial, Ran};
 use crate::output::{self, Command, OutDir, episodes, weights, write_atomic};
 use crate::report;
-use crate::study::{Outputs, Study};
+use crate::study::{Opened, Outputs, Record, Study, Work};
 use crate::summary;
 
 /// What a transfer study trained and found.
@@ -90,147 +89,172 @@ pub fn run_experiment(
     checkpointing: &Checkpointing,
     progress: &dyn Progress,
 ) -> Result<Finished<ExperimentRun>> {
-    let (source_run, target_run) = (exp.source.run(), exp.target.run());
-    exp.check_memory(crate::train::EngineMemory::before(engine.backend))?;
-    let study = Study {
-        command: Command::Experiment,
-        identity: serde_json::json!({
-            "experiment": to_json(&exp.spec)?,
-            "source": to_json(&exp.source.spec)?,
-            "target": to_json(&exp.target.spec)?,
-        }),
-        total_episodes: u64::from(source_run.trials) * u64::from(source_run.episodes)
-            + exp.target_conditions() as u64
-                * u64::from(target_run.trials)
-                * u64::from(target_run.episodes),
-        outputs: planned_outputs(exp, checkpointing)?,
-        entries: &[],
-        work_missing: false,
-    };
-    let Some(opened) = study.open(&out.dir, out.force, checkpointing.resume)? else {
-        return Ok(Finished::AlreadyComplete);
-    };
-    let ran = train_into(
-        &opened.dir,
+    let work = ExperimentWork {
         exp,
         engine,
         checkpointing,
-        &opened.preemption,
         progress,
-    );
-    opened.close(ran).map(Finished::Ran)
+    };
+    super::run(&work, out, checkpointing)
 }
 
-/// Trains `exp`'s stages with checkpoints in `dir` and writes the study's files.
-fn train_into(
-    dir: &OutDir,
-    exp: &Experiment,
-    engine: &Engine,
-    checkpointing: &Checkpointing,
-    preemption: &Preemption,
-    progress: &dyn Progress,
-) -> Result<ExperimentRun> {
-    let (source_run, target_run) = (exp.source.run(), exp.target.run());
-    // The target conditions train side by side, the larger stage: its layout is what -v shows.
-    let target_jobs: Vec<TrialJob> =
-        std::iter::repeat_n(TrialJob::every_trial(&exp.target), exp.target_conditions())
-            .flatten()
+/// A transfer study as a study: the source stage, FRT and the target conditions' stage, each
+/// condition's files, the combined episodes, metrics, figures and report.
+struct ExperimentWork<'a> {
+    exp: &'a Experiment,
+    engine: &'a Engine,
+    checkpointing: &'a Checkpointing,
+    progress: &'a dyn Progress,
+}
+
+/// An experiment's configuration as resolved: its file and both tasks.
+#[derive(serde::Serialize)]
+struct Configs<'a> {
+    experiment: &'a experiment::ExperimentFile,
+    source: crate::config::TaskFile,
+    target: crate::config::TaskFile,
+}
+
+impl<'a> Work for ExperimentWork<'a> {
+    type Prepared = ();
+    type Trained = ExperimentRun;
+    type Ran = ExperimentRun;
+    type Config = Configs<'a>;
+
+    fn check_memory(&self) -> Result<()> {
+        self.exp
+            .check_memory(crate::train::EngineMemory::before(self.engine.backend))
+    }
+
+    fn prepare(&self) -> Result<(Study, ())> {
+        let exp = self.exp;
+        let (source_run, target_run) = (exp.source.run(), exp.target.run());
+        let study = Study {
+            command: Command::Experiment,
+            identity: serde_json::json!({
+                "experiment": to_json(&exp.spec)?,
+                "source": to_json(&exp.source.spec)?,
+                "target": to_json(&exp.target.spec)?,
+            }),
+            total_episodes: u64::from(source_run.trials) * u64::from(source_run.episodes)
+                + exp.target_conditions() as u64
+                    * u64::from(target_run.trials)
+                    * u64::from(target_run.episodes),
+            outputs: planned_outputs(exp, self.checkpointing)?,
+            entries: &[],
+            work_missing: false,
+        };
+        Ok((study, ()))
+    }
+
+    fn train(&self, opened: &Opened, (): ()) -> Result<(ExperimentRun, Record<Configs<'a>>)> {
+        let Self {
+            exp,
+            engine,
+            checkpointing,
+            progress,
+        } = *self;
+        let dir = &opened.dir;
+        let (source_run, target_run) = (exp.source.run(), exp.target.run());
+        // The target conditions train side by side, the larger stage: its layout is what -v shows.
+        let target_jobs: Vec<TrialJob> =
+            std::iter::repeat_n(TrialJob::every_trial(&exp.target), exp.target_conditions())
+                .flatten()
+                .collect();
+        super::device_layout(&target_jobs, engine, progress);
+        progress.start(
+            "source",
+            source_run.trials as u64 * source_run.episodes as u64,
+        );
+        progress.start(
+            "target",
+            exp.target_conditions() as u64 * target_run.trials as u64 * target_run.episodes as u64,
+        );
+        let results = experiment::run_with(
+            exp,
+            engine.backend,
+            &engine.gpu,
+            Some(&checkpointing.checkpoints(opened, &|line| progress.note(line))),
+            &|stage, n| progress.advance(stage, n),
+        );
+        progress.finish();
+        let results = results?;
+
+        write_condition(&dir.file("source")?, &exp.source, &results.source.results)?;
+        write_condition(&dir.file("frt")?, &exp.target, &results.transfer)?;
+        write_condition(&dir.file("scratch")?, &exp.target, &results.scratch)?;
+        // A frozen control's weights are those of β0 = 0 training: the task's layout all the same.
+        for (control, trials) in &results.controls {
+            write_condition(&dir.file(control.name())?, &exp.target, trials)?;
+        }
+        let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
+        conditions.extend(results.controls.iter().map(|(c, t)| (c.name(), t)));
+        let conditions: Vec<episodes::Condition> = conditions
+            .into_iter()
+            .map(|(name, results)| episodes::Condition {
+                name: Some(name),
+                task: &exp.target,
+                results,
+            })
             .collect();
-    super::device_layout(&target_jobs, engine, progress);
-    progress.start(
-        "source",
-        source_run.trials as u64 * source_run.episodes as u64,
-    );
-    progress.start(
-        "target",
-        exp.target_conditions() as u64 * target_run.trials as u64 * target_run.episodes as u64,
-    );
-    let results = experiment::run_with(
-        exp,
-        engine.backend,
-        &engine.gpu,
-        Some(&checkpointing.checkpoints(dir, preemption, &|line| progress.note(line))),
-        &|stage, n| progress.advance(stage, n),
-    );
-    progress.finish();
-    let results = results?;
+        episodes::write(&dir.file("episodes.csv")?, &conditions)?;
+        if let Some(references) = references_json(exp, &results) {
+            write_atomic(&dir.file("references.json")?, |out| {
+                out.write_all(&references)
+            })?;
+        }
 
-    write_condition(&dir.file("source")?, &exp.source, &results.source.results)?;
-    write_condition(&dir.file("frt")?, &exp.target, &results.transfer)?;
-    write_condition(&dir.file("scratch")?, &exp.target, &results.scratch)?;
-    // A frozen control's weights are those of β0 = 0 training: the task's layout all the same.
-    for (control, trials) in &results.controls {
-        write_condition(&dir.file(control.name())?, &exp.target, trials)?;
-    }
-    let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
-    conditions.extend(results.controls.iter().map(|(c, t)| (c.name(), t)));
-    let conditions: Vec<episodes::Condition> = conditions
-        .into_iter()
-        .map(|(name, results)| episodes::Condition {
-            name: Some(name),
-            task: &exp.target,
+        let json = serde_json::to_vec_pretty(&results.report)
+            .map_err(|e| Error::Run(format!("JSON: {e}")))?;
+        write_atomic(&dir.file("metrics.json")?, |out| out.write_all(&json))?;
+        report::experiment::write(dir, exp, &results)?;
+
+        let mut diverged = summary::diverged(Some("source"), &results.source.results);
+        diverged.extend(summary::diverged(Some("frt"), &results.transfer));
+        diverged.extend(summary::diverged(Some("scratch"), &results.scratch));
+        for (control, trials) in &results.controls {
+            diverged.extend(summary::diverged(Some(control.name()), trials));
+        }
+        let wall_seconds = (results.source.wall + results.target_wall).as_secs_f64();
+        let agent_steps = results.target_agent_steps
+            + results
+                .source
+                .results
+                .iter()
+                .flat_map(|r| &r.episodes)
+                .map(|e| e.steps as u64)
+                .sum::<u64>()
+                * exp.source.learners.len() as u64;
+        let configs = Configs {
+            experiment: &exp.spec,
+            source: exp.source.resolved_spec(),
+            target: exp.target.resolved_spec(),
+        };
+        let record = Record {
+            config_file: exp.file.clone(),
+            config: configs,
+            seed: target_run.seed,
+            ran: Ran {
+                backend: results.target_backend.to_string(),
+                adapter: results.source.adapter.clone(),
+                backend_note: results.source.note.clone(),
+                wall_seconds,
+                agent_steps,
+            },
+            diverged: diverged.clone(),
+        };
+        let run = ExperimentRun {
             results,
-        })
-        .collect();
-    episodes::write(&dir.file("episodes.csv")?, &conditions)?;
-    if let Some(references) = references_json(exp, &results) {
-        write_atomic(&dir.file("references.json")?, |out| {
-            out.write_all(&references)
-        })?;
-    }
-
-    let json =
-        serde_json::to_vec_pretty(&results.report).map_err(|e| Error::Run(format!("JSON: {e}")))?;
-    write_atomic(&dir.file("metrics.json")?, |out| out.write_all(&json))?;
-    report::experiment::write(dir, exp, &results)?;
-
-    let mut diverged = summary::diverged(Some("source"), &results.source.results);
-    diverged.extend(summary::diverged(Some("frt"), &results.transfer));
-    diverged.extend(summary::diverged(Some("scratch"), &results.scratch));
-    for (control, trials) in &results.controls {
-        diverged.extend(summary::diverged(Some(control.name()), trials));
-    }
-    let wall_seconds = (results.source.wall + results.target_wall).as_secs_f64();
-    let agent_steps = results.target_agent_steps
-        + results
-            .source
-            .results
-            .iter()
-            .flat_map(|r| &r.episodes)
-            .map(|e| e.steps as u64)
-            .sum::<u64>()
-            * exp.source.learners.len() as u64;
-    #[derive(serde::Serialize)]
-    struct Configs<'a> {
-        experiment: &'a experiment::ExperimentFile,
-        source: crate::config::TaskFile,
-        target: crate::config::TaskFile,
-    }
-    let configs = Configs {
-        experiment: &exp.spec,
-        source: exp.source.resolved_spec(),
-        target: exp.target.resolved_spec(),
-    };
-    RunInfo::of_this_command(
-        &exp.file,
-        &configs,
-        target_run.seed,
-        Ran {
-            backend: results.target_backend.to_string(),
-            adapter: results.source.adapter.clone(),
-            backend_note: results.source.note.clone(),
             wall_seconds,
             agent_steps,
-        },
-        diverged.clone(),
-    )
-    .save(&dir.file(run_info::RUN_INFO)?)?;
-    Ok(ExperimentRun {
-        results,
-        wall_seconds,
-        agent_steps,
-        diverged,
-    })
+            diverged,
+        };
+        Ok((run, record))
+    }
+
+    fn finish(&self, _: &OutDir, run: ExperimentRun) -> Result<ExperimentRun> {
+        Ok(run)
+    }
 }
 
 /// `references.json`: the target's straight lines and the no-learning control's last window,

@@ -16,12 +16,12 @@ pub use merge::{Merged, merge_shards};
 pub use sweep::{SweepRequest, SweepRun, run_sweep};
 pub use task::{TaskRun, run_task};
 
-use crate::checkpoint::{Checkpoints, Interval, Preemption};
+use crate::checkpoint::{Checkpoints, Interval};
 use crate::config::Task;
 use crate::engine::gpu::GpuOptions;
 use crate::error::{Error, Result};
-use crate::output::{self, OutDir, run_info::Ran};
-use crate::study::Outputs;
+use crate::output::{self, run_info::Ran};
+use crate::study::{self, Opened, Outputs, Work};
 use crate::train::{Backend, Training};
 
 /// Which engine trains, and how the GPU engine runs.
@@ -72,19 +72,28 @@ impl Checkpointing {
 
     fn checkpoints<'a>(
         &self,
-        dir: &'a OutDir,
-        preemption: &'a Preemption,
+        opened: &'a Opened,
         note: &'a (dyn Fn(&str) + Sync),
     ) -> Checkpoints<'a> {
         Checkpoints {
-            dir: dir.path(),
+            dir: opened.dir.path(),
             every: self.every,
             resume: self.resume,
-            preemption,
-            record: Some(dir),
+            preemption: &opened.preemption,
+            record: Some(&opened.dir),
             note,
         }
     }
+}
+
+/// Takes `work`'s steps into `out` (`study::run`), resuming as `checkpointing` says.
+fn run<W: Work>(work: &W, out: &Output, checkpointing: &Checkpointing) -> Result<Finished<W::Ran>> {
+    Ok(
+        match study::run(work, &out.dir, out.force, checkpointing.resume)? {
+            Some(ran) => Finished::Ran(ran),
+            None => Finished::AlreadyComplete,
+        },
+    )
 }
 
 /// What a long call shows while it works: stages counted in episodes (bars on a terminal), and

@@ -6,13 +6,13 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::{Checkpointing, Engine, Finished, Progress};
-use crate::checkpoint::{self, Preemption};
+use crate::checkpoint;
 use crate::config::Task;
 use crate::engine::gpu;
 use crate::error::{Error, Result};
-use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
+use crate::output::run_info::{DivergedTrial, Ran};
 use crate::output::{Command, OutDir, episodes};
-use crate::study::{Outputs, Study};
+use crate::study::{Opened, Outputs, Record, Study, Work};
 use crate::sweep::{
     self, CHUNKS, Choice, ChunkIndex, ChunkState, Invocation, MANIFEST, Manifest, PointStats,
     Shard, Stage, Sweep, TIMING, Timing,
@@ -156,62 +156,119 @@ pub fn run_sweep(
     engine: &Engine,
     progress: &dyn Progress,
 ) -> Result<Finished<SweepRun>> {
-    let SweepRequest {
-        sweep, dir, shard, ..
-    } = *request;
-    let plan = sweep.plan()?;
-    let mine = plan.shard_chunks(shard);
-    if let Some(s) = shard
-        && s.count > plan.chunks.len()
-    {
-        return Err(Error::bad_input(
-            &sweep.file,
-            "--shard",
-            format!(
-                "{} for {}; use at most {} or a smaller sweep.chunk_trials",
-                counted(s.count, "shard"),
-                counted(plan.chunks.len(), "chunk"),
-                counted(plan.chunks.len(), "shard")
-            ),
-        ));
-    }
-    // What the sweep is run with, as resolved: `auto` on a machine without a hardware GPU is
-    // `cpu`, so that either resumes the other.
-    let settled = train::settled(engine.backend);
-    let manifest = Manifest::new(sweep, settled, &plan, shard);
-    let hash = sweep::sweep_hash(&manifest);
-    // What this invocation would write, from what a resumed directory holds, checked before
-    // anything is written.
-    let index = match request.checkpointing.resume {
-        true => ChunkIndex::load(dir, &hash)?,
-        false => ChunkIndex::new(&hash),
-    };
-    let (todo, sources) = remaining(sweep, &plan, &mine, dir, &index);
-    let all_sources = sweep::sources_to_run(sweep, &plan, dir, &ChunkIndex::new(&hash), &mine);
-    let study = Study {
-        command: Command::Sweep,
-        identity: sweep::record_identity(&manifest),
-        total_episodes: sweep.episodes_of(&plan, &mine)
-            + sweep.source_episodes_of(&plan, &all_sources),
-        outputs: planned_outputs(sweep, &plan, (&todo, &sources), &request.checkpointing)?,
-        entries: &[MANIFEST, TIMING, CHUNKS],
-        work_missing: !todo.is_empty(),
-    };
-    let resume = request.checkpointing.resume;
-    let Some(opened) = study.open(dir, request.force, resume)? else {
-        return Ok(Finished::AlreadyComplete);
-    };
-    let context = Invoked {
+    let work = SweepWork {
         request,
         engine,
-        plan: &plan,
-        manifest: &manifest,
-        mine: &mine,
-        preemption: &opened.preemption,
         progress,
     };
-    let ran = run_chunks(&opened.dir, &context);
-    opened.close(ran).map(Finished::Ran)
+    let out = super::Output {
+        dir: request.dir.to_path_buf(),
+        force: request.force,
+    };
+    super::run(&work, &out, &request.checkpointing)
+}
+
+/// A sweep invocation as a study: a stage per chunk it lacks, the chunk files, `timing.json`,
+/// and once every chunk is there the sweep's results.
+struct SweepWork<'a> {
+    request: &'a SweepRequest<'a>,
+    engine: &'a Engine,
+    progress: &'a dyn Progress,
+}
+
+/// A sweep's chunks, planned before its directory is opened.
+struct Chunked {
+    plan: sweep::Plan,
+    manifest: Manifest,
+    /// The chunks of this invocation's shard (every chunk without one).
+    mine: Vec<usize>,
+}
+
+/// What an invocation's chunks ran, and whether the directory holds every chunk of the sweep.
+struct ChunksRan {
+    run: SweepRun,
+    complete: bool,
+}
+
+impl Work for SweepWork<'_> {
+    type Prepared = Chunked;
+    type Trained = ChunksRan;
+    type Ran = SweepRun;
+    type Config = serde_json::Value;
+
+    fn check_memory(&self) -> Result<()> {
+        self.request.sweep.check_counts()
+    }
+
+    fn prepare(&self) -> Result<(Study, Chunked)> {
+        let SweepRequest {
+            sweep, dir, shard, ..
+        } = *self.request;
+        let plan = sweep.plan_chunks()?;
+        let mine = plan.shard_chunks(shard);
+        if let Some(s) = shard
+            && s.count > plan.chunks.len()
+        {
+            return Err(Error::bad_input(
+                &sweep.file,
+                "--shard",
+                format!(
+                    "{} for {}; use at most {} or a smaller sweep.chunk_trials",
+                    counted(s.count, "shard"),
+                    counted(plan.chunks.len(), "chunk"),
+                    counted(plan.chunks.len(), "shard")
+                ),
+            ));
+        }
+        // What the sweep is run with, as resolved: `auto` on a machine without a hardware GPU
+        // is `cpu`, so that either resumes the other.
+        let settled = train::settled(self.engine.backend);
+        let manifest = Manifest::new(sweep, settled, &plan, shard);
+        let hash = sweep::sweep_hash(&manifest);
+        // What this invocation would write, from what a resumed directory holds, checked
+        // before anything is written.
+        let checkpointing = &self.request.checkpointing;
+        let index = match checkpointing.resume {
+            true => ChunkIndex::load(dir, &hash)?,
+            false => ChunkIndex::new(&hash),
+        };
+        let (todo, sources) = remaining(sweep, &plan, &mine, dir, &index);
+        let all_sources = sweep::sources_to_run(sweep, &plan, dir, &ChunkIndex::new(&hash), &mine);
+        let study = Study {
+            command: Command::Sweep,
+            identity: sweep::record_identity(&manifest),
+            total_episodes: sweep.episodes_of(&plan, &mine)
+                + sweep.source_episodes_of(&plan, &all_sources),
+            outputs: planned_outputs(sweep, &plan, (&todo, &sources), checkpointing)?,
+            entries: &[MANIFEST, TIMING, CHUNKS],
+            work_missing: !todo.is_empty(),
+        };
+        let chunked = Chunked {
+            plan,
+            manifest,
+            mine,
+        };
+        Ok((study, chunked))
+    }
+
+    fn train(
+        &self,
+        opened: &Opened,
+        chunked: Chunked,
+    ) -> Result<(ChunksRan, Record<serde_json::Value>)> {
+        run_chunks(opened, self, &chunked)
+    }
+
+    /// Writes every result of a complete sweep directory.
+    fn finish(&self, dir: &OutDir, ran: ChunksRan) -> Result<SweepRun> {
+        let mut run = ran.run;
+        if ran.complete {
+            let backend = train::settled(self.engine.backend);
+            let sweep = self.request.sweep;
+            run.results = Some(finish(sweep, &run.plan, dir, backend, &self.engine.gpu)?);
+        }
+        Ok(run)
+    }
 }
 
 /// The chunks of `mine` that `dir` lacks, and the source chunks they need that it lacks.
@@ -232,29 +289,24 @@ fn remaining(
     (todo, sources)
 }
 
-/// One invocation of `facl sweep` on its opened directory.
-struct Invoked<'a> {
-    request: &'a SweepRequest<'a>,
-    engine: &'a Engine,
-    plan: &'a sweep::Plan,
-    manifest: &'a Manifest,
-    mine: &'a [usize],
-    preemption: &'a Preemption,
-    progress: &'a dyn Progress,
-}
-
-/// Runs the chunks of `context` that `out` lacks (setting aside any that are not what they are
-/// named for), then writes `run.json` and, where the sweep is complete, its results.
-fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
-    let Invoked {
+/// Runs the chunks of `work` that `opened` lacks (setting aside any that are not what they are
+/// named for); returns what ran and its `run.json` record.
+fn run_chunks(
+    opened: &Opened,
+    work: &SweepWork<'_>,
+    chunked: &Chunked,
+) -> Result<(ChunksRan, Record<serde_json::Value>)> {
+    let SweepWork {
         request,
         engine,
+        progress,
+    } = *work;
+    let Chunked {
         plan,
         manifest,
         mine,
-        preemption,
-        progress,
-    } = *context;
+    } = chunked;
+    let out = &opened.dir;
     let SweepRequest { sweep, shard, .. } = *request;
     let dir = out.path();
     manifest.save(&out.file(MANIFEST)?)?;
@@ -300,7 +352,7 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         dir,
         backend: engine.backend,
         gpu_options: &engine.gpu,
-        checkpoints: &request.checkpointing.checkpoints(out, preemption, &note),
+        checkpoints: &request.checkpointing.checkpoints(opened, &note),
         identity: &manifest.identity,
     };
     let timing_path = out.file(TIMING)?;
@@ -355,12 +407,11 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
     let agent_steps = this.agent_steps;
     timing.save(&timing_path)?;
     // Written by every invocation, a shard's too: merging combines the shards' run.json.
-    let identity = sweep.identity(train::settled(engine.backend));
-    RunInfo::of_this_command(
-        &sweep.file,
-        &identity,
-        sweep.points[0].task.run().seed,
-        Ran {
+    let record = Record {
+        config_file: sweep.file.clone(),
+        config: sweep.identity(train::settled(engine.backend)),
+        seed: sweep.points[0].task.run().seed,
+        ran: Ran {
             backend: backend.to_string(),
             adapter,
             backend_note: note.clone(),
@@ -368,23 +419,12 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
             wall_seconds: timing.wall_seconds(),
             agent_steps: timing.agent_steps(),
         },
-        diverged.clone(),
-    )
-    .save(&out.file(run_info::RUN_INFO)?)?;
+        diverged: diverged.clone(),
+    };
     let complete = sweep::chunk_states(dir, plan, &index)
         .iter()
         .all(|state| *state == ChunkState::Done);
-    let results = match complete {
-        true => Some(finish(
-            sweep,
-            plan,
-            out,
-            train::settled(engine.backend),
-            &engine.gpu,
-        )?),
-        false => None,
-    };
-    Ok(SweepRun {
+    let run = SweepRun {
         chunks: todo.len(),
         trials: todo.iter().map(|&c| plan.chunks[c].len()).sum(),
         source_trials,
@@ -394,9 +434,10 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         wall_seconds,
         agent_steps,
         diverged,
-        results,
+        results: None,
         shards: manifest.sibling_shards(dir),
-    })
+    };
+    Ok((ChunksRan { run, complete }, record))
 }
 
 /// Writes every result of a complete sweep directory: tables, figures and the report, with the

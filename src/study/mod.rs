@@ -1,21 +1,86 @@
 //! What run, experiment and sweep share as studies: their jobs as a grid of (point, condition,
 //! trial), looked up by key instead of by offsets into a flat list; the outputs each plans, by
-//! which the disk is checked; and the opening of its directory, fresh or resumed.
+//! which the disk is checked; the opening of its directory, fresh or resumed; and `run`, the
+//! steps every command takes in the same order, of which a command (`runs::task`,
+//! `runs::experiment`, `runs::sweep`) states only what differs as a `Work`.
 
 mod grid;
 mod outputs;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub use grid::{Cells, JobGrid, JobKey};
 pub use outputs::{Outputs, Planned};
 
 use crate::checkpoint::Preemption;
 use crate::error::Result;
+use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
 use crate::output::{self, Command, OutDir, Request, Start};
 
+/// What one command's study says of itself; `run` takes the steps.
+pub trait Work {
+    /// What is read and planned before the directory is opened (a run's `--init` weights,
+    /// which `--force` may remove; a sweep's chunks), handed to `train`.
+    type Prepared;
+    /// What `train` returns for `finish`.
+    type Trained;
+    /// What the command ran, for its caller to print.
+    type Ran;
+    /// Its configuration as resolved, for `run.json`.
+    type Config: serde::Serialize;
+    /// Refuses, from the counts alone and before any job is built, work that cannot fit in
+    /// memory.
+    fn check_memory(&self) -> Result<()>;
+    /// Its jobs and the study they make: identity, episodes and planned outputs.
+    fn prepare(&self) -> Result<(Study, Self::Prepared)>;
+    /// Trains its stages (checkpointed, resumed from `opened`'s checkpoints) and writes its
+    /// files into `opened`; returns what trained and the `run.json` record of it.
+    fn train(
+        &self,
+        opened: &Opened,
+        prepared: Self::Prepared,
+    ) -> Result<(Self::Trained, Record<Self::Config>)>;
+    /// What is written once `run.json` is (a complete sweep's results).
+    fn finish(&self, dir: &OutDir, trained: Self::Trained) -> Result<Self::Ran>;
+}
+
+/// Takes `work`'s steps on `dir`: the memory check, its jobs and planned outputs, the disk
+/// pre-flight and the opening (`force`: emptying what facl wrote there) or resume of the
+/// directory, which refuses a record of other work; then training, its files and `run.json`,
+/// and the directory's record of how it ended. `None` where a resume finds the same work
+/// complete, which it leaves as it is.
+pub fn run<W: Work>(work: &W, dir: &Path, force: bool, resume: bool) -> Result<Option<W::Ran>> {
+    work.check_memory()?;
+    let (study, prepared) = work.prepare()?;
+    let Some(opened) = study.open(dir, force, resume)? else {
+        return Ok(None);
+    };
+    let ran = work.train(&opened, prepared).and_then(|(trained, record)| {
+        RunInfo::of_this_command(
+            &record.config_file,
+            &record.config,
+            record.seed,
+            record.ran,
+            record.diverged,
+        )
+        .save(&opened.dir.file(run_info::RUN_INFO)?)?;
+        work.finish(&opened.dir, trained)
+    });
+    opened.close(ran).map(Some)
+}
+
+/// What a study's `run.json` says of it, beside the command line, version and time.
+pub struct Record<C> {
+    /// The task, experiment or sweep file.
+    pub config_file: PathBuf,
+    pub config: C,
+    pub seed: u64,
+    pub ran: Ran,
+    pub diverged: Vec<DivergedTrial>,
+}
+
 /// A command's work on its output directory, as it is known before anything trains.
-pub struct Study<'a> {
+pub struct Study {
     pub command: Command,
     /// What the directory's record holds to refuse resuming other work, naming what differs.
     pub identity: serde_json::Value,
@@ -25,7 +90,7 @@ pub struct Study<'a> {
     pub outputs: Outputs,
     /// Entries its lower layers write without asking for a name (a sweep's `chunks`), beside
     /// the checkpoints every study may write.
-    pub entries: &'a [&'a str],
+    pub entries: &'static [&'static str],
     /// A resume goes on even where the record says complete (a sweep chunk set aside).
     pub work_missing: bool,
 }
@@ -36,11 +101,11 @@ pub struct Opened {
     pub preemption: Preemption,
 }
 
-impl Study<'_> {
+impl Study {
     /// Checks that the outputs fit on the disk, catches the signals and opens `dir`, fresh
     /// (`force`: emptying what facl wrote there) or resumed; `None` where a resume finds the
     /// same work complete, which it leaves as it is.
-    pub fn open(self, dir: &Path, force: bool, resume: bool) -> Result<Option<Opened>> {
+    fn open(self, dir: &Path, force: bool, resume: bool) -> Result<Option<Opened>> {
         self.outputs.check_space(dir, force)?;
         // Caught before the directory exists, so that a signal that finds a study's directory
         // always finds a study that records where it stopped, saves its checkpoint and exits 75.

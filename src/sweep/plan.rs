@@ -79,9 +79,15 @@ impl Sweep {
     /// Cuts the jobs into chunks of at most `chunk_trials` jobs (fewer if memory allows fewer),
     /// a new chunk wherever the rule-base shapes change; the source jobs of an experiment sweep
     /// likewise, a new source chunk wherever the source's inputs change (a weight file holds
-    /// one schema). Refuses a sweep of which not even one trial fits.
+    /// one schema). Refuses a sweep of which not even one trial fits, or whose counts do not
+    /// (`check_counts`).
     pub fn plan(&self) -> Result<Plan> {
         self.check_counts()?;
+        self.plan_chunks()
+    }
+
+    /// The plan of a sweep whose counts `check_counts` has passed.
+    pub fn plan_chunks(&self) -> Result<Plan> {
         let jobs = self.grid.len();
         let t = self.trials as usize;
         let sources: &[Task] = self
@@ -169,7 +175,7 @@ impl Sweep {
     /// results cannot fit in memory when it finishes: every job's episode records and its rows
     /// of `episodes.csv` are held together then (`report::write_results`), and every job and
     /// source job has its place in the chunk lists.
-    fn check_counts(&self) -> Result<()> {
+    pub fn check_counts(&self) -> Result<()> {
         let conditions = self.grid.conditions.len() as u64;
         let sources = self
             .experiment
