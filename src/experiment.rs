@@ -340,6 +340,47 @@ pub fn take_task_table(path: &Path, inlined: &mut Layered, name: &str) -> Result
     })
 }
 
+/// What an experiment table with its tasks inlined makes: the settings, both tasks (the target
+/// seeded as `target_seed` says) and the FRT plan; `facl experiment` and each point of a sweep
+/// over an experiment build them alike.
+pub struct Parts {
+    pub spec: ExperimentFile,
+    pub source: Task,
+    pub target: Task,
+    pub plan: TaskPlan,
+}
+
+impl Parts {
+    /// Of `inlined` (from [`read_inlined`], with the overrides or a sweep point's values set),
+    /// returned without its task tables; `blame` names what set the value under `within` (``,
+    /// `source` or `target`) that an error is about.
+    pub fn of_inlined(
+        mut inlined: Layered,
+        blame: impl Fn(&Layered, &str, Error) -> Error,
+    ) -> Result<(Layered, Self)> {
+        let path = &inlined.origins().file().to_path_buf();
+        let source_table = take_task_table(path, &mut inlined, "source")?;
+        let target_table = take_task_table(path, &mut inlined, "target")?;
+        let table = &inlined;
+        let spec: ExperimentFile =
+            config::deserialize(path, table.table().clone()).map_err(|e| blame(table, "", e))?;
+        let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)
+            .map_err(|e| blame(table, "source", e))?;
+        let mut target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)
+            .map_err(|e| blame(table, "target", e))?;
+        spec.experiment.target_seed.apply(&source, &mut target);
+        let plan = transfer_plan(&source, &target, &spec.transfer)
+            .map_err(|e| blame(table, "", e.in_file(path)))?;
+        let parts = Self {
+            spec,
+            source,
+            target,
+            plan,
+        };
+        Ok((inlined, parts))
+    }
+}
+
 impl Experiment {
     /// Loads the experiment and its two tasks with the command line's `overrides`, set in the
     /// experiment table with its tasks inlined ([`read_inlined`]) before validation; an error
@@ -347,19 +388,16 @@ impl Experiment {
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Self> {
         let mut table = read_inlined(path)?;
         overrides.apply(FileKind::Experiment, &mut table)?;
-        let source_table = take_task_table(path, &mut table, "source")?;
-        let target_table = take_task_table(path, &mut table, "target")?;
+        let (table, parts) = Parts::of_inlined(table, |table, within, e| table.blame(within, e))?;
+        let Parts {
+            mut spec,
+            source,
+            target,
+            plan,
+        } = parts;
         let defaults = DefaultWindows::of(table.table().get("metrics"));
         // Every key error of the experiment file's own keys is an override's where one set it.
         let bad = |e: KeyError| table.blame("", e.in_file(path));
-        let mut spec: ExperimentFile =
-            config::deserialize(path, table.table().clone()).map_err(|e| table.blame("", e))?;
-        let source = Task::from_table(&task_path(path, &spec.experiment.source), source_table)
-            .map_err(|e| table.blame("source", e))?;
-        let mut target = Task::from_table(&task_path(path, &spec.experiment.target), target_table)
-            .map_err(|e| table.blame("target", e))?;
-        spec.experiment.target_seed.apply(&source, &mut target);
-        let plan = transfer_plan(&source, &target, &spec.transfer).map_err(bad)?;
         let episodes = target.run().episodes;
         let note = defaults.fit(&mut spec.metrics, episodes);
         spec.metrics

@@ -40,7 +40,8 @@ pub struct TransferSetup {
     pub conditions: Vec<Condition>,
     /// The distinct source tasks, in order of first use by the points.
     pub sources: Vec<Task>,
-    source_tables: Vec<toml::Table>,
+    /// Each distinct source's inlined table, by which points share it.
+    source_tables: Vec<Option<toml::Value>>,
     /// The experiment's `[metrics]`, used when the sweep file has none.
     pub metrics: MetricsOptions,
 }
@@ -80,49 +81,34 @@ impl TransferSetup {
         }
     }
 
-    /// Validates one point from the base with its grid values set; `describe` names the point.
+    /// Validates one point from the base with its grid values set, built as `facl experiment`
+    /// builds its experiment; `describe` names the point.
     pub fn point(
         &mut self,
         path: &Path,
-        mut point: Layered,
+        point: Layered,
         describe: &str,
         values: Vec<toml::Value>,
     ) -> Result<Point> {
-        let base_file = &point.origins().file().to_path_buf();
-        let source_table = experiment::take_task_table(base_file, &mut point, "source")?;
-        let target_table = experiment::take_task_table(base_file, &mut point, "target")?;
-        let point = &point;
-        let at_point =
-            |within: &'static str| move |e: Error| point_error(path, point, describe, within, e);
-        let spec: ExperimentFile =
-            config::deserialize(base_file, point.table().clone()).map_err(at_point(""))?;
+        let source_table = point.table().get("source").cloned();
+        let (_, parts) = experiment::Parts::of_inlined(point, |point, within, e| {
+            point_error(path, point, describe, within, e)
+        })?;
         let source = match self.source_tables.iter().position(|t| *t == source_table) {
             Some(s) => s,
             None => {
-                let task = Task::from_table(
-                    &experiment::task_path(base_file, &spec.experiment.source),
-                    source_table.clone(),
-                )
-                .map_err(at_point("source"))?;
-                self.sources.push(task);
+                self.sources.push(parts.source);
                 self.source_tables.push(source_table);
                 self.sources.len() - 1
             }
         };
-        let mut task = Task::from_table(
-            &experiment::task_path(base_file, &spec.experiment.target),
-            target_table,
-        )
-        .map_err(at_point("target"))?;
-        spec.experiment
-            .target_seed
-            .apply(&self.sources[source], &mut task);
-        let plan = experiment::transfer_plan(&self.sources[source], &task, &spec.transfer)
-            .map_err(|e| at_point("")(e.in_file(base_file)))?;
         Ok(Point {
             values,
-            task,
-            transfer: Some(PointTransfer { source, plan }),
+            task: parts.target,
+            transfer: Some(PointTransfer {
+                source,
+                plan: parts.plan,
+            }),
         })
     }
 
