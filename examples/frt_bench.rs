@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use facl::config::Task;
 use facl::engine::LearnerWeights;
-use facl::frt::{FrtOptions, Plan, Search, Selection, TiePolicy, View};
+use facl::frt::{FrtOptions, RuleTransfer, Search, Selection, TiePolicy, View};
 use facl::fuzzy::RuleBase;
 use facl::noise::{philox4x32_10, seed_key, symmetric_unit};
 
@@ -43,7 +43,7 @@ fn synthetic_weights(rules: usize) -> LearnerWeights {
 }
 
 /// Median wall time of `runs` applications, in seconds, and the last result.
-fn time(plan: &Plan, weights: &LearnerWeights, runs: usize) -> (f64, LearnerWeights) {
+fn time(plan: &RuleTransfer, weights: &LearnerWeights, runs: usize) -> (f64, LearnerWeights) {
     let mut seconds = Vec::with_capacity(runs);
     let mut result = None;
     for _ in 0..runs {
@@ -134,7 +134,7 @@ fn main() -> Result<(), facl::error::Error> {
                 views: views.clone(),
                 ..FrtOptions::default()
             };
-            Plan::new(source, target, &options)
+            RuleTransfer::new(source, target, &options)
                 .map_err(|e| facl::error::Error::Run(format!("{}: {}", e.key, e.message)))
         };
         let (fast_s, fast) = time(&plan(Search::Auto)?, &weights, 11);

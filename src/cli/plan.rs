@@ -64,8 +64,8 @@ pub fn main(args: PlanArgs) -> Result<()> {
                     format!("unknown device `{name}`; known: {}", names.join(", ")),
                 )
             })?
-            .target(),
-        None => Gpu::open()?.target(),
+            .model(),
+        None => Gpu::open()?.model(),
     };
     let jobs = TrialJob::every_trial(&task);
     let groups = gpu::describe(&target, &jobs, &args.gpu.options())?;

@@ -132,7 +132,7 @@ fn device_layout(jobs: &[crate::engine::TrialJob], engine: &Engine, progress: &d
     let Some(gpu) = device_that_trains(engine) else {
         return;
     };
-    let Ok(groups) = crate::engine::gpu::describe(&gpu.target(), jobs, &engine.gpu) else {
+    let Ok(groups) = crate::engine::gpu::describe(&gpu.model(), jobs, &engine.gpu) else {
         return;
     };
     progress.detail(&format!("device: {}", gpu.report.name));

@@ -35,7 +35,7 @@ pub struct SweepRequest<'a> {
 
 /// What a sweep invocation ran and, once the sweep is complete, what it found.
 pub struct SweepRun {
-    pub plan: sweep::Plan,
+    pub plan: sweep::ChunkPlan,
     /// Chunks and trials this invocation ran, and the source trials they needed first.
     pub chunks: usize,
     pub trials: usize,
@@ -59,7 +59,7 @@ pub struct SweepRun {
 /// figures and the reports.
 fn planned_outputs(
     sweep: &Sweep,
-    plan: &sweep::Plan,
+    plan: &sweep::ChunkPlan,
     (chunks, sources): (&[usize], &[usize]),
     checkpointing: &Checkpointing,
 ) -> Result<Outputs> {
@@ -128,7 +128,7 @@ fn planned_outputs(
 
 /// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
 /// path or without a usable adapter).
-fn device_batches(sweep: &Sweep, plan: &sweep::Plan, engine: &Engine) -> Option<String> {
+fn device_batches(sweep: &Sweep, plan: &sweep::ChunkPlan, engine: &Engine) -> Option<String> {
     let gpu = super::device_that_trains(engine)?;
     let first = plan.chunks.first()?;
     let jobs: Vec<_> = first.clone().map(|j| sweep.job(j)).collect();
@@ -217,7 +217,7 @@ pub fn run_sweep(
 /// The chunks of `mine` that `dir` lacks, and the source chunks they need that it lacks.
 fn remaining(
     sweep: &Sweep,
-    plan: &sweep::Plan,
+    plan: &sweep::ChunkPlan,
     mine: &[usize],
     dir: &Path,
     index: &ChunkIndex,
@@ -236,7 +236,7 @@ fn remaining(
 struct Invoked<'a> {
     request: &'a SweepRequest<'a>,
     engine: &'a Engine,
-    plan: &'a sweep::Plan,
+    plan: &'a sweep::ChunkPlan,
     manifest: &'a Manifest,
     mine: &'a [usize],
     preemption: &'a Preemption,
@@ -403,7 +403,7 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
 /// best point confirmed on fresh trials trained on `backend`.
 pub(super) fn finish(
     sweep: &Sweep,
-    plan: &crate::sweep::Plan,
+    plan: &crate::sweep::ChunkPlan,
     dir: &OutDir,
     backend: Backend,
     gpu_options: &crate::engine::gpu::GpuOptions,

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::grid::{describe_point, value_text};
-use super::plan::Plan;
+use super::plan::ChunkPlan;
 use super::{CHUNKS, Sweep};
 use crate::checkpoint::{self, Checkpoints};
 use crate::engine::gpu::GpuOptions;
@@ -184,7 +184,7 @@ fn csv_rows(bytes: &[u8]) -> u64 {
 }
 
 /// The state of every chunk of `plan` in `dir`.
-pub fn chunk_states(dir: &Path, plan: &Plan, index: &ChunkIndex) -> Vec<ChunkState> {
+pub fn chunk_states(dir: &Path, plan: &ChunkPlan, index: &ChunkIndex) -> Vec<ChunkState> {
     (0..plan.chunks.len())
         .map(|c| index.state(&chunk_path(dir, c), Stage::Target, c))
         .collect()
@@ -193,7 +193,11 @@ pub fn chunk_states(dir: &Path, plan: &Plan, index: &ChunkIndex) -> Vec<ChunkSta
 /// Renames every chunk file of `dir` that is not the finished chunk it is named for (cut short,
 /// copied over, of another sweep) to `<name>.rejected`, so that it is run again and nothing is
 /// lost; returns a line about each.
-pub fn set_aside_bad_chunks(dir: &Path, plan: &Plan, index: &ChunkIndex) -> Result<Vec<String>> {
+pub fn set_aside_bad_chunks(
+    dir: &Path,
+    plan: &ChunkPlan,
+    index: &ChunkIndex,
+) -> Result<Vec<String>> {
     let files = (0..plan.chunks.len())
         .map(|c| (chunk_path(dir, c), Stage::Target, c))
         .chain((0..plan.source_chunks.len()).map(|c| (source_path(dir, c), Stage::Source, c)));
@@ -218,7 +222,7 @@ pub fn set_aside_bad_chunks(dir: &Path, plan: &Plan, index: &ChunkIndex) -> Resu
 /// The source chunks that `chunks` start from and `dir` lacks, in order.
 pub fn sources_to_run(
     sweep: &Sweep,
-    plan: &Plan,
+    plan: &ChunkPlan,
     dir: &Path,
     index: &ChunkIndex,
     chunks: &[usize],
@@ -302,7 +306,7 @@ impl ChunkRun {
 /// Trains the chunks of one sweep directory on one backend.
 pub struct Runner<'a> {
     pub sweep: &'a Sweep,
-    pub plan: &'a Plan,
+    pub plan: &'a ChunkPlan,
     pub dir: &'a Path,
     pub backend: Backend,
     pub gpu_options: &'a GpuOptions,
@@ -524,7 +528,7 @@ pub struct Collected {
 }
 
 /// Reads every chunk file of `dir` (all must be present).
-pub fn collect(sweep: &Sweep, plan: &Plan, dir: &Path) -> Result<Collected> {
+pub fn collect(sweep: &Sweep, plan: &ChunkPlan, dir: &Path) -> Result<Collected> {
     let header_fields = sweep_header(sweep);
     let mut header = String::new();
     let mut body = Vec::new();

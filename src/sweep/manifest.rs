@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::chunks::{ChunkEntry, ChunkIndex, ChunkState, Stage, chunk_path, source_path};
-use super::plan::{Plan, Shard};
+use super::plan::{ChunkPlan, Shard};
 use super::spec::SweepFile;
 use super::{CHUNKS, FORMAT, MANIFEST, Sweep};
 use crate::config::keys::{Layered, Origins};
@@ -39,7 +39,7 @@ impl Manifest {
         serde_json::from_value(self.identity["backend"].clone()).unwrap_or(Backend::Auto)
     }
 
-    pub fn new(sweep: &Sweep, backend: Backend, plan: &Plan, shard: Option<Shard>) -> Self {
+    pub fn new(sweep: &Sweep, backend: Backend, plan: &ChunkPlan, shard: Option<Shard>) -> Self {
         Self {
             format: FORMAT.into(),
             config_file: sweep.file.clone(),
@@ -185,7 +185,7 @@ pub fn check_same(path: &Path, theirs: &Manifest, ours: &Manifest) -> Result<()>
 /// copies, none cut short or foreign, no directory named twice, no shard given twice.
 pub struct Gathered {
     pub sweep: Sweep,
-    pub plan: Plan,
+    pub plan: ChunkPlan,
     pub manifest: Manifest,
     /// Each chunk file (by its path inside a sweep directory), where it is and its entry.
     files: Vec<(PathBuf, Option<(PathBuf, ChunkEntry)>)>,

@@ -55,7 +55,7 @@ pub use manifest::{
     sweep_hash,
 };
 pub use metric::SweepMetric;
-pub use plan::{Plan, Shard};
+pub use plan::{ChunkPlan, Shard};
 pub use results::write_results;
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
@@ -430,13 +430,13 @@ impl Sweep {
     /// What identifies this sweep's results: its file, the base after every override, and the
     /// backend. A directory holding another identity is refused on resume and merge.
     /// Episodes the target chunks `chunks` of `plan` train.
-    pub fn episodes_of(&self, plan: &Plan, chunks: &[usize]) -> u64 {
+    pub fn episodes_of(&self, plan: &ChunkPlan, chunks: &[usize]) -> u64 {
         let jobs: usize = chunks.iter().map(|&c| plan.chunks[c].len()).sum();
         jobs as u64 * u64::from(self.episodes)
     }
 
     /// Episodes the source chunks `chunks` of `plan` train.
-    pub fn source_episodes_of(&self, plan: &Plan, chunks: &[usize]) -> u64 {
+    pub fn source_episodes_of(&self, plan: &ChunkPlan, chunks: &[usize]) -> u64 {
         chunks
             .iter()
             .flat_map(|&c| plan.source_chunks[c].clone())

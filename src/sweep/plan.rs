@@ -43,7 +43,7 @@ impl std::fmt::Display for Shard {
 
 /// How the sweep is cut into batches and what memory it needs.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Plan {
+pub struct ChunkPlan {
     pub jobs: usize,
     /// Bytes of weights of the largest trial (a transfer job's with its source weights).
     pub bytes_per_trial: u64,
@@ -80,7 +80,7 @@ impl Sweep {
     /// a new chunk wherever the rule-base shapes change; the source jobs of an experiment sweep
     /// likewise, a new source chunk wherever the source's inputs change (a weight file holds
     /// one schema). Refuses a sweep of which not even one trial fits.
-    pub fn plan(&self) -> Result<Plan> {
+    pub fn plan(&self) -> Result<ChunkPlan> {
         self.check_counts()?;
         let jobs = self.grid.len();
         let t = self.trials as usize;
@@ -150,7 +150,7 @@ impl Sweep {
                 .collect()
         };
         let source_inputs = |i: usize| &self.source_task(i).spec.learners;
-        Ok(Plan {
+        Ok(ChunkPlan {
             jobs,
             bytes_per_trial,
             source_jobs,
@@ -226,7 +226,7 @@ impl Sweep {
     }
 }
 
-impl Plan {
+impl ChunkPlan {
     /// The chunks a shard runs (all of them without one).
     pub fn shard_chunks(&self, shard: Option<Shard>) -> Vec<usize> {
         (0..self.chunks.len())

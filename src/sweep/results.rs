@@ -4,7 +4,7 @@
 use super::Sweep;
 use super::best::{Choice, choose};
 use super::chunks::collect;
-use super::plan::Plan;
+use super::plan::ChunkPlan;
 use super::stats::{PointStats, statistics, sweep_csv};
 use crate::error::Result;
 use crate::output::{OutDir, write_atomic};
@@ -12,7 +12,7 @@ use crate::output::{OutDir, write_atomic};
 /// Writes `sweep.csv` and `episodes.csv` from the chunk files; returns the statistics and choice.
 pub fn write_results(
     sweep: &Sweep,
-    plan: &Plan,
+    plan: &ChunkPlan,
     dir: &OutDir,
 ) -> Result<(Vec<PointStats>, Choice)> {
     let collected = collect(sweep, plan, dir.path())?;

@@ -687,7 +687,7 @@ fn auto_on(
     start: Instant,
 ) -> Result<Training> {
     let threads = rayon::current_num_threads();
-    if let Some(why) = too_little_for_the_gpu(&gpu.target(), jobs, gpu_options, threads) {
+    if let Some(why) = too_little_for_the_gpu(&gpu.model(), jobs, gpu_options, threads) {
         return on_cpu(jobs, progress, start, Some(why));
     }
     // The two paths hold different amounts of the host's memory (the GPU path its program and
@@ -796,7 +796,7 @@ pub fn settled(backend: Backend) -> Backend {
 /// so with fewer of them the GPU cannot win (10 trials of 1v1 are 80 invocations on a GPU,
 /// against 128 lanes on 16 cores).
 fn too_little_for_the_gpu(
-    target: &gpu::profile::Target,
+    target: &gpu::profile::DeviceModel,
     jobs: &[TrialJob],
     options: &GpuOptions,
     cpu_threads: usize,
@@ -905,7 +905,7 @@ mod tests {
 
     #[test]
     fn auto_leaves_a_gpu_that_would_run_fewer_lanes_than_the_cpu() {
-        let h100 = gpu::profile::named("h100").unwrap().target();
+        let h100 = gpu::profile::named("h100").unwrap().model();
         let task = |config: &str, trials: u32| {
             let path = crate::shipped_config(config);
             let mut spec = Task::load(&path).unwrap().spec;

@@ -9,7 +9,7 @@ use facl_core::config::Task;
 use facl_core::engine::LearnerWeights;
 use facl_core::error::{Error, KeyError};
 use facl_core::frt::{
-    Distance, FrtOptions, Plan, Search, Selection, TaskPlan, TiePolicy, TransferSection,
+    Distance, FrtOptions, RuleTransfer, Search, Selection, TaskPlan, TiePolicy, TransferSection,
 };
 use facl_core::fuzzy::{InputGrid, RuleBase};
 use proptest::prelude::*;
@@ -78,7 +78,7 @@ fn paper_rule(k: usize, mfs: &[u32]) -> Vec<u32> {
 fn paper_worked_example_similarities_and_table_2_mapping() {
     let source = rule_base(&[("s1", 2), ("s2", 2)]);
     let target = rule_base(&[("s1", 2), ("s2", 2), ("s3", 2)]);
-    let plan = Plan::new(&source, &target, &FrtOptions::default()).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap();
     assert_eq!(plan.shared(0), vec![("s1", "s1"), ("s2", "s2")]);
     assert!(plan.fast_path(0));
 
@@ -105,7 +105,7 @@ fn paper_worked_example_similarities_and_table_2_mapping() {
     ];
     let weights = labelled(source.rules);
     for search in SEARCHES {
-        let plan = Plan::new(
+        let plan = RuleTransfer::new(
             &source,
             &target,
             &options(TiePolicy::First, Selection::All, search),
@@ -132,7 +132,7 @@ fn pursuit_rule_of_eqs_36_to_38_maps_to_the_rule_with_the_same_pursuer_1_and_hea
     let source = learner_rule_base("pursuit_1v1.toml", "evader");
     let target = learner_rule_base("pursuit_1v3.toml", "evader");
     assert_eq!((source.rules, target.rules), (490, 1_176_490));
-    let plan = Plan::new(&source, &target, &FrtOptions::default()).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap();
     assert_eq!(
         plan.shared(0),
         vec![
@@ -175,13 +175,13 @@ fn source_variables_the_target_lacks_tie_and_the_policy_decides() {
     let target = rule_base(&[("a", 3)]);
     let weights = labelled(source.rules);
     for search in SEARCHES {
-        let first = Plan::new(
+        let first = RuleTransfer::new(
             &source,
             &target,
             &options(TiePolicy::First, Selection::All, search),
         )
         .unwrap();
-        let mean = Plan::new(
+        let mean = RuleTransfer::new(
             &source,
             &target,
             &options(TiePolicy::Mean, Selection::All, search),
@@ -199,7 +199,7 @@ fn source_variables_the_target_lacks_tie_and_the_policy_decides() {
             assert_eq!(mean.actor[a], -((2 * a) as f32 + 1.5) / 2.0, "{search:?}");
         }
     }
-    let plan = Plan::new(&source, &target, &FrtOptions::default()).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap();
     assert_eq!(plan.similarity(0, 1, 2), 1.0);
     assert_eq!(plan.similarity(0, 1, 3), 1.0);
 }
@@ -210,7 +210,8 @@ fn identical_state_spaces_are_copied_even_with_inputs_reordered() {
     let weights = labelled(source.rules);
     for ties in [TiePolicy::First, TiePolicy::Mean] {
         for search in SEARCHES {
-            let same = Plan::new(&source, &source, &options(ties, Selection::All, search)).unwrap();
+            let same = RuleTransfer::new(&source, &source, &options(ties, Selection::All, search))
+                .unwrap();
             assert_eq!(
                 same.apply(&weights).unwrap(),
                 weights,
@@ -219,7 +220,8 @@ fn identical_state_spaces_are_copied_even_with_inputs_reordered() {
 
             let reordered = rule_base(&[("c", 2), ("a", 3), ("b", 4)]);
             let plan =
-                Plan::new(&source, &reordered, &options(ties, Selection::All, search)).unwrap();
+                RuleTransfer::new(&source, &reordered, &options(ties, Selection::All, search))
+                    .unwrap();
             let transferred = plan.apply(&weights).unwrap();
             for t in 0..reordered.rules {
                 let [c, a, b] = reordered.mf_indices(t)[..] else {
@@ -317,7 +319,8 @@ fn selective_transfer_takes_the_most_similar_updated_rule() {
             (TiePolicy::First, Selection::All, all),
             (TiePolicy::Mean, Selection::All, all),
         ] {
-            let plan = Plan::new(&source, &target, &options(ties, selection, search)).unwrap();
+            let plan =
+                RuleTransfer::new(&source, &target, &options(ties, selection, search)).unwrap();
             let transferred = plan.apply(&weights).unwrap();
             for t in 0..target.rules {
                 let x = target.mf_indices(t)[0] as usize;
@@ -330,7 +333,7 @@ fn selective_transfer_takes_the_most_similar_updated_rule() {
         }
     }
     let never_updated = LearnerWeights::zeros(source.rules);
-    let plan = Plan::new(
+    let plan = RuleTransfer::new(
         &source,
         &target,
         &options(TiePolicy::First, Selection::Updated, Search::Auto),
@@ -361,7 +364,7 @@ fn multi_source_views_average_each_pursuer_mapped_onto_the_source_pursuer() {
     .unwrap();
     let weights = labelled(source.rules);
     for search in SEARCHES {
-        let plan = Plan::new(
+        let plan = RuleTransfer::new(
             &source,
             &target,
             &FrtOptions {
@@ -411,20 +414,20 @@ fn centre_distance_matches_refined_mf_sets_by_position() {
         distance: Distance::Centre,
         ..FrtOptions::default()
     };
-    let plan = Plan::new(&source, &target, &centre(TiePolicy::Mean)).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &centre(TiePolicy::Mean)).unwrap();
     assert!(!plan.fast_path(0));
     // Target centres 0.5 and 1.5 lie halfway between two source centres: a tie.
     assert_eq!(
         plan.apply(&weights).unwrap().critic,
         vec![1.0, 1.5, 2.0, 2.5, 3.0]
     );
-    let plan = Plan::new(&source, &target, &centre(TiePolicy::First)).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &centre(TiePolicy::First)).unwrap();
     assert_eq!(
         plan.apply(&weights).unwrap().critic,
         vec![1.0, 1.0, 2.0, 2.0, 3.0]
     );
     // Eq. 23 on MF indices compares index 3 and 4 with the source's last index 2.
-    let plan = Plan::new(&source, &target, &FrtOptions::default()).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap();
     assert_eq!(
         plan.apply(&weights).unwrap().critic,
         vec![1.0, 2.0, 3.0, 3.0, 3.0]
@@ -452,7 +455,7 @@ fn periodic_inputs_measure_similarity_the_short_way_round() {
             distance,
             ..FrtOptions::default()
         };
-        let plan = Plan::new(&source, &target, &options).unwrap();
+        let plan = RuleTransfer::new(&source, &target, &options).unwrap();
         assert!(plan.fast_path(0));
         for (t, s, d) in [
             (0, 7, 1.0),
@@ -470,7 +473,7 @@ fn periodic_inputs_measure_similarity_the_short_way_round() {
     }
     // On a line the same indices are 7 apart.
     let line = RuleBase::new(vec![grid("angle", 8, -3.0, 3.0)]);
-    let plan = Plan::new(&line, &line, &FrtOptions::default()).unwrap();
+    let plan = RuleTransfer::new(&line, &line, &FrtOptions::default()).unwrap();
     assert!((plan.similarity(0, 0, 7) - 1.0 / 8.0).abs() < 1e-12);
 }
 
@@ -488,19 +491,19 @@ fn a_periodic_target_from_a_source_with_ends_uses_the_target_ring() {
         ties: TiePolicy::Mean,
         ..FrtOptions::default()
     };
-    let plan = Plan::new(&source, &target, &options).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &options).unwrap();
     assert!(!plan.fast_path(0), "the MF sets differ in periodicity");
     let critic = plan.apply(&weights).unwrap().critic;
     assert_eq!(critic, vec![3.0, 2.0, 3.0, 4.0]);
     // The reverse: a target with ends measures on its line, so π is far from −π.
-    let plan = Plan::new(&target, &source, &options).unwrap();
+    let plan = RuleTransfer::new(&target, &source, &options).unwrap();
     assert_eq!(
         plan.apply(&labelled(target.rules)).unwrap().critic,
         vec![1.0, 2.0, 3.0, 4.0, 4.0]
     );
 }
 
-fn key_error(result: Result<Plan, KeyError>) -> KeyError {
+fn key_error(result: Result<RuleTransfer, KeyError>) -> KeyError {
     result.expect_err("expected a validation error")
 }
 
@@ -510,7 +513,7 @@ fn invalid_options_name_the_key_and_the_allowed_values() {
     let target = rule_base(&[("dx_pursuer1", 2), ("dx_pursuer2", 2), ("heading", 2)]);
     let with_views = |text: &str| -> FrtOptions { toml::from_str(text).unwrap() };
 
-    let e = key_error(Plan::new(
+    let e = key_error(RuleTransfer::new(
         &source,
         &target,
         &with_views(r#"views = [{ dx_pursuer4 = "dx_pursuer1" }]"#),
@@ -523,13 +526,13 @@ fn invalid_options_name_the_key_and_the_allowed_values() {
         e.message
     );
 
-    let e = key_error(Plan::new(
+    let e = key_error(RuleTransfer::new(
         &source,
         &target,
         &with_views(r#"views = [{}, { dx_pursuer2 = "dy" }]"#),
     ));
     assert_eq!(e.key, "views[0]");
-    let e = key_error(Plan::new(
+    let e = key_error(RuleTransfer::new(
         &source,
         &target,
         &with_views(r#"views = [{ dx_pursuer2 = "dy" }]"#),
@@ -542,7 +545,7 @@ fn invalid_options_name_the_key_and_the_allowed_values() {
         e.message
     );
 
-    let e = key_error(Plan::new(
+    let e = key_error(RuleTransfer::new(
         &source,
         &target,
         &with_views(r#"views = [{ dx_pursuer1 = "dx_pursuer1", dx_pursuer2 = "dx_pursuer1" }]"#),
@@ -555,11 +558,15 @@ fn invalid_options_name_the_key_and_the_allowed_values() {
     );
 
     let disjoint = rule_base(&[("distance", 2)]);
-    let e = key_error(Plan::new(&source, &disjoint, &FrtOptions::default()));
+    let e = key_error(RuleTransfer::new(
+        &source,
+        &disjoint,
+        &FrtOptions::default(),
+    ));
     assert_eq!(e.key, "views");
     assert!(e.message.contains("share no name"), "{}", e.message);
 
-    let plan = Plan::new(&source, &target, &FrtOptions::default()).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap();
     let e = plan.apply(&LearnerWeights::zeros(3)).unwrap_err();
     assert_eq!(e.key, "critic");
 }
@@ -647,7 +654,7 @@ fn pursuit_three_pursuer_views_validate_on_the_shipped_configs() {
         ]"#,
     )
     .unwrap();
-    let plan = Plan::new(&source, &target, &options).unwrap();
+    let plan = RuleTransfer::new(&source, &target, &options).unwrap();
     assert!((0..3).all(|v| plan.fast_path(v)));
     let weights = labelled(source.rules);
     let transferred = plan.apply(&weights).unwrap();
@@ -745,7 +752,7 @@ fn transfer_all_ways(
             search,
             views: Vec::new(),
         };
-        let out = Plan::new(source, target, &options)
+        let out = RuleTransfer::new(source, target, &options)
             .unwrap()
             .apply(&weights)
             .unwrap();
@@ -768,7 +775,7 @@ proptest! {
     ) {
         prop_assume!(source.iter().any(|i| target.contains(i)));
         let (source, target) = (build(&pool, &source), build(&pool, &target));
-        prop_assert!(Plan::new(&source, &target, &FrtOptions::default()).unwrap().fast_path(0));
+        prop_assert!(RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap().fast_path(0));
         let [auto, general, naive] = transfer_all_ways(&source, &target, &w, s);
         prop_assert_eq!(&auto, &general);
         prop_assert_eq!(&general, &naive);
@@ -795,7 +802,7 @@ proptest! {
     ) {
         prop_assume!(source.iter().any(|i| target.contains(i)));
         let (source, target) = (build_rings(&pool, &source), build_rings(&pool, &target));
-        prop_assert!(Plan::new(&source, &target, &FrtOptions::default()).unwrap().fast_path(0));
+        prop_assert!(RuleTransfer::new(&source, &target, &FrtOptions::default()).unwrap().fast_path(0));
         let [auto, general, naive] = transfer_all_ways(&source, &target, &w, s);
         prop_assert_eq!(&auto, &general);
         prop_assert_eq!(&general, &naive);

@@ -465,7 +465,7 @@ fn the_capture_point_accounts_for_the_capture_radius_when_configured() {
 
 #[test]
 fn relative_bearing_is_the_line_of_sight_from_the_own_heading() {
-    use games::{Feature, Landmark, Target, observe};
+    use games::{Feature, Landmark, Reference, observe};
     let pi = std::f32::consts::PI;
     let landmarks = [Landmark {
         name: "territory".into(),
@@ -493,7 +493,7 @@ fn relative_bearing_is_the_line_of_sight_from_the_own_heading() {
         };
         let lanes = single_lane(&[me, other]);
         let [got] = observe(
-            Feature::RelativeBearing(Target::Body(1)),
+            Feature::RelativeBearing(Reference::Body(1)),
             0,
             &lanes,
             &landmarks,
@@ -511,7 +511,7 @@ fn relative_bearing_is_the_line_of_sight_from_the_own_heading() {
         heading: pi / 4.0,
     }]);
     let [got] = observe(
-        Feature::RelativeBearing(Target::Landmark(0)),
+        Feature::RelativeBearing(Reference::Landmark(0)),
         0,
         &lanes,
         &landmarks,
@@ -537,7 +537,7 @@ fn territory_options_are_configuration() {
     assert!(invader.rule_base.inputs.iter().any(|i| i.periodic));
     assert!(matches!(
         invader.features[1],
-        games::Feature::RelativeBearing(games::Target::Body(1))
+        games::Feature::RelativeBearing(games::Reference::Body(1))
     ));
     let GameInstance::Territory(game) = &target.game else {
         panic!("territory config")

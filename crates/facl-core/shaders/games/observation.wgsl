@@ -1,19 +1,19 @@
 // The observation features, the twin of `src/games/observation.rs`. Needs from the composed
-// header BODIES, LANDMARK_SLOTS and the codes FEATURE_* and TARGET_*; composed after body.wgsl.
+// header BODIES, LANDMARK_SLOTS and the codes FEATURE_* and REFERENCE_*; composed after body.wgsl.
 
-// One input feature: kind FEATURE_*, measured against a body or a landmark (TARGET_*).
+// One input feature: kind FEATURE_*, measured against a body or a landmark (REFERENCE_*).
 struct Feature {
     kind: u32,
     subject_kind: u32,
     subject: u32,
 }
 
-fn target_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {
+fn reference_point(feature: Feature, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>) -> vec2<f32> {
     switch feature.subject_kind {
-        case TARGET_LANDMARK: {
+        case REFERENCE_LANDMARK: {
             return (*landmarks)[feature.subject];
         }
-        case TARGET_BODY, default: {
+        case REFERENCE_BODY, default: {
             let body = (*bodies)[feature.subject];
             return vec2<f32>(body.x, body.y);
         }
@@ -25,7 +25,7 @@ fn observe(feature: Feature, me: u32, bodies: ptr<function, array<Body, BODIES>>
     if feature.kind == FEATURE_HEADING {
         return own.heading;
     }
-    let point = target_point(feature, bodies, landmarks);
+    let point = reference_point(feature, bodies, landmarks);
     switch feature.kind {
         case FEATURE_DX: {
             return point.x - own.x;

@@ -26,7 +26,7 @@ use crate::engine::cpu::{self, StepBuild};
 use crate::engine::gpu::{self, AdapterReport, Gpu, GpuOptions};
 use crate::engine::{LearnerWeights, SetupClock, TrialJob};
 use crate::error::{Error, GpuErrorKind, NamedBy, Result};
-use crate::frt::{FrtOptions, Plan, Search};
+use crate::frt::{FrtOptions, RuleTransfer, Search};
 use crate::train::{self, trial_weight_bytes};
 
 /// Fewest episodes per trial of a benchmark point.
@@ -387,10 +387,11 @@ pub fn time_frt(source: &Task, target: &Task, naive: bool) -> Result<FrtBench> {
             search,
             ..FrtOptions::default()
         };
-        Plan::new(s, t, &options).map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
+        RuleTransfer::new(s, t, &options)
+            .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
     };
     let fast = plan(Search::Auto)?;
-    let apply = |p: &Plan| {
+    let apply = |p: &RuleTransfer| {
         p.apply(&weights)
             .map_err(|e| Error::Run(format!("FRT: {}: {}", e.key, e.message)))
     };

@@ -12,7 +12,7 @@ use crate::error::{Error, KeyError, NamedBy, Result, WHOLE_FILE, check};
 use crate::facl::Hyper;
 use crate::fuzzy::{InputGrid, MAX_INPUTS, RuleBase};
 pub use crate::games::registry::{GameInstance, GameSection};
-use crate::games::{ActionMode, Drive, Feature, Game, Role, Target};
+use crate::games::{ActionMode, Drive, Feature, Game, Reference, Role};
 
 /// What a configuration file describes, by its top-level tables: a sweep has `[sweep]`, an
 /// experiment `[experiment]`, anything else is a task.
@@ -768,8 +768,8 @@ fn resolve_feature(input: &InputSection, me: usize, game: &dyn Game) -> Result<F
             let landmark = game.landmarks().iter().position(|l| &l.name == of);
             match (body, landmark) {
                 (Some(b), _) if b == me => return Err(format!("`{of}` is the learner itself")),
-                (Some(b), _) => Target::Body(b),
-                (None, Some(l)) => Target::Landmark(l),
+                (Some(b), _) => Reference::Body(b),
+                (None, Some(l)) => Reference::Landmark(l),
                 (None, None) => {
                     let names: Vec<&str> = game
                         .bodies()

@@ -34,14 +34,14 @@ use search::{SearchInput, ViewMean, ViewPlan};
 /// FRT from one source rule base to one target rule base, validated and ready to apply to any number
 /// of trained source weights (one per trial).
 #[derive(Clone, Debug)]
-pub struct Plan {
+pub struct RuleTransfer {
     source: RuleBase,
     target: RuleBase,
     views: Vec<ViewPlan>,
     options: FrtOptions,
 }
 
-impl Plan {
+impl RuleTransfer {
     /// Matches the variables of the views (by name when `options.views` is empty). Errors name the key
     /// within `options` and the allowed values.
     pub fn new(
@@ -186,7 +186,7 @@ impl Plan {
 #[derive(Clone, Debug)]
 pub struct TaskPlan {
     /// Per target learner, in target order: the index of its source learner and its plan.
-    learners: Vec<(usize, Plan)>,
+    learners: Vec<(usize, RuleTransfer)>,
     source_names: Vec<String>,
 }
 
@@ -229,7 +229,7 @@ impl TaskPlan {
                             ),
                         )
                     })?;
-                let plan = Plan::new(sources[source].1, target, &options)
+                let plan = RuleTransfer::new(sources[source].1, target, &options)
                     .map_err(|e| KeyError::new(format!("learners.{name}.{}", e.key), e.message))?;
                 Ok((source, plan))
             })
@@ -241,7 +241,7 @@ impl TaskPlan {
     }
 
     /// Per target learner, its source learner's index and its plan.
-    pub fn learners(&self) -> impl Iterator<Item = (usize, &Plan)> {
+    pub fn learners(&self) -> impl Iterator<Item = (usize, &RuleTransfer)> {
         self.learners.iter().map(|(s, plan)| (*s, plan))
     }
 

@@ -25,7 +25,7 @@ pub use body::{
     lane_bodies, length, line_of_sight, start_facing, wrap_angle,
 };
 pub use kinematics::{advance_bodies, advance_heading, advance_toward, advance_turn_rate};
-pub use observation::{Feature, Target, observe};
+pub use observation::{Feature, Reference, observe};
 pub use outcome::{DefaultCurve, Outcome};
 pub use pursuit::Pursuit;
 pub use territory::Territory;
@@ -82,7 +82,7 @@ pub trait Game: Send + Sync {
     /// pursuers`.
     fn describe(&self) -> String;
 
-    /// Fixed points that observation features may measure against (`Target::Landmark` indexes
+    /// Fixed points that observation features may measure against (`Reference::Landmark` indexes
     /// these); none by default.
     fn landmarks(&self) -> &[Landmark] {
         &[]

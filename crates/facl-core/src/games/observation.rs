@@ -7,7 +7,7 @@ use crate::math;
 
 /// What an observation feature is measured against.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Target {
+pub enum Reference {
     /// The body of this index in `Game::bodies` (an opponent, a fellow guard).
     Body(usize),
     /// The landmark of this index in `Game::landmarks` (the territory's centre).
@@ -18,18 +18,18 @@ pub enum Target {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Feature {
     /// `x_other − x_self` (the paper's "Manhattan distance w.r.t. x-axis").
-    Dx(Target),
+    Dx(Reference),
     /// `y_other − y_self`.
-    Dy(Target),
+    Dy(Reference),
     /// Euclidean distance to the target.
-    Distance(Target),
+    Distance(Reference),
     /// Angle of the line of sight to the target w.r.t. the x-axis (θ_T of §4.2).
-    Bearing(Target),
+    Bearing(Reference),
     /// Own heading w.r.t. the x-axis (θ_hd of §4.1).
     Heading,
     /// Angle of the line of sight to the target w.r.t. the learner's own heading, `bearing −
     /// heading` wrapped to [−π, π] (`wrap_angle`): 0 dead ahead, positive to the left.
-    RelativeBearing(Target),
+    RelativeBearing(Reference),
 }
 
 /// Value of one observation feature of body `me` in each lane.
@@ -42,10 +42,10 @@ pub fn observe<const W: usize>(
 ) -> [f32; W] {
     let own = bodies[me];
     // The offsets (other minus self) in local arrays, so the lane loops vectorise.
-    let offsets = |target: Target| {
+    let offsets = |target: Reference| {
         let (x, y) = match target {
-            Target::Body(b) => (bodies[b].x, bodies[b].y),
-            Target::Landmark(m) => ([landmarks[m].x; W], [landmarks[m].y; W]),
+            Reference::Body(b) => (bodies[b].x, bodies[b].y),
+            Reference::Landmark(m) => ([landmarks[m].x; W], [landmarks[m].y; W]),
         };
         let (mut dx, mut dy) = ([0f32; W], [0f32; W]);
         for l in 0..W {

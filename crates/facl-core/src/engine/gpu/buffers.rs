@@ -256,7 +256,7 @@ kernel_header! {
         stride: u32,
         /// `FEATURE_*`.
         feature: u32,
-        /// `TARGET_*`, and which body or landmark.
+        /// `REFERENCE_*`, and which body or landmark.
         target_kind: u32,
         target: u32,
         /// 1 for a periodic input, else 0.

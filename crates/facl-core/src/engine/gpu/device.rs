@@ -368,8 +368,8 @@ impl Gpu {
     }
 
     /// This device as the planner sees it.
-    pub fn target(&self) -> super::profile::Target {
-        super::profile::Target {
+    pub fn model(&self) -> super::profile::DeviceModel {
+        super::profile::DeviceModel {
             name: self.report.name.clone(),
             limits: self.limits.clone(),
             software: self.is_cpu(),

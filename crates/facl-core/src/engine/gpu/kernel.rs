@@ -11,7 +11,7 @@ use super::GpuOptions;
 use super::buffers::{BatchBuffer, Binding, Control, RecordHeader, StateHeader};
 use super::device::{Gpu, buffer};
 use super::layout::{RecordLayout, STATUS_DIVERGED, STATUS_RUNNING, Shape, Variant};
-use super::plan::{BatchLayout, Drains, Plan, RECORD_SETS};
+use super::plan::{BatchLayout, DevicePlan, Drains, RECORD_SETS};
 use super::staging::{Readback, WeightBindings, map_read};
 use crate::engine::{Divergence, EpisodeRecord, SetupClock, Trajectory, TrialJob, TrialResult};
 use crate::error::gpu::one_line;
@@ -54,7 +54,7 @@ impl Kernel {
         &self,
         gpu: &Gpu,
         jobs: &[&TrialJob],
-        plan: &Plan,
+        plan: &DevicePlan,
         progress: &(dyn Fn(u64) + Sync),
         options: &GpuOptions,
         setup: &SetupClock,
@@ -169,7 +169,7 @@ impl<'a> Batch<'a> {
         kernel: &Kernel,
         gpu: &Gpu,
         jobs: &'a [&'a TrialJob<'a>],
-        plan: &Plan,
+        plan: &DevicePlan,
         options: &GpuOptions,
     ) -> Result<Self> {
         let shape = &kernel.shape;

@@ -10,7 +10,7 @@ use std::fmt::Write;
 use crate::config::Task;
 use crate::engine::TrialJob;
 use crate::fuzzy::MAX_INPUTS;
-use crate::games::{Drive, Feature, Outcome, Target};
+use crate::games::{Drive, Feature, Outcome, Reference};
 use crate::noise;
 
 use super::buffers::{
@@ -60,8 +60,8 @@ kernel_codes! {
     FEATURE_BEARING = 3,
     FEATURE_HEADING = 4,
     FEATURE_RELATIVE_BEARING = 5,
-    TARGET_BODY = 0,
-    TARGET_LANDMARK = 1,
+    REFERENCE_BODY = 0,
+    REFERENCE_LANDMARK = 1,
     STATUS_RUNNING = 0,
     STATUS_FINISHED = 1,
     STATUS_DIVERGED = 2,
@@ -248,7 +248,7 @@ impl Shape {
                 match (rb.inputs.get(i), learner.features.get(i)) {
                     (Some(input), Some(&feature)) => {
                         let (feature, target) = feature_code(feature);
-                        let (target_kind, target) = target_code(target);
+                        let (target_kind, target) = reference_code(target);
                         InputLayout {
                             mfs: input.mfs,
                             stride: rb.strides[i],
@@ -498,20 +498,20 @@ fn codes_wgsl() -> String {
     wgsl
 }
 
-fn feature_code(feature: Feature) -> (u32, Target) {
+fn feature_code(feature: Feature) -> (u32, Reference) {
     match feature {
         Feature::Dx(t) => (FEATURE_DX, t),
         Feature::Dy(t) => (FEATURE_DY, t),
         Feature::Distance(t) => (FEATURE_DISTANCE, t),
         Feature::Bearing(t) => (FEATURE_BEARING, t),
-        Feature::Heading => (FEATURE_HEADING, Target::Body(0)),
+        Feature::Heading => (FEATURE_HEADING, Reference::Body(0)),
         Feature::RelativeBearing(t) => (FEATURE_RELATIVE_BEARING, t),
     }
 }
 
-fn target_code(target: Target) -> (u32, u32) {
-    match target {
-        Target::Body(b) => (TARGET_BODY, b as u32),
-        Target::Landmark(l) => (TARGET_LANDMARK, l as u32),
+fn reference_code(reference: Reference) -> (u32, u32) {
+    match reference {
+        Reference::Body(b) => (REFERENCE_BODY, b as u32),
+        Reference::Landmark(l) => (REFERENCE_LANDMARK, l as u32),
     }
 }

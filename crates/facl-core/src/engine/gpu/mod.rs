@@ -34,7 +34,7 @@ pub use device::{AdapterLimits, AdapterReport, Gpu, list_adapters};
 use layout::Shape;
 pub use layout::{KernelLayout, Variant};
 pub use plan::SOFTWARE_LOOP_LIMIT;
-use profile::Target;
+use profile::DeviceModel;
 pub use staging::WEIGHT_STAGING_BYTES;
 
 use super::cost::Roofline;
@@ -177,13 +177,13 @@ fn group_by_shape(jobs: &[TrialJob]) -> Vec<(Shape, Vec<usize>)> {
 }
 
 /// The batches `run_on` would use, one plan per shape group (for tests and benchmarks).
-pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<plan::Plan>> {
-    let target = gpu.target();
+pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<plan::DevicePlan>> {
+    let model = gpu.model();
     group_by_shape(jobs)
         .into_iter()
         .map(|(shape, members)| {
             let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-            Ok(plan_group(&target, options, &shape, &group_jobs)?.2)
+            Ok(plan_group(&model, options, &shape, &group_jobs)?.2)
         })
         .collect()
 }
@@ -191,20 +191,20 @@ pub fn plans(gpu: &Gpu, jobs: &[TrialJob], options: &GpuOptions) -> Result<Vec<p
 /// The kernel variant, drains and batches of one shape group's jobs on `target`.
 /// A task the adapter's limits refuse is an error naming the adapter.
 fn plan_group(
-    target: &Target,
+    target: &DeviceModel,
     options: &GpuOptions,
     shape: &Shape,
     jobs: &[&TrialJob],
-) -> Result<(Variant, plan::Drains, plan::Plan)> {
+) -> Result<(Variant, plan::Drains, plan::DevicePlan)> {
     plan_group_within_limits(target, options, shape, jobs).map_err(|e| e.on_adapter(&target.name))
 }
 
 fn plan_group_within_limits(
-    target: &Target,
+    target: &DeviceModel,
     options: &GpuOptions,
     shape: &Shape,
     jobs: &[&TrialJob],
-) -> Result<(Variant, plan::Drains, plan::Plan)> {
+) -> Result<(Variant, plan::Drains, plan::DevicePlan)> {
     let layout = options.layout.resolve(
         target.resident(),
         shape.fired_rules,
@@ -301,7 +301,7 @@ pub struct GroupPlan {
 
 /// The plan of every shape group of `jobs` on `target`.
 pub fn describe(
-    target: &Target,
+    target: &DeviceModel,
     jobs: &[TrialJob],
     options: &GpuOptions,
 ) -> Result<Vec<GroupPlan>> {
@@ -416,11 +416,11 @@ pub fn run_on_timed(
 ) -> Result<Vec<TrialResult>> {
     options.check()?;
     setup.add_timeline();
-    let target = gpu.target();
+    let model = gpu.model();
     let mut results: Vec<Option<TrialResult>> = vec![None; jobs.len()];
     for (shape, members) in group_by_shape(jobs) {
         let group_jobs: Vec<&TrialJob> = members.iter().map(|&i| &jobs[i]).collect();
-        let (variant, drains, plan) = plan_group(&target, options, &shape, &group_jobs)?;
+        let (variant, drains, plan) = plan_group(&model, options, &shape, &group_jobs)?;
         let kernel = setup.time(|| kernel::Kernel::new(gpu, shape, variant, drains))?;
         let group_results = kernel.run(gpu, &group_jobs, &plan, progress, options, setup)?;
         for (i, result) in members.into_iter().zip(group_results) {

@@ -14,7 +14,7 @@ use std::ops::Range;
 use super::GpuOptions;
 pub use super::buffers::WEIGHT_BINDINGS;
 use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
-use super::profile::Target;
+use super::profile::DeviceModel;
 use crate::engine::TrialJob;
 use crate::error::{GpuErrorKind, Result};
 
@@ -114,7 +114,7 @@ impl BatchLayout {
 /// How the trials of one shape group run: their batches, the batches' weight bindings and
 /// buffers, and the waves of batches dispatched together.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Plan {
+pub struct DevicePlan {
     /// Trial ranges, in job order, one per batch.
     pub batches: Vec<Range<usize>>,
     /// f32 words per weight binding; a batch's weights fill binding 0 first, then 1, …
@@ -143,7 +143,7 @@ pub fn plan(
     max_trials_per_batch: usize,
     device_trials: Option<usize>,
     one_weight_binding: bool,
-) -> Result<Plan> {
+) -> Result<DevicePlan> {
     // Word addresses are u32 in the kernel: the four bindings together stay below 2^32 words.
     // Even, so that no rule's (actor, critic) pair straddles two bindings.
     let words_per_binding = (binding_bytes / 4).min(u64::from(u32::MAX) / WEIGHT_BINDINGS) & !1;
@@ -201,7 +201,7 @@ pub fn plan(
         .map(|start| start..(start + batches_per_wave).min(batches.len()))
         .collect();
     let batch_words = per_batch.min(trials) as u64 * weight_words;
-    Ok(Plan {
+    Ok(DevicePlan {
         batches,
         words_per_binding,
         weight_bindings: batch_words.div_ceil(words_per_binding).max(1),
@@ -267,11 +267,11 @@ pub fn records_trajectories(jobs: &[&TrialJob]) -> bool {
 pub fn plan_batches(
     shape: &Shape,
     trials_per_group: usize,
-    target: &Target,
+    target: &DeviceModel,
     jobs: &[&TrialJob],
     drains: &Drains,
     options: &GpuOptions,
-) -> Result<Plan> {
+) -> Result<DevicePlan> {
     let layout = BatchLayout::of(shape, jobs, drains);
     let mut binding = target
         .limits

@@ -125,14 +125,14 @@ pub const UNKNOWN_GPU: DeviceProfile = DeviceProfile {
 };
 
 /// What planning needs of a device: its limits, whether it is a software adapter, and its
-/// profile; from an open adapter (`Gpu::target`) or from a profile alone (`facl plan --profile`).
+/// profile; from an open adapter (`Gpu::model`) or from a profile alone (`facl plan --profile`).
 #[derive(Clone, Debug)]
-pub struct Target {
+pub struct DeviceModel {
     /// The adapter's name as wgpu reports it, or the profile's name for a device planned without
     /// opening it (`facl plan --profile`).
     pub name: String,
     /// The limits batches and workgroups are sized by: the open adapter's, or those
-    /// `DeviceProfile::target` assumes for the profile.
+    /// `DeviceProfile::model` assumes for the profile.
     pub limits: wgpu::Limits,
     /// A CPU-type (software) adapter: one invocation per trial, and llvmpipe's loop limit.
     pub software: bool,
@@ -141,7 +141,7 @@ pub struct Target {
     pub profile: &'static DeviceProfile,
 }
 
-impl Target {
+impl DeviceModel {
     /// The resident invocations to fill, on a GPU.
     pub fn resident(&self) -> Option<usize> {
         (!self.software).then(|| self.profile.resident_invocations())
@@ -152,7 +152,7 @@ impl DeviceProfile {
     /// The device as wgpu 30's Vulkan backend presents it, without opening it: lavapipe's limits
     /// as measured here (128 MiB per storage binding), a GPU's as its drivers report them (2 GiB
     /// per storage binding, workgroups of 1,024 invocations and 32 KiB of shared memory).
-    pub fn target(&'static self) -> Target {
+    pub fn model(&'static self) -> DeviceModel {
         let software = self.name == "lavapipe";
         let limits = wgpu::Limits {
             max_storage_buffer_binding_size: if software { 128 << 20 } else { (1 << 31) - 4 },
@@ -167,7 +167,7 @@ impl DeviceProfile {
             max_compute_workgroups_per_dimension: 65_535,
             ..wgpu::Limits::default()
         };
-        Target {
+        DeviceModel {
             name: self.name.to_string(),
             limits,
             software,
