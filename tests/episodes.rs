@@ -6,7 +6,7 @@ use std::path::Path;
 use facl::config::{Task, read_table, set_key};
 use facl::engine::{TrialJob, TrialResult, cpu};
 use facl::games::Body;
-use facl::output::episodes::{self, Condition};
+use facl::output::episodes::{self, ConditionRows};
 
 fn trained(path: &str) -> (Task, Vec<TrialResult>) {
     let path = Path::new(path);
@@ -48,7 +48,7 @@ fn episodes_read_back_as_written() {
     for config in ["configs/pursuit_1v3.toml", "configs/territory_1v2.toml"] {
         let (task, results) = trained(config);
         let file = dir.path().join("episodes.csv");
-        let single = Condition {
+        let single = ConditionRows {
             name: None,
             task: &task,
             results: &results,
@@ -61,11 +61,12 @@ fn episodes_read_back_as_written() {
         );
 
         let (frt, scratch) = results.split_at(1);
-        let conditions = [("frt", frt), ("scratch", scratch)].map(|(name, results)| Condition {
-            name: Some(name),
-            task: &task,
-            results,
-        });
+        let conditions =
+            [("frt", frt), ("scratch", scratch)].map(|(name, results)| ConditionRows {
+                name: Some(name),
+                task: &task,
+                results,
+            });
         episodes::write(&file, &conditions).unwrap();
         let mut both = expected(Some("frt"), frt);
         both.extend(expected(Some("scratch"), scratch));
@@ -78,7 +79,7 @@ fn an_unreadable_value_names_its_column() {
     let dir = tempfile::tempdir().unwrap();
     let (task, results) = trained("configs/pursuit_1v1.toml");
     let file = dir.path().join("episodes.csv");
-    let condition = Condition {
+    let condition = ConditionRows {
         name: None,
         task: &task,
         results: &results,

@@ -12,13 +12,13 @@ use crate::error::{Error, Result};
 use crate::games::{Body, Outcome};
 
 /// The rows of one condition's trials.
-pub struct Condition<'a> {
+pub struct ConditionRows<'a> {
     pub name: Option<&'a str>,
     pub task: &'a Task,
     pub results: &'a [TrialResult],
 }
 
-pub fn header(condition: &Condition) -> Vec<String> {
+pub fn header(condition: &ConditionRows) -> Vec<String> {
     let task = condition.task;
     let game = task.game.as_game();
     let mut header = Vec::new();
@@ -40,7 +40,7 @@ pub fn header(condition: &Condition) -> Vec<String> {
 
 fn write_rows(
     writer: &mut csv::Writer<&mut dyn std::io::Write>,
-    condition: &Condition,
+    condition: &ConditionRows,
 ) -> csv::Result<()> {
     let multi = condition.task.learners.len() > 1;
     for trial in condition.results {
@@ -91,7 +91,7 @@ pub fn estimated_bytes(task: &Task, episodes: u64, with_condition: bool) -> u64 
 }
 
 /// Writes the conditions (which must share a header) to one CSV file.
-pub fn write(path: &Path, conditions: &[Condition]) -> Result<()> {
+pub fn write(path: &Path, conditions: &[ConditionRows]) -> Result<()> {
     write_atomic(path, |out| {
         let mut writer = csv::Writer::from_writer(out);
         if let Some(first) = conditions.first() {

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::document::{Align, Document, Table};
 use super::plots;
-use crate::bench::{BenchReport, Point, TaskBench};
+use crate::bench::{BenchReport, Measurement, TaskBench};
 use crate::error::Result;
 
 /// The tables: the machine, then a section per task, the scaling with inputs and the FRT pass.
@@ -111,7 +111,7 @@ fn task_section(doc: &mut Document, task: &TaskBench) {
     }
 }
 
-fn points_table(points: &[Point]) -> Table {
+fn points_table(points: &[Measurement]) -> Table {
     let mut table = Table::aligned([
         ("path", Align::Text),
         ("trials", Align::Right),
@@ -233,7 +233,8 @@ mod tests {
     /// A bench report of two tasks, a CPU and a GPU path, both scalings and the FRT pass.
     fn fixed_bench_report() -> crate::bench::BenchReport {
         use crate::bench::{
-            BenchReport, FrtBench, GpuMachine, Machine, PathRoofline, Point, Roofline, TaskBench,
+            BenchReport, FrtBench, GpuMachine, Machine, Measurement, PathRoofline, Roofline,
+            TaskBench,
         };
         let roofline = |fired: f64, resident: bool| Roofline {
             fired_rules_per_agent_step: fired,
@@ -244,7 +245,7 @@ mod tests {
             cache_resident: resident,
             bound: 2.5e8 / fired,
         };
-        let point = |path: &str, trials: u32, steps: Option<u32>, rate: f64| Point {
+        let point = |path: &str, trials: u32, steps: Option<u32>, rate: f64| Measurement {
             path: path.into(),
             trials,
             steps_per_dispatch: steps,

@@ -28,7 +28,7 @@ pub struct ExperimentRun {
 /// Writes one condition's `episodes.csv` and `weights.safetensors` into `dir`.
 fn write_condition(dir: &Path, task: &Task, results: &[TrialResult]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let condition = episodes::Condition {
+    let condition = episodes::ConditionRows {
         name: None,
         task,
         results,
@@ -164,9 +164,9 @@ fn train_into(
     }
     let mut conditions = vec![("frt", &results.transfer), ("scratch", &results.scratch)];
     conditions.extend(results.controls.iter().map(|(c, t)| (c.name(), t)));
-    let conditions: Vec<episodes::Condition> = conditions
+    let conditions: Vec<episodes::ConditionRows> = conditions
         .into_iter()
-        .map(|(name, results)| episodes::Condition {
+        .map(|(name, results)| episodes::ConditionRows {
             name: Some(name),
             task: &exp.target,
             results,

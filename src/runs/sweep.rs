@@ -14,8 +14,8 @@ use crate::output::run_info::{self, DivergedTrial, Ran, RunInfo};
 use crate::output::{Command, OutDir, episodes};
 use crate::study::{Outputs, Study};
 use crate::sweep::{
-    self, CHUNKS, Choice, ChunkIndex, ChunkState, Invocation, MANIFEST, Manifest, PointStats,
-    Shard, Stage, Sweep, TIMING, Timing,
+    self, CHUNKS, Choice, ChunkIndex, ChunkKind, ChunkState, Invocation, MANIFEST, Manifest,
+    PointStats, Shard, Sweep, TIMING, Timing,
 };
 use crate::text::{self, counted};
 use crate::train::{self, Backend};
@@ -309,7 +309,7 @@ fn run_chunks(out: &OutDir, context: &Invoked) -> Result<SweepRun> {
         &mut index,
         &|n| progress.advance("sweep", n),
         &mut |run| {
-            if run.stage == Stage::Target {
+            if run.stage == ChunkKind::Target {
                 finished += 1;
             }
             ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));

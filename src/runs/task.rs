@@ -129,7 +129,7 @@ fn train_into(
     );
     progress.finish();
     let training = training?;
-    let condition = episodes::Condition {
+    let condition = episodes::ConditionRows {
         name: None,
         task,
         results: &training.results,

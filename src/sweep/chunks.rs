@@ -45,7 +45,7 @@ pub struct ChunkIndex {
 /// One finished chunk file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ChunkEntry {
-    pub stage: Stage,
+    pub stage: ChunkKind,
     pub chunk: usize,
     /// Episode rows of a target chunk; trials of a source chunk.
     pub rows: u64,
@@ -112,7 +112,7 @@ impl ChunkIndex {
         &mut self,
         dir: &Path,
         path: &Path,
-        (stage, chunk): (Stage, usize),
+        (stage, chunk): (ChunkKind, usize),
         trials: usize,
     ) -> Result<()> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
@@ -120,8 +120,8 @@ impl ChunkIndex {
             stage,
             chunk,
             rows: match stage {
-                Stage::Target => csv_rows(&bytes),
-                Stage::Source => trials as u64,
+                ChunkKind::Target => csv_rows(&bytes),
+                ChunkKind::Source => trials as u64,
             },
             bytes: bytes.len() as u64,
             sha256: sha256(&bytes),
@@ -131,7 +131,7 @@ impl ChunkIndex {
     }
 
     /// What the file at `path` is, against its entry: the chunk `chunk` of `stage`.
-    pub fn state(&self, path: &Path, stage: Stage, chunk: usize) -> ChunkState {
+    pub fn state(&self, path: &Path, stage: ChunkKind, chunk: usize) -> ChunkState {
         let Some(entry) = self.files.get(&file_name(path)) else {
             return ChunkState::Absent;
         };
@@ -148,8 +148,8 @@ impl ChunkIndex {
         }
         if bytes.len() as u64 != entry.bytes || sha256(&bytes) != entry.sha256 {
             let rows = match stage {
-                Stage::Target => format!(" and {} of {} rows", csv_rows(&bytes), entry.rows),
-                Stage::Source => String::new(),
+                ChunkKind::Target => format!(" and {} of {} rows", csv_rows(&bytes), entry.rows),
+                ChunkKind::Source => String::new(),
             };
             return ChunkState::Bad(format!(
                 "its bytes differ from those the chunk was written with ({} of {} bytes{rows}; \
@@ -186,7 +186,7 @@ fn csv_rows(bytes: &[u8]) -> u64 {
 /// The state of every chunk of `plan` in `dir`.
 pub fn chunk_states(dir: &Path, plan: &ChunkPlan, index: &ChunkIndex) -> Vec<ChunkState> {
     (0..plan.chunks.len())
-        .map(|c| index.state(&chunk_path(dir, c), Stage::Target, c))
+        .map(|c| index.state(&chunk_path(dir, c), ChunkKind::Target, c))
         .collect()
 }
 
@@ -199,8 +199,8 @@ pub fn set_aside_bad_chunks(
     index: &ChunkIndex,
 ) -> Result<Vec<String>> {
     let files = (0..plan.chunks.len())
-        .map(|c| (chunk_path(dir, c), Stage::Target, c))
-        .chain((0..plan.source_chunks.len()).map(|c| (source_path(dir, c), Stage::Source, c)));
+        .map(|c| (chunk_path(dir, c), ChunkKind::Target, c))
+        .chain((0..plan.source_chunks.len()).map(|c| (source_path(dir, c), ChunkKind::Source, c)));
     let mut lines = Vec::new();
     for (path, stage, chunk) in files {
         if let ChunkState::Bad(why) = index.state(&path, stage, chunk) {
@@ -230,7 +230,7 @@ pub fn sources_to_run(
     let mut needed: Vec<usize> = chunks
         .iter()
         .flat_map(|&c| plan.sources_needed(sweep, c))
-        .filter(|&s| index.state(&source_path(dir, s), Stage::Source, s) != ChunkState::Done)
+        .filter(|&s| index.state(&source_path(dir, s), ChunkKind::Source, s) != ChunkState::Done)
         .collect();
     needed.sort_unstable();
     needed.dedup();
@@ -242,7 +242,7 @@ pub fn sources_to_run(
 pub fn sweep_header(sweep: &Sweep) -> Vec<String> {
     let mut header = vec!["point".to_string()];
     header.extend(sweep.keys.iter().cloned());
-    header.extend(episodes::header(&episodes::Condition {
+    header.extend(episodes::header(&episodes::ConditionRows {
         name: sweep.experiment.as_ref().map(|_| "condition"),
         task: &sweep.points[0].task,
         results: &[],
@@ -253,7 +253,7 @@ pub fn sweep_header(sweep: &Sweep) -> Vec<String> {
 /// Which stage a chunk belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Stage {
+pub enum ChunkKind {
     /// Source runs of an experiment sweep.
     Source,
     /// The sweep's own jobs: a task's trials, or an experiment's target trials.
@@ -262,7 +262,7 @@ pub enum Stage {
 
 /// What one chunk's training took.
 pub struct ChunkRun {
-    pub stage: Stage,
+    pub stage: ChunkKind,
     pub episodes: u64,
     pub agent_steps: u64,
     /// Trials stopped because they diverged, each named by its point (or source).
@@ -275,7 +275,7 @@ pub struct ChunkRun {
 
 impl ChunkRun {
     fn new(
-        stage: Stage,
+        stage: ChunkKind,
         jobs: &[TrialJob],
         training: &train::Training,
         name: &dyn Fn(usize) -> String,
@@ -361,7 +361,7 @@ impl Runner<'_> {
         &self,
         index: &mut ChunkIndex,
         path: &Path,
-        chunk: (Stage, usize),
+        chunk: (ChunkKind, usize),
         trials: usize,
     ) -> Result<()> {
         index.add(self.dir, path, chunk, trials)?;
@@ -389,8 +389,8 @@ impl Runner<'_> {
             .map(|r| r.weights.as_slice())
             .collect();
         weights::write(&path, jobs[0].task, &trials)?;
-        self.commit(index, &path, (Stage::Source, chunk), jobs.len())?;
-        Ok(ChunkRun::new(Stage::Source, &jobs, &training, &|i| {
+        self.commit(index, &path, (ChunkKind::Source, chunk), jobs.len())?;
+        Ok(ChunkRun::new(ChunkKind::Source, &jobs, &training, &|i| {
             format!("source {}", sweep.source_grid.key(range.start + i).point)
         }))
     }
@@ -482,8 +482,8 @@ impl Runner<'_> {
             }
             writer.flush()
         })?;
-        self.commit(index, &path, (Stage::Target, chunk), jobs.len())?;
-        Ok(ChunkRun::new(Stage::Target, &jobs, &training, &|i| {
+        self.commit(index, &path, (ChunkKind::Target, chunk), jobs.len())?;
+        Ok(ChunkRun::new(ChunkKind::Target, &jobs, &training, &|i| {
             let key = sweep.grid.key(range.start + i);
             let point = describe_point(sweep, key.point);
             match key.condition {
@@ -503,7 +503,9 @@ impl Runner<'_> {
         finished: &mut dyn FnMut(&ChunkRun) -> Result<()>,
     ) -> Result<()> {
         for &chunk in chunks {
-            if index.state(&chunk_path(self.dir, chunk), Stage::Target, chunk) == ChunkState::Done {
+            if index.state(&chunk_path(self.dir, chunk), ChunkKind::Target, chunk)
+                == ChunkState::Done
+            {
                 continue;
             }
             for source in sources_to_run(self.sweep, self.plan, self.dir, index, &[chunk]) {

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::chunks::{ChunkEntry, ChunkIndex, ChunkState, Stage, chunk_path, source_path};
+use super::chunks::{ChunkEntry, ChunkIndex, ChunkKind, ChunkState, chunk_path, source_path};
 use super::plan::{ChunkPlan, Shard};
 use super::spec::SweepFile;
 use super::{CHUNKS, FORMAT, MANIFEST, Sweep};
@@ -228,11 +228,11 @@ pub fn gather_shards(dirs: &[PathBuf]) -> Result<Gathered> {
         ..manifest
     };
     let hash = sweep_hash(&merged);
-    let names: Vec<(PathBuf, Stage, usize)> = (0..plan.chunks.len())
-        .map(|c| (chunk_path(Path::new(""), c), Stage::Target, c))
+    let names: Vec<(PathBuf, ChunkKind, usize)> = (0..plan.chunks.len())
+        .map(|c| (chunk_path(Path::new(""), c), ChunkKind::Target, c))
         .chain(
             (0..plan.source_chunks.len())
-                .map(|c| (source_path(Path::new(""), c), Stage::Source, c)),
+                .map(|c| (source_path(Path::new(""), c), ChunkKind::Source, c)),
         )
         .collect();
     let mut files: Vec<(PathBuf, Option<(PathBuf, ChunkEntry)>)> = names

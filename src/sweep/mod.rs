@@ -45,7 +45,7 @@ use std::path::{Path, PathBuf};
 
 pub use best::{Choice, Confirmation, choose, metric_index};
 pub use chunks::{
-    ChunkIndex, ChunkRun, ChunkState, Runner, Stage, chunk_path, chunk_states,
+    ChunkIndex, ChunkKind, ChunkRun, ChunkState, Runner, chunk_path, chunk_states,
     set_aside_bad_chunks, source_path, sources_to_run, stage_name,
 };
 pub use confirm::confirm;
@@ -302,7 +302,7 @@ impl Sweep {
         }
         let first = &points[0].task;
         let header = |task: &Task| {
-            episodes::header(&episodes::Condition {
+            episodes::header(&episodes::ConditionRows {
                 name: None,
                 task,
                 results: &[],

@@ -136,7 +136,7 @@ pub fn default_paths(cpu_builds: &[StepBuild]) -> Vec<EnginePath> {
 /// One measurement: one path at one trial count (and, on a GPU path, one steps per dispatch), over
 /// its timed repetitions.
 #[derive(Clone, Debug, Serialize)]
-pub struct Point {
+pub struct Measurement {
     /// The engine path's label: `cpu-1-thread`, `cpu-16-threads avx2`, `gpu NAME (BACKEND)`.
     pub path: String,
     /// Trials trained together in each repetition.
@@ -194,15 +194,15 @@ pub struct TaskBench {
     /// Each GPU path's bound, from its adapter's measured limits.
     pub gpu_rooflines: Vec<PathRoofline>,
     /// Against trials, every path.
-    pub points: Vec<Point>,
+    pub points: Vec<Measurement>,
     /// Against steps per dispatch, GPU paths.
-    pub dispatch_points: Vec<Point>,
+    pub dispatch_points: Vec<Measurement>,
 }
 
 /// A GPU path's roofline for one task, from its adapter's measured limits.
 #[derive(Clone, Debug, Serialize)]
 pub struct PathRoofline {
-    /// The GPU path's label, as in `Point::path`.
+    /// The GPU path's label, as in `Measurement::path`.
     pub path: String,
     /// The bound that adapter's triad bandwidth and multiply-add rate put on the task.
     pub roofline: Roofline,
@@ -542,7 +542,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                         .bound
                 }
             };
-            Ok::<_, Error>(Point {
+            Ok::<_, Error>(Measurement {
                 trials,
                 steps_per_dispatch,
                 episodes,
@@ -581,7 +581,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 let label = engine.label(device(engine).map(|g| &g.report));
                 let mut episodes = points
                     .iter()
-                    .find(|p: &&Point| p.trials == options.dispatch_trials && p.path == label)
+                    .find(|p: &&Measurement| p.trials == options.dispatch_trials && p.path == label)
                     .map(|p| p.episodes);
                 for &steps_per_dispatch in &options.dispatch_steps {
                     let gpu_options = GpuOptions {
