@@ -12,4 +12,4 @@ set -euo pipefail
 facl sweep configs/sweep_penalty.toml "$@" --threads "${SLURM_CPUS_PER_TASK}" \
   --out runs/sweep_penalty/shard-${SLURM_ARRAY_TASK_ID} \
   --shard ${SLURM_ARRAY_TASK_ID}/${SLURM_ARRAY_TASK_COUNT} \
-  --resume
+  --checkpoint-every 15m --resume
