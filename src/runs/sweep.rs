@@ -14,8 +14,8 @@ use crate::output::run_info::{DivergedTrial, Ran};
 use crate::output::{Command, OutDir, episodes};
 use crate::study::{Opened, Outputs, Record, Study, Work};
 use crate::sweep::{
-    self, CHUNKS, Choice, ChunkIndex, ChunkState, Invocation, MANIFEST, Manifest, PointStats,
-    Shard, Stage, Sweep, TIMING, Timing,
+    self, CHUNKS, Choice, ChunkIndex, ChunkKind, ChunkState, Invocation, MANIFEST, Manifest,
+    PointStats, Shard, Sweep, TIMING, Timing,
 };
 use crate::text::{self, counted};
 use crate::train::{self, Backend};
@@ -35,7 +35,7 @@ pub struct SweepRequest<'a> {
 
 /// What a sweep invocation ran and, once the sweep is complete, what it found.
 pub struct SweepRun {
-    pub plan: sweep::Plan,
+    pub plan: sweep::ChunkPlan,
     /// Chunks and trials this invocation ran, and the source trials they needed first.
     pub chunks: usize,
     pub trials: usize,
@@ -59,7 +59,7 @@ pub struct SweepRun {
 /// figures and the reports.
 fn planned_outputs(
     sweep: &Sweep,
-    plan: &sweep::Plan,
+    plan: &sweep::ChunkPlan,
     (chunks, sources): (&[usize], &[usize]),
     checkpointing: &Checkpointing,
 ) -> Result<Outputs> {
@@ -128,7 +128,7 @@ fn planned_outputs(
 
 /// How the GPU path would batch the first chunk on the adapter it would use (`None` on the CPU
 /// path or without a usable adapter).
-fn device_batches(sweep: &Sweep, plan: &sweep::Plan, engine: &Engine) -> Option<String> {
+fn device_batches(sweep: &Sweep, plan: &sweep::ChunkPlan, engine: &Engine) -> Option<String> {
     let gpu = super::device_that_trains(engine)?;
     let first = plan.chunks.first()?;
     let jobs: Vec<_> = first.clone().map(|j| sweep.job(j)).collect();
@@ -178,7 +178,7 @@ struct SweepWork<'a> {
 
 /// A sweep's chunks, planned before its directory is opened.
 struct Chunked {
-    plan: sweep::Plan,
+    plan: sweep::ChunkPlan,
     manifest: Manifest,
     /// The chunks of this invocation's shard (every chunk without one).
     mine: Vec<usize>,
@@ -274,7 +274,7 @@ impl Work for SweepWork<'_> {
 /// The chunks of `mine` that `dir` lacks, and the source chunks they need that it lacks.
 fn remaining(
     sweep: &Sweep,
-    plan: &sweep::Plan,
+    plan: &sweep::ChunkPlan,
     mine: &[usize],
     dir: &Path,
     index: &ChunkIndex,
@@ -361,7 +361,7 @@ fn run_chunks(
         &mut index,
         &|n| progress.advance("sweep", n),
         &mut |run| {
-            if run.stage == Stage::Target {
+            if run.stage == ChunkKind::Target {
                 finished += 1;
             }
             ran_on = Some((run.backend, run.adapter.clone(), run.note.clone()));
@@ -444,7 +444,7 @@ fn run_chunks(
 /// best point confirmed on fresh trials trained on `backend`.
 pub(super) fn finish(
     sweep: &Sweep,
-    plan: &crate::sweep::Plan,
+    plan: &crate::sweep::ChunkPlan,
     dir: &OutDir,
     backend: Backend,
     gpu_options: &crate::engine::gpu::GpuOptions,

@@ -150,7 +150,7 @@ impl Work for TaskWork<'_> {
         progress.finish();
         let training = training?;
         let dir = &opened.dir;
-        let condition = episodes::Condition {
+        let condition = episodes::ConditionRows {
             name: None,
             task,
             results: &training.results,

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::chunks::{ChunkEntry, ChunkIndex, ChunkState, Stage, chunk_path, source_path};
-use super::plan::{Plan, Shard};
+use super::chunks::{ChunkEntry, ChunkIndex, ChunkKind, ChunkState, chunk_path, source_path};
+use super::plan::{ChunkPlan, Shard};
 use super::spec::SweepFile;
 use super::{CHUNKS, FORMAT, MANIFEST, Sweep};
 use crate::config::keys::{Layered, Origins};
@@ -39,7 +39,7 @@ impl Manifest {
         serde_json::from_value(self.identity["backend"].clone()).unwrap_or(Backend::Auto)
     }
 
-    pub fn new(sweep: &Sweep, backend: Backend, plan: &Plan, shard: Option<Shard>) -> Self {
+    pub fn new(sweep: &Sweep, backend: Backend, plan: &ChunkPlan, shard: Option<Shard>) -> Self {
         Self {
             format: FORMAT.into(),
             config_file: sweep.file.clone(),
@@ -185,7 +185,7 @@ pub fn check_same(path: &Path, theirs: &Manifest, ours: &Manifest) -> Result<()>
 /// copies, none cut short or foreign, no directory named twice, no shard given twice.
 pub struct Gathered {
     pub sweep: Sweep,
-    pub plan: Plan,
+    pub plan: ChunkPlan,
     pub manifest: Manifest,
     /// Each chunk file (by its path inside a sweep directory), where it is and its entry.
     files: Vec<(PathBuf, Option<(PathBuf, ChunkEntry)>)>,
@@ -228,11 +228,11 @@ pub fn gather_shards(dirs: &[PathBuf]) -> Result<Gathered> {
         ..manifest
     };
     let hash = sweep_hash(&merged);
-    let names: Vec<(PathBuf, Stage, usize)> = (0..plan.chunks.len())
-        .map(|c| (chunk_path(Path::new(""), c), Stage::Target, c))
+    let names: Vec<(PathBuf, ChunkKind, usize)> = (0..plan.chunks.len())
+        .map(|c| (chunk_path(Path::new(""), c), ChunkKind::Target, c))
         .chain(
             (0..plan.source_chunks.len())
-                .map(|c| (source_path(Path::new(""), c), Stage::Source, c)),
+                .map(|c| (source_path(Path::new(""), c), ChunkKind::Source, c)),
         )
         .collect();
     let mut files: Vec<(PathBuf, Option<(PathBuf, ChunkEntry)>)> = names

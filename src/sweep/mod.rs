@@ -45,7 +45,7 @@ use std::path::{Path, PathBuf};
 
 pub use best::{Choice, Confirmation, choose, metric_index};
 pub use chunks::{
-    ChunkIndex, ChunkRun, ChunkState, Runner, Stage, chunk_path, chunk_states,
+    ChunkIndex, ChunkKind, ChunkRun, ChunkState, Runner, chunk_path, chunk_states,
     set_aside_bad_chunks, source_path, sources_to_run, stage_name,
 };
 pub use confirm::confirm;
@@ -55,7 +55,7 @@ pub use manifest::{
     sweep_hash,
 };
 pub use metric::SweepMetric;
-pub use plan::{Plan, Shard};
+pub use plan::{ChunkPlan, Shard};
 pub use results::write_results;
 pub use spec::{BestSection, Goal, Requirement, SweepFile, SweepSection};
 pub use stats::{PointStats, statistics, sweep_csv};
@@ -302,7 +302,7 @@ impl Sweep {
         }
         let first = &points[0].task;
         let header = |task: &Task| {
-            episodes::header(&episodes::Condition {
+            episodes::header(&episodes::ConditionRows {
                 name: None,
                 task,
                 results: &[],
@@ -430,13 +430,13 @@ impl Sweep {
     /// What identifies this sweep's results: its file, the base after every override, and the
     /// backend. A directory holding another identity is refused on resume and merge.
     /// Episodes the target chunks `chunks` of `plan` train.
-    pub fn episodes_of(&self, plan: &Plan, chunks: &[usize]) -> u64 {
+    pub fn episodes_of(&self, plan: &ChunkPlan, chunks: &[usize]) -> u64 {
         let jobs: usize = chunks.iter().map(|&c| plan.chunks[c].len()).sum();
         jobs as u64 * u64::from(self.episodes)
     }
 
     /// Episodes the source chunks `chunks` of `plan` train.
-    pub fn source_episodes_of(&self, plan: &Plan, chunks: &[usize]) -> u64 {
+    pub fn source_episodes_of(&self, plan: &ChunkPlan, chunks: &[usize]) -> u64 {
         chunks
             .iter()
             .flat_map(|&c| plan.source_chunks[c].clone())

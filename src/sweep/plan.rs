@@ -43,7 +43,7 @@ impl std::fmt::Display for Shard {
 
 /// How the sweep is cut into batches and what memory it needs.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Plan {
+pub struct ChunkPlan {
     pub jobs: usize,
     /// Bytes of weights of the largest trial (a transfer job's with its source weights).
     pub bytes_per_trial: u64,
@@ -81,13 +81,13 @@ impl Sweep {
     /// likewise, a new source chunk wherever the source's inputs change (a weight file holds
     /// one schema). Refuses a sweep of which not even one trial fits, or whose counts do not
     /// (`check_counts`).
-    pub fn plan(&self) -> Result<Plan> {
+    pub fn plan(&self) -> Result<ChunkPlan> {
         self.check_counts()?;
         self.plan_chunks()
     }
 
     /// The plan of a sweep whose counts `check_counts` has passed.
-    pub fn plan_chunks(&self) -> Result<Plan> {
+    pub fn plan_chunks(&self) -> Result<ChunkPlan> {
         let jobs = self.grid.len();
         let t = self.trials as usize;
         let sources: &[Task] = self
@@ -156,7 +156,7 @@ impl Sweep {
                 .collect()
         };
         let source_inputs = |i: usize| &self.source_task(i).spec.learners;
-        Ok(Plan {
+        Ok(ChunkPlan {
             jobs,
             bytes_per_trial,
             source_jobs,
@@ -232,7 +232,7 @@ impl Sweep {
     }
 }
 
-impl Plan {
+impl ChunkPlan {
     /// The chunks a shard runs (all of them without one).
     pub fn shard_chunks(&self, shard: Option<Shard>) -> Vec<usize> {
         (0..self.chunks.len())
