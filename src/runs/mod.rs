@@ -1,8 +1,9 @@
 //! A command's whole work on an output directory: train a task (`facl run`), run a transfer study
 //! (`facl experiment`), run or resume a sweep's chunks (`facl sweep`) and merge a sweep's shards
-//! (`facl merge`). Each call prepares the directory, trains, writes every output file and
-//! `run.json`, and returns what was run for the caller to print; the command line only parses its
-//! arguments into these calls and prints their results.
+//! (`facl merge`). The first three are a `study::Work` each, stating its memory check, jobs,
+//! planned outputs, stages and files, which `study::run` takes in its one order; each returns
+//! what was run for the caller to print; the command line only parses its arguments into these
+//! calls and prints their results.
 
 mod experiment;
 mod merge;
