@@ -140,3 +140,127 @@ impl Opened {
         self.dir.close(result, self.preemption.signal_name())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::cell::RefCell;
+
+    use super::*;
+    use crate::error::Error;
+
+    /// A study that trains nothing: it notes each step `run` takes, refuses the memory check
+    /// unless its work `fits`, and states `identity` as its directory's.
+    struct Steps {
+        fits: bool,
+        identity: u32,
+        taken: RefCell<Vec<&'static str>>,
+    }
+
+    impl Steps {
+        fn new(fits: bool, identity: u32) -> Self {
+            let taken = RefCell::new(Vec::new());
+            Self {
+                fits,
+                identity,
+                taken,
+            }
+        }
+
+        fn take(&self, step: &'static str) {
+            self.taken.borrow_mut().push(step);
+        }
+    }
+
+    impl Work for Steps {
+        type Prepared = u32;
+        type Trained = u32;
+        type Ran = u32;
+        type Config = &'static str;
+
+        fn check_memory(&self) -> Result<()> {
+            self.take("memory");
+            match self.fits {
+                true => Ok(()),
+                false => Err(Error::bad_input(
+                    Path::new("t.toml"),
+                    "run.trials",
+                    "too many",
+                )),
+            }
+        }
+
+        fn prepare(&self) -> Result<(Study, u32)> {
+            self.take("prepare");
+            let study = Study {
+                command: Command::Run,
+                identity: serde_json::json!({ "task": self.identity }),
+                total_episodes: 4,
+                outputs: Outputs::new(),
+                entries: &[],
+                work_missing: false,
+            };
+            Ok((study, 7))
+        }
+
+        fn train(&self, opened: &Opened, prepared: u32) -> Result<(u32, Record<&'static str>)> {
+            self.take("train");
+            assert!(!opened.dir.path().join(run_info::RUN_INFO).exists());
+            let ran = Ran {
+                backend: "cpu".into(),
+                adapter: None,
+                backend_note: None,
+                wall_seconds: 0.5,
+                agent_steps: 40,
+            };
+            let record = Record {
+                config_file: "t.toml".into(),
+                config: "the task",
+                seed: 3,
+                ran,
+                diverged: Vec::new(),
+            };
+            Ok((prepared + 1, record))
+        }
+
+        fn finish(&self, dir: &OutDir, trained: u32) -> Result<u32> {
+            self.take("finish");
+            assert!(dir.path().join(run_info::RUN_INFO).is_file());
+            Ok(trained * 2)
+        }
+    }
+
+    #[test]
+    fn run_takes_every_step_in_order_and_a_resume_of_the_same_complete_work_leaves_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("study");
+
+        let refused = Steps::new(false, 1);
+        assert!(matches!(
+            run(&refused, &dir, false, false),
+            Err(Error::BadInput { .. })
+        ));
+        assert_eq!(*refused.taken.borrow(), ["memory"]);
+        assert!(!dir.exists(), "a refused study writes nothing");
+
+        let fresh = Steps::new(true, 1);
+        assert_eq!(run(&fresh, &dir, false, false).unwrap(), Some(16));
+        assert_eq!(
+            *fresh.taken.borrow(),
+            ["memory", "prepare", "train", "finish"]
+        );
+        let record: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join(run_info::RUN_INFO)).unwrap()).unwrap();
+        assert_eq!(record["seed"], 3);
+        assert_eq!(record["config"], "the task");
+        assert_eq!(record["agent_steps"], 40);
+
+        let resumed = Steps::new(true, 1);
+        assert_eq!(run(&resumed, &dir, false, true).unwrap(), None);
+        assert_eq!(*resumed.taken.borrow(), ["memory", "prepare"]);
+
+        let other = Steps::new(true, 2);
+        let refusal = run(&other, &dir, false, true).err().unwrap().to_string();
+        assert!(refusal.contains("task"), "{refusal}");
+        assert_eq!(*other.taken.borrow(), ["memory", "prepare"]);
+    }
+}
