@@ -4,16 +4,19 @@
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
 
+use crate::error::{KeyError, check};
 use crate::fuzzy::{Consequents, FiredRules};
 
-/// Defines `Hyper` from one list of (field = the paper's default), so that its GPU twin (the
-/// kernel's WGSL struct and the reader of a trial's parameter block, `engine::gpu::buffers`) is
-/// generated from `Hyper::FIELDS` and a new hyperparameter is one line here.
+/// Defines `Hyper` from one list of (field = the paper's default, the range check a task file's
+/// value must pass), so that its GPU twin (the kernel's WGSL struct and the reader of a trial's
+/// parameter block, `engine::gpu::buffers`), a task file's `[learning]` section
+/// (`HyperOverrides`: every field optional, resolved over the enclosing level) and the check of
+/// its values are generated from it: a new hyperparameter is one line here.
 macro_rules! hyperparameters {
     (
         $(#[$meta:meta])*
-        pub struct $name:ident {
-            $($(#[$field_meta:meta])* $field:ident = $default:literal),+ $(,)?
+        pub struct $name:ident / $overrides:ident {
+            $($(#[$field_meta:meta])* $field:ident = $default:literal, $check:ident);+ $(;)?
         }
     ) => {
         $(#[$meta])*
@@ -33,30 +36,58 @@ macro_rules! hyperparameters {
         impl $name {
             /// The fields' names in memory order, one f32 word each.
             pub const FIELDS: &[&str] = &[$(stringify!($field)),+];
+
+            /// Every value within its range; an error names `prefix.FIELD`.
+            pub fn check(&self, prefix: &str) -> Result<(), KeyError> {
+                $(check::$check(&format!("{prefix}.{}", stringify!($field)), self.$field)?;)+
+                Ok(())
+            }
         }
 
         const _: () = assert!(size_of::<$name>() == 4 * $name::FIELDS.len());
+
+        /// A task file's hyperparameters (`[learning]`, `[learners.NAME.learning]`): any left out
+        /// takes the value of the enclosing level.
+        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $overrides {
+            $($(#[$field_meta])* pub $field: Option<f32>),+
+        }
+
+        impl From<$name> for $overrides {
+            /// Every value given: the section that sets exactly `hyper`.
+            fn from(hyper: $name) -> Self {
+                Self { $($field: Some(hyper.$field)),+ }
+            }
+        }
+
+        impl $overrides {
+            /// These values over `base`'s.
+            pub fn over(&self, base: $name) -> $name {
+                $name { $($field: self.$field.unwrap_or(base.$field)),+ }
+            }
+        }
     };
 }
 
 hyperparameters! {
     /// The hyperparameters of one learning agent. `sigma0` is the standard deviation of the
     /// exploration noise (the paper calls it a variance, in rad/s).
-    pub struct Hyper {
+    pub struct Hyper / HyperOverrides {
         /// The critic's rate α at episode 0 (eq. 12).
-        alpha0 = 0.1,
-        /// The actor's rate β at episode 0 (eq. 8).
-        beta0 = 0.05,
-        /// The discount γ of the TD error (eq. 2).
-        gamma = 0.25,
-        /// The exploration noise's standard deviation at episode 0.
-        sigma0 = 3.0,
-        /// α's factor per episode.
-        alpha_decay = 0.999,
-        /// β's factor per episode.
-        beta_decay = 0.995,
-        /// σ's factor per episode.
-        sigma_decay = 0.994,
+        alpha0 = 0.1, non_negative;
+        /// The actor's rate β at episode 0 (eq. 8); 0 freezes the actor.
+        beta0 = 0.05, non_negative;
+        /// The discount γ of the TD error (eq. 2), in [0, 1).
+        gamma = 0.25, discount;
+        /// The exploration noise's standard deviation at episode 0, in the action's unit.
+        sigma0 = 3.0, non_negative;
+        /// α's factor per episode, in (0, 1].
+        alpha_decay = 0.999, unit_interval;
+        /// β's factor per episode, in (0, 1].
+        beta_decay = 0.995, unit_interval;
+        /// σ's factor per episode, in (0, 1].
+        sigma_decay = 0.994, unit_interval;
     }
 }
 

@@ -161,59 +161,14 @@ impl Default for RunSection {
     }
 }
 
-/// Learning hyperparameters; any key left out takes the value of the enclosing level
-/// (`[learners.NAME.learning]` → `[learning]` → the paper's values).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LearningSection {
-    /// Critic learning rate at episode 0 (eq. 12).
-    pub alpha0: Option<f32>,
-    /// Actor learning rate at episode 0 (eq. 8); 0 freezes the actor.
-    pub beta0: Option<f32>,
-    /// Discount factor of the TD error (eq. 2), in [0, 1).
-    pub gamma: Option<f32>,
-    /// Standard deviation of the exploration noise at episode 0, in the action's unit.
-    pub sigma0: Option<f32>,
-    /// Factor the critic's rate is multiplied by after each episode.
-    pub alpha_decay: Option<f32>,
-    /// Factor the actor's rate is multiplied by after each episode.
-    pub beta_decay: Option<f32>,
-    /// Factor the noise's standard deviation is multiplied by after each episode.
-    pub sigma_decay: Option<f32>,
-}
+/// `[learning]`: learning hyperparameters; any key left out takes the value of the enclosing
+/// level (`[learners.NAME.learning]` → `[learning]` → the paper's values). Generated with
+/// [`Hyper`] from one list (`facl.rs`).
+pub type LearningSection = crate::facl::HyperOverrides;
 
-impl From<Hyper> for LearningSection {
-    /// Every value given: the section that sets exactly `hyper`.
-    fn from(hyper: Hyper) -> Self {
-        Self {
-            alpha0: Some(hyper.alpha0),
-            beta0: Some(hyper.beta0),
-            gamma: Some(hyper.gamma),
-            sigma0: Some(hyper.sigma0),
-            alpha_decay: Some(hyper.alpha_decay),
-            beta_decay: Some(hyper.beta_decay),
-            sigma_decay: Some(hyper.sigma_decay),
-        }
-    }
-}
-
-impl LearningSection {
-    fn over(&self, base: Hyper) -> Hyper {
-        Hyper {
-            alpha0: self.alpha0.unwrap_or(base.alpha0),
-            beta0: self.beta0.unwrap_or(base.beta0),
-            gamma: self.gamma.unwrap_or(base.gamma),
-            sigma0: self.sigma0.unwrap_or(base.sigma0),
-            alpha_decay: self.alpha_decay.unwrap_or(base.alpha_decay),
-            beta_decay: self.beta_decay.unwrap_or(base.beta_decay),
-            sigma_decay: self.sigma_decay.unwrap_or(base.sigma_decay),
-        }
-    }
-}
-
+/// What an input measures, from the learner's own body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-/// What an input measures, from the learner's own body.
 pub enum FeatureKind {
     /// `x_other − x_self`.
     Dx,
@@ -288,8 +243,8 @@ pub struct LearnerSection {
     pub max_turn_rate: Option<f32>,
     /// The controllers' inputs, in rule-grid order (the last varies fastest).
     pub inputs: Vec<InputSection>,
-    #[serde(default)]
     /// Hyperparameters of this learner, over the task's `[learning]`.
+    #[serde(default)]
     pub learning: LearningSection,
 }
 
@@ -297,13 +252,13 @@ pub struct LearnerSection {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskFile {
-    #[serde(default)]
     /// `[run]`: trials, episodes, step cap, time step and seed.
+    #[serde(default)]
     pub run: RunSection,
     /// `[game]`: which game and its parameters.
     pub game: GameSection,
-    #[serde(default)]
     /// `[learning]`: hyperparameters every learner takes unless its own section sets them.
+    #[serde(default)]
     pub learning: LearningSection,
     /// `[learners.NAME]`: the learning bodies, by the game's body names.
     pub learners: BTreeMap<String, LearnerSection>,
@@ -580,17 +535,6 @@ fn check_run(run: &RunSection) -> Result<(), KeyError> {
     check::positive("run.dt", run.dt)
 }
 
-fn check_hyper(prefix: &str, h: &Hyper) -> Result<(), KeyError> {
-    let key = |k: &str| format!("{prefix}.{k}");
-    check::non_negative(&key("alpha0"), h.alpha0)?;
-    check::non_negative(&key("beta0"), h.beta0)?;
-    check::non_negative(&key("sigma0"), h.sigma0)?;
-    check::discount(&key("gamma"), h.gamma)?;
-    check::unit_interval(&key("alpha_decay"), h.alpha_decay)?;
-    check::unit_interval(&key("beta_decay"), h.beta_decay)?;
-    check::unit_interval(&key("sigma_decay"), h.sigma_decay)
-}
-
 fn prefixed(prefix: &str) -> impl Fn(KeyError) -> KeyError + '_ {
     move |e| KeyError::new(format!("{prefix}.{}", e.key), e.message)
 }
@@ -603,7 +547,7 @@ fn resolve(spec: TaskFile) -> Result<Resolved, KeyError> {
     let g = game.as_game();
     g.validate().map_err(prefixed("game"))?;
     let global = spec.learning.over(Hyper::default());
-    check_hyper("learning", &global)?;
+    global.check("learning")?;
 
     check_learner_names(&game, spec.learners.keys())?;
     let bodies = g.bodies();
@@ -645,7 +589,7 @@ fn resolve_learner(
     let prefix = format!("learners.{name}");
     let key = |k: &str| format!("{prefix}.{k}");
     let hyper = section.learning.over(global);
-    check_hyper(&key("learning"), &hyper)?;
+    hyper.check(&key("learning"))?;
     if let Some(limit) = section.max_turn_rate {
         check::positive(&key("max_turn_rate"), limit)?;
         if section.action != ActionMode::TurnRate {

@@ -52,12 +52,12 @@ pub enum NamedBy<'a> {
     Key(&'a Path, &'a str),
 }
 
-#[derive(Debug, thiserror::Error)]
 /// Everything that can go wrong, each with the context a user needs to act on it; its kind
 /// sets the CLI's exit status ([`Error::exit_code`]).
+#[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{}: {key}: {message}", file.display())]
     /// A key of an input file that is wrong: its file, key and what is allowed.
+    #[error("{}: {key}: {message}", file.display())]
     BadInput {
         /// The file the key is in.
         file: PathBuf,
@@ -74,17 +74,17 @@ pub enum Error {
         /// What is wrong and what is allowed.
         message: String,
     },
-    #[error("{}: {source}{}", path.display(), io_hint(source))]
     /// A file that cannot be read or written.
+    #[error("{}: {source}{}", path.display(), io_hint(source))]
     Io {
         /// The file.
         path: PathBuf,
-        #[source]
         /// What the operating system said.
+        #[source]
         source: std::io::Error,
     },
-    #[error("{0}")]
     /// A failure of the work itself, in a sentence (not the input's fault).
+    #[error("{0}")]
     Run(String),
     /// The GPU path failed; its kind says whether the device is to blame (`--backend auto`
     /// then trains on the CPU path).
