@@ -1265,6 +1265,100 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     assert_eq!(both.status.code(), Some(2));
 }
 
+/// SIGTERM (a time limit's `timeout`) stops a bench at the point in progress: every point
+/// finished before it is in the JSON lines, written as each completed, and in the report, which
+/// is still written; the exit status says it was interrupted.
+#[cfg(unix)] // stopped by a signal sent with `kill`
+#[test]
+fn bench_stopped_by_sigterm_keeps_its_points_in_both_files() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let (json, lines) = (
+        dir.path().join("bench.json"),
+        dir.path().join("points.jsonl"),
+    );
+    // Far more points than finish before the signal: 40 trial counts on two paths or more.
+    let counts: Vec<String> = (1..=40).map(|t| t.to_string()).collect();
+    let child = Command::new(env!("CARGO_BIN_EXE_facl"))
+        .args(["bench", "--cpu-only", "--tasks", "configs/pursuit_1v1.toml"])
+        .args(["--trial-counts", &counts.join(","), "--repetitions", "1"])
+        .args([
+            "--min-agent-steps",
+            "2000000",
+            "--skip-dispatch-scaling",
+            "--skip-frt",
+        ])
+        .arg("--json-out")
+        .arg(&json)
+        .arg("--jsonl")
+        .arg(&lines)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let written = || {
+        std::fs::read_to_string(&lines)
+            .map(|text| text.lines().count())
+            .unwrap_or(0)
+    };
+    let started = Instant::now();
+    while written() < 2 && started.elapsed() < Duration::from_secs(300) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(written() >= 2, "no two points within 300 s");
+    // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(facl::error::INTERRUPTED_EXIT),
+        "{stderr}"
+    );
+    let streamed: Vec<serde_json::Value> = std::fs::read_to_string(&lines)
+        .unwrap()
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(report["stopped"], true);
+    let points = report["tasks"][0]["points"].as_array().unwrap();
+    // The point in progress is dropped; all before it are in both files, the same numbers.
+    assert_eq!(points.len(), streamed.len());
+    assert!(
+        points.len() < 40,
+        "{} points: the signal came after all",
+        points.len()
+    );
+    for (point, line) in points.iter().zip(&streamed) {
+        assert_eq!(line["task"], "configs/pursuit_1v1.toml");
+        assert_eq!(line["sweep"], "trials");
+        for key in [
+            "path",
+            "trials",
+            "episodes",
+            "agent_steps",
+            "agent_steps_per_s",
+        ] {
+            assert_eq!(point[key], line[key], "{key}");
+        }
+    }
+    // In the order measured: from 1 trial up.
+    let trials: Vec<u64> = streamed
+        .iter()
+        .map(|l| l["trials"].as_u64().unwrap())
+        .collect();
+    assert_eq!(trials[0], 1);
+    assert!(trials.windows(2).all(|w| w[0] <= w[1]), "{trials:?}");
+    let said = format!(
+        "stopped by SIGTERM: the report holds the {} points",
+        points.len()
+    );
+    assert!(stderr.contains(&said), "{stderr}");
+    let tables = String::from_utf8_lossy(&out.stdout);
+    assert!(tables.contains("stopped before all its points"), "{tables}");
+}
+
 #[test]
 fn bench_refuses_bad_flags_and_unwritable_outputs_before_measuring() {
     let cases: [(&[&str], &str); 9] = [

@@ -1,11 +1,16 @@
 //! `facl bench [--json]`: throughput of every engine path on this machine.
+//!
+//! SIGTERM or SIGINT stops it at the point in progress; the report (tables, `--json-out`,
+//! `--plot`) is still written with the points measured before it, and it exits with status 75.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 
 use super::{json_error, print};
-use crate::bench::{self, BenchOptions};
+use crate::bench::{self, BenchHooks, BenchOptions, CompletedPoint};
+use crate::checkpoint::Preemption;
 use crate::engine::cpu::StepBuild;
 use crate::error::{Error, GpuError, GpuErrorKind, Result};
 use crate::output::{NewFile, write_atomic};
@@ -38,6 +43,10 @@ pub struct BenchArgs {
     /// Also write the JSON document to this file (the tables still print).
     #[arg(long)]
     pub json_out: Option<PathBuf>,
+    /// Append each point to this file as a line of JSON as soon as it is measured (with its
+    /// task and sweep), so that a bench cut short keeps every point it finished.
+    #[arg(long)]
+    pub jsonl: Option<PathBuf>,
     /// Measure only the CPU paths.
     #[arg(long)]
     pub cpu_only: bool,
@@ -104,20 +113,27 @@ pub fn main(args: BenchArgs) -> Result<()> {
         inputs.push(("--frt-source", args.frt_source.as_path()));
         inputs.push(("--frt-target", args.frt_target.as_path()));
     }
-    let outputs = [("--plot", &args.plot), ("--json-out", &args.json_out)];
+    let outputs = [
+        ("--plot", &args.plot),
+        ("--json-out", &args.json_out),
+        ("--jsonl", &args.jsonl),
+    ];
     for (flag, path) in outputs {
         if let Some(path) = path {
             NewFile::new(flag, path).check(args.force, &inputs)?;
         }
     }
-    if let (Some(plot), Some(json)) = (&args.plot, &args.json_out)
-        && plot == json
-    {
-        return Err(Error::bad_input(
-            json,
-            "--json-out",
-            "is also the --plot; give the two files different names",
-        ));
+    for (i, (flag, path)) in outputs.iter().enumerate() {
+        let earlier = outputs[..i]
+            .iter()
+            .find(|(_, other)| other.is_some() && other == path);
+        if let (Some(path), Some((other, _))) = (path, earlier) {
+            return Err(Error::bad_input(
+                path,
+                *flag,
+                format!("is also the {other}; give the two files different names"),
+            ));
+        }
     }
     if let Some(plot) = &args.plot {
         NewFile::new("--plot", plot).png()?;
@@ -142,7 +158,32 @@ pub fn main(args: BenchArgs) -> Result<()> {
         dispatch_trials: args.dispatch_trials,
         frt: (!args.skip_frt).then_some((args.frt_source, args.frt_target, !args.skip_naive_frt)),
     };
-    let report = bench::run(&options, &|what| eprintln!("bench: {what}"))?;
+    let mut lines = match &args.jsonl {
+        Some(path) => Some((
+            path,
+            std::fs::File::create(path).map_err(|e| Error::io(path, e))?,
+        )),
+        None => None,
+    };
+    let mut write_line = |point: &CompletedPoint| -> Result<()> {
+        if let Some((path, file)) = &mut lines {
+            let line = serde_json::to_string(point).map_err(json_error)? + "\n";
+            // One write per line, unbuffered: a kill leaves whole lines behind.
+            file.write_all(line.as_bytes())
+                .and_then(|()| file.flush())
+                .map_err(|e| Error::io(path, e))?;
+        }
+        Ok(())
+    };
+    let preemption = Preemption::install()?;
+    let report = bench::run(
+        &options,
+        &mut BenchHooks {
+            progress: &|what| eprintln!("bench: {what}"),
+            point: &mut write_line,
+            stop: Some(preemption.pause()),
+        },
+    )?;
     if let Some(path) = &args.plot {
         report::bench::throughput_figure(path, &report)?;
     }
@@ -155,7 +196,17 @@ pub fn main(args: BenchArgs) -> Result<()> {
     } else {
         print(&report::bench::markdown(&report));
     }
-    Ok(())
+    match preemption.signal_name() {
+        Some(signal) if report.stopped => Err(Error::Interrupted(format!(
+            "stopped by {signal}: the report holds the {} points measured before it",
+            report
+                .tasks
+                .iter()
+                .map(|t| t.points.len() + t.dispatch_points.len())
+                .sum::<usize>()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// The engine paths asked for: the CPU's, the GPU's, or all this machine offers.

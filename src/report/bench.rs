@@ -12,6 +12,11 @@ use crate::error::Result;
 /// The tables: the machine, then a section per task, the scaling with inputs and the FRT pass.
 pub fn markdown(report: &BenchReport) -> String {
     let mut doc = Document::new();
+    if report.stopped {
+        doc.paragraph(
+            "stopped before all its points (a signal): these are the points measured before it",
+        );
+    }
     machine(&mut doc, report);
     for task in &report.tasks {
         task_section(&mut doc, task);
@@ -291,6 +296,7 @@ mod tests {
             },
         };
         BenchReport {
+            stopped: false,
             machine: Machine {
                 cpu: "Test CPU".into(),
                 threads: 2,

@@ -24,7 +24,12 @@ fn options(tasks: &[&str], paths: Vec<EnginePath>, dispatch_steps: Vec<u32>) -> 
 }
 
 fn run(options: &BenchOptions) -> BenchReport {
-    bench::run(options, &|_| {}).expect("bench runs")
+    let mut hooks = bench::BenchHooks {
+        progress: &|_| {},
+        point: &mut |_| Ok(()),
+        stop: None,
+    };
+    bench::run(options, &mut hooks).expect("bench runs")
 }
 
 #[test]

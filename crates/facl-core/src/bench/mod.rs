@@ -10,10 +10,15 @@
 //!
 //! Each path's points are divided by that path's own roofline: the CPU's for the CPU paths, the
 //! adapter's (measured by `machine::measure_gpu`) for a GPU path.
+//!
+//! A bench can be stopped (`BenchHooks::stop`, raised by a signal): the point in progress is
+//! abandoned and the report holds every point measured before it, each of which its caller has
+//! also been handed as it completed (`BenchHooks::point`), so a time limit loses at most one point.
 
 mod machine;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -223,10 +228,52 @@ pub struct FrtBench {
     pub identical: Option<bool>,
 }
 
+/// Which of a task's sweeps a point belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sweep {
+    /// Against trials (`TaskBench::points`).
+    Trials,
+    /// Against steps per dispatch (`TaskBench::dispatch_points`).
+    StepsPerDispatch,
+}
+
+/// A point as it completes, with the task and sweep it belongs to: one line of `--jsonl`.
+#[derive(Clone, Debug, Serialize)]
+pub struct CompletedPoint<'a> {
+    /// The task file, as in `TaskBench::task`.
+    pub task: &'a str,
+    /// The sweep the point belongs to.
+    pub sweep: Sweep,
+    /// The point itself.
+    #[serde(flatten)]
+    pub point: &'a Measurement,
+}
+
+/// What a bench tells its caller while it runs, and what stops it.
+pub struct BenchHooks<'a> {
+    /// Hears a line before each stage.
+    pub progress: &'a dyn Fn(&str),
+    /// Gets each point as soon as it is measured; an error stops the bench with it.
+    pub point: &'a mut dyn FnMut(&CompletedPoint) -> Result<()>,
+    /// Once raised, the point in progress is abandoned (its trials stop at their episodes' ends)
+    /// and the bench returns what it measured before it (`BenchReport::stopped`).
+    pub stop: Option<&'a AtomicBool>,
+}
+
+impl BenchHooks<'_> {
+    fn stopping(&self) -> bool {
+        self.stop.is_some_and(|s| s.load(Ordering::SeqCst))
+    }
+}
+
 /// Everything a `facl bench` run measured: the machine, the adapters wgpu sees, each task's points
 /// and the FRT pass.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
+    /// Whether a stop (`BenchHooks::stop`) ended the bench before all its points: the tasks then
+    /// hold the points measured before it, and no FRT pass.
+    pub stopped: bool,
     /// The CPU's and the measured GPU adapters' bandwidth and arithmetic rate.
     pub machine: Machine,
     /// Every adapter wgpu lists, usable or not, as `facl adapters` shows them.
@@ -283,8 +330,12 @@ fn run_once(
     gpu: Option<&Gpu>,
     gpu_options: &GpuOptions,
     pool: &rayon::ThreadPool,
-) -> Result<Repetition> {
-    let jobs: Vec<TrialJob> = TrialJob::every_trial(task);
+    stop: Option<&AtomicBool>,
+) -> Result<Option<Repetition>> {
+    let jobs: Vec<TrialJob> = TrialJob::every_trial(task)
+        .into_iter()
+        .map(|job| TrialJob { pause: stop, ..job })
+        .collect();
     let setup = SetupClock::default();
     let start = Instant::now();
     let results = match (path, gpu) {
@@ -299,16 +350,20 @@ fn run_once(
         }
     };
     let wall_s = start.elapsed().as_secs_f64();
+    // A stop cut the repetition short: its timing is not the point's.
+    if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+        return Ok(None);
+    }
     let agent_steps = results
         .iter()
         .flat_map(|r| &r.episodes)
         .map(|e| e.steps as u64 * task.learners.len() as u64)
         .sum();
-    Ok(Repetition {
+    Ok(Some(Repetition {
         agent_steps,
         wall_s,
         setup_s: setup.seconds(),
-    })
+    }))
 }
 
 /// Episodes per trial with which the steps take `STEPS_PER_SETUP` times setup, from a
@@ -323,7 +378,9 @@ fn steady_episodes(episodes: u32, measured: &Repetition) -> u32 {
 /// the repetitions. Unless `fixed`, the first repetition at `episodes` also sizes them: if setup
 /// took more than a tenth of it, it is dropped and every repetition runs the episodes
 /// `steady_episodes` asks. (The warm-up cannot size them: its first touch of fresh memory is slower than that of
-/// the repetitions, which reuse what the one before freed.)
+/// the repetitions, which reuse what the one before freed.) `None` where `stop` was raised
+/// before the last repetition ended.
+#[allow(clippy::too_many_arguments)]
 fn time_point(
     path: &Path,
     trials: u32,
@@ -332,7 +389,8 @@ fn time_point(
     gpu: Option<&Gpu>,
     gpu_options: &GpuOptions,
     repetitions: usize,
-) -> Result<(u32, Vec<Repetition>)> {
+    stop: Option<&AtomicBool>,
+) -> Result<Option<(u32, Vec<Repetition>)>> {
     let threads = match engine {
         EnginePath::Cpu { threads, .. } => *threads,
         EnginePath::Gpu(_) => None,
@@ -341,7 +399,7 @@ fn time_point(
         .num_threads(threads.unwrap_or(0))
         .build()
         .map_err(|e| Error::Run(format!("thread pool: {e}")))?;
-    let once = |task: &Task| run_once(task, engine, gpu, gpu_options, &pool);
+    let once = |task: &Task| run_once(task, engine, gpu, gpu_options, &pool, stop);
     let asked = match episodes {
         Episodes::Exactly(e) | Episodes::AtLeast(e) => e,
     };
@@ -349,8 +407,12 @@ fn time_point(
     // From the counts, before the point's jobs are built (`--trials` and `--max-trials` are
     // bounded by `--memory-budget` in weights only).
     train::check_counts(&train::TrialCounts::of(&task), train::EngineMemory::least())?;
-    once(&task)?;
-    let first = once(&task)?;
+    if once(&task)?.is_none() {
+        return Ok(None);
+    }
+    let Some(first) = once(&task)? else {
+        return Ok(None);
+    };
     let (episodes, steady) = match episodes {
         Episodes::Exactly(e) => (e, e),
         Episodes::AtLeast(e) => (e, steady_episodes(e, &first)),
@@ -361,9 +423,12 @@ fn time_point(
         (sized(path, trials, steady)?, Vec::new())
     };
     while reps.len() < repetitions {
-        reps.push(once(&task)?);
+        match once(&task)? {
+            Some(rep) => reps.push(rep),
+            None => return Ok(None),
+        }
     }
-    Ok((steady, reps))
+    Ok(Some((steady, reps)))
 }
 
 /// Episodes per trial of a point's repetitions.
@@ -446,8 +511,9 @@ fn episodes_for(probe: &Task, trials: u32, min_agent_steps: u64) -> u32 {
 
 /// Runs the benchmark: reads every task file, measures the machine and each GPU path's adapter,
 /// then times every task at every trial count on every path, the steps-per-dispatch sweep and the
-/// FRT pass. `progress` gets a line before each stage.
-pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchReport> {
+/// FRT pass, telling `hooks` as it goes; a raised `hooks.stop` ends it with what it has.
+pub fn run(options: &BenchOptions, hooks: &mut BenchHooks) -> Result<BenchReport> {
+    let progress = hooks.progress;
     // Every task file is read and validated before the machine is measured (seconds).
     let probes = options
         .tasks
@@ -470,6 +536,9 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
     let mut machine = measure_machine();
     let mut devices = Vec::new();
     for path in &options.paths {
+        if hooks.stopping() {
+            break;
+        }
         if let EnginePath::Gpu(i) = path {
             let gpu = Gpu::open_index(*i)?;
             let label = path.label(Some(&gpu.report));
@@ -482,8 +551,14 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         EnginePath::Gpu(i) => devices.iter().find(|(j, _)| j == i).map(|(_, g)| g),
         EnginePath::Cpu { .. } => None,
     };
+    let stop = hooks.stop;
+    let mut stopped = hooks.stopping();
     let mut tasks = Vec::new();
     for (path, probe) in options.tasks.iter().zip(probes) {
+        if stopped {
+            break;
+        }
+        let task_name = path.display().to_string();
         let weight_bytes = trial_weight_bytes(&probe);
         let fits = |trials: u32| trials as u64 * weight_bytes <= options.memory_budget;
         let roof = cpu_roofline(&probe, &machine);
@@ -515,7 +590,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 ),
                 None => format!("{} · {label} · {trials} trials", path.display()),
             });
-            let (episodes, reps) = time_point(
+            let Some((episodes, reps)) = time_point(
                 path,
                 trials,
                 episodes,
@@ -523,7 +598,11 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 gpu,
                 gpu_options,
                 options.repetitions,
-            )?;
+                stop,
+            )?
+            else {
+                return Ok(None);
+            };
             let sorted = |value: fn(&Repetition) -> f64| {
                 let mut values: Vec<f64> = reps.iter().map(value).collect();
                 values.sort_by(f64::total_cmp);
@@ -542,7 +621,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                         .bound
                 }
             };
-            Ok::<_, Error>(Measurement {
+            Ok::<_, Error>(Some(Measurement {
                 trials,
                 steps_per_dispatch,
                 episodes,
@@ -558,7 +637,20 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 fired_rule_updates_per_s: median * roof.fired_rules_per_agent_step,
                 fraction_of_bound: median / bound,
                 path: label,
-            })
+            }))
+        };
+        // Hands a completed point to the caller before keeping it; `None`: the bench was stopped.
+        let mut keep = |point: Option<Measurement>, sweep, into: &mut Vec<Measurement>| {
+            let Some(point) = point else {
+                return Ok::<_, Error>(false);
+            };
+            (hooks.point)(&CompletedPoint {
+                task: &task_name,
+                sweep,
+                point: &point,
+            })?;
+            into.push(point);
+            Ok(true)
         };
         let counts = options.trial_counts.clone().unwrap_or_else(|| {
             std::iter::successors(Some(1u32), |t| t.checked_mul(4))
@@ -566,14 +658,18 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                 .collect()
         });
         let mut points = Vec::new();
-        for trials in counts.into_iter().filter(|&t| fits(t)) {
+        'trials: for trials in counts.into_iter().filter(|&t| fits(t)) {
             for engine in &options.paths {
-                points.push(timed(trials, engine, &GpuOptions::default(), None)?);
+                let point = timed(trials, engine, &GpuOptions::default(), None)?;
+                if !keep(point, Sweep::Trials, &mut points)? {
+                    stopped = true;
+                    break 'trials;
+                }
             }
         }
         let mut dispatch_points = Vec::new();
-        if fits(options.dispatch_trials) {
-            for engine in options
+        if fits(options.dispatch_trials) && !stopped {
+            'engines: for engine in options
                 .paths
                 .iter()
                 .filter(|e| matches!(e, EnginePath::Gpu(_)))
@@ -589,13 +685,17 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
                         ..GpuOptions::default()
                     };
                     let point = timed(options.dispatch_trials, engine, &gpu_options, episodes)?;
-                    episodes = Some(point.episodes);
-                    dispatch_points.push(point);
+                    let point_episodes = point.as_ref().map(|p| p.episodes);
+                    if !keep(point, Sweep::StepsPerDispatch, &mut dispatch_points)? {
+                        stopped = true;
+                        break 'engines;
+                    }
+                    episodes = point_episodes;
                 }
             }
         }
         tasks.push(TaskBench {
-            task: path.display().to_string(),
+            task: task_name,
             description: probe.game.as_game().describe(),
             learners: probe.learners.len(),
             inputs: probe
@@ -612,7 +712,7 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
         });
     }
     let frt = match &frt_tasks {
-        Some((source, target, naive)) => {
+        Some((source, target, naive)) if !stopped => {
             progress(if *naive {
                 "FRT pass: fast path and naive loop"
             } else {
@@ -620,9 +720,10 @@ pub fn run(options: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchRepor
             });
             Some(time_frt(source, target, *naive)?)
         }
-        None => None,
+        _ => None,
     };
     Ok(BenchReport {
+        stopped,
         machine,
         adapters: gpu::list_adapters(),
         tasks,
