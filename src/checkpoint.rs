@@ -22,8 +22,8 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::Duration;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -72,7 +72,8 @@ impl FromStr for Interval {
 
 /// SIGTERM (a batch system's preemption) and SIGINT (Ctrl-C) caught: training pauses at the end
 /// of its episodes and the command exits with a checkpoint written. A second signal ends the
-/// process at once.
+/// process at once, unless it comes within `ECHO` of the first: GNU `timeout` sends its signal
+/// twice, to the command and to its process group.
 pub struct Preemption {
     signalled: Arc<AtomicBool>,
     /// The signal that came first (0: none).
@@ -81,31 +82,36 @@ pub struct Preemption {
     pause: Arc<AtomicBool>,
 }
 
+/// A signal this soon after the first is taken for its echo, not for a second one.
+const ECHO: Duration = Duration::from_secs(1);
+
 impl Preemption {
     /// Catches SIGTERM and SIGINT for the rest of the process.
     pub fn install() -> Result<Self> {
         let preemption = Self::none();
+        let origin = Instant::now();
+        // Milliseconds from `origin` to the first signal, plus one (0: none yet).
+        let first_at = Arc::new(AtomicU64::new(0));
         for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-            let registered = signal_hook::flag::register_conditional_shutdown(
-                signal,
-                128 + signal,
-                Arc::clone(&preemption.signalled),
-            )
+            let first = Arc::clone(&preemption.signal);
+            let first_at = Arc::clone(&first_at);
+            // SAFETY: the action reads the monotonic clock (clock_gettime, async-signal-safe),
+            // stores to atomics, or ends the process with signal_hook's async-signal-safe exit.
+            let registered = unsafe {
+                signal_hook::low_level::register(signal, move || {
+                    let now = origin.elapsed().as_millis() as u64 + 1;
+                    match first_at.compare_exchange(0, now, Ordering::SeqCst, Ordering::SeqCst) {
+                        Ok(_) => {
+                            first.store(signal as usize, Ordering::SeqCst);
+                        }
+                        Err(at) if now.saturating_sub(at) >= ECHO.as_millis() as u64 => {
+                            signal_hook::low_level::exit(128 + signal)
+                        }
+                        Err(_) => {}
+                    }
+                })
+            }
             .and_then(|_| signal_hook::flag::register(signal, Arc::clone(&preemption.signalled)))
-            .and_then(|_| {
-                let first = Arc::clone(&preemption.signal);
-                // SAFETY: the action only stores to an atomic, which is async-signal-safe.
-                unsafe {
-                    signal_hook::low_level::register(signal, move || {
-                        let _ = first.compare_exchange(
-                            0,
-                            signal as usize,
-                            Ordering::SeqCst,
-                            Ordering::SeqCst,
-                        );
-                    })
-                }
-            })
             .and_then(|_| signal_hook::flag::register(signal, Arc::clone(&preemption.pause)));
             registered.map_err(|e| Error::Run(format!("catching signal {signal}: {e}")))?;
         }

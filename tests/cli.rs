@@ -1265,9 +1265,9 @@ fn bench_saves_its_json_beside_the_tables_and_gpu_only_needs_an_adapter() {
     assert_eq!(both.status.code(), Some(2));
 }
 
-/// SIGTERM (a time limit's `timeout`) stops a bench at the point in progress: every point
-/// finished before it is in the JSON lines, written as each completed, and in the report, which
-/// is still written; the exit status says it was interrupted.
+/// SIGTERM (a time limit's `timeout`, which sends it twice) stops a bench at the point in
+/// progress: every point finished before it is in the JSON lines, written as each completed, and
+/// in the report, which is still written; the exit status says it was interrupted.
 #[cfg(unix)] // stopped by a signal sent with `kill`
 #[test]
 fn bench_stopped_by_sigterm_keeps_its_points_in_both_files() {
@@ -1306,8 +1306,14 @@ fn bench_stopped_by_sigterm_keeps_its_points_in_both_files() {
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(written() >= 2, "no two points within 300 s");
-    // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    // Twice, as GNU `timeout` sends it (to the command, then to its process group): the echo
+    // must not end the bench before it writes its report.
+    // The second comes once the first was handled, so that the two cannot merge.
+    for pause in [Duration::ZERO, Duration::from_millis(2)] {
+        std::thread::sleep(pause);
+        // SAFETY: kill() only sends a signal to the child, which has not been waited for yet.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    }
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
@@ -2153,7 +2159,7 @@ fn bench_refuses_an_output_onto_its_own_task_before_measuring() {
     let dir = tempfile::tempdir().unwrap();
     let task = write(dir.path(), "task.toml", &base_config());
     let t = task.to_str().unwrap();
-    for flag in ["--json-out", "--plot"] {
+    for flag in ["--json-out", "--plot", "--jsonl"] {
         let line = refused(&[
             "bench",
             "--cpu-only",
@@ -2203,6 +2209,23 @@ fn bench_refuses_an_output_onto_its_own_task_before_measuring() {
         line,
         format!(
             "error: {both}: --json-out: is also the --plot; give the two files different names"
+        )
+    );
+    let line = refused(&[
+        "bench",
+        "--cpu-only",
+        "--skip-frt",
+        "--tasks",
+        t,
+        "--json-out",
+        &both,
+        "--jsonl",
+        &both,
+    ]);
+    assert_eq!(
+        line,
+        format!(
+            "error: {both}: --jsonl: is also the --json-out; give the two files different names"
         )
     );
     assert_eq!(std::fs::read_to_string(&task).unwrap(), base_config());
