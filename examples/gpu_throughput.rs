@@ -2,7 +2,8 @@
 //! the same jobs.
 //!
 //! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS [LAYOUT]]`
-//! LAYOUT (`rule-per-lane` or `trial-per-invocation`) measures one kernel layout; both by default.
+//! LAYOUT (`rule-per-lane`, `trial-per-invocation` or `lanes-N`, N lanes per trial) measures one
+//! kernel layout; the first two by default.
 //! An agent-step is one learner's act-and-learn step; a multi-agent game counts each learner.
 
 use std::path::Path;
@@ -25,7 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [config, trials, episodes, rest @ ..] = args.as_slice() else {
         return Err(
-            "usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS [rule-per-lane|trial-per-invocation]]"
+            "usage: gpu_throughput CONFIG TRIALS EPISODES [MAX_STEPS [rule-per-lane|trial-per-invocation|lanes-N]]"
                 .into(),
         );
     };
@@ -40,7 +41,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => vec![Layout::RulePerLane, Layout::TrialPerInvocation],
         Some("rule-per-lane") => vec![Layout::RulePerLane],
         Some("trial-per-invocation") => vec![Layout::TrialPerInvocation],
-        Some(other) => return Err(format!("unknown layout {other:?}").into()),
+        Some(other) => match other.strip_prefix("lanes-").map(str::parse) {
+            Some(Ok(lanes)) => vec![Layout::LanesPerTrial(lanes)],
+            _ => return Err(format!("unknown layout {other:?}").into()),
+        },
     };
     let task = Task::from_spec(path, spec)?;
     let jobs: Vec<TrialJob> = TrialJob::every_trial(&task);
