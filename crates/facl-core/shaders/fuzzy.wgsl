@@ -2,10 +2,8 @@
 // Rust's `fire` fills all 2^n corners of the fired-rule hypercube at once; here a corner is
 // computed on its own (`corner_rule`, from the n memberships), so that the kernel layouts
 // (`shaders/layouts/`) can hand one corner to each lane or loop over the corners in one
-// invocation without holding 2^n rules in an array. `evaluate_lanes` sums the lanes'
-// contributions with a shared-memory tree reduction.
-// Needs from the composed header: INPUTS (the most inputs of the kernel's controllers),
-// WORKGROUP_SIZE and LANES_PER_TRIAL (a power of two).
+// invocation without holding 2^n rules in an array (the layouts sum the lanes' parts).
+// Needs from the composed header: INPUTS (the most inputs of the kernel's controllers).
 
 const MAX_INPUTS: u32 = 8u;
 
@@ -141,26 +139,4 @@ fn corner_rule(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u3
 
 fn fire_corner(rule_base: RuleBase, x: array<f32, MAX_INPUTS>, corner: u32) -> FiredRule {
     return corner_rule(rule_base, memberships(rule_base, x), corner);
-}
-
-var<workgroup> reduction: array<vec2<f32>, WORKGROUP_SIZE>;
-
-// Σ Φ_l k_l over the lanes of this lane's trial segment, for the actor and the critic at once
-// (eq. 3 in .x, eq. 9 in .y). Every lane of the workgroup must call it (it holds barriers);
-// a lane without a fired rule passes `contribution = vec2(0)`. All lanes of the segment get
-// the sum.
-fn evaluate_lanes(lane: u32, contribution: vec2<f32>) -> vec2<f32> {
-    let base = lane - lane % LANES_PER_TRIAL;
-    let corner = lane - base;
-    reduction[lane] = contribution;
-    workgroupBarrier();
-    for (var stride = LANES_PER_TRIAL / 2u; stride > 0u; stride /= 2u) {
-        if corner < stride {
-            reduction[lane] += reduction[lane + stride];
-        }
-        workgroupBarrier();
-    }
-    let sum = reduction[base];
-    workgroupBarrier();
-    return sum;
 }

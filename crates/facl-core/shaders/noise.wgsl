@@ -13,6 +13,12 @@ const PHILOX_W1: u32 = 0xBB67AE85u;
 // The `step` counter word of per-episode start jitter (never a real step).
 const JITTER_STEP: u32 = 0xFFFFFFFFu;
 
+const GAUSSIANS_PER_BLOCK: u32 = 4u;
+
+fn exploration_block(learner: u32) -> u32 {
+    return learner / GAUSSIANS_PER_BLOCK;
+}
+
 fn mul_hi(a: u32, b: u32) -> u32 {
     let a_lo = a & 0xFFFFu;
     let a_hi = a >> 16u;
@@ -62,8 +68,14 @@ fn symmetric_unit(word: u32) -> f32 {
     return 2.0 * unit_closed_open(word) - 1.0;
 }
 
-fn gaussian(block: vec4<u32>) -> f32 {
-    let u1 = unit_open_closed(block.x);
-    let u2 = unit_closed_open(block.y);
-    return sqrt(-2.0 * ln(u1)) * sin_cos(TAU * u2).y;
+fn box_muller(radius_word: u32, angle_word: u32) -> vec2<f32> {
+    let u1 = unit_open_closed(radius_word);
+    let u2 = unit_closed_open(angle_word);
+    let radius = sqrt(-2.0 * ln(u1));
+    let sin_and_cos = sin_cos(TAU * u2);
+    return vec2<f32>(radius * sin_and_cos.y, radius * sin_and_cos.x);
+}
+
+fn gaussians(block: vec4<u32>) -> vec4<f32> {
+    return vec4<f32>(box_muller(block.x, block.y), box_muller(block.z, block.w));
 }

@@ -1,13 +1,18 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/{body,observation,kinematics}.wgsl, one game's shader, one
-// kernel layout of layouts/*.wgsl (`fire_and_evaluate`, `next_value`, `update_fired_rules`,
-// `await_weight_updates`, `leaves_early`: how a trial's fired rules are spread over invocations, and whether its lanes
-// may leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
+// kernel layout of layouts/*.wgsl (`lane_sum`, `sum_lanes`, `share_memberships`,
+// `share_updates`, `update_fired_rules`, `await_weight_updates`, `leaves_early`: how a trial's
+// fired rules are spread over invocations, how its lanes share a step, and whether they may
+// leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
-// layout says). Every lane of a trial steps the same game state in its own registers (same
-// inputs, same operations, same result). One dispatch runs up to `control.steps` steps;
+// layout says). A trial's shared work is done once per step, by its lead lane (lane j of the
+// workgroup leads its trial j): observation, memberships, the exploration draw, the game's
+// step, rewards, outcome, the TD error and the trial's state and records. Its rule work (firing,
+// summing and updating the fired rules) is spread over its segment of LANES_PER_TRIAL lanes; the
+// layout hands the memberships and update steps from the lead to the segment and the sums back.
+// With one lane per trial a lane is both. One dispatch runs up to `control.steps` steps;
 // finished episodes start the next one in place and leave a record for the host, which drains
 // the records between dispatch batches. A trial pauses until the next drain when its record
 // slots are full or a recorded episode (trajectory) just ended.
@@ -38,7 +43,8 @@ fn game_param(i: u32) -> f32 {
     return trial_f32(P_GAME + i);
 }
 
-// The stream draws of one trial (cpu.rs `jitter` and `exploration`, the latter over its lanes).
+// The stream draws of one trial (cpu.rs `jitter` and `exploration`, the latter over its lanes):
+// `exploration` gives the draws of learners 4·block to 4·block + 3 of one step.
 struct TrialStream {
     key: vec2<u32>,
     trial: u32,
@@ -49,8 +55,8 @@ fn jitter(stream: TrialStream, body: u32, episode: u32) -> vec2<f32> {
     return vec2<f32>(symmetric_unit(block.x), symmetric_unit(block.y));
 }
 
-fn exploration(stream: TrialStream, body: u32, episode: u32, step: u32) -> f32 {
-    return gaussian(stream_block(stream.key, stream.trial, body, episode, step));
+fn exploration(stream: TrialStream, block: u32, episode: u32, step: u32) -> vec4<f32> {
+    return gaussians(stream_block(stream.key, stream.trial, block, episode, step));
 }
 
 // WGSL has no isfinite: a float is finite unless its exponent bits are all set.
@@ -182,7 +188,7 @@ fn load_returns(state: u32) -> array<f32, LEARNERS> {
     return returns;
 }
 
-// One trial as an invocation steps it through a dispatch (a lane of cpu.rs `Batch`): the
+// One trial as its lead steps it through a dispatch (a lane of cpu.rs `Batch`): the
 // constants its steps read, its state, and what a step hands from one function to the next.
 // The bodies, and the arrays the game's functions take by pointer (speeds, drives, landmarks,
 // a step's actions, next bodies and rewards), are `main`'s own variables: WGSL passes a pointer
@@ -197,8 +203,6 @@ struct Trial {
     rule_bases: array<RuleBase, LEARNERS>,
     hypers: array<Hyper, LEARNERS>,
     observers: array<Observer, LEARNERS>,
-    // The weight slot of each learner's first rule.
-    slots: array<u32, LEARNERS>,
     episode: u32,
     step: u32,
     status: u32,
@@ -226,6 +230,53 @@ struct Trial {
     diverged_now: bool,
 }
 
+// The memberships of each learner's state (x_t, or x_{t+1} once the bodies moved), which the
+// lead computes and its rule lanes fire from; `valid` once they belong to a stepping trial.
+struct StateMemberships {
+    m: array<array<Membership, MAX_INPUTS>, LEARNERS>,
+    valid: bool,
+}
+
+// One learner's update from the lead: the steps of facl.wgsl `td_steps`, and whether its
+// fired rules take them (the trial stepped and no earlier learner diverged).
+struct RuleUpdate {
+    steps: vec2<f32>,
+    applies: bool,
+}
+
+// What a lane needs for its part of its segment's trial's rules (all of them with one lane
+// per trial): the trial's rule bases and weight slots, and the memberships it fires from.
+struct RuleLane {
+    corner: u32,
+    rule_bases: array<RuleBase, LEARNERS>,
+    // The weight slot of each learner's first rule.
+    slots: array<u32, LEARNERS>,
+    present: StateMemberships,
+}
+
+fn load_rule_lane(t: u32, corner: u32) -> RuleLane {
+    trial_block = t * TRIAL_PARAM_STRIDE;
+    var rules: RuleLane;
+    rules.corner = corner;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        rules.rule_bases[l] = learner_rule_base(l);
+        rules.slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
+    }
+    return rules;
+}
+
+// The memberships of every learner's state at `bodies` (the lead's), valid when `valid`.
+fn observe_memberships(trial: ptr<function, Trial>, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, valid: bool) -> StateMemberships {
+    var state: StateMemberships;
+    state.valid = valid;
+    if valid {
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            state.m[l] = memberships((*trial).rule_bases[l], observe_inputs((*trial).observers[l], bodies, landmarks));
+        }
+    }
+    return state;
+}
+
 // cpu.rs `load`: trial `t` where the last dispatch left it, with its constants (`speeds`,
 // `drives` and `landmarks` into the caller's variables); it steps in this dispatch if it is in
 // the batch, running, not paused, not waiting for a checkpoint and has record slots left.
@@ -244,7 +295,6 @@ fn load(t: u32, in_batch: bool, speeds: ptr<function, array<f32, BODIES>>, drive
         trial.rule_bases[l] = learner_rule_base(l);
         trial.hypers[l] = learner_hyper(l);
         trial.observers[l] = learner_observer(l);
-        trial.slots[l] = rules_slot(t * TRIAL_WEIGHT_WORDS, l);
     }
 
     let state = t * STATE_STRIDE;
@@ -267,59 +317,72 @@ fn load(t: u32, in_batch: bool, speeds: ptr<function, array<f32, BODIES>>, drive
 
 // cpu.rs `start_episode`: the episode's start, its decayed rates, its returns cleared, and the
 // first point of its trajectory if it is recorded.
-fn start_episode(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, array<Body, BODIES>>) {
+fn start_episode(trial: ptr<function, Trial>, bodies: ptr<function, array<Body, BODIES>>) {
     start((*trial).stream, (*trial).episode, bodies);
     for (var l = 0u; l < LEARNERS; l += 1u) {
         (*trial).rates[l] = episode_rates((*trial).hypers[l], (*trial).episode);
         (*trial).returns[l] = 0.0;
     }
     (*trial).recorded = is_recorded((*trial).episode);
-    if TRAJECTORIES && (*trial).recorded && corner == 0u {
+    if TRAJECTORIES && (*trial).recorded {
         write_trajectory_point(0u, bodies);
     }
 }
 
-// cpu.rs `act`: u and V with the current weights and the exploration noise, all learners at
-// once: the actions of the step.
-fn act(trial: ptr<function, Trial>, lane: u32, corner: u32, bodies: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>) {
-    for (var l = 0u; l < LEARNERS; l += 1u) {
-        var x: array<f32, MAX_INPUTS>;
-        if (*trial).stepping {
-            x = observe_inputs((*trial).observers[l], bodies, landmarks);
+// cpu.rs `act`: u and V with the current weights (summed over the rule lanes) and the
+// exploration noise, all learners at once: the actions of the step. One Philox block serves
+// four learners (noise.wgsl `exploration_block`): a second is drawn only for a fifth learner.
+fn act(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, actions: ptr<function, array<f32, BODIES>>) {
+    var parts: array<vec2<f32>, LEARNERS>;
+    if (*rules).present.valid {
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            parts[l] = lane_sum((*rules).rule_bases[l], (*rules).present.m[l], (*rules).corner, (*rules).slots[l]);
         }
-        let output = fire_and_evaluate(lane, corner, l, (*trial).rule_bases[l], x, (*trial).slots[l], (*trial).stepping);
-        let body = (*trial).observers[l].me;
-        (*trial).values[l] = output.y;
-        (*trial).noises[l] = (*trial).rates[l].sigma * exploration((*trial).stream, body, (*trial).episode, (*trial).step);
-        (*actions)[body] = output.x + (*trial).noises[l];
+    }
+    let outputs = sum_lanes(lane, parts);
+    if (*trial).stepping {
+        var draws: vec4<f32>;
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            if l % GAUSSIANS_PER_BLOCK == 0u {
+                draws = exploration((*trial).stream, exploration_block(l), (*trial).episode, (*trial).step);
+            }
+            let body = (*trial).observers[l].me;
+            (*trial).values[l] = outputs[l].y;
+            (*trial).noises[l] = (*trial).rates[l].sigma * draws[l % GAUSSIANS_PER_BLOCK];
+            (*actions)[body] = outputs[l].x + (*trial).noises[l];
+        }
     }
 }
 
-// cpu.rs `advance`: the bodies moved into `next`; the rewards and the outcome of the transition.
+// cpu.rs `advance`: the bodies moved into `next`; the rewards and the outcome of the transition
+// (a stepping trial's lead only).
 fn advance(trial: ptr<function, Trial>, speeds: ptr<function, array<f32, BODIES>>, drives: ptr<function, array<Drive, BODIES>>, actions: ptr<function, array<f32, BODIES>>, bodies: ptr<function, array<Body, BODIES>>, next: ptr<function, array<Body, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
     advance_bodies(speeds, drives, actions, (*trial).dt, bodies, next);
     rewards(bodies, next, reward);
     (*trial).outcome = outcome(next);
-    if (*trial).stepping {
-        (*trial).step += 1u;
-    }
+    (*trial).step += 1u;
 }
 
-// cpu.rs `learn`: V(x_{t+1}) with the weights not yet updated, δ, then the fired rules of x_t.
-// A trial stops at its first non-finite δ, return or action; its later learners keep their
-// weights.
-fn learn(trial: ptr<function, Trial>, lane: u32, corner: u32, next: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
+// cpu.rs `learn`: V(x_{t+1}) with the weights not yet updated (x_{t+1}'s memberships from the
+// lead, summed over the rule lanes), δ, then the fired rules of x_t, which x_{t+1} then replaces
+// (the next step's x_t). A trial stops at its first non-finite δ, return or action; its later
+// learners keep their weights.
+fn learn(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, next: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
     let bootstraps = (*trial).stepping && !is_terminal((*trial).outcome);
-    (*trial).diverged = false;
-    for (var l = 0u; l < LEARNERS; l += 1u) {
-        var x_next: array<f32, MAX_INPUTS>;
-        if bootstraps {
-            x_next = observe_inputs((*trial).observers[l], next, landmarks);
+    let next_state = share_memberships(lane, observe_memberships(trial, next, landmarks, bootstraps));
+    var parts: array<vec2<f32>, LEARNERS>;
+    if next_state.valid {
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            parts[l] = vec2<f32>(0.0, lane_sum((*rules).rule_bases[l], next_state.m[l], (*rules).corner, (*rules).slots[l]).y);
         }
-        let value_next = next_value(lane, corner, (*trial).rule_bases[l], x_next, (*trial).slots[l], bootstraps);
+    }
+    let next_values = sum_lanes(lane, parts);
+    (*trial).diverged = false;
+    var updates: array<RuleUpdate, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
         if (*trial).stepping && !(*trial).diverged {
-            let delta = td_error((*reward)[l], (*trial).hypers[l].gamma, value_next, (*trial).values[l]);
-            update_fired_rules(corner, l, (*trial).rule_bases[l], (*trial).rates[l], delta, (*trial).noises[l], (*trial).slots[l]);
+            let delta = td_error((*reward)[l], (*trial).hypers[l].gamma, next_values[l].y, (*trial).values[l]);
+            updates[l] = RuleUpdate(td_steps((*trial).rates[l], delta, (*trial).noises[l]), true);
             (*trial).returns[l] += (*reward)[l];
             let action = (*actions)[(*trial).observers[l].me];
             if !(is_finite(delta) && is_finite((*trial).returns[l]) && is_finite(action)) {
@@ -328,12 +391,19 @@ fn learn(trial: ptr<function, Trial>, lane: u32, corner: u32, next: ptr<function
             }
         }
     }
+    let mine = share_updates(lane, updates);
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        if mine[l].applies {
+            update_fired_rules((*rules).corner, (*rules).rule_bases[l], (*rules).present.m[l], mine[l].steps, (*rules).slots[l]);
+        }
+    }
+    (*rules).present = next_state;
 }
 
 // cpu.rs `end_step`: takes the step. A trial that diverged stops; else its bodies move on, a
 // recorded episode's trajectory gets its point, and an episode that ended stops the burst for
 // the trial, to be recorded at the burst's end (`record_episode`).
-fn end_step(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, array<Body, BODIES>>, next: ptr<function, array<Body, BODIES>>) {
+fn end_step(trial: ptr<function, Trial>, bodies: ptr<function, array<Body, BODIES>>, next: ptr<function, array<Body, BODIES>>) {
     if (*trial).stepping && (*trial).diverged {
         (*trial).status = STATUS_DIVERGED;
         (*trial).diverged_now = true;
@@ -341,7 +411,7 @@ fn end_step(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, arra
         (*trial).stepping = false;
     } else if (*trial).stepping {
         *bodies = *next;
-        if TRAJECTORIES && (*trial).recorded && corner == 0u {
+        if TRAJECTORIES && (*trial).recorded {
             write_trajectory_point((*trial).step, bodies);
         }
         let terminal = is_terminal((*trial).outcome);
@@ -357,26 +427,24 @@ fn end_step(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, arra
 // end of the burst: the ended episode's record in the trial's next slot, then the next episode
 // (which starts at the next burst), or the trial stops: finished, paused after a recorded
 // episode, out of record slots, or for a checkpoint.
-fn record_episode(trial: ptr<function, Trial>, corner: u32, bodies: ptr<function, array<Body, BODIES>>) {
+fn record_episode(trial: ptr<function, Trial>, bodies: ptr<function, array<Body, BODIES>>) {
     (*trial).ended = false;
-    if corner == 0u {
-        let at = control.records_base + ((*trial).t * control.record_capacity + (*trial).record_count) * RECORD_STRIDE;
-        records[at + R_EPISODE] = (*trial).episode;
-        records[at + R_STEPS] = (*trial).step;
-        records[at + R_OUTCOME] = (*trial).end_outcome;
-        for (var l = 0u; l < LEARNERS; l += 1u) {
-            records[at + R_RETURNS + l] = bitcast<u32>((*trial).returns[l]);
-        }
-        var ends: array<f32, DISTANCES>;
-        distances(bodies, &ends);
-        for (var k = 0u; k < DISTANCES; k += 1u) {
-            records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
-        }
-        for (var b = 0u; b < BODIES; b += 1u) {
-            records[at + R_BODIES + 3u * b] = bitcast<u32>((*bodies)[b].x);
-            records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>((*bodies)[b].y);
-            records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>((*bodies)[b].heading);
-        }
+    let at = control.records_base + ((*trial).t * control.record_capacity + (*trial).record_count) * RECORD_STRIDE;
+    records[at + R_EPISODE] = (*trial).episode;
+    records[at + R_STEPS] = (*trial).step;
+    records[at + R_OUTCOME] = (*trial).end_outcome;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        records[at + R_RETURNS + l] = bitcast<u32>((*trial).returns[l]);
+    }
+    var ends: array<f32, DISTANCES>;
+    distances(bodies, &ends);
+    for (var k = 0u; k < DISTANCES; k += 1u) {
+        records[at + R_DISTANCES + k] = bitcast<u32>(ends[k]);
+    }
+    for (var b = 0u; b < BODIES; b += 1u) {
+        records[at + R_BODIES + 3u * b] = bitcast<u32>((*bodies)[b].x);
+        records[at + R_BODIES + 3u * b + 1u] = bitcast<u32>((*bodies)[b].y);
+        records[at + R_BODIES + 3u * b + 2u] = bitcast<u32>((*bodies)[b].heading);
     }
     (*trial).record_count += 1u;
     (*trial).episode += 1u;
@@ -407,18 +475,18 @@ fn loops_ran_in_full() -> bool {
 
 // cpu.rs `finish`, and what the next dispatch loads: the trial's position, status and returns,
 // its record count and pause flag, a divergence, and whether its loops were cut (the check runs
-// in every invocation, last).
-fn finish(trial: ptr<function, Trial>, in_batch: bool, corner: u32, bodies: ptr<function, array<Body, BODIES>>) {
-    let loops_cut = !loops_ran_in_full();
-    if !in_batch || corner != 0u {
+// in every invocation, last; a rule lane may sit in another SIMD vector than its lead, so each
+// lane marks the trial whose rules it fired).
+fn finish(trial: ptr<function, Trial>, in_batch: bool, rule_trial: u32, bodies: ptr<function, array<Body, BODIES>>) {
+    // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
+    if !loops_ran_in_full() && rule_trial < control.batch_trials {
+        states[rule_trial * STATE_STRIDE + S_LOOPS_CUT] = 1u;
+    }
+    if !in_batch {
         return;
     }
     let t = (*trial).t;
     let state = t * STATE_STRIDE;
-    // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
-    if loops_cut {
-        states[state + S_LOOPS_CUT] = 1u;
-    }
     if (*trial).diverged_now {
         states[state + S_DIVERGED_LEARNER] = (*trial).divergence.x;
         states[state + S_DIVERGED_EPISODE] = (*trial).divergence.y;
@@ -446,16 +514,21 @@ fn main(
     @builtin(workgroup_id) group: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let corner = lane % LANES_PER_TRIAL;
-    let local_trial = (group.x + group.y * groups.x) * TRIALS_PER_GROUP + lane / LANES_PER_TRIAL;
-    let in_batch = local_trial < control.batch_trials;
+    let first = (group.x + group.y * groups.x) * TRIALS_PER_GROUP;
+    // The trial whose rules this lane fires (its segment's), and the trial it leads (lanes 0 to
+    // TRIALS_PER_GROUP − 1 lead one each; with one lane per trial, the same trial).
+    let rule_trial = first + lane / LANES_PER_TRIAL;
+    let led_trial = first + min(lane, TRIALS_PER_GROUP - 1u);
+    let in_batch = lane < TRIALS_PER_GROUP && led_trial < control.batch_trials;
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
     // the barriers of the rule-lanes layout.
+    let last = control.batch_trials - 1u;
+    var rules = load_rule_lane(min(rule_trial, last), lane % LANES_PER_TRIAL);
     var speeds: array<f32, BODIES>;
     var drives: array<Drive, BODIES>;
     var landmarks: array<vec2<f32>, LANDMARK_SLOTS>;
     var bodies: array<Body, BODIES>;
-    var trial = load(min(local_trial, control.batch_trials - 1u), in_batch, &speeds, &drives, &landmarks, &bodies);
+    var trial = load(min(led_trial, last), in_batch, &speeds, &drives, &landmarks, &bodies);
 
     // Steps run in bursts of STEPS_PER_BURST with only the hot path inside; starting an
     // episode and recording the end of one happen between bursts. A SIMD adapter (lavapipe,
@@ -471,9 +544,11 @@ fn main(
             break;
         }
         if trial.live && trial.step == 0u {
-            start_episode(&trial, corner, &bodies);
+            start_episode(&trial, &bodies);
         }
         trial.stepping = trial.live;
+        // x_t of the burst's first step; each step then hands on its x_{t+1}.
+        rules.present = share_memberships(lane, observe_memberships(&trial, &bodies, &landmarks, trial.stepping));
         for (var k = 0u; k < STEPS_PER_BURST; k += 1u) {
             if leaves_early(!trial.stepping || s + k >= control.steps) {
                 break;
@@ -482,15 +557,17 @@ fn main(
             var actions: array<f32, BODIES>;
             var next: array<Body, BODIES>;
             var reward: array<f32, LEARNERS>;
-            act(&trial, lane, corner, &bodies, &landmarks, &actions);
-            advance(&trial, &speeds, &drives, &actions, &bodies, &next, &reward);
-            learn(&trial, lane, corner, &next, &landmarks, &actions, &reward);
+            act(&trial, &rules, lane, &actions);
+            if trial.stepping {
+                advance(&trial, &speeds, &drives, &actions, &bodies, &next, &reward);
+            }
+            learn(&trial, &rules, lane, &next, &landmarks, &actions, &reward);
             await_weight_updates();
-            end_step(&trial, corner, &bodies, &next);
+            end_step(&trial, &bodies, &next);
         }
         if trial.live && trial.ended {
-            record_episode(&trial, corner, &bodies);
+            record_episode(&trial, &bodies);
         }
     }
-    finish(&trial, in_batch, corner, &bodies);
+    finish(&trial, in_batch, rule_trial, &bodies);
 }

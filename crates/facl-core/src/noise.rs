@@ -7,9 +7,10 @@
 //! the high half of a 32×32 product from 16-bit halves, where Rust uses one 64-bit multiply —
 //! the same function, checked bit for bit by the GPU tests.
 //!
-//! Gaussian draws use the Box–Muller transform on the first two words of a block:
-//! `u1 = ((w0 >> 8) + 1) / 2^24 ∈ (0, 1]`, `u2 = (w1 >> 8) / 2^24 ∈ [0, 1)`,
-//! `z = sqrt(-2 ln u1) · cos(2π u2)`.
+//! Gaussian draws use the Box–Muller transform on both word pairs of a block, both branches:
+//! for the pair (w0, w1), `u1 = ((w0 >> 8) + 1) / 2^24 ∈ (0, 1]`, `u2 = (w1 >> 8) / 2^24 ∈ [0, 1)`,
+//! `z0 = sqrt(-2 ln u1) · cos(2π u2)`, `z1 = sqrt(-2 ln u1) · sin(2π u2)`; (w2, w3) give z2, z3
+//! alike. One block per trial and step serves four learners' exploration (`exploration_block`).
 
 use crate::math;
 
@@ -66,7 +67,24 @@ pub fn derived_seed(seed: u64, purpose: [u32; 2]) -> u64 {
     u64::from(words[0]) | u64::from(words[1]) << 32
 }
 
-/// The four random words of one (trial, body, episode, step) cell of a run's stream.
+/// The random stream's name and version, part of a checkpoint's identity: a run resumes only
+/// into the stream it started with. Version 2: one block per trial and step, four Gaussians of
+/// it, one per learner (version 1 drew one block per learner and used its first two words).
+pub const STREAM: &str = "philox4x32-10 exploration v2: one block per trial and step, 4 gaussians";
+
+/// The exploration draws one block serves: two word pairs, both Box–Muller branches of each.
+pub const GAUSSIANS_PER_BLOCK: usize = 4;
+
+/// The block of learner `learner`'s exploration draw in a trial's step: learners 0–3 share block
+/// 0, learners 4–7 block 1 (drawn only by a task with more than four learners), and so on.
+#[inline]
+pub fn exploration_block(learner: usize) -> u32 {
+    (learner / GAUSSIANS_PER_BLOCK) as u32
+}
+
+/// The four random words of one (trial, body, episode, step) cell of a run's stream. The
+/// exploration draws of a step take the cell (trial, `exploration_block`, episode, step); start
+/// jitter the cell (trial, body, episode, `JITTER_STEP`).
 #[inline]
 pub fn stream_block(key: [u32; 2], trial: u32, body: u32, episode: u32, step: u32) -> [u32; 4] {
     philox4x32_10([trial, body, episode, step], key)
@@ -90,12 +108,24 @@ pub fn symmetric_unit(word: u32) -> f32 {
     2.0 * unit_closed_open(word) - 1.0
 }
 
-/// A standard normal draw from the first two words of a block (Box–Muller, cosine branch).
+/// Two independent standard normal draws from a pair of words (Box–Muller): the cosine branch,
+/// then the sine branch.
 #[inline]
-pub fn gaussian(block: [u32; 4]) -> f32 {
-    let u1 = unit_open_closed(block[0]);
-    let u2 = unit_closed_open(block[1]);
-    (-2.0 * math::ln(u1)).sqrt() * math::sin_cos(std::f32::consts::TAU * u2).1
+pub fn box_muller(radius_word: u32, angle_word: u32) -> [f32; 2] {
+    let u1 = unit_open_closed(radius_word);
+    let u2 = unit_closed_open(angle_word);
+    let radius = (-2.0 * math::ln(u1)).sqrt();
+    let (sin, cos) = math::sin_cos(std::f32::consts::TAU * u2);
+    [radius * cos, radius * sin]
+}
+
+/// Four independent standard normal draws from a block: `box_muller` of (w0, w1), then of
+/// (w2, w3).
+#[inline]
+pub fn gaussians(block: [u32; 4]) -> [f32; GAUSSIANS_PER_BLOCK] {
+    let [z0, z1] = box_muller(block[0], block[1]);
+    let [z2, z3] = box_muller(block[2], block[3]);
+    [z0, z1, z2, z3]
 }
 
 #[cfg(test)]

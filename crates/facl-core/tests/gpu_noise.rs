@@ -5,8 +5,11 @@ mod common;
 use facl_core::noise;
 
 const DRAWS: usize = 100_000;
+/// Words the probe writes per draw (`PROBE_WORDS`): the block, three uniforms, four Gaussians.
+const WORDS: usize = 11;
 
-/// Integers and uniforms are bit for bit equal on 100,000 blocks. Gaussians use the shared
+/// Integers and uniforms are bit for bit equal on 100,000 blocks. Gaussians (all four of each
+/// block: both Box–Muller branches of both word pairs) use the shared
 /// polynomials of `math.rs` / `math.wgsl`, but Vulkan lets a driver fuse multiply-adds and round
 /// division and square roots within 2.5 ulp, so they agree within a few ulp: 2e-6 absolute
 /// (|z| < 6); lavapipe's largest difference is about 4.8e-7 (1.1e-5 with the platforms' own
@@ -25,7 +28,7 @@ fn wgsl_stream_equals_rust_stream() {
         &gpu,
         &source,
         &[&key],
-        &[&vec![0u32; 8 * DRAWS]],
+        &[&vec![0u32; WORDS * DRAWS]],
         DRAWS.div_ceil(64) as u32,
     );
     let out = &out[0];
@@ -33,7 +36,7 @@ fn wgsl_stream_equals_rust_stream() {
     for i in 0..DRAWS {
         let n = i as u32;
         let block = noise::stream_block(key, n, n % 3, n / 7, n.wrapping_mul(13));
-        let got = &out[8 * i..8 * i + 8];
+        let got = &out[WORDS * i..WORDS * (i + 1)];
         assert_eq!(got[..4], block, "block {i}");
         assert_eq!(
             f32::from_bits(got[4]),
@@ -50,8 +53,9 @@ fn wgsl_stream_equals_rust_stream() {
             noise::symmetric_unit(block[2]),
             "symmetric_unit {i}"
         );
-        worst_gaussian =
-            worst_gaussian.max((f32::from_bits(got[7]) - noise::gaussian(block)).abs());
+        for (k, z) in noise::gaussians(block).into_iter().enumerate() {
+            worst_gaussian = worst_gaussian.max((f32::from_bits(got[7 + k]) - z).abs());
+        }
     }
     eprintln!("largest gaussian difference: {worst_gaussian:e}");
     assert!(

@@ -88,7 +88,8 @@ fn one_step_matches_the_cpu_in(
     let lanes = layout.lanes_per_trial();
     let header = format!(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
-         const INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\nconst LEARNERS: u32 = 1u;\n"
+         const TRIALS_PER_GROUP: u32 = 1u;\nconst INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\n\
+         const LEARNERS: u32 = 1u;\n"
     );
     let hyper = gpu::hyper_wgsl();
     let source = [

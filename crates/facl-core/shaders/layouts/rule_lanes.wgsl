@@ -1,24 +1,29 @@
-// Kernel layout "L lanes per trial" (LANES_PER_TRIAL = L, a power of two from 2 to FIRED_RULES):
-// lane `corner` of a trial's segment of L lanes fires, sums and updates corners corner,
-// corner + L, corner + 2L, … of each controller's fired-rule hypercube (FIRED_RULES / L of
-// them), and u, V are summed over the segment in shared memory (fuzzy.wgsl `evaluate_lanes`).
-// With L = 2^n each lane holds one fired rule: few trials of a many-input task fill a large GPU;
-// a smaller L (the planner's choice for more trials) spreads a trial over fewer lanes. Every lane
-// steps the same game state in its own registers. `fire_and_evaluate` and `next_value` hold barriers: every
-// lane of the workgroup calls them.
-
-// Every lane of a workgroup runs every step: `fire_and_evaluate`, `next_value` and `await_weight_updates` hold barriers.
-// A lane whose trial stopped never leaves the step loops early, whatever `stopped` says. The
-// result is a constant, so the loops stay in uniform control flow by construction: WGSL's
-// uniformity analysis (Tint enforces it) sees that the result does not depend on `stopped`,
-// while a condition `stopped && false` still counts as non-uniform (`stopped` comes from
-// storage), and Tint then rejects the barriers after it.
+// Kernel layout "L lanes per trial" (LANES_PER_TRIAL = L, a power of two from 2 to FIRED_RULES).
+// A workgroup holds TRIALS_PER_GROUP trials and two kinds of work:
+// - a trial's shared work, once per step: lane j (j < TRIALS_PER_GROUP) leads the workgroup's
+//   trial j: it observes, computes the memberships, draws the exploration noise, moves the
+//   bodies, takes rewards and outcome, the TD error and the update steps, and keeps the trial's
+//   state and records (trials.wgsl). The leads are the workgroup's first lanes, side by side,
+//   so that a SIMD machine (a GPU's warp, lavapipe's 8-wide vectors) runs the shared work of
+//   up to a vector's width of trials in one vector while the other vectors wait;
+// - a trial's rule work: lane `corner` of trial j's segment of L lanes (lanes jL … jL + L − 1)
+//   fires, sums and updates corners corner, corner + L, corner + 2L, … of each controller's
+//   fired-rule hypercube (FIRED_RULES / L of them).
+// They meet in workgroup memory: the lead hands its segment the memberships of the state
+// (`share_memberships`) and the update steps (`share_updates`); the segment sums u and V for its
+// lead (`sum_lanes`, a tree over the segment, every learner at once). With L = 2^n each lane
+// holds one fired rule: few trials of a many-input task fill a large GPU; a smaller L (the
+// planner's choice for more trials) spreads a trial over fewer lanes.
+//
+// Every lane of a workgroup runs every step: `sum_lanes`, the two shares and
+// `await_weight_updates` hold barriers. A lane whose trial stopped never leaves the step loops
+// early, whatever `stopped` says. The result is a constant, so the loops stay in uniform control
+// flow by construction: WGSL's uniformity analysis (Tint enforces it) sees that the result does
+// not depend on `stopped`, while a condition `stopped && false` still counts as non-uniform
+// (`stopped` comes from storage), and Tint then rejects the barriers after it.
 fn leaves_early(stopped: bool) -> bool {
     return false;
 }
-
-// The memberships of each learner's state x_t, whose rules `update_fired_rules` updates.
-var<private> held: array<array<Membership, MAX_INPUTS>, LEARNERS>;
 
 // This lane's part of (u, V): its corners' consequents (from weight slot `rules_at`) summed,
 // weighted by their strengths at memberships `m`.
@@ -34,34 +39,77 @@ fn lane_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32, 
     return sum;
 }
 
-// Fires learner `l`'s rules (from weight slot `rules_at`) at `x` and returns (u, V) with the
-// current weights.
-fn fire_and_evaluate(lane: u32, corner: u32, l: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, live: bool) -> vec2<f32> {
-    var contribution = vec2<f32>(0.0);
-    if live {
-        held[l] = memberships(rule_base, x);
-        contribution = lane_sum(rule_base, held[l], corner, rules_at);
+var<workgroup> reduction: array<array<vec2<f32>, LEARNERS>, WORKGROUP_SIZE>;
+
+// Σ over the lanes of each trial's segment of their `parts` (every learner's (u, V) at once),
+// returned to the trial's lead (other lanes get a lead's sums, unused). Every lane of the
+// workgroup calls it.
+fn sum_lanes(lane: u32, parts: array<vec2<f32>, LEARNERS>) -> array<vec2<f32>, LEARNERS> {
+    let corner = lane % LANES_PER_TRIAL;
+    reduction[lane] = parts;
+    workgroupBarrier();
+    for (var stride = LANES_PER_TRIAL / 2u; stride > 0u; stride /= 2u) {
+        if corner < stride {
+            for (var l = 0u; l < LEARNERS; l += 1u) {
+                reduction[lane][l] += reduction[lane + stride][l];
+            }
+        }
+        workgroupBarrier();
     }
-    return evaluate_lanes(lane, contribution);
+    // The next write to `reduction` comes after a share's barrier.
+    return reduction[min(lane, TRIALS_PER_GROUP - 1u) * LANES_PER_TRIAL];
 }
 
-// V at `x` with the rules at slot `rules_at` (0 unless `wanted`).
-fn next_value(lane: u32, corner: u32, rule_base: RuleBase, x: array<f32, MAX_INPUTS>, rules_at: u32, wanted: bool) -> f32 {
-    var contribution = vec2<f32>(0.0);
-    if wanted {
-        contribution = vec2<f32>(0.0, lane_sum(rule_base, memberships(rule_base, x), corner, rules_at).y);
-    }
-    return evaluate_lanes(lane, contribution).y;
+// A state's memberships as workgroup memory holds them: to INPUTS, not MAX_INPUTS.
+struct GroupMemberships {
+    m: array<array<Membership, INPUTS>, LEARNERS>,
+    valid: bool,
 }
 
-// Updates the rules of learner `l` that `fire_and_evaluate` fired on this lane.
-fn update_fired_rules(corner: u32, l: u32, rule_base: RuleBase, rates: Rates, delta: f32, noise: f32, rules_at: u32) {
-    let steps = td_steps(rates, delta, noise);
+var<workgroup> shared_memberships: array<GroupMemberships, TRIALS_PER_GROUP>;
+var<workgroup> shared_updates: array<array<RuleUpdate, LEARNERS>, TRIALS_PER_GROUP>;
+
+// The memberships lead lane `lane` computed, for the lanes of its segment: each lane gets its
+// own trial's. Every lane of the workgroup calls it.
+fn share_memberships(lane: u32, state: StateMemberships) -> StateMemberships {
+    if lane < TRIALS_PER_GROUP {
+        for (var l = 0u; l < LEARNERS; l += 1u) {
+            for (var i = 0u; i < INPUTS; i += 1u) {
+                shared_memberships[lane].m[l][i] = state.m[l][i];
+            }
+        }
+        shared_memberships[lane].valid = state.valid;
+    }
+    workgroupBarrier();
+    let slot = lane / LANES_PER_TRIAL;
+    var received: StateMemberships;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        for (var i = 0u; i < INPUTS; i += 1u) {
+            received.m[l][i] = shared_memberships[slot].m[l][i];
+        }
+    }
+    received.valid = shared_memberships[slot].valid;
+    return received;
+}
+
+// The update steps lead lane `lane` computed, for the lanes of its segment, as
+// `share_memberships`.
+fn share_updates(lane: u32, updates: array<RuleUpdate, LEARNERS>) -> array<RuleUpdate, LEARNERS> {
+    if lane < TRIALS_PER_GROUP {
+        shared_updates[lane] = updates;
+    }
+    workgroupBarrier();
+    return shared_updates[lane / LANES_PER_TRIAL];
+}
+
+// Updates this lane's corners of the rules fired at memberships `m` by `steps` (facl.wgsl
+// `td_steps`).
+fn update_fired_rules(corner: u32, rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, steps: vec2<f32>, rules_at: u32) {
     for (var k = corner; k < FIRED_RULES; k += LANES_PER_TRIAL) {
         if k >= fired_count(rule_base) {
             break;
         }
-        update_rule(corner_rule(rule_base, held[l], k), steps, rules_at);
+        update_rule(corner_rule(rule_base, m, k), steps, rules_at);
     }
 }
 

@@ -498,19 +498,23 @@ impl<'a, const W: usize> Batch<'a, W> {
     #[inline(always)]
     fn act(&mut self) {
         let (actions, _) = self.actions.as_chunks_mut::<W>();
-        for (state, learner) in self.learners.iter_mut().zip(&self.task.learners) {
+        let mut draws = [[0f32; W]; noise::GAUSSIANS_PER_BLOCK];
+        for (l, (state, learner)) in self.learners.iter_mut().zip(&self.task.learners).enumerate() {
             let outputs = fuzzy::evaluate(&state.fired, &state.rules);
-            let draws = exploration(
-                self.key,
-                &self.trial,
-                learner.body,
-                &self.episode,
-                &self.steps,
-            );
+            let drawn = l % noise::GAUSSIANS_PER_BLOCK;
+            if drawn == 0 {
+                draws = exploration(
+                    self.key,
+                    &self.trial,
+                    noise::exploration_block(l),
+                    &self.episode,
+                    &self.steps,
+                );
+            }
             let (mut value, mut noise, mut action) = ([0f32; W], [0f32; W], [0f32; W]);
             for lane in 0..W {
                 value[lane] = outputs[lane].critic;
-                noise[lane] = state.rates[lane].sigma * draws[lane];
+                noise[lane] = state.rates[lane].sigma * draws[drawn][lane];
                 action[lane] = outputs[lane].actor + noise[lane];
             }
             (state.value, state.noise, actions[learner.body]) = (value, noise, action);
@@ -729,19 +733,22 @@ fn jitter(key: [u32; 2], trial: u32, body: usize, episode: u32) -> [f32; 2] {
     ]
 }
 
-/// The exploration draw of `body` in each lane (one trial, episode and step per lane).
+/// Exploration block `block` of each lane's step (one trial, episode and step per lane): four
+/// draws per lane, the draws of learners 4·block to 4·block + 3 (`noise::exploration_block`).
 #[inline(always)]
 fn exploration<const W: usize>(
     key: [u32; 2],
     trial: &[u32; W],
-    body: usize,
+    block: u32,
     episode: &[u32; W],
     step: &[u32; W],
-) -> [f32; W] {
-    let mut draws = [0f32; W];
+) -> [[f32; W]; noise::GAUSSIANS_PER_BLOCK] {
+    let mut draws = [[0f32; W]; noise::GAUSSIANS_PER_BLOCK];
     for lane in 0..W {
-        let block = noise::stream_block(key, trial[lane], body as u32, episode[lane], step[lane]);
-        draws[lane] = noise::gaussian(block);
+        let words = noise::stream_block(key, trial[lane], block, episode[lane], step[lane]);
+        for (draw, z) in draws.iter_mut().zip(noise::gaussians(words)) {
+            draw[lane] = z;
+        }
     }
     draws
 }

@@ -3,7 +3,7 @@
 @group(0) @binding(0) var<storage, read> key: array<u32>;
 @group(0) @binding(1) var<storage, read_write> out: array<u32>;
 
-const PROBE_WORDS: u32 = 8u;
+const PROBE_WORDS: u32 = 11u;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -20,5 +20,9 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     out[at + 4u] = bitcast<u32>(unit_open_closed(block.x));
     out[at + 5u] = bitcast<u32>(unit_closed_open(block.y));
     out[at + 6u] = bitcast<u32>(symmetric_unit(block.z));
-    out[at + 7u] = bitcast<u32>(gaussian(block));
+    let z = gaussians(block);
+    out[at + 7u] = bitcast<u32>(z.x);
+    out[at + 8u] = bitcast<u32>(z.y);
+    out[at + 9u] = bitcast<u32>(z.z);
+    out[at + 10u] = bitcast<u32>(z.w);
 }

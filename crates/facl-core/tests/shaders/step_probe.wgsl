@@ -1,6 +1,7 @@
 // Test probe: one FACL step of one controller from a given state and weights, with the kernel's
-// functions and one kernel layout, for `tests/gpu_step.rs`. Composed after a header
-// (WORKGROUP_SIZE = LANES_PER_TRIAL, INPUTS, LEARNERS = 1), shaders/fuzzy.wgsl,
+// functions and one kernel layout, for `tests/gpu_step.rs`: lane 0 leads the one trial, as in
+// the kernel (trials.wgsl `act` and `learn`). Composed after a header (WORKGROUP_SIZE =
+// LANES_PER_TRIAL, TRIALS_PER_GROUP = 1, INPUTS, LEARNERS = 1), shaders/fuzzy.wgsl,
 // shaders/facl.wgsl and one of shaders/layouts/*.wgsl.
 //
 // input: n, then per input (mfs | periodic << 31, stride, lo, hi), then x_t[8], x_{t+1}[8], reward, gamma,
@@ -10,6 +11,17 @@
 @group(0) @binding(0) var<storage, read> input: array<u32>;
 @group(0) @binding(1) var<storage, read_write> weights: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read_write> out: array<u32>;
+
+// As trials.wgsl defines them.
+struct StateMemberships {
+    m: array<array<Membership, MAX_INPUTS>, LEARNERS>,
+    valid: bool,
+}
+
+struct RuleUpdate {
+    steps: vec2<f32>,
+    applies: bool,
+}
 
 fn consequents_load(slot: u32) -> vec2<f32> {
     return weights[slot];
@@ -39,13 +51,25 @@ fn main(@builtin(local_invocation_index) lane: u32) {
     }
     let scalars = 1u + 6u * MAX_INPUTS;
 
-    let output = fire_and_evaluate(lane, corner, 0u, rule_base, x, 0u, true);
-    let next = next_value(lane, corner, rule_base, x_next, 0u, true);
+    var present: StateMemberships;
+    present.m[0] = memberships(rule_base, x);
+    present.valid = true;
+    present = share_memberships(lane, present);
+    var parts: array<vec2<f32>, LEARNERS>;
+    parts[0] = lane_sum(rule_base, present.m[0], corner, 0u);
+    let output = sum_lanes(lane, parts)[0];
+    var next_state: StateMemberships;
+    next_state.m[0] = memberships(rule_base, x_next);
+    next_state.valid = true;
+    next_state = share_memberships(lane, next_state);
+    parts[0] = vec2<f32>(0.0, lane_sum(rule_base, next_state.m[0], corner, 0u).y);
+    let next = sum_lanes(lane, parts)[0].y;
     let delta = td_error(input_f32(scalars), input_f32(scalars + 1u), next, output.y);
     let rates = Rates(input_f32(scalars + 2u), input_f32(scalars + 3u), 0.0);
-    // Every lane has read what it needs (the barriers of the rule-lanes layout's sums)
-    // before any lane writes.
-    update_fired_rules(corner, 0u, rule_base, rates, delta, input_f32(scalars + 4u), 0u);
+    var updates: array<RuleUpdate, LEARNERS>;
+    updates[0] = RuleUpdate(td_steps(rates, delta, input_f32(scalars + 4u)), true);
+    let mine = share_updates(lane, updates);
+    update_fired_rules(corner, rule_base, present.m[0], mine[0].steps, 0u);
 
     if lane == 0u {
         out[0] = bitcast<u32>(output.x);

@@ -71,7 +71,8 @@ kernel_codes! {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KernelLayout {
     /// This many lanes per trial (a power of two from 2 to the fired rules 2^n), each firing,
-    /// summing and updating every L-th fired rule; u and V summed over them in shared memory.
+    /// summing and updating every L-th fired rule; u and V summed over them in shared memory,
+    /// the trial's shared work done once, by its lead lane.
     RuleLanes(usize),
     /// One invocation steps its whole trial, looping over the fired rules.
     TrialPerInvocation,
@@ -102,8 +103,8 @@ impl KernelLayout {
         }
     }
 
-    /// The layout's shader (`fire_and_evaluate`, `next_value`, `update_fired_rules`,
-    /// `await_weight_updates`, `leaves_early`).
+    /// The layout's shader (`lane_sum`, `sum_lanes`, `share_memberships`, `share_updates`,
+    /// `update_fired_rules`, `await_weight_updates`, `leaves_early`).
     pub fn wgsl(self) -> &'static str {
         match self {
             Self::RuleLanes(_) => RULE_LANES,
