@@ -47,10 +47,11 @@ fn kernels_for<const W: usize>(c: &mut Criterion, name: &str, t: &Task, state: &
         let mut step = 0u32;
         b.iter(|| {
             step = step.wrapping_add(1);
-            let mut draws = [0f32; W];
+            // One block per lane (trial): the draws of up to four learners.
+            let mut draws = [[0f32; noise::GAUSSIANS_PER_BLOCK]; W];
             for (lane, draw) in draws.iter_mut().enumerate() {
                 let block = noise::stream_block(key, lane as u32, 0, 17, black_box(step));
-                *draw = noise::gaussian(block);
+                *draw = noise::gaussians(block);
             }
             draws
         })

@@ -433,8 +433,9 @@ fn train_segment(
     })
 }
 
-/// What identifies a stage's work: its configuration and every job's trial, episodes,
-/// recorded episodes and kind of start.
+/// What identifies a stage's work: its configuration, the random stream it draws from
+/// (`noise::STREAM`: a checkpoint of another stream version would resume into other noise), and
+/// every job's trial, episodes, recorded episodes and kind of start.
 fn identity(stage: &Stage, jobs: &[TrialJob]) -> String {
     let jobs: Vec<serde_json::Value> = jobs
         .iter()
@@ -450,6 +451,7 @@ fn identity(stage: &Stage, jobs: &[TrialJob]) -> String {
     let mut identity = serde_json::Map::new();
     identity.insert("stage".into(), stage.name.into());
     identity.extend(stage.identity.clone());
+    identity.insert("noise".into(), crate::noise::STREAM.into());
     identity.insert("jobs".into(), jobs.into());
     serde_json::Value::Object(identity).to_string()
 }

@@ -413,6 +413,71 @@ fn a_checkpoint_of_another_configuration_is_refused() {
     );
 }
 
+/// A checkpoint written before the random stream's version 2 (its identity has no `noise`) is
+/// refused, naming the key, and kept.
+#[test]
+fn a_checkpoint_of_the_old_random_stream_is_refused_and_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped");
+    let stopped = stop_after_first_save(&LONG_RUN, &out);
+    assert_eq!(stopped.status.code(), Some(INTERRUPTED));
+    let progress = out
+        .join(facl::checkpoint::CHECKPOINT_DIR)
+        .join("run")
+        .join("progress.bin");
+    let written = std::fs::read(&progress).unwrap();
+    // progress.bin (postcard): the format and the identity as length-prefixed strings, then the
+    // rest. The identity is rewritten without its `noise` key, as version 1 wrote it.
+    let (format, rest) = postcard_str(&written);
+    let (identity, rest) = postcard_str(rest);
+    let mut old: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(identity).unwrap();
+    assert_eq!(old["noise"], facl::noise::STREAM);
+    old.remove("noise");
+    let old = serde_json::Value::Object(old).to_string();
+    let mut rewritten = Vec::new();
+    for text in [format, old.as_str()] {
+        postcard_varint(text.len(), &mut rewritten);
+        rewritten.extend_from_slice(text.as_bytes());
+    }
+    rewritten.extend_from_slice(rest);
+    std::fs::write(&progress, &rewritten).unwrap();
+    let resume: Vec<&str> = LONG_RUN.iter().copied().chain(["--resume"]).collect();
+    let refused = facl(&resume, &out).output().unwrap();
+    assert_refused(
+        &refused,
+        &format!(
+            "of another configuration (noise: (absent) there, {:?} here)",
+            facl::noise::STREAM
+        ),
+    );
+    assert_eq!(std::fs::read(&progress).unwrap(), rewritten);
+}
+
+/// A postcard string at the start of `bytes` (a varint length, then UTF-8), and what follows.
+fn postcard_str(bytes: &[u8]) -> (&str, &[u8]) {
+    let (mut len, mut shift, mut at) = (0usize, 0, 0);
+    loop {
+        let byte = bytes[at];
+        len |= usize::from(byte & 0x7f) << shift;
+        at += 1;
+        shift += 7;
+        if byte & 0x80 == 0 {
+            break;
+        }
+    }
+    let text = std::str::from_utf8(&bytes[at..at + len]).unwrap();
+    (text, &bytes[at + len..])
+}
+
+fn postcard_varint(mut value: usize, out: &mut Vec<u8>) {
+    while value >= 0x80 {
+        out.push((value as u8 & 0x7f) | 0x80);
+        value >>= 7;
+    }
+    out.push(value as u8);
+}
+
 /// A run killed after it was marked complete but before its checkpoints were removed is
 /// complete: `--resume` says so and removes the leftover checkpoint.
 #[test]

@@ -85,6 +85,8 @@ pub struct BenchArgs {
     /// Replace an existing --json-out or --plot file (never one of the task files read).
     #[arg(long)]
     pub force: bool,
+    #[command(flatten)]
+    pub lanes: super::LanesArgs,
 }
 
 fn positive_gib(text: &str) -> std::result::Result<f64, String> {
@@ -157,6 +159,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
         },
         dispatch_trials: args.dispatch_trials,
         frt: (!args.skip_frt).then_some((args.frt_source, args.frt_target, !args.skip_naive_frt)),
+        lanes: args.lanes.lanes,
     };
     let mut lines = match &args.jsonl {
         Some(path) => Some((

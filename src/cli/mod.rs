@@ -19,7 +19,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::config::keys::{Definition, KeyPath, Layered, Overrides, Value};
 use crate::config::{self, FileKind, Task};
-use crate::engine::gpu::GpuOptions;
+use crate::engine::gpu::{GpuOptions, Layout};
 use crate::error::{Error, Result};
 use crate::runs;
 use crate::train::Backend;
@@ -176,6 +176,27 @@ fn backend_parser() -> impl clap::builder::TypedValueParser<Value = Backend> {
                 .find(|b| b.name() == name)
                 .expect("the parser accepts only the backends' names")
         })
+}
+
+/// `--lanes N` (run, plan, bench): the GPU kernel's lanes per trial, forced.
+#[derive(Args, Debug, Clone)]
+pub struct LanesArgs {
+    /// GPU path: lanes per trial (a power of two from 1 to the rules the task's largest
+    /// controller fires; default: the planner's choice, 1 on a software adapter).
+    #[arg(long, value_name = "N")]
+    pub lanes: Option<usize>,
+}
+
+impl LanesArgs {
+    /// `options` with the lanes forced for `task` (read from `config`), if any.
+    pub fn apply(&self, config: &Path, task: &Task, options: GpuOptions) -> Result<GpuOptions> {
+        let Some(lanes) = self.lanes else {
+            return Ok(options);
+        };
+        let layout = Layout::forced(lanes, task)
+            .map_err(|message| Error::bad_input(config, "--lanes", message))?;
+        Ok(GpuOptions { layout, ..options })
+    }
 }
 
 /// How the GPU path runs.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{GpuArgs, TaskArgs, json_error, print};
+use super::{GpuArgs, LanesArgs, TaskArgs, json_error, print};
 use crate::engine::TrialJob;
 use crate::engine::gpu::{self, Gpu, profile};
 use crate::error::{Error, Result};
@@ -21,6 +21,8 @@ pub struct PlanArgs {
     pub task: TaskArgs,
     #[command(flatten)]
     pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub lanes: LanesArgs,
     /// Plan for a profiled device instead of this machine's adapter (h100, a100, l4, rtx4090,
     /// apple-m2-max, rx7900xtx, lavapipe, unknown-gpu).
     #[arg(long, value_name = "NAME")]
@@ -68,7 +70,8 @@ pub fn main(args: PlanArgs) -> Result<()> {
         None => Gpu::open()?.model(),
     };
     let jobs = TrialJob::every_trial(&task);
-    let groups = gpu::describe(&target, &jobs, &args.gpu.options())?;
+    let options = args.lanes.apply(&args.config, &task, args.gpu.options())?;
+    let groups = gpu::describe(&target, &jobs, &options)?;
     if let Some(path) = &args.wgsl {
         let variant = groups.first().expect("a task has trials").variant;
         let kernel = gpu::kernel_source(&task, variant);

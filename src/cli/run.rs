@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::progress::Display;
-use super::{CheckpointArgs, OutArgs, TrainArgs, completed, print};
+use super::{CheckpointArgs, LanesArgs, OutArgs, TrainArgs, completed, print};
 use crate::error::Result;
 use crate::runs::{self, Finished};
 use crate::{controls, summary};
@@ -20,6 +20,8 @@ pub struct RunArgs {
     pub out: OutArgs,
     #[command(flatten)]
     pub checkpoint: CheckpointArgs,
+    #[command(flatten)]
+    pub lanes: LanesArgs,
     /// Start every trial from these weights (trial k from row k) instead of zeros: the output of
     /// `facl transfer`, or a finished run to continue.
     #[arg(long, value_name = "WEIGHTS")]
@@ -30,11 +32,13 @@ pub fn main(args: RunArgs) -> Result<()> {
     args.train.set_threads()?;
     let task = args.train.task.load_task(&args.config, "facl run")?;
     let out = args.out.output(&args.config);
+    let mut engine = args.train.engine();
+    engine.gpu = args.lanes.apply(&args.config, &task, engine.gpu)?;
     let finished = runs::run_task(
         &args.config,
         &task,
         args.init.as_deref(),
-        &args.train.engine(),
+        &engine,
         &out,
         &args.checkpoint.checkpointing(),
         &Display::new(&args.train.display),

@@ -20,6 +20,7 @@ fn options(tasks: &[&str], paths: Vec<EnginePath>, dispatch_steps: Vec<u32>) -> 
         dispatch_steps,
         dispatch_trials: 4,
         frt: None,
+        lanes: None,
     }
 }
 

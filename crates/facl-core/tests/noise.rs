@@ -22,7 +22,10 @@ fn stream_first_values_are_pinned() {
     let first = gaussians(stream_block(key, 0, 0, 0, 0));
     let second = gaussians(stream_block(key, 0, 0, 0, 1));
     for (got, pinned) in [
-        (first, [0.380_400_7, -0.296_277_8, -0.249_233_1, -1.003_837_3]),
+        (
+            first,
+            [0.380_400_7, -0.296_277_8, -0.249_233_1, -1.003_837_3],
+        ),
         (second, [1.698_130_6, 1.540_416_8, 1.538_571_6, 0.394_372]),
     ] {
         for (z, p) in got.into_iter().zip(pinned) {
@@ -71,7 +74,10 @@ fn gaussian_draws_have_unit_moments_and_are_uncorrelated() {
     // branches are independent normals, not merely uncorrelated.
     for (a, b) in [(0, 1), (0, 2)] {
         let r = correlation(a, b, true);
-        assert!(r.abs() < 0.02, "squares of draws {a} and {b} correlate: {r}");
+        assert!(
+            r.abs() < 0.02,
+            "squares of draws {a} and {b} correlate: {r}"
+        );
     }
 }
 

@@ -69,6 +69,8 @@ pub struct BenchOptions {
     pub dispatch_trials: u32,
     /// Time FRT from `frt_source` to `frt_target` (task files), fast path and, if set, naive.
     pub frt: Option<(PathBuf, PathBuf, bool)>,
+    /// Lanes per trial the GPU paths are forced to (`--lanes`; `None`: the planner's choice).
+    pub lanes: Option<usize>,
 }
 
 /// One engine configuration to measure.
@@ -520,6 +522,16 @@ pub fn run(options: &BenchOptions, hooks: &mut BenchHooks) -> Result<BenchReport
         .iter()
         .map(|path| sized(path, 1, 1).map_err(|e| e.named_by(NamedBy::Arg("--tasks"))))
         .collect::<Result<Vec<_>>>()?;
+    let layouts = options
+        .tasks
+        .iter()
+        .zip(&probes)
+        .map(|(path, probe)| match options.lanes {
+            Some(lanes) => gpu::Layout::forced(lanes, probe)
+                .map_err(|message| Error::bad_input(path, "--lanes", message)),
+            None => Ok(gpu::Layout::Auto),
+        })
+        .collect::<Result<Vec<_>>>()?;
     let frt_tasks = match &options.frt {
         Some((source, target, naive)) => {
             let load =
@@ -554,7 +566,7 @@ pub fn run(options: &BenchOptions, hooks: &mut BenchHooks) -> Result<BenchReport
     let stop = hooks.stop;
     let mut stopped = hooks.stopping();
     let mut tasks = Vec::new();
-    for (path, probe) in options.tasks.iter().zip(probes) {
+    for ((path, probe), layout) in options.tasks.iter().zip(probes).zip(layouts) {
         if stopped {
             break;
         }
@@ -657,10 +669,14 @@ pub fn run(options: &BenchOptions, hooks: &mut BenchHooks) -> Result<BenchReport
                 .take_while(|&t| t <= options.max_trials)
                 .collect()
         });
+        let trial_options = GpuOptions {
+            layout,
+            ..GpuOptions::default()
+        };
         let mut points = Vec::new();
         'trials: for trials in counts.into_iter().filter(|&t| fits(t)) {
             for engine in &options.paths {
-                let point = timed(trials, engine, &GpuOptions::default(), None)?;
+                let point = timed(trials, engine, &trial_options, None)?;
                 if !keep(point, Sweep::Trials, &mut points)? {
                     stopped = true;
                     break 'trials;
@@ -682,7 +698,7 @@ pub fn run(options: &BenchOptions, hooks: &mut BenchHooks) -> Result<BenchReport
                 for &steps_per_dispatch in &options.dispatch_steps {
                     let gpu_options = GpuOptions {
                         steps_per_dispatch,
-                        ..GpuOptions::default()
+                        ..trial_options.clone()
                     };
                     let point = timed(options.dispatch_trials, engine, &gpu_options, episodes)?;
                     let point_episodes = point.as_ref().map(|p| p.episodes);

@@ -499,7 +499,12 @@ impl<'a, const W: usize> Batch<'a, W> {
     fn act(&mut self) {
         let (actions, _) = self.actions.as_chunks_mut::<W>();
         let mut draws = [[0f32; W]; noise::GAUSSIANS_PER_BLOCK];
-        for (l, (state, learner)) in self.learners.iter_mut().zip(&self.task.learners).enumerate() {
+        for (l, (state, learner)) in self
+            .learners
+            .iter_mut()
+            .zip(&self.task.learners)
+            .enumerate()
+        {
             let outputs = fuzzy::evaluate(&state.fired, &state.rules);
             let drawn = l % noise::GAUSSIANS_PER_BLOCK;
             if drawn == 0 {

@@ -8,10 +8,11 @@
 //!
 //! Kernel layouts (`Layout`, `shaders/layouts/`): L lanes per trial, L a power of two from 2 to
 //! the 2^n fired rules, each lane looping over 2^n / L of them (u and V summed over the L lanes
-//! in shared memory), or one invocation per trial looping over them all. On a GPU the planner
-//! picks the fewest lanes with which the trials fill the device's resident invocations
-//! (`profile`); on a software adapter, one invocation per trial. Every layout composes the same
-//! shader functions and shares all host code.
+//! in shared memory), or one invocation per trial looping over them all; a trial's shared work
+//! (game step, observation, memberships, exploration draw) is done once, by its lead lane. On a
+//! GPU the planner picks the L whose step takes the fewest estimated cycles, issue or latency
+//! bound (`plan::lanes_per_trial`); on a software adapter, one invocation per trial. Every
+//! layout composes the same shader functions and shares all host code.
 //!
 //! Agreement with the CPU path (tests `gpu_*`, on lavapipe, every layout): the random stream is
 //! bit-exact (Gaussians within 2e-6: shared polynomials, a driver may fuse multiply-adds); one step's fired rules are exact and its
@@ -39,13 +40,14 @@ pub use staging::WEIGHT_STAGING_BYTES;
 
 use super::cost::Roofline;
 use super::{SetupClock, TrialJob, TrialResult};
+use crate::config::Task;
 use crate::error::{GpuErrorKind, Result};
 
 /// Which kernel layout runs a group of trials (`layout::KernelLayout`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Layout {
-    /// One invocation per trial on a CPU adapter; on a GPU, the fewest lanes per trial with
-    /// which the trials fill the device's resident invocations (its `profile`).
+    /// One invocation per trial on a CPU adapter; on a GPU, the lanes per trial whose step
+    /// takes the fewest estimated cycles (`plan::lanes_per_trial`).
     #[default]
     Auto,
     /// One lane per fired rule.
@@ -67,29 +69,44 @@ impl From<KernelLayout> for Layout {
 }
 
 impl Layout {
-    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules on a
-    /// device with `resident` resident invocations (`None`: a CPU-type adapter) and workgroups
-    /// of at most `max_lanes` invocations. A software adapter runs each workgroup as SIMD loops
-    /// and spills all lanes' state at every barrier, so sharing a trial among lanes is 5–11×
-    /// slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024 trials).
+    /// The layout with `lanes` lanes per trial for `task` (`--lanes`), or what is allowed: a
+    /// power of two from 1 to the rules the task's largest controller fires.
+    pub fn forced(lanes: usize, task: &Task) -> std::result::Result<Self, String> {
+        let fired_rules = Shape::of(task).fired_rules;
+        if lanes.is_power_of_two() && lanes <= fired_rules {
+            return Ok(Self::LanesPerTrial(lanes));
+        }
+        let allowed: Vec<String> = KernelLayout::all(fired_rules)
+            .iter()
+            .map(|l| l.lanes_per_trial().to_string())
+            .collect();
+        Err(format!(
+            "{lanes} lanes per trial: allowed are powers of two from 1 to the {fired_rules} rules \
+             this task's largest controller fires ({})",
+            allowed.join(", ")
+        ))
+    }
+
+    /// The layout for `trials` trials of a kernel doing `work` on a device with `resident`
+    /// resident invocations (`None`: a CPU-type adapter) and workgroups of at most `max_lanes`
+    /// invocations. A software adapter runs each workgroup as SIMD loops and spills all lanes'
+    /// state at every barrier, so sharing a trial among lanes is slower there than one
+    /// invocation per trial (docs/performance.md).
     pub fn resolve(
         self,
         resident: Option<usize>,
-        fired_rules: usize,
+        work: plan::LaneWork,
         trials: usize,
         max_lanes: usize,
     ) -> KernelLayout {
-        let most = fired_rules.min(max_lanes);
+        let most = work.fired_rules.min(max_lanes);
         match (self, resident) {
             (Self::RulePerLane, _) => KernelLayout::with_lanes(most),
             (Self::TrialPerInvocation, _) | (Self::Auto, None) => KernelLayout::TrialPerInvocation,
             (Self::LanesPerTrial(lanes), _) => KernelLayout::with_lanes(lanes.min(most)),
-            (Self::Auto, Some(resident)) => KernelLayout::with_lanes(profile::lanes_per_trial(
-                resident,
-                trials,
-                fired_rules,
-                max_lanes,
-            )),
+            (Self::Auto, Some(resident)) => {
+                KernelLayout::with_lanes(plan::lanes_per_trial(work, trials, resident, max_lanes))
+            }
         }
     }
 }
@@ -207,7 +224,7 @@ fn plan_group_within_limits(
 ) -> Result<(Variant, plan::Drains, plan::DevicePlan)> {
     let layout = options.layout.resolve(
         target.resident(),
-        shape.fired_rules,
+        plan::LaneWork::of(shape),
         jobs.len(),
         plan::max_lanes(&target.limits),
     );
@@ -497,22 +514,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn auto_layout_fills_the_device_and_is_per_trial_on_cpu_adapters() {
+    fn auto_layout_weighs_the_step_and_is_per_trial_on_cpu_adapters() {
         let h100 = Some(profile::named("h100").unwrap().resident_invocations());
+        let work = |fired_rules| plan::LaneWork {
+            fired_rules,
+            learners: 1,
+            bodies: 2,
+        };
         let lanes = |layout: Layout, resident, fired, trials| {
             layout
-                .resolve(resident, fired, trials, 1024)
+                .resolve(resident, work(fired), trials, 1024)
                 .lanes_per_trial()
         };
-        // (fired rules, trials, lanes per trial on an H100): trials × lanes fill its 270,336
-        // resident invocations, at most one lane per fired rule.
+        // (fired rules, trials, lanes per trial on an H100): `plan::lanes_per_trial`'s choice.
         for (fired, trials, expected) in [
             (8, 64, 8),
-            (8, 65_536, 8),
+            (8, 65_536, 4),
             (8, 1 << 19, 1),
             (128, 1_024, 128),
-            (128, 4_096, 128),
-            (128, 8_192, 64),
+            (128, 65_536, 2),
         ] {
             assert_eq!(lanes(Layout::Auto, h100, fired, trials), expected);
         }

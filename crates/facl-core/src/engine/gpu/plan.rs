@@ -17,6 +17,7 @@ use super::layout::{KernelLayout, STEPS_PER_BURST, Shape};
 use super::profile::DeviceModel;
 use crate::engine::TrialJob;
 use crate::error::{GpuErrorKind, Result};
+use crate::noise;
 
 /// Record sets of a batch, which take turns: the device runs a drain on one while the host
 /// parses the other.
@@ -325,6 +326,111 @@ pub fn most_trials_per_group(layout: KernelLayout, limits: &wgpu::Limits) -> Res
     Ok((TARGET_WORKGROUP.min(max_lanes) / lanes_per_trial).max(1))
 }
 
+/// What one trial's step costs in the kernel, in lane-instructions, by the parts the choice of
+/// lanes per trial weighs (static SPIR-V op counts of composed kernels, rounded: issue 33's
+/// review). The lead's shared work, once per trial and step: each input observed and its
+/// membership taken, one Philox4x32-10 block per four learners (its `mul_hi` built from 16-bit
+/// halves), each body's RK2 step, each learner's reward, TD error and update steps. Each fired
+/// rule: its corner's index and strength from the n memberships, its consequents loaded, fired
+/// and summed twice (x_t, x_{t+1}) and updated once, wherever it lies. Each lane: its loops'
+/// control and reading the shares; each level of the two sums' trees, per learner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LaneWork {
+    /// Fired rules of the largest controller.
+    pub fired_rules: usize,
+    /// Learners of the task.
+    pub learners: usize,
+    /// Bodies of the game.
+    pub bodies: usize,
+}
+
+impl LaneWork {
+    const PER_INPUT: f64 = 55.0;
+    const PHILOX_BLOCK: f64 = 480.0;
+    const PER_BODY: f64 = 150.0;
+    const PER_LEARNER: f64 = 30.0;
+    const PER_RULE_PASS: f64 = 6.0;
+    const PER_RULE_PASS_AND_INPUT: f64 = 4.0;
+    const PER_LANE: f64 = 40.0;
+    const PER_TREE_LEVEL: f64 = 10.0;
+
+    /// The work of `shape`'s kernel.
+    pub fn of(shape: &Shape) -> Self {
+        Self {
+            fired_rules: shape.fired_rules,
+            learners: shape.learners,
+            bodies: shape.bodies,
+        }
+    }
+
+    fn inputs(&self) -> f64 {
+        f64::from(self.fired_rules.trailing_zeros())
+    }
+
+    /// The lead's instructions per step.
+    fn shared(&self) -> f64 {
+        let learners = self.learners as f64;
+        let blocks = self.learners.div_ceil(noise::GAUSSIANS_PER_BLOCK) as f64;
+        learners * (self.inputs() * Self::PER_INPUT + Self::PER_LEARNER)
+            + blocks * Self::PHILOX_BLOCK
+            + self.bodies as f64 * Self::PER_BODY
+    }
+
+    /// Instructions per fired rule and step, over its three passes.
+    fn per_rule(&self) -> f64 {
+        3.0 * (Self::PER_RULE_PASS + Self::PER_RULE_PASS_AND_INPUT * self.inputs())
+    }
+
+    /// Instructions each of `lanes` lanes adds per step for being one.
+    fn per_lane(&self, lanes: usize) -> f64 {
+        let levels = f64::from(lanes.trailing_zeros());
+        Self::PER_LANE + 2.0 * levels * Self::PER_TREE_LEVEL * self.learners as f64
+    }
+
+    /// Lane-instructions of one trial's step over `lanes` lanes: what the device issues.
+    pub fn instructions(&self, lanes: usize) -> f64 {
+        self.shared()
+            + self.fired_rules as f64 * self.per_rule()
+            + lanes as f64 * self.per_lane(lanes)
+    }
+
+    /// Instructions the lead runs one after another in a step over `lanes` lanes (the shared
+    /// work, its own share of the rules, its lane's part): the step's critical path.
+    pub fn critical_path(&self, lanes: usize) -> f64 {
+        self.shared()
+            + self.fired_rules.div_ceil(lanes) as f64 * self.per_rule()
+            + self.per_lane(lanes)
+    }
+}
+
+/// Resident invocations per lane-instruction a GPU issues each cycle (an H100 SM: 2,048 resident
+/// threads, four schedulers issuing a 32-wide instruction each per cycle), and the cycles an
+/// invocation waits between dependent instructions: with fewer than 6/16 = 37.5% of the resident
+/// invocations busy, a step is as long as its critical path, however few instructions it issues.
+const RESIDENT_PER_ISSUE: f64 = 16.0;
+const DEPENDENT_LATENCY_CYCLES: f64 = 6.0;
+
+/// Lanes per trial for `trials` trials of `work` on a GPU with `resident` resident invocations:
+/// the power of two L from 1 to `work`'s fired rules and `max_lanes` whose step takes the
+/// fewest estimated cycles, the larger of the issue bound (all trials' lane-instructions at the
+/// device's issue rate) and the latency bound (the critical path, each instruction waiting
+/// for the last); the fewer lanes on a tie. More lanes shorten the critical path but add their
+/// own instructions, so L grows only while the device would otherwise wait on latency: few
+/// trials of a many-rule task get many lanes, many trials one.
+pub fn lanes_per_trial(work: LaneWork, trials: usize, resident: usize, max_lanes: usize) -> usize {
+    let most = work.fired_rules.min(max_lanes).max(1);
+    let issue_rate = resident as f64 / RESIDENT_PER_ISSUE;
+    let cycles = |lanes: usize| {
+        let issue = trials as f64 * work.instructions(lanes) / issue_rate;
+        let latency = work.critical_path(lanes) * DEPENDENT_LATENCY_CYCLES;
+        issue.max(latency)
+    };
+    (0..=most.ilog2())
+        .map(|k| 1usize << k)
+        .min_by(|&a, &b| cycles(a).total_cmp(&cycles(b)))
+        .expect("one layout at least")
+}
+
 /// How many of `trials` trials share a workgroup on a device of `compute_units` units: at most
 /// `most_trials_per_group`, and few enough that every unit gets a workgroup where the trials
 /// allow (a workgroup runs on one unit: 10 trials of 1v1 packed 8 to a workgroup would use two
@@ -462,6 +568,53 @@ mod tests {
         let small = plan(1024, &trial, 2 << 30, usize::MAX, Some(100), true).unwrap();
         assert_eq!(small.batches[0], 0..100);
         assert_eq!(small.waves.len(), 11);
+    }
+
+    #[test]
+    fn lanes_grow_only_while_the_step_waits_on_latency() {
+        let h100 = 270_336;
+        let pursuit_1v1 = LaneWork {
+            fired_rules: 8,
+            learners: 1,
+            bodies: 2,
+        };
+        let pursuit_1v3 = LaneWork {
+            fired_rules: 128,
+            learners: 1,
+            bodies: 4,
+        };
+        let territory_1v2 = LaneWork {
+            fired_rules: 32,
+            learners: 3,
+            bodies: 3,
+        };
+        // (work, trials, lanes): 1v3's 128 rules are 90% of its one-lane step, so 1,024 trials
+        // (0.4% of the H100's resident invocations) take every rule its lane; 65,536 trials
+        // issue enough to hide latency with 2 lanes, 2^20 with 1.
+        for (work, trials, lanes) in [
+            (pursuit_1v3, 10, 128),
+            (pursuit_1v3, 1_024, 128),
+            (pursuit_1v3, 65_536, 2),
+            (pursuit_1v3, 1 << 20, 1),
+            (pursuit_1v1, 1_024, 8),
+            (pursuit_1v1, 65_536, 4),
+            (pursuit_1v1, 1 << 20, 1),
+            (territory_1v2, 1_024, 32),
+            (territory_1v2, 65_536, 2),
+        ] {
+            assert_eq!(
+                lanes_per_trial(work, trials, h100, 1024),
+                lanes,
+                "{work:?} at {trials} trials"
+            );
+        }
+        // A workgroup of 64 invocations bounds the 128-rule controller.
+        assert_eq!(lanes_per_trial(pursuit_1v3, 1, h100, 64), 64);
+        // Sharing never makes a step issue fewer instructions, only wait less.
+        for lanes in [2, 8, 32, 128] {
+            assert!(pursuit_1v3.instructions(lanes) > pursuit_1v3.instructions(1));
+            assert!(pursuit_1v3.critical_path(lanes) < pursuit_1v3.critical_path(lanes / 2));
+        }
     }
 
     #[test]

@@ -192,21 +192,6 @@ pub fn named(name: &str) -> Option<&'static DeviceProfile> {
         .find(|p| p.name == name)
 }
 
-/// Lanes per trial that let `trials` trials fill `resident` resident invocations: the smallest
-/// power of two L with trials × L ≥ resident, at most `fired_rules` (a lane per fired rule) and
-/// `max_lanes` (a workgroup).
-pub fn lanes_per_trial(
-    resident: usize,
-    trials: usize,
-    fired_rules: usize,
-    max_lanes: usize,
-) -> usize {
-    let wanted = resident.div_ceil(trials.max(1)).next_power_of_two();
-    let most = fired_rules.min(max_lanes).max(1);
-    // The largest power of two within `most`.
-    wanted.min(1 << most.ilog2())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,21 +211,5 @@ mod tests {
         assert_eq!(for_adapter("Some Future GPU").name, "unknown-gpu");
         assert_eq!(named("h100"), Some(&PROFILES[0]));
         assert_eq!(named("nope"), None);
-    }
-
-    #[test]
-    fn lanes_fill_the_resident_invocations_within_the_controller() {
-        let h100 = named("h100").unwrap().resident_invocations();
-        assert_eq!(h100, 270_336);
-        // 10 trials of 1v3 (128 fired rules): every rule its lane.
-        assert_eq!(lanes_per_trial(h100, 10, 128, 1024), 128);
-        // 1,024 trials of 1v3: 264 wanted, 128 the most.
-        assert_eq!(lanes_per_trial(h100, 1024, 128, 1024), 128);
-        // 65,536 trials of 1v1 (8 fired rules): 5 wanted → 8.
-        assert_eq!(lanes_per_trial(h100, 65_536, 8, 1024), 8);
-        // More trials than resident invocations: one lane each.
-        assert_eq!(lanes_per_trial(h100, 1 << 20, 8, 1024), 1);
-        // A workgroup of 256 invocations bounds a 512-rule controller.
-        assert_eq!(lanes_per_trial(h100, 1, 512, 256), 256);
     }
 }
