@@ -145,17 +145,55 @@ fn batches_fit_the_device_memory() {
 }
 
 /// The cost model is the roofline of `engine::cost` (16 bytes and 12 flops per fired rule and
-/// agent-step) times the busy fraction: pursuit 1v1 (8 fired rules) at 65,536 trials fills an
-/// H100, bound by its 3.35 TB/s at 3.35e12 / 128 agent-steps/s; 10 trials of 1v3 (128 fired
-/// rules, 1,280 lanes of 270,336) get that fraction of 3.35e12 / 2,048.
+/// agent-step) times the busy fraction: pursuit 1v1 (8 fired rules) at 65,536 trials takes 4
+/// lanes per trial (the planner's choice), 262,144 of an H100's 270,336 resident invocations,
+/// bound by its 3.35 TB/s at that fraction of 3.35e12 / 128 agent-steps/s; 10 trials of 1v3
+/// (128 fired rules, 1,280 lanes) get their fraction of 3.35e12 / 2,048.
 #[test]
 fn the_cost_model_is_the_roofline_times_the_busy_fraction() {
     let g = group("configs/pursuit_1v1.toml", 65_536);
     assert_eq!(g["bound"], "memory", "{g}");
     let predicted = number(&g, "predicted_agent_steps_per_s");
-    assert!((predicted / (3.35e12 / 128.0) - 1.0).abs() < 1e-9, "{g}");
+    assert_eq!(g["lanes_per_trial"], 4, "{g}");
+    let expected = 3.35e12 / 128.0 * 262_144.0 / 270_336.0;
+    assert!((predicted / expected - 1.0).abs() < 1e-9, "{g}");
     let g = group("configs/pursuit_1v3.toml", 10);
     let predicted = number(&g, "predicted_agent_steps_per_s");
     let expected = 3.35e12 / 2_048.0 * 1_280.0 / 270_336.0;
     assert!((predicted / expected - 1.0).abs() < 1e-9, "{g}");
+}
+
+/// `--lanes N` forces the lanes per trial; N must be a power of two from 1 to the fired rules
+/// of the task's largest controller (8 for pursuit 1v1), else the plan exits 2 naming the flag
+/// and the allowed values.
+#[test]
+fn lanes_are_forced_within_the_fired_rules() {
+    for lanes in [1, 2, 8] {
+        let report = plan(&[
+            "configs/pursuit_1v1.toml",
+            "--trials",
+            "65536",
+            "--profile",
+            "h100",
+            "--lanes",
+            &lanes.to_string(),
+        ]);
+        assert_eq!(report["groups"][0]["lanes_per_trial"], lanes, "{report}");
+    }
+    for bad in ["0", "3", "16"] {
+        let output = Command::new(env!("CARGO_BIN_EXE_facl"))
+            .args(["plan", "configs/pursuit_1v1.toml", "--profile", "h100"])
+            .args(["--lanes", bad])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "--lanes: {bad} lanes per trial: allowed are powers of two from 1 to the 8 rules \
+                 this task's largest controller fires (1, 2, 4, 8)"
+            )),
+            "{stderr}"
+        );
+    }
 }
