@@ -447,7 +447,7 @@ fn a_checkpoint_of_the_old_random_stream_is_refused_and_kept() {
     assert_refused(
         &refused,
         &format!(
-            "of another configuration (noise: (absent) there, {:?} here)",
+            "checkpoint of `run` was written for another configuration (noise: (absent) there, {:?} here)",
             facl::noise::STREAM
         ),
     );

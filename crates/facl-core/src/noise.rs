@@ -70,7 +70,7 @@ pub fn derived_seed(seed: u64, purpose: [u32; 2]) -> u64 {
 /// The random stream's name and version, part of a checkpoint's identity: a run resumes only
 /// into the stream it started with. Version 2: one block per trial and step, four Gaussians of
 /// it, one per learner (version 1 drew one block per learner and used its first two words).
-pub const STREAM: &str = "philox4x32-10 exploration v2: one block per trial and step, 4 gaussians";
+pub const STREAM: &str = "philox4x32-10 v2: one block per trial and step";
 
 /// The exploration draws one block serves: two word pairs, both Box–Muller branches of each.
 pub const GAUSSIANS_PER_BLOCK: usize = 4;
