@@ -47,6 +47,13 @@ fn td_steps(rates: Rates, delta: f32, noise: f32) -> vec2<f32> {
     return vec2<f32>(rates.beta * delta * noise, rates.alpha * delta);
 }
 
+// One learner's update from a trial's lead (trials.wgsl `learn`): its `td_steps`, and whether
+// its fired rules take them (the trial stepped and no earlier learner diverged).
+struct RuleUpdate {
+    steps: vec2<f32>,
+    applies: bool,
+}
+
 // The updated (actor, critic) consequents of one fired rule: k += steps · Φ.
 fn update(fired: FiredRule, steps: vec2<f32>, consequents: vec2<f32>) -> vec2<f32> {
     return consequents + steps * fired.strength;

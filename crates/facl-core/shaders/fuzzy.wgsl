@@ -3,7 +3,8 @@
 // computed on its own (`corner_rule`, from the n memberships), so that the kernel layouts
 // (`shaders/layouts/`) can hand one corner to each lane or loop over the corners in one
 // invocation without holding 2^n rules in an array (the layouts sum the lanes' parts).
-// Needs from the composed header: INPUTS (the most inputs of the kernel's controllers).
+// Needs from the composed header: INPUTS (the most inputs of the kernel's controllers) and
+// LEARNERS.
 
 const MAX_INPUTS: u32 = 8u;
 
@@ -80,6 +81,14 @@ fn memberships(rule_base: RuleBase, x: array<f32, MAX_INPUTS>) -> array<Membersh
         }
     }
     return m;
+}
+
+// The memberships of each learner's state (x_t, or x_{t+1} once the bodies moved), which a
+// trial's lead computes and its rule lanes fire from (trials.wgsl); `valid` once they belong to
+// a stepping trial.
+struct StateMemberships {
+    m: array<array<Membership, MAX_INPUTS>, LEARNERS>,
+    valid: bool,
 }
 
 // Corner `corner` of the 2^n hypercube of a state with memberships `m`: it takes the upper MF

@@ -230,20 +230,6 @@ struct Trial {
     diverged_now: bool,
 }
 
-// The memberships of each learner's state (x_t, or x_{t+1} once the bodies moved), which the
-// lead computes and its rule lanes fire from; `valid` once they belong to a stepping trial.
-struct StateMemberships {
-    m: array<array<Membership, MAX_INPUTS>, LEARNERS>,
-    valid: bool,
-}
-
-// One learner's update from the lead: the steps of facl.wgsl `td_steps`, and whether its
-// fired rules take them (the trial stepped and no earlier learner diverged).
-struct RuleUpdate {
-    steps: vec2<f32>,
-    applies: bool,
-}
-
 // What a lane needs for its part of its segment's trial's rules (all of them with one lane
 // per trial): the trial's rule bases and weight slots, and the memberships it fires from.
 struct RuleLane {

@@ -12,17 +12,6 @@
 @group(0) @binding(1) var<storage, read_write> weights: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read_write> out: array<u32>;
 
-// As trials.wgsl defines them.
-struct StateMemberships {
-    m: array<array<Membership, MAX_INPUTS>, LEARNERS>,
-    valid: bool,
-}
-
-struct RuleUpdate {
-    steps: vec2<f32>,
-    applies: bool,
-}
-
 fn consequents_load(slot: u32) -> vec2<f32> {
     return weights[slot];
 }
