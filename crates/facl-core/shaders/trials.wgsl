@@ -327,9 +327,12 @@ fn act(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, a
     }
     let outputs = sum_lanes(lane, parts);
     if (*trial).stepping {
-        var draws: vec4<f32>;
+        // Block 0 before the loop, later blocks only in a kernel with more learners: a constant
+        // condition the compiler folds, where a branch on `l` alone would run the draw's code
+        // (masked) at every learner on a SIMD adapter.
+        var draws = exploration((*trial).stream, 0u, (*trial).episode, (*trial).step);
         for (var l = 0u; l < LEARNERS; l += 1u) {
-            if l % GAUSSIANS_PER_BLOCK == 0u {
+            if LEARNERS > GAUSSIANS_PER_BLOCK && l > 0u && l % GAUSSIANS_PER_BLOCK == 0u {
                 draws = exploration((*trial).stream, exploration_block(l), (*trial).episode, (*trial).step);
             }
             let body = (*trial).observers[l].me;
