@@ -23,8 +23,8 @@ pub struct PlanArgs {
     pub gpu: GpuArgs,
     #[command(flatten)]
     pub lanes: LanesArgs,
-    /// Plan for a profiled device instead of this machine's adapter (h100, a100, l4, rtx4090,
-    /// apple-m2-max, rx7900xtx, lavapipe, unknown-gpu).
+    /// Plan for a profiled device instead of this machine's adapter (h100, h100-pcie, a100, l4,
+    /// rtx4090, apple-m2-max, rx7900xtx, lavapipe, unknown-gpu).
     #[arg(long, value_name = "NAME")]
     pub profile: Option<String>,
     /// Print the plan as JSON.
@@ -43,6 +43,10 @@ struct PlanReport<'a> {
     device: &'a str,
     profile: &'a profile::DeviceProfile,
     resident_invocations: usize,
+    /// What the cost model priced with: the profile's rates, or a software adapter's as
+    /// `facl bench`'s probes measured them just now.
+    rates: &'a crate::engine::cost::DeviceRates,
+    calibrated: bool,
     groups: &'a [gpu::GroupPlan],
 }
 
@@ -67,8 +71,18 @@ pub fn main(args: PlanArgs) -> Result<()> {
                 )
             })?
             .model(),
-        None => Gpu::open()?.model(),
+        None => {
+            let gpu = Gpu::open()?;
+            let model = gpu.model();
+            // A software adapter's speed is this machine's: measured, not the profile's VM's.
+            if model.software {
+                crate::bench::measure_gpu(&gpu, gpu.report.name.clone())?.applied(model)
+            } else {
+                model
+            }
+        }
     };
+    let calibrated = target.software && args.profile.is_none();
     let jobs = TrialJob::every_trial(&task);
     let options = args.lanes.apply(&args.config, &task, args.gpu.options())?;
     let groups = gpu::describe(&target, &jobs, &options)?;
@@ -81,6 +95,8 @@ pub fn main(args: PlanArgs) -> Result<()> {
         device: &target.name,
         profile: target.profile,
         resident_invocations: target.profile.resident_invocations(),
+        rates: &target.rates,
+        calibrated,
         groups: &groups,
     };
     if args.json {
@@ -133,15 +149,27 @@ fn check_trials(task: &crate::config::Task) -> Result<()> {
 fn describe(report: &PlanReport) -> String {
     let profile = report.profile;
     let mut out = format!(
-        "device {} (profile {}: {} compute units × {} resident invocations = {}; {} GB/s, {} GFLOP/s)\n",
+        "device {} (profile {}: {} compute units × {} resident invocations = {}; {} GHz × {} \
+         instructions per clock per unit; {} L2 at {} GB/s; memory {} GB/s; host link {} GB/s)\n",
         report.device,
         profile.name,
         profile.compute_units,
         profile.resident_per_unit,
         report.resident_invocations,
+        profile.clock_ghz,
+        profile.issue_per_clock,
+        text::bytes(profile.l2_bytes),
+        profile.l2_gb_s,
         profile.bandwidth_gb_s,
-        profile.gflops
+        profile.host_link_gb_s,
     );
+    if report.calibrated {
+        out += &format!(
+            "  measured just now (facl bench's probes): {:.2} G instructions/s, {:.1} GB/s\n",
+            report.rates.instructions_per_s / 1e9,
+            report.rates.memory_bytes_per_s / 1e9
+        );
+    }
     for g in report.groups {
         out += &g.describe();
     }
