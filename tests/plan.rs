@@ -242,3 +242,38 @@ fn the_cost_model_prices_the_counted_kernel_on_the_profile() {
     let small = group("configs/pursuit_1v1.toml", 10);
     assert!(small["cost"]["memory_bound"].is_null(), "{small}");
 }
+
+/// `--lanes N` forces the lanes per trial; N must be a power of two from 1 to the fired rules
+/// of the task's largest controller (8 for pursuit 1v1), else the plan exits 2 naming the flag
+/// and the allowed values.
+#[test]
+fn lanes_are_forced_within_the_fired_rules() {
+    for lanes in [1, 2, 8] {
+        let report = plan(&[
+            "configs/pursuit_1v1.toml",
+            "--trials",
+            "65536",
+            "--profile",
+            "h100",
+            "--lanes",
+            &lanes.to_string(),
+        ]);
+        assert_eq!(report["groups"][0]["lanes_per_trial"], lanes, "{report}");
+    }
+    for bad in ["0", "3", "16"] {
+        let output = Command::new(env!("CARGO_BIN_EXE_facl"))
+            .args(["plan", "configs/pursuit_1v1.toml", "--profile", "h100"])
+            .args(["--lanes", bad])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "--lanes: {bad} lanes per trial: allowed are powers of two from 1 to the 8 rules \
+                 this task's largest controller fires (1, 2, 4, 8)"
+            )),
+            "{stderr}"
+        );
+    }
+}
