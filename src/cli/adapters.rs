@@ -73,6 +73,12 @@ pub fn main(args: AdaptersArgs) -> Result<()> {
             l.max_compute_invocations_per_workgroup,
             l.max_compute_workgroup_storage_size >> 10
         );
+        match a.subgroup_sizes {
+            Some([min, max]) => {
+                let _ = writeln!(out, "    subgroups of {min} to {max} invocations");
+            }
+            None => out.push_str("    no subgroup operations\n"),
+        }
         if let Some(why) = &a.unusable {
             let _ = writeln!(out, "    unusable: {why}");
         }

@@ -1,10 +1,12 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/{body,observation,kinematics}.wgsl, one game's shader, one
-// kernel layout of layouts/*.wgsl (`lane_sum`, `sum_lanes`, `share_memberships`,
-// `share_updates`, `update_fired_rules`, `await_weight_updates`, `leaves_early`: how a trial's
-// fired rules are spread over invocations, how its lanes share a step, and whether they may
-// leave the step loops) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
+// kernel layout of layouts/*.wgsl (`lane_sum`, `sum_lanes`, `lanes_in_order`,
+// `share_memberships`, `share_updates`, `update_fired_rules`, `await_weight_updates`,
+// `leaves_early`: how a trial's fired rules are spread over invocations, how its lanes share a
+// step, and whether they may leave the step loops; the rule-lanes layout takes `sum_lanes` and
+// `lanes_in_order` from one of layouts/sums/*.wgsl) and one of weights/*.wgsl
+// (`consequents_load`, `consequents_store`).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
 // layout says). A trial's shared work is done once per step, by its lead lane (lane j of the
@@ -466,13 +468,17 @@ fn loops_ran_in_full() -> bool {
 }
 
 // cpu.rs `finish`, and what the next dispatch loads: the trial's position, status and returns,
-// its record count and pause flag (its head, after the drain's record slots), a divergence, and
+// its record count and pause flag (its head, after the drain's record slots), a divergence,
 // whether its loops were cut (the check runs in every invocation, last; a rule lane may sit in
-// another SIMD vector than its lead, so each lane marks the trial whose rules it fired).
-fn finish(trial: ptr<function, Trial>, in_batch: bool, rule_trial: u32, bodies: ptr<function, array<Body, BODIES>>) {
+// another SIMD vector than its lead, so each lane marks the trial whose rules it fired) and
+// whether its lanes were out of the order the subgroup sums take (`in_order`).
+fn finish(trial: ptr<function, Trial>, in_batch: bool, rule_trial: u32, in_order: bool, bodies: ptr<function, array<Body, BODIES>>) {
     // Kept until the host has seen it: a later dispatch of a finished trial runs no loop.
     if !loops_ran_in_full() && rule_trial < control.batch_trials {
         states[rule_trial * STATE_STRIDE + S_LOOPS_CUT] = 1u;
+    }
+    if !in_order && rule_trial < control.batch_trials {
+        states[rule_trial * STATE_STRIDE + S_LANES_OUT_OF_ORDER] = 1u;
     }
     if !in_batch {
         return;
@@ -515,6 +521,7 @@ fn main(
     // Lanes past the batch's end mirror its last trial (reads only) so that every lane reaches
     // the barriers of the rule-lanes layout.
     let last = control.batch_trials - 1u;
+    let in_order = lanes_in_order(lane);
     var rules = load_rule_lane(min(rule_trial, last), lane % LANES_PER_TRIAL);
     var speeds: array<f32, BODIES>;
     var drives: array<Drive, BODIES>;
@@ -561,5 +568,5 @@ fn main(
             record_episode(&trial, &bodies);
         }
     }
-    finish(&trial, in_batch, rule_trial, &bodies);
+    finish(&trial, in_batch, rule_trial, in_order, &bodies);
 }

@@ -873,6 +873,7 @@ mod tests {
             Kind::LoopsCut {
                 steps_per_dispatch: 250,
             },
+            Kind::LanesOutOfOrder,
             Kind::Validation("Validation Error: Caused by: In a pass".into()),
             Kind::Limits("one trial holds 9 GiB of weights".into()),
         ] {

@@ -11,6 +11,12 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
+/// WGSL's directive for the subgroup functions, which Tint requires and naga 30 does not parse
+/// yet (the engine's kernels go without it: wgpu's SUBGROUP feature enables the functions).
+const SUBGROUPS_DIRECTIVE: &str = "enable subgroups;\n";
+/// What the header of a kernel summing by subgroups declares.
+const SUBGROUP_SUMS: &str = "const SUBGROUP_CLUSTER";
+
 fn ci() -> bool {
     std::env::var("CI").is_ok_and(|v| v == "true")
 }
@@ -44,7 +50,11 @@ fn every_composed_kernel_passes_tint() {
     for (name, source) in &kernels {
         let path = dir.join(name);
         assert!(!path.exists(), "two kernels named {name}");
-        std::fs::write(path, source).unwrap();
+        if source.contains(SUBGROUP_SUMS) {
+            std::fs::write(path, format!("{SUBGROUPS_DIRECTIVE}{source}")).unwrap();
+        } else {
+            std::fs::write(path, source).unwrap();
+        }
     }
     let output = Command::new("node")
         .arg(&script)

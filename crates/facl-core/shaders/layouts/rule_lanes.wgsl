@@ -11,7 +11,8 @@
 //   fired-rule hypercube (FIRED_RULES / L of them).
 // They meet in workgroup memory: the lead hands its segment the memberships of the state
 // (`share_memberships`) and the update steps (`share_updates`); the segment sums u and V for its
-// lead (`sum_lanes`, a tree over the segment, every learner at once). With L = 2^n each lane
+// lead, every learner at once (`sum_lanes` of one of sums/*.wgsl: shuffles within a subgroup
+// where the adapter has subgroup operations, else a tree in workgroup memory). With L = 2^n each lane
 // holds one fired rule: few trials of a many-input task fill a large GPU; a smaller L (the
 // planner's choice for more trials) spreads a trial over fewer lanes.
 //
@@ -37,27 +38,6 @@ fn lane_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32, 
         sum += rule.strength * consequents_load(rules_at + rule.index);
     }
     return sum;
-}
-
-var<workgroup> reduction: array<array<vec2<f32>, LEARNERS>, WORKGROUP_SIZE>;
-
-// Σ over the lanes of each trial's segment of their `parts` (every learner's (u, V) at once),
-// returned to the trial's lead (other lanes get a lead's sums, unused). Every lane of the
-// workgroup calls it.
-fn sum_lanes(lane: u32, parts: array<vec2<f32>, LEARNERS>) -> array<vec2<f32>, LEARNERS> {
-    let corner = lane % LANES_PER_TRIAL;
-    reduction[lane] = parts;
-    workgroupBarrier();
-    for (var stride = LANES_PER_TRIAL / 2u; stride > 0u; stride /= 2u) {
-        if corner < stride {
-            for (var l = 0u; l < LEARNERS; l += 1u) {
-                reduction[lane][l] += reduction[lane + stride][l];
-            }
-        }
-        workgroupBarrier();
-    }
-    // The next write to `reduction` comes after a share's barrier.
-    return reduction[min(lane, TRIALS_PER_GROUP - 1u) * LANES_PER_TRIAL];
 }
 
 // A state's memberships as workgroup memory holds them: to INPUTS, not MAX_INPUTS.

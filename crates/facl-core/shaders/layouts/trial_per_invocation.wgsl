@@ -30,6 +30,11 @@ fn lane_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32, 
     return sum;
 }
 
+// No subgroup holds a trial's sums.
+fn lanes_in_order(lane: u32) -> bool {
+    return true;
+}
+
 // The trial's own sums: this lane's.
 fn sum_lanes(lane: u32, parts: array<vec2<f32>, LEARNERS>) -> array<vec2<f32>, LEARNERS> {
     return parts;

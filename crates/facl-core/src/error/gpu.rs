@@ -40,6 +40,9 @@ pub enum GpuErrorKind {
         /// The steps of the dispatch that ran past the limit.
         steps_per_dispatch: u32,
     },
+    /// The adapter's subgroups did not hold a trial's rule lanes as consecutive invocations in
+    /// order, as the subgroup sums take them, so the results would be wrong.
+    LanesOutOfOrder,
     /// wgpu or the driver refused a shader, a pipeline or a command (validation, an internal
     /// error): a defect of the engine or the driver, not of the task.
     Validation(String),
@@ -63,6 +66,7 @@ impl GpuErrorKind {
             | Self::DeviceLost(_)
             | Self::Timeout { .. }
             | Self::LoopsCut { .. }
+            | Self::LanesOutOfOrder
             | Self::Validation(_)
             | Self::Limits(_) => true,
             Self::BadOption { .. } => false,
@@ -117,6 +121,11 @@ impl std::fmt::Display for GpuErrorKind {
                 "the adapter ended the kernel's loops early ({steps_per_dispatch} steps per \
                  dispatch ran past its limit on loop iterations), so the results would be \
                  wrong; pass a smaller --steps-per-dispatch"
+            ),
+            Self::LanesOutOfOrder => f.write_str(
+                "the adapter's subgroups did not hold each trial's lanes as consecutive \
+                 invocations in order, as the kernel's subgroup sums take them, so the results \
+                 would be wrong; pass --lanes 1 (one invocation per trial sums with no subgroup)",
             ),
             Self::Validation(message) => f.write_str(message),
             Self::Limits(message) => f.write_str(message),

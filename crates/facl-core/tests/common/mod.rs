@@ -109,8 +109,11 @@ pub fn composed_kernels() -> Vec<(String, String)> {
         let stem = config.trim_end_matches(".toml");
         for variant in facl_core::engine::gpu::kernel_variants(&task) {
             let layout = variant.layout.name();
+            let sums = variant
+                .subgroup_cluster
+                .map_or("".into(), |cluster| format!("-subgroup{cluster}"));
             let name = format!(
-                "{stem}-{layout}-{}trials-{}-{}.wgsl",
+                "{stem}-{layout}{sums}-{}trials-{}-{}.wgsl",
                 variant.trials_per_group,
                 if variant.split_weights {
                     "split"

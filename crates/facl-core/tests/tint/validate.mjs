@@ -41,7 +41,8 @@ for (const key in adapter.limits) {
   const value = adapter.limits[key];
   if (typeof value === 'number') requiredLimits[key] = value;
 }
-const device = await adapter.requestDevice({ requiredLimits });
+// The kernels that sum by subgroups declare `enable subgroups;`, which needs the feature.
+const device = await adapter.requestDevice({ requiredLimits, requiredFeatures: ['subgroups'] });
 let lost = null;
 device.lost.then((info) => { lost = info; });
 let uncaptured = [];

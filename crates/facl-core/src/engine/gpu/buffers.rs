@@ -217,6 +217,9 @@ kernel_header! {
         /// Nonzero when the adapter ended the trial's loops early in the last dispatch
         /// (llvmpipe's loop limiter, `trials.wgsl`): its results would be wrong.
         loops_cut: u32,
+        /// Nonzero when the trial's rule lanes were not the consecutive subgroup invocations the
+        /// subgroup sums take (`shaders/layouts/sums/subgroup.wgsl`): its sums would be wrong.
+        lanes_out_of_order: u32,
     }
 }
 
@@ -458,6 +461,7 @@ mod tests {
             "return Hyper(trial_f32(at + 0u), trial_f32(at + 1u),",
             "trial_f32(at + 6u));",
             "const S_LOOPS_CUT: u32 = 6u;",
+            "const S_LANES_OUT_OF_ORDER: u32 = 7u;",
             "const R_OUTCOME: u32 = 2u;",
             "const R_TRIAL: u32 = 3u;",
             "struct Records {\n    cursor: atomic<u32>,\n    words: array<u32>,\n}",
@@ -465,7 +469,7 @@ mod tests {
         ] {
             assert!(wgsl.contains(line), "{line} in\n{wgsl}");
         }
-        assert_eq!((TrialHeader::WORDS, StateHeader::WORDS), (9, 7));
+        assert_eq!((TrialHeader::WORDS, StateHeader::WORDS), (9, 8));
         assert_eq!(LearnerParams::WORDS, 7 + 2 * MAX_INPUTS);
         let state = StateHeader {
             episode: 4,

@@ -63,6 +63,9 @@ pub struct AdapterReport {
     pub driver_info: String,
     /// The limits the engine plans by.
     pub limits: AdapterLimits,
+    /// The smallest and largest subgroup the adapter may run, when it has wgpu's `SUBGROUP`
+    /// feature (the rule lanes then sum through subgroup operations).
+    pub subgroup_sizes: Option<[u32; 2]>,
     /// Why the engine cannot use it, if it cannot.
     pub unusable: Option<String>,
     /// Whether the engine would pick it (given WGPU_BACKEND and WGPU_ADAPTER_NAME).
@@ -211,6 +214,10 @@ fn report(adapter: &wgpu::Adapter, selected: bool) -> AdapterReport {
         driver: info.driver,
         driver_info: info.driver_info,
         limits: AdapterLimits::of(&adapter.limits()),
+        subgroup_sizes: adapter
+            .features()
+            .contains(wgpu::Features::SUBGROUP)
+            .then_some([info.subgroup_min_size, info.subgroup_max_size]),
         unusable: unusable(adapter),
         selected,
     }
@@ -297,6 +304,7 @@ impl Gpu {
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("facl"),
+            required_features: adapter.features() & wgpu::Features::SUBGROUP,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -377,6 +385,7 @@ impl Gpu {
             rates: self.profile().rates(),
             dispatches_overlap: !self.is_cpu()
                 && self.report.backend != wgpu::Backend::Metal.to_string(),
+            subgroup_size: self.report.subgroup_sizes.map(|[min, _]| min as usize),
         }
     }
 

@@ -547,6 +547,11 @@ impl<'a> Batch<'a> {
                         .on(adapter)
                         .into());
                 }
+                if state.lanes_out_of_order != 0 {
+                    return Err(GpuError::new(GpuErrorKind::LanesOutOfOrder)
+                        .on(adapter)
+                        .into());
+                }
                 Ok(match state.status {
                     // A paused trial waits between episodes.
                     STATUS_RUNNING => pausing == 0 || state.step != 0,

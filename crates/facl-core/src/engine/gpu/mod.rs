@@ -135,6 +135,9 @@ pub struct GpuOptions {
     /// by side, instead of the split accessor's division and switch at every access). `false`
     /// spreads a batch over four bindings wherever it exceeds one.
     pub one_weight_binding: bool,
+    /// Sum a trial's rule lanes by subgroup operations where the adapter has them (wgpu's
+    /// `SUBGROUP`); `false`: by the tree in workgroup memory on every adapter.
+    pub subgroups: bool,
     /// Longest wait for the device at one drain.
     pub poll_timeout: Duration,
     /// The adapter's limit on one invocation's loop iterations, which bounds the steps of a
@@ -152,6 +155,7 @@ impl Default for GpuOptions {
             max_binding_bytes: None,
             max_wave_trials: None,
             one_weight_binding: true,
+            subgroups: true,
             poll_timeout: Duration::from_secs(600),
             loop_limit: None,
         }
@@ -263,6 +267,10 @@ fn plan_group_within_limits(
         trials_per_group,
         split_weights: plan.weight_bindings > 1,
         trajectories: plan::records_trajectories(jobs),
+        subgroup_cluster: Variant::subgroup_cluster(
+            layout,
+            target.subgroup_size.filter(|_| options.subgroups),
+        ),
     };
     Ok((variant, drains, plan))
 }
@@ -539,11 +547,15 @@ pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
     Shape::of(task).kernel_source(variant)
 }
 
+/// The smallest subgroups the validated kernels are composed for: none (the workgroup tree),
+/// lavapipe's 8 and a GPU's 32 (other sizes change only the cluster constant).
+const VALIDATED_SUBGROUP_SIZES: [Option<usize>; 3] = [None, Some(8), Some(32)];
+
 /// Every kernel variant the engine can compile for `task` (for validation): every layout (1, 2,
 /// 4, … 2^n lanes per trial), every power of two of trials per workgroup up to what fits an
 /// adapter with WebGPU's default limits or wgpu's downlevel ones (every adapter has at least
 /// these; more invocations per workgroup give the same packings), one weight binding or four,
-/// with and without trajectories.
+/// with and without trajectories, summing in workgroup memory or by subgroups.
 pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
     let shape = Shape::of(task);
     let mut variants = Vec::new();
@@ -555,12 +567,16 @@ pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
             let packings = (0..=most.ilog2()).map(|k| 1 << k);
             for (trials_per_group, split_weights) in packings.flat_map(|p| [(p, false), (p, true)])
             {
-                for trajectories in [false, true] {
+                for (trajectories, subgroup_size) in [false, true]
+                    .into_iter()
+                    .flat_map(|t| VALIDATED_SUBGROUP_SIZES.map(|size| (t, size)))
+                {
                     let variant = Variant {
                         layout,
                         trials_per_group,
                         split_weights,
                         trajectories,
+                        subgroup_cluster: Variant::subgroup_cluster(layout, subgroup_size),
                     };
                     if !variants.contains(&variant) {
                         variants.push(variant);

@@ -31,6 +31,10 @@ pub struct DeviceProfile {
     /// GPU's local-memory load or store is one more; a SIMD adapter loads and stores each lane's
     /// word apart (calibrated, `source` says how).
     pub instructions_per_local_word: f64,
+    /// The smallest subgroup its compute shaders run in, for a device with subgroup operations
+    /// (NVIDIA's warps and Apple's SIMD-groups of 32, RDNA's wave32, lavapipe's 8-wide vectors);
+    /// `None`: planned without them. An open adapter's own report takes its place.
+    pub subgroup_size: Option<u32>,
     /// Bytes of the last-level cache the device's memory traffic goes through (L2; AMD's
     /// Infinity Cache, Apple's system-level cache).
     pub l2_bytes: u64,
@@ -92,6 +96,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 1.755,
         issue_per_clock: 128.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 50 << 20,
         l2_gb_s: 5_500.0,
         host_link_gb_s: 50.0,
@@ -108,6 +113,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 1.98,
         issue_per_clock: 128.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 50 << 20,
         l2_gb_s: 7_200.0,
         host_link_gb_s: 50.0,
@@ -124,6 +130,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 1.41,
         issue_per_clock: 128.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 40 << 20,
         l2_gb_s: 7_219.0,
         host_link_gb_s: 25.0,
@@ -140,6 +147,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 2.04,
         issue_per_clock: 128.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 48 << 20,
         l2_gb_s: 1_800.0,
         host_link_gb_s: 25.0,
@@ -156,6 +164,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 2.52,
         issue_per_clock: 128.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 72 << 20,
         l2_gb_s: 5_000.0,
         host_link_gb_s: 25.0,
@@ -172,6 +181,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 1.398,
         issue_per_clock: 128.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 48 << 20,
         l2_gb_s: 400.0,
         host_link_gb_s: 400.0,
@@ -188,6 +198,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 2.5,
         issue_per_clock: 64.0,
         instructions_per_local_word: 1.0,
+        subgroup_size: Some(32),
         l2_bytes: 96 << 20,
         l2_gb_s: 5_300.0,
         host_link_gb_s: 25.0,
@@ -204,6 +215,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         clock_ghz: 2.6,
         issue_per_clock: LAVAPIPE_ISSUE_PER_CLOCK,
         instructions_per_local_word: LAVAPIPE_INSTRUCTIONS_PER_LOCAL_WORD,
+        subgroup_size: Some(8),
         l2_bytes: 32 << 20,
         l2_gb_s: 100.0,
         host_link_gb_s: 10.0,
@@ -224,6 +236,7 @@ pub const UNKNOWN_GPU: DeviceProfile = DeviceProfile {
     clock_ghz: 1.725,
     issue_per_clock: 128.0,
     instructions_per_local_word: 1.0,
+    subgroup_size: None,
     l2_bytes: 4 << 20,
     l2_gb_s: 2_000.0,
     host_link_gb_s: 25.0,
@@ -254,6 +267,9 @@ pub struct DeviceModel {
     /// Metal, whose compute encoder wgpu 30 opens serial, nor on a software adapter (waves of
     /// one batch).
     pub dispatches_overlap: bool,
+    /// The smallest subgroup of the device, if it has subgroup operations (wgpu's `SUBGROUP`):
+    /// the rule lanes then sum by shuffles within it.
+    pub subgroup_size: Option<usize>,
 }
 
 impl DeviceModel {
@@ -290,6 +306,7 @@ impl DeviceProfile {
             rates: self.rates(),
             // Apple's GPUs run wgpu's Metal backend.
             dispatches_overlap: !software && !self.name.starts_with("apple-"),
+            subgroup_size: self.subgroup_size.map(|size| size as usize),
         }
     }
 }
