@@ -1,9 +1,10 @@
 //! Agent-steps per second of the CPU engine and of the GPU engine in each kernel layout, on
-//! the same jobs.
+//! the same jobs; the GPU's kernel compiled before its time starts.
 //!
 //! `cargo run --release --example gpu_throughput -- CONFIG TRIALS EPISODES [MAX_STEPS [LAYOUT]]`
 //! LAYOUT (`rule-per-lane`, `trial-per-invocation` or `lanes-N`, N lanes per trial) measures one
-//! kernel layout; the first two by default.
+//! kernel layout; the first two by default. A `-tree` suffix (`lanes-8-tree`) sums the rule lanes
+//! by the workgroup tree where the adapter has subgroups.
 //! An agent-step is one learner's act-and-learn step; a multi-agent game counts each learner.
 
 use std::path::Path;
@@ -37,7 +38,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(max_steps) = rest.first() {
         spec.run.max_steps = max_steps.parse()?;
     }
-    let layouts = match rest.get(1).map(String::as_str) {
+    let layout_arg = rest.get(1).map(String::as_str);
+    let subgroups = !layout_arg.is_some_and(|l| l.ends_with("-tree"));
+    let layouts = match layout_arg.map(|l| l.trim_end_matches("-tree")) {
         None => vec![Layout::RulePerLane, Layout::TrialPerInvocation],
         Some("rule-per-lane") => vec![Layout::RulePerLane],
         Some("trial-per-invocation") => vec![Layout::TrialPerInvocation],
@@ -64,14 +67,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for layout in layouts {
         let options = GpuOptions {
             layout,
+            subgroups,
             ..GpuOptions::default()
         };
+        // The same kernel on the same trials for one episode first, so that the pipeline (a
+        // software adapter compiles it at its first dispatch, for seconds) is built before the
+        // timed run.
+        let first_episodes: Vec<TrialJob> = jobs
+            .iter()
+            .map(|job| TrialJob {
+                episodes: job.episodes.start..job.episodes.start + 1,
+                ..job.clone()
+            })
+            .collect();
+        gpu::run_on(&gpu, &first_episodes, &|_| {}, &options)?;
         let started = Instant::now();
         let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options)?;
         let gpu_seconds = started.elapsed().as_secs_f64();
         let gpu_steps = agent_steps(&task, &gpu_results);
         print!(
-            " | gpu {layout:?}: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+            " | gpu {layout:?}{}: {gpu_steps} agent-steps in {gpu_seconds:.2} s = {:.3e}/s",
+            if subgroups { "" } else { " tree" },
             gpu_steps as f64 / gpu_seconds,
         );
     }

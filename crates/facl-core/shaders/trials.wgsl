@@ -321,11 +321,12 @@ fn start_episode(trial: ptr<function, Trial>, bodies: ptr<function, array<Body, 
 // exploration noise, all learners at once: the actions of the step. One Philox block serves
 // four learners (noise.wgsl `exploration_block`): a second is drawn only for a fifth learner.
 fn act(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, actions: ptr<function, array<f32, BODIES>>) {
+    // Summed whether or not the state is valid: a branch around the sums costs a SIMD adapter
+    // more than they do (12% of the one-lane step, territory 1v1 on lavapipe), and a trial that
+    // does not step uses none of them.
     var parts: array<vec2<f32>, LEARNERS>;
-    if (*rules).present.valid {
-        for (var l = 0u; l < LEARNERS; l += 1u) {
-            parts[l] = lane_sum((*rules).rule_bases[l], (*rules).present.m[l], (*rules).corner, (*rules).slots[l]);
-        }
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        parts[l] = lane_sum((*rules).rule_bases[l], (*rules).present.m[l], (*rules).corner, (*rules).slots[l]);
     }
     let outputs = sum_lanes(lane, parts);
     if (*trial).stepping {
@@ -361,11 +362,12 @@ fn advance(trial: ptr<function, Trial>, speeds: ptr<function, array<f32, BODIES>
 fn learn(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, next: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
     let bootstraps = (*trial).stepping && !is_terminal((*trial).outcome);
     let next_state = share_memberships(lane, observe_memberships(trial, next, landmarks, bootstraps));
+    // Summed whether or not x_{t+1} is valid (as in `act`); V(x_{t+1}) = 0 where it is not
+    // (a terminal state, or a trial that does not step).
     var parts: array<vec2<f32>, LEARNERS>;
-    if next_state.valid {
-        for (var l = 0u; l < LEARNERS; l += 1u) {
-            parts[l] = vec2<f32>(0.0, lane_sum((*rules).rule_bases[l], next_state.m[l], (*rules).corner, (*rules).slots[l]).y);
-        }
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        let value = lane_sum((*rules).rule_bases[l], next_state.m[l], (*rules).corner, (*rules).slots[l]).y;
+        parts[l] = vec2<f32>(0.0, select(0.0, value, next_state.valid));
     }
     let next_values = sum_lanes(lane, parts);
     (*trial).diverged = false;

@@ -50,8 +50,8 @@ fn one_step_matches_the_cpu() {
     let generic = ([5.3f32, -12.25, 0.7], [5.1f32, -12.0, 0.95]);
     let on_centres = ([0.0f32, 80.0 / 6.0 - 40.0, pi], [40.0f32, 0.0, -pi]);
     for (x, x_next) in [generic, on_centres] {
-        for layout in KernelLayout::all(rule_base(false).fired_count()) {
-            one_step_matches_the_cpu_in(&gpu, &rule_base(false), layout, x, x_next);
+        for (layout, cluster) in layouts(&gpu, rule_base(false).fired_count()) {
+            one_step_matches_the_cpu_in(&gpu, &rule_base(false), layout, cluster, x, x_next);
         }
     }
 }
@@ -69,16 +69,37 @@ fn one_step_matches_the_cpu_with_a_periodic_input() {
         [12.0f32, 3.5, -2.9 - 2.0 * pi],
     );
     for (x, x_next) in [seam, ends, wrapped] {
-        for layout in KernelLayout::all(rule_base(true).fired_count()) {
-            one_step_matches_the_cpu_in(&gpu, &rule_base(true), layout, x, x_next);
+        for (layout, cluster) in layouts(&gpu, rule_base(true).fired_count()) {
+            one_step_matches_the_cpu_in(&gpu, &rule_base(true), layout, cluster, x, x_next);
         }
     }
+}
+
+/// Every layout for `fired_rules` rules, the rule lanes summing by the workgroup tree and, where
+/// the adapter has subgroups, by them (`Variant::subgroup_cluster`).
+fn layouts(gpu: &gpu::Gpu, fired_rules: usize) -> Vec<(KernelLayout, Option<usize>)> {
+    let subgroup_size = gpu.model().subgroup_size;
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        assert!(subgroup_size.is_some(), "lavapipe has subgroups");
+    }
+    KernelLayout::all(fired_rules)
+        .into_iter()
+        .flat_map(|layout| {
+            [None, subgroup_size].map(|size| (layout, gpu::Variant::subgroup_cluster(layout, size)))
+        })
+        .fold(Vec::new(), |mut all, pair| {
+            if !all.contains(&pair) {
+                all.push(pair);
+            }
+            all
+        })
 }
 
 fn one_step_matches_the_cpu_in(
     gpu: &facl_core::engine::gpu::Gpu,
     rb: &RuleBase,
     layout: KernelLayout,
+    subgroup_cluster: Option<usize>,
     x: [f32; 3],
     x_next: [f32; 3],
 ) {
@@ -89,7 +110,10 @@ fn one_step_matches_the_cpu_in(
     let header = format!(
         "const WORKGROUP_SIZE: u32 = {lanes}u;\nconst LANES_PER_TRIAL: u32 = {lanes}u;\n\
          const TRIALS_PER_GROUP: u32 = 1u;\nconst INPUTS: u32 = {n}u;\nconst FIRED_RULES: u32 = {fired_count}u;\n\
-         const LEARNERS: u32 = 1u;\n"
+         const LEARNERS: u32 = 1u;\n{}",
+        subgroup_cluster.map_or(String::new(), |c| format!(
+            "const SUBGROUP_CLUSTER: u32 = {c}u;\n"
+        ))
     );
     let hyper = gpu::hyper_wgsl();
     let source = [
@@ -97,7 +121,7 @@ fn one_step_matches_the_cpu_in(
         hyper.as_str(),
         include_str!("../shaders/fuzzy.wgsl"),
         include_str!("../shaders/facl.wgsl"),
-        layout.wgsl(),
+        &layout.wgsl(subgroup_cluster),
         include_str!("shaders/step_probe.wgsl"),
     ]
     .join("\n");

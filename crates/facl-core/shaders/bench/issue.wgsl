@@ -1,7 +1,7 @@
 // `facl bench`'s instruction probes (`src/bench/machine.rs` `measure_gpu`), whose instructions
 // `engine/gpu/count.rs` counts as it counts the kernel's; timed, they calibrate the cost model.
-// `instructions` does the kernel's kind of work (a Philox block, a Gaussian through the shared
-// polynomials, a gathered storage read and a multiply-add per iteration): the adapter's
+// `instructions` does the kernel's kind of work (a Philox block, its four Gaussians through the
+// shared polynomials, a gathered storage read and a multiply-add per iteration): the adapter's
 // instruction rate. `spilled` reads and writes a private array at indices no compiler can fold:
 // what a word of such an array costs in instructions. Composed after math.wgsl and noise.wgsl;
 // the host prepends `const ITERATIONS: u32`.
@@ -17,10 +17,11 @@ fn instructions(@builtin(global_invocation_id) id: vec3<u32>) {
     var sum = vec4<f32>(0.0);
     for (var i = 0u; i < ITERATIONS; i += 1u) {
         let block = stream_block(vec2<u32>(1u, 2u), id.x, 0u, 0u, i);
-        sum += gaussian(block) * table[block.z & GATHER_MASK];
+        sum += gaussians(block) * table[block.z & GATHER_MASK];
     }
-    // Written where it can never be (the table holds zeros), so that the loop is not dead code.
-    if sum.x == 1.0 {
+    // Written where it can never be (the table holds zeros), so that the loop is not dead code;
+    // every component is read, so that no Gaussian is.
+    if sum.x + sum.y + sum.z + sum.w == 1.0 {
         table[id.x & GATHER_MASK] = sum;
     }
 }

@@ -48,19 +48,22 @@ pub fn gpu() -> Option<Gpu> {
 }
 
 /// The default options with the kernel layout forced, for each kind in turn: one invocation per
-/// trial, two lanes per trial (each looping over half the fired rules), one lane per fired rule.
+/// trial, two lanes per trial (each looping over half the fired rules) summing by the workgroup
+/// tree, one lane per fired rule summing by subgroups where the adapter has them (lavapipe
+/// does), so that both sums run.
 pub fn layouts() -> impl Iterator<Item = (Layout, GpuOptions)> {
     [
-        Layout::TrialPerInvocation,
-        Layout::LanesPerTrial(2),
-        Layout::RulePerLane,
+        (Layout::TrialPerInvocation, true),
+        (Layout::LanesPerTrial(2), false),
+        (Layout::RulePerLane, true),
     ]
     .into_iter()
-    .map(|layout| {
+    .map(|(layout, subgroups)| {
         (
             layout,
             GpuOptions {
                 layout,
+                subgroups,
                 ..GpuOptions::default()
             },
         )

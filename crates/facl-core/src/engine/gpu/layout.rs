@@ -108,12 +108,15 @@ impl KernelLayout {
         }
     }
 
-    /// The layout's shader (`lane_sum`, `sum_lanes`, `share_memberships`, `share_updates`,
-    /// `update_fired_rules`, `await_weight_updates`, `leaves_early`).
-    pub fn wgsl(self) -> &'static str {
-        match self {
-            Self::RuleLanes(_) => RULE_LANES,
-            Self::TrialPerInvocation => TRIAL_PER_INVOCATION,
+    /// The layout's shader (`lane_sum`, `sum_lanes`, `lanes_in_order`, `share_memberships`,
+    /// `share_updates`, `update_fired_rules`, `await_weight_updates`, `leaves_early`); the rule
+    /// lanes with their sums, by subgroups when `subgroup_cluster` is set
+    /// (`Variant::subgroup_cluster`; the header declares it as `SUBGROUP_CLUSTER`).
+    pub fn wgsl(self, subgroup_cluster: Option<usize>) -> String {
+        match (self, subgroup_cluster) {
+            (Self::TrialPerInvocation, _) => TRIAL_PER_INVOCATION.into(),
+            (Self::RuleLanes(_), None) => format!("{RULE_LANES}\n{SUMS_WORKGROUP}"),
+            (Self::RuleLanes(_), Some(_)) => format!("{RULE_LANES}\n{SUMS_SUBGROUP}"),
         }
     }
 
@@ -433,18 +436,11 @@ impl Shape {
         } else {
             WEIGHTS_SINGLE
         };
-        let sums = match (variant.layout, variant.subgroup_cluster) {
-            (KernelLayout::TrialPerInvocation, _) => "",
-            (KernelLayout::RuleLanes(_), None) => SUMS_WORKGROUP,
-            (KernelLayout::RuleLanes(_), Some(_)) => SUMS_SUBGROUP,
-        };
-        for part in SHADERS.iter().chain([
-            &self.game_wgsl,
-            &KERNEL,
-            &variant.layout.wgsl(),
-            &sums,
-            &weights,
-        ]) {
+        let layout = variant.layout.wgsl(variant.subgroup_cluster);
+        for part in SHADERS
+            .iter()
+            .chain([&self.game_wgsl, &KERNEL, &layout.as_str(), &weights])
+        {
             source.push('\n');
             source.push_str(part);
         }
