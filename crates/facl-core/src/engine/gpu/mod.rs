@@ -8,10 +8,11 @@
 //!
 //! Kernel layouts (`Layout`, `shaders/layouts/`): L lanes per trial, L a power of two from 2 to
 //! the 2^n fired rules, each lane looping over 2^n / L of them (u and V summed over the L lanes
-//! in shared memory), or one invocation per trial looping over them all. On a GPU the planner
-//! picks the fewest lanes with which the trials fill the device's resident invocations
-//! (`profile`); on a software adapter, one invocation per trial. Every layout composes the same
-//! shader functions and shares all host code.
+//! in shared memory), or one invocation per trial looping over them all; a trial's shared work
+//! (game step, observation, memberships, exploration draw) is done once, by its lead lane. On a
+//! GPU the planner picks the L whose step takes the fewest estimated cycles, issue or latency
+//! bound (`plan::lanes_per_trial`); on a software adapter, one invocation per trial. Every
+//! layout composes the same shader functions and shares all host code.
 //!
 //! Agreement with the CPU path (tests `gpu_*`, on lavapipe, every layout): the random stream is
 //! bit-exact (Gaussians within 2e-6: shared polynomials, a driver may fuse multiply-adds); one step's fired rules are exact and its
@@ -41,13 +42,14 @@ pub use staging::WEIGHT_STAGING_BYTES;
 
 use super::cost::{KernelCost, Workload};
 use super::{SetupClock, TrialJob, TrialResult};
+use crate::config::Task;
 use crate::error::{GpuErrorKind, Result};
 
 /// Which kernel layout runs a group of trials (`layout::KernelLayout`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Layout {
-    /// One invocation per trial on a CPU adapter; on a GPU, the fewest lanes per trial with
-    /// which the trials fill the device's resident invocations (its `profile`).
+    /// One invocation per trial on a CPU adapter; on a GPU, the lanes per trial whose step
+    /// takes the fewest estimated cycles (`plan::lanes_per_trial`).
     #[default]
     Auto,
     /// One lane per fired rule.
@@ -69,29 +71,44 @@ impl From<KernelLayout> for Layout {
 }
 
 impl Layout {
-    /// The layout for `trials` trials whose largest controller fires `fired_rules` rules on a
-    /// device with `resident` resident invocations (`None`: a CPU-type adapter) and workgroups
-    /// of at most `max_lanes` invocations. A software adapter runs each workgroup as SIMD loops
-    /// and spills all lanes' state at every barrier, so sharing a trial among lanes is 5–11×
-    /// slower there than one invocation per trial (lavapipe, pursuit 1v1, 1 to 1,024 trials).
+    /// The layout with `lanes` lanes per trial for `task` (`--lanes`), or what is allowed: a
+    /// power of two from 1 to the rules the task's largest controller fires.
+    pub fn forced(lanes: usize, task: &Task) -> std::result::Result<Self, String> {
+        let fired_rules = Shape::of(task).fired_rules;
+        if lanes.is_power_of_two() && lanes <= fired_rules {
+            return Ok(Self::LanesPerTrial(lanes));
+        }
+        let allowed: Vec<String> = KernelLayout::all(fired_rules)
+            .iter()
+            .map(|l| l.lanes_per_trial().to_string())
+            .collect();
+        Err(format!(
+            "{lanes} lanes per trial: allowed are powers of two from 1 to the {fired_rules} rules \
+             this task's largest controller fires ({})",
+            allowed.join(", ")
+        ))
+    }
+
+    /// The layout for `trials` trials of a kernel doing `work` on a device with `resident`
+    /// resident invocations (`None`: a CPU-type adapter) and workgroups of at most `max_lanes`
+    /// invocations. A software adapter runs each workgroup as SIMD loops and spills all lanes'
+    /// state at every barrier, so sharing a trial among lanes is slower there than one
+    /// invocation per trial (docs/performance.md).
     pub fn resolve(
         self,
         resident: Option<usize>,
-        fired_rules: usize,
+        work: plan::LaneWork,
         trials: usize,
         max_lanes: usize,
     ) -> KernelLayout {
-        let most = fired_rules.min(max_lanes);
+        let most = work.fired_rules.min(max_lanes);
         match (self, resident) {
             (Self::RulePerLane, _) => KernelLayout::with_lanes(most),
             (Self::TrialPerInvocation, _) | (Self::Auto, None) => KernelLayout::TrialPerInvocation,
             (Self::LanesPerTrial(lanes), _) => KernelLayout::with_lanes(lanes.min(most)),
-            (Self::Auto, Some(resident)) => KernelLayout::with_lanes(profile::lanes_per_trial(
-                resident,
-                trials,
-                fired_rules,
-                max_lanes,
-            )),
+            (Self::Auto, Some(resident)) => {
+                KernelLayout::with_lanes(plan::lanes_per_trial(work, trials, resident, max_lanes))
+            }
         }
     }
 }
@@ -118,6 +135,9 @@ pub struct GpuOptions {
     /// by side, instead of the split accessor's division and switch at every access). `false`
     /// spreads a batch over four bindings wherever it exceeds one.
     pub one_weight_binding: bool,
+    /// Sum a trial's rule lanes by subgroup operations where the adapter has them (wgpu's
+    /// `SUBGROUP`); `false`: by the tree in workgroup memory on every adapter.
+    pub subgroups: bool,
     /// Longest wait for the device at one drain.
     pub poll_timeout: Duration,
     /// The adapter's limit on one invocation's loop iterations, which bounds the steps of a
@@ -135,6 +155,7 @@ impl Default for GpuOptions {
             max_binding_bytes: None,
             max_wave_trials: None,
             one_weight_binding: true,
+            subgroups: true,
             poll_timeout: Duration::from_secs(600),
             loop_limit: None,
         }
@@ -209,7 +230,7 @@ fn plan_group_within_limits(
 ) -> Result<(Variant, plan::Drains, plan::DevicePlan)> {
     let layout = options.layout.resolve(
         target.resident(),
-        shape.fired_rules,
+        plan::LaneWork::of(shape),
         jobs.len(),
         plan::max_lanes(&target.limits),
     );
@@ -246,6 +267,10 @@ fn plan_group_within_limits(
         trials_per_group,
         split_weights: plan.weight_bindings > 1,
         trajectories: plan::records_trajectories(jobs),
+        subgroup_cluster: Variant::subgroup_cluster(
+            layout,
+            target.subgroup_size.filter(|_| options.subgroups),
+        ),
     };
     Ok((variant, drains, plan))
 }
@@ -522,11 +547,15 @@ pub fn kernel_source(task: &crate::config::Task, variant: Variant) -> String {
     Shape::of(task).kernel_source(variant)
 }
 
+/// The smallest subgroups the validated kernels are composed for: none (the workgroup tree),
+/// lavapipe's 8 and a GPU's 32 (other sizes change only the cluster constant).
+const VALIDATED_SUBGROUP_SIZES: [Option<usize>; 3] = [None, Some(8), Some(32)];
+
 /// Every kernel variant the engine can compile for `task` (for validation): every layout (1, 2,
 /// 4, … 2^n lanes per trial), every power of two of trials per workgroup up to what fits an
 /// adapter with WebGPU's default limits or wgpu's downlevel ones (every adapter has at least
 /// these; more invocations per workgroup give the same packings), one weight binding or four,
-/// with and without trajectories.
+/// with and without trajectories, summing in workgroup memory or by subgroups.
 pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
     let shape = Shape::of(task);
     let mut variants = Vec::new();
@@ -538,12 +567,16 @@ pub fn kernel_variants(task: &crate::config::Task) -> Vec<Variant> {
             let packings = (0..=most.ilog2()).map(|k| 1 << k);
             for (trials_per_group, split_weights) in packings.flat_map(|p| [(p, false), (p, true)])
             {
-                for trajectories in [false, true] {
+                for (trajectories, subgroup_size) in [false, true]
+                    .into_iter()
+                    .flat_map(|t| VALIDATED_SUBGROUP_SIZES.map(|size| (t, size)))
+                {
                     let variant = Variant {
                         layout,
                         trials_per_group,
                         split_weights,
                         trajectories,
+                        subgroup_cluster: Variant::subgroup_cluster(layout, subgroup_size),
                     };
                     if !variants.contains(&variant) {
                         variants.push(variant);
@@ -576,22 +609,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn auto_layout_fills_the_device_and_is_per_trial_on_cpu_adapters() {
+    fn auto_layout_weighs_the_step_and_is_per_trial_on_cpu_adapters() {
         let h100 = Some(profile::named("h100").unwrap().resident_invocations());
+        let work = |fired_rules| plan::LaneWork {
+            fired_rules,
+            learners: 1,
+            bodies: 2,
+        };
         let lanes = |layout: Layout, resident, fired, trials| {
             layout
-                .resolve(resident, fired, trials, 1024)
+                .resolve(resident, work(fired), trials, 1024)
                 .lanes_per_trial()
         };
-        // (fired rules, trials, lanes per trial on an H100): trials × lanes fill its 270,336
-        // resident invocations, at most one lane per fired rule.
+        // (fired rules, trials, lanes per trial on an H100): `plan::lanes_per_trial`'s choice.
         for (fired, trials, expected) in [
             (8, 64, 8),
-            (8, 65_536, 8),
+            (8, 65_536, 4),
             (8, 1 << 19, 1),
             (128, 1_024, 128),
-            (128, 4_096, 128),
-            (128, 8_192, 64),
+            (128, 65_536, 2),
         ] {
             assert_eq!(lanes(Layout::Auto, h100, fired, trials), expected);
         }
