@@ -441,12 +441,22 @@ impl Gpu {
         entry_point: &str,
     ) -> Result<wgpu::ComputePipeline> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = self
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(label),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
+        let descriptor = wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        };
+        // Every runtime check but wgpu's loop bounding, which gives each loop a second counter
+        // that keeps the shader compiler from unrolling it (the kernel's loops over learners,
+        // inputs and fired rules unroll only to constant trip counts; on lavapipe the check cost
+        // a third of territory 1v1's step, docs/performance.md).
+        let mut checks = wgpu::ShaderRuntimeChecks::checked();
+        checks.force_loop_bounding = false;
+        // SAFETY: wgpu requires that no loop of the shader be infinite. Every shader the engine
+        // compiles is its own (`shaders/`, composed with a generated header; a task sets only
+        // constants), and each of their loops counts to a constant, to a field of the dispatch's
+        // uniform, or to a count the host wrote (a trial's recorded episodes), stepping by at
+        // least one, or halves its counter to zero (`powi`, the tree's strides).
+        let module = unsafe { self.device.create_shader_module_trusted(descriptor, checks) };
         let pipeline = self
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
