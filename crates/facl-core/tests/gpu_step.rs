@@ -82,17 +82,15 @@ fn layouts(gpu: &gpu::Gpu, fired_rules: usize) -> Vec<(KernelLayout, Option<usiz
     if std::env::var("CI").is_ok_and(|v| v == "true") {
         assert!(subgroup_size.is_some(), "lavapipe has subgroups");
     }
-    KernelLayout::all(fired_rules)
+    let mut layouts: Vec<_> = KernelLayout::all(fired_rules)
         .into_iter()
         .flat_map(|layout| {
             [None, subgroup_size].map(|size| (layout, gpu::Variant::subgroup_cluster(layout, size)))
         })
-        .fold(Vec::new(), |mut all, pair| {
-            if !all.contains(&pair) {
-                all.push(pair);
-            }
-            all
-        })
+        .collect();
+    // A layout that sums by neither (one lane, or no subgroups) has its two entries side by side.
+    layouts.dedup();
+    layouts
 }
 
 fn one_step_matches_the_cpu_in(
