@@ -1,12 +1,12 @@
 // The kernel that trains a batch of trials, the twin of `src/engine/cpu.rs`. Composed after
 // the generated header (sizes and buffer layouts, see `src/engine/gpu/layout.rs`), noise.wgsl,
 // fuzzy.wgsl, facl.wgsl, games/{body,observation,kinematics}.wgsl, one game's shader, one
-// kernel layout of layouts/*.wgsl (`lane_sum`, `sum_lanes`, `lanes_in_order`,
-// `share_memberships`, `share_updates`, `update_fired_rules`, `await_weight_updates`,
-// `leaves_early`: how a trial's fired rules are spread over invocations, how its lanes share a
-// step, and whether they may leave the step loops; the rule-lanes layout takes `sum_lanes` and
-// `lanes_in_order` from one of layouts/sums/*.wgsl) and one of weights/*.wgsl
-// (`consequents_load`, `consequents_store`).
+// kernel layout of layouts/*.wgsl (`LaneRules`, `fire_lane`, `lane_sum`, `sum_lanes`,
+// `lanes_in_order`, `share_memberships`, `share_updates`, `update_fired_rules`,
+// `await_weight_updates`, `leaves_early`: how a trial's fired rules are spread over invocations
+// and what a lane keeps of them, how its lanes share a step, and whether they may leave the step
+// loops; the rule-lanes layout takes `sum_lanes` and `lanes_in_order` from one of
+// layouts/sums/*.wgsl) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
 // layout says). A trial's shared work is done once per step, by its lead lane (lane j of the
@@ -233,13 +233,14 @@ struct Trial {
 }
 
 // What a lane needs for its part of its segment's trial's rules (all of them with one lane
-// per trial): the trial's rule bases and weight slots, and the memberships it fires from.
+// per trial): the trial's rule bases and weight slots, and its fired rules of the present state
+// (cpu.rs `LearnerLanes::fired`).
 struct RuleLane {
     corner: u32,
     rule_bases: array<RuleBase, LEARNERS>,
     // The weight slot of each learner's first rule.
     slots: array<u32, LEARNERS>,
-    present: StateMemberships,
+    fired: array<LaneRules, LEARNERS>,
 }
 
 fn load_rule_lane(t: u32, corner: u32) -> RuleLane {
@@ -263,6 +264,16 @@ fn observe_memberships(trial: ptr<function, Trial>, bodies: ptr<function, array<
         }
     }
     return state;
+}
+
+// The lane's fired rules of every learner's state at memberships `state` (the firing of cpu.rs
+// `observe_and_fire`).
+fn fire_learners(rules: ptr<function, RuleLane>, state: StateMemberships) -> array<LaneRules, LEARNERS> {
+    var fired: array<LaneRules, LEARNERS>;
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        fired[l] = fire_lane((*rules).rule_bases[l], state.m[l], (*rules).corner);
+    }
+    return fired;
 }
 
 // cpu.rs `load`: trial `t` where the last dispatch left it, with its constants (`speeds`,
@@ -326,7 +337,7 @@ fn act(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, a
     // does not step uses none of them.
     var parts: array<vec2<f32>, LEARNERS>;
     for (var l = 0u; l < LEARNERS; l += 1u) {
-        parts[l] = lane_sum((*rules).rule_bases[l], (*rules).present.m[l], (*rules).corner, (*rules).slots[l]);
+        parts[l] = lane_sum((*rules).rule_bases[l], (*rules).fired[l], (*rules).corner, (*rules).slots[l]);
     }
     let outputs = sum_lanes(lane, parts);
     if (*trial).stepping {
@@ -356,17 +367,18 @@ fn advance(trial: ptr<function, Trial>, speeds: ptr<function, array<f32, BODIES>
 }
 
 // cpu.rs `learn`: V(x_{t+1}) with the weights not yet updated (x_{t+1}'s memberships from the
-// lead, summed over the rule lanes), δ, then the fired rules of x_t, which x_{t+1} then replaces
-// (the next step's x_t). A trial stops at its first non-finite δ, return or action; its later
+// lead, fired and summed over the rule lanes), δ, then the fired rules of x_t, which x_{t+1}'s
+// then replace (the next step's x_t). A trial stops at its first non-finite δ, return or action; its later
 // learners keep their weights.
 fn learn(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32, next: ptr<function, array<Body, BODIES>>, landmarks: ptr<function, array<vec2<f32>, LANDMARK_SLOTS>>, actions: ptr<function, array<f32, BODIES>>, reward: ptr<function, array<f32, LEARNERS>>) {
     let bootstraps = (*trial).stepping && !is_terminal((*trial).outcome);
     let next_state = share_memberships(lane, observe_memberships(trial, next, landmarks, bootstraps));
+    let fired_next = fire_learners(rules, next_state);
     // Summed whether or not x_{t+1} is valid (as in `act`); V(x_{t+1}) = 0 where it is not
     // (a terminal state, or a trial that does not step).
     var parts: array<vec2<f32>, LEARNERS>;
     for (var l = 0u; l < LEARNERS; l += 1u) {
-        let value = lane_sum((*rules).rule_bases[l], next_state.m[l], (*rules).corner, (*rules).slots[l]).y;
+        let value = lane_sum((*rules).rule_bases[l], fired_next[l], (*rules).corner, (*rules).slots[l]).y;
         parts[l] = vec2<f32>(0.0, select(0.0, value, next_state.valid));
     }
     let next_values = sum_lanes(lane, parts);
@@ -387,10 +399,10 @@ fn learn(trial: ptr<function, Trial>, rules: ptr<function, RuleLane>, lane: u32,
     let mine = share_updates(lane, updates);
     for (var l = 0u; l < LEARNERS; l += 1u) {
         if mine[l].applies {
-            update_fired_rules((*rules).corner, (*rules).rule_bases[l], (*rules).present.m[l], mine[l].steps, (*rules).slots[l]);
+            update_fired_rules((*rules).corner, (*rules).rule_bases[l], (*rules).fired[l], mine[l].steps, (*rules).slots[l]);
         }
     }
-    (*rules).present = next_state;
+    (*rules).fired = fired_next;
 }
 
 // cpu.rs `end_step`: takes the step. A trial that diverged stops; else its bodies move on, a
@@ -549,7 +561,7 @@ fn main(
         }
         trial.stepping = trial.live;
         // x_t of the burst's first step; each step then hands on its x_{t+1}.
-        rules.present = share_memberships(lane, observe_memberships(&trial, &bodies, &landmarks, trial.stepping));
+        rules.fired = fire_learners(&rules, share_memberships(lane, observe_memberships(&trial, &bodies, &landmarks, trial.stepping)));
         for (var k = 0u; k < STEPS_PER_BURST; k += 1u) {
             if leaves_early(!trial.stepping || s + k >= control.steps) {
                 break;

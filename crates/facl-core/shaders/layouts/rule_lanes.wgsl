@@ -8,7 +8,8 @@
 //   up to a vector's width of trials in one vector while the other vectors wait;
 // - a trial's rule work: lane `corner` of trial j's segment of L lanes (lanes jL … jL + L − 1)
 //   fires, sums and updates corners corner, corner + L, corner + 2L, … of each controller's
-//   fired-rule hypercube (FIRED_RULES / L of them).
+//   fired-rule hypercube (FIRED_RULES / L of them), firing each state once where it keeps
+//   its fired rules (`fire_lane`).
 // They meet in workgroup memory: the lead hands its segment the memberships of the state
 // (`share_memberships`) and the update steps (`share_updates`); the segment sums u and V for its
 // lead, every learner at once (`sum_lanes` of one of sums/*.wgsl: shuffles within a subgroup
@@ -26,15 +27,60 @@ fn leaves_early(stopped: bool) -> bool {
     return false;
 }
 
-// This lane's part of (u, V): its corners' consequents (from weight slot `rules_at`) summed,
-// weighted by their strengths at memberships `m`.
-fn lane_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32, rules_at: u32) -> vec2<f32> {
+// The corners of each controller's fired-rule hypercube a lane holds: corner, corner + L, …
+// (FIRED_RULES / L; one where the cost model counts a learner that fires fewer than L rules).
+const LANE_CORNERS: u32 = (FIRED_RULES + LANES_PER_TRIAL - 1u) / LANES_PER_TRIAL;
+
+// A lane fires each state once and keeps its fired rules (cpu.rs `FiredRules`, the lane's share)
+// where it holds at most 8 corners: 16 words a learner and state, which stay in registers. With
+// more (few lanes on many rules) the kept rules would go to memory (a SIMD adapter's scratch:
+// pursuit 1v3 at 2 lanes, 64 corners, ran 9× slower), so the lane keeps the memberships and fires
+// its corners at each use.
+const KEEPS_FIRED_RULES: bool = LANE_CORNERS <= 8u;
+const KEPT_CORNERS: u32 = select(1u, LANE_CORNERS, KEEPS_FIRED_RULES);
+
+// This lane's share of one learner's state: its memberships, and its fired rules where it keeps
+// them.
+struct LaneRules {
+    m: array<Membership, MAX_INPUTS>,
+    rules: array<FiredRule, KEPT_CORNERS>,
+}
+
+fn fire_lane(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> LaneRules {
+    var fired: LaneRules;
+    fired.m = m;
+    if KEEPS_FIRED_RULES {
+        // To the constant KEPT_CORNERS, so that the compiler unrolls the loop and the rules stay
+        // in registers; corners past the learner's own fired rules stay empty.
+        for (var j = 0u; j < KEPT_CORNERS; j += 1u) {
+            let k = corner + j * LANES_PER_TRIAL;
+            if k < fired_count(rule_base) {
+                fired.rules[j] = corner_rule(rule_base, m, k);
+            }
+        }
+    }
+    return fired;
+}
+
+// The lane's j-th fired rule, corner + jL: kept, or fired now.
+fn lane_rule(rule_base: RuleBase, fired: LaneRules, corner: u32, j: u32) -> FiredRule {
+    // Both arms return, so that the cost model's count, which folds the constant, sees one.
+    if KEEPS_FIRED_RULES {
+        return fired.rules[j];
+    } else {
+        return corner_rule(rule_base, fired.m, corner + j * LANES_PER_TRIAL);
+    }
+}
+
+// This lane's part of (u, V): its fired rules' consequents (from weight slot `rules_at`) summed,
+// weighted by their strengths.
+fn lane_sum(rule_base: RuleBase, fired: LaneRules, corner: u32, rules_at: u32) -> vec2<f32> {
     var sum = vec2<f32>(0.0);
-    for (var k = corner; k < FIRED_RULES; k += LANES_PER_TRIAL) {
-        if k >= fired_count(rule_base) {
+    for (var j = 0u; j < LANE_CORNERS; j += 1u) {
+        if corner + j * LANES_PER_TRIAL >= fired_count(rule_base) {
             break;
         }
-        let rule = corner_rule(rule_base, m, k);
+        let rule = lane_rule(rule_base, fired, corner, j);
         sum += rule.strength * consequents_load(rules_at + rule.index);
     }
     return sum;
@@ -82,14 +128,13 @@ fn share_updates(lane: u32, updates: array<RuleUpdate, LEARNERS>) -> array<RuleU
     return shared_updates[lane / LANES_PER_TRIAL];
 }
 
-// Updates this lane's corners of the rules fired at memberships `m` by `steps` (facl.wgsl
-// `td_steps`).
-fn update_fired_rules(corner: u32, rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, steps: vec2<f32>, rules_at: u32) {
-    for (var k = corner; k < FIRED_RULES; k += LANES_PER_TRIAL) {
-        if k >= fired_count(rule_base) {
+// Updates this lane's fired rules by `steps` (facl.wgsl `td_steps`).
+fn update_fired_rules(corner: u32, rule_base: RuleBase, fired: LaneRules, steps: vec2<f32>, rules_at: u32) {
+    for (var j = 0u; j < LANE_CORNERS; j += 1u) {
+        if corner + j * LANES_PER_TRIAL >= fired_count(rule_base) {
             break;
         }
-        update_rule(corner_rule(rule_base, m, k), steps, rules_at);
+        update_rule(lane_rule(rule_base, fired, corner, j), steps, rules_at);
     }
 }
 

@@ -15,17 +15,27 @@ fn leaves_early(stopped: bool) -> bool {
     return stopped;
 }
 
+// A lane's fired rules of one learner's state: all 2^n of them, walked from the state's
+// memberships at each use (2^n rules would not stay in registers).
+struct LaneRules {
+    m: array<Membership, MAX_INPUTS>,
+}
+
+fn fire_lane(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32) -> LaneRules {
+    return LaneRules(m);
+}
+
 // (u, V): the fired rules' consequents (from weight slot `rules_at`) summed, weighted by their
-// strengths at memberships `m`; every corner (this lane holds them all).
-fn lane_sum(rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, corner: u32, rules_at: u32) -> vec2<f32> {
+// strengths; every corner (this lane holds them all).
+fn lane_sum(rule_base: RuleBase, fired: LaneRules, corner: u32, rules_at: u32) -> vec2<f32> {
     var sum = vec2<f32>(0.0);
-    var index = corner_index(rule_base, m, 0u);
+    var index = corner_index(rule_base, fired.m, 0u);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {
         if k >= fired_count(rule_base) {
             break;
         }
-        sum += corner_strength(rule_base, m, k) * consequents_load(rules_at + index);
-        index = next_corner_index(rule_base, m, index, k);
+        sum += corner_strength(rule_base, fired.m, k) * consequents_load(rules_at + index);
+        index = next_corner_index(rule_base, fired.m, index, k);
     }
     return sum;
 }
@@ -48,15 +58,15 @@ fn share_updates(lane: u32, updates: array<RuleUpdate, LEARNERS>) -> array<RuleU
     return updates;
 }
 
-// Updates every rule fired at memberships `m` by `steps` (facl.wgsl `td_steps`).
-fn update_fired_rules(corner: u32, rule_base: RuleBase, m: array<Membership, MAX_INPUTS>, steps: vec2<f32>, rules_at: u32) {
-    var index = corner_index(rule_base, m, 0u);
+// Updates every fired rule by `steps` (facl.wgsl `td_steps`).
+fn update_fired_rules(corner: u32, rule_base: RuleBase, fired: LaneRules, steps: vec2<f32>, rules_at: u32) {
+    var index = corner_index(rule_base, fired.m, 0u);
     for (var k = 0u; k < FIRED_RULES; k += 1u) {
         if k >= fired_count(rule_base) {
             break;
         }
-        update_rule(FiredRule(index, corner_strength(rule_base, m, k)), steps, rules_at);
-        index = next_corner_index(rule_base, m, index, k);
+        update_rule(FiredRule(index, corner_strength(rule_base, fired.m, k)), steps, rules_at);
+        index = next_corner_index(rule_base, fired.m, index, k);
     }
 }
 

@@ -44,21 +44,22 @@ fn main(@builtin(local_invocation_index) lane: u32) {
     present.m[0] = memberships(rule_base, x);
     present.valid = true;
     present = share_memberships(lane, present);
+    let fired = fire_lane(rule_base, present.m[0], corner);
     var parts: array<vec2<f32>, LEARNERS>;
-    parts[0] = lane_sum(rule_base, present.m[0], corner, 0u);
+    parts[0] = lane_sum(rule_base, fired, corner, 0u);
     let output = sum_lanes(lane, parts)[0];
     var next_state: StateMemberships;
     next_state.m[0] = memberships(rule_base, x_next);
     next_state.valid = true;
     next_state = share_memberships(lane, next_state);
-    parts[0] = vec2<f32>(0.0, lane_sum(rule_base, next_state.m[0], corner, 0u).y);
+    parts[0] = vec2<f32>(0.0, lane_sum(rule_base, fire_lane(rule_base, next_state.m[0], corner), corner, 0u).y);
     let next = sum_lanes(lane, parts)[0].y;
     let delta = td_error(input_f32(scalars), input_f32(scalars + 1u), next, output.y);
     let rates = Rates(input_f32(scalars + 2u), input_f32(scalars + 3u), 0.0);
     var updates: array<RuleUpdate, LEARNERS>;
     updates[0] = RuleUpdate(td_steps(rates, delta, input_f32(scalars + 4u)), true);
     let mine = share_updates(lane, updates);
-    update_fired_rules(corner, rule_base, present.m[0], mine[0].steps, 0u);
+    update_fired_rules(corner, rule_base, fired, mine[0].steps, 0u);
 
     if lane == 0u {
         out[0] = bitcast<u32>(output.x);

@@ -10,7 +10,8 @@
 //!   variable is a storage buffer (the traffic that goes through the caches); function and
 //!   private variables are registers and cost nothing to read or write;
 //! - one per branch and per barrier; a branch counts its longer arm (an `if` taken, a `switch`'s
-//!   largest case), so the count is the longest path;
+//!   largest case), so the count is the longest path; an `if` on a module constant, which the
+//!   compiler folds, counts only the arm it takes;
 //! - apart, the words of function and private arrays read or written through an index the
 //!   compiler cannot fold (`local_words`): such an access goes to memory (a GPU's local memory;
 //!   a SIMD adapter's scratch, read and written lane by lane). An index folds when it is known
@@ -203,12 +204,19 @@ impl<'a> Counter<'a> {
                 }
             }
             Statement::Block(block) => count = self.block(frame, block),
-            Statement::If { accept, reject, .. } => {
-                count.instruction();
-                let accept = self.block(frame, accept);
-                let reject = self.block(frame, reject);
-                count.add(accept.longer(reject));
-            }
+            Statement::If {
+                condition,
+                accept,
+                reject,
+            } => match self.known_condition(frame, *condition) {
+                Some(taken) => count = self.block(frame, if taken { accept } else { reject }),
+                None => {
+                    count.instruction();
+                    let accept = self.block(frame, accept);
+                    let reject = self.block(frame, reject);
+                    count.add(accept.longer(reject));
+                }
+            },
             Statement::Switch { cases, .. } => {
                 count.instruction();
                 let mut largest = Count::default();
@@ -491,6 +499,20 @@ impl<'a> Counter<'a> {
         }
     }
 
+    /// A branch's condition where it is a boolean literal or module constant.
+    fn known_condition(&self, frame: &Frame, expr: Handle<Expression>) -> Option<bool> {
+        let literal = match frame.function.expressions[expr] {
+            Expression::Constant(c) => {
+                &self.module.global_expressions[self.module.constants[c].init]
+            }
+            ref other => other,
+        };
+        match *literal {
+            Expression::Literal(Literal::Bool(b)) => Some(b),
+            _ => None,
+        }
+    }
+
     /// A literal, a module constant, or arithmetic of them, in `arena`.
     fn constant(&self, expr: &Expression, arena: &naga::Arena<Expression>) -> Option<i64> {
         match *expr {
@@ -590,6 +612,7 @@ mod tests {
         @group(0) @binding(0) var<uniform> control: Control;
         @group(0) @binding(1) var<storage, read_write> data: array<vec2<f32>>;
         const N: u32 = 4u;
+        const FOLDED: bool = N <= 2u;
         fn twice(x: f32) -> f32 { return 2.0 * x; }
         fn loop_to(n: u32) -> f32 {
             var s = 0.0;
@@ -609,6 +632,7 @@ mod tests {
                 if lane < h { acc.y += 1.0; } else { acc.y -= 1.0; acc.x -= 1.0; }
             }
             acc.x += loop_to(3u);
+            if FOLDED { acc.x += 1.0; } else { acc.x -= 1.0; acc.y -= 1.0; }
             for (var k = lane; k < control.other; k += 1u) { acc.y += 1.0; }
             data[lane] = acc;
         }
@@ -624,10 +648,14 @@ mod tests {
         // Third, h = 4, 2, 1: 3 trips of compare, branch, h /= 2, and the if: its branch, lane
         // < h, and the longer arm (two subtractions): 7 each, 21.
         // loop_to(3): 3 trips of compare, branch, add, increment: 12, and the add after it: 13.
+        // The `if` on the constant FOLDED (false): its reject arm only, two subtractions.
         // The last loop's bound is not given: once, the uniform's load, compare, branch, add,
         // increment: 5.
         // The store: its index and itself, 2, and 8 bytes.
-        assert_eq!(count.instructions, 32.0 + 15.0 + 21.0 + 13.0 + 5.0 + 2.0);
+        assert_eq!(
+            count.instructions,
+            32.0 + 15.0 + 21.0 + 13.0 + 2.0 + 5.0 + 2.0
+        );
         assert_eq!(count.storage_accesses, 5.0);
         assert_eq!(count.storage_bytes, 5.0 * 8.0);
         assert_eq!(count.unresolved_loops, 1);

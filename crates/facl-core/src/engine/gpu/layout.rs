@@ -108,10 +108,10 @@ impl KernelLayout {
         }
     }
 
-    /// The layout's shader (`lane_sum`, `sum_lanes`, `lanes_in_order`, `share_memberships`,
-    /// `share_updates`, `update_fired_rules`, `await_weight_updates`, `leaves_early`); the rule
-    /// lanes with their sums, by subgroups when `subgroup_cluster` is set
-    /// (`Variant::subgroup_cluster`; the header declares it as `SUBGROUP_CLUSTER`).
+    /// The layout's shader (`LaneRules`, `fire_lane`, `lane_sum`, `sum_lanes`, `lanes_in_order`,
+    /// `share_memberships`, `share_updates`, `update_fired_rules`, `await_weight_updates`,
+    /// `leaves_early`); the rule lanes with their sums, by subgroups when `subgroup_cluster` is
+    /// set (`Variant::subgroup_cluster`; the header declares it as `SUBGROUP_CLUSTER`).
     pub fn wgsl(self, subgroup_cluster: Option<usize>) -> String {
         match (self, subgroup_cluster) {
             (Self::TrialPerInvocation, _) => TRIAL_PER_INVOCATION.into(),
