@@ -444,7 +444,7 @@ impl Shape {
             source.push('\n');
             source.push_str(part);
         }
-        source
+        unroll_learner_loops(&source, self.learners)
     }
 
     /// The parameter buffer of a batch: one block per trial, then the lists of
@@ -546,5 +546,133 @@ fn reference_code(reference: Reference) -> (u32, u32) {
     match reference {
         Reference::Body(b) => (REFERENCE_BODY, b as u32),
         Reference::Landmark(l) => (REFERENCE_LANDMARK, l as u32),
+    }
+}
+
+/// The loops over a kernel's learners, as the shaders write them.
+const LEARNER_LOOP: &str = "for (var l = 0u; l < LEARNERS; l += 1u) {";
+
+/// `source` with each loop over the learners (`LEARNER_LOOP`, where its body has no `break` or
+/// `continue`) written out once per learner, in a block of its own, with `l` replaced by the
+/// learner's index. Mesa does not unroll such a loop when its body is long, and the arrays it
+/// indexes by `l` (each learner's rule base, fired rules, rates, values) then live in memory,
+/// read and written lane by lane: territory 1v2 (three learners) on lavapipe ran 1.3 × as fast
+/// written out, 1.8 × through GL. WGSL has no unroll attribute; a GPU's compiler unrolls a loop
+/// of a constant few trips anyway.
+fn unroll_learner_loops(source: &str, learners: usize) -> String {
+    let mut out = String::with_capacity(source.len() * learners.max(1));
+    let mut rest = source;
+    while let Some(at) = rest.find(LEARNER_LOOP) {
+        let body_start = at + LEARNER_LOOP.len();
+        let Some(body_len) = block_length(&rest[body_start..]) else {
+            break;
+        };
+        let body = &rest[body_start..body_start + body_len];
+        let end = body_start + body_len + 1;
+        out.push_str(&rest[..at]);
+        if has_word(body, "break") || has_word(body, "continue") {
+            out.push_str(&rest[at..end]);
+        } else {
+            for learner in 0..learners {
+                out.push('{');
+                out.push_str(&replace_word(body, "l", &format!("{learner}u")));
+                out.push('}');
+            }
+        }
+        rest = &rest[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Bytes of WGSL `text` before the `}` that closes a block opened just before it (braces in
+/// `//` comments do not count); `None` if it never closes.
+fn block_length(text: &str) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let (mut depth, mut i) = (1usize, 0);
+    while i < bytes.len() {
+        match bytes[i] {
+            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                i += text[i..].find('\n').unwrap_or(text.len() - i);
+            }
+            b'{' => depth += 1,
+            b'}' => {
+                depth -= 1;
+                if depth == 0 {
+                    return Some(i);
+                }
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+fn is_identifier_byte(b: u8) -> bool {
+    b.is_ascii_alphanumeric() || b == b'_'
+}
+
+/// The byte offsets of `word` in `text` as a whole identifier.
+fn word_offsets<'t>(text: &'t str, word: &'t str) -> impl Iterator<Item = usize> + 't {
+    let bytes = text.as_bytes();
+    text.match_indices(word).map(|(i, _)| i).filter(move |&i| {
+        let before = i.checked_sub(1).map(|j| bytes[j]);
+        let after = bytes.get(i + word.len()).copied();
+        !before.is_some_and(is_identifier_byte) && !after.is_some_and(is_identifier_byte)
+    })
+}
+
+fn has_word(text: &str, word: &str) -> bool {
+    word_offsets(text, word).next().is_some()
+}
+
+fn replace_word(text: &str, word: &str, with: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut last = 0;
+    for i in word_offsets(text, word) {
+        out.push_str(&text[last..i]);
+        out.push_str(with);
+        last = i + word.len();
+    }
+    out.push_str(&text[last..]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn learner_loops_are_written_out_once_per_learner() {
+        let source = "fn f() {
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        // a comment's } does not close the loop
+        if x[l] > 0.0 { y[l] = lane(l, len); }
+    }
+    for (var l = 0u; l < LEARNERS; l += 1u) {
+        if x[l] > 0.0 { break; }
+    }
+}";
+        let unrolled = unroll_learner_loops(source, 2);
+        let once = |k: &str| {
+            format!(
+                "{{
+        // a comment's }} does not close the loop
+        if x[{k}] > 0.0 {{ y[{k}] = lane({k}, len); }}
+    }}"
+            )
+        };
+        let looped = "for (var l = 0u; l < LEARNERS; l += 1u) {
+        if x[l] > 0.0 { break; }
+    }";
+        assert_eq!(
+            unrolled,
+            format!(
+                "fn f() {{\n    {}{}\n    {looped}\n}}",
+                once("0u"),
+                once("1u")
+            )
+        );
     }
 }
