@@ -64,22 +64,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         gpu.report.backend,
         cpu_steps as f64 / cpu_seconds,
     );
+    // Each layout's kernel runs the same trials for one episode first, so that its pipeline (a
+    // software adapter compiles it at its first dispatch, for seconds) is built before the timed
+    // run.
+    let first_episodes: Vec<TrialJob> = jobs
+        .iter()
+        .map(|job| TrialJob {
+            episodes: job.episodes.start..job.episodes.start + 1,
+            ..job.clone()
+        })
+        .collect();
     for layout in layouts {
         let options = GpuOptions {
             layout,
             subgroups,
             ..GpuOptions::default()
         };
-        // The same kernel on the same trials for one episode first, so that the pipeline (a
-        // software adapter compiles it at its first dispatch, for seconds) is built before the
-        // timed run.
-        let first_episodes: Vec<TrialJob> = jobs
-            .iter()
-            .map(|job| TrialJob {
-                episodes: job.episodes.start..job.episodes.start + 1,
-                ..job.clone()
-            })
-            .collect();
         gpu::run_on(&gpu, &first_episodes, &|_| {}, &options)?;
         let started = Instant::now();
         let gpu_results = gpu::run_on(&gpu, &jobs, &|_| {}, &options)?;

@@ -16,10 +16,19 @@ use facl_core::train::{self, Backend};
 /// naga parses and validates each composed kernel (every variant the engine can compile, for
 /// every task file of `configs/`), so a broken shader fails here with the WGSL error and its
 /// location rather than at a user's first run. `tests/tint.rs` holds the same kernels to Tint.
+/// No loop over the learners is left in one: the composer writes each out per learner
+/// (`layout.rs` `unroll_learner_loops`), which it does only to loops in its one form.
 #[test]
 fn every_composed_kernel_is_valid_wgsl() {
     let kernels = common::composed_kernels();
     for (name, source) in &kernels {
+        let code = source
+            .lines()
+            .map(|line| line.split("//").next().unwrap_or(""));
+        assert!(
+            !code.into_iter().any(|line| line.contains("< LEARNERS;")),
+            "{name}: a loop over the learners the composer did not write out"
+        );
         let module = naga::front::wgsl::parse_str(source)
             .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
         naga::valid::Validator::new(
