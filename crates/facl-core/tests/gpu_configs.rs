@@ -22,11 +22,11 @@ use facl_core::train::{self, Backend};
 fn every_composed_kernel_is_valid_wgsl() {
     let kernels = common::composed_kernels();
     for (name, source) in &kernels {
-        let code = source
+        let mut code = source
             .lines()
             .map(|line| line.split("//").next().unwrap_or(""));
         assert!(
-            !code.into_iter().any(|line| line.contains("< LEARNERS;")),
+            !code.any(|line| line.contains("< LEARNERS;")),
             "{name}: a loop over the learners the composer did not write out"
         );
         let module = naga::front::wgsl::parse_str(source)
