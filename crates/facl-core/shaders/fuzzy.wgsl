@@ -70,9 +70,10 @@ struct FiredRule {
 }
 
 // The membership of every input of state `x`. Loops run to the header's INPUTS (the most
-// inputs of the kernel's controllers), not to the learner's own count: a constant trip count
-// lets the shader compiler unroll them and keep the arrays in registers (a software adapter
-// turns a dynamically indexed array into a chain of selects over all its elements).
+// inputs of the kernel's controllers), not to the learner's own count: the composer writes a
+// loop with a constant trip count out (unroll.rs), so that the arrays stay in registers (a
+// software adapter turns a dynamically indexed array into a chain of selects over all its
+// elements, or keeps it in memory).
 fn memberships(rule_base: RuleBase, x: array<f32, MAX_INPUTS>) -> array<Membership, MAX_INPUTS> {
     var m: array<Membership, MAX_INPUTS>;
     for (var i = 0u; i < INPUTS; i += 1u) {

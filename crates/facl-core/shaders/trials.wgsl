@@ -8,9 +8,10 @@
 // loops; the rule-lanes layout takes `sum_lanes` and `lanes_in_order` from one of
 // layouts/sums/*.wgsl) and one of weights/*.wgsl (`consequents_load`, `consequents_store`).
 //
-// The composer writes each loop over the learners (`for (var l = 0u; l < LEARNERS; l += 1u)`)
-// out once per learner (layout.rs `unroll_learner_loops`), so that the arrays indexed by `l`
-// stay in registers: write such loops in that form, without `break` or `continue`.
+// The composer writes each loop that counts to a shape constant (LEARNERS, INPUTS, MAX_INPUTS,
+// BODIES, LANDMARK_SLOTS, DISTANCES) out, a block per trip (unroll.rs), so that the arrays it
+// indexes stay in registers: write such loops as `for (var l = 0u; l < LEARNERS; l += 1u) {`
+// (any start, `<` or `<=`), without `break` or `continue`.
 //
 // A workgroup holds TRIALS_PER_GROUP trials of LANES_PER_TRIAL lanes each (1 or 2^n, as the
 // layout says). A trial's shared work is done once per step, by its lead lane (lane j of the

@@ -16,18 +16,33 @@ use facl_core::train::{self, Backend};
 /// naga parses and validates each composed kernel (every variant the engine can compile, for
 /// every task file of `configs/`), so a broken shader fails here with the WGSL error and its
 /// location rather than at a user's first run. `tests/tint.rs` holds the same kernels to Tint.
-/// No loop over the learners is left in one: the composer writes each out per learner
-/// (`layout.rs` `unroll_learner_loops`), which it does only to loops in its one form.
+/// No loop that counts to a shape constant (the learners, inputs, bodies, …) is left in one: the
+/// composer writes each out (`unroll.rs`), which it does only to loops in its one form.
 #[test]
 fn every_composed_kernel_is_valid_wgsl() {
+    const SHAPE_BOUNDS: [&str; 6] = [
+        "LEARNERS",
+        "INPUTS",
+        "MAX_INPUTS",
+        "BODIES",
+        "LANDMARK_SLOTS",
+        "DISTANCES",
+    ];
     let kernels = common::composed_kernels();
     for (name, source) in &kernels {
-        let mut code = source
+        let rolled = source
             .lines()
-            .map(|line| line.split("//").next().unwrap_or(""));
+            .map(|line| line.split("//").next().unwrap_or(""))
+            .find(|line| {
+                line.contains("for (")
+                    && SHAPE_BOUNDS.iter().any(|bound| {
+                        line.contains(&format!("< {bound};"))
+                            || line.contains(&format!("<= {bound};"))
+                    })
+            });
         assert!(
-            !code.any(|line| line.contains("< LEARNERS;")),
-            "{name}: a loop over the learners the composer did not write out"
+            rolled.is_none(),
+            "{name}: a loop the composer did not write out: {rolled:?}"
         );
         let module = naga::front::wgsl::parse_str(source)
             .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));

@@ -29,6 +29,7 @@ pub mod layout;
 pub mod plan;
 pub mod profile;
 mod staging;
+mod unroll;
 
 use std::time::Duration;
 
