@@ -52,10 +52,16 @@ struct CountedLoop<'s> {
     len: usize,
 }
 
-/// The offset and header of the first loop in `text` that counts to one of `bounds`.
+/// The offset and header of the first loop in `text` that counts to one of `bounds` (one in a
+/// `//` comment is not a loop).
 fn next_loop<'s>(text: &'s str, bounds: &[(&str, usize)]) -> Option<(usize, CountedLoop<'s>)> {
-    text.match_indices("for (var ")
-        .find_map(|(at, _)| counted_loop(&text[at..], bounds).map(|header| (at, header)))
+    text.match_indices("for (var ").find_map(|(at, _)| {
+        let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+        if text[line_start..at].contains("//") {
+            return None;
+        }
+        counted_loop(&text[at..], bounds).map(|header| (at, header))
+    })
 }
 
 fn counted_loop<'s>(text: &'s str, bounds: &[(&str, usize)]) -> Option<CountedLoop<'s>> {
@@ -161,6 +167,16 @@ mod tests {
         assert_eq!(
             unroll_counted_loops(source, &BOUNDS),
             format!("fn f() {{\n    {}{}\n}}", once("0u"), once("1u"))
+        );
+    }
+
+    #[test]
+    fn a_loop_in_a_comment_is_not_a_loop() {
+        let source = "// as in `for (var l = 0u; l < LEARNERS; l += 1u) {`
+for (var l = 0u; l < LEARNERS; l += 1u) { f(l); }";
+        assert_eq!(
+            unroll_counted_loops(source, &BOUNDS),
+            "// as in `for (var l = 0u; l < LEARNERS; l += 1u) {`\n{ f(0u); }{ f(1u); }"
         );
     }
 
