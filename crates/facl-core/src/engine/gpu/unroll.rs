@@ -2,12 +2,12 @@
 //! shape's small constants (the learners, the inputs, the bodies, …) written out, a block per
 //! trip.
 //!
-//! Why: Mesa unrolls none of naga's loops through lavapipe's SPIR-V path once a body is long,
-//! and the arrays such a loop indexes (each learner's rule base, fired rules and rates; a
-//! state's inputs and memberships; the bodies) then live in memory, read and written lane by
-//! lane. Territory 1v2 on lavapipe: the learner loops written out ran 1.3 × as fast (1.8 ×
-//! through GL), the input and body loops then another 2–3 ×. WGSL has no unroll attribute; a
-//! GPU's compiler unrolls a loop of a constant few trips anyway.
+//! Why: through lavapipe's SPIR-V path Mesa leaves such loops rolled when their bodies are
+//! long, and the arrays they index (each learner's rule base, fired rules and rates; a state's
+//! inputs and memberships; the bodies) then live in memory, read and written lane by lane.
+//! Territory 1v2 on lavapipe: the learner loops written out ran 1.3 × as fast (1.8 × through
+//! GL), the input and body loops then another 2–4 × (1.4 × through GL); docs/performance.md.
+//! WGSL has no unroll attribute; a GPU's compiler unrolls a loop of a constant few trips anyway.
 //!
 //! A loop is written out when it has the one form the shaders use,
 //! `for (var i = S; i < BOUND; i += 1u) {` (or `<=`), with `S` a `u32` literal, `BOUND` one of
