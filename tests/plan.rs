@@ -243,6 +243,31 @@ fn the_cost_model_prices_the_counted_kernel_on_the_profile() {
     assert!(small["cost"]["memory_bound"].is_null(), "{small}");
 }
 
+/// The cost model's working set holds the weights a dispatch can touch: each trial's fired rules
+/// (two words a rule) at every step, at most its whole table, with its parameters and state.
+/// Ten 1v3 trials hold 9 MiB of weights each but fire at most 128 rules a step, so they fit
+/// the L2; 65,536 1v1 trials fire more rules a dispatch than their 490 and count them all.
+#[test]
+fn the_working_set_is_the_rules_a_dispatch_fires() {
+    let (per_trial_extra, rule_bytes) = (4096.0, 8.0);
+    let few = group("configs/pursuit_1v3.toml", 10);
+    let fired = 10.0 * 128.0 * rule_bytes * number(&few, "steps_per_dispatch");
+    let working_set = number(&few["cost"], "working_set_bytes");
+    assert!(
+        fired <= working_set && working_set < fired + 10.0 * per_trial_extra,
+        "{few}"
+    );
+    assert!(fired < 0.1 * 10.0 * 9.0 * f64::from(1u32 << 20), "{few}");
+    assert!(few["cost"]["memory_bound"].is_null(), "{few}");
+    let many = group("configs/pursuit_1v1.toml", 65_536);
+    let tables = 65_536.0 * 490.0 * rule_bytes;
+    let working_set = number(&many["cost"], "working_set_bytes");
+    assert!(
+        tables <= working_set && working_set < tables + 65_536.0 * per_trial_extra,
+        "{many}"
+    );
+}
+
 /// `--lanes N` forces the lanes per trial; N must be a power of two from 1 to the fired rules
 /// of the task's largest controller (8 for pursuit 1v1), else the plan exits 2 naming the flag
 /// and the allowed values.

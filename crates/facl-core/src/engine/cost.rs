@@ -124,7 +124,8 @@ pub struct Workload {
     pub learners: usize,
     /// Fraction of the device's resident invocations the plan keeps busy.
     pub busy_fraction: f64,
-    /// Bytes of the device buffers the steps touch at once.
+    /// Bytes of the device buffers a dispatch's steps touch: every trial's parameters and state,
+    /// and the weights of the rules its steps fire (at most all of them).
     pub working_set_bytes: u64,
     /// Bytes one drain copies to the host and parses.
     pub drain_bytes: u64,

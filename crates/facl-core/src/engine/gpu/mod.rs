@@ -380,12 +380,13 @@ pub fn describe(
                 lanes_per_trial: lanes,
                 learners: shape.learners,
                 busy_fraction: resident_fraction,
-                // What every step touches: weights, parameters and state (records are written
-                // once per episode).
                 working_set_bytes: 4
                     * trials as u64
-                    * (plan.layout.trial_weight_words
-                        + (plan.layout.param_words + plan.layout.state_words) as u64),
+                    * (dispatch_weight_words(
+                        group_jobs[0].task,
+                        plan.layout.trial_weight_words,
+                        drains.steps_per_dispatch,
+                    ) + (plan.layout.param_words + plan.layout.state_words) as u64),
                 drain_bytes: largest
                     .iter()
                     .map(|b| 4 * plan.layout.record_set_words(b.len()) as u64)
@@ -416,6 +417,21 @@ pub fn describe(
             })
         })
         .collect()
+}
+
+/// The weight words one trial of `task` can touch in a dispatch of `steps` steps: its fired rules'
+/// weights (two words a rule) at every step, at most all `trial_weight_words`. The cost model's
+/// working set: a step's gathers fall on the rules around the trial's state, not spread over its
+/// whole table, so a 1v3 trial's 9 MiB of weights do not compete for the cache, only the rules
+/// its dispatch fires (measured on lavapipe: with the whole tables as the working set, memory-bound
+/// plans ran 1.3–1.8 × their prediction).
+fn dispatch_weight_words(task: &crate::config::Task, trial_weight_words: u64, steps: u32) -> u64 {
+    let fired: usize = task
+        .learners
+        .iter()
+        .map(|learner| learner.rule_base.fired_count())
+        .sum();
+    (2 * fired as u64 * u64::from(steps)).min(trial_weight_words)
 }
 
 /// What one invocation of `variant`'s kernel of `shape` executes per dispatch of `steps` steps
