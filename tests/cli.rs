@@ -2971,11 +2971,22 @@ fn a_gpu_bench_point_records_its_prediction_beside_its_measurement() {
             (ratio / (measured / predicted) - 1.0).abs() < 1e-12,
             "{point}"
         );
+        // And at the share of the trial slots the point's trials kept busy (`engine::cost`
+        // checks that share against worked examples).
+        let occupancy = prediction["trial_occupancy"].as_f64().unwrap();
+        assert!(occupancy > 0.0 && occupancy <= 1.0, "{prediction}");
+        let at_occupancy = prediction["measured_over_predicted_at_occupancy"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            (at_occupancy * occupancy / ratio - 1.0).abs() < 1e-12,
+            "{prediction}"
+        );
         assert!(
             ["issue", "l2", "memory", "drain"].contains(&prediction["binds"].as_str().unwrap()),
             "{prediction}"
         );
-        let cell = format!("| {ratio:.2} |");
+        let cell = format!("| {ratio:.2} | {occupancy:.2} | {at_occupancy:.2} |");
         assert!(
             tables
                 .lines()

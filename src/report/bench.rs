@@ -135,6 +135,8 @@ fn points_table(points: &[Measurement]) -> Table {
         ("of bound", Align::Right),
         ("predicted M agent-steps/s (binds)", Align::Right),
         ("measured ÷ predicted", Align::Right),
+        ("trials' occupancy", Align::Right),
+        ("÷ predicted at occupancy", Align::Right),
     ]);
     for p in points {
         table.row(vec![
@@ -160,6 +162,12 @@ fn points_table(points: &[Measurement]) -> Table {
             }),
             p.prediction.as_ref().map_or("—".into(), |c| {
                 format!("{:.2}", c.measured_over_predicted)
+            }),
+            p.prediction
+                .as_ref()
+                .map_or("—".into(), |c| format!("{:.2}", c.trial_occupancy)),
+            p.prediction.as_ref().map_or("—".into(), |c| {
+                format!("{:.2}", c.measured_over_predicted_at_occupancy)
             }),
         ]);
     }
@@ -286,6 +294,8 @@ mod tests {
                 agent_steps_per_s: rate * 1.25,
                 binds: Binding::Issue,
                 measured_over_predicted: 0.8,
+                trial_occupancy: 0.9,
+                measured_over_predicted_at_occupancy: 0.8 / 0.9,
             }),
         };
         let task = |name: &str, inputs: Vec<usize>, fired: f64, gpu: bool| TaskBench {
@@ -362,18 +372,16 @@ mod tests {
             "machine: Test CPU (2 threads, step built for avx2); triad bandwidth 12.3 GB/s (1 \
              thread) / 20.5 GB/s (all); multiply-add 8.2 / 16.5 GFLOP/s; last-level cache 32 MiB"
         );
-        assert!(
-            lines.contains(
-                &"|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
-            )
-        );
-        // A GPU point has its drains' share (0.3 s of its 1.5 s of steps) and its prediction beside
-        // it, a CPU point neither.
         assert!(lines.contains(
-            &"| gpu 0 | 1024 | 250 | 12 | 9.50 | 8.55–11.40 | 0.013 | 1.500 | 20.0% | 7.60 | 38.0 | 37.1% | 11.88 (instruction issue) | 0.80 |"
+            &"|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        ));
+        // A GPU point has its drains' share (0.3 s of its 1.5 s of steps) and its prediction beside
+        // it, with its trials' occupancy and the ratio at it; a CPU point none of these.
+        assert!(lines.contains(
+            &"| gpu 0 | 1024 | 250 | 12 | 9.50 | 8.55–11.40 | 0.013 | 1.500 | 20.0% | 7.60 | 38.0 | 37.1% | 11.88 (instruction issue) | 0.80 | 0.90 | 0.89 |"
         ));
         assert!(lines.contains(
-            &"| cpu 1 thread | 1 | — | 12 | 0.53 | 0.48–0.64 | 0.013 | 1.500 | — | 0.43 | 2.1 | 37.1% | — | — |"
+            &"| cpu 1 thread | 1 | — | 12 | 0.53 | 0.48–0.64 | 0.013 | 1.500 | — | 0.43 | 2.1 | 37.1% | — | — | — | — |"
         ));
         // The task of fewer fired rules first, each path at its peak.
         let scaling = lines

@@ -194,12 +194,20 @@ pub struct Prediction {
     pub profile: &'static str,
     /// Instructions per agent-step, counted from the composed kernel.
     pub instructions_per_agent_step: f64,
-    /// Predicted agent-steps per second.
+    /// Predicted agent-steps per second, every trial stepping to the end.
     pub agent_steps_per_s: f64,
     /// What the model says binds.
     pub binds: Binding,
     /// The measured steady rate over the predicted.
     pub measured_over_predicted: f64,
+    /// The share of the plan's trial slots the point's trials kept busy, from each trial's
+    /// agent-steps (`GroupPlan::trial_occupancy`): below 1 where trials end apart, as when some
+    /// learn to end their episodes sooner, and the device waits for the longest. A masked lane
+    /// costing as much as a busy one, the rate falls to the prediction times this; one costing
+    /// nothing, it stays at the prediction.
+    pub trial_occupancy: f64,
+    /// The measured steady rate over the predicted times the trials' occupancy.
+    pub measured_over_predicted_at_occupancy: f64,
 }
 
 /// One task's measurements: its size, every path's roofline, and its points against trials and
@@ -330,7 +338,8 @@ fn gpu_roofline(task: &Task, gpu: &GpuMachine) -> Roofline {
 
 /// What `facl plan` predicts for `trials` trials of the task at `path` on `gpu`'s profile
 /// (a software adapter's rates as this bench measured them, `adapter`), against the
-/// `measured` rate. A bench task is one shape, so its plan is one group.
+/// `measured` rate of a run whose trials made `trial_agent_steps`. A bench task is one shape,
+/// so its plan is one group.
 fn predict(
     gpu: &Gpu,
     adapter: &GpuMachine,
@@ -338,17 +347,22 @@ fn predict(
     trials: u32,
     options: &GpuOptions,
     measured: f64,
+    trial_agent_steps: &[u64],
 ) -> Result<Prediction> {
     let task = sized(path, trials, 1)?;
     let model = adapter.applied(gpu.model());
     let groups = gpu::describe(&model, &TrialJob::every_trial(&task), options)?;
     let cost = &groups[0].cost;
+    let trial_occupancy = groups[0].trial_occupancy(trial_agent_steps);
     Ok(Prediction {
         profile: model.profile.name,
         instructions_per_agent_step: cost.instructions_per_agent_step,
         agent_steps_per_s: cost.predicted_agent_steps_per_s,
         binds: cost.binds,
         measured_over_predicted: measured / cost.predicted_agent_steps_per_s,
+        trial_occupancy,
+        measured_over_predicted_at_occupancy: measured
+            / (cost.predicted_agent_steps_per_s * trial_occupancy),
     })
 }
 
@@ -360,9 +374,11 @@ fn sized(path: &Path, trials: u32, episodes: u32) -> Result<Task> {
     Task::from_spec(path, spec)
 }
 
-/// One repetition of a point: its agent-steps, wall clock, setup and drain seconds.
+/// One repetition of a point: its agent-steps in all and per trial, wall clock, setup and
+/// drain seconds.
 struct Repetition {
     agent_steps: u64,
+    trial_agent_steps: Vec<u64>,
     wall_s: f64,
     setup_s: f64,
     drain_s: f64,
@@ -404,13 +420,15 @@ fn run_once(
     if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
         return Ok(None);
     }
-    let agent_steps = results
+    let trial_agent_steps: Vec<u64> = results
         .iter()
-        .flat_map(|r| &r.episodes)
-        .map(|e| e.steps as u64 * task.learners.len() as u64)
-        .sum();
+        .map(|r| {
+            r.episodes.iter().map(|e| u64::from(e.steps)).sum::<u64>() * task.learners.len() as u64
+        })
+        .collect();
     Ok(Some(Repetition {
-        agent_steps,
+        agent_steps: trial_agent_steps.iter().sum(),
+        trial_agent_steps,
         wall_s,
         setup_s: setup.seconds(),
         drain_s: setup.drain_seconds(),
@@ -678,7 +696,16 @@ pub fn run(options: &BenchOptions, hooks: &mut BenchHooks) -> Result<BenchReport
                         .iter()
                         .find(|g| g.path == label)
                         .expect("every GPU path's adapter is measured before the tasks");
-                    Some(predict(gpu, measured, path, trials, gpu_options, median)?)
+                    let last = &reps[reps.len() - 1];
+                    Some(predict(
+                        gpu,
+                        measured,
+                        path,
+                        trials,
+                        gpu_options,
+                        median,
+                        &last.trial_agent_steps,
+                    )?)
                 }
                 None => None,
             };
@@ -818,6 +845,7 @@ mod tests {
     fn episodes_grow_until_setup_is_a_tenth_of_a_repetition() {
         let measured = |wall_s, setup_s| Repetition {
             agent_steps: 0,
+            trial_agent_steps: Vec::new(),
             wall_s,
             setup_s,
             drain_s: 0.0,

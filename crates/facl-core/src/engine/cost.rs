@@ -12,6 +12,8 @@
 //! memory where the working set exceeds that cache, and draining the episode records to the host;
 //! the lowest binds. An agent-step is one FACL step of one learner.
 
+use std::ops::Range;
+
 use serde::Serialize;
 
 use crate::config::Task;
@@ -246,6 +248,36 @@ impl KernelCost {
     }
 }
 
+/// The share of a plan's trial slots that a run's trials kept busy, from each trial's
+/// agent-steps (`agent_steps`, in the plan's trial order). `KernelCost` predicts a rate with
+/// every slot busy to the end; trials that end at different steps leave slots idle, because
+/// trials that step in lockstep (`trials_in_lockstep` consecutive ones, a subgroup's) hold
+/// their slots until the longest of them ends, and each set of batches run at once
+/// (`concurrent_batches`: trial ranges, one set after another) lasts at least as long as its
+/// longest trial at the rate of one of the `trial_slots` the device steps at once. 1 when
+/// every trial runs the same steps and the sets fill the slots.
+pub fn trial_occupancy(
+    agent_steps: &[u64],
+    concurrent_batches: &[Vec<Range<usize>>],
+    trials_in_lockstep: usize,
+    trial_slots: usize,
+) -> f64 {
+    let longest = |trials: &[u64]| trials.iter().copied().max().unwrap_or(0);
+    let span: u64 = concurrent_batches
+        .iter()
+        .map(|set| {
+            let batches = || set.iter().map(|batch| &agent_steps[batch.clone()]);
+            let held: u64 = batches()
+                .flat_map(|batch| batch.chunks(trials_in_lockstep.max(1)))
+                .map(|lockstep| lockstep.len() as u64 * longest(lockstep))
+                .sum();
+            let set_longest = batches().map(longest).max().unwrap_or(0);
+            held.max(trial_slots as u64 * set_longest)
+        })
+        .sum();
+    agent_steps.iter().sum::<u64>() as f64 / span.max(1) as f64
+}
+
 /// Mean over the task's learners of 2^n: each learner makes one agent-step per game step, at
 /// its own fired-rule count.
 pub fn fired_rules_per_agent_step(task: &Task) -> f64 {
@@ -341,5 +373,38 @@ mod tests {
         );
         assert_eq!(spilled.local_words_per_agent_step, 25.0);
         assert_eq!(spilled.issue_bound, 5e9);
+    }
+
+    #[test]
+    fn trials_that_end_apart_leave_slots_idle() {
+        let one_set = |trials: usize| vec![vec![0..trials]];
+        // Equal trials filling the slots: every slot busy to the end.
+        assert_eq!(trial_occupancy(&[100; 16], &one_set(16), 8, 16), 1.0);
+        // Sixteen trials on sixteen slots, one of them three times as long as the rest: the run
+        // lasts 300 steps of 16 slots, of which 15 × 100 + 300 are worked.
+        let mut steps = [100; 16];
+        steps[3] = 300;
+        assert_eq!(
+            trial_occupancy(&steps, &one_set(16), 8, 16),
+            1800.0 / 4800.0
+        );
+        // 256 trials queued on those slots: the long trial's subgroup of 8 holds 8 slots for
+        // 300 steps, the other 31 subgroups 100 each; idle only inside its subgroup.
+        let mut many = [100; 256];
+        many[3] = 300;
+        let worked = 255.0 * 100.0 + 300.0;
+        assert_eq!(
+            trial_occupancy(&many, &one_set(256), 8, 16),
+            worked / (8.0 * 300.0 + 31.0 * 8.0 * 100.0)
+        );
+        // Batches run one after another (a device whose dispatches do not overlap): each set
+        // lasts its own longest trial, a set of 8 on 16 slots half of them idle.
+        let sets = vec![vec![0..8], vec![8..16]];
+        assert_eq!(trial_occupancy(&[100; 16], &sets, 8, 16), 0.5);
+        // Trials of several batches run together in one set.
+        assert_eq!(
+            trial_occupancy(&[100; 16], &[vec![0..8, 8..16]], 8, 16),
+            1.0
+        );
     }
 }

@@ -299,6 +299,17 @@ pub struct GroupPlan {
     /// Resident invocations the lanes that run at once occupy (lanes beyond them wait: at
     /// most 1).
     pub resident_fraction: f64,
+    /// Trials the device steps at once: those that run at once, at most the resident
+    /// invocations over the lanes per trial.
+    pub trial_slots: usize,
+    /// Trials that step in lockstep, a subgroup's (its invocations over the lanes per trial),
+    /// or a workgroup's where the device has no subgroup size: their slots stay taken until
+    /// the longest of them ends.
+    pub trials_in_lockstep: usize,
+    /// Trial ranges of the batches that run at once (a wave's, where the device overlaps their
+    /// dispatches, else one batch), one set after another, in the group's trial order.
+    #[serde(skip)]
+    pub concurrent_batches: Vec<Vec<std::ops::Range<usize>>>,
     /// Batches the group's trials are split into, sized by the adapter's binding limits, each with
     /// its own buffers and bind group.
     pub batches: usize,
@@ -364,6 +375,26 @@ pub fn describe(
             let resident_fraction = ((concurrent_trials * lanes) as f64
                 / profile.resident_invocations() as f64)
                 .min(1.0);
+            let trial_slots = concurrent_trials
+                .min(profile.resident_invocations() / lanes)
+                .max(1);
+            let trials_in_lockstep = target
+                .subgroup_size
+                .map_or(variant.trials_per_group, |size| {
+                    (size / lanes).clamp(1, variant.trials_per_group)
+                });
+            let concurrent_batches = plan
+                .waves
+                .iter()
+                .flat_map(|wave| {
+                    let batches = wave_batches(wave).to_vec();
+                    if target.dispatches_overlap {
+                        vec![batches]
+                    } else {
+                        batches.into_iter().map(|batch| vec![batch]).collect()
+                    }
+                })
+                .collect();
             let device_bytes = trials as u64 * plan.layout.trial_bytes();
             let executed = count_per_learner(
                 &shape,
@@ -404,6 +435,9 @@ pub fn describe(
                 workgroups,
                 sm_busy_fraction: (workgroups as f64 / profile.compute_units as f64).min(1.0),
                 resident_fraction,
+                trial_slots,
+                trials_in_lockstep,
+                concurrent_batches,
                 batches: plan.batches.len(),
                 submissions: plan.waves.len(),
                 weight_bindings: plan.weight_bindings,
@@ -469,6 +503,18 @@ fn count_per_learner(
 }
 
 impl GroupPlan {
+    /// The share of its trial slots a run of this group kept busy, from each trial's
+    /// agent-steps in the group's order (`engine::cost::trial_occupancy`): what the predicted
+    /// rate, which has every slot busy to the end, is to be scaled by.
+    pub fn trial_occupancy(&self, agent_steps: &[u64]) -> f64 {
+        crate::engine::cost::trial_occupancy(
+            agent_steps,
+            &self.concurrent_batches,
+            self.trials_in_lockstep,
+            self.trial_slots,
+        )
+    }
+
     /// The group's layout in words, four lines (`facl plan`, and `-v` of a run on the GPU).
     pub fn describe(&self) -> String {
         use crate::text::counted;

@@ -75,11 +75,12 @@ impl DeviceProfile {
     }
 }
 
-/// lavapipe's instructions per clock per core on this project's 2-core VM: `facl bench`'s
-/// instruction probe ran at 28.2–30.5 G instructions/s in three runs (`docs/performance.md`),
-/// 28.5 G over 2 cores × 2.6 GHz. (`facl bench` and `facl plan` on a software adapter measure it
-/// afresh; this is what `--profile lavapipe` plans with.)
-const LAVAPIPE_ISSUE_PER_CLOCK: f64 = 5.5;
+/// lavapipe's instructions per clock per core on this project's 2-core VM with nothing else
+/// running: `facl bench`'s instruction probe read 138–154 G instructions/s through Vulkan in
+/// six runs on 2026-12-24 (`docs/performance.md`), 146 G over 2 cores × 2.6 GHz (a host loaded
+/// by other work read 23–30 G). (`facl bench` and `facl plan` on a software adapter measure it
+/// afresh; this is what `--profile lavapipe` and a run's `-v` plan with.)
+const LAVAPIPE_ISSUE_PER_CLOCK: f64 = 28.0;
 /// lavapipe's instructions per word of a dynamically indexed array (read and written lane by
 /// lane): the spill probe's median of three runs on this VM (6.7, 8.0, 22.7).
 const LAVAPIPE_INSTRUCTIONS_PER_LOCAL_WORD: f64 = 8.0;
@@ -220,7 +221,7 @@ pub const PROFILES: &[DeviceProfile] = &[
         l2_gb_s: 100.0,
         host_link_gb_s: 10.0,
         memory_gib: 24,
-        source: "Mesa lavapipe on this project's 2-core VM: one 8-wide (256-bit) SIMD op per core; bandwidth (triad) and multiply-add rate as facl bench measured them on the Vulkan adapter (AMD EPYC, 2 threads); clock 2.6 GHz (/proc/cpuinfo), a 32 MiB last-level cache; the issue width and a spilled word's cost are calibrated by facl bench's instruction probes (shaders/bench/issue.wgsl, counted as the kernel is) on this VM: 28.5 G instructions/s on both cores, 8 instructions per spilled word; L2 and memcpy bandwidth are estimates",
+        source: "Mesa lavapipe on this project's 2-core VM: one 8-wide (256-bit) SIMD op per core; bandwidth (triad) and multiply-add rate as facl bench measured them on the Vulkan adapter (AMD EPYC, 2 threads); clock 2.6 GHz (/proc/cpuinfo), a 32 MiB last-level cache; the issue width and a spilled word's cost are calibrated by facl bench's instruction probes (shaders/bench/issue.wgsl, counted as the kernel is) on this VM: 146 G instructions/s on both cores with nothing else running, 8 instructions per spilled word; L2 and memcpy bandwidth are estimates",
     },
 ];
 
