@@ -25,16 +25,17 @@ pub(super) fn unroll_counted_loops(source: &str, bounds: &[(&str, usize)]) -> St
             break;
         };
         let body = &rest[body_start..body_start + body_len];
+        // Inner loops count to constants, not to this loop's variable: written out once.
+        let inner = unroll_counted_loops(body, bounds);
         out.push_str(&rest[..at]);
         if has_word(body, "break") || has_word(body, "continue") {
             out.push_str(&rest[at..body_start]);
-            out.push_str(&unroll_counted_loops(body, bounds));
+            out.push_str(&inner);
             out.push('}');
         } else {
             for trip in header.trips {
-                let copy = replace_word(body, header.variable, &format!("{trip}u"));
                 out.push('{');
-                out.push_str(&unroll_counted_loops(&copy, bounds));
+                out.push_str(&replace_word(&inner, header.variable, &format!("{trip}u")));
                 out.push('}');
             }
         }
